@@ -1,0 +1,1 @@
+//! Response analysis: stub for now.

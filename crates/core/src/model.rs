@@ -1,0 +1,1 @@
+//! The face-gear model (MODEL.md): written by the lead; stub for now.

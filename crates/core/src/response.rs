@@ -1,0 +1,1 @@
+//! One operating point end to end: stub for now.

@@ -1,0 +1,117 @@
+//! Integrators for [`ForcedSystem`]s: the Gear method (variable-order variable-step BDF,
+//! [`bdf`]), Dormand–Prince 5(4) ([`dp5`]) and the period-locked classical RK4 ([`rk4`]).
+//!
+//! All three share one contract, [`Solver`]: `advance(sys, t_end, observer)` integrates from the
+//! current time to *exactly* `t_end` (section and sample times are stops, never interpolations),
+//! stopping on every switching surface of a piecewise-smooth field so that no step straddles a
+//! kink, and reporting every accepted step to a [`StepObserver`].
+
+pub mod bdf;
+pub mod dp5;
+pub mod rk4;
+
+use crate::system::{ForcedSystem, Region, Vector};
+
+pub use bdf::{Bdf, BdfConfig};
+pub use dp5::{Dp5, Dp5Config};
+pub use rk4::{Rk4, Rk4Config};
+
+/// Work counters of one integration, cumulative since the last [`Solver::reset`].
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SolverStats {
+    /// Accepted steps.
+    pub steps: u64,
+    /// Right-hand-side evaluations.
+    pub rhs_evals: u64,
+    /// Jacobian evaluations (Gear method).
+    pub jacobians: u64,
+    /// LU factorizations of the Newton iteration matrix (Gear method).
+    pub lu_factorizations: u64,
+    /// Rejected steps (error test or Newton failures).
+    pub rejected: u64,
+    /// Switching-surface crossings located and stepped to.
+    pub crossings: u64,
+}
+
+/// Why an integration stopped before reaching its target time.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SolveError {
+    /// The step size fell below what the floating-point time can resolve.
+    #[error("step size {h:e} too small at t = {t}")]
+    StepSizeTooSmall {
+        /// Time of the failure.
+        t: f64,
+        /// Step size attempted.
+        h: f64,
+    },
+    /// The step budget ([`max_steps`](BdfConfig::max_steps)) was used up.
+    #[error("step budget of {max_steps} steps exhausted at t = {t}")]
+    TooManySteps {
+        /// Time reached.
+        t: f64,
+        /// The budget.
+        max_steps: u64,
+    },
+    /// The state or its derivative became NaN or infinite.
+    #[error("state became non-finite at t = {t}")]
+    NonFinite {
+        /// Time of the failure.
+        t: f64,
+    },
+    /// Too many consecutive error-test or Newton failures.
+    #[error("{failures} consecutive step failures at t = {t}")]
+    TooManyFailures {
+        /// Time of the failure.
+        t: f64,
+        /// Consecutive failures.
+        failures: u32,
+    },
+}
+
+/// Receives every accepted step: it went from `t0` to `t1` with the smooth field of `region`
+/// (constant over the step, since steps end on switching surfaces) and ended in state `x1`.
+pub trait StepObserver<const N: usize> {
+    /// Called once per accepted step.
+    fn on_step(&mut self, t0: f64, t1: f64, x1: &Vector<N>, region: Region);
+}
+
+/// An observer that ignores every step.
+pub struct NoObserver;
+
+impl<const N: usize> StepObserver<N> for NoObserver {
+    #[inline]
+    fn on_step(&mut self, _t0: f64, _t1: f64, _x1: &Vector<N>, _region: Region) {}
+}
+
+impl<const N: usize, F: FnMut(f64, f64, &Vector<N>, Region)> StepObserver<N> for F {
+    #[inline]
+    fn on_step(&mut self, t0: f64, t1: f64, x1: &Vector<N>, region: Region) {
+        self(t0, t1, x1, region)
+    }
+}
+
+/// The common contract of the integrators. A solver value is its own workspace (stages,
+/// history, Jacobian, LU): allocated once, reused for every step and every job.
+pub trait Solver<const N: usize> {
+    /// Start afresh at `(t0, x0)`: clears the step history and the statistics.
+    fn reset(&mut self, t0: f64, x0: &Vector<N>);
+
+    /// Integrate from the current time to exactly `t_end` (> current time), stopping on every
+    /// region change, reporting each accepted step to `observer`.
+    fn advance<S: ForcedSystem<N>, O: StepObserver<N>>(
+        &mut self,
+        sys: &S,
+        t_end: f64,
+        observer: &mut O,
+    ) -> Result<(), SolveError>;
+
+    /// Current time.
+    fn time(&self) -> f64;
+
+    /// Current state.
+    fn state(&self) -> &Vector<N>;
+
+    /// Work counters since the last reset.
+    fn stats(&self) -> SolverStats;
+}

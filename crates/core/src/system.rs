@@ -1,0 +1,50 @@
+//! The one abstraction the solvers and the analysis are written against: a periodically forced,
+//! piecewise-smooth ODE system with `N` states, `x' = f(t, x)`, `f` T-periodic in `t`.
+
+use nalgebra::{SMatrix, SVector};
+
+/// A state (or tangent) vector with `N` components, on the stack.
+pub type Vector<const N: usize> = SVector<f64, N>;
+/// An `N x N` matrix (Jacobians, Newton iteration matrices), on the stack.
+pub type Matrix<const N: usize> = SMatrix<f64, N, N>;
+
+/// Label of one smooth piece of a piecewise-smooth vector field (`0` for smooth systems).
+///
+/// The dead-zone mesh has three: `-1` (back-side contact, λ < −b), `0` (separation, |λ| ≤ b),
+/// `1` (drive-side contact, λ > b).
+pub type Region = i8;
+
+/// A periodically forced ODE system `x' = f(t, x)` with forcing period [`ForcedSystem::period`].
+///
+/// The vector field may be piecewise smooth: [`ForcedSystem::region`] says which smooth piece a state
+/// lies in, and [`ForcedSystem::rhs`] / [`ForcedSystem::jacobian`] evaluate the smooth extension of a
+/// given piece, so that a step that ends exactly on a switching surface keeps the order of the
+/// method. The solvers locate every change of region inside a step with
+/// [`ForcedSystem::boundary`] and stop on it.
+pub trait ForcedSystem<const N: usize> {
+    /// Period `T` of the explicit time dependence (the stroboscopic section is `t = k T`).
+    fn period(&self) -> f64;
+
+    /// The smooth piece of the vector field that contains `x`.
+    fn region(&self, _x: &Vector<N>) -> Region {
+        0
+    }
+
+    /// Event function for leaving region `from` towards region `to`: positive on the `from` side,
+    /// zero on the first switching surface met on the way to `to`, continuous in `x`.
+    fn boundary(&self, _x: &Vector<N>, _from: Region, _to: Region) -> f64 {
+        1.0
+    }
+
+    /// `dx = f(t, x)` with the smooth field of `region` (in place, no allocation).
+    fn rhs(&self, t: f64, x: &Vector<N>, region: Region, dx: &mut Vector<N>);
+
+    /// `jac = ∂f/∂x (t, x)` with the smooth field of `region`.
+    fn jacobian(&self, t: f64, x: &Vector<N>, region: Region, jac: &mut Matrix<N>);
+
+    /// True when the state has left the domain where the model means anything (non-finite, or
+    /// beyond a bound): the trajectory is then reported as `diverged`.
+    fn diverged(&self, x: &Vector<N>) -> bool {
+        !x.iter().all(|v| v.is_finite() && v.abs() < 1e8)
+    }
+}

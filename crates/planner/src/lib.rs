@@ -1,0 +1,1 @@
+//! facegear-planner: sweep files to plans (stub).
