@@ -36,6 +36,13 @@ pub trait ForcedSystem<const N: usize> {
         1.0
     }
 
+    /// The region entered when a trajectory in `from`, heading for a state in `to`, crosses the
+    /// surface located with `boundary(x, from, to)`: the neighbour of `from` on the way to `to`.
+    /// After stepping onto that surface a solver continues with this region's field.
+    fn neighbour(&self, _from: Region, to: Region) -> Region {
+        to
+    }
+
     /// `dx = f(t, x)` with the smooth field of `region` (in place, no allocation).
     fn rhs(&self, t: f64, x: &Vector<N>, region: Region, dx: &mut Vector<N>);
 

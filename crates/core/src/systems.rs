@@ -111,6 +111,9 @@ impl ForcedSystem<2> for DeadZoneOscillator {
     fn boundary(&self, x: &Vector<2>, from: Region, to: Region) -> f64 {
         deadzone_boundary(x[0], self.b, from, to)
     }
+    fn neighbour(&self, from: Region, to: Region) -> Region {
+        deadzone_neighbour(from, to)
+    }
     fn rhs(&self, t: f64, x: &Vector<2>, region: Region, dx: &mut Vector<2>) {
         let g = match region {
             1 => x[0] - self.b,
@@ -149,6 +152,13 @@ pub fn deadzone_boundary(lam: f64, b: f64, from: Region, to: Region) -> f64 {
         (_, std::cmp::Ordering::Greater) => b - lam,
         _ => lam + b,
     }
+}
+
+/// The dead-zone region entered from `from` on the way to `to`: regions are ordered `-1, 0, 1`,
+/// so the neighbour is one step towards `to`.
+#[inline]
+pub fn deadzone_neighbour(from: Region, to: Region) -> Region {
+    from + (to - from).signum()
 }
 
 #[cfg(test)]
