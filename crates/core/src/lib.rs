@@ -11,6 +11,7 @@ pub mod system;
 pub mod systems;
 pub mod solver;
 pub mod model;
+pub mod dimensional;
 pub mod analysis;
 pub mod response;
 
