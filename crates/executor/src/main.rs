@@ -1,1 +1,45 @@
-fn main() {}
+//! `facegear`: the binary. Glue only — it parses arguments and wires the planner, the core and
+//! the executor's own modules (sweep runner, dataset, plots) together, and maps failures to
+//! exit codes: 0 success, 2 bad input (naming the field), 1 anything else, 130 interrupted.
+
+mod cli;
+mod dataset;
+mod failure;
+mod job;
+mod plot;
+mod plot_cmd;
+mod response_cmd;
+mod slurm;
+mod sweep;
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+use crate::failure::exit_code;
+
+fn main() -> ExitCode {
+    let cli = match cli::Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            // clap prints usage errors (exit 2) and --help/--version (exit 0) itself.
+            let code = e.exit_code();
+            let _ = e.print();
+            return ExitCode::from(code as u8);
+        }
+    };
+    let result = match cli.command {
+        cli::Command::Response(args) => response_cmd::run(&args),
+        cli::Command::Sweep(args) => sweep::run(&args),
+        cli::Command::Plot(args) => plot_cmd::run(&args),
+        cli::Command::Merge(args) => plot_cmd::merge(&args),
+        cli::Command::Slurm(args) => slurm::run(&args),
+    };
+    match result {
+        Ok(code) => code,
+        Err(err) => {
+            eprintln!("facegear: error: {err:#}");
+            ExitCode::from(exit_code(&err))
+        }
+    }
+}

@@ -1,0 +1,146 @@
+//! The command line of the `facegear` binary (CONTRACT.md: `response`, `sweep`, `plot`, `merge`,
+//! plus `slurm`). Parsing only: the commands live in their own modules.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+/// Nonlinear vibration of a non-orthogonal face-gear pair: one operating point, or whole
+/// bifurcation sweeps over mesh frequency and backlash.
+#[derive(Debug, Parser)]
+#[command(name = "facegear", version, about, propagate_version = true)]
+pub struct Cli {
+    /// The command.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The commands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// One operating point: trajectory, Poincaré points, spectrum, class, contact.
+    Response(ResponseArgs),
+    /// A grid of jobs (the embedded default sweep without SWEEP_FILE) into a Parquet dataset.
+    Sweep(SweepArgs),
+    /// Bifurcation diagram(s) and, for 2-D grids, a regime map of a dataset, as PNG.
+    Plot(PlotArgs),
+    /// Joins the shard outputs of one plan into one dataset.
+    Merge(MergeArgs),
+    /// Writes a ready sbatch job-array script (and a dependent merge job) for a sweep.
+    Slurm(SlurmArgs),
+}
+
+/// The integrators.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SolverName {
+    /// The Gear method: variable-order (1–5), variable-step BDF with Newton iteration.
+    Gear,
+    /// Dormand–Prince 5(4) with a PI step controller.
+    Dp5,
+    /// Period-locked classical RK4.
+    Rk4,
+}
+
+/// `facegear response`.
+#[derive(Debug, Args)]
+pub struct ResponseArgs {
+    /// Parameter file (TOML or JSON by extension); default: the built-in set.
+    #[arg(long, value_name = "FILE")]
+    pub params: Option<PathBuf>,
+    /// Dimensionless mesh frequency ω_h.
+    #[arg(long, default_value_t = 1.22, allow_negative_numbers = true)]
+    pub omega: f64,
+    /// Dimensionless half backlash b̄ (default: the parameter set's b).
+    #[arg(long, allow_negative_numbers = true)]
+    pub backlash: Option<f64>,
+    /// Integrator.
+    #[arg(long, value_enum, default_value_t = SolverName::Gear)]
+    pub solver: SolverName,
+    /// Forcing periods discarded before recording.
+    #[arg(long, default_value_t = 1000, value_name = "N")]
+    pub transient: u32,
+    /// Forcing periods recorded (one Poincaré point each).
+    #[arg(long, default_value_t = 256, value_name = "N")]
+    pub record: u32,
+    /// RK4 steps per forcing period.
+    #[arg(long, default_value_t = 256, value_name = "N")]
+    pub steps_per_period: u32,
+    /// Relative tolerance (gear, dp5).
+    #[arg(long, default_value_t = 1e-9)]
+    pub rtol: f64,
+    /// Absolute tolerance (gear, dp5).
+    #[arg(long, default_value_t = 1e-11)]
+    pub atol: f64,
+    /// Write DIR/response.png (six panels) and the data behind it.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print exactly one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `facegear sweep`.
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    /// Sweep file (TOML); default: the embedded sweeps/default.toml.
+    pub sweep_file: Option<PathBuf>,
+    /// Output directory (default: the sweep's `[output] dir`).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Worker threads (default: SLURM_CPUS_PER_TASK, else all cores).
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+    /// Run the K-th of N disjoint parts of the plan, K from 0 (default: from SLURM_ARRAY_TASK_ID
+    /// or JOB_COMPLETION_INDEX when set).
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
+    /// Continue an interrupted run in the same directory.
+    #[arg(long)]
+    pub resume: bool,
+    /// Plot the dataset when the sweep is complete.
+    #[arg(long)]
+    pub plot: bool,
+}
+
+/// `facegear plot`.
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// A dataset directory.
+    pub dir: PathBuf,
+}
+
+/// `facegear merge`.
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// Shard output directories of one plan.
+    #[arg(required = true)]
+    pub dirs: Vec<PathBuf>,
+    /// The merged dataset's directory.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+/// `facegear slurm`.
+#[derive(Debug, Args)]
+pub struct SlurmArgs {
+    /// Sweep file (TOML).
+    pub sweep_file: PathBuf,
+    /// Number of array tasks.
+    #[arg(long, value_name = "N")]
+    pub shards: u32,
+    /// Slurm partition.
+    #[arg(long)]
+    pub partition: Option<String>,
+    /// Time limit per array task (Slurm syntax, e.g. 02:00:00).
+    #[arg(long, default_value = "04:00:00")]
+    pub time: String,
+    /// CPUs per array task.
+    #[arg(long, default_value_t = 2)]
+    pub cpus_per_task: u32,
+    /// Output directory of the sweep (shards go below it).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Where to write the script (default: <sweep name>.sbatch in the current directory).
+    #[arg(long, value_name = "FILE")]
+    pub script: Option<PathBuf>,
+}

@@ -1,0 +1,106 @@
+//! `facegear response`: one operating point, against the shared reference.
+
+use crate::common::{reference, reference_points, run, scratch, stderr, stdout};
+
+fn response_json(args: &[&str]) -> serde_json::Value {
+    let mut all = vec!["response", "--json"];
+    all.extend_from_slice(args);
+    let out = run(&all);
+    assert!(out.status.success(), "facegear {all:?} failed: {}", stderr(&out));
+    serde_json::from_str(&stdout(&out)).unwrap_or_else(|e| panic!("stdout is not one JSON object ({e}): {}", stdout(&out)))
+}
+
+/// (λ, λ') of each recorded section point.
+fn lam_points(v: &serde_json::Value) -> Vec<(f64, f64)> {
+    v["poincare"]
+        .as_array()
+        .expect("poincare")
+        .iter()
+        .map(|p| {
+            let p = p.as_array().expect("12 states");
+            assert_eq!(p.len(), 12);
+            (p[5].as_f64().unwrap(), p[11].as_f64().unwrap())
+        })
+        .collect()
+}
+
+/// Largest distance from each of `ours` to the nearest of `theirs`, relative to their extent.
+fn set_distance(ours: &[(f64, f64)], theirs: &[(f64, f64)]) -> f64 {
+    let extent = theirs.iter().map(|p| p.0).fold(f64::MIN, f64::max) - theirs.iter().map(|p| p.0).fold(f64::MAX, f64::min);
+    let extent = extent.max(theirs[0].0.abs());
+    ours.iter()
+        .map(|a| theirs.iter().map(|b| (a.0 - b.0).abs().max((a.1 - b.1).abs())).fold(f64::MAX, f64::min))
+        .fold(0.0, f64::max)
+        / extent
+}
+
+#[test]
+fn the_three_solvers_reproduce_the_reference_period_1_and_period_2_points() {
+    for (omega, key) in [("1.03", "1.03"), ("1.22", "1.22")] {
+        let theirs = reference_points(key);
+        for solver in ["gear", "dp5", "rk4"] {
+            let v = response_json(&["--omega", omega, "--solver", solver, "--transient", "1000", "--record", "16"]);
+            for field in ["omega", "backlash", "solver", "class", "period", "lle", "contact", "poincare", "stats"] {
+                assert!(v.get(field).is_some(), "{solver}: missing `{field}`");
+            }
+            assert_eq!(v["solver"], solver);
+            let stats = &v["stats"];
+            assert!(stats["steps"].as_u64().unwrap() > 0 && stats["rhs_evals"].as_u64().unwrap() > 0);
+            if solver == "gear" {
+                for f in ["jacobians", "lu_factorizations", "rejected"] {
+                    assert!(stats.get(f).is_some(), "gear stats lack `{f}`");
+                }
+            }
+            let ours = lam_points(&v);
+            assert_eq!(ours.len(), 16);
+            // The reference RK4 has no kink handling: it is itself good to ~5e-5 of the extent.
+            let d = set_distance(&ours, &theirs);
+            assert!(d < 2e-4, "ω_h = {omega}, {solver}: distance to reference {d:e}");
+        }
+    }
+}
+
+#[test]
+fn the_four_regimes_of_the_source() {
+    let r = reference();
+    for (omega, class) in [("1.03", "period-1"), ("1.22", "period-2"), ("1.95", "quasi-periodic"), ("2.05", "chaotic")] {
+        for solver in ["gear", "rk4"] {
+            let v = response_json(&["--omega", omega, "--solver", solver]);
+            assert_eq!(v["class"], class, "ω_h = {omega} with {solver}: {}", v["class"]);
+            let lle = v["lle"].as_f64().unwrap();
+            let want = r["results"][omega]["lle"].as_f64().unwrap();
+            match class {
+                "chaotic" => assert!(lle > 0.5 * want && lle < 2.0 * want, "{omega} {solver}: lle {lle} vs {want}"),
+                "quasi-periodic" => assert!(lle.abs() < 2e-3, "{omega} {solver}: lle {lle}"),
+                _ => assert!((lle - want).abs() < 0.1 * want.abs(), "{omega} {solver}: lle {lle} vs {want}"),
+            }
+        }
+    }
+}
+
+#[test]
+fn the_response_figure_and_its_data_are_written() {
+    let dir = scratch("response-out");
+    let out = run(&["response", "--omega", "1.22", "--transient", "200", "--record", "64", "--out", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let png = std::fs::read(dir.join("response.png")).expect("response.png");
+    assert_eq!(&png[1..4], b"PNG");
+    assert!(stdout(&out).contains("period-2"), "human summary names the class: {}", stdout(&out));
+}
+
+#[test]
+fn bad_arguments_exit_2_with_a_message() {
+    for (args, needle) in [
+        (vec!["response", "--omega", "0"], "omega"),
+        (vec!["response", "--omega", "-1.5"], "omega"),
+        (vec!["response", "--omega", "nan"], "omega"),
+        (vec!["response", "--backlash", "-1"], "backlash"),
+        (vec!["response", "--solver", "euler"], "solver"),
+        (vec!["response", "--params", "/nonexistent/params.json"], "params"),
+        (vec!["response", "--record", "0"], "record"),
+    ] {
+        let out = run(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", stderr(&out));
+        assert!(stderr(&out).to_lowercase().contains(needle), "{args:?}: message lacks `{needle}`: {}", stderr(&out));
+    }
+}
