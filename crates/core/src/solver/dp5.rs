@@ -11,7 +11,10 @@
 //! Reference: E. Hairer, S. P. Nørsett, G. Wanner, *Solving Ordinary Differential Equations I*,
 //! §II.4–II.6 and the code DOPRI5.
 
-use super::rk4::illinois;
+// `!(x > 0.0)` and friends are deliberate: they send NaN down the safe branch.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+use super::rk4::{illinois, STALL_FRACTION};
 use super::{SolveError, Solver, SolverStats, StepObserver};
 use crate::system::{ForcedSystem, Region, Vector};
 
@@ -101,6 +104,16 @@ const ROOT_TOL: f64 = 1e-12;
 const MAX_STALLED: u32 = 4;
 /// Non-finite trial steps in a row (each retried with a 10× smaller step) before giving up.
 const MAX_NONFINITE: u32 = 10;
+
+/// What to do with an accepted trial step that ended in another region.
+enum Crossing {
+    /// The solver moved (to the crossing, or switched region in place): start a new trial step.
+    Handled,
+    /// Reject the trial step and retry with a smaller one.
+    Retry,
+    /// Accept the trial step as it is, then continue in `region`.
+    AcceptThen(Region),
+}
 
 /// Dormand–Prince 5(4) for a [`ForcedSystem`] (see the module documentation).
 ///
@@ -291,9 +304,7 @@ impl<const N: usize> Dp5<N> {
     }
 
     /// The accepted trial step of length `h` ended in region `to != region`: locate the crossing
-    /// on the dense output and step exactly to it. Returns `None` when the solver moved (or
-    /// switched region in place), `Some(region)` when the trial step is to be accepted as it is
-    /// and followed by `region`.
+    /// on the dense output and step exactly to it, or decide what else to do with the trial.
     #[cold]
     fn cross<S: ForcedSystem<N>, O: StepObserver<N>>(
         &mut self,
@@ -302,23 +313,27 @@ impl<const N: usize> Dp5<N> {
         t_new: f64,
         to: Region,
         obs: &mut O,
-    ) -> Option<Region> {
+    ) -> Crossing {
         let from = self.region;
         let g0 = sys.boundary(&self.y, from, to);
         if !(g0 > 0.0) {
             // On (or past) the surface already: the crossing is here.
             if self.stalled >= MAX_STALLED {
-                return Some(to);
+                // Held on the surface (a sliding mode, or rounding at a grazing contact): take
+                // the trial step across only when it moves the state by less than the tolerance.
+                self.tmp = self.y_new - self.y;
+                let d = self.tmp;
+                return if self.norm(&d) <= 1.0 { Crossing::AcceptThen(to) } else { Crossing::Retry };
             }
             self.region = sys.neighbour(from, to);
             self.stats.crossings += 1;
             self.stalled += 1;
             self.eval_k1(sys);
-            return None;
+            return Crossing::Handled;
         }
         let g1 = sys.boundary(&self.y_new, from, to);
         if !(g1 <= 0.0) {
-            return Some(to);
+            return Crossing::AcceptThen(to);
         }
         // First sign change on a coarse scan of the dense output, then the Illinois search.
         let mut xs = Vector::<N>::zeros();
@@ -349,22 +364,22 @@ impl<const N: usize> Dp5<N> {
         let t_star = self.t + h_star;
         self.stats.crossings += 1;
         if t_star >= t_new || theta >= 1.0 {
-            return Some(entered);
+            return Crossing::AcceptThen(entered);
         }
         self.stages(sys, h_star, t_star, false);
         if !self.y_new.sum().is_finite() {
             // Keep the full trial step (finite) rather than a broken crossing step.
-            return Some(entered);
+            return Crossing::AcceptThen(entered);
         }
         let t0 = self.t;
         self.t = t_star;
         self.y = self.y_new;
         self.stats.steps += 1;
-        self.stalled = if t_star > t0 { 0 } else { self.stalled + 1 };
+        self.stalled = if theta > STALL_FRACTION { 0 } else { self.stalled + 1 };
         obs.on_step(t0, t_star, &self.y, from);
         self.region = entered;
         self.eval_k1(sys);
-        None
+        Crossing::Handled
     }
 }
 
@@ -467,11 +482,17 @@ impl<const N: usize> Solver<N> for Dp5<N> {
             let to = sys.region(&self.y_new);
             if to != step_region {
                 match self.cross(sys, h, t_new, to, observer) {
-                    None => {
+                    Crossing::Handled => {
                         self.h = h_next;
                         continue;
                     }
-                    Some(r) => region_after = r,
+                    Crossing::Retry => {
+                        self.stats.rejected += 1;
+                        self.h = 0.1 * h;
+                        self.last_rejected = true;
+                        continue;
+                    }
+                    Crossing::AcceptThen(r) => region_after = r,
                 }
             }
             self.stalled = 0;
@@ -500,5 +521,235 @@ impl<const N: usize> Solver<N> for Dp5<N> {
 
     fn stats(&self) -> SolverStats {
         self.stats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::solver::NoObserver;
+    use crate::systems::{DeadZoneOscillator, LinearOscillator};
+
+    const LINEAR: LinearOscillator = LinearOscillator { zeta: 0.05, force: 0.5, omega: 1.3 };
+    const DEADZONE: DeadZoneOscillator =
+        DeadZoneOscillator { zeta: 0.05, b: 1.0, force: 0.1, amplitude: 1.5, omega: 1.3 };
+
+    fn dp5(rtol: f64) -> Dp5<2> {
+        Dp5::new(Dp5Config { rtol, atol: rtol * 1e-2, ..Dp5Config::default() })
+    }
+
+    /// Advances in `samples` stops per period to `periods * T`, returns the final state.
+    fn run<S: ForcedSystem<2>>(
+        s: &mut Dp5<2>,
+        sys: &S,
+        x0: Vector<2>,
+        periods: u32,
+        samples: u32,
+    ) -> Vector<2> {
+        let dt = sys.period() / f64::from(samples);
+        s.reset(0.0, &x0);
+        for k in 1..=periods * samples {
+            let t = f64::from(k) * dt;
+            s.advance(sys, t, &mut NoObserver).unwrap();
+            assert_eq!(s.time().to_bits(), t.to_bits());
+        }
+        *s.state()
+    }
+
+    fn sci(v: &[f64]) -> String {
+        v.iter().map(|e| format!("{e:.3e}")).collect::<Vec<_>>().join(", ")
+    }
+
+    #[test]
+    fn dp5_error_follows_the_tolerance_on_the_linear_oscillator() {
+        let x0 = LINEAR.steady_state(0.0);
+        let exact = LINEAR.steady_state(20.0 * LINEAR.period());
+        let rtols = [1e-5, 1e-7, 1e-9, 1e-11];
+        let mut steps = Vec::new();
+        let errors: Vec<f64> = rtols
+            .iter()
+            .map(|&rtol| {
+                let mut s = dp5(rtol);
+                let e = (run(&mut s, &LINEAR, x0, 20, 1) - exact).amax();
+                steps.push((s.stats().steps, s.stats().rhs_evals, s.stats().rejected));
+                e
+            })
+            .collect();
+        eprintln!("dp5 linear rtol {rtols:?}: errors {} (steps, rhs, rejected) {steps:?}", sci(&errors));
+        for w in errors.windows(2) {
+            // Two decades of tolerance buy at least one decade of error.
+            assert!(w[1] < 0.1 * w[0], "{errors:?}");
+        }
+        assert!(errors[3] <= 1e-8, "{errors:?}");
+    }
+
+    #[test]
+    fn dp5_reproduces_the_linear_steady_state_at_default_tolerances() {
+        let x0 = LINEAR.steady_state(0.0);
+        let mut s = Dp5::new(Dp5Config::default());
+        let x = run(&mut s, &LINEAR, x0, 20, 64);
+        let err = (x - LINEAR.steady_state(20.0 * LINEAR.period())).amax();
+        eprintln!("dp5 default linear error {err:.3e} with 64 stops/period, stats {:?}", s.stats());
+        assert!(err <= 1e-8, "{err}");
+    }
+
+    #[test]
+    fn dp5_fixed_step_has_order_5() {
+        let x0 = LINEAR.steady_state(0.0);
+        let exact = LINEAR.steady_state(20.0 * LINEAR.period());
+        let ns = [8.0, 16.0, 32.0, 64.0];
+        let errors: Vec<f64> = ns
+            .iter()
+            .map(|&n| {
+                let cfg = Dp5Config { fixed_step: Some(LINEAR.period() / n), ..Dp5Config::default() };
+                (run(&mut Dp5::new(cfg), &LINEAR, x0, 20, 1) - exact).amax()
+            })
+            .collect();
+        let p: Vec<f64> = errors.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+        eprintln!("dp5 fixed step T/{ns:?}: errors {} orders {p:.3?}", sci(&errors));
+        assert!(p.iter().all(|&q| (q - 5.0).abs() < 0.3), "orders {p:?}");
+    }
+
+    #[test]
+    fn dp5_dense_output_has_local_order_5() {
+        // Dense output at θ = 0.3 against a real step to the same time: error ~ h^5.
+        let sys = LINEAR;
+        let x0 = sys.steady_state(0.0);
+        let errs: Vec<f64> = [0.4, 0.2, 0.1]
+            .iter()
+            .map(|&h| {
+                let mut s = Dp5::new(Dp5Config::default());
+                s.reset(0.0, &x0);
+                s.region = 0;
+                s.eval_k1(&sys);
+                s.stages(&sys, h, h, true);
+                let mut d = Vector::<2>::zeros();
+                s.dense(h, 0.3, &mut d);
+                s.stages(&sys, 0.3 * h, 0.3 * h, false);
+                (d - s.y_new).amax()
+            })
+            .collect();
+        let p: Vec<f64> = errs.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+        eprintln!("dp5 dense output errors {} local orders {p:.3?}", sci(&errs));
+        assert!(p.iter().all(|&q| q > 4.5), "{p:?}");
+    }
+
+    #[test]
+    fn dp5_error_follows_the_tolerance_across_dead_zone_kinks() {
+        let x0 = Vector::<2>::new(0.0, 0.0);
+        let mut reference = Dp5::new(Dp5Config { rtol: 1e-13, atol: 1e-15, ..Dp5Config::default() });
+        let x_ref = run(&mut reference, &DEADZONE, x0, 10, 64);
+        let rtols = [1e-5, 1e-7, 1e-9, 1e-11];
+        let mut stats = Vec::new();
+        let errors: Vec<f64> = rtols
+            .iter()
+            .map(|&rtol| {
+                let mut s = dp5(rtol);
+                // One stop per period, so the tolerance, not the stops, sets the steps.
+                let e = (run(&mut s, &DEADZONE, x0, 10, 1) - x_ref).amax();
+                stats.push((s.stats().steps, s.stats().rhs_evals, s.stats().crossings));
+                e
+            })
+            .collect();
+        eprintln!(
+            "dp5 dead zone rtol {rtols:?}: errors {} (steps, rhs, crossings) {stats:?}; reference {:?}",
+            sci(&errors),
+            reference.stats()
+        );
+        for w in errors[..3].windows(2) {
+            assert!(w[1] < 0.1 * w[0], "{errors:?}");
+        }
+        // At rtol 1e-11 the reference's own error (~1e-12) is reached.
+        assert!(errors[3] < errors[2] && errors[3] < 1e-11, "{errors:?}");
+        assert!(stats.iter().all(|s| s.2 >= 20), "{stats:?}");
+    }
+
+    #[test]
+    fn dp5_crossing_steps_end_on_the_surface() {
+        let sys = DEADZONE;
+        let mut s = Dp5::new(Dp5Config::default());
+        s.reset(0.0, &Vector::<2>::new(0.0, 0.0));
+        let mut near = 0;
+        let mut worst: f64 = 0.0;
+        let mut prev = 0;
+        let mut obs = |_t0: f64, _t1: f64, x: &Vector<2>, r: Region| {
+            let d = (x[0].abs() - sys.b).abs();
+            if d < 1e-6 {
+                near += 1;
+                worst = worst.max(d);
+            }
+            assert!((r - prev).abs() <= 1, "region jump {prev} -> {r}");
+            prev = r;
+        };
+        s.advance(&sys, 10.0 * sys.period(), &mut obs).unwrap();
+        eprintln!("dp5 crossings {}, steps ending on the surface {near}, worst {worst:.3e}", s.stats().crossings);
+        assert_eq!(near as u64, s.stats().crossings);
+        assert!(worst < 1e-9, "{worst}");
+    }
+
+    #[test]
+    fn dp5_stops_exactly_and_keeps_its_step_size() {
+        let sys = LINEAR;
+        let mut s = Dp5::new(Dp5Config::default());
+        s.reset(0.0, &sys.steady_state(0.0));
+        for t in [1e-3, 0.123456789, 0.5, 3.0, 3.0000001, 17.25] {
+            s.advance(&sys, t, &mut NoObserver).unwrap();
+            assert_eq!(s.time().to_bits(), t.to_bits());
+        }
+        // A tiny stop does not shrink the step wanted next.
+        let h = s.step_size();
+        s.advance(&sys, 17.25 + 1e-9, &mut NoObserver).unwrap();
+        assert!(s.step_size() >= h, "{} < {h}", s.step_size());
+    }
+
+    #[test]
+    fn dp5_reports_budget_and_step_size_failures() {
+        let mut s = Dp5::new(Dp5Config { max_steps: 5, ..Dp5Config::default() });
+        s.reset(0.0, &LINEAR.steady_state(0.0));
+        let e = s.advance(&LINEAR, 100.0, &mut NoObserver).unwrap_err();
+        assert!(matches!(e, SolveError::TooManySteps { max_steps: 5, .. }), "{e:?}");
+        let mut s = Dp5::new(Dp5Config { fixed_step: Some(0.0), ..Dp5Config::default() });
+        s.reset(0.0, &LINEAR.steady_state(0.0));
+        let e = s.advance(&LINEAR, 1.0, &mut NoObserver).unwrap_err();
+        assert!(matches!(e, SolveError::StepSizeTooSmall { .. }), "{e:?}");
+    }
+
+    /// `x' = -1` for `x > 0`, `+1` for `x ≤ 0`: every trajectory reaches `x = 0` and is held
+    /// there (a sliding mode), the worst case for chattering between two regions.
+    struct Sliding;
+
+    impl ForcedSystem<1> for Sliding {
+        fn period(&self) -> f64 {
+            1.0
+        }
+        fn region(&self, x: &Vector<1>) -> Region {
+            Region::from(x[0] > 0.0)
+        }
+        fn boundary(&self, x: &Vector<1>, from: Region, _to: Region) -> f64 {
+            if from == 1 {
+                x[0]
+            } else {
+                -x[0]
+            }
+        }
+        fn rhs(&self, _t: f64, _x: &Vector<1>, region: Region, dx: &mut Vector<1>) {
+            dx[0] = if region == 1 { -1.0 } else { 1.0 };
+        }
+        fn jacobian(&self, _t: f64, _x: &Vector<1>, _r: Region, jac: &mut crate::system::Matrix<1>) {
+            jac.fill(0.0);
+        }
+    }
+
+    #[test]
+    fn dp5_never_jumps_across_a_sliding_surface() {
+        // DP5 cannot follow a sliding mode without straddling steps; it must stop with an error
+        // rather than step across by more than the tolerance.
+        let mut s: Dp5<1> = Dp5::new(Dp5Config { max_steps: 20_000, ..Dp5Config::default() });
+        s.reset(0.0, &Vector::<1>::new(0.5));
+        let e = s.advance(&Sliding, 3.0, &mut NoObserver).unwrap_err();
+        let st = s.stats();
+        eprintln!("dp5 sliding: {e}, x = {:.3e}, {st:?}", s.state()[0]);
+        assert!(matches!(e, SolveError::TooManySteps { .. }), "{e:?}");
+        assert!(s.time() >= 0.5 - 1e-12 && s.state()[0].abs() <= 1e-9, "{}", s.state()[0]);
     }
 }

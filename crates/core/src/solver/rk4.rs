@@ -16,6 +16,9 @@
 //! `advance` calls. The observer sees consecutive, non-overlapping steps: a step that continues
 //! the grid trajectory past an earlier off-grid stop is reported from that stop on.
 
+// `!(x > 0.0)` and friends are deliberate: they send NaN down the safe branch.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use super::{SolveError, Solver, SolverStats, StepObserver};
 use crate::system::{ForcedSystem, Region, Vector};
 
@@ -41,6 +44,8 @@ const ROOT_MAX_ITER: u32 = 100;
 /// Zero-length region switches in a row (a state on a surface, heading back) before the solver
 /// stops trusting the event function and takes the trial step as it is.
 const MAX_STALLED: u32 = 4;
+/// A crossing step shorter than this fraction of its trial step counts as no progress.
+pub(crate) const STALL_FRACTION: f64 = 1e-6;
 
 /// The RK4 stage vectors other than `k1` (the workspace of one step).
 #[derive(Debug, Clone, Copy)]
@@ -54,6 +59,7 @@ struct Stages<const N: usize> {
 /// One classical RK4 step from `(t0, x)` to `t1` with the smooth field of `region`, `k1` =
 /// `f(t0, x)` given (3 right-hand-side evaluations).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn rk4_step<const N: usize, S: ForcedSystem<N>>(
     sys: &S,
     t0: f64,
@@ -289,7 +295,8 @@ impl<const N: usize> Rk4<N> {
         }
         self.stats.steps += 1;
         self.stats.crossings += 1;
-        self.stalled = if t_star > t { 0 } else { self.stalled + 1 };
+        // A crossing step of next to no length makes no progress (a state held on the surface).
+        self.stalled = if s > STALL_FRACTION * s_full { 0 } else { self.stalled + 1 };
         self.t = t_star;
         self.x = self.x_past;
         Self::report(obs, &mut self.t_reported, t_star, &self.x, from);
@@ -411,5 +418,314 @@ impl<const N: usize> Solver<N> for Rk4<N> {
 
     fn stats(&self) -> SolverStats {
         self.stats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::solver::{Dp5, Dp5Config, NoObserver};
+    use crate::systems::{DeadZoneOscillator, LinearOscillator};
+
+    const LINEAR: LinearOscillator = LinearOscillator { zeta: 0.05, force: 0.5, omega: 1.3 };
+    const DEADZONE: DeadZoneOscillator =
+        DeadZoneOscillator { zeta: 0.05, b: 1.0, force: 0.1, amplitude: 1.5, omega: 1.3 };
+
+    fn rk4(steps_per_period: u32) -> Rk4<2> {
+        Rk4::new(Rk4Config { steps_per_period, ..Rk4Config::default() })
+    }
+
+    /// Advances period by period to `periods * T` and returns the final state.
+    fn run<S: ForcedSystem<2>, V: Solver<2>>(
+        solver: &mut V,
+        sys: &S,
+        x0: Vector<2>,
+        periods: u32,
+    ) -> Vector<2> {
+        let t_period = sys.period();
+        solver.reset(0.0, &x0);
+        for k in 1..=periods {
+            solver.advance(sys, f64::from(k) * t_period, &mut NoObserver).unwrap();
+        }
+        *solver.state()
+    }
+
+    fn sci(v: &[f64]) -> String {
+        v.iter().map(|e| format!("{e:.3e}")).collect::<Vec<_>>().join(", ")
+    }
+
+    fn orders(errors: &[f64]) -> Vec<f64> {
+        errors.windows(2).map(|w| (w[0] / w[1]).log2()).collect()
+    }
+
+    /// RK4 that evaluates the true piecewise field at every stage, ignoring the kinks.
+    fn plain_rk4<S: ForcedSystem<2>>(sys: &S, x0: Vector<2>, steps: u32, t_end: f64) -> Vector<2> {
+        let h = t_end / f64::from(steps);
+        let f = |t: f64, x: &Vector<2>| {
+            let mut dx = Vector::<2>::zeros();
+            sys.rhs(t, x, sys.region(x), &mut dx);
+            dx
+        };
+        let mut x = x0;
+        for j in 0..steps {
+            let t = f64::from(j) * h;
+            let k1 = f(t, &x);
+            let k2 = f(t + 0.5 * h, &(x + k1 * (0.5 * h)));
+            let k3 = f(t + 0.5 * h, &(x + k2 * (0.5 * h)));
+            let k4 = f(t + h, &(x + k3 * h));
+            x += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+        }
+        x
+    }
+
+    #[test]
+    fn rk4_has_order_4_on_the_linear_oscillator() {
+        let x0 = LINEAR.steady_state(0.0);
+        let exact = LINEAR.steady_state(20.0 * LINEAR.period());
+        let errors: Vec<f64> = [32, 64, 128, 256]
+            .iter()
+            .map(|&n| (run(&mut rk4(n), &LINEAR, x0, 20) - exact).amax())
+            .collect();
+        let p = orders(&errors);
+        eprintln!("rk4 linear errors {} orders {p:.3?}", sci(&errors));
+        assert!(p.iter().all(|&q| (q - 4.0).abs() < 0.3), "orders {p:?}");
+    }
+
+    #[test]
+    fn rk4_reproduces_the_linear_steady_state() {
+        let x0 = LINEAR.steady_state(0.0);
+        let mut s = rk4(256);
+        let x = run(&mut s, &LINEAR, x0, 20);
+        let err = (x - LINEAR.steady_state(20.0 * LINEAR.period())).amax();
+        eprintln!("rk4 256/period linear error {err:.3e}, stats {:?}", s.stats());
+        assert!(err <= 1e-8, "{err}");
+        assert_eq!(s.stats().steps, 20 * 256);
+        assert_eq!(s.stats().rhs_evals, 4 * 20 * 256);
+    }
+
+    #[test]
+    fn rk4_keeps_order_4_across_dead_zone_kinks() {
+        let x0 = Vector::<2>::new(0.0, 0.0);
+        let periods = 5;
+        let mut reference = Dp5::new(Dp5Config { rtol: 1e-13, atol: 1e-15, ..Dp5Config::default() });
+        let x_ref = run(&mut reference, &DEADZONE, x0, periods);
+        let ns = [64, 128, 256, 512];
+        let mut crossings = Vec::new();
+        let errors: Vec<f64> = ns
+            .iter()
+            .map(|&n| {
+                let mut s = rk4(n);
+                let x = run(&mut s, &DEADZONE, x0, periods);
+                crossings.push(s.stats().crossings);
+                (x - x_ref).amax()
+            })
+            .collect();
+        let t_end = f64::from(periods) * DEADZONE.period();
+        let plain: Vec<f64> = ns
+            .iter()
+            .map(|&n| (plain_rk4(&DEADZONE, x0, n * periods, t_end) - x_ref).amax())
+            .collect();
+        let (p, q) = (orders(&errors), orders(&plain));
+        eprintln!(
+            "rk4 dead zone errors {} orders {p:.3?} crossings {crossings:?}; \
+             plain rk4 errors {} orders {q:.3?}; reference stats {:?}",
+            sci(&errors),
+            sci(&plain),
+            reference.stats()
+        );
+        assert!(crossings.iter().all(|&c| c >= 2 * u64::from(periods)), "{crossings:?}");
+        assert!(p.iter().all(|&o| (o - 4.0).abs() < 0.3), "orders {p:?}");
+        let q_mean = q.iter().sum::<f64>() / q.len() as f64;
+        assert!(q_mean < 3.0, "plain RK4 orders {q:?}");
+        assert!(plain[3] > 10.0 * errors[3], "{plain:?} vs {errors:?}");
+    }
+
+    #[test]
+    fn rk4_stops_exactly_and_the_grid_ignores_the_stops() {
+        let sys = DEADZONE;
+        let x0 = Vector::<2>::new(0.0, 0.0);
+        let span = 10.0 * sys.period();
+        // 36 irregular stops in (0, span), then the end.
+        let mut seed = 12345u64;
+        let mut stops: Vec<f64> = (0..36)
+            .map(|_| {
+                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                (seed >> 11) as f64 / (1u64 << 53) as f64 * span
+            })
+            .collect();
+        stops.sort_by(f64::total_cmp);
+        stops.push(span);
+        let mut many = rk4(256);
+        many.reset(0.0, &x0);
+        let mut covered = 0.0;
+        let mut last = 0.0;
+        let mut contiguous = true;
+        let mut obs = |t0: f64, t1: f64, _x: &Vector<2>, _r: Region| {
+            contiguous &= t0 == last && t1 >= t0;
+            covered += t1 - t0;
+            last = t1;
+        };
+        for &t in &stops {
+            many.advance(&sys, t, &mut obs).unwrap();
+            assert_eq!(many.time().to_bits(), t.to_bits());
+        }
+        let mut one = rk4(256);
+        one.reset(0.0, &x0);
+        one.advance(&sys, span, &mut NoObserver).unwrap();
+        let diff = (many.state() - one.state()).amax();
+        eprintln!(
+            "rk4 37 calls vs 1: diff {diff:.3e}; stats {:?} vs {:?}",
+            many.stats(),
+            one.stats()
+        );
+        assert!(diff <= 1e-12, "{diff}");
+        assert!(contiguous && (covered - span).abs() < 1e-9 * span, "{covered} vs {span}");
+        assert!(one.stats().crossings > 0);
+        assert_eq!(one.time().to_bits(), span.to_bits());
+    }
+
+    #[test]
+    fn rk4_crossing_steps_end_on_the_surface() {
+        let sys = DEADZONE;
+        let mut s = rk4(128);
+        s.reset(0.0, &Vector::<2>::new(0.0, 0.0));
+        let mut worst: f64 = 0.0;
+        let mut n_on = 0;
+        let mut prev = 0;
+        let mut obs = |_t0: f64, _t1: f64, x: &Vector<2>, r: Region| {
+            // A step of region r ending on |x| = b ends a crossing.
+            let d = (x[0].abs() - sys.b).abs();
+            if d < 1e-6 {
+                worst = worst.max(d);
+                n_on += 1;
+            }
+            assert!((r - prev).abs() <= 1, "region jump {prev} -> {r}");
+            prev = r;
+        };
+        s.advance(&sys, 10.0 * sys.period(), &mut obs).unwrap();
+        eprintln!("rk4 crossings {} steps on the surface {n_on}, worst distance {worst:.3e}", s.stats().crossings);
+        assert_eq!(n_on as u64, s.stats().crossings);
+        assert!(worst < 1e-13, "{worst}");
+    }
+
+    #[test]
+    fn rk4_reports_budget_and_bad_period() {
+        let mut s = Rk4::new(Rk4Config { steps_per_period: 16, max_steps: 10 });
+        s.reset(0.0, &LINEAR.steady_state(0.0));
+        let e = s.advance(&LINEAR, LINEAR.period(), &mut NoObserver).unwrap_err();
+        assert!(matches!(e, SolveError::TooManySteps { max_steps: 10, .. }), "{e:?}");
+        let mut s = Rk4::new(Rk4Config { steps_per_period: 0, ..Rk4Config::default() });
+        s.reset(0.0, &LINEAR.steady_state(0.0));
+        let e = s.advance(&LINEAR, 1.0, &mut NoObserver).unwrap_err();
+        assert!(matches!(e, SolveError::StepSizeTooSmall { .. }), "{e:?}");
+    }
+
+    /// The 12-state face-gear model (dead zone, default parameters, ω_h = 1.22, the P2 target):
+    /// RK4 with kink handling against a tight DP5, and the cost of one grid step (printed when
+    /// `FACEGEAR_TIMING` is set).
+    #[test]
+    fn rk4_agrees_with_dp5_on_the_face_gear_model() {
+        use crate::model::FaceGear;
+        use crate::Params;
+        let sys = FaceGear::new(&Params::default(), 1.22).unwrap();
+        let x0 = sys.static_equilibrium();
+        let periods = 20;
+        let t_end = f64::from(periods) * sys.period();
+        let mut reference = Dp5::new(Dp5Config { rtol: 1e-12, atol: 1e-14, ..Dp5Config::default() });
+        reference.reset(0.0, &x0);
+        reference.advance(&sys, t_end, &mut NoObserver).unwrap();
+        let mut errs = Vec::new();
+        for n in [256, 512] {
+            let mut s = Rk4::new(Rk4Config { steps_per_period: n, ..Rk4Config::default() });
+            s.reset(0.0, &x0);
+            s.advance(&sys, t_end, &mut NoObserver).unwrap();
+            errs.push((s.state() - reference.state()).amax());
+            eprintln!("face gear rk4 {n}/period: stats {:?}", s.stats());
+        }
+        let scale = reference.state().amax();
+        eprintln!(
+            "face gear rk4 256, 512 vs dp5 1e-12 after {periods} periods: {} (state scale {scale:.3}); dp5 {:?}",
+            sci(&errs),
+            reference.stats()
+        );
+        assert!(errs[0] < 1e-5 * scale && errs[1] < errs[0] / 8.0, "{errs:?}");
+        if std::env::var_os("FACEGEAR_TIMING").is_some() {
+            let mut s = Rk4::new(Rk4Config::default());
+            s.reset(0.0, &x0);
+            let start = std::time::Instant::now();
+            s.advance(&sys, 400.0 * sys.period(), &mut NoObserver).unwrap();
+            let dt = start.elapsed().as_secs_f64();
+            eprintln!(
+                "face gear rk4 256/period: {:.1} ns per step ({} steps, {} crossings)",
+                dt * 1e9 / s.stats().steps as f64,
+                s.stats().steps,
+                s.stats().crossings
+            );
+            // The right-hand side alone, for comparison.
+            let (mut x, mut dx) = (x0, x0);
+            let n = 400_000u32;
+            let start = std::time::Instant::now();
+            for i in 0..n {
+                sys.rhs(f64::from(i) * 1e-3, &x, 1, &mut dx);
+                x[0] += 1e-30 * dx[11];
+            }
+            let dt = start.elapsed().as_secs_f64();
+            eprintln!("face gear rhs: {:.1} ns per call ({})", dt * 1e9 / f64::from(n), x[0]);
+        }
+    }
+
+    /// `x' = -1` for `x > 0`, `+1` for `x ≤ 0`: every trajectory reaches `x = 0` and is held
+    /// there (a sliding mode), the worst case for chattering between two regions.
+    struct Sliding;
+
+    impl ForcedSystem<1> for Sliding {
+        fn period(&self) -> f64 {
+            1.0
+        }
+        fn region(&self, x: &Vector<1>) -> Region {
+            Region::from(x[0] > 0.0)
+        }
+        fn boundary(&self, x: &Vector<1>, from: Region, _to: Region) -> f64 {
+            if from == 1 {
+                x[0]
+            } else {
+                -x[0]
+            }
+        }
+        fn rhs(&self, _t: f64, _x: &Vector<1>, region: Region, dx: &mut Vector<1>) {
+            dx[0] = if region == 1 { -1.0 } else { 1.0 };
+        }
+        fn jacobian(&self, _t: f64, _x: &Vector<1>, _r: Region, jac: &mut crate::system::Matrix<1>) {
+            jac.fill(0.0);
+        }
+    }
+
+    #[test]
+    fn rk4_makes_progress_in_a_sliding_mode() {
+        let mut s: Rk4<1> = Rk4::new(Rk4Config { steps_per_period: 64, ..Rk4Config::default() });
+        s.reset(0.0, &Vector::<1>::new(0.5));
+        s.advance(&Sliding, 3.0, &mut NoObserver).unwrap();
+        let st = s.stats();
+        eprintln!("rk4 sliding: x(3) = {:.3e}, {st:?}", s.state()[0]);
+        assert_eq!(s.time(), 3.0);
+        assert!(s.state()[0].abs() <= 2.0 / 64.0, "{}", s.state()[0]);
+        assert!(st.steps < 10 * 3 * 64 && st.crossings > 0, "{st:?}");
+    }
+
+    #[test]
+    fn rk4_starts_on_the_surface() {
+        // On λ = b (region 0 by convention) with the force pushing into contact.
+        let sys = DEADZONE;
+        let x0 = Vector::<2>::new(sys.b, 0.0);
+        let t_end = 2.0 * sys.period();
+        let mut s = rk4(512);
+        s.reset(0.0, &x0);
+        s.advance(&sys, t_end, &mut NoObserver).unwrap();
+        let mut r = Dp5::new(Dp5Config { rtol: 1e-12, atol: 1e-14, ..Dp5Config::default() });
+        r.reset(0.0, &x0);
+        r.advance(&sys, t_end, &mut NoObserver).unwrap();
+        let diff = (s.state() - r.state()).amax();
+        eprintln!("rk4 from the surface: diff to dp5 {diff:.3e}, {:?} / {:?}", s.stats(), r.stats());
+        assert!(diff < 1e-8 && s.stats().crossings > 0 && r.stats().crossings > 0, "{diff}");
     }
 }
