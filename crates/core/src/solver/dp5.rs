@@ -8,6 +8,13 @@
 //! integration continues from there with the neighbouring region's field. No step straddles a
 //! kink, so the error estimate and the order remain those of the smooth method.
 //!
+//! Stops (`t_end` of [`Solver::advance`]) shorten the last step to land on them exactly; the
+//! step size wanted before the shortening is kept for the next call. Regions are compared at
+//! step ends only (a contact shorter than a step is not seen). A state held on a surface by the
+//! field (a sliding mode, impossible for the continuous dead-zone field) is never stepped across
+//! by more than the tolerance: the step size collapses and the budget runs out
+//! ([`SolveError::TooManySteps`]) rather than return a wrong answer.
+//!
 //! Reference: E. Hairer, S. P. Nørsett, G. Wanner, *Solving Ordinary Differential Equations I*,
 //! §II.4–II.6 and the code DOPRI5.
 
@@ -689,13 +696,20 @@ mod tests {
 
     #[test]
     fn dp5_stops_exactly_and_keeps_its_step_size() {
-        let sys = LINEAR;
+        let sys = DEADZONE;
         let mut s = Dp5::new(Dp5Config::default());
-        s.reset(0.0, &sys.steady_state(0.0));
+        s.reset(0.0, &Vector::<2>::new(0.0, 0.0));
+        let mut last = 0.0;
+        let mut contiguous = true;
+        let mut obs = |t0: f64, t1: f64, _x: &Vector<2>, _r: Region| {
+            contiguous &= t0 == last && t1 > t0;
+            last = t1;
+        };
         for t in [1e-3, 0.123456789, 0.5, 3.0, 3.0000001, 17.25] {
-            s.advance(&sys, t, &mut NoObserver).unwrap();
+            s.advance(&sys, t, &mut obs).unwrap();
             assert_eq!(s.time().to_bits(), t.to_bits());
         }
+        assert!(contiguous && s.stats().crossings > 0, "{:?}", s.stats());
         // A tiny stop does not shrink the step wanted next.
         let h = s.step_size();
         s.advance(&sys, 17.25 + 1e-9, &mut NoObserver).unwrap();

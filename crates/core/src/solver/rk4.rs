@@ -14,7 +14,14 @@
 //! report that stop, and the next [`Solver::advance`] continues the grid trajectory from where it
 //! was. The result at a grid point is therefore independent of how the span was cut into
 //! `advance` calls. The observer sees consecutive, non-overlapping steps: a step that continues
-//! the grid trajectory past an earlier off-grid stop is reported from that stop on.
+//! the grid trajectory past an earlier off-grid stop is reported from that stop on. A stop within
+//! `1e-9 h` of a grid point is taken as that grid point (so `k T` computed by the caller hits the
+//! grid even when `steps_per_period` is not a power of two).
+//!
+//! Regions are compared at step ends only: a contact that begins and ends inside one grid step
+//! is not seen. A state held on a surface by the field (a sliding mode, impossible for the
+//! continuous dead-zone field) is not resolved: after a few zero-length switches the solver
+//! takes the grid step across, with an error of the order of the step.
 
 // `!(x > 0.0)` and friends are deliberate: they send NaN down the safe branch.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -666,8 +673,9 @@ mod tests {
             let n = 400_000u32;
             let start = std::time::Instant::now();
             for i in 0..n {
-                sys.rhs(f64::from(i) * 1e-3, &x, 1, &mut dx);
-                x[0] += 1e-30 * dx[11];
+                // Each call depends on the previous one, as RK4's stages do.
+                sys.rhs(f64::from(i) * 1e-3 + 1e-30 * dx[11], &x, 1, &mut dx);
+                x += dx * 1e-9;
             }
             let dt = start.elapsed().as_secs_f64();
             eprintln!("face gear rhs: {:.1} ns per call ({})", dt * 1e9 / f64::from(n), x[0]);
