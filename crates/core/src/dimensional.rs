@@ -228,4 +228,34 @@ mod tests {
             assert!((dy[7 + s] / scale - dx[6 + s]).abs() < 1e-9 * (1.0 + dx[6 + s].abs()), "support {s}");
         }
     }
+
+    /// Integrates Eq. 9 (SI) and Eq. 12 (dimensionless) side by side and compares after scaling:
+    /// the issue asks for a relative difference ≤ 1e-7.
+    #[test]
+    fn dimensional_and_dimensionless_trajectories_agree() {
+        use crate::solver::{Dp5, Dp5Config, NoObserver, Solver};
+        for (omega, backlash) in [(1.22, BacklashModel::DeadZone), (2.05, BacklashModel::DeadZone), (1.22, BacklashModel::Poly7)] {
+            let mut phys = PhysicalParams::default();
+            phys.backlash = backlash;
+            let params = phys.to_dimensionless().unwrap();
+            let model = FaceGear::new(&params, omega).unwrap();
+            let dim = DimensionalFaceGear::new(&phys, omega).unwrap();
+            let x0 = model.static_equilibrium();
+            let y0 = dim.from_dimensionless(&x0);
+            let cfg = Dp5Config { rtol: 1e-12, atol: 1e-14, ..Dp5Config::default() };
+            let mut a = Dp5::<12>::new(cfg);
+            let mut b = Dp5::<14>::new(Dp5Config { atol: 1e-14 * phys.bc, ..cfg });
+            a.reset(0.0, &x0);
+            b.reset(0.0, &y0);
+            let mut worst = 0.0f64;
+            for k in 1..=20 {
+                a.advance(&model, k as f64 * model.period(), &mut NoObserver).unwrap();
+                b.advance(&dim, k as f64 * dim.period(), &mut NoObserver).unwrap();
+                let (_, xb) = dim.to_dimensionless(b.time(), b.state());
+                let scale = a.state().amax();
+                worst = worst.max((xb - a.state()).amax() / scale);
+            }
+            assert!(worst <= 1e-7, "ω_h {omega} {backlash:?}: relative difference {worst:e}");
+        }
+    }
 }
