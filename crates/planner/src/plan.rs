@@ -1,0 +1,524 @@
+//! The [`Plan`]: resolved settings, the job list and its work units, the fingerprint, a
+//! description and a size estimate.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use facegear_core::Params;
+
+use crate::fingerprint::Fnv64;
+
+/// The 12 state names in state-vector order (CONTRACT.md): `lam` is λ.
+pub const STATE_NAMES: [&str; 12] =
+    ["y1", "z1", "y2", "z2", "x2", "lam", "dy1", "dz1", "dy2", "dz2", "dx2", "dlam"];
+
+/// The integrator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// Variable-order BDF (Gear) with event location: stiff and adaptive.
+    Gear,
+    /// Dormand–Prince 5(4), adaptive.
+    Dp5,
+    /// Classic fixed-step RK4, `steps_per_period` steps per forcing period.
+    Rk4,
+}
+
+impl Method {
+    /// `"gear"`, `"dp5"` or `"rk4"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Method::Gear => "gear",
+            Method::Dp5 => "dp5",
+            Method::Rk4 => "rk4",
+        }
+    }
+    /// Parses `"gear"`, `"dp5"` or `"rk4"`.
+    pub fn parse(s: &str) -> Option<Method> {
+        match s {
+            "gear" => Some(Method::Gear),
+            "dp5" => Some(Method::Dp5),
+            "rk4" => Some(Method::Rk4),
+            _ => None,
+        }
+    }
+}
+
+/// `[solver]` settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SolverSettings {
+    /// The integrator (default `rk4`).
+    pub method: Method,
+    /// Fixed steps per forcing period for `rk4` (default 256).
+    pub steps_per_period: u32,
+    /// Relative tolerance for `gear` and `dp5` (default 1e-9).
+    pub rtol: f64,
+    /// Absolute tolerance for `gear` and `dp5` (default 1e-11).
+    pub atol: f64,
+    /// Step budget per job (default 50 000 000); a job that exceeds it is a `failed` row.
+    pub max_steps: u64,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        SolverSettings { method: Method::Rk4, steps_per_period: 256, rtol: 1e-9, atol: 1e-11, max_steps: 50_000_000 }
+    }
+}
+
+/// `[analysis]` settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AnalysisSettings {
+    /// Forcing periods integrated and discarded before recording (default 1000).
+    pub transient_periods: u32,
+    /// Forcing periods recorded: one Poincaré point each (default 256, at least 8).
+    pub record_periods: u32,
+    /// Samples per period kept over the record for λ statistics and the spectrum (default 64).
+    pub samples_per_period: u32,
+    /// Largest period n a `period-n` class may have (default 32, capped at record_periods / 2
+    /// when not given; at most record_periods / 2 when given).
+    pub max_period: u32,
+    /// Compute the largest Lyapunov exponent (default true).
+    pub lyapunov: bool,
+}
+
+impl Default for AnalysisSettings {
+    fn default() -> Self {
+        AnalysisSettings {
+            transient_periods: 1000,
+            record_periods: 256,
+            samples_per_period: 64,
+            max_period: 32,
+            lyapunov: true,
+        }
+    }
+}
+
+/// `[output]` settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OutputSettings {
+    /// Output directory as written (default `results/<name>`), relative to the working directory.
+    pub dir: PathBuf,
+    /// Indices into the 12-state vector of the states stored per Poincaré point, in column order.
+    pub states: Vec<usize>,
+    /// Their names ([`STATE_NAMES`]), the Parquet column names.
+    pub state_names: Vec<&'static str>,
+}
+
+/// `[plan]` settings: how jobs are grouped into work units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UnitSettings {
+    /// Independent jobs per unit (default 8).
+    pub chunk_size: u32,
+    /// Chain jobs per segment (default 50).
+    pub segment_length: u32,
+    /// Preceding chain ω values run, unrecorded, before a segment's first job (default 8).
+    pub warmup: u32,
+}
+
+impl Default for UnitSettings {
+    fn default() -> Self {
+        UnitSettings { chunk_size: 8, segment_length: 50, warmup: 8 }
+    }
+}
+
+/// `grid.direction`: how the ω_h axis is traversed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DirectionMode {
+    /// Every job from the static equilibrium.
+    Independent,
+    /// Warm-started chains in increasing ω_h.
+    Up,
+    /// Warm-started chains in decreasing ω_h.
+    Down,
+    /// Both chains (up first).
+    Both,
+}
+
+impl DirectionMode {
+    /// `"independent"`, `"up"`, `"down"` or `"both"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            DirectionMode::Independent => "independent",
+            DirectionMode::Up => "up",
+            DirectionMode::Down => "down",
+            DirectionMode::Both => "both",
+        }
+    }
+    /// Parses the four names.
+    pub fn parse(s: &str) -> Option<DirectionMode> {
+        match s {
+            "independent" => Some(DirectionMode::Independent),
+            "up" => Some(DirectionMode::Up),
+            "down" => Some(DirectionMode::Down),
+            "both" => Some(DirectionMode::Both),
+            _ => None,
+        }
+    }
+    /// The job directions this mode produces, in job-id order.
+    pub fn directions(self) -> &'static [Direction] {
+        match self {
+            DirectionMode::Independent => &[Direction::Independent],
+            DirectionMode::Up => &[Direction::Up],
+            DirectionMode::Down => &[Direction::Down],
+            DirectionMode::Both => &[Direction::Up, Direction::Down],
+        }
+    }
+}
+
+/// The direction of one job: the dataset's `direction` column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Direction {
+    /// Started from the static equilibrium.
+    Independent,
+    /// Warm-started from the next lower ω_h.
+    Up,
+    /// Warm-started from the next higher ω_h.
+    Down,
+}
+
+impl Direction {
+    /// `"independent"`, `"up"` or `"down"` (the `direction` column value).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Direction::Independent => "independent",
+            Direction::Up => "up",
+            Direction::Down => "down",
+        }
+    }
+}
+
+/// The grid as resolved: sorted distinct axes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GridSummary {
+    /// ω_h values, ascending.
+    pub omegas: Vec<f64>,
+    /// Dimensionless half-backlash values, ascending.
+    pub backlashes: Vec<f64>,
+    /// Traversal.
+    pub direction: DirectionMode,
+}
+
+/// One operating point: a summary row and `record_periods` points rows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Job {
+    /// Stable id: `plan.jobs[i].job_id == i`; ordered by (direction, backlash index, ω index),
+    /// independent/up before down.
+    pub job_id: u64,
+    /// ω_h.
+    pub omega: f64,
+    /// Dimensionless half backlash b (replaces the model's `b`).
+    pub backlash: f64,
+    /// Direction.
+    pub direction: Direction,
+}
+
+/// A unit of work run by one worker, start to end, in order.
+///
+/// Independent unit: each job from the static equilibrium. Chain unit (`warm_start`): the first
+/// warm-up ω (or, without warm-ups, the first job) starts from the static equilibrium; every
+/// later run starts from the final state of the run before it. Warm-up runs are integrated
+/// like jobs (transient and record periods) but produce no rows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WorkUnit {
+    /// Index in [`Plan::units`].
+    pub unit_id: u64,
+    /// Job ids in run order (ascending ω for up, descending for down).
+    pub jobs: Vec<u64>,
+    /// ω values run before the first job, in run order; empty for independent units and for
+    /// the first segment of a chain.
+    pub warmup_omegas: Vec<f64>,
+    /// The backlash of every job of the unit.
+    pub backlash: f64,
+    /// The direction of every job of the unit.
+    pub direction: Direction,
+    /// `true` for chain units (each run warm-starts from the previous one).
+    pub warm_start: bool,
+}
+
+/// A resolved sweep: a pure function of the sweep text and the parameter file it names.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// `name`.
+    pub name: String,
+    /// Optional `description`.
+    pub description: Option<String>,
+    /// The sweep file as given.
+    pub source_text: String,
+    /// Where it came from (a path, or `<built-in default>`).
+    pub origin: String,
+    /// The resolved base parameters (each job replaces `b` with its backlash).
+    pub params: Params,
+    /// Solver settings.
+    pub solver: SolverSettings,
+    /// Analysis settings.
+    pub analysis: AnalysisSettings,
+    /// Output settings.
+    pub output: OutputSettings,
+    /// Work-unit layout settings.
+    pub layout: UnitSettings,
+    /// The grid.
+    pub grid: GridSummary,
+    /// All jobs, by id.
+    pub jobs: Vec<Job>,
+    /// All work units, by id.
+    pub units: Vec<WorkUnit>,
+    /// 16 hex digits (FNV-1a 64) over everything that determines the rows.
+    pub fingerprint: String,
+}
+
+/// A size estimate, so a run can be refused before it starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Estimate {
+    /// Jobs (summary rows).
+    pub jobs: u64,
+    /// Work units.
+    pub units: u64,
+    /// Warm-up runs (integrated, not recorded).
+    pub warmup_runs: u64,
+    /// Forcing periods integrated in all, transients and warm-ups included.
+    pub periods_total: u64,
+    /// Rows of `points/` (jobs × record_periods).
+    pub points_rows: u64,
+    /// Conservative bytes on disk for the whole output directory.
+    pub output_bytes_estimate: u64,
+}
+
+/// Bytes of the fixed points columns (job_id, omega, backlash, k, direction) per row, raw.
+const POINT_FIXED_BYTES: u64 = 32;
+/// Raw bytes per summary row (numbers, class/contact/status strings, message).
+const SUMMARY_ROW_BYTES: u64 = 256;
+/// Per work unit: Parquet footers and metadata of its files.
+const PER_UNIT_BYTES: u64 = 64 * 1024;
+/// Manifest, plots and slack.
+const FIXED_BYTES: u64 = 4 * 1024 * 1024;
+
+impl Plan {
+    /// The job with id `id`.
+    pub fn job(&self, id: u64) -> Option<&Job> {
+        self.jobs.get(usize::try_from(id).ok()?)
+    }
+
+    /// Sizes: jobs, units, periods integrated, points rows and bytes on disk. Bytes assume
+    /// compressed Parquet at about 60 % of raw, plus a 25 % margin (so 75 % of raw), per-unit
+    /// file overhead and 4 MiB fixed.
+    pub fn estimate(&self) -> Estimate {
+        let per_run = u64::from(self.analysis.transient_periods) + u64::from(self.analysis.record_periods);
+        let jobs = self.jobs.len() as u64;
+        let units = self.units.len() as u64;
+        let warmup_runs: u64 = self.units.iter().map(|u| u.warmup_omegas.len() as u64).sum();
+        let points_rows = jobs * u64::from(self.analysis.record_periods);
+        let raw = points_rows * (POINT_FIXED_BYTES + 8 * self.output.states.len() as u64) + jobs * SUMMARY_ROW_BYTES;
+        Estimate {
+            jobs,
+            units,
+            warmup_runs,
+            periods_total: (jobs + warmup_runs) * per_run,
+            points_rows,
+            output_bytes_estimate: raw / 4 * 3 + units * PER_UNIT_BYTES + FIXED_BYTES,
+        }
+    }
+
+    /// How the jobs are grouped into units, in a sentence or two (for the manifest and logs).
+    pub fn describe_units(&self) -> String {
+        let nw = self.grid.omegas.len();
+        let nb = self.grid.backlashes.len();
+        let mut s = format!(
+            "{} jobs ({} omega x {} backlash x {}) in {} work units: ",
+            self.jobs.len(),
+            nw,
+            nb,
+            self.grid.direction.as_str(),
+            self.units.len()
+        );
+        match self.grid.direction {
+            DirectionMode::Independent => {
+                let _ = write!(
+                    s,
+                    "independent jobs from the static equilibrium, in chunks of up to {} jobs of one backlash value.",
+                    self.layout.chunk_size
+                );
+            }
+            mode => {
+                let chains = match mode {
+                    DirectionMode::Up => "one up chain (increasing omega)",
+                    DirectionMode::Down => "one down chain (decreasing omega)",
+                    _ => "an up chain (increasing omega) and then a down chain (decreasing omega)",
+                };
+                let _ = write!(
+                    s,
+                    "{chains} per backlash value, each job warm-started from the final state of the one before; \
+                     chains split into segments of up to {} jobs, every segment after the first preceded by up to \
+                     {} warm-up runs at the preceding omega values (integrated, not recorded), the first run of a \
+                     segment starting from the static equilibrium.",
+                    self.layout.segment_length, self.layout.warmup
+                );
+            }
+        }
+        s
+    }
+}
+
+/// Builds the job list (by id) and the units.
+pub(crate) fn build_jobs(grid: &GridSummary, layout: &UnitSettings) -> (Vec<Job>, Vec<WorkUnit>) {
+    let nw = grid.omegas.len();
+    let nb = grid.backlashes.len();
+    let mut jobs = Vec::with_capacity(nw * nb * grid.direction.directions().len());
+    for &direction in grid.direction.directions() {
+        for &backlash in &grid.backlashes {
+            for &omega in &grid.omegas {
+                jobs.push(Job { job_id: jobs.len() as u64, omega, backlash, direction });
+            }
+        }
+    }
+    let mut units = Vec::new();
+    let mut push = |jobs: Vec<u64>, warmup_omegas: Vec<f64>, backlash: f64, direction: Direction| {
+        units.push(WorkUnit {
+            unit_id: units.len() as u64,
+            jobs,
+            warmup_omegas,
+            backlash,
+            direction,
+            warm_start: direction != Direction::Independent,
+        });
+    };
+    for (di, &direction) in grid.direction.directions().iter().enumerate() {
+        for (bi, &backlash) in grid.backlashes.iter().enumerate() {
+            let first = ((di * nb + bi) * nw) as u64;
+            // Omega indices in run order.
+            let order: Vec<usize> = match direction {
+                Direction::Down => (0..nw).rev().collect(),
+                _ => (0..nw).collect(),
+            };
+            match direction {
+                Direction::Independent => {
+                    for chunk in order.chunks(layout.chunk_size as usize) {
+                        push(chunk.iter().map(|&w| first + w as u64).collect(), Vec::new(), backlash, direction);
+                    }
+                }
+                _ => {
+                    let seg = layout.segment_length as usize;
+                    for s in (0..nw).step_by(seg) {
+                        let ids = order[s..(s + seg).min(nw)].iter().map(|&w| first + w as u64).collect();
+                        let warm = order[s.saturating_sub(layout.warmup as usize)..s]
+                            .iter()
+                            .map(|&w| grid.omegas[w])
+                            .collect();
+                        push(ids, warm, backlash, direction);
+                    }
+                }
+            }
+        }
+    }
+    (jobs, units)
+}
+
+/// The fingerprint over the canonical text of everything that determines the rows: the resolved
+/// parameters (bit-exact), solver, analysis, stored states, jobs and units. Not the name, the
+/// output directory, the origin or the comments.
+pub(crate) fn fingerprint(
+    params: &Params,
+    solver: &SolverSettings,
+    analysis: &AnalysisSettings,
+    output: &OutputSettings,
+    jobs: &[Job],
+    units: &[WorkUnit],
+) -> String {
+    let mut h = Fnv64::new();
+    let bits = |x: f64| format!("{:016x}", x.to_bits());
+    let list = |v: &[f64]| v.iter().map(|&x| bits(x)).collect::<Vec<_>>().join(",");
+    // Destructured without `..`: a new field in core fails to compile here until it is hashed.
+    let Params {
+        alpha_deg,
+        delta_deg,
+        mu1,
+        mu2,
+        kappa_y1,
+        zeta_y1,
+        kappa_z1,
+        zeta_z1,
+        kappa_y2,
+        zeta_y2,
+        kappa_z2,
+        zeta_z2,
+        kappa_x2,
+        zeta_x2,
+        zeta_m,
+        eps,
+        theta_k,
+        f1m,
+        f1v_amp,
+        f1v_phase,
+        e_bar,
+        theta_e,
+        b,
+        backlash,
+        rot_coupling,
+        poly_range,
+        poly_coeffs,
+    } = params;
+    let _ = writeln!(h, "facegear-plan/1");
+    for (k, v) in [
+        ("alpha_deg", alpha_deg),
+        ("delta_deg", delta_deg),
+        ("mu1", mu1),
+        ("mu2", mu2),
+        ("kappa_y1", kappa_y1),
+        ("zeta_y1", zeta_y1),
+        ("kappa_z1", kappa_z1),
+        ("zeta_z1", zeta_z1),
+        ("kappa_y2", kappa_y2),
+        ("zeta_y2", zeta_y2),
+        ("kappa_z2", kappa_z2),
+        ("zeta_z2", zeta_z2),
+        ("kappa_x2", kappa_x2),
+        ("zeta_x2", zeta_x2),
+        ("zeta_m", zeta_m),
+        ("f1m", f1m),
+        ("f1v_amp", f1v_amp),
+        ("f1v_phase", f1v_phase),
+        ("b", b),
+        ("poly_range", poly_range),
+    ] {
+        let _ = writeln!(h, "params.{k}={}", bits(*v));
+    }
+    let _ = writeln!(h, "params.eps={}", list(eps));
+    let _ = writeln!(h, "params.theta_k={}", list(theta_k));
+    let _ = writeln!(h, "params.e_bar={}", list(e_bar));
+    let _ = writeln!(h, "params.theta_e={}", list(theta_e));
+    let _ = writeln!(h, "params.backlash={}", backlash.as_str());
+    let _ = writeln!(h, "params.rot_coupling={}", rot_coupling.as_str());
+    match poly_coeffs {
+        Some(c) => {
+            let _ = writeln!(h, "params.poly_coeffs={}", list(c));
+        }
+        None => {
+            let _ = writeln!(h, "params.poly_coeffs=fit");
+        }
+    }
+    let SolverSettings { method, steps_per_period, rtol, atol, max_steps } = solver;
+    let _ = writeln!(
+        h,
+        "solver={} {steps_per_period} {} {} {max_steps}",
+        method.as_str(),
+        bits(*rtol),
+        bits(*atol)
+    );
+    let AnalysisSettings { transient_periods, record_periods, samples_per_period, max_period, lyapunov } = analysis;
+    let _ = writeln!(h, "analysis={transient_periods} {record_periods} {samples_per_period} {max_period} {lyapunov}");
+    let _ = writeln!(h, "output.states={:?}", output.states);
+    for j in jobs {
+        let _ = writeln!(h, "job {} {} {} {}", j.job_id, j.direction.as_str(), bits(j.omega), bits(j.backlash));
+    }
+    for u in units {
+        let _ = writeln!(
+            h,
+            "unit {} {} {} {} {:?} [{}]",
+            u.unit_id,
+            u.direction.as_str(),
+            bits(u.backlash),
+            u.warm_start,
+            u.jobs,
+            list(&u.warmup_omegas)
+        );
+    }
+    h.hex()
+}

@@ -1,0 +1,333 @@
+//! Sweep files (CONTRACT.md, "facegear sweep"): parsing, validation (every error names the key
+//! and the line) and resolution into a [`Plan`].
+
+use std::path::{Path, PathBuf};
+
+use facegear_core::Params;
+
+use crate::document::{self, as_list, as_str, Section, Value};
+use crate::error::{suggest, PlanError};
+use crate::grid::{read_axis, AxisRule};
+use crate::params_file::{has_physical, load_params, read_param_table};
+use crate::plan::{
+    build_jobs, fingerprint, AnalysisSettings, DirectionMode, GridSummary, Method, OutputSettings, Plan,
+    SolverSettings, UnitSettings, STATE_NAMES,
+};
+
+/// The embedded default sweep (`sweeps/default.toml`), run by `facegear sweep` without a file.
+pub const DEFAULT_SWEEP: &str = include_str!("../../../sweeps/default.toml");
+
+/// The origin reported for [`DEFAULT_SWEEP`].
+pub const DEFAULT_ORIGIN: &str = "<built-in default sweep>";
+
+/// Most jobs one plan may have.
+pub const MAX_JOBS: usize = 10_000_000;
+
+const TOP_KEYS: &[&str] = &["name", "description", "model", "grid", "solver", "analysis", "output", "plan"];
+
+/// The plan of [`DEFAULT_SWEEP`].
+pub fn default_plan() -> Result<Plan, PlanError> {
+    plan_from_str(DEFAULT_SWEEP, DEFAULT_ORIGIN, Path::new("."))
+}
+
+/// Reads a sweep file; a `model.params` file is found relative to the sweep file's directory.
+pub fn plan_from_file(path: &Path) -> Result<Plan, PlanError> {
+    let origin = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| PlanError::Io {
+        origin: origin.clone(),
+        line: None,
+        key: "file".to_string(),
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let base = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    plan_from_str(&text, &origin, base)
+}
+
+/// Parses and validates a sweep file's text into a [`Plan`]. `origin` names it in errors;
+/// `base_dir` is where a relative `model.params` path is looked up.
+pub fn plan_from_str(text: &str, origin: &str, base_dir: &Path) -> Result<Plan, PlanError> {
+    let table = document::parse_toml(text, origin)?;
+    let root = Section { origin, path: "", table: &table, line: None };
+    root.check_keys(TOP_KEYS)?;
+
+    let (name, _) = root.str("name")?.ok_or_else(|| root.err(Some(1), "name", "is required (a name for the sweep)"))?;
+    let name_line = root.get("name").and_then(|e| e.item.line);
+    check_name(origin, name_line, name)?;
+    let description = root.str("description")?.map(|(s, _)| s.to_string());
+
+    let params = read_model(&root, base_dir)?;
+    let grid = read_grid(&root, &params)?;
+    let solver = read_solver(&root)?;
+    let analysis = read_analysis(&root)?;
+    let output = read_output(&root, name)?;
+    let layout = read_layout(&root)?;
+
+    let (jobs, units) = build_jobs(&grid, &layout);
+    let fingerprint = fingerprint(&params, &solver, &analysis, &output, &jobs, &units);
+    Ok(Plan {
+        name: name.to_string(),
+        description,
+        source_text: text.to_string(),
+        origin: origin.to_string(),
+        params,
+        solver,
+        analysis,
+        output,
+        layout,
+        grid,
+        jobs,
+        units,
+        fingerprint,
+    })
+}
+
+fn check_name(origin: &str, line: Option<usize>, name: &str) -> Result<(), PlanError> {
+    let ok = !name.is_empty()
+        && name.len() <= 128
+        && name != "."
+        && name != ".."
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-'));
+    if ok {
+        Ok(())
+    } else {
+        Err(PlanError::invalid(
+            origin,
+            line,
+            "name",
+            format!("must be 1 to 128 characters from [A-Za-z0-9._-] (and not `.` or `..`), got \"{name}\""),
+        ))
+    }
+}
+
+fn sub<'a>(root: &Section<'a>, key: &'a str) -> Result<Option<Section<'a>>, PlanError> {
+    root.table(key, key)
+}
+
+/// `[model]`: `params = "FILE"`, parameter overrides, or `[model.physical]`.
+fn read_model(root: &Section<'_>, base_dir: &Path) -> Result<Params, PlanError> {
+    let Some(model) = sub(root, "model")? else { return Ok(Params::default()) };
+    let base = match model.str("params")? {
+        None => Params::default(),
+        Some((file, line)) => {
+            if let Some(p) = has_physical(&model) {
+                return Err(model.err(
+                    p.line,
+                    "physical",
+                    format!("cannot be combined with `model.params` (line {}): give one or the other", line.unwrap_or(0)),
+                ));
+            }
+            let path = base_dir.join(file);
+            load_params(&path).map_err(|e| match e {
+                PlanError::Io { path, source, .. } => PlanError::Io {
+                    origin: model.origin.to_string(),
+                    line,
+                    key: model.key("params"),
+                    path,
+                    source,
+                },
+                PlanError::Invalid { origin, line: None, key, message } if key == "file" => PlanError::invalid(
+                    model.origin,
+                    line,
+                    model.key("params"),
+                    format!("{origin}: {message}"),
+                ),
+                other => other,
+            })?
+        }
+    };
+    read_param_table(&model, base, true)
+}
+
+/// `[grid]`.
+fn read_grid(root: &Section<'_>, params: &Params) -> Result<GridSummary, PlanError> {
+    let grid = sub(root, "grid")?
+        .ok_or_else(|| root.err(None, "grid", "is required: a [grid] table with at least `omega`"))?;
+    grid.check_keys(&["omega", "backlash", "direction"])?;
+    let omega = grid.get("omega").ok_or_else(|| grid.err(grid.line, "omega", "is required"))?;
+    let omegas = read_axis(grid.origin, &grid.key("omega"), &omega.item, AxisRule { positive: true })?;
+    let backlashes = match grid.get("backlash") {
+        None => vec![params.b],
+        Some(e) => read_axis(grid.origin, &grid.key("backlash"), &e.item, AxisRule { positive: false })?,
+    };
+    let direction = match grid.str("direction")? {
+        None => DirectionMode::Independent,
+        Some((s, line)) => DirectionMode::parse(s).ok_or_else(|| {
+            grid.err(line, "direction", format!("expected \"independent\", \"up\", \"down\" or \"both\", got \"{s}\""))
+        })?,
+    };
+    let total = omegas.len().saturating_mul(backlashes.len()).saturating_mul(direction.directions().len());
+    if total > crate::MAX_JOBS {
+        return Err(grid.err(
+            grid.line,
+            "omega",
+            format!(
+                "the grid has {total} jobs ({} omega x {} backlash x {} directions); at most {} are allowed",
+                omegas.len(),
+                backlashes.len(),
+                direction.directions().len(),
+                crate::MAX_JOBS
+            ),
+        ));
+    }
+    Ok(GridSummary { omegas, backlashes, direction })
+}
+
+/// An optional integer setting in `min..=max`, or `default`.
+fn int_or(sec: Option<&Section<'_>>, key: &str, min: i64, max: i64, default: i64) -> Result<i64, PlanError> {
+    match sec {
+        Some(s) => Ok(s.int(key, min, max)?.map_or(default, |(v, _)| v)),
+        None => Ok(default),
+    }
+}
+
+/// `[solver]`.
+fn read_solver(root: &Section<'_>) -> Result<SolverSettings, PlanError> {
+    let d = SolverSettings::default();
+    let Some(s) = sub(root, "solver")? else { return Ok(d) };
+    s.check_keys(&["method", "steps_per_period", "rtol", "atol", "max_steps"])?;
+    let method = match s.str("method")? {
+        None => d.method,
+        Some((m, line)) => Method::parse(m)
+            .ok_or_else(|| s.err(line, "method", format!("expected \"gear\", \"dp5\" or \"rk4\", got \"{m}\"")))?,
+    };
+    let rtol = match s.f64("rtol")? {
+        None => d.rtol,
+        Some((v, line)) if !(v > 0.0 && v < 1.0) => {
+            return Err(s.err(line, "rtol", format!("must be in (0, 1), got {v}")));
+        }
+        Some((v, _)) => v,
+    };
+    let atol = match s.f64("atol")? {
+        None => d.atol,
+        Some((v, line)) if v <= 0.0 => return Err(s.err(line, "atol", format!("must be > 0, got {v}"))),
+        Some((v, _)) => v,
+    };
+    Ok(SolverSettings {
+        method,
+        steps_per_period: int_or(Some(&s), "steps_per_period", 4, 1_000_000, i64::from(d.steps_per_period))? as u32,
+        rtol,
+        atol,
+        max_steps: int_or(Some(&s), "max_steps", 1, i64::MAX, d.max_steps as i64)? as u64,
+    })
+}
+
+/// `[analysis]`.
+fn read_analysis(root: &Section<'_>) -> Result<AnalysisSettings, PlanError> {
+    let d = AnalysisSettings::default();
+    let a = sub(root, "analysis")?;
+    if let Some(a) = &a {
+        a.check_keys(&["transient_periods", "record_periods", "samples_per_period", "max_period", "lyapunov"])?;
+    }
+    let a = a.as_ref();
+    let transient = int_or(a, "transient_periods", 0, 10_000_000, i64::from(d.transient_periods))? as u32;
+    let record = int_or(a, "record_periods", 8, 1_000_000, i64::from(d.record_periods))? as u32;
+    let samples = int_or(a, "samples_per_period", 1, 100_000, i64::from(d.samples_per_period))? as u32;
+    // Unset, max_period is the default capped at record_periods / 2; set, it must fit.
+    let default_max = d.max_period.min(record / 2);
+    let max_period = int_or(a, "max_period", 1, 1_000_000, i64::from(default_max))? as u32;
+    if max_period > record / 2 {
+        let line = a.and_then(|a| a.get("max_period")).and_then(|e| e.item.line);
+        return Err(PlanError::invalid(
+            root.origin,
+            line,
+            "analysis.max_period",
+            format!(
+                "must be <= record_periods / 2 = {} (a period-n orbit needs 2n recorded periods), got {max_period}",
+                record / 2
+            ),
+        ));
+    }
+    let lyapunov = match a {
+        Some(a) => a.bool("lyapunov")?.unwrap_or(d.lyapunov),
+        None => d.lyapunov,
+    };
+    Ok(AnalysisSettings {
+        transient_periods: transient,
+        record_periods: record,
+        samples_per_period: samples,
+        max_period,
+        lyapunov,
+    })
+}
+
+/// `[output]`.
+fn read_output(root: &Section<'_>, name: &str) -> Result<OutputSettings, PlanError> {
+    let default_states = ["lam", "dlam"];
+    let o = sub(root, "output")?;
+    if let Some(o) = &o {
+        o.check_keys(&["dir", "states"])?;
+    }
+    let dir = match o.as_ref().map(|o| o.str("dir")).transpose()?.flatten() {
+        None => PathBuf::from(format!("results/{name}")),
+        Some(("", line)) => return Err(PlanError::invalid(root.origin, line, "output.dir", "must not be empty")),
+        Some((d, _)) => PathBuf::from(d),
+    };
+    let mut states = Vec::new();
+    match o.as_ref().and_then(|o| o.get("states")) {
+        None => states.extend(default_states.iter().filter_map(|s| STATE_NAMES.iter().position(|n| n == s))),
+        Some(e) => {
+            let key = "output.states";
+            match &e.item.value {
+                Value::Str(s) if s == "all" => states.extend(0..STATE_NAMES.len()),
+                Value::Str(s) => {
+                    return Err(PlanError::invalid(
+                        root.origin,
+                        e.item.line,
+                        key,
+                        format!("expected \"all\" or a list of state names, got \"{s}\""),
+                    ))
+                }
+                _ => {
+                    let items = as_list(root.origin, key, &e.item)?;
+                    if items.is_empty() {
+                        return Err(PlanError::invalid(root.origin, e.item.line, key, "the list is empty"));
+                    }
+                    for (i, it) in items.iter().enumerate() {
+                        let k = format!("{key}[{i}]");
+                        let s = as_str(root.origin, &k, it)?;
+                        let idx = STATE_NAMES.iter().position(|n| *n == s).ok_or_else(|| {
+                            let hint = match s {
+                                "lambda" => Some("lam"),
+                                "dlambda" => Some("dlam"),
+                                _ => suggest(s, &STATE_NAMES),
+                            };
+                            let hint = hint.map_or(String::new(), |h| format!(" (did you mean `{h}`?)"));
+                            PlanError::invalid(
+                                root.origin,
+                                it.line,
+                                &k,
+                                format!("unknown state `{s}`{hint}; states are {}", STATE_NAMES.join(", ")),
+                            )
+                        })?;
+                        if states.contains(&idx) {
+                            return Err(PlanError::invalid(root.origin, it.line, &k, format!("state `{s}` is listed twice")));
+                        }
+                        states.push(idx);
+                    }
+                }
+            }
+        }
+    }
+    let state_names = states.iter().map(|&i| STATE_NAMES[i]).collect();
+    Ok(OutputSettings { dir, states, state_names })
+}
+
+/// `[plan]` (facegear's extension): work-unit layout.
+fn read_layout(root: &Section<'_>) -> Result<UnitSettings, PlanError> {
+    let d = UnitSettings::default();
+    let p = sub(root, "plan")?;
+    if let Some(p) = &p {
+        p.check_keys(&["chunk_size", "segment_length", "warmup"])?;
+    }
+    let p = p.as_ref();
+    let max = i64::from(u32::MAX);
+    Ok(UnitSettings {
+        chunk_size: int_or(p, "chunk_size", 1, max, i64::from(d.chunk_size))? as u32,
+        segment_length: int_or(p, "segment_length", 1, max, i64::from(d.segment_length))? as u32,
+        warmup: int_or(p, "warmup", 0, max, i64::from(d.warmup))? as u32,
+    })
+}
