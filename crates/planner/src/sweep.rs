@@ -54,7 +54,7 @@ pub fn plan_from_str(text: &str, origin: &str, base_dir: &Path) -> Result<Plan, 
     let root = Section { origin, path: "", table: &table, line: None };
     root.check_keys(TOP_KEYS)?;
 
-    let (name, _) = root.str("name")?.ok_or_else(|| root.err(Some(1), "name", "is required (a name for the sweep)"))?;
+    let (name, _) = root.str("name")?.ok_or_else(|| root.err(None, "name", "is required (a name for the sweep)"))?;
     let name_line = root.get("name").and_then(|e| e.item.line);
     check_name(origin, name_line, name)?;
     let description = root.str("description")?.map(|(s, _)| s.to_string());

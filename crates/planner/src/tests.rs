@@ -280,11 +280,14 @@ fn physical_set_round_trip() {
     // A TOML [physical] table with one key equals PhysicalParams::default() with that key.
     let p = params_from_str("[physical]\nkm = 4e8\ncy1 = 3000.0\nAe = [1e-6]\ntheta_e = [0.5]\n", Format::Toml, "p.toml")
         .unwrap();
-    let mut phys = PhysicalParams::default();
-    phys.km = 4e8;
-    phys.c_support[0] = 3000.0;
-    phys.ae = vec![1e-6];
-    phys.theta_e = vec![0.5];
+    let d = PhysicalParams::default();
+    let phys = PhysicalParams {
+        km: 4e8,
+        c_support: [3000.0, d.c_support[1], d.c_support[2], d.c_support[3], d.c_support[4]],
+        ae: vec![1e-6],
+        theta_e: vec![0.5],
+        ..d.clone()
+    };
     assert_eq!(p, phys.to_dimensionless().unwrap());
     // An empty [physical] table is the physical default, which maps onto the default.
     let p = params_from_str("[physical]\n", Format::Toml, "p.toml").unwrap();
@@ -305,15 +308,17 @@ fn dimensionless_keys_apply_on_the_default() {
         "p.toml",
     )
     .unwrap();
-    let mut d = Params::default();
-    d.b = 0.0;
-    d.backlash = facegear_core::BacklashModel::Poly7;
-    d.rot_coupling = facegear_core::RotCoupling::Consistent;
-    d.poly_coeffs = None;
-    d.e_bar.clear();
-    d.theta_e.clear();
-    d.f1v_amp = 0.2;
-    d.f1v_phase = 1.0;
+    let d = Params {
+        b: 0.0,
+        backlash: facegear_core::BacklashModel::Poly7,
+        rot_coupling: facegear_core::RotCoupling::Consistent,
+        poly_coeffs: None,
+        e_bar: Vec::new(),
+        theta_e: Vec::new(),
+        f1v_amp: 0.2,
+        f1v_phase: 1.0,
+        ..Params::default()
+    };
     assert_eq!(p, d);
     let p = params_from_str("{\"poly_coeffs\": null, \"kappa_y1\": 1}", Format::Json, "p.json").unwrap();
     assert_eq!(p.poly_coeffs, None);
