@@ -1,0 +1,59 @@
+//! The sweep dataset: one sweep's output directory (CONTRACT.md "Dataset").
+//!
+//! Layout of a dataset directory `DIR`:
+//!
+//! ```text
+//! DIR/manifest.json                          caller-supplied JSON, rewritten atomically
+//! DIR/plan.fingerprint                       the plan's fingerprint (one line)
+//! DIR/summary/part-<prefix>-<seq:06>.parquet one row per job (schema: `summary_schema`)
+//! DIR/points/part-<prefix>-<seq:06>.parquet  one row per Poincaré point (schema: `points_schema`)
+//! DIR/.lock                                  held by a running facegear (`DirLock`)
+//! ```
+//!
+//! **Commit protocol.** Work is committed in *units* (the planner's indivisible pieces of work; a
+//! unit holds one or more jobs). `Dataset::commit` writes a points part and then a summary part
+//! with the same sequence number, each as temp file → write → fsync → rename → fsync directory.
+//! The summary part's presence is the commit point: its Parquet key-value metadata lists the unit
+//! ids it holds (`facegear.unit_ids`), the number of rows of its points part
+//! (`facegear.points_rows`) and the plan fingerprint (`facegear.fingerprint`). A points part
+//! without a summary part is an orphan of an interrupted commit and is deleted on resume; temp
+//! files start with `.` and end in `.tmp`, so `pyarrow.dataset`, `polars.scan_parquet("*.parquet")`
+//! and DuckDB never see them.
+//!
+//! **Architecture invariant:** this module depends on no other executor module; it knows Arrow,
+//! Parquet and the file system, nothing about the model.
+
+mod error;
+mod lock;
+mod merge;
+mod reader;
+mod schema;
+mod writer;
+
+pub use error::DatasetError;
+pub use lock::DirLock;
+pub use merge::{merge, MergeInputStats, MergeReport};
+pub use reader::{committed_units, read_fingerprint, read_manifest, read_points, read_summary};
+pub use schema::{points_schema, summary_schema, PointsBatch, PointsTable, SummaryRow};
+pub use writer::{write_manifest, Dataset, DatasetSpec, ResumeReport};
+
+/// File name of the manifest inside a dataset directory.
+pub const MANIFEST_FILE: &str = "manifest.json";
+/// File name of the plan fingerprint inside a dataset directory.
+pub const FINGERPRINT_FILE: &str = "plan.fingerprint";
+/// Sub-directory holding the summary parts.
+pub const SUMMARY_DIR: &str = "summary";
+/// Sub-directory holding the points parts.
+pub const POINTS_DIR: &str = "points";
+/// File name of the directory lock.
+pub const LOCK_FILE: &str = ".lock";
+
+/// Parquet key-value metadata key: JSON array of the unit ids a summary part holds.
+pub(crate) const KV_UNIT_IDS: &str = "facegear.unit_ids";
+/// Parquet key-value metadata key: number of rows of the matching points part.
+pub(crate) const KV_POINTS_ROWS: &str = "facegear.points_rows";
+/// Parquet key-value metadata key: the plan fingerprint.
+pub(crate) const KV_FINGERPRINT: &str = "facegear.fingerprint";
+
+#[cfg(test)]
+mod tests;

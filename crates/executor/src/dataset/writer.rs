@@ -1,0 +1,498 @@
+//! Creating, resuming and committing to a dataset directory.
+
+use std::collections::{BTreeSet, HashSet};
+use std::fs::File;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use parquet::arrow::ArrowWriter;
+use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::metadata::KeyValue;
+use parquet::file::properties::WriterProperties;
+
+use super::reader::{list_parts, open_points_part, open_summary_part, parse_part_name, part_file_name, read_fingerprint, PartProblem};
+use super::schema::{points_to_batch, summary_to_batch};
+use super::{
+    DatasetError, PointsBatch, SummaryRow, FINGERPRINT_FILE, KV_FINGERPRINT, KV_POINTS_ROWS,
+    KV_UNIT_IDS, MANIFEST_FILE, POINTS_DIR, SUMMARY_DIR,
+};
+
+/// What `Dataset::create` and `Dataset::resume` need to know about the run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DatasetSpec {
+    /// The plan's fingerprint; a directory is only resumed by the plan that made it.
+    pub fingerprint: String,
+    /// The state columns of the points table, e.g. `["lam", "dlam"]`.
+    pub state_names: Vec<String>,
+    /// The manifest written at create/resume (rewritten by `Dataset::finish`).
+    pub manifest: serde_json::Value,
+    /// Part-name prefix unique to this writer, e.g. `"s0of1"` for shard 0 of 1 (letters, digits,
+    /// `_` and `-`), so shards writing to a shared directory never collide.
+    pub part_prefix: String,
+}
+
+/// What `Dataset::resume` found and repaired.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ResumeReport {
+    /// Leftover temp files (of this writer's prefix) that were deleted.
+    pub removed_temp: Vec<PathBuf>,
+    /// Points parts of this writer's prefix without a summary part (interrupted commits), deleted.
+    pub removed_orphans: Vec<PathBuf>,
+    /// Damaged parts that were deleted, with the reason; their units are not committed.
+    pub removed_damaged: Vec<(PathBuf, String)>,
+    /// Number of intact committed part pairs.
+    pub committed_parts: usize,
+}
+
+/// A dataset directory open for writing.
+#[derive(Debug)]
+pub struct Dataset {
+    dir: PathBuf,
+    fingerprint: String,
+    state_names: Vec<String>,
+    prefix: String,
+    next_seq: u64,
+    committed_units: BTreeSet<u64>,
+    committed_jobs: HashSet<u64>,
+    recovery: ResumeReport,
+    props: WriterProperties,
+}
+
+/// Column names the state columns must not take.
+const RESERVED_POINT_COLUMNS: [&str; 5] = ["job_id", "omega", "backlash", "direction", "k"];
+
+fn validate_spec(dir: &Path, spec: &DatasetSpec) -> Result<(), DatasetError> {
+    let invalid = |what: String| DatasetError::InvalidSpec {
+        dir: dir.to_owned(),
+        what,
+    };
+    let p = &spec.part_prefix;
+    if p.is_empty() || !p.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-') {
+        return Err(invalid(format!(
+            "part prefix {p:?} must be non-empty letters, digits, '_' or '-'"
+        )));
+    }
+    let fp = spec.fingerprint.trim();
+    if fp.is_empty() || fp.contains('\n') || fp != spec.fingerprint {
+        return Err(invalid(format!(
+            "fingerprint {:?} must be one non-empty line without surrounding spaces",
+            spec.fingerprint
+        )));
+    }
+    let mut seen = HashSet::new();
+    for name in &spec.state_names {
+        if name.is_empty() || RESERVED_POINT_COLUMNS.contains(&name.as_str()) || !seen.insert(name) {
+            return Err(invalid(format!(
+                "state name {name:?} is empty, repeated or a reserved column name"
+            )));
+        }
+    }
+    Ok(())
+}
+
+fn writer_properties() -> WriterProperties {
+    let level = ZstdLevel::try_new(3).unwrap_or_default();
+    WriterProperties::builder()
+        .set_compression(Compression::ZSTD(level))
+        .build()
+}
+
+/// Fsyncs a directory so that renames and deletions in it are durable.
+pub(crate) fn sync_dir(dir: &Path) -> Result<(), DatasetError> {
+    File::open(dir)
+        .and_then(|d| d.sync_all())
+        .map_err(|e| DatasetError::io("fsync directory", dir, e))
+}
+
+/// The temp file name used while writing `name` by the writer tagged `tag`.
+pub(crate) fn temp_name(name: &str, tag: &str) -> String {
+    format!(".{name}.{tag}.tmp")
+}
+
+/// Writes `dir/name` atomically: temp file → `fill` → fsync → rename → fsync `dir`.
+pub(crate) fn write_atomic(
+    dir: &Path,
+    name: &str,
+    tag: &str,
+    fill: impl FnOnce(File, &Path) -> Result<File, DatasetError>,
+) -> Result<PathBuf, DatasetError> {
+    let temp = dir.join(temp_name(name, tag));
+    let target = dir.join(name);
+    let file = File::create(&temp).map_err(|e| DatasetError::io("create", &temp, e))?;
+    let result = fill(file, &temp).and_then(|file| {
+        file.sync_all().map_err(|e| DatasetError::io("fsync", &temp, e))?;
+        drop(file);
+        std::fs::rename(&temp, &target).map_err(|e| DatasetError::io("rename temp file to", &target, e))
+    });
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&temp);
+        return Err(e);
+    }
+    sync_dir(dir)?;
+    Ok(target)
+}
+
+fn write_json(dir: &Path, name: &str, tag: &str, value: &serde_json::Value) -> Result<(), DatasetError> {
+    let path = dir.join(name);
+    let mut text = serde_json::to_string_pretty(value).map_err(|source| DatasetError::Json {
+        what: "encode",
+        path: path.clone(),
+        source,
+    })?;
+    text.push('\n');
+    write_atomic(dir, name, tag, |mut file, temp| {
+        file.write_all(text.as_bytes())
+            .map_err(|e| DatasetError::io("write", temp, e))?;
+        Ok(file)
+    })?;
+    Ok(())
+}
+
+/// Rewrites `dir/manifest.json` atomically (e.g. after a merge).
+pub fn write_manifest(dir: &Path, manifest: &serde_json::Value) -> Result<(), DatasetError> {
+    write_json(dir, MANIFEST_FILE, &format!("pid{}", std::process::id()), manifest)
+}
+
+fn create_dir(path: &Path) -> Result<(), DatasetError> {
+    std::fs::create_dir_all(path).map_err(|e| DatasetError::io("create directory", path, e))
+}
+
+fn has_entries(path: &Path) -> Result<bool, DatasetError> {
+    match std::fs::read_dir(path) {
+        Ok(mut entries) => Ok(entries.next().is_some()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(false),
+        Err(e) => Err(DatasetError::io("list directory", path, e)),
+    }
+}
+
+fn remove(path: &Path) -> Result<(), DatasetError> {
+    match std::fs::remove_file(path) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(DatasetError::io("delete", path, e)),
+    }
+}
+
+/// Deletes this writer's leftover temp files in `dir`.
+fn remove_temp_files(dir: &Path, tag: &str, removed: &mut Vec<PathBuf>) -> Result<(), DatasetError> {
+    let suffix = format!(".{tag}.tmp");
+    let entries = match std::fs::read_dir(dir) {
+        Ok(entries) => entries,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(DatasetError::io("list directory", dir, e)),
+    };
+    for entry in entries {
+        let entry = entry.map_err(|e| DatasetError::io("list directory", dir, e))?;
+        let name = entry.file_name();
+        let Some(name) = name.to_str() else { continue };
+        if name.starts_with('.') && name.ends_with(&suffix) {
+            let path = entry.path();
+            remove(&path)?;
+            removed.push(path);
+        }
+    }
+    Ok(())
+}
+
+impl Dataset {
+    /// Makes a new dataset in `dir` (created if needed): `summary/`, `points/`,
+    /// `plan.fingerprint` and `manifest.json`. Refuses a directory that already holds a dataset.
+    pub fn create(dir: &Path, spec: DatasetSpec) -> Result<Dataset, DatasetError> {
+        validate_spec(dir, &spec)?;
+        create_dir(dir)?;
+        if dir.join(FINGERPRINT_FILE).exists() {
+            return Err(DatasetError::AlreadyExists {
+                dir: dir.to_owned(),
+                found: FINGERPRINT_FILE,
+            });
+        }
+        for (sub, found) in [(SUMMARY_DIR, "summary/"), (POINTS_DIR, "points/")] {
+            if has_entries(&dir.join(sub))? {
+                return Err(DatasetError::AlreadyExists {
+                    dir: dir.to_owned(),
+                    found,
+                });
+            }
+        }
+        create_dir(&dir.join(SUMMARY_DIR))?;
+        create_dir(&dir.join(POINTS_DIR))?;
+        sync_dir(dir)?;
+        write_json(dir, MANIFEST_FILE, &spec.part_prefix, &spec.manifest)?;
+        let fingerprint = format!("{}\n", spec.fingerprint);
+        write_atomic(dir, FINGERPRINT_FILE, &spec.part_prefix, |mut file, temp| {
+            file.write_all(fingerprint.as_bytes())
+                .map_err(|e| DatasetError::io("write", temp, e))?;
+            Ok(file)
+        })?;
+        Ok(Dataset {
+            dir: dir.to_owned(),
+            fingerprint: spec.fingerprint,
+            state_names: spec.state_names,
+            prefix: spec.part_prefix,
+            next_seq: 0,
+            committed_units: BTreeSet::new(),
+            committed_jobs: HashSet::new(),
+            recovery: ResumeReport::default(),
+            props: writer_properties(),
+        })
+    }
+
+    /// Reopens the dataset in `dir` made by the same plan, repairs what an interruption left and
+    /// returns it with the set of committed unit ids.
+    ///
+    /// Refuses a different fingerprint. Deletes this prefix's temp files and orphan points
+    /// parts; decodes every committed part (any prefix) and deletes damaged pairs, whose units
+    /// are then not committed (see [`Dataset::recovery`]). An intact part with a foreign schema
+    /// (other state columns) is an error, never deleted. Rewrites `manifest.json` with
+    /// `spec.manifest`.
+    pub fn resume(dir: &Path, spec: DatasetSpec) -> Result<(Dataset, BTreeSet<u64>), DatasetError> {
+        validate_spec(dir, &spec)?;
+        let stored = read_fingerprint(dir)?;
+        if stored != spec.fingerprint {
+            return Err(DatasetError::FingerprintMismatch {
+                dir: dir.to_owned(),
+                stored,
+                expected: spec.fingerprint,
+            });
+        }
+        let summary_dir = dir.join(SUMMARY_DIR);
+        let points_dir = dir.join(POINTS_DIR);
+        create_dir(&summary_dir)?;
+        create_dir(&points_dir)?;
+
+        let mut report = ResumeReport::default();
+        for d in [dir, summary_dir.as_path(), points_dir.as_path()] {
+            remove_temp_files(d, &spec.part_prefix, &mut report.removed_temp)?;
+        }
+
+        let summary_names = list_parts(dir, SUMMARY_DIR)?;
+        let points_names: BTreeSet<String> = list_parts(dir, POINTS_DIR)?.into_iter().collect();
+        let mut max_seq: Option<u64> = None;
+        let mut note_seq = |name: &str| {
+            if let Some((prefix, seq)) = parse_part_name(name) {
+                if prefix == spec.part_prefix {
+                    max_seq = Some(max_seq.map_or(seq, |m| m.max(seq)));
+                }
+            }
+        };
+        summary_names.iter().for_each(|n| note_seq(n));
+        points_names.iter().for_each(|n| note_seq(n));
+
+        let mut units = BTreeSet::new();
+        let mut jobs = HashSet::new();
+        for name in &summary_names {
+            let summary_path = summary_dir.join(name);
+            let points_path = points_dir.join(name);
+            let verdict = open_summary_part(&summary_path).and_then(|part| {
+                if !points_names.contains(name) {
+                    return Err(PartProblem::Damaged("its points part is missing".into()));
+                }
+                open_points_part(&points_path, Some(&spec.state_names), part.points_rows, None)
+                    .map_err(|p| match p {
+                        PartProblem::Damaged(what) => {
+                            PartProblem::Damaged(format!("its points part: {what}"))
+                        }
+                        fatal => fatal,
+                    })?;
+                Ok(part)
+            });
+            match verdict {
+                Ok(part) => {
+                    if let Some(fp) = &part.fingerprint {
+                        if *fp != spec.fingerprint {
+                            return Err(DatasetError::FingerprintMismatch {
+                                dir: summary_path,
+                                stored: fp.clone(),
+                                expected: spec.fingerprint,
+                            });
+                        }
+                    }
+                    for &unit in &part.unit_ids {
+                        if !units.insert(unit) {
+                            return Err(DatasetError::CorruptPart {
+                                path: summary_path,
+                                what: format!("unit {unit} is also recorded by another summary part"),
+                            });
+                        }
+                    }
+                    for row in &part.rows {
+                        if !jobs.insert(row.job_id) {
+                            return Err(DatasetError::CorruptPart {
+                                path: summary_path,
+                                what: format!("job {} is also in another summary part", row.job_id),
+                            });
+                        }
+                    }
+                    report.committed_parts += 1;
+                }
+                Err(PartProblem::Fatal(e)) => return Err(e),
+                Err(PartProblem::Damaged(what)) => {
+                    // Summary first: once it is gone the pair is uncommitted.
+                    remove(&summary_path)?;
+                    remove(&points_path)?;
+                    report.removed_damaged.push((summary_path, what));
+                }
+            }
+        }
+        for name in &points_names {
+            let own = parse_part_name(name).is_some_and(|(p, _)| p == spec.part_prefix);
+            if own && !summary_dir.join(name).exists() {
+                let path = points_dir.join(name);
+                if report.removed_damaged.iter().all(|(p, _)| p.file_name() != path.file_name()) {
+                    remove(&path)?;
+                    report.removed_orphans.push(path);
+                }
+            }
+        }
+        sync_dir(&summary_dir)?;
+        sync_dir(&points_dir)?;
+        sync_dir(dir)?;
+        write_json(dir, MANIFEST_FILE, &spec.part_prefix, &spec.manifest)?;
+
+        let dataset = Dataset {
+            dir: dir.to_owned(),
+            fingerprint: spec.fingerprint,
+            state_names: spec.state_names,
+            prefix: spec.part_prefix,
+            next_seq: max_seq.map_or(0, |m| m + 1),
+            committed_units: units.clone(),
+            committed_jobs: jobs,
+            recovery: report,
+            props: writer_properties(),
+        };
+        Ok((dataset, units))
+    }
+
+    /// Commits `unit_ids` with their summary rows and points as one part pair.
+    ///
+    /// Checks first (errors are caller bugs): at least one unit, no unit committed before or
+    /// listed twice, every row's `unit_id` among `unit_ids`, job ids new and unique, every
+    /// point's job among the summary rows, columns of equal length. Then writes
+    /// `points/part-<prefix>-<seq>.parquet` and `summary/part-<prefix>-<seq>.parquet` (temp →
+    /// fsync → rename → fsync directory each); the summary part is the commit point.
+    pub fn commit(&mut self, unit_ids: &[u64], summary: &[SummaryRow], points: &PointsBatch) -> Result<(), DatasetError> {
+        let invalid = |what: String| DatasetError::InvalidCommit {
+            dir: self.dir.clone(),
+            what,
+        };
+        if unit_ids.is_empty() {
+            return Err(invalid("no unit ids".into()));
+        }
+        let mut units = BTreeSet::new();
+        for &unit in unit_ids {
+            if self.committed_units.contains(&unit) {
+                return Err(DatasetError::UnitAlreadyCommitted {
+                    unit_id: unit,
+                    dir: self.dir.clone(),
+                });
+            }
+            if !units.insert(unit) {
+                return Err(invalid(format!("unit {unit} is listed twice")));
+            }
+        }
+        let mut jobs = HashSet::with_capacity(summary.len());
+        for row in summary {
+            if !units.contains(&row.unit_id) {
+                return Err(invalid(format!(
+                    "job {} belongs to unit {}, which is not among the committed units",
+                    row.job_id, row.unit_id
+                )));
+            }
+            if self.committed_jobs.contains(&row.job_id) {
+                return Err(invalid(format!("job {} is already committed", row.job_id)));
+            }
+            if !jobs.insert(row.job_id) {
+                return Err(invalid(format!("job {} appears twice in the summary rows", row.job_id)));
+            }
+        }
+        if let Some(what) = points.shape_error(self.state_names.len()) {
+            return Err(invalid(what));
+        }
+        if let Some(job) = points.job_id.iter().find(|j| !jobs.contains(j)) {
+            return Err(invalid(format!("points of job {job}, which has no summary row")));
+        }
+
+        let seq = self.next_seq;
+        self.next_seq += 1;
+        let name = part_file_name(&self.prefix, seq);
+        let points_dir = self.dir.join(POINTS_DIR);
+        let summary_dir = self.dir.join(SUMMARY_DIR);
+
+        let points_batch = points_to_batch(&self.state_names, points)
+            .map_err(|e| DatasetError::arrow("build points batch for", points_dir.join(&name), e))?;
+        let summary_batch = summary_to_batch(summary)
+            .map_err(|e| DatasetError::arrow("build summary batch for", summary_dir.join(&name), e))?;
+        let metadata = vec![
+            KeyValue::new(KV_UNIT_IDS.to_owned(), unit_ids_json(&units)),
+            KeyValue::new(KV_POINTS_ROWS.to_owned(), points.len().to_string()),
+            KeyValue::new(KV_FINGERPRINT.to_owned(), self.fingerprint.clone()),
+        ];
+
+        write_parquet(&points_dir, &name, &self.prefix, &self.props, &points_batch, Vec::new())?;
+        write_parquet(&summary_dir, &name, &self.prefix, &self.props, &summary_batch, metadata)?;
+
+        self.committed_units.extend(units);
+        self.committed_jobs.extend(jobs);
+        Ok(())
+    }
+
+    /// Rewrites `manifest.json` atomically with the final manifest.
+    pub fn finish(&mut self, manifest: serde_json::Value) -> Result<(), DatasetError> {
+        write_json(&self.dir, MANIFEST_FILE, &self.prefix, &manifest)
+    }
+
+    /// The dataset directory.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// The plan fingerprint.
+    pub fn fingerprint(&self) -> &str {
+        &self.fingerprint
+    }
+
+    /// The state columns of the points table.
+    pub fn state_names(&self) -> &[String] {
+        &self.state_names
+    }
+
+    /// The units committed so far (by any writer, as seen at resume, plus this one's commits).
+    pub fn committed(&self) -> &BTreeSet<u64> {
+        &self.committed_units
+    }
+
+    /// What `resume` found and repaired (empty after `create`).
+    pub fn recovery(&self) -> &ResumeReport {
+        &self.recovery
+    }
+}
+
+/// The JSON array of unit ids stored in a summary part's metadata.
+pub(crate) fn unit_ids_json(units: &BTreeSet<u64>) -> String {
+    let list: Vec<u64> = units.iter().copied().collect();
+    serde_json::Value::from(list).to_string()
+}
+
+fn write_parquet(
+    dir: &Path,
+    name: &str,
+    tag: &str,
+    props: &WriterProperties,
+    batch: &arrow_array::RecordBatch,
+    metadata: Vec<KeyValue>,
+) -> Result<(), DatasetError> {
+    write_atomic(dir, name, tag, |file, temp| {
+        let mut writer = ArrowWriter::try_new(file, batch.schema(), Some(props.clone()))
+            .map_err(|e| DatasetError::parquet("start writing", temp, e))?;
+        writer
+            .write(batch)
+            .map_err(|e| DatasetError::parquet("write", temp, e))?;
+        for kv in metadata {
+            writer.append_key_value_metadata(kv);
+        }
+        writer
+            .into_inner()
+            .map_err(|e| DatasetError::parquet("finish writing", temp, e))
+    })?;
+    Ok(())
+}
