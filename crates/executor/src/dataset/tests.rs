@@ -27,6 +27,11 @@ impl TempDir {
 
 impl Drop for TempDir {
     fn drop(&mut self) {
+        // FACEGEAR_TEST_KEEP_DIRS=1 keeps the directories for inspection with other tools.
+        if std::env::var_os("FACEGEAR_TEST_KEEP_DIRS").is_some() {
+            eprintln!("kept {}", self.0.display());
+            return;
+        }
         let _ = std::fs::remove_dir_all(&self.0);
     }
 }
@@ -50,7 +55,7 @@ fn row(job_id: u64, unit_id: u64) -> SummaryRow {
         job_id,
         omega: 0.5 + 0.01 * x,
         backlash: 2.4533,
-        direction: if job_id % 2 == 0 { "up".into() } else { "down".into() },
+        direction: if job_id & 1 == 0 { "up".into() } else { "down".into() },
         class: format!("period-{}", 1 + job_id % 3),
         period: (1 + job_id % 3) as u32,
         lle: -0.1 * x,
@@ -61,7 +66,7 @@ fn row(job_id: u64, unit_id: u64) -> SummaryRow {
         rhs_evals: 1000 + job_id,
         wall_ms: 1.25 * x,
         status: "ok".into(),
-        message: if job_id % 4 == 0 { Some(format!("note {job_id}")) } else { None },
+        message: if job_id & 3 == 0 { Some(format!("note {job_id}")) } else { None },
         unit_id,
         steps: 250 + job_id,
         zero_one_k: 0.01,
@@ -445,7 +450,7 @@ fn merge_of_disjoint_datasets_is_the_union() {
     assert_eq!(manifest["inputs"][1]["summary_rows"], 4);
     assert_eq!(manifest["inputs"][0]["manifest"]["name"], "test");
     // The output is a dataset like any other: a second merge into it is refused.
-    let err = merge(&[a.clone()], &out).unwrap_err();
+    let err = merge(std::slice::from_ref(&a), &out).unwrap_err();
     assert!(matches!(err, DatasetError::AlreadyExists { .. }), "{err}");
 }
 
@@ -484,7 +489,7 @@ fn merge_refuses_mismatched_fingerprints_and_overlaps() {
     assert!(!out.exists(), "a refused merge writes nothing");
     let err = merge(&[a.clone(), a.clone()], &out).unwrap_err();
     assert!(matches!(err, DatasetError::InvalidMerge { .. }), "{err}");
-    let err = merge(&[a.clone()], &a).unwrap_err();
+    let err = merge(std::slice::from_ref(&a), &a).unwrap_err();
     assert!(matches!(err, DatasetError::InvalidMerge { .. }), "{err}");
 }
 

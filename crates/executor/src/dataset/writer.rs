@@ -200,6 +200,9 @@ impl Dataset {
     pub fn create(dir: &Path, spec: DatasetSpec) -> Result<Dataset, DatasetError> {
         validate_spec(dir, &spec)?;
         create_dir(dir)?;
+        if let Some(parent) = dir.parent().filter(|p| !p.as_os_str().is_empty()) {
+            sync_dir(parent)?;
+        }
         if dir.join(FINGERPRINT_FILE).exists() {
             return Err(DatasetError::AlreadyExists {
                 dir: dir.to_owned(),
