@@ -1,0 +1,104 @@
+//! The fixed class palette shared by every figure (CONTRACT.md `class` values).
+
+use super::canvas::Rgb;
+
+/// Orange-to-brown shades for period-3, period-4, period-5, period-6 and longer periods.
+const LONG_PERIODS: [Rgb; 5] = [[255, 160, 64], [255, 127, 14], [214, 100, 20], [166, 86, 40], [120, 70, 45]];
+
+/// Colour of a solution class: period-1 blue, period-2 green, period-N (N ≥ 3) orange to brown,
+/// quasi-periodic purple, chaotic red, diverged black; anything else grey.
+pub fn class_colour(class: &str) -> [u8; 3] {
+    match class {
+        "period-1" => [31, 119, 180],
+        "period-2" => [44, 160, 44],
+        "quasi-periodic" => [148, 103, 189],
+        "chaotic" => [214, 39, 40],
+        "diverged" => [0, 0, 0],
+        _ => match period_of(class) {
+            Some(n) if n >= 3 => LONG_PERIODS[(n as usize - 3).min(LONG_PERIODS.len() - 1)],
+            _ => [127, 127, 127],
+        },
+    }
+}
+
+/// N of a `period-N` class.
+fn period_of(class: &str) -> Option<u32> {
+    class.strip_prefix("period-")?.parse().ok()
+}
+
+/// Sort key for legends: periodic classes by N, then quasi-periodic, chaotic, diverged, others.
+pub fn class_order(class: &str) -> (u32, u32, String) {
+    match class {
+        "quasi-periodic" => (1, 0, String::new()),
+        "chaotic" => (2, 0, String::new()),
+        "diverged" => (3, 0, String::new()),
+        _ => match period_of(class) {
+            Some(n) => (0, n, String::new()),
+            None => (4, 0, class.to_string()),
+        },
+    }
+}
+
+/// The distinct classes of `classes`, in legend order.
+pub fn classes_present<'a>(classes: impl IntoIterator<Item = &'a str>) -> Vec<String> {
+    let mut v: Vec<String> = Vec::new();
+    for c in classes {
+        if !v.iter().any(|x| x == c) {
+            v.push(c.to_string());
+        }
+    }
+    v.sort_by_key(|c| class_order(c));
+    v
+}
+
+/// Legend rows for the classes present: (label, colour) in legend order, with the periods that
+/// share the last orange-brown shade merged into one row ("period ≥ 7").
+pub fn legend_classes<'a>(classes: impl IntoIterator<Item = &'a str>) -> Vec<(String, Rgb)> {
+    let long = LONG_PERIODS.len() as u32 + 2;
+    let mut rows: Vec<(String, Rgb)> = Vec::new();
+    for c in classes_present(classes) {
+        match period_of(&c) {
+            Some(n) if n >= long => {
+                let label = format!("period ≥ {long}");
+                if !rows.iter().any(|r| r.0 == label) {
+                    rows.push((label, class_colour(&c)));
+                }
+            }
+            _ => {
+                let col = class_colour(&c);
+                rows.push((c, col));
+            }
+        }
+    }
+    rows
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn palette_is_fixed_and_distinct() {
+        let names = ["period-1", "period-2", "period-3", "period-4", "period-8", "quasi-periodic", "chaotic", "diverged"];
+        let cols: Vec<Rgb> = names.iter().map(|n| class_colour(n)).collect();
+        for i in 0..cols.len() {
+            for j in 0..i {
+                assert_ne!(cols[i], cols[j], "{} vs {}", names[i], names[j]);
+            }
+        }
+        assert_eq!(class_colour("diverged"), [0, 0, 0]);
+        assert_eq!(class_colour("period-12"), class_colour("period-40"));
+        assert_eq!(class_colour("nonsense"), [127, 127, 127]);
+        assert_eq!(class_colour("period-x"), [127, 127, 127]);
+    }
+
+    #[test]
+    fn legend_order() {
+        let got = classes_present(["chaotic", "period-2", "period-10", "period-1", "chaotic", "diverged", "quasi-periodic"]);
+        assert_eq!(got, ["period-1", "period-2", "period-10", "quasi-periodic", "chaotic", "diverged"]);
+        let rows = legend_classes(["period-9", "period-3", "period-12", "chaotic", "period-7"]);
+        let labels: Vec<&str> = rows.iter().map(|r| r.0.as_str()).collect();
+        assert_eq!(labels, ["period-3", "period ≥ 7", "chaotic"]);
+        assert_eq!(rows[1].1, class_colour("period-12"));
+    }
+}

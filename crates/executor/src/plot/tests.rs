@@ -1,0 +1,286 @@
+//! Figure tests: render synthetic data, decode the PNG, check size and coloured pixels.
+
+use super::*;
+use std::f64::consts::PI;
+
+fn decode(bytes: &[u8]) -> (u32, u32, Vec<u8>) {
+    let dec = png::Decoder::new(std::io::Cursor::new(bytes));
+    let mut reader = dec.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgb);
+    assert_eq!(info.bit_depth, png::BitDepth::Eight);
+    buf.truncate(info.buffer_size());
+    (info.width, info.height, buf)
+}
+
+fn at(img: &(u32, u32, Vec<u8>), x: i32, y: i32) -> [u8; 3] {
+    let i = ((y as u32 * img.0 + x as u32) * 3) as usize;
+    [img.2[i], img.2[i + 1], img.2[i + 2]]
+}
+
+/// Pixels of exactly colour `c` in the rectangle.
+fn count(img: &(u32, u32, Vec<u8>), x0: i32, y0: i32, x1: i32, y1: i32, pred: impl Fn([u8; 3]) -> bool) -> usize {
+    (y0..y1).flat_map(|y| (x0..x1).map(move |x| (x, y))).filter(|&(x, y)| pred(at(img, x, y))).count()
+}
+
+fn dark(c: [u8; 3]) -> bool {
+    c.iter().all(|&v| v < 80)
+}
+
+fn write_debug(name: &str, bytes: &[u8]) {
+    if let Ok(dir) = std::env::var("PLOT_DEBUG_DIR") {
+        let _ = std::fs::write(format!("{dir}/{name}"), bytes);
+    }
+}
+
+pub(super) fn synthetic_response() -> ResponseFigure {
+    let omega = 1.22;
+    let period = 2.0 * PI / omega;
+    let n = 3000;
+    let t_end = 10.0 * period;
+    let tau: Vec<f64> = (0..n).map(|i| t_end * i as f64 / (n - 1) as f64).collect();
+    // A period-2-like signal: fundamental plus a subharmonic.
+    let lam: Vec<f64> = tau.iter().map(|&t| 3.0 * (omega * t).cos() + 1.2 * (0.5 * omega * t).sin()).collect();
+    let dlam: Vec<f64> = tau.iter().map(|&t| -3.0 * omega * (omega * t).sin() + 0.6 * omega * (0.5 * omega * t).cos()).collect();
+    let ddlam: Vec<f64> =
+        tau.iter().map(|&t| -3.0 * omega * omega * (omega * t).cos() - 0.3 * omega * omega * (0.5 * omega * t).sin()).collect();
+    // Section points on a closed curve, as for a quasi-periodic response.
+    let poincare_lam: Vec<f64> = (0..60).map(|k| 2.0 + 1.5 * (k as f64 * 2.4).cos()).collect();
+    let poincare_dlam: Vec<f64> = (0..60).map(|k| 0.7 * (k as f64 * 2.4).sin()).collect();
+    ResponseFigure {
+        omega,
+        backlash: Some(2.893),
+        class: "period-2".into(),
+        lle: Some(-0.0173),
+        tau,
+        lam,
+        dlam,
+        ddlam,
+        history_periods: Some(4.0),
+        poincare_lam,
+        poincare_dlam,
+        spectrum_freq: vec![0.5, 1.0, 1.5, 2.0, 3.0],
+        spectrum_amp: vec![1.2, 3.0, 0.2, 0.4, 0.1],
+        spectrum_max_freq: 4.0,
+    }
+}
+
+#[test]
+fn response_figure_decodes_with_title_and_curves() {
+    let fig = synthetic_response();
+    let bytes = response_figure(&fig).unwrap();
+    write_debug("response.png", &bytes);
+    let img = decode(&bytes);
+    assert_eq!((img.0, img.1), RESPONSE_SIZE);
+    // Title band: dark text in the middle, white in the corner.
+    assert!(count(&img, 400, 10, 1400, 56, dark) > 500);
+    assert_eq!(at(&img, 2, 2), [255, 255, 255]);
+    // Every panel has curve-coloured pixels (blue) and panel (e) red section dots.
+    let blue = |c: [u8; 3]| c == [31, 119, 180];
+    let red = |c: [u8; 3]| c == [214, 39, 40];
+    for i in 0..6 {
+        let (x0, y0) = ((i % 3) * 600, 64 + (i / 3) * 518);
+        if i != 4 {
+            assert!(count(&img, x0, y0, x0 + 600, y0 + 518, blue) > 100, "panel {i}");
+        }
+    }
+    assert!(count(&img, 1200, 582, 1800, 1100, red) == 0);
+    assert!(count(&img, 600, 582, 1200, 1100, red) > 100);
+}
+
+#[test]
+fn response_period1_section_point_sits_mid_panel() {
+    let mut fig = synthetic_response();
+    fig.class = "period-1".into();
+    fig.backlash = None;
+    fig.lle = None;
+    // One section point repeated, with rounding-level noise.
+    fig.poincare_lam = (0..300).map(|k| 2.5 + 1e-15 * k as f64).collect();
+    fig.poincare_dlam = vec![-0.4; 300];
+    let bytes = response_figure(&fig).unwrap();
+    write_debug("response_p1.png", &bytes);
+    let img = decode(&bytes);
+    let red = |c: [u8; 3]| c == [214, 39, 40];
+    let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
+    for y in 582..1100 {
+        for x in 600..1200 {
+            if red(at(&img, x, y)) {
+                sx += f64::from(x);
+                sy += f64::from(y);
+                n += 1.0;
+            }
+        }
+    }
+    assert!(n > 10.0 && n < 100.0, "{n}");
+    // The panel's plot area spans roughly x 700..1176, y 638..1010: the dot is near its middle.
+    let (cx, cy) = (sx / n, sy / n);
+    assert!((900.0..1000.0).contains(&cx) && (780.0..880.0).contains(&cy), "({cx}, {cy})");
+}
+
+#[test]
+fn response_rejects_mismatched_arrays() {
+    let mut fig = synthetic_response();
+    fig.dlam.pop();
+    assert!(matches!(response_figure(&fig), Err(PlotError::LengthMismatch { expected: 3000, got: 2999, .. })));
+}
+
+#[test]
+fn response_with_empty_data_still_renders() {
+    let bytes = response_figure(&ResponseFigure { omega: 1.0, class: "diverged".into(), ..Default::default() }).unwrap();
+    let img = decode(&bytes);
+    assert_eq!((img.0, img.1), RESPONSE_SIZE);
+}
+
+fn bif_job(omega: f64, class: &str, lam: Vec<f64>) -> BifurcationJob {
+    BifurcationJob { omega, class: class.into(), lam }
+}
+
+#[test]
+fn bifurcation_dot_at_known_coordinate_has_class_colour() {
+    // Frame the data with two corner jobs so the mapping is known: x in [0, 2], y in [−1, 1] padded.
+    let mut jobs = vec![bif_job(0.0, "period-1", vec![1.0]), bif_job(2.0, "period-1", vec![-1.0])];
+    jobs.push(bif_job(1.0, "chaotic", vec![0.0]));
+    let fig = BifurcationFigure {
+        sweep: "test".into(),
+        backlash: 2.893,
+        primary: BifurcationSeries { label: "up".into(), jobs },
+        secondary: None,
+    };
+    let bytes = bifurcation_figure(&fig).unwrap();
+    write_debug("bif_known.png", &bytes);
+    let img = decode(&bytes);
+    assert_eq!((img.0, img.1), BIFURCATION_SIZE);
+    // Find the chaotic-red dot; it must sit midway between the two blue ones.
+    let red = class_colour("chaotic");
+    let blue = class_colour("period-1");
+    let find = |c: [u8; 3]| {
+        let mut pts = Vec::new();
+        for y in 0..img.1 as i32 {
+            for x in 0..img.0 as i32 {
+                if at(&img, x, y) == c {
+                    pts.push((x, y));
+                }
+            }
+        }
+        pts
+    };
+    let reds = find(red);
+    let blues = find(blue);
+    // Legend swatches (top right) are also coloured; the data (1, 0), (0, 1), (2, −1) is not there.
+    let in_legend = |p: &(i32, i32)| p.0 > img.0 as i32 - 300 && p.1 < 300;
+    let reds: Vec<_> = reds.into_iter().filter(|p| !in_legend(p)).collect();
+    let blues: Vec<_> = blues.into_iter().filter(|p| !in_legend(p)).collect();
+    assert!(!reds.is_empty() && blues.len() >= 2, "{reds:?} {blues:?}");
+    let mean = |v: &[(i32, i32)]| {
+        (v.iter().map(|p| f64::from(p.0)).sum::<f64>() / v.len() as f64, v.iter().map(|p| f64::from(p.1)).sum::<f64>() / v.len() as f64)
+    };
+    let (rx, ry) = mean(&reds);
+    let (bx, by) = mean(&blues);
+    assert!((rx - bx).abs() <= 1.5 && (ry - by).abs() <= 1.5, "red ({rx},{ry}) blue mean ({bx},{by})");
+    // Title is dark.
+    assert!(count(&img, 300, 10, 1300, 56, dark) > 300);
+}
+
+/// A logistic-map cascade standing in for a sweep: period doubling into chaos, classes by count.
+fn cascade(n_jobs: usize, per_job: usize, shift: f64) -> Vec<BifurcationJob> {
+    (0..n_jobs)
+        .map(|i| {
+            let w = 0.5 + 2.0 * i as f64 / n_jobs as f64;
+            let r = 2.8 + 1.2 * ((w - 0.5) / 2.0) + shift;
+            let r = r.min(4.0);
+            let mut x: f64 = 0.3;
+            for _ in 0..500 {
+                x = r * x * (1.0 - x);
+            }
+            let lam: Vec<f64> = (0..per_job)
+                .map(|_| {
+                    x = r * x * (1.0 - x);
+                    4.0 * x - 2.0
+                })
+                .collect();
+            let mut distinct: Vec<i64> = lam.iter().map(|l| (l * 1e4).round() as i64).collect();
+            distinct.sort_unstable();
+            distinct.dedup();
+            let class = match distinct.len() {
+                1 => "period-1".to_string(),
+                n if n <= 16 => format!("period-{n}"),
+                n if n < per_job / 2 => "quasi-periodic".to_string(),
+                _ => "chaotic".to_string(),
+            };
+            bif_job(w, &class, lam)
+        })
+        .collect()
+}
+
+#[test]
+fn bifurcation_half_million_points_render_quickly() {
+    let jobs = cascade(2000, 125, 0.0);
+    let down = cascade(2000, 125, -0.02);
+    let fig = BifurcationFigure {
+        sweep: "synthetic".into(),
+        backlash: 1.0,
+        primary: BifurcationSeries { label: "up".into(), jobs },
+        secondary: Some(BifurcationSeries { label: "down".into(), jobs: down }),
+    };
+    let t = std::time::Instant::now();
+    let bytes = bifurcation_figure(&fig).unwrap();
+    let secs = t.elapsed().as_secs_f64();
+    eprintln!("bifurcation figure, 500k points: {secs:.3} s");
+    write_debug("bifurcation.png", &bytes);
+    let img = decode(&bytes);
+    assert_eq!((img.0, img.1), BIFURCATION_SIZE);
+    // 500k points (250k per direction); generous bound so debug builds pass too.
+    assert!(secs < if cfg!(debug_assertions) { 20.0 } else { 1.0 }, "{secs} s");
+}
+
+#[test]
+fn regime_map_cells_have_class_colours_and_nonuniform_edges() {
+    let omegas = [0.8, 1.0, 1.22, 2.05];
+    let bs = [0.5, 1.0, 3.0];
+    let mut cells = Vec::new();
+    for (j, &b) in bs.iter().enumerate() {
+        for (i, &w) in omegas.iter().enumerate() {
+            let class = match (i + j) % 4 {
+                0 => "period-1",
+                1 => "period-2",
+                2 => "chaotic",
+                _ => "quasi-periodic",
+            };
+            if !(i == 3 && j == 2) {
+                cells.push(RegimeCell { omega: w, backlash: b, class: class.into() });
+            }
+        }
+    }
+    let fig = RegimeMapFigure { sweep: "grid".into(), cells };
+    let bytes = regime_map_figure(&fig).unwrap();
+    write_debug("regime.png", &bytes);
+    let img = decode(&bytes);
+    assert_eq!((img.0, img.1), REGIME_MAP_SIZE);
+    assert!(count(&img, 300, 10, 1200, 56, dark) > 200);
+    // Big (ω = 2.05) cells dominate: x edges 0.7, 0.9, 1.11, 1.635, 2.465 → the last column is the
+    // widest. Count class colours per column at the bottom row (b = 0.5 cells).
+    let (w, h) = REGIME_MAP_SIZE;
+    let row_y = h as i32 - 140;
+    let mut runs: Vec<([u8; 3], i32)> = Vec::new();
+    for x in 0..w as i32 - 320 {
+        let c = at(&img, x, row_y);
+        match runs.last_mut() {
+            Some((pc, n)) if *pc == c => *n += 1,
+            _ => runs.push((c, 1)),
+        }
+    }
+    let coloured: Vec<_> = runs.into_iter().filter(|(c, n)| *n > 20 && *c != [255, 255, 255]).collect();
+    let names: Vec<[u8; 3]> = coloured.iter().map(|r| r.0).collect();
+    assert_eq!(
+        names,
+        [class_colour("period-1"), class_colour("period-2"), class_colour("chaotic"), class_colour("quasi-periodic")],
+        "{coloured:?}"
+    );
+    let widths: Vec<f64> = coloured.iter().map(|r| f64::from(r.1)).collect();
+    let total: f64 = widths.iter().sum();
+    let expect = [0.2, 0.21, 0.525, 0.83].map(|d| d / 1.765);
+    for (got, want) in widths.iter().zip(expect) {
+        assert!((got / total - want).abs() < 0.015, "{widths:?}");
+    }
+}
