@@ -16,6 +16,16 @@ pub fn lighten(c: Rgb, t: f64) -> Rgb {
     c.map(|v| (f64::from(v) + (255.0 - f64::from(v)) * t).round() as u8)
 }
 
+/// `floor(v)` as a pixel index, clamped far outside any canvas so later integer maths cannot overflow.
+fn px_floor(v: f64) -> i32 {
+    v.floor().clamp(-1e7, 1e7) as i32
+}
+
+/// `ceil(v)` as a pixel index, clamped like [`px_floor`].
+fn px_ceil(v: f64) -> i32 {
+    v.ceil().clamp(-1e7, 1e7) as i32
+}
+
 /// An axis-aligned pixel rectangle, `x0 <= x < x1`, `y0 <= y < y1` (y grows downwards).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Rect {
@@ -131,7 +141,7 @@ impl Canvas {
     pub fn fill_rect_f(&mut self, x0: f64, y0: f64, x1: f64, y1: f64, c: Rgb) {
         let (xa, xb) = (x0.min(x1), x0.max(x1));
         let (ya, yb) = (y0.min(y1), y0.max(y1));
-        let r = Rect { x0: xa.round() as i32, y0: ya.round() as i32, x1: xb.round() as i32, y1: yb.round() as i32 };
+        let r = Rect { x0: px_floor(xa + 0.5), y0: px_floor(ya + 0.5), x1: px_floor(xb + 0.5), y1: px_floor(yb + 0.5) };
         self.fill_rect(r, c, 1.0);
     }
 
@@ -147,7 +157,16 @@ impl Canvas {
     /// (pixel centres at integer + 0.5). Non-finite points break the line. Overlapping segments
     /// are merged by maximum coverage, so dense curves keep a clean edge.
     pub fn polyline(&mut self, pts: &[(f64, f64)], w: f64, c: Rgb, alpha: f64) {
-        let mut mask = CoverageMask::new(self.clip);
+        // The mask covers only the points' bounding box (within the clip).
+        let finite = pts.iter().filter(|p| p.0.is_finite() && p.1.is_finite());
+        let bb = finite.fold(None, |acc: Option<(f64, f64, f64, f64)>, p| {
+            Some(acc.map_or((p.0, p.1, p.0, p.1), |b| (b.0.min(p.0), b.1.min(p.1), b.2.max(p.0), b.3.max(p.1))))
+        });
+        let Some((xa, ya, xb, yb)) = bb else { return };
+        let ext = w + 2.0;
+        let clamp = |v: f64| v.clamp(-1e7, 1e7) as i32;
+        let area = Rect { x0: clamp(xa - ext), y0: clamp(ya - ext), x1: clamp(xb + ext), y1: clamp(yb + ext) };
+        let mut mask = CoverageMask::new(area.intersect(&self.clip));
         if mask.area.is_empty() {
             return;
         }
@@ -187,8 +206,8 @@ impl Canvas {
             return;
         }
         let ext = r + 1.0;
-        let (xa, xb) = ((cx - ext).floor() as i32, (cx + ext).ceil() as i32);
-        let (ya, yb) = ((cy - ext).floor() as i32, (cy + ext).ceil() as i32);
+        let (xa, xb) = (px_floor(cx - ext), px_ceil(cx + ext));
+        let (ya, yb) = (px_floor(cy - ext), px_ceil(cy + ext));
         for y in ya..=yb {
             for x in xa..=xb {
                 let (px, py) = (f64::from(x) + 0.5 - cx, f64::from(y) + 0.5 - cy);
@@ -216,8 +235,8 @@ impl Canvas {
             return;
         }
         let ext = r + w + 1.0;
-        let (xa, xb) = ((cx - ext).floor() as i32, (cx + ext).ceil() as i32);
-        let (ya, yb) = ((cy - ext).floor() as i32, (cy + ext).ceil() as i32);
+        let (xa, xb) = (px_floor(cx - ext), px_ceil(cx + ext));
+        let (ya, yb) = (px_floor(cy - ext), px_ceil(cy + ext));
         for y in ya..=yb {
             for x in xa..=xb {
                 let (px, py) = (f64::from(x) + 0.5 - cx, f64::from(y) + 0.5 - cy);
@@ -235,8 +254,8 @@ impl Canvas {
         if !cx.is_finite() || !cy.is_finite() {
             return;
         }
-        let (xa, xb) = ((cx - h - 1.0).floor() as i32, (cx + h + 1.0).ceil() as i32);
-        let (ya, yb) = ((cy - h - 1.0).floor() as i32, (cy + h + 1.0).ceil() as i32);
+        let (xa, xb) = (px_floor(cx - h - 1.0), px_ceil(cx + h + 1.0));
+        let (ya, yb) = (px_floor(cy - h - 1.0), px_ceil(cy + h + 1.0));
         for y in ya..=yb {
             let cy_ = (h + 0.5 - (f64::from(y) + 0.5 - cy).abs()).clamp(0.0, 1.0);
             for x in xa..=xb {
@@ -304,10 +323,10 @@ impl CoverageMask {
         let hw = w * 0.5;
         let ext = hw + 1.0;
         let bb = Rect {
-            x0: (p.0.min(q.0) - ext).floor() as i32,
-            y0: (p.1.min(q.1) - ext).floor() as i32,
-            x1: (p.0.max(q.0) + ext).ceil() as i32 + 1,
-            y1: (p.1.max(q.1) + ext).ceil() as i32 + 1,
+            x0: px_floor(p.0.min(q.0) - ext),
+            y0: px_floor(p.1.min(q.1) - ext),
+            x1: px_ceil(p.0.max(q.0) + ext) + 1,
+            y1: px_ceil(p.1.max(q.1) + ext) + 1,
         }
         .intersect(&self.area);
         if bb.is_empty() {

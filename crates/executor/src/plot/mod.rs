@@ -21,10 +21,13 @@ mod text;
 #[cfg(test)]
 mod tests;
 
+// Unused until the binary calls the figures.
+#[allow(unused_imports)]
 pub use figures::{
     bifurcation_figure, regime_map_figure, response_figure, BifurcationFigure, BifurcationJob, BifurcationSeries,
     RegimeCell, RegimeMapFigure, ResponseFigure, BIFURCATION_SIZE, REGIME_MAP_SIZE, RESPONSE_SIZE,
 };
+#[allow(unused_imports)]
 pub use palette::class_colour;
 
 /// Why a figure could not be produced.

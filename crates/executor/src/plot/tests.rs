@@ -284,3 +284,37 @@ fn regime_map_cells_have_class_colours_and_nonuniform_edges() {
         assert!((got / total - want).abs() < 0.015, "{widths:?}");
     }
 }
+
+#[test]
+fn non_finite_and_extreme_values_do_not_panic() {
+    let mut fig = synthetic_response();
+    fig.lam[10] = f64::NAN;
+    fig.dlam[20] = f64::INFINITY;
+    fig.ddlam[30] = -1e300;
+    fig.poincare_lam[0] = f64::NAN;
+    fig.spectrum_amp[1] = f64::INFINITY;
+    fig.lle = Some(f64::NAN);
+    assert!(response_figure(&fig).is_ok());
+
+    let jobs = vec![
+        bif_job(f64::NAN, "chaotic", vec![1.0]),
+        bif_job(1.0, "diverged", vec![f64::INFINITY, -1e300, 1e300, f64::NAN]),
+        bif_job(1.1, "period-1", vec![0.5]),
+    ];
+    let fig = BifurcationFigure {
+        sweep: "edge".into(),
+        backlash: f64::NAN,
+        primary: BifurcationSeries { label: "up".into(), jobs },
+        secondary: Some(BifurcationSeries::default()),
+    };
+    assert!(bifurcation_figure(&fig).is_ok());
+
+    let cells = vec![
+        RegimeCell { omega: 1.0, backlash: 1.0, class: "period-1".into() },
+        RegimeCell { omega: f64::NAN, backlash: 1.0, class: "chaotic".into() },
+    ];
+    let img = decode(&regime_map_figure(&RegimeMapFigure { sweep: "one".into(), cells }).unwrap());
+    assert_eq!((img.0, img.1), REGIME_MAP_SIZE);
+    assert!(regime_map_figure(&RegimeMapFigure::default()).is_ok());
+    assert!(bifurcation_figure(&BifurcationFigure::default()).is_ok());
+}
