@@ -42,7 +42,12 @@ pub struct Rect {
 impl Rect {
     /// A rectangle from its top-left corner and size.
     pub fn new(x: i32, y: i32, w: i32, h: i32) -> Self {
-        Rect { x0: x, y0: y, x1: x + w.max(0), y1: y + h.max(0) }
+        Rect {
+            x0: x,
+            y0: y,
+            x1: x + w.max(0),
+            y1: y + h.max(0),
+        }
     }
     /// Width in pixels.
     pub fn width(&self) -> i32 {
@@ -54,7 +59,12 @@ impl Rect {
     }
     /// The overlap of two rectangles (possibly empty).
     pub fn intersect(&self, o: &Rect) -> Rect {
-        Rect { x0: self.x0.max(o.x0), y0: self.y0.max(o.y0), x1: self.x1.min(o.x1), y1: self.y1.min(o.y1) }
+        Rect {
+            x0: self.x0.max(o.x0),
+            y0: self.y0.max(o.y0),
+            x1: self.x1.min(o.x1),
+            y1: self.y1.min(o.y1),
+        }
     }
     /// True when the rectangle contains no pixel.
     pub fn is_empty(&self) -> bool {
@@ -77,7 +87,12 @@ impl Canvas {
             return Err(PlotError::InvalidSize { width, height });
         }
         let (w, h) = (width as i32, height as i32);
-        Ok(Canvas { width: w, height: h, pixels: vec![255; (width * height * 3) as usize], clip: Rect::new(0, 0, w, h) })
+        Ok(Canvas {
+            width: w,
+            height: h,
+            pixels: vec![255; (width * height * 3) as usize],
+            clip: Rect::new(0, 0, w, h),
+        })
     }
 
     /// Canvas width in pixels.
@@ -121,9 +136,9 @@ impl Canvas {
             self.pixels[i..i + 3].copy_from_slice(&c);
             return;
         }
-        for k in 0..3 {
-            let d = f64::from(self.pixels[i + k]);
-            self.pixels[i + k] = (d + (f64::from(c[k]) - d) * a).round() as u8;
+        for (d, &s) in self.pixels[i..i + 3].iter_mut().zip(&c) {
+            let dv = f64::from(*d);
+            *d = (dv + (f64::from(s) - dv) * a).round() as u8;
         }
     }
 
@@ -141,16 +156,57 @@ impl Canvas {
     pub fn fill_rect_f(&mut self, x0: f64, y0: f64, x1: f64, y1: f64, c: Rgb) {
         let (xa, xb) = (x0.min(x1), x0.max(x1));
         let (ya, yb) = (y0.min(y1), y0.max(y1));
-        let r = Rect { x0: px_floor(xa + 0.5), y0: px_floor(ya + 0.5), x1: px_floor(xb + 0.5), y1: px_floor(yb + 0.5) };
+        let r = Rect {
+            x0: px_floor(xa + 0.5),
+            y0: px_floor(ya + 0.5),
+            x1: px_floor(xb + 0.5),
+            y1: px_floor(yb + 0.5),
+        };
         self.fill_rect(r, c, 1.0);
     }
 
     /// Draws the outline of `r`, `t` pixels thick, inside `r`.
     pub fn stroke_rect(&mut self, r: Rect, t: i32, c: Rgb) {
-        self.fill_rect(Rect { x0: r.x0, y0: r.y0, x1: r.x1, y1: r.y0 + t }, c, 1.0);
-        self.fill_rect(Rect { x0: r.x0, y0: r.y1 - t, x1: r.x1, y1: r.y1 }, c, 1.0);
-        self.fill_rect(Rect { x0: r.x0, y0: r.y0, x1: r.x0 + t, y1: r.y1 }, c, 1.0);
-        self.fill_rect(Rect { x0: r.x1 - t, y0: r.y0, x1: r.x1, y1: r.y1 }, c, 1.0);
+        self.fill_rect(
+            Rect {
+                x0: r.x0,
+                y0: r.y0,
+                x1: r.x1,
+                y1: r.y0 + t,
+            },
+            c,
+            1.0,
+        );
+        self.fill_rect(
+            Rect {
+                x0: r.x0,
+                y0: r.y1 - t,
+                x1: r.x1,
+                y1: r.y1,
+            },
+            c,
+            1.0,
+        );
+        self.fill_rect(
+            Rect {
+                x0: r.x0,
+                y0: r.y0,
+                x1: r.x0 + t,
+                y1: r.y1,
+            },
+            c,
+            1.0,
+        );
+        self.fill_rect(
+            Rect {
+                x0: r.x1 - t,
+                y0: r.y0,
+                x1: r.x1,
+                y1: r.y1,
+            },
+            c,
+            1.0,
+        );
     }
 
     /// Draws an anti-aliased polyline of width `w` pixels through the pixel-space points
@@ -160,12 +216,19 @@ impl Canvas {
         // The mask covers only the points' bounding box (within the clip).
         let finite = pts.iter().filter(|p| p.0.is_finite() && p.1.is_finite());
         let bb = finite.fold(None, |acc: Option<(f64, f64, f64, f64)>, p| {
-            Some(acc.map_or((p.0, p.1, p.0, p.1), |b| (b.0.min(p.0), b.1.min(p.1), b.2.max(p.0), b.3.max(p.1))))
+            Some(acc.map_or((p.0, p.1, p.0, p.1), |b| {
+                (b.0.min(p.0), b.1.min(p.1), b.2.max(p.0), b.3.max(p.1))
+            }))
         });
         let Some((xa, ya, xb, yb)) = bb else { return };
         let ext = w + 2.0;
         let clamp = |v: f64| v.clamp(-1e7, 1e7) as i32;
-        let area = Rect { x0: clamp(xa - ext), y0: clamp(ya - ext), x1: clamp(xb + ext), y1: clamp(yb + ext) };
+        let area = Rect {
+            x0: clamp(xa - ext),
+            y0: clamp(ya - ext),
+            x1: clamp(xb + ext),
+            y1: clamp(yb + ext),
+        };
         let mut mask = CoverageMask::new(area.intersect(&self.clip));
         if mask.area.is_empty() {
             return;
@@ -180,7 +243,15 @@ impl Canvas {
     }
 
     /// Draws a dashed anti-aliased straight line from `p` to `q` (`dash` on, `gap` off, pixels).
-    pub fn dashed_line(&mut self, p: (f64, f64), q: (f64, f64), w: f64, dash: f64, gap: f64, c: Rgb) {
+    pub fn dashed_line(
+        &mut self,
+        p: (f64, f64),
+        q: (f64, f64),
+        w: f64,
+        dash: f64,
+        gap: f64,
+        c: Rgb,
+    ) {
         let (dx, dy) = (q.0 - p.0, q.1 - p.1);
         let len = (dx * dx + dy * dy).sqrt();
         if !len.is_finite() || len <= 0.0 || dash <= 0.0 {
@@ -194,7 +265,11 @@ impl Canvas {
         let mut s = 0.0;
         while s < len {
             let e = (s + dash).min(len);
-            mask.segment((p.0 + ux * s, p.1 + uy * s), (p.0 + ux * e, p.1 + uy * e), w);
+            mask.segment(
+                (p.0 + ux * s, p.1 + uy * s),
+                (p.0 + ux * e, p.1 + uy * e),
+                w,
+            );
             s = e + gap.max(0.0);
         }
         mask.composite(self, c, 1.0);
@@ -315,7 +390,11 @@ struct CoverageMask {
 impl CoverageMask {
     fn new(area: Rect) -> Self {
         let n = (area.width().max(0) as usize) * (area.height().max(0) as usize);
-        CoverageMask { area, cov: vec![0.0; n], touched: None }
+        CoverageMask {
+            area,
+            cov: vec![0.0; n],
+            touched: None,
+        }
     }
 
     /// Adds a capsule (segment with round caps) of width `w` from `p` to `q`.
@@ -334,7 +413,12 @@ impl CoverageMask {
         }
         self.touched = Some(match self.touched {
             None => bb,
-            Some(t) => Rect { x0: t.x0.min(bb.x0), y0: t.y0.min(bb.y0), x1: t.x1.max(bb.x1), y1: t.y1.max(bb.y1) },
+            Some(t) => Rect {
+                x0: t.x0.min(bb.x0),
+                y0: t.y0.min(bb.y0),
+                x1: t.x1.max(bb.x1),
+                y1: t.y1.max(bb.y1),
+            },
         });
         let (dx, dy) = (q.0 - p.0, q.1 - p.1);
         let ll = dx * dx + dy * dy;
@@ -344,11 +428,17 @@ impl CoverageMask {
             let row = (y - self.area.y0) as usize * stride;
             for x in bb.x0..bb.x1 {
                 let px = f64::from(x) + 0.5;
-                let t = if ll > 0.0 { (((px - p.0) * dx + (py - p.1) * dy) / ll).clamp(0.0, 1.0) } else { 0.0 };
+                let t = if ll > 0.0 {
+                    (((px - p.0) * dx + (py - p.1) * dy) / ll).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
                 let (ex, ey) = (px - (p.0 + t * dx), py - (p.1 + t * dy));
                 let d = (ex * ex + ey * ey).sqrt();
                 // Thin lines keep their full-width look by widening the coverage ramp to 1 px.
-                let cov = (hw + 0.5 - d).clamp(0.0, 1.0).min(if w < 1.0 { w } else { 1.0 }) as f32;
+                let cov = (hw + 0.5 - d)
+                    .clamp(0.0, 1.0)
+                    .min(if w < 1.0 { w } else { 1.0 }) as f32;
                 let i = row + (x - self.area.x0) as usize;
                 if cov > self.cov[i] {
                     self.cov[i] = cov;

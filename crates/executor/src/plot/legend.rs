@@ -2,7 +2,7 @@
 
 use super::axes::{INK, LABEL_SCALE};
 use super::canvas::{Canvas, Rect, Rgb, WHITE};
-use super::text::{draw_text, text_height, text_width, HAlign, VAlign};
+use super::text::{draw_text, text_height, text_width, HAlign, TextStyle, VAlign};
 
 /// What is drawn before a legend label.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -35,7 +35,11 @@ const ROW_GAP: i32 = 10;
 const HEADING_GAP: i32 = 8;
 
 fn later_headings(entries: &[LegendEntry]) -> i32 {
-    entries.iter().skip(1).filter(|e| e.swatch == Swatch::Heading).count() as i32
+    entries
+        .iter()
+        .skip(1)
+        .filter(|e| e.swatch == Swatch::Heading)
+        .count() as i32
 }
 
 /// Size in pixels of the legend box for `entries`.
@@ -43,11 +47,21 @@ pub fn legend_size(entries: &[LegendEntry]) -> (i32, i32) {
     let th = text_height(LABEL_SCALE);
     let w = entries
         .iter()
-        .map(|e| text_width(&e.label, LABEL_SCALE) + if e.swatch == Swatch::Heading { 0 } else { SWATCH_W + 8 })
+        .map(|e| {
+            text_width(&e.label, LABEL_SCALE)
+                + if e.swatch == Swatch::Heading {
+                    0
+                } else {
+                    SWATCH_W + 8
+                }
+        })
         .max()
         .unwrap_or(0);
     let n = entries.len() as i32;
-    (w + 2 * PAD, n * th + (n - 1).max(0) * ROW_GAP + 2 * PAD + HEADING_GAP * later_headings(entries))
+    (
+        w + 2 * PAD,
+        n * th + (n - 1).max(0) * ROW_GAP + 2 * PAD + HEADING_GAP * later_headings(entries),
+    )
 }
 
 /// Draws the legend with its top-left corner at `(x, y)`; returns its rectangle.
@@ -69,10 +83,20 @@ pub fn draw_legend(canvas: &mut Canvas, x: i32, y: i32, entries: &[LegendEntry])
             Swatch::Heading => tx = x + PAD,
             Swatch::Patch(c) => {
                 canvas.fill_rect(Rect::new(x + PAD + 4, yy, SWATCH_W - 8, th), c, 1.0);
-                canvas.stroke_rect(Rect::new(x + PAD + 4, yy, SWATCH_W - 8, th), 1, [90, 90, 90]);
+                canvas.stroke_rect(
+                    Rect::new(x + PAD + 4, yy, SWATCH_W - 8, th),
+                    1,
+                    [90, 90, 90],
+                );
             }
             Swatch::Dot(c, rad) => canvas.disc(sx + f64::from(SWATCH_W) / 2.0, cy, rad, c, 1.0),
-            Swatch::Halo(c, rad) => canvas.disc(sx + f64::from(SWATCH_W) / 2.0, cy, rad, super::canvas::lighten(c, 0.6), 1.0),
+            Swatch::Halo(c, rad) => canvas.disc(
+                sx + f64::from(SWATCH_W) / 2.0,
+                cy,
+                rad,
+                super::canvas::lighten(c, 0.6),
+                1.0,
+            ),
             Swatch::Line(c, dashed) => {
                 let (p, q) = ((sx, cy), (sx + f64::from(SWATCH_W), cy));
                 if dashed {
@@ -82,7 +106,18 @@ pub fn draw_legend(canvas: &mut Canvas, x: i32, y: i32, entries: &[LegendEntry])
                 }
             }
         }
-        draw_text(canvas, tx, yy, &e.label, LABEL_SCALE, INK, HAlign::Left, VAlign::Top);
+        draw_text(
+            canvas,
+            tx,
+            yy,
+            &e.label,
+            &TextStyle {
+                scale: LABEL_SCALE,
+                colour: INK,
+                h: HAlign::Left,
+                v: VAlign::Top,
+            },
+        );
         yy += th + ROW_GAP;
     }
     r

@@ -17,15 +17,16 @@ mod canvas;
 mod figures;
 mod legend;
 mod palette;
-mod text;
 #[cfg(test)]
 mod tests;
+mod text;
 
 // Unused until the binary calls the figures.
 #[allow(unused_imports)]
 pub use figures::{
-    bifurcation_figure, regime_map_figure, response_figure, BifurcationFigure, BifurcationJob, BifurcationSeries,
-    RegimeCell, RegimeMapFigure, ResponseFigure, BIFURCATION_SIZE, REGIME_MAP_SIZE, RESPONSE_SIZE,
+    bifurcation_figure, regime_map_figure, response_figure, BifurcationFigure, BifurcationJob,
+    BifurcationSeries, RegimeCell, RegimeMapFigure, ResponseFigure, BIFURCATION_SIZE,
+    REGIME_MAP_SIZE, RESPONSE_SIZE,
 };
 #[allow(unused_imports)]
 pub use palette::class_colour;
@@ -57,9 +58,18 @@ pub enum PlotError {
 impl std::fmt::Display for PlotError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            PlotError::InvalidSize { width, height } => write!(f, "invalid canvas size {width}×{height}"),
-            PlotError::LengthMismatch { what, expected, got } => {
-                write!(f, "length mismatch: {what} has {got} values, expected {expected}")
+            PlotError::InvalidSize { width, height } => {
+                write!(f, "invalid canvas size {width}×{height}")
+            }
+            PlotError::LengthMismatch {
+                what,
+                expected,
+                got,
+            } => {
+                write!(
+                    f,
+                    "length mismatch: {what} has {got} values, expected {expected}"
+                )
             }
             PlotError::Encode(e) => write!(f, "PNG encoding failed: {e}"),
         }

@@ -3,7 +3,13 @@
 use super::canvas::Rgb;
 
 /// Orange-to-brown shades for period-3, period-4, period-5, period-6 and longer periods.
-const LONG_PERIODS: [Rgb; 5] = [[255, 160, 64], [255, 127, 14], [214, 100, 20], [166, 86, 40], [120, 70, 45]];
+const LONG_PERIODS: [Rgb; 5] = [
+    [255, 160, 64],
+    [255, 127, 14],
+    [214, 100, 20],
+    [166, 86, 40],
+    [120, 70, 45],
+];
 
 /// Colour of a solution class: period-1 blue, period-2 green, period-N (N ≥ 3) orange to brown,
 /// quasi-periodic purple, chaotic red, diverged black; anything else grey.
@@ -79,7 +85,16 @@ mod tests {
 
     #[test]
     fn palette_is_fixed_and_distinct() {
-        let names = ["period-1", "period-2", "period-3", "period-4", "period-8", "quasi-periodic", "chaotic", "diverged"];
+        let names = [
+            "period-1",
+            "period-2",
+            "period-3",
+            "period-4",
+            "period-8",
+            "quasi-periodic",
+            "chaotic",
+            "diverged",
+        ];
         let cols: Vec<Rgb> = names.iter().map(|n| class_colour(n)).collect();
         for i in 0..cols.len() {
             for j in 0..i {
@@ -94,8 +109,26 @@ mod tests {
 
     #[test]
     fn legend_order() {
-        let got = classes_present(["chaotic", "period-2", "period-10", "period-1", "chaotic", "diverged", "quasi-periodic"]);
-        assert_eq!(got, ["period-1", "period-2", "period-10", "quasi-periodic", "chaotic", "diverged"]);
+        let got = classes_present([
+            "chaotic",
+            "period-2",
+            "period-10",
+            "period-1",
+            "chaotic",
+            "diverged",
+            "quasi-periodic",
+        ]);
+        assert_eq!(
+            got,
+            [
+                "period-1",
+                "period-2",
+                "period-10",
+                "quasi-periodic",
+                "chaotic",
+                "diverged"
+            ]
+        );
         let rows = legend_classes(["period-9", "period-3", "period-12", "chaotic", "period-7"]);
         let labels: Vec<&str> = rows.iter().map(|r| r.0.as_str()).collect();
         assert_eq!(labels, ["period-3", "period ≥ 7", "chaotic"]);

@@ -20,8 +20,18 @@ fn at(img: &(u32, u32, Vec<u8>), x: i32, y: i32) -> [u8; 3] {
 }
 
 /// Pixels of exactly colour `c` in the rectangle.
-fn count(img: &(u32, u32, Vec<u8>), x0: i32, y0: i32, x1: i32, y1: i32, pred: impl Fn([u8; 3]) -> bool) -> usize {
-    (y0..y1).flat_map(|y| (x0..x1).map(move |x| (x, y))).filter(|&(x, y)| pred(at(img, x, y))).count()
+fn count(
+    img: &(u32, u32, Vec<u8>),
+    x0: i32,
+    y0: i32,
+    x1: i32,
+    y1: i32,
+    pred: impl Fn([u8; 3]) -> bool,
+) -> usize {
+    (y0..y1)
+        .flat_map(|y| (x0..x1).map(move |x| (x, y)))
+        .filter(|&(x, y)| pred(at(img, x, y)))
+        .count()
 }
 
 fn dark(c: [u8; 3]) -> bool {
@@ -41,12 +51,24 @@ pub(super) fn synthetic_response() -> ResponseFigure {
     let t_end = 10.0 * period;
     let tau: Vec<f64> = (0..n).map(|i| t_end * i as f64 / (n - 1) as f64).collect();
     // A period-2-like signal: fundamental plus a subharmonic.
-    let lam: Vec<f64> = tau.iter().map(|&t| 3.0 * (omega * t).cos() + 1.2 * (0.5 * omega * t).sin()).collect();
-    let dlam: Vec<f64> = tau.iter().map(|&t| -3.0 * omega * (omega * t).sin() + 0.6 * omega * (0.5 * omega * t).cos()).collect();
-    let ddlam: Vec<f64> =
-        tau.iter().map(|&t| -3.0 * omega * omega * (omega * t).cos() - 0.3 * omega * omega * (0.5 * omega * t).sin()).collect();
+    let lam: Vec<f64> = tau
+        .iter()
+        .map(|&t| 3.0 * (omega * t).cos() + 1.2 * (0.5 * omega * t).sin())
+        .collect();
+    let dlam: Vec<f64> = tau
+        .iter()
+        .map(|&t| -3.0 * omega * (omega * t).sin() + 0.6 * omega * (0.5 * omega * t).cos())
+        .collect();
+    let ddlam: Vec<f64> = tau
+        .iter()
+        .map(|&t| {
+            -3.0 * omega * omega * (omega * t).cos() - 0.3 * omega * omega * (0.5 * omega * t).sin()
+        })
+        .collect();
     // Section points on a closed curve, as for a quasi-periodic response.
-    let poincare_lam: Vec<f64> = (0..60).map(|k| 2.0 + 1.5 * (k as f64 * 2.4).cos()).collect();
+    let poincare_lam: Vec<f64> = (0..60)
+        .map(|k| 2.0 + 1.5 * (k as f64 * 2.4).cos())
+        .collect();
     let poincare_dlam: Vec<f64> = (0..60).map(|k| 0.7 * (k as f64 * 2.4).sin()).collect();
     ResponseFigure {
         omega,
@@ -82,7 +104,10 @@ fn response_figure_decodes_with_title_and_curves() {
     for i in 0..6 {
         let (x0, y0) = ((i % 3) * 600, 64 + (i / 3) * 518);
         if i != 4 {
-            assert!(count(&img, x0, y0, x0 + 600, y0 + 518, blue) > 100, "panel {i}");
+            assert!(
+                count(&img, x0, y0, x0 + 600, y0 + 518, blue) > 100,
+                "panel {i}"
+            );
         }
     }
     assert!(count(&img, 1200, 582, 1800, 1100, red) == 0);
@@ -115,36 +140,61 @@ fn response_period1_section_point_sits_mid_panel() {
     assert!(n > 10.0 && n < 100.0, "{n}");
     // The panel's plot area spans roughly x 700..1176, y 638..1010: the dot is near its middle.
     let (cx, cy) = (sx / n, sy / n);
-    assert!((900.0..1000.0).contains(&cx) && (780.0..880.0).contains(&cy), "({cx}, {cy})");
+    assert!(
+        (900.0..1000.0).contains(&cx) && (780.0..880.0).contains(&cy),
+        "({cx}, {cy})"
+    );
 }
 
 #[test]
 fn response_rejects_mismatched_arrays() {
     let mut fig = synthetic_response();
     fig.dlam.pop();
-    assert!(matches!(response_figure(&fig), Err(PlotError::LengthMismatch { expected: 3000, got: 2999, .. })));
+    assert!(matches!(
+        response_figure(&fig),
+        Err(PlotError::LengthMismatch {
+            expected: 3000,
+            got: 2999,
+            ..
+        })
+    ));
 }
 
 #[test]
 fn response_with_empty_data_still_renders() {
-    let bytes = response_figure(&ResponseFigure { omega: 1.0, class: "diverged".into(), ..Default::default() }).unwrap();
+    let bytes = response_figure(&ResponseFigure {
+        omega: 1.0,
+        class: "diverged".into(),
+        ..Default::default()
+    })
+    .unwrap();
     let img = decode(&bytes);
     assert_eq!((img.0, img.1), RESPONSE_SIZE);
 }
 
 fn bif_job(omega: f64, class: &str, lam: Vec<f64>) -> BifurcationJob {
-    BifurcationJob { omega, class: class.into(), lam }
+    BifurcationJob {
+        omega,
+        class: class.into(),
+        lam,
+    }
 }
 
 #[test]
 fn bifurcation_dot_at_known_coordinate_has_class_colour() {
     // Frame the data with two corner jobs so the mapping is known: x in [0, 2], y in [−1, 1] padded.
-    let mut jobs = vec![bif_job(0.0, "period-1", vec![1.0]), bif_job(2.0, "period-1", vec![-1.0])];
+    let mut jobs = vec![
+        bif_job(0.0, "period-1", vec![1.0]),
+        bif_job(2.0, "period-1", vec![-1.0]),
+    ];
     jobs.push(bif_job(1.0, "chaotic", vec![0.0]));
     let fig = BifurcationFigure {
         sweep: "test".into(),
         backlash: 2.893,
-        primary: BifurcationSeries { label: "up".into(), jobs },
+        primary: BifurcationSeries {
+            label: "up".into(),
+            jobs,
+        },
         secondary: None,
     };
     let bytes = bifurcation_figure(&fig).unwrap();
@@ -173,11 +223,17 @@ fn bifurcation_dot_at_known_coordinate_has_class_colour() {
     let blues: Vec<_> = blues.into_iter().filter(|p| !in_legend(p)).collect();
     assert!(!reds.is_empty() && blues.len() >= 2, "{reds:?} {blues:?}");
     let mean = |v: &[(i32, i32)]| {
-        (v.iter().map(|p| f64::from(p.0)).sum::<f64>() / v.len() as f64, v.iter().map(|p| f64::from(p.1)).sum::<f64>() / v.len() as f64)
+        (
+            v.iter().map(|p| f64::from(p.0)).sum::<f64>() / v.len() as f64,
+            v.iter().map(|p| f64::from(p.1)).sum::<f64>() / v.len() as f64,
+        )
     };
     let (rx, ry) = mean(&reds);
     let (bx, by) = mean(&blues);
-    assert!((rx - bx).abs() <= 1.5 && (ry - by).abs() <= 1.5, "red ({rx},{ry}) blue mean ({bx},{by})");
+    assert!(
+        (rx - bx).abs() <= 1.5 && (ry - by).abs() <= 1.5,
+        "red ({rx},{ry}) blue mean ({bx},{by})"
+    );
     // Title is dark.
     assert!(count(&img, 300, 10, 1300, 56, dark) > 300);
 }
@@ -220,8 +276,14 @@ fn bifurcation_half_million_points_render_quickly() {
     let fig = BifurcationFigure {
         sweep: "synthetic".into(),
         backlash: 1.0,
-        primary: BifurcationSeries { label: "up".into(), jobs },
-        secondary: Some(BifurcationSeries { label: "down".into(), jobs: down }),
+        primary: BifurcationSeries {
+            label: "up".into(),
+            jobs,
+        },
+        secondary: Some(BifurcationSeries {
+            label: "down".into(),
+            jobs: down,
+        }),
     };
     let t = std::time::Instant::now();
     let bytes = bifurcation_figure(&fig).unwrap();
@@ -231,7 +293,10 @@ fn bifurcation_half_million_points_render_quickly() {
     let img = decode(&bytes);
     assert_eq!((img.0, img.1), BIFURCATION_SIZE);
     // 500k points (250k per direction); generous bound so debug builds pass too.
-    assert!(secs < if cfg!(debug_assertions) { 20.0 } else { 1.0 }, "{secs} s");
+    assert!(
+        secs < if cfg!(debug_assertions) { 20.0 } else { 1.0 },
+        "{secs} s"
+    );
 }
 
 #[test]
@@ -248,11 +313,18 @@ fn regime_map_cells_have_class_colours_and_nonuniform_edges() {
                 _ => "quasi-periodic",
             };
             if !(i == 3 && j == 2) {
-                cells.push(RegimeCell { omega: w, backlash: b, class: class.into() });
+                cells.push(RegimeCell {
+                    omega: w,
+                    backlash: b,
+                    class: class.into(),
+                });
             }
         }
     }
-    let fig = RegimeMapFigure { sweep: "grid".into(), cells };
+    let fig = RegimeMapFigure {
+        sweep: "grid".into(),
+        cells,
+    };
     let bytes = regime_map_figure(&fig).unwrap();
     write_debug("regime.png", &bytes);
     let img = decode(&bytes);
@@ -270,11 +342,19 @@ fn regime_map_cells_have_class_colours_and_nonuniform_edges() {
             _ => runs.push((c, 1)),
         }
     }
-    let coloured: Vec<_> = runs.into_iter().filter(|(c, n)| *n > 20 && *c != [255, 255, 255]).collect();
+    let coloured: Vec<_> = runs
+        .into_iter()
+        .filter(|(c, n)| *n > 20 && *c != [255, 255, 255])
+        .collect();
     let names: Vec<[u8; 3]> = coloured.iter().map(|r| r.0).collect();
     assert_eq!(
         names,
-        [class_colour("period-1"), class_colour("period-2"), class_colour("chaotic"), class_colour("quasi-periodic")],
+        [
+            class_colour("period-1"),
+            class_colour("period-2"),
+            class_colour("chaotic"),
+            class_colour("quasi-periodic")
+        ],
         "{coloured:?}"
     );
     let widths: Vec<f64> = coloured.iter().map(|r| f64::from(r.1)).collect();
@@ -298,22 +378,43 @@ fn non_finite_and_extreme_values_do_not_panic() {
 
     let jobs = vec![
         bif_job(f64::NAN, "chaotic", vec![1.0]),
-        bif_job(1.0, "diverged", vec![f64::INFINITY, -1e300, 1e300, f64::NAN]),
+        bif_job(
+            1.0,
+            "diverged",
+            vec![f64::INFINITY, -1e300, 1e300, f64::NAN],
+        ),
         bif_job(1.1, "period-1", vec![0.5]),
     ];
     let fig = BifurcationFigure {
         sweep: "edge".into(),
         backlash: f64::NAN,
-        primary: BifurcationSeries { label: "up".into(), jobs },
+        primary: BifurcationSeries {
+            label: "up".into(),
+            jobs,
+        },
         secondary: Some(BifurcationSeries::default()),
     };
     assert!(bifurcation_figure(&fig).is_ok());
 
     let cells = vec![
-        RegimeCell { omega: 1.0, backlash: 1.0, class: "period-1".into() },
-        RegimeCell { omega: f64::NAN, backlash: 1.0, class: "chaotic".into() },
+        RegimeCell {
+            omega: 1.0,
+            backlash: 1.0,
+            class: "period-1".into(),
+        },
+        RegimeCell {
+            omega: f64::NAN,
+            backlash: 1.0,
+            class: "chaotic".into(),
+        },
     ];
-    let img = decode(&regime_map_figure(&RegimeMapFigure { sweep: "one".into(), cells }).unwrap());
+    let img = decode(
+        &regime_map_figure(&RegimeMapFigure {
+            sweep: "one".into(),
+            cells,
+        })
+        .unwrap(),
+    );
     assert_eq!((img.0, img.1), REGIME_MAP_SIZE);
     assert!(regime_map_figure(&RegimeMapFigure::default()).is_ok());
     assert!(bifurcation_figure(&BifurcationFigure::default()).is_ok());

@@ -43,7 +43,10 @@ pub fn glyph(ch: char) -> [u8; 8] {
     if (0x390..0x3CA).contains(&cp) {
         return GREEK_LEGACY[(cp - 0x390) as usize];
     }
-    EXTRA_GLYPHS.iter().find(|(c, _)| *c == ch).map_or(MISSING_GLYPH, |(_, g)| *g)
+    EXTRA_GLYPHS
+        .iter()
+        .find(|(c, _)| *c == ch)
+        .map_or(MISSING_GLYPH, |(_, g)| *g)
 }
 
 /// Leftmost and rightmost inked column of a glyph, or `None` when blank.
@@ -90,13 +93,24 @@ fn layout(s: &str, scale: i32) -> (Vec<Placed>, i32) {
         match ink_columns(&g) {
             None => x += (SPACE_COLS + 1) * sc,
             Some((a, b)) => {
-                out.push(Placed { bits: g, first_col: a, last_col: b, x, y: dy, scale: sc });
+                out.push(Placed {
+                    bits: g,
+                    first_col: a,
+                    last_col: b,
+                    x,
+                    y: dy,
+                    scale: sc,
+                });
                 x += (b - a + 2) * sc;
             }
         }
     }
     // Drop the trailing inter-glyph gap.
-    let width = if out.is_empty() { x } else { (x - out.last().map_or(0, |p| p.scale)).max(0) };
+    let width = if out.is_empty() {
+        x
+    } else {
+        (x - out.last().map_or(0, |p| p.scale)).max(0)
+    };
     (out, width)
 }
 
@@ -132,8 +146,27 @@ pub enum VAlign {
     Bottom,
 }
 
-/// Draws `s` horizontally, anchored at `(x, y)`.
-pub fn draw_text(canvas: &mut Canvas, x: i32, y: i32, s: &str, scale: i32, c: Rgb, h: HAlign, v: VAlign) {
+/// How horizontal text is drawn: size, colour, anchoring.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TextStyle {
+    /// Integer magnification of the 8×8 font (2 for labels, 3 for titles).
+    pub scale: i32,
+    /// Text colour.
+    pub colour: Rgb,
+    /// Horizontal anchor.
+    pub h: HAlign,
+    /// Vertical anchor.
+    pub v: VAlign,
+}
+
+/// Draws `s` horizontally, anchored at `(x, y)` as `style` says.
+pub fn draw_text(canvas: &mut Canvas, x: i32, y: i32, s: &str, style: &TextStyle) {
+    let TextStyle {
+        scale,
+        colour: c,
+        h,
+        v,
+    } = *style;
     let (glyphs, w) = layout(s, scale);
     let ht = text_height(scale);
     let x0 = match h {
@@ -160,7 +193,13 @@ pub fn draw_text_vertical(canvas: &mut Canvas, cx: i32, cy: i32, s: &str, scale:
 }
 
 /// Fills each set glyph pixel as a `scale`×`scale` block through the local→canvas map `at`.
-fn raster(canvas: &mut Canvas, glyphs: &[Placed], c: Rgb, at: impl Fn(i32, i32) -> (i32, i32), rotated: bool) {
+fn raster(
+    canvas: &mut Canvas,
+    glyphs: &[Placed],
+    c: Rgb,
+    at: impl Fn(i32, i32) -> (i32, i32),
+    rotated: bool,
+) {
     for p in glyphs {
         for (row, bits) in p.bits.iter().enumerate() {
             for col in p.first_col..=p.last_col {
@@ -172,7 +211,11 @@ fn raster(canvas: &mut Canvas, glyphs: &[Placed], c: Rgb, at: impl Fn(i32, i32) 
                 for dv in 0..p.scale {
                     for du in 0..p.scale {
                         // When rotated, local u grows upwards: shift by one so blocks tile exactly.
-                        let (x, y) = if rotated { at(u + du + 1, v + dv) } else { at(u + du, v + dv) };
+                        let (x, y) = if rotated {
+                            at(u + du + 1, v + dv)
+                        } else {
+                            at(u + du, v + dv)
+                        };
                         canvas.blend(x, y, c, 1.0);
                     }
                 }
@@ -201,7 +244,10 @@ mod tests {
     fn subscript_is_smaller_than_plain() {
         assert!(text_width("ω_{h}", 2) < text_width("ωh", 2));
         // A plain underscore without braces is printed.
-        assert_eq!(text_width("a_b", 1), text_width("a", 1) + text_width("_", 1) + text_width("b", 1) + 2);
+        assert_eq!(
+            text_width("a_b", 1),
+            text_width("a", 1) + text_width("_", 1) + text_width("b", 1) + 2
+        );
     }
 
     #[test]
@@ -216,11 +262,27 @@ mod tests {
     #[test]
     fn drawn_text_inks_its_box_only() {
         let mut c = Canvas::new(100, 40).unwrap();
-        draw_text(&mut c, 10, 10, "H", 2, BLACK, HAlign::Left, VAlign::Top);
+        draw_text(
+            &mut c,
+            10,
+            10,
+            "H",
+            &TextStyle {
+                scale: 2,
+                colour: BLACK,
+                h: HAlign::Left,
+                v: VAlign::Top,
+            },
+        );
         let w = text_width("H", 2);
-        let dark = (0..100).flat_map(|x| (0..40).map(move |y| (x, y))).filter(|&(x, y)| c.pixel(x, y) == Some(BLACK));
+        let dark = (0..100)
+            .flat_map(|x| (0..40).map(move |y| (x, y)))
+            .filter(|&(x, y)| c.pixel(x, y) == Some(BLACK));
         for (x, y) in dark {
-            assert!((10..10 + w).contains(&x) && (10..26).contains(&y), "({x},{y})");
+            assert!(
+                (10..10 + w).contains(&x) && (10..26).contains(&y),
+                "({x},{y})"
+            );
         }
         assert_eq!(c.pixel(10, 10), Some(BLACK)); // 'H' has ink in its top-left
         assert_eq!(c.pixel(5, 5), Some(WHITE));
@@ -230,10 +292,18 @@ mod tests {
     fn vertical_text_is_taller_than_wide() {
         let mut c = Canvas::new(60, 200).unwrap();
         draw_text_vertical(&mut c, 30, 100, "HHHH", 2, BLACK);
-        let dark: Vec<(i32, i32)> =
-            (0..60).flat_map(|x| (0..200).map(move |y| (x, y))).filter(|&(x, y)| c.pixel(x, y) == Some(BLACK)).collect();
-        let (xmin, xmax) = (dark.iter().map(|p| p.0).min().unwrap(), dark.iter().map(|p| p.0).max().unwrap());
-        let (ymin, ymax) = (dark.iter().map(|p| p.1).min().unwrap(), dark.iter().map(|p| p.1).max().unwrap());
+        let dark: Vec<(i32, i32)> = (0..60)
+            .flat_map(|x| (0..200).map(move |y| (x, y)))
+            .filter(|&(x, y)| c.pixel(x, y) == Some(BLACK))
+            .collect();
+        let (xmin, xmax) = (
+            dark.iter().map(|p| p.0).min().unwrap(),
+            dark.iter().map(|p| p.0).max().unwrap(),
+        );
+        let (ymin, ymax) = (
+            dark.iter().map(|p| p.1).min().unwrap(),
+            dark.iter().map(|p| p.1).max().unwrap(),
+        );
         assert!(xmax - xmin < 16 && ymax - ymin > 40);
     }
 }
