@@ -1,1 +1,703 @@
-//! One operating point end to end: stub for now.
+//! One operating point end to end: transient, recorded window (section points, samples,
+//! contact clock, Lyapunov exponent), analysis and class.
+//!
+//! Time line (MODEL.md, "Poincare section"): the solver starts at `(τ = 0, x0)`, runs
+//! `transient_periods` periods with a stop at every section `τ = kT`, then records
+//! `record_periods` periods: section points `P_k = x(kT)` for `k = k0 .. k0 + R − 1`
+//! (`k0 = transient_periods`), `samples_per_period` uniform samples per period (the first on the
+//! section), all of them exact solver stops, and ends at `τ = (k0 + R) T`. With
+//! `lyapunov = true` the recorded window is integrated as the [`Tangent`] system `[x; v]` by the
+//! second solver, with `v` renormalised at sections (Benettin); otherwise the first solver goes
+//! on. `sys.diverged(x)` is checked at every stop.
+
+use crate::analysis::classify::{classify, Classification, ClassifyConfig, Evidence, ResponseClass};
+use crate::analysis::contact::{classify_contact, Contact, ContactFractions, RegionClock};
+use crate::analysis::lyapunov::{initial_tangent, LyapunovAccumulator, Tangent, TangentState};
+use crate::analysis::poincare::{analyse_section, detect_period, PeriodConfig};
+use crate::analysis::spectrum::{Line, Spectrum, SpectrumWorkspace};
+use crate::analysis::zero_one::zero_one_test;
+use crate::solver::{NoObserver, SolveError, Solver, SolverStats};
+use crate::system::{ForcedSystem, Vector};
+
+/// Settings of one operating point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ResponseConfig {
+    /// Forcing periods discarded before recording (default 1000).
+    pub transient_periods: u32,
+    /// Forcing periods recorded (default 256).
+    pub record_periods: u32,
+    /// Uniform samples per period in the recorded window (default 64).
+    pub samples_per_period: u32,
+    /// Compute the largest Lyapunov exponent (default true).
+    pub lyapunov: bool,
+    /// Renormalise the tangent vector at a section when `|v|` leaves `[1/w, w]`, `w` this value
+    /// (default 1e3; `1.0` renormalises at every section). The tangent equation is linear in
+    /// `v`, so the exponent does not depend on it; a larger window spares solver restarts.
+    pub lyapunov_renorm: f64,
+    /// Index of the analysed displacement (default 5, λ).
+    pub probe: usize,
+    /// Index of its derivative (default 11, λ').
+    pub probe_rate: usize,
+    /// Half backlash `b` for the contact classification (`None`: use the regions the solver
+    /// reports, i.e. a smooth mesh with no clearance is always in contact).
+    pub clearance: Option<f64>,
+    /// Analysis settings and classifier thresholds.
+    pub classify: ClassifyConfig,
+    /// Keep the samples (probe, rate, acceleration) and the full spectrum in the response.
+    pub keep_samples: bool,
+}
+
+impl Default for ResponseConfig {
+    fn default() -> Self {
+        Self {
+            transient_periods: 1000,
+            record_periods: 256,
+            samples_per_period: 64,
+            lyapunov: true,
+            lyapunov_renorm: 1e3,
+            probe: 5,
+            probe_rate: 11,
+            clearance: None,
+            classify: ClassifyConfig::default(),
+            keep_samples: false,
+        }
+    }
+}
+
+/// How the integration ended.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ResponseStatus {
+    /// The whole window was recorded.
+    Ok,
+    /// The state left the model's domain (or became non-finite, or a step-size failure after
+    /// the state grew large).
+    Diverged,
+    /// The solver failed (step budget, step-size failure on a bounded state, bad settings).
+    Failed(String),
+}
+
+impl ResponseStatus {
+    /// The dataset value: `ok`, `diverged` or `failed`.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            ResponseStatus::Ok => "ok",
+            ResponseStatus::Diverged => "diverged",
+            ResponseStatus::Failed(_) => "failed",
+        }
+    }
+
+    /// The dataset column `message`: the failure text, `None` otherwise.
+    pub fn message(&self) -> Option<&str> {
+        match self {
+            ResponseStatus::Failed(m) => Some(m),
+            _ => None,
+        }
+    }
+}
+
+/// Uniform samples of the recorded window.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Samples {
+    /// Time of the first sample (`k0 T`).
+    pub t0: f64,
+    /// Sample spacing (`T / samples_per_period`).
+    pub dt: f64,
+    /// The probe (λ).
+    pub displacement: Vec<f64>,
+    /// Its rate (λ').
+    pub velocity: Vec<f64>,
+    /// Its acceleration (λ'', from the right-hand side).
+    pub acceleration: Vec<f64>,
+}
+
+/// The result of one operating point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Response<const N: usize> {
+    /// Recorded section points; `poincare[i]` is at `τ = (first_section + i) T`.
+    pub poincare: Vec<Vector<N>>,
+    /// Index `k0` of the first recorded section (`transient_periods`).
+    pub first_section: u32,
+    /// Samples, when `keep_samples`.
+    pub samples: Option<Samples>,
+    /// Response class (for `status = Failed` it is classified from whatever was recorded and
+    /// means little).
+    pub class: ResponseClass,
+    /// `n` for `period-n`, 0 otherwise (dataset column `period`).
+    pub period: u32,
+    /// Largest Lyapunov exponent per unit τ (None when not computed or not completed).
+    pub lle: Option<f64>,
+    /// The evidence the class was decided from.
+    pub evidence: Evidence,
+    /// The classifier's verdict (class, reason, disagreement flag).
+    pub classification: Classification,
+    /// Tooth-contact class.
+    pub contact: Contact,
+    /// Time fractions per dead-zone region over the recorded window.
+    pub contact_fractions: ContactFractions,
+    /// Minimum of the probe over the samples.
+    pub lam_min: f64,
+    /// Maximum of the probe over the samples.
+    pub lam_max: f64,
+    /// Root mean square of the probe over the samples, `sqrt(mean λ²)`.
+    pub lam_rms: f64,
+    /// Strongest spectral lines of the probe.
+    pub lines: Vec<Line>,
+    /// The full spectrum, when `keep_samples`.
+    pub spectrum: Option<Spectrum>,
+    /// Solver work, summed over both solvers and all restarts.
+    pub stats: SolverStats,
+    /// How the integration ended.
+    pub status: ResponseStatus,
+    /// State at the end (the `x` part; for warm starts).
+    pub final_state: Vector<N>,
+    /// Time at the end (`(k0 + R) T` when completed).
+    pub final_time: f64,
+}
+
+/// Reusable analysis workspace (the FFT planner and plan): one per worker thread.
+#[derive(Debug, Default)]
+pub struct ResponseWorkspace {
+    /// FFT workspace of the spectrum.
+    pub spectrum: SpectrumWorkspace,
+}
+
+impl ResponseWorkspace {
+    /// A fresh workspace.
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+/// Sums two sets of work counters.
+pub fn add_stats(a: SolverStats, b: SolverStats) -> SolverStats {
+    SolverStats {
+        steps: a.steps + b.steps,
+        rhs_evals: a.rhs_evals + b.rhs_evals,
+        jacobians: a.jacobians + b.jacobians,
+        lu_factorizations: a.lu_factorizations + b.lu_factorizations,
+        rejected: a.rejected + b.rejected,
+        crossings: a.crossings + b.crossings,
+    }
+}
+
+/// [`run_response_with`] with a fresh workspace.
+pub fn run_response<const N: usize, const M: usize, S, P, T>(
+    sys: &S,
+    plain: &mut P,
+    tangent: &mut T,
+    x0: &Vector<N>,
+    cfg: &ResponseConfig,
+) -> Response<N>
+where
+    S: ForcedSystem<N>,
+    P: Solver<N>,
+    T: Solver<M>,
+    for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+{
+    run_response_with(sys, plain, tangent, x0, cfg, &mut ResponseWorkspace::new())
+}
+
+/// Why the recorded window stopped early.
+enum Stop {
+    Diverged,
+    Failed(String),
+}
+
+/// Maps a solver error: non-finite, or a step-size failure once the state is far beyond the
+/// size it had (100 × max(1, largest |x| seen)), is divergence; anything else a failure.
+fn stop_of(err: SolveError, size_now: f64, size_seen: f64) -> Stop {
+    let grown = !size_now.is_finite() || size_now > 100.0 * size_seen.max(1.0);
+    match err {
+        SolveError::NonFinite { .. } => Stop::Diverged,
+        SolveError::StepSizeTooSmall { .. } | SolveError::TooManyFailures { .. } if grown => {
+            Stop::Diverged
+        }
+        e => Stop::Failed(e.to_string()),
+    }
+}
+
+/// Accumulators of the recorded window.
+struct Recording<const N: usize> {
+    points: Vec<Vector<N>>,
+    displacement: Vec<f64>,
+    velocity: Vec<f64>,
+    acceleration: Vec<f64>,
+    lo: Vector<N>,
+    hi: Vector<N>,
+    lam_min: f64,
+    lam_max: f64,
+    lam_sq: f64,
+    size_seen: f64,
+}
+
+impl<const N: usize> Recording<N> {
+    fn new(cfg: &ResponseConfig, x0: &Vector<N>) -> Self {
+        let n = cfg.record_periods as usize * cfg.samples_per_period as usize;
+        let keep = if cfg.keep_samples { n } else { 0 };
+        Self {
+            points: Vec::with_capacity(cfg.record_periods as usize),
+            displacement: Vec::with_capacity(n),
+            velocity: Vec::with_capacity(keep),
+            acceleration: Vec::with_capacity(keep),
+            lo: *x0,
+            hi: *x0,
+            lam_min: f64::INFINITY,
+            lam_max: f64::NEG_INFINITY,
+            lam_sq: 0.0,
+            size_seen: x0.amax(),
+        }
+    }
+
+    fn sample<S: ForcedSystem<N>>(&mut self, sys: &S, t: f64, x: &Vector<N>, cfg: &ResponseConfig) {
+        let lam = x[cfg.probe];
+        self.displacement.push(lam);
+        self.lam_min = self.lam_min.min(lam);
+        self.lam_max = self.lam_max.max(lam);
+        self.lam_sq += lam * lam;
+        self.lo = self.lo.inf(x);
+        self.hi = self.hi.sup(x);
+        self.size_seen = self.size_seen.max(x.amax());
+        if cfg.keep_samples {
+            let mut dx = Vector::<N>::zeros();
+            sys.rhs(t, x, sys.region(x), &mut dx);
+            self.velocity.push(x[cfg.probe_rate]);
+            self.acceleration.push(dx[cfg.probe_rate]);
+        }
+    }
+}
+
+/// Records the window with solver `q` on system `y` (the plain system or its tangent):
+/// `x_of` gives the `x` part of a state, `at_section` runs after every period's final stop.
+#[allow(clippy::too_many_arguments)]
+fn record_window<const N: usize, const K: usize, S, Y, Q, X, F>(
+    sys: &S,
+    y: &Y,
+    q: &mut Q,
+    cfg: &ResponseConfig,
+    rec: &mut Recording<N>,
+    clock: &mut RegionClock,
+    x_of: X,
+    mut at_section: F,
+) -> Result<(), Stop>
+where
+    S: ForcedSystem<N>,
+    Y: ForcedSystem<K>,
+    Q: Solver<K>,
+    X: Fn(&Vector<K>) -> Vector<N>,
+    F: FnMut(&mut Q, f64) -> Result<(), Stop>,
+{
+    let period = sys.period();
+    let spp = cfg.samples_per_period;
+    let k0 = cfg.transient_periods as u64;
+    for k in k0..k0 + cfg.record_periods as u64 {
+        let t_sec = k as f64 * period;
+        let x = x_of(q.state());
+        rec.points.push(x);
+        rec.sample(sys, t_sec, &x, cfg);
+        for i in 1..=spp {
+            let t = if i == spp {
+                (k + 1) as f64 * period
+            } else {
+                t_sec + i as f64 * period / spp as f64
+            };
+            if let Err(e) = q.advance(y, t, clock) {
+                return Err(stop_of(e, x_of(q.state()).amax(), rec.size_seen));
+            }
+            let x = x_of(q.state());
+            if sys.diverged(&x) || y.diverged(q.state()) {
+                return Err(Stop::Diverged);
+            }
+            if i < spp {
+                rec.sample(sys, t, &x, cfg);
+            }
+        }
+        at_section(q, (k + 1) as f64 * period)?;
+    }
+    Ok(())
+}
+
+/// The driver of one operating point (module documentation): `plain` integrates the transient
+/// (and the window when `lyapunov = false`), `tangent` the window as the [`Tangent`] system
+/// (`M = 2N`). Never panics on bad settings: they give `status = Failed`.
+pub fn run_response_with<const N: usize, const M: usize, S, P, T>(
+    sys: &S,
+    plain: &mut P,
+    tangent: &mut T,
+    x0: &Vector<N>,
+    cfg: &ResponseConfig,
+    ws: &mut ResponseWorkspace,
+) -> Response<N>
+where
+    S: ForcedSystem<N>,
+    P: Solver<N>,
+    T: Solver<M>,
+    for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+{
+    let period = sys.period();
+    let mut rec = Recording::new(cfg, x0);
+    let mut clock = RegionClock::new(cfg.probe.min(N - 1), cfg.clearance, 0.0);
+    let mut stats = SolverStats::default();
+    let mut lyap = LyapunovAccumulator::new();
+    let mut final_state = *x0;
+    let mut final_time = 0.0;
+
+    let bad_settings = if cfg.probe >= N || cfg.probe_rate >= N {
+        Some(format!("probe index {} / {} out of range for {N} states", cfg.probe, cfg.probe_rate))
+    } else if cfg.lyapunov && M != 2 * N {
+        Some(format!("tangent system has {M} states, expected {}", 2 * N))
+    } else if cfg.record_periods == 0 || cfg.samples_per_period == 0 {
+        Some("record_periods and samples_per_period must be at least 1".to_string())
+    } else if !(period.is_finite() && period > 0.0) {
+        Some(format!("forcing period {period} is not positive"))
+    } else {
+        None
+    };
+
+    let settings_ok = bad_settings.is_none();
+    let outcome: Result<(), Stop> = (|| {
+        if let Some(msg) = bad_settings {
+            return Err(Stop::Failed(msg));
+        }
+        plain.reset(0.0, x0);
+        if sys.diverged(x0) {
+            return Err(Stop::Diverged);
+        }
+        for k in 1..=cfg.transient_periods as u64 {
+            let t = k as f64 * period;
+            if let Err(e) = plain.advance(sys, t, &mut NoObserver) {
+                stats = plain.stats();
+                return Err(stop_of(e, plain.state().amax(), rec.size_seen));
+            }
+            let x = plain.state();
+            if sys.diverged(x) {
+                stats = plain.stats();
+                return Err(Stop::Diverged);
+            }
+            rec.size_seen = rec.size_seen.max(x.amax());
+        }
+        let x_start = *plain.state();
+        rec.lo = x_start;
+        rec.hi = x_start;
+        clock = RegionClock::new(cfg.probe, cfg.clearance, x_start[cfg.probe]);
+        let t_start = cfg.transient_periods as f64 * period;
+        if !cfg.lyapunov {
+            let r = record_window(sys, sys, plain, cfg, &mut rec, &mut clock, |z: &Vector<N>| *z, |_, _| Ok(()));
+            stats = plain.stats();
+            final_state = *plain.state();
+            final_time = plain.time();
+            return r;
+        }
+        stats = plain.stats();
+        let tsys = Tangent::new(sys);
+        let pack = <Tangent<'_, S> as TangentState<N, M>>::pack;
+        let split = <Tangent<'_, S> as TangentState<N, M>>::split;
+        tangent.reset(t_start, &pack(&x_start, &initial_tangent::<N>(0x5eed)));
+        let w = cfg.lyapunov_renorm.max(1.0);
+        let mut restart_stats = SolverStats::default();
+        let r = record_window(
+            sys,
+            &tsys,
+            tangent,
+            cfg,
+            &mut rec,
+            &mut clock,
+            |z: &Vector<M>| split(z).0,
+            |q: &mut T, t: f64| {
+                lyap.add_time(period);
+                let (x, v) = split(q.state());
+                let n = v.norm();
+                if n > w || n < 1.0 / w || w == 1.0 {
+                    let u = lyap.renormalise(&v).ok_or(Stop::Diverged)?;
+                    restart_stats = add_stats(restart_stats, q.stats());
+                    q.reset(t, &pack(&x, &u));
+                }
+                Ok(())
+            },
+        );
+        let (x_end, v_end) = split(tangent.state());
+        if r.is_ok() && lyap.renormalise(&v_end).is_none() {
+            lyap = LyapunovAccumulator::new();
+        }
+        stats = add_stats(stats, add_stats(restart_stats, tangent.stats()));
+        final_state = x_end;
+        final_time = tangent.time();
+        r
+    })();
+
+    let (status, diverged) = match outcome {
+        Ok(()) => (ResponseStatus::Ok, false),
+        Err(Stop::Diverged) => (ResponseStatus::Diverged, true),
+        Err(Stop::Failed(m)) => (ResponseStatus::Failed(m), false),
+    };
+    if settings_ok && status != ResponseStatus::Ok && final_time == 0.0 {
+        // Stopped during the transient: the plain solver holds the last state.
+        final_state = *plain.state();
+        final_time = plain.time();
+    }
+
+    // Analysis of what was recorded.
+    let ccfg = &cfg.classify;
+    let scale = (rec.hi - rec.lo).amax();
+    let section = analyse_section(&rec.points, scale, &ccfg.period);
+    let loose = PeriodConfig { rel_tol: ccfg.period.rel_tol * ccfg.loose_period_factor, ..ccfg.period };
+    let loose_period = detect_period(&rec.points, scale, &loose);
+    let probe = cfg.probe.min(N - 1);
+    let series: Vec<f64> = rec.points.iter().map(|p| p[probe]).collect();
+    let zero_one_k = zero_one_test(&series, &ccfg.zero_one);
+    let spectrum = ws.spectrum.analyse(&rec.displacement, cfg.samples_per_period, &ccfg.spectrum).ok();
+    let completed = status == ResponseStatus::Ok;
+    let lle = if cfg.lyapunov && completed { lyap.exponent() } else { None };
+    let evidence = Evidence {
+        diverged,
+        period: section.period.filter(|_| !rec.points.is_empty()),
+        loose_period,
+        points: rec.points.len(),
+        distinct_points: section.distinct,
+        lle,
+        zero_one_k,
+        line_count: spectrum.as_ref().map_or(0, |s| s.line_count),
+        broadband_fraction: spectrum.as_ref().map(|s| s.broadband_fraction),
+    };
+    let classification = classify(&evidence, ccfg);
+    let contact_fractions = clock.fractions();
+    let contact = classify_contact(&contact_fractions, ccfg.contact_min_fraction);
+    let n_samples = rec.displacement.len();
+    let (lam_min, lam_max, lam_rms) = if n_samples > 0 {
+        (rec.lam_min, rec.lam_max, (rec.lam_sq / n_samples as f64).sqrt())
+    } else {
+        (f64::NAN, f64::NAN, f64::NAN)
+    };
+    let lines = spectrum.as_ref().map_or_else(Vec::new, |s| s.lines.clone());
+    let samples = cfg.keep_samples.then(|| Samples {
+        t0: cfg.transient_periods as f64 * period,
+        dt: period / cfg.samples_per_period.max(1) as f64,
+        displacement: std::mem::take(&mut rec.displacement),
+        velocity: std::mem::take(&mut rec.velocity),
+        acceleration: std::mem::take(&mut rec.acceleration),
+    });
+    Response {
+        poincare: rec.points,
+        first_section: cfg.transient_periods,
+        samples,
+        class: classification.class,
+        period: classification.class.period(),
+        lle,
+        evidence,
+        classification,
+        contact,
+        contact_fractions,
+        lam_min,
+        lam_max,
+        lam_rms,
+        lines,
+        spectrum: if cfg.keep_samples { spectrum } else { None },
+        stats,
+        status,
+        final_state,
+        final_time,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analysis::fixed_rk4::FixedRk4;
+    use crate::systems::Duffing;
+
+    fn duffing(gamma: f64) -> Duffing {
+        Duffing { delta: 0.3, alpha: -1.0, beta: 1.0, gamma, omega: 1.2 }
+    }
+
+    fn run2<S: ForcedSystem<2>>(sys: &S, x0: Vector<2>, cfg: &ResponseConfig, spp: u32) -> Response<2> {
+        let mut p = FixedRk4::<2>::new(spp);
+        let mut t = FixedRk4::<4>::new(spp);
+        run_response(sys, &mut p, &mut t, &x0, cfg)
+    }
+
+    fn cfg2() -> ResponseConfig {
+        ResponseConfig { probe: 0, probe_rate: 1, transient_periods: 500, record_periods: 256, ..Default::default() }
+    }
+
+    // Duffing x'' + 0.3 x' − x + x³ = γ cos(1.2 t) from (1, 0): period 1 at γ = 0.20, period 2
+    // at 0.28, period 4 at 0.29, chaos at 0.50 (Guckenheimer & Holmes, "Nonlinear Oscillations,
+    // Dynamical Systems, and Bifurcations of Vector Fields", §2.2; Thompson & Stewart,
+    // "Nonlinear Dynamics and Chaos", ch. 12). Verified here with RK4 at 256 steps/period;
+    // explored values: γ = 0.285 still period 2, 0.295–0.34 chaotic, 0.37 period 5.
+    #[test]
+    fn duffing_period_doubling_to_chaos() {
+        let cases = [(0.20, "period-1"), (0.28, "period-2"), (0.29, "period-4"), (0.50, "chaotic")];
+        for (g, expected) in cases {
+            let r = run2(&duffing(g), Vector::<2>::new(1.0, 0.0), &cfg2(), 256);
+            assert_eq!(r.status, ResponseStatus::Ok);
+            assert_eq!(r.class.as_str(), expected, "γ = {g}: {:?}", r.evidence);
+            let lle = r.lle.unwrap();
+            if expected == "chaotic" {
+                assert!(lle > 0.05, "γ = {g}: lle {lle}");
+                assert!(r.evidence.zero_one_k.unwrap() > 0.8, "{:?}", r.evidence);
+                assert!(r.evidence.broadband_fraction.unwrap() > 0.05, "{:?}", r.evidence);
+                assert!(r.evidence.distinct_points > 200);
+            } else {
+                assert!(lle < -0.01, "γ = {g}: lle {lle}");
+                assert_eq!(r.evidence.distinct_points as u32, r.period);
+            }
+            assert_eq!(r.poincare.len(), 256);
+            assert_eq!(r.first_section, 500);
+            let t_end = 756.0 * duffing(g).period();
+            assert!((r.final_time - t_end).abs() < 1e-9 * t_end);
+        }
+    }
+
+    #[test]
+    fn plain_window_without_lyapunov_matches() {
+        let cfg = ResponseConfig { lyapunov: false, ..cfg2() };
+        let sys = duffing(0.28);
+        let r = run2(&sys, Vector::<2>::new(1.0, 0.0), &cfg, 256);
+        assert_eq!(r.class.as_str(), "period-2");
+        assert_eq!(r.lle, None);
+        let r2 = run2(&sys, Vector::<2>::new(1.0, 0.0), &cfg2(), 256);
+        // Same trajectory, whichever solver integrated the window.
+        assert!((r.final_state - r2.final_state).amax() < 1e-9);
+        assert!((r.poincare[100] - r2.poincare[100]).amax() < 1e-9);
+        // RK4: 4 evaluations a step, 256 steps a period, summed over both solvers.
+        assert_eq!(r2.stats.steps, 756 * 256);
+        assert_eq!(r2.stats.rhs_evals, 4 * 756 * 256);
+    }
+
+    #[test]
+    fn samples_are_uniform_and_consistent() {
+        let sys = duffing(0.20);
+        let cfg = ResponseConfig { keep_samples: true, samples_per_period: 16, record_periods: 32, ..cfg2() };
+        let r = run2(&sys, Vector::<2>::new(1.0, 0.0), &cfg, 256);
+        let s = r.samples.as_ref().unwrap();
+        assert_eq!(s.displacement.len(), 32 * 16);
+        assert_eq!(s.velocity.len(), 32 * 16);
+        assert_eq!(s.acceleration.len(), 32 * 16);
+        // Every 16th sample is a section point.
+        for (k, p) in r.poincare.iter().enumerate() {
+            assert_eq!(s.displacement[16 * k], p[0]);
+            assert_eq!(s.velocity[16 * k], p[1]);
+        }
+        // Acceleration is the ODE's: x'' = γ cos ωt − δ x' − α x − β x³ at the section (t = kT).
+        let p = r.poincare[3];
+        let acc = sys.gamma - sys.delta * p[1] + p[0] - p[0].powi(3);
+        assert!((s.acceleration[48] - acc).abs() < 1e-9);
+        assert!((s.dt - sys.period() / 16.0).abs() < 1e-15);
+        let lmax = s.displacement.iter().copied().fold(f64::MIN, f64::max);
+        assert_eq!(r.lam_max, lmax);
+        let rms = (s.displacement.iter().map(|v| v * v).sum::<f64>() / 512.0).sqrt();
+        assert!((r.lam_rms - rms).abs() < 1e-12);
+        let sp = r.spectrum.as_ref().unwrap();
+        assert!((sp.lines[0].freq - 1.0).abs() < 1e-12, "{:?}", sp.lines);
+    }
+
+    /// `s = sin t + 0.5 sin √2 t` as a linear conservative system, states `[s, w, s', w']`
+    /// with `w = 0.5 sin √2 t`: `s'' = −s − w`, `w'' = −2 w`; nominal forcing period 2π.
+    struct TwoTone;
+    impl ForcedSystem<4> for TwoTone {
+        fn period(&self) -> f64 {
+            std::f64::consts::TAU
+        }
+        fn rhs(&self, _t: f64, x: &Vector<4>, _r: crate::system::Region, dx: &mut Vector<4>) {
+            *dx = Vector::<4>::new(x[2], x[3], -x[0] - x[1], -2.0 * x[1]);
+        }
+        fn jacobian(&self, _t: f64, _x: &Vector<4>, _r: crate::system::Region, j: &mut crate::system::Matrix<4>) {
+            j.fill(0.0);
+            j[(0, 2)] = 1.0;
+            j[(1, 3)] = 1.0;
+            j[(2, 0)] = -1.0;
+            j[(2, 1)] = -1.0;
+            j[(3, 1)] = -2.0;
+        }
+    }
+
+    #[test]
+    fn two_frequency_signal_is_quasi_periodic() {
+        let h = 0.5 * 2f64.sqrt();
+        let x0 = Vector::<4>::new(0.0, 0.0, 1.0 + h, h);
+        let cfg = ResponseConfig { probe: 0, probe_rate: 2, transient_periods: 10, ..Default::default() };
+        let mut p = FixedRk4::<4>::new(256);
+        let mut t = FixedRk4::<8>::new(256);
+        let r = run_response(&TwoTone, &mut p, &mut t, &x0, &cfg);
+        assert_eq!(r.status, ResponseStatus::Ok);
+        assert_eq!(r.evidence.period, None);
+        assert_eq!(r.class.as_str(), "quasi-periodic", "{:?} {}", r.evidence, r.classification.reason);
+        assert!(r.evidence.zero_one_k.unwrap() < 0.15, "{:?}", r.evidence);
+        assert!(r.lle.unwrap().abs() < 1e-3, "{:?}", r.lle);
+        assert_eq!(r.evidence.line_count, 2, "{:?}", r.lines);
+        assert!((r.lines[0].freq - 1.0).abs() < 1e-9 && (r.lines[0].amplitude - 1.0).abs() < 1e-3);
+        assert!((r.lines[1].freq - 2f64.sqrt()).abs() <= 0.5 / 256.0, "{:?}", r.lines);
+        assert!(r.evidence.broadband_fraction.unwrap() < 0.01);
+    }
+
+    // Sprott (2003), Appendix A: Lorenz σ = 10, ρ = 28, β = 8/3 has λ₁ = 0.9056; through the
+    // driver, with the default renormalisation window.
+    #[test]
+    fn lorenz_through_the_driver() {
+        let sys = crate::analysis::lyapunov::tests::LORENZ;
+        let cfg = ResponseConfig {
+            probe: 0,
+            probe_rate: 1,
+            transient_periods: 50,
+            record_periods: 5000,
+            samples_per_period: 4,
+            ..Default::default()
+        };
+        let mut p = FixedRk4::<3>::new(200);
+        let mut t = FixedRk4::<6>::new(200);
+        let r = run_response(&sys, &mut p, &mut t, &Vector::<3>::new(1.0, 1.0, 20.0), &cfg);
+        let lle = r.lle.unwrap();
+        assert!((lle - 0.9056).abs() < 0.02 * 0.9056, "lle {lle}");
+        assert_eq!(r.class.as_str(), "chaotic");
+    }
+
+    #[test]
+    fn dead_zone_contact_regimes() {
+        use crate::systems::DeadZoneOscillator;
+        // Heavily loaded, small excitation: permanent drive-side contact.
+        let loaded = DeadZoneOscillator { zeta: 0.05, b: 1.0, force: 0.5, amplitude: 0.05, omega: 0.7 };
+        let cfg = ResponseConfig { probe: 0, probe_rate: 1, clearance: Some(1.0), transient_periods: 200, record_periods: 64, ..Default::default() };
+        let r = run2(&loaded, Vector::<2>::new(1.5, 0.0), &cfg, 256);
+        assert_eq!(r.contact, Contact::NoImpact, "{:?}", r.contact_fractions);
+        assert!((r.contact_fractions.drive - 1.0).abs() < 1e-12);
+        // Lightly loaded, strong excitation near resonance: contact loss.
+        let light = DeadZoneOscillator { zeta: 0.05, b: 1.0, force: 0.1, amplitude: 0.3, omega: 1.0 };
+        let r = run2(&light, Vector::<2>::new(1.1, 0.0), &cfg, 256);
+        let f = r.contact_fractions;
+        assert!(f.separation > 0.0 && (f.back + f.separation + f.drive - 1.0).abs() < 1e-12, "{f:?}");
+        assert_ne!(r.contact, Contact::NoImpact, "{f:?}");
+        assert!(r.lam_min < 1.0);
+    }
+
+    /// `x' = x` (period 1): grows without bound.
+    struct Blowup;
+    impl ForcedSystem<2> for Blowup {
+        fn period(&self) -> f64 {
+            1.0
+        }
+        fn rhs(&self, _t: f64, x: &Vector<2>, _r: crate::system::Region, dx: &mut Vector<2>) {
+            *dx = 2.0 * x;
+        }
+        fn jacobian(&self, _t: f64, _x: &Vector<2>, _r: crate::system::Region, j: &mut crate::system::Matrix<2>) {
+            *j = 2.0 * crate::system::Matrix::<2>::identity();
+        }
+    }
+
+    #[test]
+    fn divergence_and_bad_settings() {
+        let cfg = ResponseConfig { probe: 0, probe_rate: 1, transient_periods: 100, ..Default::default() };
+        let r = run2(&Blowup, Vector::<2>::new(1.0, 0.0), &cfg, 64);
+        assert_eq!(r.status, ResponseStatus::Diverged);
+        assert_eq!(r.class.as_str(), "diverged");
+        assert_eq!(r.status.as_str(), "diverged");
+        assert!(r.final_time > 0.0 && r.final_time < 100.0);
+        // Divergence inside the window keeps the points recorded so far.
+        let cfg_w = ResponseConfig { transient_periods: 0, ..cfg };
+        let r = run2(&Blowup, Vector::<2>::new(1e-6, 0.0), &cfg_w, 64);
+        assert_eq!(r.class, ResponseClass::Diverged);
+        assert!(!r.poincare.is_empty() && r.poincare.len() < 256, "{}", r.poincare.len());
+        let bad = ResponseConfig { probe: 5, ..cfg };
+        let r = run2(&duffing(0.2), Vector::<2>::new(1.0, 0.0), &bad, 64);
+        assert!(matches!(r.status, ResponseStatus::Failed(_)), "{:?}", r.status);
+        assert!(r.status.message().unwrap().contains("probe"));
+    }
+}

@@ -1,1 +1,35 @@
-//! Response analysis: stub for now.
+//! Response analysis: what a recorded trajectory of a periodically forced system is.
+//!
+//! - [`poincare`]: the stroboscopic section `τ = k T` — attractor extent, period detection,
+//!   number of distinct points;
+//! - [`spectrum`]: the amplitude spectrum of a uniformly sampled coordinate (Hann window,
+//!   frequency in units of the forcing frequency ω_h), its discrete lines and broadband fraction;
+//! - [`zero_one`]: the Gottwald–Melbourne 0-1 test for chaos (correlation method);
+//! - [`lyapunov`]: the largest Lyapunov exponent from the variational equations
+//!   ([`Tangent`] system, Benettin renormalisation);
+//! - [`classify`]: the response class (`period-N`, `quasi-periodic`, `chaotic`, `diverged`)
+//!   from the collected [`Evidence`];
+//! - [`contact`]: tooth contact (`no-impact`, `single-sided`, `double-sided`) from the time spent
+//!   in each dead-zone region.
+//!
+//! Everything here is pure computation on data already in memory: no I/O, no threads.
+
+pub mod classify;
+pub mod contact;
+pub mod lyapunov;
+pub mod poincare;
+pub mod spectrum;
+pub mod zero_one;
+
+#[cfg(test)]
+pub(crate) mod fixed_rk4;
+
+pub use classify::{classify, ClassifyConfig, Classification, Evidence, ResponseClass};
+pub use contact::{classify_contact, Contact, ContactFractions, RegionClock};
+pub use lyapunov::{LyapunovAccumulator, Tangent};
+pub use poincare::{
+    analyse_section, attractor_extent, detect_period, distinct_points, PeriodConfig,
+    SectionSummary,
+};
+pub use spectrum::{Line, Spectrum, SpectrumConfig, SpectrumError, SpectrumWorkspace};
+pub use zero_one::{zero_one_test, SplitMix64, ZeroOneConfig};

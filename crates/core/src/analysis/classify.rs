@@ -1,0 +1,249 @@
+//! The response class from the collected [`Evidence`].
+//!
+//! **Rule** (thresholds in [`ClassifyConfig`]):
+//! 1. the trajectory diverged → `diverged`;
+//! 2. the section repeats with period `n ≤ max_period` (tolerance `rel_tol × extent`) →
+//!    `period-n`, whatever else says (the repeat test is the most direct evidence; a
+//!    contradicting strongly positive exponent is flagged as a disagreement);
+//! 3. otherwise, with a Lyapunov exponent `λ₁` (per unit τ):
+//!    - `λ₁ < converging_lle` (clearly contracting) and the section repeats at the loose
+//!      tolerance `loose_period_factor × rel_tol` → `period-n` (a periodic orbit still
+//!      settling: its points have not converged to `rel_tol` within the transient);
+//!    - `λ₁ > strong_chaos_lle` → `chaotic`;
+//!    - `chaos_lle < λ₁ ≤ strong_chaos_lle` → `chaotic` when corroborated by the 0-1 test
+//!      (`K > k_chaos`) or by a broadband spectrum (`broadband_fraction > broadband_chaos`),
+//!      else `quasi-periodic` (flagged as a disagreement);
+//!    - `λ₁ ≤ chaos_lle` → `quasi-periodic` (if both the 0-1 test and the spectrum say chaos, it is
+//!      flagged as a disagreement; the exponent wins because K and the broadband fraction are
+//!      less reliable on records of a few hundred periods);
+//! 4. without an exponent: `chaotic` when both `K > k_chaos` and the spectrum is broadband,
+//!    else `quasi-periodic`.
+//!
+//! **Thresholds from measured exponents.** On the stroboscopic map of the forced system a
+//! stable periodic response has `λ₁ < 0` and a quasi-periodic one `λ₁ ≈ 0`. The shared
+//! reference (`reference/regimes_default.json`, RK4 256 steps/period, 1000 transient periods,
+//! 300 recorded) measured per unit τ: period-1 −0.020, period-2 −0.017, quasi-periodic
+//! +9.2e-5, chaotic +0.0197. `chaos_lle = 2e-3` lies a factor ~20 above the quasi-periodic
+//! estimate and ~10 below the chaotic one; `strong_chaos_lle = 1e-2` is half the chaotic value;
+//! `converging_lle = −2e-3` is a tenth of the periodic exponents.
+
+use std::borrow::Cow;
+
+use crate::analysis::poincare::PeriodConfig;
+use crate::analysis::spectrum::SpectrumConfig;
+use crate::analysis::zero_one::ZeroOneConfig;
+
+/// Class of a response (dataset column `class`, CONTRACT.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ResponseClass {
+    /// Periodic with `n` forcing periods (`period-n`).
+    Periodic(u32),
+    /// Quasi-periodic (`quasi-periodic`).
+    QuasiPeriodic,
+    /// Chaotic (`chaotic`).
+    Chaotic,
+    /// The trajectory left the model's domain (`diverged`).
+    Diverged,
+}
+
+impl ResponseClass {
+    /// The dataset value: `period-N`, `quasi-periodic`, `chaotic` or `diverged`.
+    pub fn as_str(&self) -> Cow<'static, str> {
+        match self {
+            ResponseClass::Periodic(1) => Cow::Borrowed("period-1"),
+            ResponseClass::Periodic(2) => Cow::Borrowed("period-2"),
+            ResponseClass::Periodic(4) => Cow::Borrowed("period-4"),
+            ResponseClass::Periodic(n) => Cow::Owned(format!("period-{n}")),
+            ResponseClass::QuasiPeriodic => Cow::Borrowed("quasi-periodic"),
+            ResponseClass::Chaotic => Cow::Borrowed("chaotic"),
+            ResponseClass::Diverged => Cow::Borrowed("diverged"),
+        }
+    }
+
+    /// The dataset column `period`: `n` for `period-n`, 0 otherwise.
+    pub fn period(&self) -> u32 {
+        match self {
+            ResponseClass::Periodic(n) => *n,
+            _ => 0,
+        }
+    }
+}
+
+impl std::fmt::Display for ResponseClass {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.as_str())
+    }
+}
+
+/// Settings of the analysis and the classifier's thresholds (see the module documentation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClassifyConfig {
+    /// Period detection on the section.
+    pub period: PeriodConfig,
+    /// Loose tolerance factor for a slowly converging periodic orbit (default 30).
+    pub loose_period_factor: f64,
+    /// Line detection in the spectrum of the probe.
+    pub spectrum: SpectrumConfig,
+    /// The 0-1 test.
+    pub zero_one: ZeroOneConfig,
+    /// Exponent above which a non-periodic response may be chaotic (default 2e-3 per τ).
+    pub chaos_lle: f64,
+    /// Exponent above which it is chaotic without corroboration (default 1e-2 per τ).
+    pub strong_chaos_lle: f64,
+    /// Exponent below which a non-periodic section is a periodic orbit still settling
+    /// (default −2e-3 per τ).
+    pub converging_lle: f64,
+    /// 0-1 test value above which it supports chaos (default 0.5).
+    pub k_chaos: f64,
+    /// Broadband spectral fraction above which the spectrum supports chaos (default 0.05).
+    pub broadband_chaos: f64,
+    /// Smallest time fraction that counts a region as visited for contact (default 1e-6).
+    pub contact_min_fraction: f64,
+}
+
+impl Default for ClassifyConfig {
+    fn default() -> Self {
+        Self {
+            period: PeriodConfig::default(),
+            loose_period_factor: 30.0,
+            spectrum: SpectrumConfig::default(),
+            zero_one: ZeroOneConfig::default(),
+            chaos_lle: 2e-3,
+            strong_chaos_lle: 1e-2,
+            converging_lle: -2e-3,
+            k_chaos: 0.5,
+            broadband_chaos: 0.05,
+            contact_min_fraction: 1e-6,
+        }
+    }
+}
+
+/// Everything the classifier looks at.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Evidence {
+    /// The trajectory diverged.
+    pub diverged: bool,
+    /// Section period at `rel_tol` ([`detect_period`](crate::analysis::detect_period)).
+    pub period: Option<u32>,
+    /// Section period at the loose tolerance `loose_period_factor × rel_tol`.
+    pub loose_period: Option<u32>,
+    /// Number of section points analysed.
+    pub points: usize,
+    /// Distinct section points at `rel_tol`.
+    pub distinct_points: usize,
+    /// Largest Lyapunov exponent per unit time, if computed.
+    pub lle: Option<f64>,
+    /// 0-1 test `K` of the probe's section values, if computed.
+    pub zero_one_k: Option<f64>,
+    /// Spectral lines above the threshold.
+    pub line_count: usize,
+    /// Broadband spectral fraction, if a spectrum was computed.
+    pub broadband_fraction: Option<f64>,
+}
+
+/// The verdict.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Classification {
+    /// The class.
+    pub class: ResponseClass,
+    /// Which rule decided it (for logs and diagnostics).
+    pub reason: &'static str,
+    /// Some evidence contradicts the verdict (see the module documentation).
+    pub disagreement: bool,
+}
+
+/// Classifies a response from its evidence (rule in the module documentation).
+pub fn classify(ev: &Evidence, cfg: &ClassifyConfig) -> Classification {
+    let verdict = |class, reason, disagreement| Classification { class, reason, disagreement };
+    let k_says_chaos = ev.zero_one_k.is_some_and(|k| k > cfg.k_chaos);
+    let spectrum_says_chaos = ev.broadband_fraction.is_some_and(|b| b > cfg.broadband_chaos);
+    if ev.diverged {
+        return verdict(ResponseClass::Diverged, "trajectory diverged", false);
+    }
+    if let Some(n) = ev.period {
+        let contra = ev.lle.is_some_and(|l| l > cfg.strong_chaos_lle);
+        return verdict(ResponseClass::Periodic(n), "section repeats", contra);
+    }
+    match ev.lle {
+        Some(l) if l < cfg.converging_lle && ev.loose_period.is_some() => verdict(
+            ResponseClass::Periodic(ev.loose_period.unwrap_or(1)),
+            "contracting, section repeats at the loose tolerance",
+            false,
+        ),
+        Some(l) if l > cfg.strong_chaos_lle => verdict(
+            ResponseClass::Chaotic,
+            "exponent strongly positive",
+            !(k_says_chaos || spectrum_says_chaos),
+        ),
+        Some(l) if l > cfg.chaos_lle => {
+            if k_says_chaos || spectrum_says_chaos {
+                verdict(ResponseClass::Chaotic, "positive exponent, corroborated", false)
+            } else {
+                verdict(ResponseClass::QuasiPeriodic, "weakly positive exponent, uncorroborated", true)
+            }
+        }
+        Some(_) => verdict(
+            ResponseClass::QuasiPeriodic,
+            "no period, exponent not positive",
+            k_says_chaos && spectrum_says_chaos,
+        ),
+        None if k_says_chaos && spectrum_says_chaos => {
+            verdict(ResponseClass::Chaotic, "0-1 test and broadband spectrum", false)
+        }
+        None => verdict(
+            ResponseClass::QuasiPeriodic,
+            "no period, no exponent, 0-1 test or spectrum regular",
+            k_says_chaos || spectrum_says_chaos,
+        ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ev(period: Option<u32>, lle: Option<f64>, k: Option<f64>, bb: f64) -> Evidence {
+        Evidence {
+            period,
+            lle,
+            zero_one_k: k,
+            broadband_fraction: Some(bb),
+            points: 256,
+            ..Default::default()
+        }
+    }
+
+    fn check(e: Evidence, expected: &str) {
+        let c = classify(&e, &ClassifyConfig::default());
+        assert_eq!(c.class.as_str(), expected, "{e:?} → {c:?}");
+    }
+
+    #[test]
+    fn classes_from_the_reference_exponents() {
+        // Reference exponents (regimes_default.json): P1 −0.020, P2 −0.017, QP +9.2e-5, CH +0.0197.
+        check(ev(Some(1), Some(-0.020), None, 0.0), "period-1");
+        check(ev(Some(2), Some(-0.017), None, 0.0), "period-2");
+        check(ev(None, Some(9.2e-5), Some(0.05), 0.001), "quasi-periodic");
+        check(ev(None, Some(0.0197), Some(0.9), 0.3), "chaotic");
+        check(ev(None, Some(0.0197), Some(0.1), 0.0), "chaotic"); // strong exponent alone
+        check(ev(None, Some(5e-3), Some(0.9), 0.0), "chaotic"); // corroborated by K
+        check(ev(None, Some(5e-3), Some(0.1), 0.2), "chaotic"); // corroborated by spectrum
+        check(ev(None, Some(5e-3), Some(0.1), 0.01), "quasi-periodic"); // uncorroborated
+        check(ev(None, None, Some(0.95), 0.3), "chaotic");
+        check(ev(None, None, Some(0.95), 0.01), "quasi-periodic");
+        check(Evidence { diverged: true, ..Default::default() }, "diverged");
+        let slow = Evidence { loose_period: Some(3), ..ev(None, Some(-0.02), None, 0.0) };
+        check(slow, "period-3");
+        check(ev(Some(12), None, None, 0.0), "period-12");
+    }
+
+    #[test]
+    fn disagreement_is_flagged() {
+        let cfg = ClassifyConfig::default();
+        assert!(classify(&ev(Some(1), Some(0.05), None, 0.0), &cfg).disagreement);
+        assert!(classify(&ev(None, Some(5e-3), Some(0.1), 0.0), &cfg).disagreement);
+        assert!(!classify(&ev(None, Some(0.02), Some(0.9), 0.2), &cfg).disagreement);
+        assert_eq!(ResponseClass::Chaotic.period(), 0);
+        assert_eq!(ResponseClass::Periodic(8).period(), 8);
+    }
+}
