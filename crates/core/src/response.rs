@@ -34,6 +34,11 @@ pub struct ResponseConfig {
     /// (default 1e3; `1.0` renormalises at every section). The tangent equation is linear in
     /// `v`, so the exponent does not depend on it; a larger window spares solver restarts.
     pub lyapunov_renorm: f64,
+    /// Periods at the end of the transient integrated with the tangent system, growth
+    /// discarded, so that the tangent vector is aligned when the window starts (default 64;
+    /// at most `transient_periods`). Removes the `ln(projection)/t` bias of a random start
+    /// direction, which matters for quasi-periodic responses (λ₁ ≈ 0).
+    pub lyapunov_warmup: u32,
     /// Index of the analysed displacement (default 5, λ).
     pub probe: usize,
     /// Index of its derivative (default 11, λ').
@@ -55,6 +60,7 @@ impl Default for ResponseConfig {
             samples_per_period: 64,
             lyapunov: true,
             lyapunov_renorm: 1e3,
+            lyapunov_warmup: 64,
             probe: 5,
             probe_rate: 11,
             clearance: None,
@@ -354,6 +360,7 @@ where
     };
 
     let settings_ok = bad_settings.is_none();
+    let mut tangent_started = false;
     let outcome: Result<(), Stop> = (|| {
         if let Some(msg) = bad_settings {
             return Err(Stop::Failed(msg));
@@ -362,7 +369,11 @@ where
         if sys.diverged(x0) {
             return Err(Stop::Diverged);
         }
-        for k in 1..=cfg.transient_periods as u64 {
+        // The last `warm` transient periods run with the tangent system (growth discarded) so
+        // that v is aligned with the most expanding direction when the window starts.
+        let warm = if cfg.lyapunov { cfg.lyapunov_warmup.min(cfg.transient_periods) } else { 0 };
+        let plain_periods = (cfg.transient_periods - warm) as u64;
+        for k in 1..=plain_periods {
             let t = k as f64 * period;
             if let Err(e) = plain.advance(sys, t, &mut NoObserver) {
                 stats = plain.stats();
@@ -375,25 +386,53 @@ where
             }
             rec.size_seen = rec.size_seen.max(x.amax());
         }
-        let x_start = *plain.state();
-        rec.lo = x_start;
-        rec.hi = x_start;
-        clock = RegionClock::new(cfg.probe, cfg.clearance, x_start[cfg.probe]);
-        let t_start = cfg.transient_periods as f64 * period;
+        stats = plain.stats();
         if !cfg.lyapunov {
+            let x_start = *plain.state();
+            rec.lo = x_start;
+            rec.hi = x_start;
+            clock = RegionClock::new(cfg.probe, cfg.clearance, x_start[cfg.probe]);
             let r = record_window(sys, sys, plain, cfg, &mut rec, &mut clock, |z: &Vector<N>| *z, |_, _| Ok(()));
             stats = plain.stats();
             final_state = *plain.state();
             final_time = plain.time();
             return r;
         }
-        stats = plain.stats();
         let tsys = Tangent::new(sys);
         let pack = <Tangent<'_, S> as TangentState<N, M>>::pack;
         let split = <Tangent<'_, S> as TangentState<N, M>>::split;
-        tangent.reset(t_start, &pack(&x_start, &initial_tangent::<N>(0x5eed)));
         let w = cfg.lyapunov_renorm.max(1.0);
         let mut restart_stats = SolverStats::default();
+        tangent_started = true;
+        tangent.reset(plain_periods as f64 * period, &pack(plain.state(), &initial_tangent::<N>(0x5eed)));
+        for k in plain_periods + 1..=cfg.transient_periods as u64 {
+            let t = k as f64 * period;
+            let res = tangent.advance(&tsys, t, &mut NoObserver);
+            let (x, v) = split(tangent.state());
+            if let Err(e) = res {
+                stats = add_stats(stats, add_stats(restart_stats, tangent.stats()));
+                return Err(stop_of(e, x.amax(), rec.size_seen));
+            }
+            if sys.diverged(&x) || tsys.diverged(tangent.state()) {
+                stats = add_stats(stats, add_stats(restart_stats, tangent.stats()));
+                return Err(Stop::Diverged);
+            }
+            rec.size_seen = rec.size_seen.max(x.amax());
+            let n = v.norm();
+            if n > w || n < 1.0 / w || w == 1.0 {
+                let Some(u) = LyapunovAccumulator::new().renormalise(&v) else {
+                    stats = add_stats(stats, add_stats(restart_stats, tangent.stats()));
+                    return Err(Stop::Diverged);
+                };
+                restart_stats = add_stats(restart_stats, tangent.stats());
+                tangent.reset(t, &pack(&x, &u));
+            }
+        }
+        let (x_start, v_start) = split(tangent.state());
+        lyap = LyapunovAccumulator::from_norm(v_start.norm());
+        rec.lo = x_start;
+        rec.hi = x_start;
+        clock = RegionClock::new(cfg.probe, cfg.clearance, x_start[cfg.probe]);
         let r = record_window(
             sys,
             &tsys,
@@ -430,9 +469,14 @@ where
         Err(Stop::Failed(m)) => (ResponseStatus::Failed(m), false),
     };
     if settings_ok && status != ResponseStatus::Ok && final_time == 0.0 {
-        // Stopped during the transient: the plain solver holds the last state.
-        final_state = *plain.state();
-        final_time = plain.time();
+        // Stopped during the transient: the solver in use holds the last state.
+        if tangent_started && M == 2 * N {
+            final_state = <Tangent<'_, S> as TangentState<N, M>>::split(tangent.state()).0;
+            final_time = tangent.time();
+        } else {
+            final_state = *plain.state();
+            final_time = plain.time();
+        }
     }
 
     // Analysis of what was recorded.
@@ -699,5 +743,36 @@ mod tests {
         let r = run2(&duffing(0.2), Vector::<2>::new(1.0, 0.0), &bad, 64);
         assert!(matches!(r.status, ResponseStatus::Failed(_)), "{:?}", r.status);
         assert!(r.status.message().unwrap().contains("probe"));
+    }
+
+    // The four regimes of the shared reference (reference/regimes_default.json: RK4 256
+    // steps/period without kink handling, 1000 transient periods, from the static equilibrium):
+    // period-1 at ω_h = 1.03 (λ₁ = −0.020), period-2 at 1.22 (−0.017), quasi-periodic at 1.95
+    // (+9.2e-5), chaotic at 2.05 (+0.0197). Same integration here with the test RK4 (256
+    // recorded periods). Measured here: λ₁ = −0.0204, −0.0178, +9.1e-4, +0.0184; K = −0.21,
+    // −0.03, 0.20, 0.70; broadband fraction 4e-7, 1e-6, 1.7e-4, 9.0e-3; the strongest lines
+    // match the reference's (1.03: 1.0 ω_h at 1.5294 vs 1.5296; 1.22: 0.5 ω_h at 2.0405).
+    #[test]
+    fn face_gear_reference_regimes() {
+        use crate::model::FaceGear;
+        let params = crate::Params::default();
+        let cases = [(1.03, "period-1", -0.0202), (1.22, "period-2", -0.0173), (1.95, "quasi-periodic", 9.2e-5), (2.05, "chaotic", 0.0197)];
+        for (omega, expected, lle_ref) in cases {
+            let sys = FaceGear::new(&params, omega).unwrap();
+            let cfg = ResponseConfig { clearance: sys.clearance(), ..Default::default() };
+            let mut p = FixedRk4::<12>::new(256);
+            let mut t = FixedRk4::<24>::new(256);
+            let r = run_response(&sys, &mut p, &mut t, &sys.static_equilibrium(), &cfg);
+            assert_eq!(r.class.as_str(), expected, "ω_h = {omega}: {:?}", r.evidence);
+            assert_eq!(r.status, ResponseStatus::Ok);
+            let lle = r.lle.unwrap();
+            match expected {
+                "chaotic" => assert!(lle > 0.5 * lle_ref && lle < 2.0 * lle_ref, "{omega}: {lle}"),
+                "quasi-periodic" => assert!(lle.abs() < 2e-3, "{omega}: {lle}"),
+                _ => assert!((lle - lle_ref).abs() < 0.1 * lle_ref.abs(), "{omega}: {lle}"),
+            }
+            // Contact loss on the drive flank only (λ ≥ 0.36 > −b everywhere).
+            assert_eq!(r.contact, Contact::SingleSided, "{:?}", r.contact_fractions);
+        }
     }
 }

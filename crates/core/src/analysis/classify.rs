@@ -26,6 +26,14 @@
 //! +9.2e-5, chaotic +0.0197. `chaos_lle = 2e-3` lies a factor ~20 above the quasi-periodic
 //! estimate and ~10 below the chaotic one; `strong_chaos_lle = 1e-2` is half the chaotic value;
 //! `converging_lle = −2e-3` is a tenth of the periodic exponents.
+//!
+//! **Corroborating thresholds, measured** (λ of the face gear, default parameters, RK4 256
+//! steps/period, 1000 + 256 periods; see `response` tests): 0-1 test K = −0.21 / −0.03 / 0.20 /
+//! 0.70 and broadband fraction 4e-7 / 1e-6 / 1.7e-4 / 9.0e-3 for period-1 / period-2 /
+//! quasi-periodic / chaotic; the chaotic Duffing oscillator (γ = 0.30–0.50) gives K ≥ 0.98 and
+//! 0.01–0.29. Hence `k_chaos = 0.5` and `broadband_chaos = 2e-3`. The finite-record exponent of
+//! the quasi-periodic response is +9e-4 over 256 periods (bounded tangent growth on the torus,
+//! `O(1/t)`), which is why a weakly positive exponent needs corroboration.
 
 use std::borrow::Cow;
 
@@ -95,7 +103,7 @@ pub struct ClassifyConfig {
     pub converging_lle: f64,
     /// 0-1 test value above which it supports chaos (default 0.5).
     pub k_chaos: f64,
-    /// Broadband spectral fraction above which the spectrum supports chaos (default 0.05).
+    /// Broadband spectral fraction above which the spectrum supports chaos (default 2e-3).
     pub broadband_chaos: f64,
     /// Smallest time fraction that counts a region as visited for contact (default 1e-6).
     pub contact_min_fraction: f64,
@@ -112,7 +120,7 @@ impl Default for ClassifyConfig {
             strong_chaos_lle: 1e-2,
             converging_lle: -2e-3,
             k_chaos: 0.5,
-            broadband_chaos: 0.05,
+            broadband_chaos: 2e-3,
             contact_min_fraction: 1e-6,
         }
     }
@@ -228,9 +236,9 @@ mod tests {
         check(ev(None, Some(0.0197), Some(0.1), 0.0), "chaotic"); // strong exponent alone
         check(ev(None, Some(5e-3), Some(0.9), 0.0), "chaotic"); // corroborated by K
         check(ev(None, Some(5e-3), Some(0.1), 0.2), "chaotic"); // corroborated by spectrum
-        check(ev(None, Some(5e-3), Some(0.1), 0.01), "quasi-periodic"); // uncorroborated
+        check(ev(None, Some(5e-3), Some(0.1), 1e-3), "quasi-periodic"); // uncorroborated
         check(ev(None, None, Some(0.95), 0.3), "chaotic");
-        check(ev(None, None, Some(0.95), 0.01), "quasi-periodic");
+        check(ev(None, None, Some(0.95), 1e-3), "quasi-periodic");
         check(Evidence { diverged: true, ..Default::default() }, "diverged");
         let slow = Evidence { loose_period: Some(3), ..ev(None, Some(-0.02), None, 0.0) };
         check(slow, "period-3");

@@ -117,6 +117,13 @@ impl LyapunovAccumulator {
         Self::default()
     }
 
+    /// Starts from a tangent vector of norm `norm` that is not renormalised first: the growth
+    /// is counted from that norm (non-positive or non-finite norms count from 1).
+    pub fn from_norm(norm: f64) -> Self {
+        let base = if norm.is_finite() && norm > 0.0 { norm.ln() } else { 0.0 };
+        Self { log_growth: -base, elapsed: 0.0 }
+    }
+
     /// Adds `ln |v|` to the log growth and returns `v / |v|` (`None` when `|v|` is zero or not
     /// finite: the exponent cannot be continued).
     pub fn renormalise<const N: usize>(&mut self, v: &Vector<N>) -> Option<Vector<N>> {
