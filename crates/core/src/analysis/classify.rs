@@ -31,7 +31,11 @@
 //! steps/period, 1000 + 256 periods; see `response` tests): 0-1 test K = −0.21 / −0.03 / 0.20 /
 //! 0.70 and broadband fraction 4e-7 / 1e-6 / 1.7e-4 / 9.0e-3 for period-1 / period-2 /
 //! quasi-periodic / chaotic; the chaotic Duffing oscillator (γ = 0.30–0.50) gives K ≥ 0.98 and
-//! 0.01–0.29. Hence `k_chaos = 0.5` and `broadband_chaos = 2e-3`. The finite-record exponent of
+//! 0.01–0.29. With the real solvers (Gear, DP5, period-locked RK4 with kink stops; checked on
+//! a scratch merge, not in this crate's tests) the face gear gave λ₁ = −0.0204 / −0.0171 /
+//! +2.4e-4 / +0.017–0.028, K = 0.44–0.61 and broadband 8.6e-3–1.8e-2 at 2.05 (chaotic), K = 0.20
+//! and broadband 1.7e-4 at 1.95. Hence `k_chaos = 0.5` and `broadband_chaos = 2e-3`; on
+//! records of 256 section points K alone is not decisive for this attractor. The finite-record exponent of
 //! the quasi-periodic response is +9e-4 over 256 periods (bounded tangent growth on the torus,
 //! `O(1/t)`), which is why a weakly positive exponent needs corroboration.
 
