@@ -22,9 +22,10 @@
 //! region of the new state is compared with the current one; on a change the crossing time is
 //! located with the Illinois method on the step's interpolating polynomial, the trial step is
 //! discarded and a real step is taken exactly to the crossing, after which the neighbouring
-//! region's field is used. The solution is C² across the dead-zone surface, so the history is
-//! kept but the order is capped at [`BdfConfig::kink_order`] (2 by default), re-gridded from the
-//! polynomial of the old side; the order then rises again once the history is past the kink.
+//! region's field is used. The field is continuous there but its Jacobian jumps: the state is
+//! only C¹ (λ is C²), so the history restarts at the surface ([`KinkStart`]; by default at
+//! order 2 from the Taylor data `f`, `J f + ∂f/∂t` of the new field) and the order rises again
+//! as the new history builds up.
 
 use super::{SolveError, Solver, SolverStats, StepObserver};
 use crate::system::{ForcedSystem, Matrix, Region, Vector};
@@ -83,9 +84,8 @@ pub struct BdfConfig {
     /// Use the numerical differentiation formulas (NDF, κ of Shampine & Reichelt) instead of
     /// pure BDF: smaller error constants at orders 1–4, the same cost per step.
     pub ndf: bool,
-    /// Highest order kept across a switching-surface crossing (the solution is only C² there).
-    /// `0` restarts the method at order 1 with a fresh initial step.
-    pub kink_order: usize,
+    /// How the history restarts after a switching-surface crossing.
+    pub kink_start: KinkStart,
 }
 
 impl Default for BdfConfig {
@@ -99,9 +99,23 @@ impl Default for BdfConfig {
             max_order: 5,
             fixed_step: None,
             ndf: false,
-            kink_order: 2,
+            kink_start: KinkStart::Order2,
         }
     }
+}
+
+/// How the Gear method restarts its history after crossing a switching surface.
+///
+/// The field is continuous across the dead-zone surface but its Jacobian jumps, so the state is
+/// only C¹ there (λ itself is C²): history from before the kink is useless beyond order 1.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum KinkStart {
+    /// Order 1 from `[x, h f]` with a freshly selected initial step (SciPy-style restart).
+    Restart,
+    /// Order 2 from the Taylor polynomial `x + s f + s²/2 (J f + ∂f/∂t)` of the new field
+    /// (one Jacobian and three right-hand sides), with a step size estimated from the third
+    /// difference of the old history.
+    Order2,
 }
 
 /// LU factorisation with partial pivoting of a stack matrix (LAPACK `getrf` layout: unit lower
@@ -222,6 +236,7 @@ pub struct Bdf<const N: usize> {
     /// Time of the last zero-length region switch (chattering guard).
     switched_at: f64,
     stats: SolverStats,
+    trace_cross: u64,
 }
 
 /// How a Newton iteration ended.
@@ -233,12 +248,11 @@ enum NewtonOutcome {
 }
 
 impl<const N: usize> Bdf<N> {
-    /// A Gear integrator with the given settings (out-of-range `max_order` and `kink_order` are
-    /// clamped to `1..=5` and `0..=5`). Call [`Solver::reset`] before the first `advance`.
+    /// A Gear integrator with the given settings (an out-of-range `max_order` is clamped to
+    /// `1..=5`). Call [`Solver::reset`] before the first `advance`.
     pub fn new(config: BdfConfig) -> Self {
         let mut config = config;
         config.max_order = config.max_order.clamp(1, MAX_ORDER);
-        config.kink_order = config.kink_order.min(MAX_ORDER);
         if let Some(h) = config.fixed_step {
             if !(h > 0.0 && h.is_finite()) {
                 config.fixed_step = None;
@@ -287,6 +301,7 @@ impl<const N: usize> Bdf<N> {
             cross: None,
             switched_at: f64::NAN,
             stats: SolverStats::default(),
+            trace_cross: 0,
         }
     }
 
@@ -429,34 +444,79 @@ impl<const N: usize> Bdf<N> {
         self.order = q;
     }
 
-    /// Switches to the field beyond a crossed surface and handles the kink in the history.
-    /// `regrid`: the step that reached the surface is in `saved` (false for a zero-length switch).
+    /// Switches to the field beyond a crossed surface and restarts the history there (see
+    /// [`KinkStart`]). `after_step`: the step that reached the surface started from the history
+    /// in `saved` (false for a zero-length switch, whose reference history is the current one).
     fn enter_region<S: ForcedSystem<N>>(
         &mut self,
         sys: &S,
         to: Region,
-        regrid: bool,
+        after_step: bool,
     ) -> Result<(), SolveError> {
         self.region = sys.neighbour(self.region, to);
         self.stats.crossings += 1;
+        self.trace_cross = self.stats.steps;
         self.cross = None;
         self.jac_valid = false;
         self.lu_valid = false;
         self.n_equal = 0;
-        let kq = self.config.kink_order;
-        if kq == 0 {
+        match self.config.kink_start {
+            KinkStart::Restart => self.restart(sys),
+            KinkStart::Order2 => {
+                let (h_ref, d3) =
+                    if after_step { (self.saved_h, self.saved[3]) } else { (self.h, self.d[3]) };
+                self.taylor_start(sys, h_ref, &d3)
+            }
+        }
+    }
+
+    /// Order-2 start at the current state from the Taylor polynomial
+    /// `x + s f + s²/2 (J f + ∂f/∂t)` of the current region's field (`∂f/∂t` by a central
+    /// difference). The step size keeps the third difference `d3` of the reference history
+    /// (spacing `h_ref`) within half the error tolerance.
+    fn taylor_start<S: ForcedSystem<N>>(
+        &mut self,
+        sys: &S,
+        h_ref: f64,
+        d3: &Vector<N>,
+    ) -> Result<(), SolveError> {
+        let (t, region) = (self.t, self.region);
+        let mut f = Vector::<N>::zeros();
+        let mut fp = Vector::<N>::zeros();
+        let mut fm = Vector::<N>::zeros();
+        sys.rhs(t, &self.x, region, &mut f);
+        let dt = f64::EPSILON.cbrt() * t.abs().max(h_ref).max(1e-3);
+        sys.rhs(t + dt, &self.x, region, &mut fp);
+        sys.rhs(t - dt, &self.x, region, &mut fm);
+        self.stats.rhs_evals += 3;
+        sys.jacobian(t, &self.x, region, &mut self.jac);
+        self.stats.jacobians += 1;
+        self.jac_valid = true;
+        self.jac_age = 0;
+        let ypp = self.jac * f + (fp - fm) / (2.0 * dt);
+        if !(f.iter().all(|v| v.is_finite()) && ypp.iter().all(|v| v.is_finite())) {
+            return Err(SolveError::NonFinite { t });
+        }
+        let w = self.weights();
+        let e3 = self.error_const[2] * wrms(d3, &w);
+        let mut h = h_ref.min(self.h_want).min(self.h_max());
+        if e3 > 0.0 && e3.is_finite() {
+            h = h.min(h_ref * (0.5 / e3).cbrt());
+        }
+        if !(h > 0.0 && h.is_finite()) {
             return self.restart(sys);
         }
-        let q = self.order.min(kq);
-        if regrid {
-            let h_new = self.saved_h.min(self.h_want.min(self.h_max())).max(self.h);
-            self.regrid(h_new, q);
-        } else {
-            self.order = q;
+        let mut v = [Vector::<N>::zeros(); D_ROWS];
+        for (j, slot) in v.iter_mut().enumerate().take(3) {
+            let s = -(j as f64) * h;
+            *slot = self.x + f * s + ypp * (0.5 * s * s);
         }
-        for row in self.d.iter_mut().skip(q + 1) {
-            *row = Vector::<N>::zeros();
-        }
+        self.d = [Vector::<N>::zeros(); D_ROWS];
+        differences_from_values(&mut v, 2, &mut self.d);
+        self.d[0] = self.x;
+        self.h = h;
+        self.h_want = h;
+        self.order = 2.min(self.config.max_order);
         Ok(())
     }
 
@@ -630,6 +690,7 @@ impl<const N: usize> Bdf<N> {
             if self.config.fixed_step.is_none() && !(error_norm <= 1.0) {
                 self.stats.rejected += 1;
                 failures += 1;
+                if std::env::var("BDF_TRACE").is_ok() { eprintln!("REJ t={t:.6} q={q} h={h:.3e} err={error_norm:.3e} since_cross={} n_equal={}", self.stats.steps - self.trace_cross, self.n_equal); }
                 if failures >= MAX_FAILURES {
                     return Err(SolveError::TooManyFailures { t, failures });
                 }
@@ -706,6 +767,7 @@ impl<const N: usize> Bdf<N> {
             }
             if self.n_equal > q {
                 self.select_order(error_norm, safety, &w, h);
+                if std::env::var("BDF_TRACE").is_ok() && (self.order != q || self.n_equal == 0) { eprintln!("SEL t={:.6} q={q}->{} h={h:.3e} -> {:.3e} err={error_norm:.3e}", self.t, self.order, self.h_want); }
             }
             return Ok(());
         }
@@ -1144,5 +1206,22 @@ mod tests {
         lu.solve(&mut b);
         assert!((b - x).amax() < 1e-14, "{b:?}");
         assert!(!lu.factor(&Matrix::<3>::zeros()));
+    }
+}
+#[cfg(test)]
+mod trace_tests {
+    use super::*;
+    use crate::solver::NoObserver;
+    use crate::systems::{DeadZoneOscillator};
+    #[test]
+    fn trace_dz() {
+        let dz = DeadZoneOscillator { zeta: 0.05, b: 1.0, force: 0.1, amplitude: 1.5, omega: 1.3 };
+        let rtol: f64 = std::env::var("RTOL").ok().and_then(|v| v.parse().ok()).unwrap_or(1e-10);
+        let ko = if std::env::var("KO").is_ok() { KinkStart::Restart } else { KinkStart::Order2 };
+        let mut s = Bdf::<2>::new(BdfConfig { rtol, atol: rtol * 1e-2, kink_start: ko, ..Default::default() });
+        s.reset(0.0, &Vector::<2>::zeros());
+        let tp = dz.period();
+        for k in 1..=20 * 64 { s.advance(&dz, k as f64 * tp / 64.0, &mut NoObserver).unwrap(); }
+        eprintln!("{:?} {:?}", s.state(), s.stats());
     }
 }
