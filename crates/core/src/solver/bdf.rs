@@ -11,8 +11,10 @@
 //! iteration matrix `I − c J` (`c = h / α_q`) is LU-factorised on the stack and both are reused
 //! across steps. The LU is refreshed when `c` changed by more than 30 %, after 20 steps, or
 //! after a Newton failure; the Jacobian when Newton fails with a stale one, after 50 steps, or
-//! when the region of the field changes. A stale `c` is compensated by the CVODE factor
-//! `2 / (1 + c / c_LU)` on every Newton correction.
+//! when the region of the field changes. A stale `c` is not compensated (CVODE's factor
+//! `2 / (1 + c / c_LU)` is right for stiff components only; at the step sizes the accuracy
+//! demands here `|h λ|` is small and the plain correction converges faster). The convergence
+//! rate is kept across steps (CVODE `crate`), so most steps need a single iteration.
 //!
 //! Stops: `advance` ends exactly on `t_end`. When a stop is within reach the remaining
 //! interval is split into equal steps, so that the regular sample times of the executor (32–64
@@ -47,6 +49,10 @@ const MAX_FACTOR: f64 = 10.0;
 const NEWTON_FAIL_FACTOR: f64 = 0.3;
 /// The step size is only increased by at least this factor (fewer rescalings and LUs).
 const GROW_THRESHOLD: f64 = 1.2;
+/// The step size is only reduced pre-emptively (without an error-test failure) below this factor.
+const SHRINK_THRESHOLD: f64 = 0.9;
+/// Order and step-size selection happen after `min(q + 1, ORDER_WAIT + 1)` steps at constant spacing.
+const ORDER_WAIT: usize = 2;
 /// Refactorise when `c = h/α` moved by more than this relative amount since the last LU.
 const LU_GAMMA_CHANGE: f64 = 0.3;
 /// Refactorise after this many accepted steps with one LU.
@@ -236,7 +242,6 @@ pub struct Bdf<const N: usize> {
     /// Time of the last zero-length region switch (chattering guard).
     switched_at: f64,
     stats: SolverStats,
-    trace_cross: u64,
 }
 
 /// How a Newton iteration ended.
@@ -301,7 +306,6 @@ impl<const N: usize> Bdf<N> {
             cross: None,
             switched_at: f64::NAN,
             stats: SolverStats::default(),
-            trace_cross: 0,
         }
     }
 
@@ -455,7 +459,6 @@ impl<const N: usize> Bdf<N> {
     ) -> Result<(), SolveError> {
         self.region = sys.neighbour(self.region, to);
         self.stats.crossings += 1;
-        self.trace_cross = self.stats.steps;
         self.cross = None;
         self.jac_valid = false;
         self.lu_valid = false;
@@ -534,7 +537,6 @@ impl<const N: usize> Bdf<N> {
         dsum: &mut Vector<N>,
     ) -> NewtonOutcome {
         let tol = NEWTON_TOL / self.error_const[self.order];
-        let stale = 2.0 / (1.0 + c / self.c_lu);
         *y = *y_pred;
         *dsum = Vector::<N>::zeros();
         let mut f = Vector::<N>::zeros();
@@ -544,9 +546,6 @@ impl<const N: usize> Bdf<N> {
             self.stats.rhs_evals += 1;
             let mut dy = f * c - psi - *dsum;
             self.lu.solve(&mut dy);
-            if stale != 1.0 {
-                dy *= stale;
-            }
             let dy_norm = wrms(&dy, w);
             if !dy_norm.is_finite() {
                 return NewtonOutcome::Failed(true);
@@ -690,7 +689,6 @@ impl<const N: usize> Bdf<N> {
             if self.config.fixed_step.is_none() && !(error_norm <= 1.0) {
                 self.stats.rejected += 1;
                 failures += 1;
-                if std::env::var("BDF_TRACE").is_ok() { eprintln!("REJ t={t:.6} q={q} h={h:.3e} err={error_norm:.3e} since_cross={} n_equal={}", self.stats.steps - self.trace_cross, self.n_equal); }
                 if failures >= MAX_FAILURES {
                     return Err(SolveError::TooManyFailures { t, failures });
                 }
@@ -765,9 +763,8 @@ impl<const N: usize> Bdf<N> {
                 }
                 return Ok(());
             }
-            if self.n_equal > q {
+            if self.n_equal > q.min(ORDER_WAIT) {
                 self.select_order(error_norm, safety, &w, h);
-                if std::env::var("BDF_TRACE").is_ok() && (self.order != q || self.n_equal == 0) { eprintln!("SEL t={:.6} q={q}->{} h={h:.3e} -> {:.3e} err={error_norm:.3e}", self.t, self.order, self.h_want); }
             }
             return Ok(());
         }
@@ -799,7 +796,7 @@ impl<const N: usize> Bdf<N> {
         }
         let factor = (safety * factors[best]).min(MAX_FACTOR);
         let new_order = q + best - 1;
-        if new_order != q || factor >= GROW_THRESHOLD || factor < 1.0 {
+        if new_order != q || factor >= GROW_THRESHOLD || factor < SHRINK_THRESHOLD {
             self.order = new_order;
             self.h_want = (h * factor).min(self.h_max());
             self.n_equal = 0;
@@ -1123,7 +1120,7 @@ mod tests {
         let tp = LIN.period();
         // Steps per period at the coarse level for orders 1..=5.
         let n = [400usize, 200, 100, 64, 48];
-        for q in 1..=5 {
+        for (q, ndf) in (1..=5).flat_map(|q| [(q, false), (q, true)]) {
             let mut errs = [0.0; 2];
             for (lvl, e) in errs.iter_mut().enumerate() {
                 let h = tp / (n[q - 1] << lvl) as f64;
@@ -1132,13 +1129,14 @@ mod tests {
                     atol: 1e-14,
                     fixed_step: Some(h),
                     max_order: q,
+                    ndf,
                     ..BdfConfig::default()
                 };
                 let s = run(&LIN, cfg, LIN.steady_state(0.0), 2, 1);
                 *e = (s.state() - LIN.steady_state(s.time())).amax();
             }
             let p = (errs[0] / errs[1]).log2();
-            println!("order {q}: err {:.3e} -> {:.3e}, observed order {p:.3}", errs[0], errs[1]);
+            println!("order {q} ndf {ndf}: err {:.3e} -> {:.3e}, observed order {p:.3}", errs[0], errs[1]);
             assert!((p - q as f64).abs() < 0.3, "order {q}: observed {p}");
         }
     }
@@ -1170,30 +1168,115 @@ mod tests {
         x
     }
 
+    /// The states at the 64 stops per period of 20 periods.
+    fn dead_zone_trajectory(cfg: BdfConfig, x0: Vector<2>) -> (Vec<Vector<2>>, SolverStats) {
+        let mut s = Bdf::<2>::new(cfg);
+        s.reset(0.0, &x0);
+        let tp = DZ.period();
+        let mut out = Vec::with_capacity(20 * 64);
+        for k in 1..=20 * 64 {
+            s.advance(&DZ, k as f64 * tp / 64.0, &mut NoObserver).expect("integration failed");
+            out.push(*s.state());
+        }
+        (out, s.stats())
+    }
+
+    /// RMS over the stops and final-point max-norm deviation of two trajectories.
+    fn deviation(a: &[Vector<2>], b: &[Vector<2>]) -> (f64, f64) {
+        let ss: f64 = a.iter().zip(b).map(|(x, y)| (x - y).amax().powi(2)).sum();
+        ((ss / a.len() as f64).sqrt(), (a[a.len() - 1] - b[b.len() - 1]).amax())
+    }
+
     #[test]
     fn bdf_dead_zone_converges_across_kinks() {
         let x0 = Vector::<2>::new(0.0, 0.0);
-        let reference = run(&DZ, config(1e-12, 1e-14), x0, 20, 64);
-        let xr = *reference.state();
-        println!("dead zone reference: {xr:?} {:?}", reference.stats());
-        assert!(reference.stats().crossings > 0);
+        let (reference, st) = dead_zone_trajectory(config(1e-12, 1e-14), x0);
+        let xr = reference[reference.len() - 1];
+        println!("dead zone reference rtol 1e-12: {xr:?} {st:?}");
+        assert!(st.crossings > 0);
         let rk = rk4_reference(&DZ, x0, 20, 20000);
         let drk = (xr - rk).amax();
         println!("|bdf(1e-12) - rk4(20000/period)| = {drk:.3e}");
         assert!(drk < 1e-6);
         let mut errs = Vec::new();
         for rtol in [1e-6, 1e-8, 1e-10] {
-            let s = run(&DZ, config(rtol, rtol * 1e-2), x0, 20, 64);
-            let err = (s.state() - xr).amax();
-            println!("dead zone rtol {rtol:e}: err {err:.3e} {:?}", s.stats());
-            assert!(s.stats().crossings > 0);
-            errs.push(err);
+            let (traj, st) = dead_zone_trajectory(config(rtol, rtol * 1e-2), x0);
+            let (rms, last) = deviation(&traj, &reference);
+            println!("dead zone rtol {rtol:e}: rms err {rms:.3e}, final err {last:.3e}, {st:?}");
+            assert_eq!(st.crossings, 50);
+            errs.push(rms);
         }
         for w in errs.windows(2) {
             let ratio = w[0] / w[1];
-            println!("error ratio per 100x rtol: {ratio:.1}");
-            assert!(ratio > 10.0 && ratio < 1000.0, "ratio {ratio}");
+            println!("rms error ratio per 100x rtol: {ratio:.1}");
+            assert!(ratio > 15.0 && ratio < 1000.0, "ratio {ratio}");
         }
+    }
+
+    #[test]
+    fn bdf_kink_start_order2_is_not_costlier_than_restart() {
+        let x0 = Vector::<2>::new(0.0, 0.0);
+        let (reference, _) = dead_zone_trajectory(config(1e-12, 1e-14), x0);
+        for rtol in [1e-6, 1e-9] {
+            let mut steps = [0u64; 2];
+            for (i, kink_start) in [KinkStart::Restart, KinkStart::Order2].into_iter().enumerate() {
+                let cfg = BdfConfig { kink_start, ..config(rtol, rtol * 1e-2) };
+                let (traj, st) = dead_zone_trajectory(cfg, x0);
+                let (rms, _) = deviation(&traj, &reference);
+                println!("rtol {rtol:e} {kink_start:?}: rms err {rms:.3e} {st:?}");
+                steps[i] = st.steps;
+            }
+            assert!(steps[1] as f64 <= 1.02 * steps[0] as f64, "{steps:?}");
+        }
+    }
+
+    #[test]
+    fn bdf_starts_on_the_switching_surface() {
+        // x = b exactly, pushed into contact: the first step must switch to region 1 at once.
+        let sys = DeadZoneOscillator { force: 0.5, amplitude: 0.0, ..DZ };
+        let mut s = Bdf::<2>::new(BdfConfig::default());
+        s.reset(0.0, &Vector::<2>::new(1.0, 0.0));
+        s.advance(&sys, 5.0, &mut NoObserver).unwrap();
+        assert_eq!(s.time(), 5.0);
+        assert!(s.stats().crossings >= 1, "{:?}", s.stats());
+        // Static equilibrium in contact: x = b + F.
+        let mut s2 = Bdf::<2>::new(BdfConfig::default());
+        s2.reset(0.0, &Vector::<2>::new(1.5, 0.0));
+        s2.advance(&sys, 5.0, &mut NoObserver).unwrap();
+        assert!((s2.state()[0] - 1.5).abs() < 1e-9, "{:?}", s2.state());
+        assert_eq!(s2.stats().crossings, 0);
+        assert_eq!(s2.region(), 1);
+    }
+
+    /// `x' = x²` blows up at `t = 1` from `x(0) = 1`.
+    struct BlowUp;
+    impl ForcedSystem<1> for BlowUp {
+        fn period(&self) -> f64 {
+            1.0
+        }
+        fn rhs(&self, _t: f64, x: &Vector<1>, _r: Region, dx: &mut Vector<1>) {
+            dx[0] = x[0] * x[0];
+        }
+        fn jacobian(&self, _t: f64, x: &Vector<1>, _r: Region, jac: &mut Matrix<1>) {
+            jac[(0, 0)] = 2.0 * x[0];
+        }
+    }
+
+    #[test]
+    fn bdf_reports_failures() {
+        let mut s = Bdf::<1>::new(BdfConfig { max_steps: 10, ..BdfConfig::default() });
+        s.reset(0.0, &Vector::<1>::new(1.0));
+        let e = s.advance(&BlowUp, 0.9, &mut NoObserver).unwrap_err();
+        assert!(matches!(e, SolveError::TooManySteps { max_steps: 10, .. }), "{e:?}");
+        let mut s = Bdf::<1>::new(BdfConfig::default());
+        s.reset(0.0, &Vector::<1>::new(1.0));
+        let e = s.advance(&BlowUp, 2.0, &mut NoObserver).unwrap_err();
+        println!("blow-up: {e} after {:?}", s.stats());
+        assert!(s.time() < 1.0 && s.time() > 0.99, "{}", s.time());
+        let mut s = Bdf::<1>::new(BdfConfig::default());
+        s.reset(0.0, &Vector::<1>::new(f64::NAN));
+        let e = s.advance(&BlowUp, 2.0, &mut NoObserver).unwrap_err();
+        assert!(matches!(e, SolveError::NonFinite { .. }), "{e:?}");
     }
 
     #[test]
@@ -1206,22 +1289,5 @@ mod tests {
         lu.solve(&mut b);
         assert!((b - x).amax() < 1e-14, "{b:?}");
         assert!(!lu.factor(&Matrix::<3>::zeros()));
-    }
-}
-#[cfg(test)]
-mod trace_tests {
-    use super::*;
-    use crate::solver::NoObserver;
-    use crate::systems::{DeadZoneOscillator};
-    #[test]
-    fn trace_dz() {
-        let dz = DeadZoneOscillator { zeta: 0.05, b: 1.0, force: 0.1, amplitude: 1.5, omega: 1.3 };
-        let rtol: f64 = std::env::var("RTOL").ok().and_then(|v| v.parse().ok()).unwrap_or(1e-10);
-        let ko = if std::env::var("KO").is_ok() { KinkStart::Restart } else { KinkStart::Order2 };
-        let mut s = Bdf::<2>::new(BdfConfig { rtol, atol: rtol * 1e-2, kink_start: ko, ..Default::default() });
-        s.reset(0.0, &Vector::<2>::zeros());
-        let tp = dz.period();
-        for k in 1..=20 * 64 { s.advance(&dz, k as f64 * tp / 64.0, &mut NoObserver).unwrap(); }
-        eprintln!("{:?} {:?}", s.state(), s.stats());
     }
 }
