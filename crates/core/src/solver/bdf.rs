@@ -9,7 +9,9 @@
 //!
 //! Linear algebra (after CVODE): the Jacobian `J` comes from [`ForcedSystem::jacobian`], the
 //! iteration matrix `I − c J` (`c = h / α_q`) is LU-factorised on the stack and both are reused
-//! across steps. The LU is refreshed when `c` changed by more than 30 %, after 20 steps, or
+//! across steps. The factorisation is a small partial-pivoting LU on `SMatrix<f64, N, N>`
+//! written here: nalgebra's `LU` needs `Const<N>: DimMin<Const<N>>` (via `ToTypenum`), a bound
+//! that cannot be proved for a generic `const N` and would leak into every user of `Bdf<N>`. The LU is refreshed when `c` changed by more than 30 %, after 20 steps, or
 //! after a Newton failure; the Jacobian when Newton fails with a stale one, after 50 steps, or
 //! when the region of the field changes. A stale `c` is not compensated (CVODE's factor
 //! `2 / (1 + c / c_LU)` is right for stiff components only; at the step sizes the accuracy
@@ -54,7 +56,8 @@ const NEWTON_FAIL_FACTOR: f64 = 0.3;
 const GROW_THRESHOLD: f64 = 1.2;
 /// The step size is only reduced pre-emptively (without an error-test failure) below this factor.
 const SHRINK_THRESHOLD: f64 = 0.9;
-/// Order and step-size selection happen after `min(q + 1, ORDER_WAIT + 1)` steps at constant spacing.
+/// Order and step-size selection happen after `min(q, ORDER_WAIT) + 1` steps at constant
+/// spacing.
 const ORDER_WAIT: usize = 2;
 /// A stop is reached in `k = ceil(r / h_want - STRETCH)` equal steps (a round-off guard: larger
 /// values stretch steps beyond the wanted size, which was measured to cost more rejections).
@@ -780,7 +783,9 @@ impl<const N: usize> Bdf<N> {
         }
     }
 
-    /// Order and step-size selection after `q + 1` steps at constant spacing (SciPy `bdf.py`).
+    /// Order and step-size selection (SciPy `bdf.py`), after `min(q, ORDER_WAIT) + 1` steps at
+    /// constant spacing (SciPy waits `q + 1`; waiting less shortens the climb back to order 5
+    /// after each kink restart).
     fn select_order(&mut self, error_norm: f64, safety: f64, w: &Vector<N>, h: f64) {
         let q = self.order;
         let err_m = if q > 1 {
@@ -1287,6 +1292,100 @@ mod tests {
         s.reset(0.0, &Vector::<1>::new(f64::NAN));
         let e = s.advance(&BlowUp, 2.0, &mut NoObserver).unwrap_err();
         assert!(matches!(e, SolveError::NonFinite { .. }), "{e:?}");
+    }
+
+    /// A 12-state stand-in for the face gear: a damped chain of six unit masses whose last
+    /// coordinate is a dead-zone mesh with time-varying stiffness, forced at frequency `omega`.
+    struct Chain12 {
+        omega: f64,
+    }
+
+    impl Chain12 {
+        const B: f64 = 0.5;
+        fn stiffness(&self, t: f64) -> f64 {
+            1.0 + 0.2 * (self.omega * t).cos()
+        }
+    }
+
+    impl ForcedSystem<12> for Chain12 {
+        fn period(&self) -> f64 {
+            2.0 * std::f64::consts::PI / self.omega
+        }
+        fn region(&self, x: &Vector<12>) -> Region {
+            crate::systems::deadzone_region(x[5], Self::B)
+        }
+        fn boundary(&self, x: &Vector<12>, from: Region, to: Region) -> f64 {
+            crate::systems::deadzone_boundary(x[5], Self::B, from, to)
+        }
+        fn neighbour(&self, from: Region, to: Region) -> Region {
+            crate::systems::deadzone_neighbour(from, to)
+        }
+        fn rhs(&self, t: f64, x: &Vector<12>, region: Region, dx: &mut Vector<12>) {
+            let mut jac = Matrix::<12>::zeros();
+            self.jacobian(t, x, region, &mut jac);
+            *dx = jac * x;
+            let shift = match region {
+                1 => Self::B,
+                -1 => -Self::B,
+                _ => 0.0,
+            };
+            dx[11] += self.stiffness(t) * shift + 0.3 + 0.4 * (self.omega * t).cos();
+        }
+        fn jacobian(&self, t: f64, _x: &Vector<12>, region: Region, jac: &mut Matrix<12>) {
+            jac.fill(0.0);
+            let ks = [4.0, 2.0, 3.0, 1.5, 2.5, 0.0];
+            for i in 0..6 {
+                jac[(i, 6 + i)] = 1.0;
+                // Springs to the ground and between neighbours, proportional damping.
+                let mut kii = ks[i];
+                if i > 0 {
+                    kii += 1.0;
+                    jac[(6 + i, i - 1)] = 1.0;
+                    jac[(6 + i, 6 + i - 1)] = 0.02;
+                }
+                if i < 5 {
+                    kii += 1.0;
+                    jac[(6 + i, i + 1)] = 1.0;
+                    jac[(6 + i, 6 + i + 1)] = 0.02;
+                }
+                if i == 5 && region != 0 {
+                    kii += self.stiffness(t);
+                }
+                jac[(6 + i, i)] = -kii;
+                jac[(6 + i, 6 + i)] = -0.02 * kii - 0.01;
+            }
+        }
+    }
+
+    #[test]
+    fn bdf_twelve_state_chain_with_dead_zone() {
+        let sys = Chain12 { omega: 1.1 };
+        let tp = sys.period();
+        let run12 = |rtol: f64| {
+            let mut s = Bdf::<12>::new(BdfConfig { rtol, atol: rtol * 1e-2, ..BdfConfig::default() });
+            s.reset(0.0, &Vector::<12>::zeros());
+            let mut out = Vec::new();
+            for k in 1..=10 * 64 {
+                let t_end = k as f64 * tp / 64.0;
+                s.advance(&sys, t_end, &mut NoObserver).expect("integration failed");
+                assert_eq!(s.time().to_bits(), t_end.to_bits());
+                out.push(*s.state());
+            }
+            (out, s.stats())
+        };
+        let (reference, st) = run12(1e-12);
+        println!("chain12 rtol 1e-12: {st:?}");
+        assert!(st.crossings > 0);
+        for rtol in [1e-6, 1e-9] {
+            let (traj, st) = run12(rtol);
+            let err = traj.iter().zip(&reference).map(|(a, b)| (a - b).amax()).fold(0.0, f64::max);
+            println!(
+                "chain12 rtol {rtol:e}: max err {err:.3e}, {:.0} steps/period, {st:?}",
+                st.steps as f64 / 10.0
+            );
+            assert!(err < 2e4 * rtol, "{err}");
+            assert!(st.lu_factorizations * 3 < st.steps && st.jacobians * 10 < st.steps, "{st:?}");
+        }
     }
 
     #[test]
