@@ -6,6 +6,7 @@ mod cli;
 mod dataset;
 mod failure;
 mod job;
+mod manifest;
 mod plot;
 mod plot_cmd;
 mod response_cmd;

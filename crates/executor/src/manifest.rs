@@ -1,0 +1,123 @@
+//! `manifest.json`: what a dataset is — the sweep file as given and as resolved (every
+//! parameter), solver and analysis settings, engine version, git revision, timing, counts.
+
+use std::collections::BTreeMap;
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use facegear_core::Params;
+use facegear_planner::Plan;
+use serde_json::{json, Value};
+
+use crate::dataset::SummaryRow;
+use crate::sweep::Shard;
+
+/// The engine version.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+/// The git revision the binary was built from (`-dirty` when the tree had changes).
+pub const GIT_REVISION: &str = env!("FACEGEAR_GIT_REV");
+
+/// Jobs per class and per status.
+#[derive(Debug, Default, Clone)]
+pub struct Counts {
+    /// Rows per `class` value.
+    pub class: BTreeMap<String, u64>,
+    /// Rows per `status` value.
+    pub status: BTreeMap<String, u64>,
+}
+
+/// Counts the rows of a dataset.
+pub fn counts(rows: &[SummaryRow]) -> Counts {
+    let mut c = Counts::default();
+    for r in rows {
+        *c.class.entry(r.class.clone()).or_default() += 1;
+        *c.status.entry(r.status.clone()).or_default() += 1;
+    }
+    c
+}
+
+/// `period-1 120, chaotic 3, …` for log lines.
+pub fn counts_line(c: &Counts) -> String {
+    c.class.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", ")
+}
+
+/// Every dimensionless parameter, by its contract key.
+pub fn params_json(p: &Params) -> Value {
+    json!({
+        "alpha_deg": p.alpha_deg, "delta_deg": p.delta_deg, "mu1": p.mu1, "mu2": p.mu2,
+        "kappa_y1": p.kappa_y1, "zeta_y1": p.zeta_y1, "kappa_z1": p.kappa_z1, "zeta_z1": p.zeta_z1,
+        "kappa_y2": p.kappa_y2, "zeta_y2": p.zeta_y2, "kappa_z2": p.kappa_z2, "zeta_z2": p.zeta_z2,
+        "kappa_x2": p.kappa_x2, "zeta_x2": p.zeta_x2, "zeta_m": p.zeta_m,
+        "eps": p.eps, "theta_k": p.theta_k, "f1m": p.f1m, "f1v_amp": p.f1v_amp, "f1v_phase": p.f1v_phase,
+        "e_bar": p.e_bar, "theta_e": p.theta_e, "b": p.b,
+        "backlash": p.backlash.as_str(), "rot_coupling": p.rot_coupling.as_str(),
+        "poly_range": p.poly_range, "poly_coeffs": p.poly_coeffs,
+    })
+}
+
+/// The manifest of a sweep's dataset (`finished`/`counts` once complete).
+pub fn sweep_manifest(
+    plan: &Plan,
+    shard: Shard,
+    threads: usize,
+    started: &str,
+    finished: Option<&str>,
+    counts: Option<&Counts>,
+) -> Value {
+    let est = plan.estimate();
+    json!({
+        "format": "facegear-dataset/1",
+        "engine": { "name": "facegear", "version": VERSION, "git_revision": GIT_REVISION },
+        "sweep": { "name": plan.name, "description": plan.description, "origin": plan.origin, "text": plan.source_text },
+        "resolved": {
+            "params": params_json(&plan.params),
+            "solver": {
+                "method": plan.solver.method.as_str(), "steps_per_period": plan.solver.steps_per_period,
+                "rtol": plan.solver.rtol, "atol": plan.solver.atol, "max_steps": plan.solver.max_steps,
+            },
+            "analysis": {
+                "transient_periods": plan.analysis.transient_periods, "record_periods": plan.analysis.record_periods,
+                "samples_per_period": plan.analysis.samples_per_period, "max_period": plan.analysis.max_period,
+                "lyapunov": plan.analysis.lyapunov,
+            },
+            "output": { "dir": plan.output.dir, "states": plan.output.state_names },
+            "grid": {
+                "omega": plan.grid.omegas, "backlash": plan.grid.backlashes, "direction": plan.grid.direction.as_str(),
+            },
+            "poly7_refit": "a poly7 job whose half backlash differs from the parameter set's b uses the constrained fit (MODEL.md) for its own b",
+        },
+        "plan": {
+            "fingerprint": plan.fingerprint, "jobs": est.jobs, "units": est.units, "warmup_runs": est.warmup_runs,
+            "periods_total": est.periods_total, "units_layout": plan.describe_units(),
+        },
+        "shard": { "index": shard.index, "count": shard.count },
+        "run": { "threads": threads, "started": started, "finished": finished },
+        "counts": counts.map(|c| json!({ "class": c.class, "status": c.status })),
+    })
+}
+
+/// The current UTC time as `YYYY-MM-DDTHH:MM:SSZ`.
+pub fn now_rfc3339() -> String {
+    let secs = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil-from-days (Howard Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + if m <= 2 { 1 } else { 0 };
+    format!("{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z", rem / 3600, (rem % 3600) / 60, rem % 60)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn timestamps_look_right() {
+        let t = super::now_rfc3339();
+        assert_eq!(t.len(), 20);
+        assert!(t.starts_with("20") && t.ends_with('Z'), "{t}");
+    }
+}

@@ -1,0 +1,625 @@
+//! `facegear sweep`: a plan run on a rayon pool, its results streamed through a bounded channel
+//! to one writer that commits Parquet parts atomically, with progress, resume and graceful
+//! interruption.
+
+use std::collections::BTreeMap;
+use std::io::IsTerminal;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use facegear_core::model::State;
+use facegear_core::response::ResponseConfig;
+use facegear_core::{BacklashModel, Params};
+use facegear_planner::{default_plan, parse_shard, plan_from_file, Plan, WorkUnit};
+use rayon::prelude::*;
+
+use crate::cli::SweepArgs;
+use crate::dataset::{self, Dataset, DatasetSpec, DirLock, PointsBatch, SummaryRow};
+use crate::failure::{bad, bad_input};
+use crate::job::{response_config, Workspace};
+use crate::manifest;
+
+/// The rows of one work unit, sent from a worker to the writer.
+struct UnitResult {
+    unit_id: u64,
+    rows: Vec<SummaryRow>,
+    points: PointsBatch,
+}
+
+/// Which part of the plan this process runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// K, from 0.
+    pub index: u32,
+    /// N.
+    pub count: u32,
+}
+
+/// When the writer commits what it holds: whichever comes first.
+const COMMIT_UNITS: usize = 64;
+const COMMIT_POINT_ROWS: usize = 200_000;
+const COMMIT_INTERVAL: Duration = Duration::from_secs(3);
+
+/// Exit code after SIGINT (128 + 2) and SIGTERM (128 + 15): the run is resumable.
+const EXIT_INTERRUPTED: u8 = 130;
+const EXIT_TERMINATED: u8 = 143;
+
+/// Runs `facegear sweep`.
+pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
+    // Everything that can be bad input is checked before the output directory is touched.
+    let plan = match &args.sweep_file {
+        Some(path) => plan_from_file(path)?,
+        None => default_plan()?,
+    };
+    let threads = resolve_threads(args.threads)?;
+    let shard = resolve_shard(args.shard.as_deref())?;
+    let units = plan.shard(shard.index, shard.count)?;
+    let base = args.out.clone().unwrap_or_else(|| plan.output.dir.clone());
+    let dir = shard_dir(&base, shard);
+    check_output_location(&dir)?;
+    check_disk(&plan, shard, &dir)?;
+    if !args.resume && dir.join(dataset::FINGERPRINT_FILE).exists() {
+        bad_input!(
+            "output directory {} already holds a dataset; pass --resume to continue it, or choose another --out",
+            dir.display()
+        );
+    }
+    if args.resume && dir.join(dataset::FINGERPRINT_FILE).exists() {
+        let theirs = dataset::read_fingerprint(&dir).map_err(bad)?;
+        if theirs != plan.fingerprint {
+            bad_input!(
+                "cannot resume into {}: it was made from a different plan (fingerprint {theirs}, this sweep file gives {})",
+                dir.display(),
+                plan.fingerprint
+            );
+        }
+    }
+
+    std::fs::create_dir_all(&dir).map_err(|e| bad(format!("cannot create output directory {}: {e}", dir.display())))?;
+    let lock = DirLock::acquire(&dir).map_err(bad)?;
+    if let Some(pid) = lock.replaced_stale() {
+        eprintln!("facegear: replaced a stale lock left by pid {pid} (no longer running)");
+    }
+
+    let started = manifest::now_rfc3339();
+    let spec = DatasetSpec {
+        fingerprint: plan.fingerprint.clone(),
+        state_names: plan.output.state_names.iter().map(|s| s.to_string()).collect(),
+        manifest: manifest::sweep_manifest(&plan, shard, threads, &started, None, None),
+        part_prefix: format!("s{}of{}", shard.index, shard.count),
+    };
+    let (mut data, committed) = if dir.join(dataset::FINGERPRINT_FILE).exists() {
+        let (d, c) = Dataset::resume(&dir, spec).context("resuming the dataset")?;
+        let rec = d.recovery();
+        let repaired = rec.removed_temp.len() + rec.removed_orphans.len() + rec.removed_damaged.len();
+        if repaired > 0 {
+            eprintln!(
+                "facegear: resume cleaned {} temp file(s), {} orphan part(s), {} damaged part(s)",
+                rec.removed_temp.len(),
+                rec.removed_orphans.len(),
+                rec.removed_damaged.len()
+            );
+        }
+        (d, c)
+    } else {
+        (Dataset::create(&dir, spec).context("creating the dataset")?, Default::default())
+    };
+
+    let todo: Vec<&WorkUnit> = units.iter().copied().filter(|u| !committed.contains(&u.unit_id)).collect();
+    let total_jobs: usize = units.iter().map(|u| u.jobs.len()).sum();
+    let done_jobs: usize = total_jobs - todo.iter().map(|u| u.jobs.len()).sum::<usize>();
+    if args.resume && done_jobs > 0 {
+        eprintln!("facegear: resuming {}: {done_jobs} of {total_jobs} jobs already committed", dir.display());
+    }
+
+    let interrupt = Interrupt::install()?;
+    let outcome = execute(&plan, &todo, threads, &mut data, &interrupt, total_jobs, done_jobs)?;
+
+    if let Some(signal) = interrupt.received() {
+        eprintln!(
+            "facegear: interrupted; {} jobs committed. Resume with: facegear sweep {} --out {} --resume{}",
+            outcome.committed_jobs + done_jobs,
+            args.sweep_file.as_ref().map(|p| p.display().to_string()).unwrap_or_default(),
+            base.display(),
+            if shard.count > 1 { format!(" --shard {}/{}", shard.index, shard.count) } else { String::new() }
+        );
+        return Ok(ExitCode::from(if signal == libc::SIGTERM { EXIT_TERMINATED } else { EXIT_INTERRUPTED }));
+    }
+
+    let rows = dataset::read_summary(&dir).context("reading back the summary")?;
+    let counts = manifest::counts(&rows);
+    let finished = manifest::now_rfc3339();
+    data.finish(manifest::sweep_manifest(&plan, shard, threads, &started, Some(&finished), Some(&counts)))?;
+    eprintln!("facegear: {} jobs in {} ({})", rows.len(), dir.display(), manifest::counts_line(&counts));
+    drop(lock);
+    if args.plot {
+        let written = crate::plot_cmd::plot_dir(&dir)?;
+        for p in written {
+            eprintln!("facegear: wrote {}", p.display());
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `--threads`, else `SLURM_CPUS_PER_TASK`, else all cores.
+fn resolve_threads(flag: Option<usize>) -> anyhow::Result<usize> {
+    if let Some(n) = flag {
+        if n == 0 {
+            bad_input!("--threads must be at least 1, got 0");
+        }
+        return Ok(n);
+    }
+    if let Ok(v) = std::env::var("SLURM_CPUS_PER_TASK") {
+        return match v.trim().parse::<usize>() {
+            Ok(n) if n > 0 => Ok(n),
+            _ => bad_input!("SLURM_CPUS_PER_TASK must be a positive integer, got {v:?}"),
+        };
+    }
+    Ok(std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
+}
+
+/// `--shard K/N`, else a Slurm array task (`SLURM_ARRAY_TASK_ID` normalised with
+/// `SLURM_ARRAY_TASK_MIN`/`STEP`, of `SLURM_ARRAY_TASK_COUNT`), else a Kubernetes Indexed Job
+/// (`JOB_COMPLETION_INDEX` of `FACEGEAR_SHARD_COUNT`), else the whole plan.
+pub fn resolve_shard(flag: Option<&str>) -> anyhow::Result<Shard> {
+    if let Some(s) = flag {
+        let (index, count) = parse_shard(s)?;
+        return Ok(Shard { index, count });
+    }
+    let var = |name: &str| std::env::var(name).ok().filter(|v| !v.trim().is_empty());
+    let num = |name: &str, v: String| -> anyhow::Result<u32> {
+        match v.trim().parse::<u32>() {
+            Ok(n) => Ok(n),
+            Err(_) => bad_input!("{name} must be a non-negative integer, got {v:?}"),
+        }
+    };
+    if let (Some(id), Some(count)) = (var("SLURM_ARRAY_TASK_ID"), var("SLURM_ARRAY_TASK_COUNT")) {
+        let id = num("SLURM_ARRAY_TASK_ID", id)?;
+        let count = num("SLURM_ARRAY_TASK_COUNT", count)?;
+        let min = var("SLURM_ARRAY_TASK_MIN").map(|v| num("SLURM_ARRAY_TASK_MIN", v)).transpose()?.unwrap_or(0);
+        let step = var("SLURM_ARRAY_TASK_STEP").map(|v| num("SLURM_ARRAY_TASK_STEP", v)).transpose()?.unwrap_or(1).max(1);
+        if id < min || (id - min) % step != 0 {
+            bad_input!("SLURM_ARRAY_TASK_ID {id} is not in the array {min}..(step {step})");
+        }
+        let index = (id - min) / step;
+        if index >= count {
+            bad_input!("SLURM_ARRAY_TASK_ID {id} gives shard {index}, but SLURM_ARRAY_TASK_COUNT is {count}");
+        }
+        return Ok(Shard { index, count });
+    }
+    if let Some(idx) = var("JOB_COMPLETION_INDEX") {
+        let index = num("JOB_COMPLETION_INDEX", idx)?;
+        let Some(count) = var("FACEGEAR_SHARD_COUNT") else {
+            bad_input!("JOB_COMPLETION_INDEX is set but FACEGEAR_SHARD_COUNT (the Job's completions) is not");
+        };
+        let count = num("FACEGEAR_SHARD_COUNT", count)?;
+        if count == 0 || index >= count {
+            bad_input!("JOB_COMPLETION_INDEX {index} is not below FACEGEAR_SHARD_COUNT {count}");
+        }
+        return Ok(Shard { index, count });
+    }
+    Ok(Shard { index: 0, count: 1 })
+}
+
+/// One shard of N > 1 writes its own dataset below the sweep's directory, so shards sharing a
+/// filesystem never collide; `facegear merge` joins them.
+pub fn shard_dir(base: &Path, shard: Shard) -> PathBuf {
+    if shard.count > 1 {
+        base.join(format!("shard-{}-of-{}", shard.index, shard.count))
+    } else {
+        base.to_path_buf()
+    }
+}
+
+/// The nearest existing ancestor of `dir` must be a writable directory.
+fn check_output_location(dir: &Path) -> anyhow::Result<()> {
+    let mut probe = dir.to_path_buf();
+    loop {
+        if probe.exists() {
+            break;
+        }
+        if !probe.pop() {
+            probe = PathBuf::from(".");
+            break;
+        }
+        if probe.as_os_str().is_empty() {
+            probe = PathBuf::from(".");
+            break;
+        }
+    }
+    if !probe.is_dir() {
+        bad_input!("output directory {}: {} is not a directory", dir.display(), probe.display());
+    }
+    let c = std::ffi::CString::new(probe.as_os_str().as_encoded_bytes()).map_err(bad)?;
+    // SAFETY: `c` is a valid NUL-terminated path for the duration of the call.
+    if unsafe { libc::access(c.as_ptr(), libc::W_OK) } != 0 {
+        bad_input!("output directory {}: {} is not writable", dir.display(), probe.display());
+    }
+    Ok(())
+}
+
+/// Refuses a plan whose estimated output would not fit the free disk (before any work).
+fn check_disk(plan: &Plan, shard: Shard, dir: &Path) -> anyhow::Result<()> {
+    let need = plan.estimate().output_bytes_estimate / shard.count as u64;
+    let mut probe = dir.to_path_buf();
+    while !probe.exists() && probe.pop() {}
+    if probe.as_os_str().is_empty() {
+        probe = PathBuf::from(".");
+    }
+    if let Some(free) = free_bytes(&probe) {
+        if need > free {
+            bad_input!(
+                "grid too large for the disk: the output needs about {} but {} has {} free",
+                human_bytes(need),
+                probe.display(),
+                human_bytes(free)
+            );
+        }
+    }
+    Ok(())
+}
+
+fn free_bytes(path: &Path) -> Option<u64> {
+    let c = std::ffi::CString::new(path.as_os_str().as_encoded_bytes()).ok()?;
+    let mut st: libc::statvfs = unsafe { std::mem::zeroed() };
+    // SAFETY: valid path pointer and an out-parameter of the right type.
+    if unsafe { libc::statvfs(c.as_ptr(), &mut st) } != 0 {
+        return None;
+    }
+    Some(st.f_bavail as u64 * st.f_frsize as u64)
+}
+
+/// `12.3 MB`-style sizes for messages.
+pub fn human_bytes(n: u64) -> String {
+    let units = ["B", "kB", "MB", "GB", "TB", "PB"];
+    let mut v = n as f64;
+    let mut i = 0;
+    while v >= 1000.0 && i + 1 < units.len() {
+        v /= 1000.0;
+        i += 1;
+    }
+    if i == 0 {
+        format!("{n} B")
+    } else {
+        format!("{v:.1} {}", units[i])
+    }
+}
+
+/// SIGINT/SIGTERM: workers stop taking new units, the writer commits what is done.
+struct Interrupt {
+    int: Arc<AtomicBool>,
+    term: Arc<AtomicBool>,
+}
+
+impl Interrupt {
+    fn install() -> anyhow::Result<Self> {
+        let int = Arc::new(AtomicBool::new(false));
+        let term = Arc::new(AtomicBool::new(false));
+        signal_hook::flag::register(signal_hook::consts::SIGINT, Arc::clone(&int)).context("installing the SIGINT handler")?;
+        signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&term)).context("installing the SIGTERM handler")?;
+        Ok(Interrupt { int, term })
+    }
+    fn requested(&self) -> bool {
+        self.int.load(Ordering::Relaxed) || self.term.load(Ordering::Relaxed)
+    }
+    fn received(&self) -> Option<i32> {
+        if self.term.load(Ordering::Relaxed) {
+            Some(libc::SIGTERM)
+        } else if self.int.load(Ordering::Relaxed) {
+            Some(libc::SIGINT)
+        } else {
+            None
+        }
+    }
+}
+
+struct Outcome {
+    committed_jobs: usize,
+}
+
+/// Runs `todo` on `threads` workers; this thread is the writer.
+fn execute(
+    plan: &Plan,
+    todo: &[&WorkUnit],
+    threads: usize,
+    data: &mut Dataset,
+    interrupt: &Interrupt,
+    total_jobs: usize,
+    done_jobs: usize,
+) -> anyhow::Result<Outcome> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .thread_name(|i| format!("facegear-worker-{i}"))
+        .build()
+        .context("starting the worker pool")?;
+    let (tx, rx) = sync_channel::<UnitResult>(2 * threads);
+    let cfg = response_config(&plan.analysis, false);
+    let writer_failed = AtomicBool::new(false);
+    let in_flight = AtomicUsize::new(0);
+    std::thread::scope(|scope| {
+        let writer_failed = &writer_failed;
+        let in_flight = &in_flight;
+        scope.spawn(move || {
+            pool.install(|| {
+                todo.par_iter().with_max_len(1).for_each_init(
+                    || (tx.clone(), Workspace::new(&plan.solver)),
+                    |(tx, ws), unit| {
+                        if interrupt.requested() || writer_failed.load(Ordering::Relaxed) {
+                            return;
+                        }
+                        in_flight.fetch_add(1, Ordering::Relaxed);
+                        let result = run_unit(plan, unit, ws, &cfg);
+                        let _ = tx.send(result);
+                    },
+                );
+            });
+            drop(tx);
+        });
+        let r = write_loop(plan, rx, data, total_jobs, done_jobs);
+        if r.is_err() {
+            writer_failed.store(true, Ordering::Relaxed);
+        }
+        r
+    })
+}
+
+/// Receives unit results, commits them in batches, shows progress.
+fn write_loop(
+    plan: &Plan,
+    rx: Receiver<UnitResult>,
+    data: &mut Dataset,
+    total_jobs: usize,
+    done_jobs: usize,
+) -> anyhow::Result<Outcome> {
+    let mut progress = Progress::new(total_jobs, done_jobs);
+    let mut pending_units: Vec<u64> = Vec::new();
+    let mut pending_rows: Vec<SummaryRow> = Vec::new();
+    let mut pending_points = PointsBatch::new(plan.output.states.len());
+    let mut last_commit = Instant::now();
+    let mut committed_jobs = 0usize;
+    let mut error: Option<anyhow::Error> = None;
+    loop {
+        let msg = rx.recv_timeout(Duration::from_millis(500));
+        match msg {
+            Ok(mut unit) => {
+                if error.is_none() {
+                    for r in &unit.rows {
+                        progress.count(&r.class, &r.status);
+                    }
+                    pending_units.push(unit.unit_id);
+                    pending_rows.append(&mut unit.rows);
+                    pending_points.append(&mut unit.points);
+                }
+            }
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
+        }
+        progress.tick();
+        let due = pending_units.len() >= COMMIT_UNITS
+            || pending_points.len() >= COMMIT_POINT_ROWS
+            || (!pending_units.is_empty() && last_commit.elapsed() >= COMMIT_INTERVAL);
+        if due && error.is_none() {
+            match data.commit(&pending_units, &pending_rows, &pending_points) {
+                Ok(()) => {
+                    committed_jobs += pending_rows.len();
+                    pending_units.clear();
+                    pending_rows.clear();
+                    pending_points.clear();
+                    last_commit = Instant::now();
+                }
+                Err(e) => error = Some(anyhow::Error::new(e).context("committing results (committed parts are kept; fix the cause and run again with --resume)")),
+            }
+        }
+    }
+    if error.is_none() && !pending_units.is_empty() {
+        match data.commit(&pending_units, &pending_rows, &pending_points) {
+            Ok(()) => committed_jobs += pending_rows.len(),
+            Err(e) => error = Some(anyhow::Error::new(e).context("committing results (committed parts are kept; fix the cause and run again with --resume)")),
+        }
+    }
+    progress.finish();
+    match error {
+        Some(e) => Err(e),
+        None => Ok(Outcome { committed_jobs }),
+    }
+}
+
+/// Runs the jobs of one unit in order (warm-starting along a chain) and builds their rows.
+fn run_unit(plan: &Plan, unit: &WorkUnit, ws: &mut Workspace, cfg: &ResponseConfig) -> UnitResult {
+    let mut rows = Vec::with_capacity(unit.jobs.len());
+    let n_points = unit.jobs.len() * cfg.record_periods as usize;
+    let mut points = PointsBatch::with_capacity(plan.output.states.len(), n_points);
+    let mut state: Option<State> = None;
+    let mut values = vec![0.0; plan.output.states.len()];
+    // Warm-up: settle on the branch before the segment's first recorded job (no exponent).
+    let warm_cfg = ResponseConfig { lyapunov: false, ..*cfg };
+    for &omega in &unit.warmup_omegas {
+        let r = catch_unwind(AssertUnwindSafe(|| {
+            let p = ws.job_params(&plan.params, unit.backlash)?;
+            ws.run(&p, omega, state.as_ref(), &warm_cfg)
+        }));
+        state = match r {
+            Ok(Ok(resp)) if resp.status.as_str() == "ok" => Some(resp.final_state),
+            _ => None,
+        };
+    }
+    for &job_id in &unit.jobs {
+        let Some(job) = plan.job(job_id) else { continue };
+        let start = Instant::now();
+        let outcome = catch_unwind(AssertUnwindSafe(|| {
+            let p = ws.job_params(&plan.params, job.backlash)?;
+            ws.run(&p, job.omega, state.as_ref(), cfg).map(|r| (r, p))
+        }));
+        let wall_ms = start.elapsed().as_secs_f64() * 1e3;
+        let direction = job.direction.as_str();
+        let mut row = SummaryRow {
+            job_id,
+            omega: job.omega,
+            backlash: job.backlash,
+            direction: direction.to_string(),
+            class: "unclassified".into(),
+            period: 0,
+            lle: f64::NAN,
+            contact: "unclassified".into(),
+            lam_min: f64::NAN,
+            lam_max: f64::NAN,
+            lam_rms: f64::NAN,
+            rhs_evals: 0,
+            wall_ms,
+            status: "failed".into(),
+            message: None,
+            unit_id: unit.unit_id,
+            steps: 0,
+            zero_one_k: f64::NAN,
+            distinct_points: 0,
+            spectral_lines: 0,
+            broadband_fraction: f64::NAN,
+            separation_fraction: f64::NAN,
+            backside_fraction: f64::NAN,
+        };
+        match outcome {
+            Ok(Ok((r, p))) => {
+                let status = r.status.as_str();
+                row.status = status.to_string();
+                row.message = r.status.message().map(str::to_string).or_else(|| poly_range_note(&p, r.lam_min, r.lam_max));
+                row.rhs_evals = r.stats.rhs_evals;
+                row.steps = r.stats.steps;
+                if status == "failed" {
+                    state = None;
+                } else {
+                    row.class = r.class.as_str().into_owned();
+                    row.period = r.period;
+                    row.lle = r.lle.unwrap_or(f64::NAN);
+                    row.lam_min = r.lam_min;
+                    row.lam_max = r.lam_max;
+                    row.lam_rms = r.lam_rms;
+                    row.zero_one_k = r.evidence.zero_one_k.unwrap_or(f64::NAN);
+                    row.distinct_points = r.evidence.distinct_points as u32;
+                    row.spectral_lines = r.evidence.line_count as u32;
+                    row.broadband_fraction = r.evidence.broadband_fraction.unwrap_or(f64::NAN);
+                    if status == "ok" {
+                        row.contact = r.contact.as_str().to_string();
+                        row.separation_fraction = r.contact_fractions.separation;
+                        row.backside_fraction = r.contact_fractions.back;
+                    } else {
+                        row.class = "diverged".into();
+                    }
+                    for (k, x) in r.poincare.iter().enumerate() {
+                        for (v, &i) in values.iter_mut().zip(&plan.output.states) {
+                            *v = x[i];
+                        }
+                        points.push(job_id, job.omega, job.backlash, direction, r.first_section + k as u32, &values);
+                    }
+                    state = if unit.warm_start && status == "ok" { Some(r.final_state) } else { None };
+                }
+            }
+            Ok(Err(model_error)) => {
+                row.message = Some(model_error.to_string());
+                state = None;
+            }
+            Err(panic) => {
+                let what = panic
+                    .downcast_ref::<&str>()
+                    .map(|s| s.to_string())
+                    .or_else(|| panic.downcast_ref::<String>().cloned())
+                    .unwrap_or_else(|| "unknown panic".into());
+                row.message = Some(format!("internal error (panic): {what}"));
+                state = None;
+            }
+        }
+        rows.push(row);
+    }
+    UnitResult { unit_id: unit.unit_id, rows, points }
+}
+
+/// For the polynomial mesh: a note when the trajectory left the fit's range (MODEL.md: the fit
+/// means nothing there).
+fn poly_range_note(p: &Params, lam_min: f64, lam_max: f64) -> Option<String> {
+    if p.backlash == BacklashModel::Poly7 && (lam_max > p.poly_range || lam_min < -p.poly_range) {
+        Some(format!(
+            "lam left the poly7 fit range [-{L}, {L}] (lam in [{lam_min:.3}, {lam_max:.3}])",
+            L = p.poly_range
+        ))
+    } else {
+        None
+    }
+}
+
+/// indicatif on a terminal; a plain log line every few seconds elsewhere.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    total: usize,
+    done: usize,
+    start_done: usize,
+    started: Instant,
+    last_log: Instant,
+    classes: BTreeMap<String, usize>,
+}
+
+impl Progress {
+    fn new(total: usize, done: usize) -> Self {
+        let bar = if std::io::stderr().is_terminal() {
+            let b = indicatif::ProgressBar::new(total as u64);
+            let style = indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:30.cyan/blue}] {pos}/{len} jobs, {per_sec}, ETA {eta} {msg}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> ");
+            b.set_style(style);
+            b.set_position(done as u64);
+            b.enable_steady_tick(Duration::from_millis(200));
+            Some(b)
+        } else {
+            None
+        };
+        Progress { bar, total, done, start_done: done, started: Instant::now(), last_log: Instant::now(), classes: BTreeMap::new() }
+    }
+
+    fn count(&mut self, class: &str, status: &str) {
+        self.done += 1;
+        let key = if status == "failed" { "failed" } else { class };
+        *self.classes.entry(key.to_string()).or_default() += 1;
+        if let Some(b) = &self.bar {
+            b.set_position(self.done as u64);
+            b.set_message(self.class_line());
+        }
+    }
+
+    fn class_line(&self) -> String {
+        self.classes.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", ")
+    }
+
+    fn tick(&mut self) {
+        if self.bar.is_none() && self.last_log.elapsed() >= Duration::from_secs(5) {
+            self.last_log = Instant::now();
+            self.log_line();
+        }
+    }
+
+    fn log_line(&self) {
+        let secs = self.started.elapsed().as_secs_f64();
+        let rate = (self.done - self.start_done) as f64 / secs.max(1e-9);
+        let left = self.total - self.done;
+        let eta = if rate > 0.0 { format!("{:.0} s", left as f64 / rate) } else { "?".into() };
+        eprintln!(
+            "facegear: {}/{} jobs ({:.0}%), {rate:.1} jobs/s, ETA {eta}; {}",
+            self.done,
+            self.total,
+            100.0 * self.done as f64 / self.total.max(1) as f64,
+            self.class_line()
+        );
+    }
+
+    fn finish(&mut self) {
+        match &self.bar {
+            Some(b) => b.finish_and_clear(),
+            None => self.log_line(),
+        }
+    }
+}
