@@ -143,4 +143,7 @@ pub struct SlurmArgs {
     /// Where to write the script (default: <sweep name>.sbatch in the current directory).
     #[arg(long, value_name = "FILE")]
     pub script: Option<PathBuf>,
+    /// The facegear binary the jobs run (default: this one's absolute path).
+    #[arg(long, value_name = "PATH")]
+    pub binary: Option<PathBuf>,
 }
