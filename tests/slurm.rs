@@ -382,6 +382,19 @@ fn a_slurm_job_array_with_a_requeued_task_merges_to_the_local_rows() {
     let o = cluster.out("scontrol", &["requeue", &task1]);
     ok(&o, "scontrol requeue");
     eprintln!("slurm test: requeued {task1} at {:.1} s", t0.elapsed().as_secs_f64());
+    // While it waits to rerun, pretend its first run died on another node and left its lock (as
+    // after a node failure): the rerun must clear it, not stop at "in use".
+    let log1_path = logdir.join(format!("facegear-slurm-e2e-{array}_1.err"));
+    wait_for(
+        "the requeued task 1 to be pending again",
+        Duration::from_secs(30),
+        || {
+            let interrupted = std::fs::read_to_string(&log1_path).is_ok_and(|t| t.contains("interrupted"));
+            interrupted && stdout(&cluster.out("squeue", &["-h", "-j", &task1, "-o", "%T"])).trim() == "PENDING"
+        },
+        || logs(&logdir),
+    );
+    write(&shard1.join(".lock"), "4000000\nanother-node\n1\n");
 
     let jobs = format!("{array},{merge}");
     wait_for(
@@ -396,9 +409,10 @@ fn a_slurm_job_array_with_a_requeued_task_merges_to_the_local_rows() {
     eprintln!("slurm test: all jobs done at {:.1} s", t0.elapsed().as_secs_f64());
 
     // Task 1 was interrupted, rerun (SLURM_RESTART_COUNT=1) and resumed from what it had committed.
-    let log1 = std::fs::read_to_string(logdir.join(format!("facegear-slurm-e2e-{array}_1.err"))).unwrap_or_else(|e| panic!("task 1 log: {e}\n{}", logs(&logdir)));
+    let log1 = std::fs::read_to_string(&log1_path).unwrap_or_else(|e| panic!("task 1 log: {e}\n{}", logs(&logdir)));
     let restart = log1.find("restart 1,").unwrap_or_else(|| panic!("task 1 was not rerun:\n{log1}"));
     assert!(log1[..restart].contains("interrupted"), "task 1 was not interrupted mid-run by the requeue:\n{log1}");
+    assert!(log1[restart..].contains("removing the lock left by the previous run (pid 4000000 on another-node)"), "{log1}");
     let resumed = log1[restart..].lines().find(|l| l.contains("resuming")).unwrap_or_else(|| panic!("the rerun did not resume:\n{log1}"));
     let done: usize = resumed.rsplit(": ").next().and_then(|s| s.split(' ').next()).and_then(|n| n.parse().ok()).unwrap_or(0);
     assert!(done > 0 && done < 18, "the rerun should start from some but not all of shard 1's 18 jobs: {resumed}");

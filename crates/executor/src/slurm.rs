@@ -215,6 +215,16 @@ pub fn array_script(spec: &ScriptSpec) -> String {
         "echo \"facegear: shard ${{SLURM_ARRAY_TASK_ID}}/{} on $(hostname) at $(date -u +%FT%TZ), job ${{SLURM_ARRAY_JOB_ID:-?}}_${{SLURM_ARRAY_TASK_ID}}, restart ${{SLURM_RESTART_COUNT:-0}}, ${{SLURM_CPUS_PER_TASK:-?}} CPU(s)\" >&2",
         spec.shards
     ));
+    // A task requeued after its node failed finds the lock its killed predecessor left there;
+    // facegear cannot tell a dead owner on another host from a live one, but Slurm only reruns a
+    // task whose previous run is gone.
+    l.push(format!("lock={}/shard-${{SLURM_ARRAY_TASK_ID}}-of-{}/{}", q(&spec.out), spec.shards, crate::dataset::LOCK_FILE));
+    l.push(
+        "if [ \"${SLURM_RESTART_COUNT:-0}\" -gt 0 ] && [ -f \"$lock\" ] && [ \"$(sed -n 2p \"$lock\")\" != \"$(cat /proc/sys/kernel/hostname)\" ]; then\n  \
+         echo \"facegear: requeued: removing the lock left by the previous run (pid $(sed -n 1p \"$lock\") on $(sed -n 2p \"$lock\"))\" >&2\n  \
+         rm -f \"$lock\"\nfi"
+            .into(),
+    );
     l.push("# Threads: SLURM_CPUS_PER_TASK. exec: SIGTERM (scancel, requeue, time limit) reaches facegear, which commits what is done.".into());
     l.push(format!(
         "exec {} sweep {} --out {} --shard \"${{SLURM_ARRAY_TASK_ID}}/{}\" --resume",
@@ -313,6 +323,8 @@ mod tests {
             assert!(s.lines().any(|l| l == line), "missing {line:?} in\n{s}");
         }
         assert!(s.starts_with("#!/bin/bash\n"));
+        assert!(s.contains("lock=/scratch/out/shard-${SLURM_ARRAY_TASK_ID}-of-3/.lock\n"), "{s}");
+        assert!(s.contains("if [ \"${SLURM_RESTART_COUNT:-0}\" -gt 0 ]"), "{s}");
         // sbatch stops reading directives at the first command.
         let first_cmd = s.lines().position(|l| !l.starts_with('#')).unwrap();
         assert!(s.lines().skip(first_cmd).all(|l| !l.starts_with("#SBATCH")));
