@@ -56,3 +56,73 @@ pub fn reference_points(omega_key: &str) -> Vec<(f64, f64)> {
         .map(|p| (p[0].as_f64().unwrap(), p[1].as_f64().unwrap()))
         .collect()
 }
+
+/// Every row of a dataset's `summary/` (without `wall_ms`, which is a timing) and `points/`
+/// parts, each as a canonical text line (floats by their bits), sorted: two datasets have the
+/// same rows exactly when these are equal.
+pub fn dataset_rows(dir: &Path) -> (Vec<String>, Vec<String>) {
+    (table_rows(&dir.join("summary"), &["wall_ms"]), table_rows(&dir.join("points"), &[]))
+}
+
+fn table_rows(dir: &Path, skip: &[&str]) -> Vec<String> {
+    use arrow_array::{Array, Float64Array, StringArray, UInt32Array, UInt64Array};
+    use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+    let mut rows = Vec::new();
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "parquet"))
+        .collect();
+    files.sort();
+    for f in files {
+        let file = std::fs::File::open(&f).unwrap();
+        let reader = ParquetRecordBatchReaderBuilder::try_new(file).unwrap().build().unwrap();
+        for batch in reader {
+            let batch = batch.unwrap();
+            let schema = batch.schema();
+            for i in 0..batch.num_rows() {
+                let mut line = String::new();
+                for (c, field) in schema.fields().iter().enumerate() {
+                    if skip.contains(&field.name().as_str()) {
+                        continue;
+                    }
+                    let col = batch.column(c);
+                    let v = if col.is_null(i) {
+                        "null".to_string()
+                    } else if let Some(a) = col.as_any().downcast_ref::<Float64Array>() {
+                        format!("{:016x}", a.value(i).to_bits())
+                    } else if let Some(a) = col.as_any().downcast_ref::<UInt64Array>() {
+                        a.value(i).to_string()
+                    } else if let Some(a) = col.as_any().downcast_ref::<UInt32Array>() {
+                        a.value(i).to_string()
+                    } else if let Some(a) = col.as_any().downcast_ref::<StringArray>() {
+                        a.value(i).to_string()
+                    } else {
+                        panic!("unexpected column type {:?} of {}", field.data_type(), field.name())
+                    };
+                    line.push_str(field.name());
+                    line.push('=');
+                    line.push_str(&v);
+                    line.push(' ');
+                }
+                rows.push(line);
+            }
+        }
+    }
+    rows.sort();
+    rows
+}
+
+/// Runs `facegear sweep FILE --out DIR extra...`, asserting success.
+pub fn sweep_ok(file: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["sweep", file.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    let o = run(&args);
+    assert!(o.status.success(), "facegear {args:?} failed ({:?}): {}", o.status.code(), stderr(&o));
+    o
+}
+
+/// A test data file under `tests/data/`.
+pub fn data(name: &str) -> PathBuf {
+    repo().join("tests/data").join(name)
+}

@@ -100,6 +100,10 @@ pub struct SweepArgs {
     /// Plot the dataset when the sweep is complete.
     #[arg(long)]
     pub plot: bool,
+    /// Work units per committed Parquet part (at most; a part is also committed every few
+    /// seconds). Smaller loses less to a kill and makes more files.
+    #[arg(long, value_name = "N", default_value_t = 64)]
+    pub commit_units: usize,
 }
 
 /// `facegear plot`.

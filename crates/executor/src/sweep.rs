@@ -41,8 +41,7 @@ pub struct Shard {
     pub count: u32,
 }
 
-/// When the writer commits what it holds: whichever comes first.
-const COMMIT_UNITS: usize = 64;
+/// When the writer commits what it holds: `--commit-units` units, or these, whichever first.
 const COMMIT_POINT_ROWS: usize = 200_000;
 const COMMIT_INTERVAL: Duration = Duration::from_secs(3);
 
@@ -58,6 +57,9 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         None => default_plan()?,
     };
     let threads = resolve_threads(args.threads)?;
+    if args.commit_units == 0 {
+        bad_input!("--commit-units must be at least 1, got 0");
+    }
     let shard = resolve_shard(args.shard.as_deref())?;
     let units = plan.shard(shard.index, shard.count)?;
     let base = args.out.clone().unwrap_or_else(|| plan.output.dir.clone());
@@ -119,7 +121,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     }
 
     let interrupt = Interrupt::install()?;
-    let outcome = execute(&plan, &todo, threads, &mut data, &interrupt, total_jobs, done_jobs)?;
+    let outcome = execute(&plan, &todo, threads, args.commit_units, &mut data, &interrupt, total_jobs, done_jobs)?;
 
     if let Some(signal) = interrupt.received() {
         eprintln!(
@@ -328,6 +330,7 @@ fn execute(
     plan: &Plan,
     todo: &[&WorkUnit],
     threads: usize,
+    commit_units: usize,
     data: &mut Dataset,
     interrupt: &Interrupt,
     total_jobs: usize,
@@ -361,7 +364,7 @@ fn execute(
             });
             drop(tx);
         });
-        let r = write_loop(plan, rx, data, total_jobs, done_jobs);
+        let r = write_loop(plan, rx, commit_units, data, total_jobs, done_jobs);
         if r.is_err() {
             writer_failed.store(true, Ordering::Relaxed);
         }
@@ -373,6 +376,7 @@ fn execute(
 fn write_loop(
     plan: &Plan,
     rx: Receiver<UnitResult>,
+    commit_units: usize,
     data: &mut Dataset,
     total_jobs: usize,
     done_jobs: usize,
@@ -401,7 +405,7 @@ fn write_loop(
             Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
         }
         progress.tick();
-        let due = pending_units.len() >= COMMIT_UNITS
+        let due = pending_units.len() >= commit_units
             || pending_points.len() >= COMMIT_POINT_ROWS
             || (!pending_units.is_empty() && last_commit.elapsed() >= COMMIT_INTERVAL);
         if due && error.is_none() {
