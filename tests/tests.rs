@@ -5,3 +5,4 @@
 mod common;
 mod response;
 mod slurm;
+mod sweep;
