@@ -8,10 +8,17 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 REPEAT=${REPEAT:-1}
-cargo build --release -p facegear-executor >&2
-BIN=target/release/facegear
+# OMEGA_COUNT=N runs bench.toml with N instead of 400 frequencies (4 N jobs), for a loaded machine.
+OMEGA_COUNT=${OMEGA_COUNT:-400}
+JOBS=$((OMEGA_COUNT * 4))
+# BIN=path uses an existing binary (e.g. an older build, for before/after) instead of building.
+if [ -z "${BIN:-}" ]; then
+  cargo build --release -p facegear-executor >&2
+  BIN=target/release/facegear
+fi
 TMP=$(mktemp -d /tmp/facegear-sweepbench.XXXXXX)
 trap 'rm -rf "$TMP"' EXIT
+sed "s/count = 400 }/count = $OMEGA_COUNT }/" sweeps/bench.toml >"$TMP/bench.toml"
 
 # Peak RSS (kB) and wall (s) of a command, from /usr/bin/time -v when present, else from
 # bash's clock and /proc (VmHWM sampled is not reliable: needs GNU time for RSS).
@@ -36,7 +43,7 @@ best_of() { # prefix threads
   local best_wall="" best_rss=""
   for _ in $(seq "$REPEAT"); do
     rm -rf "$TMP/bench"
-    run_timed r "$BIN" sweep sweeps/bench.toml --out "$TMP/bench" --threads "$2"
+    run_timed r "$BIN" sweep "$TMP/bench.toml" --out "$TMP/bench" --threads "$2"
     if [ -z "$best_wall" ] || awk "BEGIN{exit !($r_wall < $best_wall)}"; then best_wall=$r_wall; fi
     if [ -z "$best_rss" ] || [ "$r_rss" -gt "$best_rss" ]; then best_rss=$r_rss; fi
   done
@@ -78,13 +85,13 @@ run_timed l "$BIN" sweep "$TMP/large.toml" --out "$TMP/large" --threads 2
 
 echo "load after: $(cut -d' ' -f1-3 /proc/loadavg)" >&2
 awk -v w1="$t1_wall" -v w2="$t2_wall" -v r1="$t1_rss" -v r2="$t2_rss" \
-    -v sw="$s_wall" -v sr="$s_rss" -v lw="$l_wall" -v lr="$l_rss" 'BEGIN {
+    -v jobs="$JOBS" -v sw="$s_wall" -v sr="$s_rss" -v lw="$l_wall" -v lr="$l_rss" 'BEGIN {
   printf "| run | jobs | threads | wall (s) | jobs/s | speed-up | peak RSS (MiB) |\n"
   printf "|---|---:|---:|---:|---:|---:|---:|\n"
-  printf "| bench.toml (800 periods, rk4 256) | 1600 | 1 | %.2f | %.0f | 1.00 | %.1f |\n", w1, 1600/w1, r1/1024
-  printf "| bench.toml (800 periods, rk4 256) | 1600 | 2 | %.2f | %.0f | %.2f | %.1f |\n", w2, 1600/w2, w1/w2, r2/1024
+  printf "| bench.toml (800 periods, rk4 256) | %d | 1 | %.2f | %.0f | 1.00 | %.1f |\n", jobs, w1, jobs/w1, r1/1024
+  printf "| bench.toml (800 periods, rk4 256) | %d | 2 | %.2f | %.0f | %.2f | %.1f |\n", jobs, w2, jobs/w2, w1/w2, r2/1024
   printf "| shortened (16 periods, rk4 64, no LLE) | 1600 | 2 | %.2f | %.0f | | %.1f |\n", sw, 1600/sw, sr/1024
   printf "| shortened (16 periods, rk4 64, no LLE) | 160000 | 2 | %.2f | %.0f | | %.1f |\n", lw, 160000/lw, lr/1024
   printf "\nRSS ratio 160k / 1.6k jobs: %.2f (target <= 1.2)\n", lr/sr
-  printf "bench.toml on 2 threads: %.2f s (target <= 5 s), speed-up %.2f (target >= 1.9)\n", w2, w1/w2
+  printf "bench.toml on 2 threads: %.2f s for %d jobs, %.2f s scaled to 1600 (target <= 5 s), speed-up %.2f (target >= 1.9)\n", w2, jobs, w2*1600/jobs, w1/w2
 }'

@@ -197,8 +197,9 @@ def main():
     print(f"reference: engine DP5 rtol 1e-12 atol 1e-14; attractor extent (largest state range) {scale:.4g}",
           file=sys.stderr)
 
-    engine_runs = [("rk4", 256), ("rk4", 512), ("rk4", 1024), ("dp5", 1e-8), ("dp5", 1e-9), ("dp5", 1e-10),
-                   ("gear", 1e-8), ("gear", 1e-9), ("gear", 1e-10), ("gear", 1e-11)]
+    engine_runs = [("rk4", 64), ("rk4", 128), ("rk4", 256), ("rk4", 512), ("dp5", 1e-6), ("dp5", 1e-7),
+                   ("dp5", 1e-8), ("dp5", 1e-9), ("gear", 1e-6), ("gear", 1e-7), ("gear", 1e-8), ("gear", 1e-9),
+                   ("gear", 1e-10)]
     for method, tol in engine_runs:
         info, _, pts = engine(example, method, tol, work, job=True)
         setting = f"{int(tol)} steps/period" if method == "rk4" else f"rtol {tol:g}, atol {tol / 100:g}"
@@ -208,7 +209,15 @@ def main():
         note += f"; full job with analysis+LLE {info['job_s'] * 1e3:.1f} ms"
         rows.append((f"engine {method}", setting, err_of(pts, ref, scale), info["time_s"], note))
 
-    for rtol in (1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11):
+    base = os.environ.get("ENGINE_BASE")  # an older build of the example: before/after rows
+    if base:
+        for method, tol in (("rk4", 256), ("dp5", 1e-8), ("gear", 1e-8), ("gear", 1e-9)):
+            info, _, pts = engine(base, method, tol, work, job=True)
+            setting = f"{int(tol)} steps/period" if method == "rk4" else f"rtol {tol:g}, atol {tol / 100:g}"
+            rows.append((f"(before) engine {method}", setting, err_of(pts, ref, scale), info["time_s"],
+                         f"ENGINE_BASE build; full job with analysis+LLE {info['job_s'] * 1e3:.1f} ms"))
+
+    for rtol in (1e-7, 1e-8, 1e-9, 1e-10, 1e-11):
         atol = rtol / 100
         info, pts = cvode(cvode_bin, model, x0, rtol, atol, work)
         rows.append(("CVODE BDF (dense, analytic J)", f"rtol {rtol:g}, atol {atol:g}", err_of(pts, ref, scale),
@@ -216,7 +225,7 @@ def main():
                      f"jac {int(info['jac'])}, setups {int(info['lu'])}, fails {int(info['rejected'])}"))
 
     x_start = ref[0]
-    ladders = {"LSODA": (1e-8, 1e-9, 1e-10), "DOP853": (1e-8, 1e-9, 1e-10, 1e-11), "BDF": (1e-8, 1e-9, 1e-10)}
+    ladders = {"LSODA": (1e-6, 1e-7, 1e-8, 1e-9), "DOP853": (1e-6, 1e-7, 1e-8, 1e-9), "BDF": (1e-7, 1e-8, 1e-9)}
     for method, tols in ladders.items():
         for rtol in tols:
             atol = rtol / 100

@@ -4,7 +4,7 @@
 //! the constrained 7th-order polynomial fit).
 
 use crate::params::{BacklashModel, ParamError, Params};
-use crate::system::{ForcedSystem, Matrix, Region, Vector};
+use crate::system::{ForcedSystem, Forcing, Matrix, Region, Vector};
 use crate::systems::{deadzone_boundary, deadzone_neighbour, deadzone_region};
 
 /// The 12-state vector `[y1, z1, y2, z2, x2, lam, dy1, dz1, dy2, dz2, dx2, dlam]`.
@@ -283,6 +283,23 @@ impl FaceGear {
         }
         (kappa, force)
     }
+
+    /// The explicit form of MODEL.md Eq. 12 with the excitation given: support accelerations,
+    /// then λ''.
+    #[inline(always)]
+    fn field(&self, kappa_t: f64, force: f64, x: &State, region: Region, dx: &mut State) {
+        let (g, _) = self.mesh.eval(x[LAM], region);
+        let mesh_force = self.two_zeta_m * x[DLAM] + kappa_t * g;
+        let mut lam_acc = force - self.g_total * mesh_force;
+        for s in 0..5 {
+            let spring = self.two_zeta[s] * x[6 + s] + self.kappa[s] * x[s];
+            dx[s] = x[6 + s];
+            dx[6 + s] = -spring - self.couple[s] * mesh_force;
+            lam_acc -= self.weight[s] * spring;
+        }
+        dx[LAM] = x[DLAM];
+        dx[DLAM] = lam_acc;
+    }
 }
 
 impl ForcedSystem<12> for FaceGear {
@@ -315,17 +332,50 @@ impl ForcedSystem<12> for FaceGear {
     #[inline]
     fn rhs(&self, t: f64, x: &State, region: Region, dx: &mut State) {
         let (kappa_t, force) = self.excitation(t);
-        let (g, _) = self.mesh.eval(x[LAM], region);
-        let mesh_force = self.two_zeta_m * x[DLAM] + kappa_t * g;
-        let mut lam_acc = force - self.g_total * mesh_force;
+        self.field(kappa_t, force, x, region, dx);
+    }
+
+    /// `[κ(τ), F(τ), 0, 0]`: the field depends on τ only through these two.
+    #[inline]
+    fn forcing(&self, t: f64) -> Option<Forcing> {
+        let (kappa_t, force) = self.excitation(t);
+        Some([kappa_t, force, 0.0, 0.0])
+    }
+
+    #[inline]
+    fn rhs_forced(&self, _t: f64, f: &Forcing, x: &State, region: Region, dx: &mut State) {
+        self.field(f[0], f[1], x, region, dx);
+    }
+
+    /// Field and Jacobian-vector product with one excitation evaluation; `J v` by the sparse
+    /// structure of the Jacobian (the linearised field, 5 supports + mesh), not a dense product.
+    #[inline]
+    fn rhs_tangent(
+        &self,
+        t: f64,
+        forcing: Option<&Forcing>,
+        x: &State,
+        v: &State,
+        region: Region,
+        dx: &mut State,
+        dv: &mut State,
+    ) {
+        let (kappa_t, force) = match forcing {
+            Some(f) => (f[0], f[1]),
+            None => self.excitation(t),
+        };
+        self.field(kappa_t, force, x, region, dx);
+        let (_, dg) = self.mesh.eval(x[LAM], region);
+        let mesh_force = self.two_zeta_m * v[DLAM] + kappa_t * dg * v[LAM];
+        let mut lam_acc = -self.g_total * mesh_force;
         for s in 0..5 {
-            let spring = self.two_zeta[s] * x[6 + s] + self.kappa[s] * x[s];
-            dx[s] = x[6 + s];
-            dx[6 + s] = -spring - self.couple[s] * mesh_force;
+            let spring = self.two_zeta[s] * v[6 + s] + self.kappa[s] * v[s];
+            dv[s] = v[6 + s];
+            dv[6 + s] = -spring - self.couple[s] * mesh_force;
             lam_acc -= self.weight[s] * spring;
         }
-        dx[LAM] = x[DLAM];
-        dx[DLAM] = lam_acc;
+        dv[LAM] = v[DLAM];
+        dv[DLAM] = lam_acc;
     }
 
     fn jacobian(&self, t: f64, x: &State, region: Region, jac: &mut Matrix<12>) {
@@ -561,6 +611,34 @@ mod tests {
                         let fd = (fp[i] - fm[i]) / (2.0 * h);
                         assert!((fd - jac[(i, j)]).abs() < 1e-7 * (1.0 + fd.abs()), "{backlash:?} lam {lam} ({i},{j}): fd {fd} vs {}", jac[(i, j)]);
                     }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn forced_and_tangent_fields_match_rhs_and_jacobian() {
+        let mut p = Params::default();
+        for backlash in [BacklashModel::DeadZone, BacklashModel::Poly7] {
+            p.backlash = backlash;
+            let m = FaceGear::new(&p, 1.22).unwrap();
+            for lam in [4.1, 0.5, -3.5] {
+                let mut x = State::from_fn(|i, _| 0.2 * ((i as f64) * 2.3).cos());
+                x[LAM] = lam;
+                let v = State::from_fn(|i, _| ((i as f64) * 0.77 + 0.1).sin());
+                let (r, t) = (m.region(&x), 3.7);
+                let (mut dx, mut dxf, mut dxt, mut dv) = (State::zeros(), State::zeros(), State::zeros(), State::zeros());
+                m.rhs(t, &x, r, &mut dx);
+                let f = m.forcing(t).unwrap();
+                m.rhs_forced(t, &f, &x, r, &mut dxf);
+                assert_eq!(dx, dxf);
+                let mut jac = Matrix::<12>::zeros();
+                m.jacobian(t, &x, r, &mut jac);
+                for forcing in [None, Some(&f)] {
+                    m.rhs_tangent(t, forcing, &x, &v, r, &mut dxt, &mut dv);
+                    assert_eq!(dx, dxt);
+                    let jv = jac * v;
+                    assert!((dv - jv).amax() < 1e-14 * (1.0 + jv.amax()), "{backlash:?} lam {lam}: {dv} vs {jv}");
                 }
             }
         }

@@ -8,6 +8,12 @@ pub type Vector<const N: usize> = SVector<f64, N>;
 /// An `N x N` matrix (Jacobians, Newton iteration matrices), on the stack.
 pub type Matrix<const N: usize> = SMatrix<f64, N, N>;
 
+/// The explicit time dependence of a field at one time, for systems whose field depends on `t`
+/// only through a few numbers (the face gear: mesh stiffness κ(τ) and forcing F(τ)). A
+/// period-locked solver tabulates it once per period ([`ForcedSystem::forcing`]) instead of
+/// evaluating trigonometric series in every right-hand side.
+pub type Forcing = [f64; 4];
+
 /// Label of one smooth piece of a piecewise-smooth vector field (`0` for smooth systems).
 ///
 /// The dead-zone mesh has three: `-1` (back-side contact, λ < −b), `0` (separation, |λ| ≤ b),
@@ -48,6 +54,44 @@ pub trait ForcedSystem<const N: usize> {
 
     /// `jac = ∂f/∂x (t, x)` with the smooth field of `region`.
     fn jacobian(&self, t: f64, x: &Vector<N>, region: Region, jac: &mut Matrix<N>);
+
+    /// The explicit time dependence of the field at `t` (see [`Forcing`]), or `None` (the
+    /// default) when the system does not factor it out. When it is `Some`,
+    /// [`ForcedSystem::rhs_forced`] with `forcing(t)` must equal [`ForcedSystem::rhs`] at `t`.
+    fn forcing(&self, _t: f64) -> Option<Forcing> {
+        None
+    }
+
+    /// [`ForcedSystem::rhs`] with the time dependence given as `forcing = forcing(t)` (the
+    /// default ignores it and calls `rhs`).
+    #[inline]
+    fn rhs_forced(&self, t: f64, _forcing: &Forcing, x: &Vector<N>, region: Region, dx: &mut Vector<N>) {
+        self.rhs(t, x, region, dx);
+    }
+
+    /// The field of the tangent (variational) system: `dx = f(t, x)` and `dv = ∂f/∂x (t, x) v`,
+    /// with `forcing = forcing(t)` when given. The default evaluates [`ForcedSystem::rhs`] and
+    /// [`ForcedSystem::jacobian`] and multiplies; a system with a sparse Jacobian overrides it.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn rhs_tangent(
+        &self,
+        t: f64,
+        forcing: Option<&Forcing>,
+        x: &Vector<N>,
+        v: &Vector<N>,
+        region: Region,
+        dx: &mut Vector<N>,
+        dv: &mut Vector<N>,
+    ) {
+        match forcing {
+            Some(f) => self.rhs_forced(t, f, x, region, dx),
+            None => self.rhs(t, x, region, dx),
+        }
+        let mut j = Matrix::<N>::zeros();
+        self.jacobian(t, x, region, &mut j);
+        *dv = j * v;
+    }
 
     /// True when the state has left the domain where the model means anything (non-finite, or
     /// beyond a bound): the trajectory is then reported as `diverged`.

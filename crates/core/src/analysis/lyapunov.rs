@@ -17,7 +17,7 @@
 //! The exponent is per unit of the system's time (τ for the face gear). The `N → M = 2N`
 //! implementations are generated for `N = 1, 2, 3, 4, 6, 12` (`M = 2, 4, 6, 8, 12, 24`).
 
-use crate::system::{ForcedSystem, Matrix, Region, Vector};
+use crate::system::{ForcedSystem, Forcing, Matrix, Region, Vector};
 
 /// The augmented system `[x; v]` of a system `S` with `N` states, `M = 2N` states in all:
 /// `x' = f(τ, x)`, `v' = J(τ, x) v` (see the module documentation).
@@ -72,14 +72,24 @@ macro_rules! tangent_impl {
             fn neighbour(&self, from: Region, to: Region) -> Region {
                 self.sys.neighbour(from, to)
             }
+            #[inline]
             fn rhs(&self, t: f64, z: &Vector<$m>, region: Region, dz: &mut Vector<$m>) {
                 let (x, v) = <Self as TangentState<$n, $m>>::split(z);
-                let mut fx = Vector::<$n>::zeros();
-                let mut j = Matrix::<$n>::zeros();
-                self.sys.rhs(t, &x, region, &mut fx);
-                self.sys.jacobian(t, &x, region, &mut j);
+                let (mut fx, mut jv) = (Vector::<$n>::zeros(), Vector::<$n>::zeros());
+                self.sys.rhs_tangent(t, None, &x, &v, region, &mut fx, &mut jv);
                 dz.fixed_rows_mut::<$n>(0).copy_from(&fx);
-                dz.fixed_rows_mut::<$n>($n).copy_from(&(j * v));
+                dz.fixed_rows_mut::<$n>($n).copy_from(&jv);
+            }
+            fn forcing(&self, t: f64) -> Option<Forcing> {
+                self.sys.forcing(t)
+            }
+            #[inline]
+            fn rhs_forced(&self, t: f64, f: &Forcing, z: &Vector<$m>, region: Region, dz: &mut Vector<$m>) {
+                let (x, v) = <Self as TangentState<$n, $m>>::split(z);
+                let (mut fx, mut jv) = (Vector::<$n>::zeros(), Vector::<$n>::zeros());
+                self.sys.rhs_tangent(t, Some(f), &x, &v, region, &mut fx, &mut jv);
+                dz.fixed_rows_mut::<$n>(0).copy_from(&fx);
+                dz.fixed_rows_mut::<$n>($n).copy_from(&jv);
             }
             fn jacobian(&self, t: f64, z: &Vector<$m>, region: Region, jac: &mut Matrix<$m>) {
                 let x = z.fixed_rows::<$n>(0).into_owned();
