@@ -57,7 +57,8 @@ echo "load before: $(cut -d' ' -f1-3 /proc/loadavg)" >&2
 best_of t1 1
 best_of t2 2
 
-# The shortened job: 8 transient + 8 recorded periods, RK4 64/period, no Lyapunov exponent.
+# The shortened job: 8 transient + 8 recorded periods, RK4 16/period, 8 samples/period, no
+# Lyapunov exponent.
 short_sweep() { # file count
   cat >"$1" <<EOF
 name = "rss-$2"
@@ -68,10 +69,11 @@ backlash = { start = 1.0, stop = 4.0, count = 4 }
 direction = "independent"
 [solver]
 method = "rk4"
-steps_per_period = 64
+steps_per_period = 16
 [analysis]
 transient_periods = 8
 record_periods = 8
+samples_per_period = 8
 lyapunov = false
 [output]
 dir = "unused"
@@ -90,8 +92,8 @@ awk -v w1="$t1_wall" -v w2="$t2_wall" -v r1="$t1_rss" -v r2="$t2_rss" \
   printf "|---|---:|---:|---:|---:|---:|---:|\n"
   printf "| bench.toml (800 periods, rk4 256) | %d | 1 | %.2f | %.0f | 1.00 | %.1f |\n", jobs, w1, jobs/w1, r1/1024
   printf "| bench.toml (800 periods, rk4 256) | %d | 2 | %.2f | %.0f | %.2f | %.1f |\n", jobs, w2, jobs/w2, w1/w2, r2/1024
-  printf "| shortened (16 periods, rk4 64, no LLE) | 1600 | 2 | %.2f | %.0f | | %.1f |\n", sw, 1600/sw, sr/1024
-  printf "| shortened (16 periods, rk4 64, no LLE) | 160000 | 2 | %.2f | %.0f | | %.1f |\n", lw, 160000/lw, lr/1024
+  printf "| shortened (16 periods, rk4 16, no LLE) | 1600 | 2 | %.2f | %.0f | | %.1f |\n", sw, 1600/sw, sr/1024
+  printf "| shortened (16 periods, rk4 16, no LLE) | 160000 | 2 | %.2f | %.0f | | %.1f |\n", lw, 160000/lw, lr/1024
   printf "\nRSS ratio 160k / 1.6k jobs: %.2f (target <= 1.2)\n", lr/sr
   printf "bench.toml on 2 threads: %.2f s for %d jobs, %.2f s scaled to 1600 (target <= 5 s), speed-up %.2f (target >= 1.9)\n", w2, jobs, w2*1600/jobs, w1/w2
 }'
