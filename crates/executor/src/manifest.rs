@@ -1,14 +1,12 @@
 //! `manifest.json`: what a dataset is — the sweep file as given and as resolved (every
 //! parameter), solver and analysis settings, engine version, git revision, timing, counts.
 
-use std::collections::BTreeMap;
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use facegear_core::Params;
 use facegear_planner::Plan;
 use serde_json::{json, Value};
 
-use crate::dataset::SummaryRow;
 use crate::sweep::Shard;
 
 /// The engine version.
@@ -16,24 +14,8 @@ pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 /// The git revision the binary was built from (`-dirty` when the tree had changes).
 pub const GIT_REVISION: &str = env!("FACEGEAR_GIT_REV");
 
-/// Jobs per class and per status.
-#[derive(Debug, Default, Clone)]
-pub struct Counts {
-    /// Rows per `class` value.
-    pub class: BTreeMap<String, u64>,
-    /// Rows per `status` value.
-    pub status: BTreeMap<String, u64>,
-}
-
-/// Counts the rows of a dataset.
-pub fn counts(rows: &[SummaryRow]) -> Counts {
-    let mut c = Counts::default();
-    for r in rows {
-        *c.class.entry(r.class.clone()).or_default() += 1;
-        *c.status.entry(r.status.clone()).or_default() += 1;
-    }
-    c
-}
+/// Jobs per class and per status (read part by part: [`crate::dataset::summary_counts`]).
+pub use crate::dataset::SummaryCounts as Counts;
 
 /// `period-1 120, chaotic 3, …` for log lines.
 pub fn counts_line(c: &Counts) -> String {

@@ -154,8 +154,7 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<ExitCode> {
         }
         Err(e) => return Err(anyhow::Error::new(e).context("merging")),
     };
-    let rows = dataset::read_summary(&args.out)?;
-    let counts = manifest::counts(&rows);
+    let counts = dataset::summary_counts(&args.out)?;
     let first = &shards.values().next().map(|(_, m)| m.clone()).unwrap_or_default();
     let mut m = first.clone();
     m["shard"] = json!({ "index": null, "count": n, "merged": true });
@@ -171,6 +170,6 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<ExitCode> {
         .collect::<Vec<_>>());
     dataset::write_manifest(&args.out, &m)?;
     drop(lock);
-    println!("merged {n} shard(s) into {}: {} jobs ({})", args.out.display(), rows.len(), manifest::counts_line(&counts));
+    println!("merged {n} shard(s) into {}: {} jobs ({})", args.out.display(), counts.rows, manifest::counts_line(&counts));
     Ok(ExitCode::SUCCESS)
 }

@@ -134,11 +134,10 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::from(if signal == libc::SIGTERM { EXIT_TERMINATED } else { EXIT_INTERRUPTED }));
     }
 
-    let rows = dataset::read_summary(&dir).context("reading back the summary")?;
-    let counts = manifest::counts(&rows);
+    let counts = dataset::summary_counts(&dir).context("reading back the summary")?;
     let finished = manifest::now_rfc3339();
     data.finish(manifest::sweep_manifest(&plan, shard, threads, &started, Some(&finished), Some(&counts)))?;
-    eprintln!("facegear: {} jobs in {} ({})", rows.len(), dir.display(), manifest::counts_line(&counts));
+    eprintln!("facegear: {} jobs in {} ({})", counts.rows, dir.display(), manifest::counts_line(&counts));
     drop(lock);
     if args.plot {
         let written = crate::plot_cmd::plot_dir(&dir)?;

@@ -33,7 +33,7 @@ mod writer;
 pub use error::DatasetError;
 pub use lock::DirLock;
 pub use merge::{merge, MergeInputStats, MergeReport};
-pub use reader::{committed_units, read_fingerprint, read_manifest, read_points, read_summary};
+pub use reader::{committed_units, read_fingerprint, read_manifest, read_points, read_summary, summary_counts, SummaryCounts};
 pub use schema::{points_schema, summary_schema, PointsBatch, PointsTable, SummaryRow};
 pub use writer::{write_manifest, Dataset, DatasetSpec, ResumeReport};
 

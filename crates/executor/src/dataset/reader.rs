@@ -298,3 +298,31 @@ pub fn committed_units(dir: &Path) -> Result<BTreeSet<u64>, DatasetError> {
     }
     Ok(units)
 }
+
+/// Rows per `class` and per `status` over the committed summary parts of `dir`, reading one
+/// part at a time (memory does not grow with the dataset).
+pub fn summary_counts(dir: &Path) -> Result<SummaryCounts, DatasetError> {
+    read_fingerprint(dir)?;
+    let mut counts = SummaryCounts::default();
+    for name in list_parts(dir, SUMMARY_DIR)? {
+        let path = dir.join(SUMMARY_DIR).join(&name);
+        let part = open_summary_part(&path).map_err(|p| p.into_error(&path))?;
+        for row in &part.rows {
+            counts.rows += 1;
+            *counts.class.entry(row.class.clone()).or_default() += 1;
+            *counts.status.entry(row.status.clone()).or_default() += 1;
+        }
+    }
+    Ok(counts)
+}
+
+/// What [`summary_counts`] returns.
+#[derive(Debug, Default, Clone)]
+pub struct SummaryCounts {
+    /// Summary rows.
+    pub rows: u64,
+    /// Rows per `class` value.
+    pub class: BTreeMap<String, u64>,
+    /// Rows per `status` value.
+    pub status: BTreeMap<String, u64>,
+}
