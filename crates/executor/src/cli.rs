@@ -88,7 +88,7 @@ pub struct SweepArgs {
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Worker threads (default: SLURM_CPUS_PER_TASK, else all cores).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub threads: Option<usize>,
     /// Run the K-th of N disjoint parts of the plan, K from 0 (default: from SLURM_ARRAY_TASK_ID
     /// or JOB_COMPLETION_INDEX when set).

@@ -119,16 +119,21 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     }
 
     let interrupt = Interrupt::install()?;
-    let outcome = execute(&plan, &todo, threads, &mut data, &interrupt, total_jobs, done_jobs)?;
+    let resume = format!(
+        "facegear sweep {} --out {} --resume{}",
+        args.sweep_file.as_ref().map(|p| p.display().to_string()).unwrap_or_default(),
+        base.display(),
+        if shard.count > 1 { format!(" --shard {}/{}", shard.index, shard.count) } else { String::new() }
+    );
+    let outcome = execute(&plan, &todo, threads, &mut data, &interrupt, total_jobs, done_jobs).map_err(|e| {
+        let full = format!("{e:#}").contains("No space left on device")
+            || e.chain().any(|c| c.downcast_ref::<std::io::Error>().and_then(|io| io.raw_os_error()) == Some(libc::ENOSPC));
+        let what = if full { "disk full (no space left on device)" } else { "the sweep stopped" };
+        e.context(format!("{what}; every committed part is kept. Fix the cause, then resume with: {resume}"))
+    })?;
 
     if let Some(signal) = interrupt.received() {
-        eprintln!(
-            "facegear: interrupted; {} jobs committed. Resume with: facegear sweep {} --out {} --resume{}",
-            outcome.committed_jobs + done_jobs,
-            args.sweep_file.as_ref().map(|p| p.display().to_string()).unwrap_or_default(),
-            base.display(),
-            if shard.count > 1 { format!(" --shard {}/{}", shard.index, shard.count) } else { String::new() }
-        );
+        eprintln!("facegear: interrupted; {} jobs committed. Resume with: {resume}", outcome.committed_jobs + done_jobs);
         return Ok(ExitCode::from(if signal == libc::SIGTERM { EXIT_TERMINATED } else { EXIT_INTERRUPTED }));
     }
 
@@ -413,14 +418,14 @@ fn write_loop(
                     pending_points.clear();
                     last_commit = Instant::now();
                 }
-                Err(e) => error = Some(anyhow::Error::new(e).context("committing results (committed parts are kept; fix the cause and run again with --resume)")),
+                Err(e) => error = Some(anyhow::Error::new(e).context("committing results")),
             }
         }
     }
     if error.is_none() && !pending_units.is_empty() {
         match data.commit(&pending_units, &pending_rows, &pending_points) {
             Ok(()) => committed_jobs += pending_rows.len(),
-            Err(e) => error = Some(anyhow::Error::new(e).context("committing results (committed parts are kept; fix the cause and run again with --resume)")),
+            Err(e) => error = Some(anyhow::Error::new(e).context("committing results")),
         }
     }
     progress.finish();
@@ -453,6 +458,7 @@ fn run_unit(plan: &Plan, unit: &WorkUnit, ws: &mut Workspace, cfg: &ResponseConf
         let Some(job) = plan.job(job_id) else { continue };
         let start = Instant::now();
         let outcome = catch_unwind(AssertUnwindSafe(|| {
+            fault_panic(job.omega);
             let p = ws.job_params(&plan.params, job.backlash)?;
             ws.run(&p, job.omega, state.as_ref(), cfg).map(|r| (r, p))
         }));
@@ -536,6 +542,18 @@ fn run_unit(plan: &Plan, unit: &WorkUnit, ws: &mut Workspace, cfg: &ResponseConf
         rows.push(row);
     }
     UnitResult { unit_id: unit.unit_id, rows, points }
+}
+
+/// Test hook (RELIABILITY.md): with `FACEGEAR_FAULT_PANIC_OMEGA=<ω_h>` set, the job at that ω_h
+/// panics, to prove that a panicking job becomes a `failed` row. Read once; unset, it costs a load.
+fn fault_panic(omega: f64) {
+    static AT: std::sync::OnceLock<Option<f64>> = std::sync::OnceLock::new();
+    let at = AT.get_or_init(|| std::env::var("FACEGEAR_FAULT_PANIC_OMEGA").ok().and_then(|v| v.trim().parse().ok()));
+    if let Some(w) = *at {
+        if (omega - w).abs() <= 1e-12 * w.abs() {
+            panic!("FACEGEAR_FAULT_PANIC_OMEGA: injected panic at omega_h = {omega}");
+        }
+    }
 }
 
 /// For the polynomial mesh: a note when the trajectory left the fit's range (MODEL.md: the fit

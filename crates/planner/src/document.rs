@@ -66,7 +66,14 @@ impl Table {
 pub(crate) fn parse_toml(text: &str, origin: &str) -> Result<Table, PlanError> {
     let root = DeTable::parse(text).map_err(|e| {
         let line = e.span().map(|s| line_of(text, s.start));
-        PlanError::Syntax { origin: origin.to_string(), line, message: format!("invalid TOML: {}", e.message()) }
+        // Name what the error points at (e.g. the key of a "duplicate key") when it is short.
+        let at = e
+            .span()
+            .and_then(|s| text.get(s))
+            .map(str::trim)
+            .filter(|s| !s.is_empty() && s.len() <= 40 && !s.contains('\n'))
+            .map_or(String::new(), |s| format!(" (at `{s}`)"));
+        PlanError::Syntax { origin: origin.to_string(), line, message: format!("invalid TOML: {}{at}", e.message()) }
     })?;
     convert_table(text, origin, "", root.get_ref())
 }
