@@ -385,6 +385,9 @@ fn every_bad_input_is_refused_with_exit_2_naming_the_key() {
         if err.contains("panicked") || err.contains("RUST_BACKTRACE") {
             problems.push("it panicked".into());
         }
+        if err.matches("(os error").count() > 1 {
+            problems.push("the message repeats its cause".into());
+        }
         if !o.stdout.is_empty() {
             problems.push("it printed on stdout".into());
         }

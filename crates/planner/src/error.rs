@@ -36,7 +36,7 @@ pub enum PlanError {
         message: String,
     },
     /// A file could not be read.
-    #[error("{}: {key}: cannot read `{}`: {source}", Location(origin, *line), path.display())]
+    #[error("{}: {key}: cannot read `{}`: {cause}", Location(origin, *line), path.display())]
     Io {
         /// The file that names the unreadable file (or the unreadable file itself).
         origin: String,
@@ -46,9 +46,9 @@ pub enum PlanError {
         key: String,
         /// The unreadable path.
         path: PathBuf,
-        /// The underlying error.
-        #[source]
-        source: std::io::Error,
+        /// The underlying error. Shown in the message and deliberately not a `source()`, so that
+        /// a report that prints the chain (`{:#}`) does not say it twice.
+        cause: std::io::Error,
     },
 }
 

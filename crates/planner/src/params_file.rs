@@ -416,12 +416,12 @@ pub fn load_params(path: &Path) -> Result<Params, PlanError> {
     let format = Format::from_path(path).ok_or_else(|| {
         PlanError::invalid(&origin, None, "file", "a parameter file must end in .toml or .json")
     })?;
-    let text = std::fs::read_to_string(path).map_err(|source| PlanError::Io {
+    let text = std::fs::read_to_string(path).map_err(|cause| PlanError::Io {
         origin: origin.clone(),
         line: None,
         key: "file".to_string(),
         path: path.to_path_buf(),
-        source,
+        cause,
     })?;
     params_from_str(&text, format, &origin)
 }

@@ -33,12 +33,12 @@ pub fn default_plan() -> Result<Plan, PlanError> {
 /// Reads a sweep file; a `model.params` file is found relative to the sweep file's directory.
 pub fn plan_from_file(path: &Path) -> Result<Plan, PlanError> {
     let origin = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| PlanError::Io {
+    let text = std::fs::read_to_string(path).map_err(|cause| PlanError::Io {
         origin: origin.clone(),
         line: None,
         key: "file".to_string(),
         path: path.to_path_buf(),
-        source,
+        cause,
     })?;
     let base = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
@@ -122,12 +122,12 @@ fn read_model(root: &Section<'_>, base_dir: &Path) -> Result<Params, PlanError> 
             }
             let path = base_dir.join(file);
             load_params(&path).map_err(|e| match e {
-                PlanError::Io { path, source, .. } => PlanError::Io {
+                PlanError::Io { path, cause, .. } => PlanError::Io {
                     origin: model.origin.to_string(),
                     line,
                     key: model.key("params"),
                     path,
-                    source,
+                    cause,
                 },
                 PlanError::Invalid { origin, line: None, key, message } if key == "file" => PlanError::invalid(
                     model.origin,
