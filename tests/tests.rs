@@ -4,5 +4,6 @@
 
 mod common;
 mod response;
+mod reliability;
 mod slurm;
 mod sweep;
