@@ -181,18 +181,26 @@ fn assert_same_rows(dir: &Path, want: &Digest, what: &str) {
 
 /// The uninterrupted run of [`long_sweep`], computed once for all tests that compare to it.
 fn long_reference() -> &'static Digest {
-    static REF: OnceLock<Digest> = OnceLock::new();
+    &long_reference_timed().0
+}
+
+/// The uninterrupted reference run of [`long_sweep`] and its wall time (kill moments are drawn
+/// as fractions of it, so the soak kills runs however fast the machine is).
+fn long_reference_timed() -> &'static (Digest, Duration) {
+    static REF: OnceLock<(Digest, Duration)> = OnceLock::new();
     REF.get_or_init(|| {
         let dir = scratch("long-reference");
         let file = long_sweep(&dir);
         let out = dir.join("out");
+        let started = std::time::Instant::now();
         let o = sweep(&file, &out, &["--threads", "2"]);
+        let wall = started.elapsed();
         assert_success(&o, "the uninterrupted reference sweep");
         let d = digest(&out);
         assert_eq!(d.summary.len(), 256);
         assert_eq!(d.points.len(), 256 * 16);
         assert!(d.summary.iter().all(|r| r.contains("status=\"ok\"")), "the reference rows are all ok");
-        d
+        (d, wall)
     })
 }
 
@@ -456,18 +464,19 @@ fn fuzz_regression_inputs_parse_without_panicking() {
 /// uninterrupted run.
 #[test]
 fn sigkill_at_ten_seeded_moments_then_resume_gives_the_uninterrupted_rows() {
-    let want = long_reference();
+    let (want, wall) = long_reference_timed();
     let dir = scratch("sigkill-soak");
     let file = long_sweep(&dir);
     let out = dir.join("out");
-    // The moments: uniform in [0, 600 ms) after the start of each (resumed) run, seeded.
+    // The moments: seeded, uniform in [5 %, 65 %) of the uninterrupted run's wall time after the
+    // start of each (resumed) run.
     let mut rng = SplitMix(0x5eed_0006);
     let mut killed = 0;
     let mut finished_early = 0;
     for round in 0..10 {
         let args: &[&str] = if round == 0 { &["--threads", "2"] } else { &["--threads", "2", "--resume"] };
         let mut child = spawn_sweep(&file, &out, args);
-        let delay = Duration::from_secs_f64(0.6 * rng.unit());
+        let delay = wall.mul_f64(0.05 + 0.6 * rng.unit());
         std::thread::sleep(delay);
         match child.try_wait().unwrap() {
             Some(status) => {

@@ -2,7 +2,6 @@
 //! file (threads, shards, kills and resumes do not change them), its readers, its figures.
 
 use std::process::Stdio;
-use std::time::Duration;
 
 use crate::common::{data, dataset_rows, facegear, run, scratch, stderr, sweep_ok};
 
@@ -60,18 +59,21 @@ fn a_shard_of_another_plan_is_refused_by_merge() {
 fn killed_and_resumed_equals_uninterrupted() {
     let dir = scratch("kill");
     let whole = dir.join("whole");
+    let started = std::time::Instant::now();
     sweep_ok(&data("independent.toml"), &whole, &[]);
+    let wall = started.elapsed();
     let (want_summary, want_points) = dataset_rows(&whole);
     let victim = dir.join("victim");
     let mut kills = 0;
-    for delay_ms in [250u64, 600, 900, 1300] {
+    // Kill moments as fractions of the uninterrupted run's wall time, whatever the machine's speed.
+    for fraction in [0.15, 0.35, 0.5, 0.7] {
         let mut child = facegear()
             .args(["sweep", data("independent.toml").to_str().unwrap(), "--out", victim.to_str().unwrap(), "--resume", "--commit-units", "1"])
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
             .unwrap();
-        std::thread::sleep(Duration::from_millis(delay_ms));
+        std::thread::sleep(wall.mul_f64(fraction));
         if child.try_wait().unwrap().is_none() {
             child.kill().unwrap(); // SIGKILL
             kills += 1;
