@@ -165,6 +165,7 @@ impl DirLock {
     }
 
     /// The lock file.
+    #[allow(dead_code)]
     pub fn path(&self) -> &Path {
         &self.path
     }

@@ -32,9 +32,14 @@ mod writer;
 
 pub use error::DatasetError;
 pub use lock::DirLock;
+// The module's API is wider than the binary uses today (its unit tests and merge reports use it).
+#[allow(unused_imports)]
 pub use merge::{merge, MergeInputStats, MergeReport};
+#[allow(unused_imports)]
 pub use reader::{committed_units, read_fingerprint, read_manifest, read_points, read_summary, summary_counts, SummaryCounts};
+#[allow(unused_imports)]
 pub use schema::{points_schema, summary_schema, PointsBatch, PointsTable, SummaryRow};
+#[allow(unused_imports)]
 pub use writer::{write_manifest, Dataset, DatasetSpec, ResumeReport};
 
 /// File name of the manifest inside a dataset directory.

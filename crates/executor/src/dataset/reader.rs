@@ -284,6 +284,7 @@ pub fn read_points(dir: &Path) -> Result<PointsTable, DatasetError> {
 }
 
 /// The unit ids committed in the dataset in `dir` (from the summary parts' metadata).
+#[allow(dead_code)]
 pub fn committed_units(dir: &Path) -> Result<BTreeSet<u64>, DatasetError> {
     let mut units = BTreeSet::new();
     for part in committed_summary_parts(dir)? {

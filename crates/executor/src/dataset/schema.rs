@@ -199,11 +199,13 @@ impl PointsBatch {
     }
 
     /// Number of rows.
+    #[allow(dead_code)]
     pub fn len(&self) -> usize {
         self.job_id.len()
     }
 
     /// Whether there are no rows.
+    #[allow(dead_code)]
     pub fn is_empty(&self) -> bool {
         self.job_id.is_empty()
     }
@@ -278,11 +280,13 @@ impl PointsTable {
     }
 
     /// Number of rows.
+    #[allow(dead_code)]
     pub fn len(&self) -> usize {
         self.points.len()
     }
 
     /// Whether there are no rows.
+    #[allow(dead_code)]
     pub fn is_empty(&self) -> bool {
         self.points.is_empty()
     }
