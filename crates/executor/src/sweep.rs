@@ -127,7 +127,8 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         base.display(),
         if shard.count > 1 { format!(" --shard {}/{}", shard.index, shard.count) } else { String::new() }
     );
-    let outcome = execute(&plan, &todo, threads, args.commit_units, &mut data, &interrupt, total_jobs, done_jobs).map_err(|e| {
+    let run = RunSpec { plan: &plan, threads, commit_units: args.commit_units, interrupt: &interrupt, total_jobs, done_jobs };
+    let outcome = execute(&run, &todo, &mut data).map_err(|e| {
         let full = format!("{e:#}").contains("No space left on device")
             || e.chain().any(|c| c.downcast_ref::<std::io::Error>().and_then(|io| io.raw_os_error()) == Some(libc::ENOSPC));
         let what = if full { "disk full (no space left on device)" } else { "the sweep stopped" };
@@ -330,16 +331,20 @@ struct Outcome {
 }
 
 /// Runs `todo` on `threads` workers; this thread is the writer.
-fn execute(
-    plan: &Plan,
-    todo: &[&WorkUnit],
+/// What one run of a shard works with.
+struct RunSpec<'a> {
+    plan: &'a Plan,
     threads: usize,
+    /// Units per committed part (`--commit-units`).
     commit_units: usize,
-    data: &mut Dataset,
-    interrupt: &Interrupt,
+    interrupt: &'a Interrupt,
+    /// Jobs of the shard, and those already committed before this run.
     total_jobs: usize,
     done_jobs: usize,
-) -> anyhow::Result<Outcome> {
+}
+
+fn execute(run: &RunSpec<'_>, todo: &[&WorkUnit], data: &mut Dataset) -> anyhow::Result<Outcome> {
+    let (plan, threads, interrupt) = (run.plan, run.threads, run.interrupt);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .thread_name(|i| format!("facegear-worker-{i}"))
@@ -368,7 +373,7 @@ fn execute(
             });
             drop(tx);
         });
-        let r = write_loop(plan, rx, commit_units, data, total_jobs, done_jobs);
+        let r = write_loop(run, rx, data);
         if r.is_err() {
             writer_failed.store(true, Ordering::Relaxed);
         }
@@ -377,15 +382,9 @@ fn execute(
 }
 
 /// Receives unit results, commits them in batches, shows progress.
-fn write_loop(
-    plan: &Plan,
-    rx: Receiver<UnitResult>,
-    commit_units: usize,
-    data: &mut Dataset,
-    total_jobs: usize,
-    done_jobs: usize,
-) -> anyhow::Result<Outcome> {
-    let mut progress = Progress::new(total_jobs, done_jobs);
+fn write_loop(run: &RunSpec<'_>, rx: Receiver<UnitResult>, data: &mut Dataset) -> anyhow::Result<Outcome> {
+    let (plan, commit_units) = (run.plan, run.commit_units);
+    let mut progress = Progress::new(run.total_jobs, run.done_jobs);
     let mut pending_units: Vec<u64> = Vec::new();
     let mut pending_rows: Vec<SummaryRow> = Vec::new();
     let mut pending_points = PointsBatch::new(plan.output.states.len());

@@ -728,31 +728,7 @@ mod tests {
         assert!(matches!(e, SolveError::StepSizeTooSmall { .. }), "{e:?}");
     }
 
-    /// `x' = -1` for `x > 0`, `+1` for `x ≤ 0`: every trajectory reaches `x = 0` and is held
-    /// there (a sliding mode), the worst case for chattering between two regions.
-    struct Sliding;
-
-    impl ForcedSystem<1> for Sliding {
-        fn period(&self) -> f64 {
-            1.0
-        }
-        fn region(&self, x: &Vector<1>) -> Region {
-            Region::from(x[0] > 0.0)
-        }
-        fn boundary(&self, x: &Vector<1>, from: Region, _to: Region) -> f64 {
-            if from == 1 {
-                x[0]
-            } else {
-                -x[0]
-            }
-        }
-        fn rhs(&self, _t: f64, _x: &Vector<1>, region: Region, dx: &mut Vector<1>) {
-            dx[0] = if region == 1 { -1.0 } else { 1.0 };
-        }
-        fn jacobian(&self, _t: f64, _x: &Vector<1>, _r: Region, jac: &mut crate::system::Matrix<1>) {
-            jac.fill(0.0);
-        }
-    }
+    use crate::systems::SlidingMode as Sliding;
 
     #[test]
     fn dp5_never_jumps_across_a_sliding_surface() {
