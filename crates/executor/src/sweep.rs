@@ -224,22 +224,20 @@ pub fn shard_dir(base: &Path, shard: Shard) -> PathBuf {
     }
 }
 
+/// `dir` itself if it exists, else its nearest existing ancestor (`.` for a relative path none
+/// of whose ancestors exist): where the output directory will be created.
+fn nearest_existing_ancestor(dir: &Path) -> PathBuf {
+    let mut probe = dir.to_path_buf();
+    while !probe.exists() && probe.pop() {}
+    if probe.as_os_str().is_empty() {
+        probe = PathBuf::from(".");
+    }
+    probe
+}
+
 /// The nearest existing ancestor of `dir` must be a writable directory.
 fn check_output_location(dir: &Path) -> anyhow::Result<()> {
-    let mut probe = dir.to_path_buf();
-    loop {
-        if probe.exists() {
-            break;
-        }
-        if !probe.pop() {
-            probe = PathBuf::from(".");
-            break;
-        }
-        if probe.as_os_str().is_empty() {
-            probe = PathBuf::from(".");
-            break;
-        }
-    }
+    let probe = nearest_existing_ancestor(dir);
     if !probe.is_dir() {
         bad_input!("output directory {}: {} is not a directory", dir.display(), probe.display());
     }
@@ -254,11 +252,7 @@ fn check_output_location(dir: &Path) -> anyhow::Result<()> {
 /// Refuses a plan whose estimated output would not fit the free disk (before any work).
 fn check_disk(plan: &Plan, shard: Shard, dir: &Path) -> anyhow::Result<()> {
     let need = plan.estimate().output_bytes_estimate / shard.count as u64;
-    let mut probe = dir.to_path_buf();
-    while !probe.exists() && probe.pop() {}
-    if probe.as_os_str().is_empty() {
-        probe = PathBuf::from(".");
-    }
+    let probe = nearest_existing_ancestor(dir);
     if let Some(free) = free_bytes(&probe) {
         if need > free {
             bad_input!(

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde_json::json;
 
-use super::reader::{committed_summary_parts, open_points_part, parse_part_name, read_fingerprint, read_manifest, SummaryPart};
+use super::reader::{committed_summary_parts, open_points_part, parse_part_name, points_part_of, read_fingerprint, read_manifest, SummaryPart};
 use super::writer::{write_atomic, write_manifest, Dataset, DatasetSpec};
 use super::{DatasetError, POINTS_DIR, SUMMARY_DIR};
 
@@ -95,14 +95,7 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<MergeReport, DatasetError
         let parts = committed_summary_parts(dir)?;
         let mut states: Option<Vec<String>> = None;
         for part in &parts {
-            let Some(name) = part.path.file_name() else { continue };
-            let path = dir.join(POINTS_DIR).join(name);
-            if !path.exists() {
-                return Err(DatasetError::CorruptPart {
-                    path: part.path.clone(),
-                    what: format!("its points part {} is missing", path.display()),
-                });
-            }
+            let Some(path) = points_part_of(dir, part)? else { continue };
             let found = open_points_part(&path, states.as_deref(), part.points_rows, None)
                 .map_err(|p| p.into_error(&path))?;
             states.get_or_insert(found);

@@ -220,6 +220,19 @@ pub(crate) fn committed_summary_parts(dir: &Path) -> Result<Vec<SummaryPart>, Da
     Ok(parts)
 }
 
+/// The points part that pairs with a committed summary part; a missing one is corruption.
+pub(crate) fn points_part_of(dir: &Path, part: &SummaryPart) -> Result<Option<PathBuf>, DatasetError> {
+    let Some(name) = part.path.file_name() else { return Ok(None) };
+    let path = dir.join(POINTS_DIR).join(name);
+    if !path.exists() {
+        return Err(DatasetError::CorruptPart {
+            path: part.path.clone(),
+            what: format!("its points part {} is missing", path.display()),
+        });
+    }
+    Ok(Some(path))
+}
+
 /// Checks that no job id appears in two parts.
 fn check_unique_jobs(parts: &[SummaryPart]) -> Result<(), DatasetError> {
     let mut seen: BTreeMap<u64, &Path> = BTreeMap::new();
@@ -253,14 +266,7 @@ pub fn read_points(dir: &Path) -> Result<PointsTable, DatasetError> {
     check_unique_jobs(&parts)?;
     let mut table: Option<PointsTable> = None;
     for part in &parts {
-        let Some(name) = part.path.file_name() else { continue };
-        let path = dir.join(POINTS_DIR).join(name);
-        if !path.exists() {
-            return Err(DatasetError::CorruptPart {
-                path: part.path.clone(),
-                what: format!("its points part {} is missing", path.display()),
-            });
-        }
+        let Some(path) = points_part_of(dir, part)? else { continue };
         match &mut table {
             None => {
                 // The first part tells the state names.
