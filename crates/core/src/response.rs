@@ -254,6 +254,12 @@ impl<const N: usize> Recording<N> {
         }
     }
 
+    /// Largest `|x|` seen so far: the transient's, and the window's from its extremes (the
+    /// per-sample `amax` is left out of the sample loop).
+    fn size(&self) -> f64 {
+        self.size_seen.max(self.lo.amax()).max(self.hi.amax())
+    }
+
     fn sample<S: ForcedSystem<N>>(&mut self, sys: &S, t: f64, x: &Vector<N>, cfg: &ResponseConfig) {
         let lam = x[cfg.probe];
         self.displacement.push(lam);
@@ -262,7 +268,6 @@ impl<const N: usize> Recording<N> {
         self.lam_sq += lam * lam;
         self.lo = self.lo.inf(x);
         self.hi = self.hi.sup(x);
-        self.size_seen = self.size_seen.max(x.amax());
         if cfg.keep_samples {
             let mut dx = Vector::<N>::zeros();
             sys.rhs(t, x, sys.region(x), &mut dx);
@@ -307,7 +312,7 @@ where
                 t_sec + i as f64 * period / spp as f64
             };
             if let Err(e) = q.advance(y, t, clock) {
-                return Err(stop_of(e, x_of(q.state()).amax(), rec.size_seen));
+                return Err(stop_of(e, x_of(q.state()).amax(), rec.size()));
             }
             let x = x_of(q.state());
             if sys.diverged(&x) || y.diverged(q.state()) {

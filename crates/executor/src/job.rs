@@ -24,10 +24,21 @@ pub struct Workspace {
 
 impl Workspace {
     /// Solvers configured from the sweep's `[solver]` settings.
-    pub fn new(s: &SolverSettings) -> Self {
-        let rk4 = Rk4Config { steps_per_period: s.steps_per_period, max_steps: s.max_steps };
-        let dp5 = Dp5Config { rtol: s.rtol, atol: s.atol, max_steps: s.max_steps, ..Dp5Config::default() };
-        let bdf = BdfConfig { rtol: s.rtol, atol: s.atol, max_steps: s.max_steps, ..BdfConfig::default() };
+    pub fn new(s: &SolverSettings, a: &AnalysisSettings) -> Self {
+        let rk4 = Rk4Config {
+            steps_per_period: s.steps_per_period,
+            max_step: s.max_step,
+            step_multiple: a.samples_per_period,
+            max_steps: s.max_steps,
+        };
+        let dp5 = Dp5Config {
+            rtol: s.rtol,
+            atol: s.atol,
+            max_steps: s.max_steps,
+            h_max: s.max_step.unwrap_or(0.0),
+            ..Dp5Config::default()
+        };
+        let bdf = BdfConfig { rtol: s.rtol, atol: s.atol, max_steps: s.max_steps, h_max: s.max_step, ..BdfConfig::default() };
         Workspace {
             method: s.method,
             rk4: Rk4::new(rk4),

@@ -54,6 +54,7 @@ pub fn sweep_manifest(
             "params": params_json(&plan.params),
             "solver": {
                 "method": plan.solver.method.as_str(), "steps_per_period": plan.solver.steps_per_period,
+                "max_step": plan.solver.max_step,
                 "rtol": plan.solver.rtol, "atol": plan.solver.atol, "max_steps": plan.solver.max_steps,
             },
             "analysis": {

@@ -38,6 +38,11 @@ pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
     if args.steps_per_period < 4 {
         bad_input!("--steps-per-period must be at least 4, got {}", args.steps_per_period);
     }
+    if let Some(h) = args.max_step {
+        if !(1e-4..=10.0).contains(&h) {
+            bad_input!("--max-step must be in [1e-4, 10], got {h}");
+        }
+    }
     if !(args.rtol.is_finite() && args.rtol > 0.0 && args.rtol < 1.0) {
         bad_input!("--rtol must be in (0, 1), got {}", args.rtol);
     }
@@ -52,6 +57,7 @@ pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
     let solver = SolverSettings {
         method,
         steps_per_period: args.steps_per_period,
+        max_step: args.max_step,
         rtol: args.rtol,
         atol: args.atol,
         ..SolverSettings::default()
@@ -63,7 +69,7 @@ pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
         ..AnalysisSettings::default()
     };
     let backlash = args.backlash.unwrap_or(params.b);
-    let mut ws = Workspace::new(&solver);
+    let mut ws = Workspace::new(&solver, &analysis);
     let job_params = ws.job_params(&params, backlash).map_err(crate::failure::bad)?;
     let cfg = response_config(&analysis, args.out.is_some());
     let r = ws.run(&job_params, args.omega, None, &cfg).map_err(crate::failure::bad)?;
@@ -176,7 +182,7 @@ fn report_json(args: &ResponseArgs, params: &Params, backlash: f64, method: Meth
         },
         "settings": {
             "transient_periods": args.transient, "record_periods": args.record,
-            "steps_per_period": args.steps_per_period, "rtol": args.rtol, "atol": args.atol,
+            "steps_per_period": args.steps_per_period, "max_step": args.max_step, "rtol": args.rtol, "atol": args.atol,
         },
         "params": params_json(params),
         "engine": { "version": VERSION, "git_revision": GIT_REVISION },

@@ -354,7 +354,7 @@ fn execute(run: &RunSpec<'_>, todo: &[&WorkUnit], data: &mut Dataset) -> anyhow:
         scope.spawn(move || {
             pool.install(|| {
                 todo.par_iter().with_max_len(1).for_each_init(
-                    || (tx.clone(), Workspace::new(&plan.solver)),
+                    || (tx.clone(), Workspace::new(&plan.solver, &plan.analysis)),
                     |(tx, ws), unit| {
                         if interrupt.requested() || writer_failed.load(Ordering::Relaxed) {
                             return;

@@ -50,6 +50,10 @@ pub struct SolverSettings {
     pub method: Method,
     /// Fixed steps per forcing period for `rk4` (default 256).
     pub steps_per_period: u32,
+    /// Largest step in τ (`solver.max_step`, default unset). For `rk4` it replaces
+    /// `steps_per_period`: each job takes the fewest steps per period (a multiple of the samples
+    /// per period) that keep the step at most this; for `gear` and `dp5` it caps the step.
+    pub max_step: Option<f64>,
     /// Relative tolerance for `gear` and `dp5` (default 1e-9).
     pub rtol: f64,
     /// Absolute tolerance for `gear` and `dp5` (default 1e-11).
@@ -60,7 +64,14 @@ pub struct SolverSettings {
 
 impl Default for SolverSettings {
     fn default() -> Self {
-        SolverSettings { method: Method::Rk4, steps_per_period: 256, rtol: 1e-9, atol: 1e-11, max_steps: 50_000_000 }
+        SolverSettings {
+            method: Method::Rk4,
+            steps_per_period: 256,
+            max_step: None,
+            rtol: 1e-9,
+            atol: 1e-11,
+            max_steps: 50_000_000,
+        }
     }
 }
 
@@ -494,7 +505,7 @@ pub(crate) fn fingerprint(
             let _ = writeln!(h, "params.poly_coeffs=fit");
         }
     }
-    let SolverSettings { method, steps_per_period, rtol, atol, max_steps } = solver;
+    let SolverSettings { method, steps_per_period, max_step, rtol, atol, max_steps } = solver;
     let _ = writeln!(
         h,
         "solver={} {steps_per_period} {} {} {max_steps}",
@@ -502,6 +513,10 @@ pub(crate) fn fingerprint(
         bits(*rtol),
         bits(*atol)
     );
+    // Only when set, so that plans written before the key existed keep their fingerprint.
+    if let Some(m) = max_step {
+        let _ = writeln!(h, "solver.max_step={}", bits(*m));
+    }
     let AnalysisSettings { transient_periods, record_periods, samples_per_period, max_period, lyapunov } = analysis;
     let _ = writeln!(h, "analysis={transient_periods} {record_periods} {samples_per_period} {max_period} {lyapunov}");
     let _ = writeln!(h, "output.states={:?}", output.states);

@@ -188,7 +188,7 @@ fn int_or(sec: Option<&Section<'_>>, key: &str, min: i64, max: i64, default: i64
 fn read_solver(root: &Section<'_>) -> Result<SolverSettings, PlanError> {
     let d = SolverSettings::default();
     let Some(s) = sub(root, "solver")? else { return Ok(d) };
-    s.check_keys(&["method", "steps_per_period", "rtol", "atol", "max_steps"])?;
+    s.check_keys(&["method", "steps_per_period", "max_step", "rtol", "atol", "max_steps"])?;
     let method = match s.str("method")? {
         None => d.method,
         Some((m, line)) => Method::parse(m)
@@ -206,9 +206,24 @@ fn read_solver(root: &Section<'_>) -> Result<SolverSettings, PlanError> {
         Some((v, line)) if v <= 0.0 => return Err(s.err(line, "atol", format!("must be > 0, got {v}"))),
         Some((v, _)) => v,
     };
+    let max_step = match s.f64("max_step")? {
+        None => None,
+        Some((v, line)) if !(1e-4..=10.0).contains(&v) => {
+            return Err(s.err(line, "max_step", format!("must be in [1e-4, 10], got {v}")));
+        }
+        Some((_, line)) if method == Method::Rk4 && s.get("steps_per_period").is_some() => {
+            return Err(s.err(
+                line,
+                "max_step",
+                "rk4 takes either steps_per_period (fixed) or max_step (steps per period from ω_h), not both",
+            ));
+        }
+        Some((v, _)) => Some(v),
+    };
     Ok(SolverSettings {
         method,
         steps_per_period: int_or(Some(&s), "steps_per_period", 4, 1_000_000, i64::from(d.steps_per_period))? as u32,
+        max_step,
         rtol,
         atol,
         max_steps: int_or(Some(&s), "max_steps", 1, i64::MAX, d.max_steps as i64)? as u64,

@@ -87,10 +87,18 @@ pub fn zero_one_test(series: &[f64], cfg: &ZeroOneConfig) -> Option<f64> {
     let xi_var: f64 = (1..=n_cut).map(|i| (i as f64 - xi_mean).powi(2)).sum();
     for _ in 0..cfg.n_c.max(1) {
         let c = cfg.c_min + (cfg.c_max - cfg.c_min) * rng.next_f64();
+        // (cos, sin)((j + 1) c) by rotation, re-seeded exactly every 64 terms: one sin_cos per
+        // 64 samples instead of one each, with the drift held at a few ulps.
+        let (s1, c1) = c.sin_cos();
+        let (mut sn, mut cs) = (0.0, 1.0);
         for (j, &phi) in series.iter().enumerate() {
-            let (s, co) = ((j + 1) as f64 * c).sin_cos();
-            p[j + 1] = p[j] + phi * co;
-            q[j + 1] = q[j] + phi * s;
+            if j % 64 == 0 {
+                (sn, cs) = ((j + 1) as f64 * c).sin_cos();
+            } else {
+                (sn, cs) = (sn * c1 + cs * s1, cs * c1 - sn * s1);
+            }
+            p[j + 1] = p[j] + phi * cs;
+            q[j + 1] = q[j] + phi * sn;
         }
         let osc = mean * mean / (1.0 - c.cos());
         for (i, di) in d.iter_mut().enumerate() {

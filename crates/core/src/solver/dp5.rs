@@ -374,7 +374,7 @@ impl<const N: usize> Dp5<N> {
             return Crossing::AcceptThen(entered);
         }
         self.stages(sys, h_star, t_star, false);
-        if !self.y_new.sum().is_finite() {
+        if !super::all_finite(&self.y_new) {
             // Keep the full trial step (finite) rather than a broken crossing step.
             return Crossing::AcceptThen(entered);
         }
@@ -415,7 +415,7 @@ impl<const N: usize> Solver<N> for Dp5<N> {
         if !self.started {
             self.region = sys.region(&self.y);
             self.eval_k1(sys);
-            if !self.k1.sum().is_finite() {
+            if !super::all_finite(&self.k1) {
                 return Err(SolveError::NonFinite { t: self.t });
             }
             self.h = match self.config.fixed_step {
@@ -446,8 +446,8 @@ impl<const N: usize> Solver<N> for Dp5<N> {
             };
             self.stages(sys, h, t_new, true);
             let err = if adaptive { self.error(h) } else { 0.0 };
-            if !(err.is_finite() && self.y_new.sum().is_finite()) {
-                if !self.k1.sum().is_finite() {
+            if !(err.is_finite() && super::all_finite(&self.y_new)) {
+                if !super::all_finite(&self.k1) {
                     return Err(SolveError::NonFinite { t: self.t });
                 }
                 nonfinite += 1;

@@ -91,6 +91,24 @@ impl<const N: usize, F: FnMut(f64, f64, &Vector<N>, Region)> StepObserver<N> for
     }
 }
 
+/// True when every component of `v` is finite: one sum in four independent lanes (a NaN or an
+/// infinity anywhere makes it non-finite), cheaper per step than a sequential fold.
+#[inline(always)]
+pub(crate) fn all_finite<const N: usize>(v: &Vector<N>) -> bool {
+    let a = v.as_slice();
+    let mut s = [0.0f64; 4];
+    let mut chunks = a.chunks_exact(4);
+    for c in &mut chunks {
+        for (acc, x) in s.iter_mut().zip(c) {
+            *acc += *x;
+        }
+    }
+    for (acc, x) in s.iter_mut().zip(chunks.remainder()) {
+        *acc += *x;
+    }
+    ((s[0] + s[1]) + (s[2] + s[3])).is_finite()
+}
+
 /// The common contract of the integrators. A solver value is its own workspace (stages,
 /// history, Jacobian, LU): allocated once, reused for every step and every job.
 pub trait Solver<const N: usize> {
@@ -98,7 +116,9 @@ pub trait Solver<const N: usize> {
     fn reset(&mut self, t0: f64, x0: &Vector<N>);
 
     /// Integrate from the current time to exactly `t_end` (> current time), stopping on every
-    /// region change, reporting each accepted step to `observer`.
+    /// region change, reporting each accepted step to `observer`. `sys` must be the same system
+    /// from one reset to the next: solvers keep what they derived from it (stage derivatives,
+    /// Jacobians, the RK4 forcing table).
     fn advance<S: ForcedSystem<N>, O: StepObserver<N>>(
         &mut self,
         sys: &S,

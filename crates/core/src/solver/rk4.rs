@@ -27,25 +27,60 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use super::{SolveError, Solver, SolverStats, StepObserver};
-use crate::system::{ForcedSystem, Region, Vector};
+use crate::system::{ForcedSystem, Forcing, Region, Vector};
 
 /// Settings of the period-locked RK4 integrator.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Rk4Config {
-    /// Grid steps per forcing period `T` (default 256, as in MODEL.md's reference runs).
+    /// Grid steps per forcing period `T` (default 256, as in MODEL.md's reference runs), when
+    /// `max_step` is `None`.
     pub steps_per_period: u32,
+    /// `Some(h)`: the steps per period follow the period instead, the fewest (a multiple of
+    /// `step_multiple`) that keep the step at most `h`. One accuracy across a frequency sweep:
+    /// RK4's error goes with `h⁴`, and a fixed count per period makes low `ω_h` coarse.
+    pub max_step: Option<f64>,
+    /// With `max_step`: the steps per period are a multiple of this (default 1); the executor
+    /// passes the samples per period so that the sample stops land on the grid.
+    pub step_multiple: u32,
     /// Step budget since the last reset (grid steps, crossing steps and off-grid side steps).
     pub max_steps: u64,
 }
 
 impl Default for Rk4Config {
     fn default() -> Self {
-        Rk4Config { steps_per_period: 256, max_steps: 50_000_000 }
+        Rk4Config { steps_per_period: 256, max_step: None, step_multiple: 1, max_steps: 50_000_000 }
     }
 }
 
-/// Relative tolerance (of the step length) of the crossing-time root search.
-const ROOT_TOL: f64 = 1e-12;
+impl Rk4Config {
+    /// Grid steps per forcing period of length `period` (0 when the settings give none).
+    pub fn steps_for(&self, period: f64) -> u32 {
+        match self.max_step {
+            None => self.steps_per_period,
+            Some(h) => {
+                let m = f64::from(self.step_multiple.max(1));
+                let n = ((period / h).ceil() / m).ceil() * m;
+                if n.is_finite() && n >= 1.0 && n <= f64::from(u32::MAX) {
+                    n as u32
+                } else {
+                    0
+                }
+            }
+        }
+    }
+}
+
+/// Largest steps per period with a forcing table (2 n + 1 entries of 32 bytes: 1 MiB); finer grids
+/// evaluate the forcing at every stage.
+const MAX_TABLE_STEPS: usize = 16_384;
+
+/// Relative tolerance (of the step length) of the crossing-time root search. The event function's
+/// rounding floor (~1e-14 in `g`) is ~1e-12 of a step in time: a tighter bracket only chases
+/// noise, and a kink misplaced by `δ` costs `O(δ²)` locally.
+const ROOT_TOL: f64 = 1e-10;
+/// Half-width (of the step length) of the bracket put around the Hermite guess of a crossing:
+/// above the interpolant's error (~ the step's local error, 1e-8 – 1e-6 here), below the step.
+const SEED_DELTA: f64 = 1e-6;
 /// Iteration cap of the root search (the Illinois method converges in ~10 in practice).
 const ROOT_MAX_ITER: u32 = 100;
 /// Zero-length region switches in a row (a state on a surface, heading back) before the solver
@@ -87,6 +122,40 @@ fn rk4_step<const N: usize, S: ForcedSystem<N>>(
     w.tmp = *x + w.k3 * h;
     sys.rhs(t1, &w.tmp, region, &mut w.k4);
     *out = *x + (*k1 + (w.k2 + w.k3) * 2.0 + w.k4) * (h / 6.0);
+}
+
+/// [`rk4_step`] over one whole grid step with the system's time dependence taken from the
+/// forcing table: `fm` at the midpoint, `fe` at the end (`k1` was evaluated with the table too).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn rk4_step_tabulated<const N: usize, S: ForcedSystem<N>>(
+    sys: &S,
+    t0: f64,
+    t1: f64,
+    x: &Vector<N>,
+    k1: &Vector<N>,
+    region: Region,
+    fm: &Forcing,
+    fe: &Forcing,
+    w: &mut Stages<N>,
+    out: &mut Vector<N>,
+) {
+    let h = t1 - t0;
+    let hh = 0.5 * h;
+    let tm = t0 + hh;
+    w.tmp = *x + *k1 * hh;
+    sys.rhs_forced(tm, fm, &w.tmp, region, &mut w.k2);
+    w.tmp = *x + w.k2 * hh;
+    sys.rhs_forced(tm, fm, &w.tmp, region, &mut w.k3);
+    w.tmp = *x + w.k3 * h;
+    sys.rhs_forced(t1, fe, &w.tmp, region, &mut w.k4);
+    *out = *x + (*k1 + (w.k2 + w.k3) * 2.0 + w.k4) * (h / 6.0);
+}
+
+/// `a` and `b` agree to rounding (a few ulps of the larger of `|a|` and `scale`).
+#[inline(always)]
+fn same_time(a: f64, b: f64, scale: f64) -> bool {
+    (a - b).abs() <= 8.0 * f64::EPSILON * a.abs().max(scale)
 }
 
 /// Root of a scalar function `g` bracketed by `g(a) = ga > 0 ≥ g(b) = gb`, by the Illinois
@@ -136,6 +205,106 @@ pub(crate) fn illinois<F: FnMut(f64) -> f64>(
     b
 }
 
+/// [`illinois`] started from a close estimate `guess` of the root. `g(guess)`, then `g` at
+/// `delta`, `4 delta`, `16 delta` from it towards the root until the sign changes, bracket the
+/// root tightly; then each secant iterate is followed by a probe `tol / 2` beyond it, which
+/// closes the bracket as soon as the secant is that close. About 4 calls in all, against the ~9
+/// that close a whole-step bracket. Falls back to [`illinois`] on what is left. Same contract as
+/// [`illinois`]; a guess outside `(a, b)` is ignored.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn seeded_illinois<F: FnMut(f64) -> f64>(
+    mut g: F,
+    mut a: f64,
+    mut ga: f64,
+    mut b: f64,
+    mut gb: f64,
+    guess: f64,
+    delta: f64,
+    tol: f64,
+) -> f64 {
+    // Evaluates `g(s)` for `s` strictly inside the bracket and moves the end on its side:
+    // `Some(true)` for `a`, `Some(false)` for `b`, `None` when `g(s)` is zero or NaN (`b = s`
+    // is then the answer).
+    let mut probe = |s: f64, a: &mut f64, ga: &mut f64, b: &mut f64, gb: &mut f64| -> Option<bool> {
+        let gs = g(s);
+        if gs > 0.0 {
+            (*a, *ga) = (s, gs);
+            Some(true)
+        } else {
+            (*b, *gb) = (s, gs);
+            (gs != 0.0 && !gs.is_nan()).then_some(false)
+        }
+    };
+    if guess > a && guess < b {
+        let Some(below) = probe(guess, &mut a, &mut ga, &mut b, &mut gb) else { return b };
+        let mut step = delta;
+        for _ in 0..3 {
+            let s = if below { guess + step } else { guess - step };
+            if b - a <= tol || !(s > a && s < b) {
+                break;
+            }
+            match probe(s, &mut a, &mut ga, &mut b, &mut gb) {
+                None => return b,
+                Some(side) if side != below => break,
+                Some(_) => step *= 4.0,
+            }
+        }
+        for _ in 0..3 {
+            if b - a <= tol {
+                return b;
+            }
+            let s = b - gb * (b - a) / (gb - ga);
+            if !(s > a && s < b) {
+                break;
+            }
+            let Some(below) = probe(s, &mut a, &mut ga, &mut b, &mut gb) else { return b };
+            let far = if below { s + 0.5 * tol } else { s - 0.5 * tol };
+            if b - a <= tol || !(far > a && far < b) {
+                break;
+            }
+            if probe(far, &mut a, &mut ga, &mut b, &mut gb).is_none() {
+                return b;
+            }
+        }
+    }
+    illinois(&mut g, a, ga, b, gb, tol)
+}
+
+/// Root `θ ∈ (0, 1)` of `g` along the cubic Hermite interpolant of a step from `x0` (slope
+/// `f0`) to `x1` (slope `f1`) of length `h`: a guess of the crossing good to the step's local
+/// error, at the price of boundary evaluations only.
+#[allow(clippy::too_many_arguments)]
+fn hermite_root<const N: usize, S: ForcedSystem<N>>(
+    sys: &S,
+    from: Region,
+    to: Region,
+    x0: &Vector<N>,
+    f0: &Vector<N>,
+    x1: &Vector<N>,
+    f1: &Vector<N>,
+    h: f64,
+    g0: f64,
+    g1: f64,
+) -> f64 {
+    let mut xs = Vector::<N>::zeros();
+    illinois(
+        |th| {
+            let (t2, t3) = (th * th, th * th * th);
+            let h00 = 2.0 * t3 - 3.0 * t2 + 1.0;
+            let h10 = (t3 - 2.0 * t2 + th) * h;
+            let h01 = -2.0 * t3 + 3.0 * t2;
+            let h11 = (t3 - t2) * h;
+            xs = x0 * h00 + f0 * h10 + x1 * h01 + f1 * h11;
+            sys.boundary(&xs, from, to)
+        },
+        0.0,
+        g0,
+        1.0,
+        g1,
+        1e-13,
+    )
+}
+
 /// What to do with a trial step that ended in another region.
 enum Crossing {
     /// The solver moved (to the crossing, or switched region in place): start a new trial step.
@@ -165,6 +334,10 @@ pub struct Rk4<const N: usize> {
     h: f64,
     /// Index of the last grid point passed: `t0 + j h ≤ t < t0 + (j + 1) h`.
     j: u64,
+    /// `j mod n`: the row of the forcing table (kept beside `j`, no division per step).
+    j_phase: usize,
+    /// Grid steps per period (`h = T / n`), set with `h`.
+    n: usize,
     /// `f(t, x)` in `region`, reused by every trial step from `(t, x)`.
     k1: Vector<N>,
     k1_valid: bool,
@@ -180,6 +353,11 @@ pub struct Rk4<const N: usize> {
     w: Stages<N>,
     stats: SolverStats,
     stalled: u32,
+    /// The system's [`ForcedSystem::forcing`] at the half-step phases `t0 + m h/2`,
+    /// `m = 0..=2 steps_per_period` (empty when the system has none): whole grid steps take
+    /// their stage forcing from here instead of evaluating it. Rebuilt when the grid is
+    /// anchored (the first advance after a reset: one system between resets).
+    table: Vec<Forcing>,
 }
 
 impl<const N: usize> Rk4<N> {
@@ -195,6 +373,8 @@ impl<const N: usize> Rk4<N> {
             t0: 0.0,
             h: 0.0,
             j: 0,
+            j_phase: 0,
+            n: 0,
             k1: z,
             k1_valid: false,
             t_out: 0.0,
@@ -206,6 +386,7 @@ impl<const N: usize> Rk4<N> {
             w: Stages { k2: z, k3: z, k4: z, tmp: z },
             stats: SolverStats::default(),
             stalled: 0,
+            table: Vec::new(),
         }
     }
 
@@ -225,15 +406,36 @@ impl<const N: usize> Rk4<N> {
             self.region = sys.region(&self.x);
             self.region_known = true;
         }
-        let h = sys.period() / f64::from(self.config.steps_per_period);
+        let n = self.config.steps_for(sys.period());
+        let h = sys.period() / f64::from(n);
         if !(h.is_finite() && h > 0.0) || self.t + h == self.t {
             return Err(SolveError::StepSizeTooSmall { t: self.t, h });
         }
+        let mut rebuild = false;
         if h != self.h {
             // First advance, or a system with another period: anchor the grid here.
             self.t0 = self.t;
             self.j = 0;
+            self.j_phase = 0;
             self.h = h;
+            self.n = n as usize;
+            rebuild = true;
+        }
+        // One system between resets (as for the cached `k1`): the table is built when the grid
+        // is anchored, i.e. on the first advance after a reset.
+        if rebuild {
+            self.table.clear();
+            if self.n <= MAX_TABLE_STEPS && sys.forcing(self.t0).is_some() {
+                let n = 2 * self.n;
+                for m in 0..=n {
+                    if let Some(f) = sys.forcing(self.t0 + m as f64 * (0.5 * h)) {
+                        self.table.push(f);
+                    }
+                }
+                if self.table.len() != n + 1 {
+                    self.table.clear();
+                }
+            }
         }
         Ok(())
     }
@@ -273,11 +475,17 @@ impl<const N: usize> Rk4<N> {
             return Crossing::AcceptThen(to);
         }
         let (t, s_full) = (self.t, target - self.t);
+        // The slope at the trial end (in the field of `from`, as the step was taken) seeds the
+        // search with the crossing of the step's Hermite interpolant.
+        let mut f1 = Vector::<N>::zeros();
+        sys.rhs(target, &self.trial, from, &mut f1);
+        self.stats.rhs_evals += 1;
+        let guess = s_full * hermite_root(sys, from, to, &self.x, &self.k1, &self.trial, &f1, s_full, g0, g1);
         self.x_past = self.trial;
         let (x, k1, w, x_past, stats) =
             (&self.x, &self.k1, &mut self.w, &mut self.x_past, &mut self.stats);
         let mut xs = Vector::<N>::zeros();
-        let s = illinois(
+        let s = seeded_illinois(
             |s| {
                 rk4_step(sys, t, t + s, x, k1, from, w, &mut xs);
                 stats.rhs_evals += 3;
@@ -291,6 +499,8 @@ impl<const N: usize> Rk4<N> {
             g0,
             s_full,
             g1,
+            guess,
+            SEED_DELTA * s_full,
             ROOT_TOL * s_full,
         );
         let entered = sys.neighbour(from, to);
@@ -321,6 +531,7 @@ impl<const N: usize> Solver<N> for Rk4<N> {
         self.t0 = t0;
         self.h = 0.0;
         self.j = 0;
+        self.j_phase = 0;
         self.k1_valid = false;
         self.off_grid = false;
         self.t_out = t0;
@@ -357,14 +568,41 @@ impl<const N: usize> Solver<N> for Rk4<N> {
                     max_steps: self.config.max_steps,
                 });
             }
+            // A whole grid step (from a grid point to the next) takes its forcing from the table.
+            let phase = if !self.table.is_empty()
+                && on_grid
+                && same_time(target, next_grid, h)
+                && same_time(self.t, self.t0 + self.j as f64 * h, h)
+            {
+                Some(2 * self.j_phase)
+            } else {
+                None
+            };
             if !self.k1_valid {
-                sys.rhs(self.t, &self.x, self.region, &mut self.k1);
+                match phase {
+                    Some(m) => sys.rhs_forced(self.t, &self.table[m], &self.x, self.region, &mut self.k1),
+                    None => sys.rhs(self.t, &self.x, self.region, &mut self.k1),
+                }
                 self.stats.rhs_evals += 1;
                 self.k1_valid = true;
             }
-            rk4_step(sys, self.t, target, &self.x, &self.k1, self.region, &mut self.w, &mut self.trial);
+            match phase {
+                Some(m) => rk4_step_tabulated(
+                    sys,
+                    self.t,
+                    target,
+                    &self.x,
+                    &self.k1,
+                    self.region,
+                    &self.table[m + 1],
+                    &self.table[m + 2],
+                    &mut self.w,
+                    &mut self.trial,
+                ),
+                None => rk4_step(sys, self.t, target, &self.x, &self.k1, self.region, &mut self.w, &mut self.trial),
+            }
             self.stats.rhs_evals += 3;
-            if !self.trial.sum().is_finite() {
+            if !super::all_finite(&self.trial) {
                 return Err(SolveError::NonFinite { t: self.t });
             }
             let step_region = self.region;
@@ -382,6 +620,10 @@ impl<const N: usize> Solver<N> for Rk4<N> {
                 self.t = target;
                 self.x = self.trial;
                 self.j += 1;
+                self.j_phase += 1;
+                if self.j_phase == self.n {
+                    self.j_phase = 0;
+                }
                 self.k1_valid = false;
                 self.off_grid = false;
                 Self::report(observer, &mut self.t_reported, target, &self.x, step_region);
@@ -617,7 +859,7 @@ mod tests {
 
     #[test]
     fn rk4_reports_budget_and_bad_period() {
-        let mut s = Rk4::new(Rk4Config { steps_per_period: 16, max_steps: 10 });
+        let mut s = Rk4::new(Rk4Config { steps_per_period: 16, max_steps: 10, ..Rk4Config::default() });
         s.reset(0.0, &LINEAR.steady_state(0.0));
         let e = s.advance(&LINEAR, LINEAR.period(), &mut NoObserver).unwrap_err();
         assert!(matches!(e, SolveError::TooManySteps { max_steps: 10, .. }), "{e:?}");
@@ -711,5 +953,53 @@ mod tests {
         let diff = (s.state() - r.state()).amax();
         eprintln!("rk4 from the surface: diff to dp5 {diff:.3e}, {:?} / {:?}", s.stats(), r.stats());
         assert!(diff < 1e-8 && s.stats().crossings > 0 && r.stats().crossings > 0, "{diff}");
+    }
+
+    /// The face gear without its forcing hook: every step evaluates the excitation.
+    struct NoTable<'a>(&'a crate::model::FaceGear);
+
+    impl ForcedSystem<12> for NoTable<'_> {
+        fn period(&self) -> f64 {
+            self.0.period()
+        }
+        fn region(&self, x: &Vector<12>) -> Region {
+            self.0.region(x)
+        }
+        fn boundary(&self, x: &Vector<12>, from: Region, to: Region) -> f64 {
+            self.0.boundary(x, from, to)
+        }
+        fn neighbour(&self, from: Region, to: Region) -> Region {
+            self.0.neighbour(from, to)
+        }
+        fn rhs(&self, t: f64, x: &Vector<12>, region: Region, dx: &mut Vector<12>) {
+            self.0.rhs(t, x, region, dx)
+        }
+        fn jacobian(&self, t: f64, x: &Vector<12>, region: Region, jac: &mut crate::system::Matrix<12>) {
+            self.0.jacobian(t, x, region, jac)
+        }
+    }
+
+    #[test]
+    fn tabulated_forcing_matches_evaluated_forcing_to_rounding() {
+        let sys = crate::model::FaceGear::new(&crate::Params::default(), 2.05).unwrap();
+        let x0 = sys.static_equilibrium();
+        let (mut a, mut b) = (Rk4::<12>::new(Rk4Config::default()), Rk4::<12>::new(Rk4Config::default()));
+        let period = sys.period();
+        a.reset(0.0, &x0);
+        b.reset(0.0, &x0);
+        // Off-grid stops in between (the executor's sample times) and 30 periods of a chaotic
+        // orbit would amplify any difference beyond rounding; 4 periods keep it at rounding.
+        for k in 1..=4u32 {
+            for i in 1..=7 {
+                let t = (f64::from(k - 1) + f64::from(i) / 7.0) * period;
+                a.advance(&sys, t, &mut NoObserver).unwrap();
+                b.advance(&NoTable(&sys), t, &mut NoObserver).unwrap();
+            }
+        }
+        assert!(!a.table.is_empty() && b.table.is_empty());
+        let diff = (a.state() - b.state()).amax();
+        assert!(diff < 1e-11 * a.state().amax(), "{diff:e}");
+        assert_eq!(a.stats().steps, b.stats().steps);
+        assert!(a.stats().crossings > 0, "{:?}", a.stats());
     }
 }
