@@ -79,6 +79,24 @@ fn the_four_regimes_of_the_source() {
 }
 
 #[test]
+fn max_step_gives_the_same_regimes_with_fewer_steps() {
+    // h ≤ 0.05 in τ: 128 steps per period at ω_h = 1.22 (a multiple of the 64 samples), half
+    // the default 256, and the same period-2 orbit to 1e-6 of its extent.
+    let fine = response_json(&["--omega", "1.22", "--solver", "rk4", "--transient", "300", "--record", "64"]);
+    let coarse =
+        response_json(&["--omega", "1.22", "--solver", "rk4", "--transient", "300", "--record", "64", "--max-step", "0.05"]);
+    assert_eq!(coarse["class"], "period-2");
+    assert_eq!(coarse["settings"]["max_step"], 0.05);
+    let steps = |v: &serde_json::Value| v["stats"]["steps"].as_u64().unwrap();
+    let ratio = steps(&fine) as f64 / steps(&coarse) as f64;
+    assert!((ratio - 2.0).abs() < 0.02, "steps {} vs {}", steps(&fine), steps(&coarse));
+    let (a, b) = (lam_points(&fine), lam_points(&coarse));
+    let extent = fine["lam_max"].as_f64().unwrap() - fine["lam_min"].as_f64().unwrap();
+    let d = a.iter().zip(&b).map(|(x, y)| (x.0 - y.0).abs().max((x.1 - y.1).abs())).fold(0.0f64, f64::max);
+    assert!(d < 1e-6 * extent, "section points differ by {d:e}");
+}
+
+#[test]
 fn the_response_figure_and_its_data_are_written() {
     let dir = scratch("response-out");
     let out = run(&["response", "--omega", "1.22", "--transient", "200", "--record", "64", "--out", dir.to_str().unwrap()]);
@@ -98,6 +116,8 @@ fn bad_arguments_exit_2_with_a_message() {
         (vec!["response", "--solver", "euler"], "solver"),
         (vec!["response", "--params", "/nonexistent/params.json"], "params"),
         (vec!["response", "--record", "0"], "record"),
+        (vec!["response", "--max-step", "0"], "max-step"),
+        (vec!["response", "--max-step", "nan"], "max-step"),
     ] {
         let out = run(&args);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {}", stderr(&out));

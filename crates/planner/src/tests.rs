@@ -149,6 +149,9 @@ fn bad_sweeps_name_key_and_line() {
         ("name = \"x\"\n[grid]\nomega = [1.0]\n[solver]\nsteps_per_period = 2\n", "t.toml:5: solver.steps_per_period: must be >= 4, got 2"),
         ("name = \"x\"\n[grid]\nomega = [1.0]\n[solver]\nmax_steps = 0\n", "t.toml:5: solver.max_steps: must be >= 1, got 0"),
         ("name = \"x\"\n[grid]\nomega = [1.0]\n[solver]\nsteps = 100\n", "t.toml:5: solver.steps: unknown key `steps` (did you mean `steps_per_period`?)"),
+        ("name = \"x\"\n[grid]\nomega = [1.0]\n[solver]\nmax_step = 0.0\n", "t.toml:5: solver.max_step: must be in [1e-4, 10], got 0"),
+        ("name = \"x\"\n[grid]\nomega = [1.0]\n[solver]\nmax_step = nan\n", "t.toml:5: solver.max_step: must be a finite number, got NaN"),
+        ("name = \"x\"\n[grid]\nomega = [1.0]\n[solver]\nsteps_per_period = 128\nmax_step = 0.05\n", "t.toml:6: solver.max_step: rk4 takes either steps_per_period (fixed) or max_step (steps per period from ω_h), not both"),
         // analysis
         ("name = \"x\"\n[grid]\nomega = [1.0]\n[analysis]\nrecord_periods = 4\n", "t.toml:5: analysis.record_periods: must be >= 8, got 4"),
         ("name = \"x\"\n[grid]\nomega = [1.0]\n[analysis]\ntransient_periods = -1\n", "t.toml:5: analysis.transient_periods: must be >= 0, got -1"),
@@ -437,6 +440,7 @@ fn plan_is_a_pure_function_of_the_text() {
         BASE.replace("record_periods = 32", "record_periods = 33"),
         format!("{BASE}[model]\nzeta_m = 0.0542936472457623\n"),
         format!("{BASE}[solver]\nsteps_per_period = 255\n"),
+        format!("{BASE}[solver]\nmax_step = 0.05\n"),
         format!("{BASE}[output]\nstates = [\"lam\"]\n"),
         format!("{BASE}[plan]\nsegment_length = 7\n"),
     ] {

@@ -135,3 +135,26 @@ pub trait Solver<const N: usize> {
     /// Work counters since the last reset.
     fn stats(&self) -> SolverStats;
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn all_finite_sees_any_bad_component() {
+        let mut v = Vector::<12>::from_fn(|i, _| i as f64 - 5.5);
+        assert!(all_finite(&v));
+        for i in 0..12 {
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                let keep = v[i];
+                v[i] = bad;
+                assert!(!all_finite(&v), "component {i} = {bad}");
+                v[i] = keep;
+            }
+        }
+        let mut w = Vector::<2>::new(1.0, 2.0);
+        assert!(all_finite(&w));
+        w[1] = f64::NAN;
+        assert!(!all_finite(&w));
+    }
+}

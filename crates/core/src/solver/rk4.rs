@@ -854,7 +854,10 @@ mod tests {
         s.advance(&sys, 10.0 * sys.period(), &mut obs).unwrap();
         eprintln!("rk4 crossings {} steps on the surface {n_on}, worst distance {worst:.3e}", s.stats().crossings);
         assert_eq!(n_on as u64, s.stats().crossings);
-        assert!(worst < 1e-13, "{worst}");
+        // The crossing time is bracketed to ROOT_TOL · h (3.7e-12 here, |ẋ| ≤ ~1.5): the step
+        // ends that close past the surface.
+        let bound = 2.0 * ROOT_TOL * sys.period() / 128.0;
+        assert!(worst < bound, "{worst} vs {bound}");
     }
 
     #[test]
@@ -1001,5 +1004,87 @@ mod tests {
         assert!(diff < 1e-11 * a.state().amax(), "{diff:e}");
         assert_eq!(a.stats().steps, b.stats().steps);
         assert!(a.stats().crossings > 0, "{:?}", a.stats());
+    }
+
+    #[test]
+    fn max_step_sets_the_steps_per_period_from_the_period() {
+        let c = Rk4Config { max_step: Some(0.05), step_multiple: 64, ..Rk4Config::default() };
+        let t = |w: f64| 2.0 * std::f64::consts::PI / w;
+        // ceil(T / 0.05) rounded up to a multiple of 64.
+        assert_eq!(c.steps_for(t(0.5)), 256); // 251.3 → 256
+        assert_eq!(c.steps_for(t(1.0)), 128); // 125.7 → 128
+        assert_eq!(c.steps_for(t(1.22)), 128); // 103.0 → 128
+        assert_eq!(c.steps_for(t(2.0)), 64); // 62.8 → 64
+        assert_eq!(c.steps_for(t(4.0)), 64); // 31.4 → 64
+        let free = Rk4Config { step_multiple: 1, ..c };
+        assert_eq!(free.steps_for(t(1.22)), 104); // 103.007 → 104
+        assert_eq!(free.steps_for(t(4.0)), 32);
+        // Without max_step: the fixed count; a degenerate period gives 0 (StepSizeTooSmall).
+        assert_eq!(Rk4Config::default().steps_for(t(0.5)), 256);
+        assert_eq!(c.steps_for(f64::INFINITY), 0);
+        assert_eq!(c.steps_for(f64::NAN), 0);
+    }
+
+    #[test]
+    fn max_step_grid_matches_the_fixed_grid_it_resolves_to() {
+        // A max_step run is exactly the fixed-count run with the count it resolves to, table and all.
+        let sys = crate::model::FaceGear::new(&crate::Params::default(), 0.8).unwrap();
+        let x0 = sys.static_equilibrium();
+        let by_step = Rk4Config { max_step: Some(0.05), step_multiple: 64, ..Rk4Config::default() };
+        let n = by_step.steps_for(sys.period());
+        assert_eq!(n, 192);
+        let (mut a, mut b) = (Rk4::<12>::new(by_step), Rk4::<12>::new(Rk4Config { steps_per_period: n, ..Rk4Config::default() }));
+        a.reset(0.0, &x0);
+        b.reset(0.0, &x0);
+        for k in 1..=20 {
+            a.advance(&sys, f64::from(k) * sys.period(), &mut NoObserver).unwrap();
+            b.advance(&sys, f64::from(k) * sys.period(), &mut NoObserver).unwrap();
+        }
+        assert_eq!(a.state(), b.state());
+        assert_eq!(a.stats().steps, b.stats().steps);
+    }
+
+    /// `g(s) = s - r` style functions with a known root: the seeded search returns the far end
+    /// of a bracket no wider than `tol`, with `g ≤ 0` there, in a few calls from a close guess,
+    /// and still converges from a poor guess or none.
+    #[test]
+    fn seeded_search_brackets_the_root_in_few_calls() {
+        let root = 0.3141592653589793;
+        let g = |s: f64| (root - s) * (1.0 + 3.0 * s * s); // > 0 before the root
+        let tol = 1e-10;
+        for (guess, max_calls) in [(root + 3e-8, 5), (root - 3e-8, 5), (root + 2e-6, 8), (0.9, 40), (f64::NAN, 40)] {
+            let mut calls = 0;
+            let b = seeded_illinois(
+                |s| {
+                    calls += 1;
+                    assert!(s > 0.0 && s < 1.0, "called outside the bracket at {s}");
+                    g(s)
+                },
+                0.0,
+                g(0.0),
+                1.0,
+                g(1.0),
+                guess,
+                1e-6,
+                tol,
+            );
+            assert!(g(b) <= 0.0 && b - root <= tol && b >= root, "guess {guess}: b = {b}");
+            assert!(calls <= max_calls, "guess {guess}: {calls} calls");
+        }
+        // Plain Illinois on the same bracket, for the record: more calls.
+        let mut calls = 0;
+        let b = illinois(
+            |s| {
+                calls += 1;
+                g(s)
+            },
+            0.0,
+            g(0.0),
+            1.0,
+            g(1.0),
+            tol,
+        );
+        assert!(g(b) <= 0.0 && b - root <= tol);
+        assert!(calls > 5, "{calls}");
     }
 }
