@@ -80,8 +80,9 @@ fn the_four_regimes_of_the_source() {
 
 #[test]
 fn max_step_gives_the_same_regimes_with_fewer_steps() {
-    // h ≤ 0.05 in τ: 128 steps per period at ω_h = 1.22 (a multiple of the 64 samples), half
-    // the default 256, and the same period-2 orbit to 1e-6 of its extent.
+    // h ≤ 0.05 in τ: 104 steps per period at ω_h = 1.22 instead of the default 256 (the 64
+    // samples per period interpolated between grid points), and the same period-2 orbit to 1e-6
+    // of its extent.
     let fine = response_json(&["--omega", "1.22", "--solver", "rk4", "--transient", "300", "--record", "64"]);
     let coarse =
         response_json(&["--omega", "1.22", "--solver", "rk4", "--transient", "300", "--record", "64", "--max-step", "0.05"]);
@@ -89,7 +90,7 @@ fn max_step_gives_the_same_regimes_with_fewer_steps() {
     assert_eq!(coarse["settings"]["max_step"], 0.05);
     let steps = |v: &serde_json::Value| v["stats"]["steps"].as_u64().unwrap();
     let ratio = steps(&fine) as f64 / steps(&coarse) as f64;
-    assert!((ratio - 2.0).abs() < 0.02, "steps {} vs {}", steps(&fine), steps(&coarse));
+    assert!((ratio - 256.0 / 104.0).abs() < 0.03, "steps {} vs {}", steps(&fine), steps(&coarse));
     let (a, b) = (lam_points(&fine), lam_points(&coarse));
     let extent = fine["lam_max"].as_f64().unwrap() - fine["lam_min"].as_f64().unwrap();
     let d = a.iter().zip(&b).map(|(x, y)| (x.0 - y.0).abs().max((x.1 - y.1).abs())).fold(0.0f64, f64::max);

@@ -65,8 +65,8 @@ pub struct ResponseArgs {
     /// RK4 steps per forcing period.
     #[arg(long, default_value_t = 256, value_name = "N")]
     pub steps_per_period: u32,
-    /// Largest step in τ: RK4 then takes the fewest steps per period (a multiple of 64, the
-    /// samples per period) that keep the step at most this; gear and dp5 cap their step.
+    /// Largest step in τ: RK4 then takes the fewest steps per period that keep the step at
+    /// most this (instead of --steps-per-period); gear and dp5 cap their step.
     #[arg(long, value_name = "H")]
     pub max_step: Option<f64>,
     /// Relative tolerance (gear, dp5).

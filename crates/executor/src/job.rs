@@ -24,11 +24,13 @@ pub struct Workspace {
 
 impl Workspace {
     /// Solvers configured from the sweep's `[solver]` settings.
-    pub fn new(s: &SolverSettings, a: &AnalysisSettings) -> Self {
+    pub fn new(s: &SolverSettings, _analysis: &AnalysisSettings) -> Self {
         let rk4 = Rk4Config {
             steps_per_period: s.steps_per_period,
             max_step: s.max_step,
-            step_multiple: a.samples_per_period,
+            step_multiple: 1,
+            // Samples between grid points are interpolated: any steps per period, any samples.
+            dense_stops: true,
             max_steps: s.max_steps,
         };
         let dp5 = Dp5Config {

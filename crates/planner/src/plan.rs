@@ -51,8 +51,8 @@ pub struct SolverSettings {
     /// Fixed steps per forcing period for `rk4` (default 256).
     pub steps_per_period: u32,
     /// Largest step in τ (`solver.max_step`, default unset). For `rk4` it replaces
-    /// `steps_per_period`: each job takes the fewest steps per period (a multiple of the samples
-    /// per period) that keep the step at most this; for `gear` and `dp5` it caps the step.
+    /// `steps_per_period`: each job takes the fewest steps per period that keep the step at
+    /// most this; for `gear` and `dp5` it caps the step.
     pub max_step: Option<f64>,
     /// Relative tolerance for `gear` and `dp5` (default 1e-9).
     pub rtol: f64,

@@ -16,7 +16,14 @@
 //! `advance` calls. The observer sees consecutive, non-overlapping steps: a step that continues
 //! the grid trajectory past an earlier off-grid stop is reported from that stop on. A stop within
 //! `1e-9 h` of a grid point is taken as that grid point (so `k T` computed by the caller hits the
-//! grid even when `steps_per_period` is not a power of two).
+//! grid even when `steps_per_period` is not a power of two). With
+//! [`Rk4Config::dense_stops`], an off-grid stop is instead the cubic Hermite interpolant of the
+//! grid step that passes it (no evaluation, `O(h⁴)`), so that samples need not divide the grid.
+//!
+//! The excitation is tabulated: the system's [`ForcedSystem::forcing`] at the `2n + 1` half-step
+//! phases of one period is computed when the grid is anchored, and every whole grid step takes
+//! its stage forcing from the table (the stroboscopic grid repeats every period). Crossing and
+//! side steps evaluate it. [`Rk4Config::max_step`] sets `n` from the period.
 //!
 //! Regions are compared at step ends only: a contact that begins and ends inside one grid step
 //! is not seen. A state held on a surface by the field (a sliding mode, impossible for the
@@ -42,13 +49,18 @@ pub struct Rk4Config {
     /// With `max_step`: the steps per period are a multiple of this (default 1); the executor
     /// passes the samples per period so that the sample stops land on the grid.
     pub step_multiple: u32,
+    /// Stops off the grid by cubic Hermite interpolation of the step that passes them (`true`),
+    /// instead of a side step (`false`, the default). Interpolated stops cost no evaluation and
+    /// let the sample count per period differ from the step count; they are accurate to
+    /// `O(h⁴)` rather than the step's `O(h⁵)`, and the grid trajectory is the same either way.
+    pub dense_stops: bool,
     /// Step budget since the last reset (grid steps, crossing steps and off-grid side steps).
     pub max_steps: u64,
 }
 
 impl Default for Rk4Config {
     fn default() -> Self {
-        Rk4Config { steps_per_period: 256, max_step: None, step_multiple: 1, max_steps: 50_000_000 }
+        Rk4Config { steps_per_period: 256, max_step: None, step_multiple: 1, dense_stops: false, max_steps: 50_000_000 }
     }
 }
 
@@ -341,6 +353,11 @@ pub struct Rk4<const N: usize> {
     /// `f(t, x)` in `region`, reused by every trial step from `(t, x)`.
     k1: Vector<N>,
     k1_valid: bool,
+    /// Start of the last accepted step (time, state, slope), for `dense_stops`.
+    t_prev: f64,
+    x_prev: Vector<N>,
+    f_prev: Vector<N>,
+    prev_valid: bool,
     /// The last stop, when it is off the grid trajectory (`off_grid`).
     t_out: f64,
     x_out: Vector<N>,
@@ -377,6 +394,10 @@ impl<const N: usize> Rk4<N> {
             n: 0,
             k1: z,
             k1_valid: false,
+            t_prev: 0.0,
+            x_prev: z,
+            f_prev: z,
+            prev_valid: false,
             t_out: 0.0,
             x_out: z,
             off_grid: false,
@@ -438,6 +459,47 @@ impl<const N: usize> Rk4<N> {
             }
         }
         Ok(())
+    }
+
+    /// Remembers the point the accepted step starts from (for `dense_stops`).
+    #[inline(always)]
+    fn keep_prev(&mut self) {
+        self.t_prev = self.t;
+        self.x_prev = self.x;
+        self.f_prev = self.k1;
+        self.prev_valid = true;
+    }
+
+    /// `k1 = f(t, x)` if not known, from the forcing table when `t` is a grid point.
+    #[inline]
+    fn ensure_k1<S: ForcedSystem<N>>(&mut self, sys: &S) {
+        if self.k1_valid {
+            return;
+        }
+        let on_grid = !self.table.is_empty() && same_time(self.t, self.t0 + self.j as f64 * self.h, self.h);
+        if on_grid {
+            sys.rhs_forced(self.t, &self.table[2 * self.j_phase], &self.x, self.region, &mut self.k1);
+        } else {
+            sys.rhs(self.t, &self.x, self.region, &mut self.k1);
+        }
+        self.stats.rhs_evals += 1;
+        self.k1_valid = true;
+    }
+
+    /// The stop `t_end` inside the last accepted step `[t_prev, t]`, by cubic Hermite
+    /// interpolation of its ends and slopes (the slope at `t` is the next step's `k1`).
+    fn interpolate_stop<S: ForcedSystem<N>>(&mut self, sys: &S, t_end: f64) {
+        self.ensure_k1(sys);
+        let h = self.t - self.t_prev;
+        let th = ((t_end - self.t_prev) / h).clamp(0.0, 1.0);
+        let (t2, t3) = (th * th, th * th * th);
+        let h00 = 2.0 * t3 - 3.0 * t2 + 1.0;
+        let h10 = (t3 - 2.0 * t2 + th) * h;
+        let h01 = -2.0 * t3 + 3.0 * t2;
+        let h11 = (t3 - t2) * h;
+        self.x_out = self.x_prev * h00 + self.f_prev * h10 + self.x * h01 + self.k1 * h11;
+        self.t_out = t_end;
+        self.off_grid = true;
     }
 
     #[inline]
@@ -514,6 +576,7 @@ impl<const N: usize> Rk4<N> {
         self.stats.crossings += 1;
         // A crossing step of next to no length makes no progress (a state held on the surface).
         self.stalled = if s > STALL_FRACTION * s_full { 0 } else { self.stalled + 1 };
+        self.keep_prev();
         self.t = t_star;
         self.x = self.x_past;
         Self::report(obs, &mut self.t_reported, t_star, &self.x, from);
@@ -534,6 +597,7 @@ impl<const N: usize> Solver<N> for Rk4<N> {
         self.j_phase = 0;
         self.k1_valid = false;
         self.off_grid = false;
+        self.prev_valid = false;
         self.t_out = t0;
         self.t_reported = t0;
         self.stats = SolverStats::default();
@@ -553,14 +617,28 @@ impl<const N: usize> Solver<N> for Rk4<N> {
         let h = self.h;
         // A stop this close to a grid point is taken as that grid point.
         let snap = 1e-9 * h;
+        let dense = self.config.dense_stops;
         loop {
+            if dense && self.prev_valid && t_end <= self.t {
+                // The last step passed the stop: interpolate it (or it ended there).
+                if t_end >= self.t - snap {
+                    self.off_grid = false;
+                } else {
+                    self.interpolate_stop(sys, t_end);
+                }
+                return Ok(());
+            }
             let next_grid = self.t0 + (self.j + 1) as f64 * h;
-            let (target, on_grid) = if next_grid < t_end - snap {
-                (next_grid, true)
+            // `reached`: the step ends at the stop. A stop within `snap` of a grid point is that
+            // grid point (the trajectory stays on its grid, the same as without the stop).
+            let (target, on_grid, reached) = if next_grid < t_end - snap {
+                (next_grid, true, false)
             } else if next_grid <= t_end + snap {
-                (t_end, true)
+                (next_grid, true, true)
+            } else if dense {
+                (next_grid, true, false)
             } else {
-                (t_end, false)
+                (t_end, false, true)
             };
             if self.stats.steps >= self.config.max_steps {
                 return Err(SolveError::TooManySteps {
@@ -568,7 +646,8 @@ impl<const N: usize> Solver<N> for Rk4<N> {
                     max_steps: self.config.max_steps,
                 });
             }
-            // A whole grid step (from a grid point to the next) takes its forcing from the table.
+            // A whole grid step (from a grid point to the next) takes its forcing from the table;
+            // `k1` does whenever the step starts on a grid point (`ensure_k1`), whatever its end.
             let phase = if !self.table.is_empty()
                 && on_grid
                 && same_time(target, next_grid, h)
@@ -578,14 +657,7 @@ impl<const N: usize> Solver<N> for Rk4<N> {
             } else {
                 None
             };
-            if !self.k1_valid {
-                match phase {
-                    Some(m) => sys.rhs_forced(self.t, &self.table[m], &self.x, self.region, &mut self.k1),
-                    None => sys.rhs(self.t, &self.x, self.region, &mut self.k1),
-                }
-                self.stats.rhs_evals += 1;
-                self.k1_valid = true;
-            }
+            self.ensure_k1(sys);
             match phase {
                 Some(m) => rk4_step_tabulated(
                     sys,
@@ -617,6 +689,7 @@ impl<const N: usize> Solver<N> for Rk4<N> {
             self.stalled = 0;
             self.stats.steps += 1;
             if on_grid {
+                self.keep_prev();
                 self.t = target;
                 self.x = self.trial;
                 self.j += 1;
@@ -628,7 +701,11 @@ impl<const N: usize> Solver<N> for Rk4<N> {
                 self.off_grid = false;
                 Self::report(observer, &mut self.t_reported, target, &self.x, step_region);
                 self.region = region_after;
-                if target == t_end {
+                if reached {
+                    return Ok(());
+                }
+                if dense && t_end < target {
+                    self.interpolate_stop(sys, t_end);
                     return Ok(());
                 }
             } else {
@@ -1086,5 +1163,48 @@ mod tests {
         );
         assert!(g(b) <= 0.0 && b - root <= tol);
         assert!(calls > 5, "{calls}");
+    }
+
+    /// Dense stops: the grid trajectory is the one without stops (bit for bit), the stops are the
+    /// Hermite interpolant of the step that passes them, accurate to O(h⁴) against a tight DP5.
+    #[test]
+    fn dense_stops_interpolate_without_touching_the_grid_trajectory() {
+        let sys = crate::model::FaceGear::new(&crate::Params::default(), 1.22).unwrap();
+        let x0 = sys.static_equilibrium();
+        let period = sys.period();
+        let mut stop_errors = Vec::new();
+        for n in [100u32, 200] {
+            let cfg = Rk4Config { steps_per_period: n, dense_stops: true, ..Rk4Config::default() };
+            let (mut dense, mut plain) = (Rk4::<12>::new(cfg), Rk4::<12>::new(Rk4Config { dense_stops: false, ..cfg }));
+            let mut tight = Dp5::<12>::new(Dp5Config { rtol: 1e-12, atol: 1e-14, ..Dp5Config::default() });
+            dense.reset(0.0, &x0);
+            plain.reset(0.0, &x0);
+            tight.reset(0.0, &x0);
+            let mut worst: f64 = 0.0;
+            let evals_before = |s: &Rk4<12>| s.stats().rhs_evals;
+            for k in 1..=10u32 {
+                // 64 samples per period: never on a 100- or 200-step grid except at kT.
+                for i in 1..64 {
+                    let t = (f64::from(k - 1) + f64::from(i) / 64.0) * period;
+                    let e0 = evals_before(&dense);
+                    dense.advance(&sys, t, &mut NoObserver).unwrap();
+                    tight.advance(&sys, t, &mut NoObserver).unwrap();
+                    assert!((dense.time() - t).abs() < 1e-12 * t, "{} vs {t}", dense.time());
+                    worst = worst.max((dense.state() - tight.state()).amax());
+                    // A stop costs at most the steps it passes (4 evaluations each, plus crossings).
+                    assert!(evals_before(&dense) - e0 <= 4 * 3 + 40, "stop at {t}");
+                }
+                let t = f64::from(k) * period;
+                dense.advance(&sys, t, &mut NoObserver).unwrap();
+                plain.advance(&sys, t, &mut NoObserver).unwrap();
+                tight.advance(&sys, t, &mut NoObserver).unwrap();
+                assert_eq!(dense.state(), plain.state(), "section {k}: the stops moved the grid trajectory");
+            }
+            assert_eq!(dense.stats().steps, plain.stats().steps);
+            stop_errors.push(worst);
+        }
+        let ratio = stop_errors[0] / stop_errors[1];
+        eprintln!("dense stops: worst error {:.3e} (100 steps) / {:.3e} (200 steps), ratio {ratio:.1}", stop_errors[0], stop_errors[1]);
+        assert!(stop_errors[0] < 1e-5 && ratio > 10.0, "{stop_errors:?}");
     }
 }
