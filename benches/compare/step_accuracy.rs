@@ -3,8 +3,8 @@
 //!
 //! For each ω_h (and each backlash given on the command line, default the model's b): 300
 //! periods of DP5 at rtol 1e-12 from the static equilibrium reach the attractor; from that state
-//! 10 periods of RK4 at several fixed steps per period, of RK4 with `max_step = 0.05` (a multiple
-//! of 64) and of DP5 at rtol 1e-6 are compared with the tight DP5, section by section. Printed:
+//! 10 periods of RK4 at several fixed steps per period, of RK4 with `max_step = 0.05` and of DP5
+//! at rtol 1e-6 are compared with the tight DP5, section by section. Printed:
 //! the largest state error over the 10 sections divided by the attractor's extent (the largest
 //! state range over 100 periods sampled 64 times per period).
 //!
@@ -72,7 +72,7 @@ fn main() {
                 let mut rk = Rk4::<12>::new(Rk4Config { steps_per_period: n, ..Rk4Config::default() });
                 print!(" {:.1e} |", error(&mut rk, &sys, &x0, &reference) / extent);
             }
-            let rule = Rk4Config { max_step: Some(0.05), step_multiple: 64, ..Rk4Config::default() };
+            let rule = Rk4Config { max_step: Some(0.05), ..Rk4Config::default() };
             let mut rk = Rk4::<12>::new(rule);
             let e = error(&mut rk, &sys, &x0, &reference) / extent;
             print!(" {e:.1e} ({}) |", rule.steps_for(t));

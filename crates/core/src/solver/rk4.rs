@@ -689,7 +689,13 @@ impl<const N: usize> Solver<N> for Rk4<N> {
             self.stalled = 0;
             self.stats.steps += 1;
             if on_grid {
-                self.keep_prev();
+                // Only a step that passes the stop is interpolated in (a crossing step always
+                // keeps its start: `cross`).
+                if dense && target > t_end {
+                    self.keep_prev();
+                } else {
+                    self.prev_valid = false;
+                }
                 self.t = target;
                 self.x = self.trial;
                 self.j += 1;
