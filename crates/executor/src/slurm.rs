@@ -63,8 +63,8 @@ pub fn run(args: &SlurmArgs) -> anyhow::Result<ExitCode> {
     if args.shards == 0 {
         bad_input!("--shards must be at least 1, got 0");
     }
-    let units = plan.units.len();
-    if args.shards as usize > units {
+    let units = plan.unit_count();
+    if u64::from(args.shards) > units {
         bad_input!(
             "--shards {}: the plan has only {units} work unit(s), so some shards would be empty; use --shards {units} or fewer",
             args.shards

@@ -113,9 +113,12 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         (Dataset::create(&dir, spec).context("creating the dataset")?, Default::default())
     };
 
-    let todo: Vec<&WorkUnit> = units.iter().copied().filter(|u| !committed.contains(&u.unit_id)).collect();
-    let total_jobs: usize = units.iter().map(|u| u.jobs.len()).sum();
-    let done_jobs: usize = total_jobs - todo.iter().map(|u| u.jobs.len()).sum::<usize>();
+    // Unit ids only (8 bytes a unit): each unit is built by the worker that runs it.
+    let unit_len = |id: &u64| plan.unit_len(*id).unwrap_or(0) as usize;
+    let total_jobs: usize = units.iter().map(unit_len).sum();
+    let todo: Vec<u64> = units.into_iter().filter(|id| !committed.contains(id)).collect();
+    drop(committed);
+    let done_jobs: usize = total_jobs - todo.iter().map(unit_len).sum::<usize>();
     if args.resume && done_jobs > 0 {
         eprintln!("facegear: resuming {}: {done_jobs} of {total_jobs} jobs already committed", dir.display());
     }
@@ -337,7 +340,7 @@ struct RunSpec<'a> {
     done_jobs: usize,
 }
 
-fn execute(run: &RunSpec<'_>, todo: &[&WorkUnit], data: &mut Dataset) -> anyhow::Result<Outcome> {
+fn execute(run: &RunSpec<'_>, todo: &[u64], data: &mut Dataset) -> anyhow::Result<Outcome> {
     let (plan, threads, interrupt) = (run.plan, run.threads, run.interrupt);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -355,12 +358,13 @@ fn execute(run: &RunSpec<'_>, todo: &[&WorkUnit], data: &mut Dataset) -> anyhow:
             pool.install(|| {
                 todo.par_iter().with_max_len(1).for_each_init(
                     || (tx.clone(), Workspace::new(&plan.solver, &plan.analysis)),
-                    |(tx, ws), unit| {
+                    |(tx, ws), &unit_id| {
                         if interrupt.requested() || writer_failed.load(Ordering::Relaxed) {
                             return;
                         }
+                        let Some(unit) = plan.unit(unit_id) else { return };
                         in_flight.fetch_add(1, Ordering::Relaxed);
-                        let result = run_unit(plan, unit, ws, &cfg);
+                        let result = run_unit(plan, &unit, ws, &cfg);
                         let _ = tx.send(result);
                     },
                 );

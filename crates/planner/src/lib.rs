@@ -7,7 +7,9 @@
 //! model parameters (defaults, a parameter file, overrides or a physical SI set converted as
 //! MODEL.md's "Scaling" says), expands the grid into [`Job`]s with stable ids, groups them into
 //! [`WorkUnit`]s (chunks of independent jobs; chain segments with warm-up runs), and
-//! fingerprints everything that determines the output rows.
+//! fingerprints everything that determines the output rows. Jobs and units are computed from
+//! their ids on demand ([`Plan::job`], [`Plan::unit`]), so a plan's memory does not grow with
+//! the grid's job count.
 //!
 //! **Architecture Invariant:** the plan is a pure function of the sweep text and the parameter
 //! file it names. The planner knows nothing of threads or Parquet and writes no files.
@@ -37,10 +39,12 @@
 //! record_periods = 64
 //! "#;
 //! let plan = plan_from_str(sweep, "demo.toml", Path::new(".")).unwrap();
-//! assert_eq!(plan.jobs.len(), 11 * 2 * 2);
-//! assert_eq!(plan.jobs[0].direction, Direction::Up);
+//! assert_eq!(plan.job_count(), 11 * 2 * 2);
+//! assert_eq!(plan.job(0).unwrap().direction, Direction::Up);
 //! let shard = plan.shard(0, 2).unwrap();
 //! assert!(!shard.is_empty());
+//! let unit = plan.unit(shard[0]).unwrap();
+//! assert_eq!(unit.jobs.len(), 11);
 //! println!("{}", plan.describe_units());
 //!
 //! let err = plan_from_str("name = \"x\"\n[grid]\nomgea = [1.0]\n", "x.toml", Path::new(".")).unwrap_err();

@@ -1,5 +1,5 @@
-//! The [`Plan`]: resolved settings, the job list and its work units, the fingerprint, a
-//! description and a size estimate.
+//! The [`Plan`]: resolved settings, the jobs and work units (computed on demand from the grid,
+//! never stored), the fingerprint, a description and a size estimate.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -211,8 +211,8 @@ pub struct GridSummary {
 /// One operating point: a summary row and `record_periods` points rows.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Job {
-    /// Stable id: `plan.jobs[i].job_id == i`; ordered by (direction, backlash index, ω index),
-    /// independent/up before down.
+    /// Stable id: `plan.job(i).job_id == i`; ordered by (direction, backlash index, ω index),
+    /// independent/up before down: `id = (direction index · nb + backlash index) · nw + ω index`.
     pub job_id: u64,
     /// ω_h.
     pub omega: f64,
@@ -230,7 +230,7 @@ pub struct Job {
 /// like jobs (transient and record periods) but produce no rows.
 #[derive(Debug, Clone, PartialEq)]
 pub struct WorkUnit {
-    /// Index in [`Plan::units`].
+    /// Its id: `plan.unit(i).unit_id == i`.
     pub unit_id: u64,
     /// Job ids in run order (ascending ω for up, descending for down).
     pub jobs: Vec<u64>,
@@ -246,6 +246,9 @@ pub struct WorkUnit {
 }
 
 /// A resolved sweep: a pure function of the sweep text and the parameter file it names.
+///
+/// Jobs and work units are not stored: [`Plan::job`] and [`Plan::unit`] compute them from
+/// `grid` and `layout`, so a plan's size does not grow with the number of jobs.
 #[derive(Debug, Clone)]
 pub struct Plan {
     /// `name`.
@@ -268,10 +271,6 @@ pub struct Plan {
     pub layout: UnitSettings,
     /// The grid.
     pub grid: GridSummary,
-    /// All jobs, by id.
-    pub jobs: Vec<Job>,
-    /// All work units, by id.
-    pub units: Vec<WorkUnit>,
     /// 16 hex digits (FNV-1a 64) over everything that determines the rows.
     pub fingerprint: String,
 }
@@ -303,9 +302,45 @@ const PER_UNIT_BYTES: u64 = 64 * 1024;
 const FIXED_BYTES: u64 = 4 * 1024 * 1024;
 
 impl Plan {
-    /// The job with id `id`.
-    pub fn job(&self, id: u64) -> Option<&Job> {
-        self.jobs.get(usize::try_from(id).ok()?)
+    /// The job with id `id`, or `None` past [`Plan::job_count`].
+    pub fn job(&self, id: u64) -> Option<Job> {
+        self.index().job(id)
+    }
+
+    /// The number of jobs (ids `0..job_count()`).
+    pub fn job_count(&self) -> u64 {
+        self.index().job_count()
+    }
+
+    /// All jobs, in id order.
+    pub fn jobs(&self) -> impl Iterator<Item = Job> + '_ {
+        let l = self.index();
+        (0..l.job_count()).filter_map(move |id| l.job(id))
+    }
+
+    /// The work unit with id `id` (built on demand), or `None` past [`Plan::unit_count`].
+    pub fn unit(&self, id: u64) -> Option<WorkUnit> {
+        self.index().unit(id)
+    }
+
+    /// The number of jobs of unit `id` (its `jobs.len()`), without building it.
+    pub fn unit_len(&self, id: u64) -> Option<u64> {
+        self.index().unit_span(id).map(|s| s.end - s.start)
+    }
+
+    /// The number of work units (ids `0..unit_count()`).
+    pub fn unit_count(&self) -> u64 {
+        self.index().unit_count()
+    }
+
+    /// All work units, in id order (each built on demand).
+    pub fn units(&self) -> impl Iterator<Item = WorkUnit> + '_ {
+        let l = self.index();
+        (0..l.unit_count()).filter_map(move |id| l.unit(id))
+    }
+
+    fn index(&self) -> JobIndex<'_> {
+        JobIndex { grid: &self.grid, settings: &self.layout }
     }
 
     /// Sizes: jobs, units, periods integrated, points rows and bytes on disk. Bytes assume
@@ -313,9 +348,10 @@ impl Plan {
     /// file overhead and 4 MiB fixed.
     pub fn estimate(&self) -> Estimate {
         let per_run = u64::from(self.analysis.transient_periods) + u64::from(self.analysis.record_periods);
-        let jobs = self.jobs.len() as u64;
-        let units = self.units.len() as u64;
-        let warmup_runs: u64 = self.units.iter().map(|u| u.warmup_omegas.len() as u64).sum();
+        let index = self.index();
+        let jobs = index.job_count();
+        let units = index.unit_count();
+        let warmup_runs = index.warmup_runs();
         let points_rows = jobs * u64::from(self.analysis.record_periods);
         let raw = points_rows * (POINT_FIXED_BYTES + 8 * self.output.states.len() as u64) + jobs * SUMMARY_ROW_BYTES;
         Estimate {
@@ -334,11 +370,11 @@ impl Plan {
         let nb = self.grid.backlashes.len();
         let mut s = format!(
             "{} jobs ({} omega x {} backlash x {}) in {} work units: ",
-            self.jobs.len(),
+            self.job_count(),
             nw,
             nb,
             self.grid.direction.as_str(),
-            self.units.len()
+            self.unit_count()
         );
         match self.grid.direction {
             DirectionMode::Independent => {
@@ -368,58 +404,115 @@ impl Plan {
     }
 }
 
-/// Builds the job list (by id) and the units.
-pub(crate) fn build_jobs(grid: &GridSummary, layout: &UnitSettings) -> (Vec<Job>, Vec<WorkUnit>) {
-    let nw = grid.omegas.len();
-    let nb = grid.backlashes.len();
-    let mut jobs = Vec::with_capacity(nw * nb * grid.direction.directions().len());
-    for &direction in grid.direction.directions() {
-        for &backlash in &grid.backlashes {
-            for &omega in &grid.omegas {
-                jobs.push(Job { job_id: jobs.len() as u64, omega, backlash, direction });
-            }
+/// The jobs and units of a grid, computed from their ids (MODEL-independent arithmetic).
+///
+/// Jobs: `id = (di · nb + bi) · nw + wi` for direction index `di` (in
+/// [`DirectionMode::directions`] order), backlash index `bi` and ω index `wi`. Units: every
+/// (direction, backlash) line is cut into the same number of units, `ceil(nw / size)` with
+/// `size` the chunk size (independent) or the segment length (chains), so unit `u` is piece
+/// `u mod per_line` of line `u / per_line`; a piece covers run-order positions
+/// `[piece · size, min((piece + 1) · size, nw))`, position `p` being ω index `p` (independent,
+/// up) or `nw − 1 − p` (down). A chain piece after the first is preceded by the up to `warmup`
+/// positions before it.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct JobIndex<'a> {
+    pub(crate) grid: &'a GridSummary,
+    pub(crate) settings: &'a UnitSettings,
+}
+
+/// A unit's place: its line (direction and backlash indices) and its run-order positions.
+struct UnitSpan {
+    di: usize,
+    bi: usize,
+    start: u64,
+    end: u64,
+    warmup_start: u64,
+}
+
+impl JobIndex<'_> {
+    fn nw(&self) -> u64 {
+        self.grid.omegas.len() as u64
+    }
+    fn nb(&self) -> u64 {
+        self.grid.backlashes.len() as u64
+    }
+    fn directions(&self) -> &'static [Direction] {
+        self.grid.direction.directions()
+    }
+    fn chained(&self) -> bool {
+        self.grid.direction != DirectionMode::Independent
+    }
+    /// Jobs per unit at most: the chunk size or the segment length (at least 1).
+    fn size(&self) -> u64 {
+        let s = if self.chained() { self.settings.segment_length } else { self.settings.chunk_size };
+        u64::from(s.max(1))
+    }
+    fn per_line(&self) -> u64 {
+        self.nw().div_ceil(self.size())
+    }
+    fn lines(&self) -> u64 {
+        self.directions().len() as u64 * self.nb()
+    }
+    pub(crate) fn job_count(&self) -> u64 {
+        self.lines() * self.nw()
+    }
+    pub(crate) fn unit_count(&self) -> u64 {
+        self.lines() * self.per_line()
+    }
+    pub(crate) fn job(&self, id: u64) -> Option<Job> {
+        if id >= self.job_count() {
+            return None;
+        }
+        let (line, wi) = (id / self.nw(), id % self.nw());
+        let (di, bi) = (line / self.nb(), line % self.nb());
+        Some(Job {
+            job_id: id,
+            omega: self.grid.omegas[wi as usize],
+            backlash: self.grid.backlashes[bi as usize],
+            direction: self.directions()[di as usize],
+        })
+    }
+    fn unit_span(&self, id: u64) -> Option<UnitSpan> {
+        if id >= self.unit_count() {
+            return None;
+        }
+        let (line, piece) = (id / self.per_line(), id % self.per_line());
+        let start = piece * self.size();
+        let end = (start + self.size()).min(self.nw());
+        let warmup_start = if self.chained() { start.saturating_sub(u64::from(self.settings.warmup)) } else { start };
+        Some(UnitSpan { di: (line / self.nb()) as usize, bi: (line % self.nb()) as usize, start, end, warmup_start })
+    }
+    /// The ω index at run-order position `pos` of a line of direction `direction`.
+    fn omega_index(&self, direction: Direction, pos: u64) -> u64 {
+        match direction {
+            Direction::Down => self.nw() - 1 - pos,
+            _ => pos,
         }
     }
-    let mut units = Vec::new();
-    let mut push = |jobs: Vec<u64>, warmup_omegas: Vec<f64>, backlash: f64, direction: Direction| {
-        units.push(WorkUnit {
-            unit_id: units.len() as u64,
-            jobs,
-            warmup_omegas,
-            backlash,
+    pub(crate) fn unit(&self, id: u64) -> Option<WorkUnit> {
+        let s = self.unit_span(id)?;
+        let direction = self.directions()[s.di];
+        let first = (s.di as u64 * self.nb() + s.bi as u64) * self.nw();
+        Some(WorkUnit {
+            unit_id: id,
+            jobs: (s.start..s.end).map(|p| first + self.omega_index(direction, p)).collect(),
+            warmup_omegas: (s.warmup_start..s.start)
+                .map(|p| self.grid.omegas[self.omega_index(direction, p) as usize])
+                .collect(),
+            backlash: self.grid.backlashes[s.bi],
             direction,
             warm_start: direction != Direction::Independent,
-        });
-    };
-    for (di, &direction) in grid.direction.directions().iter().enumerate() {
-        for (bi, &backlash) in grid.backlashes.iter().enumerate() {
-            let first = ((di * nb + bi) * nw) as u64;
-            // Omega indices in run order.
-            let order: Vec<usize> = match direction {
-                Direction::Down => (0..nw).rev().collect(),
-                _ => (0..nw).collect(),
-            };
-            match direction {
-                Direction::Independent => {
-                    for chunk in order.chunks(layout.chunk_size as usize) {
-                        push(chunk.iter().map(|&w| first + w as u64).collect(), Vec::new(), backlash, direction);
-                    }
-                }
-                _ => {
-                    let seg = layout.segment_length as usize;
-                    for s in (0..nw).step_by(seg) {
-                        let ids = order[s..(s + seg).min(nw)].iter().map(|&w| first + w as u64).collect();
-                        let warm = order[s.saturating_sub(layout.warmup as usize)..s]
-                            .iter()
-                            .map(|&w| grid.omegas[w])
-                            .collect();
-                        push(ids, warm, backlash, direction);
-                    }
-                }
-            }
-        }
+        })
     }
-    (jobs, units)
+    /// Warm-up runs of all units.
+    pub(crate) fn warmup_runs(&self) -> u64 {
+        if !self.chained() {
+            return 0;
+        }
+        let w = u64::from(self.settings.warmup);
+        let per_line: u64 = (0..self.per_line()).map(|piece| (piece * self.size()).min(w)).sum();
+        per_line * self.lines()
+    }
 }
 
 /// The fingerprint over the canonical text of everything that determines the rows: the resolved
@@ -430,8 +523,7 @@ pub(crate) fn fingerprint(
     solver: &SolverSettings,
     analysis: &AnalysisSettings,
     output: &OutputSettings,
-    jobs: &[Job],
-    units: &[WorkUnit],
+    index: JobIndex<'_>,
 ) -> String {
     let mut h = Fnv64::new();
     let bits = |x: f64| format!("{:016x}", x.to_bits());
@@ -520,10 +612,10 @@ pub(crate) fn fingerprint(
     let AnalysisSettings { transient_periods, record_periods, samples_per_period, max_period, lyapunov } = analysis;
     let _ = writeln!(h, "analysis={transient_periods} {record_periods} {samples_per_period} {max_period} {lyapunov}");
     let _ = writeln!(h, "output.states={:?}", output.states);
-    for j in jobs {
+    for j in (0..index.job_count()).filter_map(|id| index.job(id)) {
         let _ = writeln!(h, "job {} {} {} {}", j.job_id, j.direction.as_str(), bits(j.omega), bits(j.backlash));
     }
-    for u in units {
+    for u in (0..index.unit_count()).filter_map(|id| index.unit(id)) {
         let _ = writeln!(
             h,
             "unit {} {} {} {} {:?} [{}]",

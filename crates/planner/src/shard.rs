@@ -1,7 +1,7 @@
 //! Shards: the K-th of N disjoint parts of a plan (`--shard K/N`), round-robin over units.
 
 use crate::error::PlanError;
-use crate::plan::{Plan, WorkUnit};
+use crate::plan::Plan;
 
 const ORIGIN: &str = "command line";
 const KEY: &str = "--shard";
@@ -32,12 +32,12 @@ fn check(k: u32, n: u32) -> Result<(), PlanError> {
 }
 
 impl Plan {
-    /// The units of shard `k` of `n`: those whose index is `k` modulo `n`, in unit order.
-    /// Deterministic; the `n` shards are disjoint and together hold every unit (a shard may be
-    /// empty when `n` exceeds the number of units).
-    pub fn shard(&self, k: u32, n: u32) -> Result<Vec<&WorkUnit>, PlanError> {
+    /// The unit ids of shard `k` of `n`: those that are `k` modulo `n`, ascending
+    /// ([`Plan::unit`] builds each unit). Deterministic; the `n` shards are disjoint and
+    /// together hold every unit (a shard may be empty when `n` exceeds the number of units).
+    pub fn shard(&self, k: u32, n: u32) -> Result<Vec<u64>, PlanError> {
         check(k, n)?;
-        Ok(self.units.iter().skip(k as usize).step_by(n as usize).collect())
+        Ok((u64::from(k)..self.unit_count()).step_by(n as usize).collect())
     }
 }
 

@@ -10,7 +10,7 @@ use crate::error::{suggest, PlanError};
 use crate::grid::{read_axis, AxisRule};
 use crate::params_file::{has_physical, load_params, read_param_table};
 use crate::plan::{
-    build_jobs, fingerprint, AnalysisSettings, DirectionMode, GridSummary, Method, OutputSettings, Plan,
+    fingerprint, JobIndex, AnalysisSettings, DirectionMode, GridSummary, Method, OutputSettings, Plan,
     SolverSettings, UnitSettings, STATE_NAMES,
 };
 
@@ -66,8 +66,7 @@ pub fn plan_from_str(text: &str, origin: &str, base_dir: &Path) -> Result<Plan, 
     let output = read_output(&root, name)?;
     let layout = read_layout(&root)?;
 
-    let (jobs, units) = build_jobs(&grid, &layout);
-    let fingerprint = fingerprint(&params, &solver, &analysis, &output, &jobs, &units);
+    let fingerprint = fingerprint(&params, &solver, &analysis, &output, JobIndex { grid: &grid, settings: &layout });
     Ok(Plan {
         name: name.to_string(),
         description,
@@ -79,8 +78,6 @@ pub fn plan_from_str(text: &str, origin: &str, base_dir: &Path) -> Result<Plan, 
         output,
         layout,
         grid,
-        jobs,
-        units,
         fingerprint,
     })
 }

@@ -347,7 +347,7 @@ fn all_shipped_sweeps_parse() {
         let p = plan_from_file(&path).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(p.name, name);
         assert_eq!(p.output.dir, PathBuf::from(format!("results/{name}")));
-        assert!(!p.units.is_empty());
+        assert!(p.unit_count() > 0);
         let est = p.estimate();
         println!(
             "{name}: {} jobs, {} units, {} warm-ups, {:.3e} periods (~{:.2} h on 2 cores at 15 ms/800 periods), {} points rows, ~{:.2} GB; fingerprint {}",
@@ -368,7 +368,7 @@ fn all_shipped_sweeps_parse() {
 fn shipped_sweeps_have_their_shapes() {
     let load = |n: &str| plan_from_file(&sweeps_dir().join(format!("{n}.toml"))).unwrap();
     let d = load("default");
-    assert_eq!(d.jobs.len(), 401);
+    assert_eq!(d.job_count(), 401);
     assert_eq!(d.grid.direction, DirectionMode::Up);
     assert_eq!(d.grid.backlashes, vec![Params::default().b]);
     assert_eq!((d.solver.method, d.solver.steps_per_period), (Method::Rk4, 256));
@@ -380,9 +380,9 @@ fn shipped_sweeps_have_their_shapes() {
     assert_eq!((m.grid.omegas.len(), m.grid.backlashes.len()), (81, 15));
     let h = load("hysteresis");
     assert_eq!(h.grid.omegas.len(), 502);
-    assert_eq!(h.units.len(), 2, "one unit per chain");
+    assert_eq!(h.unit_count(), 2, "one unit per chain");
     let b = load("bench");
-    assert_eq!(b.jobs.len(), 1600);
+    assert_eq!(b.job_count(), 1600);
     assert_eq!(b.analysis.transient_periods + b.analysis.record_periods, 800);
     assert_eq!(b.estimate().periods_total, 1600 * 800);
     let o = load("overnight");
@@ -418,8 +418,8 @@ fn plan_is_a_pure_function_of_the_text() {
     assert_eq!(a.fingerprint, b.fingerprint);
     assert_eq!(a.fingerprint.len(), 16);
     assert!(a.fingerprint.chars().all(|c| c.is_ascii_hexdigit()));
-    assert_eq!(a.jobs, b.jobs);
-    assert_eq!(a.units, b.units);
+    assert!(a.jobs().eq(b.jobs()));
+    assert!(a.units().eq(b.units()));
     // Comments, blank lines, key order, the origin, the name and the output dir change no row.
     let commented = format!("# a comment\n\n{}\n# trailing\n", BASE.replace("count = 21 }", "count = 21 }   # step 0.05"));
     assert_eq!(plan(&commented).fingerprint, a.fingerprint);
@@ -448,8 +448,10 @@ fn plan_is_a_pure_function_of_the_text() {
 fn job_ids_are_stable_and_ordered() {
     let p = plan(BASE);
     let (nw, nb) = (21usize, 2usize);
-    assert_eq!(p.jobs.len(), nw * nb * 2);
-    for (i, j) in p.jobs.iter().enumerate() {
+    assert_eq!(p.job_count(), (nw * nb * 2) as u64);
+    assert_eq!(p.jobs().count(), nw * nb * 2);
+    assert_eq!(p.job(p.job_count()), None);
+    for (i, j) in p.jobs().enumerate() {
         assert_eq!(j.job_id, i as u64);
         let (d, rest) = (i / (nw * nb), i % (nw * nb));
         let (bi, wi) = (rest / nw, rest % nw);
@@ -459,23 +461,28 @@ fn job_ids_are_stable_and_ordered() {
         assert_eq!(p.job(j.job_id), Some(j));
     }
     // Every job is in exactly one unit, with the unit's direction and backlash.
-    let mut seen = vec![0u32; p.jobs.len()];
-    for u in &p.units {
+    let mut seen = vec![0u32; p.job_count() as usize];
+    for u in p.units() {
+        assert_eq!(p.unit_len(u.unit_id), Some(u.jobs.len() as u64));
         for &id in &u.jobs {
             seen[id as usize] += 1;
-            assert_eq!(p.jobs[id as usize].direction, u.direction);
-            assert_eq!(p.jobs[id as usize].backlash, u.backlash);
+            assert_eq!(p.job(id).unwrap().direction, u.direction);
+            assert_eq!(p.job(id).unwrap().backlash, u.backlash);
         }
     }
+    assert_eq!(p.unit(p.unit_count()), None);
+    assert_eq!(p.unit_len(p.unit_count()), None);
     assert!(seen.iter().all(|&c| c == 1));
     // Independent: id = backlash index * nw + omega index, chunks within one backlash.
     let q = plan(&BASE.replace("\"both\"", "\"independent\""));
-    assert_eq!(q.jobs.len(), nw * nb);
-    assert_eq!(q.jobs[nw + 3].omega, q.grid.omegas[3]);
-    assert_eq!(q.jobs[nw + 3].backlash, 2.0);
-    assert_eq!(q.units.len(), 2 * 3); // 21 jobs per backlash in chunks of 8: 8, 8, 5
-    assert!(q.units.iter().all(|u| !u.warm_start && u.warmup_omegas.is_empty()));
-    assert_eq!(q.units[2].jobs, (16..21).collect::<Vec<u64>>());
+    assert_eq!(q.job_count(), (nw * nb) as u64);
+    let j = q.job((nw + 3) as u64).unwrap();
+    assert_eq!(j.omega, q.grid.omegas[3]);
+    assert_eq!(j.backlash, 2.0);
+    assert_eq!(q.unit_count(), 2 * 3); // 21 jobs per backlash in chunks of 8: 8, 8, 5
+    assert!(q.units().all(|u| !u.warm_start && u.warmup_omegas.is_empty()));
+    assert_eq!(q.unit(2).unwrap().jobs, (16..21).collect::<Vec<u64>>());
+    assert_eq!(q.unit(3).unwrap().jobs, (21..29).collect::<Vec<u64>>());
 }
 
 #[test]
@@ -483,33 +490,35 @@ fn chain_segments_and_warmups() {
     let text = "name = \"c\"\n[grid]\nomega = { start = 1.0, stop = 2.1, count = 23 }\ndirection = \"both\"\n[plan]\nsegment_length = 10\nwarmup = 3\n";
     let p = plan(text);
     let w = |i: usize| p.grid.omegas[i];
-    assert_eq!(p.units.len(), 6);
+    assert_eq!(p.unit_count(), 6);
+    let units: Vec<WorkUnit> = p.units().collect();
     // Up: 0..10, 10..20 (warm-up 7, 8, 9), 20..23 (warm-up 17, 18, 19).
-    assert_eq!(p.units[0].jobs, (0..10).collect::<Vec<u64>>());
-    assert!(p.units[0].warmup_omegas.is_empty());
-    assert_eq!(p.units[1].jobs, (10..20).collect::<Vec<u64>>());
-    assert_eq!(p.units[1].warmup_omegas, vec![w(7), w(8), w(9)]);
-    assert_eq!(p.units[2].jobs, vec![20, 21, 22]);
-    assert_eq!(p.units[2].warmup_omegas, vec![w(17), w(18), w(19)]);
+    assert_eq!(units[0].jobs, (0..10).collect::<Vec<u64>>());
+    assert!(units[0].warmup_omegas.is_empty());
+    assert_eq!(units[1].jobs, (10..20).collect::<Vec<u64>>());
+    assert_eq!(units[1].warmup_omegas, vec![w(7), w(8), w(9)]);
+    assert_eq!(units[2].jobs, vec![20, 21, 22]);
+    assert_eq!(units[2].warmup_omegas, vec![w(17), w(18), w(19)]);
     // Down (ids 23..46, omega index = id - 23), run in decreasing omega.
-    assert_eq!(p.units[3].jobs, (13..23).rev().map(|i| 23 + i).collect::<Vec<u64>>());
-    assert!(p.units[3].warmup_omegas.is_empty());
-    assert_eq!(p.units[4].jobs, (3..13).rev().map(|i| 23 + i).collect::<Vec<u64>>());
-    assert_eq!(p.units[4].warmup_omegas, vec![w(15), w(14), w(13)]);
-    assert_eq!(p.units[5].jobs, vec![23 + 2, 23 + 1, 23]);
-    assert_eq!(p.units[5].warmup_omegas, vec![w(5), w(4), w(3)]);
-    for u in &p.units {
+    assert_eq!(units[3].jobs, (13..23).rev().map(|i| 23 + i).collect::<Vec<u64>>());
+    assert!(units[3].warmup_omegas.is_empty());
+    assert_eq!(units[4].jobs, (3..13).rev().map(|i| 23 + i).collect::<Vec<u64>>());
+    assert_eq!(units[4].warmup_omegas, vec![w(15), w(14), w(13)]);
+    assert_eq!(units[5].jobs, vec![23 + 2, 23 + 1, 23]);
+    assert_eq!(units[5].warmup_omegas, vec![w(5), w(4), w(3)]);
+    for u in &units {
         assert!(u.warm_start);
-        let om: Vec<f64> = u.jobs.iter().map(|&id| p.jobs[id as usize].omega).collect();
+        let om: Vec<f64> = u.jobs.iter().map(|&id| p.job(id).unwrap().omega).collect();
         let ordered = om.windows(2).all(|x| if u.direction == Direction::Up { x[0] < x[1] } else { x[0] > x[1] });
         assert!(ordered, "unit {} runs out of order", u.unit_id);
-        assert_eq!(u.unit_id as usize, p.units.iter().position(|v| v == u).unwrap());
+        assert_eq!(u.unit_id as usize, units.iter().position(|v| v == u).unwrap());
     }
     // A warm-up longer than what precedes the segment takes what there is.
     let p = plan(&text.replace("warmup = 3", "warmup = 15"));
-    assert_eq!(p.units[1].warmup_omegas.len(), 10);
+    assert_eq!(p.unit(1).unwrap().warmup_omegas.len(), 10);
+    assert_eq!(p.estimate().warmup_runs, 2 * (10 + 15));
     let p = plan(&text.replace("warmup = 3", "warmup = 0"));
-    assert!(p.units.iter().all(|u| u.warmup_omegas.is_empty()));
+    assert!(p.units().all(|u| u.warmup_omegas.is_empty()));
     assert!(p.describe_units().contains("segments of up to 10 jobs"));
     let e = p.estimate();
     assert_eq!(e.warmup_runs, 0);
@@ -519,12 +528,14 @@ fn chain_segments_and_warmups() {
 fn shards_are_disjoint_and_cover_all_units() {
     let p = plan(BASE);
     for n in 1..=9u32 {
-        let mut seen = vec![0u32; p.units.len()];
+        let mut seen = vec![0u32; p.unit_count() as usize];
         for k in 0..n {
             let s = p.shard(k, n).unwrap();
             assert_eq!(s, p.shard(k, n).unwrap());
-            for u in s {
-                seen[u.unit_id as usize] += 1;
+            assert!(s.windows(2).all(|w| w[0] < w[1]));
+            for id in s {
+                assert_eq!(id % u64::from(n), u64::from(k));
+                seen[id as usize] += 1;
             }
         }
         assert!(seen.iter().all(|&c| c == 1), "n = {n}");
@@ -577,7 +588,7 @@ fn estimate_counts_everything() {
     let p = plan(BASE);
     let e = p.estimate();
     assert_eq!(e.jobs, 84);
-    assert_eq!(e.units, p.units.len() as u64);
+    assert_eq!(e.units, p.unit_count());
     // 21 omega per chain in segments of 50: one segment, no warm-ups.
     assert_eq!(e.warmup_runs, 0);
     assert_eq!(e.periods_total, 84 * 132);
@@ -589,4 +600,103 @@ fn estimate_counts_everything() {
     assert!(eb.warmup_runs > 0);
     assert_eq!(eb.periods_total, (eb.jobs + eb.warmup_runs) * 132);
     assert!(eb.output_bytes_estimate > e.output_bytes_estimate);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Fingerprints: fixed values, so that datasets already written keep resuming.
+
+/// Sweeps and the fingerprints the materialised-job planner (before on-demand jobs and units)
+/// gave for them; the canonical text of the jobs and units must not change.
+const FINGERPRINTS: [(&str, &str); 6] = [
+    (BASE, "af6cccf391bf9c82"),
+    (
+        "name = \"i\"\n[grid]\nomega = { start = 1.0, stop = 2.0, count = 21 }\nbacklash = [1.0, 2.0, 3.5]\n[plan]\nchunk_size = 5\n",
+        "79c6b16065aa10ff",
+    ),
+    (
+        "name = \"u\"\n[grid]\nomega = { start = 1.0, stop = 2.1, count = 23 }\nbacklash = [0.5, 1.5]\ndirection = \"up\"\n[plan]\nsegment_length = 10\nwarmup = 3\n",
+        "c8a52b8faa61e2c1",
+    ),
+    (
+        "name = \"d\"\n[grid]\nomega = { start = 0.5, stop = 3.0, count = 37 }\ndirection = \"down\"\n[plan]\nsegment_length = 8\nwarmup = 12\n",
+        "09739eb55c9eae4b",
+    ),
+    (
+        "name = \"c\"\n[grid]\nomega = { start = 1.0, stop = 2.1, count = 23 }\nbacklash = [1.0, 2.0]\ndirection = \"both\"\n[plan]\nsegment_length = 10\nwarmup = 3\n",
+        "8bd6402694614b52",
+    ),
+    (
+        "name = \"s\"\n[grid]\nomega = [1.5]\ndirection = \"both\"\n[solver]\nmax_step = 0.01\n[plan]\nsegment_length = 1\nwarmup = 0\n",
+        "5660a941f4cf81de",
+    ),
+];
+
+#[test]
+fn fingerprints_are_those_of_datasets_already_written() {
+    for (text, expected) in FINGERPRINTS {
+        let p = plan(text);
+        assert_eq!(p.fingerprint, expected, "{text}");
+    }
+}
+
+/// The job and unit lists as the planner built them before they were computed on demand.
+fn materialised(grid: &GridSummary, layout: &UnitSettings) -> (Vec<Job>, Vec<WorkUnit>) {
+    let nw = grid.omegas.len();
+    let nb = grid.backlashes.len();
+    let mut jobs = Vec::new();
+    for &direction in grid.direction.directions() {
+        for &backlash in &grid.backlashes {
+            for &omega in &grid.omegas {
+                jobs.push(Job { job_id: jobs.len() as u64, omega, backlash, direction });
+            }
+        }
+    }
+    let mut units = Vec::new();
+    let mut push = |jobs: Vec<u64>, warmup_omegas: Vec<f64>, backlash: f64, direction: Direction| {
+        let warm_start = direction != Direction::Independent;
+        units.push(WorkUnit { unit_id: units.len() as u64, jobs, warmup_omegas, backlash, direction, warm_start });
+    };
+    for (di, &direction) in grid.direction.directions().iter().enumerate() {
+        for (bi, &backlash) in grid.backlashes.iter().enumerate() {
+            let first = ((di * nb + bi) * nw) as u64;
+            let order: Vec<usize> = match direction {
+                Direction::Down => (0..nw).rev().collect(),
+                _ => (0..nw).collect(),
+            };
+            if direction == Direction::Independent {
+                for chunk in order.chunks(layout.chunk_size as usize) {
+                    push(chunk.iter().map(|&w| first + w as u64).collect(), Vec::new(), backlash, direction);
+                }
+            } else {
+                let seg = layout.segment_length as usize;
+                for s in (0..nw).step_by(seg) {
+                    let ids = order[s..(s + seg).min(nw)].iter().map(|&w| first + w as u64).collect();
+                    let warm = order[s.saturating_sub(layout.warmup as usize)..s].iter().map(|&w| grid.omegas[w]).collect();
+                    push(ids, warm, backlash, direction);
+                }
+            }
+        }
+    }
+    (jobs, units)
+}
+
+#[test]
+fn on_demand_jobs_and_units_are_the_materialised_ones() {
+    let mut texts: Vec<String> = FINGERPRINTS.iter().map(|(t, _)| t.to_string()).collect();
+    for (count, chunk, seg, warm, dir) in
+        [(1, 1, 1, 0, "up"), (7, 3, 2, 5, "down"), (64, 8, 50, 8, "both"), (50, 50, 50, 49, "both"), (9, 10, 4, 4, "independent")]
+    {
+        texts.push(format!(
+            "name = \"g\"\n[grid]\nomega = {{ start = 1.0, stop = 2.0, count = {count} }}\nbacklash = [0.5, 1.0, 2.0]\ndirection = \"{dir}\"\n[plan]\nchunk_size = {chunk}\nsegment_length = {seg}\nwarmup = {warm}\n"
+        ));
+    }
+    for text in &texts {
+        let p = plan(text);
+        let (jobs, units) = materialised(&p.grid, &p.layout);
+        assert_eq!(p.jobs().collect::<Vec<_>>(), jobs, "{text}");
+        assert_eq!(p.units().collect::<Vec<_>>(), units, "{text}");
+        let e = p.estimate();
+        assert_eq!((e.jobs, e.units), (jobs.len() as u64, units.len() as u64));
+        assert_eq!(e.warmup_runs, units.iter().map(|u| u.warmup_omegas.len() as u64).sum::<u64>(), "{text}");
+    }
 }
