@@ -24,6 +24,7 @@
 //! Parquet and the file system, nothing about the model.
 
 mod error;
+mod id_ranges;
 mod lock;
 mod merge;
 mod reader;

@@ -10,6 +10,7 @@ use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 
+use super::id_ranges::IdRanges;
 use super::reader::{list_parts, open_points_part, open_summary_part, parse_part_name, part_file_name, read_fingerprint, PartProblem};
 use super::schema::{points_to_batch, summary_to_batch};
 use super::{
@@ -52,8 +53,9 @@ pub struct Dataset {
     state_names: Vec<String>,
     prefix: String,
     next_seq: u64,
-    committed_units: BTreeSet<u64>,
-    committed_jobs: HashSet<u64>,
+    /// Runs of ids, not one entry per id: memory does not grow with the committed jobs.
+    committed_units: IdRanges,
+    committed_jobs: IdRanges,
     recovery: ResumeReport,
     props: WriterProperties,
 }
@@ -134,16 +136,19 @@ pub(crate) fn write_atomic(
 
 fn write_json(dir: &Path, name: &str, tag: &str, value: &serde_json::Value) -> Result<(), DatasetError> {
     let path = dir.join(name);
-    let mut text = serde_json::to_string_pretty(value).map_err(|source| DatasetError::Json {
-        what: "encode",
-        path: path.clone(),
-        source,
-    })?;
-    text.push('\n');
-    write_atomic(dir, name, tag, |mut file, temp| {
-        file.write_all(text.as_bytes())
-            .map_err(|e| DatasetError::io("write", temp, e))?;
-        Ok(file)
+    // Streamed through a buffer rather than formatted into one string first: a manifest holds
+    // the grid axes, so its text grows with the grid.
+    write_atomic(dir, name, tag, |file, temp| {
+        let mut out = std::io::BufWriter::new(file);
+        serde_json::to_writer_pretty(&mut out, value).map_err(|source| {
+            if source.is_io() {
+                DatasetError::io("write", temp, std::io::Error::from(source))
+            } else {
+                DatasetError::Json { what: "encode", path: path.clone(), source }
+            }
+        })?;
+        out.write_all(b"\n").map_err(|e| DatasetError::io("write", temp, e))?;
+        out.into_inner().map_err(|e| DatasetError::io("write", temp, e.into_error()))
     })?;
     Ok(())
 }
@@ -233,8 +238,8 @@ impl Dataset {
             state_names: spec.state_names,
             prefix: spec.part_prefix,
             next_seq: 0,
-            committed_units: BTreeSet::new(),
-            committed_jobs: HashSet::new(),
+            committed_units: IdRanges::new(),
+            committed_jobs: IdRanges::new(),
             recovery: ResumeReport::default(),
             props: writer_properties(),
         })
@@ -282,7 +287,7 @@ impl Dataset {
         points_names.iter().for_each(|n| note_seq(n));
 
         let mut units = BTreeSet::new();
-        let mut jobs = HashSet::new();
+        let mut jobs = IdRanges::new();
         for name in &summary_names {
             let summary_path = summary_dir.join(name);
             let points_path = points_dir.join(name);
@@ -358,7 +363,7 @@ impl Dataset {
             state_names: spec.state_names,
             prefix: spec.part_prefix,
             next_seq: max_seq.map_or(0, |m| m + 1),
-            committed_units: units.clone(),
+            committed_units: units.iter().copied().collect(),
             committed_jobs: jobs,
             recovery: report,
             props: writer_properties(),
@@ -383,7 +388,7 @@ impl Dataset {
         }
         let mut units = BTreeSet::new();
         for &unit in unit_ids {
-            if self.committed_units.contains(&unit) {
+            if self.committed_units.contains(unit) {
                 return Err(DatasetError::UnitAlreadyCommitted {
                     unit_id: unit,
                     dir: self.dir.clone(),
@@ -401,7 +406,7 @@ impl Dataset {
                     row.job_id, row.unit_id
                 )));
             }
-            if self.committed_jobs.contains(&row.job_id) {
+            if self.committed_jobs.contains(row.job_id) {
                 return Err(invalid(format!("job {} is already committed", row.job_id)));
             }
             if !jobs.insert(row.job_id) {
@@ -464,7 +469,7 @@ impl Dataset {
 
     /// The units committed so far (by any writer, as seen at resume, plus this one's commits).
     #[allow(dead_code)]
-    pub fn committed(&self) -> &BTreeSet<u64> {
+    pub fn committed(&self) -> &IdRanges {
         &self.committed_units
     }
 
