@@ -24,7 +24,7 @@ pub struct Workspace {
 
 impl Workspace {
     /// Solvers configured from the sweep's `[solver]` settings.
-    pub fn new(s: &SolverSettings, _analysis: &AnalysisSettings) -> Self {
+    pub fn new(s: &SolverSettings) -> Self {
         let rk4 = Rk4Config {
             steps_per_period: s.steps_per_period,
             max_step: s.max_step,

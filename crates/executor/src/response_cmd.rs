@@ -69,7 +69,7 @@ pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
         ..AnalysisSettings::default()
     };
     let backlash = args.backlash.unwrap_or(params.b);
-    let mut ws = Workspace::new(&solver, &analysis);
+    let mut ws = Workspace::new(&solver);
     let job_params = ws.job_params(&params, backlash).map_err(crate::failure::bad)?;
     let cfg = response_config(&analysis, args.out.is_some());
     let r = ws.run(&job_params, args.omega, None, &cfg).map_err(crate::failure::bad)?;

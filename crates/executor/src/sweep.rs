@@ -357,7 +357,7 @@ fn execute(run: &RunSpec<'_>, todo: &[u64], data: &mut Dataset) -> anyhow::Resul
         scope.spawn(move || {
             pool.install(|| {
                 todo.par_iter().with_max_len(1).for_each_init(
-                    || (tx.clone(), Workspace::new(&plan.solver, &plan.analysis)),
+                    || (tx.clone(), Workspace::new(&plan.solver)),
                     |(tx, ws), &unit_id| {
                         if interrupt.requested() || writer_failed.load(Ordering::Relaxed) {
                             return;

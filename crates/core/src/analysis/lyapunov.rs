@@ -43,19 +43,35 @@ pub trait TangentState<const N: usize, const M: usize> {
     fn split(z: &Vector<M>) -> (Vector<N>, Vector<N>);
 }
 
+/// `z[off .. off + N]` as a vector, by a plain slice copy (a `fixed_rows(..).into_owned()`
+/// goes through nalgebra's iterator allocation, which is not always inlined: measured at 21 %
+/// of a sweep's time once it was not).
+#[inline(always)]
+fn rows<const N: usize, const M: usize>(z: &Vector<M>, off: usize) -> Vector<N> {
+    let mut x = Vector::<N>::zeros();
+    x.as_mut_slice().copy_from_slice(&z.as_slice()[off..off + N]);
+    x
+}
+
+/// Writes `x` into `z[off .. off + N]`.
+#[inline(always)]
+fn set_rows<const N: usize, const M: usize>(z: &mut Vector<M>, off: usize, x: &Vector<N>) {
+    z.as_mut_slice()[off..off + N].copy_from_slice(x.as_slice());
+}
+
 macro_rules! tangent_impl {
     ($n:literal, $m:literal) => {
         impl<S: ForcedSystem<$n> + ?Sized> TangentState<$n, $m> for Tangent<'_, S> {
             #[inline]
             fn pack(x: &Vector<$n>, v: &Vector<$n>) -> Vector<$m> {
                 let mut z = Vector::<$m>::zeros();
-                z.fixed_rows_mut::<$n>(0).copy_from(x);
-                z.fixed_rows_mut::<$n>($n).copy_from(v);
+                set_rows(&mut z, 0, x);
+                set_rows(&mut z, $n, v);
                 z
             }
             #[inline]
             fn split(z: &Vector<$m>) -> (Vector<$n>, Vector<$n>) {
-                (z.fixed_rows::<$n>(0).into_owned(), z.fixed_rows::<$n>($n).into_owned())
+                (rows(z, 0), rows(z, $n))
             }
         }
 
@@ -64,10 +80,10 @@ macro_rules! tangent_impl {
                 self.sys.period()
             }
             fn region(&self, z: &Vector<$m>) -> Region {
-                self.sys.region(&z.fixed_rows::<$n>(0).into_owned())
+                self.sys.region(&rows(z, 0))
             }
             fn boundary(&self, z: &Vector<$m>, from: Region, to: Region) -> f64 {
-                self.sys.boundary(&z.fixed_rows::<$n>(0).into_owned(), from, to)
+                self.sys.boundary(&rows(z, 0), from, to)
             }
             fn neighbour(&self, from: Region, to: Region) -> Region {
                 self.sys.neighbour(from, to)
@@ -77,8 +93,8 @@ macro_rules! tangent_impl {
                 let (x, v) = <Self as TangentState<$n, $m>>::split(z);
                 let (mut fx, mut jv) = (Vector::<$n>::zeros(), Vector::<$n>::zeros());
                 self.sys.rhs_tangent(t, None, &x, &v, region, &mut fx, &mut jv);
-                dz.fixed_rows_mut::<$n>(0).copy_from(&fx);
-                dz.fixed_rows_mut::<$n>($n).copy_from(&jv);
+                set_rows(dz, 0, &fx);
+                set_rows(dz, $n, &jv);
             }
             fn forcing(&self, t: f64) -> Option<Forcing> {
                 self.sys.forcing(t)
@@ -88,11 +104,11 @@ macro_rules! tangent_impl {
                 let (x, v) = <Self as TangentState<$n, $m>>::split(z);
                 let (mut fx, mut jv) = (Vector::<$n>::zeros(), Vector::<$n>::zeros());
                 self.sys.rhs_tangent(t, Some(f), &x, &v, region, &mut fx, &mut jv);
-                dz.fixed_rows_mut::<$n>(0).copy_from(&fx);
-                dz.fixed_rows_mut::<$n>($n).copy_from(&jv);
+                set_rows(dz, 0, &fx);
+                set_rows(dz, $n, &jv);
             }
             fn jacobian(&self, t: f64, z: &Vector<$m>, region: Region, jac: &mut Matrix<$m>) {
-                let x = z.fixed_rows::<$n>(0).into_owned();
+                let x: Vector<$n> = rows(z, 0);
                 let mut j = Matrix::<$n>::zeros();
                 self.sys.jacobian(t, &x, region, &mut j);
                 jac.fill(0.0);

@@ -348,8 +348,9 @@ pub struct Rk4<const N: usize> {
     j: u64,
     /// `j mod n`: the row of the forcing table (kept beside `j`, no division per step).
     j_phase: usize,
-    /// Grid steps per period (`h = T / n`), set with `h`.
+    /// Grid steps per period (`h = T / n`) and the period they were set for, set with `h`.
     n: usize,
+    period: f64,
     /// `f(t, x)` in `region`, reused by every trial step from `(t, x)`.
     k1: Vector<N>,
     k1_valid: bool,
@@ -392,6 +393,7 @@ impl<const N: usize> Rk4<N> {
             j: 0,
             j_phase: 0,
             n: 0,
+            period: 0.0,
             k1: z,
             k1_valid: false,
             t_prev: 0.0,
@@ -427,8 +429,13 @@ impl<const N: usize> Rk4<N> {
             self.region = sys.region(&self.x);
             self.region_known = true;
         }
-        let n = self.config.steps_for(sys.period());
-        let h = sys.period() / f64::from(n);
+        let period = sys.period();
+        if self.h != 0.0 && period == self.period {
+            // The grid of this period is anchored (every advance after the first).
+            return Ok(());
+        }
+        let n = self.config.steps_for(period);
+        let h = period / f64::from(n);
         if !(h.is_finite() && h > 0.0) || self.t + h == self.t {
             return Err(SolveError::StepSizeTooSmall { t: self.t, h });
         }
@@ -440,6 +447,7 @@ impl<const N: usize> Rk4<N> {
             self.j_phase = 0;
             self.h = h;
             self.n = n as usize;
+            self.period = period;
             rebuild = true;
         }
         // One system between resets (as for the cached `k1`): the table is built when the grid
