@@ -197,7 +197,7 @@ def main():
     print(f"reference: engine DP5 rtol 1e-12 atol 1e-14; attractor extent (largest state range) {scale:.4g}",
           file=sys.stderr)
 
-    engine_runs = [("rk4", 64), ("rk4", 128), ("rk4", 256), ("rk4", 512), ("dp5", 1e-6), ("dp5", 1e-7),
+    engine_runs = [("rk4", 64), ("rk4", 80), ("rk4", 96), ("rk4", 128), ("rk4", 256), ("rk4", 512), ("dp5", 1e-6), ("dp5", 1e-7),
                    ("dp5", 1e-8), ("dp5", 1e-9), ("gear", 1e-6), ("gear", 1e-7), ("gear", 1e-8), ("gear", 1e-9),
                    ("gear", 1e-10)]
     for method, tol in engine_runs:
