@@ -60,6 +60,11 @@ fn the_three_solvers_reproduce_the_reference_period_1_and_period_2_points() {
     }
 }
 
+/// The source's four points with its protocol (1000 + 256 periods). At 2.05 the chaos is a long
+/// transient (mean lifetime ≈ 2·10⁴ periods) ending on a period-30 orbit (results/README.md):
+/// ≈ 6 % of runs are captured within this protocol, so a rounding-level change to a solver can
+/// turn this point period-30 — a finding about the point, to be checked with
+/// `examples/transient_chaos.rs`, not a reason to move it.
 #[test]
 fn the_four_regimes_of_the_source() {
     let r = reference();
