@@ -28,7 +28,6 @@ impl Workspace {
         let rk4 = Rk4Config {
             steps_per_period: s.steps_per_period,
             max_step: s.max_step,
-            step_multiple: 1,
             // Samples between grid points are interpolated: any steps per period, any samples.
             dense_stops: true,
             max_steps: s.max_steps,

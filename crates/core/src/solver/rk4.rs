@@ -42,13 +42,10 @@ pub struct Rk4Config {
     /// Grid steps per forcing period `T` (default 256, as in MODEL.md's reference runs), when
     /// `max_step` is `None`.
     pub steps_per_period: u32,
-    /// `Some(h)`: the steps per period follow the period instead, the fewest (a multiple of
-    /// `step_multiple`) that keep the step at most `h`. One accuracy across a frequency sweep:
-    /// RK4's error goes with `h⁴`, and a fixed count per period makes low `ω_h` coarse.
+    /// `Some(h)`: the steps per period follow the period instead, the fewest that keep the step
+    /// at most `h`. One accuracy across a frequency sweep: RK4's error goes with `h⁴`, and a
+    /// fixed count per period makes low `ω_h` coarse.
     pub max_step: Option<f64>,
-    /// With `max_step`: the steps per period are a multiple of this (default 1); the executor
-    /// passes the samples per period so that the sample stops land on the grid.
-    pub step_multiple: u32,
     /// Stops off the grid by cubic Hermite interpolation of the step that passes them (`true`),
     /// instead of a side step (`false`, the default). Interpolated stops cost no evaluation and
     /// let the sample count per period differ from the step count; they are accurate to
@@ -60,7 +57,7 @@ pub struct Rk4Config {
 
 impl Default for Rk4Config {
     fn default() -> Self {
-        Rk4Config { steps_per_period: 256, max_step: None, step_multiple: 1, dense_stops: false, max_steps: 50_000_000 }
+        Rk4Config { steps_per_period: 256, max_step: None, dense_stops: false, max_steps: 50_000_000 }
     }
 }
 
@@ -70,8 +67,7 @@ impl Rk4Config {
         match self.max_step {
             None => self.steps_per_period,
             Some(h) => {
-                let m = f64::from(self.step_multiple.max(1));
-                let n = ((period / h).ceil() / m).ceil() * m;
+                let n = (period / h).ceil();
                 if n.is_finite() && n >= 1.0 && n <= f64::from(u32::MAX) {
                     n as u32
                 } else {
@@ -282,6 +278,18 @@ pub(crate) fn seeded_illinois<F: FnMut(f64) -> f64>(
     illinois(&mut g, a, ga, b, gb, tol)
 }
 
+/// The cubic Hermite interpolant at `θ ∈ [0, 1]` of a step of length `h` from `x0` (slope `f0`)
+/// to `x1` (slope `f1`).
+#[inline(always)]
+fn hermite<const N: usize>(x0: &Vector<N>, f0: &Vector<N>, x1: &Vector<N>, f1: &Vector<N>, h: f64, th: f64) -> Vector<N> {
+    let (t2, t3) = (th * th, th * th * th);
+    let h00 = 2.0 * t3 - 3.0 * t2 + 1.0;
+    let h10 = (t3 - 2.0 * t2 + th) * h;
+    let h01 = -2.0 * t3 + 3.0 * t2;
+    let h11 = (t3 - t2) * h;
+    x0 * h00 + f0 * h10 + x1 * h01 + f1 * h11
+}
+
 /// Root `θ ∈ (0, 1)` of `g` along the cubic Hermite interpolant of a step from `x0` (slope
 /// `f0`) to `x1` (slope `f1`) of length `h`: a guess of the crossing good to the step's local
 /// error, at the price of boundary evaluations only.
@@ -298,17 +306,8 @@ fn hermite_root<const N: usize, S: ForcedSystem<N>>(
     g0: f64,
     g1: f64,
 ) -> f64 {
-    let mut xs = Vector::<N>::zeros();
     illinois(
-        |th| {
-            let (t2, t3) = (th * th, th * th * th);
-            let h00 = 2.0 * t3 - 3.0 * t2 + 1.0;
-            let h10 = (t3 - 2.0 * t2 + th) * h;
-            let h01 = -2.0 * t3 + 3.0 * t2;
-            let h11 = (t3 - t2) * h;
-            xs = x0 * h00 + f0 * h10 + x1 * h01 + f1 * h11;
-            sys.boundary(&xs, from, to)
-        },
+        |th| sys.boundary(&hermite(x0, f0, x1, f1, h, th), from, to),
         0.0,
         g0,
         1.0,
@@ -500,12 +499,7 @@ impl<const N: usize> Rk4<N> {
         self.ensure_k1(sys);
         let h = self.t - self.t_prev;
         let th = ((t_end - self.t_prev) / h).clamp(0.0, 1.0);
-        let (t2, t3) = (th * th, th * th * th);
-        let h00 = 2.0 * t3 - 3.0 * t2 + 1.0;
-        let h10 = (t3 - 2.0 * t2 + th) * h;
-        let h01 = -2.0 * t3 + 3.0 * t2;
-        let h11 = (t3 - t2) * h;
-        self.x_out = self.x_prev * h00 + self.f_prev * h10 + self.x * h01 + self.k1 * h11;
+        self.x_out = hermite(&self.x_prev, &self.f_prev, &self.x, &self.k1, h, th);
         self.t_out = t_end;
         self.off_grid = true;
     }
@@ -1099,17 +1093,14 @@ mod tests {
 
     #[test]
     fn max_step_sets_the_steps_per_period_from_the_period() {
-        let c = Rk4Config { max_step: Some(0.05), step_multiple: 64, ..Rk4Config::default() };
+        let c = Rk4Config { max_step: Some(0.05), ..Rk4Config::default() };
         let t = |w: f64| 2.0 * std::f64::consts::PI / w;
-        // ceil(T / 0.05) rounded up to a multiple of 64.
-        assert_eq!(c.steps_for(t(0.5)), 256); // 251.3 → 256
-        assert_eq!(c.steps_for(t(1.0)), 128); // 125.7 → 128
-        assert_eq!(c.steps_for(t(1.22)), 128); // 103.0 → 128
-        assert_eq!(c.steps_for(t(2.0)), 64); // 62.8 → 64
-        assert_eq!(c.steps_for(t(4.0)), 64); // 31.4 → 64
-        let free = Rk4Config { step_multiple: 1, ..c };
-        assert_eq!(free.steps_for(t(1.22)), 104); // 103.007 → 104
-        assert_eq!(free.steps_for(t(4.0)), 32);
+        // ceil(T / 0.05).
+        assert_eq!(c.steps_for(t(0.5)), 252); // 251.3
+        assert_eq!(c.steps_for(t(1.0)), 126); // 125.7
+        assert_eq!(c.steps_for(t(1.22)), 104); // 103.007
+        assert_eq!(c.steps_for(t(2.0)), 63); // 62.8
+        assert_eq!(c.steps_for(t(4.0)), 32); // 31.4
         // Without max_step: the fixed count; a degenerate period gives 0 (StepSizeTooSmall).
         assert_eq!(Rk4Config::default().steps_for(t(0.5)), 256);
         assert_eq!(c.steps_for(f64::INFINITY), 0);
@@ -1121,9 +1112,9 @@ mod tests {
         // A max_step run is exactly the fixed-count run with the count it resolves to, table and all.
         let sys = crate::model::FaceGear::new(&crate::Params::default(), 0.8).unwrap();
         let x0 = sys.static_equilibrium();
-        let by_step = Rk4Config { max_step: Some(0.05), step_multiple: 64, ..Rk4Config::default() };
+        let by_step = Rk4Config { max_step: Some(0.05), ..Rk4Config::default() };
         let n = by_step.steps_for(sys.period());
-        assert_eq!(n, 192);
+        assert_eq!(n, 158);
         let (mut a, mut b) = (Rk4::<12>::new(by_step), Rk4::<12>::new(Rk4Config { steps_per_period: n, ..Rk4Config::default() }));
         a.reset(0.0, &x0);
         b.reset(0.0, &x0);
