@@ -106,6 +106,30 @@ struct Stages<const N: usize> {
     tmp: Vector<N>,
 }
 
+/// The classical RK4 combination from `(t0, x)` to `t1`, `k1 = f(t0, x)` given; `field(t, at_end,
+/// y, dy)` evaluates the three later stages (`at_end`: the stage at `t1`, else the midpoint).
+#[inline(always)]
+fn rk4_combine<const N: usize, F: FnMut(f64, bool, &Vector<N>, &mut Vector<N>)>(
+    t0: f64,
+    t1: f64,
+    x: &Vector<N>,
+    k1: &Vector<N>,
+    w: &mut Stages<N>,
+    out: &mut Vector<N>,
+    mut field: F,
+) {
+    let h = t1 - t0;
+    let hh = 0.5 * h;
+    let tm = t0 + hh;
+    w.tmp = *x + *k1 * hh;
+    field(tm, false, &w.tmp, &mut w.k2);
+    w.tmp = *x + w.k2 * hh;
+    field(tm, false, &w.tmp, &mut w.k3);
+    w.tmp = *x + w.k3 * h;
+    field(t1, true, &w.tmp, &mut w.k4);
+    *out = *x + (*k1 + (w.k2 + w.k3) * 2.0 + w.k4) * (h / 6.0);
+}
+
 /// One classical RK4 step from `(t0, x)` to `t1` with the smooth field of `region`, `k1` =
 /// `f(t0, x)` given (3 right-hand-side evaluations).
 #[inline(always)]
@@ -120,16 +144,7 @@ fn rk4_step<const N: usize, S: ForcedSystem<N>>(
     w: &mut Stages<N>,
     out: &mut Vector<N>,
 ) {
-    let h = t1 - t0;
-    let hh = 0.5 * h;
-    let tm = t0 + hh;
-    w.tmp = *x + *k1 * hh;
-    sys.rhs(tm, &w.tmp, region, &mut w.k2);
-    w.tmp = *x + w.k2 * hh;
-    sys.rhs(tm, &w.tmp, region, &mut w.k3);
-    w.tmp = *x + w.k3 * h;
-    sys.rhs(t1, &w.tmp, region, &mut w.k4);
-    *out = *x + (*k1 + (w.k2 + w.k3) * 2.0 + w.k4) * (h / 6.0);
+    rk4_combine(t0, t1, x, k1, w, out, |t, _, y, dy| sys.rhs(t, y, region, dy));
 }
 
 /// [`rk4_step`] over one whole grid step with the system's time dependence taken from the
@@ -148,16 +163,9 @@ fn rk4_step_tabulated<const N: usize, S: ForcedSystem<N>>(
     w: &mut Stages<N>,
     out: &mut Vector<N>,
 ) {
-    let h = t1 - t0;
-    let hh = 0.5 * h;
-    let tm = t0 + hh;
-    w.tmp = *x + *k1 * hh;
-    sys.rhs_forced(tm, fm, &w.tmp, region, &mut w.k2);
-    w.tmp = *x + w.k2 * hh;
-    sys.rhs_forced(tm, fm, &w.tmp, region, &mut w.k3);
-    w.tmp = *x + w.k3 * h;
-    sys.rhs_forced(t1, fe, &w.tmp, region, &mut w.k4);
-    *out = *x + (*k1 + (w.k2 + w.k3) * 2.0 + w.k4) * (h / 6.0);
+    rk4_combine(t0, t1, x, k1, w, out, |t, at_end, y, dy| {
+        sys.rhs_forced(t, if at_end { fe } else { fm }, y, region, dy)
+    });
 }
 
 /// `a` and `b` agree to rounding (a few ulps of the larger of `|a|` and `scale`).
