@@ -7,7 +7,8 @@ fn response_json(args: &[&str]) -> serde_json::Value {
     all.extend_from_slice(args);
     let out = run(&all);
     assert!(out.status.success(), "facegear {all:?} failed: {}", stderr(&out));
-    serde_json::from_str(&stdout(&out)).unwrap_or_else(|e| panic!("stdout is not one JSON object ({e}): {}", stdout(&out)))
+    serde_json::from_str(&stdout(&out))
+        .unwrap_or_else(|e| panic!("stdout is not one JSON object ({e}): {}", stdout(&out)))
 }
 
 /// (λ, λ') of each recorded section point.
@@ -26,7 +27,8 @@ fn lam_points(v: &serde_json::Value) -> Vec<(f64, f64)> {
 
 /// Largest distance from each of `ours` to the nearest of `theirs`, relative to their extent.
 fn set_distance(ours: &[(f64, f64)], theirs: &[(f64, f64)]) -> f64 {
-    let extent = theirs.iter().map(|p| p.0).fold(f64::MIN, f64::max) - theirs.iter().map(|p| p.0).fold(f64::MAX, f64::min);
+    let extent =
+        theirs.iter().map(|p| p.0).fold(f64::MIN, f64::max) - theirs.iter().map(|p| p.0).fold(f64::MAX, f64::min);
     let extent = extent.max(theirs[0].0.abs());
     ours.iter()
         .map(|a| theirs.iter().map(|b| (a.0 - b.0).abs().max((a.1 - b.1).abs())).fold(f64::MAX, f64::min))
@@ -68,7 +70,8 @@ fn the_three_solvers_reproduce_the_reference_period_1_and_period_2_points() {
 #[test]
 fn the_four_regimes_of_the_source() {
     let r = reference();
-    for (omega, class) in [("1.03", "period-1"), ("1.22", "period-2"), ("1.95", "quasi-periodic"), ("2.05", "chaotic")] {
+    for (omega, class) in [("1.03", "period-1"), ("1.22", "period-2"), ("1.95", "quasi-periodic"), ("2.05", "chaotic")]
+    {
         for solver in ["gear", "rk4"] {
             let v = response_json(&["--omega", omega, "--solver", solver]);
             assert_eq!(v["class"], class, "ω_h = {omega} with {solver}: {}", v["class"]);
@@ -89,8 +92,18 @@ fn max_step_gives_the_same_regimes_with_fewer_steps() {
     // samples per period interpolated between grid points), and the same period-2 orbit to 1e-6
     // of its extent.
     let fine = response_json(&["--omega", "1.22", "--solver", "rk4", "--transient", "300", "--record", "64"]);
-    let coarse =
-        response_json(&["--omega", "1.22", "--solver", "rk4", "--transient", "300", "--record", "64", "--max-step", "0.05"]);
+    let coarse = response_json(&[
+        "--omega",
+        "1.22",
+        "--solver",
+        "rk4",
+        "--transient",
+        "300",
+        "--record",
+        "64",
+        "--max-step",
+        "0.05",
+    ]);
     assert_eq!(coarse["class"], "period-2");
     assert_eq!(coarse["settings"]["max_step"], 0.05);
     let steps = |v: &serde_json::Value| v["stats"]["steps"].as_u64().unwrap();
@@ -103,9 +116,32 @@ fn max_step_gives_the_same_regimes_with_fewer_steps() {
 }
 
 #[test]
+fn higher_order_schemes_give_the_same_orbit_with_far_fewer_steps() {
+    // rk6 at h ≤ 0.15 and rk8 at h ≤ 0.4 (35 and 13 steps per period at ω_h = 1.22, against
+    // rk4's 256) land on the same period-2 orbit to 1e-6 of its extent: the higher orders and
+    // the refined crossings keep the accuracy of the long steps.
+    let args = ["--omega", "1.22", "--transient", "300", "--record", "64"];
+    let with = |extra: &[&str]| response_json(&[&args[..], extra].concat());
+    let fine = with(&["--solver", "rk4"]);
+    let extent = fine["lam_max"].as_f64().unwrap() - fine["lam_min"].as_f64().unwrap();
+    let steps = |v: &serde_json::Value| v["stats"]["steps"].as_u64().unwrap();
+    for (solver, h, per_period) in [("rk6", "0.15", 35.0), ("rk8", "0.4", 13.0)] {
+        let coarse = with(&["--solver", solver, "--max-step", h]);
+        assert_eq!(coarse["class"], "period-2", "{solver}");
+        assert_eq!(coarse["solver"], solver);
+        let ratio = steps(&fine) as f64 / steps(&coarse) as f64;
+        assert!(ratio > 0.9 * 256.0 / per_period, "{solver}: steps {} vs {}", steps(&fine), steps(&coarse));
+        let (a, b) = (lam_points(&fine), lam_points(&coarse));
+        let d = a.iter().zip(&b).map(|(x, y)| (x.0 - y.0).abs().max((x.1 - y.1).abs())).fold(0.0f64, f64::max);
+        assert!(d < 1e-6 * extent, "{solver}: section points differ by {d:e}");
+    }
+}
+
+#[test]
 fn the_response_figure_and_its_data_are_written() {
     let dir = scratch("response-out");
-    let out = run(&["response", "--omega", "1.22", "--transient", "200", "--record", "64", "--out", dir.to_str().unwrap()]);
+    let out =
+        run(&["response", "--omega", "1.22", "--transient", "200", "--record", "64", "--out", dir.to_str().unwrap()]);
     assert!(out.status.success(), "{}", stderr(&out));
     let png = std::fs::read(dir.join("response.png")).expect("response.png");
     assert_eq!(&png[1..4], b"PNG");

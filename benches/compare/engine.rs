@@ -3,8 +3,8 @@
 //! period) integrated with one of the engine's solvers, timed (best of `repeats`), its Poincaré
 //! points written to a text file.
 //!
-//! Usage: `compare_engine METHOD TOL OUT [REPEATS] [--job]` with METHOD `rk4` (TOL = steps per
-//! period), `dp5` or `gear` (TOL = rtol, atol = rtol / 100). `--job` also times the full
+//! Usage: `compare_engine METHOD TOL OUT [REPEATS] [--job]` with METHOD `rk4`, `rk6` or `rk8`
+//! (the period-locked schemes, TOL = steps per period), `dp5` or `gear` (TOL = rtol, atol = rtol / 100). `--job` also times the full
 //! response job (analysis and Lyapunov exponent) with the same solver settings.
 //!
 //! OUT gets one line `time_s <best seconds> steps <accepted steps> rhs <evaluations>`, one line
@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use facegear_core::model::{FaceGear, State};
 use facegear_core::response::{run_response, ResponseConfig};
-use facegear_core::solver::{Bdf, BdfConfig, Dp5, Dp5Config, NoObserver, Rk4, Rk4Config, Solver};
+use facegear_core::solver::{Bdf, BdfConfig, Dp5, Dp5Config, NoObserver, Rk4, Rk4Config, Scheme, Solver};
 use facegear_core::{Params, Region, Vector};
 
 const OMEGA: f64 = 1.22;
@@ -53,7 +53,7 @@ fn trajectory<S: Solver<12>>(sys: &FaceGear, s: &mut S, x0: &State) -> Run {
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     if args.len() < 4 {
-        eprintln!("usage: compare_engine rk4|dp5|gear TOL OUT [REPEATS] [--job]");
+        eprintln!("usage: compare_engine rk4|rk6|rk8|dp5|gear TOL OUT [REPEATS] [--job]");
         std::process::exit(2);
     }
     let method = args[1].as_str();
@@ -64,7 +64,12 @@ fn main() {
     let p = Params::default();
     let sys = FaceGear::new(&p, OMEGA).expect("default model");
     let x0 = sys.static_equilibrium();
-    let rk4 = Rk4Config { steps_per_period: tol as u32, ..Rk4Config::default() };
+    let scheme = match method {
+        "rk6" => Scheme::Rk6,
+        "rk8" => Scheme::Rk8,
+        _ => Scheme::Rk4,
+    };
+    let rk4 = Rk4Config { steps_per_period: tol as u32, scheme, ..Rk4Config::default() };
     let dp5 = Dp5Config { rtol: tol, atol: tol / 100.0, ..Dp5Config::default() };
     let bdf = BdfConfig { rtol: tol, atol: tol / 100.0, ..BdfConfig::default() };
     let mut best = f64::INFINITY;
@@ -73,7 +78,7 @@ fn main() {
     for _ in 0..repeats.max(1) {
         let t0 = Instant::now();
         let (r, st) = match method {
-            "rk4" => {
+            "rk4" | "rk6" | "rk8" => {
                 let mut s = Rk4::<12>::new(rk4);
                 let r = trajectory(&sys, &mut s, &x0);
                 (r, s.stats())
@@ -105,7 +110,9 @@ fn main() {
         for _ in 0..repeats.max(1) {
             let t0 = Instant::now();
             let class = match method {
-                "rk4" => run_response(&sys, &mut Rk4::<12>::new(rk4), &mut Rk4::<24>::new(rk4), &x0, &cfg).class,
+                "rk4" | "rk6" | "rk8" => {
+                    run_response(&sys, &mut Rk4::<12>::new(rk4), &mut Rk4::<24>::new(rk4), &x0, &cfg).class
+                }
                 "dp5" => run_response(&sys, &mut Dp5::<12>::new(dp5), &mut Dp5::<24>::new(dp5), &x0, &cfg).class,
                 _ => run_response(&sys, &mut Bdf::<12>::new(bdf), &mut Bdf::<24>::new(bdf), &x0, &cfg).class,
             };

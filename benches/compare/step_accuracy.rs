@@ -10,7 +10,7 @@
 //!
 //! `cargo run --release --example step_accuracy -- [b ...]`
 
-use facegear_core::solver::{Dp5, Dp5Config, NoObserver, Rk4, Rk4Config, Solver};
+use facegear_core::solver::{Dp5, Dp5Config, NoObserver, Rk4, Rk4Config, Scheme, Solver};
 use facegear_core::{model::FaceGear, ForcedSystem, Params, Vector};
 
 const OMEGAS: [f64; 15] = [0.5, 0.6, 0.7, 0.8, 0.9, 1.03, 1.22, 1.4, 1.6, 1.8, 1.95, 2.05, 2.2, 2.35, 2.5];
@@ -30,6 +30,23 @@ fn error<S: Solver<12>>(solver: &mut S, sys: &FaceGear, x0: &Vector<12>, referen
     e
 }
 
+/// `FACEGEAR_HIGHER="rk6:0.1,rk8:0.2"` adds columns for higher-order schemes at a max_step.
+fn higher_order() -> Vec<(Scheme, f64)> {
+    let spec = std::env::var("FACEGEAR_HIGHER").unwrap_or_default();
+    spec.split(',')
+        .filter_map(|item| {
+            let (name, h) = item.split_once(':')?;
+            let scheme = match name {
+                "rk4" => Scheme::Rk4,
+                "rk6" => Scheme::Rk6,
+                "rk8" => Scheme::Rk8,
+                _ => return None,
+            };
+            Some((scheme, h.parse().ok()?))
+        })
+        .collect()
+}
+
 fn main() {
     let backlash: Vec<f64> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
     let backlash = if backlash.is_empty() { vec![Params::default().b] } else { backlash };
@@ -44,7 +61,9 @@ fn main() {
         println!(" rk4 max_step 0.05 (steps) | dp5 rtol 1e-6 |");
         println!("|---:|---:|{}---:|---:|", "---:|".repeat(FIXED.len()));
         for &w in &OMEGAS {
-            let Ok(sys) = FaceGear::new(&p, w) else { continue };
+            let Ok(sys) = FaceGear::new(&p, w) else {
+                continue;
+            };
             let t = sys.period();
             let mut dp = Dp5::<12>::new(tight);
             dp.reset(0.0, &sys.static_equilibrium());
@@ -76,6 +95,12 @@ fn main() {
             let mut rk = Rk4::<12>::new(rule);
             let e = error(&mut rk, &sys, &x0, &reference) / extent;
             print!(" {e:.1e} ({}) |", rule.steps_for(t));
+            for (scheme, h) in higher_order() {
+                let rule = Rk4Config { max_step: Some(h), scheme, ..Rk4Config::default() };
+                let mut rk = Rk4::<12>::new(rule);
+                let e = error(&mut rk, &sys, &x0, &reference) / extent;
+                print!(" {scheme:?} {h}: {e:.1e} ({}) |", rule.steps_for(t));
+            }
             let mut d = Dp5::<12>::new(Dp5Config { rtol: 1e-6, atol: 1e-8, ..Dp5Config::default() });
             println!(" {:.1e} |", error(&mut d, &sys, &x0, &reference) / extent);
         }

@@ -39,6 +39,10 @@ pub enum SolverName {
     Dp5,
     /// Period-locked classical RK4.
     Rk4,
+    /// Period-locked sixth-order Runge–Kutta (Butcher, 7 stages).
+    Rk6,
+    /// Period-locked eighth-order Runge–Kutta (Cooper–Verner, 11 stages).
+    Rk8,
 }
 
 /// `facegear response`.
@@ -62,11 +66,11 @@ pub struct ResponseArgs {
     /// Forcing periods recorded (one Poincaré point each).
     #[arg(long, default_value_t = 256, value_name = "N")]
     pub record: u32,
-    /// RK4 steps per forcing period.
+    /// Steps per forcing period (rk4, rk6, rk8).
     #[arg(long, default_value_t = 256, value_name = "N")]
     pub steps_per_period: u32,
-    /// Largest step in τ: RK4 then takes the fewest steps per period that keep the step at
-    /// most this (instead of --steps-per-period); gear and dp5 cap their step.
+    /// Largest step in τ: rk4, rk6 and rk8 then take the fewest steps per period that keep the
+    /// step at most this (instead of --steps-per-period); gear and dp5 cap their step.
     #[arg(long, value_name = "H")]
     pub max_step: Option<f64>,
     /// Relative tolerance (gear, dp5).

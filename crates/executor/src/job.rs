@@ -4,7 +4,7 @@
 
 use facegear_core::model::{FaceGear, ModelError, State};
 use facegear_core::response::{run_response_with, Response, ResponseConfig, ResponseWorkspace};
-use facegear_core::solver::{Bdf, BdfConfig, Dp5, Dp5Config, Rk4, Rk4Config};
+use facegear_core::solver::{Bdf, BdfConfig, Dp5, Dp5Config, Rk4, Rk4Config, Scheme};
 use facegear_core::{BacklashModel, Params};
 use facegear_planner::{AnalysisSettings, Method, SolverSettings};
 
@@ -31,6 +31,11 @@ impl Workspace {
             // Samples between grid points are interpolated: any steps per period, any samples.
             dense_stops: true,
             max_steps: s.max_steps,
+            scheme: match s.method {
+                Method::Rk6 => Scheme::Rk6,
+                Method::Rk8 => Scheme::Rk8,
+                _ => Scheme::Rk4,
+            },
         };
         let dp5 = Dp5Config {
             rtol: s.rtol,
@@ -39,7 +44,8 @@ impl Workspace {
             h_max: s.max_step.unwrap_or(0.0),
             ..Dp5Config::default()
         };
-        let bdf = BdfConfig { rtol: s.rtol, atol: s.atol, max_steps: s.max_steps, h_max: s.max_step, ..BdfConfig::default() };
+        let bdf =
+            BdfConfig { rtol: s.rtol, atol: s.atol, max_steps: s.max_steps, h_max: s.max_step, ..BdfConfig::default() };
         Workspace {
             method: s.method,
             rk4: Rk4::new(rk4),
@@ -87,7 +93,9 @@ impl Workspace {
         cfg.clearance = sys.clearance().or(Some(params.b));
         let ws = &mut self.analysis;
         Ok(match self.method {
-            Method::Rk4 => run_response_with(&sys, &mut self.rk4, &mut self.rk4_tangent, &x0, &cfg, ws),
+            Method::Rk4 | Method::Rk6 | Method::Rk8 => {
+                run_response_with(&sys, &mut self.rk4, &mut self.rk4_tangent, &x0, &cfg, ws)
+            }
             Method::Dp5 => run_response_with(&sys, &mut self.dp5, &mut self.dp5_tangent, &x0, &cfg, ws),
             Method::Gear => run_response_with(&sys, &mut self.bdf, &mut self.bdf_tangent, &x0, &cfg, ws),
         })

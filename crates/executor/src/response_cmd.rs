@@ -53,6 +53,8 @@ pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
         SolverName::Gear => Method::Gear,
         SolverName::Dp5 => Method::Dp5,
         SolverName::Rk4 => Method::Rk4,
+        SolverName::Rk6 => Method::Rk6,
+        SolverName::Rk8 => Method::Rk8,
     };
     let solver = SolverSettings {
         method,
@@ -99,7 +101,12 @@ fn summary_text(args: &ResponseArgs, backlash: f64, r: &Response<12>) -> String 
     let e = &r.evidence;
     let _ = writeln!(s, "omega_h = {}, b = {backlash}, solver = {}", args.omega, method_name(args.solver));
     let _ = writeln!(s, "class: {}  ({})", r.class, r.classification.reason);
-    let _ = writeln!(s, "status: {}{}", r.status.as_str(), r.status.message().map(|m| format!(" — {m}")).unwrap_or_default());
+    let _ = writeln!(
+        s,
+        "status: {}{}",
+        r.status.as_str(),
+        r.status.message().map(|m| format!(" — {m}")).unwrap_or_default()
+    );
     let _ = writeln!(
         s,
         "evidence: lle = {} per unit tau, 0-1 test K = {}, distinct section points = {} of {}, spectral lines = {}, broadband fraction = {}",
@@ -142,6 +149,8 @@ fn method_name(s: SolverName) -> &'static str {
         SolverName::Gear => "gear",
         SolverName::Dp5 => "dp5",
         SolverName::Rk4 => "rk4",
+        SolverName::Rk6 => "rk6",
+        SolverName::Rk8 => "rk8",
     }
 }
 
@@ -190,7 +199,13 @@ fn report_json(args: &ResponseArgs, params: &Params, backlash: f64, method: Meth
 }
 
 /// `DIR/response.png`, `DIR/response.json`, and the data behind the figure as CSV.
-fn write_outputs(dir: &Path, report: &Value, args: &ResponseArgs, backlash: f64, r: &Response<12>) -> anyhow::Result<()> {
+fn write_outputs(
+    dir: &Path,
+    report: &Value,
+    args: &ResponseArgs,
+    backlash: f64,
+    r: &Response<12>,
+) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let samples = r.samples.as_ref();
     let mut fig = ResponseFigure {

@@ -9,8 +9,7 @@ use facegear_core::Params;
 use crate::fingerprint::Fnv64;
 
 /// The 12 state names in state-vector order (CONTRACT.md): `lam` is λ.
-pub const STATE_NAMES: [&str; 12] =
-    ["y1", "z1", "y2", "z2", "x2", "lam", "dy1", "dz1", "dy2", "dz2", "dx2", "dlam"];
+pub const STATE_NAMES: [&str; 12] = ["y1", "z1", "y2", "z2", "x2", "lam", "dy1", "dz1", "dy2", "dz2", "dx2", "dlam"];
 
 /// The integrator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -21,25 +20,39 @@ pub enum Method {
     Dp5,
     /// Classic fixed-step RK4, `steps_per_period` steps per forcing period.
     Rk4,
+    /// Butcher's sixth-order fixed-step formula on the same period-locked grid as `rk4`.
+    Rk6,
+    /// Cooper and Verner's eighth-order fixed-step formula on the same grid.
+    Rk8,
 }
 
 impl Method {
-    /// `"gear"`, `"dp5"` or `"rk4"`.
+    /// `"gear"`, `"dp5"`, `"rk4"`, `"rk6"` or `"rk8"`.
     pub fn as_str(self) -> &'static str {
         match self {
             Method::Gear => "gear",
             Method::Dp5 => "dp5",
             Method::Rk4 => "rk4",
+            Method::Rk6 => "rk6",
+            Method::Rk8 => "rk8",
         }
     }
-    /// Parses `"gear"`, `"dp5"` or `"rk4"`.
+    /// Parses `"gear"`, `"dp5"`, `"rk4"`, `"rk6"` or `"rk8"`.
     pub fn parse(s: &str) -> Option<Method> {
         match s {
             "gear" => Some(Method::Gear),
             "dp5" => Some(Method::Dp5),
             "rk4" => Some(Method::Rk4),
+            "rk6" => Some(Method::Rk6),
+            "rk8" => Some(Method::Rk8),
             _ => None,
         }
+    }
+
+    /// The period-locked fixed-step methods (`rk4`, `rk6`, `rk8`): `steps_per_period` or
+    /// `max_step` set their grid.
+    pub fn is_fixed_step(self) -> bool {
+        matches!(self, Method::Rk4 | Method::Rk6 | Method::Rk8)
     }
 }
 
@@ -48,10 +61,10 @@ impl Method {
 pub struct SolverSettings {
     /// The integrator (default `rk4`).
     pub method: Method,
-    /// Fixed steps per forcing period for `rk4` (default 256).
+    /// Fixed steps per forcing period for `rk4`, `rk6` and `rk8` (default 256).
     pub steps_per_period: u32,
     /// Largest step in τ (`solver.max_step`, default unset). For `rk4` it replaces
-    /// `steps_per_period`: each job takes the fewest steps per period that keep the step at
+    /// `steps_per_period` (and likewise for `rk6`, `rk8`): each job takes the fewest steps per period that keep the step at
     /// most this; for `gear` and `dp5` it caps the step.
     pub max_step: Option<f64>,
     /// Relative tolerance for `gear` and `dp5` (default 1e-9).
@@ -598,13 +611,7 @@ pub(crate) fn fingerprint(
         }
     }
     let SolverSettings { method, steps_per_period, max_step, rtol, atol, max_steps } = solver;
-    let _ = writeln!(
-        h,
-        "solver={} {steps_per_period} {} {} {max_steps}",
-        method.as_str(),
-        bits(*rtol),
-        bits(*atol)
-    );
+    let _ = writeln!(h, "solver={} {steps_per_period} {} {} {max_steps}", method.as_str(), bits(*rtol), bits(*atol));
     // Only when set, so that plans written before the key existed keep their fingerprint.
     if let Some(m) = max_step {
         let _ = writeln!(h, "solver.max_step={}", bits(*m));

@@ -10,8 +10,8 @@ use crate::error::{suggest, PlanError};
 use crate::grid::{read_axis, AxisRule};
 use crate::params_file::{has_physical, load_params, read_param_table};
 use crate::plan::{
-    fingerprint, JobIndex, AnalysisSettings, DirectionMode, GridSummary, Method, OutputSettings, Plan,
-    SolverSettings, UnitSettings, STATE_NAMES,
+    fingerprint, AnalysisSettings, DirectionMode, GridSummary, JobIndex, Method, OutputSettings, Plan, SolverSettings,
+    UnitSettings, STATE_NAMES,
 };
 
 /// The embedded default sweep (`sweeps/default.toml`), run by `facegear sweep` without a file.
@@ -106,7 +106,9 @@ fn sub<'a>(root: &Section<'a>, key: &'a str) -> Result<Option<Section<'a>>, Plan
 
 /// `[model]`: `params = "FILE"`, parameter overrides, or `[model.physical]`.
 fn read_model(root: &Section<'_>, base_dir: &Path) -> Result<Params, PlanError> {
-    let Some(model) = sub(root, "model")? else { return Ok(Params::default()) };
+    let Some(model) = sub(root, "model")? else {
+        return Ok(Params::default());
+    };
     let base = match model.str("params")? {
         None => Params::default(),
         Some((file, line)) => {
@@ -114,24 +116,20 @@ fn read_model(root: &Section<'_>, base_dir: &Path) -> Result<Params, PlanError> 
                 return Err(model.err(
                     p.line,
                     "physical",
-                    format!("cannot be combined with `model.params` (line {}): give one or the other", line.unwrap_or(0)),
+                    format!(
+                        "cannot be combined with `model.params` (line {}): give one or the other",
+                        line.unwrap_or(0)
+                    ),
                 ));
             }
             let path = base_dir.join(file);
             load_params(&path).map_err(|e| match e {
-                PlanError::Io { path, cause, .. } => PlanError::Io {
-                    origin: model.origin.to_string(),
-                    line,
-                    key: model.key("params"),
-                    path,
-                    cause,
-                },
-                PlanError::Invalid { origin, line: None, key, message } if key == "file" => PlanError::invalid(
-                    model.origin,
-                    line,
-                    model.key("params"),
-                    format!("{origin}: {message}"),
-                ),
+                PlanError::Io { path, cause, .. } => {
+                    PlanError::Io { origin: model.origin.to_string(), line, key: model.key("params"), path, cause }
+                }
+                PlanError::Invalid { origin, line: None, key, message } if key == "file" => {
+                    PlanError::invalid(model.origin, line, model.key("params"), format!("{origin}: {message}"))
+                }
                 other => other,
             })?
         }
@@ -184,12 +182,15 @@ fn int_or(sec: Option<&Section<'_>>, key: &str, min: i64, max: i64, default: i64
 /// `[solver]`.
 fn read_solver(root: &Section<'_>) -> Result<SolverSettings, PlanError> {
     let d = SolverSettings::default();
-    let Some(s) = sub(root, "solver")? else { return Ok(d) };
+    let Some(s) = sub(root, "solver")? else {
+        return Ok(d);
+    };
     s.check_keys(&["method", "steps_per_period", "max_step", "rtol", "atol", "max_steps"])?;
     let method = match s.str("method")? {
         None => d.method,
-        Some((m, line)) => Method::parse(m)
-            .ok_or_else(|| s.err(line, "method", format!("expected \"gear\", \"dp5\" or \"rk4\", got \"{m}\"")))?,
+        Some((m, line)) => Method::parse(m).ok_or_else(|| {
+            s.err(line, "method", format!("expected \"gear\", \"dp5\", \"rk4\", \"rk6\" or \"rk8\", got \"{m}\""))
+        })?,
     };
     let rtol = match s.f64("rtol")? {
         None => d.rtol,
@@ -208,11 +209,14 @@ fn read_solver(root: &Section<'_>) -> Result<SolverSettings, PlanError> {
         Some((v, line)) if !(1e-4..=10.0).contains(&v) => {
             return Err(s.err(line, "max_step", format!("must be in [1e-4, 10], got {v}")));
         }
-        Some((_, line)) if method == Method::Rk4 && s.get("steps_per_period").is_some() => {
+        Some((_, line)) if method.is_fixed_step() && s.get("steps_per_period").is_some() => {
             return Err(s.err(
                 line,
                 "max_step",
-                "rk4 takes either steps_per_period (fixed) or max_step (steps per period from ω_h), not both",
+                format!(
+                    "{} takes either steps_per_period (fixed) or max_step (steps per period from ω_h), not both",
+                    method.as_str()
+                ),
             ));
         }
         Some((v, _)) => Some(v),
@@ -316,7 +320,12 @@ fn read_output(root: &Section<'_>, name: &str) -> Result<OutputSettings, PlanErr
                             )
                         })?;
                         if states.contains(&idx) {
-                            return Err(PlanError::invalid(root.origin, it.line, &k, format!("state `{s}` is listed twice")));
+                            return Err(PlanError::invalid(
+                                root.origin,
+                                it.line,
+                                &k,
+                                format!("state `{s}` is listed twice"),
+                            ));
                         }
                         states.push(idx);
                     }

@@ -74,8 +74,25 @@ fn rel(a: f64, b: f64) -> f64 {
 fn assert_params_close(p: &Params, d: &Params, tol: f64) {
     let s = |p: &Params| {
         let mut v = vec![
-            p.alpha_deg, p.delta_deg, p.mu1, p.mu2, p.kappa_y1, p.zeta_y1, p.kappa_z1, p.zeta_z1, p.kappa_y2,
-            p.zeta_y2, p.kappa_z2, p.zeta_z2, p.kappa_x2, p.zeta_x2, p.zeta_m, p.f1m, p.f1v_amp, p.f1v_phase, p.b,
+            p.alpha_deg,
+            p.delta_deg,
+            p.mu1,
+            p.mu2,
+            p.kappa_y1,
+            p.zeta_y1,
+            p.kappa_z1,
+            p.zeta_z1,
+            p.kappa_y2,
+            p.zeta_y2,
+            p.kappa_z2,
+            p.zeta_z2,
+            p.kappa_x2,
+            p.zeta_x2,
+            p.zeta_m,
+            p.f1m,
+            p.f1v_amp,
+            p.f1v_phase,
+            p.b,
             p.poly_range,
         ];
         v.extend(p.eps);
@@ -144,7 +161,7 @@ fn bad_sweeps_name_key_and_line() {
         ("name = \"x\"\n[grid]\nomega = [1.0]\ndirection = \"upward\"\n", "t.toml:4: grid.direction: expected \"independent\", \"up\", \"down\" or \"both\", got \"upward\""),
         ("name = \"x\"\n[grid]\nomega = { start = 0.5, stop = 2.5, count = 5000000 }\nbacklash = [1.0, 2.0, 3.0]\n", "grid.omega: the grid has 15000000 jobs"),
         // solver
-        ("name = \"x\"\n[grid]\nomega = [1.0]\n[solver]\nmethod = \"euler\"\n", "t.toml:5: solver.method: expected \"gear\", \"dp5\" or \"rk4\", got \"euler\""),
+        ("name = \"x\"\n[grid]\nomega = [1.0]\n[solver]\nmethod = \"euler\"\n", "t.toml:5: solver.method: expected \"gear\", \"dp5\", \"rk4\", \"rk6\" or \"rk8\", got \"euler\""),
         ("name = \"x\"\n[grid]\nomega = [1.0]\n[solver]\nrtol = 0.0\n", "t.toml:5: solver.rtol: must be in (0, 1), got 0"),
         ("name = \"x\"\n[grid]\nomega = [1.0]\n[solver]\natol = -1e-9\n", "t.toml:5: solver.atol: must be > 0, got -0.000000001"),
         ("name = \"x\"\n[grid]\nomega = [1.0]\n[solver]\nsteps_per_period = 2\n", "t.toml:5: solver.steps_per_period: must be >= 4, got 2"),
@@ -153,6 +170,7 @@ fn bad_sweeps_name_key_and_line() {
         ("name = \"x\"\n[grid]\nomega = [1.0]\n[solver]\nmax_step = 0.0\n", "t.toml:5: solver.max_step: must be in [1e-4, 10], got 0"),
         ("name = \"x\"\n[grid]\nomega = [1.0]\n[solver]\nmax_step = nan\n", "t.toml:5: solver.max_step: must be a finite number, got NaN"),
         ("name = \"x\"\n[grid]\nomega = [1.0]\n[solver]\nsteps_per_period = 128\nmax_step = 0.05\n", "t.toml:6: solver.max_step: rk4 takes either steps_per_period (fixed) or max_step (steps per period from ω_h), not both"),
+        ("name = \"x\"\n[grid]\nomega = [1.0]\n[solver]\nmethod = \"rk8\"\nsteps_per_period = 16\nmax_step = 0.4\n", "t.toml:7: solver.max_step: rk8 takes either steps_per_period (fixed) or max_step (steps per period from ω_h), not both"),
         // analysis
         ("name = \"x\"\n[grid]\nomega = [1.0]\n[analysis]\nrecord_periods = 4\n", "t.toml:5: analysis.record_periods: must be >= 8, got 4"),
         ("name = \"x\"\n[grid]\nomega = [1.0]\n[analysis]\ntransient_periods = -1\n", "t.toml:5: analysis.transient_periods: must be >= 0, got -1"),
@@ -212,16 +230,32 @@ fn bad_param_files_name_the_key() {
         ("eps = \"x\"\n", Toml, "p.toml:1: eps: expected a list, got a string"),
         ("[physical]\nAk = [0.1]\n", Toml, "p.toml:2: physical.Ak: must have 5 values, got 1"),
         ("[physical]\nkm = 2e8\n[other]\n", Toml, "p.toml:3: other: unknown key `other`"),
-        ("b = 1.0\n[physical]\nkm = 2e8\n", Toml, "p.toml:1: b: cannot be combined with the physical set `physical` (line 2)"),
+        (
+            "b = 1.0\n[physical]\nkm = 2e8\n",
+            Toml,
+            "p.toml:1: b: cannot be combined with the physical set `physical` (line 2)",
+        ),
         ("{\"mu1\": \"a\"}", Json, "p.json: mu1: expected a number, got a string"),
         ("{\"km\": 2e8, \"mu1\": 0.2}", Json, "p.json: mu1: is dimensionless but this set is physical (it has `km`)"),
-        ("{\"physical\": {\"km\": 2e8}, \"zeta_m\": 0.05}", Json, "p.json: zeta_m: cannot be combined with the physical set"),
+        (
+            "{\"physical\": {\"km\": 2e8}, \"zeta_m\": 0.05}",
+            Json,
+            "p.json: zeta_m: cannot be combined with the physical set",
+        ),
         ("{\"physical\": {\"kmm\": 2e8}}", Json, "p.json: physical.kmm: unknown key `kmm` (did you mean `km`?)"),
         ("{\"physical\": 3}", Json, "p.json: physical: expected a table, got an integer"),
         ("{\"poly_coeffs\": [1, 2, 3]}", Json, "p.json: poly_coeffs: must have 4 values, got 3"),
         ("{\"poly_coeffs\": \"auto\"}", Json, "p.json: poly_coeffs: expected [a1, a3, a5, a7] or \"fit\""),
-        ("{\"rot_coupling\": \"energy\"}", Json, "p.json: rot_coupling: expected \"paper\" or \"consistent\", got \"energy\""),
-        ("{\"e_bar\": [1, 2, 3]}", Json, "p.json: e_bar: `e_bar` (3 values) and `theta_e` (2 values) must have the same length"),
+        (
+            "{\"rot_coupling\": \"energy\"}",
+            Json,
+            "p.json: rot_coupling: expected \"paper\" or \"consistent\", got \"energy\"",
+        ),
+        (
+            "{\"e_bar\": [1, 2, 3]}",
+            Json,
+            "p.json: e_bar: `e_bar` (3 values) and `theta_e` (2 values) must have the same length",
+        ),
         ("{\"M1\": 0}", Json, "p.json: M1: must be > 0, got 0"),
         ("{\"mu1\": 0.2,\n \"mu2\": }", Json, "p.json:2: invalid JSON"),
         ("[1, 2]", Json, "p.json: expected a JSON object at the top, got a list"),
@@ -282,8 +316,9 @@ fn physical_set_round_trip() {
     let nested = params_from_str(&format!("{{\"physical\": {flat_text}}}"), Format::Json, "n.json").unwrap();
     assert_eq!(flat, nested);
     // A TOML [physical] table with one key equals PhysicalParams::default() with that key.
-    let p = params_from_str("[physical]\nkm = 4e8\ncy1 = 3000.0\nAe = [1e-6]\ntheta_e = [0.5]\n", Format::Toml, "p.toml")
-        .unwrap();
+    let p =
+        params_from_str("[physical]\nkm = 4e8\ncy1 = 3000.0\nAe = [1e-6]\ntheta_e = [0.5]\n", Format::Toml, "p.toml")
+            .unwrap();
     let d = PhysicalParams::default();
     let phys = PhysicalParams {
         km: 4e8,
@@ -300,7 +335,8 @@ fn physical_set_round_trip() {
     let p = params_from_str("f1v_amp = 0.1\n[physical]\n", Format::Toml, "p.toml").unwrap();
     assert_eq!(p.f1v_amp, 0.1);
     // In a sweep: [model.physical] resolves to the same set.
-    let sweep = "name = \"x\"\n[model.physical]\nkm = 4e8\ncy1 = 3000.0\nAe = [1e-6]\ntheta_e = [0.5]\n[grid]\nomega = [1.0]\n";
+    let sweep =
+        "name = \"x\"\n[model.physical]\nkm = 4e8\ncy1 = 3000.0\nAe = [1e-6]\ntheta_e = [0.5]\n[grid]\nomega = [1.0]\n";
     assert_eq!(plan(sweep).params, phys.to_dimensionless().unwrap());
 }
 
@@ -425,7 +461,8 @@ fn plan_is_a_pure_function_of_the_text() {
     assert!(a.jobs().eq(b.jobs()));
     assert!(a.units().eq(b.units()));
     // Comments, blank lines, key order, the origin, the name and the output dir change no row.
-    let commented = format!("# a comment\n\n{}\n# trailing\n", BASE.replace("count = 21 }", "count = 21 }   # step 0.05"));
+    let commented =
+        format!("# a comment\n\n{}\n# trailing\n", BASE.replace("count = 21 }", "count = 21 }   # step 0.05"));
     assert_eq!(plan(&commented).fingerprint, a.fingerprint);
     let reordered = "[analysis]\nrecord_periods = 32\ntransient_periods = 100\n[grid]\ndirection = \"both\"\nbacklash = [2.0, 1.0]\nomega = { count = 21, stop = 2.0, start = 1.0 }\n";
     assert_eq!(plan(&format!("name = \"pure\"\n{reordered}")).fingerprint, a.fingerprint);
@@ -442,6 +479,8 @@ fn plan_is_a_pure_function_of_the_text() {
         format!("{BASE}[model]\nzeta_m = 0.0542936472457623\n"),
         format!("{BASE}[solver]\nsteps_per_period = 255\n"),
         format!("{BASE}[solver]\nmax_step = 0.05\n"),
+        format!("{BASE}[solver]\nmethod = \"rk8\"\n"),
+        format!("{BASE}[solver]\nmethod = \"rk6\"\n"),
         format!("{BASE}[output]\nstates = [\"lam\"]\n"),
         format!("{BASE}[plan]\nsegment_length = 7\n"),
     ] {
@@ -572,9 +611,15 @@ fn defaults_are_the_contracts() {
     let p = plan(&format!("{G}omega = [1.0]\n"));
     assert_eq!(p.solver, SolverSettings::default());
     assert_eq!(p.solver.method, Method::Rk4);
-    assert_eq!((p.solver.steps_per_period, p.solver.rtol, p.solver.atol, p.solver.max_steps), (256, 1e-9, 1e-11, 50_000_000));
+    assert_eq!(
+        (p.solver.steps_per_period, p.solver.rtol, p.solver.atol, p.solver.max_steps),
+        (256, 1e-9, 1e-11, 50_000_000)
+    );
     assert_eq!(p.analysis, AnalysisSettings::default());
-    assert_eq!((p.analysis.transient_periods, p.analysis.record_periods, p.analysis.samples_per_period), (1000, 256, 64));
+    assert_eq!(
+        (p.analysis.transient_periods, p.analysis.record_periods, p.analysis.samples_per_period),
+        (1000, 256, 64)
+    );
     assert_eq!((p.analysis.max_period, p.analysis.lyapunov), (32, true));
     assert_eq!(p.output.dir, PathBuf::from("results/x"));
     assert_eq!(p.output.state_names, vec!["lam", "dlam"]);
@@ -676,7 +721,8 @@ fn materialised(grid: &GridSummary, layout: &UnitSettings) -> (Vec<Job>, Vec<Wor
                 let seg = layout.segment_length as usize;
                 for s in (0..nw).step_by(seg) {
                     let ids = order[s..(s + seg).min(nw)].iter().map(|&w| first + w as u64).collect();
-                    let warm = order[s.saturating_sub(layout.warmup as usize)..s].iter().map(|&w| grid.omegas[w]).collect();
+                    let warm =
+                        order[s.saturating_sub(layout.warmup as usize)..s].iter().map(|&w| grid.omegas[w]).collect();
                     push(ids, warm, backlash, direction);
                 }
             }
@@ -688,9 +734,13 @@ fn materialised(grid: &GridSummary, layout: &UnitSettings) -> (Vec<Job>, Vec<Wor
 #[test]
 fn on_demand_jobs_and_units_are_the_materialised_ones() {
     let mut texts: Vec<String> = FINGERPRINTS.iter().map(|(t, _)| t.to_string()).collect();
-    for (count, chunk, seg, warm, dir) in
-        [(1, 1, 1, 0, "up"), (7, 3, 2, 5, "down"), (64, 8, 50, 8, "both"), (50, 50, 50, 49, "both"), (9, 10, 4, 4, "independent")]
-    {
+    for (count, chunk, seg, warm, dir) in [
+        (1, 1, 1, 0, "up"),
+        (7, 3, 2, 5, "down"),
+        (64, 8, 50, 8, "both"),
+        (50, 50, 50, 49, "both"),
+        (9, 10, 4, 4, "independent"),
+    ] {
         texts.push(format!(
             "name = \"g\"\n[grid]\nomega = {{ start = 1.0, stop = 2.0, count = {count} }}\nbacklash = [0.5, 1.0, 2.0]\ndirection = \"{dir}\"\n[plan]\nchunk_size = {chunk}\nsegment_length = {seg}\nwarmup = {warm}\n"
         ));

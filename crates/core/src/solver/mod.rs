@@ -14,7 +14,7 @@ use crate::system::{ForcedSystem, Region, Vector};
 
 pub use bdf::{Bdf, BdfConfig};
 pub use dp5::{Dp5, Dp5Config};
-pub use rk4::{Rk4, Rk4Config};
+pub use rk4::{Rk4, Rk4Config, Scheme};
 
 /// Work counters of one integration, cumulative since the last [`Solver::reset`].
 #[derive(Debug, Clone, Copy, Default, PartialEq)]

@@ -1,4 +1,5 @@
-//! Period-locked classical Runge–Kutta 4 with exact stops on switching surfaces.
+//! Period-locked explicit Runge–Kutta (classical RK4, and Butcher's order-6 and Cooper–Verner's
+//! order-8 formulas, [`Scheme`]) with exact stops on switching surfaces.
 //!
 //! The step grid is `t0 + j h` with `h = T / steps_per_period` (`T` = [`ForcedSystem::period`],
 //! `t0` the reset time, `j` an integer counter, so the grid does not drift): the Poincaré section
@@ -24,6 +25,12 @@
 //! phases of one period is computed when the grid is anchored, and every whole grid step takes
 //! its stage forcing from the table (the stroboscopic grid repeats every period). Crossing and
 //! side steps evaluate it. [`Rk4Config::max_step`] sets `n` from the period.
+//!
+//! The higher-order schemes take 3–8 times longer steps for the same error, so a crossing is
+//! a larger share of their work: it is placed in two sub-steps (the step's Hermite guess, then
+//! a Hermite refinement exact in value and slope at that guess, `Rk4::refine_crossing`) to
+//! `1e-6` of a step, which a kink turns into a local error of `O(δ²)` ≈ 1e-13; the bracketing
+//! search remains the fallback. RK4 keeps its bracketing search to `1e-10` of a step.
 //!
 //! Regions are compared at step ends only: a contact that begins and ends inside one grid step
 //! is not seen. A state held on a surface by the field (a sliding mode, impossible for the
@@ -53,13 +60,154 @@ pub struct Rk4Config {
     pub dense_stops: bool,
     /// Step budget since the last reset (grid steps, crossing steps and off-grid side steps).
     pub max_steps: u64,
+    /// The explicit Runge–Kutta formula taken on the grid (default [`Scheme::Rk4`]).
+    pub scheme: Scheme,
 }
 
 impl Default for Rk4Config {
     fn default() -> Self {
-        Rk4Config { steps_per_period: 256, max_step: None, dense_stops: false, max_steps: 50_000_000 }
+        Rk4Config {
+            steps_per_period: 256,
+            max_step: None,
+            dense_stops: false,
+            max_steps: 50_000_000,
+            scheme: Scheme::Rk4,
+        }
     }
 }
+
+/// The explicit Runge–Kutta formula of the period-locked integrator. A higher order buys a
+/// longer step for the same error (the error goes with `h^p`) at more evaluations per step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Scheme {
+    /// Classical RK4: order 4, 4 evaluations per step.
+    #[default]
+    Rk4,
+    /// Butcher's 7-stage formula (1964): order 6.
+    Rk6,
+    /// Cooper and Verner's 11-stage formula (1972): order 8.
+    Rk8,
+}
+
+impl Scheme {
+    /// Classical order of the formula.
+    pub fn order(self) -> u32 {
+        match self {
+            Scheme::Rk4 => 4,
+            Scheme::Rk6 => 6,
+            Scheme::Rk8 => 8,
+        }
+    }
+
+    /// Right-hand-side evaluations per step.
+    pub fn stages(self) -> usize {
+        match self {
+            Scheme::Rk4 => 4,
+            Scheme::Rk6 => RK6.c.len(),
+            Scheme::Rk8 => RK8.c.len(),
+        }
+    }
+
+    /// Phases (fractions of a step) at which the stages sample the time dependence, the step
+    /// start first, the step end (1) not included: the columns of the forcing table.
+    fn columns(self) -> &'static [f64] {
+        match self {
+            Scheme::Rk4 => &[0.0, 0.5],
+            Scheme::Rk6 => RK6.columns,
+            Scheme::Rk8 => RK8.columns,
+        }
+    }
+}
+
+/// An explicit Runge–Kutta tableau with `S` stages; stage `i` samples the time dependence at
+/// `columns[col[i]]` of the step (`col[i] = columns.len()`: the step end).
+struct Tableau<const S: usize> {
+    c: [f64; S],
+    a: [[f64; S]; S],
+    b: [f64; S],
+    col: [usize; S],
+    columns: &'static [f64],
+}
+
+/// Butcher's sixth-order formula with 7 stages (J. C. Butcher, "On Runge–Kutta processes of high
+/// order", J. Austral. Math. Soc. 4, 1964, 179–194).
+const RK6: Tableau<7> = Tableau {
+    c: [0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0 / 3.0, 0.5, 0.5, 1.0],
+    a: [
+        [0.0; 7],
+        [1.0 / 3.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 2.0 / 3.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [1.0 / 12.0, 1.0 / 3.0, -1.0 / 12.0, 0.0, 0.0, 0.0, 0.0],
+        [-1.0 / 16.0, 9.0 / 8.0, -3.0 / 16.0, -3.0 / 8.0, 0.0, 0.0, 0.0],
+        [0.0, 9.0 / 8.0, -3.0 / 8.0, -3.0 / 4.0, 0.5, 0.0, 0.0],
+        [9.0 / 44.0, -9.0 / 11.0, 63.0 / 44.0, 18.0 / 11.0, 0.0, -16.0 / 11.0, 0.0],
+    ],
+    b: [11.0 / 120.0, 0.0, 27.0 / 40.0, 27.0 / 40.0, -4.0 / 15.0, -4.0 / 15.0, 11.0 / 120.0],
+    col: [0, 1, 3, 1, 2, 2, 4],
+    columns: &[0.0, 1.0 / 3.0, 0.5, 2.0 / 3.0],
+};
+
+/// √21, for [`RK8`].
+const SQRT21: f64 = 4.582_575_694_955_84;
+/// The two irrational nodes of [`RK8`], `1/2 ∓ √21/14`.
+const CV_LO: f64 = 0.5 - SQRT21 / 14.0;
+const CV_HI: f64 = 0.5 + SQRT21 / 14.0;
+
+/// Cooper and Verner's eighth-order formula with 11 stages (G. J. Cooper, J. H. Verner, "Some
+/// explicit Runge–Kutta methods of high order", SIAM J. Numer. Anal. 9, 1972, 389–405).
+const RK8: Tableau<11> = {
+    let s = SQRT21;
+    let mut a = [[0.0; 11]; 11];
+    a[1][0] = 0.5;
+    a[2][0] = 0.25;
+    a[2][1] = 0.25;
+    a[3][0] = 1.0 / 7.0;
+    a[3][1] = -1.0 / 14.0 + 3.0 / 98.0 * s;
+    a[3][2] = 3.0 / 7.0 - 5.0 / 49.0 * s;
+    a[4][0] = 11.0 / 84.0 - s / 84.0;
+    a[4][2] = 2.0 / 7.0 - 4.0 / 63.0 * s;
+    a[4][3] = 1.0 / 12.0 + s / 252.0;
+    a[5][0] = 5.0 / 48.0 - s / 48.0;
+    a[5][2] = 0.25 - s / 36.0;
+    a[5][3] = -77.0 / 120.0 - 7.0 / 180.0 * s;
+    a[5][4] = 63.0 / 80.0 + 7.0 / 80.0 * s;
+    a[6][0] = 5.0 / 21.0 + s / 42.0;
+    a[6][2] = -48.0 / 35.0 - 92.0 / 315.0 * s;
+    a[6][3] = 211.0 / 30.0 + 29.0 / 18.0 * s;
+    a[6][4] = -36.0 / 5.0 - 23.0 / 14.0 * s;
+    a[6][5] = 9.0 / 5.0 + 13.0 / 35.0 * s;
+    a[7][0] = 1.0 / 14.0;
+    a[7][4] = 1.0 / 9.0 + s / 42.0;
+    a[7][5] = 13.0 / 63.0 + s / 21.0;
+    a[7][6] = 1.0 / 9.0;
+    a[8][0] = 1.0 / 32.0;
+    a[8][4] = 91.0 / 576.0 + 7.0 / 192.0 * s;
+    a[8][5] = 11.0 / 72.0;
+    a[8][6] = -385.0 / 1152.0 + 25.0 / 384.0 * s;
+    a[8][7] = 63.0 / 128.0 - 13.0 / 128.0 * s;
+    a[9][0] = 1.0 / 14.0;
+    a[9][4] = 1.0 / 9.0;
+    a[9][5] = -733.0 / 2205.0 + s / 15.0;
+    a[9][6] = 515.0 / 504.0 - 37.0 / 168.0 * s;
+    a[9][7] = -51.0 / 56.0 + 11.0 / 56.0 * s;
+    a[9][8] = 132.0 / 245.0 - 4.0 / 35.0 * s;
+    a[10][4] = -7.0 / 3.0 - 7.0 / 18.0 * s;
+    a[10][5] = -2.0 / 5.0 - 28.0 / 45.0 * s;
+    a[10][6] = -91.0 / 24.0 + 53.0 / 72.0 * s;
+    a[10][7] = 301.0 / 72.0 - 53.0 / 72.0 * s;
+    a[10][8] = 28.0 / 45.0 + 28.0 / 45.0 * s;
+    a[10][9] = 49.0 / 18.0 + 7.0 / 18.0 * s;
+    Tableau {
+        c: [0.0, 0.5, 0.5, CV_LO, CV_LO, 0.5, CV_HI, CV_HI, 0.5, CV_LO, 1.0],
+        a,
+        b: [1.0 / 20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 49.0 / 180.0, 16.0 / 45.0, 49.0 / 180.0, 1.0 / 20.0],
+        col: [0, 2, 2, 1, 1, 2, 3, 3, 2, 1, 4],
+        columns: &[0.0, CV_LO, 0.5, CV_HI],
+    }
+};
+
+/// Most stages of a [`Scheme`].
+const MAX_STAGES: usize = 11;
 
 impl Rk4Config {
     /// Grid steps per forcing period of length `period` (0 when the settings give none).
@@ -89,6 +237,14 @@ const ROOT_TOL: f64 = 1e-10;
 /// Half-width (of the step length) of the bracket put around the Hermite guess of a crossing:
 /// above the interpolant's error (~ the step's local error, 1e-8 – 1e-6 here), below the step.
 const SEED_DELTA: f64 = 1e-6;
+/// [`ROOT_TOL`] of the higher-order schemes: their steps are 4–8 times longer, a kink misplaced
+/// by `1e-7` of a step (`4e-8` in τ at `h = 0.4`) still costs only ~`1e-15`, and every probe is
+/// a sub-step of 6–10 evaluations.
+const ROOT_TOL_HIGH: f64 = 1e-7;
+/// Largest estimated crossing-time error (fraction of the step) at which the higher-order
+/// schemes take the refined guess without bracketing it (`Rk4::refine_crossing`): `4e-7` in τ
+/// at `h = 0.4`, a local error of ~`1e-13`.
+const CROSS_TOL_HIGH: f64 = 1e-6;
 /// Iteration cap of the root search (the Illinois method converges in ~10 in practice).
 const ROOT_MAX_ITER: u32 = 100;
 /// Zero-length region switches in a row (a state on a surface, heading back) before the solver
@@ -97,19 +253,22 @@ const MAX_STALLED: u32 = 4;
 /// A crossing step shorter than this fraction of its trial step counts as no progress.
 pub(crate) const STALL_FRACTION: f64 = 1e-6;
 
-/// The RK4 stage vectors other than `k1` (the workspace of one step).
+/// The stage vectors other than `k1` (the workspace of one step): `k2..k4` for RK4, `ks` for
+/// the tableau formulas.
 #[derive(Debug, Clone, Copy)]
 struct Stages<const N: usize> {
     k2: Vector<N>,
     k3: Vector<N>,
     k4: Vector<N>,
     tmp: Vector<N>,
+    ks: [Vector<N>; MAX_STAGES],
 }
 
-/// The classical RK4 combination from `(t0, x)` to `t1`, `k1 = f(t0, x)` given; `field(t, at_end,
-/// y, dy)` evaluates the three later stages (`at_end`: the stage at `t1`, else the midpoint).
+/// The classical RK4 combination from `(t0, x)` to `t1`, `k1 = f(t0, x)` given; `field(t, col,
+/// y, dy)` evaluates the three later stages (`col` the forcing-table column: 1 the midpoint, 2
+/// the step end).
 #[inline(always)]
-fn rk4_combine<const N: usize, F: FnMut(f64, bool, &Vector<N>, &mut Vector<N>)>(
+fn rk4_combine<const N: usize, F: FnMut(f64, usize, &Vector<N>, &mut Vector<N>)>(
     t0: f64,
     t1: f64,
     x: &Vector<N>,
@@ -122,50 +281,123 @@ fn rk4_combine<const N: usize, F: FnMut(f64, bool, &Vector<N>, &mut Vector<N>)>(
     let hh = 0.5 * h;
     let tm = t0 + hh;
     w.tmp = *x + *k1 * hh;
-    field(tm, false, &w.tmp, &mut w.k2);
+    field(tm, 1, &w.tmp, &mut w.k2);
     w.tmp = *x + w.k2 * hh;
-    field(tm, false, &w.tmp, &mut w.k3);
+    field(tm, 1, &w.tmp, &mut w.k3);
     w.tmp = *x + w.k3 * h;
-    field(t1, true, &w.tmp, &mut w.k4);
+    field(t1, 2, &w.tmp, &mut w.k4);
     *out = *x + (*k1 + (w.k2 + w.k3) * 2.0 + w.k4) * (h / 6.0);
 }
 
-/// One classical RK4 step from `(t0, x)` to `t1` with the smooth field of `region`, `k1` =
-/// `f(t0, x)` given (3 right-hand-side evaluations).
+/// The combination of a tableau from `(t0, x)` to `t1`, `k1 = f(t0, x)` given; `field(t, col, y,
+/// dy)` evaluates the later stages (`col` as in [`Tableau`]).
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn rk4_step<const N: usize, S: ForcedSystem<N>>(
-    sys: &S,
+#[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
+fn tableau_combine<const N: usize, const S: usize, F: FnMut(f64, usize, &Vector<N>, &mut Vector<N>)>(
+    tab: &Tableau<S>,
     t0: f64,
     t1: f64,
     x: &Vector<N>,
     k1: &Vector<N>,
-    region: Region,
     w: &mut Stages<N>,
     out: &mut Vector<N>,
+    mut field: F,
 ) {
-    rk4_combine(t0, t1, x, k1, w, out, |t, _, y, dy| sys.rhs(t, y, region, dy));
+    let h = t1 - t0;
+    w.ks[0] = *k1;
+    // Stage by stage with a literal index, so that the sums over earlier stages unroll and the
+    // tableau's zeros fold away (a loop over the stages is not unrolled: the field is big).
+    macro_rules! stage {
+        ($i:literal) => {
+            if $i < S {
+                w.tmp = *x;
+                for j in 0..$i {
+                    let a = tab.a[$i][j];
+                    if a != 0.0 {
+                        w.tmp += w.ks[j] * (a * h);
+                    }
+                }
+                let t = if tab.c[$i] == 1.0 { t1 } else { t0 + tab.c[$i] * h };
+                field(t, tab.col[$i], &w.tmp, &mut w.ks[$i]);
+            }
+        };
+    }
+    stage!(1);
+    stage!(2);
+    stage!(3);
+    stage!(4);
+    stage!(5);
+    stage!(6);
+    stage!(7);
+    stage!(8);
+    stage!(9);
+    stage!(10);
+    *out = *x;
+    for j in 0..S {
+        let b = tab.b[j];
+        if b != 0.0 {
+            *out += w.ks[j] * (b * h);
+        }
+    }
 }
 
-/// [`rk4_step`] over one whole grid step with the system's time dependence taken from the
-/// forcing table: `fm` at the midpoint, `fe` at the end (`k1` was evaluated with the table too).
+/// One step of `scheme` from `(t0, x)` to `t1` (`k1 = f(t0, x)` given), `field` as in
+/// [`tableau_combine`].
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn rk4_step_tabulated<const N: usize, S: ForcedSystem<N>>(
+fn scheme_combine<const N: usize, F: FnMut(f64, usize, &Vector<N>, &mut Vector<N>)>(
+    scheme: Scheme,
+    t0: f64,
+    t1: f64,
+    x: &Vector<N>,
+    k1: &Vector<N>,
+    w: &mut Stages<N>,
+    out: &mut Vector<N>,
+    field: F,
+) {
+    match scheme {
+        Scheme::Rk4 => rk4_combine(t0, t1, x, k1, w, out, field),
+        Scheme::Rk6 => tableau_combine(&RK6, t0, t1, x, k1, w, out, field),
+        Scheme::Rk8 => tableau_combine(&RK8, t0, t1, x, k1, w, out, field),
+    }
+}
+
+/// One step of `scheme` from `(t0, x)` to `t1` with the smooth field of `region`, `k1` =
+/// `f(t0, x)` given (`stages − 1` right-hand-side evaluations).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn scheme_step<const N: usize, S: ForcedSystem<N>>(
+    scheme: Scheme,
     sys: &S,
     t0: f64,
     t1: f64,
     x: &Vector<N>,
     k1: &Vector<N>,
     region: Region,
-    fm: &Forcing,
-    fe: &Forcing,
     w: &mut Stages<N>,
     out: &mut Vector<N>,
 ) {
-    rk4_combine(t0, t1, x, k1, w, out, |t, at_end, y, dy| {
-        sys.rhs_forced(t, if at_end { fe } else { fm }, y, region, dy)
-    });
+    scheme_combine(scheme, t0, t1, x, k1, w, out, |t, _, y, dy| sys.rhs(t, y, region, dy));
+}
+
+/// [`scheme_step`] over one whole grid step with the system's time dependence taken from the
+/// forcing table: `row` holds the step's columns and, last, the step end (`k1` was evaluated
+/// with the table too).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn scheme_step_tabulated<const N: usize, S: ForcedSystem<N>>(
+    scheme: Scheme,
+    sys: &S,
+    t0: f64,
+    t1: f64,
+    x: &Vector<N>,
+    k1: &Vector<N>,
+    region: Region,
+    row: &[Forcing],
+    w: &mut Stages<N>,
+    out: &mut Vector<N>,
+) {
+    scheme_combine(scheme, t0, t1, x, k1, w, out, |t, col, y, dy| sys.rhs_forced(t, &row[col], y, region, dy));
 }
 
 /// `a` and `b` agree to rounding (a few ulps of the larger of `|a|` and `scale`).
@@ -252,7 +484,9 @@ pub(crate) fn seeded_illinois<F: FnMut(f64) -> f64>(
         }
     };
     if guess > a && guess < b {
-        let Some(below) = probe(guess, &mut a, &mut ga, &mut b, &mut gb) else { return b };
+        let Some(below) = probe(guess, &mut a, &mut ga, &mut b, &mut gb) else {
+            return b;
+        };
         let mut step = delta;
         for _ in 0..3 {
             let s = if below { guess + step } else { guess - step };
@@ -273,7 +507,9 @@ pub(crate) fn seeded_illinois<F: FnMut(f64) -> f64>(
             if !(s > a && s < b) {
                 break;
             }
-            let Some(below) = probe(s, &mut a, &mut ga, &mut b, &mut gb) else { return b };
+            let Some(below) = probe(s, &mut a, &mut ga, &mut b, &mut gb) else {
+                return b;
+            };
             let far = if below { s + 0.5 * tol } else { s - 0.5 * tol };
             if b - a <= tol || !(far > a && far < b) {
                 break;
@@ -289,7 +525,14 @@ pub(crate) fn seeded_illinois<F: FnMut(f64) -> f64>(
 /// The cubic Hermite interpolant at `θ ∈ [0, 1]` of a step of length `h` from `x0` (slope `f0`)
 /// to `x1` (slope `f1`).
 #[inline(always)]
-fn hermite<const N: usize>(x0: &Vector<N>, f0: &Vector<N>, x1: &Vector<N>, f1: &Vector<N>, h: f64, th: f64) -> Vector<N> {
+fn hermite<const N: usize>(
+    x0: &Vector<N>,
+    f0: &Vector<N>,
+    x1: &Vector<N>,
+    f1: &Vector<N>,
+    h: f64,
+    th: f64,
+) -> Vector<N> {
     let (t2, t3) = (th * th, th * th * th);
     let h00 = 2.0 * t3 - 3.0 * t2 + 1.0;
     let h10 = (t3 - 2.0 * t2 + th) * h;
@@ -314,14 +557,7 @@ fn hermite_root<const N: usize, S: ForcedSystem<N>>(
     g0: f64,
     g1: f64,
 ) -> f64 {
-    illinois(
-        |th| sys.boundary(&hermite(x0, f0, x1, f1, h, th), from, to),
-        0.0,
-        g0,
-        1.0,
-        g1,
-        1e-13,
-    )
+    illinois(|th| sys.boundary(&hermite(x0, f0, x1, f1, h, th), from, to), 0.0, g0, 1.0, g1, 1e-13)
 }
 
 /// What to do with a trial step that ended in another region.
@@ -378,6 +614,9 @@ pub struct Rk4<const N: usize> {
     w: Stages<N>,
     stats: SolverStats,
     stalled: u32,
+    /// Recent error of the Hermite crossing guess (fraction of the step), for the bracket the
+    /// higher-order schemes put around it: their long steps make the guess 1e-5 – 1e-2 off.
+    seed_error: f64,
     /// The system's [`ForcedSystem::forcing`] at the half-step phases `t0 + m h/2`,
     /// `m = 0..=2 steps_per_period` (empty when the system has none): whole grid steps take
     /// their stage forcing from here instead of evaluating it. Rebuilt when the grid is
@@ -413,9 +652,10 @@ impl<const N: usize> Rk4<N> {
             t_reported: 0.0,
             trial: z,
             x_past: z,
-            w: Stages { k2: z, k3: z, k4: z, tmp: z },
+            w: Stages { k2: z, k3: z, k4: z, tmp: z, ks: [z; MAX_STAGES] },
             stats: SolverStats::default(),
             stalled: 0,
+            seed_error: SEED_DELTA,
             table: Vec::new(),
         }
     }
@@ -462,13 +702,18 @@ impl<const N: usize> Rk4<N> {
         if rebuild {
             self.table.clear();
             if self.n <= MAX_TABLE_STEPS && sys.forcing(self.t0).is_some() {
-                let n = 2 * self.n;
-                for m in 0..=n {
-                    if let Some(f) = sys.forcing(self.t0 + m as f64 * (0.5 * h)) {
-                        self.table.push(f);
+                let columns = self.config.scheme.columns();
+                for j in 0..self.n {
+                    for &c in columns {
+                        if let Some(f) = sys.forcing(self.t0 + (j as f64 + c) * h) {
+                            self.table.push(f);
+                        }
                     }
                 }
-                if self.table.len() != n + 1 {
+                if let Some(f) = sys.forcing(self.t0 + self.n as f64 * h) {
+                    self.table.push(f);
+                }
+                if self.table.len() != self.n * columns.len() + 1 {
                     self.table.clear();
                 }
             }
@@ -493,7 +738,8 @@ impl<const N: usize> Rk4<N> {
         }
         let on_grid = !self.table.is_empty() && same_time(self.t, self.t0 + self.j as f64 * self.h, self.h);
         if on_grid {
-            sys.rhs_forced(self.t, &self.table[2 * self.j_phase], &self.x, self.region, &mut self.k1);
+            let row = self.j_phase * self.config.scheme.columns().len();
+            sys.rhs_forced(self.t, &self.table[row], &self.x, self.region, &mut self.k1);
         } else {
             sys.rhs(self.t, &self.x, self.region, &mut self.k1);
         }
@@ -553,28 +799,18 @@ impl<const N: usize> Rk4<N> {
         sys.rhs(target, &self.trial, from, &mut f1);
         self.stats.rhs_evals += 1;
         let guess = s_full * hermite_root(sys, from, to, &self.x, &self.k1, &self.trial, &f1, s_full, g0, g1);
-        self.x_past = self.trial;
-        let (x, k1, w, x_past, stats) =
-            (&self.x, &self.k1, &mut self.w, &mut self.x_past, &mut self.stats);
-        let mut xs = Vector::<N>::zeros();
-        let s = seeded_illinois(
-            |s| {
-                rk4_step(sys, t, t + s, x, k1, from, w, &mut xs);
-                stats.rhs_evals += 3;
-                let g = sys.boundary(&xs, from, to);
-                if !(g > 0.0) {
-                    *x_past = xs;
-                }
-                g
-            },
-            0.0,
-            g0,
-            s_full,
-            g1,
-            guess,
-            SEED_DELTA * s_full,
-            ROOT_TOL * s_full,
-        );
+        let scheme = self.config.scheme;
+        let refined = match scheme {
+            Scheme::Rk4 => None,
+            _ => self.refine_crossing(sys, from, to, s_full, guess, g0, g1, &f1),
+        };
+        let s = match refined {
+            Some((s, xs)) => {
+                self.x_past = xs;
+                s
+            }
+            None => self.bracket_crossing(sys, from, to, s_full, guess, g0, g1),
+        };
         let entered = sys.neighbour(from, to);
         let t_star = t + s;
         if t_star >= target {
@@ -594,6 +830,107 @@ impl<const N: usize> Rk4<N> {
         self.k1_valid = false;
         Crossing::Handled
     }
+
+    /// The crossing of a higher-order trial step in two sub-steps (Newton-like): a sub-step to
+    /// the step's Hermite guess gives the exact state and slope there; the cubic Hermite between
+    /// that point and the bracket end across the surface, exact in value and slope at the guess,
+    /// puts the root within about the square of the first guess's error; a sub-step to it is
+    /// the crossing. The state may lie a hair before the surface: a kink misplaced by `δ` costs
+    /// `O(δ²)`, and `δ ≤ CROSS_TOL_HIGH · s_full` is checked by a secant estimate. `None` when
+    /// that check fails (the bracketing search runs instead).
+    #[allow(clippy::too_many_arguments)]
+    fn refine_crossing<S: ForcedSystem<N>>(
+        &mut self,
+        sys: &S,
+        from: Region,
+        to: Region,
+        s_full: f64,
+        guess: f64,
+        g0: f64,
+        g1: f64,
+        f1: &Vector<N>,
+    ) -> Option<(f64, Vector<N>)> {
+        if !(guess > 0.0 && guess < s_full) {
+            return None;
+        }
+        let scheme = self.config.scheme;
+        let evals = scheme.stages() as u64 - 1;
+        let t = self.t;
+        let mut xg = Vector::<N>::zeros();
+        scheme_step(scheme, sys, t, t + guess, &self.x, &self.k1, from, &mut self.w, &mut xg);
+        let gg = sys.boundary(&xg, from, to);
+        let mut fg = Vector::<N>::zeros();
+        sys.rhs(t + guess, &xg, from, &mut fg);
+        self.stats.rhs_evals += evals + 1;
+        let s1 = if gg > 0.0 {
+            let len = s_full - guess;
+            guess + len * hermite_root(sys, from, to, &xg, &fg, &self.trial, f1, len, gg, g1)
+        } else if gg < 0.0 {
+            guess * hermite_root(sys, from, to, &self.x, &self.k1, &xg, &fg, guess, g0, gg)
+        } else if gg == 0.0 {
+            return Some((guess, xg));
+        } else {
+            return None;
+        };
+        if !(s1 > 0.0 && s1 < s_full) {
+            return None;
+        }
+        let mut xs = Vector::<N>::zeros();
+        scheme_step(scheme, sys, t, t + s1, &self.x, &self.k1, from, &mut self.w, &mut xs);
+        self.stats.rhs_evals += evals;
+        let gs = sys.boundary(&xs, from, to);
+        // Secant estimate of the distance from s1 to the root.
+        let error = (gs * (s1 - guess) / (gs - gg)).abs();
+        (error <= CROSS_TOL_HIGH * s_full).then_some((s1, xs))
+    }
+
+    /// The crossing of a trial step by the bracketing search: [`seeded_illinois`] on
+    /// `s ↦ boundary(step(x, s))` from the Hermite `guess`, to [`ROOT_TOL`] (RK4) or
+    /// [`ROOT_TOL_HIGH`]; `x_past` gets the state at the returned end (past the surface).
+    #[allow(clippy::too_many_arguments)]
+    fn bracket_crossing<S: ForcedSystem<N>>(
+        &mut self,
+        sys: &S,
+        from: Region,
+        to: Region,
+        s_full: f64,
+        guess: f64,
+        g0: f64,
+        g1: f64,
+    ) -> f64 {
+        self.x_past = self.trial;
+        let t = self.t;
+        let scheme = self.config.scheme;
+        let evals = scheme.stages() as u64 - 1;
+        // RK4 keeps its fixed bracket (its results stay bit-identical); the others size it from
+        // the recent guess errors.
+        let (delta, tol) = match scheme {
+            Scheme::Rk4 => (SEED_DELTA, ROOT_TOL),
+            _ => ((2.0 * self.seed_error).clamp(1e-9, 0.1), ROOT_TOL_HIGH),
+        };
+        let (x, k1, w, x_past, stats) = (&self.x, &self.k1, &mut self.w, &mut self.x_past, &mut self.stats);
+        let mut xs = Vector::<N>::zeros();
+        let s = seeded_illinois(
+            |s| {
+                scheme_step(scheme, sys, t, t + s, x, k1, from, w, &mut xs);
+                stats.rhs_evals += evals;
+                let g = sys.boundary(&xs, from, to);
+                if !(g > 0.0) {
+                    *x_past = xs;
+                }
+                g
+            },
+            0.0,
+            g0,
+            s_full,
+            g1,
+            guess,
+            delta * s_full,
+            tol * s_full,
+        );
+        self.seed_error = (0.5 * self.seed_error).max(((s - guess) / s_full).abs());
+        s
+    }
 }
 
 impl<const N: usize> Solver<N> for Rk4<N> {
@@ -612,6 +949,7 @@ impl<const N: usize> Solver<N> for Rk4<N> {
         self.t_reported = t0;
         self.stats = SolverStats::default();
         self.stalled = 0;
+        self.seed_error = SEED_DELTA;
     }
 
     fn advance<S: ForcedSystem<N>, O: StepObserver<N>>(
@@ -628,6 +966,9 @@ impl<const N: usize> Solver<N> for Rk4<N> {
         // A stop this close to a grid point is taken as that grid point.
         let snap = 1e-9 * h;
         let dense = self.config.dense_stops;
+        let scheme = self.config.scheme;
+        let columns = scheme.columns().len();
+        let evals = scheme.stages() as u64 - 1;
         loop {
             if dense && self.prev_valid && t_end <= self.t {
                 // The last step passed the stop: interpolate it (or it ended there).
@@ -651,10 +992,7 @@ impl<const N: usize> Solver<N> for Rk4<N> {
                 (t_end, false, true)
             };
             if self.stats.steps >= self.config.max_steps {
-                return Err(SolveError::TooManySteps {
-                    t: self.time(),
-                    max_steps: self.config.max_steps,
-                });
+                return Err(SolveError::TooManySteps { t: self.time(), max_steps: self.config.max_steps });
             }
             // A whole grid step (from a grid point to the next) takes its forcing from the table;
             // `k1` does whenever the step starts on a grid point (`ensure_k1`), whatever its end.
@@ -663,27 +1001,37 @@ impl<const N: usize> Solver<N> for Rk4<N> {
                 && same_time(target, next_grid, h)
                 && same_time(self.t, self.t0 + self.j as f64 * h, h)
             {
-                Some(2 * self.j_phase)
+                Some(self.j_phase * columns)
             } else {
                 None
             };
             self.ensure_k1(sys);
             match phase {
-                Some(m) => rk4_step_tabulated(
+                Some(m) => scheme_step_tabulated(
+                    scheme,
                     sys,
                     self.t,
                     target,
                     &self.x,
                     &self.k1,
                     self.region,
-                    &self.table[m + 1],
-                    &self.table[m + 2],
+                    &self.table[m..=m + columns],
                     &mut self.w,
                     &mut self.trial,
                 ),
-                None => rk4_step(sys, self.t, target, &self.x, &self.k1, self.region, &mut self.w, &mut self.trial),
+                None => scheme_step(
+                    scheme,
+                    sys,
+                    self.t,
+                    target,
+                    &self.x,
+                    &self.k1,
+                    self.region,
+                    &mut self.w,
+                    &mut self.trial,
+                ),
             }
-            self.stats.rhs_evals += 3;
+            self.stats.rhs_evals += evals;
             if !super::all_finite(&self.trial) {
                 return Err(SolveError::NonFinite { t: self.t });
             }
@@ -778,12 +1126,7 @@ mod tests {
     }
 
     /// Advances period by period to `periods * T` and returns the final state.
-    fn run<S: ForcedSystem<2>, V: Solver<2>>(
-        solver: &mut V,
-        sys: &S,
-        x0: Vector<2>,
-        periods: u32,
-    ) -> Vector<2> {
+    fn run<S: ForcedSystem<2>, V: Solver<2>>(solver: &mut V, sys: &S, x0: Vector<2>, periods: u32) -> Vector<2> {
         let t_period = sys.period();
         solver.reset(0.0, &x0);
         for k in 1..=periods {
@@ -824,13 +1167,76 @@ mod tests {
     fn rk4_has_order_4_on_the_linear_oscillator() {
         let x0 = LINEAR.steady_state(0.0);
         let exact = LINEAR.steady_state(20.0 * LINEAR.period());
-        let errors: Vec<f64> = [32, 64, 128, 256]
-            .iter()
-            .map(|&n| (run(&mut rk4(n), &LINEAR, x0, 20) - exact).amax())
-            .collect();
+        let errors: Vec<f64> =
+            [32, 64, 128, 256].iter().map(|&n| (run(&mut rk4(n), &LINEAR, x0, 20) - exact).amax()).collect();
         let p = orders(&errors);
         eprintln!("rk4 linear errors {} orders {p:.3?}", sci(&errors));
         assert!(p.iter().all(|&q| (q - 4.0).abs() < 0.3), "orders {p:?}");
+    }
+
+    fn scheme(scheme: Scheme, steps_per_period: u32) -> Rk4<2> {
+        Rk4::new(Rk4Config { steps_per_period, scheme, ..Rk4Config::default() })
+    }
+
+    #[test]
+    fn higher_schemes_have_their_order_on_the_linear_oscillator() {
+        let x0 = LINEAR.steady_state(0.0);
+        let exact = LINEAR.steady_state(20.0 * LINEAR.period());
+        for (sch, ns) in [(Scheme::Rk6, [12, 24, 48]), (Scheme::Rk8, [8, 16, 32])] {
+            let errors: Vec<f64> =
+                ns.iter().map(|&n| (run(&mut scheme(sch, n), &LINEAR, x0, 20) - exact).amax()).collect();
+            let p = orders(&errors);
+            eprintln!("{sch:?} linear errors {} orders {p:.3?}", sci(&errors));
+            let order = f64::from(sch.order());
+            assert!(p.iter().all(|&q| (q - order).abs() < 0.4), "{sch:?} orders {p:?}");
+        }
+    }
+
+    #[test]
+    fn higher_schemes_keep_their_order_across_dead_zone_kinks() {
+        // The refined crossing (two sub-steps, the kink placed to ~1e-6 of a step) must not
+        // cost the formula its order: a misplaced kink would show as order 2.
+        let x0 = Vector::<2>::new(0.0, 0.0);
+        let periods = 5;
+        let mut reference = Dp5::new(Dp5Config { rtol: 1e-13, atol: 1e-15, ..Dp5Config::default() });
+        let x_ref = run(&mut reference, &DEADZONE, x0, periods);
+        for (sch, ns) in [(Scheme::Rk6, [24, 48, 96]), (Scheme::Rk8, [16, 32, 64])] {
+            let mut crossings = Vec::new();
+            let errors: Vec<f64> = ns
+                .iter()
+                .map(|&n| {
+                    let mut s = scheme(sch, n);
+                    let x = run(&mut s, &DEADZONE, x0, periods);
+                    crossings.push(s.stats().crossings);
+                    (x - x_ref).amax()
+                })
+                .collect();
+            let p = orders(&errors);
+            eprintln!("{sch:?} dead zone errors {} orders {p:.3?} crossings {crossings:?}", sci(&errors));
+            assert!(crossings.iter().all(|&c| c >= 2 * u64::from(periods)), "{crossings:?}");
+            let order = f64::from(sch.order());
+            assert!(p.iter().all(|&q| q > order - 1.0), "{sch:?} orders {p:?}");
+        }
+    }
+
+    #[test]
+    fn tableaux_are_consistent() {
+        // Row sums equal the nodes; the weights sum to one; every stage's table column is at
+        // its node.
+        fn check<const S: usize>(tab: &Tableau<S>) {
+            let b: f64 = tab.b.iter().sum();
+            assert!((b - 1.0).abs() < 1e-14, "weights sum {b}");
+            for i in 0..S {
+                let row: f64 = tab.a[i].iter().sum();
+                assert!((row - tab.c[i]).abs() < 1e-13, "row {i}: {row} vs {}", tab.c[i]);
+                let phase = tab.columns.get(tab.col[i]).copied().unwrap_or(1.0);
+                assert_eq!(phase, tab.c[i], "stage {i} column");
+                assert!(tab.a[i][i..].iter().all(|&a| a == 0.0), "row {i} is not explicit");
+            }
+        }
+        check(&RK6);
+        check(&RK8);
+        assert_eq!((Scheme::Rk6.stages(), Scheme::Rk8.stages()), (7, 11));
     }
 
     #[test]
@@ -863,10 +1269,8 @@ mod tests {
             })
             .collect();
         let t_end = f64::from(periods) * DEADZONE.period();
-        let plain: Vec<f64> = ns
-            .iter()
-            .map(|&n| (plain_rk4(&DEADZONE, x0, n * periods, t_end) - x_ref).amax())
-            .collect();
+        let plain: Vec<f64> =
+            ns.iter().map(|&n| (plain_rk4(&DEADZONE, x0, n * periods, t_end) - x_ref).amax()).collect();
         let (p, q) = (orders(&errors), orders(&plain));
         eprintln!(
             "rk4 dead zone errors {} orders {p:.3?} crossings {crossings:?}; \
@@ -915,11 +1319,7 @@ mod tests {
         one.reset(0.0, &x0);
         one.advance(&sys, span, &mut NoObserver).unwrap();
         let diff = (many.state() - one.state()).amax();
-        eprintln!(
-            "rk4 37 calls vs 1: diff {diff:.3e}; stats {:?} vs {:?}",
-            many.stats(),
-            one.stats()
-        );
+        eprintln!("rk4 37 calls vs 1: diff {diff:.3e}; stats {:?} vs {:?}", many.stats(), one.stats());
         assert!(diff <= 1e-12, "{diff}");
         assert!(contiguous && (covered - span).abs() < 1e-9 * span, "{covered} vs {span}");
         assert!(one.stats().crossings > 0);
@@ -1079,24 +1479,28 @@ mod tests {
     fn tabulated_forcing_matches_evaluated_forcing_to_rounding() {
         let sys = crate::model::FaceGear::new(&crate::Params::default(), 2.05).unwrap();
         let x0 = sys.static_equilibrium();
-        let (mut a, mut b) = (Rk4::<12>::new(Rk4Config::default()), Rk4::<12>::new(Rk4Config::default()));
-        let period = sys.period();
-        a.reset(0.0, &x0);
-        b.reset(0.0, &x0);
-        // Off-grid stops in between (the executor's sample times) and 30 periods of a chaotic
-        // orbit would amplify any difference beyond rounding; 4 periods keep it at rounding.
-        for k in 1..=4u32 {
-            for i in 1..=7 {
-                let t = (f64::from(k - 1) + f64::from(i) / 7.0) * period;
-                a.advance(&sys, t, &mut NoObserver).unwrap();
-                b.advance(&NoTable(&sys), t, &mut NoObserver).unwrap();
+        for (sch, n) in [(Scheme::Rk4, 256), (Scheme::Rk6, 24), (Scheme::Rk8, 12)] {
+            let cfg = Rk4Config { steps_per_period: n, scheme: sch, ..Rk4Config::default() };
+            let (mut a, mut b) = (Rk4::<12>::new(cfg), Rk4::<12>::new(cfg));
+            let period = sys.period();
+            a.reset(0.0, &x0);
+            b.reset(0.0, &x0);
+            // Off-grid stops in between (the executor's sample times) and 30 periods of a chaotic
+            // orbit would amplify any difference beyond rounding; 4 periods keep it at rounding.
+            for k in 1..=4u32 {
+                for i in 1..=7 {
+                    let t = (f64::from(k - 1) + f64::from(i) / 7.0) * period;
+                    a.advance(&sys, t, &mut NoObserver).unwrap();
+                    b.advance(&NoTable(&sys), t, &mut NoObserver).unwrap();
+                }
             }
+            assert_eq!(a.table.len(), n as usize * sch.columns().len() + 1);
+            assert!(b.table.is_empty());
+            let diff = (a.state() - b.state()).amax();
+            assert!(diff < 1e-11 * a.state().amax(), "{sch:?}: {diff:e}");
+            assert_eq!(a.stats().steps, b.stats().steps, "{sch:?}");
+            assert!(a.stats().crossings > 0, "{:?}", a.stats());
         }
-        assert!(!a.table.is_empty() && b.table.is_empty());
-        let diff = (a.state() - b.state()).amax();
-        assert!(diff < 1e-11 * a.state().amax(), "{diff:e}");
-        assert_eq!(a.stats().steps, b.stats().steps);
-        assert!(a.stats().crossings > 0, "{:?}", a.stats());
     }
 
     #[test]
@@ -1109,7 +1513,7 @@ mod tests {
         assert_eq!(c.steps_for(t(1.22)), 104); // 103.007
         assert_eq!(c.steps_for(t(2.0)), 63); // 62.8
         assert_eq!(c.steps_for(t(4.0)), 32); // 31.4
-        // Without max_step: the fixed count; a degenerate period gives 0 (StepSizeTooSmall).
+                                             // Without max_step: the fixed count; a degenerate period gives 0 (StepSizeTooSmall).
         assert_eq!(Rk4Config::default().steps_for(t(0.5)), 256);
         assert_eq!(c.steps_for(f64::INFINITY), 0);
         assert_eq!(c.steps_for(f64::NAN), 0);
@@ -1123,7 +1527,8 @@ mod tests {
         let by_step = Rk4Config { max_step: Some(0.05), ..Rk4Config::default() };
         let n = by_step.steps_for(sys.period());
         assert_eq!(n, 158);
-        let (mut a, mut b) = (Rk4::<12>::new(by_step), Rk4::<12>::new(Rk4Config { steps_per_period: n, ..Rk4Config::default() }));
+        let (mut a, mut b) =
+            (Rk4::<12>::new(by_step), Rk4::<12>::new(Rk4Config { steps_per_period: n, ..Rk4Config::default() }));
         a.reset(0.0, &x0);
         b.reset(0.0, &x0);
         for k in 1..=20 {
@@ -1217,7 +1622,10 @@ mod tests {
             stop_errors.push(worst);
         }
         let ratio = stop_errors[0] / stop_errors[1];
-        eprintln!("dense stops: worst error {:.3e} (100 steps) / {:.3e} (200 steps), ratio {ratio:.1}", stop_errors[0], stop_errors[1]);
+        eprintln!(
+            "dense stops: worst error {:.3e} (100 steps) / {:.3e} (200 steps), ratio {ratio:.1}",
+            stop_errors[0], stop_errors[1]
+        );
         assert!(stop_errors[0] < 1e-5 && ratio > 10.0, "{stop_errors:?}");
     }
 }
