@@ -128,6 +128,7 @@ fn higher_order_schemes_give_the_same_orbit_with_far_fewer_steps() {
     for (solver, h, per_period) in [("rk6", "0.15", 35.0), ("rk8", "0.4", 13.0)] {
         let coarse = with(&["--solver", solver, "--max-step", h]);
         assert_eq!(coarse["class"], "period-2", "{solver}");
+        assert_eq!(coarse["lle_method"], "floquet", "{solver}: a settled period-2 orbit");
         assert_eq!(coarse["solver"], solver);
         let ratio = steps(&fine) as f64 / steps(&coarse) as f64;
         assert!(ratio > 0.9 * 256.0 / per_period, "{solver}: steps {} vs {}", steps(&fine), steps(&coarse));

@@ -17,6 +17,7 @@ use crate::analysis::poincare::{analyse_section, detect_period, PeriodConfig};
 use crate::analysis::spectrum::{Line, Spectrum, SpectrumWorkspace};
 use crate::analysis::zero_one::zero_one_test;
 use crate::solver::{NoObserver, SolveError, Solver, SolverStats};
+use crate::system::Matrix;
 use crate::system::{ForcedSystem, Vector};
 
 /// Settings of one operating point.
@@ -39,6 +40,15 @@ pub struct ResponseConfig {
     /// at most `transient_periods`). Removes the `ln(projection)/t` bias of a random start
     /// direction, which matters for quasi-periodic responses (λ₁ ≈ 0).
     pub lyapunov_warmup: u32,
+    /// Longest period (in forcing periods) whose exponent comes from the orbit's Floquet
+    /// multipliers instead of the Benettin tangent run (default 8; 0: always Benettin). When
+    /// the last [`FLOQUET_TAIL`] transient sections already repeat with a period `n` up to this
+    /// (to [`FLOQUET_REL_TOL`]), the window is integrated without the tangent system and the
+    /// exponent is `ln ρ(Φ) / (n T)`, `Φ` the monodromy matrix over `n` periods from the
+    /// window's end (N tangent runs of `n` periods instead of `warmup + record` periods with
+    /// the tangent system). A window that does not repeat after all gets the Benettin run
+    /// after it.
+    pub floquet_max_period: u32,
     /// Index of the analysed displacement (default 5, λ).
     pub probe: usize,
     /// Index of its derivative (default 11, λ').
@@ -61,6 +71,7 @@ impl Default for ResponseConfig {
             lyapunov: true,
             lyapunov_renorm: 1e3,
             lyapunov_warmup: 64,
+            floquet_max_period: 8,
             probe: 5,
             probe_rate: 11,
             clearance: None,
@@ -101,6 +112,98 @@ impl ResponseStatus {
     }
 }
 
+/// How the largest Lyapunov exponent was measured.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LyapunovMethod {
+    /// Benettin: one tangent vector integrated with the trajectory, renormalised at sections.
+    Benettin,
+    /// From the Floquet multipliers of the period-`n` orbit: `ln ρ(Φ) / (n T)`.
+    Floquet {
+        /// The orbit's period in forcing periods.
+        period: u32,
+    },
+}
+
+impl LyapunovMethod {
+    /// `"benettin"` or `"floquet"`.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            LyapunovMethod::Benettin => "benettin",
+            LyapunovMethod::Floquet { .. } => "floquet",
+        }
+    }
+}
+
+/// Transient section points that must repeat (with a period up to
+/// [`ResponseConfig::floquet_max_period`]) for the window to run without the tangent system.
+pub const FLOQUET_TAIL: usize = 32;
+/// Their tolerance, relative to the largest `|x|` seen: far below the classifier's 1e-3, so
+/// only an orbit that has converged takes the Floquet route.
+pub const FLOQUET_REL_TOL: f64 = 1e-6;
+
+/// `ln ρ(A)`, the log of the spectral radius, by repeated squaring (Gelfand's formula
+/// `ρ = lim ‖A^k‖^(1/k)` at `k = 2^40`) with the scale kept in logs, so neither overflow nor
+/// underflow; a complex dominant pair is handled like a real one. `-∞` for a nilpotent `A`.
+pub fn log_spectral_radius<const N: usize>(a: &Matrix<N>) -> f64 {
+    let mut m = *a;
+    let (mut log, mut weight) = (0.0, 1.0);
+    for _ in 0..40 {
+        let s = m.amax();
+        if s == 0.0 {
+            return f64::NEG_INFINITY;
+        }
+        if !s.is_finite() {
+            return f64::NAN;
+        }
+        m /= s;
+        log += weight * s.ln();
+        m = m * m;
+        weight *= 0.5;
+    }
+    let s = m.amax();
+    if s > 0.0 {
+        log + weight * s.ln()
+    } else {
+        f64::NEG_INFINITY
+    }
+}
+
+/// The last section points of the transient, oldest first once full (a ring of
+/// [`FLOQUET_TAIL`] points, empty when the Floquet route is off).
+struct Tail<const N: usize> {
+    points: Vec<Vector<N>>,
+    next: usize,
+}
+
+impl<const N: usize> Tail<N> {
+    fn new(on: bool) -> Self {
+        Self { points: Vec::with_capacity(if on { FLOQUET_TAIL } else { 0 }), next: 0 }
+    }
+
+    fn push(&mut self, x: &Vector<N>) {
+        if self.points.capacity() == 0 {
+            return;
+        }
+        if self.points.len() < FLOQUET_TAIL {
+            self.points.push(*x);
+        } else {
+            self.points[self.next] = *x;
+            self.next = (self.next + 1) % FLOQUET_TAIL;
+        }
+    }
+
+    /// The period of the kept points when they are a full ring that repeats to
+    /// [`FLOQUET_REL_TOL`] of `scale` with a period up to `max_period`.
+    fn period(&mut self, scale: f64, max_period: u32) -> Option<u32> {
+        if self.points.len() < FLOQUET_TAIL {
+            return None;
+        }
+        self.points.rotate_left(self.next);
+        self.next = 0;
+        detect_period(&self.points, scale, &PeriodConfig { rel_tol: FLOQUET_REL_TOL, max_period })
+    }
+}
+
 /// Uniform samples of the recorded window.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Samples {
@@ -132,6 +235,8 @@ pub struct Response<const N: usize> {
     pub period: u32,
     /// Largest Lyapunov exponent per unit τ (None when not computed or not completed).
     pub lle: Option<f64>,
+    /// How `lle` was measured (None when it was not).
+    pub lle_method: Option<LyapunovMethod>,
     /// The evidence the class was decided from.
     pub evidence: Evidence,
     /// The classifier's verdict (class, reason, disagreement flag).
@@ -215,9 +320,7 @@ fn stop_of(err: SolveError, size_now: f64, size_seen: f64) -> Stop {
     let grown = !size_now.is_finite() || size_now > 100.0 * size_seen.max(1.0);
     match err {
         SolveError::NonFinite { .. } => Stop::Diverged,
-        SolveError::StepSizeTooSmall { .. } | SolveError::TooManyFailures { .. } if grown => {
-            Stop::Diverged
-        }
+        SolveError::StepSizeTooSmall { .. } | SolveError::TooManyFailures { .. } if grown => Stop::Diverged,
         e => Stop::Failed(e.to_string()),
     }
 }
@@ -306,11 +409,7 @@ where
         rec.points.push(x);
         rec.sample(sys, t_sec, &x, cfg);
         for i in 1..=spp {
-            let t = if i == spp {
-                (k + 1) as f64 * period
-            } else {
-                t_sec + i as f64 * period / spp as f64
-            };
+            let t = if i == spp { (k + 1) as f64 * period } else { t_sec + i as f64 * period / spp as f64 };
             if let Err(e) = q.advance(y, t, clock) {
                 return Err(stop_of(e, x_of(q.state()).amax(), rec.size()));
             }
@@ -325,6 +424,94 @@ where
         at_section(q, (k + 1) as f64 * period)?;
     }
     Ok(())
+}
+
+/// `ln ρ(Φ) / (n T)` for the monodromy matrix `Φ` over `n` periods from `x` at `τ = k0 T`, a
+/// column per tangent run from the unit vectors (the dead-zone field is continuous, so `Φ` is
+/// the plain product of the pieces' flows). `None` when a tangent run fails.
+fn floquet_exponent<const N: usize, const M: usize, S, T>(
+    sys: &S,
+    tangent: &mut T,
+    k0: u64,
+    x: &Vector<N>,
+    n: u32,
+    stats: &mut SolverStats,
+) -> Option<f64>
+where
+    S: ForcedSystem<N>,
+    T: Solver<M>,
+    for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+{
+    let tsys = Tangent::new(sys);
+    let period = sys.period();
+    let mut phi = Matrix::<N>::zeros();
+    for i in 0..N {
+        let mut e = Vector::<N>::zeros();
+        e[i] = 1.0;
+        tangent.reset(k0 as f64 * period, &<Tangent<'_, S> as TangentState<N, M>>::pack(x, &e));
+        let ok = (1..=u64::from(n)).all(|k| tangent.advance(&tsys, (k0 + k) as f64 * period, &mut NoObserver).is_ok());
+        *stats = add_stats(*stats, tangent.stats());
+        if !ok {
+            return None;
+        }
+        let (_, v) = <Tangent<'_, S> as TangentState<N, M>>::split(tangent.state());
+        phi.set_column(i, &v);
+    }
+    let l = log_spectral_radius(&phi);
+    l.is_finite().then(|| l / (f64::from(n) * period))
+}
+
+/// The Benettin exponent over `periods` periods after `warm` aligning ones, from `x` at
+/// `τ = k0 T` (the window's end, when the window did not repeat after a settled transient).
+/// `None` when the tangent run fails.
+#[allow(clippy::too_many_arguments)]
+fn benettin_exponent<const N: usize, const M: usize, S, T>(
+    sys: &S,
+    tangent: &mut T,
+    k0: u64,
+    x: &Vector<N>,
+    warm: u32,
+    periods: u32,
+    w: f64,
+    stats: &mut SolverStats,
+) -> Option<f64>
+where
+    S: ForcedSystem<N>,
+    T: Solver<M>,
+    for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+{
+    let tsys = Tangent::new(sys);
+    let pack = <Tangent<'_, S> as TangentState<N, M>>::pack;
+    let split = <Tangent<'_, S> as TangentState<N, M>>::split;
+    let period = sys.period();
+    let warm = u64::from(warm);
+    tangent.reset(k0 as f64 * period, &pack(x, &initial_tangent::<N>(0x5eed)));
+    let mut lyap = LyapunovAccumulator::new();
+    let mut result = None;
+    for j in 1..=warm + u64::from(periods) {
+        let t = (k0 + j) as f64 * period;
+        if tangent.advance(&tsys, t, &mut NoObserver).is_err() {
+            break;
+        }
+        let (x, v) = split(tangent.state());
+        if j > warm {
+            lyap.add_time(period);
+        }
+        if j == warm + u64::from(periods) {
+            result = lyap.renormalise(&v).and_then(|_| lyap.exponent());
+            break;
+        }
+        let n = v.norm();
+        if n > w || n < 1.0 / w || w == 1.0 || j == warm {
+            // At the end of the warm-up the growth so far is discarded (a fresh accumulator).
+            let counted = if j > warm { lyap.renormalise(&v) } else { LyapunovAccumulator::new().renormalise(&v) };
+            let Some(u) = counted else { break };
+            *stats = add_stats(*stats, tangent.stats());
+            tangent.reset(t, &pack(&x, &u));
+        }
+    }
+    *stats = add_stats(*stats, tangent.stats());
+    result
 }
 
 /// The driver of one operating point (module documentation): `plain` integrates the transient
@@ -349,6 +536,8 @@ where
     let mut clock = RegionClock::new(cfg.probe.min(N - 1), cfg.clearance, 0.0);
     let mut stats = SolverStats::default();
     let mut lyap = LyapunovAccumulator::new();
+    // The exponent when it was measured after the window (Floquet, or Benettin after it).
+    let mut measured: Option<(f64, LyapunovMethod)> = None;
     let mut final_state = *x0;
     let mut final_time = 0.0;
 
@@ -375,24 +564,35 @@ where
             return Err(Stop::Diverged);
         }
         // The last `warm` transient periods run with the tangent system (growth discarded) so
-        // that v is aligned with the most expanding direction when the window starts.
+        // that v is aligned with the most expanding direction when the window starts; unless
+        // the transient has already settled on a short periodic orbit (Floquet route).
         let warm = if cfg.lyapunov { cfg.lyapunov_warmup.min(cfg.transient_periods) } else { 0 };
         let plain_periods = (cfg.transient_periods - warm) as u64;
-        for k in 1..=plain_periods {
-            let t = k as f64 * period;
-            if let Err(e) = plain.advance(sys, t, &mut NoObserver) {
-                stats = plain.stats();
-                return Err(stop_of(e, plain.state().amax(), rec.size_seen));
+        let floquet_on = cfg.lyapunov && cfg.floquet_max_period > 0;
+        let mut tail = Tail::new(floquet_on);
+        let run_plain = |plain: &mut P, from: u64, to: u64, rec: &mut Recording<N>, tail: &mut Tail<N>| {
+            for k in from + 1..=to {
+                let t = k as f64 * period;
+                if let Err(e) = plain.advance(sys, t, &mut NoObserver) {
+                    return Err(stop_of(e, plain.state().amax(), rec.size_seen));
+                }
+                let x = plain.state();
+                if sys.diverged(x) {
+                    return Err(Stop::Diverged);
+                }
+                rec.size_seen = rec.size_seen.max(x.amax());
+                tail.push(x);
             }
-            let x = plain.state();
-            if sys.diverged(x) {
-                stats = plain.stats();
-                return Err(Stop::Diverged);
-            }
-            rec.size_seen = rec.size_seen.max(x.amax());
-        }
+            Ok(())
+        };
+        let r = run_plain(plain, 0, plain_periods, &mut rec, &mut tail);
         stats = plain.stats();
-        if !cfg.lyapunov {
+        r?;
+        let settled = if floquet_on { tail.period(rec.size_seen, cfg.floquet_max_period) } else { None };
+        if !cfg.lyapunov || settled.is_some() {
+            let r = run_plain(plain, plain_periods, cfg.transient_periods as u64, &mut rec, &mut tail);
+            stats = plain.stats();
+            r?;
             let x_start = *plain.state();
             rec.lo = x_start;
             rec.hi = x_start;
@@ -401,7 +601,26 @@ where
             stats = plain.stats();
             final_state = *plain.state();
             final_time = plain.time();
-            return r;
+            r?;
+            if cfg.lyapunov {
+                // The exponent of the settled orbit from its monodromy matrix, or (the window
+                // did not repeat after all) a Benettin run after the window.
+                let k_end = (cfg.transient_periods + cfg.record_periods) as u64;
+                let scale = (rec.hi - rec.lo).amax();
+                let tight = PeriodConfig { rel_tol: FLOQUET_REL_TOL, max_period: cfg.floquet_max_period };
+                let mut extra = SolverStats::default();
+                measured = match detect_period(&rec.points, scale, &tight) {
+                    Some(n) => floquet_exponent(sys, tangent, k_end, &final_state, n, &mut extra)
+                        .map(|l| (l, LyapunovMethod::Floquet { period: n })),
+                    None => {
+                        let w = cfg.lyapunov_renorm.max(1.0);
+                        benettin_exponent(sys, tangent, k_end, &final_state, warm, cfg.record_periods, w, &mut extra)
+                            .map(|l| (l, LyapunovMethod::Benettin))
+                    }
+                };
+                stats = add_stats(stats, extra);
+            }
+            return Ok(());
         }
         let tsys = Tangent::new(sys);
         let pack = <Tangent<'_, S> as TangentState<N, M>>::pack;
@@ -495,7 +714,14 @@ where
     let zero_one_k = zero_one_test(&series, &ccfg.zero_one);
     let spectrum = ws.spectrum.analyse(&rec.displacement, cfg.samples_per_period, &ccfg.spectrum).ok();
     let completed = status == ResponseStatus::Ok;
-    let lle = if cfg.lyapunov && completed { lyap.exponent() } else { None };
+    let (lle, lle_method) = match measured {
+        _ if !(cfg.lyapunov && completed) => (None, None),
+        Some((l, m)) => (Some(l), Some(m)),
+        None => {
+            let l = lyap.exponent();
+            (l, l.map(|_| LyapunovMethod::Benettin))
+        }
+    };
     let evidence = Evidence {
         diverged,
         period: section.period.filter(|_| !rec.points.is_empty()),
@@ -531,6 +757,7 @@ where
         class: classification.class,
         period: classification.class.period(),
         lle,
+        lle_method,
         evidence,
         classification,
         contact,
@@ -603,13 +830,45 @@ mod tests {
         let r = run2(&sys, Vector::<2>::new(1.0, 0.0), &cfg, 256);
         assert_eq!(r.class.as_str(), "period-2");
         assert_eq!(r.lle, None);
-        let r2 = run2(&sys, Vector::<2>::new(1.0, 0.0), &cfg2(), 256);
+        let benettin = ResponseConfig { floquet_max_period: 0, ..cfg2() };
+        let r2 = run2(&sys, Vector::<2>::new(1.0, 0.0), &benettin, 256);
+        assert_eq!(r2.lle_method, Some(LyapunovMethod::Benettin));
         // Same trajectory, whichever solver integrated the window.
         assert!((r.final_state - r2.final_state).amax() < 1e-9);
         assert!((r.poincare[100] - r2.poincare[100]).amax() < 1e-9);
         // RK4: 4 evaluations a step, 256 steps a period, summed over both solvers.
         assert_eq!(r2.stats.steps, 756 * 256);
         assert_eq!(r2.stats.rhs_evals, 4 * 756 * 256);
+    }
+
+    #[test]
+    fn a_settled_periodic_orbit_gets_its_exponent_from_the_floquet_multipliers() {
+        // The period-2 Duffing orbit: the transient's last sections repeat, so the window runs
+        // without the tangent system and the exponent is ln ρ(Φ) / 2T, Φ over 2 periods (two
+        // tangent runs of 2 periods). It agrees with the Benettin estimate over the window.
+        let sys = duffing(0.28);
+        let x0 = Vector::<2>::new(1.0, 0.0);
+        let floquet = run2(&sys, x0, &cfg2(), 256);
+        let benettin = run2(&sys, x0, &ResponseConfig { floquet_max_period: 0, ..cfg2() }, 256);
+        assert_eq!(floquet.lle_method, Some(LyapunovMethod::Floquet { period: 2 }));
+        assert_eq!(floquet.class.as_str(), "period-2");
+        assert_eq!(floquet.poincare, benettin.poincare);
+        assert_eq!(floquet.stats.steps, 756 * 256 + 2 * 2 * 256);
+        let (f, b) = (floquet.lle.unwrap(), benettin.lle.unwrap());
+        eprintln!("floquet {f:e} benettin {b:e}");
+        assert!(f < 0.0 && (f - b).abs() < 0.02 * b.abs(), "floquet {f} vs benettin {b}");
+    }
+
+    #[test]
+    fn spectral_radius_by_squaring() {
+        // A rotation-scaling block (complex pair 0.5 e^{±i}) beside a real 0.3, and a Jordan
+        // block with eigenvalue −0.9: ln ρ exactly, whatever the non-normality.
+        let (c, s) = (1.0f64.cos(), 1.0f64.sin());
+        let a = Matrix::<3>::new(0.5 * c, -0.5 * s, 0.0, 0.5 * s, 0.5 * c, 0.0, 0.0, 0.0, 0.3);
+        assert!((log_spectral_radius(&a) - 0.5f64.ln()).abs() < 1e-12);
+        let j = Matrix::<2>::new(-0.9, 50.0, 0.0, -0.9);
+        assert!((log_spectral_radius(&j) - 0.9f64.ln()).abs() < 1e-9, "{}", log_spectral_radius(&j));
+        assert_eq!(log_spectral_radius(&Matrix::<2>::new(0.0, 1.0, 0.0, 0.0)), f64::NEG_INFINITY);
     }
 
     #[test]
@@ -704,7 +963,14 @@ mod tests {
         use crate::systems::DeadZoneOscillator;
         // Heavily loaded, small excitation: permanent drive-side contact.
         let loaded = DeadZoneOscillator { zeta: 0.05, b: 1.0, force: 0.5, amplitude: 0.05, omega: 0.7 };
-        let cfg = ResponseConfig { probe: 0, probe_rate: 1, clearance: Some(1.0), transient_periods: 200, record_periods: 64, ..Default::default() };
+        let cfg = ResponseConfig {
+            probe: 0,
+            probe_rate: 1,
+            clearance: Some(1.0),
+            transient_periods: 200,
+            record_periods: 64,
+            ..Default::default()
+        };
         let r = run2(&loaded, Vector::<2>::new(1.5, 0.0), &cfg, 256);
         assert_eq!(r.contact, Contact::NoImpact, "{:?}", r.contact_fractions);
         assert!((r.contact_fractions.drive - 1.0).abs() < 1e-12);
@@ -761,7 +1027,12 @@ mod tests {
     fn face_gear_reference_regimes() {
         use crate::model::FaceGear;
         let params = crate::Params::default();
-        let cases = [(1.03, "period-1", -0.0202), (1.22, "period-2", -0.0173), (1.95, "quasi-periodic", 9.2e-5), (2.05, "chaotic", 0.0197)];
+        let cases = [
+            (1.03, "period-1", -0.0202),
+            (1.22, "period-2", -0.0173),
+            (1.95, "quasi-periodic", 9.2e-5),
+            (2.05, "chaotic", 0.0197),
+        ];
         for (omega, expected, lle_ref) in cases {
             let sys = FaceGear::new(&params, omega).unwrap();
             let cfg = ResponseConfig { clearance: sys.clearance(), ..Default::default() };

@@ -109,8 +109,9 @@ fn summary_text(args: &ResponseArgs, backlash: f64, r: &Response<12>) -> String 
     );
     let _ = writeln!(
         s,
-        "evidence: lle = {} per unit tau, 0-1 test K = {}, distinct section points = {} of {}, spectral lines = {}, broadband fraction = {}",
+        "evidence: lle = {} per unit tau{}, 0-1 test K = {}, distinct section points = {} of {}, spectral lines = {}, broadband fraction = {}",
         lle_text(r.lle),
+        r.lle_method.map(|m| format!(" ({})", m.as_str())).unwrap_or_default(),
         e.zero_one_k.map(|k| format!("{k:.3}")).unwrap_or_else(|| "n/a".into()),
         e.distinct_points,
         e.points,
@@ -166,6 +167,7 @@ fn report_json(args: &ResponseArgs, params: &Params, backlash: f64, method: Meth
         "class": r.class.as_str(),
         "period": r.period,
         "lle": r.lle,
+        "lle_method": r.lle_method.map(|m| m.as_str()),
         "contact": r.contact.as_str(),
         "contact_fractions": { "drive": r.contact_fractions.drive, "separation": r.contact_fractions.separation, "back": r.contact_fractions.back },
         "status": r.status.as_str(),
