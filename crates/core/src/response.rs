@@ -414,11 +414,12 @@ where
                 return Err(stop_of(e, x_of(q.state()).amax(), rec.size()));
             }
             let x = x_of(q.state());
-            if sys.diverged(&x) || y.diverged(q.state()) {
-                return Err(Stop::Diverged);
-            }
             if i < spp {
                 rec.sample(sys, t, &x, cfg);
+            } else if sys.diverged(&x) || y.diverged(q.state()) {
+                // Once a period: a solver step that overflows is already an error
+                // (non-finite), and the bound only has to catch a blow-up in time.
+                return Err(Stop::Diverged);
             }
         }
         at_section(q, (k + 1) as f64 * period)?;

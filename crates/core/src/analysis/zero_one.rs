@@ -31,7 +31,14 @@ pub struct ZeroOneConfig {
 
 impl Default for ZeroOneConfig {
     fn default() -> Self {
-        Self { n_c: 100, c_min: PI / 5.0, c_max: 4.0 * PI / 5.0, n_cut_fraction: 0.1, seed: 0x0123_4567_89ab_cdef, min_len: 20 }
+        Self {
+            n_c: 100,
+            c_min: PI / 5.0,
+            c_max: 4.0 * PI / 5.0,
+            n_cut_fraction: 0.1,
+            seed: 0x0123_4567_89ab_cdef,
+            min_len: 20,
+        }
     }
 }
 
@@ -61,6 +68,29 @@ impl SplitMix64 {
     pub fn next_f64(&mut self) -> f64 {
         (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
     }
+}
+
+/// `Σ_j (pa_j − pb_j)² + (qa_j − qb_j)²` over equal-length slices, in four independent sums
+/// (a single running sum is bound by the latency of its additions: the mean-square
+/// displacement was 5 % of a sweep's time).
+#[inline]
+fn lag_square_sum(pa: &[f64], pb: &[f64], qa: &[f64], qb: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let (pa4, pb4, qa4, qb4) = (pa.chunks_exact(4), pb.chunks_exact(4), qa.chunks_exact(4), qb.chunks_exact(4));
+    let rest: f64 = pa4
+        .remainder()
+        .iter()
+        .zip(pb4.remainder())
+        .zip(qa4.remainder().iter().zip(qb4.remainder()))
+        .map(|((a, b), (c, d))| (a - b) * (a - b) + (c - d) * (c - d))
+        .sum();
+    for (((a, b), c), d) in pa4.zip(pb4).zip(qa4).zip(qb4) {
+        for l in 0..4 {
+            let (dp, dq) = (a[l] - b[l], c[l] - d[l]);
+            acc[l] += dp * dp + dq * dq;
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + rest
 }
 
 /// The 0-1 test statistic `K` of `series` (median of `K_c`), or `None` when the series is
@@ -103,10 +133,8 @@ pub fn zero_one_test(series: &[f64], cfg: &ZeroOneConfig) -> Option<f64> {
         let osc = mean * mean / (1.0 - c.cos());
         for (i, di) in d.iter_mut().enumerate() {
             let lag = i + 1;
-            let m: f64 = (1..=n - lag)
-                .map(|j| (p[j + lag] - p[j]).powi(2) + (q[j + lag] - q[j]).powi(2))
-                .sum::<f64>()
-                / (n - lag) as f64;
+            let m =
+                lag_square_sum(&p[1 + lag..=n], &p[1..=n - lag], &q[1 + lag..=n], &q[1..=n - lag]) / (n - lag) as f64;
             *di = m - osc * (1.0 - (lag as f64 * c).cos());
         }
         let d_mean = d.iter().sum::<f64>() / n_cut as f64;
@@ -179,7 +207,12 @@ mod tests {
         let mut b = SplitMix64::new(1);
         let xs: Vec<f64> = (0..100_000).map(|_| a.next_f64()).collect();
         assert!(xs.iter().all(|&x| (0.0..1.0).contains(&x)));
-        assert_eq!(xs[17], { (0..17).for_each(|_| { b.next_f64(); }); b.next_f64() });
+        assert_eq!(xs[17], {
+            (0..17).for_each(|_| {
+                b.next_f64();
+            });
+            b.next_f64()
+        });
         let m = xs.iter().sum::<f64>() / xs.len() as f64;
         // σ of the mean of 1e5 uniforms is 9e-4; of a decile count, 95.
         assert!((m - 0.5).abs() < 0.004, "mean {m}");
