@@ -21,7 +21,7 @@ use arrow_schema::{DataType, Field, Schema};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use facegear_core::model::{FaceGear, State};
 use facegear_core::response::{run_response, ResponseConfig};
-use facegear_core::solver::{Bdf, BdfConfig, Dp5, Dp5Config, NoObserver, Rk4, Rk4Config, Solver};
+use facegear_core::solver::{Bdf, BdfConfig, Dp5, Dp5Config, NoObserver, Rk4, Rk4Config, Scheme, Solver};
 use facegear_core::{ForcedSystem, Params};
 use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
@@ -73,10 +73,7 @@ impl BareRk4 {
         let mut force_tab = Vec::with_capacity(2 * spp + 1);
         for j in 0..=2 * spp {
             let t = 0.5 * h * j as f64;
-            let k = 1.0
-                + (0..5)
-                    .map(|i| p.eps[i] * ((i as f64 + 1.0) * omega * t + p.theta_k[i]).cos())
-                    .sum::<f64>();
+            let k = 1.0 + (0..5).map(|i| p.eps[i] * ((i as f64 + 1.0) * omega * t + p.theta_k[i]).cos()).sum::<f64>();
             let f = p.f1m
                 + omega
                     * omega
@@ -94,13 +91,7 @@ impl BareRk4 {
         }
         BareRk4 {
             kappa_s: [p.kappa_y1, p.kappa_z1, p.kappa_y2, p.kappa_z2, p.kappa_x2],
-            two_zeta: [
-                2.0 * p.zeta_y1,
-                2.0 * p.zeta_z1,
-                2.0 * p.zeta_y2,
-                2.0 * p.zeta_z2,
-                2.0 * p.zeta_x2,
-            ],
+            two_zeta: [2.0 * p.zeta_y1, 2.0 * p.zeta_z1, 2.0 * p.zeta_y2, 2.0 * p.zeta_z2, 2.0 * p.zeta_x2],
             couple: [p2 * p.mu1, p1 * p.mu1, -p2 * p.mu2, -p1 * p4 * p.mu2, -p1 * p3 * p.mu2],
             weight: [p2, p1, -p2, -p1 * p4, -p1 * p3],
             g_total: c_rot + p.mu1 + p.mu2,
@@ -238,12 +229,18 @@ fn bench_jobs(c: &mut Criterion) {
     let sys = FaceGear::new(&p, OMEGA).expect("default model");
     let x0 = sys.static_equilibrium();
     let rk4 = Rk4Config { steps_per_period: STEPS_PER_PERIOD, ..Rk4Config::default() };
+    // bench.toml's method: RK8 at h ≤ 0.4 (13 steps per period here), samples interpolated.
+    let rk8 = Rk4Config { max_step: Some(0.4), scheme: Scheme::Rk8, dense_stops: true, ..Rk4Config::default() };
     let mut g = c.benchmark_group("job_w1.22_300+200");
     g.sample_size(10).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(4));
     for (name, lyap) in [("full", true), ("no_lyapunov", false)] {
         let cfg = job_config(lyap, p.b);
         g.bench_with_input(BenchmarkId::new("rk4", name), &cfg, |bch, cfg| {
             let (mut a, mut b) = (Rk4::<12>::new(rk4), Rk4::<24>::new(rk4));
+            bch.iter(|| black_box(run_response(&sys, &mut a, &mut b, &x0, cfg).class))
+        });
+        g.bench_with_input(BenchmarkId::new("rk8", name), &cfg, |bch, cfg| {
+            let (mut a, mut b) = (Rk4::<12>::new(rk8), Rk4::<24>::new(rk8));
             bch.iter(|| black_box(run_response(&sys, &mut a, &mut b, &x0, cfg).class))
         });
         g.bench_with_input(BenchmarkId::new("dp5", name), &cfg, |bch, cfg| {
@@ -257,6 +254,10 @@ fn bench_jobs(c: &mut Criterion) {
     }
     g.bench_function(BenchmarkId::new("rk4", "bare_trajectory"), |bch| {
         let mut s = Rk4::<12>::new(rk4);
+        bch.iter(|| black_box(bare_trajectory(&sys, &mut s, &x0)))
+    });
+    g.bench_function(BenchmarkId::new("rk8", "bare_trajectory"), |bch| {
+        let mut s = Rk4::<12>::new(rk8);
         bch.iter(|| black_box(bare_trajectory(&sys, &mut s, &x0)))
     });
     g.bench_function(BenchmarkId::new("dp5", "bare_trajectory"), |bch| {
@@ -326,8 +327,8 @@ fn bench_parquet(c: &mut Criterion) {
     });
     g.bench_function("encode_12800_rows_zstd3_memory", |bch| {
         bch.iter(|| {
-            let mut w = ArrowWriter::try_new(Vec::with_capacity(1 << 20), batch.schema(), Some(props.clone()))
-                .expect("writer");
+            let mut w =
+                ArrowWriter::try_new(Vec::with_capacity(1 << 20), batch.schema(), Some(props.clone())).expect("writer");
             w.write(&batch).expect("write");
             black_box(w.into_inner().expect("finish").len())
         })

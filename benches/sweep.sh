@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Whole-sweep benchmark (issue 5): sweeps/bench.toml (1600 jobs x 800 periods, RK4 max_step 0.05,
+# Whole-sweep benchmark (issue 5): sweeps/bench.toml (1600 jobs x 800 periods, RK8 max_step 0.4,
 # Lyapunov on) at 1 and 2 threads -> wall time, jobs/s, speed-up, peak RSS; then peak RSS of a
 # shortened job on a 1.6 k grid and on a 100x larger 160 k grid (memory must not grow with the
 # grid). Prints a table. Usage: bash benches/sweep.sh   (from the repository root)
@@ -90,8 +90,8 @@ awk -v w1="$t1_wall" -v w2="$t2_wall" -v r1="$t1_rss" -v r2="$t2_rss" \
     -v jobs="$JOBS" -v sw="$s_wall" -v sr="$s_rss" -v lw="$l_wall" -v lr="$l_rss" 'BEGIN {
   printf "| run | jobs | threads | wall (s) | jobs/s | speed-up | peak RSS (MiB) |\n"
   printf "|---|---:|---:|---:|---:|---:|---:|\n"
-  printf "| bench.toml (800 periods, rk4 max_step 0.05) | %d | 1 | %.2f | %.0f | 1.00 | %.1f |\n", jobs, w1, jobs/w1, r1/1024
-  printf "| bench.toml (800 periods, rk4 max_step 0.05) | %d | 2 | %.2f | %.0f | %.2f | %.1f |\n", jobs, w2, jobs/w2, w1/w2, r2/1024
+  printf "| bench.toml (800 periods, rk8 max_step 0.4) | %d | 1 | %.2f | %.0f | 1.00 | %.1f |\n", jobs, w1, jobs/w1, r1/1024
+  printf "| bench.toml (800 periods, rk8 max_step 0.4) | %d | 2 | %.2f | %.0f | %.2f | %.1f |\n", jobs, w2, jobs/w2, w1/w2, r2/1024
   printf "| shortened (16 periods, rk4 16, no LLE) | 1600 | 2 | %.2f | %.0f | | %.1f |\n", sw, 1600/sw, sr/1024
   printf "| shortened (16 periods, rk4 16, no LLE) | 160000 | 2 | %.2f | %.0f | | %.1f |\n", lw, 160000/lw, lr/1024
   printf "\nRSS ratio 160k / 1.6k jobs: %.2f (target <= 1.2)\n", lr/sr

@@ -197,12 +197,14 @@ def main():
     print(f"reference: engine DP5 rtol 1e-12 atol 1e-14; attractor extent (largest state range) {scale:.4g}",
           file=sys.stderr)
 
-    engine_runs = [("rk4", 64), ("rk4", 80), ("rk4", 96), ("rk4", 128), ("rk4", 256), ("rk4", 512), ("dp5", 1e-6), ("dp5", 1e-7),
+    engine_runs = [("rk4", 64), ("rk4", 80), ("rk4", 96), ("rk4", 128), ("rk4", 256), ("rk4", 512),
+                   ("rk6", 22), ("rk6", 26), ("rk6", 35), ("rk8", 9), ("rk8", 11), ("rk8", 13), ("rk8", 18),
+                   ("dp5", 1e-6), ("dp5", 1e-7),
                    ("dp5", 1e-8), ("dp5", 1e-9), ("gear", 1e-6), ("gear", 1e-7), ("gear", 1e-8), ("gear", 1e-9),
                    ("gear", 1e-10)]
     for method, tol in engine_runs:
         info, _, pts = engine(example, method, tol, work, job=True)
-        setting = f"{int(tol)} steps/period" if method == "rk4" else f"rtol {tol:g}, atol {tol / 100:g}"
+        setting = f"{int(tol)} steps/period" if method.startswith("rk") else f"rtol {tol:g}, atol {tol / 100:g}"
         note = f"steps {int(info['steps'])}, rhs {int(info['rhs'])}"
         if method == "gear":
             note += f", jac {int(info['jac'])}, lu {int(info['lu'])}, rejected {int(info['rejected'])}"
@@ -246,7 +248,7 @@ def main():
         return min(ok, key=lambda r: r[3]) if ok else None
 
     print(f"\nAt equal error (cheapest run with error <= {TARGET:g} of the extent):")
-    picks = {k: best(k) for k in ("engine rk4", "engine dp5", "engine gear", "CVODE", "SciPy LSODA",
+    picks = {k: best(k) for k in ("engine rk4", "engine rk6", "engine rk8", "engine dp5", "engine gear", "CVODE", "SciPy LSODA",
                                    "SciPy DOP853", "SciPy BDF")}
     for k, r in picks.items():
         print(f"  {k:14s}: " + ("none reached the target" if r is None else

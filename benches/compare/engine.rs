@@ -69,7 +69,8 @@ fn main() {
         "rk8" => Scheme::Rk8,
         _ => Scheme::Rk4,
     };
-    let rk4 = Rk4Config { steps_per_period: tol as u32, scheme, ..Rk4Config::default() };
+    // Interpolated samples, as in the executor's jobs.
+    let rk4 = Rk4Config { steps_per_period: tol as u32, scheme, dense_stops: true, ..Rk4Config::default() };
     let dp5 = Dp5Config { rtol: tol, atol: tol / 100.0, ..Dp5Config::default() };
     let bdf = BdfConfig { rtol: tol, atol: tol / 100.0, ..BdfConfig::default() };
     let mut best = f64::INFINITY;
