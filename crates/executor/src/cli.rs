@@ -66,7 +66,8 @@ pub struct ResponseArgs {
     /// Forcing periods recorded (one Poincaré point each).
     #[arg(long, default_value_t = 256, value_name = "N")]
     pub record: u32,
-    /// Steps per forcing period (rk4, rk6, rk8).
+    /// Steps per forcing period (rk4, rk6, rk8; 256 is RK4's: rk6/rk8 reach the same error
+    /// with far fewer, e.g. --max-step 0.15 / 0.4).
     #[arg(long, default_value_t = 256, value_name = "N")]
     pub steps_per_period: u32,
     /// Largest step in τ: rk4, rk6 and rk8 then take the fewest steps per period that keep the
