@@ -6,9 +6,18 @@
 //! `record_periods` periods: section points `P_k = x(kT)` for `k = k0 .. k0 + R − 1`
 //! (`k0 = transient_periods`), `samples_per_period` uniform samples per period (the first on the
 //! section), all of them exact solver stops, and ends at `τ = (k0 + R) T`. With
-//! `lyapunov = true` the recorded window is integrated as the [`Tangent`] system `[x; v]` by the
-//! second solver, with `v` renormalised at sections (Benettin); otherwise the first solver goes
-//! on. `sys.diverged(x)` is checked at every stop.
+//! `lyapunov = true` the exponent is measured one of two ways:
+//! - **Floquet**, when the last [`FLOQUET_TAIL`] transient sections before the warm-up already
+//!   repeat with a period `n ≤ floquet_max_period` (to [`FLOQUET_REL_TOL`]): the first solver
+//!   integrates the whole run, and after the window the exponent is `ln ρ(Φ) / (n T)`, `Φ` the
+//!   monodromy matrix over `n` periods from the window's end (one tangent run per column,
+//!   second solver). Exact for the orbit, and `N n` tangent periods instead of
+//!   `warmup + R`. Should the window not repeat after all, a Benettin run follows it.
+//! - **Benettin** otherwise: the warm-up and the window are integrated as the [`Tangent`]
+//!   system `[x; v]` by the second solver, with `v` renormalised at sections.
+//!
+//! `sys.diverged(x)` is checked at every section (a solver step that overflows is an error
+//! of its own).
 
 use crate::analysis::classify::{classify, Classification, ClassifyConfig, Evidence, ResponseClass};
 use crate::analysis::contact::{classify_contact, Contact, ContactFractions, RegionClock};

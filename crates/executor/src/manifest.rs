@@ -3,6 +3,7 @@
 
 use std::time::{SystemTime, UNIX_EPOCH};
 
+use facegear_core::response::{ResponseConfig, FLOQUET_REL_TOL, FLOQUET_TAIL};
 use facegear_core::Params;
 use facegear_planner::Plan;
 use serde_json::{json, Value};
@@ -61,6 +62,11 @@ pub fn sweep_manifest(
                 "transient_periods": plan.analysis.transient_periods, "record_periods": plan.analysis.record_periods,
                 "samples_per_period": plan.analysis.samples_per_period, "max_period": plan.analysis.max_period,
                 "lyapunov": plan.analysis.lyapunov,
+                "lyapunov_method": {
+                    "floquet_max_period": ResponseConfig::default().floquet_max_period,
+                    "settled_sections": FLOQUET_TAIL, "settled_rel_tol": FLOQUET_REL_TOL,
+                    "rule": "a transient whose last sections repeat with period n <= floquet_max_period gets lle = ln(spectral radius of the n-period monodromy matrix) / (n T) (Floquet); any other response the Benettin estimate over lyapunov_warmup + record periods",
+                },
             },
             "output": { "dir": plan.output.dir, "states": plan.output.state_names },
             "grid": {
