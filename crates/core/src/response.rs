@@ -869,6 +869,43 @@ mod tests {
         assert!(f < 0.0 && (f - b).abs() < 0.02 * b.abs(), "floquet {f} vs benettin {b}");
     }
 
+    /// Duffing whose forcing jumps from γ = 0.20 (period 1) to 0.50 (chaos) at `t_on`.
+    struct SwitchedDuffing {
+        t_on: f64,
+    }
+
+    impl ForcedSystem<2> for SwitchedDuffing {
+        fn period(&self) -> f64 {
+            duffing(0.2).period()
+        }
+        fn rhs(&self, t: f64, x: &Vector<2>, r: crate::system::Region, dx: &mut Vector<2>) {
+            duffing(if t < self.t_on { 0.20 } else { 0.50 }).rhs(t, x, r, dx)
+        }
+        fn jacobian(&self, t: f64, x: &Vector<2>, r: crate::system::Region, j: &mut Matrix<2>) {
+            duffing(0.2).jacobian(t, x, r, j)
+        }
+    }
+
+    #[test]
+    fn a_window_that_does_not_repeat_after_a_settled_transient_gets_benettin_after_it() {
+        // The transient settles on the period-1 orbit (Floquet route taken), then the forcing
+        // turns chaotic exactly at the window: the window does not repeat, so the exponent is
+        // the Benettin run after the window, positive, and the class is chaotic.
+        let cfg = cfg2();
+        let sys = SwitchedDuffing { t_on: f64::from(cfg.transient_periods) * duffing(0.2).period() - 1e-9 };
+        let r = run2(&sys, Vector::<2>::new(1.0, 0.0), &cfg, 256);
+        assert_eq!(r.status, ResponseStatus::Ok);
+        assert_eq!(r.class.as_str(), "chaotic", "{:?}", r.evidence);
+        assert_eq!(r.lle_method, Some(LyapunovMethod::Benettin));
+        let lle = r.lle.unwrap();
+        assert!(lle > 0.05, "lle {lle}");
+        // Plain transient and window (756 periods), then warm-up + window again with the tangent.
+        assert_eq!(r.stats.steps, (756 + 64 + 256) * 256);
+        // The same chaos measured the usual way, for scale.
+        let usual = run2(&duffing(0.5), Vector::<2>::new(1.0, 0.0), &cfg, 256).lle.unwrap();
+        assert!(lle > 0.5 * usual && lle < 2.0 * usual, "{lle} vs {usual}");
+    }
+
     #[test]
     fn spectral_radius_by_squaring() {
         // A rotation-scaling block (complex pair 0.5 e^{±i}) beside a real 0.3, and a Jordan
