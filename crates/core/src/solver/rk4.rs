@@ -875,9 +875,12 @@ impl<const N: usize> Rk4<N> {
         if !(s1 > 0.0 && s1 < s_full) {
             return None;
         }
+        // From the guess, whose state and slope are exact, the root is `|s1 − guess|` ≈ 1e-3 of
+        // a step away: one RK4 step over that (local error ~ its fifth power, ~1e-17) instead
+        // of another sub-step of the scheme from the step start.
         let mut xs = Vector::<N>::zeros();
-        scheme_step(scheme, sys, t, t + s1, &self.x, &self.k1, from, &mut self.w, &mut xs);
-        self.stats.rhs_evals += evals;
+        scheme_step(Scheme::Rk4, sys, t + guess, t + s1, &xg, &fg, from, &mut self.w, &mut xs);
+        self.stats.rhs_evals += 3;
         let gs = sys.boundary(&xs, from, to);
         // Secant estimate of the distance from s1 to the root.
         let error = (gs * (s1 - guess) / (gs - gg)).abs();
