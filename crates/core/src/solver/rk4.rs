@@ -253,13 +253,9 @@ const MAX_STALLED: u32 = 4;
 /// A crossing step shorter than this fraction of its trial step counts as no progress.
 pub(crate) const STALL_FRACTION: f64 = 1e-6;
 
-/// The stage vectors other than `k1` (the workspace of one step): `k2..k4` for RK4, `ks` for
-/// the tableau formulas.
+/// The stage vectors of one step (`ks[0]` = `k1` for the tableau formulas) and the stage input.
 #[derive(Debug, Clone, Copy)]
 struct Stages<const N: usize> {
-    k2: Vector<N>,
-    k3: Vector<N>,
-    k4: Vector<N>,
     tmp: Vector<N>,
     ks: [Vector<N>; MAX_STAGES],
 }
@@ -281,12 +277,12 @@ fn rk4_combine<const N: usize, F: FnMut(f64, usize, &Vector<N>, &mut Vector<N>)>
     let hh = 0.5 * h;
     let tm = t0 + hh;
     w.tmp = *x + *k1 * hh;
-    field(tm, 1, &w.tmp, &mut w.k2);
-    w.tmp = *x + w.k2 * hh;
-    field(tm, 1, &w.tmp, &mut w.k3);
-    w.tmp = *x + w.k3 * h;
-    field(t1, 2, &w.tmp, &mut w.k4);
-    *out = *x + (*k1 + (w.k2 + w.k3) * 2.0 + w.k4) * (h / 6.0);
+    field(tm, 1, &w.tmp, &mut w.ks[1]);
+    w.tmp = *x + w.ks[1] * hh;
+    field(tm, 1, &w.tmp, &mut w.ks[2]);
+    w.tmp = *x + w.ks[2] * h;
+    field(t1, 2, &w.tmp, &mut w.ks[3]);
+    *out = *x + (*k1 + (w.ks[1] + w.ks[2]) * 2.0 + w.ks[3]) * (h / 6.0);
 }
 
 /// The combination of a tableau from `(t0, x)` to `t1`, `k1 = f(t0, x)` given; `field(t, col, y,
@@ -652,7 +648,7 @@ impl<const N: usize> Rk4<N> {
             t_reported: 0.0,
             trial: z,
             x_past: z,
-            w: Stages { k2: z, k3: z, k4: z, tmp: z, ks: [z; MAX_STAGES] },
+            w: Stages { tmp: z, ks: [z; MAX_STAGES] },
             stats: SolverStats::default(),
             stalled: 0,
             seed_error: SEED_DELTA,
