@@ -21,7 +21,9 @@ use arrow_schema::{DataType, Field, Schema};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use facegear_core::model::{FaceGear, State};
 use facegear_core::response::{run_response, ResponseConfig};
-use facegear_core::solver::{Bdf, BdfConfig, Dp5, Dp5Config, NoObserver, Rk4, Rk4Config, Scheme, Solver};
+use facegear_core::solver::{
+    Bdf, BdfConfig, Dp5, Dp5Config, NoObserver, Rk4, Rk4Config, Scheme, Solver,
+};
 use facegear_core::{ForcedSystem, Params};
 use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
@@ -73,7 +75,10 @@ impl BareRk4 {
         let mut force_tab = Vec::with_capacity(2 * spp + 1);
         for j in 0..=2 * spp {
             let t = 0.5 * h * j as f64;
-            let k = 1.0 + (0..5).map(|i| p.eps[i] * ((i as f64 + 1.0) * omega * t + p.theta_k[i]).cos()).sum::<f64>();
+            let k = 1.0
+                + (0..5)
+                    .map(|i| p.eps[i] * ((i as f64 + 1.0) * omega * t + p.theta_k[i]).cos())
+                    .sum::<f64>();
             let f = p.f1m
                 + omega
                     * omega
@@ -91,7 +96,13 @@ impl BareRk4 {
         }
         BareRk4 {
             kappa_s: [p.kappa_y1, p.kappa_z1, p.kappa_y2, p.kappa_z2, p.kappa_x2],
-            two_zeta: [2.0 * p.zeta_y1, 2.0 * p.zeta_z1, 2.0 * p.zeta_y2, 2.0 * p.zeta_z2, 2.0 * p.zeta_x2],
+            two_zeta: [
+                2.0 * p.zeta_y1,
+                2.0 * p.zeta_z1,
+                2.0 * p.zeta_y2,
+                2.0 * p.zeta_z2,
+                2.0 * p.zeta_x2,
+            ],
             couple: [p2 * p.mu1, p1 * p.mu1, -p2 * p.mu2, -p1 * p4 * p.mu2, -p1 * p3 * p.mu2],
             weight: [p2, p1, -p2, -p1 * p4, -p1 * p3],
             g_total: c_rot + p.mu1 + p.mu2,
@@ -129,11 +140,14 @@ impl BareRk4 {
     /// Integrates `periods` whole periods from `x` in place.
     pub fn run(&self, x: &mut [f64; 12], periods: u32) {
         let h = self.h;
-        let (mut k1, mut k2, mut k3, mut k4, mut tmp) = ([0.0; 12], [0.0; 12], [0.0; 12], [0.0; 12], [0.0; 12]);
+        let (mut k1, mut k2, mut k3, mut k4, mut tmp) =
+            ([0.0; 12], [0.0; 12], [0.0; 12], [0.0; 12], [0.0; 12]);
         for _ in 0..periods {
             for j in 0..self.spp {
-                let (ka, kb, kc) = (self.kappa_tab[2 * j], self.kappa_tab[2 * j + 1], self.kappa_tab[2 * j + 2]);
-                let (fa, fb, fc) = (self.force_tab[2 * j], self.force_tab[2 * j + 1], self.force_tab[2 * j + 2]);
+                let (ka, kb, kc) =
+                    (self.kappa_tab[2 * j], self.kappa_tab[2 * j + 1], self.kappa_tab[2 * j + 2]);
+                let (fa, fb, fc) =
+                    (self.force_tab[2 * j], self.force_tab[2 * j + 1], self.force_tab[2 * j + 2]);
                 self.rhs(ka, fa, x, &mut k1);
                 for i in 0..12 {
                     tmp[i] = x[i] + 0.5 * h * k1[i];
@@ -161,7 +175,9 @@ fn bench_rhs(c: &mut Criterion) {
     let x = sys.static_equilibrium();
     let region = sys.region(&x);
     let mut g = c.benchmark_group("rhs");
-    g.sample_size(20).warm_up_time(Duration::from_millis(300)).measurement_time(Duration::from_secs(1));
+    g.sample_size(20)
+        .warm_up_time(Duration::from_millis(300))
+        .measurement_time(Duration::from_secs(1));
     let mut dx = State::zeros();
     let mut t = 0.0;
     g.bench_function("facegear_rhs", |bch| {
@@ -188,7 +204,9 @@ fn bench_bare(c: &mut Criterion) {
     let x0 = sys.static_equilibrium();
     let bare = BareRk4::new(&p, OMEGA, STEPS_PER_PERIOD as usize);
     let mut g = c.benchmark_group("bare_rk4");
-    g.sample_size(10).warm_up_time(Duration::from_millis(300)).measurement_time(Duration::from_secs(2));
+    g.sample_size(10)
+        .warm_up_time(Duration::from_millis(300))
+        .measurement_time(Duration::from_secs(2));
     // Throughput in elements = RK4 steps, so criterion prints steps/s (1/ns per step).
     let periods = 100;
     g.throughput(Throughput::Elements(u64::from(periods * STEPS_PER_PERIOD)));
@@ -200,7 +218,8 @@ fn bench_bare(c: &mut Criterion) {
         })
     });
     // The engine's RK4 on the same span, bare trajectory (no analysis, no observer).
-    let mut rk = Rk4::<12>::new(Rk4Config { steps_per_period: STEPS_PER_PERIOD, ..Rk4Config::default() });
+    let mut rk =
+        Rk4::<12>::new(Rk4Config { steps_per_period: STEPS_PER_PERIOD, ..Rk4Config::default() });
     let period = sys.period();
     g.bench_function("engine_rk4_100_periods_256spp", |bch| {
         bch.iter(|| {
@@ -230,9 +249,16 @@ fn bench_jobs(c: &mut Criterion) {
     let x0 = sys.static_equilibrium();
     let rk4 = Rk4Config { steps_per_period: STEPS_PER_PERIOD, ..Rk4Config::default() };
     // bench.toml's method: RK8 at h ≤ 0.4 (13 steps per period here), samples interpolated.
-    let rk8 = Rk4Config { max_step: Some(0.4), scheme: Scheme::Rk8, dense_stops: true, ..Rk4Config::default() };
+    let rk8 = Rk4Config {
+        max_step: Some(0.4),
+        scheme: Scheme::Rk8,
+        dense_stops: true,
+        ..Rk4Config::default()
+    };
     let mut g = c.benchmark_group("job_w1.22_300+200");
-    g.sample_size(10).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(4));
+    g.sample_size(10)
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(4));
     for (name, lyap) in [("full", true), ("no_lyapunov", false)] {
         let cfg = job_config(lyap, p.b);
         g.bench_with_input(BenchmarkId::new("rk4", name), &cfg, |bch, cfg| {
@@ -244,11 +270,13 @@ fn bench_jobs(c: &mut Criterion) {
             bch.iter(|| black_box(run_response(&sys, &mut a, &mut b, &x0, cfg).class))
         });
         g.bench_with_input(BenchmarkId::new("dp5", name), &cfg, |bch, cfg| {
-            let (mut a, mut b) = (Dp5::<12>::new(Dp5Config::default()), Dp5::<24>::new(Dp5Config::default()));
+            let (mut a, mut b) =
+                (Dp5::<12>::new(Dp5Config::default()), Dp5::<24>::new(Dp5Config::default()));
             bch.iter(|| black_box(run_response(&sys, &mut a, &mut b, &x0, cfg).class))
         });
         g.bench_with_input(BenchmarkId::new("gear", name), &cfg, |bch, cfg| {
-            let (mut a, mut b) = (Bdf::<12>::new(BdfConfig::default()), Bdf::<24>::new(BdfConfig::default()));
+            let (mut a, mut b) =
+                (Bdf::<12>::new(BdfConfig::default()), Bdf::<24>::new(BdfConfig::default()));
             bch.iter(|| black_box(run_response(&sys, &mut a, &mut b, &x0, cfg).class))
         });
     }
@@ -311,7 +339,9 @@ fn bench_parquet(c: &mut Criterion) {
     let batch = points_batch(64);
     let rows = batch.num_rows() as u64;
     let mut g = c.benchmark_group("parquet_points");
-    g.sample_size(10).warm_up_time(Duration::from_millis(300)).measurement_time(Duration::from_secs(2));
+    g.sample_size(10)
+        .warm_up_time(Duration::from_millis(300))
+        .measurement_time(Duration::from_secs(2));
     g.throughput(Throughput::Elements(rows));
     let dir = std::env::temp_dir().join(format!("facegear-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
@@ -319,7 +349,8 @@ fn bench_parquet(c: &mut Criterion) {
     g.bench_function("write_12800_rows_zstd3_file", |bch| {
         bch.iter(|| {
             let file = std::fs::File::create(&path).expect("create");
-            let mut w = ArrowWriter::try_new(file, batch.schema(), Some(props.clone())).expect("writer");
+            let mut w =
+                ArrowWriter::try_new(file, batch.schema(), Some(props.clone())).expect("writer");
             w.write(&batch).expect("write");
             let f = w.into_inner().expect("finish");
             f.sync_all().expect("fsync");
@@ -327,8 +358,12 @@ fn bench_parquet(c: &mut Criterion) {
     });
     g.bench_function("encode_12800_rows_zstd3_memory", |bch| {
         bch.iter(|| {
-            let mut w =
-                ArrowWriter::try_new(Vec::with_capacity(1 << 20), batch.schema(), Some(props.clone())).expect("writer");
+            let mut w = ArrowWriter::try_new(
+                Vec::with_capacity(1 << 20),
+                batch.schema(),
+                Some(props.clone()),
+            )
+            .expect("writer");
             w.write(&batch).expect("write");
             black_box(w.into_inner().expect("finish").len())
         })

@@ -43,7 +43,8 @@ pub fn stderr(o: &Output) -> String {
 
 /// The reference results of the independent implementation (`shared/reference/`).
 pub fn reference() -> serde_json::Value {
-    let text = std::fs::read_to_string(shared().join("reference/regimes_default.json")).expect("reference");
+    let text = std::fs::read_to_string(shared().join("reference/regimes_default.json"))
+        .expect("reference");
     serde_json::from_str(&text).expect("reference json")
 }
 

@@ -120,7 +120,9 @@ fn cell(col: &dyn Array, i: usize) -> String {
     match col.data_type() {
         DataType::UInt64 => col.as_primitive::<UInt64Type>().value(i).to_string(),
         DataType::UInt32 => col.as_primitive::<UInt32Type>().value(i).to_string(),
-        DataType::Float64 => format!("{:016x}", col.as_primitive::<Float64Type>().value(i).to_bits()),
+        DataType::Float64 => {
+            format!("{:016x}", col.as_primitive::<Float64Type>().value(i).to_bits())
+        }
         DataType::Utf8 => format!("{:?}", col.as_string::<i32>().value(i)),
         other => panic!("unexpected column type {other}"),
     }
@@ -148,7 +150,10 @@ fn rows_of(dir: &Path, skip: &[&str]) -> Vec<String> {
                 .collect();
             cols.sort();
             for r in 0..batch.num_rows() {
-                let row: Vec<String> = cols.iter().map(|(n, i)| format!("{n}={}", cell(batch.column(*i).as_ref(), r))).collect();
+                let row: Vec<String> = cols
+                    .iter()
+                    .map(|(n, i)| format!("{n}={}", cell(batch.column(*i).as_ref(), r)))
+                    .collect();
                 rows.push(row.join(";"));
             }
         }
@@ -165,7 +170,10 @@ struct Digest {
 }
 
 fn digest(dir: &Path) -> Digest {
-    Digest { summary: rows_of(&dir.join("summary"), &["wall_ms"]), points: rows_of(&dir.join("points"), &[]) }
+    Digest {
+        summary: rows_of(&dir.join("summary"), &["wall_ms"]),
+        points: rows_of(&dir.join("points"), &[]),
+    }
 }
 
 /// Asserts `dir` holds exactly the rows of `want` (and says how it differs).
@@ -199,7 +207,10 @@ fn long_reference_timed() -> &'static (Digest, Duration) {
         let d = digest(&out);
         assert_eq!(d.summary.len(), 256);
         assert_eq!(d.points.len(), 256 * 16);
-        assert!(d.summary.iter().all(|r| r.contains("status=\"ok\"")), "the reference rows are all ok");
+        assert!(
+            d.summary.iter().all(|r| r.contains("status=\"ok\"")),
+            "the reference rows are all ok"
+        );
         (d, wall)
     })
 }
@@ -283,7 +294,10 @@ impl Mount {
         if o.status.success() {
             Ok(Mount(dir.to_path_buf()))
         } else {
-            Err(format!("mount -t tmpfs -o {options} failed: {}", String::from_utf8_lossy(&o.stderr).trim()))
+            Err(format!(
+                "mount -t tmpfs -o {options} failed: {}",
+                String::from_utf8_lossy(&o.stderr).trim()
+            ))
         }
     }
 }
@@ -361,11 +375,9 @@ fn every_bad_input_is_refused_with_exit_2_naming_the_key() {
             Some(setup) => {
                 let source = match setup {
                     "dataset-of-this-plan" => file.clone(),
-                    "dataset-of-another-plan" => write_file(
-                        &work,
-                        "other.toml",
-                        &sweep_text("other", "omega = [1.1]", ""),
-                    ),
+                    "dataset-of-another-plan" => {
+                        write_file(&work, "other.toml", &sweep_text("other", "omega = [1.1]", ""))
+                    }
                     other => panic!("{name}: unknown `# setup: {other}`"),
                 };
                 let o = sweep(&source, &out, &[]);
@@ -379,7 +391,12 @@ fn every_bad_input_is_refused_with_exit_2_naming_the_key() {
         let out_arg = out.to_string_lossy().into_owned();
         args.extend(["--out", &out_arg]);
         args.extend(case.args.iter().map(String::as_str));
-        let o = facegear().args(&args).env_remove("SLURM_ARRAY_TASK_ID").env_remove("JOB_COMPLETION_INDEX").output().unwrap();
+        let o = facegear()
+            .args(&args)
+            .env_remove("SLURM_ARRAY_TASK_ID")
+            .env_remove("JOB_COMPLETION_INDEX")
+            .output()
+            .unwrap();
         let err = stderr(&o);
         let mut problems = Vec::new();
         if o.status.code() != Some(2) {
@@ -407,7 +424,9 @@ fn every_bad_input_is_refused_with_exit_2_naming_the_key() {
         }
         match &before {
             None if out.exists() => problems.push(format!("{} was created", out.display())),
-            Some(b) if snapshot(&out) != *b => problems.push("the existing dataset was changed".into()),
+            Some(b) if snapshot(&out) != *b => {
+                problems.push("the existing dataset was changed".into())
+            }
             _ => {}
         }
         if !problems.is_empty() {
@@ -415,7 +434,13 @@ fn every_bad_input_is_refused_with_exit_2_naming_the_key() {
         }
     }
     drop(mounts);
-    assert!(failures.is_empty(), "{} of {} corpus files misbehave:\n{}", failures.len(), files.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{} of {} corpus files misbehave:\n{}",
+        failures.len(),
+        files.len(),
+        failures.join("\n")
+    );
 }
 
 /// The fuzz target's checks as an ordinary test: every regression input found by fuzzing
@@ -474,7 +499,8 @@ fn sigkill_at_ten_seeded_moments_then_resume_gives_the_uninterrupted_rows() {
     let mut killed = 0;
     let mut finished_early = 0;
     for round in 0..10 {
-        let args: &[&str] = if round == 0 { &["--threads", "2"] } else { &["--threads", "2", "--resume"] };
+        let args: &[&str] =
+            if round == 0 { &["--threads", "2"] } else { &["--threads", "2", "--resume"] };
         let mut child = spawn_sweep(&file, &out, args);
         let delay = wall.mul_f64(0.05 + 0.6 * rng.unit());
         std::thread::sleep(delay);
@@ -573,13 +599,18 @@ fn sigint_after_the_first_commit_exits_130_and_resume_completes() {
     std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
     if status.success() {
         // The sweep finished between the commit and the signal: nothing to test on this machine.
-        eprintln!("note: the sweep finished before SIGINT arrived; the interrupt path was not exercised");
+        eprintln!(
+            "note: the sweep finished before SIGINT arrived; the interrupt path was not exercised"
+        );
         assert_same_rows(&out, want, "the run SIGINT missed");
         return;
     }
     assert_eq!(status.code(), Some(130), "exit code after SIGINT: {err}");
     assert!(!err.contains("panicked"), "{err}");
-    let line = err.lines().find(|l| l.contains("Resume with:")).unwrap_or_else(|| panic!("no resume line: {err}"));
+    let line = err
+        .lines()
+        .find(|l| l.contains("Resume with:"))
+        .unwrap_or_else(|| panic!("no resume line: {err}"));
     assert!(line.contains("--resume") && line.contains(&out.display().to_string()), "{line}");
     assert!(!out.join(".lock").exists(), "the lock is released on interrupt");
     let o = sweep(&file, &out, &["--threads", "2", "--resume"]);
@@ -628,21 +659,33 @@ fn a_full_disk_stops_the_sweep_cleanly_and_resume_completes() {
     assert!(committed, "no part was committed");
     // Freeze the sweep while the disk is filled, so that its next commit meets a full disk.
     signal(&child, libc::SIGSTOP);
-    let kept: Vec<(PathBuf, Vec<u8>)> = summary_parts(&out).into_iter().map(|p| (p.clone(), std::fs::read(&p).unwrap())).collect();
+    let kept: Vec<(PathBuf, Vec<u8>)> =
+        summary_parts(&out).into_iter().map(|p| (p.clone(), std::fs::read(&p).unwrap())).collect();
     let filler = fill_disk(&mnt);
     signal(&child, libc::SIGCONT);
     let status = child.wait().unwrap();
     let mut err = String::new();
     std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
-    assert!(!status.success() || kept.len() == summary_parts(&out).len(), "it cannot have finished on a full disk");
+    assert!(
+        !status.success() || kept.len() == summary_parts(&out).len(),
+        "it cannot have finished on a full disk"
+    );
     eprintln!("disk full, stderr: {}", err.trim());
     assert_eq!(status.code(), Some(1), "exit code on a full disk: {err}");
     assert!(!err.contains("panicked"), "{err}");
     let lower = err.to_lowercase();
-    assert!(lower.contains("no space") || lower.contains("disk full"), "the message says the disk is full: {err}");
+    assert!(
+        lower.contains("no space") || lower.contains("disk full"),
+        "the message says the disk is full: {err}"
+    );
     assert!(err.contains("--resume"), "the message says how to resume: {err}");
     for (p, bytes) in &kept {
-        assert_eq!(&std::fs::read(p).expect("a committed part was deleted"), bytes, "{} changed", p.display());
+        assert_eq!(
+            &std::fs::read(p).expect("a committed part was deleted"),
+            bytes,
+            "{} changed",
+            p.display()
+        );
     }
     assert!(!out.join(".lock").exists(), "the lock is released");
     std::fs::remove_file(&filler).unwrap();
@@ -664,7 +707,9 @@ fn a_second_sweep_into_a_busy_directory_is_refused_and_a_stale_lock_is_replaced(
     let file = long_sweep(&dir);
     let out = dir.join("out");
     let mut owner = spawn_sweep(&file, &out, &["--threads", "1"]);
-    let locked = wait_for(Duration::from_secs(60), || out.join(".lock").exists() && out.join("plan.fingerprint").exists());
+    let locked = wait_for(Duration::from_secs(60), || {
+        out.join(".lock").exists() && out.join("plan.fingerprint").exists()
+    });
     assert!(locked, "the first sweep never took the lock");
     // Freeze the owner so it cannot finish while the second one tries.
     signal(&owner, libc::SIGSTOP);
@@ -676,7 +721,11 @@ fn a_second_sweep_into_a_busy_directory_is_refused_and_a_stale_lock_is_replaced(
     assert!(!err.contains("panicked"), "{err}");
     assert_eq!(snapshot(&out), before, "the refused sweep changed nothing");
     let lock = std::fs::read_to_string(out.join(".lock")).unwrap();
-    assert_eq!(lock.lines().next(), Some(owner.id().to_string().as_str()), "the lock names the owner");
+    assert_eq!(
+        lock.lines().next(),
+        Some(owner.id().to_string().as_str()),
+        "the lock names the owner"
+    );
 
     // Kill the owner: its lock stays behind, stale.
     signal(&owner, libc::SIGKILL);
@@ -684,7 +733,11 @@ fn a_second_sweep_into_a_busy_directory_is_refused_and_a_stale_lock_is_replaced(
     assert!(out.join(".lock").exists(), "SIGKILL leaves the lock file");
     let o = sweep(&file, &out, &["--threads", "2", "--resume"]);
     assert_success(&o, "--resume over a stale lock");
-    assert!(stderr(&o).contains(&format!("replaced a stale lock left by pid {}", owner.id())), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains(&format!("replaced a stale lock left by pid {}", owner.id())),
+        "{}",
+        stderr(&o)
+    );
     assert!(!out.join(".lock").exists());
 
     // A hand-written lock of a process that has exited is stale too.
@@ -705,13 +758,21 @@ fn a_second_sweep_into_a_busy_directory_is_refused_and_a_stale_lock_is_replaced(
 fn statuses(dir: &Path) -> Vec<(f64, String, String, String)> {
     let mut v = Vec::new();
     for part in summary_parts(dir) {
-        let reader = ParquetRecordBatchReaderBuilder::try_new(File::open(&part).unwrap()).unwrap().build().unwrap();
+        let reader = ParquetRecordBatchReaderBuilder::try_new(File::open(&part).unwrap())
+            .unwrap()
+            .build()
+            .unwrap();
         for b in reader {
             let b = b.unwrap();
             let col = |n: &str| b.column(b.schema().index_of(n).unwrap()).clone();
-            let (omega, status, class, msg) = (col("omega"), col("status"), col("class"), col("message"));
+            let (omega, status, class, msg) =
+                (col("omega"), col("status"), col("class"), col("message"));
             for i in 0..b.num_rows() {
-                let m = if msg.is_null(i) { String::new() } else { msg.as_string::<i32>().value(i).to_string() };
+                let m = if msg.is_null(i) {
+                    String::new()
+                } else {
+                    msg.as_string::<i32>().value(i).to_string()
+                };
                 v.push((
                     omega.as_primitive::<Float64Type>().value(i),
                     status.as_string::<i32>().value(i).to_string(),
@@ -752,7 +813,8 @@ fn a_diverging_poly7_job_is_a_diverged_row_and_the_sweep_goes_on() {
 #[test]
 fn a_parametrically_unstable_linear_mesh_is_a_diverged_row() {
     let dir = scratch("diverge-linear");
-    let zero_damping = "zeta_y1 = 0.0\nzeta_z1 = 0.0\nzeta_y2 = 0.0\nzeta_z2 = 0.0\nzeta_x2 = 0.0\nzeta_m = 0.0\n";
+    let zero_damping =
+        "zeta_y1 = 0.0\nzeta_z1 = 0.0\nzeta_y2 = 0.0\nzeta_z2 = 0.0\nzeta_x2 = 0.0\nzeta_m = 0.0\n";
     let text = sweep_text(
         "diverge-linear",
         "omega = [1.0, 2.4]\nbacklash = [0.0]",
@@ -765,7 +827,11 @@ fn a_parametrically_unstable_linear_mesh_is_a_diverged_row() {
     let rows = statuses(&out);
     assert_eq!(rows.len(), 2);
     assert_eq!(rows[0].1, "ok", "ω_h = 1: {rows:?}");
-    assert_eq!((rows[1].1.as_str(), rows[1].2.as_str()), ("diverged", "diverged"), "ω_h = 2.4: {rows:?}");
+    assert_eq!(
+        (rows[1].1.as_str(), rows[1].2.as_str()),
+        ("diverged", "diverged"),
+        "ω_h = 2.4: {rows:?}"
+    );
     let evals = rhs_evals(&out);
     assert!(evals[1] < evals[0], "the diverged job stopped early: {evals:?} RHS evaluations");
 }
@@ -774,11 +840,20 @@ fn a_parametrically_unstable_linear_mesh_is_a_diverged_row() {
 fn rhs_evals(dir: &Path) -> Vec<u64> {
     let mut v = Vec::new();
     for part in summary_parts(dir) {
-        let reader = ParquetRecordBatchReaderBuilder::try_new(File::open(&part).unwrap()).unwrap().build().unwrap();
+        let reader = ParquetRecordBatchReaderBuilder::try_new(File::open(&part).unwrap())
+            .unwrap()
+            .build()
+            .unwrap();
         for b in reader {
             let b = b.unwrap();
-            let w = b.column(b.schema().index_of("omega").unwrap()).as_primitive::<Float64Type>().clone();
-            let n = b.column(b.schema().index_of("rhs_evals").unwrap()).as_primitive::<UInt64Type>().clone();
+            let w = b
+                .column(b.schema().index_of("omega").unwrap())
+                .as_primitive::<Float64Type>()
+                .clone();
+            let n = b
+                .column(b.schema().index_of("rhs_evals").unwrap())
+                .as_primitive::<UInt64Type>()
+                .clone();
             v.extend((0..b.num_rows()).map(|i| (w.value(i), n.value(i))));
         }
     }
@@ -790,7 +865,8 @@ fn rhs_evals(dir: &Path) -> Vec<u64> {
 #[test]
 fn a_job_over_its_step_budget_is_a_failed_row_with_its_message() {
     let dir = scratch("max-steps");
-    let text = sweep_text("max-steps", "omega = [1.0, 1.3]", "").replace("steps_per_period = 64", "steps_per_period = 64\nmax_steps = 100");
+    let text = sweep_text("max-steps", "omega = [1.0, 1.3]", "")
+        .replace("steps_per_period = 64", "steps_per_period = 64\nmax_steps = 100");
     let file = write_file(&dir, "s.toml", &text);
     let out = dir.join("out");
     let o = sweep(&file, &out, &["--threads", "2"]);
@@ -811,12 +887,19 @@ fn a_panicking_job_is_a_failed_row_and_the_sweep_goes_on() {
     let text = sweep_text("panic-hook", "omega = [1.0, 1.25, 1.5]", "");
     let file = write_file(&dir, "s.toml", &text);
     let out = dir.join("out");
-    let o = sweep_cmd(&file, &out, &["--threads", "2"]).env("FACEGEAR_FAULT_PANIC_OMEGA", "1.25").output().unwrap();
+    let o = sweep_cmd(&file, &out, &["--threads", "2"])
+        .env("FACEGEAR_FAULT_PANIC_OMEGA", "1.25")
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     let rows = statuses(&out);
     assert_eq!(rows.len(), 3);
     assert_eq!(rows[0].1, "ok");
     assert_eq!(rows[2].1, "ok");
     assert_eq!(rows[1].1, "failed");
-    assert!(rows[1].3.contains("panic") && rows[1].3.contains("FACEGEAR_FAULT_PANIC_OMEGA"), "{:?}", rows[1].3);
+    assert!(
+        rows[1].3.contains("panic") && rows[1].3.contains("FACEGEAR_FAULT_PANIC_OMEGA"),
+        "{:?}",
+        rows[1].3
+    );
 }

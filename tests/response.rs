@@ -27,11 +27,13 @@ fn lam_points(v: &serde_json::Value) -> Vec<(f64, f64)> {
 
 /// Largest distance from each of `ours` to the nearest of `theirs`, relative to their extent.
 fn set_distance(ours: &[(f64, f64)], theirs: &[(f64, f64)]) -> f64 {
-    let extent =
-        theirs.iter().map(|p| p.0).fold(f64::MIN, f64::max) - theirs.iter().map(|p| p.0).fold(f64::MAX, f64::min);
+    let extent = theirs.iter().map(|p| p.0).fold(f64::MIN, f64::max)
+        - theirs.iter().map(|p| p.0).fold(f64::MAX, f64::min);
     let extent = extent.max(theirs[0].0.abs());
     ours.iter()
-        .map(|a| theirs.iter().map(|b| (a.0 - b.0).abs().max((a.1 - b.1).abs())).fold(f64::MAX, f64::min))
+        .map(|a| {
+            theirs.iter().map(|b| (a.0 - b.0).abs().max((a.1 - b.1).abs())).fold(f64::MAX, f64::min)
+        })
         .fold(0.0, f64::max)
         / extent
 }
@@ -41,13 +43,27 @@ fn the_three_solvers_reproduce_the_reference_period_1_and_period_2_points() {
     for (omega, key) in [("1.03", "1.03"), ("1.22", "1.22")] {
         let theirs = reference_points(key);
         for solver in ["gear", "dp5", "rk4"] {
-            let v = response_json(&["--omega", omega, "--solver", solver, "--transient", "1000", "--record", "16"]);
-            for field in ["omega", "backlash", "solver", "class", "period", "lle", "contact", "poincare", "stats"] {
+            let v = response_json(&[
+                "--omega",
+                omega,
+                "--solver",
+                solver,
+                "--transient",
+                "1000",
+                "--record",
+                "16",
+            ]);
+            for field in [
+                "omega", "backlash", "solver", "class", "period", "lle", "contact", "poincare",
+                "stats",
+            ] {
                 assert!(v.get(field).is_some(), "{solver}: missing `{field}`");
             }
             assert_eq!(v["solver"], solver);
             let stats = &v["stats"];
-            assert!(stats["steps"].as_u64().unwrap() > 0 && stats["rhs_evals"].as_u64().unwrap() > 0);
+            assert!(
+                stats["steps"].as_u64().unwrap() > 0 && stats["rhs_evals"].as_u64().unwrap() > 0
+            );
             if solver == "gear" {
                 for f in ["jacobians", "lu_factorizations", "rejected"] {
                     assert!(stats.get(f).is_some(), "gear stats lack `{f}`");
@@ -70,17 +86,27 @@ fn the_three_solvers_reproduce_the_reference_period_1_and_period_2_points() {
 #[test]
 fn the_four_regimes_of_the_source() {
     let r = reference();
-    for (omega, class) in [("1.03", "period-1"), ("1.22", "period-2"), ("1.95", "quasi-periodic"), ("2.05", "chaotic")]
-    {
+    for (omega, class) in [
+        ("1.03", "period-1"),
+        ("1.22", "period-2"),
+        ("1.95", "quasi-periodic"),
+        ("2.05", "chaotic"),
+    ] {
         for solver in ["gear", "rk4"] {
             let v = response_json(&["--omega", omega, "--solver", solver]);
             assert_eq!(v["class"], class, "ω_h = {omega} with {solver}: {}", v["class"]);
             let lle = v["lle"].as_f64().unwrap();
             let want = r["results"][omega]["lle"].as_f64().unwrap();
             match class {
-                "chaotic" => assert!(lle > 0.5 * want && lle < 2.0 * want, "{omega} {solver}: lle {lle} vs {want}"),
+                "chaotic" => assert!(
+                    lle > 0.5 * want && lle < 2.0 * want,
+                    "{omega} {solver}: lle {lle} vs {want}"
+                ),
                 "quasi-periodic" => assert!(lle.abs() < 2e-3, "{omega} {solver}: lle {lle}"),
-                _ => assert!((lle - want).abs() < 0.1 * want.abs(), "{omega} {solver}: lle {lle} vs {want}"),
+                _ => assert!(
+                    (lle - want).abs() < 0.1 * want.abs(),
+                    "{omega} {solver}: lle {lle} vs {want}"
+                ),
             }
         }
     }
@@ -91,7 +117,16 @@ fn max_step_gives_the_same_regimes_with_fewer_steps() {
     // h ≤ 0.05 in τ: 104 steps per period at ω_h = 1.22 instead of the default 256 (the 64
     // samples per period interpolated between grid points), and the same period-2 orbit to 1e-6
     // of its extent.
-    let fine = response_json(&["--omega", "1.22", "--solver", "rk4", "--transient", "300", "--record", "64"]);
+    let fine = response_json(&[
+        "--omega",
+        "1.22",
+        "--solver",
+        "rk4",
+        "--transient",
+        "300",
+        "--record",
+        "64",
+    ]);
     let coarse = response_json(&[
         "--omega",
         "1.22",
@@ -111,7 +146,11 @@ fn max_step_gives_the_same_regimes_with_fewer_steps() {
     assert!((ratio - 256.0 / 104.0).abs() < 0.03, "steps {} vs {}", steps(&fine), steps(&coarse));
     let (a, b) = (lam_points(&fine), lam_points(&coarse));
     let extent = fine["lam_max"].as_f64().unwrap() - fine["lam_min"].as_f64().unwrap();
-    let d = a.iter().zip(&b).map(|(x, y)| (x.0 - y.0).abs().max((x.1 - y.1).abs())).fold(0.0f64, f64::max);
+    let d = a
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| (x.0 - y.0).abs().max((x.1 - y.1).abs()))
+        .fold(0.0f64, f64::max);
     assert!(d < 1e-6 * extent, "section points differ by {d:e}");
 }
 
@@ -131,9 +170,18 @@ fn higher_order_schemes_give_the_same_orbit_with_far_fewer_steps() {
         assert_eq!(coarse["lle_method"], "floquet", "{solver}: a settled period-2 orbit");
         assert_eq!(coarse["solver"], solver);
         let ratio = steps(&fine) as f64 / steps(&coarse) as f64;
-        assert!(ratio > 0.9 * 256.0 / per_period, "{solver}: steps {} vs {}", steps(&fine), steps(&coarse));
+        assert!(
+            ratio > 0.9 * 256.0 / per_period,
+            "{solver}: steps {} vs {}",
+            steps(&fine),
+            steps(&coarse)
+        );
         let (a, b) = (lam_points(&fine), lam_points(&coarse));
-        let d = a.iter().zip(&b).map(|(x, y)| (x.0 - y.0).abs().max((x.1 - y.1).abs())).fold(0.0f64, f64::max);
+        let d = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (x.0 - y.0).abs().max((x.1 - y.1).abs()))
+            .fold(0.0f64, f64::max);
         assert!(d < 1e-6 * extent, "{solver}: section points differ by {d:e}");
     }
 }
@@ -141,8 +189,17 @@ fn higher_order_schemes_give_the_same_orbit_with_far_fewer_steps() {
 #[test]
 fn the_response_figure_and_its_data_are_written() {
     let dir = scratch("response-out");
-    let out =
-        run(&["response", "--omega", "1.22", "--transient", "200", "--record", "64", "--out", dir.to_str().unwrap()]);
+    let out = run(&[
+        "response",
+        "--omega",
+        "1.22",
+        "--transient",
+        "200",
+        "--record",
+        "64",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
     assert!(out.status.success(), "{}", stderr(&out));
     let png = std::fs::read(dir.join("response.png")).expect("response.png");
     assert_eq!(&png[1..4], b"PNG");
@@ -164,6 +221,10 @@ fn bad_arguments_exit_2_with_a_message() {
     ] {
         let out = run(&args);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {}", stderr(&out));
-        assert!(stderr(&out).to_lowercase().contains(needle), "{args:?}: message lacks `{needle}`: {}", stderr(&out));
+        assert!(
+            stderr(&out).to_lowercase().contains(needle),
+            "{args:?}: message lacks `{needle}`: {}",
+            stderr(&out)
+        );
     }
 }

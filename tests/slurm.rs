@@ -31,11 +31,18 @@ fn write(path: &Path, text: &str) -> PathBuf {
 }
 
 fn ok(out: &Output, what: &str) {
-    assert!(out.status.success(), "{what} failed ({:?}):\nstdout: {}\nstderr: {}", out.status, stdout(out), stderr(out));
+    assert!(
+        out.status.success(),
+        "{what} failed ({:?}):\nstdout: {}\nstderr: {}",
+        out.status,
+        stdout(out),
+        stderr(out)
+    );
 }
 
 fn manifest(dir: &Path) -> serde_json::Value {
-    let text = std::fs::read_to_string(dir.join("manifest.json")).unwrap_or_else(|e| panic!("{}/manifest.json: {e}", dir.display()));
+    let text = std::fs::read_to_string(dir.join("manifest.json"))
+        .unwrap_or_else(|e| panic!("{}/manifest.json: {e}", dir.display()));
     serde_json::from_str(&text).expect("manifest json")
 }
 
@@ -52,18 +59,29 @@ fn table(dir: &Path, name: &str, skip: &[&str]) -> (Vec<String>, Vec<Vec<String>
     let mut rows = Vec::new();
     for f in files {
         let file = std::fs::File::open(&f).expect("open parquet");
-        let reader = ParquetRecordBatchReaderBuilder::try_new(file).expect("parquet").build().expect("reader");
+        let reader = ParquetRecordBatchReaderBuilder::try_new(file)
+            .expect("parquet")
+            .build()
+            .expect("reader");
         for batch in reader {
             let batch = batch.expect("batch");
             let schema = batch.schema();
-            let keep: Vec<usize> = (0..batch.num_columns()).filter(|&i| !skip.contains(&schema.field(i).name().as_str())).collect();
+            let keep: Vec<usize> = (0..batch.num_columns())
+                .filter(|&i| !skip.contains(&schema.field(i).name().as_str()))
+                .collect();
             let names: Vec<String> = keep.iter().map(|&i| schema.field(i).name().clone()).collect();
             match &columns {
                 None => columns = Some(names),
-                Some(c) => assert_eq!(c, &names, "{}: columns differ between part files", dir.display()),
+                Some(c) => {
+                    assert_eq!(c, &names, "{}: columns differ between part files", dir.display())
+                }
             }
             for r in 0..batch.num_rows() {
-                rows.push(keep.iter().map(|&i| cell(batch.column(i).as_ref(), r)).collect::<Vec<String>>());
+                rows.push(
+                    keep.iter()
+                        .map(|&i| cell(batch.column(i).as_ref(), r))
+                        .collect::<Vec<String>>(),
+                );
             }
         }
     }
@@ -76,10 +94,19 @@ fn cell(a: &dyn Array, r: usize) -> String {
         return "null".into();
     }
     match a.data_type() {
-        DataType::Float64 => format!("{:016x}", a.as_any().downcast_ref::<Float64Array>().expect("f64").value(r).to_bits()),
-        DataType::UInt64 => a.as_any().downcast_ref::<UInt64Array>().expect("u64").value(r).to_string(),
-        DataType::UInt32 => a.as_any().downcast_ref::<UInt32Array>().expect("u32").value(r).to_string(),
-        DataType::Utf8 => a.as_any().downcast_ref::<StringArray>().expect("utf8").value(r).to_string(),
+        DataType::Float64 => format!(
+            "{:016x}",
+            a.as_any().downcast_ref::<Float64Array>().expect("f64").value(r).to_bits()
+        ),
+        DataType::UInt64 => {
+            a.as_any().downcast_ref::<UInt64Array>().expect("u64").value(r).to_string()
+        }
+        DataType::UInt32 => {
+            a.as_any().downcast_ref::<UInt32Array>().expect("u32").value(r).to_string()
+        }
+        DataType::Utf8 => {
+            a.as_any().downcast_ref::<StringArray>().expect("utf8").value(r).to_string()
+        }
         other => panic!("unexpected column type {other}"),
     }
 }
@@ -92,13 +119,21 @@ fn assert_same_rows(merged: &Path, local: &Path) {
     assert_eq!(mc, lc, "summary columns");
     assert!(!ls.is_empty());
     assert_eq!(ms.len(), ls.len(), "summary row count");
-    assert!(ms == ls, "summary rows differ: first difference {:?}", ms.iter().zip(&ls).find(|(a, b)| a != b));
+    assert!(
+        ms == ls,
+        "summary rows differ: first difference {:?}",
+        ms.iter().zip(&ls).find(|(a, b)| a != b)
+    );
     let (mc, mp) = table(merged, "points", &[]);
     let (lc, lp) = table(local, "points", &[]);
     assert_eq!(mc, lc, "points columns");
     assert!(!lp.is_empty());
     assert_eq!(mp.len(), lp.len(), "points row count");
-    assert!(mp == lp, "points differ: first difference {:?}", mp.iter().zip(&lp).find(|(a, b)| a != b));
+    assert!(
+        mp == lp,
+        "points differ: first difference {:?}",
+        mp.iter().zip(&lp).find(|(a, b)| a != b)
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -155,7 +190,19 @@ fn merge_refuses_missing_incomplete_and_mismatched_shards_and_lists_them() {
     let out = dir.join("out");
     let s = |file: &Path, k: u32, base: &Path| {
         let shard = format!("{k}/3");
-        ok(&run(&["sweep", file.to_str().unwrap(), "--out", base.to_str().unwrap(), "--shard", &shard, "--threads", "1"]), "sweep shard");
+        ok(
+            &run(&[
+                "sweep",
+                file.to_str().unwrap(),
+                "--out",
+                base.to_str().unwrap(),
+                "--shard",
+                &shard,
+                "--threads",
+                "1",
+            ]),
+            "sweep shard",
+        );
     };
     s(&sweep, 0, &out);
     s(&sweep, 1, &out);
@@ -166,7 +213,14 @@ fn merge_refuses_missing_incomplete_and_mismatched_shards_and_lists_them() {
     // Shard 2 of another plan (one more transient period).
     let alien = dir.join("alien");
     s(&other, 2, &alien);
-    let o = run(&["merge", out.join("shard-0-of-3").to_str().unwrap(), out.join("shard-1-of-3").to_str().unwrap(), alien.join("shard-2-of-3").to_str().unwrap(), "--out", dir.join("m2").to_str().unwrap()]);
+    let o = run(&[
+        "merge",
+        out.join("shard-0-of-3").to_str().unwrap(),
+        out.join("shard-1-of-3").to_str().unwrap(),
+        alien.join("shard-2-of-3").to_str().unwrap(),
+        "--out",
+        dir.join("m2").to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).to_lowercase().contains("fingerprint"), "{}", stderr(&o));
     assert!(!dir.join("m2").join("manifest.json").exists());
@@ -180,7 +234,18 @@ fn merge_refuses_missing_incomplete_and_mismatched_shards_and_lists_them() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("shard 2 of 3) is not complete"), "{}", stderr(&o));
     // Resumed to completion, the three merge; the manifest lists each shard's status.
-    ok(&run(&["sweep", sweep.to_str().unwrap(), "--out", out.to_str().unwrap(), "--shard", "2/3", "--resume"]), "resume shard 2");
+    ok(
+        &run(&[
+            "sweep",
+            sweep.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--shard",
+            "2/3",
+            "--resume",
+        ]),
+        "resume shard 2",
+    );
     let merged = dir.join("merged");
     ok(&run(&["merge", out.to_str().unwrap(), "--out", merged.to_str().unwrap()]), "merge");
     let m = manifest(&merged);
@@ -192,7 +257,17 @@ fn merge_refuses_missing_incomplete_and_mismatched_shards_and_lists_them() {
     }
     assert_eq!(m["shard"]["merged"], true);
     let local = dir.join("local");
-    ok(&run(&["sweep", sweep.to_str().unwrap(), "--out", local.to_str().unwrap(), "--threads", "2"]), "local sweep");
+    ok(
+        &run(&[
+            "sweep",
+            sweep.to_str().unwrap(),
+            "--out",
+            local.to_str().unwrap(),
+            "--threads",
+            "2",
+        ]),
+        "local sweep",
+    );
     assert_same_rows(&merged, &local);
 }
 
@@ -250,11 +325,18 @@ impl Drop for Cluster {
 }
 
 fn have(program: &str) -> bool {
-    Command::new("sh").arg("-c").arg(format!("command -v {program}")).stdout(Stdio::null()).status().is_ok_and(|s| s.success())
+    Command::new("sh")
+        .arg("-c")
+        .arg(format!("command -v {program}"))
+        .stdout(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
 }
 
 fn slurm_binaries_present() -> bool {
-    ["munged", "munge", "slurmctld", "slurmd", "sbatch", "squeue", "scontrol", "sinfo"].iter().all(|b| have(b))
+    ["munged", "munge", "slurmctld", "slurmd", "sbatch", "squeue", "scontrol", "sinfo"]
+        .iter()
+        .all(|b| have(b))
 }
 
 /// Whether a Slurm can be started here; installs it (tests/slurm/install.sh) when missing.
@@ -275,8 +357,13 @@ fn slurm_available() -> bool {
         }
     }
     if !root {
-        assert!(!ci, "CI=true but not root: the single-node Slurm (slurmd, munged as munge) needs root");
-        eprintln!("SKIPPED slurm job-array test: not root, so slurmd and munged cannot be started here");
+        assert!(
+            !ci,
+            "CI=true but not root: the single-node Slurm (slurmd, munged as munge) needs root"
+        );
+        eprintln!(
+            "SKIPPED slurm job-array test: not root, so slurmd and munged cannot be started here"
+        );
         return false;
     }
     true
@@ -287,7 +374,8 @@ fn free_port() -> u16 {
 }
 
 fn start_cluster(dir: &Path) -> Cluster {
-    let mut cluster = Cluster { dir: dir.to_path_buf(), conf: dir.join("slurm.conf"), jobs: Vec::new() };
+    let mut cluster =
+        Cluster { dir: dir.to_path_buf(), conf: dir.join("slurm.conf"), jobs: Vec::new() };
     let (a, b) = (free_port(), free_port());
     let o = Command::new("bash")
         .arg(repo().join("tests/slurm/start.sh"))
@@ -296,10 +384,17 @@ fn start_cluster(dir: &Path) -> Cluster {
         .env("SLURMD_PORT", b.to_string())
         .output()
         .expect("spawn start.sh");
-    let conf = stdout(&o).lines().rev().find_map(|l| l.strip_prefix("SLURM_CONF=").map(PathBuf::from));
+    let conf =
+        stdout(&o).lines().rev().find_map(|l| l.strip_prefix("SLURM_CONF=").map(PathBuf::from));
     match conf {
         Some(c) if o.status.success() => cluster.conf = c,
-        _ => panic!("tests/slurm/start.sh failed ({:?}): {}{}\nslurmctld log:\n{}", o.status, stdout(&o), stderr(&o), tail(&dir.join("log/slurmctld.log"))),
+        _ => panic!(
+            "tests/slurm/start.sh failed ({:?}): {}{}\nslurmctld log:\n{}",
+            o.status,
+            stdout(&o),
+            stderr(&o),
+            tail(&dir.join("log/slurmctld.log"))
+        ),
     }
     cluster
 }
@@ -317,16 +412,29 @@ fn logs(dir: &Path) -> String {
         let mut paths: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).collect();
         paths.sort();
         for p in paths {
-            s += &format!("--- {}\n{}\n", p.display(), std::fs::read_to_string(&p).unwrap_or_default());
+            s += &format!(
+                "--- {}\n{}\n",
+                p.display(),
+                std::fs::read_to_string(&p).unwrap_or_default()
+            );
         }
     }
     s
 }
 
-fn wait_for(what: &str, timeout: Duration, mut done: impl FnMut() -> bool, context: impl Fn() -> String) {
+fn wait_for(
+    what: &str,
+    timeout: Duration,
+    mut done: impl FnMut() -> bool,
+    context: impl Fn() -> String,
+) {
     let start = Instant::now();
     while !done() {
-        assert!(start.elapsed() < timeout, "timed out after {timeout:?} waiting for {what}\n{}", context());
+        assert!(
+            start.elapsed() < timeout,
+            "timed out after {timeout:?} waiting for {what}\n{}",
+            context()
+        );
         std::thread::sleep(Duration::from_millis(200));
     }
 }
@@ -345,7 +453,14 @@ fn a_slurm_job_array_with_a_requeued_task_merges_to_the_local_rows() {
     // The single-process reference runs meanwhile (it only competes for the cores).
     let local = dir.join("local");
     let reference: Child = facegear()
-        .args(["sweep", sweep.to_str().unwrap(), "--out", local.to_str().unwrap(), "--threads", "1"])
+        .args([
+            "sweep",
+            sweep.to_str().unwrap(),
+            "--out",
+            local.to_str().unwrap(),
+            "--threads",
+            "1",
+        ])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -353,13 +468,35 @@ fn a_slurm_job_array_with_a_requeued_task_merges_to_the_local_rows() {
 
     let out = dir.join("cluster-out");
     let script = dir.join("job.sbatch");
-    let o = run(&["slurm", sweep.to_str().unwrap(), "--shards", "3", "--cpus-per-task", "1", "--time", "00:10:00", "--out", out.to_str().unwrap(), "--script", script.to_str().unwrap()]);
+    let o = run(&[
+        "slurm",
+        sweep.to_str().unwrap(),
+        "--shards",
+        "3",
+        "--cpus-per-task",
+        "1",
+        "--time",
+        "00:10:00",
+        "--out",
+        out.to_str().unwrap(),
+        "--script",
+        script.to_str().unwrap(),
+    ]);
     ok(&o, "facegear slurm");
     let text = std::fs::read_to_string(&script).expect("array script");
-    for line in ["#SBATCH --array=0-2", "#SBATCH --cpus-per-task=1", "#SBATCH --time=00:10:00", "#SBATCH --requeue", "#SBATCH --open-mode=append"] {
+    for line in [
+        "#SBATCH --array=0-2",
+        "#SBATCH --cpus-per-task=1",
+        "#SBATCH --time=00:10:00",
+        "#SBATCH --requeue",
+        "#SBATCH --open-mode=append",
+    ] {
         assert!(text.lines().any(|l| l == line), "{line} missing:\n{text}");
     }
-    assert!(text.contains(env!("CARGO_BIN_EXE_facegear")), "the script should name this binary by its absolute path:\n{text}");
+    assert!(
+        text.contains(env!("CARGO_BIN_EXE_facegear")),
+        "the script should name this binary by its absolute path:\n{text}"
+    );
 
     let submit = dir.join("job.submit.sh");
     let o = cluster.cmd("sh").arg(&submit).output().expect("spawn submit");
@@ -371,12 +508,20 @@ fn a_slurm_job_array_with_a_requeued_task_merges_to_the_local_rows() {
     };
     let (array, merge) = (id_after("array job "), id_after("merge job "));
     cluster.jobs = vec![array.clone(), merge.clone()];
-    eprintln!("slurm test: submitted array {array} and merge {merge} at {:.1} s", t0.elapsed().as_secs_f64());
+    eprintln!(
+        "slurm test: submitted array {array} and merge {merge} at {:.1} s",
+        t0.elapsed().as_secs_f64()
+    );
 
     // Requeue task 1 once it has been running a moment (its shard has some jobs done).
     let logdir = out.join("logs");
     let shard1 = out.join("shard-1-of-3");
-    wait_for("array task 1 to start", Duration::from_secs(60), || shard1.join("plan.fingerprint").exists(), || logs(&logdir));
+    wait_for(
+        "array task 1 to start",
+        Duration::from_secs(60),
+        || shard1.join("plan.fingerprint").exists(),
+        || logs(&logdir),
+    );
     std::thread::sleep(Duration::from_millis(1000));
     let task1 = format!("{array}_1");
     let o = cluster.out("scontrol", &["requeue", &task1]);
@@ -389,8 +534,11 @@ fn a_slurm_job_array_with_a_requeued_task_merges_to_the_local_rows() {
         "the requeued task 1 to be pending again",
         Duration::from_secs(30),
         || {
-            let interrupted = std::fs::read_to_string(&log1_path).is_ok_and(|t| t.contains("interrupted"));
-            interrupted && stdout(&cluster.out("squeue", &["-h", "-j", &task1, "-o", "%T"])).trim() == "PENDING"
+            let interrupted =
+                std::fs::read_to_string(&log1_path).is_ok_and(|t| t.contains("interrupted"));
+            interrupted
+                && stdout(&cluster.out("squeue", &["-h", "-j", &task1, "-o", "%T"])).trim()
+                    == "PENDING"
         },
         || logs(&logdir),
     );
@@ -404,25 +552,60 @@ fn a_slurm_job_array_with_a_requeued_task_merges_to_the_local_rows() {
             let o = cluster.out("squeue", &["-h", "-j", &jobs, "-o", "%i %T"]);
             o.status.success() && stdout(&o).trim().is_empty()
         },
-        || format!("squeue: {}\n{}\nslurmctld:\n{}", stdout(&cluster.out("squeue", &["-a"])), logs(&logdir), tail(&dir.join("cluster/log/slurmctld.log"))),
+        || {
+            format!(
+                "squeue: {}\n{}\nslurmctld:\n{}",
+                stdout(&cluster.out("squeue", &["-a"])),
+                logs(&logdir),
+                tail(&dir.join("cluster/log/slurmctld.log"))
+            )
+        },
     );
     eprintln!("slurm test: all jobs done at {:.1} s", t0.elapsed().as_secs_f64());
 
     // Task 1 was interrupted, rerun (SLURM_RESTART_COUNT=1) and resumed from what it had committed.
-    let log1 = std::fs::read_to_string(&log1_path).unwrap_or_else(|e| panic!("task 1 log: {e}\n{}", logs(&logdir)));
-    let restart = log1.find("restart 1,").unwrap_or_else(|| panic!("task 1 was not rerun:\n{log1}"));
-    assert!(log1[..restart].contains("interrupted"), "task 1 was not interrupted mid-run by the requeue:\n{log1}");
-    assert!(log1[restart..].contains("removing the lock left by the previous run (pid 4000000 on another-node)"), "{log1}");
-    let resumed = log1[restart..].lines().find(|l| l.contains("resuming")).unwrap_or_else(|| panic!("the rerun did not resume:\n{log1}"));
-    let done: usize = resumed.rsplit(": ").next().and_then(|s| s.split(' ').next()).and_then(|n| n.parse().ok()).unwrap_or(0);
-    assert!(done > 0 && done < 18, "the rerun should start from some but not all of shard 1's 18 jobs: {resumed}");
+    let log1 = std::fs::read_to_string(&log1_path)
+        .unwrap_or_else(|e| panic!("task 1 log: {e}\n{}", logs(&logdir)));
+    let restart =
+        log1.find("restart 1,").unwrap_or_else(|| panic!("task 1 was not rerun:\n{log1}"));
+    assert!(
+        log1[..restart].contains("interrupted"),
+        "task 1 was not interrupted mid-run by the requeue:\n{log1}"
+    );
+    assert!(
+        log1[restart..]
+            .contains("removing the lock left by the previous run (pid 4000000 on another-node)"),
+        "{log1}"
+    );
+    let resumed = log1[restart..]
+        .lines()
+        .find(|l| l.contains("resuming"))
+        .unwrap_or_else(|| panic!("the rerun did not resume:\n{log1}"));
+    let done: usize = resumed
+        .rsplit(": ")
+        .next()
+        .and_then(|s| s.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(0);
+    assert!(
+        done > 0 && done < 18,
+        "the rerun should start from some but not all of shard 1's 18 jobs: {resumed}"
+    );
 
     // Threads from SLURM_CPUS_PER_TASK; the merge job ran after all tasks and lists them.
     for k in 0..3 {
-        assert_eq!(manifest(&out.join(format!("shard-{k}-of-3")))["run"]["threads"], 1, "shard {k}: threads should come from SLURM_CPUS_PER_TASK");
+        assert_eq!(
+            manifest(&out.join(format!("shard-{k}-of-3")))["run"]["threads"],
+            1,
+            "shard {k}: threads should come from SLURM_CPUS_PER_TASK"
+        );
     }
     let merged = out.join("merged");
-    assert!(merged.join("manifest.json").exists(), "the merge job wrote nothing:\n{}", logs(&logdir));
+    assert!(
+        merged.join("manifest.json").exists(),
+        "the merge job wrote nothing:\n{}",
+        logs(&logdir)
+    );
     let m = manifest(&merged);
     let from = m["merged_from"].as_array().expect("merged_from");
     assert_eq!(from.len(), 3, "{m}");

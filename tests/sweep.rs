@@ -29,14 +29,22 @@ fn three_shards_merged_equal_one_run() {
     }
     // Missing shard: refused, naming it.
     let partial = dir.join("partial");
-    let o = run(&["merge", sharded.join("shard-0-of-3").to_str().unwrap(), sharded.join("shard-2-of-3").to_str().unwrap(), "--out", partial.to_str().unwrap()]);
+    let o = run(&[
+        "merge",
+        sharded.join("shard-0-of-3").to_str().unwrap(),
+        sharded.join("shard-2-of-3").to_str().unwrap(),
+        "--out",
+        partial.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("missing shard(s) 1 of 3"), "{}", stderr(&o));
     let merged = dir.join("merged");
     let o = run(&["merge", sharded.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(dataset_rows(&merged) == dataset_rows(&whole), "3 merged shards differ from one run");
-    let manifest: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(merged.join("manifest.json")).unwrap()).unwrap();
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(merged.join("manifest.json")).unwrap())
+            .unwrap();
     assert_eq!(manifest["merged_from"].as_array().unwrap().len(), 3);
     assert_eq!(manifest["merged_from"][1]["status"], "complete");
 }
@@ -48,9 +56,19 @@ fn a_shard_of_another_plan_is_refused_by_merge() {
     let b = dir.join("b");
     sweep_ok(&data("small.toml"), &a, &["--shard", "0/2"]);
     let other = dir.join("other.toml");
-    std::fs::write(&other, std::fs::read_to_string(data("small.toml")).unwrap().replace("count = 12", "count = 10")).unwrap();
+    std::fs::write(
+        &other,
+        std::fs::read_to_string(data("small.toml")).unwrap().replace("count = 12", "count = 10"),
+    )
+    .unwrap();
     sweep_ok(&other, &b, &["--shard", "1/2"]);
-    let o = run(&["merge", a.join("shard-0-of-2").to_str().unwrap(), b.join("shard-1-of-2").to_str().unwrap(), "--out", dir.join("m").to_str().unwrap()]);
+    let o = run(&[
+        "merge",
+        a.join("shard-0-of-2").to_str().unwrap(),
+        b.join("shard-1-of-2").to_str().unwrap(),
+        "--out",
+        dir.join("m").to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).to_lowercase().contains("fingerprint"), "{}", stderr(&o));
 }
@@ -68,7 +86,15 @@ fn killed_and_resumed_equals_uninterrupted() {
     // Kill moments as fractions of the uninterrupted run's wall time, whatever the machine's speed.
     for fraction in [0.15, 0.35, 0.5, 0.7] {
         let mut child = facegear()
-            .args(["sweep", data("independent.toml").to_str().unwrap(), "--out", victim.to_str().unwrap(), "--resume", "--commit-units", "1"])
+            .args([
+                "sweep",
+                data("independent.toml").to_str().unwrap(),
+                "--out",
+                victim.to_str().unwrap(),
+                "--resume",
+                "--commit-units",
+                "1",
+            ])
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
@@ -97,7 +123,13 @@ fn an_existing_dataset_is_not_overwritten_and_another_plan_is_not_resumed() {
     let o = run(&["sweep", data("small.toml").to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--resume"), "{}", stderr(&o));
-    let o = run(&["sweep", data("independent.toml").to_str().unwrap(), "--out", out.to_str().unwrap(), "--resume"]);
+    let o = run(&[
+        "sweep",
+        data("independent.toml").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--resume",
+    ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("different plan"), "{}", stderr(&o));
     assert!(dataset_rows(&out) == before);
@@ -111,14 +143,16 @@ fn the_manifest_records_what_made_the_dataset() {
     let dir = scratch("manifest");
     let out = dir.join("d");
     sweep_ok(&data("small.toml"), &out, &[]);
-    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(m["sweep"]["text"], std::fs::read_to_string(data("small.toml")).unwrap());
     assert_eq!(m["resolved"]["params"]["zeta_m"], 0.054293647245762265);
     assert_eq!(m["resolved"]["solver"]["method"], "rk4");
     assert_eq!(m["resolved"]["analysis"]["record_periods"], 24);
     assert!(m["engine"]["version"].is_string() && m["engine"]["git_revision"].is_string());
     assert!(m["run"]["started"].is_string() && m["run"]["finished"].is_string());
-    let total: u64 = m["counts"]["status"].as_object().unwrap().values().map(|v| v.as_u64().unwrap()).sum();
+    let total: u64 =
+        m["counts"]["status"].as_object().unwrap().values().map(|v| v.as_u64().unwrap()).sum();
     assert_eq!(total, 48);
 }
 
@@ -128,11 +162,15 @@ fn the_paper_regimes_sweep_finds_the_four_regimes() {
     let out = dir.join("d");
     sweep_ok(&crate::common::repo().join("sweeps/paper-regimes.toml"), &out, &[]);
     let (summary, _) = dataset_rows(&out);
-    let want = [(1.03, "period-1"), (1.22, "period-2"), (1.95, "quasi-periodic"), (2.05, "chaotic")];
+    let want =
+        [(1.03, "period-1"), (1.22, "period-2"), (1.95, "quasi-periodic"), (2.05, "chaotic")];
     assert_eq!(summary.len(), 4);
     for (omega, class) in want {
         let tag = format!("omega={:016x} ", f64::to_bits(omega));
-        let row = summary.iter().find(|r| r.contains(&tag)).unwrap_or_else(|| panic!("no row for {omega}"));
+        let row = summary
+            .iter()
+            .find(|r| r.contains(&tag))
+            .unwrap_or_else(|| panic!("no row for {omega}"));
         assert!(row.contains(&format!("class={class} ")), "ω_h = {omega}: {row}");
         assert!(row.contains("status=ok "), "{row}");
     }
@@ -143,9 +181,15 @@ fn python_readers_read_the_dataset_as_is() {
     let dir = scratch("readers");
     let out = dir.join("d");
     sweep_ok(&data("small.toml"), &out, &["--commit-units", "4"]);
-    let have = std::process::Command::new("python3").args(["-c", "import pyarrow, polars, duckdb"]).status().is_ok_and(|s| s.success());
+    let have = std::process::Command::new("python3")
+        .args(["-c", "import pyarrow, polars, duckdb"])
+        .status()
+        .is_ok_and(|s| s.success());
     if !have {
-        assert!(std::env::var("CI").is_err(), "CI must have pyarrow, polars and duckdb (.ci/run installs them)");
+        assert!(
+            std::env::var("CI").is_err(),
+            "CI must have pyarrow, polars and duckdb (.ci/run installs them)"
+        );
         eprintln!("SKIPPED python_readers_read_the_dataset_as_is: pyarrow/polars/duckdb not installed (bash .ci/run installs them)");
         return;
     }
@@ -154,7 +198,12 @@ fn python_readers_read_the_dataset_as_is() {
         .arg(&out)
         .output()
         .unwrap();
-    assert!(o.status.success(), "readers.py failed:\n{}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "readers.py failed:\n{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
     assert!(String::from_utf8_lossy(&o.stdout).contains("pyarrow ok, polars ok, duckdb ok"));
 }
 
@@ -165,7 +214,12 @@ fn plots_are_written_for_1d_and_2d_grids() {
     sweep_ok(&data("small.toml"), &out, &[]);
     let o = run(&["plot", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
-    for f in ["bifurcation-b2.0000.png", "bifurcation-b2.8932.png", "regime-map-up.png", "regime-map-down.png"] {
+    for f in [
+        "bifurcation-b2.0000.png",
+        "bifurcation-b2.8932.png",
+        "regime-map-up.png",
+        "regime-map-down.png",
+    ] {
         let bytes = std::fs::read(out.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
         assert_eq!(&bytes[1..4], b"PNG", "{f}");
     }

@@ -3,7 +3,7 @@
 //! They read `../shared/` (beside the checkout) for the reference parameters and results.
 
 mod common;
-mod response;
 mod reliability;
+mod response;
 mod slurm;
 mod sweep;

@@ -16,7 +16,9 @@ use std::time::Instant;
 
 use facegear_core::model::{FaceGear, State};
 use facegear_core::response::{run_response, ResponseConfig};
-use facegear_core::solver::{Bdf, BdfConfig, Dp5, Dp5Config, NoObserver, Rk4, Rk4Config, Scheme, Solver};
+use facegear_core::solver::{
+    Bdf, BdfConfig, Dp5, Dp5Config, NoObserver, Rk4, Rk4Config, Scheme, Solver,
+};
 use facegear_core::{Params, Region, Vector};
 
 const OMEGA: f64 = 1.22;
@@ -70,7 +72,12 @@ fn main() {
         _ => Scheme::Rk4,
     };
     // Interpolated samples, as in the executor's jobs.
-    let rk4 = Rk4Config { steps_per_period: tol as u32, scheme, dense_stops: true, ..Rk4Config::default() };
+    let rk4 = Rk4Config {
+        steps_per_period: tol as u32,
+        scheme,
+        dense_stops: true,
+        ..Rk4Config::default()
+    };
     let dp5 = Dp5Config { rtol: tol, atol: tol / 100.0, ..Dp5Config::default() };
     let bdf = BdfConfig { rtol: tol, atol: tol / 100.0, ..BdfConfig::default() };
     let mut best = f64::INFINITY;
@@ -112,10 +119,35 @@ fn main() {
             let t0 = Instant::now();
             let class = match method {
                 "rk4" | "rk6" | "rk8" => {
-                    run_response(&sys, &mut Rk4::<12>::new(rk4), &mut Rk4::<24>::new(rk4), &x0, &cfg).class
+                    run_response(
+                        &sys,
+                        &mut Rk4::<12>::new(rk4),
+                        &mut Rk4::<24>::new(rk4),
+                        &x0,
+                        &cfg,
+                    )
+                    .class
                 }
-                "dp5" => run_response(&sys, &mut Dp5::<12>::new(dp5), &mut Dp5::<24>::new(dp5), &x0, &cfg).class,
-                _ => run_response(&sys, &mut Bdf::<12>::new(bdf), &mut Bdf::<24>::new(bdf), &x0, &cfg).class,
+                "dp5" => {
+                    run_response(
+                        &sys,
+                        &mut Dp5::<12>::new(dp5),
+                        &mut Dp5::<24>::new(dp5),
+                        &x0,
+                        &cfg,
+                    )
+                    .class
+                }
+                _ => {
+                    run_response(
+                        &sys,
+                        &mut Bdf::<12>::new(bdf),
+                        &mut Bdf::<24>::new(bdf),
+                        &x0,
+                        &cfg,
+                    )
+                    .class
+                }
             };
             let dt = t0.elapsed().as_secs_f64();
             job_time = if job_time.is_nan() { dt } else { job_time.min(dt) };

@@ -13,12 +13,18 @@
 use facegear_core::solver::{Dp5, Dp5Config, NoObserver, Rk4, Rk4Config, Scheme, Solver};
 use facegear_core::{model::FaceGear, ForcedSystem, Params, Vector};
 
-const OMEGAS: [f64; 15] = [0.5, 0.6, 0.7, 0.8, 0.9, 1.03, 1.22, 1.4, 1.6, 1.8, 1.95, 2.05, 2.2, 2.35, 2.5];
+const OMEGAS: [f64; 15] =
+    [0.5, 0.6, 0.7, 0.8, 0.9, 1.03, 1.22, 1.4, 1.6, 1.8, 1.95, 2.05, 2.2, 2.35, 2.5];
 const FIXED: [u32; 6] = [48, 64, 96, 128, 192, 256];
 const COMPARED: u32 = 10;
 
 /// Largest state error over the first `COMPARED` sections from `x0`, against `reference`.
-fn error<S: Solver<12>>(solver: &mut S, sys: &FaceGear, x0: &Vector<12>, reference: &[Vector<12>]) -> f64 {
+fn error<S: Solver<12>>(
+    solver: &mut S,
+    sys: &FaceGear,
+    x0: &Vector<12>,
+    reference: &[Vector<12>],
+) -> f64 {
     solver.reset(0.0, x0);
     let mut e: f64 = 0.0;
     for (k, r) in reference.iter().enumerate() {
@@ -88,7 +94,8 @@ fn main() {
             let extent = (hi - lo).amax();
             print!("| {w:.2} | {extent:.3} |");
             for n in FIXED {
-                let mut rk = Rk4::<12>::new(Rk4Config { steps_per_period: n, ..Rk4Config::default() });
+                let mut rk =
+                    Rk4::<12>::new(Rk4Config { steps_per_period: n, ..Rk4Config::default() });
                 print!(" {:.1e} |", error(&mut rk, &sys, &x0, &reference) / extent);
             }
             let rule = Rk4Config { max_step: Some(0.05), ..Rk4Config::default() };
@@ -101,7 +108,8 @@ fn main() {
                 let e = error(&mut rk, &sys, &x0, &reference) / extent;
                 print!(" {scheme:?} {h}: {e:.1e} ({}) |", rule.steps_for(t));
             }
-            let mut d = Dp5::<12>::new(Dp5Config { rtol: 1e-6, atol: 1e-8, ..Dp5Config::default() });
+            let mut d =
+                Dp5::<12>::new(Dp5Config { rtol: 1e-6, atol: 1e-8, ..Dp5Config::default() });
             println!(" {:.1e} |", error(&mut d, &sys, &x0, &reference) / extent);
         }
         println!();

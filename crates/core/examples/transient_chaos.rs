@@ -20,7 +20,12 @@ fn repeats(points: &[Vector<12>]) -> Option<usize> {
 }
 
 /// Capture time and period of one start, or `None` within `max` periods.
-fn capture<S: Solver<12>>(solver: &mut S, sys: &FaceGear, x0: &Vector<12>, max: u32) -> Option<(u32, usize)> {
+fn capture<S: Solver<12>>(
+    solver: &mut S,
+    sys: &FaceGear,
+    x0: &Vector<12>,
+    max: u32,
+) -> Option<(u32, usize)> {
     solver.reset(0.0, x0);
     let mut points = Vec::new();
     let mut run = 0;
@@ -58,7 +63,12 @@ fn main() {
         let mut x0 = sys.static_equilibrium();
         x0[5] += 1e-6 * f64::from(i);
         let found = if method == "dp5" {
-            capture(&mut Dp5::<12>::new(Dp5Config { rtol: 1e-9, atol: 1e-11, ..Dp5Config::default() }), &sys, &x0, max)
+            capture(
+                &mut Dp5::<12>::new(Dp5Config { rtol: 1e-9, atol: 1e-11, ..Dp5Config::default() }),
+                &sys,
+                &x0,
+                max,
+            )
         } else {
             capture(&mut Rk4::<12>::new(Rk4Config::default()), &sys, &x0, max)
         };

@@ -225,7 +225,10 @@ mod tests {
         model.rhs(0.0, &x, model.region(&x), &mut dx);
         let scale = phys.bc * dim.omega_n() * dim.omega_n();
         for s in 0..5 {
-            assert!((dy[7 + s] / scale - dx[6 + s]).abs() < 1e-9 * (1.0 + dx[6 + s].abs()), "support {s}");
+            assert!(
+                (dy[7 + s] / scale - dx[6 + s]).abs() < 1e-9 * (1.0 + dx[6 + s].abs()),
+                "support {s}"
+            );
         }
     }
 
@@ -234,7 +237,11 @@ mod tests {
     #[test]
     fn dimensional_and_dimensionless_trajectories_agree() {
         use crate::solver::{Dp5, Dp5Config, NoObserver, Solver};
-        for (omega, backlash) in [(1.22, BacklashModel::DeadZone), (2.05, BacklashModel::DeadZone), (1.22, BacklashModel::Poly7)] {
+        for (omega, backlash) in [
+            (1.22, BacklashModel::DeadZone),
+            (2.05, BacklashModel::DeadZone),
+            (1.22, BacklashModel::Poly7),
+        ] {
             let mut phys = PhysicalParams::default();
             phys.backlash = backlash;
             let params = phys.to_dimensionless().unwrap();

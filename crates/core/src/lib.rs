@@ -43,14 +43,14 @@
 
 #![deny(missing_docs)]
 
+pub mod analysis;
+pub mod dimensional;
+pub mod model;
 pub mod params;
+pub mod response;
+pub mod solver;
 pub mod system;
 pub mod systems;
-pub mod solver;
-pub mod model;
-pub mod dimensional;
-pub mod analysis;
-pub mod response;
 
 pub use params::{BacklashModel, ParamError, Params, PhysicalParams, RotCoupling};
 pub use system::{ForcedSystem, Matrix, Region, Vector};

@@ -207,7 +207,13 @@ impl FaceGear {
             omega,
             period: 2.0 * std::f64::consts::PI / omega,
             mesh,
-            kappa: [params.kappa_y1, params.kappa_z1, params.kappa_y2, params.kappa_z2, params.kappa_x2],
+            kappa: [
+                params.kappa_y1,
+                params.kappa_z1,
+                params.kappa_y2,
+                params.kappa_z2,
+                params.kappa_x2,
+            ],
             two_zeta: [
                 2.0 * params.zeta_y1,
                 2.0 * params.zeta_z1,
@@ -421,7 +427,9 @@ pub struct Poly7Fit {
 /// reversing spring force that lets trajectories escape). A primal active-set QP in 4 unknowns.
 pub fn fit_poly7(b: f64, range: f64) -> Result<Poly7Fit, ModelError> {
     if !(b.is_finite() && b >= 0.0 && range.is_finite() && range > 0.0) {
-        return Err(ModelError::PolyFit { reason: format!("needs b >= 0 and poly_range > 0, got b = {b}, poly_range = {range}") });
+        return Err(ModelError::PolyFit {
+            reason: format!("needs b >= 0 and poly_range > 0, got b = {b}, poly_range = {range}"),
+        });
     }
     // Work in u = λ/L so the normal equations are well scaled; g is odd, so fit on [0, L].
     const GRID: usize = 4001;
@@ -445,14 +453,16 @@ pub fn fit_poly7(b: f64, range: f64) -> Result<Poly7Fit, ModelError> {
         let u2 = u * u;
         nalgebra::Vector4::new(1.0, 3.0 * u2, 5.0 * u2 * u2, 7.0 * u2 * u2 * u2)
     };
-    let mut cons: Vec<(nalgebra::Vector4<f64>, f64)> =
-        vec![(deriv_row(0.0), 0.0), (deriv_row(3.0), 0.0), (nalgebra::Vector4::new(0.0, 0.0, 0.0, 1.0), 1e-12)];
+    let mut cons: Vec<(nalgebra::Vector4<f64>, f64)> = vec![
+        (deriv_row(0.0), 0.0),
+        (deriv_row(3.0), 0.0),
+        (nalgebra::Vector4::new(0.0, 0.0, 0.0, 1.0), 1e-12),
+    ];
     let mut w = nalgebra::Vector4::zeros();
     let mut converged = false;
     for _ in 0..12 {
-        w = small_qp(&h, &r, &cons).ok_or_else(|| ModelError::PolyFit {
-            reason: "no feasible active set".into(),
-        })?;
+        w = small_qp(&h, &r, &cons)
+            .ok_or_else(|| ModelError::PolyFit { reason: "no feasible active set".into() })?;
         let (mut worst_u, mut worst) = (0.0, 0.0);
         for j in 0..=6000 {
             let u = 3.0 * j as f64 / 6000.0;
@@ -566,18 +576,32 @@ mod tests {
         // lam'' + c_rot G + p1 p3 x2'' − p2 y1'' + p2 y2'' − p1 z1'' + p1 p4 z2'' = f1m − fe.
         let p = Params::default();
         let m = FaceGear::new(&p, 1.95).unwrap();
-        let x = State::from_fn(|i, _| 0.3 * ((i as f64) * 1.7).sin() + if i == LAM { 4.0 } else { 0.0 });
+        let x = State::from_fn(|i, _| {
+            0.3 * ((i as f64) * 1.7).sin() + if i == LAM { 4.0 } else { 0.0 }
+        });
         let t = 0.77;
         let mut dx = State::zeros();
         m.rhs(t, &x, m.region(&x), &mut dx);
         let (a, d) = (p.alpha(), p.delta());
         let (p1, p2, p3, p4) = (a.sin(), a.cos(), d.cos(), d.sin());
         let w = 1.95;
-        let kappa = 1.0 + (0..5).map(|i| p.eps[i] * ((i as f64 + 1.0) * w * t + p.theta_k[i]).cos()).sum::<f64>();
+        let kappa = 1.0
+            + (0..5)
+                .map(|i| p.eps[i] * ((i as f64 + 1.0) * w * t + p.theta_k[i]).cos())
+                .sum::<f64>();
         let g = x[LAM] - p.b;
         let big_g = 2.0 * p.zeta_m * x[DLAM] + kappa * g;
-        let fe = -w * w * (0..2).map(|i| ((i + 1) as f64).powi(2) * p.e_bar[i] * ((i as f64 + 1.0) * w * t + p.theta_e[i]).cos()).sum::<f64>();
-        let lhs = dx[DLAM] + p2 * big_g + p1 * p3 * dx[10] - p2 * dx[6] + p2 * dx[8] - p1 * dx[7] + p1 * p4 * dx[9];
+        let fe = -w
+            * w
+            * (0..2)
+                .map(|i| {
+                    ((i + 1) as f64).powi(2)
+                        * p.e_bar[i]
+                        * ((i as f64 + 1.0) * w * t + p.theta_e[i]).cos()
+                })
+                .sum::<f64>();
+        let lhs = dx[DLAM] + p2 * big_g + p1 * p3 * dx[10] - p2 * dx[6] + p2 * dx[8] - p1 * dx[7]
+            + p1 * p4 * dx[9];
         assert!((lhs - (p.f1m - fe)).abs() < 1e-12, "{lhs} vs {}", p.f1m - fe);
         // The support equations as printed.
         let y1dd = -(2.0 * p.zeta_y1 * x[6] + p.kappa_y1 * x[0]) - p2 * p.mu1 * big_g;
@@ -609,7 +633,11 @@ mod tests {
                     m.rhs(t, &xm, region, &mut fm);
                     for i in 0..12 {
                         let fd = (fp[i] - fm[i]) / (2.0 * h);
-                        assert!((fd - jac[(i, j)]).abs() < 1e-7 * (1.0 + fd.abs()), "{backlash:?} lam {lam} ({i},{j}): fd {fd} vs {}", jac[(i, j)]);
+                        assert!(
+                            (fd - jac[(i, j)]).abs() < 1e-7 * (1.0 + fd.abs()),
+                            "{backlash:?} lam {lam} ({i},{j}): fd {fd} vs {}",
+                            jac[(i, j)]
+                        );
                     }
                 }
             }
@@ -627,7 +655,8 @@ mod tests {
                 x[LAM] = lam;
                 let v = State::from_fn(|i, _| ((i as f64) * 0.77 + 0.1).sin());
                 let (r, t) = (m.region(&x), 3.7);
-                let (mut dx, mut dxf, mut dxt, mut dv) = (State::zeros(), State::zeros(), State::zeros(), State::zeros());
+                let (mut dx, mut dxf, mut dxt, mut dv) =
+                    (State::zeros(), State::zeros(), State::zeros(), State::zeros());
                 m.rhs(t, &x, r, &mut dx);
                 let f = m.forcing(t).unwrap();
                 m.rhs_forced(t, &f, &x, r, &mut dxf);
@@ -638,7 +667,10 @@ mod tests {
                     m.rhs_tangent(t, forcing, &x, &v, r, &mut dxt, &mut dv);
                     assert_eq!(dx, dxt);
                     let jv = jac * v;
-                    assert!((dv - jv).amax() < 1e-14 * (1.0 + jv.amax()), "{backlash:?} lam {lam}: {dv} vs {jv}");
+                    assert!(
+                        (dv - jv).amax() < 1e-14 * (1.0 + jv.amax()),
+                        "{backlash:?} lam {lam}: {dv} vs {jv}"
+                    );
                 }
             }
         }
@@ -653,8 +685,19 @@ mod tests {
         let m = FaceGear::new(&p, w).unwrap();
         for t in [0.0, 0.4, 17.3, 1234.5] {
             let (k, f) = m.excitation(t);
-            let kd = 1.0 + (0..5).map(|i| p.eps[i] * ((i as f64 + 1.0) * w * t + p.theta_k[i]).cos()).sum::<f64>();
-            let fd = p.f1m + w * w * (0..7).map(|i| ((i + 1) as f64).powi(2) * p.e_bar[i] * ((i as f64 + 1.0) * w * t + p.theta_e[i]).cos()).sum::<f64>();
+            let kd = 1.0
+                + (0..5)
+                    .map(|i| p.eps[i] * ((i as f64 + 1.0) * w * t + p.theta_k[i]).cos())
+                    .sum::<f64>();
+            let fd = p.f1m
+                + w * w
+                    * (0..7)
+                        .map(|i| {
+                            ((i + 1) as f64).powi(2)
+                                * p.e_bar[i]
+                                * ((i as f64 + 1.0) * w * t + p.theta_e[i]).cos()
+                        })
+                        .sum::<f64>();
             assert!((k - kd).abs() < 1e-12 && (f - fd).abs() < 1e-11, "t {t}: {k} {kd} {f} {fd}");
         }
     }
@@ -668,7 +711,13 @@ mod tests {
         // rms 0.157, max 0.44. The grid of the fit is not specified, so allow 1 %.
         assert!(fit.coeffs[0].abs() < 1e-9, "a1 = {}", fit.coeffs[0]);
         for i in 1..4 {
-            assert!(rel(fit.coeffs[i], want[i]) < 0.01, "a{}: {} vs {}", 2 * i + 1, fit.coeffs[i], want[i]);
+            assert!(
+                rel(fit.coeffs[i], want[i]) < 0.01,
+                "a{}: {} vs {}",
+                2 * i + 1,
+                fit.coeffs[i],
+                want[i]
+            );
         }
         assert!((fit.rms_error - 0.157).abs() < 0.005, "rms {}", fit.rms_error);
         assert!((fit.max_error - 0.44).abs() < 0.02, "max {}", fit.max_error);

@@ -235,8 +235,18 @@ impl Params {
     /// Checks every value: finite, masses/stiffnesses > 0, damping ≥ 0, b ≥ 0, α in (0°, 90°),
     /// δ in (0°, 180°), mesh stiffness ε summing below 1 (so κ(τ) > 0), matching list lengths.
     pub fn validate(&self) -> Result<(), ParamError> {
-        check("alpha_deg", self.alpha_deg, self.alpha_deg > 0.0 && self.alpha_deg < 90.0, "must be in (0, 90) degrees")?;
-        check("delta_deg", self.delta_deg, self.delta_deg > 0.0 && self.delta_deg < 180.0, "must be in (0, 180) degrees")?;
+        check(
+            "alpha_deg",
+            self.alpha_deg,
+            self.alpha_deg > 0.0 && self.alpha_deg < 90.0,
+            "must be in (0, 90) degrees",
+        )?;
+        check(
+            "delta_deg",
+            self.delta_deg,
+            self.delta_deg > 0.0 && self.delta_deg < 180.0,
+            "must be in (0, 180) degrees",
+        )?;
         positive("mu1", self.mu1)?;
         positive("mu2", self.mu2)?;
         for (k, v) in [
@@ -263,7 +273,12 @@ impl Params {
             finite(&format!("theta_k[{i}]"), self.theta_k[i])?;
         }
         let eps_sum: f64 = self.eps.iter().sum();
-        check("eps", eps_sum, eps_sum < 1.0, "the sum of the stiffness harmonics must be < 1 (mesh stiffness stays positive)")?;
+        check(
+            "eps",
+            eps_sum,
+            eps_sum < 1.0,
+            "the sum of the stiffness harmonics must be < 1 (mesh stiffness stays positive)",
+        )?;
         finite("f1m", self.f1m)?;
         finite("f1v_amp", self.f1v_amp)?;
         finite("f1v_phase", self.f1v_phase)?;
@@ -412,7 +427,12 @@ impl Default for PhysicalParams {
             rot_coupling: RotCoupling::Paper,
             backlash: BacklashModel::DeadZone,
             poly_range: 6.8e-05,
-            poly_coeffs: Some([0.0, 195372217.7372019, -1.6111276870735586e+16, 3.954187509898317e+23]),
+            poly_coeffs: Some([
+                0.0,
+                195372217.7372019,
+                -1.6111276870735586e+16,
+                3.954187509898317e+23,
+            ]),
         }
     }
 }
@@ -436,8 +456,18 @@ impl PhysicalParams {
         ] {
             positive(k, v)?;
         }
-        check("alpha_deg", self.alpha_deg, self.alpha_deg > 0.0 && self.alpha_deg < 90.0, "must be in (0, 90) degrees")?;
-        check("delta_deg", self.delta_deg, self.delta_deg > 0.0 && self.delta_deg < 180.0, "must be in (0, 180) degrees")?;
+        check(
+            "alpha_deg",
+            self.alpha_deg,
+            self.alpha_deg > 0.0 && self.alpha_deg < 90.0,
+            "must be in (0, 90) degrees",
+        )?;
+        check(
+            "delta_deg",
+            self.delta_deg,
+            self.delta_deg > 0.0 && self.delta_deg < 180.0,
+            "must be in (0, 180) degrees",
+        )?;
         for i in 0..5 {
             non_negative(&format!("c{}", SUPPORTS[i]), self.c_support[i])?;
             positive(&format!("k{}", SUPPORTS[i]), self.k_support[i])?;

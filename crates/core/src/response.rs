@@ -19,7 +19,9 @@
 //! `sys.diverged(x)` is checked at every section (a solver step that overflows is an error
 //! of its own).
 
-use crate::analysis::classify::{classify, Classification, ClassifyConfig, Evidence, ResponseClass};
+use crate::analysis::classify::{
+    classify, Classification, ClassifyConfig, Evidence, ResponseClass,
+};
 use crate::analysis::contact::{classify_contact, Contact, ContactFractions, RegionClock};
 use crate::analysis::lyapunov::{initial_tangent, LyapunovAccumulator, Tangent, TangentState};
 use crate::analysis::poincare::{analyse_section, detect_period, PeriodConfig};
@@ -329,7 +331,9 @@ fn stop_of(err: SolveError, size_now: f64, size_seen: f64) -> Stop {
     let grown = !size_now.is_finite() || size_now > 100.0 * size_seen.max(1.0);
     match err {
         SolveError::NonFinite { .. } => Stop::Diverged,
-        SolveError::StepSizeTooSmall { .. } | SolveError::TooManyFailures { .. } if grown => Stop::Diverged,
+        SolveError::StepSizeTooSmall { .. } | SolveError::TooManyFailures { .. } if grown => {
+            Stop::Diverged
+        }
         e => Stop::Failed(e.to_string()),
     }
 }
@@ -418,7 +422,11 @@ where
         rec.points.push(x);
         rec.sample(sys, t_sec, &x, cfg);
         for i in 1..=spp {
-            let t = if i == spp { (k + 1) as f64 * period } else { t_sec + i as f64 * period / spp as f64 };
+            let t = if i == spp {
+                (k + 1) as f64 * period
+            } else {
+                t_sec + i as f64 * period / spp as f64
+            };
             if let Err(e) = q.advance(y, t, clock) {
                 return Err(stop_of(e, x_of(q.state()).amax(), rec.size()));
             }
@@ -459,7 +467,8 @@ where
         let mut e = Vector::<N>::zeros();
         e[i] = 1.0;
         tangent.reset(k0 as f64 * period, &<Tangent<'_, S> as TangentState<N, M>>::pack(x, &e));
-        let ok = (1..=u64::from(n)).all(|k| tangent.advance(&tsys, (k0 + k) as f64 * period, &mut NoObserver).is_ok());
+        let ok = (1..=u64::from(n))
+            .all(|k| tangent.advance(&tsys, (k0 + k) as f64 * period, &mut NoObserver).is_ok());
         *stats = add_stats(*stats, tangent.stats());
         if !ok {
             return None;
@@ -514,7 +523,11 @@ where
         let n = v.norm();
         if n > w || n < 1.0 / w || w == 1.0 || j == warm {
             // At the end of the warm-up the growth so far is discarded (a fresh accumulator).
-            let counted = if j > warm { lyap.renormalise(&v) } else { LyapunovAccumulator::new().renormalise(&v) };
+            let counted = if j > warm {
+                lyap.renormalise(&v)
+            } else {
+                LyapunovAccumulator::new().renormalise(&v)
+            };
             let Some(u) = counted else { break };
             *stats = add_stats(*stats, tangent.stats());
             tangent.reset(t, &pack(&x, &u));
@@ -580,34 +593,46 @@ where
         let plain_periods = (cfg.transient_periods - warm) as u64;
         let floquet_on = cfg.lyapunov && cfg.floquet_max_period > 0;
         let mut tail = Tail::new(floquet_on);
-        let run_plain = |plain: &mut P, from: u64, to: u64, rec: &mut Recording<N>, tail: &mut Tail<N>| {
-            for k in from + 1..=to {
-                let t = k as f64 * period;
-                if let Err(e) = plain.advance(sys, t, &mut NoObserver) {
-                    return Err(stop_of(e, plain.state().amax(), rec.size_seen));
+        let run_plain =
+            |plain: &mut P, from: u64, to: u64, rec: &mut Recording<N>, tail: &mut Tail<N>| {
+                for k in from + 1..=to {
+                    let t = k as f64 * period;
+                    if let Err(e) = plain.advance(sys, t, &mut NoObserver) {
+                        return Err(stop_of(e, plain.state().amax(), rec.size_seen));
+                    }
+                    let x = plain.state();
+                    if sys.diverged(x) {
+                        return Err(Stop::Diverged);
+                    }
+                    rec.size_seen = rec.size_seen.max(x.amax());
+                    tail.push(x);
                 }
-                let x = plain.state();
-                if sys.diverged(x) {
-                    return Err(Stop::Diverged);
-                }
-                rec.size_seen = rec.size_seen.max(x.amax());
-                tail.push(x);
-            }
-            Ok(())
-        };
+                Ok(())
+            };
         let r = run_plain(plain, 0, plain_periods, &mut rec, &mut tail);
         stats = plain.stats();
         r?;
-        let settled = if floquet_on { tail.period(rec.size_seen, cfg.floquet_max_period) } else { None };
+        let settled =
+            if floquet_on { tail.period(rec.size_seen, cfg.floquet_max_period) } else { None };
         if !cfg.lyapunov || settled.is_some() {
-            let r = run_plain(plain, plain_periods, cfg.transient_periods as u64, &mut rec, &mut tail);
+            let r =
+                run_plain(plain, plain_periods, cfg.transient_periods as u64, &mut rec, &mut tail);
             stats = plain.stats();
             r?;
             let x_start = *plain.state();
             rec.lo = x_start;
             rec.hi = x_start;
             clock = RegionClock::new(cfg.probe, cfg.clearance, x_start[cfg.probe]);
-            let r = record_window(sys, sys, plain, cfg, &mut rec, &mut clock, |z: &Vector<N>| *z, |_, _| Ok(()));
+            let r = record_window(
+                sys,
+                sys,
+                plain,
+                cfg,
+                &mut rec,
+                &mut clock,
+                |z: &Vector<N>| *z,
+                |_, _| Ok(()),
+            );
             stats = plain.stats();
             final_state = *plain.state();
             final_time = plain.time();
@@ -617,15 +642,25 @@ where
                 // did not repeat after all) a Benettin run after the window.
                 let k_end = (cfg.transient_periods + cfg.record_periods) as u64;
                 let scale = (rec.hi - rec.lo).amax();
-                let tight = PeriodConfig { rel_tol: FLOQUET_REL_TOL, max_period: cfg.floquet_max_period };
+                let tight =
+                    PeriodConfig { rel_tol: FLOQUET_REL_TOL, max_period: cfg.floquet_max_period };
                 let mut extra = SolverStats::default();
                 measured = match detect_period(&rec.points, scale, &tight) {
                     Some(n) => floquet_exponent(sys, tangent, k_end, &final_state, n, &mut extra)
                         .map(|l| (l, LyapunovMethod::Floquet { period: n })),
                     None => {
                         let w = cfg.lyapunov_renorm.max(1.0);
-                        benettin_exponent(sys, tangent, k_end, &final_state, warm, cfg.record_periods, w, &mut extra)
-                            .map(|l| (l, LyapunovMethod::Benettin))
+                        benettin_exponent(
+                            sys,
+                            tangent,
+                            k_end,
+                            &final_state,
+                            warm,
+                            cfg.record_periods,
+                            w,
+                            &mut extra,
+                        )
+                        .map(|l| (l, LyapunovMethod::Benettin))
                     }
                 };
                 stats = add_stats(stats, extra);
@@ -638,7 +673,10 @@ where
         let w = cfg.lyapunov_renorm.max(1.0);
         let mut restart_stats = SolverStats::default();
         tangent_started = true;
-        tangent.reset(plain_periods as f64 * period, &pack(plain.state(), &initial_tangent::<N>(0x5eed)));
+        tangent.reset(
+            plain_periods as f64 * period,
+            &pack(plain.state(), &initial_tangent::<N>(0x5eed)),
+        );
         for k in plain_periods + 1..=cfg.transient_periods as u64 {
             let t = k as f64 * period;
             let res = tangent.advance(&tsys, t, &mut NoObserver);
@@ -717,12 +755,14 @@ where
     let ccfg = &cfg.classify;
     let scale = (rec.hi - rec.lo).amax();
     let section = analyse_section(&rec.points, scale, &ccfg.period);
-    let loose = PeriodConfig { rel_tol: ccfg.period.rel_tol * ccfg.loose_period_factor, ..ccfg.period };
+    let loose =
+        PeriodConfig { rel_tol: ccfg.period.rel_tol * ccfg.loose_period_factor, ..ccfg.period };
     let loose_period = detect_period(&rec.points, scale, &loose);
     let probe = cfg.probe.min(N - 1);
     let series: Vec<f64> = rec.points.iter().map(|p| p[probe]).collect();
     let zero_one_k = zero_one_test(&series, &ccfg.zero_one);
-    let spectrum = ws.spectrum.analyse(&rec.displacement, cfg.samples_per_period, &ccfg.spectrum).ok();
+    let spectrum =
+        ws.spectrum.analyse(&rec.displacement, cfg.samples_per_period, &ccfg.spectrum).ok();
     let completed = status == ResponseStatus::Ok;
     let (lle, lle_method) = match measured {
         _ if !(cfg.lyapunov && completed) => (None, None),
@@ -794,14 +834,25 @@ mod tests {
         Duffing { delta: 0.3, alpha: -1.0, beta: 1.0, gamma, omega: 1.2 }
     }
 
-    fn run2<S: ForcedSystem<2>>(sys: &S, x0: Vector<2>, cfg: &ResponseConfig, spp: u32) -> Response<2> {
+    fn run2<S: ForcedSystem<2>>(
+        sys: &S,
+        x0: Vector<2>,
+        cfg: &ResponseConfig,
+        spp: u32,
+    ) -> Response<2> {
         let mut p = FixedRk4::<2>::new(spp);
         let mut t = FixedRk4::<4>::new(spp);
         run_response(sys, &mut p, &mut t, &x0, cfg)
     }
 
     fn cfg2() -> ResponseConfig {
-        ResponseConfig { probe: 0, probe_rate: 1, transient_periods: 500, record_periods: 256, ..Default::default() }
+        ResponseConfig {
+            probe: 0,
+            probe_rate: 1,
+            transient_periods: 500,
+            record_periods: 256,
+            ..Default::default()
+        }
     }
 
     // Duffing x'' + 0.3 x' − x + x³ = γ cos(1.2 t) from (1, 0): period 1 at γ = 0.20, period 2
@@ -892,7 +943,9 @@ mod tests {
         // turns chaotic exactly at the window: the window does not repeat, so the exponent is
         // the Benettin run after the window, positive, and the class is chaotic.
         let cfg = cfg2();
-        let sys = SwitchedDuffing { t_on: f64::from(cfg.transient_periods) * duffing(0.2).period() - 1e-9 };
+        let sys = SwitchedDuffing {
+            t_on: f64::from(cfg.transient_periods) * duffing(0.2).period() - 1e-9,
+        };
         let r = run2(&sys, Vector::<2>::new(1.0, 0.0), &cfg, 256);
         assert_eq!(r.status, ResponseStatus::Ok);
         assert_eq!(r.class.as_str(), "chaotic", "{:?}", r.evidence);
@@ -914,14 +967,23 @@ mod tests {
         let a = Matrix::<3>::new(0.5 * c, -0.5 * s, 0.0, 0.5 * s, 0.5 * c, 0.0, 0.0, 0.0, 0.3);
         assert!((log_spectral_radius(&a) - 0.5f64.ln()).abs() < 1e-12);
         let j = Matrix::<2>::new(-0.9, 50.0, 0.0, -0.9);
-        assert!((log_spectral_radius(&j) - 0.9f64.ln()).abs() < 1e-9, "{}", log_spectral_radius(&j));
+        assert!(
+            (log_spectral_radius(&j) - 0.9f64.ln()).abs() < 1e-9,
+            "{}",
+            log_spectral_radius(&j)
+        );
         assert_eq!(log_spectral_radius(&Matrix::<2>::new(0.0, 1.0, 0.0, 0.0)), f64::NEG_INFINITY);
     }
 
     #[test]
     fn samples_are_uniform_and_consistent() {
         let sys = duffing(0.20);
-        let cfg = ResponseConfig { keep_samples: true, samples_per_period: 16, record_periods: 32, ..cfg2() };
+        let cfg = ResponseConfig {
+            keep_samples: true,
+            samples_per_period: 16,
+            record_periods: 32,
+            ..cfg2()
+        };
         let r = run2(&sys, Vector::<2>::new(1.0, 0.0), &cfg, 256);
         let s = r.samples.as_ref().unwrap();
         assert_eq!(s.displacement.len(), 32 * 16);
@@ -955,7 +1017,13 @@ mod tests {
         fn rhs(&self, _t: f64, x: &Vector<4>, _r: crate::system::Region, dx: &mut Vector<4>) {
             *dx = Vector::<4>::new(x[2], x[3], -x[0] - x[1], -2.0 * x[1]);
         }
-        fn jacobian(&self, _t: f64, _x: &Vector<4>, _r: crate::system::Region, j: &mut crate::system::Matrix<4>) {
+        fn jacobian(
+            &self,
+            _t: f64,
+            _x: &Vector<4>,
+            _r: crate::system::Region,
+            j: &mut crate::system::Matrix<4>,
+        ) {
             j.fill(0.0);
             j[(0, 2)] = 1.0;
             j[(1, 3)] = 1.0;
@@ -969,13 +1037,20 @@ mod tests {
     fn two_frequency_signal_is_quasi_periodic() {
         let h = 0.5 * 2f64.sqrt();
         let x0 = Vector::<4>::new(0.0, 0.0, 1.0 + h, h);
-        let cfg = ResponseConfig { probe: 0, probe_rate: 2, transient_periods: 10, ..Default::default() };
+        let cfg =
+            ResponseConfig { probe: 0, probe_rate: 2, transient_periods: 10, ..Default::default() };
         let mut p = FixedRk4::<4>::new(256);
         let mut t = FixedRk4::<8>::new(256);
         let r = run_response(&TwoTone, &mut p, &mut t, &x0, &cfg);
         assert_eq!(r.status, ResponseStatus::Ok);
         assert_eq!(r.evidence.period, None);
-        assert_eq!(r.class.as_str(), "quasi-periodic", "{:?} {}", r.evidence, r.classification.reason);
+        assert_eq!(
+            r.class.as_str(),
+            "quasi-periodic",
+            "{:?} {}",
+            r.evidence,
+            r.classification.reason
+        );
         assert!(r.evidence.zero_one_k.unwrap() < 0.15, "{:?}", r.evidence);
         assert!(r.lle.unwrap().abs() < 1e-3, "{:?}", r.lle);
         assert_eq!(r.evidence.line_count, 2, "{:?}", r.lines);
@@ -1009,7 +1084,8 @@ mod tests {
     fn dead_zone_contact_regimes() {
         use crate::systems::DeadZoneOscillator;
         // Heavily loaded, small excitation: permanent drive-side contact.
-        let loaded = DeadZoneOscillator { zeta: 0.05, b: 1.0, force: 0.5, amplitude: 0.05, omega: 0.7 };
+        let loaded =
+            DeadZoneOscillator { zeta: 0.05, b: 1.0, force: 0.5, amplitude: 0.05, omega: 0.7 };
         let cfg = ResponseConfig {
             probe: 0,
             probe_rate: 1,
@@ -1022,10 +1098,14 @@ mod tests {
         assert_eq!(r.contact, Contact::NoImpact, "{:?}", r.contact_fractions);
         assert!((r.contact_fractions.drive - 1.0).abs() < 1e-12);
         // Lightly loaded, strong excitation near resonance: contact loss.
-        let light = DeadZoneOscillator { zeta: 0.05, b: 1.0, force: 0.1, amplitude: 0.3, omega: 1.0 };
+        let light =
+            DeadZoneOscillator { zeta: 0.05, b: 1.0, force: 0.1, amplitude: 0.3, omega: 1.0 };
         let r = run2(&light, Vector::<2>::new(1.1, 0.0), &cfg, 256);
         let f = r.contact_fractions;
-        assert!(f.separation > 0.0 && (f.back + f.separation + f.drive - 1.0).abs() < 1e-12, "{f:?}");
+        assert!(
+            f.separation > 0.0 && (f.back + f.separation + f.drive - 1.0).abs() < 1e-12,
+            "{f:?}"
+        );
         assert_ne!(r.contact, Contact::NoImpact, "{f:?}");
         assert!(r.lam_min < 1.0);
     }
@@ -1039,14 +1119,25 @@ mod tests {
         fn rhs(&self, _t: f64, x: &Vector<2>, _r: crate::system::Region, dx: &mut Vector<2>) {
             *dx = 2.0 * x;
         }
-        fn jacobian(&self, _t: f64, _x: &Vector<2>, _r: crate::system::Region, j: &mut crate::system::Matrix<2>) {
+        fn jacobian(
+            &self,
+            _t: f64,
+            _x: &Vector<2>,
+            _r: crate::system::Region,
+            j: &mut crate::system::Matrix<2>,
+        ) {
             *j = 2.0 * crate::system::Matrix::<2>::identity();
         }
     }
 
     #[test]
     fn divergence_and_bad_settings() {
-        let cfg = ResponseConfig { probe: 0, probe_rate: 1, transient_periods: 100, ..Default::default() };
+        let cfg = ResponseConfig {
+            probe: 0,
+            probe_rate: 1,
+            transient_periods: 100,
+            ..Default::default()
+        };
         let r = run2(&Blowup, Vector::<2>::new(1.0, 0.0), &cfg, 64);
         assert_eq!(r.status, ResponseStatus::Diverged);
         assert_eq!(r.class.as_str(), "diverged");

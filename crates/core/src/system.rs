@@ -65,7 +65,14 @@ pub trait ForcedSystem<const N: usize> {
     /// [`ForcedSystem::rhs`] with the time dependence given as `forcing = forcing(t)` (the
     /// default ignores it and calls `rhs`).
     #[inline]
-    fn rhs_forced(&self, t: f64, _forcing: &Forcing, x: &Vector<N>, region: Region, dx: &mut Vector<N>) {
+    fn rhs_forced(
+        &self,
+        t: f64,
+        _forcing: &Forcing,
+        x: &Vector<N>,
+        region: Region,
+        dx: &mut Vector<N>,
+    ) {
         self.rhs(t, x, region, dx);
     }
 

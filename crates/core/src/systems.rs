@@ -74,12 +74,7 @@ impl ForcedSystem<2> for Duffing {
             - self.beta * x[0] * x[0] * x[0];
     }
     fn jacobian(&self, _t: f64, x: &Vector<2>, _region: Region, jac: &mut Matrix<2>) {
-        *jac = Matrix::<2>::new(
-            0.0,
-            1.0,
-            -self.alpha - 3.0 * self.beta * x[0] * x[0],
-            -self.delta,
-        );
+        *jac = Matrix::<2>::new(0.0, 1.0, -self.alpha - 3.0 * self.beta * x[0] * x[0], -self.delta);
     }
 }
 

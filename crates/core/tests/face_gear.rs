@@ -24,11 +24,14 @@ fn linear_steady_state(p: &Params, omega: f64, t: f64) -> State {
     let mut f0 = State::zeros();
     m.rhs(0.0, &State::zeros(), 0, &mut f0);
     // Forcing pieces: F(t) = f1m + Σ_i ω² i² ē_i cos(iωt + θ_i) in the λ'' row.
-    let mut x = -a.lu().solve(&{
-        let mut v = State::zeros();
-        v[11] = p.f1m;
-        v
-    }).unwrap();
+    let mut x = -a
+        .lu()
+        .solve(&{
+            let mut v = State::zeros();
+            v[11] = p.f1m;
+            v
+        })
+        .unwrap();
     for (i, (e, th)) in p.e_bar.iter().zip(&p.theta_e).enumerate() {
         let n = (i + 1) as f64;
         let w = n * omega;
@@ -57,7 +60,12 @@ fn linear_steady_state(p: &Params, omega: f64, t: f64) -> State {
     x
 }
 
-fn run_to<S: Solver<12>>(solver: &mut S, sys: &FaceGear, x0: &State, periods: &[u32]) -> Vec<State> {
+fn run_to<S: Solver<12>>(
+    solver: &mut S,
+    sys: &FaceGear,
+    x0: &State,
+    periods: &[u32],
+) -> Vec<State> {
     solver.reset(0.0, x0);
     periods
         .iter()
@@ -78,17 +86,44 @@ fn linear_limit_matches_its_analytic_steady_state() {
         // 1024 steps/period here: at its default 256 its error is ~(2π/256)⁴-limited, ~1.6e-7.
         let t = 0.4;
         let h = 1e-5;
-        let deriv = (linear_steady_state(&p, omega, t + h) - linear_steady_state(&p, omega, t - h)) / (2.0 * h);
+        let deriv = (linear_steady_state(&p, omega, t + h) - linear_steady_state(&p, omega, t - h))
+            / (2.0 * h);
         let mut f = State::zeros();
         sys.rhs(t, &linear_steady_state(&p, omega, t), 0, &mut f);
         assert!((deriv - f).amax() < 1e-7, "closed form: {}", (deriv - f).amax());
         let periods: Vec<u32> = (1..=20).collect();
-        let exact: Vec<State> = periods.iter().map(|&k| linear_steady_state(&p, omega, k as f64 * sys.period())).collect();
+        let exact: Vec<State> = periods
+            .iter()
+            .map(|&k| linear_steady_state(&p, omega, k as f64 * sys.period()))
+            .collect();
         let scale = exact.iter().map(|x| x.amax()).fold(0.0, f64::max);
         let runs: [(&str, Vec<State>); 3] = [
-            ("gear", run_to(&mut Bdf::<12>::new(BdfConfig { rtol: 1e-11, atol: 1e-13, ..BdfConfig::default() }), &sys, &x0, &periods)),
+            (
+                "gear",
+                run_to(
+                    &mut Bdf::<12>::new(BdfConfig {
+                        rtol: 1e-11,
+                        atol: 1e-13,
+                        ..BdfConfig::default()
+                    }),
+                    &sys,
+                    &x0,
+                    &periods,
+                ),
+            ),
             ("dp5", run_to(&mut Dp5::<12>::new(Dp5Config::default()), &sys, &x0, &periods)),
-            ("rk4", run_to(&mut Rk4::<12>::new(Rk4Config { steps_per_period: 1024, ..Rk4Config::default() }), &sys, &x0, &periods)),
+            (
+                "rk4",
+                run_to(
+                    &mut Rk4::<12>::new(Rk4Config {
+                        steps_per_period: 1024,
+                        ..Rk4Config::default()
+                    }),
+                    &sys,
+                    &x0,
+                    &periods,
+                ),
+            ),
         ];
         for (name, got) in &runs {
             let err = got.iter().zip(&exact).map(|(a, b)| (a - b).amax()).fold(0.0, f64::max);
@@ -110,7 +145,12 @@ fn the_three_solvers_agree_on_the_period_1_and_period_2_points() {
         let sys = FaceGear::new(&p, omega).unwrap();
         let x0 = sys.static_equilibrium();
         let sections: Vec<u32> = (1000..1004).collect();
-        let tight = run_to(&mut Dp5::<12>::new(Dp5Config { rtol: 1e-13, atol: 1e-15, ..Dp5Config::default() }), &sys, &x0, &sections);
+        let tight = run_to(
+            &mut Dp5::<12>::new(Dp5Config { rtol: 1e-13, atol: 1e-15, ..Dp5Config::default() }),
+            &sys,
+            &x0,
+            &sections,
+        );
         // The attractor's extent: the range of λ over a densely sampled period-2 window.
         let mut probe = Dp5::<12>::new(Dp5Config::default());
         probe.reset(0.0, &tight[0]);
@@ -142,9 +182,19 @@ fn the_dead_zone_costs_the_solvers_no_order() {
     let sys = FaceGear::new(&p, 1.22).unwrap();
     let x0 = sys.static_equilibrium();
     let sections = [40u32];
-    let tight = run_to(&mut Dp5::<12>::new(Dp5Config { rtol: 1e-13, atol: 1e-15, ..Dp5Config::default() }), &sys, &x0, &sections);
+    let tight = run_to(
+        &mut Dp5::<12>::new(Dp5Config { rtol: 1e-13, atol: 1e-15, ..Dp5Config::default() }),
+        &sys,
+        &x0,
+        &sections,
+    );
     let err = |n: u32| {
-        let got = run_to(&mut Rk4::<12>::new(Rk4Config { steps_per_period: n, ..Rk4Config::default() }), &sys, &x0, &sections);
+        let got = run_to(
+            &mut Rk4::<12>::new(Rk4Config { steps_per_period: n, ..Rk4Config::default() }),
+            &sys,
+            &x0,
+            &sections,
+        );
         (got[0] - tight[0]).amax()
     };
     let (e1, e2, e3) = (err(64), err(128), err(256));

@@ -44,8 +44,13 @@ impl Workspace {
             h_max: s.max_step.unwrap_or(0.0),
             ..Dp5Config::default()
         };
-        let bdf =
-            BdfConfig { rtol: s.rtol, atol: s.atol, max_steps: s.max_steps, h_max: s.max_step, ..BdfConfig::default() };
+        let bdf = BdfConfig {
+            rtol: s.rtol,
+            atol: s.atol,
+            max_steps: s.max_steps,
+            h_max: s.max_step,
+            ..BdfConfig::default()
+        };
         Workspace {
             method: s.method,
             rk4: Rk4::new(rk4),
@@ -96,8 +101,12 @@ impl Workspace {
             Method::Rk4 | Method::Rk6 | Method::Rk8 => {
                 run_response_with(&sys, &mut self.rk4, &mut self.rk4_tangent, &x0, &cfg, ws)
             }
-            Method::Dp5 => run_response_with(&sys, &mut self.dp5, &mut self.dp5_tangent, &x0, &cfg, ws),
-            Method::Gear => run_response_with(&sys, &mut self.bdf, &mut self.bdf_tangent, &x0, &cfg, ws),
+            Method::Dp5 => {
+                run_response_with(&sys, &mut self.dp5, &mut self.dp5_tangent, &x0, &cfg, ws)
+            }
+            Method::Gear => {
+                run_response_with(&sys, &mut self.bdf, &mut self.bdf_tangent, &x0, &cfg, ws)
+            }
         })
     }
 }

@@ -12,12 +12,19 @@ use crate::cli::{MergeArgs, PlotArgs};
 use crate::dataset::{self, DirLock, SummaryRow};
 use crate::failure::{bad, bad_input};
 use crate::manifest;
-use crate::plot::{bifurcation_figure, regime_map_figure, BifurcationFigure, BifurcationJob, BifurcationSeries, RegimeCell, RegimeMapFigure};
+use crate::plot::{
+    bifurcation_figure, regime_map_figure, BifurcationFigure, BifurcationJob, BifurcationSeries,
+    RegimeCell, RegimeMapFigure,
+};
 
 /// Runs `facegear plot DIR`.
 pub fn run(args: &PlotArgs) -> anyhow::Result<ExitCode> {
     if !args.dir.join(dataset::FINGERPRINT_FILE).exists() {
-        bad_input!("{} is not a facegear dataset (no {} file)", args.dir.display(), dataset::FINGERPRINT_FILE);
+        bad_input!(
+            "{} is not a facegear dataset (no {} file)",
+            args.dir.display(),
+            dataset::FINGERPRINT_FILE
+        );
     }
     for p in plot_dir(&args.dir)? {
         println!("wrote {}", p.display());
@@ -56,11 +63,18 @@ pub fn plot_dir(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
                 let jobs: Vec<BifurcationJob> = rows
                     .iter()
                     .filter(|r| dirs.contains(&r.direction.as_str()))
-                    .map(|r| BifurcationJob { omega: r.omega, class: r.class.clone(), lam: lam_by_job.get(&r.job_id).cloned().unwrap_or_default() })
+                    .map(|r| BifurcationJob {
+                        omega: r.omega,
+                        class: r.class.clone(),
+                        lam: lam_by_job.get(&r.job_id).cloned().unwrap_or_default(),
+                    })
                     .collect();
                 (!jobs.is_empty()).then(|| BifurcationSeries { label: label.into(), jobs })
             };
-            let primary = series(&["up", "independent"], if rows.iter().any(|r| r.direction == "up") { "up" } else { "independent" });
+            let primary = series(
+                &["up", "independent"],
+                if rows.iter().any(|r| r.direction == "up") { "up" } else { "independent" },
+            );
             let secondary = series(&["down"], "down");
             let (primary, secondary) = match (primary, secondary) {
                 (Some(p), s) => (p, s),
@@ -69,8 +83,13 @@ pub fn plot_dir(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
             };
             let bval = f64::from_bits(b);
             let fig = BifurcationFigure { sweep: name.clone(), backlash: bval, primary, secondary };
-            let png = bifurcation_figure(&fig).map_err(|e| anyhow::anyhow!("rendering the bifurcation diagram: {e}"))?;
-            let file = if backlashes.len() == 1 { dir.join("bifurcation.png") } else { dir.join(format!("bifurcation-b{bval:.4}.png")) };
+            let png = bifurcation_figure(&fig)
+                .map_err(|e| anyhow::anyhow!("rendering the bifurcation diagram: {e}"))?;
+            let file = if backlashes.len() == 1 {
+                dir.join("bifurcation.png")
+            } else {
+                dir.join(format!("bifurcation-b{bval:.4}.png"))
+            };
             std::fs::write(&file, png).with_context(|| format!("writing {}", file.display()))?;
             written.push(file);
         }
@@ -83,11 +102,20 @@ pub fn plot_dir(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
             let cells: Vec<RegimeCell> = summary
                 .iter()
                 .filter(|r| r.direction == *d)
-                .map(|r| RegimeCell { omega: r.omega, backlash: r.backlash, class: if r.status == "failed" { "failed".into() } else { r.class.clone() } })
+                .map(|r| RegimeCell {
+                    omega: r.omega,
+                    backlash: r.backlash,
+                    class: if r.status == "failed" { "failed".into() } else { r.class.clone() },
+                })
                 .collect();
             let fig = RegimeMapFigure { sweep: format!("{name} ({d})"), cells };
-            let png = regime_map_figure(&fig).map_err(|e| anyhow::anyhow!("rendering the regime map: {e}"))?;
-            let file = if directions.len() == 1 { dir.join("regime-map.png") } else { dir.join(format!("regime-map-{d}.png")) };
+            let png = regime_map_figure(&fig)
+                .map_err(|e| anyhow::anyhow!("rendering the regime map: {e}"))?;
+            let file = if directions.len() == 1 {
+                dir.join("regime-map.png")
+            } else {
+                dir.join(format!("regime-map-{d}.png"))
+            };
             std::fs::write(&file, png).with_context(|| format!("writing {}", file.display()))?;
             written.push(file);
         }
@@ -107,10 +135,16 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<ExitCode> {
         let mut subs: Vec<PathBuf> = std::fs::read_dir(d)
             .map_err(|e| bad(format!("{}: {e}", d.display())))?
             .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("shard-")) && p.join(dataset::FINGERPRINT_FILE).exists())
+            .filter(|p| {
+                p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("shard-"))
+                    && p.join(dataset::FINGERPRINT_FILE).exists()
+            })
             .collect();
         if subs.is_empty() {
-            bad_input!("{} is neither a dataset nor a directory of shard-K-of-N datasets", d.display());
+            bad_input!(
+                "{} is neither a dataset nor a directory of shard-K-of-N datasets",
+                d.display()
+            );
         }
         subs.sort();
         inputs.extend(subs);
@@ -120,13 +154,17 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<ExitCode> {
     let mut count: Option<u32> = None;
     for d in &inputs {
         let m = dataset::read_manifest(d).map_err(bad)?;
-        let (Some(k), Some(n)) = (m["shard"]["index"].as_u64(), m["shard"]["count"].as_u64()) else {
+        let (Some(k), Some(n)) = (m["shard"]["index"].as_u64(), m["shard"]["count"].as_u64())
+        else {
             bad_input!("{}: its manifest names no shard", d.display());
         };
         let (k, n) = (k as u32, n as u32);
         match count {
             None => count = Some(n),
-            Some(c) if c != n => bad_input!("{} is shard {k} of {n}, but another input is a shard of {c}", d.display()),
+            Some(c) if c != n => bad_input!(
+                "{} is shard {k} of {n}, but another input is a shard of {c}",
+                d.display()
+            ),
             _ => {}
         }
         if m["run"]["finished"].is_null() {
@@ -137,7 +175,8 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<ExitCode> {
         }
     }
     let n = count.unwrap_or(0);
-    let missing: Vec<String> = (0..n).filter(|k| !shards.contains_key(k)).map(|k| k.to_string()).collect();
+    let missing: Vec<String> =
+        (0..n).filter(|k| !shards.contains_key(k)).map(|k| k.to_string()).collect();
     if !missing.is_empty() {
         bad_input!("missing shard(s) {} of {n}", missing.join(", "));
     }
@@ -145,11 +184,16 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<ExitCode> {
         bad_input!("{} already holds a dataset", args.out.display());
     }
     let ordered: Vec<PathBuf> = shards.values().map(|(d, _)| d.clone()).collect();
-    std::fs::create_dir_all(&args.out).map_err(|e| bad(format!("cannot create {}: {e}", args.out.display())))?;
+    std::fs::create_dir_all(&args.out)
+        .map_err(|e| bad(format!("cannot create {}: {e}", args.out.display())))?;
     let lock = DirLock::acquire(&args.out).map_err(bad)?;
     let report = match dataset::merge(&ordered, &args.out) {
         Ok(r) => r,
-        Err(e @ (dataset::DatasetError::MergeFingerprintMismatch { .. } | dataset::DatasetError::DuplicateJob { .. } | dataset::DatasetError::MergeStatesMismatch { .. })) => {
+        Err(
+            e @ (dataset::DatasetError::MergeFingerprintMismatch { .. }
+            | dataset::DatasetError::DuplicateJob { .. }
+            | dataset::DatasetError::MergeStatesMismatch { .. }),
+        ) => {
             return Err(bad(e));
         }
         Err(e) => return Err(anyhow::Error::new(e).context("merging")),
@@ -170,6 +214,11 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<ExitCode> {
         .collect::<Vec<_>>());
     dataset::write_manifest(&args.out, &m)?;
     drop(lock);
-    println!("merged {n} shard(s) into {}: {} jobs ({})", args.out.display(), counts.rows, manifest::counts_line(&counts));
+    println!(
+        "merged {n} shard(s) into {}: {} jobs ({})",
+        args.out.display(),
+        counts.rows,
+        manifest::counts_line(&counts)
+    );
     Ok(ExitCode::SUCCESS)
 }

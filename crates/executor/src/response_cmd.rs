@@ -99,7 +99,12 @@ fn lle_text(lle: Option<f64>) -> String {
 fn summary_text(args: &ResponseArgs, backlash: f64, r: &Response<12>) -> String {
     let mut s = String::new();
     let e = &r.evidence;
-    let _ = writeln!(s, "omega_h = {}, b = {backlash}, solver = {}", args.omega, method_name(args.solver));
+    let _ = writeln!(
+        s,
+        "omega_h = {}, b = {backlash}, solver = {}",
+        args.omega,
+        method_name(args.solver)
+    );
     let _ = writeln!(s, "class: {}  ({})", r.class, r.classification.reason);
     let _ = writeln!(
         s,
@@ -119,7 +124,8 @@ fn summary_text(args: &ResponseArgs, backlash: f64, r: &Response<12>) -> String 
         e.broadband_fraction.map(|b| format!("{b:.2e}")).unwrap_or_else(|| "n/a".into()),
     );
     if r.classification.disagreement {
-        let _ = writeln!(s, "note: the evidence disagrees; the class follows the Lyapunov exponent");
+        let _ =
+            writeln!(s, "note: the evidence disagrees; the class follows the Lyapunov exponent");
     }
     let f = &r.contact_fractions;
     let _ = writeln!(
@@ -131,10 +137,15 @@ fn summary_text(args: &ResponseArgs, backlash: f64, r: &Response<12>) -> String 
         f.back
     );
     let _ = writeln!(s, "lam: min {:.4}, max {:.4}, rms {:.4}", r.lam_min, r.lam_max, r.lam_rms);
-    let lines: Vec<String> = r.lines.iter().take(6).map(|l| format!("{:.4} ({:.3e})", l.freq, l.amplitude)).collect();
+    let lines: Vec<String> =
+        r.lines.iter().take(6).map(|l| format!("{:.4} ({:.3e})", l.freq, l.amplitude)).collect();
     let _ = writeln!(s, "spectrum lines (f/omega_h, amplitude): {}", lines.join(", "));
     if let Some(p) = r.poincare.first() {
-        let _ = writeln!(s, "first section point (k = {}): lam = {:.10}, dlam = {:.10}", r.first_section, p[5], p[11]);
+        let _ = writeln!(
+            s,
+            "first section point (k = {}): lam = {:.10}, dlam = {:.10}",
+            r.first_section, p[5], p[11]
+        );
     }
     let st = r.stats;
     let _ = writeln!(
@@ -157,7 +168,13 @@ fn method_name(s: SolverName) -> &'static str {
 
 /// The `--json` object (CONTRACT.md: at least omega, backlash, solver, class, period, lle,
 /// contact, poincare, stats).
-fn report_json(args: &ResponseArgs, params: &Params, backlash: f64, method: Method, r: &Response<12>) -> Value {
+fn report_json(
+    args: &ResponseArgs,
+    params: &Params,
+    backlash: f64,
+    method: Method,
+    r: &Response<12>,
+) -> Value {
     let e = &r.evidence;
     let st = r.stats;
     json!({
@@ -229,7 +246,11 @@ fn write_outputs(
             fig.lam.push(s.displacement[i]);
             fig.dlam.push(s.velocity[i]);
             fig.ddlam.push(s.acceleration[i]);
-            let _ = writeln!(csv, "{tau},{},{},{}", s.displacement[i], s.velocity[i], s.acceleration[i]);
+            let _ = writeln!(
+                csv,
+                "{tau},{},{},{}",
+                s.displacement[i], s.velocity[i], s.acceleration[i]
+            );
         }
     }
     let mut spec_csv = String::from("freq_over_omega_h,amplitude\n");
@@ -246,7 +267,8 @@ fn write_outputs(
         let vals: Vec<String> = x.iter().map(|v| v.to_string()).collect();
         let _ = writeln!(sec_csv, "{},{}", r.first_section as usize + k, vals.join(","));
     }
-    let png = response_figure(&fig).map_err(|e| anyhow::anyhow!("rendering the response figure: {e}"))?;
+    let png =
+        response_figure(&fig).map_err(|e| anyhow::anyhow!("rendering the response figure: {e}"))?;
     write_file(&dir.join("response.png"), &png)?;
     write_file(&dir.join("response.json"), serde_json::to_string_pretty(report)?.as_bytes())?;
     write_file(&dir.join("samples.csv"), csv.as_bytes())?;

@@ -80,10 +80,12 @@ pub fn run(args: &SlurmArgs) -> anyhow::Result<ExitCode> {
         }
     }
     let cwd = std::env::current_dir().map_err(|e| anyhow::anyhow!("the current directory: {e}"))?;
-    let sweep_file = absolute(&cwd, &args.sweep_file.canonicalize().unwrap_or_else(|_| args.sweep_file.clone()));
+    let sweep_file =
+        absolute(&cwd, &args.sweep_file.canonicalize().unwrap_or_else(|_| args.sweep_file.clone()));
     let binary = match &args.binary {
         Some(b) => absolute(&cwd, b),
-        None => std::env::current_exe().map_err(|e| anyhow::anyhow!("cannot find this binary's path (pass --binary): {e}"))?,
+        None => std::env::current_exe()
+            .map_err(|e| anyhow::anyhow!("cannot find this binary's path (pass --binary): {e}"))?,
     };
     if !binary.is_file() {
         bad_input!("--binary: {} is not a file", binary.display());
@@ -91,12 +93,24 @@ pub fn run(args: &SlurmArgs) -> anyhow::Result<ExitCode> {
     let out = absolute(&cwd, args.out.as_ref().unwrap_or(&plan.output.dir));
     let logs = out.join("logs");
     for (what, p) in [("output directory", &out), ("log directory", &logs)] {
-        if let Some(c) = p.to_str().and_then(|s| s.chars().find(|c| c.is_whitespace() || "%\"'\\".contains(*c))) {
+        if let Some(c) =
+            p.to_str().and_then(|s| s.chars().find(|c| c.is_whitespace() || "%\"'\\".contains(*c)))
+        {
             bad_input!("{what} {}: Slurm's #SBATCH lines cannot hold a path with {c:?} in it; choose another --out", p.display());
         }
     }
-    let array_path = absolute(&cwd, &args.script.clone().unwrap_or_else(|| PathBuf::from(format!("{}.sbatch", safe_name(&plan.name)))));
-    let stem = array_path.to_string_lossy().strip_suffix(".sbatch").map(str::to_string).unwrap_or_else(|| array_path.to_string_lossy().into_owned());
+    let array_path = absolute(
+        &cwd,
+        &args
+            .script
+            .clone()
+            .unwrap_or_else(|| PathBuf::from(format!("{}.sbatch", safe_name(&plan.name)))),
+    );
+    let stem = array_path
+        .to_string_lossy()
+        .strip_suffix(".sbatch")
+        .map(str::to_string)
+        .unwrap_or_else(|| array_path.to_string_lossy().into_owned());
     let spec = ScriptSpec {
         sweep_name: plan.name.clone(),
         binary,
@@ -114,18 +128,33 @@ pub fn run(args: &SlurmArgs) -> anyhow::Result<ExitCode> {
     };
 
     // Slurm does not create the directories of --output/--error: a task whose log cannot be opened fails.
-    std::fs::create_dir_all(&spec.logs).map_err(|e| bad(format!("cannot create the log directory {}: {e}", spec.logs.display())))?;
+    std::fs::create_dir_all(&spec.logs).map_err(|e| {
+        bad(format!("cannot create the log directory {}: {e}", spec.logs.display()))
+    })?;
     if let Some(parent) = spec.array_script.parent() {
-        std::fs::create_dir_all(parent).map_err(|e| bad(format!("cannot create {}: {e}", parent.display())))?;
+        std::fs::create_dir_all(parent)
+            .map_err(|e| bad(format!("cannot create {}: {e}", parent.display())))?;
     }
     write_script(&spec.array_script, &array_script(&spec))?;
     write_script(&spec.merge_script, &merge_script(&spec))?;
     write_script(&spec.submit_script, &submit_script(&spec))?;
 
-    println!("wrote {} (array of {} task(s), {} CPU(s) each, time {})", spec.array_script.display(), spec.shards, spec.cpus_per_task, spec.time);
+    println!(
+        "wrote {} (array of {} task(s), {} CPU(s) each, time {})",
+        spec.array_script.display(),
+        spec.shards,
+        spec.cpus_per_task,
+        spec.time
+    );
     println!("wrote {} (merge, after all tasks succeed)", spec.merge_script.display());
     println!("wrote {} (submits both)", spec.submit_script.display());
-    println!("shards write {}/shard-K-of-{}/, logs go to {}, the merged dataset to {}", spec.out.display(), spec.shards, spec.logs.display(), spec.merged.display());
+    println!(
+        "shards write {}/shard-K-of-{}/, logs go to {}, the merged dataset to {}",
+        spec.out.display(),
+        spec.shards,
+        spec.logs.display(),
+        spec.merged.display()
+    );
     println!("submit with: sh {}", spec.submit_script.display());
     if spec.shards > DEFAULT_MAX_ARRAY_SIZE {
         eprintln!(
@@ -150,7 +179,9 @@ fn check_time(t: &str) -> anyhow::Result<()> {
     let digits = |s: &str| !s.is_empty() && s.chars().all(|c| c.is_ascii_digit());
     let ok = days.is_none_or(digits) && fields.iter().all(|f| digits(f)) && fields.len() <= 3;
     if !ok {
-        bad_input!("--time: expected a Slurm time limit such as 30, 02:00:00 or 1-12:00:00, got {t:?}");
+        bad_input!(
+            "--time: expected a Slurm time limit such as 30, 02:00:00 or 1-12:00:00, got {t:?}"
+        );
     }
     Ok(())
 }
@@ -163,7 +194,10 @@ fn absolute(dir: &Path, p: &Path) -> PathBuf {
 
 /// A name usable as a job name and a file name: letters, digits, `-`, `_`, `.`.
 fn safe_name(name: &str) -> String {
-    let s: String = name.chars().map(|c| if c.is_ascii_alphanumeric() || "-_.".contains(c) { c } else { '_' }).collect();
+    let s: String = name
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() || "-_.".contains(c) { c } else { '_' })
+        .collect();
     if s.is_empty() {
         "sweep".into()
     } else {
@@ -218,7 +252,12 @@ pub fn array_script(spec: &ScriptSpec) -> String {
     // A task requeued after its node failed finds the lock its killed predecessor left there;
     // facegear cannot tell a dead owner on another host from a live one, but Slurm only reruns a
     // task whose previous run is gone.
-    l.push(format!("lock={}/shard-${{SLURM_ARRAY_TASK_ID}}-of-{}/{}", q(&spec.out), spec.shards, crate::dataset::LOCK_FILE));
+    l.push(format!(
+        "lock={}/shard-${{SLURM_ARRAY_TASK_ID}}-of-{}/{}",
+        q(&spec.out),
+        spec.shards,
+        crate::dataset::LOCK_FILE
+    ));
     l.push(
         "if [ \"${SLURM_RESTART_COUNT:-0}\" -gt 0 ] && [ -f \"$lock\" ] && [ \"$(sed -n 2p \"$lock\")\" != \"$(cat /proc/sys/kernel/hostname)\" ]; then\n  \
          echo \"facegear: requeued: removing the lock left by the previous run (pid $(sed -n 1p \"$lock\") on $(sed -n 2p \"$lock\"))\" >&2\n  \
@@ -241,8 +280,14 @@ pub fn merge_script(spec: &ScriptSpec) -> String {
     let name = safe_name(&spec.sweep_name);
     let mut l = vec![
         "#!/bin/bash".to_string(),
-        format!("# Merges the {} shard(s) of facegear sweep {:?}; written by `facegear slurm`.", spec.shards, spec.sweep_name),
-        format!("# Submitted by {} with --dependency=afterok:<array job id>.", q(&spec.submit_script)),
+        format!(
+            "# Merges the {} shard(s) of facegear sweep {:?}; written by `facegear slurm`.",
+            spec.shards, spec.sweep_name
+        ),
+        format!(
+            "# Submitted by {} with --dependency=afterok:<array job id>.",
+            q(&spec.submit_script)
+        ),
         format!("#SBATCH --job-name=facegear-{name}-merge"),
         "#SBATCH --ntasks=1".into(),
         "#SBATCH --cpus-per-task=1".into(),
@@ -278,8 +323,10 @@ fn write_script(path: &Path, text: &str) -> anyhow::Result<()> {
     use std::os::unix::fs::PermissionsExt;
     let tmp = path.with_extension("tmp~");
     std::fs::write(&tmp, text).map_err(|e| bad(format!("cannot write {}: {e}", tmp.display())))?;
-    std::fs::set_permissions(&tmp, std::fs::Permissions::from_mode(0o755)).map_err(|e| bad(format!("{}: {e}", tmp.display())))?;
-    std::fs::rename(&tmp, path).map_err(|e| bad(format!("cannot write {}: {e}", path.display())))?;
+    std::fs::set_permissions(&tmp, std::fs::Permissions::from_mode(0o755))
+        .map_err(|e| bad(format!("{}: {e}", tmp.display())))?;
+    std::fs::rename(&tmp, path)
+        .map_err(|e| bad(format!("cannot write {}: {e}", path.display())))?;
     Ok(())
 }
 
@@ -341,11 +388,21 @@ mod tests {
     #[test]
     fn merge_and_submit_scripts() {
         let m = merge_script(&spec());
-        assert!(m.contains("exec '/opt/fg bin/facegear' merge /scratch/out --out /scratch/out/merged\n"), "{m}");
+        assert!(
+            m.contains(
+                "exec '/opt/fg bin/facegear' merge /scratch/out --out /scratch/out/merged\n"
+            ),
+            "{m}"
+        );
         assert!(m.contains("#SBATCH --cpus-per-task=1\n") && !m.contains("--array"));
         let s = submit_script(&spec());
         assert!(s.contains("array=$(sbatch --parsable \"$@\" /home/u/x.sbatch)"), "{s}");
-        assert!(s.contains("--dependency=afterok:\"$array\" --kill-on-invalid-dep=yes /home/u/x.merge.sbatch"), "{s}");
+        assert!(
+            s.contains(
+                "--dependency=afterok:\"$array\" --kill-on-invalid-dep=yes /home/u/x.merge.sbatch"
+            ),
+            "{s}"
+        );
     }
 
     #[test]

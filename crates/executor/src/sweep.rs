@@ -83,7 +83,8 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         }
     }
 
-    std::fs::create_dir_all(&dir).map_err(|e| bad(format!("cannot create output directory {}: {e}", dir.display())))?;
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| bad(format!("cannot create output directory {}: {e}", dir.display())))?;
     let lock = DirLock::acquire(&dir).map_err(bad)?;
     if let Some(pid) = lock.replaced_stale() {
         eprintln!("facegear: replaced a stale lock left by pid {pid} (no longer running)");
@@ -99,7 +100,8 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     let (mut data, committed) = if dir.join(dataset::FINGERPRINT_FILE).exists() {
         let (d, c) = Dataset::resume(&dir, spec).context("resuming the dataset")?;
         let rec = d.recovery();
-        let repaired = rec.removed_temp.len() + rec.removed_orphans.len() + rec.removed_damaged.len();
+        let repaired =
+            rec.removed_temp.len() + rec.removed_orphans.len() + rec.removed_damaged.len();
         if repaired > 0 {
             eprintln!(
                 "facegear: resume cleaned {} temp file(s), {} orphan part(s), {} damaged part(s)",
@@ -120,7 +122,10 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     drop(committed);
     let done_jobs: usize = total_jobs - todo.iter().map(unit_len).sum::<usize>();
     if args.resume && done_jobs > 0 {
-        eprintln!("facegear: resuming {}: {done_jobs} of {total_jobs} jobs already committed", dir.display());
+        eprintln!(
+            "facegear: resuming {}: {done_jobs} of {total_jobs} jobs already committed",
+            dir.display()
+        );
     }
 
     let interrupt = Interrupt::install()?;
@@ -128,25 +133,60 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         "facegear sweep {} --out {} --resume{}",
         args.sweep_file.as_ref().map(|p| p.display().to_string()).unwrap_or_default(),
         base.display(),
-        if shard.count > 1 { format!(" --shard {}/{}", shard.index, shard.count) } else { String::new() }
+        if shard.count > 1 {
+            format!(" --shard {}/{}", shard.index, shard.count)
+        } else {
+            String::new()
+        }
     );
-    let run = RunSpec { plan: &plan, threads, commit_units: args.commit_units, interrupt: &interrupt, total_jobs, done_jobs };
+    let run = RunSpec {
+        plan: &plan,
+        threads,
+        commit_units: args.commit_units,
+        interrupt: &interrupt,
+        total_jobs,
+        done_jobs,
+    };
     let outcome = execute(&run, &todo, &mut data).map_err(|e| {
         let full = format!("{e:#}").contains("No space left on device")
-            || e.chain().any(|c| c.downcast_ref::<std::io::Error>().and_then(|io| io.raw_os_error()) == Some(libc::ENOSPC));
+            || e.chain().any(|c| {
+                c.downcast_ref::<std::io::Error>().and_then(|io| io.raw_os_error())
+                    == Some(libc::ENOSPC)
+            });
         let what = if full { "disk full (no space left on device)" } else { "the sweep stopped" };
-        e.context(format!("{what}; every committed part is kept. Fix the cause, then resume with: {resume}"))
+        e.context(format!(
+            "{what}; every committed part is kept. Fix the cause, then resume with: {resume}"
+        ))
     })?;
 
     if let Some(signal) = interrupt.received() {
-        eprintln!("facegear: interrupted; {} jobs committed. Resume with: {resume}", outcome.committed_jobs + done_jobs);
-        return Ok(ExitCode::from(if signal == libc::SIGTERM { EXIT_TERMINATED } else { EXIT_INTERRUPTED }));
+        eprintln!(
+            "facegear: interrupted; {} jobs committed. Resume with: {resume}",
+            outcome.committed_jobs + done_jobs
+        );
+        return Ok(ExitCode::from(if signal == libc::SIGTERM {
+            EXIT_TERMINATED
+        } else {
+            EXIT_INTERRUPTED
+        }));
     }
 
     let counts = dataset::summary_counts(&dir).context("reading back the summary")?;
     let finished = manifest::now_rfc3339();
-    data.finish(manifest::sweep_manifest(&plan, shard, threads, &started, Some(&finished), Some(&counts)))?;
-    eprintln!("facegear: {} jobs in {} ({})", counts.rows, dir.display(), manifest::counts_line(&counts));
+    data.finish(manifest::sweep_manifest(
+        &plan,
+        shard,
+        threads,
+        &started,
+        Some(&finished),
+        Some(&counts),
+    ))?;
+    eprintln!(
+        "facegear: {} jobs in {} ({})",
+        counts.rows,
+        dir.display(),
+        manifest::counts_line(&counts)
+    );
     drop(lock);
     if args.plot {
         let written = crate::plot_cmd::plot_dir(&dir)?;
@@ -192,8 +232,15 @@ pub fn resolve_shard(flag: Option<&str>) -> anyhow::Result<Shard> {
     if let (Some(id), Some(count)) = (var("SLURM_ARRAY_TASK_ID"), var("SLURM_ARRAY_TASK_COUNT")) {
         let id = num("SLURM_ARRAY_TASK_ID", id)?;
         let count = num("SLURM_ARRAY_TASK_COUNT", count)?;
-        let min = var("SLURM_ARRAY_TASK_MIN").map(|v| num("SLURM_ARRAY_TASK_MIN", v)).transpose()?.unwrap_or(0);
-        let step = var("SLURM_ARRAY_TASK_STEP").map(|v| num("SLURM_ARRAY_TASK_STEP", v)).transpose()?.unwrap_or(1).max(1);
+        let min = var("SLURM_ARRAY_TASK_MIN")
+            .map(|v| num("SLURM_ARRAY_TASK_MIN", v))
+            .transpose()?
+            .unwrap_or(0);
+        let step = var("SLURM_ARRAY_TASK_STEP")
+            .map(|v| num("SLURM_ARRAY_TASK_STEP", v))
+            .transpose()?
+            .unwrap_or(1)
+            .max(1);
         if id < min || (id - min) % step != 0 {
             bad_input!("SLURM_ARRAY_TASK_ID {id} is not in the array {min}..(step {step})");
         }
@@ -305,8 +352,10 @@ impl Interrupt {
     fn install() -> anyhow::Result<Self> {
         let int = Arc::new(AtomicBool::new(false));
         let term = Arc::new(AtomicBool::new(false));
-        signal_hook::flag::register(signal_hook::consts::SIGINT, Arc::clone(&int)).context("installing the SIGINT handler")?;
-        signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&term)).context("installing the SIGTERM handler")?;
+        signal_hook::flag::register(signal_hook::consts::SIGINT, Arc::clone(&int))
+            .context("installing the SIGINT handler")?;
+        signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&term))
+            .context("installing the SIGTERM handler")?;
         Ok(Interrupt { int, term })
     }
     fn requested(&self) -> bool {
@@ -380,7 +429,11 @@ fn execute(run: &RunSpec<'_>, todo: &[u64], data: &mut Dataset) -> anyhow::Resul
 }
 
 /// Receives unit results, commits them in batches, shows progress.
-fn write_loop(run: &RunSpec<'_>, rx: Receiver<UnitResult>, data: &mut Dataset) -> anyhow::Result<Outcome> {
+fn write_loop(
+    run: &RunSpec<'_>,
+    rx: Receiver<UnitResult>,
+    data: &mut Dataset,
+) -> anyhow::Result<Outcome> {
     let (plan, commit_units) = (run.plan, run.commit_units);
     let mut progress = Progress::new(run.total_jobs, run.done_jobs);
     let mut pending_units: Vec<u64> = Vec::new();
@@ -493,7 +546,11 @@ fn run_unit(plan: &Plan, unit: &WorkUnit, ws: &mut Workspace, cfg: &ResponseConf
             Ok(Ok((r, p))) => {
                 let status = r.status.as_str();
                 row.status = status.to_string();
-                row.message = r.status.message().map(str::to_string).or_else(|| poly_range_note(&p, r.lam_min, r.lam_max));
+                row.message = r
+                    .status
+                    .message()
+                    .map(str::to_string)
+                    .or_else(|| poly_range_note(&p, r.lam_min, r.lam_max));
                 row.rhs_evals = r.stats.rhs_evals;
                 row.steps = r.stats.steps;
                 if status == "failed" {
@@ -520,9 +577,17 @@ fn run_unit(plan: &Plan, unit: &WorkUnit, ws: &mut Workspace, cfg: &ResponseConf
                         for (v, &i) in values.iter_mut().zip(&plan.output.states) {
                             *v = x[i];
                         }
-                        points.push(job_id, job.omega, job.backlash, direction, r.first_section + k as u32, &values);
+                        points.push(
+                            job_id,
+                            job.omega,
+                            job.backlash,
+                            direction,
+                            r.first_section + k as u32,
+                            &values,
+                        );
                     }
-                    state = if unit.warm_start && status == "ok" { Some(r.final_state) } else { None };
+                    state =
+                        if unit.warm_start && status == "ok" { Some(r.final_state) } else { None };
                 }
             }
             Ok(Err(model_error)) => {
@@ -548,7 +613,9 @@ fn run_unit(plan: &Plan, unit: &WorkUnit, ws: &mut Workspace, cfg: &ResponseConf
 /// panics, to prove that a panicking job becomes a `failed` row. Read once; unset, it costs a load.
 fn fault_panic(omega: f64) {
     static AT: std::sync::OnceLock<Option<f64>> = std::sync::OnceLock::new();
-    let at = AT.get_or_init(|| std::env::var("FACEGEAR_FAULT_PANIC_OMEGA").ok().and_then(|v| v.trim().parse().ok()));
+    let at = AT.get_or_init(|| {
+        std::env::var("FACEGEAR_FAULT_PANIC_OMEGA").ok().and_then(|v| v.trim().parse().ok())
+    });
     if let Some(w) = *at {
         if (omega - w).abs() <= 1e-12 * w.abs() {
             panic!("FACEGEAR_FAULT_PANIC_OMEGA: injected panic at omega_h = {omega}");
@@ -596,7 +663,15 @@ impl Progress {
         } else {
             None
         };
-        Progress { bar, total, done, start_done: done, started: Instant::now(), last_log: Instant::now(), classes: BTreeMap::new() }
+        Progress {
+            bar,
+            total,
+            done,
+            start_done: done,
+            started: Instant::now(),
+            last_log: Instant::now(),
+            classes: BTreeMap::new(),
+        }
     }
 
     fn count(&mut self, class: &str, status: &str) {

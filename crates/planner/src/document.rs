@@ -73,7 +73,11 @@ pub(crate) fn parse_toml(text: &str, origin: &str) -> Result<Table, PlanError> {
             .map(str::trim)
             .filter(|s| !s.is_empty() && s.len() <= 40 && !s.contains('\n'))
             .map_or(String::new(), |s| format!(" (at `{s}`)"));
-        PlanError::Syntax { origin: origin.to_string(), line, message: format!("invalid TOML: {}{at}", e.message()) }
+        PlanError::Syntax {
+            origin: origin.to_string(),
+            line,
+            message: format!("invalid TOML: {}{at}", e.message()),
+        }
     })?;
     convert_table(text, origin, "", root.get_ref())
 }
@@ -86,33 +90,58 @@ fn join(path: &str, key: &str) -> String {
     }
 }
 
-fn convert_table(text: &str, origin: &str, path: &str, t: &DeTable<'_>) -> Result<Table, PlanError> {
+fn convert_table(
+    text: &str,
+    origin: &str,
+    path: &str,
+    t: &DeTable<'_>,
+) -> Result<Table, PlanError> {
     let mut entries: Vec<(usize, Entry)> = Vec::with_capacity(t.len());
     for (k, v) in t.iter() {
         let key: &str = k.get_ref();
         let kpath = join(path, key);
         let start = k.span().start;
         let item = convert_value(text, origin, &kpath, v)?;
-        entries.push((start, Entry { key: key.to_string(), line: Some(line_of(text, start)), item }));
+        entries
+            .push((start, Entry { key: key.to_string(), line: Some(line_of(text, start)), item }));
     }
     entries.sort_by_key(|(s, _)| *s);
     Ok(Table { entries: entries.into_iter().map(|(_, e)| e).collect() })
 }
 
-fn convert_value(text: &str, origin: &str, path: &str, v: &Spanned<DeValue<'_>>) -> Result<Item, PlanError> {
+fn convert_value(
+    text: &str,
+    origin: &str,
+    path: &str,
+    v: &Spanned<DeValue<'_>>,
+) -> Result<Item, PlanError> {
     let line = Some(line_of(text, v.span().start));
     let value = match v.get_ref() {
         DeValue::String(s) => Value::Str(s.to_string()),
         DeValue::Integer(i) => match i64::from_str_radix(i.as_str(), i.radix()) {
             Ok(n) => Value::Int(n),
-            Err(_) => return Err(PlanError::invalid(origin, line, path, format!("integer {i} is out of range"))),
+            Err(_) => {
+                return Err(PlanError::invalid(
+                    origin,
+                    line,
+                    path,
+                    format!("integer {i} is out of range"),
+                ))
+            }
         },
         DeValue::Float(f) => {
             let s = f.as_str();
             match s.parse::<f64>() {
                 Ok(x) => Value::Float(x),
                 Err(_) if s.contains("nan") => Value::Float(f64::NAN),
-                Err(_) => return Err(PlanError::invalid(origin, line, path, format!("cannot read the number `{s}`"))),
+                Err(_) => {
+                    return Err(PlanError::invalid(
+                        origin,
+                        line,
+                        path,
+                        format!("cannot read the number `{s}`"),
+                    ))
+                }
             }
         }
         DeValue::Boolean(b) => Value::Bool(*b),
@@ -158,7 +187,10 @@ fn from_json(v: serde_json::Value) -> Item {
         J::String(s) => Value::Str(s),
         J::Array(a) => Value::Array(a.into_iter().map(from_json).collect()),
         J::Object(m) => Value::Table(Table {
-            entries: m.into_iter().map(|(key, v)| Entry { key, line: None, item: from_json(v) }).collect(),
+            entries: m
+                .into_iter()
+                .map(|(key, v)| Entry { key, line: None, item: from_json(v) })
+                .collect(),
         }),
     };
     Item { value, line: None }
@@ -182,7 +214,12 @@ impl<'a> Section<'a> {
     }
 
     /// An error about `key` of this table at `line`.
-    pub(crate) fn err(&self, line: Option<usize>, key: &str, message: impl Into<String>) -> PlanError {
+    pub(crate) fn err(
+        &self,
+        line: Option<usize>,
+        key: &str,
+        message: impl Into<String>,
+    ) -> PlanError {
         PlanError::invalid(self.origin, line, self.key(key), message)
     }
 
@@ -203,8 +240,12 @@ impl<'a> Section<'a> {
     pub(crate) fn table(&self, key: &str, path: &'a str) -> Result<Option<Section<'a>>, PlanError> {
         let Some(e) = self.get(key) else { return Ok(None) };
         match &e.item.value {
-            Value::Table(t) => Ok(Some(Section { origin: self.origin, path, table: t, line: e.line })),
-            other => Err(self.err(e.line, key, format!("expected a table, got {}", other.type_name()))),
+            Value::Table(t) => {
+                Ok(Some(Section { origin: self.origin, path, table: t, line: e.line }))
+            }
+            other => {
+                Err(self.err(e.line, key, format!("expected a table, got {}", other.type_name())))
+            }
         }
     }
 
@@ -221,7 +262,12 @@ impl<'a> Section<'a> {
     }
 
     /// An optional integer in `min..=max`.
-    pub(crate) fn int(&self, key: &str, min: i64, max: i64) -> Result<Option<(i64, Option<usize>)>, PlanError> {
+    pub(crate) fn int(
+        &self,
+        key: &str,
+        min: i64,
+        max: i64,
+    ) -> Result<Option<(i64, Option<usize>)>, PlanError> {
         let Some(e) = self.get(key) else { return Ok(None) };
         Ok(Some((as_int(self.origin, &self.key(key), &e.item, min, max)?, e.item.line)))
     }
@@ -231,7 +277,11 @@ impl<'a> Section<'a> {
         let Some(e) = self.get(key) else { return Ok(None) };
         match e.item.value {
             Value::Bool(b) => Ok(Some(b)),
-            ref other => Err(self.err(e.item.line, key, format!("expected true or false, got {}", other.type_name()))),
+            ref other => Err(self.err(
+                e.item.line,
+                key,
+                format!("expected true or false, got {}", other.type_name()),
+            )),
         }
     }
 }
@@ -240,7 +290,12 @@ impl<'a> Section<'a> {
 pub(crate) fn as_str<'i>(origin: &str, key: &str, item: &'i Item) -> Result<&'i str, PlanError> {
     match &item.value {
         Value::Str(s) => Ok(s),
-        other => Err(PlanError::invalid(origin, item.line, key, format!("expected a string, got {}", other.type_name()))),
+        other => Err(PlanError::invalid(
+            origin,
+            item.line,
+            key,
+            format!("expected a string, got {}", other.type_name()),
+        )),
     }
 }
 
@@ -250,40 +305,85 @@ pub(crate) fn as_f64(origin: &str, key: &str, item: &Item) -> Result<f64, PlanEr
         Value::Float(x) => x,
         Value::Int(i) => i as f64,
         ref other => {
-            return Err(PlanError::invalid(origin, item.line, key, format!("expected a number, got {}", other.type_name())))
+            return Err(PlanError::invalid(
+                origin,
+                item.line,
+                key,
+                format!("expected a number, got {}", other.type_name()),
+            ))
         }
     };
     if !x.is_finite() {
-        return Err(PlanError::invalid(origin, item.line, key, format!("must be a finite number, got {x}")));
+        return Err(PlanError::invalid(
+            origin,
+            item.line,
+            key,
+            format!("must be a finite number, got {x}"),
+        ));
     }
     Ok(x)
 }
 
 /// The integer in `item`, in `min..=max`.
-pub(crate) fn as_int(origin: &str, key: &str, item: &Item, min: i64, max: i64) -> Result<i64, PlanError> {
+pub(crate) fn as_int(
+    origin: &str,
+    key: &str,
+    item: &Item,
+    min: i64,
+    max: i64,
+) -> Result<i64, PlanError> {
     let n = match item.value {
         Value::Int(i) => i,
         Value::Float(x) => {
-            return Err(PlanError::invalid(origin, item.line, key, format!("expected an integer, got the float {x}")))
+            return Err(PlanError::invalid(
+                origin,
+                item.line,
+                key,
+                format!("expected an integer, got the float {x}"),
+            ))
         }
         ref other => {
-            return Err(PlanError::invalid(origin, item.line, key, format!("expected an integer, got {}", other.type_name())))
+            return Err(PlanError::invalid(
+                origin,
+                item.line,
+                key,
+                format!("expected an integer, got {}", other.type_name()),
+            ))
         }
     };
     if n < min {
-        return Err(PlanError::invalid(origin, item.line, key, format!("must be >= {min}, got {n}")));
+        return Err(PlanError::invalid(
+            origin,
+            item.line,
+            key,
+            format!("must be >= {min}, got {n}"),
+        ));
     }
     if n > max {
-        return Err(PlanError::invalid(origin, item.line, key, format!("must be <= {max}, got {n}")));
+        return Err(PlanError::invalid(
+            origin,
+            item.line,
+            key,
+            format!("must be <= {max}, got {n}"),
+        ));
     }
     Ok(n)
 }
 
 /// The list in `item`.
-pub(crate) fn as_list<'i>(origin: &str, key: &str, item: &'i Item) -> Result<&'i [Item], PlanError> {
+pub(crate) fn as_list<'i>(
+    origin: &str,
+    key: &str,
+    item: &'i Item,
+) -> Result<&'i [Item], PlanError> {
     match &item.value {
         Value::Array(a) => Ok(a),
-        other => Err(PlanError::invalid(origin, item.line, key, format!("expected a list, got {}", other.type_name()))),
+        other => Err(PlanError::invalid(
+            origin,
+            item.line,
+            key,
+            format!("expected a list, got {}", other.type_name()),
+        )),
     }
 }
 

@@ -54,21 +54,35 @@ pub enum PlanError {
 
 impl PlanError {
     /// Builds an [`PlanError::Invalid`].
-    pub(crate) fn invalid(origin: &str, line: Option<usize>, key: impl Into<String>, message: impl Into<String>) -> Self {
-        PlanError::Invalid { origin: origin.to_string(), line, key: key.into(), message: message.into() }
+    pub(crate) fn invalid(
+        origin: &str,
+        line: Option<usize>,
+        key: impl Into<String>,
+        message: impl Into<String>,
+    ) -> Self {
+        PlanError::Invalid {
+            origin: origin.to_string(),
+            line,
+            key: key.into(),
+            message: message.into(),
+        }
     }
 
     /// The origin (file path or `command line`).
     pub fn origin(&self) -> &str {
         match self {
-            PlanError::Invalid { origin, .. } | PlanError::Syntax { origin, .. } | PlanError::Io { origin, .. } => origin,
+            PlanError::Invalid { origin, .. }
+            | PlanError::Syntax { origin, .. }
+            | PlanError::Io { origin, .. } => origin,
         }
     }
 
     /// The 1-based line, when known.
     pub fn line(&self) -> Option<usize> {
         match self {
-            PlanError::Invalid { line, .. } | PlanError::Syntax { line, .. } | PlanError::Io { line, .. } => *line,
+            PlanError::Invalid { line, .. }
+            | PlanError::Syntax { line, .. }
+            | PlanError::Io { line, .. } => *line,
         }
     }
 
@@ -172,7 +186,10 @@ mod tests {
     fn suggestions() {
         assert_eq!(suggest("omgea", &["omega", "backlash"]), Some("omega"));
         assert_eq!(suggest("zzzzzz", &["omega", "backlash"]), None);
-        assert_eq!(suggest("transient", &["transient_periods", "record_periods"]), Some("transient_periods"));
+        assert_eq!(
+            suggest("transient", &["transient_periods", "record_periods"]),
+            Some("transient_periods")
+        );
     }
 
     #[test]

@@ -88,7 +88,13 @@ impl Sink for Vec<Sourced> {
     }
 }
 
-fn check_value(origin: &str, key: &str, line: Option<usize>, x: f64, rule: AxisRule) -> Result<(), PlanError> {
+fn check_value(
+    origin: &str,
+    key: &str,
+    line: Option<usize>,
+    x: f64,
+    rule: AxisRule,
+) -> Result<(), PlanError> {
     if rule.positive && x <= 0.0 {
         return Err(PlanError::invalid(origin, line, key, format!("must be > 0, got {x}")));
     }
@@ -99,9 +105,15 @@ fn check_value(origin: &str, key: &str, line: Option<usize>, x: f64, rule: AxisR
 }
 
 /// Expands one `{ start, stop, count, spacing }` table.
-fn expand_range(sec: &Section<'_>, rule: AxisRule, item: Option<u32>, out: &mut impl Sink) -> Result<(), PlanError> {
+fn expand_range(
+    sec: &Section<'_>,
+    rule: AxisRule,
+    item: Option<u32>,
+    out: &mut impl Sink,
+) -> Result<(), PlanError> {
     sec.check_keys(&["start", "stop", "count", "spacing"])?;
-    let need = |k: &str| sec.err(sec.line, k, "is required in a range table { start, stop, count }");
+    let need =
+        |k: &str| sec.err(sec.line, k, "is required in a range table { start, stop, count }");
     let (start, start_line) = sec.f64("start")?.ok_or_else(|| need("start"))?;
     let (stop, stop_line) = sec.f64("stop")?.ok_or_else(|| need("stop"))?;
     let count_entry = sec.get("count").ok_or_else(|| need("count"))?;
@@ -111,13 +123,21 @@ fn expand_range(sec: &Section<'_>, rule: AxisRule, item: Option<u32>, out: &mut 
         Some(("linear", _)) => Spacing::Linear,
         Some(("log", _)) => Spacing::Log,
         Some((s, line)) => {
-            return Err(sec.err(line, "spacing", format!("expected \"linear\" or \"log\", got \"{s}\"")));
+            return Err(sec.err(
+                line,
+                "spacing",
+                format!("expected \"linear\" or \"log\", got \"{s}\""),
+            ));
         }
     };
     check_value(sec.origin, &sec.key("start"), start_line, start, rule)?;
     check_value(sec.origin, &sec.key("stop"), stop_line, stop, rule)?;
     if start > stop {
-        return Err(sec.err(start_line, "start", format!("start ({start}) must be <= stop ({stop})")));
+        return Err(sec.err(
+            start_line,
+            "start",
+            format!("start ({start}) must be <= stop ({stop})"),
+        ));
     }
     if start == stop && count > 1 {
         return Err(sec.err(
@@ -127,11 +147,20 @@ fn expand_range(sec: &Section<'_>, rule: AxisRule, item: Option<u32>, out: &mut 
         ));
     }
     if spacing == Spacing::Log && start <= 0.0 {
-        return Err(sec.err(start_line, "start", format!("log spacing needs start > 0, got {start}")));
+        return Err(sec.err(
+            start_line,
+            "start",
+            format!("log spacing needs start > 0, got {start}"),
+        ));
     }
     out.reserve(count);
     for i in 0..count {
-        out.push(spaced_value(start, stop, count, i, spacing), item, Some(i as u32), count_entry.item.line);
+        out.push(
+            spaced_value(start, stop, count, i, spacing),
+            item,
+            Some(i as u32),
+            count_entry.item.line,
+        );
     }
     Ok(())
 }
@@ -146,7 +175,9 @@ fn expand_item(
     out: &mut impl Sink,
 ) -> Result<(), PlanError> {
     match &item.value {
-        Value::Table(t) => expand_range(&Section { origin, path: key, table: t, line: item.line }, rule, at, out),
+        Value::Table(t) => {
+            expand_range(&Section { origin, path: key, table: t, line: item.line }, rule, at, out)
+        }
         _ => {
             let x = as_f64(origin, key, item)?;
             check_value(origin, key, item.line, x, rule)?;
@@ -158,11 +189,21 @@ fn expand_item(
 
 /// Reads an axis: a number list, a range table, or a list of numbers and range tables.
 /// The values come back sorted ascending; two values equal to 1e-12 relative are an error.
-pub(crate) fn read_axis(origin: &str, key: &str, item: &Item, rule: AxisRule) -> Result<Vec<f64>, PlanError> {
+pub(crate) fn read_axis(
+    origin: &str,
+    key: &str,
+    item: &Item,
+    rule: AxisRule,
+) -> Result<Vec<f64>, PlanError> {
     let mut values: Vec<f64> = Vec::new();
     expand_axis(origin, key, item, rule, &mut values)?;
     if values.len() as i64 > MAX_COUNT {
-        return Err(PlanError::invalid(origin, item.line, key, format!("at most {MAX_COUNT} values, got {}", values.len())));
+        return Err(PlanError::invalid(
+            origin,
+            item.line,
+            key,
+            format!("at most {MAX_COUNT} values, got {}", values.len()),
+        ));
     }
     values.sort_by(f64::total_cmp);
     if values.windows(2).any(|w| too_close(w[0], w[1])) {
@@ -179,7 +220,13 @@ fn too_close(a: f64, b: f64) -> bool {
 }
 
 /// Expands a whole axis into `vals`.
-fn expand_axis(origin: &str, key: &str, item: &Item, rule: AxisRule, vals: &mut impl Sink) -> Result<(), PlanError> {
+fn expand_axis(
+    origin: &str,
+    key: &str,
+    item: &Item,
+    rule: AxisRule,
+    vals: &mut impl Sink,
+) -> Result<(), PlanError> {
     match &item.value {
         Value::Array(items) => {
             if items.is_empty() {
@@ -195,7 +242,10 @@ fn expand_axis(origin: &str, key: &str, item: &Item, rule: AxisRule, vals: &mut 
                 origin,
                 item.line,
                 key,
-                format!("expected a list of values or {{ start, stop, count }}, got {}", other.type_name()),
+                format!(
+                    "expected a list of values or {{ start, stop, count }}, got {}",
+                    other.type_name()
+                ),
             ))
         }
     }
@@ -210,12 +260,22 @@ fn duplicate_error(origin: &str, key: &str, item: &Item, rule: AxisRule) -> Plan
     }
     vals.sort_by(|a, b| a.value.total_cmp(&b.value));
     let Some(w) = vals.windows(2).find(|w| too_close(w[0].value, w[1].value)) else {
-        return PlanError::invalid(origin, item.line, key, "duplicate values: grid values must be distinct");
+        return PlanError::invalid(
+            origin,
+            item.line,
+            key,
+            "duplicate values: grid values must be distinct",
+        );
     };
     let (a, b) = (&w[0], &w[1]);
     let (ka, kb) = (a.key(key), b.key(key));
     let at = if ka == kb { String::new() } else { format!(" (`{ka}` and `{kb}`)") };
-    PlanError::invalid(origin, b.line, key, format!("duplicate value {}{at}: grid values must be distinct", b.value))
+    PlanError::invalid(
+        origin,
+        b.line,
+        key,
+        format!("duplicate value {}{at}: grid values must be distinct", b.value),
+    )
 }
 
 #[cfg(test)]

@@ -65,11 +65,13 @@ mod sweep;
 pub use crate::error::PlanError;
 pub use crate::params_file::{load_params, params_from_str, Format};
 pub use crate::plan::{
-    AnalysisSettings, Direction, DirectionMode, Estimate, GridSummary, Job, Method, OutputSettings, Plan,
-    SolverSettings, UnitSettings, WorkUnit, STATE_NAMES,
+    AnalysisSettings, Direction, DirectionMode, Estimate, GridSummary, Job, Method, OutputSettings,
+    Plan, SolverSettings, UnitSettings, WorkUnit, STATE_NAMES,
 };
 pub use crate::shard::parse_shard;
-pub use crate::sweep::{default_plan, plan_from_file, plan_from_str, DEFAULT_ORIGIN, DEFAULT_SWEEP, MAX_JOBS};
+pub use crate::sweep::{
+    default_plan, plan_from_file, plan_from_str, DEFAULT_ORIGIN, DEFAULT_SWEEP, MAX_JOBS,
+};
 
 #[cfg(test)]
 mod tests;

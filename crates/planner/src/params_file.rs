@@ -48,18 +48,27 @@ impl Format {
 
 /// Keys only the dimensionless set has.
 const DIMLESS_ONLY: &[&str] = &[
-    "mu1", "mu2", "kappa_y1", "zeta_y1", "kappa_z1", "zeta_z1", "kappa_y2", "zeta_y2", "kappa_z2", "zeta_z2",
-    "kappa_x2", "zeta_x2", "zeta_m", "eps", "f1m", "e_bar",
+    "mu1", "mu2", "kappa_y1", "zeta_y1", "kappa_z1", "zeta_z1", "kappa_y2", "zeta_y2", "kappa_z2",
+    "zeta_z2", "kappa_x2", "zeta_x2", "zeta_m", "eps", "f1m", "e_bar",
 ];
 /// Keys of the optional variable load, allowed beside a physical set too.
 const LOAD_KEYS: &[&str] = &["f1v_amp", "f1v_phase"];
 /// Keys both sets have.
-const SHARED: &[&str] =
-    &["alpha_deg", "delta_deg", "theta_k", "theta_e", "b", "backlash", "rot_coupling", "poly_range", "poly_coeffs"];
+const SHARED: &[&str] = &[
+    "alpha_deg",
+    "delta_deg",
+    "theta_k",
+    "theta_e",
+    "b",
+    "backlash",
+    "rot_coupling",
+    "poly_range",
+    "poly_coeffs",
+];
 /// Keys only the physical set has.
 const PHYS_ONLY: &[&str] = &[
-    "z1", "z2", "module_m", "r1", "r2", "I1", "I2", "km", "bc", "M1", "M2", "cy1", "ky1", "cz1", "kz1", "cy2",
-    "ky2", "cz2", "kz2", "cx2", "kx2", "cm", "Ak", "F1m", "Ae",
+    "z1", "z2", "module_m", "r1", "r2", "I1", "I2", "km", "bc", "M1", "M2", "cy1", "ky1", "cz1",
+    "kz1", "cy2", "ky2", "cz2", "kz2", "cx2", "kx2", "cm", "Ak", "F1m", "Ae",
 ];
 /// The key of a nested physical set.
 const PHYSICAL: &str = "physical";
@@ -146,8 +155,9 @@ impl KeyLines {
 
 fn fixed<const N: usize>(origin: &str, key: &str, item: &Item) -> Result<[f64; N], PlanError> {
     let v = as_f64_list(origin, key, item)?;
-    <[f64; N]>::try_from(v.as_slice())
-        .map_err(|_| PlanError::invalid(origin, item.line, key, format!("must have {N} values, got {}", v.len())))
+    <[f64; N]>::try_from(v.as_slice()).map_err(|_| {
+        PlanError::invalid(origin, item.line, key, format!("must have {N} values, got {}", v.len()))
+    })
 }
 
 fn poly(origin: &str, key: &str, item: &Item) -> Result<Option<[f64; 4]>, PlanError> {
@@ -167,14 +177,24 @@ fn poly(origin: &str, key: &str, item: &Item) -> Result<Option<[f64; 4]>, PlanEr
 fn backlash(origin: &str, key: &str, item: &Item) -> Result<BacklashModel, PlanError> {
     let s = as_str(origin, key, item)?;
     BacklashModel::parse(s).ok_or_else(|| {
-        PlanError::invalid(origin, item.line, key, format!("expected \"deadzone\" or \"poly7\", got \"{s}\""))
+        PlanError::invalid(
+            origin,
+            item.line,
+            key,
+            format!("expected \"deadzone\" or \"poly7\", got \"{s}\""),
+        )
     })
 }
 
 fn rot_coupling(origin: &str, key: &str, item: &Item) -> Result<RotCoupling, PlanError> {
     let s = as_str(origin, key, item)?;
     RotCoupling::parse(s).ok_or_else(|| {
-        PlanError::invalid(origin, item.line, key, format!("expected \"paper\" or \"consistent\", got \"{s}\""))
+        PlanError::invalid(
+            origin,
+            item.line,
+            key,
+            format!("expected \"paper\" or \"consistent\", got \"{s}\""),
+        )
     })
 }
 
@@ -193,13 +213,25 @@ fn apply_dimless(origin: &str, full: &str, e: &Entry, p: &mut Params) -> Result<
         "poly_coeffs" => p.poly_coeffs = poly(origin, full, item)?,
         "backlash" => p.backlash = backlash(origin, full, item)?,
         "rot_coupling" => p.rot_coupling = rot_coupling(origin, full, item)?,
-        other => return Err(PlanError::invalid(origin, e.line, full, unknown_key_message(other, &dimless_keys()))),
+        other => {
+            return Err(PlanError::invalid(
+                origin,
+                e.line,
+                full,
+                unknown_key_message(other, &dimless_keys()),
+            ))
+        }
     }
     Ok(())
 }
 
 /// Applies one physical `key = value` to `p`.
-fn apply_physical(origin: &str, full: &str, e: &Entry, p: &mut PhysicalParams) -> Result<(), PlanError> {
+fn apply_physical(
+    origin: &str,
+    full: &str,
+    e: &Entry,
+    p: &mut PhysicalParams,
+) -> Result<(), PlanError> {
     let item = &e.item;
     if let Some(slot) = physical_scalar(p, &e.key) {
         *slot = as_f64(origin, full, item)?;
@@ -213,17 +245,34 @@ fn apply_physical(origin: &str, full: &str, e: &Entry, p: &mut PhysicalParams) -
         "poly_coeffs" => p.poly_coeffs = poly(origin, full, item)?,
         "backlash" => p.backlash = backlash(origin, full, item)?,
         "rot_coupling" => p.rot_coupling = rot_coupling(origin, full, item)?,
-        other => return Err(PlanError::invalid(origin, e.line, full, unknown_key_message(other, &physical_keys()))),
+        other => {
+            return Err(PlanError::invalid(
+                origin,
+                e.line,
+                full,
+                unknown_key_message(other, &physical_keys()),
+            ))
+        }
     }
     Ok(())
 }
 
 /// Turns a `ParamError` into a [`PlanError`] naming the key as written (with `prefix`) and its
 /// line when this table set it.
-fn param_error(origin: &str, prefix: &str, lines: &KeyLines, fallback_line: Option<usize>, e: ParamError) -> PlanError {
+fn param_error(
+    origin: &str,
+    prefix: &str,
+    lines: &KeyLines,
+    fallback_line: Option<usize>,
+    e: ParamError,
+) -> PlanError {
     let (key, message) = match &e {
-        ParamError::NotFinite { key, value } => (key.clone(), format!("must be finite, got {value}")),
-        ParamError::OutOfRange { key, value, expected } => (key.clone(), format!("{expected}, got {value}")),
+        ParamError::NotFinite { key, value } => {
+            (key.clone(), format!("must be finite, got {value}"))
+        }
+        ParamError::OutOfRange { key, value, expected } => {
+            (key.clone(), format!("{expected}, got {value}"))
+        }
         ParamError::LengthMismatch { key, other, len, other_len } => {
             let key = if lines.find(key).is_some() { key } else { other };
             (key.to_string(), format!("`{key}` ({len} values) and `{other}` ({other_len} values) must have the same length"))
@@ -245,7 +294,11 @@ enum Kind<'a> {
 
 /// Classifies a table's keys; fails on unknown keys and on mixed kinds. `allow` are extra keys
 /// the caller handles itself (`params` in `[model]`); `flat_physical` allows the flat form.
-fn classify<'a>(sec: &Section<'a>, allow: &[&str], flat_physical: bool) -> Result<Kind<'a>, PlanError> {
+fn classify<'a>(
+    sec: &Section<'a>,
+    allow: &[&str],
+    flat_physical: bool,
+) -> Result<Kind<'a>, PlanError> {
     let mut all: Vec<&str> = dimless_keys();
     all.extend(PHYS_ONLY);
     all.push(PHYSICAL);
@@ -255,7 +308,8 @@ fn classify<'a>(sec: &Section<'a>, allow: &[&str], flat_physical: bool) -> Resul
     let first_phys = sec.table.entries.iter().find(|e| PHYS_ONLY.contains(&e.key.as_str()));
     let first_dimless = |skip_shared: bool| {
         sec.table.entries.iter().find(|e| {
-            DIMLESS_ONLY.contains(&e.key.as_str()) || (!skip_shared && SHARED.contains(&e.key.as_str()))
+            DIMLESS_ONLY.contains(&e.key.as_str())
+                || (!skip_shared && SHARED.contains(&e.key.as_str()))
         })
     };
     if let Some(n) = nested {
@@ -296,7 +350,11 @@ fn classify<'a>(sec: &Section<'a>, allow: &[&str], flat_physical: bool) -> Resul
 }
 
 /// Applies the load keys `f1v_amp`, `f1v_phase` (allowed beside physical sets).
-fn apply_load_keys(sec: &Section<'_>, p: &mut Params, lines: &mut KeyLines) -> Result<(), PlanError> {
+fn apply_load_keys(
+    sec: &Section<'_>,
+    p: &mut Params,
+    lines: &mut KeyLines,
+) -> Result<(), PlanError> {
     for e in sec.table.entries.iter().filter(|e| LOAD_KEYS.contains(&e.key.as_str())) {
         apply_dimless(sec.origin, &sec.key(&e.key), e, p)?;
         lines.0.insert(e.key.clone(), e.line);
@@ -338,7 +396,11 @@ fn read_physical(sec: &Section<'_>, skip: &[&str]) -> Result<Params, PlanError> 
 /// `sec.path` prefixes key names in errors (`model` in a sweep file, `""` in a parameter
 /// file). In a sweep's `[model]` (`in_model`), `params` is skipped (the caller has resolved it
 /// into `base`), a flat physical set is not allowed, and a nested one replaces `base`.
-pub(crate) fn read_param_table(sec: &Section<'_>, base: Params, in_model: bool) -> Result<Params, PlanError> {
+pub(crate) fn read_param_table(
+    sec: &Section<'_>,
+    base: Params,
+    in_model: bool,
+) -> Result<Params, PlanError> {
     let allow: &[&str] = if in_model { &["params"] } else { &[] };
     match classify(sec, allow, !in_model)? {
         Kind::Nested(entry) => {

@@ -9,7 +9,8 @@ use facegear_core::Params;
 use crate::fingerprint::Fnv64;
 
 /// The 12 state names in state-vector order (CONTRACT.md): `lam` is λ.
-pub const STATE_NAMES: [&str; 12] = ["y1", "z1", "y2", "z2", "x2", "lam", "dy1", "dz1", "dy2", "dz2", "dx2", "dlam"];
+pub const STATE_NAMES: [&str; 12] =
+    ["y1", "z1", "y2", "z2", "x2", "lam", "dy1", "dz1", "dy2", "dz2", "dx2", "dlam"];
 
 /// The integrator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -360,13 +361,15 @@ impl Plan {
     /// compressed Parquet at about 60 % of raw, plus a 25 % margin (so 75 % of raw), per-unit
     /// file overhead and 4 MiB fixed.
     pub fn estimate(&self) -> Estimate {
-        let per_run = u64::from(self.analysis.transient_periods) + u64::from(self.analysis.record_periods);
+        let per_run =
+            u64::from(self.analysis.transient_periods) + u64::from(self.analysis.record_periods);
         let index = self.index();
         let jobs = index.job_count();
         let units = index.unit_count();
         let warmup_runs = index.warmup_runs();
         let points_rows = jobs * u64::from(self.analysis.record_periods);
-        let raw = points_rows * (POINT_FIXED_BYTES + 8 * self.output.states.len() as u64) + jobs * SUMMARY_ROW_BYTES;
+        let raw = points_rows * (POINT_FIXED_BYTES + 8 * self.output.states.len() as u64)
+            + jobs * SUMMARY_ROW_BYTES;
         Estimate {
             jobs,
             units,
@@ -457,7 +460,8 @@ impl JobIndex<'_> {
     }
     /// Jobs per unit at most: the chunk size or the segment length (at least 1).
     fn size(&self) -> u64 {
-        let s = if self.chained() { self.settings.segment_length } else { self.settings.chunk_size };
+        let s =
+            if self.chained() { self.settings.segment_length } else { self.settings.chunk_size };
         u64::from(s.max(1))
     }
     fn per_line(&self) -> u64 {
@@ -492,8 +496,18 @@ impl JobIndex<'_> {
         let (line, piece) = (id / self.per_line(), id % self.per_line());
         let start = piece * self.size();
         let end = (start + self.size()).min(self.nw());
-        let warmup_start = if self.chained() { start.saturating_sub(u64::from(self.settings.warmup)) } else { start };
-        Some(UnitSpan { di: (line / self.nb()) as usize, bi: (line % self.nb()) as usize, start, end, warmup_start })
+        let warmup_start = if self.chained() {
+            start.saturating_sub(u64::from(self.settings.warmup))
+        } else {
+            start
+        };
+        Some(UnitSpan {
+            di: (line / self.nb()) as usize,
+            bi: (line % self.nb()) as usize,
+            start,
+            end,
+            warmup_start,
+        })
     }
     /// The ω index at run-order position `pos` of a line of direction `direction`.
     fn omega_index(&self, direction: Direction, pos: u64) -> u64 {
@@ -611,16 +625,35 @@ pub(crate) fn fingerprint(
         }
     }
     let SolverSettings { method, steps_per_period, max_step, rtol, atol, max_steps } = solver;
-    let _ = writeln!(h, "solver={} {steps_per_period} {} {} {max_steps}", method.as_str(), bits(*rtol), bits(*atol));
+    let _ = writeln!(
+        h,
+        "solver={} {steps_per_period} {} {} {max_steps}",
+        method.as_str(),
+        bits(*rtol),
+        bits(*atol)
+    );
     // Only when set, so that plans written before the key existed keep their fingerprint.
     if let Some(m) = max_step {
         let _ = writeln!(h, "solver.max_step={}", bits(*m));
     }
-    let AnalysisSettings { transient_periods, record_periods, samples_per_period, max_period, lyapunov } = analysis;
+    let AnalysisSettings {
+        transient_periods,
+        record_periods,
+        samples_per_period,
+        max_period,
+        lyapunov,
+    } = analysis;
     let _ = writeln!(h, "analysis={transient_periods} {record_periods} {samples_per_period} {max_period} {lyapunov}");
     let _ = writeln!(h, "output.states={:?}", output.states);
     for j in (0..index.job_count()).filter_map(|id| index.job(id)) {
-        let _ = writeln!(h, "job {} {} {} {}", j.job_id, j.direction.as_str(), bits(j.omega), bits(j.backlash));
+        let _ = writeln!(
+            h,
+            "job {} {} {} {}",
+            j.job_id,
+            j.direction.as_str(),
+            bits(j.omega),
+            bits(j.backlash)
+        );
     }
     for u in (0..index.unit_count()).filter_map(|id| index.unit(id)) {
         let _ = writeln!(

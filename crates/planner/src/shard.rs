@@ -13,7 +13,14 @@ const KEY: &str = "--shard";
 /// assert!(facegear_planner::parse_shard("8/8").is_err());
 /// ```
 pub fn parse_shard(s: &str) -> Result<(u32, u32), PlanError> {
-    let bad = |why: &str| PlanError::invalid(ORIGIN, None, KEY, format!("expected K/N with 0 <= K < N, got `{s}`{why}"));
+    let bad = |why: &str| {
+        PlanError::invalid(
+            ORIGIN,
+            None,
+            KEY,
+            format!("expected K/N with 0 <= K < N, got `{s}`{why}"),
+        )
+    };
     let (k, n) = s.trim().split_once('/').ok_or_else(|| bad(""))?;
     let k: u32 = k.trim().parse().map_err(|_| bad(" (K is not a whole number)"))?;
     let n: u32 = n.trim().parse().map_err(|_| bad(" (N is not a whole number)"))?;
@@ -26,7 +33,12 @@ fn check(k: u32, n: u32) -> Result<(), PlanError> {
         return Err(PlanError::invalid(ORIGIN, None, KEY, format!("N must be >= 1, got {k}/{n}")));
     }
     if k >= n {
-        return Err(PlanError::invalid(ORIGIN, None, KEY, format!("K must be < N (K counts from 0), got {k}/{n}")));
+        return Err(PlanError::invalid(
+            ORIGIN,
+            None,
+            KEY,
+            format!("K must be < N (K counts from 0), got {k}/{n}"),
+        ));
     }
     Ok(())
 }

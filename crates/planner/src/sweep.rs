@@ -10,8 +10,8 @@ use crate::error::{suggest, PlanError};
 use crate::grid::{read_axis, AxisRule};
 use crate::params_file::{has_physical, load_params, read_param_table};
 use crate::plan::{
-    fingerprint, AnalysisSettings, DirectionMode, GridSummary, JobIndex, Method, OutputSettings, Plan, SolverSettings,
-    UnitSettings, STATE_NAMES,
+    fingerprint, AnalysisSettings, DirectionMode, GridSummary, JobIndex, Method, OutputSettings,
+    Plan, SolverSettings, UnitSettings, STATE_NAMES,
 };
 
 /// The embedded default sweep (`sweeps/default.toml`), run by `facegear sweep` without a file.
@@ -23,7 +23,8 @@ pub const DEFAULT_ORIGIN: &str = "<built-in default sweep>";
 /// Most jobs one plan may have.
 pub const MAX_JOBS: usize = 10_000_000;
 
-const TOP_KEYS: &[&str] = &["name", "description", "model", "grid", "solver", "analysis", "output", "plan"];
+const TOP_KEYS: &[&str] =
+    &["name", "description", "model", "grid", "solver", "analysis", "output", "plan"];
 
 /// The plan of [`DEFAULT_SWEEP`].
 pub fn default_plan() -> Result<Plan, PlanError> {
@@ -54,7 +55,9 @@ pub fn plan_from_str(text: &str, origin: &str, base_dir: &Path) -> Result<Plan, 
     let root = Section { origin, path: "", table: &table, line: None };
     root.check_keys(TOP_KEYS)?;
 
-    let (name, _) = root.str("name")?.ok_or_else(|| root.err(None, "name", "is required (a name for the sweep)"))?;
+    let (name, _) = root
+        .str("name")?
+        .ok_or_else(|| root.err(None, "name", "is required (a name for the sweep)"))?;
     let name_line = root.get("name").and_then(|e| e.item.line);
     check_name(origin, name_line, name)?;
     let description = root.str("description")?.map(|(s, _)| s.to_string());
@@ -66,7 +69,13 @@ pub fn plan_from_str(text: &str, origin: &str, base_dir: &Path) -> Result<Plan, 
     let output = read_output(&root, name)?;
     let layout = read_layout(&root)?;
 
-    let fingerprint = fingerprint(&params, &solver, &analysis, &output, JobIndex { grid: &grid, settings: &layout });
+    let fingerprint = fingerprint(
+        &params,
+        &solver,
+        &analysis,
+        &output,
+        JobIndex { grid: &grid, settings: &layout },
+    );
     Ok(Plan {
         name: name.to_string(),
         description,
@@ -124,11 +133,20 @@ fn read_model(root: &Section<'_>, base_dir: &Path) -> Result<Params, PlanError> 
             }
             let path = base_dir.join(file);
             load_params(&path).map_err(|e| match e {
-                PlanError::Io { path, cause, .. } => {
-                    PlanError::Io { origin: model.origin.to_string(), line, key: model.key("params"), path, cause }
-                }
+                PlanError::Io { path, cause, .. } => PlanError::Io {
+                    origin: model.origin.to_string(),
+                    line,
+                    key: model.key("params"),
+                    path,
+                    cause,
+                },
                 PlanError::Invalid { origin, line: None, key, message } if key == "file" => {
-                    PlanError::invalid(model.origin, line, model.key("params"), format!("{origin}: {message}"))
+                    PlanError::invalid(
+                        model.origin,
+                        line,
+                        model.key("params"),
+                        format!("{origin}: {message}"),
+                    )
                 }
                 other => other,
             })?
@@ -139,22 +157,31 @@ fn read_model(root: &Section<'_>, base_dir: &Path) -> Result<Params, PlanError> 
 
 /// `[grid]`.
 fn read_grid(root: &Section<'_>, params: &Params) -> Result<GridSummary, PlanError> {
-    let grid = sub(root, "grid")?
-        .ok_or_else(|| root.err(None, "grid", "is required: a [grid] table with at least `omega`"))?;
+    let grid = sub(root, "grid")?.ok_or_else(|| {
+        root.err(None, "grid", "is required: a [grid] table with at least `omega`")
+    })?;
     grid.check_keys(&["omega", "backlash", "direction"])?;
     let omega = grid.get("omega").ok_or_else(|| grid.err(grid.line, "omega", "is required"))?;
-    let omegas = read_axis(grid.origin, &grid.key("omega"), &omega.item, AxisRule { positive: true })?;
+    let omegas =
+        read_axis(grid.origin, &grid.key("omega"), &omega.item, AxisRule { positive: true })?;
     let backlashes = match grid.get("backlash") {
         None => vec![params.b],
-        Some(e) => read_axis(grid.origin, &grid.key("backlash"), &e.item, AxisRule { positive: false })?,
+        Some(e) => {
+            read_axis(grid.origin, &grid.key("backlash"), &e.item, AxisRule { positive: false })?
+        }
     };
     let direction = match grid.str("direction")? {
         None => DirectionMode::Independent,
         Some((s, line)) => DirectionMode::parse(s).ok_or_else(|| {
-            grid.err(line, "direction", format!("expected \"independent\", \"up\", \"down\" or \"both\", got \"{s}\""))
+            grid.err(
+                line,
+                "direction",
+                format!("expected \"independent\", \"up\", \"down\" or \"both\", got \"{s}\""),
+            )
         })?,
     };
-    let total = omegas.len().saturating_mul(backlashes.len()).saturating_mul(direction.directions().len());
+    let total =
+        omegas.len().saturating_mul(backlashes.len()).saturating_mul(direction.directions().len());
     if total > crate::MAX_JOBS {
         return Err(grid.err(
             grid.line,
@@ -172,7 +199,13 @@ fn read_grid(root: &Section<'_>, params: &Params) -> Result<GridSummary, PlanErr
 }
 
 /// An optional integer setting in `min..=max`, or `default`.
-fn int_or(sec: Option<&Section<'_>>, key: &str, min: i64, max: i64, default: i64) -> Result<i64, PlanError> {
+fn int_or(
+    sec: Option<&Section<'_>>,
+    key: &str,
+    min: i64,
+    max: i64,
+    default: i64,
+) -> Result<i64, PlanError> {
     match sec {
         Some(s) => Ok(s.int(key, min, max)?.map_or(default, |(v, _)| v)),
         None => Ok(default),
@@ -189,7 +222,11 @@ fn read_solver(root: &Section<'_>) -> Result<SolverSettings, PlanError> {
     let method = match s.str("method")? {
         None => d.method,
         Some((m, line)) => Method::parse(m).ok_or_else(|| {
-            s.err(line, "method", format!("expected \"gear\", \"dp5\", \"rk4\", \"rk6\" or \"rk8\", got \"{m}\""))
+            s.err(
+                line,
+                "method",
+                format!("expected \"gear\", \"dp5\", \"rk4\", \"rk6\" or \"rk8\", got \"{m}\""),
+            )
         })?,
     };
     let rtol = match s.f64("rtol")? {
@@ -201,7 +238,9 @@ fn read_solver(root: &Section<'_>) -> Result<SolverSettings, PlanError> {
     };
     let atol = match s.f64("atol")? {
         None => d.atol,
-        Some((v, line)) if v <= 0.0 => return Err(s.err(line, "atol", format!("must be > 0, got {v}"))),
+        Some((v, line)) if v <= 0.0 => {
+            return Err(s.err(line, "atol", format!("must be > 0, got {v}")))
+        }
         Some((v, _)) => v,
     };
     let max_step = match s.f64("max_step")? {
@@ -223,7 +262,13 @@ fn read_solver(root: &Section<'_>) -> Result<SolverSettings, PlanError> {
     };
     Ok(SolverSettings {
         method,
-        steps_per_period: int_or(Some(&s), "steps_per_period", 4, 1_000_000, i64::from(d.steps_per_period))? as u32,
+        steps_per_period: int_or(
+            Some(&s),
+            "steps_per_period",
+            4,
+            1_000_000,
+            i64::from(d.steps_per_period),
+        )? as u32,
         max_step,
         rtol,
         atol,
@@ -236,12 +281,20 @@ fn read_analysis(root: &Section<'_>) -> Result<AnalysisSettings, PlanError> {
     let d = AnalysisSettings::default();
     let a = sub(root, "analysis")?;
     if let Some(a) = &a {
-        a.check_keys(&["transient_periods", "record_periods", "samples_per_period", "max_period", "lyapunov"])?;
+        a.check_keys(&[
+            "transient_periods",
+            "record_periods",
+            "samples_per_period",
+            "max_period",
+            "lyapunov",
+        ])?;
     }
     let a = a.as_ref();
-    let transient = int_or(a, "transient_periods", 0, 10_000_000, i64::from(d.transient_periods))? as u32;
+    let transient =
+        int_or(a, "transient_periods", 0, 10_000_000, i64::from(d.transient_periods))? as u32;
     let record = int_or(a, "record_periods", 8, 1_000_000, i64::from(d.record_periods))? as u32;
-    let samples = int_or(a, "samples_per_period", 1, 100_000, i64::from(d.samples_per_period))? as u32;
+    let samples =
+        int_or(a, "samples_per_period", 1, 100_000, i64::from(d.samples_per_period))? as u32;
     // Unset, max_period is the default capped at record_periods / 2; set, it must fit.
     let default_max = d.max_period.min(record / 2);
     let max_period = int_or(a, "max_period", 1, 1_000_000, i64::from(default_max))? as u32;
@@ -279,12 +332,15 @@ fn read_output(root: &Section<'_>, name: &str) -> Result<OutputSettings, PlanErr
     }
     let dir = match o.as_ref().map(|o| o.str("dir")).transpose()?.flatten() {
         None => PathBuf::from(format!("results/{name}")),
-        Some(("", line)) => return Err(PlanError::invalid(root.origin, line, "output.dir", "must not be empty")),
+        Some(("", line)) => {
+            return Err(PlanError::invalid(root.origin, line, "output.dir", "must not be empty"))
+        }
         Some((d, _)) => PathBuf::from(d),
     };
     let mut states = Vec::new();
     match o.as_ref().and_then(|o| o.get("states")) {
-        None => states.extend(default_states.iter().filter_map(|s| STATE_NAMES.iter().position(|n| n == s))),
+        None => states
+            .extend(default_states.iter().filter_map(|s| STATE_NAMES.iter().position(|n| n == s))),
         Some(e) => {
             let key = "output.states";
             match &e.item.value {
@@ -300,7 +356,12 @@ fn read_output(root: &Section<'_>, name: &str) -> Result<OutputSettings, PlanErr
                 _ => {
                     let items = as_list(root.origin, key, &e.item)?;
                     if items.is_empty() {
-                        return Err(PlanError::invalid(root.origin, e.item.line, key, "the list is empty"));
+                        return Err(PlanError::invalid(
+                            root.origin,
+                            e.item.line,
+                            key,
+                            "the list is empty",
+                        ));
                     }
                     for (i, it) in items.iter().enumerate() {
                         let k = format!("{key}[{i}]");
@@ -311,12 +372,16 @@ fn read_output(root: &Section<'_>, name: &str) -> Result<OutputSettings, PlanErr
                                 "dlambda" => Some("dlam"),
                                 _ => suggest(s, &STATE_NAMES),
                             };
-                            let hint = hint.map_or(String::new(), |h| format!(" (did you mean `{h}`?)"));
+                            let hint =
+                                hint.map_or(String::new(), |h| format!(" (did you mean `{h}`?)"));
                             PlanError::invalid(
                                 root.origin,
                                 it.line,
                                 &k,
-                                format!("unknown state `{s}`{hint}; states are {}", STATE_NAMES.join(", ")),
+                                format!(
+                                    "unknown state `{s}`{hint}; states are {}",
+                                    STATE_NAMES.join(", ")
+                                ),
                             )
                         })?;
                         if states.contains(&idx) {

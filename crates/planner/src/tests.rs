@@ -13,7 +13,8 @@ use crate::*;
 /// `shared/params/<file>`: the path the brief names (valid in the main checkout) first, then the
 /// nearest ancestor of the manifest dir that has it (valid in a worktree too).
 fn shared_params(file: &str) -> PathBuf {
-    let direct = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/params/")).join(file);
+    let direct =
+        PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/params/")).join(file);
     if direct.exists() {
         return direct;
     }
@@ -21,7 +22,9 @@ fn shared_params(file: &str) -> PathBuf {
         .ancestors()
         .map(|a| a.join("shared/params").join(file))
         .find(|p| p.exists())
-        .unwrap_or_else(|| panic!("shared/params/{file} not found above {}", env!("CARGO_MANIFEST_DIR")))
+        .unwrap_or_else(|| {
+            panic!("shared/params/{file} not found above {}", env!("CARGO_MANIFEST_DIR"))
+        })
 }
 
 fn sweeps_dir() -> PathBuf {
@@ -223,7 +226,11 @@ fn bad_sweeps_name_key_and_line() {
 fn bad_param_files_name_the_key() {
     use Format::{Json, Toml};
     let cases: &[(&str, Format, &str)] = &[
-        ("kapa_y1 = 1.0\n", Toml, "p.toml:1: kapa_y1: unknown key `kapa_y1` (did you mean `kappa_y1`?)"),
+        (
+            "kapa_y1 = 1.0\n",
+            Toml,
+            "p.toml:1: kapa_y1: unknown key `kapa_y1` (did you mean `kappa_y1`?)",
+        ),
         ("mu2 = 0.1\nmu1 = nan\n", Toml, "p.toml:2: mu1: must be a finite number, got NaN"),
         ("kappa_x2 = -inf\n", Toml, "p.toml:1: kappa_x2: must be a finite number, got -inf"),
         ("alpha_deg = 95.0\n", Toml, "p.toml:1: alpha_deg: must be in (0, 90) degrees, got 95"),
@@ -236,16 +243,28 @@ fn bad_param_files_name_the_key() {
             "p.toml:1: b: cannot be combined with the physical set `physical` (line 2)",
         ),
         ("{\"mu1\": \"a\"}", Json, "p.json: mu1: expected a number, got a string"),
-        ("{\"km\": 2e8, \"mu1\": 0.2}", Json, "p.json: mu1: is dimensionless but this set is physical (it has `km`)"),
+        (
+            "{\"km\": 2e8, \"mu1\": 0.2}",
+            Json,
+            "p.json: mu1: is dimensionless but this set is physical (it has `km`)",
+        ),
         (
             "{\"physical\": {\"km\": 2e8}, \"zeta_m\": 0.05}",
             Json,
             "p.json: zeta_m: cannot be combined with the physical set",
         ),
-        ("{\"physical\": {\"kmm\": 2e8}}", Json, "p.json: physical.kmm: unknown key `kmm` (did you mean `km`?)"),
+        (
+            "{\"physical\": {\"kmm\": 2e8}}",
+            Json,
+            "p.json: physical.kmm: unknown key `kmm` (did you mean `km`?)",
+        ),
         ("{\"physical\": 3}", Json, "p.json: physical: expected a table, got an integer"),
         ("{\"poly_coeffs\": [1, 2, 3]}", Json, "p.json: poly_coeffs: must have 4 values, got 3"),
-        ("{\"poly_coeffs\": \"auto\"}", Json, "p.json: poly_coeffs: expected [a1, a3, a5, a7] or \"fit\""),
+        (
+            "{\"poly_coeffs\": \"auto\"}",
+            Json,
+            "p.json: poly_coeffs: expected [a1, a3, a5, a7] or \"fit\"",
+        ),
         (
             "{\"rot_coupling\": \"energy\"}",
             Json,
@@ -285,7 +304,8 @@ fn error_inside_a_named_params_file_points_into_that_file() {
     let s = e.to_string();
     assert!(s.contains("bad.toml:3: kappa_zz: unknown key"), "{s}");
     // A good file, with an override on top and the grid's default backlash from the file.
-    let sweep = "name = \"x\"\n[model]\nparams = \"good.toml\"\nzeta_y1 = 0.03\n[grid]\nomega = [1.0]\n";
+    let sweep =
+        "name = \"x\"\n[model]\nparams = \"good.toml\"\nzeta_y1 = 0.03\n[grid]\nomega = [1.0]\n";
     let p = plan_from_str(sweep, "t.toml", &dir).unwrap();
     assert_eq!(p.params.zeta_m, 0.07);
     assert_eq!(p.params.zeta_y1, 0.03);
@@ -313,12 +333,16 @@ fn physical_set_round_trip() {
     // Nested JSON form of dimensional.json = its flat form.
     let flat_text = std::fs::read_to_string(shared_params("dimensional.json")).unwrap();
     let flat = params_from_str(&flat_text, Format::Json, "d.json").unwrap();
-    let nested = params_from_str(&format!("{{\"physical\": {flat_text}}}"), Format::Json, "n.json").unwrap();
+    let nested =
+        params_from_str(&format!("{{\"physical\": {flat_text}}}"), Format::Json, "n.json").unwrap();
     assert_eq!(flat, nested);
     // A TOML [physical] table with one key equals PhysicalParams::default() with that key.
-    let p =
-        params_from_str("[physical]\nkm = 4e8\ncy1 = 3000.0\nAe = [1e-6]\ntheta_e = [0.5]\n", Format::Toml, "p.toml")
-            .unwrap();
+    let p = params_from_str(
+        "[physical]\nkm = 4e8\ncy1 = 3000.0\nAe = [1e-6]\ntheta_e = [0.5]\n",
+        Format::Toml,
+        "p.toml",
+    )
+    .unwrap();
     let d = PhysicalParams::default();
     let phys = PhysicalParams {
         km: 4e8,
@@ -360,7 +384,8 @@ fn dimensionless_keys_apply_on_the_default() {
         ..Params::default()
     };
     assert_eq!(p, d);
-    let p = params_from_str("{\"poly_coeffs\": null, \"kappa_y1\": 1}", Format::Json, "p.json").unwrap();
+    let p = params_from_str("{\"poly_coeffs\": null, \"kappa_y1\": 1}", Format::Json, "p.json")
+        .unwrap();
     assert_eq!(p.poly_coeffs, None);
     assert_eq!(p.kappa_y1, 1.0);
     assert_eq!(params_from_str("", Format::Toml, "p.toml").unwrap(), Params::default());
@@ -369,7 +394,8 @@ fn dimensionless_keys_apply_on_the_default() {
 #[test]
 fn model_params_file_relative_to_the_sweep() {
     let dir = shared_params("default.json").parent().unwrap().to_path_buf();
-    let sweep = "name = \"x\"\n[model]\nparams = \"dimensional.json\"\nb = 1.5\n[grid]\nomega = [1.0]\n";
+    let sweep =
+        "name = \"x\"\n[model]\nparams = \"dimensional.json\"\nb = 1.5\n[grid]\nomega = [1.0]\n";
     let p = plan_from_str(sweep, "t.toml", &dir).unwrap();
     assert_eq!(p.params.b, 1.5);
     assert_eq!(p.grid.backlashes, vec![1.5]);
@@ -381,7 +407,8 @@ fn model_params_file_relative_to_the_sweep() {
 
 #[test]
 fn all_shipped_sweeps_parse() {
-    let names = ["default", "paper-regimes", "omega-backlash-map", "hysteresis", "overnight", "bench"];
+    let names =
+        ["default", "paper-regimes", "omega-backlash-map", "hysteresis", "overnight", "bench"];
     for name in names {
         let path = sweeps_dir().join(format!("{name}.toml"));
         let p = plan_from_file(&path).unwrap_or_else(|e| panic!("{e}"));
@@ -435,7 +462,10 @@ fn default_sweep_is_the_file() {
     assert_eq!(DEFAULT_SWEEP, text);
     let p = default_plan().unwrap();
     assert_eq!(p.origin, DEFAULT_ORIGIN);
-    assert_eq!(p.fingerprint, plan_from_file(&sweeps_dir().join("default.toml")).unwrap().fingerprint);
+    assert_eq!(
+        p.fingerprint,
+        plan_from_file(&sweeps_dir().join("default.toml")).unwrap().fingerprint
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -461,8 +491,10 @@ fn plan_is_a_pure_function_of_the_text() {
     assert!(a.jobs().eq(b.jobs()));
     assert!(a.units().eq(b.units()));
     // Comments, blank lines, key order, the origin, the name and the output dir change no row.
-    let commented =
-        format!("# a comment\n\n{}\n# trailing\n", BASE.replace("count = 21 }", "count = 21 }   # step 0.05"));
+    let commented = format!(
+        "# a comment\n\n{}\n# trailing\n",
+        BASE.replace("count = 21 }", "count = 21 }   # step 0.05")
+    );
     assert_eq!(plan(&commented).fingerprint, a.fingerprint);
     let reordered = "[analysis]\nrecord_periods = 32\ntransient_periods = 100\n[grid]\ndirection = \"both\"\nbacklash = [2.0, 1.0]\nomega = { count = 21, stop = 2.0, start = 1.0 }\n";
     assert_eq!(plan(&format!("name = \"pure\"\n{reordered}")).fingerprint, a.fingerprint);
@@ -553,7 +585,9 @@ fn chain_segments_and_warmups() {
     for u in &units {
         assert!(u.warm_start);
         let om: Vec<f64> = u.jobs.iter().map(|&id| p.job(id).unwrap().omega).collect();
-        let ordered = om.windows(2).all(|x| if u.direction == Direction::Up { x[0] < x[1] } else { x[0] > x[1] });
+        let ordered =
+            om.windows(2)
+                .all(|x| if u.direction == Direction::Up { x[0] < x[1] } else { x[0] > x[1] });
         assert!(ordered, "unit {} runs out of order", u.unit_id);
         assert_eq!(u.unit_id as usize, units.iter().position(|v| v == u).unwrap());
     }
@@ -592,7 +626,8 @@ fn shards_are_disjoint_and_cover_all_units() {
 
 #[test]
 fn log_spacing_and_mixed_axes() {
-    let p = plan(&format!("{G}omega = {{ start = 0.1, stop = 10.0, count = 3, spacing = \"log\" }}\n"));
+    let p =
+        plan(&format!("{G}omega = {{ start = 0.1, stop = 10.0, count = 3, spacing = \"log\" }}\n"));
     assert_eq!(p.grid.omegas.len(), 3);
     assert_eq!(p.grid.omegas[0], 0.1);
     assert!((p.grid.omegas[1] - 1.0).abs() < 1e-15);
@@ -628,7 +663,9 @@ fn defaults_are_the_contracts() {
     assert_eq!(p.grid.backlashes, vec![Params::default().b]);
     assert_eq!(p.params, Params::default());
     assert_eq!(p.layout, UnitSettings::default());
-    let p = plan(&format!("{G}omega = [1.0]\n[output]\nstates = [\"dlam\", \"y1\"]\n[solver]\nmethod = \"gear\"\n"));
+    let p = plan(&format!(
+        "{G}omega = [1.0]\n[output]\nstates = [\"dlam\", \"y1\"]\n[solver]\nmethod = \"gear\"\n"
+    ));
     assert_eq!(p.output.states, vec![11, 0]);
     assert_eq!(p.solver.method, Method::Gear);
 }
@@ -702,10 +739,18 @@ fn materialised(grid: &GridSummary, layout: &UnitSettings) -> (Vec<Job>, Vec<Wor
         }
     }
     let mut units = Vec::new();
-    let mut push = |jobs: Vec<u64>, warmup_omegas: Vec<f64>, backlash: f64, direction: Direction| {
-        let warm_start = direction != Direction::Independent;
-        units.push(WorkUnit { unit_id: units.len() as u64, jobs, warmup_omegas, backlash, direction, warm_start });
-    };
+    let mut push =
+        |jobs: Vec<u64>, warmup_omegas: Vec<f64>, backlash: f64, direction: Direction| {
+            let warm_start = direction != Direction::Independent;
+            units.push(WorkUnit {
+                unit_id: units.len() as u64,
+                jobs,
+                warmup_omegas,
+                backlash,
+                direction,
+                warm_start,
+            });
+        };
     for (di, &direction) in grid.direction.directions().iter().enumerate() {
         for (bi, &backlash) in grid.backlashes.iter().enumerate() {
             let first = ((di * nb + bi) * nw) as u64;
@@ -715,14 +760,22 @@ fn materialised(grid: &GridSummary, layout: &UnitSettings) -> (Vec<Job>, Vec<Wor
             };
             if direction == Direction::Independent {
                 for chunk in order.chunks(layout.chunk_size as usize) {
-                    push(chunk.iter().map(|&w| first + w as u64).collect(), Vec::new(), backlash, direction);
+                    push(
+                        chunk.iter().map(|&w| first + w as u64).collect(),
+                        Vec::new(),
+                        backlash,
+                        direction,
+                    );
                 }
             } else {
                 let seg = layout.segment_length as usize;
                 for s in (0..nw).step_by(seg) {
-                    let ids = order[s..(s + seg).min(nw)].iter().map(|&w| first + w as u64).collect();
-                    let warm =
-                        order[s.saturating_sub(layout.warmup as usize)..s].iter().map(|&w| grid.omegas[w]).collect();
+                    let ids =
+                        order[s..(s + seg).min(nw)].iter().map(|&w| first + w as u64).collect();
+                    let warm = order[s.saturating_sub(layout.warmup as usize)..s]
+                        .iter()
+                        .map(|&w| grid.omegas[w])
+                        .collect();
                     push(ids, warm, backlash, direction);
                 }
             }
@@ -752,6 +805,10 @@ fn on_demand_jobs_and_units_are_the_materialised_ones() {
         assert_eq!(p.units().collect::<Vec<_>>(), units, "{text}");
         let e = p.estimate();
         assert_eq!((e.jobs, e.units), (jobs.len() as u64, units.len() as u64));
-        assert_eq!(e.warmup_runs, units.iter().map(|u| u.warmup_omegas.len() as u64).sum::<u64>(), "{text}");
+        assert_eq!(
+            e.warmup_runs,
+            units.iter().map(|u| u.warmup_omegas.len() as u64).sum::<u64>(),
+            "{text}"
+        );
     }
 }

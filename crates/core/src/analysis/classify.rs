@@ -191,7 +191,11 @@ pub fn classify(ev: &Evidence, cfg: &ClassifyConfig) -> Classification {
             if k_says_chaos || spectrum_says_chaos {
                 verdict(ResponseClass::Chaotic, "positive exponent, corroborated", false)
             } else {
-                verdict(ResponseClass::QuasiPeriodic, "weakly positive exponent, uncorroborated", true)
+                verdict(
+                    ResponseClass::QuasiPeriodic,
+                    "weakly positive exponent, uncorroborated",
+                    true,
+                )
             }
         }
         Some(_) => verdict(

@@ -37,8 +37,12 @@ impl<const N: usize> Solver<N> for FixedRk4<N> {
         let span = t_end - self.t;
         let n = ((span / h0) - 1e-9).ceil().max(1.0) as u64;
         let h = span / n as f64;
-        let (mut k1, mut k2, mut k3, mut k4) =
-            (Vector::<N>::zeros(), Vector::<N>::zeros(), Vector::<N>::zeros(), Vector::<N>::zeros());
+        let (mut k1, mut k2, mut k3, mut k4) = (
+            Vector::<N>::zeros(),
+            Vector::<N>::zeros(),
+            Vector::<N>::zeros(),
+            Vector::<N>::zeros(),
+        );
         for i in 0..n {
             let t0 = self.t;
             let t1 = if i + 1 == n { t_end } else { t0 + h };

@@ -100,7 +100,14 @@ macro_rules! tangent_impl {
                 self.sys.forcing(t)
             }
             #[inline]
-            fn rhs_forced(&self, t: f64, f: &Forcing, z: &Vector<$m>, region: Region, dz: &mut Vector<$m>) {
+            fn rhs_forced(
+                &self,
+                t: f64,
+                f: &Forcing,
+                z: &Vector<$m>,
+                region: Region,
+                dz: &mut Vector<$m>,
+            ) {
                 let (x, v) = <Self as TangentState<$n, $m>>::split(z);
                 let (mut fx, mut jv) = (Vector::<$n>::zeros(), Vector::<$n>::zeros());
                 self.sys.rhs_tangent(t, Some(f), &x, &v, region, &mut fx, &mut jv);
@@ -223,9 +230,15 @@ pub(crate) mod tests {
         }
         fn jacobian(&self, _t: f64, x: &Vector<3>, _r: Region, j: &mut Matrix<3>) {
             *j = Matrix::<3>::new(
-                -self.sigma, self.sigma, 0.0,
-                self.rho - x[2], -1.0, -x[0],
-                x[1], x[0], -self.beta,
+                -self.sigma,
+                self.sigma,
+                0.0,
+                self.rho - x[2],
+                -1.0,
+                -x[0],
+                x[1],
+                x[0],
+                -self.beta,
             );
         }
     }
@@ -268,7 +281,8 @@ pub(crate) mod tests {
         let (fx, jv) = Tangent::<Lorenz>::split(&dz);
         // J v against a central difference of f along v.
         let h = 1e-6;
-        let (mut fp, mut fm, mut f0) = (Vector::<3>::zeros(), Vector::<3>::zeros(), Vector::<3>::zeros());
+        let (mut fp, mut fm, mut f0) =
+            (Vector::<3>::zeros(), Vector::<3>::zeros(), Vector::<3>::zeros());
         LORENZ.rhs(0.0, &(x + h * v), 0, &mut fp);
         LORENZ.rhs(0.0, &(x - h * v), 0, &mut fm);
         LORENZ.rhs(0.0, &x, 0, &mut f0);
@@ -282,7 +296,13 @@ pub(crate) mod tests {
 
     #[test]
     fn regions_come_from_the_x_part() {
-        let dz = crate::systems::DeadZoneOscillator { zeta: 0.05, b: 1.0, force: 0.1, amplitude: 0.5, omega: 1.0 };
+        let dz = crate::systems::DeadZoneOscillator {
+            zeta: 0.05,
+            b: 1.0,
+            force: 0.1,
+            amplitude: 0.5,
+            omega: 1.0,
+        };
         let tan = Tangent::new(&dz);
         let z = Vector::<4>::new(1.5, 0.0, -100.0, 0.0); // v far in region −1: ignored
         assert_eq!(tan.region(&z), 1);

@@ -24,12 +24,11 @@ pub mod zero_one;
 #[cfg(test)]
 pub(crate) mod fixed_rk4;
 
-pub use classify::{classify, ClassifyConfig, Classification, Evidence, ResponseClass};
+pub use classify::{classify, Classification, ClassifyConfig, Evidence, ResponseClass};
 pub use contact::{classify_contact, Contact, ContactFractions, RegionClock};
 pub use lyapunov::{LyapunovAccumulator, Tangent};
 pub use poincare::{
-    analyse_section, attractor_extent, detect_period, distinct_points, PeriodConfig,
-    SectionSummary,
+    analyse_section, attractor_extent, detect_period, distinct_points, PeriodConfig, SectionSummary,
 };
 pub use spectrum::{Line, Spectrum, SpectrumConfig, SpectrumError, SpectrumWorkspace};
 pub use zero_one::{zero_one_test, SplitMix64, ZeroOneConfig};

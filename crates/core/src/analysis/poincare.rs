@@ -76,8 +76,7 @@ pub fn detect_period<const N: usize>(
     let tol = section_tolerance(points, scale, cfg.rel_tol);
     (1..=cfg.max_period).find(|&n| {
         let n = n as usize;
-        2 * n <= points.len()
-            && points.iter().zip(&points[n..]).all(|(a, b)| (b - a).amax() < tol)
+        2 * n <= points.len() && points.iter().zip(&points[n..]).all(|(a, b)| (b - a).amax() < tol)
     })
 }
 

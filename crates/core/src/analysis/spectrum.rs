@@ -199,7 +199,8 @@ impl SpectrumWorkspace {
                 in_lines += a * a;
             }
         }
-        let broadband_fraction = if total > 0.0 { ((total - in_lines) / total).max(0.0) } else { 0.0 };
+        let broadband_fraction =
+            if total > 0.0 { ((total - in_lines) / total).max(0.0) } else { 0.0 };
         let lines = peaks
             .iter()
             .map(|&j| Line { freq: j as f64 / periods, amplitude: amplitudes[j] })
@@ -247,7 +248,9 @@ mod tests {
         // Reuse with another length re-plans.
         let y = sampled(100, 32, |t| (TAU * 3.0 * t).cos());
         let s2 = ws.analyse(&y, 32, &SpectrumConfig::default()).unwrap();
-        assert!((s2.lines[0].freq - 3.0).abs() < 1e-12 && (s2.lines[0].amplitude - 1.0).abs() < 1e-9);
+        assert!(
+            (s2.lines[0].freq - 3.0).abs() < 1e-12 && (s2.lines[0].amplitude - 1.0).abs() < 1e-9
+        );
     }
 
     #[test]
@@ -264,7 +267,13 @@ mod tests {
         let mut ws = SpectrumWorkspace::new();
         let c = SpectrumConfig::default();
         assert_eq!(ws.analyse(&[1.0, 2.0], 1, &c), Err(SpectrumError::TooShort { len: 2 }));
-        assert!(matches!(ws.analyse(&[0.0; 10], 4, &c), Err(SpectrumError::NotWholePeriods { .. })));
-        assert_eq!(ws.analyse(&[0.0, f64::NAN, 0.0, 0.0], 4, &c), Err(SpectrumError::NonFinite { index: 1 }));
+        assert!(matches!(
+            ws.analyse(&[0.0; 10], 4, &c),
+            Err(SpectrumError::NotWholePeriods { .. })
+        ));
+        assert_eq!(
+            ws.analyse(&[0.0, f64::NAN, 0.0, 0.0], 4, &c),
+            Err(SpectrumError::NonFinite { index: 1 })
+        );
     }
 }

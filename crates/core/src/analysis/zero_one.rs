@@ -76,7 +76,8 @@ impl SplitMix64 {
 #[inline]
 fn lag_square_sum(pa: &[f64], pb: &[f64], qa: &[f64], qb: &[f64]) -> f64 {
     let mut acc = [0.0f64; 4];
-    let (pa4, pb4, qa4, qb4) = (pa.chunks_exact(4), pb.chunks_exact(4), qa.chunks_exact(4), qb.chunks_exact(4));
+    let (pa4, pb4, qa4, qb4) =
+        (pa.chunks_exact(4), pb.chunks_exact(4), qa.chunks_exact(4), qb.chunks_exact(4));
     let rest: f64 = pa4
         .remainder()
         .iter()
@@ -134,7 +135,8 @@ pub fn zero_one_test(series: &[f64], cfg: &ZeroOneConfig) -> Option<f64> {
         for (i, di) in d.iter_mut().enumerate() {
             let lag = i + 1;
             let m =
-                lag_square_sum(&p[1 + lag..=n], &p[1..=n - lag], &q[1 + lag..=n], &q[1..=n - lag]) / (n - lag) as f64;
+                lag_square_sum(&p[1 + lag..=n], &p[1..=n - lag], &q[1 + lag..=n], &q[1..=n - lag])
+                    / (n - lag) as f64;
             *di = m - osc * (1.0 - (lag as f64 * c).cos());
         }
         let d_mean = d.iter().sum::<f64>() / n_cut as f64;
@@ -186,7 +188,8 @@ mod tests {
     fn quasi_periodic_rotation_is_regular() {
         // Stroboscopic samples of sin(t) + 0.5 sin(√2 t) at t = 2π k: a rotation by 2π√2.
         let w = 2f64.sqrt();
-        let x: Vec<f64> = (0..1000).map(|k| 0.5 * (std::f64::consts::TAU * w * k as f64).sin()).collect();
+        let x: Vec<f64> =
+            (0..1000).map(|k| 0.5 * (std::f64::consts::TAU * w * k as f64).sin()).collect();
         let k = zero_one_test(&x, &ZeroOneConfig::default()).unwrap();
         assert!(k < 0.1, "K = {k}");
     }

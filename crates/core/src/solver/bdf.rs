@@ -699,7 +699,8 @@ impl<const N: usize> Bdf<N> {
                 }
             };
 
-            let safety = 0.9 * (2 * NEWTON_MAXITER + 1) as f64 / (2 * NEWTON_MAXITER + n_iter) as f64;
+            let safety =
+                0.9 * (2 * NEWTON_MAXITER + 1) as f64 / (2 * NEWTON_MAXITER + n_iter) as f64;
             let error_norm = self.error_const[q] * wrms(&dsum, &w);
             if self.config.fixed_step.is_none() && !(error_norm <= 1.0) {
                 self.stats.rejected += 1;
@@ -800,11 +801,8 @@ impl<const N: usize> Bdf<N> {
     /// after each kink restart).
     fn select_order(&mut self, error_norm: f64, safety: f64, w: &Vector<N>, h: f64) {
         let q = self.order;
-        let err_m = if q > 1 {
-            self.error_const[q - 1] * wrms(&self.d[q], w)
-        } else {
-            f64::INFINITY
-        };
+        let err_m =
+            if q > 1 { self.error_const[q - 1] * wrms(&self.d[q], w) } else { f64::INFINITY };
         let err_p = if q < self.config.max_order {
             self.error_const[q + 1] * wrms(&self.d[q + 2], w)
         } else {
@@ -1177,7 +1175,10 @@ mod tests {
                 *e = (s.state() - LIN.steady_state(s.time())).amax();
             }
             let p = (errs[0] / errs[1]).log2();
-            println!("order {q} ndf {ndf}: err {:.3e} -> {:.3e}, observed order {p:.3}", errs[0], errs[1]);
+            println!(
+                "order {q} ndf {ndf}: err {:.3e} -> {:.3e}, observed order {p:.3}",
+                errs[0], errs[1]
+            );
             assert!((p - q as f64).abs() < 0.3, "order {q}: observed {p}");
         }
     }
@@ -1193,7 +1194,12 @@ mod tests {
     }
 
     /// Crude reference: classical RK4 with the piecewise field evaluated stage by stage.
-    fn rk4_reference(sys: &DeadZoneOscillator, x0: Vector<2>, periods: usize, per: usize) -> Vector<2> {
+    fn rk4_reference(
+        sys: &DeadZoneOscillator,
+        x0: Vector<2>,
+        periods: usize,
+        per: usize,
+    ) -> Vector<2> {
         let h = sys.period() / per as f64;
         let mut x = x0;
         let (mut k1, mut k2, mut k3, mut k4) = (x, x, x, x);
@@ -1388,7 +1394,8 @@ mod tests {
         let sys = Chain12 { omega: 1.1 };
         let tp = sys.period();
         let run12 = |rtol: f64| {
-            let mut s = Bdf::<12>::new(BdfConfig { rtol, atol: rtol * 1e-2, ..BdfConfig::default() });
+            let mut s =
+                Bdf::<12>::new(BdfConfig { rtol, atol: rtol * 1e-2, ..BdfConfig::default() });
             s.reset(0.0, &Vector::<12>::zeros());
             let mut out = Vec::new();
             for k in 1..=10 * 64 {

@@ -287,7 +287,11 @@ impl<const N: usize> Dp5<N> {
     /// Error norm of the last trial step of length `h`.
     #[inline]
     fn error(&mut self, h: f64) -> f64 {
-        self.tmp = (self.k1 * E1 + self.k3 * E3 + self.k4 * E4 + self.k5 * E5 + self.k6 * E6
+        self.tmp = (self.k1 * E1
+            + self.k3 * E3
+            + self.k4 * E4
+            + self.k5 * E5
+            + self.k6 * E6
             + self.k7 * E7)
             * h;
         let e = self.tmp;
@@ -303,7 +307,10 @@ impl<const N: usize> Dp5<N> {
             let bspl = h * self.k1[i] - ydiff;
             let r4 = ydiff - h * self.k7[i] - bspl;
             let r5 = h
-                * (D1 * self.k1[i] + D3 * self.k3[i] + D4 * self.k4[i] + D5 * self.k5[i]
+                * (D1 * self.k1[i]
+                    + D3 * self.k3[i]
+                    + D4 * self.k4[i]
+                    + D5 * self.k5[i]
                     + D6 * self.k6[i]
                     + D7 * self.k7[i]);
             out[i] = self.y[i] + theta * (ydiff + th1 * (bspl + theta * (r4 + th1 * r5)));
@@ -330,7 +337,11 @@ impl<const N: usize> Dp5<N> {
                 // the trial step across only when it moves the state by less than the tolerance.
                 self.tmp = self.y_new - self.y;
                 let d = self.tmp;
-                return if self.norm(&d) <= 1.0 { Crossing::AcceptThen(to) } else { Crossing::Retry };
+                return if self.norm(&d) <= 1.0 {
+                    Crossing::AcceptThen(to)
+                } else {
+                    Crossing::Retry
+                };
             }
             self.region = sys.neighbour(from, to);
             self.stats.crossings += 1;
@@ -432,7 +443,10 @@ impl<const N: usize> Solver<N> for Dp5<N> {
                 self.eval_k1(sys);
             }
             if self.stats.steps + self.stats.rejected >= self.config.max_steps {
-                return Err(SolveError::TooManySteps { t: self.t, max_steps: self.config.max_steps });
+                return Err(SolveError::TooManySteps {
+                    t: self.t,
+                    max_steps: self.config.max_steps,
+                });
             }
             let h_want = self.h.min(self.h_limit());
             if !(h_want > 0.0) || 0.1 * h_want <= self.t.abs() * f64::EPSILON {
@@ -582,7 +596,10 @@ mod tests {
                 e
             })
             .collect();
-        eprintln!("dp5 linear rtol {rtols:?}: errors {} (steps, rhs, rejected) {steps:?}", sci(&errors));
+        eprintln!(
+            "dp5 linear rtol {rtols:?}: errors {} (steps, rhs, rejected) {steps:?}",
+            sci(&errors)
+        );
         for w in errors.windows(2) {
             // Two decades of tolerance buy at least one decade of error.
             assert!(w[1] < 0.1 * w[0], "{errors:?}");
@@ -608,7 +625,8 @@ mod tests {
         let errors: Vec<f64> = ns
             .iter()
             .map(|&n| {
-                let cfg = Dp5Config { fixed_step: Some(LINEAR.period() / n), ..Dp5Config::default() };
+                let cfg =
+                    Dp5Config { fixed_step: Some(LINEAR.period() / n), ..Dp5Config::default() };
                 (run(&mut Dp5::new(cfg), &LINEAR, x0, 20, 1) - exact).amax()
             })
             .collect();
@@ -644,7 +662,8 @@ mod tests {
     #[test]
     fn dp5_error_follows_the_tolerance_across_dead_zone_kinks() {
         let x0 = Vector::<2>::new(0.0, 0.0);
-        let mut reference = Dp5::new(Dp5Config { rtol: 1e-13, atol: 1e-15, ..Dp5Config::default() });
+        let mut reference =
+            Dp5::new(Dp5Config { rtol: 1e-13, atol: 1e-15, ..Dp5Config::default() });
         let x_ref = run(&mut reference, &DEADZONE, x0, 10, 64);
         let rtols = [1e-5, 1e-7, 1e-9, 1e-11];
         let mut stats = Vec::new();
@@ -689,7 +708,10 @@ mod tests {
             prev = r;
         };
         s.advance(&sys, 10.0 * sys.period(), &mut obs).unwrap();
-        eprintln!("dp5 crossings {}, steps ending on the surface {near}, worst {worst:.3e}", s.stats().crossings);
+        eprintln!(
+            "dp5 crossings {}, steps ending on the surface {near}, worst {worst:.3e}",
+            s.stats().crossings
+        );
         assert_eq!(near as u64, s.stats().crossings);
         assert!(worst < 1e-9, "{worst}");
     }

@@ -200,7 +200,19 @@ const RK8: Tableau<11> = {
     Tableau {
         c: [0.0, 0.5, 0.5, CV_LO, CV_LO, 0.5, CV_HI, CV_HI, 0.5, CV_LO, 1.0],
         a,
-        b: [1.0 / 20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 49.0 / 180.0, 16.0 / 45.0, 49.0 / 180.0, 1.0 / 20.0],
+        b: [
+            1.0 / 20.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            49.0 / 180.0,
+            16.0 / 45.0,
+            49.0 / 180.0,
+            1.0 / 20.0,
+        ],
         col: [0, 2, 2, 1, 1, 2, 3, 3, 2, 1, 4],
         columns: &[0.0, CV_LO, 0.5, CV_HI],
     }
@@ -289,7 +301,11 @@ fn rk4_combine<const N: usize, F: FnMut(f64, usize, &Vector<N>, &mut Vector<N>)>
 /// dy)` evaluates the later stages (`col` as in [`Tableau`]).
 #[inline(always)]
 #[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
-fn tableau_combine<const N: usize, const S: usize, F: FnMut(f64, usize, &Vector<N>, &mut Vector<N>)>(
+fn tableau_combine<
+    const N: usize,
+    const S: usize,
+    F: FnMut(f64, usize, &Vector<N>, &mut Vector<N>),
+>(
     tab: &Tableau<S>,
     t0: f64,
     t1: f64,
@@ -393,7 +409,9 @@ fn scheme_step_tabulated<const N: usize, S: ForcedSystem<N>>(
     w: &mut Stages<N>,
     out: &mut Vector<N>,
 ) {
-    scheme_combine(scheme, t0, t1, x, k1, w, out, |t, col, y, dy| sys.rhs_forced(t, &row[col], y, region, dy));
+    scheme_combine(scheme, t0, t1, x, k1, w, out, |t, col, y, dy| {
+        sys.rhs_forced(t, &row[col], y, region, dy)
+    });
 }
 
 /// `a` and `b` agree to rounding (a few ulps of the larger of `|a|` and `scale`).
@@ -469,16 +487,17 @@ pub(crate) fn seeded_illinois<F: FnMut(f64) -> f64>(
     // Evaluates `g(s)` for `s` strictly inside the bracket and moves the end on its side:
     // `Some(true)` for `a`, `Some(false)` for `b`, `None` when `g(s)` is zero or NaN (`b = s`
     // is then the answer).
-    let mut probe = |s: f64, a: &mut f64, ga: &mut f64, b: &mut f64, gb: &mut f64| -> Option<bool> {
-        let gs = g(s);
-        if gs > 0.0 {
-            (*a, *ga) = (s, gs);
-            Some(true)
-        } else {
-            (*b, *gb) = (s, gs);
-            (gs != 0.0 && !gs.is_nan()).then_some(false)
-        }
-    };
+    let mut probe =
+        |s: f64, a: &mut f64, ga: &mut f64, b: &mut f64, gb: &mut f64| -> Option<bool> {
+            let gs = g(s);
+            if gs > 0.0 {
+                (*a, *ga) = (s, gs);
+                Some(true)
+            } else {
+                (*b, *gb) = (s, gs);
+                (gs != 0.0 && !gs.is_nan()).then_some(false)
+            }
+        };
     if guess > a && guess < b {
         let Some(below) = probe(guess, &mut a, &mut ga, &mut b, &mut gb) else {
             return b;
@@ -732,7 +751,8 @@ impl<const N: usize> Rk4<N> {
         if self.k1_valid {
             return;
         }
-        let on_grid = !self.table.is_empty() && same_time(self.t, self.t0 + self.j as f64 * self.h, self.h);
+        let on_grid =
+            !self.table.is_empty() && same_time(self.t, self.t0 + self.j as f64 * self.h, self.h);
         if on_grid {
             let row = self.j_phase * self.config.scheme.columns().len();
             sys.rhs_forced(self.t, &self.table[row], &self.x, self.region, &mut self.k1);
@@ -755,7 +775,13 @@ impl<const N: usize> Rk4<N> {
     }
 
     #[inline]
-    fn report<O: StepObserver<N>>(obs: &mut O, t_reported: &mut f64, t1: f64, x1: &Vector<N>, r: Region) {
+    fn report<O: StepObserver<N>>(
+        obs: &mut O,
+        t_reported: &mut f64,
+        t1: f64,
+        x1: &Vector<N>,
+        r: Region,
+    ) {
         obs.on_step(t_reported.min(t1), t1, x1, r);
         *t_reported = t_reported.max(t1);
     }
@@ -794,7 +820,8 @@ impl<const N: usize> Rk4<N> {
         let mut f1 = Vector::<N>::zeros();
         sys.rhs(target, &self.trial, from, &mut f1);
         self.stats.rhs_evals += 1;
-        let guess = s_full * hermite_root(sys, from, to, &self.x, &self.k1, &self.trial, &f1, s_full, g0, g1);
+        let guess = s_full
+            * hermite_root(sys, from, to, &self.x, &self.k1, &self.trial, &f1, s_full, g0, g1);
         let scheme = self.config.scheme;
         let refined = match scheme {
             Scheme::Rk4 => None,
@@ -907,7 +934,8 @@ impl<const N: usize> Rk4<N> {
             Scheme::Rk4 => (SEED_DELTA, ROOT_TOL),
             _ => ((2.0 * self.seed_error).clamp(1e-9, 0.1), ROOT_TOL_HIGH),
         };
-        let (x, k1, w, x_past, stats) = (&self.x, &self.k1, &mut self.w, &mut self.x_past, &mut self.stats);
+        let (x, k1, w, x_past, stats) =
+            (&self.x, &self.k1, &mut self.w, &mut self.x_past, &mut self.stats);
         let mut xs = Vector::<N>::zeros();
         let s = seeded_illinois(
             |s| {
@@ -991,7 +1019,10 @@ impl<const N: usize> Solver<N> for Rk4<N> {
                 (t_end, false, true)
             };
             if self.stats.steps >= self.config.max_steps {
-                return Err(SolveError::TooManySteps { t: self.time(), max_steps: self.config.max_steps });
+                return Err(SolveError::TooManySteps {
+                    t: self.time(),
+                    max_steps: self.config.max_steps,
+                });
             }
             // A whole grid step (from a grid point to the next) takes its forcing from the table;
             // `k1` does whenever the step starts on a grid point (`ensure_k1`), whatever its end.
@@ -1125,7 +1156,12 @@ mod tests {
     }
 
     /// Advances period by period to `periods * T` and returns the final state.
-    fn run<S: ForcedSystem<2>, V: Solver<2>>(solver: &mut V, sys: &S, x0: Vector<2>, periods: u32) -> Vector<2> {
+    fn run<S: ForcedSystem<2>, V: Solver<2>>(
+        solver: &mut V,
+        sys: &S,
+        x0: Vector<2>,
+        periods: u32,
+    ) -> Vector<2> {
         let t_period = sys.period();
         solver.reset(0.0, &x0);
         for k in 1..=periods {
@@ -1166,8 +1202,10 @@ mod tests {
     fn rk4_has_order_4_on_the_linear_oscillator() {
         let x0 = LINEAR.steady_state(0.0);
         let exact = LINEAR.steady_state(20.0 * LINEAR.period());
-        let errors: Vec<f64> =
-            [32, 64, 128, 256].iter().map(|&n| (run(&mut rk4(n), &LINEAR, x0, 20) - exact).amax()).collect();
+        let errors: Vec<f64> = [32, 64, 128, 256]
+            .iter()
+            .map(|&n| (run(&mut rk4(n), &LINEAR, x0, 20) - exact).amax())
+            .collect();
         let p = orders(&errors);
         eprintln!("rk4 linear errors {} orders {p:.3?}", sci(&errors));
         assert!(p.iter().all(|&q| (q - 4.0).abs() < 0.3), "orders {p:?}");
@@ -1182,8 +1220,10 @@ mod tests {
         let x0 = LINEAR.steady_state(0.0);
         let exact = LINEAR.steady_state(20.0 * LINEAR.period());
         for (sch, ns) in [(Scheme::Rk6, [12, 24, 48]), (Scheme::Rk8, [8, 16, 32])] {
-            let errors: Vec<f64> =
-                ns.iter().map(|&n| (run(&mut scheme(sch, n), &LINEAR, x0, 20) - exact).amax()).collect();
+            let errors: Vec<f64> = ns
+                .iter()
+                .map(|&n| (run(&mut scheme(sch, n), &LINEAR, x0, 20) - exact).amax())
+                .collect();
             let p = orders(&errors);
             eprintln!("{sch:?} linear errors {} orders {p:.3?}", sci(&errors));
             let order = f64::from(sch.order());
@@ -1197,7 +1237,8 @@ mod tests {
         // cost the formula its order: a misplaced kink would show as order 2.
         let x0 = Vector::<2>::new(0.0, 0.0);
         let periods = 5;
-        let mut reference = Dp5::new(Dp5Config { rtol: 1e-13, atol: 1e-15, ..Dp5Config::default() });
+        let mut reference =
+            Dp5::new(Dp5Config { rtol: 1e-13, atol: 1e-15, ..Dp5Config::default() });
         let x_ref = run(&mut reference, &DEADZONE, x0, periods);
         for (sch, ns) in [(Scheme::Rk6, [24, 48, 96]), (Scheme::Rk8, [16, 32, 64])] {
             let mut crossings = Vec::new();
@@ -1211,7 +1252,10 @@ mod tests {
                 })
                 .collect();
             let p = orders(&errors);
-            eprintln!("{sch:?} dead zone errors {} orders {p:.3?} crossings {crossings:?}", sci(&errors));
+            eprintln!(
+                "{sch:?} dead zone errors {} orders {p:.3?} crossings {crossings:?}",
+                sci(&errors)
+            );
             assert!(crossings.iter().all(|&c| c >= 2 * u64::from(periods)), "{crossings:?}");
             let order = f64::from(sch.order());
             assert!(p.iter().all(|&q| q > order - 1.0), "{sch:?} orders {p:?}");
@@ -1254,7 +1298,8 @@ mod tests {
     fn rk4_keeps_order_4_across_dead_zone_kinks() {
         let x0 = Vector::<2>::new(0.0, 0.0);
         let periods = 5;
-        let mut reference = Dp5::new(Dp5Config { rtol: 1e-13, atol: 1e-15, ..Dp5Config::default() });
+        let mut reference =
+            Dp5::new(Dp5Config { rtol: 1e-13, atol: 1e-15, ..Dp5Config::default() });
         let x_ref = run(&mut reference, &DEADZONE, x0, periods);
         let ns = [64, 128, 256, 512];
         let mut crossings = Vec::new();
@@ -1268,8 +1313,10 @@ mod tests {
             })
             .collect();
         let t_end = f64::from(periods) * DEADZONE.period();
-        let plain: Vec<f64> =
-            ns.iter().map(|&n| (plain_rk4(&DEADZONE, x0, n * periods, t_end) - x_ref).amax()).collect();
+        let plain: Vec<f64> = ns
+            .iter()
+            .map(|&n| (plain_rk4(&DEADZONE, x0, n * periods, t_end) - x_ref).amax())
+            .collect();
         let (p, q) = (orders(&errors), orders(&plain));
         eprintln!(
             "rk4 dead zone errors {} orders {p:.3?} crossings {crossings:?}; \
@@ -1318,7 +1365,11 @@ mod tests {
         one.reset(0.0, &x0);
         one.advance(&sys, span, &mut NoObserver).unwrap();
         let diff = (many.state() - one.state()).amax();
-        eprintln!("rk4 37 calls vs 1: diff {diff:.3e}; stats {:?} vs {:?}", many.stats(), one.stats());
+        eprintln!(
+            "rk4 37 calls vs 1: diff {diff:.3e}; stats {:?} vs {:?}",
+            many.stats(),
+            one.stats()
+        );
         assert!(diff <= 1e-12, "{diff}");
         assert!(contiguous && (covered - span).abs() < 1e-9 * span, "{covered} vs {span}");
         assert!(one.stats().crossings > 0);
@@ -1344,7 +1395,10 @@ mod tests {
             prev = r;
         };
         s.advance(&sys, 10.0 * sys.period(), &mut obs).unwrap();
-        eprintln!("rk4 crossings {} steps on the surface {n_on}, worst distance {worst:.3e}", s.stats().crossings);
+        eprintln!(
+            "rk4 crossings {} steps on the surface {n_on}, worst distance {worst:.3e}",
+            s.stats().crossings
+        );
         assert_eq!(n_on as u64, s.stats().crossings);
         // The crossing time is bracketed to ROOT_TOL · h (3.7e-12 here, |ẋ| ≤ ~1.5): the step
         // ends that close past the surface.
@@ -1354,7 +1408,8 @@ mod tests {
 
     #[test]
     fn rk4_reports_budget_and_bad_period() {
-        let mut s = Rk4::new(Rk4Config { steps_per_period: 16, max_steps: 10, ..Rk4Config::default() });
+        let mut s =
+            Rk4::new(Rk4Config { steps_per_period: 16, max_steps: 10, ..Rk4Config::default() });
         s.reset(0.0, &LINEAR.steady_state(0.0));
         let e = s.advance(&LINEAR, LINEAR.period(), &mut NoObserver).unwrap_err();
         assert!(matches!(e, SolveError::TooManySteps { max_steps: 10, .. }), "{e:?}");
@@ -1375,7 +1430,8 @@ mod tests {
         let x0 = sys.static_equilibrium();
         let periods = 20;
         let t_end = f64::from(periods) * sys.period();
-        let mut reference = Dp5::new(Dp5Config { rtol: 1e-12, atol: 1e-14, ..Dp5Config::default() });
+        let mut reference =
+            Dp5::new(Dp5Config { rtol: 1e-12, atol: 1e-14, ..Dp5Config::default() });
         reference.reset(0.0, &x0);
         reference.advance(&sys, t_end, &mut NoObserver).unwrap();
         let mut errs = Vec::new();
@@ -1446,7 +1502,11 @@ mod tests {
         r.reset(0.0, &x0);
         r.advance(&sys, t_end, &mut NoObserver).unwrap();
         let diff = (s.state() - r.state()).amax();
-        eprintln!("rk4 from the surface: diff to dp5 {diff:.3e}, {:?} / {:?}", s.stats(), r.stats());
+        eprintln!(
+            "rk4 from the surface: diff to dp5 {diff:.3e}, {:?} / {:?}",
+            s.stats(),
+            r.stats()
+        );
         assert!(diff < 1e-8 && s.stats().crossings > 0 && r.stats().crossings > 0, "{diff}");
     }
 
@@ -1469,7 +1529,13 @@ mod tests {
         fn rhs(&self, t: f64, x: &Vector<12>, region: Region, dx: &mut Vector<12>) {
             self.0.rhs(t, x, region, dx)
         }
-        fn jacobian(&self, t: f64, x: &Vector<12>, region: Region, jac: &mut crate::system::Matrix<12>) {
+        fn jacobian(
+            &self,
+            t: f64,
+            x: &Vector<12>,
+            region: Region,
+            jac: &mut crate::system::Matrix<12>,
+        ) {
             self.0.jacobian(t, x, region, jac)
         }
     }
@@ -1526,8 +1592,10 @@ mod tests {
         let by_step = Rk4Config { max_step: Some(0.05), ..Rk4Config::default() };
         let n = by_step.steps_for(sys.period());
         assert_eq!(n, 158);
-        let (mut a, mut b) =
-            (Rk4::<12>::new(by_step), Rk4::<12>::new(Rk4Config { steps_per_period: n, ..Rk4Config::default() }));
+        let (mut a, mut b) = (
+            Rk4::<12>::new(by_step),
+            Rk4::<12>::new(Rk4Config { steps_per_period: n, ..Rk4Config::default() }),
+        );
         a.reset(0.0, &x0);
         b.reset(0.0, &x0);
         for k in 1..=20 {
@@ -1546,7 +1614,9 @@ mod tests {
         let root = 0.3141592653589793;
         let g = |s: f64| (root - s) * (1.0 + 3.0 * s * s); // > 0 before the root
         let tol = 1e-10;
-        for (guess, max_calls) in [(root + 3e-8, 5), (root - 3e-8, 5), (root + 2e-6, 8), (0.9, 40), (f64::NAN, 40)] {
+        for (guess, max_calls) in
+            [(root + 3e-8, 5), (root - 3e-8, 5), (root + 2e-6, 8), (0.9, 40), (f64::NAN, 40)]
+        {
             let mut calls = 0;
             let b = seeded_illinois(
                 |s| {
@@ -1592,8 +1662,10 @@ mod tests {
         let mut stop_errors = Vec::new();
         for n in [100u32, 200] {
             let cfg = Rk4Config { steps_per_period: n, dense_stops: true, ..Rk4Config::default() };
-            let (mut dense, mut plain) = (Rk4::<12>::new(cfg), Rk4::<12>::new(Rk4Config { dense_stops: false, ..cfg }));
-            let mut tight = Dp5::<12>::new(Dp5Config { rtol: 1e-12, atol: 1e-14, ..Dp5Config::default() });
+            let (mut dense, mut plain) =
+                (Rk4::<12>::new(cfg), Rk4::<12>::new(Rk4Config { dense_stops: false, ..cfg }));
+            let mut tight =
+                Dp5::<12>::new(Dp5Config { rtol: 1e-12, atol: 1e-14, ..Dp5Config::default() });
             dense.reset(0.0, &x0);
             plain.reset(0.0, &x0);
             tight.reset(0.0, &x0);
@@ -1615,7 +1687,11 @@ mod tests {
                 dense.advance(&sys, t, &mut NoObserver).unwrap();
                 plain.advance(&sys, t, &mut NoObserver).unwrap();
                 tight.advance(&sys, t, &mut NoObserver).unwrap();
-                assert_eq!(dense.state(), plain.state(), "section {k}: the stops moved the grid trajectory");
+                assert_eq!(
+                    dense.state(),
+                    plain.state(),
+                    "section {k}: the stops moved the grid trajectory"
+                );
             }
             assert_eq!(dense.stats().steps, plain.stats().steps);
             stop_errors.push(worst);

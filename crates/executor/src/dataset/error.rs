@@ -204,11 +204,7 @@ pub enum DatasetError {
 impl DatasetError {
     /// Shorthand for an [`DatasetError::Io`] error.
     pub(crate) fn io(what: &'static str, path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        DatasetError::Io {
-            what,
-            path: path.into(),
-            source,
-        }
+        DatasetError::Io { what, path: path.into(), source }
     }
 
     /// Shorthand for a [`DatasetError::Parquet`] error.
@@ -217,11 +213,7 @@ impl DatasetError {
         path: impl Into<PathBuf>,
         source: parquet::errors::ParquetError,
     ) -> Self {
-        DatasetError::Parquet {
-            what,
-            path: path.into(),
-            source,
-        }
+        DatasetError::Parquet { what, path: path.into(), source }
     }
 
     /// Shorthand for an [`DatasetError::Arrow`] error.
@@ -230,10 +222,6 @@ impl DatasetError {
         path: impl Into<PathBuf>,
         source: arrow_schema::ArrowError,
     ) -> Self {
-        DatasetError::Arrow {
-            what,
-            path: path.into(),
-            source,
-        }
+        DatasetError::Arrow { what, path: path.into(), source }
     }
 }

@@ -28,7 +28,8 @@ impl IdRanges {
         if before.is_some_and(|(_, last)| last >= id) {
             return false;
         }
-        let after = id.checked_add(1).and_then(|next| self.runs.get(&next).map(|&last| (next, last)));
+        let after =
+            id.checked_add(1).and_then(|next| self.runs.get(&next).map(|&last| (next, last)));
         match (before.filter(|&(_, last)| last + 1 == id), after) {
             (Some((first, _)), Some((next, last))) => {
                 self.runs.remove(&next);
@@ -100,7 +101,8 @@ mod tests {
         let mut r = IdRanges::new();
         let mut s = BTreeSet::new();
         // A deterministic scramble of 0..500 plus the extremes.
-        let ids: Vec<u64> = (0..500u64).map(|i| (i * 173) % 500).chain([u64::MAX, u64::MAX - 1, 0, 7]).collect();
+        let ids: Vec<u64> =
+            (0..500u64).map(|i| (i * 173) % 500).chain([u64::MAX, u64::MAX - 1, 0, 7]).collect();
         for (n, &id) in ids.iter().enumerate() {
             assert_eq!(r.insert(id), s.insert(id), "insert {id}");
             assert_eq!(r.len(), s.len() as u64);

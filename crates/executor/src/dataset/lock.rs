@@ -84,10 +84,7 @@ fn create_exclusive(path: &Path, content: &str) -> std::io::Result<()> {
         Ok(()) => Ok(()),
         Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => Err(e),
         Err(_) => {
-            let mut file = std::fs::OpenOptions::new()
-                .write(true)
-                .create_new(true)
-                .open(path)?;
+            let mut file = std::fs::OpenOptions::new().write(true).create_new(true).open(path)?;
             file.write_all(content.as_bytes())?;
             file.sync_all()
         }
@@ -112,13 +109,7 @@ impl DirLock {
         let mut replaced_stale = None;
         for _ in 0..4 {
             match create_exclusive(&path, &content) {
-                Ok(()) => {
-                    return Ok(DirLock {
-                        path,
-                        content,
-                        replaced_stale,
-                    })
-                }
+                Ok(()) => return Ok(DirLock { path, content, replaced_stale }),
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
                 Err(e) => return Err(DatasetError::io("create lock file", path, e)),
             }

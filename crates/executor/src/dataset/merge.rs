@@ -6,7 +6,10 @@ use std::path::{Path, PathBuf};
 
 use serde_json::json;
 
-use super::reader::{committed_summary_parts, open_points_part, parse_part_name, points_part_of, read_fingerprint, read_manifest, SummaryPart};
+use super::reader::{
+    committed_summary_parts, open_points_part, parse_part_name, points_part_of, read_fingerprint,
+    read_manifest, SummaryPart,
+};
 use super::writer::{write_atomic, write_manifest, Dataset, DatasetSpec};
 use super::{DatasetError, POINTS_DIR, SUMMARY_DIR};
 
@@ -100,11 +103,7 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<MergeReport, DatasetError
                 .map_err(|p| p.into_error(&path))?;
             states.get_or_insert(found);
         }
-        loaded.push(Input {
-            dir: dir.clone(),
-            parts,
-            states,
-        });
+        loaded.push(Input { dir: dir.clone(), parts, states });
     }
     let mut reference: Option<(&Path, &Vec<String>)> = None;
     for input in &loaded {
@@ -223,7 +222,8 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<MergeReport, DatasetError
 fn copy_atomic(source: &Path, dir: &Path, name: &str) -> Result<(), DatasetError> {
     let mut from = File::open(source).map_err(|e| DatasetError::io("open part", source, e))?;
     write_atomic(dir, name, MERGE_TAG, |mut file, temp| {
-        std::io::copy(&mut from, &mut file).map_err(|e| DatasetError::io("copy part to", temp, e))?;
+        std::io::copy(&mut from, &mut file)
+            .map_err(|e| DatasetError::io("copy part to", temp, e))?;
         Ok(file)
     })?;
     Ok(())

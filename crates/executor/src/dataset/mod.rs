@@ -37,7 +37,10 @@ pub use lock::DirLock;
 #[allow(unused_imports)]
 pub use merge::{merge, MergeInputStats, MergeReport};
 #[allow(unused_imports)]
-pub use reader::{committed_units, read_fingerprint, read_manifest, read_points, read_summary, summary_counts, SummaryCounts};
+pub use reader::{
+    committed_units, read_fingerprint, read_manifest, read_points, read_summary, summary_counts,
+    SummaryCounts,
+};
 #[allow(unused_imports)]
 pub use schema::{points_schema, summary_schema, PointsBatch, PointsTable, SummaryRow};
 #[allow(unused_imports)]

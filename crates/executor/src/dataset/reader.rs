@@ -78,18 +78,15 @@ impl PartProblem {
     /// Turns any problem into an error (for readers, which never delete anything).
     pub(crate) fn into_error(self, path: &Path) -> DatasetError {
         match self {
-            PartProblem::Damaged(what) => DatasetError::CorruptPart {
-                path: path.to_owned(),
-                what,
-            },
+            PartProblem::Damaged(what) => DatasetError::CorruptPart { path: path.to_owned(), what },
             PartProblem::Fatal(e) => e,
         }
     }
 }
 
 fn open_builder(path: &Path) -> Result<ParquetRecordBatchReaderBuilder<File>, PartProblem> {
-    let file = File::open(path)
-        .map_err(|e| PartProblem::Fatal(DatasetError::io("open part", path, e)))?;
+    let file =
+        File::open(path).map_err(|e| PartProblem::Fatal(DatasetError::io("open part", path, e)))?;
     ParquetRecordBatchReaderBuilder::try_new(file)
         .map_err(|e| PartProblem::Damaged(format!("unreadable Parquet footer ({e})")))
 }
@@ -119,13 +116,13 @@ pub(crate) fn open_summary_part(path: &Path) -> Result<SummaryPart, PartProblem>
         .ok_or_else(|| PartProblem::Damaged(format!("no or bad {KV_POINTS_ROWS} metadata")))?;
     let fingerprint = key_value(&builder, KV_FINGERPRINT);
     let expected_rows = builder.metadata().file_metadata().num_rows();
-    let reader = builder
-        .build()
-        .map_err(|e| PartProblem::Damaged(format!("cannot decode ({e})")))?;
+    let reader =
+        builder.build().map_err(|e| PartProblem::Damaged(format!("cannot decode ({e})")))?;
     let mut rows = Vec::new();
     for batch in reader {
         let batch = batch.map_err(|e| PartProblem::Damaged(format!("cannot decode ({e})")))?;
-        summary_from_batch(path, &batch, &mut rows).map_err(|e| PartProblem::Damaged(e.to_string()))?;
+        summary_from_batch(path, &batch, &mut rows)
+            .map_err(|e| PartProblem::Damaged(e.to_string()))?;
     }
     if i64::try_from(rows.len()).ok() != Some(expected_rows) {
         return Err(PartProblem::Damaged(format!(
@@ -133,13 +130,7 @@ pub(crate) fn open_summary_part(path: &Path) -> Result<SummaryPart, PartProblem>
             rows.len()
         )));
     }
-    Ok(SummaryPart {
-        path: path.to_owned(),
-        unit_ids,
-        points_rows,
-        fingerprint,
-        rows,
-    })
+    Ok(SummaryPart { path: path.to_owned(), unit_ids, points_rows, fingerprint, rows })
 }
 
 /// Opens and verifies a points part: its state names must be `expected_states` (when given) and
@@ -160,9 +151,8 @@ pub(crate) fn open_points_part(
             "holds {footer_rows} rows, its summary part recorded {expected_rows}"
         )));
     }
-    let reader = builder
-        .build()
-        .map_err(|e| PartProblem::Damaged(format!("cannot decode ({e})")))?;
+    let reader =
+        builder.build().map_err(|e| PartProblem::Damaged(format!("cannot decode ({e})")))?;
     if let Some(out) = out.as_deref_mut() {
         if out.is_empty() && out.states.is_empty() {
             out.states = vec![Vec::new(); states.len()];
@@ -173,7 +163,8 @@ pub(crate) fn open_points_part(
         let batch = batch.map_err(|e| PartProblem::Damaged(format!("cannot decode ({e})")))?;
         decoded += batch.num_rows();
         if let Some(out) = out.as_deref_mut() {
-            points_from_batch(path, &batch, out).map_err(|e| PartProblem::Damaged(e.to_string()))?;
+            points_from_batch(path, &batch, out)
+                .map_err(|e| PartProblem::Damaged(e.to_string()))?;
         }
     }
     if u64::try_from(decoded).ok() != Some(expected_rows) {
@@ -189,10 +180,9 @@ pub fn read_fingerprint(dir: &Path) -> Result<String, DatasetError> {
     let path = dir.join(FINGERPRINT_FILE);
     match std::fs::read_to_string(&path) {
         Ok(s) => Ok(s.trim().to_owned()),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Err(DatasetError::NotADataset {
-            dir: dir.to_owned(),
-            missing: FINGERPRINT_FILE,
-        }),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            Err(DatasetError::NotADataset { dir: dir.to_owned(), missing: FINGERPRINT_FILE })
+        }
         Err(e) => Err(DatasetError::io("read", path, e)),
     }
 }
@@ -221,7 +211,10 @@ pub(crate) fn committed_summary_parts(dir: &Path) -> Result<Vec<SummaryPart>, Da
 }
 
 /// The points part that pairs with a committed summary part; a missing one is corruption.
-pub(crate) fn points_part_of(dir: &Path, part: &SummaryPart) -> Result<Option<PathBuf>, DatasetError> {
+pub(crate) fn points_part_of(
+    dir: &Path,
+    part: &SummaryPart,
+) -> Result<Option<PathBuf>, DatasetError> {
     let Some(name) = part.path.file_name() else { return Ok(None) };
     let path = dir.join(POINTS_DIR).join(name);
     if !path.exists() {
@@ -273,14 +266,16 @@ pub fn read_points(dir: &Path) -> Result<PointsTable, DatasetError> {
                 let mut batch = PointsBatch::default();
                 let states = open_points_part(&path, None, part.points_rows, Some(&mut batch))
                     .map_err(|p| p.into_error(&path))?;
-                table = Some(PointsTable {
-                    state_names: states,
-                    points: batch,
-                });
+                table = Some(PointsTable { state_names: states, points: batch });
             }
             Some(t) => {
-                open_points_part(&path, Some(&t.state_names), part.points_rows, Some(&mut t.points))
-                    .map_err(|p| p.into_error(&path))?;
+                open_points_part(
+                    &path,
+                    Some(&t.state_names),
+                    part.points_rows,
+                    Some(&mut t.points),
+                )
+                .map_err(|p| p.into_error(&path))?;
             }
         }
     }

@@ -106,11 +106,8 @@ pub fn points_schema(state_names: &[String]) -> SchemaRef {
         Field::new("direction", DataType::Utf8, false),
         Field::new("k", DataType::UInt32, false),
     ];
-    fields.extend(
-        state_names
-            .iter()
-            .map(|name| Field::new(name.as_str(), DataType::Float64, false)),
-    );
+    fields
+        .extend(state_names.iter().map(|name| Field::new(name.as_str(), DataType::Float64, false)));
     Arc::new(Schema::new(fields))
 }
 
@@ -139,10 +136,7 @@ pub struct PointsBatch {
 impl PointsBatch {
     /// An empty batch for `n_states` state columns.
     pub fn new(n_states: usize) -> Self {
-        PointsBatch {
-            states: vec![Vec::new(); n_states],
-            ..Default::default()
-        }
+        PointsBatch { states: vec![Vec::new(); n_states], ..Default::default() }
     }
 
     /// An empty batch for `n_states` state columns with room for `rows` rows.
@@ -159,7 +153,15 @@ impl PointsBatch {
 
     /// Appends one point. `values` holds one value per state column; a wrong count leaves the
     /// columns of unequal length, which `Dataset::commit` rejects.
-    pub fn push(&mut self, job_id: u64, omega: f64, backlash: f64, direction: &str, k: u32, values: &[f64]) {
+    pub fn push(
+        &mut self,
+        job_id: u64,
+        omega: f64,
+        backlash: f64,
+        direction: &str,
+        k: u32,
+        values: &[f64],
+    ) {
         self.job_id.push(job_id);
         self.omega.push(omega);
         self.backlash.push(backlash);
@@ -294,7 +296,11 @@ impl PointsTable {
 
 /// Builds the summary record batch.
 pub(crate) fn summary_to_batch(rows: &[SummaryRow]) -> Result<RecordBatch, ArrowError> {
-    fn col<T, A: Array + 'static>(rows: &[SummaryRow], get: impl Fn(&SummaryRow) -> T, make: impl Fn(Vec<T>) -> A) -> ArrayRef {
+    fn col<T, A: Array + 'static>(
+        rows: &[SummaryRow],
+        get: impl Fn(&SummaryRow) -> T,
+        make: impl Fn(Vec<T>) -> A,
+    ) -> ArrayRef {
         Arc::new(make(rows.iter().map(get).collect()))
     }
     let s = |get: fn(&SummaryRow) -> &str| -> ArrayRef {
@@ -329,7 +335,10 @@ pub(crate) fn summary_to_batch(rows: &[SummaryRow]) -> Result<RecordBatch, Arrow
 }
 
 /// Builds the points record batch (the caller has checked the shape).
-pub(crate) fn points_to_batch(state_names: &[String], points: &PointsBatch) -> Result<RecordBatch, ArrowError> {
+pub(crate) fn points_to_batch(
+    state_names: &[String],
+    points: &PointsBatch,
+) -> Result<RecordBatch, ArrowError> {
     let mut columns: Vec<ArrayRef> = vec![
         Arc::new(UInt64Array::from(points.job_id.clone())),
         Arc::new(Float64Array::from(points.omega.clone())),
@@ -337,21 +346,18 @@ pub(crate) fn points_to_batch(state_names: &[String], points: &PointsBatch) -> R
         Arc::new(StringArray::from_iter_values(points.direction.iter())),
         Arc::new(UInt32Array::from(points.k.clone())),
     ];
-    columns.extend(
-        points
-            .states
-            .iter()
-            .map(|c| Arc::new(Float64Array::from(c.clone())) as ArrayRef),
-    );
+    columns
+        .extend(points.states.iter().map(|c| Arc::new(Float64Array::from(c.clone())) as ArrayRef));
     RecordBatch::try_new(points_schema(state_names), columns)
 }
 
 /// Checks that `actual` has exactly the columns of `expected` (names, types, nullability).
-pub(crate) fn check_schema(path: &Path, expected: &Schema, actual: &Schema) -> Result<(), DatasetError> {
-    let mismatch = |what: String| DatasetError::SchemaMismatch {
-        path: path.to_owned(),
-        what,
-    };
+pub(crate) fn check_schema(
+    path: &Path,
+    expected: &Schema,
+    actual: &Schema,
+) -> Result<(), DatasetError> {
+    let mismatch = |what: String| DatasetError::SchemaMismatch { path: path.to_owned(), what };
     if expected.fields().len() != actual.fields().len() {
         let names = |s: &Schema| s.fields().iter().map(|f| f.name().clone()).collect::<Vec<_>>();
         return Err(mismatch(format!(
@@ -361,7 +367,10 @@ pub(crate) fn check_schema(path: &Path, expected: &Schema, actual: &Schema) -> R
         )));
     }
     for (e, a) in expected.fields().iter().zip(actual.fields()) {
-        if e.name() != a.name() || e.data_type() != a.data_type() || e.is_nullable() != a.is_nullable() {
+        if e.name() != a.name()
+            || e.data_type() != a.data_type()
+            || e.is_nullable() != a.is_nullable()
+        {
             return Err(mismatch(format!(
                 "column {} {}{} where {} {}{} was expected",
                 a.name(),
@@ -378,12 +387,7 @@ pub(crate) fn check_schema(path: &Path, expected: &Schema, actual: &Schema) -> R
 
 /// The state names of a points schema (the columns after `k`).
 pub(crate) fn state_names_of(schema: &Schema) -> Vec<String> {
-    schema
-        .fields()
-        .iter()
-        .skip(POINTS_FIXED_COLUMNS)
-        .map(|f| f.name().clone())
-        .collect()
+    schema.fields().iter().skip(POINTS_FIXED_COLUMNS).map(|f| f.name().clone()).collect()
 }
 
 fn column_error(path: &Path, index: usize) -> DatasetError {
@@ -394,26 +398,37 @@ fn column_error(path: &Path, index: usize) -> DatasetError {
 }
 
 fn u64s(path: &Path, batch: &RecordBatch, i: usize) -> Result<Vec<u64>, DatasetError> {
-    let a = batch.column(i).as_primitive_opt::<UInt64Type>().ok_or_else(|| column_error(path, i))?;
+    let a =
+        batch.column(i).as_primitive_opt::<UInt64Type>().ok_or_else(|| column_error(path, i))?;
     Ok(a.values().to_vec())
 }
 
 fn u32s(path: &Path, batch: &RecordBatch, i: usize) -> Result<Vec<u32>, DatasetError> {
-    let a = batch.column(i).as_primitive_opt::<UInt32Type>().ok_or_else(|| column_error(path, i))?;
+    let a =
+        batch.column(i).as_primitive_opt::<UInt32Type>().ok_or_else(|| column_error(path, i))?;
     Ok(a.values().to_vec())
 }
 
 fn f64s(path: &Path, batch: &RecordBatch, i: usize) -> Result<Vec<f64>, DatasetError> {
-    let a = batch.column(i).as_primitive_opt::<Float64Type>().ok_or_else(|| column_error(path, i))?;
+    let a =
+        batch.column(i).as_primitive_opt::<Float64Type>().ok_or_else(|| column_error(path, i))?;
     Ok(a.values().to_vec())
 }
 
-fn strings(path: &Path, batch: &RecordBatch, i: usize) -> Result<Vec<Option<String>>, DatasetError> {
+fn strings(
+    path: &Path,
+    batch: &RecordBatch,
+    i: usize,
+) -> Result<Vec<Option<String>>, DatasetError> {
     let a = batch.column(i).as_string_opt::<i32>().ok_or_else(|| column_error(path, i))?;
     Ok(a.iter().map(|v| v.map(str::to_owned)).collect())
 }
 
-fn required_strings(path: &Path, batch: &RecordBatch, i: usize) -> Result<Vec<String>, DatasetError> {
+fn required_strings(
+    path: &Path,
+    batch: &RecordBatch,
+    i: usize,
+) -> Result<Vec<String>, DatasetError> {
     strings(path, batch, i)?
         .into_iter()
         .map(|v| {
@@ -426,7 +441,11 @@ fn required_strings(path: &Path, batch: &RecordBatch, i: usize) -> Result<Vec<St
 }
 
 /// Decodes a summary record batch (schema already checked) into rows, appending to `out`.
-pub(crate) fn summary_from_batch(path: &Path, batch: &RecordBatch, out: &mut Vec<SummaryRow>) -> Result<(), DatasetError> {
+pub(crate) fn summary_from_batch(
+    path: &Path,
+    batch: &RecordBatch,
+    out: &mut Vec<SummaryRow>,
+) -> Result<(), DatasetError> {
     let job_id = u64s(path, batch, 0)?;
     let omega = f64s(path, batch, 1)?;
     let backlash = f64s(path, batch, 2)?;
@@ -487,7 +506,11 @@ pub(crate) fn summary_from_batch(path: &Path, batch: &RecordBatch, out: &mut Vec
 }
 
 /// Decodes a points record batch (schema already checked) and appends it to `out`.
-pub(crate) fn points_from_batch(path: &Path, batch: &RecordBatch, out: &mut PointsBatch) -> Result<(), DatasetError> {
+pub(crate) fn points_from_batch(
+    path: &Path,
+    batch: &RecordBatch,
+    out: &mut PointsBatch,
+) -> Result<(), DatasetError> {
     out.job_id.extend(u64s(path, batch, 0)?);
     out.omega.extend(f64s(path, batch, 1)?);
     out.backlash.extend(f64s(path, batch, 2)?);

@@ -16,7 +16,8 @@ impl TempDir {
     fn new(name: &str) -> TempDir {
         static COUNTER: AtomicUsize = AtomicUsize::new(0);
         let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-        let path = std::env::temp_dir().join(format!("facegear-dataset-{}-{name}-{n}", std::process::id()));
+        let path = std::env::temp_dir()
+            .join(format!("facegear-dataset-{}-{name}-{n}", std::process::id()));
         let _ = std::fs::remove_dir_all(&path);
         TempDir(path)
     }
@@ -86,7 +87,14 @@ fn unit_rows(units: &[u64]) -> (Vec<SummaryRow>, PointsBatch) {
         for job in [2 * u, 2 * u + 1] {
             let r = row(job, u);
             for k in [2u32, 0, 1] {
-                points.push(job, r.omega, r.backlash, &r.direction, k, &[job as f64 + 0.1 * k as f64, -(k as f64)]);
+                points.push(
+                    job,
+                    r.omega,
+                    r.backlash,
+                    &r.direction,
+                    k,
+                    &[job as f64 + 0.1 * k as f64, -(k as f64)],
+                );
             }
             rows.push(r);
         }
@@ -375,7 +383,14 @@ fn lock_held_by_live_pid_is_refused() {
     let _ = child.wait();
     let err = result.unwrap_err();
     assert!(matches!(err, DatasetError::Locked { pid, .. } if pid == child.id()), "{err}");
-    assert!(err.to_string().contains(&format!("directory {} is in use by facegear pid {}", tmp.0.display(), child.id())), "{err}");
+    assert!(
+        err.to_string().contains(&format!(
+            "directory {} is in use by facegear pid {}",
+            tmp.0.display(),
+            child.id()
+        )),
+        "{err}"
+    );
     assert!(tmp.join(LOCK_FILE).exists(), "a live owner's lock must stay");
 }
 
@@ -528,20 +543,13 @@ for k, t in pw.items():
 assert p.num_rows == 18, p.num_rows
 print("pyarrow", pa.__version__, "ok", s.num_rows, p.num_rows)
 "#;
-    let out = std::process::Command::new("python3")
-        .arg("-c")
-        .arg("import pyarrow")
-        .output();
+    let out = std::process::Command::new("python3").arg("-c").arg("import pyarrow").output();
     if !out.is_ok_and(|o| o.status.success()) {
         eprintln!("python3 with pyarrow not available: pyarrow check skipped");
         return;
     }
-    let out = std::process::Command::new("python3")
-        .arg("-c")
-        .arg(script)
-        .arg(&tmp.0)
-        .output()
-        .unwrap();
+    let out =
+        std::process::Command::new("python3").arg("-c").arg(script).arg(&tmp.0).output().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "pyarrow check failed:\n{stdout}\n{stderr}");

@@ -11,7 +11,10 @@ use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 
 use super::id_ranges::IdRanges;
-use super::reader::{list_parts, open_points_part, open_summary_part, parse_part_name, part_file_name, read_fingerprint, PartProblem};
+use super::reader::{
+    list_parts, open_points_part, open_summary_part, parse_part_name, part_file_name,
+    read_fingerprint, PartProblem,
+};
 use super::schema::{points_to_batch, summary_to_batch};
 use super::{
     DatasetError, PointsBatch, SummaryRow, FINGERPRINT_FILE, KV_FINGERPRINT, KV_POINTS_ROWS,
@@ -64,10 +67,7 @@ pub struct Dataset {
 const RESERVED_POINT_COLUMNS: [&str; 5] = ["job_id", "omega", "backlash", "direction", "k"];
 
 fn validate_spec(dir: &Path, spec: &DatasetSpec) -> Result<(), DatasetError> {
-    let invalid = |what: String| DatasetError::InvalidSpec {
-        dir: dir.to_owned(),
-        what,
-    };
+    let invalid = |what: String| DatasetError::InvalidSpec { dir: dir.to_owned(), what };
     let p = &spec.part_prefix;
     if p.is_empty() || !p.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-') {
         return Err(invalid(format!(
@@ -83,7 +83,8 @@ fn validate_spec(dir: &Path, spec: &DatasetSpec) -> Result<(), DatasetError> {
     }
     let mut seen = HashSet::new();
     for name in &spec.state_names {
-        if name.is_empty() || RESERVED_POINT_COLUMNS.contains(&name.as_str()) || !seen.insert(name) {
+        if name.is_empty() || RESERVED_POINT_COLUMNS.contains(&name.as_str()) || !seen.insert(name)
+        {
             return Err(invalid(format!(
                 "state name {name:?} is empty, repeated or a reserved column name"
             )));
@@ -94,9 +95,7 @@ fn validate_spec(dir: &Path, spec: &DatasetSpec) -> Result<(), DatasetError> {
 
 fn writer_properties() -> WriterProperties {
     let level = ZstdLevel::try_new(3).unwrap_or_default();
-    WriterProperties::builder()
-        .set_compression(Compression::ZSTD(level))
-        .build()
+    WriterProperties::builder().set_compression(Compression::ZSTD(level)).build()
 }
 
 /// Fsyncs a directory so that renames and deletions in it are durable.
@@ -124,7 +123,8 @@ pub(crate) fn write_atomic(
     let result = fill(file, &temp).and_then(|file| {
         file.sync_all().map_err(|e| DatasetError::io("fsync", &temp, e))?;
         drop(file);
-        std::fs::rename(&temp, &target).map_err(|e| DatasetError::io("rename temp file to", &target, e))
+        std::fs::rename(&temp, &target)
+            .map_err(|e| DatasetError::io("rename temp file to", &target, e))
     });
     if let Err(e) = result {
         let _ = std::fs::remove_file(&temp);
@@ -134,7 +134,12 @@ pub(crate) fn write_atomic(
     Ok(target)
 }
 
-fn write_json(dir: &Path, name: &str, tag: &str, value: &serde_json::Value) -> Result<(), DatasetError> {
+fn write_json(
+    dir: &Path,
+    name: &str,
+    tag: &str,
+    value: &serde_json::Value,
+) -> Result<(), DatasetError> {
     let path = dir.join(name);
     // Streamed through a buffer rather than formatted into one string first: a manifest holds
     // the grid axes, so its text grows with the grid.
@@ -179,7 +184,11 @@ fn remove(path: &Path) -> Result<(), DatasetError> {
 }
 
 /// Deletes this writer's leftover temp files in `dir`.
-fn remove_temp_files(dir: &Path, tag: &str, removed: &mut Vec<PathBuf>) -> Result<(), DatasetError> {
+fn remove_temp_files(
+    dir: &Path,
+    tag: &str,
+    removed: &mut Vec<PathBuf>,
+) -> Result<(), DatasetError> {
     let suffix = format!(".{tag}.tmp");
     let entries = match std::fs::read_dir(dir) {
         Ok(entries) => entries,
@@ -216,10 +225,7 @@ impl Dataset {
         }
         for (sub, found) in [(SUMMARY_DIR, "summary/"), (POINTS_DIR, "points/")] {
             if has_entries(&dir.join(sub))? {
-                return Err(DatasetError::AlreadyExists {
-                    dir: dir.to_owned(),
-                    found,
-                });
+                return Err(DatasetError::AlreadyExists { dir: dir.to_owned(), found });
             }
         }
         create_dir(&dir.join(SUMMARY_DIR))?;
@@ -319,7 +325,9 @@ impl Dataset {
                         if !units.insert(unit) {
                             return Err(DatasetError::CorruptPart {
                                 path: summary_path,
-                                what: format!("unit {unit} is also recorded by another summary part"),
+                                what: format!(
+                                    "unit {unit} is also recorded by another summary part"
+                                ),
                             });
                         }
                     }
@@ -378,11 +386,13 @@ impl Dataset {
     /// point's job among the summary rows, columns of equal length. Then writes
     /// `points/part-<prefix>-<seq>.parquet` and `summary/part-<prefix>-<seq>.parquet` (temp →
     /// fsync → rename → fsync directory each); the summary part is the commit point.
-    pub fn commit(&mut self, unit_ids: &[u64], summary: &[SummaryRow], points: &PointsBatch) -> Result<(), DatasetError> {
-        let invalid = |what: String| DatasetError::InvalidCommit {
-            dir: self.dir.clone(),
-            what,
-        };
+    pub fn commit(
+        &mut self,
+        unit_ids: &[u64],
+        summary: &[SummaryRow],
+        points: &PointsBatch,
+    ) -> Result<(), DatasetError> {
+        let invalid = |what: String| DatasetError::InvalidCommit { dir: self.dir.clone(), what };
         if unit_ids.is_empty() {
             return Err(invalid("no unit ids".into()));
         }
@@ -410,7 +420,10 @@ impl Dataset {
                 return Err(invalid(format!("job {} is already committed", row.job_id)));
             }
             if !jobs.insert(row.job_id) {
-                return Err(invalid(format!("job {} appears twice in the summary rows", row.job_id)));
+                return Err(invalid(format!(
+                    "job {} appears twice in the summary rows",
+                    row.job_id
+                )));
             }
         }
         if let Some(what) = points.shape_error(self.state_names.len()) {
@@ -426,10 +439,12 @@ impl Dataset {
         let points_dir = self.dir.join(POINTS_DIR);
         let summary_dir = self.dir.join(SUMMARY_DIR);
 
-        let points_batch = points_to_batch(&self.state_names, points)
-            .map_err(|e| DatasetError::arrow("build points batch for", points_dir.join(&name), e))?;
-        let summary_batch = summary_to_batch(summary)
-            .map_err(|e| DatasetError::arrow("build summary batch for", summary_dir.join(&name), e))?;
+        let points_batch = points_to_batch(&self.state_names, points).map_err(|e| {
+            DatasetError::arrow("build points batch for", points_dir.join(&name), e)
+        })?;
+        let summary_batch = summary_to_batch(summary).map_err(|e| {
+            DatasetError::arrow("build summary batch for", summary_dir.join(&name), e)
+        })?;
         let metadata = vec![
             KeyValue::new(KV_UNIT_IDS.to_owned(), unit_ids_json(&units)),
             KeyValue::new(KV_POINTS_ROWS.to_owned(), points.len().to_string()),
@@ -496,15 +511,11 @@ fn write_parquet(
     write_atomic(dir, name, tag, |file, temp| {
         let mut writer = ArrowWriter::try_new(file, batch.schema(), Some(props.clone()))
             .map_err(|e| DatasetError::parquet("start writing", temp, e))?;
-        writer
-            .write(batch)
-            .map_err(|e| DatasetError::parquet("write", temp, e))?;
+        writer.write(batch).map_err(|e| DatasetError::parquet("write", temp, e))?;
         for kv in metadata {
             writer.append_key_value_metadata(kv);
         }
-        writer
-            .into_inner()
-            .map_err(|e| DatasetError::parquet("finish writing", temp, e))
+        writer.into_inner().map_err(|e| DatasetError::parquet("finish writing", temp, e))
     })?;
     Ok(())
 }

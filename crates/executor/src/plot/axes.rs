@@ -16,11 +16,7 @@ pub const LABEL_SCALE: i32 = 2;
 
 /// The step of "nice" ticks (1, 2 or 5 × 10^k) for about `target` intervals over `span`.
 pub fn nice_step(span: f64, target: usize) -> f64 {
-    let span = if span.is_finite() && span > 0.0 {
-        span
-    } else {
-        1.0
-    };
+    let span = if span.is_finite() && span > 0.0 { span } else { 1.0 };
     let raw = span / target.max(1) as f64;
     let mag = 10f64.powf(raw.log10().floor());
     for m in [1.0, 2.0, 5.0, 10.0] {
@@ -41,9 +37,7 @@ pub fn ticks_with_step(lo: f64, hi: f64, step: f64) -> Vec<f64> {
     if k1 - k0 > 1000 {
         return Vec::new();
     }
-    (k0..=k1)
-        .map(|k| if k == 0 { 0.0 } else { k as f64 * step })
-        .collect()
+    (k0..=k1).map(|k| if k == 0 { 0.0 } else { k as f64 * step }).collect()
 }
 
 /// About `target` nice ticks inside `[lo, hi]` and their step.
@@ -122,13 +116,10 @@ pub fn format_sig(v: f64, sig: usize) -> String {
 
 /// Data limits of finite values, or `None` if there are none.
 pub fn data_range(values: impl IntoIterator<Item = f64>) -> Option<(f64, f64)> {
-    values
-        .into_iter()
-        .filter(|v| v.is_finite())
-        .fold(None, |acc, v| match acc {
-            None => Some((v, v)),
-            Some((lo, hi)) => Some((lo.min(v), hi.max(v))),
-        })
+    values.into_iter().filter(|v| v.is_finite()).fold(None, |acc, v| match acc {
+        None => Some((v, v)),
+        Some((lo, hi)) => Some((lo.min(v), hi.max(v))),
+    })
 }
 
 /// `[lo, hi]` widened by `frac` of the span on each side (as matplotlib's default margins);
@@ -137,11 +128,7 @@ pub fn padded(lo: f64, hi: f64, frac: f64) -> (f64, f64) {
     let span = hi - lo;
     // Spans at rounding level (e.g. one repeated Poincaré point) count as a single value.
     if !(span.is_finite() && span > 1e-9 * lo.abs().max(hi.abs())) {
-        let d = if lo.abs() > 0.0 && lo.is_finite() {
-            lo.abs() * 0.1
-        } else {
-            1.0
-        };
+        let d = if lo.abs() > 0.0 && lo.is_finite() { lo.abs() * 0.1 } else { 1.0 };
         let c = if lo.is_finite() { lo } else { 0.0 };
         return (c - d, c + d);
     }
@@ -182,20 +169,14 @@ pub struct Axes {
 /// Chooses ticks for a `len`-pixel axis: as many as fit with labels `min_gap` px apart.
 fn fit_ticks(range: (f64, f64), len: i32, horizontal: bool) -> (Vec<f64>, Vec<String>) {
     let (lo, hi) = range;
-    let mut target = ((len as f64) / if horizontal { 90.0 } else { 55.0 })
-        .round()
-        .clamp(3.0, 10.0) as usize;
+    let mut target =
+        ((len as f64) / if horizontal { 90.0 } else { 55.0 }).round().clamp(3.0, 10.0) as usize;
     loop {
         let (ticks, step) = nice_ticks(lo, hi, target);
         let labels = format_ticks(&ticks, step);
         let spacing = len as f64 * step / (hi - lo);
         let need = if horizontal {
-            labels
-                .iter()
-                .map(|l| text_width(l, LABEL_SCALE))
-                .max()
-                .unwrap_or(0) as f64
-                + 16.0
+            labels.iter().map(|l| text_width(l, LABEL_SCALE)).max().unwrap_or(0) as f64 + 16.0
         } else {
             text_height(LABEL_SCALE) as f64 + 10.0
         };
@@ -224,25 +205,12 @@ impl Axes {
         let x_range = fix(cfg.x_range);
         let y_range = fix(cfg.y_range);
         let (y_ticks, y_labels) = fit_ticks(y_range, ph, false);
-        let yw = y_labels
-            .iter()
-            .map(|l| text_width(l, LABEL_SCALE))
-            .max()
-            .unwrap_or(0);
+        let yw = y_labels.iter().map(|l| text_width(l, LABEL_SCALE)).max().unwrap_or(0);
         let left = 10 + th + 12 + yw + 6 + TICK_LEN;
         let pw = (cell.width() - left - right).max(10);
         let (x_ticks, x_labels) = fit_ticks(x_range, pw, true);
         let rect = Rect::new(cell.x0 + left, cell.y0 + top, pw, ph);
-        Axes {
-            rect,
-            x_range,
-            y_range,
-            x_ticks,
-            x_labels,
-            y_ticks,
-            y_labels,
-            cfg,
-        }
+        Axes { rect, x_range, y_range, x_ticks, x_labels, y_ticks, y_labels, cfg }
     }
 
     /// Pixel x (continuous; pixel centres at integer + 0.5) of data `x`.
@@ -285,29 +253,11 @@ impl Axes {
         let r = self.rect;
         for &t in &self.x_ticks {
             let c = self.tick_col(t);
-            canvas.fill_rect(
-                Rect {
-                    x0: c,
-                    y0: r.y0,
-                    x1: c + 1,
-                    y1: r.y1,
-                },
-                GRID,
-                1.0,
-            );
+            canvas.fill_rect(Rect { x0: c, y0: r.y0, x1: c + 1, y1: r.y1 }, GRID, 1.0);
         }
         for &t in &self.y_ticks {
             let rr = self.tick_row(t);
-            canvas.fill_rect(
-                Rect {
-                    x0: r.x0,
-                    y0: rr,
-                    x1: r.x1,
-                    y1: rr + 1,
-                },
-                GRID,
-                1.0,
-            );
+            canvas.fill_rect(Rect { x0: r.x0, y0: rr, x1: r.x1, y1: rr + 1 }, GRID, 1.0);
         }
     }
 
@@ -320,23 +270,13 @@ impl Axes {
     pub fn draw_frame(&self, canvas: &mut Canvas) {
         canvas.reset_clip();
         let r = self.rect;
-        let frame = Rect {
-            x0: r.x0 - 1,
-            y0: r.y0 - 1,
-            x1: r.x1 + 1,
-            y1: r.y1 + 1,
-        };
+        let frame = Rect { x0: r.x0 - 1, y0: r.y0 - 1, x1: r.x1 + 1, y1: r.y1 + 1 };
         canvas.stroke_rect(frame, 1, INK);
         let th = text_height(LABEL_SCALE);
         for (t, l) in self.x_ticks.iter().zip(&self.x_labels) {
             let c = self.tick_col(*t);
             canvas.fill_rect(
-                Rect {
-                    x0: c,
-                    y0: r.y1 + 1,
-                    x1: c + 1,
-                    y1: r.y1 + 1 + TICK_LEN,
-                },
+                Rect { x0: c, y0: r.y1 + 1, x1: c + 1, y1: r.y1 + 1 + TICK_LEN },
                 INK,
                 1.0,
             );
@@ -345,24 +285,14 @@ impl Axes {
                 c + 1,
                 r.y1 + 1 + TICK_LEN + 5,
                 l,
-                &TextStyle {
-                    scale: LABEL_SCALE,
-                    colour: INK,
-                    h: HAlign::Center,
-                    v: VAlign::Top,
-                },
+                &TextStyle { scale: LABEL_SCALE, colour: INK, h: HAlign::Center, v: VAlign::Top },
             );
         }
         let mut yw = 0;
         for (t, l) in self.y_ticks.iter().zip(&self.y_labels) {
             let rr = self.tick_row(*t);
             canvas.fill_rect(
-                Rect {
-                    x0: r.x0 - 1 - TICK_LEN,
-                    y0: rr,
-                    x1: r.x0 - 1,
-                    y1: rr + 1,
-                },
+                Rect { x0: r.x0 - 1 - TICK_LEN, y0: rr, x1: r.x0 - 1, y1: rr + 1 },
                 INK,
                 1.0,
             );
@@ -371,12 +301,7 @@ impl Axes {
                 r.x0 - 1 - TICK_LEN - 6,
                 rr + 1,
                 l,
-                &TextStyle {
-                    scale: LABEL_SCALE,
-                    colour: INK,
-                    h: HAlign::Right,
-                    v: VAlign::Middle,
-                },
+                &TextStyle { scale: LABEL_SCALE, colour: INK, h: HAlign::Right, v: VAlign::Middle },
             );
             yw = yw.max(text_width(l, LABEL_SCALE));
         }
@@ -386,22 +311,10 @@ impl Axes {
             (r.x0 + r.x1) / 2,
             xl_y,
             &self.cfg.x_label,
-            &TextStyle {
-                scale: LABEL_SCALE,
-                colour: INK,
-                h: HAlign::Center,
-                v: VAlign::Top,
-            },
+            &TextStyle { scale: LABEL_SCALE, colour: INK, h: HAlign::Center, v: VAlign::Top },
         );
         let yl_x = r.x0 - 1 - TICK_LEN - 6 - yw - 12 - th / 2;
-        draw_text_vertical(
-            canvas,
-            yl_x,
-            (r.y0 + r.y1) / 2,
-            &self.cfg.y_label,
-            LABEL_SCALE,
-            INK,
-        );
+        draw_text_vertical(canvas, yl_x, (r.y0 + r.y1) / 2, &self.cfg.y_label, LABEL_SCALE, INK);
         if let Some(title) = &self.cfg.title {
             draw_text(
                 canvas,
@@ -462,17 +375,11 @@ mod tests {
             f(&[-0.02, -0.01, 0.0, 0.01], 0.01),
             ["\u{2212}0.02", "\u{2212}0.01", "0", "0.01"]
         );
-        assert_eq!(
-            f(&[0.0, 1e-4, 2e-4], 1e-4),
-            ["0", "1e\u{2212}4", "2e\u{2212}4"]
-        );
+        assert_eq!(f(&[0.0, 1e-4, 2e-4], 1e-4), ["0", "1e\u{2212}4", "2e\u{2212}4"]);
         assert_eq!(f(&[0.0, 2e5, 4e5], 2e5), ["0", "2e5", "4e5"]);
         assert_eq!(f(&[1.5e-4, 2.0e-4], 5e-5), ["1.5e\u{2212}4", "2e\u{2212}4"]);
         // Fine steps around a large value stay fixed point.
-        assert_eq!(
-            f(&[2.9995, 3.0, 3.0005], 5e-4),
-            ["2.9995", "3.0000", "3.0005"]
-        );
+        assert_eq!(f(&[2.9995, 3.0, 3.0005], 5e-4), ["2.9995", "3.0000", "3.0005"]);
         // Values that are zero up to rounding print as "0", never "−0.0".
         assert_eq!(f(&[-1e-17], 0.1), ["0"]);
     }

@@ -42,12 +42,7 @@ pub struct Rect {
 impl Rect {
     /// A rectangle from its top-left corner and size.
     pub fn new(x: i32, y: i32, w: i32, h: i32) -> Self {
-        Rect {
-            x0: x,
-            y0: y,
-            x1: x + w.max(0),
-            y1: y + h.max(0),
-        }
+        Rect { x0: x, y0: y, x1: x + w.max(0), y1: y + h.max(0) }
     }
     /// Width in pixels.
     pub fn width(&self) -> i32 {
@@ -167,46 +162,10 @@ impl Canvas {
 
     /// Draws the outline of `r`, `t` pixels thick, inside `r`.
     pub fn stroke_rect(&mut self, r: Rect, t: i32, c: Rgb) {
-        self.fill_rect(
-            Rect {
-                x0: r.x0,
-                y0: r.y0,
-                x1: r.x1,
-                y1: r.y0 + t,
-            },
-            c,
-            1.0,
-        );
-        self.fill_rect(
-            Rect {
-                x0: r.x0,
-                y0: r.y1 - t,
-                x1: r.x1,
-                y1: r.y1,
-            },
-            c,
-            1.0,
-        );
-        self.fill_rect(
-            Rect {
-                x0: r.x0,
-                y0: r.y0,
-                x1: r.x0 + t,
-                y1: r.y1,
-            },
-            c,
-            1.0,
-        );
-        self.fill_rect(
-            Rect {
-                x0: r.x1 - t,
-                y0: r.y0,
-                x1: r.x1,
-                y1: r.y1,
-            },
-            c,
-            1.0,
-        );
+        self.fill_rect(Rect { x0: r.x0, y0: r.y0, x1: r.x1, y1: r.y0 + t }, c, 1.0);
+        self.fill_rect(Rect { x0: r.x0, y0: r.y1 - t, x1: r.x1, y1: r.y1 }, c, 1.0);
+        self.fill_rect(Rect { x0: r.x0, y0: r.y0, x1: r.x0 + t, y1: r.y1 }, c, 1.0);
+        self.fill_rect(Rect { x0: r.x1 - t, y0: r.y0, x1: r.x1, y1: r.y1 }, c, 1.0);
     }
 
     /// Draws an anti-aliased polyline of width `w` pixels through the pixel-space points
@@ -265,11 +224,7 @@ impl Canvas {
         let mut s = 0.0;
         while s < len {
             let e = (s + dash).min(len);
-            mask.segment(
-                (p.0 + ux * s, p.1 + uy * s),
-                (p.0 + ux * e, p.1 + uy * e),
-                w,
-            );
+            mask.segment((p.0 + ux * s, p.1 + uy * s), (p.0 + ux * e, p.1 + uy * e), w);
             s = e + gap.max(0.0);
         }
         mask.composite(self, c, 1.0);
@@ -390,11 +345,7 @@ struct CoverageMask {
 impl CoverageMask {
     fn new(area: Rect) -> Self {
         let n = (area.width().max(0) as usize) * (area.height().max(0) as usize);
-        CoverageMask {
-            area,
-            cov: vec![0.0; n],
-            touched: None,
-        }
+        CoverageMask { area, cov: vec![0.0; n], touched: None }
     }
 
     /// Adds a capsule (segment with round caps) of width `w` from `p` to `q`.
@@ -436,9 +387,7 @@ impl CoverageMask {
                 let (ex, ey) = (px - (p.0 + t * dx), py - (p.1 + t * dy));
                 let d = (ex * ex + ey * ey).sqrt();
                 // Thin lines keep their full-width look by widening the coverage ramp to 1 px.
-                let cov = (hw + 0.5 - d)
-                    .clamp(0.0, 1.0)
-                    .min(if w < 1.0 { w } else { 1.0 }) as f32;
+                let cov = (hw + 0.5 - d).clamp(0.0, 1.0).min(if w < 1.0 { w } else { 1.0 }) as f32;
                 let i = row + (x - self.area.x0) as usize;
                 if cov > self.cov[i] {
                     self.cov[i] = cov;

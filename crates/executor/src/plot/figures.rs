@@ -120,11 +120,7 @@ fn check_len(what: &'static str, expected: usize, got: usize) -> Result<(), Plot
     if expected == got {
         Ok(())
     } else {
-        Err(PlotError::LengthMismatch {
-            what,
-            expected,
-            got,
-        })
+        Err(PlotError::LengthMismatch { what, expected, got })
     }
 }
 
@@ -136,12 +132,7 @@ fn draw_title(canvas: &mut Canvas, title: &str) {
         w / 2,
         TITLE_BAND / 2 + 2,
         title,
-        &TextStyle {
-            scale: TITLE_SCALE,
-            colour: INK,
-            h: HAlign::Center,
-            v: VAlign::Middle,
-        },
+        &TextStyle { scale: TITLE_SCALE, colour: INK, h: HAlign::Center, v: VAlign::Middle },
     );
 }
 
@@ -169,10 +160,7 @@ fn auto_range(values: impl IntoIterator<Item = f64>, frac: f64) -> (f64, f64) {
 
 /// Pixel points of the data pairs.
 fn to_pixels(ax: &Axes, xs: &[f64], ys: &[f64]) -> Vec<(f64, f64)> {
-    xs.iter()
-        .zip(ys)
-        .map(|(&x, &y)| (ax.px(x), ax.py(y)))
-        .collect()
+    xs.iter().zip(ys).map(|(&x, &y)| (ax.px(x), ax.py(y))).collect()
 }
 
 /// The six-panel response figure as PNG bytes (1800 × 1100 px).
@@ -185,16 +173,8 @@ pub fn response_figure(fig: &ResponseFigure) -> Result<Vec<u8>, PlotError> {
     check_len("lam (vs tau)", n, fig.lam.len())?;
     check_len("dlam (vs tau)", n, fig.dlam.len())?;
     check_len("ddlam (vs tau)", n, fig.ddlam.len())?;
-    check_len(
-        "poincare_dlam (vs poincare_lam)",
-        fig.poincare_lam.len(),
-        fig.poincare_dlam.len(),
-    )?;
-    check_len(
-        "spectrum_amp (vs spectrum_freq)",
-        fig.spectrum_freq.len(),
-        fig.spectrum_amp.len(),
-    )?;
+    check_len("poincare_dlam (vs poincare_lam)", fig.poincare_lam.len(), fig.poincare_dlam.len())?;
+    check_len("spectrum_amp (vs spectrum_freq)", fig.spectrum_freq.len(), fig.spectrum_amp.len())?;
     let (w, h) = RESPONSE_SIZE;
     let mut canvas = Canvas::new(w, h)?;
 
@@ -225,12 +205,7 @@ pub fn response_figure(fig: &ResponseFigure) -> Result<Vec<u8>, PlotError> {
             x,
             TITLE_BAND / 2 + 2,
             label,
-            &TextStyle {
-                scale: LABEL_SCALE,
-                colour: INK,
-                h: HAlign::Left,
-                v: VAlign::Middle,
-            },
+            &TextStyle { scale: LABEL_SCALE, colour: INK, h: HAlign::Left, v: VAlign::Middle },
         );
     }
 
@@ -317,17 +292,8 @@ pub fn response_figure(fig: &ResponseFigure) -> Result<Vec<u8>, PlotError> {
     ax.draw_background(&mut canvas);
     ax.clip(&mut canvas);
     backlash_lines(&mut canvas, &ax, fig.backlash, true);
-    canvas.polyline(
-        &to_pixels(&ax, &fig.lam, &fig.dlam),
-        1.0,
-        [200, 200, 200],
-        1.0,
-    );
-    let r = if fig.poincare_lam.len() > 2000 {
-        1.6
-    } else {
-        3.0
-    };
+    canvas.polyline(&to_pixels(&ax, &fig.lam, &fig.dlam), 1.0, [200, 200, 200], 1.0);
+    let r = if fig.poincare_lam.len() > 2000 { 1.6 } else { 3.0 };
     for (x, y) in to_pixels(&ax, &fig.poincare_lam, &fig.poincare_dlam) {
         canvas.disc(x, y, r, SECTION_DOT, 1.0);
     }
@@ -337,11 +303,7 @@ pub fn response_figure(fig: &ResponseFigure) -> Result<Vec<u8>, PlotError> {
     ax.draw_frame(&mut canvas);
 
     // (f) amplitude spectrum.
-    let fmax = if fig.spectrum_max_freq > 0.0 {
-        fig.spectrum_max_freq
-    } else {
-        4.0
-    };
+    let fmax = if fig.spectrum_max_freq > 0.0 { fig.spectrum_max_freq } else { 4.0 };
     let shown: Vec<(f64, f64)> = fig
         .spectrum_freq
         .iter()
@@ -433,35 +395,21 @@ pub fn bifurcation_figure(fig: &BifurcationFigure) -> Result<Vec<u8>, PlotError>
     let mut canvas = Canvas::new(w, h)?;
     draw_title(
         &mut canvas,
-        &format!(
-            "{} — bifurcation diagram, b = {}",
-            fig.sweep,
-            format_sig(fig.backlash, 4)
-        ),
+        &format!("{} — bifurcation diagram, b = {}", fig.sweep, format_sig(fig.backlash, 4)),
     );
 
-    let series: Vec<&BifurcationSeries> = std::iter::once(&fig.primary)
-        .chain(fig.secondary.as_ref())
-        .collect();
+    let series: Vec<&BifurcationSeries> =
+        std::iter::once(&fig.primary).chain(fig.secondary.as_ref()).collect();
     let jobs = || series.iter().flat_map(|s| s.jobs.iter());
     let x_range = auto_range(jobs().map(|j| j.omega), 0.02);
     let y_range = auto_range(jobs().flat_map(|j| j.lam.iter().copied()), 0.05);
 
-    let mut entries = vec![LegendEntry {
-        swatch: Swatch::Heading,
-        label: "class".into(),
-    }];
+    let mut entries = vec![LegendEntry { swatch: Swatch::Heading, label: "class".into() }];
     for (label, c) in legend_classes(jobs().map(|j| j.class.as_str())) {
-        entries.push(LegendEntry {
-            swatch: Swatch::Dot(c, 5.0),
-            label,
-        });
+        entries.push(LegendEntry { swatch: Swatch::Dot(c, 5.0), label });
     }
     if let Some(sec) = &fig.secondary {
-        entries.push(LegendEntry {
-            swatch: Swatch::Heading,
-            label: "sweep direction".into(),
-        });
+        entries.push(LegendEntry { swatch: Swatch::Heading, label: "sweep direction".into() });
         entries.push(LegendEntry {
             swatch: Swatch::Dot(INK, 2.5),
             label: format!("{} (dots)", fig.primary.label),
@@ -549,11 +497,7 @@ fn nearest(g: &[f64], v: f64) -> Option<usize> {
     match i {
         0 => Some(0),
         _ if i >= g.len() => Some(g.len() - 1),
-        _ => Some(if (v - g[i - 1]).abs() <= (g[i] - v).abs() {
-            i - 1
-        } else {
-            i
-        }),
+        _ => Some(if (v - g[i - 1]).abs() <= (g[i] - v).abs() { i - 1 } else { i }),
     }
 }
 
@@ -576,21 +520,12 @@ pub fn regime_map_figure(fig: &RegimeMapFigure) -> Result<Vec<u8>, PlotError> {
         }
     }
 
-    let mut entries = vec![LegendEntry {
-        swatch: Swatch::Heading,
-        label: "class".into(),
-    }];
+    let mut entries = vec![LegendEntry { swatch: Swatch::Heading, label: "class".into() }];
     for (label, c) in legend_classes(grid.iter().flatten().copied()) {
-        entries.push(LegendEntry {
-            swatch: Swatch::Patch(c),
-            label,
-        });
+        entries.push(LegendEntry { swatch: Swatch::Patch(c), label });
     }
     if grid.iter().any(Option::is_none) {
-        entries.push(LegendEntry {
-            swatch: Swatch::Patch(NO_DATA),
-            label: "no data".into(),
-        });
+        entries.push(LegendEntry { swatch: Swatch::Patch(NO_DATA), label: "no data".into() });
     }
     let (lw, _) = legend_size(&entries);
 
@@ -613,13 +548,7 @@ pub fn regime_map_figure(fig: &RegimeMapFigure) -> Result<Vec<u8>, PlotError> {
     for j in 0..gy.len() {
         for i in 0..gx.len() {
             let c = grid[j * gx.len() + i].map_or(NO_DATA, class_colour);
-            canvas.fill_rect_f(
-                ax.px(ex[i]),
-                ax.py(ey[j]),
-                ax.px(ex[i + 1]),
-                ax.py(ey[j + 1]),
-                c,
-            );
+            canvas.fill_rect_f(ax.px(ex[i]), ax.py(ey[j]), ax.px(ex[i + 1]), ax.py(ey[j + 1]), c);
         }
     }
     if fig.cells.is_empty() {

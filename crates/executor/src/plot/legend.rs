@@ -35,11 +35,7 @@ const ROW_GAP: i32 = 10;
 const HEADING_GAP: i32 = 8;
 
 fn later_headings(entries: &[LegendEntry]) -> i32 {
-    entries
-        .iter()
-        .skip(1)
-        .filter(|e| e.swatch == Swatch::Heading)
-        .count() as i32
+    entries.iter().skip(1).filter(|e| e.swatch == Swatch::Heading).count() as i32
 }
 
 /// Size in pixels of the legend box for `entries`.
@@ -49,11 +45,7 @@ pub fn legend_size(entries: &[LegendEntry]) -> (i32, i32) {
         .iter()
         .map(|e| {
             text_width(&e.label, LABEL_SCALE)
-                + if e.swatch == Swatch::Heading {
-                    0
-                } else {
-                    SWATCH_W + 8
-                }
+                + if e.swatch == Swatch::Heading { 0 } else { SWATCH_W + 8 }
         })
         .max()
         .unwrap_or(0);
@@ -83,11 +75,7 @@ pub fn draw_legend(canvas: &mut Canvas, x: i32, y: i32, entries: &[LegendEntry])
             Swatch::Heading => tx = x + PAD,
             Swatch::Patch(c) => {
                 canvas.fill_rect(Rect::new(x + PAD + 4, yy, SWATCH_W - 8, th), c, 1.0);
-                canvas.stroke_rect(
-                    Rect::new(x + PAD + 4, yy, SWATCH_W - 8, th),
-                    1,
-                    [90, 90, 90],
-                );
+                canvas.stroke_rect(Rect::new(x + PAD + 4, yy, SWATCH_W - 8, th), 1, [90, 90, 90]);
             }
             Swatch::Dot(c, rad) => canvas.disc(sx + f64::from(SWATCH_W) / 2.0, cy, rad, c, 1.0),
             Swatch::Halo(c, rad) => canvas.disc(
@@ -111,12 +99,7 @@ pub fn draw_legend(canvas: &mut Canvas, x: i32, y: i32, entries: &[LegendEntry])
             tx,
             yy,
             &e.label,
-            &TextStyle {
-                scale: LABEL_SCALE,
-                colour: INK,
-                h: HAlign::Left,
-                v: VAlign::Top,
-            },
+            &TextStyle { scale: LABEL_SCALE, colour: INK, h: HAlign::Left, v: VAlign::Top },
         );
         yy += th + ROW_GAP;
     }

@@ -61,15 +61,8 @@ impl std::fmt::Display for PlotError {
             PlotError::InvalidSize { width, height } => {
                 write!(f, "invalid canvas size {width}×{height}")
             }
-            PlotError::LengthMismatch {
-                what,
-                expected,
-                got,
-            } => {
-                write!(
-                    f,
-                    "length mismatch: {what} has {got} values, expected {expected}"
-                )
+            PlotError::LengthMismatch { what, expected, got } => {
+                write!(f, "length mismatch: {what} has {got} values, expected {expected}")
             }
             PlotError::Encode(e) => write!(f, "PNG encoding failed: {e}"),
         }

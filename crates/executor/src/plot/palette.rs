@@ -3,13 +3,8 @@
 use super::canvas::Rgb;
 
 /// Orange-to-brown shades for period-3, period-4, period-5, period-6 and longer periods.
-const LONG_PERIODS: [Rgb; 5] = [
-    [255, 160, 64],
-    [255, 127, 14],
-    [214, 100, 20],
-    [166, 86, 40],
-    [120, 70, 45],
-];
+const LONG_PERIODS: [Rgb; 5] =
+    [[255, 160, 64], [255, 127, 14], [214, 100, 20], [166, 86, 40], [120, 70, 45]];
 
 /// Colour of a solution class: period-1 blue, period-2 green, period-N (N ≥ 3) orange to brown,
 /// quasi-periodic purple, chaotic red, diverged black; anything else grey.
@@ -120,14 +115,7 @@ mod tests {
         ]);
         assert_eq!(
             got,
-            [
-                "period-1",
-                "period-2",
-                "period-10",
-                "quasi-periodic",
-                "chaotic",
-                "diverged"
-            ]
+            ["period-1", "period-2", "period-10", "quasi-periodic", "chaotic", "diverged"]
         );
         let rows = legend_classes(["period-9", "period-3", "period-12", "chaotic", "period-7"]);
         let labels: Vec<&str> = rows.iter().map(|r| r.0.as_str()).collect();

@@ -51,10 +51,8 @@ pub(super) fn synthetic_response() -> ResponseFigure {
     let t_end = 10.0 * period;
     let tau: Vec<f64> = (0..n).map(|i| t_end * i as f64 / (n - 1) as f64).collect();
     // A period-2-like signal: fundamental plus a subharmonic.
-    let lam: Vec<f64> = tau
-        .iter()
-        .map(|&t| 3.0 * (omega * t).cos() + 1.2 * (0.5 * omega * t).sin())
-        .collect();
+    let lam: Vec<f64> =
+        tau.iter().map(|&t| 3.0 * (omega * t).cos() + 1.2 * (0.5 * omega * t).sin()).collect();
     let dlam: Vec<f64> = tau
         .iter()
         .map(|&t| -3.0 * omega * (omega * t).sin() + 0.6 * omega * (0.5 * omega * t).cos())
@@ -66,9 +64,7 @@ pub(super) fn synthetic_response() -> ResponseFigure {
         })
         .collect();
     // Section points on a closed curve, as for a quasi-periodic response.
-    let poincare_lam: Vec<f64> = (0..60)
-        .map(|k| 2.0 + 1.5 * (k as f64 * 2.4).cos())
-        .collect();
+    let poincare_lam: Vec<f64> = (0..60).map(|k| 2.0 + 1.5 * (k as f64 * 2.4).cos()).collect();
     let poincare_dlam: Vec<f64> = (0..60).map(|k| 0.7 * (k as f64 * 2.4).sin()).collect();
     ResponseFigure {
         omega,
@@ -104,10 +100,7 @@ fn response_figure_decodes_with_title_and_curves() {
     for i in 0..6 {
         let (x0, y0) = ((i % 3) * 600, 64 + (i / 3) * 518);
         if i != 4 {
-            assert!(
-                count(&img, x0, y0, x0 + 600, y0 + 518, blue) > 100,
-                "panel {i}"
-            );
+            assert!(count(&img, x0, y0, x0 + 600, y0 + 518, blue) > 100, "panel {i}");
         }
     }
     assert!(count(&img, 1200, 582, 1800, 1100, red) == 0);
@@ -140,10 +133,7 @@ fn response_period1_section_point_sits_mid_panel() {
     assert!(n > 10.0 && n < 100.0, "{n}");
     // The panel's plot area spans roughly x 700..1176, y 638..1010: the dot is near its middle.
     let (cx, cy) = (sx / n, sy / n);
-    assert!(
-        (900.0..1000.0).contains(&cx) && (780.0..880.0).contains(&cy),
-        "({cx}, {cy})"
-    );
+    assert!((900.0..1000.0).contains(&cx) && (780.0..880.0).contains(&cy), "({cx}, {cy})");
 }
 
 #[test]
@@ -152,11 +142,7 @@ fn response_rejects_mismatched_arrays() {
     fig.dlam.pop();
     assert!(matches!(
         response_figure(&fig),
-        Err(PlotError::LengthMismatch {
-            expected: 3000,
-            got: 2999,
-            ..
-        })
+        Err(PlotError::LengthMismatch { expected: 3000, got: 2999, .. })
     ));
 }
 
@@ -173,28 +159,18 @@ fn response_with_empty_data_still_renders() {
 }
 
 fn bif_job(omega: f64, class: &str, lam: Vec<f64>) -> BifurcationJob {
-    BifurcationJob {
-        omega,
-        class: class.into(),
-        lam,
-    }
+    BifurcationJob { omega, class: class.into(), lam }
 }
 
 #[test]
 fn bifurcation_dot_at_known_coordinate_has_class_colour() {
     // Frame the data with two corner jobs so the mapping is known: x in [0, 2], y in [−1, 1] padded.
-    let mut jobs = vec![
-        bif_job(0.0, "period-1", vec![1.0]),
-        bif_job(2.0, "period-1", vec![-1.0]),
-    ];
+    let mut jobs = vec![bif_job(0.0, "period-1", vec![1.0]), bif_job(2.0, "period-1", vec![-1.0])];
     jobs.push(bif_job(1.0, "chaotic", vec![0.0]));
     let fig = BifurcationFigure {
         sweep: "test".into(),
         backlash: 2.893,
-        primary: BifurcationSeries {
-            label: "up".into(),
-            jobs,
-        },
+        primary: BifurcationSeries { label: "up".into(), jobs },
         secondary: None,
     };
     let bytes = bifurcation_figure(&fig).unwrap();
@@ -276,14 +252,8 @@ fn bifurcation_half_million_points_render() {
     let fig = BifurcationFigure {
         sweep: "synthetic".into(),
         backlash: 1.0,
-        primary: BifurcationSeries {
-            label: "up".into(),
-            jobs,
-        },
-        secondary: Some(BifurcationSeries {
-            label: "down".into(),
-            jobs: down,
-        }),
+        primary: BifurcationSeries { label: "up".into(), jobs },
+        secondary: Some(BifurcationSeries { label: "down".into(), jobs: down }),
     };
     // Speed is measured by the benchmarks, not asserted here (the machine is shared).
     let bytes = bifurcation_figure(&fig).unwrap();
@@ -306,18 +276,11 @@ fn regime_map_cells_have_class_colours_and_nonuniform_edges() {
                 _ => "quasi-periodic",
             };
             if !(i == 3 && j == 2) {
-                cells.push(RegimeCell {
-                    omega: w,
-                    backlash: b,
-                    class: class.into(),
-                });
+                cells.push(RegimeCell { omega: w, backlash: b, class: class.into() });
             }
         }
     }
-    let fig = RegimeMapFigure {
-        sweep: "grid".into(),
-        cells,
-    };
+    let fig = RegimeMapFigure { sweep: "grid".into(), cells };
     let bytes = regime_map_figure(&fig).unwrap();
     write_debug("regime.png", &bytes);
     let img = decode(&bytes);
@@ -335,10 +298,8 @@ fn regime_map_cells_have_class_colours_and_nonuniform_edges() {
             _ => runs.push((c, 1)),
         }
     }
-    let coloured: Vec<_> = runs
-        .into_iter()
-        .filter(|(c, n)| *n > 20 && *c != [255, 255, 255])
-        .collect();
+    let coloured: Vec<_> =
+        runs.into_iter().filter(|(c, n)| *n > 20 && *c != [255, 255, 255]).collect();
     let names: Vec<[u8; 3]> = coloured.iter().map(|r| r.0).collect();
     assert_eq!(
         names,
@@ -371,43 +332,22 @@ fn non_finite_and_extreme_values_do_not_panic() {
 
     let jobs = vec![
         bif_job(f64::NAN, "chaotic", vec![1.0]),
-        bif_job(
-            1.0,
-            "diverged",
-            vec![f64::INFINITY, -1e300, 1e300, f64::NAN],
-        ),
+        bif_job(1.0, "diverged", vec![f64::INFINITY, -1e300, 1e300, f64::NAN]),
         bif_job(1.1, "period-1", vec![0.5]),
     ];
     let fig = BifurcationFigure {
         sweep: "edge".into(),
         backlash: f64::NAN,
-        primary: BifurcationSeries {
-            label: "up".into(),
-            jobs,
-        },
+        primary: BifurcationSeries { label: "up".into(), jobs },
         secondary: Some(BifurcationSeries::default()),
     };
     assert!(bifurcation_figure(&fig).is_ok());
 
     let cells = vec![
-        RegimeCell {
-            omega: 1.0,
-            backlash: 1.0,
-            class: "period-1".into(),
-        },
-        RegimeCell {
-            omega: f64::NAN,
-            backlash: 1.0,
-            class: "chaotic".into(),
-        },
+        RegimeCell { omega: 1.0, backlash: 1.0, class: "period-1".into() },
+        RegimeCell { omega: f64::NAN, backlash: 1.0, class: "chaotic".into() },
     ];
-    let img = decode(
-        &regime_map_figure(&RegimeMapFigure {
-            sweep: "one".into(),
-            cells,
-        })
-        .unwrap(),
-    );
+    let img = decode(&regime_map_figure(&RegimeMapFigure { sweep: "one".into(), cells }).unwrap());
     assert_eq!((img.0, img.1), REGIME_MAP_SIZE);
     assert!(regime_map_figure(&RegimeMapFigure::default()).is_ok());
     assert!(bifurcation_figure(&BifurcationFigure::default()).is_ok());

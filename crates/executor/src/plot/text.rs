@@ -43,10 +43,7 @@ pub fn glyph(ch: char) -> [u8; 8] {
     if (0x390..0x3CA).contains(&cp) {
         return GREEK_LEGACY[(cp - 0x390) as usize];
     }
-    EXTRA_GLYPHS
-        .iter()
-        .find(|(c, _)| *c == ch)
-        .map_or(MISSING_GLYPH, |(_, g)| *g)
+    EXTRA_GLYPHS.iter().find(|(c, _)| *c == ch).map_or(MISSING_GLYPH, |(_, g)| *g)
 }
 
 /// Leftmost and rightmost inked column of a glyph, or `None` when blank.
@@ -93,24 +90,13 @@ fn layout(s: &str, scale: i32) -> (Vec<Placed>, i32) {
         match ink_columns(&g) {
             None => x += (SPACE_COLS + 1) * sc,
             Some((a, b)) => {
-                out.push(Placed {
-                    bits: g,
-                    first_col: a,
-                    last_col: b,
-                    x,
-                    y: dy,
-                    scale: sc,
-                });
+                out.push(Placed { bits: g, first_col: a, last_col: b, x, y: dy, scale: sc });
                 x += (b - a + 2) * sc;
             }
         }
     }
     // Drop the trailing inter-glyph gap.
-    let width = if out.is_empty() {
-        x
-    } else {
-        (x - out.last().map_or(0, |p| p.scale)).max(0)
-    };
+    let width = if out.is_empty() { x } else { (x - out.last().map_or(0, |p| p.scale)).max(0) };
     (out, width)
 }
 
@@ -161,12 +147,7 @@ pub struct TextStyle {
 
 /// Draws `s` horizontally, anchored at `(x, y)` as `style` says.
 pub fn draw_text(canvas: &mut Canvas, x: i32, y: i32, s: &str, style: &TextStyle) {
-    let TextStyle {
-        scale,
-        colour: c,
-        h,
-        v,
-    } = *style;
+    let TextStyle { scale, colour: c, h, v } = *style;
     let (glyphs, w) = layout(s, scale);
     let ht = text_height(scale);
     let x0 = match h {
@@ -211,11 +192,8 @@ fn raster(
                 for dv in 0..p.scale {
                     for du in 0..p.scale {
                         // When rotated, local u grows upwards: shift by one so blocks tile exactly.
-                        let (x, y) = if rotated {
-                            at(u + du + 1, v + dv)
-                        } else {
-                            at(u + du, v + dv)
-                        };
+                        let (x, y) =
+                            if rotated { at(u + du + 1, v + dv) } else { at(u + du, v + dv) };
                         canvas.blend(x, y, c, 1.0);
                     }
                 }
@@ -267,22 +245,14 @@ mod tests {
             10,
             10,
             "H",
-            &TextStyle {
-                scale: 2,
-                colour: BLACK,
-                h: HAlign::Left,
-                v: VAlign::Top,
-            },
+            &TextStyle { scale: 2, colour: BLACK, h: HAlign::Left, v: VAlign::Top },
         );
         let w = text_width("H", 2);
         let dark = (0..100)
             .flat_map(|x| (0..40).map(move |y| (x, y)))
             .filter(|&(x, y)| c.pixel(x, y) == Some(BLACK));
         for (x, y) in dark {
-            assert!(
-                (10..10 + w).contains(&x) && (10..26).contains(&y),
-                "({x},{y})"
-            );
+            assert!((10..10 + w).contains(&x) && (10..26).contains(&y), "({x},{y})");
         }
         assert_eq!(c.pixel(10, 10), Some(BLACK)); // 'H' has ink in its top-left
         assert_eq!(c.pixel(5, 5), Some(WHITE));
@@ -296,14 +266,10 @@ mod tests {
             .flat_map(|x| (0..200).map(move |y| (x, y)))
             .filter(|&(x, y)| c.pixel(x, y) == Some(BLACK))
             .collect();
-        let (xmin, xmax) = (
-            dark.iter().map(|p| p.0).min().unwrap(),
-            dark.iter().map(|p| p.0).max().unwrap(),
-        );
-        let (ymin, ymax) = (
-            dark.iter().map(|p| p.1).min().unwrap(),
-            dark.iter().map(|p| p.1).max().unwrap(),
-        );
+        let (xmin, xmax) =
+            (dark.iter().map(|p| p.0).min().unwrap(), dark.iter().map(|p| p.0).max().unwrap());
+        let (ymin, ymax) =
+            (dark.iter().map(|p| p.1).min().unwrap(), dark.iter().map(|p| p.1).max().unwrap());
         assert!(xmax - xmin < 16 && ymax - ymin > 40);
     }
 }
