@@ -18,10 +18,6 @@ pub fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().expect("repo root")
 }
 
-/// `../shared/` beside the checkout.
-pub fn shared() -> PathBuf {
-    repo().join("../shared")
-}
 
 /// A fresh, empty scratch directory for one test.
 pub fn scratch(name: &str) -> PathBuf {
@@ -41,9 +37,9 @@ pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
-/// The reference results of the independent implementation (`shared/reference/`).
+/// The reference results of an independent implementation (`tests/data/reference/`).
 pub fn reference() -> serde_json::Value {
-    let text = std::fs::read_to_string(shared().join("reference/regimes_default.json"))
+    let text = std::fs::read_to_string(data("reference/regimes_default.json"))
         .expect("reference");
     serde_json::from_str(&text).expect("reference json")
 }

@@ -1,4 +1,4 @@
-//! `facegear response`: one operating point, against the shared reference.
+//! `facegear response`: one operating point, against the reference results in `tests/data/`.
 
 use crate::common::{reference, reference_points, run, scratch, stderr, stdout};
 

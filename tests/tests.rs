@@ -1,6 +1,6 @@
 //! End-to-end tests through the `facegear` binary (one test crate, a module per area).
 //!
-//! They read `../shared/` (beside the checkout) for the reference parameters and results.
+//! Their reference parameters and results are in `tests/data/` (provenance in its README).
 
 mod common;
 mod reliability;

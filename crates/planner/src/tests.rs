@@ -10,21 +10,9 @@ use crate::*;
 // ---------------------------------------------------------------------------------------------
 // Helpers
 
-/// `shared/params/<file>`: the path the brief names (valid in the main checkout) first, then the
-/// nearest ancestor of the manifest dir that has it (valid in a worktree too).
-fn shared_params(file: &str) -> PathBuf {
-    let direct =
-        PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/params/")).join(file);
-    if direct.exists() {
-        return direct;
-    }
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .ancestors()
-        .map(|a| a.join("shared/params").join(file))
-        .find(|p| p.exists())
-        .unwrap_or_else(|| {
-            panic!("shared/params/{file} not found above {}", env!("CARGO_MANIFEST_DIR"))
-        })
+/// `tests/data/params/<file>`: the reference parameter files kept in the repository.
+fn data_params(file: &str) -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/data/params/")).join(file)
 }
 
 fn sweeps_dir() -> PathBuf {
@@ -37,7 +25,7 @@ fn plan(text: &str) -> Plan {
 
 /// A sweep must fail with a message containing `expected`.
 fn check(input: &str, expected: &str) {
-    let base = shared_params("default.json");
+    let base = data_params("default.json");
     let base = base.parent().unwrap();
     match plan_from_str(input, "t.toml", base) {
         Ok(_) => panic!("accepted, expected an error containing {expected:?}:\n{input}"),
@@ -317,21 +305,21 @@ fn error_inside_a_named_params_file_points_into_that_file() {
 // Parameter files that must load.
 
 #[test]
-fn shared_default_json_is_the_default() {
-    let p = load_params(&shared_params("default.json")).unwrap();
+fn reference_default_json_is_the_default() {
+    let p = load_params(&data_params("default.json")).unwrap();
     assert_eq!(p, Params::default());
 }
 
 #[test]
-fn shared_dimensional_json_maps_onto_the_default() {
-    let p = load_params(&shared_params("dimensional.json")).unwrap();
+fn reference_dimensional_json_maps_onto_the_default() {
+    let p = load_params(&data_params("dimensional.json")).unwrap();
     assert_params_close(&p, &Params::default(), 1e-12);
 }
 
 #[test]
 fn physical_set_round_trip() {
     // Nested JSON form of dimensional.json = its flat form.
-    let flat_text = std::fs::read_to_string(shared_params("dimensional.json")).unwrap();
+    let flat_text = std::fs::read_to_string(data_params("dimensional.json")).unwrap();
     let flat = params_from_str(&flat_text, Format::Json, "d.json").unwrap();
     let nested =
         params_from_str(&format!("{{\"physical\": {flat_text}}}"), Format::Json, "n.json").unwrap();
@@ -393,7 +381,7 @@ fn dimensionless_keys_apply_on_the_default() {
 
 #[test]
 fn model_params_file_relative_to_the_sweep() {
-    let dir = shared_params("default.json").parent().unwrap().to_path_buf();
+    let dir = data_params("default.json").parent().unwrap().to_path_buf();
     let sweep =
         "name = \"x\"\n[model]\nparams = \"dimensional.json\"\nb = 1.5\n[grid]\nomega = [1.0]\n";
     let p = plan_from_str(sweep, "t.toml", &dir).unwrap();
