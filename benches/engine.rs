@@ -45,7 +45,7 @@ fn job_config(lyapunov: bool, b: f64) -> ResponseConfig {
 }
 
 /// The bare reference loop of the issue: scalar classical RK4 of the explicit dimensionless
-/// system (MODEL.md), 12 states in a plain array, excitation κ(τ), F(τ) tabulated once per
+/// system (docs/model.md), 12 states in a plain array, excitation κ(τ), F(τ) tabulated once per
 /// period at the 2 × steps_per_period stage phases, the dead zone evaluated per stage from λ,
 /// no kink handling, no analysis, no observer.
 pub struct BareRk4 {

@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """Comparison harness of issue 5: the same job in the engine, SciPy and SUNDIALS CVODE.
 
-The job: default face-gear parameters (params/default.json, embedded below), MODEL.md's explicit
-dimensionless system with the dead-zone mesh, omega_h = 1.22 (period 2), 300 transient + 200
-recorded periods from the static equilibrium, Poincare points x(kT), k = 300..500.
+The job: default face-gear parameters (tests/data/params/default.json, embedded below),
+docs/model.md's explicit dimensionless system with the dead-zone mesh, omega_h = 1.22 (period 2),
+300 transient + 200 recorded periods from the static equilibrium, Poincare points x(kT),
+k = 300..500.
 
 Error of a run: max over the recorded section points and the 12 states of |x - x_ref|, divided by
 the attractor's extent (the largest range of any state over the recorded window), where x_ref is
@@ -53,7 +54,7 @@ P = {
 
 
 class Model:
-    """MODEL.md's explicit dimensionless system, paper torque arm, dead-zone mesh."""
+    """docs/model.md's explicit dimensionless system, paper torque arm, dead-zone mesh."""
 
     def __init__(self, p, omega):
         a, d = math.radians(p["alpha_deg"]), math.radians(p["delta_deg"])

@@ -1,6 +1,6 @@
 /* The comparison job in C with SUNDIALS CVODE: BDF, Newton iteration, dense linear solver with
  * the analytic Jacobian, CVodeSetStopTime at every section time tau = kT (exact stops, no
- * interpolation). MODEL.md's explicit dimensionless system with the dead-zone mesh; the
+ * interpolation). docs/model.md's explicit dimensionless system with the dead-zone mesh; the
  * coefficients come from compare.py (one file), so both harnesses integrate the same system.
  *
  * Usage: cvode_job COEFFS RTOL ATOL K0 NPER REPEATS

@@ -1,4 +1,4 @@
-//! The dimensional 7-DOF model of MODEL.md Eq. 9 in SI units (time t in seconds): the
+//! The dimensional 7-DOF model of docs/model.md Eq. 9 in SI units (time t in seconds): the
 //! physical cross-check of the dimensionless system. States `[Y1, Z1, Y2, Z2, X2, φ1, φ2]`
 //! followed by their velocities.
 
@@ -73,7 +73,7 @@ impl DimensionalFaceGear {
         (e, de)
     }
 
-    /// Mesh deflection Λ and its rate Λ' (MODEL.md, Eq. 9).
+    /// Mesh deflection Λ and its rate Λ' (docs/model.md, Eq. 9).
     pub fn mesh_deflection(&self, t: f64, x: &DimState) -> (f64, f64) {
         let [p1, p2, p3, p4] = self.sincos;
         let (e, de) = self.error(t);

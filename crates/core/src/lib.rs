@@ -4,10 +4,11 @@
 //!
 //! # Brief overview
 //!
-//! - [`Params`] / [`PhysicalParams`]: the dimensionless parameter set of MODEL.md (the contract's
-//!   keys) and the SI set, converted exactly ([`PhysicalParams::to_dimensionless`]).
-//! - [`model::FaceGear`]: the 12-state system at one mesh frequency ω_h (MODEL.md Eq. 12), with
-//!   the exact dead zone or the constrained 7th-order polynomial, and its analytic Jacobian.
+//! - [`Params`] / [`PhysicalParams`]: the dimensionless parameter set of docs/model.md
+//!   (the contract's keys) and the SI set, converted exactly
+//!   ([`PhysicalParams::to_dimensionless`]).
+//! - [`model::FaceGear`]: the 12-state system at one mesh frequency ω_h (docs/model.md Eq. 12),
+//!   with the exact dead zone or the constrained 7th-order polynomial, and its analytic Jacobian.
 //! - [`ForcedSystem`]: the trait every solver and analysis is written against — a periodically
 //!   forced, piecewise-smooth ODE; [`systems`] has small reference systems with known answers.
 //! - [`solver`]: the Gear method ([`solver::Bdf`]), Dormand–Prince 5(4) ([`solver::Dp5`]) and the
@@ -25,7 +26,7 @@
 //! use facegear_core::solver::{Rk4, Rk4Config};
 //! use facegear_core::Params;
 //!
-//! let params = Params::default(); // shared/params/default.json
+//! let params = Params::default(); // tests/data/params/default.json
 //! let sys = FaceGear::new(&params, 1.22)?;
 //! let cfg = ResponseConfig {
 //!     transient_periods: 300,

@@ -1,4 +1,4 @@
-//! The non-orthogonal face-gear pair: the dimensionless 6-DOF, 12-state system of MODEL.md
+//! The non-orthogonal face-gear pair: the dimensionless 6-DOF, 12-state system of docs/model.md
 //! ("Dimensionless 6-DOF system (Eq. 12, corrected and verified)", explicit form), its analytic
 //! Jacobian, the static equilibrium it starts from, and the backlash models (exact dead zone,
 //! the constrained 7th-order polynomial fit).
@@ -10,7 +10,7 @@ use crate::systems::{deadzone_boundary, deadzone_neighbour, deadzone_region};
 /// The 12-state vector `[y1, z1, y2, z2, x2, lam, dy1, dz1, dy2, dz2, dx2, dlam]`.
 pub type State = Vector<12>;
 
-/// State names in state-vector order (CONTRACT.md: `lam`, never `lambda`).
+/// State names in state-vector order (docs/interface.md: `lam`, never `lambda`).
 pub const STATE_NAMES: [&str; 12] =
     ["y1", "z1", "y2", "z2", "x2", "lam", "dy1", "dz1", "dy2", "dz2", "dx2", "dlam"];
 
@@ -255,7 +255,7 @@ impl FaceGear {
         }
     }
 
-    /// The mean static equilibrium of MODEL.md ("Initial condition used everywhere"):
+    /// The mean static equilibrium of docs/model.md ("Initial condition used everywhere"):
     /// G = f1m/c_rot, λ = g⁻¹(G), each support displaced by its share of G, velocities 0.
     pub fn static_equilibrium(&self) -> State {
         let g = self.f1m / self.c_rot;
@@ -290,7 +290,7 @@ impl FaceGear {
         (kappa, force)
     }
 
-    /// The explicit form of MODEL.md Eq. 12 with the excitation given: support accelerations,
+    /// The explicit form of docs/model.md Eq. 12 with the excitation given: support accelerations,
     /// then λ''.
     #[inline(always)]
     fn field(&self, kappa_t: f64, force: f64, x: &State, region: Region, dx: &mut State) {
@@ -334,7 +334,7 @@ impl ForcedSystem<12> for FaceGear {
         deadzone_neighbour(from, to)
     }
 
-    /// The explicit form of MODEL.md Eq. 12: support accelerations, then λ''.
+    /// The explicit form of docs/model.md Eq. 12: support accelerations, then λ''.
     #[inline]
     fn rhs(&self, t: f64, x: &State, region: Region, dx: &mut State) {
         let (kappa_t, force) = self.excitation(t);
@@ -409,7 +409,7 @@ impl ForcedSystem<12> for FaceGear {
     }
 }
 
-/// The result of the constrained least-squares fit of the dead zone (MODEL.md, "7th-order
+/// The result of the constrained least-squares fit of the dead zone (docs/model.md, "7th-order
 /// polynomial backlash").
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Poly7Fit {
@@ -423,7 +423,7 @@ pub struct Poly7Fit {
 
 /// Fits `g_p(λ) = a1 λ + a3 λ³ + a5 λ⁵ + a7 λ⁷` to the dead zone of half width `b` over
 /// [−L, L] by least squares on a fine uniform grid, CONSTRAINED to g_p'(λ) ≥ 0 on [0, 3L] and
-/// a7 > 0 (MODEL.md: the plain fit has a negative-stiffness well and, for L/b < 2.5, a
+/// a7 > 0 (docs/model.md: the plain fit has a negative-stiffness well and, for L/b < 2.5, a
 /// reversing spring force that lets trajectories escape). A primal active-set QP in 4 unknowns.
 pub fn fit_poly7(b: f64, range: f64) -> Result<Poly7Fit, ModelError> {
     if !(b.is_finite() && b >= 0.0 && range.is_finite() && range > 0.0) {
@@ -572,7 +572,8 @@ mod tests {
 
     #[test]
     fn rhs_matches_the_printed_equation_12() {
-        // Check the explicit form against the implicit form of MODEL.md Eq. 12 at a random state:
+        // Check the explicit form against the implicit form of docs/model.md Eq. 12 at a
+        // random state:
         // lam'' + c_rot G + p1 p3 x2'' − p2 y1'' + p2 y2'' − p1 z1'' + p1 p4 z2'' = f1m − fe.
         let p = Params::default();
         let m = FaceGear::new(&p, 1.95).unwrap();
@@ -707,8 +708,9 @@ mod tests {
         let p = Params::default();
         let fit = fit_poly7(p.b, p.poly_range).unwrap();
         let want = p.poly_coeffs.unwrap();
-        // MODEL.md: a1 = 0 on its bound, a3 = 1.9537222e-02, a5 = -1.6111277e-04, a7 = 3.9541875e-07,
-        // rms 0.157, max 0.44. The grid of the fit is not specified, so allow 1 %.
+        // docs/model.md: a1 = 0 on its bound, a3 = 1.9537222e-02, a5 = -1.6111277e-04,
+        // a7 = 3.9541875e-07, rms 0.157, max 0.44. The grid of the fit is not specified, so
+        // allow 1 %.
         assert!(fit.coeffs[0].abs() < 1e-9, "a1 = {}", fit.coeffs[0]);
         for i in 1..4 {
             assert!(

@@ -1,9 +1,11 @@
-//! The model's parameters: the dimensionless set of MODEL.md (keys of `params/default.json`) and
-//! the physical SI set of `params/dimensional.json`, with validation that names the key.
+//! The model's parameters: the dimensionless set of docs/model.md (keys of
+//! `tests/data/params/default.json`) and the physical SI set of
+//! `tests/data/params/dimensional.json`, with validation that names the key.
 
 use std::f64::consts::PI;
 
-/// Backlash model of the mesh force (MODEL.md, "Dimensional model" and "7th-order polynomial").
+/// Backlash model of the mesh force (docs/model.md, "Dimensional model" and "7th-order
+/// polynomial").
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BacklashModel {
     /// The exact dead zone `g(λ)` of half width `b` (piecewise linear, kinks at |λ| = b).
@@ -30,7 +32,7 @@ impl BacklashModel {
     }
 }
 
-/// Torque-arm choice `c_t` of the rotational coupling (MODEL.md, "Torque-arm choice").
+/// Torque-arm choice `c_t` of the rotational coupling (docs/model.md, "Torque-arm choice").
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RotCoupling {
     /// The paper's literal choice, `c_t = 1` (so `c_rot = cos α`).
@@ -64,7 +66,7 @@ impl RotCoupling {
     }
 }
 
-/// The dimensionless parameter set (MODEL.md, "Scaling"); field names are the contract's keys.
+/// The dimensionless parameter set (docs/model.md, "Scaling"); field names are the contract's keys.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Params {
     /// Pressure angle α in degrees.
@@ -101,7 +103,7 @@ pub struct Params {
     pub eps: [f64; 5],
     /// Mesh stiffness phases θk_i (rad).
     pub theta_k: [f64; 5],
-    /// Mean load f1m (already carrying c_rot, MODEL.md).
+    /// Mean load f1m (already carrying c_rot, docs/model.md).
     pub f1m: f64,
     /// Amplitude of the optional variable load f1v(τ) = f1v_amp cos(ω_h τ + f1v_phase); 0 in the source.
     pub f1v_amp: f64,
@@ -119,12 +121,12 @@ pub struct Params {
     pub rot_coupling: RotCoupling,
     /// Half range L of the polynomial fit (λ units).
     pub poly_range: f64,
-    /// Explicit polynomial `[a1, a3, a5, a7]`; `None` = fit it (MODEL.md's constrained fit).
+    /// Explicit polynomial `[a1, a3, a5, a7]`; `None` = fit it (docs/model.md's constrained fit).
     pub poly_coeffs: Option<[f64; 4]>,
 }
 
 impl Default for Params {
-    /// The built-in default: exactly `shared/params/default.json`.
+    /// The built-in default: exactly `tests/data/params/default.json`.
     fn default() -> Self {
         Params {
             alpha_deg: 20.0,
@@ -314,7 +316,8 @@ impl Params {
     }
 }
 
-/// The physical SI parameter set (keys of `params/dimensional.json`, the `[physical]` table).
+/// The physical SI parameter set (keys of `tests/data/params/dimensional.json`, the `[physical]`
+/// table).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PhysicalParams {
     /// Pinion teeth.
@@ -375,7 +378,7 @@ pub struct PhysicalParams {
 pub const SUPPORTS: [&str; 5] = ["y1", "z1", "y2", "z2", "x2"];
 
 impl Default for PhysicalParams {
-    /// `shared/params/dimensional.json`: the SI set that maps exactly onto [`Params::default`].
+    /// `tests/data/params/dimensional.json`: the SI set that maps exactly onto [`Params::default`].
     fn default() -> Self {
         PhysicalParams {
             z1: 25.0,
@@ -492,7 +495,8 @@ impl PhysicalParams {
         Ok(())
     }
 
-    /// Equivalent mass Me = I1 I2 / (I1 r2² + I2 r1²) (MODEL.md, "Elimination of the rotations").
+    /// Equivalent mass Me = I1 I2 / (I1 r2² + I2 r1²) (docs/model.md, "Elimination of the
+    /// rotations").
     pub fn equivalent_mass(&self) -> f64 {
         self.i1 * self.i2 / (self.i1 * self.r2 * self.r2 + self.i2 * self.r1 * self.r1)
     }
@@ -502,7 +506,7 @@ impl PhysicalParams {
         (self.km / self.equivalent_mass()).sqrt()
     }
 
-    /// The dimensionless set, exactly as MODEL.md's "Scaling" section defines it.
+    /// The dimensionless set, exactly as docs/model.md's "Scaling" section defines it.
     pub fn to_dimensionless(&self) -> Result<Params, ParamError> {
         self.validate()?;
         let me = self.equivalent_mass();

@@ -1,4 +1,5 @@
-//! The command line of the `facegear` binary (CONTRACT.md: `response`, `sweep`, `plot`, `merge`,
+//! The command line of the `facegear` binary (docs/interface.md: `response`, `sweep`, `plot`,
+//! `merge`,
 //! plus `slurm`). Parsing only: the commands live in their own modules.
 
 use std::path::PathBuf;

@@ -65,7 +65,7 @@ impl Workspace {
     }
 
     /// The parameters of one job: the resolved set with the job's half backlash. A poly7 mesh
-    /// whose given coefficients belong to another b is refitted for this b (MODEL.md's fit).
+    /// whose given coefficients belong to another b is refitted for this b (docs/model.md's fit).
     pub fn job_params(&mut self, base: &Params, backlash: f64) -> Result<Params, ModelError> {
         let mut p = base.clone();
         p.b = backlash;

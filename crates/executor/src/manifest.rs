@@ -72,7 +72,7 @@ pub fn sweep_manifest(
             "grid": {
                 "omega": plan.grid.omegas, "backlash": plan.grid.backlashes, "direction": plan.grid.direction.as_str(),
             },
-            "poly7_refit": "a poly7 job whose half backlash differs from the parameter set's b uses the constrained fit (MODEL.md) for its own b",
+            "poly7_refit": "a poly7 job whose half backlash differs from the parameter set's b uses the constrained fit (docs/model.md) for its own b",
         },
         "plan": {
             "fingerprint": plan.fingerprint, "jobs": est.jobs, "units": est.units, "warmup_runs": est.warmup_runs,

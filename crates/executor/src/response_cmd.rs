@@ -166,7 +166,7 @@ fn method_name(s: SolverName) -> &'static str {
     }
 }
 
-/// The `--json` object (CONTRACT.md: at least omega, backlash, solver, class, period, lle,
+/// The `--json` object (docs/interface.md: at least omega, backlash, solver, class, period, lle,
 /// contact, poincare, stats).
 fn report_json(
     args: &ResponseArgs,

@@ -623,7 +623,7 @@ fn fault_panic(omega: f64) {
     }
 }
 
-/// For the polynomial mesh: a note when the trajectory left the fit's range (MODEL.md: the fit
+/// For the polynomial mesh: a note when the trajectory left the fit's range (docs/model.md: the fit
 /// means nothing there).
 fn poly_range_note(p: &Params, lam_min: f64, lam_max: f64) -> Option<String> {
     if p.backlash == BacklashModel::Poly7 && (lam_max > p.poly_range || lam_min < -p.poly_range) {

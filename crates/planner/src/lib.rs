@@ -1,11 +1,13 @@
 //! facegear-planner: sweep files to plans.
 //!
-//! A sweep file (TOML, CONTRACT.md "facegear sweep") names a model, a grid of operating points
+//! A sweep file (TOML, docs/interface.md "facegear sweep") names a model, a grid of operating
+//! points
 //! (ω_h × backlash, traversed independently or as warm-started up/down chains), solver and
 //! analysis settings and what to store. The planner parses and validates it — every error
 //! names the file, the line and the key, with a did-you-mean for unknown keys — resolves the
 //! model parameters (defaults, a parameter file, overrides or a physical SI set converted as
-//! MODEL.md's "Scaling" says), expands the grid into [`Job`]s with stable ids, groups them into
+//! docs/model.md's "Scaling" says), expands the grid into [`Job`]s with stable ids, groups them
+//! into
 //! [`WorkUnit`]s (chunks of independent jobs; chain segments with warm-up runs), and
 //! fingerprints everything that determines the output rows. Jobs and units are computed from
 //! their ids on demand ([`Plan::job`], [`Plan::unit`]), so a plan's memory does not grow with

@@ -8,7 +8,7 @@ use facegear_core::Params;
 
 use crate::fingerprint::Fnv64;
 
-/// The 12 state names in state-vector order (CONTRACT.md): `lam` is λ.
+/// The 12 state names in state-vector order (docs/interface.md): `lam` is λ.
 pub const STATE_NAMES: [&str; 12] =
     ["y1", "z1", "y2", "z2", "x2", "lam", "dy1", "dz1", "dy2", "dz2", "dx2", "dlam"];
 

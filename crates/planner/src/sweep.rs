@@ -1,4 +1,5 @@
-//! Sweep files (CONTRACT.md, "facegear sweep"): parsing, validation (every error names the key
+//! Sweep files (docs/interface.md, "facegear sweep"): parsing, validation (every error names the
+//! key
 //! and the line) and resolution into a [`Plan`].
 
 use std::path::{Path, PathBuf};

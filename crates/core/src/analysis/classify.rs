@@ -21,11 +21,11 @@
 //!
 //! **Thresholds from measured exponents.** On the stroboscopic map of the forced system a
 //! stable periodic response has `λ₁ < 0` and a quasi-periodic one `λ₁ ≈ 0`. The shared
-//! reference (`reference/regimes_default.json`, RK4 256 steps/period, 1000 transient periods,
-//! 300 recorded) measured per unit τ: period-1 −0.020, period-2 −0.017, quasi-periodic
-//! +9.2e-5, chaotic +0.0197. `chaos_lle = 2e-3` lies a factor ~20 above the quasi-periodic
-//! estimate and ~10 below the chaotic one; `strong_chaos_lle = 1e-2` is half the chaotic value;
-//! `converging_lle = −2e-3` is a tenth of the periodic exponents.
+//! reference (`tests/data/reference/regimes_default.json`, RK4 256 steps/period, 1000
+//! transient periods, 300 recorded) measured per unit τ: period-1 −0.020, period-2 −0.017,
+//! quasi-periodic +9.2e-5, chaotic +0.0197. `chaos_lle = 2e-3` lies a factor ~20 above the
+//! quasi-periodic estimate and ~10 below the chaotic one; `strong_chaos_lle = 1e-2` is half the
+//! chaotic value; `converging_lle = −2e-3` is a tenth of the periodic exponents.
 //!
 //! **Corroborating thresholds, measured** (λ of the face gear, default parameters, RK4 256
 //! steps/period, 1000 + 256 periods; see `response` tests): 0-1 test K = −0.21 / −0.03 / 0.20 /
@@ -45,7 +45,7 @@ use crate::analysis::poincare::PeriodConfig;
 use crate::analysis::spectrum::SpectrumConfig;
 use crate::analysis::zero_one::ZeroOneConfig;
 
-/// Class of a response (dataset column `class`, CONTRACT.md).
+/// Class of a response (dataset column `class`, docs/interface.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum ResponseClass {
     /// Periodic with `n` forcing periods (`period-n`).

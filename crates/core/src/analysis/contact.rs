@@ -1,5 +1,5 @@
 //! Tooth contact over the recorded window from the time spent in each dead-zone region
-//! (MODEL.md, `g(λ)`): region `1` drive-side contact (λ > b), `0` separation (|λ| ≤ b),
+//! (docs/model.md, `g(λ)`): region `1` drive-side contact (λ > b), `0` separation (|λ| ≤ b),
 //! `−1` back-side contact (λ < −b).
 //!
 //! Classes (Kahraman & Singh, J. Sound Vib. 146 (1991) 135, "no impact / single-sided /
@@ -24,7 +24,7 @@ pub enum Contact {
 }
 
 impl Contact {
-    /// The dataset value: `no-impact`, `single-sided` or `double-sided` (CONTRACT.md).
+    /// The dataset value: `no-impact`, `single-sided` or `double-sided` (docs/interface.md).
     pub fn as_str(self) -> &'static str {
         match self {
             Contact::NoImpact => "no-impact",

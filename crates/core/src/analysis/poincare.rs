@@ -1,4 +1,4 @@
-//! The stroboscopic (Poincaré) section `τ = k T`, `T = 2π/ω_h` (MODEL.md, "Poincare section"):
+//! The stroboscopic (Poincaré) section `τ = k T`, `T = 2π/ω_h` (docs/model.md, "Poincare section"):
 //! attractor extent, period detection and the number of distinct section points.
 //!
 //! Distances are max-norms over all `N` states. Tolerances are relative to a *scale*: the larger
@@ -13,7 +13,7 @@ use crate::system::Vector;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PeriodConfig {
     /// Relative tolerance: two section points are equal when their max-norm distance is below
-    /// `rel_tol × scale` (default 1e-3, as the reference classifier of MODEL.md).
+    /// `rel_tol × scale` (default 1e-3, as the reference classifier of docs/model.md).
     pub rel_tol: f64,
     /// Largest period looked for (default 32).
     pub max_period: u32,

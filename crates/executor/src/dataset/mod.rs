@@ -1,4 +1,4 @@
-//! The sweep dataset: one sweep's output directory (CONTRACT.md "Dataset").
+//! The sweep dataset: one sweep's output directory (docs/interface.md "Dataset").
 //!
 //! Layout of a dataset directory `DIR`:
 //!

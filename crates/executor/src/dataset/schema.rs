@@ -1,4 +1,4 @@
-//! Row types and Arrow schemas of the two tables (CONTRACT.md "Dataset").
+//! Row types and Arrow schemas of the two tables (docs/interface.md "Dataset").
 
 use std::path::Path;
 use std::sync::Arc;

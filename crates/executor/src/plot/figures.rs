@@ -30,10 +30,11 @@ const BACKLASH_LINE: Rgb = [110, 110, 110];
 pub struct ResponseFigure {
     /// Mesh frequency ω_h (title; the spectrum's frequency unit).
     pub omega: f64,
-    /// Half backlash b in λ units (MODEL.md `g(lam)`, half width bbar): shown in the title and as
+    /// Half backlash b in λ units (docs/model.md `g(lam)`, half width bbar): shown in the title and
+    /// as
     /// dashed lines at λ = ±b on panels (a), (d), (e). `None` for the polynomial model.
     pub backlash: Option<f64>,
-    /// Solution class (CONTRACT.md `class`), shown in the title.
+    /// Solution class (docs/interface.md `class`), shown in the title.
     pub class: String,
     /// Largest Lyapunov exponent, shown in the title when given.
     pub lle: Option<f64>,
@@ -48,7 +49,7 @@ pub struct ResponseFigure {
     /// Panels (a)–(c) show only the last this-many forcing periods (2π/ω_h each) of the samples;
     /// the phase plane (d) shows all of them. `None`: all samples everywhere.
     pub history_periods: Option<f64>,
-    /// λ of the Poincaré section points (MODEL.md: τ = nT).
+    /// λ of the Poincaré section points (docs/model.md: τ = nT).
     pub poincare_lam: Vec<f64>,
     /// dλ/dτ of the Poincaré section points.
     pub poincare_dlam: Vec<f64>,
@@ -65,7 +66,7 @@ pub struct ResponseFigure {
 pub struct BifurcationJob {
     /// ω_h of the job.
     pub omega: f64,
-    /// The job's class (CONTRACT.md `class`): the colour of its points.
+    /// The job's class (docs/interface.md `class`): the colour of its points.
     pub class: String,
     /// λ of its recorded Poincaré points.
     pub lam: Vec<f64>,
@@ -101,7 +102,7 @@ pub struct RegimeCell {
     pub omega: f64,
     /// Backlash of the cell.
     pub backlash: f64,
-    /// The class shown (CONTRACT.md `class`).
+    /// The class shown (docs/interface.md `class`).
     pub class: String,
 }
 

@@ -1,4 +1,4 @@
-//! The fixed class palette shared by every figure (CONTRACT.md `class` values).
+//! The fixed class palette shared by every figure (docs/interface.md `class` values).
 
 use super::canvas::Rgb;
 
