@@ -827,7 +827,7 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::analysis::fixed_rk4::FixedRk4;
+    use crate::solver::Rk4;
     use crate::systems::Duffing;
 
     fn duffing(gamma: f64) -> Duffing {
@@ -840,8 +840,8 @@ mod tests {
         cfg: &ResponseConfig,
         spp: u32,
     ) -> Response<2> {
-        let mut p = FixedRk4::<2>::new(spp);
-        let mut t = FixedRk4::<4>::new(spp);
+        let mut p = Rk4::<2>::with_steps(spp);
+        let mut t = Rk4::<4>::with_steps(spp);
         run_response(sys, &mut p, &mut t, &x0, cfg)
     }
 
@@ -1039,8 +1039,8 @@ mod tests {
         let x0 = Vector::<4>::new(0.0, 0.0, 1.0 + h, h);
         let cfg =
             ResponseConfig { probe: 0, probe_rate: 2, transient_periods: 10, ..Default::default() };
-        let mut p = FixedRk4::<4>::new(256);
-        let mut t = FixedRk4::<8>::new(256);
+        let mut p = Rk4::<4>::with_steps(256);
+        let mut t = Rk4::<8>::with_steps(256);
         let r = run_response(&TwoTone, &mut p, &mut t, &x0, &cfg);
         assert_eq!(r.status, ResponseStatus::Ok);
         assert_eq!(r.evidence.period, None);
@@ -1072,8 +1072,8 @@ mod tests {
             samples_per_period: 4,
             ..Default::default()
         };
-        let mut p = FixedRk4::<3>::new(200);
-        let mut t = FixedRk4::<6>::new(200);
+        let mut p = Rk4::<3>::with_steps(200);
+        let mut t = Rk4::<6>::with_steps(200);
         let r = run_response(&sys, &mut p, &mut t, &Vector::<3>::new(1.0, 1.0, 20.0), &cfg);
         let lle = r.lle.unwrap();
         assert!((lle - 0.9056).abs() < 0.02 * 0.9056, "lle {lle}");
@@ -1174,8 +1174,8 @@ mod tests {
         for (omega, expected, lle_ref) in cases {
             let sys = FaceGear::new(&params, omega).unwrap();
             let cfg = ResponseConfig { clearance: sys.clearance(), ..Default::default() };
-            let mut p = FixedRk4::<12>::new(256);
-            let mut t = FixedRk4::<24>::new(256);
+            let mut p = Rk4::<12>::with_steps(256);
+            let mut t = Rk4::<24>::with_steps(256);
             let r = run_response(&sys, &mut p, &mut t, &sys.static_equilibrium(), &cfg);
             assert_eq!(r.class.as_str(), expected, "ω_h = {omega}: {:?}", r.evidence);
             assert_eq!(r.status, ResponseStatus::Ok);

@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use facegear_core::solver::Method;
 
 /// Nonlinear vibration of a non-orthogonal face-gear pair: one operating point, or whole
 /// bifurcation sweeps over mesh frequency and backlash.
@@ -30,19 +31,28 @@ pub enum Command {
     Slurm(SlurmArgs),
 }
 
-/// The integrators.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum SolverName {
-    /// The Gear method: variable-order (1–5), variable-step BDF with Newton iteration.
-    Gear,
-    /// Dormand–Prince 5(4) with a PI step controller.
-    Dp5,
-    /// Period-locked classical RK4.
-    Rk4,
-    /// Period-locked sixth-order Runge–Kutta (Butcher, 7 stages).
-    Rk6,
-    /// Period-locked eighth-order Runge–Kutta (Cooper–Verner, 11 stages).
-    Rk8,
+/// An integrator named on the command line: one of the core's [`Method`] list (`gear`, `dp5`,
+/// `rk4`, `rk6`, `rk8`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SolverName(pub Method);
+
+impl ValueEnum for SolverName {
+    fn value_variants<'a>() -> &'a [Self] {
+        const ALL: [SolverName; Method::ALL.len()] = {
+            let mut all = [SolverName(Method::Gear); Method::ALL.len()];
+            let mut i = 0;
+            while i < all.len() {
+                all[i] = SolverName(Method::ALL[i]);
+                i += 1;
+            }
+            all
+        };
+        &ALL
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        Some(clap::builder::PossibleValue::new(self.0.as_str()))
+    }
 }
 
 /// `facegear response`.
@@ -57,8 +67,9 @@ pub struct ResponseArgs {
     /// Dimensionless half backlash b̄ (default: the parameter set's b).
     #[arg(long, allow_negative_numbers = true)]
     pub backlash: Option<f64>,
-    /// Integrator.
-    #[arg(long, value_enum, default_value_t = SolverName::Gear)]
+    /// Integrator: gear (variable-order BDF), dp5 (Dormand–Prince 5(4)), rk4, rk6, rk8
+    /// (period-locked Runge–Kutta of order 4, 6, 8).
+    #[arg(long, value_enum, default_value_t = SolverName(Method::Gear))]
     pub solver: SolverName,
     /// Forcing periods discarded before recording.
     #[arg(long, default_value_t = 1000, value_name = "N")]

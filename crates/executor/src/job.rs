@@ -4,7 +4,7 @@
 
 use facegear_core::model::{FaceGear, ModelError, State};
 use facegear_core::response::{run_response_with, Response, ResponseConfig, ResponseWorkspace};
-use facegear_core::solver::{Bdf, BdfConfig, Dp5, Dp5Config, Rk4, Rk4Config, Scheme};
+use facegear_core::solver::{Bdf, BdfConfig, Dp5, Dp5Config, Rk4, Rk4Config};
 use facegear_core::{BacklashModel, Params};
 use facegear_planner::{AnalysisSettings, Method, SolverSettings};
 
@@ -31,11 +31,7 @@ impl Workspace {
             // Samples between grid points are interpolated: any steps per period, any samples.
             dense_stops: true,
             max_steps: s.max_steps,
-            scheme: match s.method {
-                Method::Rk6 => Scheme::Rk6,
-                Method::Rk8 => Scheme::Rk8,
-                _ => Scheme::Rk4,
-            },
+            scheme: s.method.scheme().unwrap_or_default(),
         };
         let dp5 = Dp5Config {
             rtol: s.rtol,

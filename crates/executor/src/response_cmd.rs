@@ -12,7 +12,7 @@ use facegear_core::Params;
 use facegear_planner::{load_params, AnalysisSettings, Method, SolverSettings};
 use serde_json::{json, Value};
 
-use crate::cli::{ResponseArgs, SolverName};
+use crate::cli::ResponseArgs;
 use crate::failure::bad_input;
 use crate::job::{response_config, Workspace};
 use crate::manifest::{params_json, GIT_REVISION, VERSION};
@@ -49,13 +49,7 @@ pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
     if !(args.atol.is_finite() && args.atol > 0.0) {
         bad_input!("--atol must be > 0, got {}", args.atol);
     }
-    let method = match args.solver {
-        SolverName::Gear => Method::Gear,
-        SolverName::Dp5 => Method::Dp5,
-        SolverName::Rk4 => Method::Rk4,
-        SolverName::Rk6 => Method::Rk6,
-        SolverName::Rk8 => Method::Rk8,
-    };
+    let method = args.solver.0;
     let solver = SolverSettings {
         method,
         steps_per_period: args.steps_per_period,
@@ -103,7 +97,7 @@ fn summary_text(args: &ResponseArgs, backlash: f64, r: &Response<12>) -> String 
         s,
         "omega_h = {}, b = {backlash}, solver = {}",
         args.omega,
-        method_name(args.solver)
+        args.solver.0.as_str()
     );
     let _ = writeln!(s, "class: {}  ({})", r.class, r.classification.reason);
     let _ = writeln!(
@@ -154,16 +148,6 @@ fn summary_text(args: &ResponseArgs, backlash: f64, r: &Response<12>) -> String 
         st.steps, st.rhs_evals, st.jacobians, st.lu_factorizations, st.rejected, st.crossings
     );
     s
-}
-
-fn method_name(s: SolverName) -> &'static str {
-    match s {
-        SolverName::Gear => "gear",
-        SolverName::Dp5 => "dp5",
-        SolverName::Rk4 => "rk4",
-        SolverName::Rk6 => "rk6",
-        SolverName::Rk8 => "rk8",
-    }
 }
 
 /// The `--json` object (CONTRACT.md: at least omega, backlash, solver, class, period, lle,

@@ -12,50 +12,8 @@ use crate::fingerprint::Fnv64;
 pub const STATE_NAMES: [&str; 12] =
     ["y1", "z1", "y2", "z2", "x2", "lam", "dy1", "dz1", "dy2", "dz2", "dx2", "dlam"];
 
-/// The integrator.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Method {
-    /// Variable-order BDF (Gear) with event location: stiff and adaptive.
-    Gear,
-    /// Dormand–Prince 5(4), adaptive.
-    Dp5,
-    /// Classic fixed-step RK4, `steps_per_period` steps per forcing period.
-    Rk4,
-    /// Butcher's sixth-order fixed-step formula on the same period-locked grid as `rk4`.
-    Rk6,
-    /// Cooper and Verner's eighth-order fixed-step formula on the same grid.
-    Rk8,
-}
-
-impl Method {
-    /// `"gear"`, `"dp5"`, `"rk4"`, `"rk6"` or `"rk8"`.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Method::Gear => "gear",
-            Method::Dp5 => "dp5",
-            Method::Rk4 => "rk4",
-            Method::Rk6 => "rk6",
-            Method::Rk8 => "rk8",
-        }
-    }
-    /// Parses `"gear"`, `"dp5"`, `"rk4"`, `"rk6"` or `"rk8"`.
-    pub fn parse(s: &str) -> Option<Method> {
-        match s {
-            "gear" => Some(Method::Gear),
-            "dp5" => Some(Method::Dp5),
-            "rk4" => Some(Method::Rk4),
-            "rk6" => Some(Method::Rk6),
-            "rk8" => Some(Method::Rk8),
-            _ => None,
-        }
-    }
-
-    /// The period-locked fixed-step methods (`rk4`, `rk6`, `rk8`): `steps_per_period` or
-    /// `max_step` set their grid.
-    pub fn is_fixed_step(self) -> bool {
-        matches!(self, Method::Rk4 | Method::Rk6 | Method::Rk8)
-    }
-}
+/// The integrator: the one list of methods, defined in the core.
+pub use facegear_core::solver::Method;
 
 /// `[solver]` settings.
 #[derive(Debug, Clone, PartialEq)]

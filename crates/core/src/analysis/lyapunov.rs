@@ -207,7 +207,7 @@ pub fn initial_tangent<const N: usize>(seed: u64) -> Vector<N> {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::analysis::fixed_rk4::FixedRk4;
+    use crate::solver::Rk4;
     use crate::solver::{NoObserver, Solver};
 
     /// The Lorenz system (σ, ρ, β), autonomous: a nominal period 1.0 sets the renormalisation
@@ -250,7 +250,7 @@ pub(crate) mod tests {
     #[test]
     fn lorenz_largest_exponent() {
         let tan = Tangent::new(&LORENZ);
-        let mut rk = FixedRk4::<6>::new(200); // h = 0.005
+        let mut rk = Rk4::<6>::with_steps(200); // h = 0.005
         let x0 = Vector::<3>::new(1.0, 1.0, 20.0);
         rk.reset(0.0, &Tangent::<Lorenz>::pack(&x0, &initial_tangent::<3>(3)));
         rk.advance(&tan, 50.0, &mut NoObserver).unwrap();

@@ -21,9 +21,6 @@ pub mod poincare;
 pub mod spectrum;
 pub mod zero_one;
 
-#[cfg(test)]
-pub(crate) mod fixed_rk4;
-
 pub use classify::{classify, Classification, ClassifyConfig, Evidence, ResponseClass};
 pub use contact::{classify_contact, Contact, ContactFractions, RegionClock};
 pub use lyapunov::{LyapunovAccumulator, Tangent};

@@ -34,6 +34,7 @@
 // Negated comparisons are deliberate: they send NaN down the failure branch.
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
+use super::crossing::{illinois, Bracket, DENSE_ROOT_TOL};
 use super::{SolveError, Solver, SolverStats, StepObserver};
 use crate::system::{ForcedSystem, Matrix, Region, Vector};
 
@@ -73,8 +74,6 @@ const LU_MAX_AGE: u32 = 20;
 const JAC_MAX_AGE: u32 = 50;
 /// Consecutive failed attempts of one step before giving up.
 const MAX_FAILURES: u32 = 20;
-/// Relative time tolerance of the crossing location.
-const ROOT_TOL: f64 = 1e-12;
 /// RK4 sub-steps per history point when the fixed-step mode builds its start-up history.
 const STARTUP_SUBSTEPS: usize = 8;
 
@@ -864,34 +863,8 @@ impl<const N: usize> Bdf<N> {
         if !(g1 < 0.0) {
             return if s_hi == 1.0 { Located::AtEnd } else { Located::Nowhere };
         }
-        let tol = ROOT_TOL * (self.t.abs() + h) / h;
-        let (mut a, mut ga, mut b, mut gb) = (0.0f64, g0, s_hi, g1);
-        let mut side = 0i8;
-        for _ in 0..200 {
-            if b - a <= tol {
-                break;
-            }
-            let mut s = (a * gb - b * ga) / (gb - ga);
-            if !(s > a && s < b) {
-                s = 0.5 * (a + b);
-            }
-            let gs = g(s);
-            if gs > 0.0 {
-                a = s;
-                ga = gs;
-                if side == 1 {
-                    gb *= 0.5;
-                }
-                side = 1;
-            } else {
-                b = s;
-                gb = gs;
-                if side == -1 {
-                    ga *= 0.5;
-                }
-                side = -1;
-            }
-        }
+        let tol = DENSE_ROOT_TOL * (self.t.abs() + h) / h;
+        let b = illinois(&mut g, Bracket { a: 0.0, ga: g0, b: s_hi, gb: g1 }, tol);
         if 1.0 - b <= tol {
             Located::AtEnd
         } else if b <= tol {

@@ -21,7 +21,8 @@
 // `!(x > 0.0)` and friends are deliberate: they send NaN down the safe branch.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use super::rk4::{illinois, STALL_FRACTION};
+use super::crossing::{illinois, Bracket, Crossing, DENSE_ROOT_TOL, MAX_STALLED, STALL_FRACTION};
+use super::tableau::{DP5, DP5_DENSE, DP5_ERROR};
 use super::{SolveError, Solver, SolverStats, StepObserver};
 use crate::system::{ForcedSystem, Region, Vector};
 
@@ -56,45 +57,43 @@ impl Default for Dp5Config {
     }
 }
 
-// Dormand–Prince 5(4) tableau (DOPRI5).
-const C2: f64 = 1.0 / 5.0;
-const C3: f64 = 3.0 / 10.0;
-const C4: f64 = 4.0 / 5.0;
-const C5: f64 = 8.0 / 9.0;
-const A21: f64 = 1.0 / 5.0;
-const A31: f64 = 3.0 / 40.0;
-const A32: f64 = 9.0 / 40.0;
-const A41: f64 = 44.0 / 45.0;
-const A42: f64 = -56.0 / 15.0;
-const A43: f64 = 32.0 / 9.0;
-const A51: f64 = 19372.0 / 6561.0;
-const A52: f64 = -25360.0 / 2187.0;
-const A53: f64 = 64448.0 / 6561.0;
-const A54: f64 = -212.0 / 729.0;
-const A61: f64 = 9017.0 / 3168.0;
-const A62: f64 = -355.0 / 33.0;
-const A63: f64 = 46732.0 / 5247.0;
-const A64: f64 = 49.0 / 176.0;
-const A65: f64 = -5103.0 / 18656.0;
-const A71: f64 = 35.0 / 384.0;
-const A73: f64 = 500.0 / 1113.0;
-const A74: f64 = 125.0 / 192.0;
-const A75: f64 = -2187.0 / 6784.0;
-const A76: f64 = 11.0 / 84.0;
-// Error estimate: b5 - b4.
-const E1: f64 = 71.0 / 57600.0;
-const E3: f64 = -71.0 / 16695.0;
-const E4: f64 = 71.0 / 1920.0;
-const E5: f64 = -17253.0 / 339200.0;
-const E6: f64 = 22.0 / 525.0;
-const E7: f64 = -1.0 / 40.0;
-// Dense output of order 4 (Hairer's CONTD5).
-const D1: f64 = -12715105075.0 / 11282082432.0;
-const D3: f64 = 87487479700.0 / 32700410799.0;
-const D4: f64 = -10690763975.0 / 1880347072.0;
-const D5: f64 = 701980252875.0 / 199316789632.0;
-const D6: f64 = -1453857185.0 / 822651844.0;
-const D7: f64 = 69997945.0 / 29380423.0;
+// The Dormand–Prince 5(4) coefficients, named as in DOPRI5, from the tableau data.
+const C2: f64 = DP5.c[1];
+const C3: f64 = DP5.c[2];
+const C4: f64 = DP5.c[3];
+const C5: f64 = DP5.c[4];
+const A21: f64 = DP5.a[1][0];
+const A31: f64 = DP5.a[2][0];
+const A32: f64 = DP5.a[2][1];
+const A41: f64 = DP5.a[3][0];
+const A42: f64 = DP5.a[3][1];
+const A43: f64 = DP5.a[3][2];
+const A51: f64 = DP5.a[4][0];
+const A52: f64 = DP5.a[4][1];
+const A53: f64 = DP5.a[4][2];
+const A54: f64 = DP5.a[4][3];
+const A61: f64 = DP5.a[5][0];
+const A62: f64 = DP5.a[5][1];
+const A63: f64 = DP5.a[5][2];
+const A64: f64 = DP5.a[5][3];
+const A65: f64 = DP5.a[5][4];
+const A71: f64 = DP5.a[6][0];
+const A73: f64 = DP5.a[6][2];
+const A74: f64 = DP5.a[6][3];
+const A75: f64 = DP5.a[6][4];
+const A76: f64 = DP5.a[6][5];
+const E1: f64 = DP5_ERROR[0];
+const E3: f64 = DP5_ERROR[2];
+const E4: f64 = DP5_ERROR[3];
+const E5: f64 = DP5_ERROR[4];
+const E6: f64 = DP5_ERROR[5];
+const E7: f64 = DP5_ERROR[6];
+const D1: f64 = DP5_DENSE[0];
+const D3: f64 = DP5_DENSE[2];
+const D4: f64 = DP5_DENSE[3];
+const D5: f64 = DP5_DENSE[4];
+const D6: f64 = DP5_DENSE[5];
+const D7: f64 = DP5_DENSE[6];
 
 // PI controller (Hairer's DOPRI5 defaults).
 const BETA: f64 = 0.04;
@@ -105,22 +104,8 @@ const FACC1: f64 = 1.0 / 0.2;
 const FACC2: f64 = 1.0 / 10.0;
 /// A step that would leave less than this fraction of itself before a stop is stretched to it.
 const STRETCH: f64 = 1.01;
-/// Tolerance of the crossing search in the step fraction θ.
-const ROOT_TOL: f64 = 1e-12;
-/// Zero-length region switches in a row before the event function is no longer trusted.
-const MAX_STALLED: u32 = 4;
 /// Non-finite trial steps in a row (each retried with a 10× smaller step) before giving up.
 const MAX_NONFINITE: u32 = 10;
-
-/// What to do with an accepted trial step that ended in another region.
-enum Crossing {
-    /// The solver moved (to the crossing, or switched region in place): start a new trial step.
-    Handled,
-    /// Reject the trial step and retry with a smaller one.
-    Retry,
-    /// Accept the trial step as it is, then continue in `region`.
-    AcceptThen(Region),
-}
 
 /// Dormand–Prince 5(4) for a [`ForcedSystem`] (see the module documentation).
 ///
@@ -371,11 +356,8 @@ impl<const N: usize> Dp5<N> {
                 self.dense(h, th, &mut xs);
                 sys.boundary(&xs, from, to)
             },
-            lo,
-            glo,
-            hi,
-            ghi,
-            ROOT_TOL,
+            Bracket { a: lo, ga: glo, b: hi, gb: ghi },
+            DENSE_ROOT_TOL,
         );
         let entered = sys.neighbour(from, to);
         let h_star = theta * h;

@@ -1,20 +1,27 @@
 //! Integrators for [`ForcedSystem`]s: the Gear method (variable-order variable-step BDF,
-//! [`bdf`]), Dormand–Prince 5(4) ([`dp5`]) and the period-locked classical RK4 ([`rk4`]).
+//! [`bdf`]), Dormand–Prince 5(4) ([`dp5`]) and the period-locked explicit Runge–Kutta schemes
+//! ([`period_locked`]; tableaux in `tableau`, the shared crossing search in `crossing`, the list
+//! of method names in [`method`]).
 //!
 //! All three share one contract, [`Solver`]: `advance(sys, t_end, observer)` integrates from the
-//! current time to *exactly* `t_end` (section and sample times are stops, never interpolations),
-//! stopping on every switching surface of a piecewise-smooth field so that no step straddles a
-//! kink, and reporting every accepted step to a [`StepObserver`].
+//! current time to `t_end` and reports the state there, stopping on every switching surface of a
+//! piecewise-smooth field so that no step straddles a kink, and reporting every accepted step to
+//! a [`StepObserver`]. Stops are real steps, except the period-locked schemes' off-grid stops
+//! with `dense_stops`, which interpolate the step that passes them (the grid stays untouched).
 
 pub mod bdf;
+pub(crate) mod crossing;
 pub mod dp5;
-pub mod rk4;
+pub mod method;
+pub mod period_locked;
+pub(crate) mod tableau;
 
 use crate::system::{ForcedSystem, Region, Vector};
 
 pub use bdf::{Bdf, BdfConfig};
 pub use dp5::{Dp5, Dp5Config};
-pub use rk4::{Rk4, Rk4Config, Scheme};
+pub use method::Method;
+pub use period_locked::{PeriodLocked, PeriodLockedConfig, Rk4, Rk4Config, Scheme};
 
 /// Work counters of one integration, cumulative since the last [`Solver::reset`].
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
