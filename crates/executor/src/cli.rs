@@ -22,8 +22,11 @@ pub enum Command {
     Response(ResponseArgs),
     /// A grid of jobs (the embedded default sweep without SWEEP_FILE) into a Parquet dataset.
     Sweep(SweepArgs),
-    /// Bifurcation diagram(s) and, for 2-D grids, a regime map of a dataset, as PNG.
+    /// A dataset's figures (bifurcation diagrams with the Lyapunov panel, frequency-response
+    /// curves, regime and contact maps) as PNG and/or SVG.
     Plot(PlotArgs),
+    /// Writes DIR/report.html: one self-contained page (settings, counts, figures, problem rows).
+    Report(ReportArgs),
     /// Joins the shard outputs of one plan into one dataset.
     Merge(MergeArgs),
     /// Writes a ready sbatch job-array script (and a dependent merge job) for a sweep.
@@ -83,6 +86,12 @@ pub struct ResponseArgs {
     /// Write DIR/response.png (six panels) and the data behind it.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Figure format(s) of --out.
+    #[arg(long, value_enum, default_value_t = FigureFormats::Both)]
+    pub format: FigureFormats,
+    /// Figure size of --out in pixels (default 1800x1100).
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    pub size: Option<(u32, u32)>,
     /// Print exactly one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -120,6 +129,60 @@ pub struct SweepArgs {
 pub struct PlotArgs {
     /// A dataset directory.
     pub dir: PathBuf,
+    /// Figure format(s).
+    #[arg(long, value_enum, default_value_t = FigureFormats::Both)]
+    pub format: FigureFormats,
+    /// The stored state drawn in the bifurcation diagrams (default: lam, else the first stored).
+    #[arg(long, value_name = "NAME")]
+    pub state: Option<String>,
+    /// Where to write the figures (default: the dataset directory).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Size of every figure in pixels (default: each figure's own).
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    pub size: Option<(u32, u32)>,
+}
+
+/// `facegear report`.
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// A dataset directory.
+    pub dir: PathBuf,
+}
+
+/// Which figure files to write.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FigureFormats {
+    /// PNG only.
+    Png,
+    /// SVG only.
+    Svg,
+    /// PNG and SVG.
+    Both,
+}
+
+impl FigureFormats {
+    /// The formats, PNG first.
+    pub fn list(self) -> Vec<crate::plot::Format> {
+        use crate::plot::Format;
+        match self {
+            FigureFormats::Png => vec![Format::Png],
+            FigureFormats::Svg => vec![Format::Svg],
+            FigureFormats::Both => vec![Format::Png, Format::Svg],
+        }
+    }
+}
+
+/// `WxH` in pixels, each 64 to 16384.
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("expected WxH, got {s:?}"))?;
+    let side = |v: &str| -> Result<u32, String> {
+        match v.trim().parse::<u32>() {
+            Ok(n) if (64..=16384).contains(&n) => Ok(n),
+            _ => Err(format!("each side of WxH must be an integer from 64 to 16384, got {v:?}")),
+        }
+    };
+    Ok((side(w)?, side(h)?))
 }
 
 /// `facegear merge`.

@@ -9,6 +9,7 @@ mod job;
 mod manifest;
 mod plot;
 mod plot_cmd;
+mod report;
 mod response_cmd;
 mod slurm;
 mod sweep;
@@ -33,6 +34,7 @@ fn main() -> ExitCode {
         cli::Command::Response(args) => response_cmd::run(&args),
         cli::Command::Sweep(args) => sweep::run(&args),
         cli::Command::Plot(args) => plot_cmd::run(&args),
+        cli::Command::Report(args) => report::run(&args),
         cli::Command::Merge(args) => plot_cmd::merge(&args),
         cli::Command::Slurm(args) => slurm::run(&args),
     };

@@ -1,21 +1,47 @@
-//! `facegear plot` (bifurcation diagrams per backlash, up and down overlaid; a regime map for
-//! 2-D grids) and `facegear merge` (shard outputs of one plan into one dataset).
+//! `facegear plot` (bifurcation diagrams against the chain axis with the Lyapunov panel, up and
+//! down overlaid; frequency-response curves; regime and contact maps for every pair of swept
+//! axes) and `facegear merge` (shard outputs of one plan into one dataset).
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
-use serde_json::json;
+use serde_json::{json, Value};
 
-use crate::cli::{MergeArgs, PlotArgs};
-use crate::dataset::{self, DirLock, SummaryRow};
+use crate::cli::{FigureFormats, MergeArgs, PlotArgs};
+use crate::dataset::{self, DirLock};
 use crate::failure::{bad, bad_input};
 use crate::manifest;
+use crate::plot::table::{self, Table};
 use crate::plot::{
-    bifurcation_figure, regime_map_figure, BifurcationFigure, BifurcationJob, BifurcationSeries,
-    RegimeCell, RegimeMapFigure,
+    bifurcation_figure, curve_figure, regime_map_figure, BifurcationFigure, BifurcationJob,
+    BifurcationSeries, CurveFigure, CurvePanel, CurveSeries, Format, MapColouring, RegimeCell,
+    RegimeMapFigure, BIFURCATION_SIZE, CURVE_SIZE, REGIME_MAP_SIZE,
 };
+
+/// The record of the last `plot` of a dataset (in the dataset directory), so that a sweep that
+/// completes after a plot of its partial dataset replots the stale figures.
+pub const FIGURES_RECORD: &str = "figures.json";
+
+/// What to plot and where.
+#[derive(Debug, Clone)]
+pub struct PlotOptions {
+    /// The file formats.
+    pub formats: Vec<Format>,
+    /// The state of the bifurcation diagrams (`None`: lam, else the first stored).
+    pub state: Option<String>,
+    /// Output directory (`None`: the dataset directory).
+    pub out: Option<PathBuf>,
+    /// Size of every figure (`None`: each figure's default).
+    pub size: Option<(u32, u32)>,
+}
+
+impl Default for PlotOptions {
+    fn default() -> Self {
+        PlotOptions { formats: FigureFormats::Both.list(), state: None, out: None, size: None }
+    }
+}
 
 /// Runs `facegear plot DIR`.
 pub fn run(args: &PlotArgs) -> anyhow::Result<ExitCode> {
@@ -26,101 +52,609 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<ExitCode> {
             dataset::FINGERPRINT_FILE
         );
     }
-    for p in plot_dir(&args.dir)? {
+    let opts = PlotOptions {
+        formats: args.format.list(),
+        state: args.state.clone(),
+        out: args.out.clone(),
+        size: args.size,
+    };
+    for p in plot_dir_with(&args.dir, &opts)? {
         println!("wrote {}", p.display());
     }
     Ok(ExitCode::SUCCESS)
 }
 
-/// A key for grouping by backlash value (exact bits).
-fn key(b: f64) -> u64 {
-    b.to_bits()
+/// A figure ready to render.
+pub enum Spec {
+    /// Bifurcation diagram.
+    Bifurcation(BifurcationFigure),
+    /// Frequency-response curves.
+    Curve(CurveFigure),
+    /// Regime or contact map.
+    Map(RegimeMapFigure),
 }
 
-/// Renders a dataset's figures into its directory; returns the files written.
-pub fn plot_dir(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
-    let summary = dataset::read_summary(dir).context("reading the summary")?;
-    let points = dataset::read_points(dir).context("reading the points")?;
-    let name = dataset::read_manifest(dir)
-        .ok()
-        .and_then(|m| m["sweep"]["name"].as_str().map(str::to_string))
-        .unwrap_or_else(|| dir.display().to_string());
-    let lam = points.state("lam");
-    let mut written = Vec::new();
-    // Section λ per job.
-    let mut lam_by_job: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
-    if let Some(lam) = lam {
-        for (i, job) in points.points.job_id.iter().enumerate() {
-            lam_by_job.entry(*job).or_default().push(lam[i]);
+impl Spec {
+    /// The figure's bytes in `format`, at `size` or the figure's default.
+    pub fn render(&self, format: Format, size: Option<(u32, u32)>) -> anyhow::Result<Vec<u8>> {
+        let r = match self {
+            Spec::Bifurcation(f) => bifurcation_figure(f, format, size.unwrap_or(BIFURCATION_SIZE)),
+            Spec::Curve(f) => curve_figure(f, format, size.unwrap_or(CURVE_SIZE)),
+            Spec::Map(f) => regime_map_figure(f, format, size.unwrap_or(REGIME_MAP_SIZE)),
+        };
+        r.map_err(|e| anyhow::anyhow!("rendering a figure: {e}"))
+    }
+
+    /// The figure's title.
+    pub fn title(&self) -> &str {
+        match self {
+            Spec::Bifurcation(f) => &f.title,
+            Spec::Curve(f) => &f.title,
+            Spec::Map(f) => &f.title,
         }
     }
-    let backlashes: BTreeSet<u64> = summary.iter().map(|r| key(r.backlash)).collect();
-    let omegas: BTreeSet<u64> = summary.iter().map(|r| key(r.omega)).collect();
-    if lam.is_some() {
-        for &b in &backlashes {
-            let rows: Vec<&SummaryRow> = summary.iter().filter(|r| key(r.backlash) == b).collect();
-            let series = |dirs: &[&str], label: &str| -> Option<BifurcationSeries> {
-                let jobs: Vec<BifurcationJob> = rows
+}
+
+/// How complete a dataset is.
+#[derive(Debug, Clone)]
+pub struct Completeness {
+    /// Committed summary rows.
+    pub rows: usize,
+    /// Jobs of the whole plan (from the manifest), when known.
+    pub jobs: Option<u64>,
+    /// `Some("partial: N of M jobs…")` when the dataset is not the complete plan.
+    pub note: Option<String>,
+}
+
+/// Reads the completeness from the manifest and the committed rows.
+pub fn completeness(m: &Value, rows: usize) -> Completeness {
+    let jobs = m["plan"]["jobs"].as_u64();
+    let finished = !m["run"]["finished"].is_null();
+    let merged = m["shard"]["merged"].as_bool().unwrap_or(false);
+    let shard = match (m["shard"]["index"].as_u64(), m["shard"]["count"].as_u64()) {
+        (Some(k), Some(n)) if n > 1 && !merged => Some((k, n)),
+        _ => None,
+    };
+    let short = jobs.is_some_and(|j| (rows as u64) < j);
+    let note = (!finished || short || shard.is_some()).then(|| {
+        let mut s = match jobs {
+            Some(j) => format!("partial: {rows} of {j} jobs"),
+            None => format!("partial: {rows} jobs"),
+        };
+        if let Some((k, n)) = shard {
+            s += &format!(" (shard {k} of {n})");
+        }
+        if !finished {
+            s += if s.contains('(') { ", run not finished" } else { " (run not finished)" };
+        }
+        s
+    });
+    Completeness { rows, jobs, note }
+}
+
+/// Everything the figures of one dataset are made from.
+pub struct DatasetView {
+    /// The sweep's name.
+    pub name: String,
+    /// The manifest (`Null` when unreadable).
+    pub manifest: Value,
+    /// The committed summary table.
+    pub summary: Table,
+    /// The swept axes present as columns with more than one value, chain axis first.
+    pub axes: Vec<String>,
+    /// The chain axis (x of bifurcation diagrams and response curves).
+    pub chain: String,
+    /// How complete it is.
+    pub completeness: Completeness,
+}
+
+/// A label for an axis column.
+pub fn axis_label(key: &str) -> String {
+    match key {
+        "omega" => "ω_h (mesh frequency)".into(),
+        "backlash" => "backlash b".into(),
+        "rpm" => "pinion speed (rpm)".into(),
+        "mesh_hz" => "mesh frequency (Hz)".into(),
+        k => k.to_string(),
+    }
+}
+
+/// A label for a state column.
+pub fn state_label(state: &str) -> String {
+    match state {
+        "lam" => "λ (lam)".into(),
+        "dlam" => "dλ/dτ (dlam)".into(),
+        s => s.to_string(),
+    }
+}
+
+/// Distinct finite values of a numeric column.
+fn distinct(v: &[Option<f64>]) -> Vec<f64> {
+    let set: BTreeSet<u64> =
+        v.iter().flatten().filter(|x| x.is_finite()).map(|x| x.to_bits()).collect();
+    let mut out: Vec<f64> = set.into_iter().map(f64::from_bits).collect();
+    out.sort_by(f64::total_cmp);
+    out
+}
+
+impl DatasetView {
+    /// Reads a dataset's manifest and summary.
+    pub fn open(dir: &Path) -> anyhow::Result<DatasetView> {
+        let manifest = dataset::read_manifest(dir).unwrap_or(Value::Null);
+        // A torn or duplicated part is an error here as for every reader (the columns below are
+        // read by name, so a schema older or newer than this binary's still plots).
+        match dataset::read_summary(dir) {
+            Err(
+                e @ (dataset::DatasetError::CorruptPart { .. }
+                | dataset::DatasetError::DuplicateJob { .. }),
+            ) => {
+                return Err(anyhow::Error::new(e).context("reading the summary"));
+            }
+            _ => {}
+        }
+        let summary = table::read_summary(dir).context("reading the summary")?;
+        let name = manifest["sweep"]["name"]
+            .as_str()
+            .map(str::to_string)
+            .unwrap_or_else(|| dir.display().to_string());
+        let grid = &manifest["resolved"]["grid"];
+        let chain = grid["chain"]
+            .as_str()
+            .filter(|c| summary.num(c).is_some())
+            .unwrap_or("omega")
+            .to_string();
+        // Candidate axes: the chain, omega, backlash, then every grid key of the manifest.
+        let mut candidates = vec![chain.clone(), "omega".into(), "backlash".into()];
+        if let Some(obj) = grid.as_object() {
+            candidates.extend(obj.keys().filter(|k| *k != "direction" && *k != "chain").cloned());
+        }
+        if let Some(list) = grid["axes"].as_array() {
+            candidates.extend(list.iter().filter_map(|a| {
+                a.as_str().map(str::to_string).or_else(|| a["key"].as_str().map(str::to_string))
+            }));
+        }
+        let mut axes: Vec<String> = Vec::new();
+        for c in candidates {
+            if !axes.contains(&c) && summary.num(&c).is_some_and(|v| distinct(v).len() > 1) {
+                axes.push(c);
+            }
+        }
+        let completeness = completeness(&manifest, summary.rows);
+        Ok(DatasetView { name, manifest, summary, axes, chain, completeness })
+    }
+
+    fn text(&self, col: &str, i: usize) -> &str {
+        self.summary.text(col).and_then(|c| c[i].as_deref()).unwrap_or("")
+    }
+
+    fn num(&self, col: &str, i: usize) -> Option<f64> {
+        self.summary.num(col).and_then(|c| c[i])
+    }
+
+    /// The class shown for row `i` (failed rows as "failed").
+    fn class(&self, i: usize) -> String {
+        if self.text("status", i) == "failed" {
+            "failed".into()
+        } else {
+            self.text("class", i).to_string()
+        }
+    }
+
+    /// The contact regime shown for row `i` (failed rows as "failed").
+    fn contact(&self, i: usize) -> String {
+        if self.text("status", i) == "failed" {
+            "failed".into()
+        } else {
+            self.text("contact", i).to_string()
+        }
+    }
+
+    /// Groups of row indices by the values of the swept axes other than `skip`, with a file
+    /// suffix and a title part for each group (one group without suffix when there is none).
+    fn groups(&self, skip: &[&str]) -> Vec<(String, String, Vec<usize>)> {
+        let others: Vec<&String> =
+            self.axes.iter().filter(|a| !skip.contains(&a.as_str())).collect();
+        let mut groups: BTreeMap<Vec<u64>, Vec<usize>> = BTreeMap::new();
+        for i in 0..self.summary.rows {
+            let key: Vec<u64> =
+                others.iter().map(|a| self.num(a, i).unwrap_or(f64::NAN).to_bits()).collect();
+            groups.entry(key).or_default().push(i);
+        }
+        let single = groups.len() == 1;
+        let mut out: Vec<(String, String, Vec<usize>)> = groups
+            .into_iter()
+            .map(|(key, rows)| {
+                let vals: Vec<f64> = key.iter().map(|b| f64::from_bits(*b)).collect();
+                let suffix = if single {
+                    String::new()
+                } else {
+                    others
+                        .iter()
+                        .zip(&vals)
+                        .map(|(a, v)| {
+                            if *a == "backlash" {
+                                format!("-b{v:.4}")
+                            } else {
+                                format!("-{a}{v:.4}")
+                            }
+                        })
+                        .collect()
+                };
+                let title = others
                     .iter()
-                    .filter(|r| dirs.contains(&r.direction.as_str()))
-                    .map(|r| BifurcationJob {
-                        omega: r.omega,
-                        class: r.class.clone(),
-                        lam: lam_by_job.get(&r.job_id).cloned().unwrap_or_default(),
+                    .zip(&vals)
+                    .map(|(a, v)| {
+                        format!(
+                            "{} = {}",
+                            if *a == "backlash" { "b" } else { a.as_str() },
+                            crate::plot::format_sig(*v, 4)
+                        )
                     })
-                    .collect();
-                (!jobs.is_empty()).then(|| BifurcationSeries { label: label.into(), jobs })
-            };
-            let primary = series(
-                &["up", "independent"],
-                if rows.iter().any(|r| r.direction == "up") { "up" } else { "independent" },
-            );
-            let secondary = series(&["down"], "down");
-            let (primary, secondary) = match (primary, secondary) {
-                (Some(p), s) => (p, s),
-                (None, Some(s)) => (s, None),
-                (None, None) => continue,
-            };
-            let bval = f64::from_bits(b);
-            let fig = BifurcationFigure { sweep: name.clone(), backlash: bval, primary, secondary };
-            let png = bifurcation_figure(&fig)
-                .map_err(|e| anyhow::anyhow!("rendering the bifurcation diagram: {e}"))?;
-            let file = if backlashes.len() == 1 {
-                dir.join("bifurcation.png")
-            } else {
-                dir.join(format!("bifurcation-b{bval:.4}.png"))
-            };
-            std::fs::write(&file, png).with_context(|| format!("writing {}", file.display()))?;
-            written.push(file);
-        }
-    } else {
-        eprintln!("facegear: the dataset stores no `lam` column: no bifurcation diagram");
+                    .collect::<Vec<_>>()
+                    .join(", ");
+                (suffix, title, rows)
+            })
+            .collect();
+        out.sort_by(|a, b| {
+            let ka: Vec<f64> =
+                a.2.first()
+                    .map(|&i| others.iter().map(|o| self.num(o, i).unwrap_or(0.0)).collect())
+                    .unwrap_or_default();
+            let kb: Vec<f64> =
+                b.2.first()
+                    .map(|&i| others.iter().map(|o| self.num(o, i).unwrap_or(0.0)).collect())
+                    .unwrap_or_default();
+            ka.partial_cmp(&kb).unwrap_or(std::cmp::Ordering::Equal)
+        });
+        out
     }
-    if backlashes.len() > 1 && omegas.len() > 1 {
-        let directions: BTreeSet<&str> = summary.iter().map(|r| r.direction.as_str()).collect();
-        for d in &directions {
-            let cells: Vec<RegimeCell> = summary
-                .iter()
-                .filter(|r| r.direction == *d)
-                .map(|r| RegimeCell {
-                    omega: r.omega,
-                    backlash: r.backlash,
-                    class: if r.status == "failed" { "failed".into() } else { r.class.clone() },
-                })
-                .collect();
-            let fig = RegimeMapFigure { sweep: format!("{name} ({d})"), cells };
-            let png = regime_map_figure(&fig)
-                .map_err(|e| anyhow::anyhow!("rendering the regime map: {e}"))?;
-            let file = if directions.len() == 1 {
-                dir.join("regime-map.png")
-            } else {
-                dir.join(format!("regime-map-{d}.png"))
-            };
-            std::fs::write(&file, png).with_context(|| format!("writing {}", file.display()))?;
+
+    /// The figures of the dataset with their file stems, and log lines about what was left out.
+    /// `points`: the bifurcation diagrams' state and its values per job (`None`: no diagrams).
+    pub fn figures(
+        &self,
+        points: Option<(&str, &BTreeMap<u64, Vec<f64>>)>,
+    ) -> (Vec<(String, Spec)>, Vec<String>) {
+        let mut out = Vec::new();
+        let mut log = Vec::new();
+        let note = self.completeness.note.clone();
+        let chain = self.chain.as_str();
+        let has_chain = self.summary.num(chain).is_some();
+        let chain_label = axis_label(chain);
+        let dirs_of = |rows: &[usize]| -> BTreeSet<String> {
+            rows.iter().map(|&i| self.text("direction", i).to_string()).collect()
+        };
+        // Bifurcation diagrams and response curves, per group of the other axes.
+        if has_chain {
+            for (suffix, gtitle, rows) in self.groups(&[chain]) {
+                let dirs = dirs_of(&rows);
+                let has_up = dirs.contains("up");
+                let primary_dirs: &[&str] = &["up", "independent"];
+                let label_primary = if has_up { "up" } else { "independent" };
+                let in_dirs = |i: usize, ds: &[&str]| ds.contains(&self.text("direction", i));
+                let with = |t: &str| {
+                    if gtitle.is_empty() {
+                        t.to_string()
+                    } else {
+                        format!("{t}, {gtitle}")
+                    }
+                };
+                if let Some((state, by_job)) = points {
+                    let series = |ds: &[&str], label: &str| -> Option<BifurcationSeries> {
+                        let jobs: Vec<BifurcationJob> = rows
+                            .iter()
+                            .filter(|&&i| in_dirs(i, ds))
+                            .filter_map(|&i| {
+                                let job = self.num("job_id", i)? as u64;
+                                Some(BifurcationJob {
+                                    x: self.num(chain, i)?,
+                                    class: self.class(i),
+                                    values: by_job.get(&job).cloned().unwrap_or_default(),
+                                    lle: self.num("lle", i),
+                                })
+                            })
+                            .collect();
+                        (!jobs.is_empty()).then(|| BifurcationSeries { label: label.into(), jobs })
+                    };
+                    let (p, s) = (series(primary_dirs, label_primary), series(&["down"], "down"));
+                    let pair = match (p, s) {
+                        (Some(p), s) => Some((p, s)),
+                        (None, Some(s)) => Some((s, None)),
+                        (None, None) => None,
+                    };
+                    if let Some((primary, secondary)) = pair {
+                        out.push((
+                            format!("bifurcation{suffix}"),
+                            Spec::Bifurcation(BifurcationFigure {
+                                title: with(&format!("{} — bifurcation diagram", self.name)),
+                                x_label: chain_label.clone(),
+                                y_label: format!("{} at the Poincaré section", state_label(state)),
+                                note: note.clone(),
+                                primary,
+                                secondary,
+                            }),
+                        ));
+                    }
+                }
+                // Response curves: lam_pp (or lam_max − lam_min), lam_std, dlf when present.
+                let xs: Vec<f64> =
+                    distinct(&rows.iter().map(|&i| self.num(chain, i)).collect::<Vec<_>>());
+                if xs.len() < 2 {
+                    continue;
+                }
+                let mut panels = Vec::new();
+                type Getter<'a> = Box<dyn Fn(usize) -> Option<f64> + 'a>;
+                let mut quantities: Vec<(String, Getter)> = Vec::new();
+                if self.summary.num("lam_pp").is_some() {
+                    quantities.push((
+                        "lam_pp (peak-to-peak λ)".into(),
+                        Box::new(|i| self.num("lam_pp", i)),
+                    ));
+                } else if self.summary.num("lam_max").is_some()
+                    && self.summary.num("lam_min").is_some()
+                {
+                    quantities.push((
+                        "lam_max − lam_min (peak-to-peak λ)".into(),
+                        Box::new(|i| Some(self.num("lam_max", i)? - self.num("lam_min", i)?)),
+                    ));
+                }
+                if self.summary.num("lam_std").is_some() {
+                    quantities.push((
+                        "lam_std (RMS of the dynamic part)".into(),
+                        Box::new(|i| self.num("lam_std", i)),
+                    ));
+                }
+                if self.summary.num("dlf").is_some() {
+                    quantities.push((
+                        "dlf (dynamic load factor)".into(),
+                        Box::new(|i| self.num("dlf", i)),
+                    ));
+                }
+                for (label, get) in &quantities {
+                    let curve = |ds: &[&str], name: &str| -> Option<CurveSeries> {
+                        let points: Vec<(f64, f64)> = rows
+                            .iter()
+                            .filter(|&&i| in_dirs(i, ds) && self.text("status", i) != "failed")
+                            .filter_map(|&i| Some((self.num(chain, i)?, get(i)?)))
+                            .collect();
+                        (!points.is_empty()).then(|| CurveSeries { label: name.into(), points })
+                    };
+                    let series: Vec<CurveSeries> =
+                        [curve(primary_dirs, label_primary), curve(&["down"], "down")]
+                            .into_iter()
+                            .flatten()
+                            .collect();
+                    panels.push(CurvePanel { y_label: label.clone(), series });
+                }
+                if !panels.is_empty() {
+                    let (stem, what) = if chain == "omega" {
+                        ("frequency-response", "frequency response")
+                    } else {
+                        ("response-curve", "response curve")
+                    };
+                    out.push((
+                        format!("{stem}{suffix}"),
+                        Spec::Curve(CurveFigure {
+                            title: with(&format!("{} — {what}", self.name)),
+                            x_label: chain_label.clone(),
+                            note: note.clone(),
+                            panels,
+                        }),
+                    ));
+                }
+            }
+        } else {
+            log.push(format!("the summary has no `{chain}` column: no bifurcation diagram"));
+        }
+        // Regime and contact maps for every pair of swept axes (the others at their first value).
+        for a in 0..self.axes.len() {
+            for b in a + 1..self.axes.len() {
+                let (xa, ya) = (&self.axes[a], &self.axes[b]);
+                let rest: Vec<(&String, f64)> = self
+                    .axes
+                    .iter()
+                    .filter(|k| *k != xa && *k != ya)
+                    .filter_map(|k| Some((k, *distinct(self.summary.num(k)?).first()?)))
+                    .collect();
+                let rows: Vec<usize> = (0..self.summary.rows)
+                    .filter(|&i| rest.iter().all(|(k, v)| self.num(k, i) == Some(*v)))
+                    .collect();
+                let dirs = dirs_of(&rows);
+                let at = rest
+                    .iter()
+                    .map(|(k, v)| format!("{k} = {}", crate::plot::format_sig(*v, 4)))
+                    .collect::<Vec<_>>()
+                    .join(", ");
+                let pair = if xa == "omega" && ya == "backlash" {
+                    String::new()
+                } else {
+                    format!("-{xa}-{ya}")
+                };
+                for d in &dirs {
+                    let dsuffix = if dirs.len() == 1 { String::new() } else { format!("-{d}") };
+                    for (stem, colouring, what) in [
+                        ("regime-map", MapColouring::Class, "regime map"),
+                        ("contact-map", MapColouring::Contact, "contact regimes"),
+                    ] {
+                        let cells: Vec<RegimeCell> = rows
+                            .iter()
+                            .filter(|&&i| self.text("direction", i) == d)
+                            .filter_map(|&i| {
+                                Some(RegimeCell {
+                                    x: self.num(xa, i)?,
+                                    y: self.num(ya, i)?,
+                                    category: match colouring {
+                                        MapColouring::Class => self.class(i),
+                                        MapColouring::Contact => self.contact(i),
+                                    },
+                                })
+                            })
+                            .collect();
+                        let mut title = format!("{} — {what} ({d})", self.name);
+                        if !at.is_empty() {
+                            title += &format!(", {at}");
+                        }
+                        out.push((
+                            format!("{stem}{pair}{dsuffix}"),
+                            Spec::Map(RegimeMapFigure {
+                                title,
+                                x_label: axis_label(xa),
+                                y_label: axis_label(ya),
+                                note: note.clone(),
+                                colouring,
+                                cells,
+                            }),
+                        ));
+                    }
+                }
+            }
+        }
+        (out, log)
+    }
+}
+
+/// The stored states (the manifest's `resolved.output.states`, else the points' columns).
+pub fn stored_states(dir: &Path, m: &Value) -> anyhow::Result<Vec<String>> {
+    if let Some(list) = m["resolved"]["output"]["states"].as_array() {
+        return Ok(list.iter().filter_map(|s| s.as_str().map(str::to_string)).collect());
+    }
+    Ok(dataset::read_points(dir).context("reading the points")?.state_names)
+}
+
+/// Picks the bifurcation diagrams' state: `requested` (exit 2 when not stored), else `lam`, else
+/// the first stored state (with a log line); `None` when nothing is stored.
+pub fn choose_state(
+    requested: Option<&str>,
+    states: &[String],
+) -> anyhow::Result<(Option<String>, Option<String>)> {
+    if let Some(s) = requested {
+        if !states.iter().any(|x| x == s) {
+            bad_input!(
+                "--state {s}: the dataset stores no such state (it stores: {})",
+                if states.is_empty() { "none".to_string() } else { states.join(", ") }
+            );
+        }
+        return Ok((Some(s.to_string()), None));
+    }
+    if states.iter().any(|x| x == "lam") {
+        return Ok((Some("lam".into()), None));
+    }
+    Ok(match states.first() {
+        Some(s) => (
+            Some(s.clone()),
+            Some(format!(
+                "the dataset stores no `lam` column: the bifurcation diagrams show `{s}`"
+            )),
+        ),
+        None => (None, Some("the dataset stores no section points: no bifurcation diagram".into())),
+    })
+}
+
+/// The section values of `state` per job.
+pub fn points_by_job(dir: &Path, state: &str) -> anyhow::Result<BTreeMap<u64, Vec<f64>>> {
+    let points = dataset::read_points(dir).context("reading the points")?;
+    let mut by_job: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
+    if let Some(values) = points.state(state) {
+        for (job, v) in points.points.job_id.iter().zip(values) {
+            if v.is_finite() {
+                by_job.entry(*job).or_default().push(*v);
+            }
+        }
+    }
+    Ok(by_job)
+}
+
+/// Renders a dataset's figures into its directory with the default options.
+pub fn plot_dir(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    plot_dir_with(dir, &PlotOptions::default())
+}
+
+/// Renders a dataset's figures; returns the files written. Logs on stderr what it left out and
+/// whether the dataset is partial; records what it wrote in [`FIGURES_RECORD`].
+pub fn plot_dir_with(dir: &Path, opts: &PlotOptions) -> anyhow::Result<Vec<PathBuf>> {
+    let view = DatasetView::open(dir)?;
+    let states = stored_states(dir, &view.manifest)?;
+    let (state, state_log) = choose_state(opts.state.as_deref(), &states)?;
+    if view.summary.rows == 0 {
+        anyhow::bail!("{} has no committed rows yet: nothing to plot", dir.display());
+    }
+    let by_job = match &state {
+        Some(s) => Some(points_by_job(dir, s)?),
+        None => None,
+    };
+    let (figures, mut log) = view.figures(state.as_deref().zip(by_job.as_ref()));
+    log.extend(state_log);
+    if let Some(n) = &view.completeness.note {
+        log.push(format!("{n}: the figures say so; replot when the sweep is complete"));
+    }
+    for line in &log {
+        eprintln!("facegear: {line}");
+    }
+    let out_dir = opts.out.clone().unwrap_or_else(|| dir.to_path_buf());
+    std::fs::create_dir_all(&out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
+    let mut written = Vec::new();
+    for (stem, spec) in &figures {
+        for &format in &opts.formats {
+            let bytes = spec.render(format, opts.size)?;
+            let file = out_dir.join(format!("{stem}.{}", format.extension()));
+            std::fs::write(&file, bytes).with_context(|| format!("writing {}", file.display()))?;
             written.push(file);
         }
+    }
+    if written.is_empty() {
+        anyhow::bail!("nothing to plot in {}", dir.display());
+    }
+    let record = json!({
+        "rows": view.completeness.rows,
+        "jobs": view.completeness.jobs,
+        "partial": view.completeness.note,
+        "state": state,
+        "out": opts.out,
+        "formats": opts.formats.iter().map(|f| f.extension()).collect::<Vec<_>>(),
+        "size": opts.size.map(|(w, h)| [w, h]),
+        "files": written,
+    });
+    if let Err(e) = std::fs::write(dir.join(FIGURES_RECORD), serde_json::to_string_pretty(&record)?)
+    {
+        eprintln!("facegear: could not record the figures in {}: {e}", dir.display());
     }
     Ok(written)
+}
+
+/// After a sweep completes: when the dataset's figures were last drawn from a partial dataset,
+/// replots them with the same options (returns the files; empty when nothing was stale).
+pub fn replot_stale(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let Ok(text) = std::fs::read_to_string(dir.join(FIGURES_RECORD)) else { return Ok(Vec::new()) };
+    let Ok(rec) = serde_json::from_str::<Value>(&text) else { return Ok(Vec::new()) };
+    if rec["partial"].is_null() {
+        return Ok(Vec::new());
+    }
+    let formats: Vec<Format> = rec["formats"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|f| match f.as_str()? {
+                    "png" => Some(Format::Png),
+                    "svg" => Some(Format::Svg),
+                    _ => None,
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    let size = rec["size"]
+        .as_array()
+        .and_then(|a| Some((a.first()?.as_u64()? as u32, a.get(1)?.as_u64()? as u32)));
+    let opts = PlotOptions {
+        formats: if formats.is_empty() { FigureFormats::Both.list() } else { formats },
+        state: rec["state"].as_str().map(str::to_string),
+        out: rec["out"].as_str().map(PathBuf::from),
+        size,
+    };
+    eprintln!(
+        "facegear: the figures were drawn from the partial dataset ({}): replotting",
+        rec["partial"].as_str().unwrap_or("partial")
+    );
+    plot_dir_with(dir, &opts)
 }
 
 /// Runs `facegear merge DIR... --out DIR`: the inputs must be the complete set of shards of one

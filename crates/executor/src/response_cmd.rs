@@ -16,7 +16,7 @@ use crate::cli::{ResponseArgs, SolverName};
 use crate::failure::bad_input;
 use crate::job::{response_config, Workspace};
 use crate::manifest::{params_json, GIT_REVISION, VERSION};
-use crate::plot::{response_figure, ResponseFigure};
+use crate::plot::{response_figure, ResponseFigure, RESPONSE_SIZE};
 
 /// Runs `facegear response`.
 pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
@@ -85,7 +85,12 @@ pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
     if let Some(dir) = &args.out {
         write_outputs(dir, &report, args, backlash, &r)?;
         if !args.json {
-            println!("wrote {}", dir.join("response.png").display());
+            for format in args.format.list() {
+                println!(
+                    "wrote {}",
+                    dir.join(format!("response.{}", format.extension())).display()
+                );
+            }
         }
     }
     Ok(ExitCode::SUCCESS)
@@ -267,9 +272,11 @@ fn write_outputs(
         let vals: Vec<String> = x.iter().map(|v| v.to_string()).collect();
         let _ = writeln!(sec_csv, "{},{}", r.first_section as usize + k, vals.join(","));
     }
-    let png =
-        response_figure(&fig).map_err(|e| anyhow::anyhow!("rendering the response figure: {e}"))?;
-    write_file(&dir.join("response.png"), &png)?;
+    for format in args.format.list() {
+        let bytes = response_figure(&fig, format, args.size.unwrap_or(RESPONSE_SIZE))
+            .map_err(|e| anyhow::anyhow!("rendering the response figure: {e}"))?;
+        write_file(&dir.join(format!("response.{}", format.extension())), &bytes)?;
+    }
     write_file(&dir.join("response.json"), serde_json::to_string_pretty(report)?.as_bytes())?;
     write_file(&dir.join("samples.csv"), csv.as_bytes())?;
     write_file(&dir.join("poincare.csv"), sec_csv.as_bytes())?;

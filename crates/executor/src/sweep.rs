@@ -193,6 +193,12 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         for p in written {
             eprintln!("facegear: wrote {}", p.display());
         }
+        eprintln!("facegear: wrote {}", crate::report::write_report(&dir)?.display());
+    } else {
+        // Figures drawn from this dataset while it was partial are stale now: redraw them.
+        for p in crate::plot_cmd::replot_stale(&dir)? {
+            eprintln!("facegear: wrote {}", p.display());
+        }
     }
     Ok(ExitCode::SUCCESS)
 }

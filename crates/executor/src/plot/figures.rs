@@ -1,37 +1,64 @@
-//! The three figures: response (six panels), bifurcation diagram, regime map.
+//! The figures: response (six panels), bifurcation diagram with the Lyapunov panel,
+//! frequency-response curves, regime map.
 
-use super::axes::{data_range, format_sig, padded, Axes, AxesConfig, INK, LABEL_SCALE};
-use super::canvas::{lighten, Canvas, Rect, Rgb, Stamp};
-use super::legend::{draw_legend, legend_size, LegendEntry, Swatch};
-use super::palette::{class_colour, legend_classes};
-use super::text::{draw_text, text_width, HAlign, TextStyle, VAlign};
+use std::collections::HashSet;
+use std::ops::Range;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+use super::palette::{class_colour, contact_colour, legend_classes, legend_contacts};
+use super::render::{de, render, Figure, Format, FAMILY};
 use super::PlotError;
 
-/// Size (width, height) in pixels of [`response_figure`].
+/// Default size (width, height) in pixels of [`response_figure`].
 pub const RESPONSE_SIZE: (u32, u32) = (1800, 1100);
-/// Size (width, height) in pixels of [`bifurcation_figure`].
-pub const BIFURCATION_SIZE: (u32, u32) = (1600, 900);
-/// Size (width, height) in pixels of [`regime_map_figure`].
+/// Default size (width, height) in pixels of [`bifurcation_figure`].
+pub const BIFURCATION_SIZE: (u32, u32) = (1600, 1000);
+/// Default size (width, height) in pixels of [`curve_figure`].
+pub const CURVE_SIZE: (u32, u32) = (1400, 1000);
+/// Default size (width, height) in pixels of [`regime_map_figure`].
 pub const REGIME_MAP_SIZE: (u32, u32) = (1500, 900);
 
-/// Scale of figure titles.
-const TITLE_SCALE: i32 = 3;
-/// Height of the title band at the top of every figure.
-const TITLE_BAND: i32 = 64;
+/// Text and most lines.
+const INK: RGBColor = RGBColor(20, 20, 20);
 /// Line colour of curves (matplotlib's first colour).
-const CURVE: Rgb = [31, 119, 180];
+const CURVE: RGBColor = RGBColor(31, 119, 180);
+/// The second series of curve figures (the downward sweep).
+const CURVE_DOWN: RGBColor = RGBColor(255, 127, 14);
 /// Poincaré points in the response figure.
-const SECTION_DOT: Rgb = [214, 39, 40];
+const SECTION_DOT: RGBColor = RGBColor(214, 39, 40);
 /// Dead-zone marker lines.
-const BACKLASH_LINE: Rgb = [110, 110, 110];
+const BACKLASH_LINE: RGBColor = RGBColor(110, 110, 110);
+/// The "partial" note.
+const WARNING: RGBColor = RGBColor(200, 0, 0);
+/// Colour of grid points without a cell.
+const NO_DATA: [u8; 3] = [225, 225, 225];
+/// Width of the legend column of the bifurcation diagram and the regime map.
+const LEGEND_WIDTH: u32 = 260;
+
+fn rgb(c: [u8; 3]) -> RGBColor {
+    RGBColor(c[0], c[1], c[2])
+}
+
+/// Mixes `c` towards white by `t` in [0, 1].
+fn lighten(c: [u8; 3], t: f64) -> [u8; 3] {
+    c.map(|v| (f64::from(v) + (255.0 - f64::from(v)) * t).round() as u8)
+}
+
+/// Font size scaled with the figure height (20 px at 900 px).
+fn font_px(area_height: u32, base: f64) -> f64 {
+    (base * f64::from(area_height) / 900.0).max(9.0)
+}
 
 /// Data of the six-panel response figure (the source paper's Fig. 3–6).
 #[derive(Debug, Clone, Default)]
 pub struct ResponseFigure {
     /// Mesh frequency ω_h (title; the spectrum's frequency unit).
     pub omega: f64,
-    /// Half backlash b in λ units (MODEL.md `g(lam)`, half width bbar): shown in the title and as
-    /// dashed lines at λ = ±b on panels (a), (d), (e). `None` for the polynomial model.
+    /// Half backlash b in λ units: shown in the title and as dashed lines at λ = ±b on panels
+    /// (a), (d), (e). `None` for the polynomial model.
     pub backlash: Option<f64>,
     /// Solution class (CONTRACT.md `class`), shown in the title.
     pub class: String,
@@ -48,7 +75,7 @@ pub struct ResponseFigure {
     /// Panels (a)–(c) show only the last this-many forcing periods (2π/ω_h each) of the samples;
     /// the phase plane (d) shows all of them. `None`: all samples everywhere.
     pub history_periods: Option<f64>,
-    /// λ of the Poincaré section points (MODEL.md: τ = nT).
+    /// λ of the Poincaré section points (τ = nT).
     pub poincare_lam: Vec<f64>,
     /// dλ/dτ of the Poincaré section points.
     pub poincare_dlam: Vec<f64>,
@@ -63,12 +90,14 @@ pub struct ResponseFigure {
 /// The Poincaré points of one job of a bifurcation sweep.
 #[derive(Debug, Clone, Default)]
 pub struct BifurcationJob {
-    /// ω_h of the job.
-    pub omega: f64,
+    /// The job's value of the chain axis.
+    pub x: f64,
     /// The job's class (CONTRACT.md `class`): the colour of its points.
     pub class: String,
-    /// λ of its recorded Poincaré points.
-    pub lam: Vec<f64>,
+    /// The plotted state of its recorded Poincaré points.
+    pub values: Vec<f64>,
+    /// Its largest Lyapunov exponent (the panel beneath), when known.
+    pub lle: Option<f64>,
 }
 
 /// One sweep direction of a bifurcation diagram.
@@ -80,13 +109,17 @@ pub struct BifurcationSeries {
     pub jobs: Vec<BifurcationJob>,
 }
 
-/// Data of a bifurcation diagram: Poincaré λ against ω_h at one backlash value.
+/// Data of a bifurcation diagram: a Poincaré coordinate against the chain axis.
 #[derive(Debug, Clone, Default)]
 pub struct BifurcationFigure {
-    /// Sweep name (title).
-    pub sweep: String,
-    /// Backlash value b of this diagram (title).
-    pub backlash: f64,
+    /// Title.
+    pub title: String,
+    /// Label of the chain axis (x), e.g. "ω_h".
+    pub x_label: String,
+    /// Label of the plotted state (y), e.g. "λ at the Poincaré section".
+    pub y_label: String,
+    /// A warning written on the figure in red, e.g. "partial: 48 of 200 jobs".
+    pub note: Option<String>,
     /// Drawn on top as small solid dots in the class colour.
     pub primary: BifurcationSeries,
     /// Drawn underneath as larger light halos in the class colour (e.g. the downward sweep), so
@@ -94,25 +127,74 @@ pub struct BifurcationFigure {
     pub secondary: Option<BifurcationSeries>,
 }
 
+/// One curve of a [`CurvePanel`].
+#[derive(Debug, Clone, Default)]
+pub struct CurveSeries {
+    /// Legend label, e.g. "up".
+    pub label: String,
+    /// (x, y) points; drawn in x order, non-finite y breaks nothing (skipped).
+    pub points: Vec<(f64, f64)>,
+}
+
+/// One panel of a [`CurveFigure`].
+#[derive(Debug, Clone, Default)]
+pub struct CurvePanel {
+    /// The y label, e.g. "lam_pp (peak-to-peak λ)".
+    pub y_label: String,
+    /// The curves (the first solid blue with dots, the second orange with rings).
+    pub series: Vec<CurveSeries>,
+}
+
+/// Data of a frequency-response figure: panels stacked over one shared x axis.
+#[derive(Debug, Clone, Default)]
+pub struct CurveFigure {
+    /// Title.
+    pub title: String,
+    /// Label of the x axis.
+    pub x_label: String,
+    /// A warning written on the figure in red.
+    pub note: Option<String>,
+    /// The panels, top to bottom.
+    pub panels: Vec<CurvePanel>,
+}
+
 /// One cell of a regime map.
 #[derive(Debug, Clone, Default)]
 pub struct RegimeCell {
-    /// ω_h of the cell.
-    pub omega: f64,
-    /// Backlash of the cell.
-    pub backlash: f64,
-    /// The class shown (CONTRACT.md `class`).
-    pub class: String,
+    /// x of the cell.
+    pub x: f64,
+    /// y of the cell.
+    pub y: f64,
+    /// The category shown (a `class`, or a `contact` value).
+    pub category: String,
 }
 
-/// Data of a regime map: the ω_h × backlash grid coloured by class.
+/// What the categories of a regime map are.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum MapColouring {
+    /// `class` values ([`class_colour`]).
+    #[default]
+    Class,
+    /// `contact` values ([`contact_colour`]).
+    Contact,
+}
+
+/// Data of a regime map: a two-axis grid coloured by category.
 #[derive(Debug, Clone, Default)]
 pub struct RegimeMapFigure {
-    /// Sweep name (title).
-    pub sweep: String,
-    /// The cells; the grid is the sorted distinct ω_h and backlash values, cell edges midway
-    /// between neighbours. A later cell at the same grid point replaces an earlier one; grid
-    /// points without a cell are drawn light grey ("no data").
+    /// Title.
+    pub title: String,
+    /// Label of the x axis.
+    pub x_label: String,
+    /// Label of the y axis.
+    pub y_label: String,
+    /// A warning written on the figure in red.
+    pub note: Option<String>,
+    /// Class or contact colours.
+    pub colouring: MapColouring,
+    /// The cells; the grid is the sorted distinct x and y values, cell edges midway between
+    /// neighbours. A later cell at the same grid point replaces an earlier one; grid points
+    /// without a cell are drawn light grey ("no data").
     pub cells: Vec<RegimeCell>,
 }
 
@@ -124,339 +206,574 @@ fn check_len(what: &'static str, expected: usize, got: usize) -> Result<(), Plot
     }
 }
 
-/// Draws the figure title centred in the title band.
-fn draw_title(canvas: &mut Canvas, title: &str) {
-    let w = canvas.width();
-    draw_text(
-        canvas,
-        w / 2,
-        TITLE_BAND / 2 + 2,
-        title,
-        &TextStyle { scale: TITLE_SCALE, colour: INK, h: HAlign::Center, v: VAlign::Middle },
-    );
+/// Range of the finite values, `None` when there are none.
+fn data_range(values: impl IntoIterator<Item = f64>) -> Option<(f64, f64)> {
+    let mut r: Option<(f64, f64)> = None;
+    for v in values.into_iter().filter(|v| v.is_finite() && v.abs() < 1e150) {
+        r = Some(match r {
+            None => (v, v),
+            Some((lo, hi)) => (lo.min(v), hi.max(v)),
+        });
+    }
+    r
 }
 
-/// Writes "no data" in the middle of an empty axes.
-fn no_data(canvas: &mut Canvas, ax: &Axes) {
-    let r = ax.rect;
-    draw_text(
-        canvas,
-        (r.x0 + r.x1) / 2,
-        (r.y0 + r.y1) / 2,
+/// `lo..hi` widened by `frac` of the span on both sides (a unit span around a single value).
+fn padded(lo: f64, hi: f64, frac: f64) -> Range<f64> {
+    let span = hi - lo;
+    if span > 1e-12 * lo.abs().max(hi.abs()).max(1e-300) {
+        (lo - frac * span)..(hi + frac * span)
+    } else {
+        let d = if lo != 0.0 { lo.abs() * 0.05 } else { 0.5 };
+        (lo - d)..(hi + d)
+    }
+}
+
+/// Auto range of finite values with `frac` margins; −1..1 when there are none.
+fn auto_range(values: impl IntoIterator<Item = f64>, frac: f64) -> Range<f64> {
+    data_range(values).map_or(-1.0..1.0, |(lo, hi)| padded(lo, hi, frac))
+}
+
+/// Short numbers for tick labels and titles: up to `sig` significant digits.
+pub fn format_sig(v: f64, sig: usize) -> String {
+    if !v.is_finite() {
+        return "n/a".into();
+    }
+    if v == 0.0 {
+        return "0".into();
+    }
+    let mag = v.abs().log10().floor() as i32;
+    if !(-4..6).contains(&mag) {
+        return format!("{:.*e}", sig.saturating_sub(1), v);
+    }
+    let decimals = (sig as i32 - 1 - mag).max(0) as usize;
+    let s = format!("{v:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
+fn tick(v: &f64) -> String {
+    // Ticks are round numbers: one within rounding of zero is zero.
+    format_sig(if v.abs() < 1e-12 { 0.0 } else { *v }, 4)
+}
+
+/// The figure's title band; returns the area beneath it.
+fn titled<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    note: Option<&str>,
+) -> Result<DrawingArea<DB, Shift>, PlotError> {
+    let (w, h) = root.dim_in_pixel();
+    let fs = font_px(h.min(1100), 26.0);
+    let band = (fs * 2.2) as u32;
+    let (top, rest) = root.split_vertically(band);
+    top.draw(&Text::new(
+        title.to_string(),
+        (w as i32 / 2, band as i32 / 2),
+        (FAMILY, fs).into_font().color(&INK).pos(Pos::new(HPos::Center, VPos::Center)),
+    ))
+    .map_err(de)?;
+    if let Some(note) = note {
+        top.draw(&Text::new(
+            note.to_string(),
+            (12, band as i32 / 2),
+            (FAMILY, fs * 0.8).into_font().color(&WARNING).pos(Pos::new(HPos::Left, VPos::Center)),
+        ))
+        .map_err(de)?;
+    }
+    Ok(rest)
+}
+
+/// "no data" in the middle of a plotting area.
+fn no_data<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, fs: f64) -> Result<(), PlotError> {
+    let (w, h) = area.dim_in_pixel();
+    area.draw(&Text::new(
         "no data",
-        &TextStyle {
-            scale: LABEL_SCALE,
-            colour: [150, 150, 150],
-            h: HAlign::Center,
-            v: VAlign::Middle,
-        },
-    );
+        (w as i32 / 2, h as i32 / 2),
+        (FAMILY, fs)
+            .into_font()
+            .color(&RGBColor(150, 150, 150))
+            .pos(Pos::new(HPos::Center, VPos::Center)),
+    ))
+    .map_err(de)
 }
 
-/// Auto range of finite values with `frac` margins; (−1, 1) when there are none.
-fn auto_range(values: impl IntoIterator<Item = f64>, frac: f64) -> (f64, f64) {
-    data_range(values).map_or((-1.0, 1.0), |(lo, hi)| padded(lo, hi, frac))
+/// A legend row.
+enum Swatch {
+    /// A bold heading without a swatch.
+    Heading,
+    /// A filled dot of the colour and radius.
+    Dot([u8; 3], i32),
+    /// A light ring (halo) of the colour and radius.
+    Halo([u8; 3], i32),
+    /// A filled square.
+    Patch([u8; 3]),
 }
 
-/// Pixel points of the data pairs.
-fn to_pixels(ax: &Axes, xs: &[f64], ys: &[f64]) -> Vec<(f64, f64)> {
-    xs.iter().zip(ys).map(|(&x, &y)| (ax.px(x), ax.py(y))).collect()
+/// Draws legend rows from the top-left of `area`.
+fn draw_legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    entries: &[(Swatch, String)],
+    fs: f64,
+) -> Result<(), PlotError> {
+    let row = (fs * 1.5) as i32;
+    let x = 10;
+    let mut y = (fs * 1.2) as i32;
+    let font = (FAMILY, fs).into_font().color(&INK).pos(Pos::new(HPos::Left, VPos::Center));
+    let s = (fs * 0.45) as i32;
+    for (sw, label) in entries {
+        let tx = match sw {
+            Swatch::Heading => {
+                if y > (fs * 1.2) as i32 {
+                    y += row / 3;
+                }
+                x
+            }
+            Swatch::Dot(c, r) => {
+                area.draw(&Circle::new((x + s, y), *r, rgb(*c).filled())).map_err(de)?;
+                x + 2 * s + 12
+            }
+            Swatch::Halo(c, r) => {
+                area.draw(&Circle::new((x + s, y), *r, rgb(lighten(*c, HALO_LIGHTEN)).filled()))
+                    .map_err(de)?;
+                x + 2 * s + 12
+            }
+            Swatch::Patch(c) => {
+                area.draw(&Rectangle::new([(x, y - s), (x + 2 * s, y + s)], rgb(*c).filled()))
+                    .map_err(de)?;
+                area.draw(&Rectangle::new([(x, y - s), (x + 2 * s, y + s)], INK.stroke_width(1)))
+                    .map_err(de)?;
+                x + 2 * s + 12
+            }
+        };
+        area.draw(&Text::new(label.clone(), (tx, y), font.clone())).map_err(de)?;
+        y += row;
+    }
+    Ok(())
 }
 
-/// The six-panel response figure as PNG bytes (1800 × 1100 px).
+/// The six-panel response figure in `format` at `size` (default [`RESPONSE_SIZE`]).
 ///
 /// Panels: (a) λ(τ), (b) dλ/dτ, (c) d²λ/dτ² over the last `history_periods` forcing periods,
 /// (d) phase plane λ–dλ/dτ, (e) Poincaré map (dots over the faint orbit), (f) amplitude spectrum
 /// of λ against f/ω_h (stems, or a line for dense spectra).
-pub fn response_figure(fig: &ResponseFigure) -> Result<Vec<u8>, PlotError> {
+pub fn response_figure(
+    fig: &ResponseFigure,
+    format: Format,
+    size: (u32, u32),
+) -> Result<Vec<u8>, PlotError> {
     let n = fig.tau.len();
     check_len("lam (vs tau)", n, fig.lam.len())?;
     check_len("dlam (vs tau)", n, fig.dlam.len())?;
     check_len("ddlam (vs tau)", n, fig.ddlam.len())?;
     check_len("poincare_dlam (vs poincare_lam)", fig.poincare_lam.len(), fig.poincare_dlam.len())?;
     check_len("spectrum_amp (vs spectrum_freq)", fig.spectrum_freq.len(), fig.spectrum_amp.len())?;
-    let (w, h) = RESPONSE_SIZE;
-    let mut canvas = Canvas::new(w, h)?;
-
-    let mut title = format!("ω_{{h}} = {:.3}", fig.omega);
-    if let Some(b) = fig.backlash {
-        title += &format!(", b = {:.3}", b);
-    }
-    title += &format!(" — {}", fig.class);
-    if let Some(l) = fig.lle {
-        title += &format!(" (lle = {})", format_sig(l, 3));
-    }
-    draw_title(&mut canvas, &title);
-    if fig.backlash.is_some() {
-        let label = "λ = ±b (backlash)";
-        let lw = text_width(label, LABEL_SCALE);
-        let x = canvas.width() - 24 - lw;
-        let y = f64::from(TITLE_BAND / 2 + 2);
-        canvas.dashed_line(
-            (f64::from(x - 44), y),
-            (f64::from(x - 12), y),
-            1.5,
-            6.0,
-            4.0,
-            BACKLASH_LINE,
-        );
-        draw_text(
-            &mut canvas,
-            x,
-            TITLE_BAND / 2 + 2,
-            label,
-            &TextStyle { scale: LABEL_SCALE, colour: INK, h: HAlign::Left, v: VAlign::Middle },
-        );
-    }
-
-    // Samples shown in the time histories: the last `history_periods` forcing periods.
-    let start = match (fig.history_periods, fig.tau.last()) {
-        (Some(p), Some(&t_end)) if fig.omega > 0.0 && p > 0.0 => {
-            let t0 = t_end - p * 2.0 * std::f64::consts::PI / fig.omega;
-            fig.tau.iter().position(|&t| t >= t0).unwrap_or(0)
-        }
-        _ => 0,
-    };
-    let tau = &fig.tau[start..];
-
-    let cols = 3;
-    let cw = w as i32 / cols;
-    let ch = (h as i32 - TITLE_BAND) / 2;
-    let cell = |i: i32| Rect::new((i % cols) * cw, TITLE_BAND + (i / cols) * ch, cw, ch);
-    let tau_range = data_range(tau.iter().copied()).unwrap_or((0.0, 1.0));
-
-    let histories: [(&str, &str, &[f64]); 3] = [
-        ("(a) displacement λ(τ)", "λ", &fig.lam[start..]),
-        ("(b) velocity dλ/dτ", "dλ/dτ", &fig.dlam[start..]),
-        ("(c) acceleration d²λ/dτ²", "d²λ/dτ²", &fig.ddlam[start..]),
-    ];
-    for (i, (ptitle, ylabel, ys)) in histories.iter().enumerate() {
-        let ax = Axes::layout(
-            cell(i as i32),
-            AxesConfig {
-                title: Some((*ptitle).into()),
-                x_label: "τ".into(),
-                y_label: (*ylabel).into(),
-                x_range: tau_range,
-                y_range: auto_range(ys.iter().copied(), 0.06),
-                grid: true,
-            },
-        );
-        ax.draw_background(&mut canvas);
-        ax.clip(&mut canvas);
-        if i == 0 {
-            backlash_lines(&mut canvas, &ax, fig.backlash, false);
-        }
-        canvas.polyline(&to_pixels(&ax, tau, ys), 1.6, CURVE, 1.0);
-        if tau.is_empty() {
-            no_data(&mut canvas, &ax);
-        }
-        ax.draw_frame(&mut canvas);
-    }
-
-    // (d) phase plane.
-    let lam_range = auto_range(fig.lam.iter().copied(), 0.06);
-    let dlam_range = auto_range(fig.dlam.iter().copied(), 0.06);
-    let ax = Axes::layout(
-        cell(3),
-        AxesConfig {
-            title: Some("(d) phase plane".into()),
-            x_label: "λ".into(),
-            y_label: "dλ/dτ".into(),
-            x_range: lam_range,
-            y_range: dlam_range,
-            grid: true,
-        },
-    );
-    ax.draw_background(&mut canvas);
-    ax.clip(&mut canvas);
-    backlash_lines(&mut canvas, &ax, fig.backlash, true);
-    canvas.polyline(&to_pixels(&ax, &fig.lam, &fig.dlam), 1.2, CURVE, 1.0);
-    if fig.lam.is_empty() {
-        no_data(&mut canvas, &ax);
-    }
-    ax.draw_frame(&mut canvas);
-
-    // (e) Poincaré map over the faint orbit.
-    let ax = Axes::layout(
-        cell(4),
-        AxesConfig {
-            title: Some("(e) Poincaré map".into()),
-            x_label: "λ".into(),
-            y_label: "dλ/dτ".into(),
-            x_range: auto_range(fig.poincare_lam.iter().copied(), 0.08),
-            y_range: auto_range(fig.poincare_dlam.iter().copied(), 0.08),
-            grid: true,
-        },
-    );
-    ax.draw_background(&mut canvas);
-    ax.clip(&mut canvas);
-    backlash_lines(&mut canvas, &ax, fig.backlash, true);
-    canvas.polyline(&to_pixels(&ax, &fig.lam, &fig.dlam), 1.0, [200, 200, 200], 1.0);
-    let r = if fig.poincare_lam.len() > 2000 { 1.6 } else { 3.0 };
-    for (x, y) in to_pixels(&ax, &fig.poincare_lam, &fig.poincare_dlam) {
-        canvas.disc(x, y, r, SECTION_DOT, 1.0);
-    }
-    if fig.poincare_lam.is_empty() {
-        no_data(&mut canvas, &ax);
-    }
-    ax.draw_frame(&mut canvas);
-
-    // (f) amplitude spectrum.
-    let fmax = if fig.spectrum_max_freq > 0.0 { fig.spectrum_max_freq } else { 4.0 };
-    let shown: Vec<(f64, f64)> = fig
-        .spectrum_freq
-        .iter()
-        .zip(&fig.spectrum_amp)
-        .filter(|(f, a)| f.is_finite() && a.is_finite() && **f >= 0.0 && **f <= fmax)
-        .map(|(&f, &a)| (f, a))
-        .collect();
-    let amax = shown.iter().fold(0.0f64, |m, p| m.max(p.1.abs()));
-    let ax = Axes::layout(
-        cell(5),
-        AxesConfig {
-            title: Some("(f) amplitude spectrum of λ".into()),
-            x_label: "f / ω_{h}".into(),
-            y_label: "amplitude".into(),
-            x_range: (0.0, fmax),
-            y_range: (0.0, if amax > 0.0 { amax * 1.08 } else { 1.0 }),
-            grid: true,
-        },
-    );
-    ax.draw_background(&mut canvas);
-    ax.clip(&mut canvas);
-    if shown.len() > 400 {
-        let pts: Vec<(f64, f64)> = shown.iter().map(|&(f, a)| (ax.px(f), ax.py(a))).collect();
-        canvas.polyline(&pts, 1.4, CURVE, 1.0);
-    } else {
-        for &(f, a) in &shown {
-            let (x, y0, y1) = (ax.px(f), ax.py(0.0), ax.py(a));
-            canvas.polyline(&[(x, y0), (x, y1)], 2.0, CURVE, 1.0);
-            canvas.disc(x, y1, 3.0, CURVE, 1.0);
-        }
-    }
-    if shown.is_empty() {
-        no_data(&mut canvas, &ax);
-    }
-    ax.draw_frame(&mut canvas);
-
-    canvas.encode_png()
+    render(fig, size, format)
 }
 
-/// Dashed lines at λ = ±b: horizontal when λ is the y axis, vertical when it is the x axis.
-fn backlash_lines(canvas: &mut Canvas, ax: &Axes, b: Option<f64>, lam_on_x: bool) {
-    let Some(b) = b.filter(|b| b.is_finite()) else {
-        return;
-    };
-    let r = ax.rect;
-    for v in [-b, b] {
-        if lam_on_x {
-            let x = ax.px(v).floor() + 0.5;
-            canvas.dashed_line(
-                (x, f64::from(r.y0)),
-                (x, f64::from(r.y1)),
-                1.5,
-                8.0,
-                5.0,
-                BACKLASH_LINE,
-            );
+/// Finite pairs only.
+fn finite_pairs<'a>(xs: &'a [f64], ys: &'a [f64]) -> impl Iterator<Item = (f64, f64)> + 'a {
+    xs.iter()
+        .zip(ys)
+        .map(|(&x, &y)| (x, y))
+        .filter(|(x, y)| x.is_finite() && y.is_finite() && x.abs() < 1e150 && y.abs() < 1e150)
+}
+
+/// A chart with the common mesh style in a panel.
+macro_rules! chart {
+    ($area:expr, $caption:expr, $fs:expr, $x:expr, $y:expr, $xl:expr, $yl:expr) => {{
+        let mut b = ChartBuilder::on($area);
+        b.margin(($fs * 0.6) as u32)
+            .x_label_area_size(($fs * 2.6) as u32)
+            .y_label_area_size(($fs * 4.4) as u32);
+        if let Some(c) = $caption {
+            b.caption(c, (FAMILY, $fs * 1.05).into_font().color(&INK));
+        }
+        let mut chart = b.build_cartesian_2d($x, $y).map_err(de)?;
+        chart
+            .configure_mesh()
+            .x_desc($xl)
+            .y_desc($yl)
+            .x_labels(7)
+            .y_labels(6)
+            .x_label_formatter(&tick)
+            .y_label_formatter(&tick)
+            .label_style((FAMILY, $fs * 0.85).into_font().color(&INK))
+            .axis_desc_style((FAMILY, $fs).into_font().color(&INK))
+            .bold_line_style(RGBColor(225, 225, 225))
+            .light_line_style(RGBColor(244, 244, 244))
+            .axis_style(INK.stroke_width(1))
+            .draw()
+            .map_err(de)?;
+        chart
+    }};
+}
+
+impl Figure for ResponseFigure {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
+        let fig = self;
+        let mut title = format!("ω_h = {:.3}", fig.omega);
+        if let Some(b) = fig.backlash {
+            title += &format!(", b = {b:.3}");
+        }
+        title += &format!(" — {}", fig.class);
+        if let Some(l) = fig.lle {
+            title += &format!(" (lle = {})", format_sig(l, 3));
+        }
+        let body = titled(root, &title, None)?;
+        let (_, h) = root.dim_in_pixel();
+        let fs = font_px(h, 17.0);
+        // Samples shown in the time histories: the last `history_periods` forcing periods.
+        let start = match (fig.history_periods, fig.tau.last()) {
+            (Some(p), Some(&t_end)) if fig.omega > 0.0 && p > 0.0 => {
+                let t0 = t_end - p * 2.0 * std::f64::consts::PI / fig.omega;
+                fig.tau.iter().position(|&t| t >= t0).unwrap_or(0)
+            }
+            _ => 0,
+        };
+        let tau = &fig.tau[start..];
+        let panels = body.split_evenly((2, 3));
+        let tau_range =
+            data_range(tau.iter().copied()).map_or(0.0..1.0, |(a, b)| padded(a, b, 0.0));
+        let b = fig.backlash.filter(|b| b.is_finite());
+        let dash = |a: (f64, f64), c: (f64, f64)| {
+            DashedLineSeries::new(vec![a, c], 8, 5, BACKLASH_LINE.stroke_width(2))
+        };
+
+        let histories: [(&str, &str, &[f64]); 3] = [
+            ("(a) displacement λ(τ)", "λ", &fig.lam[start..]),
+            ("(b) velocity dλ/dτ", "dλ/dτ", &fig.dlam[start..]),
+            ("(c) acceleration d²λ/dτ²", "d²λ/dτ²", &fig.ddlam[start..]),
+        ];
+        for (i, (ptitle, ylabel, ys)) in histories.iter().enumerate() {
+            let yr = auto_range(ys.iter().copied(), 0.06);
+            let mut chart =
+                chart!(&panels[i], Some(*ptitle), fs, tau_range.clone(), yr, "τ", *ylabel);
+            if i == 0 {
+                if let Some(b) = b {
+                    for v in [-b, b] {
+                        chart
+                            .draw_series(dash((tau_range.start, v), (tau_range.end, v)))
+                            .map_err(de)?;
+                    }
+                }
+            }
+            chart
+                .draw_series(LineSeries::new(finite_pairs(tau, ys), CURVE.stroke_width(2)))
+                .map_err(de)?;
+            if tau.is_empty() {
+                no_data(&chart.plotting_area().strip_coord_spec(), fs)?;
+            }
+        }
+
+        // (d) phase plane.
+        let xr = auto_range(fig.lam.iter().copied(), 0.06);
+        let yr = auto_range(fig.dlam.iter().copied(), 0.06);
+        let mut chart =
+            chart!(&panels[3], Some("(d) phase plane"), fs, xr.clone(), yr.clone(), "λ", "dλ/dτ");
+        if let Some(b) = b {
+            for v in [-b, b] {
+                chart.draw_series(dash((v, yr.start), (v, yr.end))).map_err(de)?;
+            }
+        }
+        chart
+            .draw_series(LineSeries::new(finite_pairs(&fig.lam, &fig.dlam), CURVE.stroke_width(1)))
+            .map_err(de)?;
+        if fig.lam.is_empty() {
+            no_data(&chart.plotting_area().strip_coord_spec(), fs)?;
+        }
+
+        // (e) Poincaré map over the faint orbit.
+        let xr = auto_range(fig.poincare_lam.iter().copied(), 0.08);
+        let yr = auto_range(fig.poincare_dlam.iter().copied(), 0.08);
+        let mut chart =
+            chart!(&panels[4], Some("(e) Poincaré map"), fs, xr.clone(), yr.clone(), "λ", "dλ/dτ");
+        if let Some(b) = b {
+            for v in [-b, b] {
+                chart.draw_series(dash((v, yr.start), (v, yr.end))).map_err(de)?;
+            }
+        }
+        let inside = |(x, y): &(f64, f64)| xr.contains(x) && yr.contains(y);
+        chart
+            .draw_series(LineSeries::new(
+                finite_pairs(&fig.lam, &fig.dlam).filter(inside),
+                RGBColor(200, 200, 200).stroke_width(1),
+            ))
+            .map_err(de)?;
+        let r = if fig.poincare_lam.len() > 2000 { 2 } else { 4 };
+        let mut seen = HashSet::new();
+        chart
+            .draw_series(
+                finite_pairs(&fig.poincare_lam, &fig.poincare_dlam)
+                    .filter(|p| seen.insert(chart_key(p, &xr, &yr)))
+                    .map(|p| Circle::new(p, r, SECTION_DOT.filled())),
+            )
+            .map_err(de)?;
+        if fig.poincare_lam.is_empty() {
+            no_data(&chart.plotting_area().strip_coord_spec(), fs)?;
+        }
+
+        // (f) amplitude spectrum.
+        let fmax = if fig.spectrum_max_freq > 0.0 { fig.spectrum_max_freq } else { 4.0 };
+        let shown: Vec<(f64, f64)> = finite_pairs(&fig.spectrum_freq, &fig.spectrum_amp)
+            .filter(|(f, _)| *f >= 0.0 && *f <= fmax)
+            .collect();
+        let amax = shown.iter().fold(0.0f64, |m, p| m.max(p.1.abs()));
+        let yr = 0.0..if amax > 0.0 { amax * 1.08 } else { 1.0 };
+        let mut chart = chart!(
+            &panels[5],
+            Some("(f) amplitude spectrum of λ"),
+            fs,
+            0.0..fmax,
+            yr,
+            "f / ω_h",
+            "amplitude"
+        );
+        if shown.len() > 400 {
+            chart
+                .draw_series(LineSeries::new(shown.iter().copied(), CURVE.stroke_width(2)))
+                .map_err(de)?;
         } else {
-            let y = ax.py(v).floor() + 0.5;
-            canvas.dashed_line(
-                (f64::from(r.x0), y),
-                (f64::from(r.x1), y),
-                1.5,
-                8.0,
-                5.0,
-                BACKLASH_LINE,
-            );
+            for &(f, a) in &shown {
+                chart
+                    .draw_series(std::iter::once(PathElement::new(
+                        vec![(f, 0.0), (f, a)],
+                        CURVE.stroke_width(2),
+                    )))
+                    .map_err(de)?;
+            }
+            chart
+                .draw_series(shown.iter().map(|&p| Circle::new(p, 4, CURVE.filled())))
+                .map_err(de)?;
         }
+        if shown.is_empty() {
+            no_data(&chart.plotting_area().strip_coord_spec(), fs)?;
+        }
+        Ok(())
     }
 }
 
-/// The pixel containing `v`: tiny dots are centred on it so they stay crisp and same-ω columns align.
-fn pixel_of(v: f64) -> i32 {
-    v.floor().clamp(-1e6, 1e6) as i32
+/// A pixel-sized bucket of a data point (drawing one marker per bucket keeps SVGs small).
+fn chart_key(p: &(f64, f64), xr: &Range<f64>, yr: &Range<f64>) -> (i32, i32) {
+    let q = |v: f64, r: &Range<f64>| ((v - r.start) / (r.end - r.start) * 2000.0).round() as i32;
+    (q(p.0, xr), q(p.1, yr))
 }
 
-/// Radius of the primary series' dots and of the secondary series' halos.
-const DOT_RADIUS: f64 = 1.1;
-const HALO_RADIUS: f64 = 2.8;
+/// Radius of the primary series' dots and of the secondary series' halos (px at 1000 px height).
+const DOT_RADIUS: f64 = 1.3;
+const HALO_RADIUS: f64 = 3.2;
 /// How much the halos are lightened towards white.
 const HALO_LIGHTEN: f64 = 0.55;
 
-/// The bifurcation diagram (Poincaré λ against ω_h) as PNG bytes (1600 × 900 px).
-///
-/// Points are coloured by their job's class ([`class_colour`]); the legend lists the classes present
-/// and, with a secondary series, which marker is which direction. Renders 500k points in well
-/// under a second (release build).
-pub fn bifurcation_figure(fig: &BifurcationFigure) -> Result<Vec<u8>, PlotError> {
-    let (w, h) = BIFURCATION_SIZE;
-    let mut canvas = Canvas::new(w, h)?;
-    draw_title(
-        &mut canvas,
-        &format!("{} — bifurcation diagram, b = {}", fig.sweep, format_sig(fig.backlash, 4)),
-    );
+/// The bifurcation diagram in `format` at `size` (default [`BIFURCATION_SIZE`]): the Poincaré
+/// coordinate against the chain axis, coloured by class ([`class_colour`]), the largest Lyapunov
+/// exponent in a panel beneath; the legend lists the classes present and, with a secondary
+/// series, which marker is which direction.
+pub fn bifurcation_figure(
+    fig: &BifurcationFigure,
+    format: Format,
+    size: (u32, u32),
+) -> Result<Vec<u8>, PlotError> {
+    render(fig, size, format)
+}
 
-    let series: Vec<&BifurcationSeries> =
-        std::iter::once(&fig.primary).chain(fig.secondary.as_ref()).collect();
-    let jobs = || series.iter().flat_map(|s| s.jobs.iter());
-    let x_range = auto_range(jobs().map(|j| j.omega), 0.02);
-    let y_range = auto_range(jobs().flat_map(|j| j.lam.iter().copied()), 0.05);
-
-    let mut entries = vec![LegendEntry { swatch: Swatch::Heading, label: "class".into() }];
-    for (label, c) in legend_classes(jobs().map(|j| j.class.as_str())) {
-        entries.push(LegendEntry { swatch: Swatch::Dot(c, 5.0), label });
+impl BifurcationFigure {
+    fn series(&self) -> Vec<&BifurcationSeries> {
+        std::iter::once(&self.primary).chain(self.secondary.as_ref()).collect()
     }
-    if let Some(sec) = &fig.secondary {
-        entries.push(LegendEntry { swatch: Swatch::Heading, label: "sweep direction".into() });
-        entries.push(LegendEntry {
-            swatch: Swatch::Dot(INK, 2.5),
-            label: format!("{} (dots)", fig.primary.label),
-        });
-        entries.push(LegendEntry {
-            swatch: Swatch::Halo(INK, 5.0),
-            label: format!("{} (halos)", sec.label),
-        });
-    }
-    let (lw, _) = legend_size(&entries);
+}
 
-    let cell = Rect::new(0, TITLE_BAND, w as i32 - lw - 24, h as i32 - TITLE_BAND);
-    let ax = Axes::layout(
-        cell,
-        AxesConfig {
-            title: None,
-            x_label: "ω_{h}".into(),
-            y_label: "λ at the Poincaré section".into(),
-            x_range,
-            y_range,
-            grid: true,
-        },
-    );
-    ax.draw_background(&mut canvas);
-    ax.clip(&mut canvas);
-    let draw = |canvas: &mut Canvas, s: &BifurcationSeries, st: &Stamp, lighten_by: f64| {
-        for job in &s.jobs {
-            let c = lighten(class_colour(&job.class), lighten_by);
-            let x = pixel_of(ax.px(job.omega));
-            for &l in &job.lam {
-                let y = ax.py(l);
-                if y.is_finite() {
-                    canvas.stamp(x, pixel_of(y), st, c);
+impl Figure for BifurcationFigure {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
+        let (w, h) = root.dim_in_pixel();
+        let body = titled(root, &self.title, self.note.as_deref())?;
+        let fs = font_px(h.min(1200), 19.0);
+        let scale = f64::from(h) / 1000.0;
+        let series = self.series();
+        let jobs = || series.iter().flat_map(|s| s.jobs.iter());
+        let xr = auto_range(jobs().map(|j| j.x), 0.02);
+        let yr = auto_range(jobs().flat_map(|j| j.values.iter().copied()), 0.05);
+        let lr = auto_range(jobs().filter_map(|j| j.lle).chain([0.0]), 0.08);
+
+        let mut entries = vec![(Swatch::Heading, "class".to_string())];
+        let dot = (4.0 * scale).max(2.0) as i32;
+        for (label, c) in legend_classes(jobs().map(|j| j.class.as_str())) {
+            entries.push((Swatch::Dot(c, dot + 1), label));
+        }
+        if let Some(sec) = &self.secondary {
+            entries.push((Swatch::Heading, "sweep direction".into()));
+            entries.push((
+                Swatch::Dot([20, 20, 20], dot / 2 + 1),
+                format!("{} (dots)", self.primary.label),
+            ));
+            entries.push((Swatch::Halo([20, 20, 20], dot + 2), format!("{} (halos)", sec.label)));
+        }
+        let legend_w = (f64::from(LEGEND_WIDTH) * fs / 19.0) as u32;
+        let (plots, legend) = body.split_horizontally(w.saturating_sub(legend_w));
+        let (_, ph) = plots.dim_in_pixel();
+        let (top, bottom) = plots.split_vertically((f64::from(ph) * 0.7) as u32);
+
+        let mut chart =
+            chart!(&top, None::<&str>, fs, xr.clone(), yr.clone(), "", self.y_label.as_str());
+        let halo = ((HALO_RADIUS * scale).round() as i32).max(2);
+        let dotr = ((DOT_RADIUS * scale).round() as i32).max(1);
+        let draw = |chart: &mut ChartContext<'_, DB, _>,
+                    s: &BifurcationSeries,
+                    r: i32,
+                    light: f64|
+         -> Result<(), PlotError> {
+            let mut seen = HashSet::new();
+            chart
+                .draw_series(s.jobs.iter().flat_map(|j| {
+                    let c = rgb(lighten(class_colour(&j.class), light));
+                    j.values
+                        .iter()
+                        .map(move |&v| (j.x, v, c))
+                        .filter(|(x, v, _)| x.is_finite() && v.is_finite())
+                        .filter(|(x, v, c)| {
+                            seen.insert((chart_key(&(*x, *v), &xr, &yr), c.0, c.1, c.2))
+                        })
+                        .map(move |(x, v, c)| Circle::new((x, v), r, c.filled()))
+                        .collect::<Vec<_>>()
+                }))
+                .map_err(de)?;
+            Ok(())
+        };
+        if let Some(sec) = &self.secondary {
+            draw(&mut chart, sec, halo, HALO_LIGHTEN)?;
+        }
+        draw(&mut chart, &self.primary, dotr, 0.0)?;
+        if jobs().all(|j| j.values.is_empty()) {
+            no_data(&chart.plotting_area().strip_coord_spec(), fs)?;
+        }
+
+        let mut chart =
+            chart!(&bottom, None::<&str>, fs, xr.clone(), lr, self.x_label.as_str(), "lle");
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(xr.start, 0.0), (xr.end, 0.0)],
+                BACKLASH_LINE.stroke_width(1),
+            )))
+            .map_err(de)?;
+        // The secondary series as light halos underneath, the primary as dots on top.
+        let mut lle_series: Vec<(&BifurcationSeries, i32, f64)> = Vec::new();
+        if let Some(sec) = &self.secondary {
+            lle_series.push((sec, halo + 1, HALO_LIGHTEN));
+        }
+        lle_series.push((&self.primary, dotr + 1, 0.0));
+        for (s, r, light) in lle_series {
+            chart
+                .draw_series(s.jobs.iter().filter_map(|j| {
+                    let l = j.lle.filter(|l| l.is_finite() && j.x.is_finite())?;
+                    let c = rgb(lighten(class_colour(&j.class), light));
+                    Some(Circle::new((j.x, l), r, c.filled()))
+                }))
+                .map_err(de)?;
+        }
+        draw_legend(&legend, &entries, fs)
+    }
+}
+
+/// The frequency-response figure (curves against one axis, one panel per quantity) in `format`
+/// at `size` (default [`CURVE_SIZE`]).
+pub fn curve_figure(
+    fig: &CurveFigure,
+    format: Format,
+    size: (u32, u32),
+) -> Result<Vec<u8>, PlotError> {
+    render(fig, size, format)
+}
+
+impl Figure for CurveFigure {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
+        let (_, h) = root.dim_in_pixel();
+        let body = titled(root, &self.title, self.note.as_deref())?;
+        let fs = font_px(h.min(1200), 19.0);
+        let xr = auto_range(
+            self.panels
+                .iter()
+                .flat_map(|p| p.series.iter())
+                .flat_map(|s| s.points.iter().map(|p| p.0)),
+            0.02,
+        );
+        let n = self.panels.len().max(1);
+        let areas = body.split_evenly((n, 1));
+        for (i, (panel, area)) in self.panels.iter().zip(&areas).enumerate() {
+            let yr = auto_range(
+                panel.series.iter().flat_map(|s| s.points.iter().map(|p| p.1)).chain([0.0]),
+                0.06,
+            );
+            let xl = if i + 1 == n { self.x_label.as_str() } else { "" };
+            let mut chart =
+                chart!(area, None::<&str>, fs, xr.clone(), yr, xl, panel.y_label.as_str());
+            for (k, s) in panel.series.iter().enumerate() {
+                let mut pts: Vec<(f64, f64)> = s
+                    .points
+                    .iter()
+                    .copied()
+                    .filter(|(x, y)| x.is_finite() && y.is_finite())
+                    .collect();
+                pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let (c, r) = if k == 0 { (CURVE, 3) } else { (CURVE_DOWN, 5) };
+                let segments = split_at_gaps(&pts);
+                for (n, seg) in segments.iter().enumerate() {
+                    let drawn = chart
+                        .draw_series(LineSeries::new(seg.iter().copied(), c.stroke_width(2)))
+                        .map_err(de)?;
+                    if n == 0 {
+                        drawn.label(s.label.clone()).legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3))
+                        });
+                    }
+                }
+                if k == 0 {
+                    chart
+                        .draw_series(pts.iter().map(|&p| Circle::new(p, r, c.filled())))
+                        .map_err(de)?;
+                } else {
+                    chart
+                        .draw_series(pts.iter().map(|&p| Circle::new(p, r, c.stroke_width(2))))
+                        .map_err(de)?;
                 }
             }
+            if panel.series.iter().all(|s| s.points.is_empty()) {
+                no_data(&chart.plotting_area().strip_coord_spec(), fs)?;
+            } else if panel.series.len() > 1 {
+                chart
+                    .configure_series_labels()
+                    .position(SeriesLabelPosition::UpperRight)
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(INK)
+                    .label_font((FAMILY, fs * 0.9).into_font().color(&INK))
+                    .draw()
+                    .map_err(de)?;
+            }
         }
-    };
-    if let Some(sec) = &fig.secondary {
-        draw(&mut canvas, sec, &Stamp::disc(HALO_RADIUS), HALO_LIGHTEN);
+        if self.panels.is_empty() {
+            no_data(&body, fs)?;
+        }
+        Ok(())
     }
-    draw(&mut canvas, &fig.primary, &Stamp::disc(DOT_RADIUS), 0.0);
-    if jobs().all(|j| j.lam.is_empty()) {
-        no_data(&mut canvas, &ax);
+}
+
+/// Splits x-sorted points where the x step exceeds five times the median step, so that a curve
+/// over disjoint windows of the axis is not bridged across the gap.
+pub(super) fn split_at_gaps(pts: &[(f64, f64)]) -> Vec<Vec<(f64, f64)>> {
+    let mut steps: Vec<f64> =
+        pts.windows(2).map(|w| w[1].0 - w[0].0).filter(|d| *d > 0.0).collect();
+    steps.sort_by(f64::total_cmp);
+    let limit = steps.get(steps.len() / 2).map_or(f64::INFINITY, |m| 5.0 * m);
+    let mut out: Vec<Vec<(f64, f64)>> = Vec::new();
+    for &p in pts {
+        match out.last_mut() {
+            Some(seg) if seg.last().is_some_and(|q| p.0 - q.0 <= limit) => seg.push(p),
+            _ => out.push(vec![p]),
+        }
     }
-    ax.draw_frame(&mut canvas);
-    draw_legend(&mut canvas, ax.rect.x1 + 16, ax.rect.y0, &entries);
-    canvas.encode_png()
+    out
 }
 
 /// Sorted distinct finite values (relative tolerance 1e-9 of the span).
@@ -501,60 +818,80 @@ fn nearest(g: &[f64], v: f64) -> Option<usize> {
     }
 }
 
-/// Colour of grid points without a cell.
-const NO_DATA: Rgb = [225, 225, 225];
+/// The regime map (cells coloured by class or contact) in `format` at `size` (default
+/// [`REGIME_MAP_SIZE`]).
+pub fn regime_map_figure(
+    fig: &RegimeMapFigure,
+    format: Format,
+    size: (u32, u32),
+) -> Result<Vec<u8>, PlotError> {
+    render(fig, size, format)
+}
 
-/// The regime map (ω_h × backlash cells coloured by class) as PNG bytes (1500 × 900 px).
-pub fn regime_map_figure(fig: &RegimeMapFigure) -> Result<Vec<u8>, PlotError> {
-    let (w, h) = REGIME_MAP_SIZE;
-    let mut canvas = Canvas::new(w, h)?;
-    draw_title(&mut canvas, &format!("{} — regime map", fig.sweep));
-
-    let gx = grid_values(fig.cells.iter().map(|c| c.omega));
-    let gy = grid_values(fig.cells.iter().map(|c| c.backlash));
-    let (ex, ey) = (cell_edges(&gx), cell_edges(&gy));
-    let mut grid: Vec<Option<&str>> = vec![None; gx.len() * gy.len()];
-    for c in &fig.cells {
-        if let (Some(i), Some(j)) = (nearest(&gx, c.omega), nearest(&gy, c.backlash)) {
-            grid[j * gx.len() + i] = Some(c.class.as_str());
+impl Figure for RegimeMapFigure {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
+        let (w, h) = root.dim_in_pixel();
+        let body = titled(root, &self.title, self.note.as_deref())?;
+        let fs = font_px(h.min(1200), 19.0);
+        let gx = grid_values(self.cells.iter().map(|c| c.x));
+        let gy = grid_values(self.cells.iter().map(|c| c.y));
+        let (ex, ey) = (cell_edges(&gx), cell_edges(&gy));
+        let mut grid: Vec<Option<&str>> = vec![None; gx.len() * gy.len()];
+        for c in &self.cells {
+            if let (Some(i), Some(j)) = (nearest(&gx, c.x), nearest(&gy, c.y)) {
+                grid[j * gx.len() + i] = Some(c.category.as_str());
+            }
         }
-    }
-
-    let mut entries = vec![LegendEntry { swatch: Swatch::Heading, label: "class".into() }];
-    for (label, c) in legend_classes(grid.iter().flatten().copied()) {
-        entries.push(LegendEntry { swatch: Swatch::Patch(c), label });
-    }
-    if grid.iter().any(Option::is_none) {
-        entries.push(LegendEntry { swatch: Swatch::Patch(NO_DATA), label: "no data".into() });
-    }
-    let (lw, _) = legend_size(&entries);
-
-    let range = |e: &[f64]| match (e.first(), e.last()) {
-        (Some(&a), Some(&b)) => (a, b),
-        _ => (0.0, 1.0),
-    };
-    let ax = Axes::layout(
-        Rect::new(0, TITLE_BAND, w as i32 - lw - 24, h as i32 - TITLE_BAND),
-        AxesConfig {
-            title: None,
-            x_label: "ω_{h}".into(),
-            y_label: "backlash b".into(),
-            x_range: range(&ex),
-            y_range: range(&ey),
-            grid: false,
-        },
-    );
-    ax.clip(&mut canvas);
-    for j in 0..gy.len() {
-        for i in 0..gx.len() {
-            let c = grid[j * gx.len() + i].map_or(NO_DATA, class_colour);
-            canvas.fill_rect_f(ax.px(ex[i]), ax.py(ey[j]), ax.px(ex[i + 1]), ax.py(ey[j + 1]), c);
+        let colour = |c: &str| match self.colouring {
+            MapColouring::Class => class_colour(c),
+            MapColouring::Contact => contact_colour(c),
+        };
+        let (heading, rows) = match self.colouring {
+            MapColouring::Class => ("class", legend_classes(grid.iter().flatten().copied())),
+            MapColouring::Contact => ("contact", legend_contacts(grid.iter().flatten().copied())),
+        };
+        let mut entries = vec![(Swatch::Heading, heading.to_string())];
+        entries.extend(rows.into_iter().map(|(label, c)| (Swatch::Patch(c), label)));
+        if grid.iter().any(Option::is_none) {
+            entries.push((Swatch::Patch(NO_DATA), "no data".into()));
         }
+        let range = |e: &[f64]| match (e.first(), e.last()) {
+            (Some(&a), Some(&b)) => a..b,
+            _ => 0.0..1.0,
+        };
+        let legend_w = (f64::from(LEGEND_WIDTH) * fs / 19.0) as u32;
+        let (plot, legend) = body.split_horizontally(w.saturating_sub(legend_w));
+        let mut b = ChartBuilder::on(&plot);
+        b.margin((fs * 0.6) as u32)
+            .x_label_area_size((fs * 2.6) as u32)
+            .y_label_area_size((fs * 4.4) as u32);
+        let mut chart = b.build_cartesian_2d(range(&ex), range(&ey)).map_err(de)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc(self.x_label.as_str())
+            .y_desc(self.y_label.as_str())
+            .x_label_formatter(&tick)
+            .y_label_formatter(&tick)
+            .label_style((FAMILY, fs * 0.85).into_font().color(&INK))
+            .axis_desc_style((FAMILY, fs).into_font().color(&INK))
+            .axis_style(INK.stroke_width(1))
+            .draw()
+            .map_err(de)?;
+        let mut rects = Vec::with_capacity(grid.len());
+        for j in 0..gy.len() {
+            for i in 0..gx.len() {
+                let c = grid[j * gx.len() + i].map_or(NO_DATA, colour);
+                rects.push(Rectangle::new(
+                    [(ex[i], ey[j]), (ex[i + 1], ey[j + 1])],
+                    rgb(c).filled(),
+                ));
+            }
+        }
+        chart.draw_series(rects).map_err(de)?;
+        if self.cells.is_empty() {
+            no_data(&chart.plotting_area().strip_coord_spec(), fs)?;
+        }
+        draw_legend(&legend, &entries, fs)
     }
-    if fig.cells.is_empty() {
-        no_data(&mut canvas, &ax);
-    }
-    ax.draw_frame(&mut canvas);
-    draw_legend(&mut canvas, ax.rect.x1 + 16, ax.rect.y0, &entries);
-    canvas.encode_png()
 }

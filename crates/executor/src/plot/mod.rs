@@ -1,41 +1,39 @@
-//! Dependency-light PNG figures (only `png` and `font8x8`): an RGB canvas with anti-aliased
-//! lines and markers, an embedded 8×8 bitmap font (2× labels, 3× titles, Greek letters, rotated
-//! y labels), axes with 1-2-5 ticks, legends, and the three figures of the engine:
+//! Figures through the `plotters` crate, as PNG (rendered with the embedded DejaVu Sans, no
+//! system fonts) or SVG (text as `<text>` in a sans-serif family, for papers):
 //!
 //! - [`response_figure`]: the six panels of the source paper's Fig. 3–6 for one job;
-//! - [`bifurcation_figure`]: Poincaré λ against ω_h, coloured by class, up/down overlaid;
-//! - [`regime_map_figure`]: the ω_h × backlash grid coloured by class.
+//! - [`bifurcation_figure`]: a Poincaré coordinate against the chain axis coloured by class, up
+//!   and down overlaid, with the largest Lyapunov exponent in a panel beneath;
+//! - [`curve_figure`]: frequency-response curves (`lam_pp`, `lam_std`, `dlf` against the axis);
+//! - [`regime_map_figure`]: any two axes' grid coloured by class, or by contact regime.
 //!
-//! Every figure takes a plain data struct and returns PNG bytes; the caller writes the file.
-//! Colours of classes come from [`class_colour`].
+//! Every figure takes a plain data struct and returns the file's bytes; the caller writes it.
+//! Colours of classes come from [`class_colour`], of contact regimes from [`contact_colour`].
 
-// The drawing toolkit is wider than what the binary calls.
-#![allow(dead_code)]
-
-mod axes;
-mod canvas;
 mod figures;
-mod legend;
 mod palette;
+mod render;
+pub mod table;
 #[cfg(test)]
 mod tests;
-mod text;
 
-// Unused until the binary calls the figures.
-#[allow(unused_imports)]
+pub use figures::format_sig;
 pub use figures::{
-    bifurcation_figure, regime_map_figure, response_figure, BifurcationFigure, BifurcationJob,
-    BifurcationSeries, RegimeCell, RegimeMapFigure, ResponseFigure, BIFURCATION_SIZE,
-    REGIME_MAP_SIZE, RESPONSE_SIZE,
+    bifurcation_figure, curve_figure, regime_map_figure, response_figure, BifurcationFigure,
+    BifurcationJob, BifurcationSeries, CurveFigure, CurvePanel, CurveSeries, MapColouring,
+    RegimeCell, RegimeMapFigure, ResponseFigure, BIFURCATION_SIZE, CURVE_SIZE, REGIME_MAP_SIZE,
+    RESPONSE_SIZE,
 };
 #[allow(unused_imports)]
-pub use palette::class_colour;
+pub use palette::{class_colour, contact_colour};
+pub use render::Format;
 
 /// Why a figure could not be produced.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum PlotError {
     /// The canvas size is zero or larger than 16384 px.
+    #[error("invalid figure size {width}×{height} (each side 1 to 16384 px)")]
     InvalidSize {
         /// Requested width.
         width: u32,
@@ -43,6 +41,7 @@ pub enum PlotError {
         height: u32,
     },
     /// Two arrays that must pair up have different lengths.
+    #[error("length mismatch: {what} has {got} values, expected {expected}")]
     LengthMismatch {
         /// Which array.
         what: &'static str,
@@ -51,35 +50,10 @@ pub enum PlotError {
         /// Its length.
         got: usize,
     },
+    /// The drawing backend failed.
+    #[error("drawing failed: {0}")]
+    Draw(String),
     /// The PNG encoder failed.
-    Encode(png::EncodingError),
-}
-
-impl std::fmt::Display for PlotError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            PlotError::InvalidSize { width, height } => {
-                write!(f, "invalid canvas size {width}×{height}")
-            }
-            PlotError::LengthMismatch { what, expected, got } => {
-                write!(f, "length mismatch: {what} has {got} values, expected {expected}")
-            }
-            PlotError::Encode(e) => write!(f, "PNG encoding failed: {e}"),
-        }
-    }
-}
-
-impl std::error::Error for PlotError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match self {
-            PlotError::Encode(e) => Some(e),
-            _ => None,
-        }
-    }
-}
-
-impl From<png::EncodingError> for PlotError {
-    fn from(e: png::EncodingError) -> Self {
-        PlotError::Encode(e)
-    }
+    #[error("PNG encoding failed: {0}")]
+    Encode(#[from] png::EncodingError),
 }

@@ -1,6 +1,7 @@
-//! The fixed class palette shared by every figure (CONTRACT.md `class` values).
+//! The fixed palettes shared by every figure: CONTRACT.md `class` and `contact` values.
 
-use super::canvas::Rgb;
+/// An RGB colour.
+pub type Rgb = [u8; 3];
 
 /// Orange-to-brown shades for period-3, period-4, period-5, period-6 and longer periods.
 const LONG_PERIODS: [Rgb; 5] =
@@ -74,6 +75,28 @@ pub fn legend_classes<'a>(classes: impl IntoIterator<Item = &'a str>) -> Vec<(St
     rows
 }
 
+/// The contact regimes in legend order with their colours (CONTRACT.md `contact`).
+const CONTACTS: [(&str, Rgb); 3] = [
+    ("no-impact", [166, 206, 227]),
+    ("single-sided", [253, 174, 97]),
+    ("double-sided", [215, 48, 39]),
+];
+
+/// Colour of a contact regime: no-impact light blue, single-sided orange, double-sided red;
+/// anything else (`unclassified`, failed rows) grey.
+pub fn contact_colour(contact: &str) -> Rgb {
+    CONTACTS.iter().find(|c| c.0 == contact).map_or([127, 127, 127], |c| c.1)
+}
+
+/// Legend rows for the contact regimes present, in the order no-impact, single-sided,
+/// double-sided, then others alphabetically.
+pub fn legend_contacts<'a>(values: impl IntoIterator<Item = &'a str>) -> Vec<(String, Rgb)> {
+    let mut v: Vec<&str> = values.into_iter().collect();
+    v.sort_by_key(|c| (CONTACTS.iter().position(|k| k.0 == *c).unwrap_or(CONTACTS.len()), *c));
+    v.dedup();
+    v.into_iter().map(|c| (c.to_string(), contact_colour(c))).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -100,6 +123,10 @@ mod tests {
         assert_eq!(class_colour("period-12"), class_colour("period-40"));
         assert_eq!(class_colour("nonsense"), [127, 127, 127]);
         assert_eq!(class_colour("period-x"), [127, 127, 127]);
+        assert_ne!(contact_colour("no-impact"), contact_colour("double-sided"));
+        let rows = legend_contacts(["double-sided", "no-impact", "double-sided", "unclassified"]);
+        let labels: Vec<&str> = rows.iter().map(|r| r.0.as_str()).collect();
+        assert_eq!(labels, ["no-impact", "double-sided", "unclassified"]);
     }
 
     #[test]

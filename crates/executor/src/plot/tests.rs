@@ -1,7 +1,26 @@
-//! Figure tests: render synthetic data, decode the PNG, check size and coloured pixels.
+//! Figure tests: render synthetic data, decode the PNG, check size and coloured pixels; the SVG
+//! of each figure parses as XML.
 
 use super::*;
 use std::f64::consts::PI;
+
+/// Asserts that `bytes` is a well-formed XML document with an `svg` root.
+pub(super) fn well_formed(bytes: &[u8]) {
+    let text = std::str::from_utf8(bytes).expect("SVG is UTF-8");
+    let doc = roxmltree::Document::parse(text).unwrap_or_else(|e| panic!("SVG is not XML: {e}"));
+    assert_eq!(doc.root_element().tag_name().name(), "svg");
+}
+
+fn map(title: &str, cells: Vec<RegimeCell>) -> RegimeMapFigure {
+    RegimeMapFigure {
+        title: title.into(),
+        x_label: "ω_h".into(),
+        y_label: "backlash b".into(),
+        note: None,
+        colouring: MapColouring::Class,
+        cells,
+    }
+}
 
 fn decode(bytes: &[u8]) -> (u32, u32, Vec<u8>) {
     let dec = png::Decoder::new(std::io::Cursor::new(bytes));
@@ -87,24 +106,25 @@ pub(super) fn synthetic_response() -> ResponseFigure {
 #[test]
 fn response_figure_decodes_with_title_and_curves() {
     let fig = synthetic_response();
-    let bytes = response_figure(&fig).unwrap();
+    let bytes = response_figure(&fig, Format::Png, RESPONSE_SIZE).unwrap();
     write_debug("response.png", &bytes);
     let img = decode(&bytes);
     assert_eq!((img.0, img.1), RESPONSE_SIZE);
     // Title band: dark text in the middle, white in the corner.
-    assert!(count(&img, 400, 10, 1400, 56, dark) > 500);
+    assert!(count(&img, 400, 5, 1400, 65, dark) > 500);
     assert_eq!(at(&img, 2, 2), [255, 255, 255]);
     // Every panel has curve-coloured pixels (blue) and panel (e) red section dots.
     let blue = |c: [u8; 3]| c == [31, 119, 180];
     let red = |c: [u8; 3]| c == [214, 39, 40];
     for i in 0..6 {
-        let (x0, y0) = ((i % 3) * 600, 64 + (i / 3) * 518);
+        let (x0, y0) = ((i % 3) * 600, 70 + (i / 3) * 515);
         if i != 4 {
-            assert!(count(&img, x0, y0, x0 + 600, y0 + 518, blue) > 100, "panel {i}");
+            assert!(count(&img, x0, y0, x0 + 600, y0 + 515, blue) > 100, "panel {i}");
         }
     }
-    assert!(count(&img, 1200, 582, 1800, 1100, red) == 0);
-    assert!(count(&img, 600, 582, 1200, 1100, red) > 100);
+    assert!(count(&img, 1200, 590, 1800, 1100, red) == 0);
+    assert!(count(&img, 600, 590, 1200, 1100, red) > 100);
+    well_formed(&response_figure(&fig, Format::Svg, RESPONSE_SIZE).unwrap());
 }
 
 #[test]
@@ -116,12 +136,12 @@ fn response_period1_section_point_sits_mid_panel() {
     // One section point repeated, with rounding-level noise.
     fig.poincare_lam = (0..300).map(|k| 2.5 + 1e-15 * k as f64).collect();
     fig.poincare_dlam = vec![-0.4; 300];
-    let bytes = response_figure(&fig).unwrap();
+    let bytes = response_figure(&fig, Format::Png, RESPONSE_SIZE).unwrap();
     write_debug("response_p1.png", &bytes);
     let img = decode(&bytes);
     let red = |c: [u8; 3]| c == [214, 39, 40];
     let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
-    for y in 582..1100 {
+    for y in 590..1100 {
         for x in 600..1200 {
             if red(at(&img, x, y)) {
                 sx += f64::from(x);
@@ -131,9 +151,9 @@ fn response_period1_section_point_sits_mid_panel() {
         }
     }
     assert!(n > 10.0 && n < 100.0, "{n}");
-    // The panel's plot area spans roughly x 700..1176, y 638..1010: the dot is near its middle.
+    // The panel's plot area spans roughly x 700..1190, y 630..1035: the dot is near its middle.
     let (cx, cy) = (sx / n, sy / n);
-    assert!((900.0..1000.0).contains(&cx) && (780.0..880.0).contains(&cy), "({cx}, {cy})");
+    assert!((880.0..1010.0).contains(&cx) && (760.0..900.0).contains(&cy), "({cx}, {cy})");
 }
 
 #[test]
@@ -141,25 +161,40 @@ fn response_rejects_mismatched_arrays() {
     let mut fig = synthetic_response();
     fig.dlam.pop();
     assert!(matches!(
-        response_figure(&fig),
+        response_figure(&fig, Format::Png, RESPONSE_SIZE),
         Err(PlotError::LengthMismatch { expected: 3000, got: 2999, .. })
     ));
 }
 
 #[test]
 fn response_with_empty_data_still_renders() {
-    let bytes = response_figure(&ResponseFigure {
-        omega: 1.0,
-        class: "diverged".into(),
-        ..Default::default()
-    })
+    let bytes = response_figure(
+        &ResponseFigure { omega: 1.0, class: "diverged".into(), ..Default::default() },
+        Format::Png,
+        RESPONSE_SIZE,
+    )
     .unwrap();
     let img = decode(&bytes);
     assert_eq!((img.0, img.1), RESPONSE_SIZE);
 }
 
 fn bif_job(omega: f64, class: &str, lam: Vec<f64>) -> BifurcationJob {
-    BifurcationJob { omega, class: class.into(), lam }
+    BifurcationJob { x: omega, class: class.into(), values: lam, lle: Some(-0.01) }
+}
+
+fn bif(
+    title: &str,
+    primary: BifurcationSeries,
+    secondary: Option<BifurcationSeries>,
+) -> BifurcationFigure {
+    BifurcationFigure {
+        title: title.into(),
+        x_label: "ω_h".into(),
+        y_label: "λ at the Poincaré section".into(),
+        note: None,
+        primary,
+        secondary,
+    }
 }
 
 #[test]
@@ -167,13 +202,8 @@ fn bifurcation_dot_at_known_coordinate_has_class_colour() {
     // Frame the data with two corner jobs so the mapping is known: x in [0, 2], y in [−1, 1] padded.
     let mut jobs = vec![bif_job(0.0, "period-1", vec![1.0]), bif_job(2.0, "period-1", vec![-1.0])];
     jobs.push(bif_job(1.0, "chaotic", vec![0.0]));
-    let fig = BifurcationFigure {
-        sweep: "test".into(),
-        backlash: 2.893,
-        primary: BifurcationSeries { label: "up".into(), jobs },
-        secondary: None,
-    };
-    let bytes = bifurcation_figure(&fig).unwrap();
+    let fig = bif("test", BifurcationSeries { label: "up".into(), jobs }, None);
+    let bytes = bifurcation_figure(&fig, Format::Png, BIFURCATION_SIZE).unwrap();
     write_debug("bif_known.png", &bytes);
     let img = decode(&bytes);
     assert_eq!((img.0, img.1), BIFURCATION_SIZE);
@@ -249,17 +279,21 @@ fn cascade(n_jobs: usize, per_job: usize, shift: f64) -> Vec<BifurcationJob> {
 fn bifurcation_half_million_points_render() {
     let jobs = cascade(2000, 125, 0.0);
     let down = cascade(2000, 125, -0.02);
-    let fig = BifurcationFigure {
-        sweep: "synthetic".into(),
-        backlash: 1.0,
-        primary: BifurcationSeries { label: "up".into(), jobs },
-        secondary: Some(BifurcationSeries { label: "down".into(), jobs: down }),
-    };
+    let fig = bif(
+        "synthetic",
+        BifurcationSeries { label: "up".into(), jobs },
+        Some(BifurcationSeries { label: "down".into(), jobs: down }),
+    );
     // Speed is measured by the benchmarks, not asserted here (the machine is shared).
-    let bytes = bifurcation_figure(&fig).unwrap();
+    let bytes = bifurcation_figure(&fig, Format::Png, BIFURCATION_SIZE).unwrap();
     write_debug("bifurcation.png", &bytes);
     let img = decode(&bytes);
     assert_eq!((img.0, img.1), BIFURCATION_SIZE);
+    // The SVG draws one marker per pixel bucket, not one per point: it stays a few MB.
+    let svg = bifurcation_figure(&fig, Format::Svg, BIFURCATION_SIZE).unwrap();
+    write_debug("bifurcation.svg", &svg);
+    assert!(svg.len() < 40_000_000, "{} bytes", svg.len());
+    well_formed(&svg);
 }
 
 #[test]
@@ -276,12 +310,12 @@ fn regime_map_cells_have_class_colours_and_nonuniform_edges() {
                 _ => "quasi-periodic",
             };
             if !(i == 3 && j == 2) {
-                cells.push(RegimeCell { omega: w, backlash: b, class: class.into() });
+                cells.push(RegimeCell { x: w, y: b, category: class.into() });
             }
         }
     }
-    let fig = RegimeMapFigure { sweep: "grid".into(), cells };
-    let bytes = regime_map_figure(&fig).unwrap();
+    let fig = map("grid", cells);
+    let bytes = regime_map_figure(&fig, Format::Png, REGIME_MAP_SIZE).unwrap();
     write_debug("regime.png", &bytes);
     let img = decode(&bytes);
     assert_eq!((img.0, img.1), REGIME_MAP_SIZE);
@@ -291,7 +325,7 @@ fn regime_map_cells_have_class_colours_and_nonuniform_edges() {
     let (w, h) = REGIME_MAP_SIZE;
     let row_y = h as i32 - 140;
     let mut runs: Vec<([u8; 3], i32)> = Vec::new();
-    for x in 0..w as i32 - 320 {
+    for x in 0..w as i32 - 295 {
         let c = at(&img, x, row_y);
         match runs.last_mut() {
             Some((pc, n)) if *pc == c => *n += 1,
@@ -328,27 +362,111 @@ fn non_finite_and_extreme_values_do_not_panic() {
     fig.poincare_lam[0] = f64::NAN;
     fig.spectrum_amp[1] = f64::INFINITY;
     fig.lle = Some(f64::NAN);
-    assert!(response_figure(&fig).is_ok());
+    assert!(response_figure(&fig, Format::Png, RESPONSE_SIZE).is_ok());
+    assert!(response_figure(&fig, Format::Svg, RESPONSE_SIZE).is_ok());
 
     let jobs = vec![
         bif_job(f64::NAN, "chaotic", vec![1.0]),
         bif_job(1.0, "diverged", vec![f64::INFINITY, -1e300, 1e300, f64::NAN]),
         bif_job(1.1, "period-1", vec![0.5]),
     ];
-    let fig = BifurcationFigure {
-        sweep: "edge".into(),
-        backlash: f64::NAN,
-        primary: BifurcationSeries { label: "up".into(), jobs },
-        secondary: Some(BifurcationSeries::default()),
-    };
-    assert!(bifurcation_figure(&fig).is_ok());
+    let fig = bif(
+        "edge",
+        BifurcationSeries { label: "up".into(), jobs },
+        Some(BifurcationSeries::default()),
+    );
+    for format in [Format::Png, Format::Svg] {
+        assert!(bifurcation_figure(&fig, format, BIFURCATION_SIZE).is_ok());
+    }
 
     let cells = vec![
-        RegimeCell { omega: 1.0, backlash: 1.0, class: "period-1".into() },
-        RegimeCell { omega: f64::NAN, backlash: 1.0, class: "chaotic".into() },
+        RegimeCell { x: 1.0, y: 1.0, category: "period-1".into() },
+        RegimeCell { x: f64::NAN, y: 1.0, category: "chaotic".into() },
     ];
-    let img = decode(&regime_map_figure(&RegimeMapFigure { sweep: "one".into(), cells }).unwrap());
+    let img = decode(&regime_map_figure(&map("one", cells), Format::Png, REGIME_MAP_SIZE).unwrap());
     assert_eq!((img.0, img.1), REGIME_MAP_SIZE);
-    assert!(regime_map_figure(&RegimeMapFigure::default()).is_ok());
-    assert!(bifurcation_figure(&BifurcationFigure::default()).is_ok());
+    for format in [Format::Png, Format::Svg] {
+        assert!(regime_map_figure(&RegimeMapFigure::default(), format, REGIME_MAP_SIZE).is_ok());
+        assert!(bifurcation_figure(&BifurcationFigure::default(), format, BIFURCATION_SIZE).is_ok());
+        assert!(curve_figure(&CurveFigure::default(), format, CURVE_SIZE).is_ok());
+    }
+    assert!(matches!(
+        curve_figure(&CurveFigure::default(), Format::Png, (0, 10)),
+        Err(PlotError::InvalidSize { .. })
+    ));
+}
+
+#[test]
+fn curve_figure_overlays_up_and_down_and_says_partial() {
+    let up: Vec<(f64, f64)> =
+        (0..40).map(|i| (0.5 + 0.05 * f64::from(i), f64::from(i % 7))).collect();
+    let down: Vec<(f64, f64)> = up.iter().map(|&(x, y)| (x, y + 0.5)).collect();
+    let fig = CurveFigure {
+        title: "curves".into(),
+        x_label: "ω_h".into(),
+        note: Some("partial: 40 of 80 jobs".into()),
+        panels: vec![
+            CurvePanel {
+                y_label: "lam_pp".into(),
+                series: vec![
+                    CurveSeries { label: "up".into(), points: up.clone() },
+                    CurveSeries { label: "down".into(), points: down },
+                ],
+            },
+            CurvePanel {
+                y_label: "dlf".into(),
+                series: vec![CurveSeries { label: "up".into(), points: up }],
+            },
+        ],
+    };
+    let bytes = curve_figure(&fig, Format::Png, CURVE_SIZE).unwrap();
+    write_debug("curves.png", &bytes);
+    let img = decode(&bytes);
+    assert_eq!((img.0, img.1), CURVE_SIZE);
+    let (w, h) = CURVE_SIZE;
+    let (w, h) = (w as i32, h as i32);
+    let blue = |c: [u8; 3]| c == [31, 119, 180];
+    let orange = |c: [u8; 3]| c == [255, 127, 14];
+    // Top panel: both curves; bottom panel: only the up curve.
+    assert!(count(&img, 0, 70, w, h / 2, blue) > 300);
+    assert!(count(&img, 0, 70, w, h / 2, orange) > 300);
+    assert!(count(&img, 0, h / 2 + 40, w, h, blue) > 300);
+    assert_eq!(count(&img, 0, h / 2 + 40, w, h, orange), 0);
+    // The partial note: red text at the top left.
+    let red = |c: [u8; 3]| c[0] > 150 && c[1] < 90 && c[2] < 90;
+    assert!(count(&img, 0, 0, 500, 60, red) > 50);
+    assert_eq!(count(&img, 0, 60, w, h, red), 0);
+    well_formed(&curve_figure(&fig, Format::Svg, CURVE_SIZE).unwrap());
+}
+
+#[test]
+fn contact_map_uses_contact_colours_and_svg_is_xml() {
+    let mut cells = Vec::new();
+    for (i, c) in ["no-impact", "single-sided", "double-sided"].iter().enumerate() {
+        for j in 0..3 {
+            cells.push(RegimeCell { x: i as f64, y: f64::from(j), category: (*c).into() });
+        }
+    }
+    let mut fig = map("contact", cells);
+    fig.colouring = MapColouring::Contact;
+    let img = decode(&regime_map_figure(&fig, Format::Png, REGIME_MAP_SIZE).unwrap());
+    let (w, h) = REGIME_MAP_SIZE;
+    for c in ["no-impact", "single-sided", "double-sided"] {
+        let col = contact_colour(c);
+        assert!(count(&img, 0, 0, w as i32, h as i32, |p| p == col) > 10_000, "{c}");
+    }
+    assert_eq!(count(&img, 0, 0, w as i32, h as i32, |p| p == class_colour("period-1")), 0);
+    let svg = regime_map_figure(&fig, Format::Svg, REGIME_MAP_SIZE).unwrap();
+    well_formed(&svg);
+    let text = String::from_utf8(svg).unwrap();
+    assert!(text.contains("double-sided") && text.contains("contact"));
+}
+
+#[test]
+fn curves_break_at_gaps_of_the_axis() {
+    let pts: Vec<(f64, f64)> =
+        [1.0, 1.01, 1.02, 1.03, 2.0, 2.01, 2.02].iter().map(|&x| (x, 1.0)).collect();
+    let segs = super::figures::split_at_gaps(&pts);
+    assert_eq!(segs.iter().map(Vec::len).collect::<Vec<_>>(), [4, 3]);
+    assert_eq!(super::figures::split_at_gaps(&[]).len(), 0);
 }

@@ -1,0 +1,284 @@
+//! `facegear plot` and `facegear report` end to end: PNG and SVG figures of a dataset, SVGs that
+//! parse as XML and render non-blank in headless Chromium, a self-contained report page that
+//! renders without console errors, partial datasets marked and replotted after `--resume`,
+//! datasets without `lam`.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use crate::common::{data, run, scratch, stderr, stdout, sweep_ok};
+
+/// Headless Chromium (Debian's `chromium`, installed by `.ci/run`).
+fn chromium() -> PathBuf {
+    for c in ["/usr/bin/chromium", "/usr/bin/chromium-browser", "/usr/bin/google-chrome"] {
+        if Path::new(c).exists() {
+            return PathBuf::from(c);
+        }
+    }
+    panic!(
+        "these tests render figures in headless Chromium: install it with \
+         `apt-get update && apt-get install -y chromium` (.ci/run does)"
+    );
+}
+
+/// Renders `page` (a local file) headless to a PNG screenshot; returns (PNG bytes, stderr).
+fn screenshot(page: &Path, work: &Path) -> (Vec<u8>, String) {
+    let profile =
+        work.join(format!("chromium-profile-{}", page.file_name().unwrap().to_string_lossy()));
+    let _ = std::fs::remove_dir_all(&profile);
+    std::fs::create_dir_all(&profile).unwrap();
+    let shot = work.join(format!("{}.screenshot.png", page.file_name().unwrap().to_string_lossy()));
+    let url = format!("file://{}", page.canonicalize().unwrap().display());
+    let o = Command::new(chromium())
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--hide-scrollbars",
+            "--enable-logging=stderr",
+            "--v=0",
+            "--window-size=1600,1200",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .arg(format!("--screenshot={}", shot.display()))
+        .arg(&url)
+        .output()
+        .expect("start chromium");
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    let bytes = std::fs::read(&shot)
+        .unwrap_or_else(|e| panic!("chromium wrote no screenshot of {url} ({e}):\n{err}"));
+    (bytes, err)
+}
+
+/// Decodes an 8-bit PNG to (width, height, RGB(A) bytes, channels).
+fn decode(bytes: &[u8]) -> (u32, u32, Vec<u8>, usize) {
+    let mut reader = png::Decoder::new(std::io::Cursor::new(bytes)).read_info().expect("PNG");
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).expect("PNG frame");
+    buf.truncate(info.buffer_size());
+    let channels = info.color_type.samples();
+    (info.width, info.height, buf, channels)
+}
+
+/// Fraction of pixels that are not near-white, and whether more than one non-white colour shows.
+fn ink(bytes: &[u8]) -> (f64, bool) {
+    let (w, h, buf, ch) = decode(bytes);
+    let mut inked = 0usize;
+    let mut colours = std::collections::BTreeSet::new();
+    for px in buf.chunks(ch) {
+        if px[..3].iter().any(|&v| v < 235) {
+            inked += 1;
+            if colours.len() < 8 {
+                colours.insert([px[0] / 32, px[1] / 32, px[2] / 32]);
+            }
+        }
+    }
+    (inked as f64 / (f64::from(w) * f64::from(h)), colours.len() > 1)
+}
+
+fn well_formed_svg(path: &Path) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let doc = roxmltree::Document::parse(&text)
+        .unwrap_or_else(|e| panic!("{} is not XML: {e}", path.display()));
+    assert_eq!(doc.root_element().tag_name().name(), "svg", "{}", path.display());
+}
+
+#[test]
+fn plot_writes_png_and_svg_that_validate_and_render() {
+    let dir = scratch("fig-both");
+    let out = dir.join("d");
+    sweep_ok(&data("small.toml"), &out, &[]);
+    let o = run(&["plot", out.to_str().unwrap(), "--format", "both"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for stem in [
+        "bifurcation-b2.0000",
+        "bifurcation-b2.8932",
+        "frequency-response-b2.0000",
+        "frequency-response-b2.8932",
+        "regime-map-up",
+        "regime-map-down",
+        "contact-map-up",
+        "contact-map-down",
+    ] {
+        let png = std::fs::read(out.join(format!("{stem}.png")))
+            .unwrap_or_else(|e| panic!("{stem}: {e}"));
+        assert_eq!(&png[1..4], b"PNG", "{stem}");
+        well_formed_svg(&out.join(format!("{stem}.svg")));
+        assert!(stdout(&o).contains(&format!("{stem}.svg")), "{}", stdout(&o));
+    }
+    // A complete dataset is not marked partial.
+    assert!(!stderr(&o).contains("partial"), "{}", stderr(&o));
+    // A real renderer draws the SVG: not blank, more than one colour.
+    let (shot, err) = screenshot(&out.join("bifurcation-b2.0000.svg"), &dir);
+    let (inked, colourful) = ink(&shot);
+    assert!(inked > 0.01 && colourful, "blank SVG rendering ({inked}):\n{err}");
+
+    // --size and --out.
+    let other = dir.join("figs");
+    let o = run(&[
+        "plot",
+        out.to_str().unwrap(),
+        "--format",
+        "png",
+        "--size",
+        "800x600",
+        "--out",
+        other.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (w, h, _, _) = decode(&std::fs::read(other.join("regime-map-up.png")).unwrap());
+    assert_eq!((w, h), (800, 600));
+    assert!(!other.join("regime-map-up.svg").exists());
+    for bad in
+        [&["--size", "0x600"][..], &["--size", "800"], &["--format", "gif"], &["--state", "nosuch"]]
+    {
+        let mut args = vec!["plot", out.to_str().unwrap()];
+        args.extend_from_slice(bad);
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", stderr(&o));
+        let flag = bad[0];
+        assert!(stderr(&o).contains(flag), "{bad:?}: {}", stderr(&o));
+    }
+}
+
+#[test]
+fn report_is_self_contained_and_renders_without_console_errors() {
+    let dir = scratch("fig-report");
+    let out = dir.join("d");
+    // sweep --plot writes the figures and the report.
+    let o = sweep_ok(&data("small.toml"), &out, &["--plot"]);
+    assert!(stderr(&o).contains("report.html"), "{}", stderr(&o));
+    let o = run(&["report", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let page = out.join("report.html");
+    let html = std::fs::read_to_string(&page).unwrap();
+    for want in ["<svg", "regime map", "bifurcation diagram", "period-1", "no-impact", "Settings"] {
+        assert!(html.contains(want), "report lacks {want:?}");
+    }
+    // No network: nothing is loaded from elsewhere.
+    for bad in ["src=\"http", "href=\"http", "<script", "@import", "url("] {
+        assert!(!html.contains(bad), "report contains {bad:?}");
+    }
+    let (shot, err) = screenshot(&page, &dir);
+    let (inked, colourful) = ink(&shot);
+    assert!(inked > 0.02 && colourful, "blank report rendering ({inked}):\n{err}");
+    let console: Vec<&str> = err.lines().filter(|l| l.contains("CONSOLE")).collect();
+    assert!(console.is_empty(), "console messages: {console:?}");
+    let o = run(&["report", dir.join("nothing-here").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+/// Removes the last committed summary part (and its points part) and clears `run.finished`:
+/// what a dataset looks like after a kill.
+fn truncate_like_a_kill(dir: &Path) {
+    let mut parts: Vec<PathBuf> = std::fs::read_dir(dir.join("summary"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "parquet"))
+        .collect();
+    parts.sort();
+    assert!(parts.len() >= 2, "need at least two parts: {parts:?}");
+    for p in &parts[parts.len() / 2..] {
+        std::fs::remove_file(p).unwrap();
+        std::fs::remove_file(dir.join("points").join(p.file_name().unwrap())).unwrap();
+    }
+    let path = dir.join("manifest.json");
+    let mut m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    m["run"]["finished"] = serde_json::Value::Null;
+    m["counts"] = serde_json::Value::Null;
+    std::fs::write(&path, serde_json::to_string_pretty(&m).unwrap()).unwrap();
+}
+
+#[test]
+fn partial_datasets_are_marked_and_replotted_after_resume() {
+    let dir = scratch("fig-partial");
+    let out = dir.join("d");
+    sweep_ok(&data("small.toml"), &out, &["--commit-units", "2"]);
+    let complete = std::fs::read(out.join("regime-map-up.png")).ok();
+    assert!(complete.is_none(), "no figures without --plot");
+    truncate_like_a_kill(&out);
+    let o = run(&["plot", out.to_str().unwrap(), "--format", "png"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let log = stderr(&o);
+    assert!(log.contains("partial: ") && log.contains(" of 48 jobs"), "{log}");
+    let partial_png = std::fs::read(out.join("regime-map-up.png")).unwrap();
+    let rec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("figures.json")).unwrap()).unwrap();
+    assert!(rec["partial"].as_str().unwrap().starts_with("partial: "), "{rec}");
+    // The note is drawn in red in the title band (top-left).
+    let (w, _, buf, ch) = decode(&partial_png);
+    let red = (0..50u32)
+        .flat_map(|y| (0..500u32).map(move |x| (x, y)))
+        .filter(|&(x, y)| {
+            let i = (y * w + x) as usize * ch;
+            buf[i] > 150 && buf[i + 1] < 90 && buf[i + 2] < 90
+        })
+        .count();
+    assert!(red > 50, "no red partial note ({red} px)");
+
+    // Resume completes the sweep and redraws the stale figures (without --plot).
+    let o = sweep_ok(&data("small.toml"), &out, &["--resume"]);
+    assert!(stderr(&o).contains("replotting"), "{}", stderr(&o));
+    let rec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("figures.json")).unwrap()).unwrap();
+    assert!(rec["partial"].is_null(), "{rec}");
+    assert_eq!(rec["rows"], 48);
+    let fresh = std::fs::read(out.join("regime-map-up.png")).unwrap();
+    assert_ne!(fresh, partial_png);
+    assert!(!out.join("regime-map-up.svg").exists(), "replotted with the recorded formats");
+
+    // A single shard is partial too.
+    let shard = dir.join("shard");
+    sweep_ok(&data("small.toml"), &shard, &["--shard", "0/2"]);
+    let o = run(&["plot", shard.join("shard-0-of-2").to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("(shard 0 of 2)"), "{}", stderr(&o));
+}
+
+#[test]
+fn plot_without_lam_draws_the_stored_state() {
+    let dir = scratch("fig-nolam");
+    let sweep = dir.join("nolam.toml");
+    let text = std::fs::read_to_string(data("small.toml")).unwrap();
+    std::fs::write(&sweep, text.replace("states = \"all\"", "states = [\"dlam\"]")).unwrap();
+    let out = dir.join("d");
+    sweep_ok(&sweep, &out, &[]);
+    let o = run(&["plot", out.to_str().unwrap(), "--format", "svg"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no `lam` column"), "{}", stderr(&o));
+    let svg = std::fs::read_to_string(out.join("bifurcation-b2.0000.svg")).unwrap();
+    assert!(svg.contains("(dlam) at the Poincaré section"), "{}", &svg[..400]);
+    let o = run(&["plot", out.to_str().unwrap(), "--state", "lam"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--state lam") && stderr(&o).contains("dlam"), "{}", stderr(&o));
+}
+
+#[test]
+fn response_out_writes_svg_on_request() {
+    let dir = scratch("fig-response");
+    let o = run(&[
+        "response",
+        "--omega",
+        "1.22",
+        "--solver",
+        "rk4",
+        "--transient",
+        "100",
+        "--record",
+        "32",
+        "--out",
+        dir.to_str().unwrap(),
+        "--format",
+        "svg",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    well_formed_svg(&dir.join("response.svg"));
+    assert!(!dir.join("response.png").exists());
+    assert!(stdout(&o).contains("response.svg"));
+}
