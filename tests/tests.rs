@@ -2,6 +2,7 @@
 //!
 //! Their reference parameters and results are in `tests/data/` (provenance in its README).
 
+mod axes;
 mod common;
 mod reliability;
 mod response;

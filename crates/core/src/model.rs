@@ -334,6 +334,18 @@ impl ForcedSystem<12> for FaceGear {
         deadzone_neighbour(from, to)
     }
 
+    /// MODEL.md's dimensionless mesh force `G = 2 ζ_m λ' + κ(τ) g(λ)`.
+    fn mesh_force(&self, t: f64, x: &State) -> Option<f64> {
+        let (kappa_t, _) = self.excitation(t);
+        let (g, _) = self.mesh.eval(x[LAM], self.region(x));
+        Some(self.two_zeta_m * x[DLAM] + kappa_t * g)
+    }
+
+    /// `G_s = f1m / c_rot`, the mesh force of the static equilibrium.
+    fn static_mesh_force(&self) -> Option<f64> {
+        Some(self.f1m / self.c_rot)
+    }
+
     /// The explicit form of MODEL.md Eq. 12: support accelerations, then λ''.
     #[inline]
     fn rhs(&self, t: f64, x: &State, region: Region, dx: &mut State) {

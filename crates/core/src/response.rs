@@ -262,6 +262,8 @@ pub struct Response<const N: usize> {
     pub lam_max: f64,
     /// Root mean square of the probe over the samples, `sqrt(mean λ²)`.
     pub lam_rms: f64,
+    /// Mean, dynamic RMS and peak-to-peak of the probe and the dynamic load factor.
+    pub load: crate::analysis::LoadStats,
     /// Strongest spectral lines of the probe.
     pub lines: Vec<Line>,
     /// The full spectrum, when `keep_samples`.
@@ -350,10 +352,12 @@ struct Recording<const N: usize> {
     lam_max: f64,
     lam_sq: f64,
     size_seen: f64,
+    /// λ statistics and the peak mesh force (CONTRACT.md "Gear-dynamics outputs").
+    load: crate::analysis::LoadAccumulator,
 }
 
 impl<const N: usize> Recording<N> {
-    fn new(cfg: &ResponseConfig, x0: &Vector<N>) -> Self {
+    fn new(cfg: &ResponseConfig, x0: &Vector<N>, static_force: Option<f64>) -> Self {
         let n = cfg.record_periods as usize * cfg.samples_per_period as usize;
         let keep = if cfg.keep_samples { n } else { 0 };
         Self {
@@ -367,6 +371,7 @@ impl<const N: usize> Recording<N> {
             lam_max: f64::NEG_INFINITY,
             lam_sq: 0.0,
             size_seen: x0.amax(),
+            load: crate::analysis::LoadAccumulator::new(static_force),
         }
     }
 
@@ -382,6 +387,7 @@ impl<const N: usize> Recording<N> {
         self.lam_min = self.lam_min.min(lam);
         self.lam_max = self.lam_max.max(lam);
         self.lam_sq += lam * lam;
+        self.load.push(lam, sys.mesh_force(t, x));
         self.lo = self.lo.inf(x);
         self.hi = self.hi.sup(x);
         if cfg.keep_samples {
@@ -555,7 +561,7 @@ where
     for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
 {
     let period = sys.period();
-    let mut rec = Recording::new(cfg, x0);
+    let mut rec = Recording::new(cfg, x0, sys.static_mesh_force());
     let mut clock = RegionClock::new(cfg.probe.min(N - 1), cfg.clearance, 0.0);
     let mut stats = SolverStats::default();
     let mut lyap = LyapunovAccumulator::new();
@@ -815,6 +821,7 @@ where
         lam_min,
         lam_max,
         lam_rms,
+        load: rec.load.stats(),
         lines,
         spectrum: if cfg.keep_samples { spectrum } else { None },
         stats,

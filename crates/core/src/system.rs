@@ -55,6 +55,18 @@ pub trait ForcedSystem<const N: usize> {
     /// `jac = ∂f/∂x (t, x)` with the smooth field of `region`.
     fn jacobian(&self, t: f64, x: &Vector<N>, region: Region, jac: &mut Matrix<N>);
 
+    /// The mesh force at `(t, x)` (for the dynamic load factor), or `None` (the default) for a
+    /// system without a gear mesh.
+    fn mesh_force(&self, _t: f64, _x: &Vector<N>) -> Option<f64> {
+        None
+    }
+
+    /// The static mesh force (the mean load alone) the dynamic load factor is relative to, or
+    /// `None` (the default).
+    fn static_mesh_force(&self) -> Option<f64> {
+        None
+    }
+
     /// The explicit time dependence of the field at `t` (see [`Forcing`]), or `None` (the
     /// default) when the system does not factor it out. When it is `Some`,
     /// [`ForcedSystem::rhs_forced`] with `forcing(t)` must equal [`ForcedSystem::rhs`] at `t`.

@@ -203,3 +203,73 @@ fn the_dead_zone_costs_the_solvers_no_order() {
     assert!(o1 > 3.5 && o2 > 3.5, "orders {o1} {o2}");
     let _ = Vector::<12>::zeros();
 }
+
+/// `lam_mean`, `lam_std`, `lam_pp` and `dlf` of the linear limit against its analytic steady
+/// state: λ(τ) and the mesh force G = 2 ζ_m λ' + λ (κ = 1, g(λ) = λ) of `linear_steady_state`
+/// at the window's sample phases; the static force is G_s = f1m / c_rot = λ̄.
+#[test]
+fn load_outputs_match_the_linear_steady_state() {
+    use facegear_core::response::{run_response, ResponseConfig};
+    let mut p = linear_params();
+    p.e_bar = vec![0.5];
+    p.theta_e = vec![0.3];
+    let omega = 1.1;
+    let sys = FaceGear::new(&p, omega).unwrap();
+    let cfg = ResponseConfig {
+        transient_periods: 20,
+        record_periods: 16,
+        samples_per_period: 128,
+        lyapunov: false,
+        clearance: sys.clearance(),
+        ..ResponseConfig::default()
+    };
+    let x0 = linear_steady_state(&p, omega, 0.0);
+    let rk = Rk4Config { steps_per_period: 512, ..Rk4Config::default() };
+    let r = run_response(&sys, &mut Rk4::<12>::new(rk), &mut Rk4::<24>::new(rk), &x0, &cfg);
+    let period = 2.0 * std::f64::consts::PI / omega;
+    let n = (cfg.record_periods * cfg.samples_per_period) as usize;
+    let (mut lo, mut hi, mut g_max, mut sum, mut sq) = (f64::MAX, f64::MIN, f64::MIN, 0.0, 0.0);
+    let lam: Vec<f64> = (0..n)
+        .map(|j| {
+            let t = f64::from(cfg.transient_periods) * period
+                + j as f64 * period / f64::from(cfg.samples_per_period);
+            let x = linear_steady_state(&p, omega, t);
+            g_max = g_max.max(2.0 * p.zeta_m * x[11] + x[5]);
+            x[5]
+        })
+        .collect();
+    for &l in &lam {
+        lo = lo.min(l);
+        hi = hi.max(l);
+        sum += l;
+    }
+    let mean = sum / n as f64;
+    for &l in &lam {
+        sq += (l - mean) * (l - mean);
+    }
+    let g_static = sys.static_mesh_force().unwrap();
+    assert!((g_static - x0[5]).abs() < 1e-9 * g_static, "λ̄ = G_s for b = 0");
+    let load = r.load;
+    let close = |got: Option<f64>, want: f64, what: &str| {
+        let got = got.unwrap_or_else(|| panic!("{what} missing"));
+        assert!((got - want).abs() < 1e-6 * want.abs().max(1.0), "{what}: {got} vs {want}");
+    };
+    close(load.lam_mean, mean, "lam_mean");
+    close(load.lam_std, (sq / n as f64).sqrt(), "lam_std");
+    close(load.lam_pp, hi - lo, "lam_pp");
+    close(load.dlf, g_max / g_static, "dlf");
+    // The analytic amplitude itself: one harmonic, λ − λ̄ = Re(X e^{iωτ}), so |X| from the
+    // steady state at τ = 0 and a quarter period later; std = |X|/√2 exactly (uniform samples
+    // of a sinusoid), pp = 2|X| and dlf = 1 + |X| |1 + 2iζ_m ω| / G_s up to the sampling of
+    // the peaks (1 − cos(π/128) ≈ 3e-4).
+    let re = linear_steady_state(&p, omega, 0.0)[5] - g_static;
+    let im = linear_steady_state(&p, omega, period / 4.0)[5] - g_static;
+    let amp = re.hypot(im);
+    assert!(amp > 0.1, "the excitation must move λ: {amp}");
+    close(load.lam_std, amp / 2f64.sqrt(), "lam_std = |X|/√2");
+    let pp = load.lam_pp.unwrap();
+    assert!((pp - 2.0 * amp).abs() < 1e-3 * amp && pp <= 2.0 * amp + 1e-9, "pp {pp} vs {amp}");
+    let peak = 1.0 + amp * (1.0 + (2.0 * p.zeta_m * omega).powi(2)).sqrt() / g_static;
+    let dlf = load.dlf.unwrap();
+    assert!((dlf - peak).abs() < 1e-3 * peak && dlf <= peak + 1e-9, "dlf {dlf} vs {peak}");
+}

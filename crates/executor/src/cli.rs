@@ -28,6 +28,19 @@ pub enum Command {
     Merge(MergeArgs),
     /// Writes a ready sbatch job-array script (and a dependent merge job) for a sweep.
     Slurm(SlurmArgs),
+    /// Write a dataset's committed summary and points tables as CSV (OUT/summary.csv,
+    /// OUT/points.csv).
+    Export(ExportArgs),
+}
+
+/// `facegear export DIR --csv OUT`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// The dataset directory.
+    pub dir: PathBuf,
+    /// The directory the CSV files are written to (created when missing).
+    #[arg(long, value_name = "OUT")]
+    pub csv: PathBuf,
 }
 
 /// The integrators.
@@ -113,6 +126,10 @@ pub struct SweepArgs {
     /// seconds). Smaller loses less to a kill and makes more files.
     #[arg(long, value_name = "N", default_value_t = 64)]
     pub commit_units: usize,
+    /// Print the plan (jobs, units, estimated time from a short calibration run, output size)
+    /// and write nothing.
+    #[arg(long)]
+    pub dry_run: bool,
 }
 
 /// `facegear plot`.

@@ -4,6 +4,7 @@
 
 mod cli;
 mod dataset;
+mod export;
 mod failure;
 mod job;
 mod manifest;
@@ -35,6 +36,7 @@ fn main() -> ExitCode {
         cli::Command::Plot(args) => plot_cmd::run(&args),
         cli::Command::Merge(args) => plot_cmd::merge(&args),
         cli::Command::Slurm(args) => slurm::run(&args),
+        cli::Command::Export(args) => export::run(&args),
     };
     match result {
         Ok(code) => code,

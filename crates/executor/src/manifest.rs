@@ -71,6 +71,18 @@ pub fn sweep_manifest(
             "output": { "dir": plan.output.dir, "states": plan.output.state_names },
             "grid": {
                 "omega": plan.grid.omegas, "backlash": plan.grid.backlashes, "direction": plan.grid.direction.as_str(),
+                "axes": plan.grid.axes.iter().map(|a| json!({ "key": a.key, "values": a.values })).collect::<Vec<_>>(),
+                "columns": plan.grid.column_names(),
+                "chain": plan.grid.chain_key(),
+                "speed": plan.grid.speed.as_ref().map(|s| json!({
+                    "key": s.key, "values": s.values, "omega_per_unit": s.factor,
+                    "omega_n_rad_per_s": s.omega_n, "z1": s.z1,
+                    "rule": if s.key == "rpm" {
+                        "omega_h = 2 pi (rpm / 60) z1 / omega_n (mesh frequency = pinion speed x teeth, over the mesh natural frequency sqrt(km/Me))"
+                    } else {
+                        "omega_h = 2 pi mesh_hz / omega_n (omega_n = sqrt(km/Me))"
+                    },
+                })),
             },
             "poly7_refit": "a poly7 job whose half backlash differs from the parameter set's b uses the constrained fit (MODEL.md) for its own b",
         },

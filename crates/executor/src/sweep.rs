@@ -62,6 +62,9 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     }
     let shard = resolve_shard(args.shard.as_deref())?;
     let units = plan.shard(shard.index, shard.count)?;
+    if args.dry_run {
+        return dry_run(&plan, shard, units.len() as u64, threads);
+    }
     let base = args.out.clone().unwrap_or_else(|| plan.output.dir.clone());
     let dir = shard_dir(&base, shard);
     check_output_location(&dir)?;
@@ -493,14 +496,17 @@ fn run_unit(plan: &Plan, unit: &WorkUnit, ws: &mut Workspace, cfg: &ResponseConf
     let mut rows = Vec::with_capacity(unit.jobs.len());
     let n_points = unit.jobs.len() * cfg.record_periods as usize;
     let mut points = PointsBatch::with_capacity(plan.output.states.len(), n_points);
+    points.axis_names = plan.grid.column_names().iter().map(|n| n.to_string()).collect();
+    points.axes = vec![Vec::with_capacity(n_points); points.axis_names.len()];
     let mut state: Option<State> = None;
     let mut values = vec![0.0; plan.output.states.len()];
     // Warm-up: settle on the branch before the segment's first recorded job (no exponent).
     let warm_cfg = ResponseConfig { lyapunov: false, ..*cfg };
-    for &omega in &unit.warmup_omegas {
+    let axis_names = plan.grid.column_names();
+    for warm in unit.warmup_jobs.iter().filter_map(|&id| plan.job(id)) {
         let r = catch_unwind(AssertUnwindSafe(|| {
-            let p = ws.job_params(&plan.params, unit.backlash)?;
-            ws.run(&p, omega, state.as_ref(), &warm_cfg)
+            let p = ws.job_params(&job_base(plan, &warm), warm.backlash)?;
+            ws.run(&p, warm.omega, state.as_ref(), &warm_cfg)
         }));
         state = match r {
             Ok(Ok(resp)) if resp.status.as_str() == "ok" => Some(resp.final_state),
@@ -512,7 +518,7 @@ fn run_unit(plan: &Plan, unit: &WorkUnit, ws: &mut Workspace, cfg: &ResponseConf
         let start = Instant::now();
         let outcome = catch_unwind(AssertUnwindSafe(|| {
             fault_panic(job.omega);
-            let p = ws.job_params(&plan.params, job.backlash)?;
+            let p = ws.job_params(&job_base(plan, &job), job.backlash)?;
             ws.run(&p, job.omega, state.as_ref(), cfg).map(|r| (r, p))
         }));
         let wall_ms = start.elapsed().as_secs_f64() * 1e3;
@@ -541,6 +547,11 @@ fn run_unit(plan: &Plan, unit: &WorkUnit, ws: &mut Workspace, cfg: &ResponseConf
             broadband_fraction: f64::NAN,
             separation_fraction: f64::NAN,
             backside_fraction: f64::NAN,
+            lam_mean: None,
+            lam_std: None,
+            lam_pp: None,
+            dlf: None,
+            axes: axis_names.iter().zip(job.columns).map(|(n, v)| (n.to_string(), v)).collect(),
         };
         match outcome {
             Ok(Ok((r, p))) => {
@@ -562,6 +573,10 @@ fn run_unit(plan: &Plan, unit: &WorkUnit, ws: &mut Workspace, cfg: &ResponseConf
                     row.lam_min = r.lam_min;
                     row.lam_max = r.lam_max;
                     row.lam_rms = r.lam_rms;
+                    row.lam_mean = r.load.lam_mean;
+                    row.lam_std = r.load.lam_std;
+                    row.lam_pp = r.load.lam_pp;
+                    row.dlf = r.load.dlf;
                     row.zero_one_k = r.evidence.zero_one_k.unwrap_or(f64::NAN);
                     row.distinct_points = r.evidence.distinct_points as u32;
                     row.spectral_lines = r.evidence.line_count as u32;
@@ -585,6 +600,7 @@ fn run_unit(plan: &Plan, unit: &WorkUnit, ws: &mut Workspace, cfg: &ResponseConf
                             r.first_section + k as u32,
                             &values,
                         );
+                        points.push_axes(&row.axes);
                     }
                     state =
                         if unit.warm_start && status == "ok" { Some(r.final_state) } else { None };
@@ -607,6 +623,82 @@ fn run_unit(plan: &Plan, unit: &WorkUnit, ws: &mut Workspace, cfg: &ResponseConf
         rows.push(row);
     }
     UnitResult { unit_id: unit.unit_id, rows, points }
+}
+
+/// `sweep --dry-run`: the plan in numbers and a time estimate from one or two calibration jobs
+/// (the grid's first and last), on stdout; writes nothing.
+fn dry_run(plan: &Plan, shard: Shard, units: u64, threads: usize) -> anyhow::Result<ExitCode> {
+    let est = plan.estimate();
+    let mut axes = vec![
+        format!("omega: {} values", plan.grid.omegas.len()),
+        format!("backlash: {} values", plan.grid.backlashes.len()),
+    ];
+    if let Some(sp) = &plan.grid.speed {
+        axes[0] = format!(
+            "omega: {} values (from {}, omega_h = {} x {})",
+            sp.values.len(),
+            sp.key,
+            sp.key,
+            sp.factor
+        );
+    }
+    axes.extend(plan.grid.axes.iter().map(|a| format!("{}: {} values", a.key, a.values.len())));
+    println!("sweep {} (fingerprint {})", plan.name, plan.fingerprint);
+    println!("axes: {}", axes.join("; "));
+    println!("direction: {}, chain along {}", plan.grid.direction.as_str(), plan.grid.chain_key());
+    println!("jobs: {}", est.jobs);
+    println!("units: {} (this shard {}/{}: {units})", est.units, shard.index, shard.count);
+    println!("warm-up runs: {}", est.warmup_runs);
+    println!("periods integrated: {}", est.periods_total);
+    println!("points rows: {}", est.points_rows);
+    println!(
+        "output size: about {:.1} MB in {}",
+        est.output_bytes_estimate as f64 / 1e6,
+        plan.output.dir.display()
+    );
+    // Calibration: the first and the last job, from the static equilibrium.
+    let cfg = response_config(&plan.analysis, false);
+    let mut ws = Workspace::new(&plan.solver);
+    let last = plan.job_count().saturating_sub(1);
+    let ids: Vec<u64> = if last == 0 { vec![0] } else { vec![0, last] };
+    let started = Instant::now();
+    let mut runs = 0u32;
+    for job in ids.iter().filter_map(|&id| plan.job(id)) {
+        let outcome = catch_unwind(AssertUnwindSafe(|| {
+            let p = ws.job_params(&job_base(plan, &job), job.backlash)?;
+            ws.run(&p, job.omega, None, &cfg)
+        }));
+        if matches!(outcome, Ok(Ok(_))) {
+            runs += 1;
+        }
+    }
+    let secs = started.elapsed().as_secs_f64();
+    let per_run =
+        u64::from(plan.analysis.transient_periods) + u64::from(plan.analysis.record_periods);
+    if runs > 0 && per_run > 0 {
+        let per_period = secs / (f64::from(runs) * per_run as f64);
+        let total = per_period * est.periods_total as f64;
+        let par = threads.min(units.max(1) as usize).max(1) as f64;
+        println!(
+            "estimated time: {:.1} s on {threads} threads ({:.2} ms per period from {runs} calibration job(s) in {:.2} s; {:.1} s of work)",
+            total / par,
+            per_period * 1e3,
+            secs,
+            total
+        );
+    } else {
+        println!("estimated time: unknown (the calibration jobs failed)");
+    }
+    println!("dry run: nothing was written");
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The parameter set of one job: the plan's, with the job's parameter-axis values applied (its
+/// backlash is applied by `Workspace::job_params`).
+fn job_base(plan: &Plan, job: &facegear_planner::Job) -> Params {
+    let mut p = plan.params.clone();
+    plan.grid.apply(&mut p, job);
+    p
 }
 
 /// Test hook (RELIABILITY.md): with `FACEGEAR_FAULT_PANIC_OMEGA=<ω_h>` set, the job at that ω_h

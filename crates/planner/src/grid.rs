@@ -15,10 +15,14 @@ pub(crate) enum Spacing {
 }
 
 /// What the axis may hold.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct AxisRule {
-    /// `true`: values must be > 0 (ω_h); `false`: values must be >= 0 (backlash).
-    pub positive: bool,
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum AxisRule {
+    /// Values must be > 0 (ω_h, physical speeds).
+    Positive,
+    /// Values must be >= 0 (backlash, scale factors).
+    NonNegative,
+    /// Any finite value (parameter axes: the parameter's own validation applies).
+    Any,
 }
 
 /// `count` values from `start` to `stop` (both included), linearly or geometrically spaced.
@@ -95,10 +99,10 @@ fn check_value(
     x: f64,
     rule: AxisRule,
 ) -> Result<(), PlanError> {
-    if rule.positive && x <= 0.0 {
+    if rule == AxisRule::Positive && x <= 0.0 {
         return Err(PlanError::invalid(origin, line, key, format!("must be > 0, got {x}")));
     }
-    if !rule.positive && x < 0.0 {
+    if rule == AxisRule::NonNegative && x < 0.0 {
         return Err(PlanError::invalid(origin, line, key, format!("must be >= 0, got {x}")));
     }
     Ok(())

@@ -65,12 +65,14 @@ mod sweep;
 pub use crate::error::PlanError;
 pub use crate::params_file::{load_params, params_from_str, Format};
 pub use crate::plan::{
-    AnalysisSettings, Direction, DirectionMode, Estimate, GridSummary, Job, Method, OutputSettings,
-    Plan, SolverSettings, UnitSettings, WorkUnit, STATE_NAMES,
+    AnalysisSettings, ChainAxis, Direction, DirectionMode, Estimate, GridSummary, Job, Method,
+    OutputSettings, ParamAxis, Plan, SolverSettings, SpeedAxis, UnitSettings, WorkUnit,
+    MAX_AXIS_COLUMNS, MAX_PARAM_AXES, STATE_NAMES,
 };
 pub use crate::shard::parse_shard;
 pub use crate::sweep::{
-    default_plan, plan_from_file, plan_from_str, DEFAULT_ORIGIN, DEFAULT_SWEEP, MAX_JOBS,
+    default_plan, plan_from_file, plan_from_str, speed_factor, DEFAULT_ORIGIN, DEFAULT_SWEEP,
+    MAX_JOBS,
 };
 
 #[cfg(test)]

@@ -108,6 +108,87 @@ fn dimless_scalar<'p>(p: &'p mut Params, key: &str) -> Option<&'p mut f64> {
     })
 }
 
+/// The keys `[grid]` may sweep besides `omega` and `backlash`: every scalar dimensionless key
+/// (except `b`, which is the `backlash` axis) and the two harmonic scale factors.
+pub(crate) const AXIS_KEYS: &[&str] = &[
+    "alpha_deg",
+    "delta_deg",
+    "mu1",
+    "mu2",
+    "kappa_y1",
+    "zeta_y1",
+    "kappa_z1",
+    "zeta_z1",
+    "kappa_y2",
+    "zeta_y2",
+    "kappa_z2",
+    "zeta_z2",
+    "kappa_x2",
+    "zeta_x2",
+    "zeta_m",
+    "f1m",
+    "f1v_amp",
+    "f1v_phase",
+    "poly_range",
+    "eps_scale",
+    "e_scale",
+];
+
+/// Parameter keys that are not scalars (and so cannot be a `[grid]` axis), with what to sweep
+/// instead.
+pub(crate) fn non_scalar_hint(key: &str) -> Option<&'static str> {
+    Some(match key {
+        "eps" => "a list of 5 harmonics; sweep `eps_scale` to scale them all",
+        "e_bar" => "a list of harmonics; sweep `e_scale` to scale them all",
+        "theta_k" | "theta_e" => "a list of phases, not a scalar",
+        "poly_coeffs" => "a list of 4 coefficients, not a scalar",
+        "rot_coupling" => "a string (\"paper\" | \"consistent\"), not a number",
+        "b" => "swept as `backlash` (the dimensionless half backlash)",
+        _ => return None,
+    })
+}
+
+/// Sets axis `key` (one of [`AXIS_KEYS`]) to `value` in `p`.
+pub(crate) fn apply_axis_value(p: &mut Params, key: &str, value: f64) {
+    match key {
+        "eps_scale" => p.eps.iter_mut().for_each(|e| *e *= value),
+        "e_scale" => p.e_bar.iter_mut().for_each(|e| *e *= value),
+        k => {
+            if let Some(x) = dimless_scalar(p, k) {
+                *x = value;
+            }
+        }
+    }
+}
+
+/// The physical set of a parameter table, when it holds one (nested `physical` or flat).
+pub(crate) fn physical_set(sec: &Section<'_>) -> Result<Option<PhysicalParams>, PlanError> {
+    let read = |inner: &Section<'_>, skip: &[&str]| -> Result<PhysicalParams, PlanError> {
+        let mut phys = PhysicalParams::default();
+        for e in &inner.table.entries {
+            if skip.contains(&e.key.as_str()) {
+                continue;
+            }
+            apply_physical(inner.origin, &inner.key(&e.key), e, &mut phys)?;
+        }
+        Ok(phys)
+    };
+    match classify(sec, &["params"], false)? {
+        Kind::Nested(entry) => {
+            let Value::Table(t) = &entry.item.value else { return Ok(None) };
+            let path = sec.key(PHYSICAL);
+            let inner = Section { origin: sec.origin, path: &path, table: t, line: entry.line };
+            Ok(Some(read(&inner, &[])?))
+        }
+        Kind::Flat => {
+            let mut skip: Vec<&str> = LOAD_KEYS.to_vec();
+            skip.push("params");
+            Ok(Some(read(sec, &skip)?))
+        }
+        Kind::Dimensionless => Ok(None),
+    }
+}
+
 fn physical_scalar<'p>(p: &'p mut PhysicalParams, key: &str) -> Option<&'p mut f64> {
     Some(match key {
         "z1" => &mut p.z1,

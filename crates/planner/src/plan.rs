@@ -220,6 +220,93 @@ pub struct GridSummary {
     pub backlashes: Vec<f64>,
     /// Traversal.
     pub direction: DirectionMode,
+    /// Parameter axes besides ω_h and backlash (`[grid] zeta_m = …`), in the order given.
+    pub axes: Vec<ParamAxis>,
+    /// The axis warm-started chains follow (`[grid] chain`, default ω_h).
+    pub chain: ChainAxis,
+    /// When ω_h was given as a physical speed (`rpm` or `mesh_hz`): the key and the conversion.
+    pub speed: Option<SpeedAxis>,
+}
+
+/// Most parameter axes a grid may have besides ω_h and backlash.
+pub const MAX_PARAM_AXES: usize = 3;
+
+/// Most extra columns a job carries: a speed column and the parameter axes.
+pub const MAX_AXIS_COLUMNS: usize = MAX_PARAM_AXES + 1;
+
+/// One parameter axis: a scalar parameter key (or `eps_scale`, `e_scale`) and its values.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParamAxis {
+    /// The key: a scalar key of CONTRACT.md "Parameters", `eps_scale` or `e_scale`.
+    pub key: &'static str,
+    /// Its values, ascending.
+    pub values: Vec<f64>,
+}
+
+impl ParamAxis {
+    /// Sets this axis's parameter to `value` in `p`: the scalar key, or for `eps_scale` /
+    /// `e_scale` every stiffness-variation / error harmonic multiplied by `value`.
+    pub fn apply(&self, p: &mut Params, value: f64) {
+        crate::params_file::apply_axis_value(p, self.key, value);
+    }
+}
+
+/// The axis warm-started chains run along.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ChainAxis {
+    /// ω_h (the default; also when ω_h is given as `rpm` or `mesh_hz`).
+    Omega,
+    /// The half backlash.
+    Backlash,
+    /// The parameter axis at this index of [`GridSummary::axes`].
+    Param(usize),
+}
+
+/// ω_h given as a physical speed: `omega = value × factor`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpeedAxis {
+    /// `"rpm"` (pinion speed, rev/min) or `"mesh_hz"` (mesh frequency, Hz).
+    pub key: &'static str,
+    /// The values as given, ascending (ω_h = value × factor, in the same order).
+    pub values: Vec<f64>,
+    /// ω_h per unit of the key: 2π z1 / (60 ω_n) for rpm, 2π / ω_n for mesh_hz.
+    pub factor: f64,
+    /// The mesh's natural frequency ω_n = sqrt(km/Me) of the physical set, rad/s.
+    pub omega_n: f64,
+    /// Pinion teeth z1 of the physical set.
+    pub z1: f64,
+}
+
+impl GridSummary {
+    /// The names of the extra columns every job carries ([`Job::columns`]), in order: the
+    /// speed key (when ω_h was given as `rpm` / `mesh_hz`), then the parameter axes.
+    pub fn column_names(&self) -> Vec<&'static str> {
+        self.speed.iter().map(|s| s.key).chain(self.axes.iter().map(|a| a.key)).collect()
+    }
+
+    /// The name of the chain axis (`omega`, `backlash` or the parameter key).
+    pub fn chain_key(&self) -> &'static str {
+        match self.chain {
+            ChainAxis::Omega => self.speed.as_ref().map_or("omega", |s| s.key),
+            ChainAxis::Backlash => "backlash",
+            ChainAxis::Param(i) => self.axes[i].key,
+        }
+    }
+
+    /// `base` with the parameter axes set to `job`'s values (backlash is left to the caller,
+    /// which replaces `b` per job).
+    pub fn apply(&self, base: &mut Params, job: &Job) {
+        let skip = usize::from(self.speed.is_some());
+        for (i, axis) in self.axes.iter().enumerate() {
+            axis.apply(base, job.columns[skip + i]);
+        }
+    }
+
+    /// Whether the grid has anything beyond the ω_h × backlash grid chained along ω_h (the
+    /// fingerprint of such a plan hashes the extra axes; older plans keep theirs).
+    fn is_extended(&self) -> bool {
+        !self.axes.is_empty() || self.chain != ChainAxis::Omega || self.speed.is_some()
+    }
 }
 
 /// One operating point: a summary row and `record_periods` points rows.
@@ -234,6 +321,8 @@ pub struct Job {
     pub backlash: f64,
     /// Direction.
     pub direction: Direction,
+    /// The values of [`GridSummary::column_names`], in that order; the rest 0.
+    pub columns: [f64; MAX_AXIS_COLUMNS],
 }
 
 /// A unit of work run by one worker, start to end, in order.
@@ -251,7 +340,10 @@ pub struct WorkUnit {
     /// ω values run before the first job, in run order; empty for independent units and for
     /// the first segment of a chain.
     pub warmup_omegas: Vec<f64>,
-    /// The backlash of every job of the unit.
+    /// The jobs whose operating points are run, unrecorded, before the first job (the chain
+    /// positions before the segment), in run order; `warmup_omegas` holds their ω_h.
+    pub warmup_jobs: Vec<u64>,
+    /// The backlash of the unit's first job (of every job unless the chain runs along backlash).
     pub backlash: f64,
     /// The direction of every job of the unit.
     pub direction: Direction,
@@ -384,11 +476,13 @@ impl Plan {
     pub fn describe_units(&self) -> String {
         let nw = self.grid.omegas.len();
         let nb = self.grid.backlashes.len();
+        let mut axes = format!("{nw} omega x {nb} backlash");
+        for a in &self.grid.axes {
+            let _ = write!(axes, " x {} {}", a.values.len(), a.key);
+        }
         let mut s = format!(
-            "{} jobs ({} omega x {} backlash x {}) in {} work units: ",
+            "{} jobs ({axes} x {}) in {} work units: ",
             self.job_count(),
-            nw,
-            nb,
             self.grid.direction.as_str(),
             self.unit_count()
         );
@@ -401,16 +495,24 @@ impl Plan {
                 );
             }
             mode => {
+                let key = self.grid.chain_key();
                 let chains = match mode {
-                    DirectionMode::Up => "one up chain (increasing omega)",
-                    DirectionMode::Down => "one down chain (decreasing omega)",
-                    _ => "an up chain (increasing omega) and then a down chain (decreasing omega)",
+                    DirectionMode::Up => format!("one up chain (increasing {key})"),
+                    DirectionMode::Down => format!("one down chain (decreasing {key})"),
+                    _ => format!(
+                        "an up chain (increasing {key}) and then a down chain (decreasing {key})"
+                    ),
+                };
+                let per = if self.grid.is_extended() {
+                    "combination of the other axes"
+                } else {
+                    "backlash value"
                 };
                 let _ = write!(
                     s,
-                    "{chains} per backlash value, each job warm-started from the final state of the one before; \
+                    "{chains} per {per}, each job warm-started from the final state of the one before; \
                      chains split into segments of up to {} jobs, every segment after the first preceded by up to \
-                     {} warm-up runs at the preceding omega values (integrated, not recorded), the first run of a \
+                     {} warm-up runs at the preceding {key} values (integrated, not recorded), the first run of a \
                      segment starting from the static equilibrium.",
                     self.layout.segment_length, self.layout.warmup
                 );
@@ -446,11 +548,33 @@ struct UnitSpan {
 }
 
 impl JobIndex<'_> {
-    fn nw(&self) -> u64 {
-        self.grid.omegas.len() as u64
+    /// Number of dimensions: ω_h, backlash, then the parameter axes.
+    fn dims(&self) -> usize {
+        2 + self.grid.axes.len()
     }
+    fn dim_len(&self, d: usize) -> u64 {
+        (match d {
+            0 => self.grid.omegas.len(),
+            1 => self.grid.backlashes.len(),
+            k => self.grid.axes[k - 2].values.len(),
+        }) as u64
+    }
+    /// The dimension warm-started chains (and the positions of a line) run along.
+    fn chain_dim(&self) -> usize {
+        match self.grid.chain {
+            ChainAxis::Omega => 0,
+            ChainAxis::Backlash => 1,
+            ChainAxis::Param(i) => 2 + i,
+        }
+    }
+    /// Length of one line (the chain axis).
+    fn nw(&self) -> u64 {
+        self.dim_len(self.chain_dim())
+    }
+    /// Number of combinations of the other axes.
     fn nb(&self) -> u64 {
-        self.grid.backlashes.len() as u64
+        let c = self.chain_dim();
+        (0..self.dims()).filter(|&d| d != c).map(|d| self.dim_len(d)).product()
     }
     fn directions(&self) -> &'static [Direction] {
         self.grid.direction.directions()
@@ -476,17 +600,43 @@ impl JobIndex<'_> {
     pub(crate) fn unit_count(&self) -> u64 {
         self.lines() * self.per_line()
     }
+    /// The index on each dimension of the job at chain position `ci` of the other-axes
+    /// combination `bi` (mixed radix over the non-chain dimensions in dimension order, the
+    /// first most significant: with only ω_h and backlash, `bi` is the backlash index).
+    fn indices(&self, bi: u64, ci: u64) -> [usize; 2 + MAX_PARAM_AXES] {
+        let c = self.chain_dim();
+        let mut idx = [0usize; 2 + MAX_PARAM_AXES];
+        idx[c] = ci as usize;
+        let mut rest = bi;
+        for d in (0..self.dims()).rev().filter(|&d| d != c) {
+            let n = self.dim_len(d);
+            idx[d] = (rest % n) as usize;
+            rest /= n;
+        }
+        idx
+    }
     pub(crate) fn job(&self, id: u64) -> Option<Job> {
         if id >= self.job_count() {
             return None;
         }
         let (line, wi) = (id / self.nw(), id % self.nw());
         let (di, bi) = (line / self.nb(), line % self.nb());
+        let idx = self.indices(bi, wi);
+        let mut columns = [0.0; MAX_AXIS_COLUMNS];
+        let mut n = 0;
+        if let Some(s) = &self.grid.speed {
+            columns[0] = s.values[idx[0]];
+            n = 1;
+        }
+        for (k, axis) in self.grid.axes.iter().enumerate() {
+            columns[n + k] = axis.values[idx[2 + k]];
+        }
         Some(Job {
             job_id: id,
-            omega: self.grid.omegas[wi as usize],
-            backlash: self.grid.backlashes[bi as usize],
+            omega: self.grid.omegas[idx[0]],
+            backlash: self.grid.backlashes[idx[1]],
             direction: self.directions()[di as usize],
+            columns,
         })
     }
     fn unit_span(&self, id: u64) -> Option<UnitSpan> {
@@ -509,7 +659,7 @@ impl JobIndex<'_> {
             warmup_start,
         })
     }
-    /// The ω index at run-order position `pos` of a line of direction `direction`.
+    /// The chain index at run-order position `pos` of a line of direction `direction`.
     fn omega_index(&self, direction: Direction, pos: u64) -> u64 {
         match direction {
             Direction::Down => self.nw() - 1 - pos,
@@ -520,13 +670,19 @@ impl JobIndex<'_> {
         let s = self.unit_span(id)?;
         let direction = self.directions()[s.di];
         let first = (s.di as u64 * self.nb() + s.bi as u64) * self.nw();
+        let warmup_jobs: Vec<u64> =
+            (s.warmup_start..s.start).map(|p| first + self.omega_index(direction, p)).collect();
+        let first_job = first + self.omega_index(direction, s.start);
         Some(WorkUnit {
             unit_id: id,
             jobs: (s.start..s.end).map(|p| first + self.omega_index(direction, p)).collect(),
-            warmup_omegas: (s.warmup_start..s.start)
-                .map(|p| self.grid.omegas[self.omega_index(direction, p) as usize])
+            warmup_omegas: warmup_jobs
+                .iter()
+                .filter_map(|&j| self.job(j))
+                .map(|j| j.omega)
                 .collect(),
-            backlash: self.grid.backlashes[s.bi],
+            warmup_jobs,
+            backlash: self.job(first_job).map_or(f64::NAN, |j| j.backlash),
             direction,
             warm_start: direction != Direction::Independent,
         })
@@ -645,8 +801,22 @@ pub(crate) fn fingerprint(
     } = analysis;
     let _ = writeln!(h, "analysis={transient_periods} {record_periods} {samples_per_period} {max_period} {lyapunov}");
     let _ = writeln!(h, "output.states={:?}", output.states);
+    // Only for grids with more than ω_h × backlash chained along ω_h, so that plans written
+    // before parameter axes existed keep their fingerprint.
+    let grid = index.grid;
+    let extended = grid.is_extended();
+    let columns = grid.column_names().len();
+    if extended {
+        for a in &grid.axes {
+            let _ = writeln!(h, "grid.axis {}={}", a.key, list(&a.values));
+        }
+        if let Some(sp) = &grid.speed {
+            let _ = writeln!(h, "grid.speed {}={} {}", sp.key, list(&sp.values), bits(sp.factor));
+        }
+        let _ = writeln!(h, "grid.chain={}", grid.chain_key());
+    }
     for j in (0..index.job_count()).filter_map(|id| index.job(id)) {
-        let _ = writeln!(
+        let _ = write!(
             h,
             "job {} {} {} {}",
             j.job_id,
@@ -654,6 +824,10 @@ pub(crate) fn fingerprint(
             bits(j.omega),
             bits(j.backlash)
         );
+        if extended {
+            let _ = write!(h, " [{}]", list(&j.columns[..columns]));
+        }
+        let _ = writeln!(h);
     }
     for u in (0..index.unit_count()).filter_map(|id| index.unit(id)) {
         let _ = writeln!(

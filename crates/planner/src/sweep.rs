@@ -8,10 +8,14 @@ use facegear_core::Params;
 use crate::document::{self, as_list, as_str, Section, Value};
 use crate::error::{suggest, PlanError};
 use crate::grid::{read_axis, AxisRule};
-use crate::params_file::{has_physical, load_params, read_param_table};
+use crate::params_file::{
+    apply_axis_value, has_physical, load_params, non_scalar_hint, physical_set, read_param_table,
+    AXIS_KEYS,
+};
 use crate::plan::{
-    fingerprint, AnalysisSettings, DirectionMode, GridSummary, JobIndex, Method, OutputSettings,
-    Plan, SolverSettings, UnitSettings, STATE_NAMES,
+    fingerprint, AnalysisSettings, ChainAxis, DirectionMode, GridSummary, JobIndex, Method,
+    OutputSettings, ParamAxis, Plan, SolverSettings, SpeedAxis, UnitSettings, MAX_PARAM_AXES,
+    STATE_NAMES,
 };
 
 /// The embedded default sweep (`sweeps/default.toml`), run by `facegear sweep` without a file.
@@ -155,21 +159,103 @@ fn read_model(root: &Section<'_>, base_dir: &Path) -> Result<Params, PlanError> 
     read_param_table(&model, base, true)
 }
 
-/// `[grid]`.
+/// The keys `[grid]` takes besides the parameter axes.
+const GRID_KEYS: &[&str] = &["omega", "backlash", "direction", "chain", "rpm", "mesh_hz"];
+
+/// `[grid]`: `omega` (or `rpm` / `mesh_hz` with a physical set), `backlash`, up to
+/// [`MAX_PARAM_AXES`] parameter axes, `direction` and `chain`.
 fn read_grid(root: &Section<'_>, params: &Params) -> Result<GridSummary, PlanError> {
     let grid = sub(root, "grid")?.ok_or_else(|| {
         root.err(None, "grid", "is required: a [grid] table with at least `omega`")
     })?;
-    grid.check_keys(&["omega", "backlash", "direction"])?;
-    let omega = grid.get("omega").ok_or_else(|| grid.err(grid.line, "omega", "is required"))?;
-    let omegas =
-        read_axis(grid.origin, &grid.key("omega"), &omega.item, AxisRule { positive: true })?;
+    for e in grid.table.entries.iter().filter(|e| !GRID_KEYS.contains(&e.key.as_str())) {
+        if let Some(hint) = non_scalar_hint(&e.key) {
+            return Err(grid.err(e.line, &e.key, format!("cannot be a grid axis: {hint}")));
+        }
+    }
+    let allowed: Vec<&str> = GRID_KEYS.iter().chain(AXIS_KEYS).copied().collect();
+    grid.check_keys(&allowed)?;
+
+    let speed_entries: Vec<&crate::document::Entry> =
+        ["rpm", "mesh_hz"].iter().filter_map(|k| grid.get(k)).collect();
+    if speed_entries.len() > 1 {
+        return Err(grid.err(
+            speed_entries[1].line,
+            "mesh_hz",
+            "give `rpm` or `mesh_hz`, not both",
+        ));
+    }
+    let (omegas, speed) = match (grid.get("omega"), speed_entries.first()) {
+        (Some(_), Some(sp)) => {
+            return Err(grid.err(
+                sp.line,
+                &sp.key,
+                "gives ω_h as a physical speed: give `omega` or it, not both",
+            ))
+        }
+        (Some(omega), None) => {
+            (read_axis(grid.origin, &grid.key("omega"), &omega.item, AxisRule::Positive)?, None)
+        }
+        (None, Some(sp)) => {
+            let key: &'static str = if sp.key == "rpm" { "rpm" } else { "mesh_hz" };
+            let values = read_axis(grid.origin, &grid.key(key), &sp.item, AxisRule::Positive)?;
+            let phys = root
+                .table("model", "model")?
+                .map(|m| physical_set(&m))
+                .transpose()?
+                .flatten()
+                .ok_or_else(|| {
+                    grid.err(
+                        sp.line,
+                        key,
+                        "needs a physical parameter set ([model.physical]) to convert to ω_h",
+                    )
+                })?;
+            let omega_n = phys.omega_n();
+            let factor = speed_factor(key, phys.z1, omega_n);
+            let omegas = values.iter().map(|v| v * factor).collect();
+            (omegas, Some(SpeedAxis { key, values, factor, omega_n, z1: phys.z1 }))
+        }
+        (None, None) => return Err(grid.err(grid.line, "omega", "is required")),
+    };
     let backlashes = match grid.get("backlash") {
         None => vec![params.b],
-        Some(e) => {
-            read_axis(grid.origin, &grid.key("backlash"), &e.item, AxisRule { positive: false })?
-        }
+        Some(e) => read_axis(grid.origin, &grid.key("backlash"), &e.item, AxisRule::NonNegative)?,
     };
+    let mut axes: Vec<ParamAxis> = Vec::new();
+    for e in grid.table.entries.iter() {
+        let Some(&key) = AXIS_KEYS.iter().find(|k| **k == e.key) else { continue };
+        if axes.len() == MAX_PARAM_AXES {
+            return Err(grid.err(
+                e.line,
+                key,
+                format!("at most {MAX_PARAM_AXES} parameter axes besides omega and backlash"),
+            ));
+        }
+        let rule = if key.ends_with("_scale") { AxisRule::NonNegative } else { AxisRule::Any };
+        let full = grid.key(key);
+        let values = read_axis(grid.origin, &full, &e.item, rule)?;
+        for &v in &values {
+            let mut p = params.clone();
+            apply_axis_value(&mut p, key, v);
+            p.validate().map_err(|err| {
+                grid.err(e.item.line, key, format!("the value {v} gives invalid parameters: {err}"))
+            })?;
+        }
+        axes.push(ParamAxis { key, values });
+    }
+    let swept = [omegas.len(), backlashes.len()]
+        .into_iter()
+        .chain(axes.iter().map(|a| a.values.len()))
+        .filter(|&n| n > 1)
+        .count();
+    if swept > 3 {
+        return Err(grid.err(
+            grid.line,
+            "omega",
+            format!("at most three axes may have more than one value, this grid has {swept}"),
+        ));
+    }
     let direction = match grid.str("direction")? {
         None => DirectionMode::Independent,
         Some((s, line)) => DirectionMode::parse(s).ok_or_else(|| {
@@ -180,22 +266,56 @@ fn read_grid(root: &Section<'_>, params: &Params) -> Result<GridSummary, PlanErr
             )
         })?,
     };
-    let total =
+    let chain = match grid.str("chain")? {
+        None => ChainAxis::Omega,
+        Some(("omega", _)) => ChainAxis::Omega,
+        Some((k, _)) if speed.as_ref().is_some_and(|sp| sp.key == k) => ChainAxis::Omega,
+        Some(("backlash", _)) => ChainAxis::Backlash,
+        Some((k, line)) => match axes.iter().position(|a| a.key == k) {
+            Some(i) => ChainAxis::Param(i),
+            None => {
+                let mut names: Vec<&str> =
+                    vec![speed.as_ref().map_or("omega", |s| s.key), "backlash"];
+                names.extend(axes.iter().map(|a| a.key));
+                return Err(grid.err(
+                    line,
+                    "chain",
+                    format!("`{k}` is not an axis of this grid; the axes are {}", names.join(", ")),
+                ));
+            }
+        },
+    };
+    let mut total =
         omegas.len().saturating_mul(backlashes.len()).saturating_mul(direction.directions().len());
+    for a in &axes {
+        total = total.saturating_mul(a.values.len());
+    }
     if total > crate::MAX_JOBS {
+        let mut shape = format!("{} omega x {} backlash", omegas.len(), backlashes.len());
+        for a in &axes {
+            shape.push_str(&format!(" x {} {}", a.values.len(), a.key));
+        }
         return Err(grid.err(
             grid.line,
             "omega",
             format!(
-                "the grid has {total} jobs ({} omega x {} backlash x {} directions); at most {} are allowed",
-                omegas.len(),
-                backlashes.len(),
+                "the grid has {total} jobs ({shape} x {} directions); at most {} are allowed",
                 direction.directions().len(),
                 crate::MAX_JOBS
             ),
         ));
     }
-    Ok(GridSummary { omegas, backlashes, direction })
+    Ok(GridSummary { omegas, backlashes, direction, axes, chain, speed })
+}
+
+/// ω_h per unit of a physical speed key (MODEL.md "Scaling": ω_h = Ω_h / ω_n, the mesh
+/// frequency Ω_h = 2π × pinion speed in rev/s × z1, or 2π × the mesh frequency in Hz).
+pub fn speed_factor(key: &str, z1: f64, omega_n: f64) -> f64 {
+    let tau = 2.0 * std::f64::consts::PI;
+    match key {
+        "rpm" => tau * z1 / 60.0 / omega_n,
+        _ => tau / omega_n,
+    }
 }
 
 /// An optional integer setting in `min..=max`, or `default`.

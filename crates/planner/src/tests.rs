@@ -395,8 +395,17 @@ fn model_params_file_relative_to_the_sweep() {
 
 #[test]
 fn all_shipped_sweeps_parse() {
-    let names =
-        ["default", "paper-regimes", "omega-backlash-map", "hysteresis", "overnight", "bench"];
+    let names = [
+        "default",
+        "paper-regimes",
+        "omega-backlash-map",
+        "hysteresis",
+        "overnight",
+        "bench",
+        "damping",
+        "load",
+        "frequency-response",
+    ];
     for name in names {
         let path = sweeps_dir().join(format!("{name}.toml"));
         let p = plan_from_file(&path).unwrap_or_else(|e| panic!("{e}"));
@@ -722,7 +731,13 @@ fn materialised(grid: &GridSummary, layout: &UnitSettings) -> (Vec<Job>, Vec<Wor
     for &direction in grid.direction.directions() {
         for &backlash in &grid.backlashes {
             for &omega in &grid.omegas {
-                jobs.push(Job { job_id: jobs.len() as u64, omega, backlash, direction });
+                jobs.push(Job {
+                    job_id: jobs.len() as u64,
+                    omega,
+                    backlash,
+                    direction,
+                    columns: [0.0; MAX_AXIS_COLUMNS],
+                });
             }
         }
     }
@@ -730,10 +745,23 @@ fn materialised(grid: &GridSummary, layout: &UnitSettings) -> (Vec<Job>, Vec<Wor
     let mut push =
         |jobs: Vec<u64>, warmup_omegas: Vec<f64>, backlash: f64, direction: Direction| {
             let warm_start = direction != Direction::Independent;
+            let first = jobs.first().copied().unwrap_or(0);
+            let nw = nw as u64;
+            let line = first / nw * nw;
+            // The warm-up jobs are the chain positions before the segment's first job.
+            let warmup_jobs = (1..=warmup_omegas.len() as u64)
+                .rev()
+                .map(|k| match direction {
+                    Direction::Down => first + k,
+                    _ => first - k,
+                })
+                .inspect(|&j| assert!(j >= line && j < line + nw))
+                .collect();
             units.push(WorkUnit {
                 unit_id: units.len() as u64,
                 jobs,
                 warmup_omegas,
+                warmup_jobs,
                 backlash,
                 direction,
                 warm_start,
@@ -799,4 +827,162 @@ fn on_demand_jobs_and_units_are_the_materialised_ones() {
             "{text}"
         );
     }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Parameter axes, chains along any axis, physical speed.
+
+#[test]
+fn bad_axes_are_named() {
+    let cases: &[(&str, &str)] = &[
+        (
+            "omega = [1.0]\nzeta_mm = [0.05]\n",
+            "t.toml:4: grid.zeta_mm: unknown key `zeta_mm` (did you mean `zeta_m`?)",
+        ),
+        (
+            "omega = [1.0]\neps = [0.1, 0.2]\n",
+            "t.toml:4: grid.eps: cannot be a grid axis: a list of 5 harmonics; sweep `eps_scale`",
+        ),
+        ("omega = [1.0]\ne_bar = [0.1]\n", "grid.e_bar: cannot be a grid axis"),
+        ("omega = [1.0]\nb = [0.1]\n", "grid.b: cannot be a grid axis: swept as `backlash`"),
+        ("omega = [1.0]\nrot_coupling = [1.0]\n", "grid.rot_coupling: cannot be a grid axis"),
+        ("omega = [1.0]\ntheta_k = [1.0]\n", "grid.theta_k: cannot be a grid axis"),
+        ("omega = [1.0]\nzeta_m = []\n", "grid.zeta_m: the list is empty"),
+        (
+            "omega = [1.0]\nzeta_m = { start = 0.1, stop = 0.2, count = 0 }\n",
+            "grid.zeta_m.count: must be >= 1",
+        ),
+        (
+            "omega = [1.0]\nzeta_m = { start = 0.2, stop = 0.1, count = 3 }\n",
+            "grid.zeta_m.start: start (0.2) must be <= stop (0.1)",
+        ),
+        (
+            "omega = [1.0]\nzeta_m = [-0.1]\n",
+            "grid.zeta_m: the value -0.1 gives invalid parameters",
+        ),
+        (
+            "omega = [1.0]\nmu1 = { start = 0.0, stop = 1.0, count = 3 }\n",
+            "grid.mu1: the value 0 gives invalid parameters",
+        ),
+        ("omega = [1.0]\neps_scale = [-1.0]\n", "grid.eps_scale[0]: must be >= 0"),
+        (
+            "omega = [1.0]\nzeta_m = \"x\"\n",
+            "grid.zeta_m: expected a list of values or { start, stop, count }",
+        ),
+        ("omega = [1.0]\nzeta_m = [0.1, 0.1]\n", "grid.zeta_m: duplicate value 0.1"),
+        (
+            "omega = [1.0]\nzeta_m = [0.1]\nchain = \"f1m\"\n",
+            "grid.chain: `f1m` is not an axis of this grid; the axes are omega, backlash, zeta_m",
+        ),
+        (
+            "omega = [1.0]\nzeta_m = [0.1]\nf1m = [0.1]\nmu1 = [0.1]\nmu2 = [0.1]\n",
+            "grid.mu2: at most 3 parameter axes",
+        ),
+        (
+            "omega = [1.0, 2.0]\nbacklash = [1.0, 2.0]\nzeta_m = [0.1, 0.2]\nf1m = [0.1, 0.2]\n",
+            "grid.omega: at most three axes may have more than one value, this grid has 4",
+        ),
+        ("rpm = [1000.0]\n", "grid.rpm: needs a physical parameter set"),
+        (
+            "omega = [1.0]\nrpm = [1000.0]\n",
+            "grid.rpm: gives ω_h as a physical speed: give `omega` or it, not both",
+        ),
+        ("zeta_m = [0.1]\n", "grid.omega: is required"),
+        (
+            "omega = [1.0]\nzeta_m = { start = 0.0, stop = 0.1, count = 3, spacing = \"log\" }\n",
+            "log spacing needs start > 0",
+        ),
+    ];
+    for (grid, expected) in cases {
+        check(&format!("{G}{grid}"), expected);
+    }
+}
+
+#[test]
+fn parameter_axis_chain_layout() {
+    let p = plan(&format!(
+        "{G}omega = [1.2, 1.5]\nzeta_m = {{ start = 0.02, stop = 0.1, count = 5 }}\nchain = \"zeta_m\"\ndirection = \"both\"\n[plan]\nsegment_length = 3\nwarmup = 1\n"
+    ));
+    assert_eq!(p.grid.column_names(), vec!["zeta_m"]);
+    assert_eq!(p.grid.chain_key(), "zeta_m");
+    // 2 directions x 2 omega x 5 zeta_m; lines along zeta_m.
+    assert_eq!(p.job_count(), 20);
+    let jobs: Vec<Job> = p.jobs().collect();
+    assert_eq!(jobs[0].omega, 1.2);
+    assert_eq!(jobs[4].omega, 1.2);
+    assert_eq!(jobs[5].omega, 1.5);
+    assert_eq!(jobs[1].columns[0], 0.04);
+    assert_eq!(jobs[10].direction, Direction::Down);
+    // Units: 2 per line; the down line runs zeta_m decreasing with one warm-up before piece 2.
+    assert_eq!(p.unit_count(), 8);
+    let u = p.unit(5).unwrap();
+    assert_eq!(u.direction, Direction::Down);
+    assert_eq!(u.jobs, vec![11, 10]);
+    assert_eq!(u.warmup_jobs, vec![12]);
+    assert_eq!(u.warmup_omegas, vec![1.2]);
+    let u = p.unit(1).unwrap();
+    assert_eq!((u.jobs.clone(), u.warmup_jobs.clone()), (vec![3, 4], vec![2]));
+    // Every job's parameters carry its zeta_m.
+    let mut q = p.params.clone();
+    p.grid.apply(&mut q, &jobs[3]);
+    assert_eq!(q.zeta_m, 0.08);
+    assert!(p.describe_units().contains("increasing zeta_m"), "{}", p.describe_units());
+}
+
+#[test]
+fn scale_axes_and_three_dimensions() {
+    let p = plan(&format!(
+        "{G}omega = [1.0, 2.0]\nbacklash = [1.0, 2.0, 3.0]\neps_scale = [0.0, 1.0]\ne_scale = [2.0]\n"
+    ));
+    assert_eq!(p.job_count(), 12);
+    assert_eq!(p.grid.column_names(), vec!["eps_scale", "e_scale"]);
+    let mut seen = std::collections::BTreeSet::new();
+    for j in p.jobs() {
+        let key = (j.omega.to_bits(), j.backlash.to_bits(), j.columns[0].to_bits());
+        assert!(seen.insert(key), "job {j:?} repeats an operating point");
+        let mut q = p.params.clone();
+        p.grid.apply(&mut q, &j);
+        let d = Params::default();
+        assert_eq!(q.eps[0], d.eps[0] * j.columns[0]);
+        assert_eq!(q.e_bar[0], d.e_bar[0] * 2.0);
+    }
+    assert_eq!(seen.len(), 12);
+}
+
+#[test]
+fn axes_enter_the_fingerprint() {
+    let base = format!("{G}omega = [1.0, 2.0]\n");
+    let a = plan(&base).fingerprint;
+    let with = |extra: &str| plan(&format!("{base}{extra}")).fingerprint;
+    let z1 = with("zeta_m = [0.05]\n");
+    let z2 = with("zeta_m = [0.06]\n");
+    assert_ne!(a, z1);
+    assert_ne!(z1, z2);
+    assert_ne!(
+        with("zeta_m = [0.05, 0.06]\ndirection = \"up\"\n"),
+        with("zeta_m = [0.05, 0.06]\ndirection = \"up\"\nchain = \"zeta_m\"\n")
+    );
+    assert_ne!(with("eps_scale = [1.0]\n"), with("e_scale = [1.0]\n"));
+}
+
+#[test]
+fn physical_speed_converts_to_omega() {
+    let phys = std::fs::read_to_string(data_params("dimensional.json")).unwrap();
+    let phys: serde_json::Value = serde_json::from_str(&phys).unwrap();
+    let mut text = String::from("name = \"x\"\n[model.physical]\n");
+    for (k, v) in phys.as_object().unwrap() {
+        if k.starts_with('_') {
+            continue;
+        }
+        text.push_str(&format!("{k} = {v}\n"));
+    }
+    let p = plan(&format!("{text}[grid]\nrpm = [1000.0, 2000.0]\ndirection = \"up\"\n"));
+    let ph = PhysicalParams::default();
+    let expected = 1000.0 / 60.0 * ph.z1 * 2.0 * std::f64::consts::PI / ph.omega_n();
+    assert!(rel(p.grid.omegas[0], expected) < 1e-14, "{} vs {expected}", p.grid.omegas[0]);
+    assert_eq!(p.grid.column_names(), vec!["rpm"]);
+    assert_eq!(p.job(1).unwrap().columns[0], 2000.0);
+    assert_eq!(p.grid.chain_key(), "rpm");
+    let m = plan(&format!("{text}[grid]\nmesh_hz = [2000.0]\n"));
+    assert!(rel(m.grid.omegas[0], 2000.0 * 2.0 * std::f64::consts::PI / ph.omega_n()) < 1e-14);
 }

@@ -9,6 +9,7 @@
 //!   ([`Tangent`] system, Benettin renormalisation);
 //! - [`classify`]: the response class (`period-N`, `quasi-periodic`, `chaotic`, `diverged`)
 //!   from the collected [`Evidence`];
+//! - [`load`]: transmission-error statistics and the dynamic load factor of the window;
 //! - [`contact`]: tooth contact (`no-impact`, `single-sided`, `double-sided`) from the time spent
 //!   in each dead-zone region.
 //!
@@ -16,6 +17,7 @@
 
 pub mod classify;
 pub mod contact;
+pub mod load;
 pub mod lyapunov;
 pub mod poincare;
 pub mod spectrum;
@@ -26,6 +28,7 @@ pub(crate) mod fixed_rk4;
 
 pub use classify::{classify, Classification, ClassifyConfig, Evidence, ResponseClass};
 pub use contact::{classify_contact, Contact, ContactFractions, RegionClock};
+pub use load::{LoadAccumulator, LoadStats};
 pub use lyapunov::{LyapunovAccumulator, Tangent};
 pub use poincare::{
     analyse_section, attractor_extent, detect_period, distinct_points, PeriodConfig, SectionSummary,

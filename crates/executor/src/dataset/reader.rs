@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
 use super::schema::{
-    check_schema, points_from_batch, points_schema, state_names_of, summary_from_batch,
-    summary_schema,
+    axis_names_of, check_schema, points_from_batch, points_schema_with, state_names_of,
+    summary_from_batch, summary_schema_with,
 };
 use super::{
     DatasetError, PointsBatch, PointsTable, SummaryRow, FINGERPRINT_FILE, KV_FINGERPRINT,
@@ -104,7 +104,9 @@ fn key_value(builder: &ParquetRecordBatchReaderBuilder<File>, key: &str) -> Opti
 /// Opens, verifies and decodes a summary part.
 pub(crate) fn open_summary_part(path: &Path) -> Result<SummaryPart, PartProblem> {
     let builder = open_builder(path)?;
-    check_schema(path, &summary_schema(), builder.schema()).map_err(PartProblem::Fatal)?;
+    let axes = axis_names_of(builder.schema());
+    check_schema(path, &summary_schema_with(&axes), builder.schema())
+        .map_err(PartProblem::Fatal)?;
     let unit_ids: Vec<u64> = key_value(&builder, KV_UNIT_IDS)
         .ok_or_else(|| PartProblem::Damaged(format!("no {KV_UNIT_IDS} metadata")))
         .and_then(|v| {
@@ -143,7 +145,8 @@ pub(crate) fn open_points_part(
 ) -> Result<Vec<String>, PartProblem> {
     let builder = open_builder(path)?;
     let states = state_names_of(builder.schema());
-    let expected = points_schema(expected_states.unwrap_or(&states));
+    let axes = axis_names_of(builder.schema());
+    let expected = points_schema_with(expected_states.unwrap_or(&states), &axes);
     check_schema(path, &expected, builder.schema()).map_err(PartProblem::Fatal)?;
     let footer_rows = builder.metadata().file_metadata().num_rows();
     if u64::try_from(footer_rows).ok() != Some(expected_rows) {

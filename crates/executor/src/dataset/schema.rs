@@ -63,6 +63,51 @@ pub struct SummaryRow {
     pub separation_fraction: f64,
     /// Fraction of time in back-side contact.
     pub backside_fraction: f64,
+    /// Mean of λ over the window (null without samples).
+    pub lam_mean: Option<f64>,
+    /// RMS of λ − mean over the window.
+    pub lam_std: Option<f64>,
+    /// Peak-to-peak of λ over the window.
+    pub lam_pp: Option<f64>,
+    /// Dynamic load factor: largest mesh force over the window / static mesh force.
+    pub dlf: Option<f64>,
+    /// One value per swept parameter key besides omega and backlash (`[grid] zeta_m = …`),
+    /// written as trailing Float64 columns named by the key (field metadata role = axis).
+    pub axes: Vec<(String, f64)>,
+}
+
+/// Field metadata key marking a column as a sweep axis (`facegear.role` = `axis`).
+pub const ROLE_KEY: &str = "facegear.role";
+
+/// A non-null Float64 axis column named `name`.
+fn axis_field(name: &str) -> Field {
+    Field::new(name, DataType::Float64, false).with_metadata(std::collections::HashMap::from([(
+        ROLE_KEY.to_string(),
+        "axis".to_string(),
+    )]))
+}
+
+/// The names of the axis columns of a schema (fields whose metadata role is `axis`).
+pub(crate) fn axis_names_of(schema: &Schema) -> Vec<String> {
+    schema
+        .fields()
+        .iter()
+        .filter(|f| f.metadata().get(ROLE_KEY).map(String::as_str) == Some("axis"))
+        .map(|f| f.name().clone())
+        .collect()
+}
+
+/// The summary schema with one trailing axis column per name.
+pub fn summary_schema_with(axis_names: &[String]) -> SchemaRef {
+    let base = summary_schema();
+    let mut fields: Vec<Field> = base.fields().iter().map(|f| f.as_ref().clone()).collect();
+    fields.extend(axis_names.iter().map(|n| axis_field(n)));
+    Arc::new(Schema::new(fields))
+}
+
+/// Number of summary columns before the axis columns.
+pub(crate) fn summary_fixed_columns() -> usize {
+    summary_schema().fields().len()
 }
 
 /// The Arrow schema of the summary table, in column order.
@@ -93,12 +138,22 @@ pub fn summary_schema() -> SchemaRef {
         f("broadband_fraction", Float64),
         f("separation_fraction", Float64),
         f("backside_fraction", Float64),
+        Field::new("lam_mean", Float64, true),
+        Field::new("lam_std", Float64, true),
+        Field::new("lam_pp", Float64, true),
+        Field::new("dlf", Float64, true),
     ]))
 }
 
 /// The Arrow schema of the points table: `job_id, omega, backlash, direction, k`, then one
 /// non-null Float64 column per state name.
+#[allow(dead_code)] // the module API (tests, readers); the writer uses points_schema_with
 pub fn points_schema(state_names: &[String]) -> SchemaRef {
+    points_schema_with(state_names, &[])
+}
+
+/// The points schema with one trailing axis column per name (after the states).
+pub fn points_schema_with(state_names: &[String], axis_names: &[String]) -> SchemaRef {
     let mut fields = vec![
         Field::new("job_id", DataType::UInt64, false),
         Field::new("omega", DataType::Float64, false),
@@ -108,6 +163,7 @@ pub fn points_schema(state_names: &[String]) -> SchemaRef {
     ];
     fields
         .extend(state_names.iter().map(|name| Field::new(name.as_str(), DataType::Float64, false)));
+    fields.extend(axis_names.iter().map(|n| axis_field(n)));
     Arc::new(Schema::new(fields))
 }
 
@@ -131,6 +187,10 @@ pub struct PointsBatch {
     pub k: Vec<u32>,
     /// One column per chosen state.
     pub states: Vec<Vec<f64>>,
+    /// Names of the axis columns (swept keys besides omega and backlash).
+    pub axis_names: Vec<String>,
+    /// One column per axis name.
+    pub axes: Vec<Vec<f64>>,
 }
 
 impl PointsBatch {
@@ -148,6 +208,19 @@ impl PointsBatch {
             direction: Vec::with_capacity(rows),
             k: Vec::with_capacity(rows),
             states: vec![Vec::with_capacity(rows); n_states],
+            axis_names: Vec::new(),
+            axes: Vec::new(),
+        }
+    }
+
+    /// Appends the axis values of the row just pushed, naming the axis columns on first use.
+    pub fn push_axes(&mut self, axes: &[(String, f64)]) {
+        if self.axis_names.is_empty() && !axes.is_empty() {
+            self.axis_names = axes.iter().map(|(n, _)| n.clone()).collect();
+            self.axes = vec![Vec::new(); axes.len()];
+        }
+        for (column, (_, v)) in self.axes.iter_mut().zip(axes) {
+            column.push(*v);
         }
     }
 
@@ -188,6 +261,13 @@ impl PointsBatch {
         for (mine, theirs) in self.states.iter_mut().zip(other.states.iter_mut()) {
             mine.append(theirs);
         }
+        if self.axis_names.is_empty() && !other.axis_names.is_empty() {
+            self.axis_names = other.axis_names.clone();
+            self.axes = vec![Vec::new(); other.axes.len()];
+        }
+        for (mine, theirs) in self.axes.iter_mut().zip(other.axes.iter_mut()) {
+            mine.append(theirs);
+        }
     }
 
     /// Removes all rows, keeping the allocations.
@@ -198,6 +278,7 @@ impl PointsBatch {
         self.direction.clear();
         self.k.clear();
         self.states.iter_mut().for_each(Vec::clear);
+        self.axes.iter_mut().for_each(Vec::clear);
     }
 
     /// Number of rows.
@@ -232,6 +313,14 @@ impl PointsBatch {
                 return Some(format!("points column {name} has {len} rows, job_id has {n}"));
             }
         }
+        for (a, column) in self.axes.iter().enumerate() {
+            if column.len() != n {
+                return Some(format!(
+                    "points axis column {a} has {} rows, job_id has {n}",
+                    column.len()
+                ));
+            }
+        }
         for (s, column) in self.states.iter().enumerate() {
             if column.len() != n {
                 return Some(format!(
@@ -259,7 +348,7 @@ impl PointsBatch {
         permute(&mut self.backlash, &order);
         permute(&mut self.direction, &order);
         permute(&mut self.k, &order);
-        for column in &mut self.states {
+        for column in self.states.iter_mut().chain(self.axes.iter_mut()) {
             permute(column, &order);
         }
     }
@@ -330,8 +419,20 @@ pub(crate) fn summary_to_batch(rows: &[SummaryRow]) -> Result<RecordBatch, Arrow
         col(rows, |r| r.broadband_fraction, Float64Array::from),
         col(rows, |r| r.separation_fraction, Float64Array::from),
         col(rows, |r| r.backside_fraction, Float64Array::from),
+        col(rows, |r| r.lam_mean, Float64Array::from),
+        col(rows, |r| r.lam_std, Float64Array::from),
+        col(rows, |r| r.lam_pp, Float64Array::from),
+        col(rows, |r| r.dlf, Float64Array::from),
     ];
-    RecordBatch::try_new(summary_schema(), columns)
+    let names: Vec<String> =
+        rows.first().map_or_else(Vec::new, |r| r.axes.iter().map(|(n, _)| n.clone()).collect());
+    let mut columns = columns;
+    for i in 0..names.len() {
+        columns.push(Arc::new(Float64Array::from_iter_values(
+            rows.iter().map(|r| r.axes.get(i).map_or(f64::NAN, |a| a.1)),
+        )));
+    }
+    RecordBatch::try_new(summary_schema_with(&names), columns)
 }
 
 /// Builds the points record batch (the caller has checked the shape).
@@ -348,7 +449,8 @@ pub(crate) fn points_to_batch(
     ];
     columns
         .extend(points.states.iter().map(|c| Arc::new(Float64Array::from(c.clone())) as ArrayRef));
-    RecordBatch::try_new(points_schema(state_names), columns)
+    columns.extend(points.axes.iter().map(|c| Arc::new(Float64Array::from(c.clone())) as ArrayRef));
+    RecordBatch::try_new(points_schema_with(state_names, &points.axis_names), columns)
 }
 
 /// Checks that `actual` has exactly the columns of `expected` (names, types, nullability).
@@ -385,9 +487,21 @@ pub(crate) fn check_schema(
     Ok(())
 }
 
-/// The state names of a points schema (the columns after `k`).
+/// The state names of a points schema (the columns after `k`, axis columns left out).
 pub(crate) fn state_names_of(schema: &Schema) -> Vec<String> {
-    schema.fields().iter().skip(POINTS_FIXED_COLUMNS).map(|f| f.name().clone()).collect()
+    schema
+        .fields()
+        .iter()
+        .skip(POINTS_FIXED_COLUMNS)
+        .filter(|f| f.metadata().get(ROLE_KEY).map(String::as_str) != Some("axis"))
+        .map(|f| f.name().clone())
+        .collect()
+}
+
+fn opt_f64s(path: &Path, batch: &RecordBatch, i: usize) -> Result<Vec<Option<f64>>, DatasetError> {
+    let a =
+        batch.column(i).as_primitive_opt::<Float64Type>().ok_or_else(|| column_error(path, i))?;
+    Ok(a.iter().collect())
 }
 
 fn column_error(path: &Path, index: usize) -> DatasetError {
@@ -469,6 +583,15 @@ pub(crate) fn summary_from_batch(
     let broadband_fraction = f64s(path, batch, 20)?;
     let separation_fraction = f64s(path, batch, 21)?;
     let backside_fraction = f64s(path, batch, 22)?;
+    let lam_mean = opt_f64s(path, batch, 23)?;
+    let lam_std = opt_f64s(path, batch, 24)?;
+    let lam_pp = opt_f64s(path, batch, 25)?;
+    let dlf = opt_f64s(path, batch, 26)?;
+    let fixed = summary_fixed_columns();
+    let axis_names = axis_names_of(batch.schema().as_ref());
+    let axis_values = (0..axis_names.len())
+        .map(|a| f64s(path, batch, fixed + a))
+        .collect::<Result<Vec<_>, _>>()?;
     let mut direction = direction.into_iter();
     let mut class = class.into_iter();
     let mut contact = contact.into_iter();
@@ -500,6 +623,11 @@ pub(crate) fn summary_from_batch(
             broadband_fraction: broadband_fraction[i],
             separation_fraction: separation_fraction[i],
             backside_fraction: backside_fraction[i],
+            lam_mean: lam_mean[i],
+            lam_std: lam_std[i],
+            lam_pp: lam_pp[i],
+            dlf: dlf[i],
+            axes: axis_names.iter().zip(&axis_values).map(|(n, v)| (n.clone(), v[i])).collect(),
         });
     }
     Ok(())
@@ -518,6 +646,15 @@ pub(crate) fn points_from_batch(
     out.k.extend(u32s(path, batch, 4)?);
     for (s, column) in out.states.iter_mut().enumerate() {
         column.extend(f64s(path, batch, POINTS_FIXED_COLUMNS + s)?);
+    }
+    let names = axis_names_of(batch.schema().as_ref());
+    if out.axis_names.is_empty() && !names.is_empty() {
+        out.axes = vec![Vec::new(); names.len()];
+        out.axis_names = names.clone();
+    }
+    let first = POINTS_FIXED_COLUMNS + out.states.len();
+    for (a, column) in out.axes.iter_mut().enumerate() {
+        column.extend(f64s(path, batch, first + a)?);
     }
     Ok(())
 }

@@ -76,6 +76,11 @@ fn row(job_id: u64, unit_id: u64) -> SummaryRow {
         broadband_fraction: 0.02,
         separation_fraction: 0.3,
         backside_fraction: 0.0,
+        lam_mean: Some(0.1 * x),
+        lam_std: if job_id % 2 == 0 { None } else { Some(0.2 * x) },
+        lam_pp: Some(2.0 * x),
+        dlf: Some(1.0 + x),
+        axes: Vec::new(),
     }
 }
 
@@ -554,4 +559,32 @@ print("pyarrow", pa.__version__, "ok", s.num_rows, p.num_rows)
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "pyarrow check failed:\n{stdout}\n{stderr}");
     eprintln!("{stdout}");
+}
+
+#[test]
+fn axis_columns_round_trip_and_are_not_states() {
+    let tmp = TempDir::new("axes");
+    let mut ds = Dataset::create(&tmp.0, spec("fp-axes", "s0of1")).unwrap();
+    let (mut rows, mut points) = unit_rows(&[0]);
+    let axes = |job: u64| vec![("zeta_m".to_string(), 0.01 * job as f64), ("f1m".into(), 1.5)];
+    for r in &mut rows {
+        r.axes = axes(r.job_id);
+    }
+    for i in 0..points.len() {
+        let a = axes(points.job_id[i]);
+        points.push_axes(&a);
+    }
+    ds.commit(&[0], &rows, &points).unwrap();
+    ds.finish(json!({ "finished": true })).unwrap();
+    let back = read_summary(&tmp.0).unwrap();
+    assert_eq!(back, rows);
+    assert_eq!(back[1].lam_std, Some(0.2), "nullable gear-dynamics columns");
+    assert_eq!(back[0].lam_std, None);
+    let table = read_points(&tmp.0).unwrap();
+    assert_eq!(table.state_names, states(), "axis columns are not states");
+    assert_eq!(table.points.axis_names, vec!["zeta_m".to_string(), "f1m".into()]);
+    for i in 0..table.len() {
+        assert_eq!(table.points.axes[0][i], 0.01 * table.points.job_id[i] as f64);
+        assert_eq!(table.points.axes[1][i], 1.5);
+    }
 }
