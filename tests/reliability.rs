@@ -531,7 +531,7 @@ fn sigkill_at_ten_seeded_moments_then_resume_gives_the_uninterrupted_rows() {
             assert!(!n.ends_with(".tmp"), "leftover temp file {n}");
         }
     }
-    assert!(!out.join(".lock").exists(), "the lock is released");
+    assert_lock_released(&out);
 }
 
 /// A torn (truncated) summary part, a truncated points part and a leftover `.tmp` are detected
@@ -612,7 +612,7 @@ fn sigint_after_the_first_commit_exits_130_and_resume_completes() {
         .find(|l| l.contains("Resume with:"))
         .unwrap_or_else(|| panic!("no resume line: {err}"));
     assert!(line.contains("--resume") && line.contains(&out.display().to_string()), "{line}");
-    assert!(!out.join(".lock").exists(), "the lock is released on interrupt");
+    assert_lock_released(&out);
     let o = sweep(&file, &out, &["--threads", "2", "--resume"]);
     assert_success(&o, "--resume after SIGINT");
     assert!(stderr(&o).contains("already committed"), "{}", stderr(&o));
@@ -687,7 +687,7 @@ fn a_full_disk_stops_the_sweep_cleanly_and_resume_completes() {
             p.display()
         );
     }
-    assert!(!out.join(".lock").exists(), "the lock is released");
+    assert_lock_released(&out);
     std::fs::remove_file(&filler).unwrap();
     let o = sweep(&file, &out, &["--threads", "2", "--resume"]);
     assert_success(&o, "--resume after freeing space");
@@ -699,8 +699,16 @@ fn a_full_disk_stops_the_sweep_cleanly_and_resume_completes() {
 // Concurrency: the directory lock
 // ---------------------------------------------------------------------------------------------
 
+/// A clean release leaves `DIR/.lock` empty (the file stays: every run locks the same file).
+fn assert_lock_released(dir: &Path) {
+    match std::fs::read_to_string(dir.join(".lock")) {
+        Ok(text) => assert_eq!(text, "", "the lock is released"),
+        Err(e) => assert_eq!(e.kind(), std::io::ErrorKind::NotFound, "{e}"),
+    }
+}
+
 /// A second sweep into a directory a running one owns is refused naming the owner's pid; after
-/// the owner is killed, its stale lock is recognised and replaced.
+/// the owner is killed, its OS lock is gone and its lock file is taken over and reported.
 #[test]
 fn a_second_sweep_into_a_busy_directory_is_refused_and_a_stale_lock_is_replaced() {
     let dir = scratch("lock");
@@ -730,7 +738,12 @@ fn a_second_sweep_into_a_busy_directory_is_refused_and_a_stale_lock_is_replaced(
     // Kill the owner: its lock stays behind, stale.
     signal(&owner, libc::SIGKILL);
     let _ = owner.wait();
-    assert!(out.join(".lock").exists(), "SIGKILL leaves the lock file");
+    let left = std::fs::read_to_string(out.join(".lock")).unwrap();
+    assert_eq!(
+        left.lines().next(),
+        Some(owner.id().to_string().as_str()),
+        "SIGKILL leaves the lock file naming its holder (the OS lock itself is gone)"
+    );
     let o = sweep(&file, &out, &["--threads", "2", "--resume"]);
     assert_success(&o, "--resume over a stale lock");
     assert!(
@@ -738,7 +751,7 @@ fn a_second_sweep_into_a_busy_directory_is_refused_and_a_stale_lock_is_replaced(
         "{}",
         stderr(&o)
     );
-    assert!(!out.join(".lock").exists());
+    assert_lock_released(&out);
 
     // A hand-written lock of a process that has exited is stale too.
     let mut gone = Command::new("true").spawn().unwrap();

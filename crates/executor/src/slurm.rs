@@ -249,9 +249,10 @@ pub fn array_script(spec: &ScriptSpec) -> String {
         "echo \"facegear: shard ${{SLURM_ARRAY_TASK_ID}}/{} on $(hostname) at $(date -u +%FT%TZ), job ${{SLURM_ARRAY_JOB_ID:-?}}_${{SLURM_ARRAY_TASK_ID}}, restart ${{SLURM_RESTART_COUNT:-0}}, ${{SLURM_CPUS_PER_TASK:-?}} CPU(s)\" >&2",
         spec.shards
     ));
-    // A task requeued after its node failed finds the lock its killed predecessor left there;
-    // facegear cannot tell a dead owner on another host from a live one, but Slurm only reruns a
-    // task whose previous run is gone.
+    // A task requeued after its node failed finds the lock file its killed predecessor left
+    // (non-empty: a clean release empties it). On a network file system that lock can outlive the
+    // node for a while (an NFS lease); Slurm only reruns a task whose previous run is gone, so a
+    // new lock file replaces it.
     l.push(format!(
         "lock={}/shard-${{SLURM_ARRAY_TASK_ID}}-of-{}/{}",
         q(&spec.out),
@@ -259,7 +260,7 @@ pub fn array_script(spec: &ScriptSpec) -> String {
         crate::dataset::LOCK_FILE
     ));
     l.push(
-        "if [ \"${SLURM_RESTART_COUNT:-0}\" -gt 0 ] && [ -f \"$lock\" ] && [ \"$(sed -n 2p \"$lock\")\" != \"$(cat /proc/sys/kernel/hostname)\" ]; then\n  \
+        "if [ \"${SLURM_RESTART_COUNT:-0}\" -gt 0 ] && [ -s \"$lock\" ] && [ \"$(sed -n 2p \"$lock\")\" != \"$(cat /proc/sys/kernel/hostname)\" ]; then\n  \
          echo \"facegear: requeued: removing the lock left by the previous run (pid $(sed -n 1p \"$lock\") on $(sed -n 2p \"$lock\"))\" >&2\n  \
          rm -f \"$lock\"\nfi"
             .into(),

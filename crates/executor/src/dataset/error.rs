@@ -176,28 +176,21 @@ pub enum DatasetError {
         /// What is wrong.
         what: String,
     },
-    /// Another live process holds the directory lock.
+    /// Another process holds the directory's OS lock.
     #[error(
-        "directory {dir} is in use by facegear pid {pid}{on_host}; if no such process is running, \
-         delete {lock}"
+        "directory {dir} is in use by {}{on_host} (it holds the lock on {lock}); wait for it to \
+         finish or stop it",
+        .pid.map_or_else(|| "another facegear process".to_owned(), |p| format!("facegear pid {p}"))
     )]
     Locked {
         /// The locked directory.
         dir: PathBuf,
         /// The lock file.
         lock: PathBuf,
-        /// The owner's pid.
-        pid: u32,
-        /// " on host H" when the owner runs on another host, else empty.
+        /// The holder's pid, when the lock file names it.
+        pid: Option<u32>,
+        /// " on host H" when the holder runs on another host, else empty.
         on_host: String,
-    },
-    /// The lock file exists but cannot be understood.
-    #[error("lock file {lock} is unreadable ({what}); if no facegear is running on this directory, delete it")]
-    BadLock {
-        /// The lock file.
-        lock: PathBuf,
-        /// What is wrong.
-        what: String,
     },
 }
 

@@ -1,156 +1,127 @@
 //! The directory lock `DIR/.lock`: one facegear process per dataset directory.
+//!
+//! An OS file lock (std's `File::try_lock`: `flock` on Unix, `LockFileEx` on Windows) on
+//! `DIR/.lock`, held while the [`DirLock`] lives. The kernel drops it when the process ends,
+//! however it ends, so a killed run never leaves the directory locked; a second process is refused
+//! without waiting. The file's content only names the holder (pid, then host) for that refusal.
+//! The file itself stays: on release it is emptied, not deleted, so every process locks the same
+//! file (deleting it would let a process that opened the old file and one that creates a new one
+//! both succeed). A non-empty file found unlocked was left by a process that did not release it
+//! (killed): that is reported as a replaced stale lock.
+//!
+//! The lock is as good as the file system's locks: local file systems and NFSv4 honour it across
+//! processes (NFSv4 across hosts too); a file system without locks is an error naming the file.
 
-use std::io::Write;
+use std::fs::{File, TryLockError};
+use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 use super::{DatasetError, LOCK_FILE};
 
 /// An exclusive lock on a dataset directory, held while the value lives.
-///
-/// The lock file holds three lines: the owner's pid, its host name and its process start time
-/// (clock ticks since boot, `/proc/<pid>/stat` field 22), so that a reused pid is not taken for
-/// the owner. A lock whose owner is dead (no `/proc/<pid>`, a zombie, or another start time) is
-/// stale and replaced; a lock from another host is never taken as stale.
 #[derive(Debug)]
 pub struct DirLock {
+    file: File,
     path: PathBuf,
-    content: String,
     replaced_stale: Option<u32>,
 }
 
-/// The owner recorded in a lock file.
+/// The holder recorded in a lock file.
 #[derive(Debug, PartialEq)]
 struct Owner {
     pid: u32,
     host: Option<String>,
-    start: Option<u64>,
 }
 
 fn parse_owner(text: &str) -> Option<Owner> {
     let mut lines = text.lines().map(str::trim);
     let pid = lines.next()?.parse().ok()?;
     let host = lines.next().filter(|h| !h.is_empty()).map(str::to_owned);
-    let start = lines.next().and_then(|s| s.parse().ok());
-    Some(Owner { pid, host, start })
+    Some(Owner { pid, host })
 }
 
+/// This machine's host name ("" when it cannot be found).
 fn host_name() -> String {
-    std::fs::read_to_string("/proc/sys/kernel/hostname")
-        .map(|h| h.trim().to_owned())
-        .unwrap_or_default()
-}
-
-/// State letter and start time of process `pid`, from `/proc/<pid>/stat`; `None` if there is
-/// no such process.
-fn process_state(pid: &str) -> Option<(char, Option<u64>)> {
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
-    // Fields after the command name (which may hold spaces) start with field 3, the state.
-    let rest = &stat[stat.rfind(')')? + 1..];
-    let mut fields = rest.split_whitespace();
-    let state = fields.next()?.chars().next()?;
-    let start = fields.nth(18).and_then(|s| s.parse().ok());
-    Some((state, start))
-}
-
-/// Whether the recorded owner is a live process other than this one.
-fn owner_is_alive(owner: &Owner) -> bool {
-    if owner.host.as_deref().is_some_and(|h| h != host_name()) {
-        return true; // cannot check another host's processes
-    }
-    let me = std::process::id();
-    let my_start = process_state("self").and_then(|(_, s)| s);
-    if owner.pid == me && (owner.start.is_none() || owner.start == my_start) {
-        return false; // our own leftover
-    }
-    match process_state(&owner.pid.to_string()) {
-        None => false,
-        Some(('Z' | 'X', _)) => false,
-        Some((_, start)) => match (owner.start, start) {
-            (Some(recorded), Some(actual)) => recorded == actual,
-            _ => true,
-        },
-    }
-}
-
-/// Creates `path` holding `content` only if it does not exist: write a temp file, then
-/// hard-link it into place (atomic, and the lock is never seen half written); falls back to
-/// `O_EXCL` creation where hard links are not supported.
-fn create_exclusive(path: &Path, content: &str) -> std::io::Result<()> {
-    let temp = path.with_file_name(format!("{LOCK_FILE}.{}.tmp", std::process::id()));
-    std::fs::write(&temp, content)?;
-    let linked = std::fs::hard_link(&temp, path);
-    let _ = std::fs::remove_file(&temp);
-    match linked {
-        Ok(()) => Ok(()),
-        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => Err(e),
-        Err(_) => {
-            let mut file = std::fs::OpenOptions::new().write(true).create_new(true).open(path)?;
-            file.write_all(content.as_bytes())?;
-            file.sync_all()
+    #[cfg(unix)]
+    {
+        let mut buf = [0u8; 256];
+        // SAFETY: the buffer is valid for `buf.len()` bytes; gethostname writes at most that.
+        let rc = unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) };
+        if rc == 0 {
+            let end = buf.iter().position(|&b| b == 0).unwrap_or(buf.len());
+            return String::from_utf8_lossy(&buf[..end]).trim().to_owned();
         }
+        String::new()
     }
+    #[cfg(not(unix))]
+    {
+        std::env::var("COMPUTERNAME").unwrap_or_default()
+    }
+}
+
+/// The holder named in the lock file of a locked directory. The holder writes its name right
+/// after taking the lock, so an empty file is read again a few times before giving up.
+fn read_holder(path: &Path) -> Option<Owner> {
+    for _ in 0..20 {
+        if let Some(owner) = std::fs::read_to_string(path).ok().as_deref().and_then(parse_owner) {
+            return Some(owner);
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    None
 }
 
 impl DirLock {
-    /// Locks `dir` (created if needed) by creating `dir/.lock`.
+    /// Locks `dir` (created if needed) by an OS lock on `dir/.lock`.
     ///
-    /// Errors with [`DatasetError::Locked`] ("directory is in use by facegear pid N") when a
-    /// live process holds it; replaces a stale lock and says so in [`DirLock::replaced_stale`].
+    /// Errors with [`DatasetError::Locked`] ("directory … is in use by facegear pid N") when
+    /// another process (or another `DirLock` of this one) holds it. A lock file left by a killed
+    /// holder is taken over and its pid reported by [`DirLock::replaced_stale`].
     pub fn acquire(dir: &Path) -> Result<DirLock, DatasetError> {
         std::fs::create_dir_all(dir).map_err(|e| DatasetError::io("create directory", dir, e))?;
         let path = dir.join(LOCK_FILE);
-        let start = process_state("self").and_then(|(_, s)| s);
-        let content = format!(
-            "{}\n{}\n{}\n",
-            std::process::id(),
-            host_name(),
-            start.map(|s| s.to_string()).unwrap_or_default()
-        );
-        let mut replaced_stale = None;
-        for _ in 0..4 {
-            match create_exclusive(&path, &content) {
-                Ok(()) => return Ok(DirLock { path, content, replaced_stale }),
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
-                Err(e) => return Err(DatasetError::io("create lock file", path, e)),
-            }
-            let text = match std::fs::read_to_string(&path) {
-                Ok(text) => text,
-                Err(e) if e.kind() == std::io::ErrorKind::NotFound => continue,
-                Err(e) => return Err(DatasetError::io("read lock file", path, e)),
-            };
-            let owner = parse_owner(&text).ok_or_else(|| DatasetError::BadLock {
-                lock: path.clone(),
-                what: format!("content {:?} does not start with a pid", text.trim()),
-            })?;
-            if owner_is_alive(&owner) {
-                let on_host = match &owner.host {
-                    Some(h) if *h != host_name() => format!(" on host {h}"),
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(|e| DatasetError::io("open lock file", &path, e))?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(TryLockError::WouldBlock) => {
+                let owner = read_holder(&path);
+                let here = host_name();
+                let on_host = match owner.as_ref().and_then(|o| o.host.as_deref()) {
+                    Some(h) if h != here => format!(" on host {h}"),
                     _ => String::new(),
                 };
                 return Err(DatasetError::Locked {
                     dir: dir.to_owned(),
                     lock: path,
-                    pid: owner.pid,
+                    pid: owner.map(|o| o.pid),
                     on_host,
                 });
             }
-            // Stale: remove it unless someone replaced it meanwhile, then try again.
-            if std::fs::read_to_string(&path).ok().as_deref() == Some(text.as_str()) {
-                match std::fs::remove_file(&path) {
-                    Ok(()) => {}
-                    Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-                    Err(e) => return Err(DatasetError::io("delete stale lock file", path, e)),
-                }
-                replaced_stale = Some(owner.pid);
-            }
+            Err(TryLockError::Error(e)) => return Err(DatasetError::io("lock", path, e)),
         }
-        Err(DatasetError::BadLock {
-            lock: path,
-            what: "it kept changing while being acquired".into(),
-        })
+        let mut previous = String::new();
+        // Unreadable (non-UTF-8) leftovers are simply overwritten.
+        let _ = file.read_to_string(&mut previous);
+        let replaced_stale = parse_owner(&previous).map(|o| o.pid);
+        let content = format!("{}\n{}\n", std::process::id(), host_name());
+        let write = |file: &mut File| -> std::io::Result<()> {
+            file.set_len(0)?;
+            file.seek(SeekFrom::Start(0))?;
+            file.write_all(content.as_bytes())?;
+            file.sync_data()
+        };
+        write(&mut file).map_err(|e| DatasetError::io("write lock file", &path, e))?;
+        Ok(DirLock { file, path, replaced_stale })
     }
 
-    /// The pid of the dead owner whose stale lock was replaced, if any.
+    /// The pid of the holder that was killed without releasing the lock, if any.
     pub fn replaced_stale(&self) -> Option<u32> {
         self.replaced_stale
     }
@@ -163,10 +134,9 @@ impl DirLock {
 }
 
 impl Drop for DirLock {
+    /// Empties the lock file (a clean release), then closing the file drops the OS lock.
     fn drop(&mut self) {
-        // Only remove the lock if it is still ours.
-        if std::fs::read_to_string(&self.path).ok().as_deref() == Some(self.content.as_str()) {
-            let _ = std::fs::remove_file(&self.path);
-        }
+        let _ = self.file.set_len(0);
+        let _ = self.file.sync_data();
     }
 }

@@ -372,64 +372,119 @@ fn resume_refuses_parts_with_other_states() {
     assert_eq!(committed_units(&tmp.0).unwrap(), units(&[0]));
 }
 
-#[test]
-fn lock_held_by_live_pid_is_refused() {
-    let tmp = TempDir::new("lock-live");
-    std::fs::create_dir_all(&tmp.0).unwrap();
-    let mut child = std::process::Command::new("sleep").arg("5").spawn().unwrap();
-    std::fs::write(tmp.join(LOCK_FILE), format!("{}\n", child.id())).unwrap();
-    let result = DirLock::acquire(&tmp.0);
-    let _ = child.kill();
-    let _ = child.wait();
-    let err = result.unwrap_err();
-    assert!(matches!(err, DatasetError::Locked { pid, .. } if pid == child.id()), "{err}");
-    assert!(
-        err.to_string().contains(&format!(
-            "directory {} is in use by facegear pid {}",
-            tmp.0.display(),
-            child.id()
-        )),
-        "{err}"
-    );
-    assert!(tmp.join(LOCK_FILE).exists(), "a live owner's lock must stay");
+/// Set in the child process of `a_lock_held_by_a_killed_child_process_is_free_afterwards`: the
+/// directory it locks before waiting to be killed.
+const LOCK_CHILD_DIR: &str = "FACEGEAR_TEST_LOCK_CHILD_DIR";
+/// What that child prints once it holds the lock.
+const LOCK_CHILD_READY: &str = "facegear-lock-child: locked";
+
+/// A child process killed when dropped (so a failed assertion leaves no process behind).
+struct KillOnDrop(std::process::Child);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn lock_file_text(dir: &Path) -> String {
+    std::fs::read_to_string(dir.join(LOCK_FILE)).unwrap()
 }
 
 #[test]
-fn stale_lock_is_replaced_and_released_on_drop() {
-    let tmp = TempDir::new("lock-stale");
-    std::fs::create_dir_all(&tmp.0).unwrap();
-    let mut child = std::process::Command::new("true").spawn().unwrap();
-    let dead = child.id();
-    child.wait().unwrap();
-    std::fs::write(tmp.join(LOCK_FILE), format!("{dead}\n")).unwrap();
+fn a_lock_held_by_a_killed_child_process_is_free_afterwards() {
+    if let Some(dir) = std::env::var_os(LOCK_CHILD_DIR) {
+        // The child (this test binary run again, this test only): lock, say so, wait.
+        use std::io::Write;
+        let _lock = DirLock::acquire(Path::new(&dir)).unwrap();
+        println!("{LOCK_CHILD_READY}");
+        std::io::stdout().flush().unwrap();
+        std::thread::sleep(std::time::Duration::from_secs(60));
+        return;
+    }
+    use std::io::BufRead;
+    let tmp = TempDir::new("lock-killed");
+    // This test's name as the harness knows it: the module path without the crate.
+    let module = module_path!().split_once("::").map_or(module_path!(), |(_, m)| m);
+    let name = format!("{module}::a_lock_held_by_a_killed_child_process_is_free_afterwards");
+    let mut child = KillOnDrop(
+        std::process::Command::new(std::env::current_exe().unwrap())
+            .args([name.as_str(), "--exact", "--nocapture", "--test-threads=1"])
+            .env(LOCK_CHILD_DIR, &tmp.0)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let pid = child.0.id();
+    let mut out = std::io::BufReader::new(child.0.stdout.take().unwrap());
+    let mut line = String::new();
+    while !line.contains(LOCK_CHILD_READY) {
+        line.clear();
+        assert_ne!(out.read_line(&mut line).unwrap(), 0, "the child exited before locking");
+    }
+
+    // While the child lives, the directory is refused, naming it.
+    let err = DirLock::acquire(&tmp.0).unwrap_err();
+    assert!(matches!(err, DatasetError::Locked { pid: Some(p), .. } if p == pid), "{err}");
+    let says = format!("directory {} is in use by facegear pid {pid}", tmp.0.display());
+    assert!(err.to_string().contains(&says), "{err}");
+    assert_eq!(lock_file_text(&tmp.0).lines().next(), Some(pid.to_string().as_str()));
+
+    // Killed (no chance to clean up), its lock is gone with it: taken over, reported as stale.
+    child.0.kill().unwrap();
+    child.0.wait().unwrap();
     let lock = DirLock::acquire(&tmp.0).unwrap();
-    assert_eq!(lock.replaced_stale(), Some(dead));
-    let text = std::fs::read_to_string(lock.path()).unwrap();
-    assert_eq!(text.lines().next().unwrap(), std::process::id().to_string());
+    assert_eq!(lock.replaced_stale(), Some(pid));
+    let text = lock_file_text(&tmp.0);
+    assert_eq!(text.lines().next(), Some(std::process::id().to_string().as_str()));
+    // A clean release empties the file; the next lock finds nothing stale.
     drop(lock);
-    assert!(!tmp.join(LOCK_FILE).exists());
-    // A clean acquire reports nothing replaced.
+    assert_eq!(lock_file_text(&tmp.0), "", "released");
     let lock = DirLock::acquire(&tmp.0).unwrap();
     assert_eq!(lock.replaced_stale(), None);
 }
 
 #[test]
-fn lock_with_reused_pid_or_other_host() {
-    let tmp = TempDir::new("lock-reuse");
-    std::fs::create_dir_all(&tmp.0).unwrap();
-    // Our own pid with another start time: the pid was reused, the lock is stale.
-    let me = std::process::id();
-    std::fs::write(tmp.join(LOCK_FILE), format!("{me}\n\n1\n")).unwrap();
-    let lock = DirLock::acquire(&tmp.0).unwrap();
-    assert_eq!(lock.replaced_stale(), Some(me));
-    drop(lock);
-    // A lock from another host cannot be checked: refused.
-    std::fs::write(tmp.join(LOCK_FILE), "4242\nsome-other-host\n7\n").unwrap();
+fn two_lockers_of_one_directory_conflict() {
+    let tmp = TempDir::new("lock-two");
+    let first = DirLock::acquire(&tmp.0).unwrap();
     let err = DirLock::acquire(&tmp.0).unwrap_err();
-    assert!(err.to_string().contains("pid 4242 on host some-other-host"), "{err}");
-    // Garbage is reported, not guessed at.
-    std::fs::write(tmp.join(LOCK_FILE), "").unwrap();
-    assert!(matches!(DirLock::acquire(&tmp.0), Err(DatasetError::BadLock { .. })));
+    let me = std::process::id();
+    assert!(matches!(err, DatasetError::Locked { pid: Some(p), .. } if p == me), "{err}");
+    assert!(err.to_string().contains(&format!("in use by facegear pid {me} (")), "{err}");
+    #[cfg(unix)]
+    {
+        // The message names the holder the file names (locks are advisory on Unix, so the file
+        // can be rewritten under the lock here): another host is said, garbage is not guessed at.
+        std::fs::write(tmp.join(LOCK_FILE), "4242\nsome-other-host\n").unwrap();
+        let err = DirLock::acquire(&tmp.0).unwrap_err().to_string();
+        assert!(err.contains("in use by facegear pid 4242 on host some-other-host"), "{err}");
+        std::fs::write(tmp.join(LOCK_FILE), "garbage").unwrap();
+        let err = DirLock::acquire(&tmp.0).unwrap_err().to_string();
+        assert!(err.contains("in use by another facegear process"), "{err}");
+    }
+    drop(first);
+    let second = DirLock::acquire(&tmp.0).unwrap();
+    assert_eq!(second.replaced_stale(), None, "a clean release is not stale");
+}
+
+#[test]
+fn an_unlocked_lock_file_is_taken_over_whatever_it_says() {
+    let tmp = TempDir::new("lock-leftover");
+    std::fs::create_dir_all(&tmp.0).unwrap();
+    let me = std::process::id().to_string();
+    // The OS lock decides, not the content: a leftover from another host (its node died), a
+    // pid alone, an empty file (a clean release) and garbage are all free.
+    for (content, stale) in
+        [("4242\nsome-other-host\n", Some(4242)), ("4243\n", Some(4243)), ("", None), ("x\n", None)]
+    {
+        std::fs::write(tmp.join(LOCK_FILE), content).unwrap();
+        let lock = DirLock::acquire(&tmp.0).unwrap();
+        assert_eq!(lock.replaced_stale(), stale, "{content:?}");
+        assert_eq!(lock_file_text(&tmp.0).lines().next(), Some(me.as_str()), "{content:?}");
+    }
 }
 
 #[test]
