@@ -325,7 +325,7 @@ fn regime_map_cells_have_class_colours_and_nonuniform_edges() {
     let (w, h) = REGIME_MAP_SIZE;
     let row_y = h as i32 - 140;
     let mut runs: Vec<([u8; 3], i32)> = Vec::new();
-    for x in 0..w as i32 - 295 {
+    for x in 0..w as i32 - 265 {
         let c = at(&img, x, row_y);
         match runs.last_mut() {
             Some((pc, n)) if *pc == c => *n += 1,
