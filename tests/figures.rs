@@ -157,7 +157,9 @@ fn report_is_self_contained_and_renders_without_console_errors() {
     assert!(o.status.success(), "{}", stderr(&o));
     let page = out.join("report.html");
     let html = std::fs::read_to_string(&page).unwrap();
-    for want in ["<svg", "regime map", "bifurcation diagram", "period-1", "single-sided", "Settings"] {
+    for want in
+        ["<svg", "regime map", "bifurcation diagram", "period-1", "single-sided", "Settings"]
+    {
         assert!(html.contains(want), "report lacks {want:?}");
     }
     // No network: nothing is loaded from elsewhere.
