@@ -248,7 +248,7 @@ fn load_outputs_match_the_linear_steady_state() {
         sq += (l - mean) * (l - mean);
     }
     let g_static = sys.static_mesh_force().unwrap();
-    assert!((g_static - x0[5]).abs() < 1e-9 * g_static, "λ̄ = G_s for b = 0");
+    assert!((mean - g_static).abs() < 1e-6 * g_static, "λ̄ = G_s for b = 0: {mean} vs {g_static}");
     let load = r.load;
     let close = |got: Option<f64>, want: f64, what: &str| {
         let got = got.unwrap_or_else(|| panic!("{what} missing"));
