@@ -903,3 +903,107 @@ fn a_panicking_job_is_a_failed_row_and_the_sweep_goes_on() {
         rows[1].3
     );
 }
+
+// ---------------------------------------------------------------------------------------------
+// Issue 12: no silent wrong answers in `facegear response`.
+
+/// `facegear response --json` with cheap settings (RK4, 64 steps per period, 20 + 16 periods).
+fn response_json(
+    dir: &Path,
+    params: Option<&str>,
+    args: &[&str],
+) -> (Option<i32>, serde_json::Value, String) {
+    let mut all: Vec<String> = vec!["response".into(), "--json".into()];
+    if let Some(text) = params {
+        let p = write_file(dir, "p.toml", text);
+        all.extend(["--params".into(), p.display().to_string()]);
+    }
+    for a in ["--solver", "rk4", "--steps-per-period", "64", "--transient", "20", "--record", "16"]
+    {
+        all.push(a.into());
+    }
+    all.extend(args.iter().map(|s| s.to_string()));
+    let o = facegear().args(&all).output().unwrap();
+    let v = serde_json::from_slice(&o.stdout).unwrap_or(serde_json::Value::Null);
+    (o.status.code(), v, stderr(&o))
+}
+
+/// Item 1: `b = 5` in a poly7 parameter file (and `--backlash 5` on top) kept the polynomial
+/// fitted for b = 2.893; now the polynomial is the fit for b = 5, as `poly_coeffs = "fit"` gives.
+#[test]
+fn poly7_with_another_b_uses_the_polynomial_of_that_b() {
+    let dir = scratch("poly7-b");
+    let default = facegear_core::Params::default().poly_coeffs.unwrap();
+    let coeffs = |v: &serde_json::Value| -> Vec<f64> {
+        v["params"]["poly_coeffs"]
+            .as_array()
+            .expect("poly_coeffs")
+            .iter()
+            .map(|c| c.as_f64().unwrap())
+            .collect()
+    };
+    let (code, fit, err) =
+        response_json(&dir, Some("backlash = \"poly7\"\nb = 5\npoly_coeffs = \"fit\"\n"), &[]);
+    assert_eq!(code, Some(0), "{err}");
+    for extra in [&[][..], &["--backlash", "5"][..]] {
+        let (code, v, err) = response_json(&dir, Some("backlash = \"poly7\"\nb = 5\n"), extra);
+        assert_eq!(code, Some(0), "{err}");
+        assert_ne!(coeffs(&v), default.to_vec(), "{extra:?}: still the polynomial of b = 2.893");
+        assert_eq!(coeffs(&v), coeffs(&fit), "{extra:?}");
+        assert_eq!(v["lam_max"], fit["lam_max"], "{extra:?}");
+    }
+    // Explicit coefficients belong to their b: another --backlash is refused, naming both.
+    let (code, _, err) = response_json(
+        &dir,
+        Some("backlash = \"poly7\"\npoly_coeffs = [0.0, 0.02, -0.0002, 4e-7]\n"),
+        &["--backlash", "4"],
+    );
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--backlash") && err.contains("poly_coeffs"), "{err}");
+}
+
+/// Item 2: poly7 with b >= poly_range fitted all zeros and every job diverged after 0 steps
+/// with no message; now exit 2 naming `b` (or `--backlash`) and `poly_range`.
+#[test]
+fn poly7_with_b_past_poly_range_is_refused_naming_both_keys() {
+    let dir = scratch("poly7-range");
+    let (code, _, err) = response_json(&dir, Some("backlash = \"poly7\"\nb = 10\n"), &[]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("b:") && err.contains("`poly_range`"), "{err}");
+    let (code, _, err) = response_json(&dir, Some("backlash = \"poly7\"\n"), &["--backlash", "7"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--backlash") && err.contains("`poly_range`"), "{err}");
+}
+
+/// Item 8: a diverged `response` said `contact: "no-impact"` with fractions summing to 0 while
+/// the sweep row said `unclassified`; now the same strings as the row, null fractions, and a
+/// message saying where and why.
+#[test]
+fn a_diverged_response_says_what_the_sweep_row_says_and_where_it_diverged() {
+    let dir = scratch("response-diverged");
+    let (code, v, err) = response_json(
+        &dir,
+        Some("backlash = \"poly7\"\nf1m = 3.0\npoly_coeffs = [0.0, 0.02, 0.0, -0.01]\n"),
+        &["--omega", "1.0"],
+    );
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(v["status"], "diverged", "{v}");
+    assert_eq!(v["class"], "diverged", "{v}");
+    assert_eq!(v["contact"], "unclassified", "{v}");
+    assert!(v["contact_fractions"].is_null(), "{v}");
+    let m = v["message"].as_str().unwrap_or_else(|| panic!("no message: {v}"));
+    assert!(m.contains("diverged at tau = ") && m.contains("section k = "), "{m}");
+}
+
+/// Item 9: `response` did not say when λ left the poly7 fit range; the sweep row did.
+#[test]
+fn response_says_when_lam_leaves_the_poly7_fit_range() {
+    let dir = scratch("response-poly-range");
+    let (code, v, err) =
+        response_json(&dir, Some("backlash = \"poly7\"\nb = 2.0\npoly_range = 3.0\n"), &[]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(v["status"], "ok", "{v}");
+    assert!(v["lam_max"].as_f64().unwrap() > 3.0, "the case must leave the range: {v}");
+    let m = v["message"].as_str().unwrap_or_else(|| panic!("no message: {v}"));
+    assert!(m.contains("lam left the poly7 fit range [-3, 3]"), "{m}");
+}

@@ -230,9 +230,26 @@ fn merge_refuses_missing_incomplete_and_mismatched_shards_and_lists_them() {
     let mut m = manifest(&s2);
     m["run"]["finished"] = serde_json::Value::Null;
     std::fs::write(s2.join("manifest.json"), serde_json::to_string_pretty(&m).unwrap()).unwrap();
+    // Shard 1 too: merge names both and gives a command that runs (no `…`).
+    let s1 = out.join("shard-1-of-3");
+    let s1_manifest = std::fs::read_to_string(s1.join("manifest.json")).unwrap();
+    let mut m1 = manifest(&s1);
+    m1["run"]["finished"] = serde_json::Value::Null;
+    std::fs::write(s1.join("manifest.json"), serde_json::to_string_pretty(&m1).unwrap()).unwrap();
     let o = run(&["merge", out.to_str().unwrap(), "--out", dir.join("m3").to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("shard 2 of 3) is not complete"), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.contains("2 input(s) not complete"), "{err}");
+    for k in [1, 2] {
+        let want = format!(
+            "(shard {k} of 3): resume it with `facegear sweep {} --out {} --shard {k}/3 --resume`",
+            sweep.display(),
+            out.display()
+        );
+        assert!(err.contains(&want), "want {want:?} in {err}");
+    }
+    assert!(!err.contains('…'), "{err}");
+    std::fs::write(s1.join("manifest.json"), s1_manifest).unwrap();
     // Resumed to completion, the three merge; the manifest lists each shard's status.
     ok(
         &run(&[
@@ -269,6 +286,52 @@ fn merge_refuses_missing_incomplete_and_mismatched_shards_and_lists_them() {
         "local sweep",
     );
     assert_same_rows(&merged, &local);
+}
+
+/// issue 12, item 13: `sh NAME.submit.sh --account=X` gives the extra arguments to the merge
+/// job's sbatch too (a cluster that requires an account refused the merge job). A stand-in
+/// `sbatch` on PATH records its arguments, so no cluster is needed.
+#[test]
+fn submit_script_passes_extra_arguments_to_both_sbatch_calls() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = scratch("submit-args");
+    let sweep = write(&dir.join("s.toml"), &sweep_toml(4, 20));
+    let script = dir.join("x.sbatch");
+    ok(
+        &run(&[
+            "slurm",
+            sweep.to_str().unwrap(),
+            "--script",
+            script.to_str().unwrap(),
+            "--shards",
+            "2",
+        ]),
+        "facegear slurm",
+    );
+    let bin = dir.join("bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    let log = dir.join("sbatch.log");
+    let fake = write(
+        &bin.join("sbatch"),
+        &format!("#!/bin/sh\necho \"$*\" >> '{}'\necho 4242\n", log.display()),
+    );
+    std::fs::set_permissions(&fake, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let path = format!("{}:{}", bin.display(), std::env::var("PATH").unwrap_or_default());
+    let o = Command::new("sh")
+        .arg(dir.join("x.submit.sh"))
+        .arg("--account=X")
+        .env("PATH", path)
+        .output()
+        .unwrap();
+    ok(&o, "sh x.submit.sh --account=X");
+    let calls = std::fs::read_to_string(&log).unwrap();
+    let calls: Vec<&str> = calls.lines().collect();
+    assert_eq!(calls.len(), 2, "{calls:?}");
+    assert!(calls[0].contains("--account=X") && calls[0].ends_with("x.sbatch"), "{calls:?}");
+    assert!(
+        calls[1].contains("--account=X") && calls[1].contains("--dependency=afterok:4242"),
+        "{calls:?}"
+    );
 }
 
 #[test]

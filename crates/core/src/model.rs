@@ -431,6 +431,7 @@ pub fn fit_poly7(b: f64, range: f64) -> Result<Poly7Fit, ModelError> {
             reason: format!("needs b >= 0 and poly_range > 0, got b = {b}, poly_range = {range}"),
         });
     }
+    crate::params::check_poly_range(b, range)?;
     // Work in u = λ/L so the normal equations are well scaled; g is odd, so fit on [0, L].
     const GRID: usize = 4001;
     let mut h = nalgebra::Matrix4::<f64>::zeros(); // A^T A

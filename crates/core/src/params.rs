@@ -197,6 +197,17 @@ pub enum ParamError {
         /// What is admissible, e.g. "must be > 0".
         expected: &'static str,
     },
+    /// The polynomial mesh is to be fitted over [−poly_range, poly_range] but the dead zone's
+    /// half width `b` reaches the end of that range: the constrained fit is all zeros there.
+    #[error(
+        "parameters `b` = {b} and `poly_range` = {poly_range}: the poly7 fit needs b < poly_range (the fit covers [-poly_range, poly_range])"
+    )]
+    PolyRange {
+        /// The half backlash.
+        b: f64,
+        /// The half range of the fit.
+        poly_range: f64,
+    },
     /// Two list parameters that go together have different lengths.
     #[error("parameters `{key}` and `{other}` must have the same length ({len} vs {other_len})")]
     LengthMismatch {
@@ -229,6 +240,16 @@ fn non_negative(key: &str, v: f64) -> Result<(), ParamError> {
 }
 fn finite(key: &str, v: f64) -> Result<(), ParamError> {
     check(key, v, true, "")
+}
+
+/// `b < poly_range`, which the fitted polynomial mesh needs (at `b >= poly_range` the dead zone
+/// is flat over the whole fit range and the fit is all zeros).
+pub fn check_poly_range(b: f64, poly_range: f64) -> Result<(), ParamError> {
+    if b < poly_range {
+        Ok(())
+    } else {
+        Err(ParamError::PolyRange { b, poly_range })
+    }
 }
 
 impl Params {
@@ -300,6 +321,9 @@ impl Params {
             for (i, v) in c.iter().enumerate() {
                 finite(&format!("poly_coeffs[{i}]"), *v)?;
             }
+        }
+        if self.backlash == BacklashModel::Poly7 && self.poly_coeffs.is_none() {
+            check_poly_range(self.b, self.poly_range)?;
         }
         Ok(())
     }
@@ -610,5 +634,23 @@ mod tests {
         let mut p = Params::default();
         p.theta_e.pop();
         assert!(matches!(p.validate(), Err(ParamError::LengthMismatch { .. })));
+    }
+
+    #[test]
+    fn a_fitted_poly7_needs_b_below_poly_range() {
+        // issue 12, item 2: b = 10 over the range 6.8 fitted all zeros and every job diverged.
+        let mut p =
+            Params { backlash: BacklashModel::Poly7, poly_coeffs: None, ..Params::default() };
+        p.b = 10.0;
+        let msg = p.validate().unwrap_err().to_string();
+        assert!(msg.contains("`b`") && msg.contains("`poly_range`"), "{msg}");
+        p.b = 6.8;
+        assert!(matches!(p.validate(), Err(ParamError::PolyRange { .. })));
+        p.b = 6.0;
+        p.validate().unwrap();
+        // Explicit coefficients are the user's polynomial: no fit, no such limit.
+        p.b = 10.0;
+        p.poly_coeffs = Some([0.0, 0.02, 0.0, 1e-7]);
+        p.validate().unwrap();
     }
 }

@@ -2,8 +2,11 @@
 //! A [`Workspace`] holds every solver's state and the analysis buffers: one per worker thread,
 //! reused for every job it runs.
 
-use facegear_core::model::{FaceGear, ModelError, State};
-use facegear_core::response::{run_response_with, Response, ResponseConfig, ResponseWorkspace};
+use facegear_core::analysis::ContactFractions;
+use facegear_core::model::{FaceGear, ModelError, State, DIVERGENCE_BOUND, STATE_NAMES};
+use facegear_core::response::{
+    run_response_with, Response, ResponseConfig, ResponseStatus, ResponseWorkspace,
+};
 use facegear_core::solver::{Bdf, BdfConfig, Dp5, Dp5Config, Rk4, Rk4Config, Scheme};
 use facegear_core::{BacklashModel, Params};
 use facegear_planner::{AnalysisSettings, Method, SolverSettings};
@@ -111,6 +114,94 @@ impl Workspace {
     }
 }
 
+/// Where a class goes in a list of counts: `period-N` by N (period-2 before period-14), then the
+/// other classes by name.
+pub fn class_order(class: &str) -> (u8, u32, &str) {
+    match class.strip_prefix("period-").and_then(|n| n.parse::<u32>().ok()) {
+        Some(n) => (0, n, ""),
+        None => (1, 0, class),
+    }
+}
+
+/// `period-1 3, period-2 1, period-14 2, chaotic 4`: class counts in [`class_order`].
+pub fn class_counts_line<'a>(counts: impl Iterator<Item = (&'a str, u64)>) -> String {
+    let mut v: Vec<(&str, u64)> = counts.collect();
+    v.sort_by(|a, b| class_order(a.0).cmp(&class_order(b.0)));
+    v.iter().map(|(k, n)| format!("{k} {n}")).collect::<Vec<_>>().join(", ")
+}
+
+/// The `contact` value of a job that did not finish its window (`diverged`, `failed`): its
+/// contact fractions are missing (null), so it has no contact class. The same string in a
+/// summary row and in `response --json`.
+pub const CONTACT_UNCLASSIFIED: &str = "unclassified";
+
+/// The class, period, contact class and contact fractions of a job as a summary row and
+/// `response` report them: a `failed` job is `unclassified` (period 0), a `diverged` one
+/// `diverged`; neither has a contact class (`unclassified`) nor fractions (`None`).
+pub fn job_class(r: &Response<12>) -> (String, u32, String, Option<ContactFractions>) {
+    match r.status {
+        ResponseStatus::Ok => (
+            r.class.as_str().into_owned(),
+            r.period,
+            r.contact.as_str().to_string(),
+            Some(r.contact_fractions),
+        ),
+        ResponseStatus::Diverged => {
+            ("diverged".into(), r.period, CONTACT_UNCLASSIFIED.into(), None)
+        }
+        ResponseStatus::Failed(_) => ("unclassified".into(), 0, CONTACT_UNCLASSIFIED.into(), None),
+    }
+}
+
+/// The `message` of a job (the same text in a summary row and in `response`): the failure
+/// text, where and why a diverged job diverged, or a note that λ left the poly7 fit range.
+pub fn job_message(params: &Params, omega: f64, r: &Response<12>) -> Option<String> {
+    match r.status {
+        ResponseStatus::Failed(ref m) => Some(m.clone()),
+        ResponseStatus::Diverged => Some(diverged_message(omega, r)),
+        ResponseStatus::Ok => poly_range_note(params, r.lam_min, r.lam_max),
+    }
+}
+
+/// Where (τ, section k) and why (which state, how large) a job diverged.
+fn diverged_message(omega: f64, r: &Response<12>) -> String {
+    let period = 2.0 * std::f64::consts::PI / omega;
+    let t = r.final_time;
+    let k = (t / period).floor().max(0.0) as u64;
+    let x = &r.final_state;
+    let (i, big) = x
+        .iter()
+        .enumerate()
+        .map(|(i, v)| (i, if v.is_finite() { v.abs() } else { f64::INFINITY }))
+        .fold((0, 0.0f64), |(bi, bv), (i, v)| if v > bv { (i, v) } else { (bi, bv) });
+    let name = STATE_NAMES.get(i).copied().unwrap_or("?");
+    let why = if !big.is_finite() {
+        format!("the state became non-finite (`{name}`)")
+    } else if big >= DIVERGENCE_BOUND {
+        format!("|{name}| = {big:.3e} passed the divergence bound {DIVERGENCE_BOUND:e}")
+    } else {
+        format!(
+            "the solver's step size collapsed while the state grew (largest |x| = {big:.3e}, in `{name}`), or the tangent vector overflowed"
+        )
+    };
+    let phase =
+        if k < r.first_section as u64 { "in the transient" } else { "in the recorded window" };
+    format!("diverged at tau = {t:.6} (section k = {k}, {phase}): {why}")
+}
+
+/// For the polynomial mesh: a note when the trajectory left the fit's range (MODEL.md: the fit
+/// means nothing there).
+pub fn poly_range_note(p: &Params, lam_min: f64, lam_max: f64) -> Option<String> {
+    if p.backlash == BacklashModel::Poly7 && (lam_max > p.poly_range || lam_min < -p.poly_range) {
+        Some(format!(
+            "lam left the poly7 fit range [-{L}, {L}] (lam in [{lam_min:.3}, {lam_max:.3}])",
+            L = p.poly_range
+        ))
+    } else {
+        None
+    }
+}
+
 /// The driver's settings from the sweep's `[analysis]` settings.
 pub fn response_config(a: &AnalysisSettings, keep_samples: bool) -> ResponseConfig {
     let mut cfg = ResponseConfig {
@@ -123,4 +214,19 @@ pub fn response_config(a: &AnalysisSettings, keep_samples: bool) -> ResponseConf
     };
     cfg.classify.period.max_period = a.max_period;
     cfg
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// issue 12, item 14: the class counts in the log were sorted as text.
+    #[test]
+    fn class_counts_are_sorted_by_period_then_name() {
+        let counts = [("period-14", 2), ("chaotic", 4), ("period-2", 1), ("period-1", 3)];
+        assert_eq!(
+            class_counts_line(counts.into_iter()),
+            "period-1 3, period-2 1, period-14 2, chaotic 4"
+        );
+    }
 }

@@ -20,7 +20,7 @@ pub use crate::dataset::SummaryCounts as Counts;
 
 /// `period-1 120, chaotic 3, …` for log lines.
 pub fn counts_line(c: &Counts) -> String {
-    c.class.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", ")
+    crate::job::class_counts_line(c.class.iter().map(|(k, v)| (k.as_str(), *v)))
 }
 
 /// Every dimensionless parameter, by its contract key.

@@ -152,6 +152,7 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<ExitCode> {
     // Every shard 0..N-1 of one N, each present once and complete.
     let mut shards: BTreeMap<u32, (PathBuf, serde_json::Value)> = BTreeMap::new();
     let mut count: Option<u32> = None;
+    let mut incomplete: Vec<String> = Vec::new();
     for d in &inputs {
         let m = dataset::read_manifest(d).map_err(bad)?;
         let (Some(k), Some(n)) = (m["shard"]["index"].as_u64(), m["shard"]["count"].as_u64())
@@ -168,11 +169,18 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<ExitCode> {
             _ => {}
         }
         if m["run"]["finished"].is_null() {
-            bad_input!("{} (shard {k} of {n}) is not complete: resume it with `facegear sweep … --shard {k}/{n} --resume`", d.display());
+            incomplete.push(format!(
+                "{} (shard {k} of {n}): resume it with `{}`",
+                d.display(),
+                resume_command(&m, d, k, n)
+            ));
         }
         if let Some((other, _)) = shards.insert(k, (d.clone(), m)) {
             bad_input!("shard {k} given twice: {} and {}", other.display(), d.display());
         }
+    }
+    if !incomplete.is_empty() {
+        bad_input!("{} input(s) not complete:\n  {}", incomplete.len(), incomplete.join("\n  "));
     }
     let n = count.unwrap_or(0);
     let missing: Vec<String> =
@@ -221,4 +229,27 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<ExitCode> {
         manifest::counts_line(&counts)
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// The command that resumes shard `k` of `n` in `dir` (`OUT/shard-K-of-N`, made by
+/// `facegear sweep FILE --out OUT --shard K/N`): the sweep file from its manifest.
+fn resume_command(manifest: &serde_json::Value, dir: &Path, k: u32, n: u32) -> String {
+    let quote = |s: &str| {
+        if s.chars().all(|c| c.is_ascii_alphanumeric() || "/._-+=:,@".contains(c)) {
+            s.to_string()
+        } else {
+            format!("'{}'", s.replace('\'', "'\\''"))
+        }
+    };
+    let file = match manifest["sweep"]["origin"].as_str() {
+        Some(o) if o != facegear_planner::DEFAULT_ORIGIN => format!(" {}", quote(o)),
+        _ => String::new(),
+    };
+    let base = match dir.parent() {
+        _ if n <= 1 => dir.display().to_string(),
+        Some(p) if !p.as_os_str().is_empty() => p.display().to_string(),
+        _ => ".".to_string(),
+    };
+    let shard = if n > 1 { format!(" --shard {k}/{n}") } else { String::new() };
+    format!("facegear sweep{file} --out {}{shard} --resume", quote(&base))
 }

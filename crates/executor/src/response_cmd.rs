@@ -9,46 +9,28 @@ use anyhow::Context;
 use facegear_core::model::STATE_NAMES;
 use facegear_core::response::Response;
 use facegear_core::Params;
-use facegear_planner::{load_params, AnalysisSettings, Method, SolverSettings};
+use facegear_planner::{
+    limits, load_param_set, AnalysisSettings, Method, ParamSet, SolverSettings,
+};
 use serde_json::{json, Value};
 
 use crate::cli::{ResponseArgs, SolverName};
 use crate::failure::bad_input;
-use crate::job::{response_config, Workspace};
+use crate::job::{job_class, job_message, response_config, Workspace};
 use crate::manifest::{params_json, GIT_REVISION, VERSION};
 use crate::plot::{response_figure, ResponseFigure};
 
 /// Runs `facegear response`.
 pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
-    let params = match &args.params {
-        Some(path) => load_params(path)?,
-        None => Params::default(),
+    let set = match &args.params {
+        Some(path) => load_param_set(path)?,
+        None => ParamSet::default(),
     };
-    if !(args.omega.is_finite() && args.omega > 0.0) {
-        bad_input!("--omega must be a finite number > 0, got {}", args.omega);
+    check_flags(args)?;
+    if let Some(Err(m)) = args.backlash.map(|b| set.check_backlash(b)) {
+        bad_input!("--backlash {m}");
     }
-    if let Some(b) = args.backlash {
-        if !(b.is_finite() && b >= 0.0) {
-            bad_input!("--backlash (the dimensionless half backlash) must be a finite number >= 0, got {b}");
-        }
-    }
-    if args.record < 8 {
-        bad_input!("--record must be at least 8 periods, got {}", args.record);
-    }
-    if args.steps_per_period < 4 {
-        bad_input!("--steps-per-period must be at least 4, got {}", args.steps_per_period);
-    }
-    if let Some(h) = args.max_step {
-        if !(1e-4..=10.0).contains(&h) {
-            bad_input!("--max-step must be in [1e-4, 10], got {h}");
-        }
-    }
-    if !(args.rtol.is_finite() && args.rtol > 0.0 && args.rtol < 1.0) {
-        bad_input!("--rtol must be in (0, 1), got {}", args.rtol);
-    }
-    if !(args.atol.is_finite() && args.atol > 0.0) {
-        bad_input!("--atol must be > 0, got {}", args.atol);
-    }
+    let params = set.params;
     let method = match args.solver {
         SolverName::Gear => Method::Gear,
         SolverName::Dp5 => Method::Dp5,
@@ -80,7 +62,7 @@ pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
-        print!("{}", summary_text(args, backlash, &r));
+        print!("{}", summary_text(args, &job_params, backlash, &r));
     }
     if let Some(dir) = &args.out {
         write_outputs(dir, &report, args, backlash, &r)?;
@@ -91,12 +73,39 @@ pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The flags' ranges: the same table ([`limits`]) the sweep file's keys are checked against.
+fn check_flags(args: &ResponseArgs) -> anyhow::Result<()> {
+    let reals = [
+        (&limits::OMEGA, Some(args.omega)),
+        (&limits::BACKLASH, args.backlash),
+        (&limits::MAX_STEP, args.max_step),
+        (&limits::RTOL, Some(args.rtol)),
+        (&limits::ATOL, Some(args.atol)),
+    ];
+    for (limit, value) in reals {
+        if let Some(Err(m)) = value.map(|v| limit.check(v)) {
+            bad_input!("{} {m}", limit.flag);
+        }
+    }
+    let ints = [
+        (&limits::TRANSIENT_PERIODS, args.transient),
+        (&limits::RECORD_PERIODS, args.record),
+        (&limits::STEPS_PER_PERIOD, args.steps_per_period),
+    ];
+    for (limit, value) in ints {
+        if let Err(m) = limit.check(i64::from(value)) {
+            bad_input!("{} {m}", limit.flag);
+        }
+    }
+    Ok(())
+}
+
 fn lle_text(lle: Option<f64>) -> String {
     lle.map(|v| format!("{v:+.4e}")).unwrap_or_else(|| "n/a".into())
 }
 
 /// The human summary: the class and the evidence behind it.
-fn summary_text(args: &ResponseArgs, backlash: f64, r: &Response<12>) -> String {
+fn summary_text(args: &ResponseArgs, params: &Params, backlash: f64, r: &Response<12>) -> String {
     let mut s = String::new();
     let e = &r.evidence;
     let _ = writeln!(
@@ -105,12 +114,13 @@ fn summary_text(args: &ResponseArgs, backlash: f64, r: &Response<12>) -> String 
         args.omega,
         method_name(args.solver)
     );
-    let _ = writeln!(s, "class: {}  ({})", r.class, r.classification.reason);
+    let (class, _, contact, fractions) = job_class(r);
+    let _ = writeln!(s, "class: {class}  ({})", r.classification.reason);
     let _ = writeln!(
         s,
         "status: {}{}",
         r.status.as_str(),
-        r.status.message().map(|m| format!(" — {m}")).unwrap_or_default()
+        job_message(params, args.omega, r).map(|m| format!(" — {m}")).unwrap_or_default()
     );
     let _ = writeln!(
         s,
@@ -127,15 +137,18 @@ fn summary_text(args: &ResponseArgs, backlash: f64, r: &Response<12>) -> String 
         let _ =
             writeln!(s, "note: the evidence disagrees; the class follows the Lyapunov exponent");
     }
-    let f = &r.contact_fractions;
-    let _ = writeln!(
-        s,
-        "tooth contact: {} (time fractions: drive side {:.3}, separated {:.3}, back side {:.3})",
-        r.contact.as_str(),
-        f.drive,
-        f.separation,
-        f.back
-    );
+    match fractions {
+        Some(f) => {
+            let _ = writeln!(
+                s,
+                "tooth contact: {contact} (time fractions: drive side {:.3}, separated {:.3}, back side {:.3})",
+                f.drive, f.separation, f.back
+            );
+        }
+        None => {
+            let _ = writeln!(s, "tooth contact: {contact} (the window was not completed)");
+        }
+    }
     let _ = writeln!(s, "lam: min {:.4}, max {:.4}, rms {:.4}", r.lam_min, r.lam_max, r.lam_rms);
     let lines: Vec<String> =
         r.lines.iter().take(6).map(|l| format!("{:.4} ({:.3e})", l.freq, l.amplitude)).collect();
@@ -177,18 +190,21 @@ fn report_json(
 ) -> Value {
     let e = &r.evidence;
     let st = r.stats;
+    let (class, period, contact, fractions) = job_class(r);
+    let fractions =
+        fractions.map(|f| json!({ "drive": f.drive, "separation": f.separation, "back": f.back }));
     json!({
         "omega": args.omega,
         "backlash": backlash,
         "solver": method.as_str(),
-        "class": r.class.as_str(),
-        "period": r.period,
+        "class": class,
+        "period": period,
         "lle": r.lle,
         "lle_method": r.lle_method.map(|m| m.as_str()),
-        "contact": r.contact.as_str(),
-        "contact_fractions": { "drive": r.contact_fractions.drive, "separation": r.contact_fractions.separation, "back": r.contact_fractions.back },
+        "contact": contact,
+        "contact_fractions": fractions,
         "status": r.status.as_str(),
-        "message": r.status.message(),
+        "message": job_message(params, args.omega, r),
         "evidence": {
             "reason": r.classification.reason,
             "disagreement": r.classification.disagreement,
@@ -199,7 +215,7 @@ fn report_json(
             "spectral_lines": e.line_count,
             "broadband_fraction": e.broadband_fraction,
         },
-        "lam_min": r.lam_min, "lam_max": r.lam_max, "lam_rms": r.lam_rms,
+        "lam_min": finite(r.lam_min), "lam_max": finite(r.lam_max), "lam_rms": finite(r.lam_rms),
         "spectrum_lines": r.lines.iter().map(|l| [l.freq, l.amplitude]).collect::<Vec<_>>(),
         "state_names": STATE_NAMES,
         "first_section": r.first_section,
@@ -215,6 +231,11 @@ fn report_json(
         "params": params_json(params),
         "engine": { "version": VERSION, "git_revision": GIT_REVISION },
     })
+}
+
+/// A number for JSON: `None` (null) when it is missing (NaN or infinite).
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
 }
 
 /// `DIR/response.png`, `DIR/response.json`, and the data behind the figure as CSV.

@@ -7,7 +7,8 @@
 //!   requeued (or resubmitted) task continues what it had committed. `--resume` on a directory
 //!   that holds no dataset yet simply starts.
 //! - `NAME.merge.sbatch`: `facegear merge OUT --out OUT/merged`, one CPU.
-//! - `NAME.submit.sh`: `sbatch --parsable NAME.sbatch`, then the merge script with
+//! - `NAME.submit.sh`: `sbatch --parsable "$@" NAME.sbatch`, then (with the same extra
+//!   arguments) the merge script with
 //!   `--dependency=afterok:<array job id> --kill-on-invalid-dep=yes`; prints both job ids.
 //!
 //! Every path in the scripts is absolute (the binary from [`std::env::current_exe`] unless
@@ -305,11 +306,11 @@ pub fn submit_script(spec: &ScriptSpec) -> String {
     [
         "#!/bin/sh".to_string(),
         format!("# Submits facegear sweep {:?}: the array job, then the merge job after all its tasks succeed.", spec.sweep_name),
-        "# Extra arguments go to the array's sbatch (e.g. --account=X). Written by `facegear slurm`.".into(),
+        "# Extra arguments go to both sbatch calls, the array's and the merge job's (e.g. --account=X). Written by `facegear slurm`.".into(),
         "set -eu".into(),
         format!("array=$(sbatch --parsable \"$@\" {})", q(&spec.array_script)),
         "array=${array%%;*}".into(),
-        format!("merge=$(sbatch --parsable --dependency=afterok:\"$array\" --kill-on-invalid-dep=yes {})", q(&spec.merge_script)),
+        format!("merge=$(sbatch --parsable \"$@\" --dependency=afterok:\"$array\" --kill-on-invalid-dep=yes {})", q(&spec.merge_script)),
         "merge=${merge%%;*}".into(),
         format!("echo \"array job $array: {} task(s) writing {}/shard-K-of-{}/\"", spec.shards, spec.out.display(), spec.shards),
         format!("echo \"merge job $merge: after all tasks succeed, writes {}\"", spec.merged.display()),
@@ -397,6 +398,8 @@ mod tests {
         assert!(m.contains("#SBATCH --cpus-per-task=1\n") && !m.contains("--array"));
         let s = submit_script(&spec());
         assert!(s.contains("array=$(sbatch --parsable \"$@\" /home/u/x.sbatch)"), "{s}");
+        // issue 12, item 13: the merge job gets the extra arguments (--account=X) too.
+        assert!(s.contains("merge=$(sbatch --parsable \"$@\" --dependency="), "{s}");
         assert!(
             s.contains(
                 "--dependency=afterok:\"$array\" --kill-on-invalid-dep=yes /home/u/x.merge.sbatch"

@@ -15,7 +15,6 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use facegear_core::model::State;
 use facegear_core::response::ResponseConfig;
-use facegear_core::{BacklashModel, Params};
 use facegear_planner::{default_plan, parse_shard, plan_from_file, Plan, WorkUnit};
 use rayon::prelude::*;
 
@@ -127,6 +126,14 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
             dir.display()
         );
     }
+    // The committed jobs' classes, so that the progress line's counts add up to its job count.
+    let done_classes: BTreeMap<String, usize> = if done_jobs > 0 {
+        dataset::summary_counts(&dir)
+            .map(|c| c.class.into_iter().map(|(k, v)| (k, v as usize)).collect())
+            .unwrap_or_default()
+    } else {
+        BTreeMap::new()
+    };
 
     let interrupt = Interrupt::install()?;
     let resume = format!(
@@ -146,6 +153,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         interrupt: &interrupt,
         total_jobs,
         done_jobs,
+        done_classes,
     };
     let outcome = execute(&run, &todo, &mut data).map_err(|e| {
         let full = format!("{e:#}").contains("No space left on device")
@@ -387,6 +395,8 @@ struct RunSpec<'a> {
     /// Jobs of the shard, and those already committed before this run.
     total_jobs: usize,
     done_jobs: usize,
+    /// Classes of the jobs committed before this run.
+    done_classes: BTreeMap<String, usize>,
 }
 
 fn execute(run: &RunSpec<'_>, todo: &[u64], data: &mut Dataset) -> anyhow::Result<Outcome> {
@@ -435,7 +445,7 @@ fn write_loop(
     data: &mut Dataset,
 ) -> anyhow::Result<Outcome> {
     let (plan, commit_units) = (run.plan, run.commit_units);
-    let mut progress = Progress::new(run.total_jobs, run.done_jobs);
+    let mut progress = Progress::new(run.total_jobs, run.done_jobs, &run.done_classes);
     let mut pending_units: Vec<u64> = Vec::new();
     let mut pending_rows: Vec<SummaryRow> = Vec::new();
     let mut pending_points = PointsBatch::new(plan.output.states.len());
@@ -525,7 +535,7 @@ fn run_unit(plan: &Plan, unit: &WorkUnit, ws: &mut Workspace, cfg: &ResponseConf
             class: "unclassified".into(),
             period: 0,
             lle: f64::NAN,
-            contact: "unclassified".into(),
+            contact: crate::job::CONTACT_UNCLASSIFIED.into(),
             lam_min: f64::NAN,
             lam_max: f64::NAN,
             lam_rms: f64::NAN,
@@ -546,11 +556,7 @@ fn run_unit(plan: &Plan, unit: &WorkUnit, ws: &mut Workspace, cfg: &ResponseConf
             Ok(Ok((r, p))) => {
                 let status = r.status.as_str();
                 row.status = status.to_string();
-                row.message = r
-                    .status
-                    .message()
-                    .map(str::to_string)
-                    .or_else(|| poly_range_note(&p, r.lam_min, r.lam_max));
+                row.message = crate::job::job_message(&p, job.omega, &r);
                 row.rhs_evals = r.stats.rhs_evals;
                 row.steps = r.stats.steps;
                 if status == "failed" {
@@ -623,19 +629,6 @@ fn fault_panic(omega: f64) {
     }
 }
 
-/// For the polynomial mesh: a note when the trajectory left the fit's range (MODEL.md: the fit
-/// means nothing there).
-fn poly_range_note(p: &Params, lam_min: f64, lam_max: f64) -> Option<String> {
-    if p.backlash == BacklashModel::Poly7 && (lam_max > p.poly_range || lam_min < -p.poly_range) {
-        Some(format!(
-            "lam left the poly7 fit range [-{L}, {L}] (lam in [{lam_min:.3}, {lam_max:.3}])",
-            L = p.poly_range
-        ))
-    } else {
-        None
-    }
-}
-
 /// indicatif on a terminal; a plain log line every few seconds elsewhere.
 struct Progress {
     bar: Option<indicatif::ProgressBar>,
@@ -648,7 +641,16 @@ struct Progress {
 }
 
 impl Progress {
-    fn new(total: usize, done: usize) -> Self {
+    /// `done_classes` are the classes of the `done` jobs committed before (counted as
+    /// `resumed` when they do not add up to `done`).
+    fn new(total: usize, done: usize, done_classes: &BTreeMap<String, usize>) -> Self {
+        let mut classes = done_classes.clone();
+        if classes.values().sum::<usize>() != done {
+            classes = BTreeMap::new();
+            if done > 0 {
+                classes.insert("resumed".to_string(), done);
+            }
+        }
         let bar = if std::io::stderr().is_terminal() {
             let b = indicatif::ProgressBar::new(total as u64);
             let style = indicatif::ProgressStyle::with_template(
@@ -670,7 +672,7 @@ impl Progress {
             start_done: done,
             started: Instant::now(),
             last_log: Instant::now(),
-            classes: BTreeMap::new(),
+            classes,
         }
     }
 
@@ -685,7 +687,7 @@ impl Progress {
     }
 
     fn class_line(&self) -> String {
-        self.classes.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", ")
+        crate::job::class_counts_line(self.classes.iter().map(|(k, v)| (k.as_str(), *v as u64)))
     }
 
     fn tick(&mut self) {

@@ -95,13 +95,8 @@ fn check_value(
     x: f64,
     rule: AxisRule,
 ) -> Result<(), PlanError> {
-    if rule.positive && x <= 0.0 {
-        return Err(PlanError::invalid(origin, line, key, format!("must be > 0, got {x}")));
-    }
-    if !rule.positive && x < 0.0 {
-        return Err(PlanError::invalid(origin, line, key, format!("must be >= 0, got {x}")));
-    }
-    Ok(())
+    let limit = if rule.positive { &crate::limits::OMEGA } else { &crate::limits::BACKLASH };
+    limit.check(x).map_err(|m| PlanError::invalid(origin, line, key, m))
 }
 
 /// Expands one `{ start, stop, count, spacing }` table.

@@ -57,13 +57,16 @@ mod document;
 mod error;
 mod fingerprint;
 mod grid;
+pub mod limits;
 mod params_file;
 mod plan;
 mod shard;
 mod sweep;
 
 pub use crate::error::PlanError;
-pub use crate::params_file::{load_params, params_from_str, Format};
+pub use crate::params_file::{
+    load_param_set, load_params, param_set_from_str, params_from_str, Format, ParamSet,
+};
 pub use crate::plan::{
     AnalysisSettings, Direction, DirectionMode, Estimate, GridSummary, Job, Method, OutputSettings,
     Plan, SolverSettings, UnitSettings, WorkUnit, STATE_NAMES,

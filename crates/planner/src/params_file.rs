@@ -277,6 +277,14 @@ fn param_error(
             let key = if lines.find(key).is_some() { key } else { other };
             (key.to_string(), format!("`{key}` ({len} values) and `{other}` ({other_len} values) must have the same length"))
         }
+        ParamError::PolyRange { .. } => {
+            let key = if lines.find("poly_range").is_some() && lines.find("b").is_none() {
+                "poly_range"
+            } else {
+                "b"
+            };
+            (key.to_string(), e.to_string())
+        }
         _ => (String::new(), e.to_string()),
     };
     let line = lines.find(&key).unwrap_or(fallback_line);
@@ -373,6 +381,11 @@ fn read_physical(sec: &Section<'_>, skip: &[&str]) -> Result<Params, PlanError> 
         apply_physical(sec.origin, &sec.key(&e.key), e, &mut phys)?;
         lines.0.insert(e.key.clone(), e.line);
     }
+    let d = PhysicalParams::default();
+    if sec.get("poly_coeffs").is_none() && (phys.b != d.b || phys.poly_range != d.poly_range) {
+        // The built-in coefficients belong to the built-in b and poly_range: refit.
+        phys.poly_coeffs = None;
+    }
     phys.to_dimensionless().map_err(|err| {
         // Keys such as `eps` come from the dimensionless set computed from this one.
         let derived = match &err {
@@ -391,6 +404,60 @@ fn read_physical(sec: &Section<'_>, skip: &[&str]) -> Result<Params, PlanError> 
     })
 }
 
+/// A resolved parameter set and where its `poly_coeffs` were written, if the user wrote them.
+///
+/// Coefficients the user did not write (the built-in set's) belong to the built-in `b` and
+/// `poly_range`: a set that changes either of them without giving `poly_coeffs` is refitted
+/// (`poly_coeffs = None`). Coefficients the user wrote belong to the `b` of the table that
+/// wrote them: changing `b` or `poly_range` later (a `[model]` override, a `grid.backlash` value,
+/// `--backlash`) is an error naming both keys.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParamSet {
+    /// The parameters.
+    pub params: Params,
+    /// `origin:line: key` of the explicit `poly_coeffs`; `None` when they are the built-in set's
+    /// or fitted.
+    pub poly_coeffs_given: Option<String>,
+}
+
+impl Default for ParamSet {
+    /// The built-in set ([`Params::default`]), no explicit coefficients.
+    fn default() -> Self {
+        ParamSet { params: Params::default(), poly_coeffs_given: None }
+    }
+}
+
+impl ParamSet {
+    /// Checks that the polynomial mesh can be used at half backlash `b` (a grid value, a CLI
+    /// flag): explicit coefficients only at their own `b`; a fit only for `b < poly_range`.
+    /// The message (the caller prefixes the key or flag that gives `b`) names `poly_coeffs` or
+    /// `poly_range`. Always `Ok` for the dead-zone mesh.
+    pub fn check_backlash(&self, b: f64) -> Result<(), String> {
+        let p = &self.params;
+        if p.backlash != BacklashModel::Poly7 {
+            return Ok(());
+        }
+        if let Some(given) = &self.poly_coeffs_given {
+            if b != p.b {
+                return Err(format!(
+                    "b = {b} differs from b = {} that the explicit `poly_coeffs` ({given}) were given for; give `poly_coeffs` for this b, or `poly_coeffs = \"fit\"` to fit them for every b",
+                    p.b
+                ));
+            }
+            return Ok(());
+        }
+        if p.poly_coeffs.is_some() && b == p.b {
+            return Ok(());
+        }
+        facegear_core::params::check_poly_range(b, p.poly_range).map_err(|_| {
+            format!(
+                "b = {b} must be below `poly_range` = {} for the fitted poly7 polynomial (the fit covers [-poly_range, poly_range]); raise `poly_range`",
+                p.poly_range
+            )
+        })
+    }
+}
+
 /// Reads a parameter table on top of `base`.
 ///
 /// `sec.path` prefixes key names in errors (`model` in a sweep file, `""` in a parameter
@@ -398,10 +465,20 @@ fn read_physical(sec: &Section<'_>, skip: &[&str]) -> Result<Params, PlanError> 
 /// into `base`), a flat physical set is not allowed, and a nested one replaces `base`.
 pub(crate) fn read_param_table(
     sec: &Section<'_>,
-    base: Params,
+    base: ParamSet,
     in_model: bool,
-) -> Result<Params, PlanError> {
+) -> Result<ParamSet, PlanError> {
     let allow: &[&str] = if in_model { &["params"] } else { &[] };
+    let given_here = |sec: &Section<'_>| {
+        sec.get("poly_coeffs").and_then(|e| match e.item.value {
+            Value::Null => None,
+            Value::Str(_) => None,
+            _ => Some(match e.line {
+                Some(l) => format!("{}:{l}: {}", sec.origin, sec.key("poly_coeffs")),
+                None => format!("{}: {}", sec.origin, sec.key("poly_coeffs")),
+            }),
+        })
+    };
     match classify(sec, allow, !in_model)? {
         Kind::Nested(entry) => {
             let Value::Table(t) = &entry.item.value else {
@@ -418,7 +495,7 @@ pub(crate) fn read_param_table(
             let mut lines = KeyLines::default();
             apply_load_keys(sec, &mut p, &mut lines)?;
             p.validate().map_err(|e| param_error(sec.origin, sec.path, &lines, sec.line, e))?;
-            Ok(p)
+            Ok(ParamSet { params: p, poly_coeffs_given: given_here(&inner) })
         }
         Kind::Flat => {
             let mut skip: Vec<&str> = LOAD_KEYS.to_vec();
@@ -427,10 +504,10 @@ pub(crate) fn read_param_table(
             let mut lines = KeyLines::default();
             apply_load_keys(sec, &mut p, &mut lines)?;
             p.validate().map_err(|e| param_error(sec.origin, sec.path, &lines, sec.line, e))?;
-            Ok(p)
+            Ok(ParamSet { params: p, poly_coeffs_given: given_here(sec) })
         }
         Kind::Dimensionless => {
-            let mut p = base;
+            let mut p = base.params.clone();
             let mut lines = KeyLines::default();
             for e in &sec.table.entries {
                 if allow.contains(&e.key.as_str()) {
@@ -439,8 +516,27 @@ pub(crate) fn read_param_table(
                 apply_dimless(sec.origin, &sec.key(&e.key), e, &mut p)?;
                 lines.0.insert(e.key.clone(), e.line);
             }
+            let mut given = base.poly_coeffs_given;
+            if sec.get("poly_coeffs").is_some() {
+                given = given_here(sec);
+            } else if p.b != base.params.b || p.poly_range != base.params.poly_range {
+                // The inherited coefficients belong to the base's b and poly_range.
+                let key = if p.b != base.params.b { "b" } else { "poly_range" };
+                if let Some(g) = &given {
+                    return Err(PlanError::invalid(
+                        sec.origin,
+                        lines.find(key).flatten(),
+                        sec.key(key),
+                        format!(
+                            "changes {key} but the explicit `poly_coeffs` ({g}) were given for b = {}, poly_range = {}: give `poly_coeffs` for the new {key} too, or `poly_coeffs = \"fit\"`",
+                            base.params.b, base.params.poly_range
+                        ),
+                    ));
+                }
+                p.poly_coeffs = None;
+            }
             p.validate().map_err(|e| param_error(sec.origin, sec.path, &lines, sec.line, e))?;
-            Ok(p)
+            Ok(ParamSet { params: p, poly_coeffs_given: given })
         }
     }
 }
@@ -464,16 +560,26 @@ pub(crate) fn has_physical<'a>(sec: &Section<'a>) -> Option<&'a Entry> {
 /// assert!(err.to_string().contains("did you mean `kappa_y1`"));
 /// ```
 pub fn params_from_str(text: &str, format: Format, origin: &str) -> Result<Params, PlanError> {
+    param_set_from_str(text, format, origin).map(|s| s.params)
+}
+
+/// [`params_from_str`] with where the explicit `poly_coeffs` were written ([`ParamSet`]).
+pub fn param_set_from_str(text: &str, format: Format, origin: &str) -> Result<ParamSet, PlanError> {
     let table: Table = match format {
         Format::Toml => document::parse_toml(text, origin)?,
         Format::Json => document::parse_json(text, origin)?,
     };
     let sec = Section { origin, path: "", table: &table, line: None };
-    read_param_table(&sec, Params::default(), false)
+    read_param_table(&sec, ParamSet::default(), false)
 }
 
 /// Reads a parameter file, TOML or JSON by its extension.
 pub fn load_params(path: &Path) -> Result<Params, PlanError> {
+    load_param_set(path).map(|s| s.params)
+}
+
+/// [`load_params`] with where the explicit `poly_coeffs` were written ([`ParamSet`]).
+pub fn load_param_set(path: &Path) -> Result<ParamSet, PlanError> {
     let origin = path.display().to_string();
     let format = Format::from_path(path).ok_or_else(|| {
         PlanError::invalid(&origin, None, "file", "a parameter file must end in .toml or .json")
@@ -485,5 +591,59 @@ pub fn load_params(path: &Path) -> Result<Params, PlanError> {
         path: path.to_path_buf(),
         cause,
     })?;
-    params_from_str(&text, format, &origin)
+    param_set_from_str(&text, format, &origin)
+}
+
+#[cfg(test)]
+mod poly_tests {
+    use super::*;
+
+    fn set(text: &str) -> Result<ParamSet, PlanError> {
+        param_set_from_str(text, Format::Toml, "p.toml")
+    }
+
+    /// issue 12, item 1: `b = 5` on the built-in set kept the polynomial of b = 2.893.
+    #[test]
+    fn inherited_poly_coeffs_never_belong_to_another_b() {
+        let s = set("backlash = \"poly7\"\nb = 5\n").unwrap();
+        assert_eq!(s.params.poly_coeffs, None, "refitted for b = 5");
+        assert_eq!(s.poly_coeffs_given, None);
+        let s = set("backlash = \"poly7\"\npoly_range = 8\n").unwrap();
+        assert_eq!(s.params.poly_coeffs, None, "refitted for the new range");
+        // Unchanged b and range: the source's coefficients, as before.
+        let s = set("backlash = \"poly7\"\n").unwrap();
+        assert_eq!(s.params.poly_coeffs, Params::default().poly_coeffs);
+        // A physical set with another b is refitted too.
+        let s = set("[physical]\nb = 4e-5\nbackend = 1\n");
+        assert!(s.is_err(), "unknown key still refused");
+        let s = set("[physical]\nb = 4e-5\nbacklash = \"poly7\"\n").unwrap();
+        assert_eq!(s.params.poly_coeffs, None);
+    }
+
+    #[test]
+    fn explicit_poly_coeffs_belong_to_their_b() {
+        let s = set("backlash = \"poly7\"\nb = 5\npoly_coeffs = [0, 0.02, 0, 1e-7]\n").unwrap();
+        assert_eq!(s.params.poly_coeffs, Some([0.0, 0.02, 0.0, 1e-7]));
+        assert_eq!(s.poly_coeffs_given.as_deref(), Some("p.toml:3: poly_coeffs"));
+        s.check_backlash(5.0).unwrap();
+        let m = s.check_backlash(4.0).unwrap_err();
+        assert!(m.contains("`poly_coeffs` (p.toml:3: poly_coeffs)"), "{m}");
+        // Inherited coefficients: any b below the range is fitted, none at or above it.
+        let s = set("backlash = \"poly7\"\n").unwrap();
+        s.check_backlash(4.0).unwrap();
+        assert!(s.check_backlash(6.8).unwrap_err().contains("`poly_range` = 6.8"));
+        // The dead zone has no polynomial.
+        ParamSet::default().check_backlash(100.0).unwrap();
+    }
+
+    /// issue 12, item 2: b >= poly_range fitted all zeros; now exit 2 naming both keys.
+    #[test]
+    fn a_fit_at_b_past_poly_range_is_refused_naming_both_keys() {
+        let e = set("backlash = \"poly7\"\nb = 10\n").unwrap_err().to_string();
+        assert!(e.starts_with("p.toml:2: b: ") && e.contains("`poly_range`"), "{e}");
+        let e = set("backlash = \"poly7\"\nb = 3\npoly_range = 2\n").unwrap_err().to_string();
+        assert!(e.contains("`b`") && e.contains("`poly_range`"), "{e}");
+        // The dead zone does not care.
+        set("b = 10\n").unwrap();
+    }
 }

@@ -3,12 +3,11 @@
 
 use std::path::{Path, PathBuf};
 
-use facegear_core::Params;
-
 use crate::document::{self, as_list, as_str, Section, Value};
 use crate::error::{suggest, PlanError};
 use crate::grid::{read_axis, AxisRule};
-use crate::params_file::{has_physical, load_params, read_param_table};
+use crate::limits::{self, IntLimit, RealLimit};
+use crate::params_file::{has_physical, load_param_set, read_param_table, ParamSet};
 use crate::plan::{
     fingerprint, AnalysisSettings, DirectionMode, GridSummary, JobIndex, Method, OutputSettings,
     Plan, SolverSettings, UnitSettings, STATE_NAMES,
@@ -62,8 +61,9 @@ pub fn plan_from_str(text: &str, origin: &str, base_dir: &Path) -> Result<Plan, 
     check_name(origin, name_line, name)?;
     let description = root.str("description")?.map(|(s, _)| s.to_string());
 
-    let params = read_model(&root, base_dir)?;
-    let grid = read_grid(&root, &params)?;
+    let param_set = read_model(&root, base_dir)?;
+    let grid = read_grid(&root, &param_set)?;
+    let params = param_set.params;
     let solver = read_solver(&root)?;
     let analysis = read_analysis(&root)?;
     let output = read_output(&root, name)?;
@@ -114,12 +114,12 @@ fn sub<'a>(root: &Section<'a>, key: &'a str) -> Result<Option<Section<'a>>, Plan
 }
 
 /// `[model]`: `params = "FILE"`, parameter overrides, or `[model.physical]`.
-fn read_model(root: &Section<'_>, base_dir: &Path) -> Result<Params, PlanError> {
+fn read_model(root: &Section<'_>, base_dir: &Path) -> Result<ParamSet, PlanError> {
     let Some(model) = sub(root, "model")? else {
-        return Ok(Params::default());
+        return Ok(ParamSet::default());
     };
     let base = match model.str("params")? {
-        None => Params::default(),
+        None => ParamSet::default(),
         Some((file, line)) => {
             if let Some(p) = has_physical(&model) {
                 return Err(model.err(
@@ -132,7 +132,7 @@ fn read_model(root: &Section<'_>, base_dir: &Path) -> Result<Params, PlanError> 
                 ));
             }
             let path = base_dir.join(file);
-            load_params(&path).map_err(|e| match e {
+            load_param_set(&path).map_err(|e| match e {
                 PlanError::Io { path, cause, .. } => PlanError::Io {
                     origin: model.origin.to_string(),
                     line,
@@ -156,7 +156,8 @@ fn read_model(root: &Section<'_>, base_dir: &Path) -> Result<Params, PlanError> 
 }
 
 /// `[grid]`.
-fn read_grid(root: &Section<'_>, params: &Params) -> Result<GridSummary, PlanError> {
+fn read_grid(root: &Section<'_>, param_set: &ParamSet) -> Result<GridSummary, PlanError> {
+    let params = &param_set.params;
     let grid = sub(root, "grid")?.ok_or_else(|| {
         root.err(None, "grid", "is required: a [grid] table with at least `omega`")
     })?;
@@ -170,6 +171,17 @@ fn read_grid(root: &Section<'_>, params: &Params) -> Result<GridSummary, PlanErr
             read_axis(grid.origin, &grid.key("backlash"), &e.item, AxisRule { positive: false })?
         }
     };
+    // The polynomial mesh at every backlash value: explicit coefficients only at their own b,
+    // a fit only below poly_range.
+    for &b in &backlashes {
+        if let Err(m) = param_set.check_backlash(b) {
+            let (key, line) = match grid.get("backlash") {
+                Some(e) => (grid.key("backlash"), e.item.line),
+                None => ("model.b".to_string(), None),
+            };
+            return Err(PlanError::invalid(grid.origin, line, key, m));
+        }
+    }
     let direction = match grid.str("direction")? {
         None => DirectionMode::Independent,
         Some((s, line)) => DirectionMode::parse(s).ok_or_else(|| {
@@ -198,16 +210,15 @@ fn read_grid(root: &Section<'_>, params: &Params) -> Result<GridSummary, PlanErr
     Ok(GridSummary { omegas, backlashes, direction })
 }
 
-/// An optional integer setting in `min..=max`, or `default`.
+/// An optional integer setting in its [`IntLimit`], or `default`.
 fn int_or(
     sec: Option<&Section<'_>>,
     key: &str,
-    min: i64,
-    max: i64,
+    limit: IntLimit,
     default: i64,
 ) -> Result<i64, PlanError> {
     match sec {
-        Some(s) => Ok(s.int(key, min, max)?.map_or(default, |(v, _)| v)),
+        Some(s) => Ok(s.int(key, limit.min, limit.max)?.map_or(default, |(v, _)| v)),
         None => Ok(default),
     }
 }
@@ -229,25 +240,19 @@ fn read_solver(root: &Section<'_>) -> Result<SolverSettings, PlanError> {
             )
         })?,
     };
-    let rtol = match s.f64("rtol")? {
-        None => d.rtol,
-        Some((v, line)) if !(v > 0.0 && v < 1.0) => {
-            return Err(s.err(line, "rtol", format!("must be in (0, 1), got {v}")));
+    let real = |limit: &RealLimit, key: &str| -> Result<Option<(f64, Option<usize>)>, PlanError> {
+        match s.f64(key)? {
+            Some((v, line)) => match limit.check(v) {
+                Ok(()) => Ok(Some((v, line))),
+                Err(m) => Err(s.err(line, key, m)),
+            },
+            None => Ok(None),
         }
-        Some((v, _)) => v,
     };
-    let atol = match s.f64("atol")? {
-        None => d.atol,
-        Some((v, line)) if v <= 0.0 => {
-            return Err(s.err(line, "atol", format!("must be > 0, got {v}")))
-        }
-        Some((v, _)) => v,
-    };
-    let max_step = match s.f64("max_step")? {
+    let rtol = real(&limits::RTOL, "rtol")?.map_or(d.rtol, |(v, _)| v);
+    let atol = real(&limits::ATOL, "atol")?.map_or(d.atol, |(v, _)| v);
+    let max_step = match real(&limits::MAX_STEP, "max_step")? {
         None => None,
-        Some((v, line)) if !(1e-4..=10.0).contains(&v) => {
-            return Err(s.err(line, "max_step", format!("must be in [1e-4, 10], got {v}")));
-        }
         Some((_, line)) if method.is_fixed_step() && s.get("steps_per_period").is_some() => {
             return Err(s.err(
                 line,
@@ -265,14 +270,13 @@ fn read_solver(root: &Section<'_>) -> Result<SolverSettings, PlanError> {
         steps_per_period: int_or(
             Some(&s),
             "steps_per_period",
-            4,
-            1_000_000,
+            limits::STEPS_PER_PERIOD,
             i64::from(d.steps_per_period),
         )? as u32,
         max_step,
         rtol,
         atol,
-        max_steps: int_or(Some(&s), "max_steps", 1, i64::MAX, d.max_steps as i64)? as u64,
+        max_steps: int_or(Some(&s), "max_steps", limits::MAX_STEPS, d.max_steps as i64)? as u64,
     })
 }
 
@@ -291,13 +295,19 @@ fn read_analysis(root: &Section<'_>) -> Result<AnalysisSettings, PlanError> {
     }
     let a = a.as_ref();
     let transient =
-        int_or(a, "transient_periods", 0, 10_000_000, i64::from(d.transient_periods))? as u32;
-    let record = int_or(a, "record_periods", 8, 1_000_000, i64::from(d.record_periods))? as u32;
-    let samples =
-        int_or(a, "samples_per_period", 1, 100_000, i64::from(d.samples_per_period))? as u32;
+        int_or(a, "transient_periods", limits::TRANSIENT_PERIODS, i64::from(d.transient_periods))?
+            as u32;
+    let record =
+        int_or(a, "record_periods", limits::RECORD_PERIODS, i64::from(d.record_periods))? as u32;
+    let samples = int_or(
+        a,
+        "samples_per_period",
+        limits::SAMPLES_PER_PERIOD,
+        i64::from(d.samples_per_period),
+    )? as u32;
     // Unset, max_period is the default capped at record_periods / 2; set, it must fit.
     let default_max = d.max_period.min(record / 2);
-    let max_period = int_or(a, "max_period", 1, 1_000_000, i64::from(default_max))? as u32;
+    let max_period = int_or(a, "max_period", limits::MAX_PERIOD, i64::from(default_max))? as u32;
     if max_period > record / 2 {
         let line = a.and_then(|a| a.get("max_period")).and_then(|e| e.item.line);
         return Err(PlanError::invalid(
@@ -410,10 +420,14 @@ fn read_layout(root: &Section<'_>) -> Result<UnitSettings, PlanError> {
         p.check_keys(&["chunk_size", "segment_length", "warmup"])?;
     }
     let p = p.as_ref();
-    let max = i64::from(u32::MAX);
     Ok(UnitSettings {
-        chunk_size: int_or(p, "chunk_size", 1, max, i64::from(d.chunk_size))? as u32,
-        segment_length: int_or(p, "segment_length", 1, max, i64::from(d.segment_length))? as u32,
-        warmup: int_or(p, "warmup", 0, max, i64::from(d.warmup))? as u32,
+        chunk_size: int_or(p, "chunk_size", limits::CHUNK_SIZE, i64::from(d.chunk_size))? as u32,
+        segment_length: int_or(
+            p,
+            "segment_length",
+            limits::SEGMENT_LENGTH,
+            i64::from(d.segment_length),
+        )? as u32,
+        warmup: int_or(p, "warmup", limits::WARMUP, i64::from(d.warmup))? as u32,
     })
 }
