@@ -3,6 +3,7 @@
 //! Their reference parameters and results are in `tests/data/` (provenance in its README).
 
 mod common;
+mod properties;
 mod reliability;
 mod response;
 mod slurm;

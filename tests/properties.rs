@@ -1,0 +1,174 @@
+//! A seeded fuzz-style property test of `facegear response --json` (issue 12): over random legal
+//! parameter sets — damping, mean load, backlash (0 included), ω_h log-spaced over [0.01, 10],
+//! both backlash laws, every solver — every row is either consistent (a `period-N` class repeats
+//! with period N over the recorded section points within the classifier's tolerance; the contact
+//! fractions sum to 1; no NaN anywhere) or carries a non-ok status and a message.
+//! Short transients keep the whole run well under a minute.
+
+use crate::common::{facegear, scratch, stderr};
+
+/// SplitMix64 (Steele, Lea & Flood 2014): a fixed seed gives the same cases on every machine.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [0, 1).
+    fn unit(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn pick<'a, T>(&mut self, items: &'a [T]) -> &'a T {
+        &items[(self.next() % items.len() as u64) as usize]
+    }
+}
+
+/// One random legal case: the parameter file's text and the CLI arguments.
+struct Case {
+    params: String,
+    args: Vec<String>,
+}
+
+fn case(rng: &mut Rng, i: usize) -> Case {
+    let solvers = ["gear", "dp5", "rk4", "rk6", "rk8"];
+    let solver = solvers[i % solvers.len()];
+    let poly = rng.unit() < 0.5;
+    // ω_h log-spaced over [0.01, 10].
+    let omega = 10f64.powf(-2.0 + 3.0 * rng.unit());
+    let b = if rng.unit() < 0.2 { 0.0 } else { 0.5 + 4.0 * rng.unit() };
+    let zeta_m = 0.02 + 0.08 * rng.unit();
+    let f1m = 0.1 + 1.0 * rng.unit();
+    let mut params = format!("zeta_m = {zeta_m}\nf1m = {f1m}\nb = {b}\n");
+    if poly {
+        params.push_str("backlash = \"poly7\"\n");
+    }
+    let mut args: Vec<String> =
+        ["--omega", &omega.to_string(), "--solver", solver, "--transient", "24", "--record", "16"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+    if matches!(solver, "rk4" | "rk6" | "rk8") {
+        let spp = *rng.pick(&[64u32, 128, 256]);
+        args.extend(["--steps-per-period".to_string(), spp.to_string()]);
+    } else {
+        args.extend(["--rtol", "1e-7", "--atol", "1e-9"].iter().map(|s| s.to_string()));
+    }
+    Case { params, args }
+}
+
+/// The problems with one `response --json` object (empty when the row is consistent or flagged).
+fn problems(v: &serde_json::Value, text: &str) -> Vec<String> {
+    let mut p = Vec::new();
+    if text.contains("NaN") {
+        p.push("a NaN in the JSON".to_string());
+    }
+    let status = v["status"].as_str().unwrap_or("?");
+    if status != "ok" {
+        if !v["message"].as_str().is_some_and(|m| !m.is_empty()) {
+            p.push(format!("status {status} without a message"));
+        }
+        return p;
+    }
+    match v["contact_fractions"].as_object() {
+        Some(f) => {
+            let sum: f64 = ["drive", "separation", "back"]
+                .iter()
+                .map(|k| f.get(*k).and_then(|x| x.as_f64()).unwrap_or(f64::NAN))
+                .sum();
+            if !((sum - 1.0).abs() < 1e-9) {
+                p.push(format!("contact fractions sum to {sum}"));
+            }
+        }
+        None => p.push("an ok row without contact fractions".into()),
+    }
+    for k in ["lam_min", "lam_max", "lam_rms"] {
+        if !v[k].is_f64() {
+            p.push(format!("an ok row without {k}"));
+        }
+    }
+    let class = v["class"].as_str().unwrap_or("?");
+    if let Some(n) = class.strip_prefix("period-").and_then(|n| n.parse::<usize>().ok()) {
+        let pts: Vec<Vec<f64>> = v["poincare"]
+            .as_array()
+            .map(|a| {
+                a.iter()
+                    .map(|x| {
+                        x.as_array()
+                            .map(|c| c.iter().map(|y| y.as_f64().unwrap_or(f64::NAN)).collect())
+                            .unwrap_or_default()
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+        // The classifier's tolerance (MODEL.md's 1e-3 of the attractor's extent; 30× that when
+        // its reason says it accepted the period at the loose tolerance).
+        let reason = v["evidence"]["reason"].as_str().unwrap_or("");
+        let rel = if reason.contains("loose") { 3e-2 } else { 1e-3 };
+        let dims = pts.first().map_or(0, |x| x.len());
+        let mut extent = 0.0f64;
+        for d in 0..dims {
+            let (lo, hi) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+                (lo.min(x[d]), hi.max(x[d]))
+            });
+            extent = extent.max(hi - lo);
+        }
+        let size = pts.iter().flatten().fold(0.0f64, |m, y| m.max(y.abs()));
+        let tol = (rel * extent).max(1e-12 * (1.0 + size)) * 1.0001;
+        let worst = (0..pts.len().saturating_sub(n))
+            .flat_map(|k| (0..dims).map(move |d| (k, d)))
+            .map(|(k, d)| (pts[k + n][d] - pts[k][d]).abs())
+            .fold(0.0f64, f64::max);
+        if pts.len() < 2 * n {
+            p.push(format!("{class} from {} points", pts.len()));
+        } else if worst > tol {
+            p.push(format!(
+                "{class} but points {n} apart differ by {worst:.3e} > tolerance {tol:.3e} ({reason})"
+            ));
+        }
+    }
+    p
+}
+
+#[test]
+fn random_legal_parameter_sets_give_consistent_or_flagged_rows() {
+    let dir = scratch("properties");
+    let mut rng = Rng(0x5EED_F00D_2026_0012);
+    let mut failures = Vec::new();
+    let cases = 40;
+    for i in 0..cases {
+        let c = case(&mut rng, i);
+        let file = dir.join(format!("p{i}.toml"));
+        std::fs::write(&file, &c.params).unwrap();
+        let o = facegear()
+            .args(["response", "--json", "--params", file.to_str().unwrap()])
+            .args(&c.args)
+            .output()
+            .unwrap();
+        let what = format!("case {i}: {} {}", c.params.replace('\n', "; "), c.args.join(" "));
+        let text = String::from_utf8_lossy(&o.stdout).into_owned();
+        if o.status.code() != Some(0) {
+            failures.push(format!("{what}: exit {:?}: {}", o.status.code(), stderr(&o).trim()));
+            continue;
+        }
+        let v: serde_json::Value = match serde_json::from_str(&text) {
+            Ok(v) => v,
+            Err(e) => {
+                failures.push(format!("{what}: not JSON ({e})"));
+                continue;
+            }
+        };
+        for p in problems(&v, &text) {
+            failures.push(format!("{what}: {p} [class {}, status {}]", v["class"], v["status"]));
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "{} problem(s) over {cases} random cases:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+}
