@@ -99,13 +99,12 @@ fn check_value(
     x: f64,
     rule: AxisRule,
 ) -> Result<(), PlanError> {
-    if rule == AxisRule::Positive && x <= 0.0 {
-        return Err(PlanError::invalid(origin, line, key, format!("must be > 0, got {x}")));
-    }
-    if rule == AxisRule::NonNegative && x < 0.0 {
-        return Err(PlanError::invalid(origin, line, key, format!("must be >= 0, got {x}")));
-    }
-    Ok(())
+    let checked = match rule {
+        AxisRule::Positive => crate::limits::OMEGA.check(x),
+        AxisRule::NonNegative => crate::limits::BACKLASH.check(x),
+        AxisRule::Any => Ok(()),
+    };
+    checked.map_err(|m| PlanError::invalid(origin, line, key, m))
 }
 
 /// Expands one `{ start, stop, count, spacing }` table.

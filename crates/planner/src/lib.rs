@@ -59,13 +59,16 @@ mod document;
 mod error;
 mod fingerprint;
 mod grid;
+pub mod limits;
 mod params_file;
 mod plan;
 mod shard;
 mod sweep;
 
 pub use crate::error::PlanError;
-pub use crate::params_file::{load_params, params_from_str, Format};
+pub use crate::params_file::{
+    load_param_set, load_params, param_set_from_str, params_from_str, Format, ParamSet,
+};
 pub use crate::plan::{
     AnalysisSettings, ChainAxis, Direction, DirectionMode, Estimate, GridSummary, Job, Method,
     OutputSettings, ParamAxis, Plan, SolverSettings, SpeedAxis, UnitSettings, WorkUnit,
