@@ -38,6 +38,10 @@ pub struct ResponseConfig {
     pub transient_periods: u32,
     /// Forcing periods recorded (default 256).
     pub record_periods: u32,
+    /// Longest transient (periods): a window whose section is still converging becomes
+    /// transient and another window is recorded, until one is settled or the next would start
+    /// past this (README "Settled transients"). `None`: `transient_periods` (fixed transient).
+    pub max_transient_periods: Option<u32>,
     /// Uniform samples per period in the recorded window (default 64).
     pub samples_per_period: u32,
     /// Compute the largest Lyapunov exponent (default true).
@@ -78,6 +82,7 @@ impl Default for ResponseConfig {
         Self {
             transient_periods: 1000,
             record_periods: 256,
+            max_transient_periods: None,
             samples_per_period: 64,
             lyapunov: true,
             lyapunov_renorm: 1e3,
@@ -235,7 +240,8 @@ pub struct Samples {
 pub struct Response<const N: usize> {
     /// Recorded section points; `poincare[i]` is at `τ = (first_section + i) T`.
     pub poincare: Vec<Vector<N>>,
-    /// Index `k0` of the first recorded section (`transient_periods`).
+    /// Index `k0` of the first recorded section (`transient_periods`, more when the transient
+    /// was extended).
     pub first_section: u32,
     /// Samples, when `keep_samples`.
     pub samples: Option<Samples>,
@@ -246,8 +252,18 @@ pub struct Response<const N: usize> {
     pub period: u32,
     /// Largest Lyapunov exponent per unit τ (None when not computed or not completed).
     pub lle: Option<f64>,
+    /// Standard error of `lle` from [`LYAPUNOV_BLOCKS`] block estimates over the window (None
+    /// when not computed, or when `lle` comes from the Floquet multipliers).
+    pub lle_err: Option<f64>,
     /// How `lle` was measured (None when it was not).
     pub lle_method: Option<LyapunovMethod>,
+    /// The Floquet multipliers of the orbit, for a `period-n` class (None otherwise).
+    pub floquet: Option<Floquet>,
+    /// The window was on its attractor (README "Settled transients"); `false` only when the
+    /// cap `max_transient_periods` was reached first; None when the run did not complete.
+    pub settled: Option<bool>,
+    /// Periods discarded before the window (`first_section`).
+    pub transient_used: u32,
     /// The evidence the class was decided from.
     pub evidence: Evidence,
     /// The classifier's verdict (class, reason, disagreement flag).
@@ -256,12 +272,12 @@ pub struct Response<const N: usize> {
     pub contact: Contact,
     /// Time fractions per dead-zone region over the recorded window.
     pub contact_fractions: ContactFractions,
-    /// Minimum of the probe over the samples.
-    pub lam_min: f64,
+    /// Minimum of the probe over the samples (None without samples).
+    pub lam_min: Option<f64>,
     /// Maximum of the probe over the samples.
-    pub lam_max: f64,
+    pub lam_max: Option<f64>,
     /// Root mean square of the probe over the samples, `sqrt(mean λ²)`.
-    pub lam_rms: f64,
+    pub lam_rms: Option<f64>,
     /// Strongest spectral lines of the probe.
     pub lines: Vec<Line>,
     /// The full spectrum, when `keep_samples`.
@@ -290,15 +306,14 @@ impl ResponseWorkspace {
     }
 }
 
-/// Sums two sets of work counters.
-pub fn add_stats(a: SolverStats, b: SolverStats) -> SolverStats {
-    SolverStats {
-        steps: a.steps + b.steps,
-        rhs_evals: a.rhs_evals + b.rhs_evals,
-        jacobians: a.jacobians + b.jacobians,
-        lu_factorizations: a.lu_factorizations + b.lu_factorizations,
-        rejected: a.rejected + b.rejected,
-        crossings: a.crossings + b.crossings,
+impl std::ops::AddAssign for SolverStats {
+    fn add_assign(&mut self, b: SolverStats) {
+        self.steps += b.steps;
+        self.rhs_evals += b.rhs_evals;
+        self.jacobians += b.jacobians;
+        self.lu_factorizations += b.lu_factorizations;
+        self.rejected += b.rejected;
+        self.crossings += b.crossings;
     }
 }
 
@@ -393,14 +408,70 @@ impl<const N: usize> Recording<N> {
     }
 }
 
-/// Records the window with solver `q` on system `y` (the plain system or its tangent):
-/// `x_of` gives the `x` part of a state, `at_section` runs after every period's final stop.
+/// The Benettin renormalisation rule, the one place it is written: renormalise the tangent
+/// vector at a section when `|v|` has left `[1/w, w]` (at every section when `w == 1`).
+fn renormalisation_due(norm: f64, w: f64) -> bool {
+    norm > w || norm < 1.0 / w || w == 1.0
+}
+
+/// Number of blocks the Benettin window is cut into for the exponent's standard error.
+pub const LYAPUNOV_BLOCKS: u32 = 8;
+
+/// Block estimates of the exponent: the cumulative log growth at every block boundary.
+#[derive(Debug, Clone, Default)]
+struct Blocks {
+    /// Periods per block (0: no blocks).
+    len: u32,
+    /// Cumulative log growth (accumulated + ln |v| now) at the boundaries, the first at 0.
+    marks: Vec<f64>,
+}
+
+impl Blocks {
+    fn new(record_periods: u32) -> Self {
+        let len = if record_periods >= 2 * LYAPUNOV_BLOCKS {
+            record_periods / LYAPUNOV_BLOCKS
+        } else {
+            0
+        };
+        Self { len, marks: Vec::with_capacity(LYAPUNOV_BLOCKS as usize + 1) }
+    }
+
+    /// After period `j` (1-based) of the window, with the accumulator and the current `|v|`.
+    fn mark(&mut self, j: u32, lyap: &LyapunovAccumulator, norm: f64) {
+        if self.len > 0 && j % self.len == 0 && self.marks.len() <= LYAPUNOV_BLOCKS as usize {
+            self.marks.push(lyap.log_growth() + norm.ln());
+        }
+    }
+
+    /// Standard error of the mean of the block exponents (per unit time).
+    fn standard_error(&self, period: f64) -> Option<f64> {
+        let n = self.marks.len().checked_sub(1)?;
+        if n < 2 || self.len == 0 {
+            return None;
+        }
+        let t = f64::from(self.len) * period;
+        let l: Vec<f64> = self.marks.windows(2).map(|w| (w[1] - w[0]) / t).collect();
+        let mean = l.iter().sum::<f64>() / n as f64;
+        let var = l.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+        let se = (var / n as f64).sqrt();
+        se.is_finite().then_some(se)
+    }
+}
+
+/// An exponent measurement: value, standard error (block estimates; `None` from Floquet) and
+/// method.
+type Measured = (f64, Option<f64>, LyapunovMethod);
+
+/// Records the window with solver `q` on system `y` (the plain system or its tangent) from
+/// section `k0`: `x_of` gives the `x` part of a state, `at_section` runs after every period's
+/// final stop with the window-relative period count.
 #[allow(clippy::too_many_arguments)]
 fn record_window<const N: usize, const K: usize, S, Y, Q, X, F>(
     sys: &S,
     y: &Y,
     q: &mut Q,
     cfg: &ResponseConfig,
+    k0: u64,
     rec: &mut Recording<N>,
     clock: &mut RegionClock,
     x_of: X,
@@ -411,11 +482,10 @@ where
     Y: ForcedSystem<K>,
     Q: Solver<K>,
     X: Fn(&Vector<K>) -> Vector<N>,
-    F: FnMut(&mut Q, f64) -> Result<(), Stop>,
+    F: FnMut(&mut Q, f64, u32) -> Result<(), Stop>,
 {
     let period = sys.period();
     let spp = cfg.samples_per_period;
-    let k0 = cfg.transient_periods as u64;
     for k in k0..k0 + cfg.record_periods as u64 {
         let t_sec = k as f64 * period;
         let x = x_of(q.state());
@@ -439,22 +509,22 @@ where
                 return Err(Stop::Diverged);
             }
         }
-        at_section(q, (k + 1) as f64 * period)?;
+        at_section(q, (k + 1) as f64 * period, (k + 1 - k0) as u32)?;
     }
     Ok(())
 }
 
-/// `ln ρ(Φ) / (n T)` for the monodromy matrix `Φ` over `n` periods from `x` at `τ = k0 T`, a
-/// column per tangent run from the unit vectors (the dead-zone field is continuous, so `Φ` is
-/// the plain product of the pieces' flows). `None` when a tangent run fails.
-fn floquet_exponent<const N: usize, const M: usize, S, T>(
+/// The monodromy matrix `Φ` over `n` periods from `x` at `τ = k0 T`, a column per tangent run
+/// from the unit vectors (the dead-zone field is continuous, so `Φ` is the plain product of the
+/// pieces' flows). `None` when a tangent run fails.
+fn monodromy<const N: usize, const M: usize, S, T>(
     sys: &S,
     tangent: &mut T,
     k0: u64,
     x: &Vector<N>,
     n: u32,
     stats: &mut SolverStats,
-) -> Option<f64>
+) -> Option<Matrix<N>>
 where
     S: ForcedSystem<N>,
     T: Solver<M>,
@@ -469,15 +539,50 @@ where
         tangent.reset(k0 as f64 * period, &<Tangent<'_, S> as TangentState<N, M>>::pack(x, &e));
         let ok = (1..=u64::from(n))
             .all(|k| tangent.advance(&tsys, (k0 + k) as f64 * period, &mut NoObserver).is_ok());
-        *stats = add_stats(*stats, tangent.stats());
+        *stats += tangent.stats();
         if !ok {
             return None;
         }
         let (_, v) = <Tangent<'_, S> as TangentState<N, M>>::split(tangent.state());
         phi.set_column(i, &v);
     }
-    let l = log_spectral_radius(&phi);
-    l.is_finite().then(|| l / (f64::from(n) * period))
+    Some(phi)
+}
+
+/// The Floquet multipliers of a periodic orbit: the eigenvalues of its monodromy matrix
+/// (nalgebra's real Schur form), sorted by decreasing modulus, and `ln ρ(Φ) / (n T)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Floquet {
+    /// The orbit's period `n` in forcing periods (the multipliers are those of the `n`-period
+    /// map).
+    pub period: u32,
+    /// All `N` multipliers as `(re, im)`, largest modulus first.
+    pub multipliers: Vec<(f64, f64)>,
+    /// `ln ρ(Φ) / (n T)`, the exponent of the orbit (None when not finite).
+    pub exponent: Option<f64>,
+}
+
+impl Floquet {
+    fn of<const N: usize>(phi: &Matrix<N>, n: u32, period: f64) -> Self {
+        let d = nalgebra::DMatrix::from_column_slice(N, N, phi.as_slice());
+        let mut multipliers: Vec<(f64, f64)> = if phi.iter().all(|v| v.is_finite()) {
+            d.complex_eigenvalues().iter().map(|c| (c.re, c.im)).collect()
+        } else {
+            Vec::new()
+        };
+        multipliers.sort_by(|a, b| b.0.hypot(b.1).total_cmp(&a.0.hypot(a.1)));
+        let l = log_spectral_radius(phi);
+        Self {
+            period: n,
+            multipliers,
+            exponent: l.is_finite().then(|| l / (f64::from(n) * period)),
+        }
+    }
+
+    /// The critical multiplier (largest modulus).
+    pub fn critical(&self) -> Option<(f64, f64)> {
+        self.multipliers.first().copied()
+    }
 }
 
 /// The Benettin exponent over `periods` periods after `warm` aligning ones, from `x` at
@@ -493,7 +598,7 @@ fn benettin_exponent<const N: usize, const M: usize, S, T>(
     periods: u32,
     w: f64,
     stats: &mut SolverStats,
-) -> Option<f64>
+) -> Option<(f64, Option<f64>)>
 where
     S: ForcedSystem<N>,
     T: Solver<M>,
@@ -506,6 +611,7 @@ where
     let warm = u64::from(warm);
     tangent.reset(k0 as f64 * period, &pack(x, &initial_tangent::<N>(0x5eed)));
     let mut lyap = LyapunovAccumulator::new();
+    let mut blocks = Blocks::new(periods);
     let mut result = None;
     for j in 1..=warm + u64::from(periods) {
         let t = (k0 + j) as f64 * period;
@@ -516,12 +622,19 @@ where
         if j > warm {
             lyap.add_time(period);
         }
+        if j == warm {
+            blocks.marks.push(0.0);
+        }
         if j == warm + u64::from(periods) {
+            blocks.mark((j - warm) as u32, &lyap, v.norm());
             result = lyap.renormalise(&v).and_then(|_| lyap.exponent());
             break;
         }
         let n = v.norm();
-        if n > w || n < 1.0 / w || w == 1.0 || j == warm {
+        if j > warm {
+            blocks.mark((j - warm) as u32, &lyap, n);
+        }
+        if renormalisation_due(n, w) || j == warm {
             // At the end of the warm-up the growth so far is discarded (a fresh accumulator).
             let counted = if j > warm {
                 lyap.renormalise(&v)
@@ -529,12 +642,265 @@ where
                 LyapunovAccumulator::new().renormalise(&v)
             };
             let Some(u) = counted else { break };
-            *stats = add_stats(*stats, tangent.stats());
+            *stats += tangent.stats();
             tangent.reset(t, &pack(&x, &u));
         }
     }
-    *stats = add_stats(*stats, tangent.stats());
-    result
+    *stats += tangent.stats();
+    result.map(|l| (l, blocks.standard_error(period)))
+}
+
+/// The state of one operating point's integration, shared by its phases.
+struct Run<'s, const N: usize, S> {
+    sys: &'s S,
+    cfg: &'s ResponseConfig,
+    period: f64,
+    rec: Recording<N>,
+    clock: RegionClock,
+    stats: SolverStats,
+    final_state: Vector<N>,
+    final_time: f64,
+}
+
+/// How the window is integrated.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Route {
+    /// The plain system (no exponent, or a transient that settled on a short periodic orbit:
+    /// the exponent is measured after the window).
+    Plain,
+    /// The tangent system (Benettin during the window).
+    Tangent,
+}
+
+impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
+    /// Transient phase: the plain solver from section `from` to `to`, the last sections kept
+    /// in `tail`.
+    fn transient<P: Solver<N>>(
+        &mut self,
+        plain: &mut P,
+        from: u64,
+        to: u64,
+        tail: &mut Tail<N>,
+    ) -> Result<(), Stop> {
+        let r = (|| {
+            for k in from + 1..=to {
+                let t = k as f64 * self.period;
+                if let Err(e) = plain.advance(self.sys, t, &mut NoObserver) {
+                    return Err(stop_of(e, plain.state().amax(), self.rec.size_seen));
+                }
+                let x = plain.state();
+                if self.sys.diverged(x) {
+                    return Err(Stop::Diverged);
+                }
+                self.rec.size_seen = self.rec.size_seen.max(x.amax());
+                tail.push(x);
+            }
+            Ok(())
+        })();
+        self.stats = plain.stats();
+        r
+    }
+
+    /// Tangent warm-up phase: the last transient periods `from .. to` with the tangent system
+    /// from a generic direction, growth discarded. `base` collects the tangent solver's work
+    /// over its restarts.
+    fn tangent_warmup<const M: usize, T>(
+        &mut self,
+        tangent: &mut T,
+        x: &Vector<N>,
+        from: u64,
+        to: u64,
+        base: &mut SolverStats,
+    ) -> Result<(), Stop>
+    where
+        T: Solver<M>,
+        for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+    {
+        let tsys = Tangent::new(self.sys);
+        let pack = <Tangent<'_, S> as TangentState<N, M>>::pack;
+        let split = <Tangent<'_, S> as TangentState<N, M>>::split;
+        let w = self.cfg.lyapunov_renorm.max(1.0);
+        tangent.reset(from as f64 * self.period, &pack(x, &initial_tangent::<N>(0x5eed)));
+        for k in from + 1..=to {
+            let t = k as f64 * self.period;
+            let res = tangent.advance(&tsys, t, &mut NoObserver);
+            let (x, v) = split(tangent.state());
+            if let Err(e) = res {
+                return Err(stop_of(e, x.amax(), self.rec.size_seen));
+            }
+            if self.sys.diverged(&x) || tsys.diverged(tangent.state()) {
+                return Err(Stop::Diverged);
+            }
+            self.rec.size_seen = self.rec.size_seen.max(x.amax());
+            let n = v.norm();
+            if renormalisation_due(n, w) {
+                let Some(u) = LyapunovAccumulator::new().renormalise(&v) else {
+                    return Err(Stop::Diverged);
+                };
+                *base += tangent.stats();
+                tangent.reset(t, &pack(&x, &u));
+            }
+        }
+        Ok(())
+    }
+
+    /// Starts a fresh window at state `x`: accumulators and the contact clock.
+    fn open_window(&mut self, x: &Vector<N>) {
+        let size_seen = self.rec.size();
+        self.rec = Recording::new(self.cfg, x);
+        self.rec.size_seen = size_seen;
+        self.clock = RegionClock::new(self.cfg.probe, self.cfg.clearance, x[self.cfg.probe]);
+    }
+
+    /// Window phase with the plain solver, from section `k0`.
+    fn plain_window<P: Solver<N>>(&mut self, plain: &mut P, k0: u64) -> Result<(), Stop> {
+        let x = *plain.state();
+        self.open_window(&x);
+        let (sys, cfg) = (self.sys, self.cfg);
+        let r = record_window(
+            sys,
+            sys,
+            plain,
+            cfg,
+            k0,
+            &mut self.rec,
+            &mut self.clock,
+            |z: &Vector<N>| *z,
+            |_, _, _| Ok(()),
+        );
+        self.stats = plain.stats();
+        self.final_state = *plain.state();
+        self.final_time = plain.time();
+        r
+    }
+
+    /// Window phase with the tangent solver (Benettin), from section `k0`; `base` holds the
+    /// work of the tangent solver's earlier restarts. The exponent and its block error.
+    fn tangent_window<const M: usize, T>(
+        &mut self,
+        tangent: &mut T,
+        k0: u64,
+        base: &mut SolverStats,
+    ) -> (Result<(), Stop>, Option<(f64, Option<f64>)>)
+    where
+        T: Solver<M>,
+        for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+    {
+        let (sys, cfg, period) = (self.sys, self.cfg, self.period);
+        let tsys = Tangent::new(sys);
+        let pack = <Tangent<'_, S> as TangentState<N, M>>::pack;
+        let split = <Tangent<'_, S> as TangentState<N, M>>::split;
+        let w = cfg.lyapunov_renorm.max(1.0);
+        let (x_start, v_start) = split(tangent.state());
+        self.open_window(&x_start);
+        let mut lyap = LyapunovAccumulator::from_norm(v_start.norm());
+        let mut blocks = Blocks::new(cfg.record_periods);
+        blocks.mark(0, &lyap, v_start.norm());
+        let r = record_window(
+            sys,
+            &tsys,
+            tangent,
+            cfg,
+            k0,
+            &mut self.rec,
+            &mut self.clock,
+            |z: &Vector<M>| split(z).0,
+            |q: &mut T, t: f64, j: u32| {
+                lyap.add_time(period);
+                let (x, v) = split(q.state());
+                let n = v.norm();
+                blocks.mark(j, &lyap, n);
+                if renormalisation_due(n, w) {
+                    let u = lyap.renormalise(&v).ok_or(Stop::Diverged)?;
+                    *base += q.stats();
+                    q.reset(t, &pack(&x, &u));
+                }
+                Ok(())
+            },
+        );
+        let (x_end, v_end) = split(tangent.state());
+        let exponent = if r.is_ok() && lyap.renormalise(&v_end).is_some() {
+            lyap.exponent().map(|l| (l, blocks.standard_error(period)))
+        } else {
+            None
+        };
+        self.stats += *base;
+        self.stats += tangent.stats();
+        *base = SolverStats::default();
+        self.final_state = x_end;
+        self.final_time = tangent.time();
+        (r, exponent)
+    }
+}
+
+/// What the settle test concluded about one window (README "Settled transients").
+#[derive(Debug, Clone, PartialEq)]
+struct Assessment {
+    /// The section's period after the remaining-drift check (None: not periodic).
+    period: Option<u32>,
+    /// The window is on its attractor.
+    settled: bool,
+}
+
+/// Remaining drift `r_n / (1 − |μ|)` of a period-`n` section (`r_n` the largest
+/// `|P_{k+n} − P_k|` over the last cycle): the geometric-series distance of the last point to
+/// the orbit it converges to. Infinite when `|μ| ≥ 1`.
+fn remaining_drift<const N: usize>(points: &[Vector<N>], n: usize, mu_abs: f64) -> f64 {
+    let len = points.len();
+    if len < 2 * n {
+        return f64::INFINITY;
+    }
+    let r = (len - n..len).map(|k| (points[k] - points[k - n]).amax()).fold(0.0, f64::max);
+    if mu_abs < 1.0 {
+        r / (1.0 - mu_abs)
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// Stationarity of a non-periodic section: the probe's section values over the two halves of
+/// the window have means within [`STATIONARY_MEAN`] pooled standard deviations and standard
+/// deviations within a factor [`STATIONARY_STD`] of each other.
+fn stationary(series: &[f64]) -> bool {
+    let h = series.len() / 2;
+    if h < 4 {
+        return true;
+    }
+    let stats = |s: &[f64]| {
+        let m = s.iter().sum::<f64>() / s.len() as f64;
+        let v = s.iter().map(|x| (x - m).powi(2)).sum::<f64>() / s.len() as f64;
+        (m, v.sqrt())
+    };
+    let (ma, sa) = stats(&series[..h]);
+    let (mb, sb) = stats(&series[series.len() - h..]);
+    let (_, s) = stats(series);
+    if s == 0.0 {
+        return true;
+    }
+    (ma - mb).abs() <= STATIONARY_MEAN * s
+        && sa <= STATIONARY_STD * sb.max(1e-300)
+        && sb <= STATIONARY_STD * sa.max(1e-300)
+}
+
+/// Largest difference of the halves' means, in pooled standard deviations.
+pub const STATIONARY_MEAN: f64 = 0.5;
+/// Largest ratio of the halves' standard deviations.
+pub const STATIONARY_STD: f64 = 2.0;
+/// Significance (in standard errors) for a negative exponent to count as contracting.
+pub const CONTRACTING_Z: f64 = 3.0;
+
+/// The smallest divisor `d` of `n` whose last-cycle shifts `|P_{k+d} − P_k|` are within
+/// `radius`: the period the section may still collapse to.
+fn collapsed_period<const N: usize>(points: &[Vector<N>], n: u32, radius: f64) -> u32 {
+    let len = points.len();
+    (1..n)
+        .filter(|d| n % d == 0)
+        .find(|&d| {
+            let d = d as usize;
+            len >= n as usize + d
+                && (len - n as usize..len - d).all(|k| (points[k + d] - points[k]).amax() <= radius)
+        })
+        .unwrap_or(n)
 }
 
 /// The driver of one operating point (module documentation): `plain` integrates the transient
@@ -555,15 +921,16 @@ where
     for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
 {
     let period = sys.period();
-    let mut rec = Recording::new(cfg, x0);
-    let mut clock = RegionClock::new(cfg.probe.min(N - 1), cfg.clearance, 0.0);
-    let mut stats = SolverStats::default();
-    let mut lyap = LyapunovAccumulator::new();
-    // The exponent when it was measured after the window (Floquet, or Benettin after it).
-    let mut measured: Option<(f64, LyapunovMethod)> = None;
-    let mut final_state = *x0;
-    let mut final_time = 0.0;
-
+    let mut run = Run {
+        sys,
+        cfg,
+        period,
+        rec: Recording::new(cfg, x0),
+        clock: RegionClock::new(cfg.probe.min(N - 1), cfg.clearance, 0.0),
+        stats: SolverStats::default(),
+        final_state: *x0,
+        final_time: 0.0,
+    };
     let bad_settings = if cfg.probe >= N || cfg.probe_rate >= N {
         Some(format!("probe index {} / {} out of range for {N} states", cfg.probe, cfg.probe_rate))
     } else if cfg.lyapunov && M != 2 * N {
@@ -575,9 +942,15 @@ where
     } else {
         None
     };
-
     let settings_ok = bad_settings.is_none();
+    let cap = cfg.max_transient_periods.unwrap_or(cfg.transient_periods).max(cfg.transient_periods);
+    let ccfg = &cfg.classify;
     let mut tangent_started = false;
+    let mut k0 = u64::from(cfg.transient_periods);
+    let mut measured: Option<Measured> = None;
+    let mut floquet: Option<Floquet> = None;
+    let mut assessment = Assessment { period: None, settled: false };
+
     let outcome: Result<(), Stop> = (|| {
         if let Some(msg) = bad_settings {
             return Err(Stop::Failed(msg));
@@ -586,153 +959,135 @@ where
         if sys.diverged(x0) {
             return Err(Stop::Diverged);
         }
-        // The last `warm` transient periods run with the tangent system (growth discarded) so
-        // that v is aligned with the most expanding direction when the window starts; unless
-        // the transient has already settled on a short periodic orbit (Floquet route).
+        // Phase 1, transient. The last `warm` transient periods run with the tangent system
+        // (growth discarded) so that v is aligned with the most expanding direction when the
+        // window starts; unless the transient has already settled on a short periodic orbit.
         let warm = if cfg.lyapunov { cfg.lyapunov_warmup.min(cfg.transient_periods) } else { 0 };
         let plain_periods = (cfg.transient_periods - warm) as u64;
         let floquet_on = cfg.lyapunov && cfg.floquet_max_period > 0;
         let mut tail = Tail::new(floquet_on);
-        let run_plain =
-            |plain: &mut P, from: u64, to: u64, rec: &mut Recording<N>, tail: &mut Tail<N>| {
-                for k in from + 1..=to {
-                    let t = k as f64 * period;
-                    if let Err(e) = plain.advance(sys, t, &mut NoObserver) {
-                        return Err(stop_of(e, plain.state().amax(), rec.size_seen));
-                    }
-                    let x = plain.state();
-                    if sys.diverged(x) {
-                        return Err(Stop::Diverged);
-                    }
-                    rec.size_seen = rec.size_seen.max(x.amax());
-                    tail.push(x);
+        run.transient(plain, 0, plain_periods, &mut tail)?;
+        let tail_period =
+            if floquet_on { tail.period(run.rec.size_seen, cfg.floquet_max_period) } else { None };
+        let route =
+            if !cfg.lyapunov || tail_period.is_some() { Route::Plain } else { Route::Tangent };
+        let mut base = SolverStats::default();
+        // Phase 2, tangent warm-up (or the rest of the transient, plain).
+        match route {
+            Route::Plain => run.transient(plain, plain_periods, k0, &mut tail)?,
+            Route::Tangent => {
+                tangent_started = true;
+                let x = *plain.state();
+                let r = run.tangent_warmup(tangent, &x, plain_periods, k0, &mut base);
+                if r.is_err() {
+                    run.stats += base;
+                    run.stats += tangent.stats();
                 }
-                Ok(())
+                r?;
+            }
+        }
+        // Phase 3, windows: recorded until one is settled or the cap is reached (each
+        // unsettled window becomes transient).
+        loop {
+            measured = None;
+            floquet = None;
+            match route {
+                Route::Plain => run.plain_window(plain, k0)?,
+                Route::Tangent => {
+                    if k0 > u64::from(cfg.transient_periods) {
+                        // A later window: restart the counters (the state is kept).
+                        let (t, z) = (tangent.time(), *tangent.state());
+                        tangent.reset(t, &z);
+                    }
+                    let (r, e) = run.tangent_window(tangent, k0, &mut base);
+                    r?;
+                    measured = e.map(|(l, err)| (l, err, LyapunovMethod::Benettin));
+                }
+            }
+            let k_end = k0 + u64::from(cfg.record_periods);
+            let scale = (run.rec.hi - run.rec.lo).amax();
+            let strict = detect_period(&run.rec.points, scale, &ccfg.period);
+            let loose_cfg = PeriodConfig {
+                rel_tol: ccfg.period.rel_tol * ccfg.loose_period_factor,
+                ..ccfg.period
             };
-        let r = run_plain(plain, 0, plain_periods, &mut rec, &mut tail);
-        stats = plain.stats();
-        r?;
-        let settled =
-            if floquet_on { tail.period(rec.size_seen, cfg.floquet_max_period) } else { None };
-        if !cfg.lyapunov || settled.is_some() {
-            let r =
-                run_plain(plain, plain_periods, cfg.transient_periods as u64, &mut rec, &mut tail);
-            stats = plain.stats();
-            r?;
-            let x_start = *plain.state();
-            rec.lo = x_start;
-            rec.hi = x_start;
-            clock = RegionClock::new(cfg.probe, cfg.clearance, x_start[cfg.probe]);
-            let r = record_window(
-                sys,
-                sys,
-                plain,
-                cfg,
-                &mut rec,
-                &mut clock,
-                |z: &Vector<N>| *z,
-                |_, _| Ok(()),
-            );
-            stats = plain.stats();
-            final_state = *plain.state();
-            final_time = plain.time();
-            r?;
-            if cfg.lyapunov {
-                // The exponent of the settled orbit from its monodromy matrix, or (the window
-                // did not repeat after all) a Benettin run after the window.
-                let k_end = (cfg.transient_periods + cfg.record_periods) as u64;
-                let scale = (rec.hi - rec.lo).amax();
-                let tight =
-                    PeriodConfig { rel_tol: FLOQUET_REL_TOL, max_period: cfg.floquet_max_period };
+            let loose = if strict.is_none() {
+                detect_period(&run.rec.points, scale, &loose_cfg)
+            } else {
+                None
+            };
+            // Phase 4, Floquet: the monodromy matrix of every periodic window (strict or
+            // loose), from the window's end; the tangent solver's state is kept for the next
+            // window.
+            if let Some(n) = strict.or(loose).filter(|_| M == 2 * N) {
+                let saved = (tangent.time(), *tangent.state());
                 let mut extra = SolverStats::default();
-                measured = match detect_period(&rec.points, scale, &tight) {
-                    Some(n) => floquet_exponent(sys, tangent, k_end, &final_state, n, &mut extra)
-                        .map(|l| (l, LyapunovMethod::Floquet { period: n })),
-                    None => {
-                        let w = cfg.lyapunov_renorm.max(1.0);
-                        benettin_exponent(
-                            sys,
-                            tangent,
-                            k_end,
-                            &final_state,
-                            warm,
-                            cfg.record_periods,
-                            w,
-                            &mut extra,
-                        )
-                        .map(|l| (l, LyapunovMethod::Benettin))
-                    }
-                };
-                stats = add_stats(stats, extra);
-            }
-            return Ok(());
-        }
-        let tsys = Tangent::new(sys);
-        let pack = <Tangent<'_, S> as TangentState<N, M>>::pack;
-        let split = <Tangent<'_, S> as TangentState<N, M>>::split;
-        let w = cfg.lyapunov_renorm.max(1.0);
-        let mut restart_stats = SolverStats::default();
-        tangent_started = true;
-        tangent.reset(
-            plain_periods as f64 * period,
-            &pack(plain.state(), &initial_tangent::<N>(0x5eed)),
-        );
-        for k in plain_periods + 1..=cfg.transient_periods as u64 {
-            let t = k as f64 * period;
-            let res = tangent.advance(&tsys, t, &mut NoObserver);
-            let (x, v) = split(tangent.state());
-            if let Err(e) = res {
-                stats = add_stats(stats, add_stats(restart_stats, tangent.stats()));
-                return Err(stop_of(e, x.amax(), rec.size_seen));
-            }
-            if sys.diverged(&x) || tsys.diverged(tangent.state()) {
-                stats = add_stats(stats, add_stats(restart_stats, tangent.stats()));
-                return Err(Stop::Diverged);
-            }
-            rec.size_seen = rec.size_seen.max(x.amax());
-            let n = v.norm();
-            if n > w || n < 1.0 / w || w == 1.0 {
-                let Some(u) = LyapunovAccumulator::new().renormalise(&v) else {
-                    stats = add_stats(stats, add_stats(restart_stats, tangent.stats()));
-                    return Err(Stop::Diverged);
-                };
-                restart_stats = add_stats(restart_stats, tangent.stats());
-                tangent.reset(t, &pack(&x, &u));
-            }
-        }
-        let (x_start, v_start) = split(tangent.state());
-        lyap = LyapunovAccumulator::from_norm(v_start.norm());
-        rec.lo = x_start;
-        rec.hi = x_start;
-        clock = RegionClock::new(cfg.probe, cfg.clearance, x_start[cfg.probe]);
-        let r = record_window(
-            sys,
-            &tsys,
-            tangent,
-            cfg,
-            &mut rec,
-            &mut clock,
-            |z: &Vector<M>| split(z).0,
-            |q: &mut T, t: f64| {
-                lyap.add_time(period);
-                let (x, v) = split(q.state());
-                let n = v.norm();
-                if n > w || n < 1.0 / w || w == 1.0 {
-                    let u = lyap.renormalise(&v).ok_or(Stop::Diverged)?;
-                    restart_stats = add_stats(restart_stats, q.stats());
-                    q.reset(t, &pack(&x, &u));
+                floquet = monodromy(sys, tangent, k_end, &run.final_state, n, &mut extra)
+                    .map(|phi| Floquet::of(&phi, n, period));
+                run.stats += extra;
+                if route == Route::Tangent {
+                    tangent.reset(saved.0, &saved.1);
                 }
-                Ok(())
-            },
-        );
-        let (x_end, v_end) = split(tangent.state());
-        if r.is_ok() && lyap.renormalise(&v_end).is_none() {
-            lyap = LyapunovAccumulator::new();
+            }
+            if cfg.lyapunov && route == Route::Plain && floquet.is_none() {
+                // The transient repeated but the window does not: a Benettin run after it.
+                let mut extra = SolverStats::default();
+                let w = cfg.lyapunov_renorm.max(1.0);
+                measured = benettin_exponent(
+                    sys,
+                    tangent,
+                    k_end,
+                    &run.final_state,
+                    warm,
+                    cfg.record_periods,
+                    w,
+                    &mut extra,
+                )
+                .map(|(l, err)| (l, err, LyapunovMethod::Benettin));
+                run.stats += extra;
+            }
+            if cfg.lyapunov {
+                if let Some((f, n)) =
+                    floquet.as_ref().and_then(|f| f.exponent.map(|l| (l, f.period)))
+                {
+                    measured = Some((f, None, LyapunovMethod::Floquet { period: n }));
+                }
+            }
+            // The settle test.
+            let tol = crate::analysis::poincare::section_tolerance(
+                &run.rec.points,
+                scale,
+                ccfg.period.rel_tol,
+            );
+            assessment = match (strict, &floquet) {
+                (Some(n), Some(f)) => {
+                    let mu = f.critical().map_or(0.0, |(re, im)| re.hypot(im));
+                    let drift = remaining_drift(&run.rec.points, n as usize, mu);
+                    if drift < tol {
+                        Assessment { period: Some(n), settled: true }
+                    } else {
+                        let d = collapsed_period(&run.rec.points, n, 2.0 * drift.min(1e300) + tol);
+                        Assessment { period: Some(d), settled: false }
+                    }
+                }
+                (Some(n), None) => Assessment { period: Some(n), settled: true },
+                (None, _) => {
+                    let contracting = measured.is_some_and(|(l, err, _)| {
+                        l < ccfg.converging_lle
+                            || (l < 0.0 && l + CONTRACTING_Z * err.unwrap_or(0.0) < 0.0)
+                    });
+                    let probe = cfg.probe.min(N - 1);
+                    let series: Vec<f64> = run.rec.points.iter().map(|p| p[probe]).collect();
+                    let settled = loose.is_none() && !contracting && stationary(&series);
+                    Assessment { period: None, settled }
+                }
+            };
+            if assessment.settled || k_end > u64::from(cap) {
+                break;
+            }
+            k0 = k_end;
         }
-        stats = add_stats(stats, add_stats(restart_stats, tangent.stats()));
-        final_state = x_end;
-        final_time = tangent.time();
-        r
+        Ok(())
     })();
 
     let (status, diverged) = match outcome {
@@ -740,6 +1095,7 @@ where
         Err(Stop::Diverged) => (ResponseStatus::Diverged, true),
         Err(Stop::Failed(m)) => (ResponseStatus::Failed(m), false),
     };
+    let Run { mut rec, clock, stats, mut final_state, mut final_time, .. } = run;
     if settings_ok && status != ResponseStatus::Ok && final_time == 0.0 {
         // Stopped during the transient: the solver in use holds the last state.
         if tangent_started && M == 2 * N {
@@ -752,7 +1108,6 @@ where
     }
 
     // Analysis of what was recorded.
-    let ccfg = &cfg.classify;
     let scale = (rec.hi - rec.lo).amax();
     let section = analyse_section(&rec.points, scale, &ccfg.period);
     let loose =
@@ -764,37 +1119,37 @@ where
     let spectrum =
         ws.spectrum.analyse(&rec.displacement, cfg.samples_per_period, &ccfg.spectrum).ok();
     let completed = status == ResponseStatus::Ok;
-    let (lle, lle_method) = match measured {
-        _ if !(cfg.lyapunov && completed) => (None, None),
-        Some((l, m)) => (Some(l), Some(m)),
-        None => {
-            let l = lyap.exponent();
-            (l, l.map(|_| LyapunovMethod::Benettin))
-        }
+    let (lle, lle_err, lle_method) = match measured {
+        Some((l, e, m)) if cfg.lyapunov && completed => (Some(l), e, Some(m)),
+        _ => (None, None, None),
     };
     let evidence = Evidence {
         diverged,
-        period: section.period.filter(|_| !rec.points.is_empty()),
+        period: if completed { assessment.period } else { section.period }
+            .filter(|_| !rec.points.is_empty()),
         loose_period,
         points: rec.points.len(),
         distinct_points: section.distinct,
         lle,
+        lle_err,
         zero_one_k,
         line_count: spectrum.as_ref().map_or(0, |s| s.line_count),
         broadband_fraction: spectrum.as_ref().map(|s| s.broadband_fraction),
     };
     let classification = classify(&evidence, ccfg);
+    let floquet = floquet.filter(|f| classification.class == ResponseClass::Periodic(f.period));
     let contact_fractions = clock.fractions();
     let contact = classify_contact(&contact_fractions, ccfg.contact_min_fraction);
     let n_samples = rec.displacement.len();
     let (lam_min, lam_max, lam_rms) = if n_samples > 0 {
-        (rec.lam_min, rec.lam_max, (rec.lam_sq / n_samples as f64).sqrt())
+        (Some(rec.lam_min), Some(rec.lam_max), Some((rec.lam_sq / n_samples as f64).sqrt()))
     } else {
-        (f64::NAN, f64::NAN, f64::NAN)
+        (None, None, None)
     };
     let lines = spectrum.as_ref().map_or_else(Vec::new, |s| s.lines.clone());
+    let first_section = u32::try_from(k0).unwrap_or(u32::MAX);
     let samples = cfg.keep_samples.then(|| Samples {
-        t0: cfg.transient_periods as f64 * period,
+        t0: k0 as f64 * period,
         dt: period / cfg.samples_per_period.max(1) as f64,
         displacement: std::mem::take(&mut rec.displacement),
         velocity: std::mem::take(&mut rec.velocity),
@@ -802,12 +1157,16 @@ where
     });
     Response {
         poincare: rec.points,
-        first_section: cfg.transient_periods,
+        first_section,
         samples,
         class: classification.class,
         period: classification.class.period(),
         lle,
+        lle_err,
         lle_method,
+        floquet,
+        settled: completed.then_some(assessment.settled),
+        transient_used: first_section,
         evidence,
         classification,
         contact,
@@ -893,13 +1252,15 @@ mod tests {
         assert_eq!(r.lle, None);
         let benettin = ResponseConfig { floquet_max_period: 0, ..cfg2() };
         let r2 = run2(&sys, Vector::<2>::new(1.0, 0.0), &benettin, 256);
-        assert_eq!(r2.lle_method, Some(LyapunovMethod::Benettin));
+        // The window is periodic, so the exponent comes from the multipliers (issue 12 item 11).
+        assert_eq!(r2.lle_method, Some(LyapunovMethod::Floquet { period: 2 }));
         // Same trajectory, whichever solver integrated the window.
         assert!((r.final_state - r2.final_state).amax() < 1e-9);
         assert!((r.poincare[100] - r2.poincare[100]).amax() < 1e-9);
-        // RK4: 4 evaluations a step, 256 steps a period, summed over both solvers.
-        assert_eq!(r2.stats.steps, 756 * 256);
-        assert_eq!(r2.stats.rhs_evals, 4 * 756 * 256);
+        // RK4: 4 evaluations a step, 256 steps a period, summed over both solvers, and the
+        // monodromy matrix (2 columns of 2 periods).
+        assert_eq!(r2.stats.steps, 756 * 256 + 2 * 2 * 256);
+        assert_eq!(r2.stats.rhs_evals, 4 * (756 * 256 + 2 * 2 * 256));
     }
 
     #[test]
@@ -1000,9 +1361,9 @@ mod tests {
         assert!((s.acceleration[48] - acc).abs() < 1e-9);
         assert!((s.dt - sys.period() / 16.0).abs() < 1e-15);
         let lmax = s.displacement.iter().copied().fold(f64::MIN, f64::max);
-        assert_eq!(r.lam_max, lmax);
+        assert_eq!(r.lam_max, Some(lmax));
         let rms = (s.displacement.iter().map(|v| v * v).sum::<f64>() / 512.0).sqrt();
-        assert!((r.lam_rms - rms).abs() < 1e-12);
+        assert!((r.lam_rms.unwrap() - rms).abs() < 1e-12);
         let sp = r.spectrum.as_ref().unwrap();
         assert!((sp.lines[0].freq - 1.0).abs() < 1e-12, "{:?}", sp.lines);
     }
@@ -1107,7 +1468,7 @@ mod tests {
             "{f:?}"
         );
         assert_ne!(r.contact, Contact::NoImpact, "{f:?}");
-        assert!(r.lam_min < 1.0);
+        assert!(r.lam_min.unwrap() < 1.0);
     }
 
     /// `x' = x` (period 1): grows without bound.
@@ -1188,5 +1549,86 @@ mod tests {
             // Contact loss on the drive flank only (λ ≥ 0.36 > −b everywhere).
             assert_eq!(r.contact, Contact::SingleSided, "{:?}", r.contact_fractions);
         }
+    }
+
+    /// Product of the multipliers (complex), i.e. det Φ.
+    fn det(f: &Floquet) -> (f64, f64) {
+        f.multipliers.iter().fold((1.0, 0.0), |(a, b), &(c, d)| (a * c - b * d, a * d + b * c))
+    }
+
+    // The damped linear oscillator x'' + 2ζx' + x = F cos ωt: its monodromy matrix is
+    // exp(A T), multipliers exp((−ζ ± i√(1−ζ²)) T) (any text on linear ODEs, e.g. Jordan &
+    // Smith, "Nonlinear Ordinary Differential Equations", §9.2), and Liouville's formula
+    // det Φ = exp(∫ tr A dτ) = exp(−2ζT).
+    #[test]
+    fn floquet_multipliers_of_the_linear_oscillator_are_analytic() {
+        use crate::systems::LinearOscillator;
+        let sys = LinearOscillator { zeta: 0.05, force: 1.0, omega: 0.9 };
+        let cfg = ResponseConfig { transient_periods: 300, record_periods: 64, ..cfg2() };
+        let r = run2(&sys, Vector::<2>::new(0.0, 0.0), &cfg, 256);
+        assert_eq!(r.class.as_str(), "period-1");
+        assert_eq!(r.settled, Some(true));
+        let f = r.floquet.as_ref().expect("multipliers of a periodic job");
+        let t = sys.period();
+        let (re, im) = (-0.05 * t, (1.0f64 - 0.05 * 0.05).sqrt() * t);
+        let expected = (re.exp() * im.cos(), re.exp() * im.sin().abs());
+        let (mr, mi) = f.critical().unwrap();
+        assert!((mr - expected.0).abs() < 1e-6 && (mi.abs() - expected.1).abs() < 1e-6, "{f:?}");
+        let (dr, di) = det(f);
+        assert!((dr - (-0.1 * t).exp()).abs() < 1e-8 && di.abs() < 1e-10, "det {dr} {di}");
+        // The exponent is the Floquet one: ln|μ| / T = −ζ.
+        assert!((r.lle.unwrap() + 0.05).abs() < 1e-6, "{:?}", r.lle);
+        assert_eq!(r.lle_method, Some(LyapunovMethod::Floquet { period: 1 }));
+    }
+
+    #[test]
+    fn liouville_holds_for_the_reported_multipliers_of_the_period_2_duffing_orbit() {
+        // tr J = −δ everywhere, so det Φ over 2 periods is exp(−2δT).
+        let sys = duffing(0.28);
+        let r = run2(&sys, Vector::<2>::new(1.0, 0.0), &cfg2(), 256);
+        assert_eq!(r.class.as_str(), "period-2");
+        let f = r.floquet.as_ref().unwrap();
+        assert_eq!(f.period, 2);
+        let (dr, di) = det(f);
+        let expected = (-0.3 * 2.0 * sys.period()).exp();
+        assert!((dr - expected).abs() < 1e-6 * expected && di.abs() < 1e-9, "{dr} vs {expected}");
+        let mu = f.critical().unwrap();
+        assert!(mu.0.hypot(mu.1) < 1.0);
+    }
+
+    #[test]
+    fn a_multiplier_close_to_minus_one_is_never_period_2() {
+        // Forced at twice the damped frequency: T √(1−ζ²) = π, both multipliers
+        // −exp(−ζT) ≈ −0.9997; from (1, 0) the section alternates about the period-1 orbit and
+        // decays slowly, which over a window of 64 periods looks like a period-2 cycle.
+        use crate::systems::LinearOscillator;
+        let zeta = 1e-4;
+        let sys = LinearOscillator { zeta, force: 1.0, omega: 2.0 * (1.0f64 - zeta * zeta).sqrt() };
+        for (transient, cap) in [(100, 100), (100, 2000), (200, 20000)] {
+            let cfg = ResponseConfig {
+                transient_periods: transient,
+                max_transient_periods: Some(cap),
+                record_periods: 64,
+                ..cfg2()
+            };
+            let r = run2(&sys, Vector::<2>::new(1.0, 0.0), &cfg, 256);
+            assert_ne!(r.class.as_str(), "period-2", "cap {cap}: {:?}", r.evidence);
+            assert!(r.class.as_str() == "period-1" || r.settled == Some(false), "{:?}", r.settled);
+            if r.settled == Some(false) {
+                assert!(
+                    r.transient_used + 64 > cap,
+                    "unsettled before the cap: {}",
+                    r.transient_used
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_exponent_has_a_block_error_bar() {
+        let r = run2(&duffing(0.5), Vector::<2>::new(1.0, 0.0), &cfg2(), 256);
+        assert_eq!(r.class.as_str(), "chaotic");
+        let (l, e) = (r.lle.unwrap(), r.lle_err.unwrap());
+        assert!(e > 0.0 && e < 0.3 * l, "lle {l} ± {e}");
     }
 }

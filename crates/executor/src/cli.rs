@@ -63,6 +63,10 @@ pub struct ResponseArgs {
     /// Forcing periods discarded before recording.
     #[arg(long, default_value_t = 1000, value_name = "N")]
     pub transient: u32,
+    /// Longest transient: a response still converging after --transient periods keeps
+    /// integrating until settled or this (default 10 × --transient; equal: fixed transient).
+    #[arg(long, value_name = "N")]
+    pub max_transient: Option<u32>,
     /// Forcing periods recorded (one Poincaré point each).
     #[arg(long, default_value_t = 256, value_name = "N")]
     pub record: u32,

@@ -116,6 +116,7 @@ pub fn response_config(a: &AnalysisSettings, keep_samples: bool) -> ResponseConf
     let mut cfg = ResponseConfig {
         transient_periods: a.transient_periods,
         record_periods: a.record_periods,
+        max_transient_periods: Some(a.max_transient_periods),
         samples_per_period: a.samples_per_period,
         lyapunov: a.lyapunov,
         keep_samples,
@@ -123,4 +124,15 @@ pub fn response_config(a: &AnalysisSettings, keep_samples: bool) -> ResponseConf
     };
     cfg.classify.period.max_period = a.max_period;
     cfg
+}
+
+/// The `message` of a completed row whose window was not settled (the cap was reached).
+pub fn unsettled_note(r: &Response<12>) -> Option<String> {
+    (r.settled == Some(false)).then(|| {
+        format!(
+            "not settled: the section was still converging or drifting after {} transient \
+             periods (max_transient_periods); the class is the best guess from the last window",
+            r.transient_used
+        )
+    })
 }

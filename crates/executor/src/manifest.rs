@@ -62,6 +62,7 @@ pub fn sweep_manifest(
                 "transient_periods": plan.analysis.transient_periods, "record_periods": plan.analysis.record_periods,
                 "samples_per_period": plan.analysis.samples_per_period, "max_period": plan.analysis.max_period,
                 "lyapunov": plan.analysis.lyapunov,
+                "max_transient_periods": plan.analysis.max_transient_periods,
                 "lyapunov_method": {
                     "floquet_max_period": ResponseConfig::default().floquet_max_period,
                     "settled_sections": FLOQUET_TAIL, "settled_rel_tol": FLOQUET_REL_TOL,

@@ -64,7 +64,15 @@ pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
         atol: args.atol,
         ..SolverSettings::default()
     };
+    let max_transient = args.max_transient.unwrap_or(args.transient.saturating_mul(10));
+    if max_transient < args.transient {
+        bad_input!(
+            "--max-transient must be >= --transient = {}, got {max_transient}",
+            args.transient
+        );
+    }
     let analysis = AnalysisSettings {
+        max_transient_periods: max_transient,
         transient_periods: args.transient,
         record_periods: args.record,
         max_period: 32.min(args.record / 2),
@@ -136,7 +144,23 @@ fn summary_text(args: &ResponseArgs, backlash: f64, r: &Response<12>) -> String 
         f.separation,
         f.back
     );
-    let _ = writeln!(s, "lam: min {:.4}, max {:.4}, rms {:.4}", r.lam_min, r.lam_max, r.lam_rms);
+    let num = |v: Option<f64>| v.map_or_else(|| "n/a".to_string(), |v| format!("{v:.4}"));
+    let _ =
+        writeln!(s, "lam: min {}, max {}, rms {}", num(r.lam_min), num(r.lam_max), num(r.lam_rms));
+    let _ = writeln!(
+        s,
+        "settled: {} after {} transient periods{}",
+        r.settled.map_or("n/a", |b| if b { "yes" } else { "no (cap reached)" }),
+        r.transient_used,
+        r.floquet
+            .as_ref()
+            .and_then(|f| f.critical())
+            .map(|(re, im)| format!(
+                ", critical multiplier {re:+.5} {im:+.5}i (|mu| = {:.5})",
+                re.hypot(im)
+            ))
+            .unwrap_or_default()
+    );
     let lines: Vec<String> =
         r.lines.iter().take(6).map(|l| format!("{:.4} ({:.3e})", l.freq, l.amplitude)).collect();
     let _ = writeln!(s, "spectrum lines (f/omega_h, amplitude): {}", lines.join(", "));
@@ -185,10 +209,14 @@ fn report_json(
         "period": r.period,
         "lle": r.lle,
         "lle_method": r.lle_method.map(|m| m.as_str()),
+        "lle_err": r.lle_err,
+        "settled": r.settled,
+        "transient_used": r.transient_used,
+        "multipliers": r.floquet.as_ref().map(|f| f.multipliers.iter().map(|&(re, im)| [re, im]).collect::<Vec<_>>()),
         "contact": r.contact.as_str(),
         "contact_fractions": { "drive": r.contact_fractions.drive, "separation": r.contact_fractions.separation, "back": r.contact_fractions.back },
         "status": r.status.as_str(),
-        "message": r.status.message(),
+        "message": r.status.message().map(str::to_string).or_else(|| crate::job::unsettled_note(r)),
         "evidence": {
             "reason": r.classification.reason,
             "disagreement": r.classification.disagreement,

@@ -524,23 +524,11 @@ fn run_unit(plan: &Plan, unit: &WorkUnit, ws: &mut Workspace, cfg: &ResponseConf
             direction: direction.to_string(),
             class: "unclassified".into(),
             period: 0,
-            lle: f64::NAN,
             contact: "unclassified".into(),
-            lam_min: f64::NAN,
-            lam_max: f64::NAN,
-            lam_rms: f64::NAN,
-            rhs_evals: 0,
             wall_ms,
             status: "failed".into(),
-            message: None,
             unit_id: unit.unit_id,
-            steps: 0,
-            zero_one_k: f64::NAN,
-            distinct_points: 0,
-            spectral_lines: 0,
-            broadband_fraction: f64::NAN,
-            separation_fraction: f64::NAN,
-            backside_fraction: f64::NAN,
+            ..SummaryRow::default()
         };
         match outcome {
             Ok(Ok((r, p))) => {
@@ -550,7 +538,8 @@ fn run_unit(plan: &Plan, unit: &WorkUnit, ws: &mut Workspace, cfg: &ResponseConf
                     .status
                     .message()
                     .map(str::to_string)
-                    .or_else(|| poly_range_note(&p, r.lam_min, r.lam_max));
+                    .or_else(|| poly_range_note(&p, r.lam_min, r.lam_max))
+                    .or_else(|| crate::job::unsettled_note(&r));
                 row.rhs_evals = r.stats.rhs_evals;
                 row.steps = r.stats.steps;
                 if status == "failed" {
@@ -558,18 +547,25 @@ fn run_unit(plan: &Plan, unit: &WorkUnit, ws: &mut Workspace, cfg: &ResponseConf
                 } else {
                     row.class = r.class.as_str().into_owned();
                     row.period = r.period;
-                    row.lle = r.lle.unwrap_or(f64::NAN);
+                    row.lle = r.lle;
+                    row.lle_err = r.lle_err;
+                    row.settled = r.settled;
+                    row.transient_used = r.transient_used;
+                    if let Some((re, im)) = r.floquet.as_ref().and_then(|f| f.critical()) {
+                        (row.mu_re, row.mu_im, row.mu_abs) =
+                            (Some(re), Some(im), Some(re.hypot(im)));
+                    }
                     row.lam_min = r.lam_min;
                     row.lam_max = r.lam_max;
                     row.lam_rms = r.lam_rms;
-                    row.zero_one_k = r.evidence.zero_one_k.unwrap_or(f64::NAN);
+                    row.zero_one_k = r.evidence.zero_one_k;
                     row.distinct_points = r.evidence.distinct_points as u32;
                     row.spectral_lines = r.evidence.line_count as u32;
-                    row.broadband_fraction = r.evidence.broadband_fraction.unwrap_or(f64::NAN);
+                    row.broadband_fraction = r.evidence.broadband_fraction;
                     if status == "ok" {
                         row.contact = r.contact.as_str().to_string();
-                        row.separation_fraction = r.contact_fractions.separation;
-                        row.backside_fraction = r.contact_fractions.back;
+                        row.separation_fraction = Some(r.contact_fractions.separation);
+                        row.backside_fraction = Some(r.contact_fractions.back);
                     } else {
                         row.class = "diverged".into();
                     }
@@ -625,7 +621,8 @@ fn fault_panic(omega: f64) {
 
 /// For the polynomial mesh: a note when the trajectory left the fit's range (MODEL.md: the fit
 /// means nothing there).
-fn poly_range_note(p: &Params, lam_min: f64, lam_max: f64) -> Option<String> {
+fn poly_range_note(p: &Params, lam_min: Option<f64>, lam_max: Option<f64>) -> Option<String> {
+    let (lam_min, lam_max) = (lam_min?, lam_max?);
     if p.backlash == BacklashModel::Poly7 && (lam_max > p.poly_range || lam_min < -p.poly_range) {
         Some(format!(
             "lam left the poly7 fit range [-{L}, {L}] (lam in [{lam_min:.3}, {lam_max:.3}])",

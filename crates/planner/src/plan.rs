@@ -103,6 +103,10 @@ pub struct AnalysisSettings {
     pub max_period: u32,
     /// Compute the largest Lyapunov exponent (default true).
     pub lyapunov: bool,
+    /// Longest transient: a job whose section is still converging after `transient_periods`
+    /// keeps integrating (a window at a time) until it has settled or this is reached (default
+    /// 10 × `transient_periods`; equal to it keeps the transient fixed).
+    pub max_transient_periods: u32,
 }
 
 impl Default for AnalysisSettings {
@@ -113,6 +117,7 @@ impl Default for AnalysisSettings {
             samples_per_period: 64,
             max_period: 32,
             lyapunov: true,
+            max_transient_periods: 10_000,
         }
     }
 }
@@ -642,8 +647,13 @@ pub(crate) fn fingerprint(
         samples_per_period,
         max_period,
         lyapunov,
+        max_transient_periods,
     } = analysis;
     let _ = writeln!(h, "analysis={transient_periods} {record_periods} {samples_per_period} {max_period} {lyapunov}");
+    // Only when it extends the transient, so that fixed-transient plans keep their fingerprint.
+    if max_transient_periods != transient_periods {
+        let _ = writeln!(h, "analysis.max_transient_periods={max_transient_periods}");
+    }
     let _ = writeln!(h, "output.states={:?}", output.states);
     for j in (0..index.job_count()).filter_map(|id| index.job(id)) {
         let _ = writeln!(

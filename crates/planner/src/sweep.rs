@@ -287,6 +287,7 @@ fn read_analysis(root: &Section<'_>) -> Result<AnalysisSettings, PlanError> {
             "samples_per_period",
             "max_period",
             "lyapunov",
+            "max_transient_periods",
         ])?;
     }
     let a = a.as_ref();
@@ -314,7 +315,19 @@ fn read_analysis(root: &Section<'_>) -> Result<AnalysisSettings, PlanError> {
         Some(a) => a.bool("lyapunov")?.unwrap_or(d.lyapunov),
         None => d.lyapunov,
     };
+    let default_cap = i64::from(transient).saturating_mul(10).min(100_000_000);
+    let max_transient = int_or(a, "max_transient_periods", 0, 100_000_000, default_cap)? as u32;
+    if max_transient < transient {
+        let line = a.and_then(|a| a.get("max_transient_periods")).and_then(|e| e.item.line);
+        return Err(PlanError::invalid(
+            root.origin,
+            line,
+            "analysis.max_transient_periods",
+            format!("must be >= transient_periods = {transient}, got {max_transient}"),
+        ));
+    }
     Ok(AnalysisSettings {
+        max_transient_periods: max_transient,
         transient_periods: transient,
         record_periods: record,
         samples_per_period: samples,

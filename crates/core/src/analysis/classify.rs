@@ -16,8 +16,13 @@
 //!    - `λ₁ ≤ chaos_lle` → `quasi-periodic` (if both the 0-1 test and the spectrum say chaos, it is
 //!      flagged as a disagreement; the exponent wins because K and the broadband fraction are
 //!      less reliable on records of a few hundred periods);
-//! 4. without an exponent: `chaotic` when both `K > k_chaos` and the spectrum is broadband,
-//!    else `quasi-periodic`.
+//!    An exponent counts as positive only when it also exceeds `lle_z` (3) standard errors
+//!    `lle_err` (block estimates); a positive exponent within its error of zero leaves the
+//!    verdict to the 0-1 test and the spectrum (both must say chaos) and is flagged; a
+//!    quasi-periodic verdict without discrete spectral lines is flagged;
+//! 4. without an exponent (`lyapunov = false`): `chaotic` when the spectrum is broadband
+//!    (flagged when the 0-1 test disagrees), else `quasi-periodic`; the reason says
+//!    "no exponent".
 //!
 //! **Thresholds from measured exponents.** On the stroboscopic map of the forced system a
 //! stable periodic response has `λ₁ < 0` and a quasi-periodic one `λ₁ ≈ 0`. The shared
@@ -111,6 +116,8 @@ pub struct ClassifyConfig {
     pub broadband_chaos: f64,
     /// Smallest time fraction that counts a region as visited for contact (default 1e-6).
     pub contact_min_fraction: f64,
+    /// Standard errors an exponent must exceed to count as positive (default 3).
+    pub lle_z: f64,
 }
 
 impl Default for ClassifyConfig {
@@ -126,6 +133,7 @@ impl Default for ClassifyConfig {
             k_chaos: 0.5,
             broadband_chaos: 2e-3,
             contact_min_fraction: 1e-6,
+            lle_z: 3.0,
         }
     }
 }
@@ -145,6 +153,8 @@ pub struct Evidence {
     pub distinct_points: usize,
     /// Largest Lyapunov exponent per unit time, if computed.
     pub lle: Option<f64>,
+    /// Its standard error (block estimates), if known.
+    pub lle_err: Option<f64>,
     /// 0-1 test `K` of the probe's section values, if computed.
     pub zero_one_k: Option<f64>,
     /// Spectral lines above the threshold.
@@ -176,20 +186,27 @@ pub fn classify(ev: &Evidence, cfg: &ClassifyConfig) -> Classification {
         let contra = ev.lle.is_some_and(|l| l > cfg.strong_chaos_lle);
         return verdict(ResponseClass::Periodic(n), "section repeats", contra);
     }
+    // An exponent counts as positive only beyond `lle_z` standard errors.
+    let err = ev.lle_err.unwrap_or(0.0);
+    let lines = ev.line_count > 0 && !spectrum_says_chaos;
     match ev.lle {
         Some(l) if l < cfg.converging_lle && ev.loose_period.is_some() => verdict(
             ResponseClass::Periodic(ev.loose_period.unwrap_or(1)),
             "contracting, section repeats at the loose tolerance",
             false,
         ),
-        Some(l) if l > cfg.strong_chaos_lle => verdict(
+        Some(l) if l > cfg.strong_chaos_lle && l > cfg.lle_z * err => verdict(
             ResponseClass::Chaotic,
-            "exponent strongly positive",
+            "exponent strongly positive beyond its error",
             !(k_says_chaos || spectrum_says_chaos),
         ),
-        Some(l) if l > cfg.chaos_lle => {
+        Some(l) if l > cfg.chaos_lle && l > cfg.lle_z * err => {
             if k_says_chaos || spectrum_says_chaos {
-                verdict(ResponseClass::Chaotic, "positive exponent, corroborated", false)
+                verdict(
+                    ResponseClass::Chaotic,
+                    "positive exponent beyond its error, corroborated",
+                    false,
+                )
             } else {
                 verdict(
                     ResponseClass::QuasiPeriodic,
@@ -198,18 +215,31 @@ pub fn classify(ev: &Evidence, cfg: &ClassifyConfig) -> Classification {
                 )
             }
         }
+        Some(l) if l > cfg.chaos_lle => {
+            // Positive, but within its error of zero: the other evidence decides, flagged.
+            let chaos = k_says_chaos && spectrum_says_chaos;
+            verdict(
+                if chaos { ResponseClass::Chaotic } else { ResponseClass::QuasiPeriodic },
+                if chaos {
+                    "exponent within its error of zero; 0-1 test and broadband spectrum say chaos"
+                } else {
+                    "exponent within its error of zero; spectrum or 0-1 test regular"
+                },
+                true,
+            )
+        }
         Some(_) => verdict(
             ResponseClass::QuasiPeriodic,
-            "no period, exponent not positive",
-            k_says_chaos && spectrum_says_chaos,
+            "no period, exponent compatible with zero, discrete spectral lines",
+            (k_says_chaos && spectrum_says_chaos) || !lines,
         ),
-        None if k_says_chaos && spectrum_says_chaos => {
-            verdict(ResponseClass::Chaotic, "0-1 test and broadband spectrum", false)
+        None if spectrum_says_chaos => {
+            verdict(ResponseClass::Chaotic, "no exponent: broadband spectrum", !k_says_chaos)
         }
         None => verdict(
             ResponseClass::QuasiPeriodic,
-            "no period, no exponent, 0-1 test or spectrum regular",
-            k_says_chaos || spectrum_says_chaos,
+            "no exponent: no period, discrete spectrum",
+            k_says_chaos || !lines,
         ),
     }
 }
@@ -247,6 +277,18 @@ mod tests {
         check(ev(None, Some(5e-3), Some(0.1), 1e-3), "quasi-periodic"); // uncorroborated
         check(ev(None, None, Some(0.95), 0.3), "chaotic");
         check(ev(None, None, Some(0.95), 1e-3), "quasi-periodic");
+        // Issue 12 item 6: without the exponent (lyapunov = false) the face gear at 2.05
+        // (K 0.44–0.61, broadband 8.6e-3–1.8e-2) is chaotic from its broadband spectrum.
+        check(ev(None, None, Some(0.45), 9e-3), "chaotic");
+        let c = classify(&ev(None, None, Some(0.45), 9e-3), &ClassifyConfig::default());
+        assert!(c.reason.contains("no exponent"), "{c:?}");
+        // An exponent above chaos_lle but within 3 standard errors of zero is not chaos alone.
+        let within = Evidence { lle_err: Some(2e-3), ..ev(None, Some(5e-3), Some(0.1), 1e-3) };
+        let c = classify(&within, &ClassifyConfig::default());
+        assert_eq!(c.class.as_str(), "quasi-periodic");
+        assert!(c.disagreement);
+        let sure = Evidence { lle_err: Some(1e-3), ..ev(None, Some(0.0197), Some(0.1), 0.0) };
+        check(sure, "chaotic");
         check(Evidence { diverged: true, ..Default::default() }, "diverged");
         let slow = Evidence { loose_period: Some(3), ..ev(None, Some(-0.02), None, 0.0) };
         check(slow, "period-3");

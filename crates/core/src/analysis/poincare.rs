@@ -60,7 +60,8 @@ pub fn section_tolerance<const N: usize>(points: &[Vector<N>], scale: f64, rel_t
 }
 
 /// Smallest `n ≤ max_period` such that `max_k |P_{k+n} − P_k| < tol` over all states and all `k`
-/// with `k + n` in range, `tol` from [`section_tolerance`]. Needs at least `2n` points to
+/// with `k + n` in range, and every point is within `tol` of its first-cycle point
+/// `P_{k mod n}` (the section repeats over the whole window, no slow drift), `tol` from [`section_tolerance`]. Needs at least `2n` points to
 /// accept `n` (so that every point of the cycle is compared at least once). `None` when no
 /// period up to `max_period` fits or there are no points; `Some(1)` for a single point.
 pub fn detect_period<const N: usize>(
@@ -76,7 +77,9 @@ pub fn detect_period<const N: usize>(
     let tol = section_tolerance(points, scale, cfg.rel_tol);
     (1..=cfg.max_period).find(|&n| {
         let n = n as usize;
-        2 * n <= points.len() && points.iter().zip(&points[n..]).all(|(a, b)| (b - a).amax() < tol)
+        2 * n <= points.len()
+            && points.iter().zip(&points[n..]).all(|(a, b)| (b - a).amax() < tol)
+            && points.iter().enumerate().skip(n).all(|(k, b)| (b - points[k % n]).amax() < tol)
     })
 }
 

@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
 use super::schema::{
-    check_schema, points_from_batch, points_schema, state_names_of, summary_from_batch,
-    summary_schema,
+    check_schema, check_summary_schema, points_from_batch, points_schema, state_names_of,
+    summary_from_batch,
 };
 use super::{
     DatasetError, PointsBatch, PointsTable, SummaryRow, FINGERPRINT_FILE, KV_FINGERPRINT,
@@ -104,7 +104,7 @@ fn key_value(builder: &ParquetRecordBatchReaderBuilder<File>, key: &str) -> Opti
 /// Opens, verifies and decodes a summary part.
 pub(crate) fn open_summary_part(path: &Path) -> Result<SummaryPart, PartProblem> {
     let builder = open_builder(path)?;
-    check_schema(path, &summary_schema(), builder.schema()).map_err(PartProblem::Fatal)?;
+    check_summary_schema(path, builder.schema()).map_err(PartProblem::Fatal)?;
     let unit_ids: Vec<u64> = key_value(&builder, KV_UNIT_IDS)
         .ok_or_else(|| PartProblem::Damaged(format!("no {KV_UNIT_IDS} metadata")))
         .and_then(|v| {

@@ -6,94 +6,150 @@ use std::sync::Arc;
 use arrow_array::cast::AsArray;
 use arrow_array::types::{Float64Type, UInt32Type, UInt64Type};
 use arrow_array::{
-    Array, ArrayRef, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array,
+    ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array,
 };
 use arrow_schema::{ArrowError, DataType, Field, Schema, SchemaRef};
 
 use super::DatasetError;
 
-/// One job's summary: one row of `summary/*.parquet`.
-///
-/// The first fifteen fields are the CONTRACT columns; the rest are evidence columns.
-#[derive(Debug, Clone, PartialEq)]
+/// One job's summary: one row of `summary/*.parquet` (columns: [`SUMMARY_COLUMNS`]).
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct SummaryRow {
-    /// Job id (unique within a plan).
     pub job_id: u64,
-    /// Mesh frequency ω_h.
     pub omega: f64,
-    /// Dimensionless half backlash b.
     pub backlash: f64,
-    /// "independent" | "up" | "down".
     pub direction: String,
-    /// `period-N`, `quasi-periodic`, `chaotic` or `diverged`.
     pub class: String,
-    /// Period N, 0 when not periodic.
     pub period: u32,
-    /// Largest Lyapunov exponent.
-    pub lle: f64,
-    /// `no-impact`, `single-sided` or `double-sided`.
+    pub lle: Option<f64>,
     pub contact: String,
-    /// Minimum of λ over the recorded window.
-    pub lam_min: f64,
-    /// Maximum of λ over the recorded window.
-    pub lam_max: f64,
-    /// RMS of λ over the recorded window.
-    pub lam_rms: f64,
-    /// Right-hand-side evaluations.
+    pub lam_min: Option<f64>,
+    pub lam_max: Option<f64>,
+    pub lam_rms: Option<f64>,
     pub rhs_evals: u64,
-    /// Wall-clock time of the job in milliseconds.
     pub wall_ms: f64,
-    /// "ok" | "diverged" | "failed".
     pub status: String,
-    /// Diagnostic message (nullable).
     pub message: Option<String>,
-    /// The plan unit this job belongs to.
     pub unit_id: u64,
-    /// Accepted integration steps.
     pub steps: u64,
-    /// 0–1 test for chaos statistic K.
-    pub zero_one_k: f64,
-    /// Number of distinct Poincaré points.
+    pub zero_one_k: Option<f64>,
     pub distinct_points: u32,
-    /// Number of spectral lines in the λ spectrum.
     pub spectral_lines: u32,
-    /// Fraction of spectral power that is broadband.
-    pub broadband_fraction: f64,
-    /// Fraction of time with teeth separated (dead zone).
-    pub separation_fraction: f64,
-    /// Fraction of time in back-side contact.
-    pub backside_fraction: f64,
+    pub broadband_fraction: Option<f64>,
+    pub separation_fraction: Option<f64>,
+    pub backside_fraction: Option<f64>,
+    pub settled: Option<bool>,
+    pub transient_used: u32,
+    pub mu_re: Option<f64>,
+    pub mu_im: Option<f64>,
+    pub mu_abs: Option<f64>,
+    pub lle_err: Option<f64>,
 }
 
-/// The Arrow schema of the summary table, in column order.
+/// A column's accessor pair: how a row gives and takes its value.
+#[derive(Clone, Copy)]
+pub(crate) enum Access {
+    U64(fn(&SummaryRow) -> u64, fn(&mut SummaryRow, u64)),
+    U32(fn(&SummaryRow) -> u32, fn(&mut SummaryRow, u32)),
+    F64(fn(&SummaryRow) -> f64, fn(&mut SummaryRow, f64)),
+    OptF64(fn(&SummaryRow) -> Option<f64>, fn(&mut SummaryRow, Option<f64>)),
+    Str(fn(&SummaryRow) -> &str, fn(&mut SummaryRow, String)),
+    OptStr(fn(&SummaryRow) -> Option<&str>, fn(&mut SummaryRow, Option<String>)),
+    OptBool(fn(&SummaryRow) -> Option<bool>, fn(&mut SummaryRow, Option<bool>)),
+}
+
+/// One summary column: name, meaning, unit and accessors.
+pub(crate) struct Column {
+    pub name: &'static str,
+    pub description: &'static str,
+    pub unit: &'static str,
+    pub access: Access,
+}
+
+macro_rules! col {
+    ($name:ident, $kind:ident, $unit:expr, $desc:expr) => {
+        Column {
+            name: stringify!($name),
+            description: $desc,
+            unit: $unit,
+            access: col!(@ $kind, $name),
+        }
+    };
+    (@ U64, $f:ident) => { Access::U64(|r| r.$f, |r, v| r.$f = v) };
+    (@ U32, $f:ident) => { Access::U32(|r| r.$f, |r, v| r.$f = v) };
+    (@ F64, $f:ident) => { Access::F64(|r| r.$f, |r, v| r.$f = v) };
+    (@ OptF64, $f:ident) => { Access::OptF64(|r| r.$f, |r, v| r.$f = v) };
+    (@ Str, $f:ident) => { Access::Str(|r| &r.$f, |r, v| r.$f = v) };
+    (@ OptStr, $f:ident) => { Access::OptStr(|r| r.$f.as_deref(), |r, v| r.$f = v) };
+    (@ OptBool, $f:ident) => { Access::OptBool(|r| r.$f, |r, v| r.$f = v) };
+}
+
+/// The summary columns, in order: the one list (schema, writer, reader and the field metadata
+/// `description` / `unit` all come from it). The first fifteen are CONTRACT.md's; `Opt*`
+/// columns are nullable (a missing number is null, never NaN). Adding a column: a field in
+/// [`SummaryRow`] and a line here.
+pub(crate) const SUMMARY_COLUMNS: &[Column] = &[
+    col!(job_id, U64, "", "job id, unique within the plan"),
+    col!(omega, F64, "1", "dimensionless mesh frequency omega_h"),
+    col!(backlash, F64, "1", "dimensionless half backlash b"),
+    col!(direction, Str, "", "sweep direction: independent | up | down"),
+    col!(class, Str, "", "period-N | quasi-periodic | chaotic | diverged | unclassified"),
+    col!(period, U32, "forcing periods", "N of period-N, 0 when not periodic"),
+    col!(lle, OptF64, "1/tau", "largest Lyapunov exponent per unit dimensionless time"),
+    col!(contact, Str, "", "no-impact | single-sided | double-sided"),
+    col!(lam_min, OptF64, "1", "minimum of lam over the recorded window"),
+    col!(lam_max, OptF64, "1", "maximum of lam over the recorded window"),
+    col!(lam_rms, OptF64, "1", "root mean square of lam over the recorded window"),
+    col!(rhs_evals, U64, "", "right-hand-side evaluations"),
+    col!(wall_ms, F64, "ms", "wall-clock time of the job"),
+    col!(status, Str, "", "ok | diverged | failed"),
+    col!(message, OptStr, "", "diagnostic message (why it failed, not settled, ...)"),
+    col!(unit_id, U64, "", "the plan unit the job belongs to"),
+    col!(steps, U64, "", "accepted integration steps"),
+    col!(zero_one_k, OptF64, "1", "0-1 test for chaos statistic K"),
+    col!(distinct_points, U32, "", "distinct Poincare points at the period tolerance"),
+    col!(spectral_lines, U32, "", "spectral lines of lam above the threshold"),
+    col!(broadband_fraction, OptF64, "1", "fraction of spectral power that is broadband"),
+    col!(separation_fraction, OptF64, "1", "fraction of time with the teeth separated"),
+    col!(backside_fraction, OptF64, "1", "fraction of time in back-side contact"),
+    col!(settled, OptBool, "", "the section had converged onto its attractor before the window"),
+    col!(transient_used, U32, "forcing periods", "periods discarded before the window"),
+    col!(mu_re, OptF64, "1", "critical Floquet multiplier of the n-period map, real part"),
+    col!(mu_im, OptF64, "1", "critical Floquet multiplier of the n-period map, imaginary part"),
+    col!(mu_abs, OptF64, "1", "modulus of the critical Floquet multiplier"),
+    col!(lle_err, OptF64, "1/tau", "standard error of lle from block estimates"),
+];
+
+fn data_type(a: &Access) -> DataType {
+    match a {
+        Access::U64(..) => DataType::UInt64,
+        Access::U32(..) => DataType::UInt32,
+        Access::F64(..) | Access::OptF64(..) => DataType::Float64,
+        Access::Str(..) | Access::OptStr(..) => DataType::Utf8,
+        Access::OptBool(..) => DataType::Boolean,
+    }
+}
+
+fn nullable(a: &Access) -> bool {
+    matches!(a, Access::OptF64(..) | Access::OptStr(..) | Access::OptBool(..))
+}
+
+/// The Arrow schema of the summary table, in column order, each field with its `description`
+/// and `unit` metadata.
 pub fn summary_schema() -> SchemaRef {
-    use DataType::{Float64, UInt32, UInt64, Utf8};
-    let f = |name: &str, ty: DataType| Field::new(name, ty, false);
-    Arc::new(Schema::new(vec![
-        f("job_id", UInt64),
-        f("omega", Float64),
-        f("backlash", Float64),
-        f("direction", Utf8),
-        f("class", Utf8),
-        f("period", UInt32),
-        f("lle", Float64),
-        f("contact", Utf8),
-        f("lam_min", Float64),
-        f("lam_max", Float64),
-        f("lam_rms", Float64),
-        f("rhs_evals", UInt64),
-        f("wall_ms", Float64),
-        f("status", Utf8),
-        Field::new("message", Utf8, true),
-        f("unit_id", UInt64),
-        f("steps", UInt64),
-        f("zero_one_k", Float64),
-        f("distinct_points", UInt32),
-        f("spectral_lines", UInt32),
-        f("broadband_fraction", Float64),
-        f("separation_fraction", Float64),
-        f("backside_fraction", Float64),
-    ]))
+    Arc::new(Schema::new(
+        SUMMARY_COLUMNS
+            .iter()
+            .map(|c| {
+                Field::new(c.name, data_type(&c.access), nullable(&c.access)).with_metadata(
+                    std::collections::HashMap::from([
+                        ("description".to_string(), c.description.to_string()),
+                        ("unit".to_string(), c.unit.to_string()),
+                    ]),
+                )
+            })
+            .collect::<Vec<_>>(),
+    ))
 }
 
 /// The Arrow schema of the points table: `job_id, omega, backlash, direction, k`, then one
@@ -296,42 +352,58 @@ impl PointsTable {
 
 /// Builds the summary record batch.
 pub(crate) fn summary_to_batch(rows: &[SummaryRow]) -> Result<RecordBatch, ArrowError> {
-    fn col<T, A: Array + 'static>(
-        rows: &[SummaryRow],
-        get: impl Fn(&SummaryRow) -> T,
-        make: impl Fn(Vec<T>) -> A,
-    ) -> ArrayRef {
-        Arc::new(make(rows.iter().map(get).collect()))
-    }
-    let s = |get: fn(&SummaryRow) -> &str| -> ArrayRef {
-        Arc::new(StringArray::from_iter_values(rows.iter().map(get)))
-    };
-    let columns: Vec<ArrayRef> = vec![
-        col(rows, |r| r.job_id, UInt64Array::from),
-        col(rows, |r| r.omega, Float64Array::from),
-        col(rows, |r| r.backlash, Float64Array::from),
-        s(|r| &r.direction),
-        s(|r| &r.class),
-        col(rows, |r| r.period, UInt32Array::from),
-        col(rows, |r| r.lle, Float64Array::from),
-        s(|r| &r.contact),
-        col(rows, |r| r.lam_min, Float64Array::from),
-        col(rows, |r| r.lam_max, Float64Array::from),
-        col(rows, |r| r.lam_rms, Float64Array::from),
-        col(rows, |r| r.rhs_evals, UInt64Array::from),
-        col(rows, |r| r.wall_ms, Float64Array::from),
-        s(|r| &r.status),
-        Arc::new(rows.iter().map(|r| r.message.as_deref()).collect::<StringArray>()),
-        col(rows, |r| r.unit_id, UInt64Array::from),
-        col(rows, |r| r.steps, UInt64Array::from),
-        col(rows, |r| r.zero_one_k, Float64Array::from),
-        col(rows, |r| r.distinct_points, UInt32Array::from),
-        col(rows, |r| r.spectral_lines, UInt32Array::from),
-        col(rows, |r| r.broadband_fraction, Float64Array::from),
-        col(rows, |r| r.separation_fraction, Float64Array::from),
-        col(rows, |r| r.backside_fraction, Float64Array::from),
-    ];
+    let columns: Vec<ArrayRef> = SUMMARY_COLUMNS
+        .iter()
+        .map(|c| -> ArrayRef {
+            match c.access {
+                Access::U64(get, _) => {
+                    Arc::new(UInt64Array::from_iter_values(rows.iter().map(get)))
+                }
+                Access::U32(get, _) => {
+                    Arc::new(UInt32Array::from_iter_values(rows.iter().map(get)))
+                }
+                Access::F64(get, _) => {
+                    Arc::new(Float64Array::from_iter_values(rows.iter().map(get)))
+                }
+                Access::OptF64(get, _) => Arc::new(
+                    // A NaN that slipped through is written as null too.
+                    rows.iter().map(|r| get(r).filter(|v| !v.is_nan())).collect::<Float64Array>(),
+                ),
+                Access::Str(get, _) => {
+                    Arc::new(StringArray::from_iter_values(rows.iter().map(get)))
+                }
+                Access::OptStr(get, _) => Arc::new(rows.iter().map(get).collect::<StringArray>()),
+                Access::OptBool(get, _) => Arc::new(rows.iter().map(get).collect::<BooleanArray>()),
+            }
+        })
+        .collect();
     RecordBatch::try_new(summary_schema(), columns)
+}
+
+/// Checks a summary part's schema: every column it has must be one of [`SUMMARY_COLUMNS`] with
+/// the same type, and the CONTRACT columns must be there. Datasets written before a column
+/// existed (or when NaN stood for null: non-nullable float columns) are read as they are.
+pub(crate) fn check_summary_schema(path: &Path, actual: &Schema) -> Result<(), DatasetError> {
+    let mismatch = |what: String| DatasetError::SchemaMismatch { path: path.to_owned(), what };
+    for f in actual.fields() {
+        let Some(c) = SUMMARY_COLUMNS.iter().find(|c| c.name == f.name()) else {
+            return Err(mismatch(format!("unknown column {}", f.name())));
+        };
+        let ty = data_type(&c.access);
+        if &ty != f.data_type() {
+            return Err(mismatch(format!(
+                "column {} {} where {ty} was expected",
+                f.name(),
+                f.data_type()
+            )));
+        }
+    }
+    for c in &SUMMARY_COLUMNS[..15] {
+        if actual.field_with_name(c.name).is_err() {
+            return Err(mismatch(format!("column {} is missing", c.name)));
+        }
+    }
+    Ok(())
 }
 
 /// Builds the points record batch (the caller has checked the shape).
@@ -441,67 +513,62 @@ fn required_strings(
 }
 
 /// Decodes a summary record batch (schema already checked) into rows, appending to `out`.
+/// Columns the part does not have keep their default (null, 0); NaN in a float column that
+/// is nullable today (older datasets) reads as null.
 pub(crate) fn summary_from_batch(
     path: &Path,
     batch: &RecordBatch,
     out: &mut Vec<SummaryRow>,
 ) -> Result<(), DatasetError> {
-    let job_id = u64s(path, batch, 0)?;
-    let omega = f64s(path, batch, 1)?;
-    let backlash = f64s(path, batch, 2)?;
-    let direction = required_strings(path, batch, 3)?;
-    let class = required_strings(path, batch, 4)?;
-    let period = u32s(path, batch, 5)?;
-    let lle = f64s(path, batch, 6)?;
-    let contact = required_strings(path, batch, 7)?;
-    let lam_min = f64s(path, batch, 8)?;
-    let lam_max = f64s(path, batch, 9)?;
-    let lam_rms = f64s(path, batch, 10)?;
-    let rhs_evals = u64s(path, batch, 11)?;
-    let wall_ms = f64s(path, batch, 12)?;
-    let status = required_strings(path, batch, 13)?;
-    let message = strings(path, batch, 14)?;
-    let unit_id = u64s(path, batch, 15)?;
-    let steps = u64s(path, batch, 16)?;
-    let zero_one_k = f64s(path, batch, 17)?;
-    let distinct_points = u32s(path, batch, 18)?;
-    let spectral_lines = u32s(path, batch, 19)?;
-    let broadband_fraction = f64s(path, batch, 20)?;
-    let separation_fraction = f64s(path, batch, 21)?;
-    let backside_fraction = f64s(path, batch, 22)?;
-    let mut direction = direction.into_iter();
-    let mut class = class.into_iter();
-    let mut contact = contact.into_iter();
-    let mut status = status.into_iter();
-    let mut message = message.into_iter();
-    out.reserve(job_id.len());
-    for i in 0..job_id.len() {
-        out.push(SummaryRow {
-            job_id: job_id[i],
-            omega: omega[i],
-            backlash: backlash[i],
-            direction: direction.next().unwrap_or_default(),
-            class: class.next().unwrap_or_default(),
-            period: period[i],
-            lle: lle[i],
-            contact: contact.next().unwrap_or_default(),
-            lam_min: lam_min[i],
-            lam_max: lam_max[i],
-            lam_rms: lam_rms[i],
-            rhs_evals: rhs_evals[i],
-            wall_ms: wall_ms[i],
-            status: status.next().unwrap_or_default(),
-            message: message.next().flatten(),
-            unit_id: unit_id[i],
-            steps: steps[i],
-            zero_one_k: zero_one_k[i],
-            distinct_points: distinct_points[i],
-            spectral_lines: spectral_lines[i],
-            broadband_fraction: broadband_fraction[i],
-            separation_fraction: separation_fraction[i],
-            backside_fraction: backside_fraction[i],
-        });
+    let n = batch.num_rows();
+    let mut rows = vec![SummaryRow::default(); n];
+    let schema = batch.schema();
+    for c in SUMMARY_COLUMNS {
+        let Ok(i) = schema.index_of(c.name) else { continue };
+        match c.access {
+            Access::U64(_, set) => {
+                for (r, v) in rows.iter_mut().zip(u64s(path, batch, i)?) {
+                    set(r, v);
+                }
+            }
+            Access::U32(_, set) => {
+                for (r, v) in rows.iter_mut().zip(u32s(path, batch, i)?) {
+                    set(r, v);
+                }
+            }
+            Access::F64(_, set) => {
+                for (r, v) in rows.iter_mut().zip(f64s(path, batch, i)?) {
+                    set(r, v);
+                }
+            }
+            Access::OptF64(_, set) => {
+                let a = batch
+                    .column(i)
+                    .as_primitive_opt::<Float64Type>()
+                    .ok_or_else(|| column_error(path, i))?;
+                for (r, v) in rows.iter_mut().zip(a.iter()) {
+                    set(r, v.filter(|v| !v.is_nan()));
+                }
+            }
+            Access::Str(_, set) => {
+                for (r, v) in rows.iter_mut().zip(required_strings(path, batch, i)?) {
+                    set(r, v);
+                }
+            }
+            Access::OptStr(_, set) => {
+                for (r, v) in rows.iter_mut().zip(strings(path, batch, i)?) {
+                    set(r, v);
+                }
+            }
+            Access::OptBool(_, set) => {
+                let a = batch.column(i).as_boolean_opt().ok_or_else(|| column_error(path, i))?;
+                for (r, v) in rows.iter_mut().zip(a.iter()) {
+                    set(r, v);
+                }
+            }
+        }
     }
+    out.append(&mut rows);
     Ok(())
 }
 

@@ -59,24 +59,83 @@ fn row(job_id: u64, unit_id: u64) -> SummaryRow {
         direction: if job_id & 1 == 0 { "up".into() } else { "down".into() },
         class: format!("period-{}", 1 + job_id % 3),
         period: (1 + job_id % 3) as u32,
-        lle: -0.1 * x,
+        lle: (job_id != 3).then_some(-0.1 * x),
         contact: "single-sided".into(),
-        lam_min: -x,
-        lam_max: x,
-        lam_rms: 0.5 * x,
+        lam_min: Some(-x),
+        lam_max: Some(x),
+        lam_rms: Some(0.5 * x),
         rhs_evals: 1000 + job_id,
         wall_ms: 1.25 * x,
         status: "ok".into(),
         message: if job_id & 3 == 0 { Some(format!("note {job_id}")) } else { None },
         unit_id,
         steps: 250 + job_id,
-        zero_one_k: 0.01,
+        zero_one_k: Some(0.01),
         distinct_points: 3,
         spectral_lines: 7,
-        broadband_fraction: 0.02,
-        separation_fraction: 0.3,
-        backside_fraction: 0.0,
+        broadband_fraction: Some(0.02),
+        separation_fraction: Some(0.3),
+        backside_fraction: Some(0.0),
+        settled: Some(job_id != 5),
+        transient_used: 600 + job_id as u32,
+        mu_re: Some(-0.5),
+        mu_im: Some(0.25),
+        mu_abs: Some(0.5f64.hypot(0.25)),
+        lle_err: None,
     }
+}
+
+#[test]
+fn missing_numbers_are_null_and_every_summary_column_has_its_meaning_and_unit() {
+    use arrow_array::Array;
+    let schema = summary_schema();
+    for f in schema.fields() {
+        assert!(!f.metadata()["description"].is_empty(), "{}", f.name());
+        assert!(f.metadata().contains_key("unit"), "{}", f.name());
+    }
+    for name in ["lle", "lam_min", "zero_one_k", "settled", "mu_re", "lle_err"] {
+        assert!(schema.field_with_name(name).unwrap().is_nullable(), "{name}");
+    }
+    let mut r = row(3, 0);
+    r.lam_max = Some(f64::NAN); // a NaN that slipped through is written as null
+    let batch = super::schema::summary_to_batch(&[r.clone()]).unwrap();
+    let lle = batch.column(schema.index_of("lle").unwrap());
+    assert_eq!(lle.null_count(), 1);
+    assert_eq!(batch.column(schema.index_of("lam_max").unwrap()).null_count(), 1);
+    let mut back = Vec::new();
+    super::schema::summary_from_batch(std::path::Path::new("x"), &batch, &mut back).unwrap();
+    assert_eq!(back[0].lle, None);
+    assert_eq!(back[0].lam_max, None);
+    assert_eq!(back[0].settled, Some(true));
+    assert_eq!(back[0].transient_used, 603);
+}
+
+#[test]
+fn an_old_summary_without_the_new_columns_and_with_nan_is_read() {
+    use arrow_array::{ArrayRef, Float64Array, RecordBatch};
+    // The CONTRACT columns only, lle NaN as older engines wrote it, non-nullable fields.
+    let full = super::schema::summary_to_batch(&[row(1, 0)]).unwrap();
+    let names: Vec<&str> = super::schema::SUMMARY_COLUMNS[..15].iter().map(|c| c.name).collect();
+    let mut fields = Vec::new();
+    let mut columns: Vec<ArrayRef> = Vec::new();
+    for n in &names {
+        let i = full.schema().index_of(n).unwrap();
+        let f = full.schema().field(i).clone();
+        fields.push(arrow_schema::Field::new(f.name(), f.data_type().clone(), *n == "message"));
+        columns.push(if *n == "lle" {
+            std::sync::Arc::new(Float64Array::from(vec![f64::NAN]))
+        } else {
+            full.column(i).clone()
+        });
+    }
+    let schema = std::sync::Arc::new(arrow_schema::Schema::new(fields));
+    super::schema::check_summary_schema(std::path::Path::new("old"), &schema).unwrap();
+    let old = RecordBatch::try_new(schema, columns).unwrap();
+    let mut rows = Vec::new();
+    super::schema::summary_from_batch(std::path::Path::new("old"), &old, &mut rows).unwrap();
+    assert_eq!(rows[0].lle, None);
+    assert_eq!(rows[0].lam_min, Some(-1.0));
+    assert_eq!((rows[0].settled, rows[0].mu_re, rows[0].transient_used), (None, None, 0));
 }
 
 /// Units 0.. each with two jobs (2u, 2u+1) and three points per job (k = 2, 0, 1: unsorted).
@@ -532,6 +591,9 @@ want = {"job_id": pa.uint64(), "omega": pa.float64(), "backlash": pa.float64(),
 for k, t in want.items():
     assert s.schema.field(k).type == t, (k, s.schema.field(k).type)
 assert s.schema.field("message").nullable and not s.schema.field("job_id").nullable
+assert s.schema.field("settled").type == pa.bool_() and s.schema.field("lle").nullable
+assert s.column("lle").null_count == 1, s.column("lle").null_count
+assert s.schema.field("mu_abs").metadata[b"unit"] == b"1"
 assert s.num_rows == 6, s.num_rows
 assert sorted(s.column("job_id").to_pylist()) == list(range(6))
 assert s.column("message").null_count == 4
