@@ -155,7 +155,14 @@ pub fn job_message(params: &Params, omega: f64, r: &Response<12>) -> Option<Stri
     match r.status {
         ResponseStatus::Failed(ref m) => Some(m.clone()),
         ResponseStatus::Diverged => Some(diverged_message(omega, r)),
-        ResponseStatus::Ok => poly_range_note(params, r.lam_min, r.lam_max),
+        ResponseStatus::Ok => {
+            let notes: Vec<String> =
+                [poly_range_note(params, r.lam_min, r.lam_max), unsettled_note(r)]
+                    .into_iter()
+                    .flatten()
+                    .collect();
+            (!notes.is_empty()).then(|| notes.join("; "))
+        }
     }
 }
 
@@ -185,9 +192,10 @@ fn diverged_message(omega: f64, r: &Response<12>) -> String {
     format!("diverged at tau = {t:.6} (section k = {k}, {phase}): {why}")
 }
 
-/// For the polynomial mesh: a note when the trajectory left the fit's range (MODEL.md: the fit
+/// For the polynomial mesh: a note when the trajectory left the fit's range (docs/model.md: the fit
 /// means nothing there).
-pub fn poly_range_note(p: &Params, lam_min: f64, lam_max: f64) -> Option<String> {
+pub fn poly_range_note(p: &Params, lam_min: Option<f64>, lam_max: Option<f64>) -> Option<String> {
+    let (lam_min, lam_max) = (lam_min?, lam_max?);
     if p.backlash == BacklashModel::Poly7 && (lam_max > p.poly_range || lam_min < -p.poly_range) {
         Some(format!(
             "lam left the poly7 fit range [-{L}, {L}] (lam in [{lam_min:.3}, {lam_max:.3}])",
@@ -203,6 +211,7 @@ pub fn response_config(a: &AnalysisSettings, keep_samples: bool) -> ResponseConf
     let mut cfg = ResponseConfig {
         transient_periods: a.transient_periods,
         record_periods: a.record_periods,
+        max_transient_periods: Some(a.max_transient_periods),
         samples_per_period: a.samples_per_period,
         lyapunov: a.lyapunov,
         keep_samples,
@@ -210,6 +219,17 @@ pub fn response_config(a: &AnalysisSettings, keep_samples: bool) -> ResponseConf
     };
     cfg.classify.period.max_period = a.max_period;
     cfg
+}
+
+/// The `message` of a completed row whose window was not settled (the cap was reached).
+pub fn unsettled_note(r: &Response<12>) -> Option<String> {
+    (r.settled == Some(false)).then(|| {
+        format!(
+            "not settled: the section was still converging or drifting after {} transient \
+             periods (max_transient_periods); the class is the best guess from the last window",
+            r.transient_used
+        )
+    })
 }
 
 #[cfg(test)]

@@ -40,7 +40,15 @@ pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
         atol: args.atol,
         ..SolverSettings::default()
     };
+    let max_transient = args.max_transient.unwrap_or(args.transient.saturating_mul(10));
+    if max_transient < args.transient {
+        bad_input!(
+            "--max-transient must be >= --transient = {}, got {max_transient}",
+            args.transient
+        );
+    }
     let analysis = AnalysisSettings {
+        max_transient_periods: max_transient,
         transient_periods: args.transient,
         record_periods: args.record,
         max_period: 32.min(args.record / 2),
@@ -148,7 +156,23 @@ fn summary_text(args: &ResponseArgs, params: &Params, backlash: f64, r: &Respons
             let _ = writeln!(s, "tooth contact: {contact} (the window was not completed)");
         }
     }
-    let _ = writeln!(s, "lam: min {:.4}, max {:.4}, rms {:.4}", r.lam_min, r.lam_max, r.lam_rms);
+    let num = |v: Option<f64>| v.map_or_else(|| "n/a".to_string(), |v| format!("{v:.4}"));
+    let _ =
+        writeln!(s, "lam: min {}, max {}, rms {}", num(r.lam_min), num(r.lam_max), num(r.lam_rms));
+    let _ = writeln!(
+        s,
+        "settled: {} after {} transient periods{}",
+        r.settled.map_or("n/a", |b| if b { "yes" } else { "no (cap reached)" }),
+        r.transient_used,
+        r.floquet
+            .as_ref()
+            .and_then(|f| f.critical())
+            .map(|(re, im)| format!(
+                ", critical multiplier {re:+.5} {im:+.5}i (|mu| = {:.5})",
+                re.hypot(im)
+            ))
+            .unwrap_or_default()
+    );
     let lines: Vec<String> =
         r.lines.iter().take(6).map(|l| format!("{:.4} ({:.3e})", l.freq, l.amplitude)).collect();
     let _ = writeln!(s, "spectrum lines (f/omega_h, amplitude): {}", lines.join(", "));
@@ -190,6 +214,10 @@ fn report_json(
         "period": period,
         "lle": r.lle,
         "lle_method": r.lle_method.map(|m| m.as_str()),
+        "lle_err": r.lle_err,
+        "settled": r.settled,
+        "transient_used": r.transient_used,
+        "multipliers": r.floquet.as_ref().map(|f| f.multipliers.iter().map(|&(re, im)| [re, im]).collect::<Vec<_>>()),
         "contact": contact,
         "lam_mean": r.load.lam_mean,
         "lam_std": r.load.lam_std,
