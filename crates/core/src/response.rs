@@ -913,7 +913,16 @@ mod tests {
         let benettin = run2(&sys, x0, &ResponseConfig { floquet_max_period: 0, ..cfg2() }, 256);
         assert_eq!(floquet.lle_method, Some(LyapunovMethod::Floquet { period: 2 }));
         assert_eq!(floquet.class.as_str(), "period-2");
-        assert_eq!(floquet.poincare, benettin.poincare);
+        // The same grid trajectory; the tangent runs re-anchor the period-locked grid, so the
+        // sections agree to rounding rather than bit for bit.
+        assert_eq!(floquet.poincare.len(), benettin.poincare.len());
+        let d = floquet
+            .poincare
+            .iter()
+            .zip(&benettin.poincare)
+            .map(|(a, b)| (a - b).amax())
+            .fold(0.0f64, f64::max);
+        assert!(d < 1e-9, "sections differ by {d:e}");
         assert_eq!(floquet.stats.steps, 756 * 256 + 2 * 2 * 256);
         let (f, b) = (floquet.lle.unwrap(), benettin.lle.unwrap());
         eprintln!("floquet {f:e} benettin {b:e}");
