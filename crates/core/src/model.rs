@@ -267,6 +267,57 @@ impl FaceGear {
         x
     }
 
+    /// The Jacobian of Eq. 12 with the mesh stiffness slope `g_lam = κ(τ) g'(λ)` given (the
+    /// field is linear in the state but for `g`).
+    fn linear_jacobian(&self, g_lam: f64, jac: &mut Matrix<12>) {
+        let g_dlam = self.two_zeta_m;
+        jac.fill(0.0);
+        for s in 0..5 {
+            jac[(s, 6 + s)] = 1.0;
+            jac[(6 + s, s)] = -self.kappa[s];
+            jac[(6 + s, 6 + s)] = -self.two_zeta[s];
+            jac[(6 + s, LAM)] = -self.couple[s] * g_lam;
+            jac[(6 + s, DLAM)] = -self.couple[s] * g_dlam;
+            jac[(DLAM, s)] = -self.weight[s] * self.kappa[s];
+            jac[(DLAM, 6 + s)] = -self.weight[s] * self.two_zeta[s];
+        }
+        jac[(LAM, DLAM)] = 1.0;
+        jac[(DLAM, LAM)] = -self.g_total * g_lam;
+        jac[(DLAM, DLAM)] = -self.g_total * g_dlam;
+    }
+
+    /// The fastest natural rate of the model, an upper estimate of the largest eigenvalue
+    /// modulus of the linearised Eq. 12: the mesh at its stiffest (the largest `κ(τ)` of 64
+    /// phases times the largest `g'(λ)` on `|λ| ≤ |λ_static| + 2`, which holds the motion of the
+    /// default pair) with the supports. The largest eigenvalue grows with the mesh slope, so
+    /// one eigen-decomposition there (and one without the mesh) bounds it over the period.
+    pub fn fastest_rate(&self) -> f64 {
+        let n_phase = 64u32;
+        let mut kappa_max: f64 = 0.0;
+        for i in 0..n_phase {
+            let t = self.period * f64::from(i) / f64::from(n_phase);
+            kappa_max = kappa_max.max(self.excitation(t).0.abs());
+        }
+        let slope_max = match self.mesh {
+            Mesh::Linear | Mesh::DeadZone { .. } => 1.0,
+            Mesh::Poly7 { .. } => {
+                let reach = self.static_equilibrium()[LAM].abs() + 2.0;
+                (0..=64)
+                    .map(|i| self.mesh.eval(reach * (f64::from(i) / 64.0), 0).1.abs())
+                    .fold(0.0, f64::max)
+            }
+        };
+        let mut jac = Matrix::<12>::zeros();
+        let mut rate: f64 = 0.0;
+        for g_lam in [0.0, kappa_max * slope_max] {
+            self.linear_jacobian(g_lam, &mut jac);
+            for e in jac.complex_eigenvalues().iter() {
+                rate = rate.max(e.norm());
+            }
+        }
+        rate
+    }
+
     /// Mesh stiffness κ(τ) and the explicit forcing F(τ) = f1m + f1v(τ) − fe(τ) of λ''.
     #[inline(always)]
     fn excitation(&self, t: f64) -> (f64, f64) {
@@ -387,21 +438,11 @@ impl ForcedSystem<12> for FaceGear {
     fn jacobian(&self, t: f64, x: &State, region: Region, jac: &mut Matrix<12>) {
         let (kappa_t, _) = self.excitation(t);
         let (_, dg) = self.mesh.eval(x[LAM], region);
-        let g_lam = kappa_t * dg;
-        let g_dlam = self.two_zeta_m;
-        jac.fill(0.0);
-        for s in 0..5 {
-            jac[(s, 6 + s)] = 1.0;
-            jac[(6 + s, s)] = -self.kappa[s];
-            jac[(6 + s, 6 + s)] = -self.two_zeta[s];
-            jac[(6 + s, LAM)] = -self.couple[s] * g_lam;
-            jac[(6 + s, DLAM)] = -self.couple[s] * g_dlam;
-            jac[(DLAM, s)] = -self.weight[s] * self.kappa[s];
-            jac[(DLAM, 6 + s)] = -self.weight[s] * self.two_zeta[s];
-        }
-        jac[(LAM, DLAM)] = 1.0;
-        jac[(DLAM, LAM)] = -self.g_total * g_lam;
-        jac[(DLAM, DLAM)] = -self.g_total * g_dlam;
+        self.linear_jacobian(kappa_t * dg, jac);
+    }
+
+    fn fastest_rate(&self) -> Option<f64> {
+        Some(FaceGear::fastest_rate(self))
     }
 
     fn diverged(&self, x: &State) -> bool {

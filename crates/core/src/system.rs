@@ -100,6 +100,16 @@ pub trait ForcedSystem<const N: usize> {
         *dv = j * v;
     }
 
+    /// The fastest natural rate of the system: an upper estimate of the largest modulus of the
+    /// eigenvalues of its linearised field over the period and the regions, or `None` (the
+    /// default) when the system does not know it. Explicit fixed-step solvers bound their step
+    /// by it ([`crate::solver::PeriodLockedConfig::steps_for`]): past `h ≈ c / rate` (`c` the
+    /// scheme's stability limit) they return noise or diverge. Computed on demand; a solver asks
+    /// once per grid.
+    fn fastest_rate(&self) -> Option<f64> {
+        None
+    }
+
     /// True when the state has left the domain where the model means anything (non-finite, or
     /// beyond a bound): the trajectory is then reported as `diverged`.
     fn diverged(&self, x: &Vector<N>) -> bool {

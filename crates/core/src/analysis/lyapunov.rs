@@ -76,6 +76,11 @@ macro_rules! tangent_impl {
         }
 
         impl<S: ForcedSystem<$n> + ?Sized> ForcedSystem<$m> for Tangent<'_, S> {
+            fn fastest_rate(&self) -> Option<f64> {
+                // The tangent block has the same linear part: the same eigenvalues.
+                self.sys.fastest_rate()
+            }
+
             fn period(&self) -> f64 {
                 self.sys.period()
             }

@@ -66,21 +66,51 @@ impl Default for PeriodLockedConfig {
 }
 
 impl PeriodLockedConfig {
-    /// Grid steps per forcing period of length `period` (0 when the settings give none).
+    /// Grid steps per forcing period of length `period` the settings ask for (0 when they give
+    /// none).
     pub fn steps_for(&self, period: f64) -> u32 {
         match self.max_step {
             None => self.steps_per_period,
-            Some(h) => {
-                let n = (period / h).ceil();
-                if n.is_finite() && n >= 1.0 && n <= f64::from(u32::MAX) {
-                    n as u32
-                } else {
-                    0
-                }
-            }
+            Some(h) => steps_within(period, h),
         }
     }
+
+    /// Grid steps per period actually taken on a system whose fastest rate is `rate`
+    /// ([`ForcedSystem::fastest_rate`]): the count asked for ([`Self::steps_for`]), raised
+    /// when needed to the fewest that keep `h · rate` within [`STABILITY_SAFETY`] of the
+    /// scheme's [`Scheme::stability_limit`]. Beyond that an explicit step returns noise or
+    /// diverges; the raise is reported ([`PeriodLocked::steps_per_period`]), never silent.
+    pub fn steps_used(&self, period: f64, rate: Option<f64>) -> u32 {
+        let asked = self.steps_for(period);
+        match rate.filter(|r| r.is_finite() && *r > 0.0) {
+            Some(r) if asked > 0 => {
+                let h_stable = STABILITY_SAFETY * self.scheme.stability_limit() / r;
+                asked.max(steps_within(period, h_stable))
+            }
+            _ => asked,
+        }
+    }
+
+    /// [`Self::steps_used`] for `sys`: the count a run on `sys` takes.
+    pub fn steps_for_system<const N: usize, S: ForcedSystem<N>>(&self, sys: &S) -> u32 {
+        self.steps_used(sys.period(), sys.fastest_rate())
+    }
 }
+
+/// The fewest steps per period of length `period` that keep the step at most `h` (0 when that
+/// is not a count).
+fn steps_within(period: f64, h: f64) -> u32 {
+    let n = (period / h).ceil();
+    if n.is_finite() && n >= 1.0 && n <= f64::from(u32::MAX) {
+        n as u32
+    } else {
+        0
+    }
+}
+
+/// Fraction of the scheme's [`Scheme::stability_limit`] that `h · rate` may use: half, so
+/// that the fastest mode is not only stable but integrated with some accuracy.
+pub const STABILITY_SAFETY: f64 = 0.5;
 
 /// Largest steps per period with a forcing table (2 n + 1 entries of 32 bytes: 1 MiB); finer grids
 /// evaluate the forcing at every stage.
@@ -199,6 +229,13 @@ impl<const N: usize> PeriodLocked<N> {
         &self.config
     }
 
+    /// Grid steps per period of the current grid (set on the first advance after a reset;
+    /// more than asked when the system's fastest rate needs it,
+    /// [`PeriodLockedConfig::steps_used`]).
+    pub fn steps_per_period(&self) -> Option<u32> {
+        (self.h != 0.0).then_some(self.n as u32)
+    }
+
     /// Region whose field the solver integrates next.
     pub fn region(&self) -> Region {
         self.region
@@ -215,7 +252,7 @@ impl<const N: usize> PeriodLocked<N> {
             // The grid of this period is anchored (every advance after the first).
             return Ok(());
         }
-        let n = self.config.steps_for(period);
+        let n = self.config.steps_used(period, sys.fastest_rate());
         let h = period / f64::from(n);
         if !(h.is_finite() && h > 0.0) || self.t + h == self.t {
             return Err(SolveError::StepSizeTooSmall { t: self.t, h });

@@ -481,3 +481,40 @@ fn dense_stops_interpolate_without_touching_the_grid_trajectory() {
     );
     assert!(stop_errors[0] < 1e-5 && ratio > 10.0, "{stop_errors:?}");
 }
+
+/// Issue 12, item 3: at ω_h = 0.01 the default 256 steps per period give h ≈ 2.45, past the
+/// stability limit of RK4 and RK6 on the face gear's fastest mode. The count is raised to the
+/// scheme's bound; where the asked count is within it (the default sweep's 256 per period at
+/// ω_h ≥ 0.5, bench.toml's rk8 `max_step = 0.4`), it is kept.
+#[test]
+fn steps_are_raised_to_the_stability_bound_of_the_fastest_mode() {
+    use crate::model::FaceGear;
+    use crate::Params;
+    let low = FaceGear::new(&Params::default(), 0.01).unwrap();
+    let rate = low.fastest_rate();
+    eprintln!("face gear fastest rate {rate:.4}");
+    assert!(rate.is_finite() && rate > 1.0, "{rate}");
+    for sch in [Scheme::Rk4, Scheme::Rk6, Scheme::Rk8] {
+        let cfg = PeriodLockedConfig { scheme: sch, ..PeriodLockedConfig::default() };
+        let n = cfg.steps_for_system(&low);
+        let h = low.period() / f64::from(n);
+        assert!(h * rate <= STABILITY_SAFETY * sch.stability_limit() * (1.0 + 1e-12), "{sch:?}");
+        if sch != Scheme::Rk8 {
+            assert!(n > 256, "{sch:?}: {n}");
+        }
+        // The run stays on the period-1 no-impact orbit (gear and dp5: λ ∈ [3.24, 3.50]).
+        let mut s = PeriodLocked::<12>::new(cfg);
+        s.reset(0.0, &low.static_equilibrium());
+        s.advance(&low, 2.0 * low.period(), &mut NoObserver).unwrap();
+        assert_eq!(s.steps_per_period(), Some(n));
+        let lam = s.state()[5];
+        assert!((3.2..3.55).contains(&lam), "{sch:?}: λ = {lam}");
+    }
+    for omega in [0.5, 1.22, 2.5] {
+        let sys = FaceGear::new(&Params::default(), omega).unwrap();
+        let rk4 = PeriodLockedConfig::default();
+        assert_eq!(rk4.steps_for_system(&sys), 256, "ω_h = {omega}");
+        let rk8 = PeriodLockedConfig { scheme: Scheme::Rk8, max_step: Some(0.4), ..rk4 };
+        assert_eq!(rk8.steps_for_system(&sys), rk8.steps_for(sys.period()), "ω_h = {omega}");
+    }
+}

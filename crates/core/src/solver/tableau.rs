@@ -42,6 +42,18 @@ impl Scheme {
         }
     }
 
+    /// Stability limit on the imaginary axis: the largest `y` with `|R(i y')| ≤ 1` for all
+    /// `y' ≤ y`, `R` the formula's stability polynomial (computed from the tableaux: RK4
+    /// `2√2`, Butcher's RK6 only 0.60, Cooper–Verner's RK8 3.39). The face gear's fastest modes
+    /// are lightly damped, their eigenvalues next to that axis: `h · rate` must stay below this.
+    pub fn stability_limit(self) -> f64 {
+        match self {
+            Scheme::Rk4 => 2.828,
+            Scheme::Rk6 => 0.604,
+            Scheme::Rk8 => 3.397,
+        }
+    }
+
     /// Phases (fractions of a step) at which the stages sample the time dependence, the step
     /// start first, the step end (1) not included: the columns of the forcing table.
     pub(crate) fn columns(self) -> &'static [f64] {
