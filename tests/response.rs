@@ -228,3 +228,58 @@ fn bad_arguments_exit_2_with_a_message() {
         );
     }
 }
+
+/// Issue 12, item 10: the sweep file refuses `steps_per_period` with `max_step`; so does the
+/// command line, naming both flags.
+#[test]
+fn steps_per_period_with_max_step_exits_2_naming_both() {
+    for solver in ["rk4", "rk8"] {
+        let out =
+            run(&["response", "--solver", solver, "--steps-per-period", "64", "--max-step", "0.1"]);
+        assert_eq!(out.status.code(), Some(2), "{solver}: {}", stderr(&out));
+        let msg = stderr(&out);
+        assert!(msg.contains("--steps-per-period") && msg.contains("--max-step"), "{msg}");
+    }
+}
+
+/// Issue 12, items 3 and 10: at ω_h = 0.01 the default 256 steps per period (h ≈ 2.45) are past
+/// RK4's and RK6's stability limit on the model's fastest mode (RK4 gave a quasi-periodic
+/// double-sided λ ∈ [−18.6, 27.0], RK6 diverged). The period-locked schemes raise the count
+/// and the JSON settings report it; gear gives the period-1 no-impact orbit, λ ∈ [3.24, 3.50].
+#[test]
+fn period_locked_schemes_raise_their_steps_past_the_stability_limit() {
+    let args = ["--omega", "0.01", "--transient", "20", "--record", "8"];
+    for solver in ["rk4", "rk6", "rk8"] {
+        let v = response_json(&[&args[..], &["--solver", solver][..]].concat());
+        assert_eq!(v["status"], "ok", "{solver}: {v}");
+        assert_eq!(v["class"], "period-1", "{solver}");
+        let (lo, hi) = (v["lam_min"].as_f64().unwrap(), v["lam_max"].as_f64().unwrap());
+        assert!(lo > 3.2 && hi < 3.55, "{solver}: λ in [{lo}, {hi}]");
+        let used = v["settings"]["steps_per_period_used"].as_u64().unwrap();
+        assert!(used > 256, "{solver}: {used} steps per period");
+        assert_eq!(v["settings"]["steps_per_period"].as_u64(), Some(used));
+    }
+    // Where the asked count is within the limit it is the count used.
+    let v = response_json(&[
+        "--omega",
+        "1.22",
+        "--transient",
+        "20",
+        "--record",
+        "8",
+        "--solver",
+        "rk4",
+    ]);
+    assert_eq!(v["settings"]["steps_per_period_used"].as_u64(), Some(256));
+    let v = response_json(&[
+        "--omega",
+        "1.22",
+        "--transient",
+        "20",
+        "--record",
+        "8",
+        "--solver",
+        "gear",
+    ]);
+    assert!(v["settings"]["steps_per_period_used"].is_null());
+}

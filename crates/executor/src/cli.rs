@@ -79,8 +79,10 @@ pub struct ResponseArgs {
     pub record: u32,
     /// Steps per forcing period (rk4, rk6, rk8; 256 is RK4's: rk6/rk8 reach the same error
     /// with far fewer, e.g. --max-step 0.15 / 0.4).
-    #[arg(long, default_value_t = 256, value_name = "N")]
-    pub steps_per_period: u32,
+    /// Default 256; raised when the model's fastest natural frequency needs more (the JSON
+    /// `settings` report the count used). Not together with --max-step.
+    #[arg(long, value_name = "N")]
+    pub steps_per_period: Option<u32>,
     /// Largest step in τ: rk4, rk6 and rk8 then take the fewest steps per period that keep the
     /// step at most this (instead of --steps-per-period); gear and dp5 cap their step.
     #[arg(long, value_name = "H")]

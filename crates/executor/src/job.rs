@@ -80,6 +80,16 @@ impl Workspace {
         Ok(p)
     }
 
+    /// Grid steps per period the last period-locked run took (`None` for gear and dp5): the
+    /// count asked for, or more when the model's fastest natural frequency needed it.
+    pub fn steps_per_period_used(&self) -> Option<u32> {
+        if self.method.is_fixed_step() {
+            self.rk4.steps_per_period()
+        } else {
+            None
+        }
+    }
+
     /// Runs one operating point from `x0` (the static equilibrium when `None`).
     pub fn run(
         &mut self,

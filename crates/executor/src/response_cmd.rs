@@ -35,8 +35,16 @@ pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
     if args.record < 8 {
         bad_input!("--record must be at least 8 periods, got {}", args.record);
     }
-    if args.steps_per_period < 4 {
-        bad_input!("--steps-per-period must be at least 4, got {}", args.steps_per_period);
+    let steps_per_period =
+        args.steps_per_period.unwrap_or(SolverSettings::default().steps_per_period);
+    if steps_per_period < 4 {
+        bad_input!("--steps-per-period must be at least 4, got {steps_per_period}");
+    }
+    if args.solver.0.is_fixed_step() && args.steps_per_period.is_some() && args.max_step.is_some() {
+        bad_input!(
+            "{} takes either --steps-per-period (fixed) or --max-step (steps per period from ω_h), not both",
+            args.solver.0.as_str()
+        );
     }
     if let Some(h) = args.max_step {
         if !(1e-4..=10.0).contains(&h) {
@@ -52,7 +60,7 @@ pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
     let method = args.solver.0;
     let solver = SolverSettings {
         method,
-        steps_per_period: args.steps_per_period,
+        steps_per_period,
         max_step: args.max_step,
         rtol: args.rtol,
         atol: args.atol,
@@ -70,7 +78,8 @@ pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
     let cfg = response_config(&analysis, args.out.is_some());
     let r = ws.run(&job_params, args.omega, None, &cfg).map_err(crate::failure::bad)?;
 
-    let report = report_json(args, &job_params, backlash, method, &r);
+    let steps_used = ws.steps_per_period_used();
+    let report = report_json(args, &job_params, backlash, method, steps_used, &r);
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
@@ -157,6 +166,7 @@ fn report_json(
     params: &Params,
     backlash: f64,
     method: Method,
+    steps_used: Option<u32>,
     r: &Response<12>,
 ) -> Value {
     let e = &r.evidence;
@@ -194,7 +204,8 @@ fn report_json(
         },
         "settings": {
             "transient_periods": args.transient, "record_periods": args.record,
-            "steps_per_period": args.steps_per_period, "max_step": args.max_step, "rtol": args.rtol, "atol": args.atol,
+            "steps_per_period": steps_used.or(args.steps_per_period).unwrap_or(SolverSettings::default().steps_per_period),
+            "steps_per_period_used": steps_used, "max_step": args.max_step, "rtol": args.rtol, "atol": args.atol,
         },
         "params": params_json(params),
         "engine": { "version": VERSION, "git_revision": GIT_REVISION },
