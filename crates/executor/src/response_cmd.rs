@@ -27,6 +27,14 @@ pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
         None => ParamSet::default(),
     };
     check_flags(args)?;
+    let steps_per_period =
+        args.steps_per_period.unwrap_or(SolverSettings::default().steps_per_period);
+    if args.solver.0.is_fixed_step() && args.steps_per_period.is_some() && args.max_step.is_some() {
+        bad_input!(
+            "{} takes either --steps-per-period (fixed) or --max-step (steps per period from ω_h), not both",
+            args.solver.0.as_str()
+        );
+    }
     if let Some(Err(m)) = args.backlash.map(|b| set.check_backlash(b)) {
         bad_input!("--backlash {m}");
     }
@@ -34,7 +42,7 @@ pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
     let method = args.solver.0;
     let solver = SolverSettings {
         method,
-        steps_per_period: args.steps_per_period,
+        steps_per_period,
         max_step: args.max_step,
         rtol: args.rtol,
         atol: args.atol,
@@ -60,7 +68,8 @@ pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
     let cfg = response_config(&analysis, args.out.is_some());
     let r = ws.run(&job_params, args.omega, None, &cfg).map_err(crate::failure::bad)?;
 
-    let report = report_json(args, &job_params, backlash, method, &r);
+    let steps_used = ws.steps_per_period_used();
+    let report = report_json(args, &job_params, backlash, method, steps_used, &r);
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
@@ -95,12 +104,12 @@ fn check_flags(args: &ResponseArgs) -> anyhow::Result<()> {
         }
     }
     let ints = [
-        (&limits::TRANSIENT_PERIODS, args.transient),
-        (&limits::RECORD_PERIODS, args.record),
+        (&limits::TRANSIENT_PERIODS, Some(args.transient)),
+        (&limits::RECORD_PERIODS, Some(args.record)),
         (&limits::STEPS_PER_PERIOD, args.steps_per_period),
     ];
     for (limit, value) in ints {
-        if let Err(m) = limit.check(i64::from(value)) {
+        if let Some(Err(m)) = value.map(|v| limit.check(i64::from(v))) {
             bad_input!("{} {m}", limit.flag);
         }
     }
@@ -199,6 +208,7 @@ fn report_json(
     params: &Params,
     backlash: f64,
     method: Method,
+    steps_used: Option<u32>,
     r: &Response<12>,
 ) -> Value {
     let e = &r.evidence;
@@ -247,7 +257,8 @@ fn report_json(
         },
         "settings": {
             "transient_periods": args.transient, "record_periods": args.record,
-            "steps_per_period": args.steps_per_period, "max_step": args.max_step, "rtol": args.rtol, "atol": args.atol,
+            "steps_per_period": steps_used.or(args.steps_per_period).unwrap_or(SolverSettings::default().steps_per_period),
+            "steps_per_period_used": steps_used, "max_step": args.max_step, "rtol": args.rtol, "atol": args.atol,
         },
         "params": params_json(params),
         "engine": { "version": VERSION, "git_revision": GIT_REVISION },
