@@ -18,7 +18,6 @@ pub fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().expect("repo root")
 }
 
-
 /// A fresh, empty scratch directory for one test.
 pub fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("facegear-e2e-{}-{name}", std::process::id()));
@@ -39,8 +38,7 @@ pub fn stderr(o: &Output) -> String {
 
 /// The reference results of an independent implementation (`tests/data/reference/`).
 pub fn reference() -> serde_json::Value {
-    let text = std::fs::read_to_string(data("reference/regimes_default.json"))
-        .expect("reference");
+    let text = std::fs::read_to_string(data("reference/regimes_default.json")).expect("reference");
     serde_json::from_str(&text).expect("reference json")
 }
 

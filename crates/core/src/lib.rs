@@ -44,6 +44,7 @@
 #![deny(missing_docs)]
 
 pub mod analysis;
+pub mod continuation;
 pub mod dimensional;
 pub mod model;
 pub mod params;

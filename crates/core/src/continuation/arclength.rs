@@ -1,0 +1,472 @@
+//! Pseudo-arclength continuation of fixed points of `Pⁿ` in one parameter `p`.
+//!
+//! The unknowns are `y = (x, p)` (`N + 1` numbers). From a point `y_k` with unit tangent `t_k`
+//! (the null vector of `J = [Φ − I, ∂Pⁿ/∂p]`, oriented along the previous one), the predictor is
+//! `y_k + h t_k` and the corrector is Newton's method on `Pⁿ(x) − x = 0`,
+//! `t_k · (y − y_k) = h`: its matrix `[J; t_kᵀ]` stays regular at a fold, so the branch is
+//! followed around it. `∂Pⁿ/∂p` is a central difference of two plain runs. The step grows
+//! (×1.5) after a corrector that converged in ≤ 2 iterations, shrinks (×0.6) after ≥ 5, and is
+//! halved and retried when the corrector fails or the tangent turns by more than ~18°; the
+//! branch ends (label `end` and a reason) below the smallest step, at the range's ends (located
+//! exactly on them) or after `max_points`.
+//!
+//! At a period doubling, with switching on, the period-`2n` branch is started from the
+//! eigenvector `v` of the multiplier −1: predictor `(x* + h v, p*)`, corrector with the
+//! constraint `(v, 0) · (y − y*) = h` on `P²ⁿ` — the period-doubled orbit is a pitchfork of `P²ⁿ`
+//! there with tangent `(v, 0)`. Recursively to `switch_depth` levels.
+
+use super::events::{locate, Tests};
+use super::{Branch, ContinuationError, Family, Label, Point, Shooter};
+use crate::analysis::lyapunov::{Tangent, TangentState};
+use crate::solver::Solver;
+use crate::system::{ForcedSystem, Vector};
+use nalgebra::{Complex, DMatrix, DVector};
+
+/// Settings of one continuation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settings {
+    /// Lower end of the parameter range.
+    pub p_min: f64,
+    /// Upper end of the parameter range.
+    pub p_max: f64,
+    /// Initial arclength step.
+    pub step: f64,
+    /// Smallest step before the branch is given up.
+    pub step_min: f64,
+    /// Largest step.
+    pub step_max: f64,
+    /// Points per branch (located special points included).
+    pub max_points: usize,
+    /// Newton tolerance: `|Pⁿ(x) − x| ≤ tol (1 + |x|)`.
+    pub tol: f64,
+    /// Width of the final arclength bracket of a located special point.
+    pub locate_tol: f64,
+    /// Newton iterations per correction.
+    pub max_newton: u32,
+    /// Levels of period-doubling branch switching (0: none).
+    pub switch_depth: u32,
+    /// Relative parameter step of the central difference `∂Pⁿ/∂p`.
+    pub fd_step: f64,
+    /// Largest number of branches in one family (the tree is cut beyond it).
+    pub max_branches: usize,
+}
+
+impl Settings {
+    /// Defaults for the range `[p_min, p_max]` and initial step `step`.
+    pub fn new(p_min: f64, p_max: f64, step: f64) -> Self {
+        Settings {
+            p_min,
+            p_max,
+            step,
+            step_min: step * 1e-4,
+            step_max: step * 10.0,
+            max_points: 5000,
+            tol: 1e-10,
+            locate_tol: 1e-8,
+            max_newton: 8,
+            switch_depth: 3,
+            fd_step: 1e-6,
+            max_branches: 64,
+        }
+    }
+}
+
+/// A corrected point with everything the stepping needs.
+#[derive(Debug, Clone)]
+struct Sol<const N: usize> {
+    x: Vector<N>,
+    p: f64,
+    /// Unit tangent `(t_x, t_p)`.
+    t: DVector<f64>,
+    phi: DMatrix<f64>,
+    multipliers: Vec<Complex<f64>>,
+    tests: Tests,
+    orbit: Option<super::OrbitStats>,
+}
+
+impl<const N: usize> Sol<N> {
+    fn y(&self) -> DVector<f64> {
+        let mut y = DVector::zeros(N + 1);
+        y.rows_mut(0, N).copy_from(&self.x);
+        y[N] = self.p;
+        y
+    }
+
+    fn point(&self, label: Option<Label>, message: Option<String>) -> Point<N> {
+        Point {
+            p: self.p,
+            x: self.x,
+            multipliers: self.multipliers.clone(),
+            stable: self.multipliers.iter().all(|m| m.norm() < 1.0),
+            orbit: self.orbit,
+            label,
+            message,
+        }
+    }
+}
+
+/// A period doubling waiting for its branch.
+#[derive(Debug, Clone)]
+struct Pending<const N: usize> {
+    parent: u32,
+    period: u32,
+    depth: u32,
+    x: Vector<N>,
+    p: f64,
+    v: DVector<f64>,
+}
+
+/// Where a branch sits in the tree: its id, period, switching depth, and the parent's period
+/// (for a switched branch: it ends if it rejoins an orbit of that period).
+#[derive(Debug, Clone, Copy)]
+struct Lineage {
+    id: u32,
+    period: u32,
+    depth: u32,
+    parent_period: Option<u32>,
+}
+
+struct Cont<'a, F, P, T, const N: usize, const M: usize> {
+    family: &'a F,
+    shooter: &'a mut Shooter<P, T>,
+    set: Settings,
+}
+
+fn split<const N: usize>(y: &DVector<f64>) -> (Vector<N>, f64) {
+    let mut x = Vector::<N>::zeros();
+    x.copy_from(&y.rows(0, N));
+    (x, y[N])
+}
+
+impl<F, P, T, const N: usize, const M: usize> Cont<'_, F, P, T, N, M>
+where
+    F: Family<N>,
+    P: Solver<N>,
+    T: Solver<M>,
+    for<'b> Tangent<'b, F::System>: ForcedSystem<M> + TangentState<N, M>,
+{
+    fn system(&self, p: f64) -> Result<F::System, ContinuationError> {
+        self.family.system(p).map_err(|message| ContinuationError::System { p, message })
+    }
+
+    /// `Pⁿ(x) − x`, `J = [Φ − I, ∂Pⁿ/∂p]` and the map there.
+    fn evaluate(
+        &mut self,
+        x: &Vector<N>,
+        p: f64,
+        n: u32,
+    ) -> Result<(super::MapEval<N>, DMatrix<f64>), ContinuationError> {
+        let sys = self.system(p)?;
+        let eval = self.shooter.map_with_monodromy(&sys, x, n, self.family.clearance(p))?;
+        let h = self.set.fd_step * p.abs().max(1.0);
+        let up = self.shooter.map(&self.system(p + h)?, x, n)?;
+        let down = self.shooter.map(&self.system(p - h)?, x, n)?;
+        let fp = (up - down) / (2.0 * h);
+        let mut j = DMatrix::zeros(N, N + 1);
+        for c in 0..N {
+            for r in 0..N {
+                j[(r, c)] = eval.monodromy[(r, c)] - if r == c { 1.0 } else { 0.0 };
+            }
+        }
+        for r in 0..N {
+            j[(r, N)] = fp[r];
+        }
+        Ok((eval, j))
+    }
+
+    /// The point at a converged `(x, p)`: tangent oriented along `t_prev`, multipliers, tests.
+    fn finish(
+        &self,
+        x: Vector<N>,
+        p: f64,
+        eval: &super::MapEval<N>,
+        j: &DMatrix<f64>,
+        t_prev: &DVector<f64>,
+    ) -> Result<Sol<N>, ContinuationError> {
+        let mut a = j.clone().insert_row(N, 0.0);
+        a.row_mut(N).copy_from(&t_prev.transpose());
+        let mut rhs = DVector::zeros(N + 1);
+        rhs[N] = 1.0;
+        let t = a
+            .clone()
+            .lu()
+            .solve(&rhs)
+            .ok_or_else(|| ContinuationError::Newton("singular tangent system".into()))?;
+        let t = t.normalize();
+        let mut bordered = j.clone().insert_row(N, 0.0);
+        bordered.row_mut(N).copy_from(&t.transpose());
+        let phi = DMatrix::from_iterator(N, N, eval.monodromy.iter().copied());
+        let mut multipliers: Vec<Complex<f64>> =
+            phi.clone().complex_eigenvalues().iter().copied().collect();
+        multipliers.sort_by(|a, b| b.norm().total_cmp(&a.norm()));
+        let orbit = eval.orbit;
+        let b = self.family.clearance(p).map(|c| c.b);
+        let tests = Tests::new(t[N], &bordered, &phi, &multipliers, orbit.zip(b));
+        Ok(Sol { x, p, t, phi, multipliers, tests, orbit })
+    }
+
+    /// Newton's method on `Pⁿ(x) − x = 0`, `normal · (y − base) = s` from `y`.
+    fn correct(
+        &mut self,
+        mut y: DVector<f64>,
+        normal: &DVector<f64>,
+        base: &DVector<f64>,
+        s: f64,
+        n: u32,
+        t_prev: &DVector<f64>,
+    ) -> Result<(Sol<N>, u32), ContinuationError> {
+        for it in 0..self.set.max_newton {
+            let (x, p) = split::<N>(&y);
+            let (eval, j) = self.evaluate(&x, p, n)?;
+            let r = eval.image - x;
+            let c = normal.dot(&(&y - base)) - s;
+            if r.norm() <= self.set.tol * (1.0 + x.norm())
+                && c.abs() <= self.set.tol * (1.0 + y.norm())
+            {
+                return Ok((self.finish(x, p, &eval, &j, t_prev)?, it));
+            }
+            let mut a = j.insert_row(N, 0.0);
+            a.row_mut(N).copy_from(&normal.transpose());
+            let mut g = DVector::zeros(N + 1);
+            g.rows_mut(0, N).copy_from(&(-r));
+            g[N] = -c;
+            let dy = a
+                .lu()
+                .solve(&g)
+                .ok_or_else(|| ContinuationError::Newton("singular corrector matrix".into()))?;
+            y += dy;
+            if !y.iter().all(|v| v.is_finite()) {
+                return Err(ContinuationError::Newton("non-finite corrector step".into()));
+            }
+        }
+        Err(ContinuationError::Newton(format!(
+            "no convergence in {} iterations",
+            self.set.max_newton
+        )))
+    }
+
+    /// `|Pᵐ(x) − x|` small: the point is an orbit of the shorter period `m`.
+    fn is_period(&mut self, x: &Vector<N>, p: f64, m: u32) -> bool {
+        let Ok(sys) = self.system(p) else { return false };
+        match self.shooter.map(&sys, x, m) {
+            Ok(y) => (y - x).norm() <= 1e-6 * (1.0 + x.norm()),
+            Err(_) => false,
+        }
+    }
+
+    /// Follows one branch from `cur` (already in `points`) until it ends; period doublings are
+    /// queued in `pending`.
+    fn follow(
+        &mut self,
+        line: Lineage,
+        mut cur: Sol<N>,
+        points: &mut Vec<Point<N>>,
+        pending: &mut Vec<Pending<N>>,
+    ) {
+        let Lineage { id, period, depth, parent_period } = line;
+        let set = self.set;
+        let mut h = set.step;
+        let e_p = {
+            let mut e = DVector::zeros(N + 1);
+            e[N] = 1.0;
+            e
+        };
+        let end = loop {
+            if points.len() >= set.max_points {
+                break format!("max_points = {} reached", set.max_points);
+            }
+            let base = cur.y();
+            let pred = &base + &cur.t * h;
+            let next = match self.correct(pred, &cur.t.clone(), &base, h, period, &cur.t.clone()) {
+                Ok((next, iters)) if next.t.dot(&cur.t) > 0.95 => (next, iters),
+                Ok(_) | Err(_) => {
+                    h *= 0.5;
+                    if h < set.step_min {
+                        break format!("corrector failed at the smallest step {:e}", set.step_min);
+                    }
+                    continue;
+                }
+            };
+            let (mut next, iters) = next;
+            let mut s_next = h;
+            let mut leaving = None;
+            if next.p > set.p_max || next.p < set.p_min {
+                let target = if next.p > set.p_max { set.p_max } else { set.p_min };
+                let f = (target - cur.p) / (next.p - cur.p);
+                let guess = &base + (next.y() - &base) * f;
+                match self.correct(guess, &e_p, &base, target - cur.p, period, &cur.t.clone()) {
+                    Ok((last, _)) => {
+                        s_next = (last.y() - &base).dot(&cur.t);
+                        next = last;
+                        leaving = Some(format!("reached the end of the range, p = {target}"));
+                    }
+                    Err(e) => break format!("could not land on the end of the range: {e}"),
+                }
+            }
+            // Special points between cur and next.
+            let mut found: Vec<(f64, Point<N>)> = Vec::new();
+            for (label, idx) in cur.tests.crossings(&next.tests) {
+                let (Some(f_lo), Some(f_hi)) = (cur.tests.value(idx), next.tests.value(idx)) else {
+                    continue;
+                };
+                let t0 = cur.t.clone();
+                let located = locate(0.0, f_lo, s_next, f_hi, set.locate_tol, 60, |s| {
+                    let y = &base + &t0 * s;
+                    let (sol, _) = self.correct(y, &t0, &base, s, period, &t0).ok()?;
+                    let v = sol.tests.value(idx)?;
+                    Some((v, sol))
+                });
+                if let Some((s, sol, width)) = located {
+                    if label == Label::PeriodDoubling && depth < set.switch_depth {
+                        if let Some(v) = null_vector(&(&sol.phi + DMatrix::identity(N, N))) {
+                            pending.push(Pending {
+                                parent: id,
+                                period,
+                                depth: depth + 1,
+                                x: sol.x,
+                                p: sol.p,
+                                v,
+                            });
+                        }
+                    }
+                    let msg = format!("located: arclength bracket {width:.1e}");
+                    found.push((s, sol.point(Some(label), Some(msg))));
+                }
+            }
+            found.sort_by(|a, b| a.0.total_cmp(&b.0));
+            points.extend(found.into_iter().map(|(_, p)| p));
+            if let Some(msg) = leaving {
+                points.push(next.point(Some(Label::End), Some(msg)));
+                return;
+            }
+            if let Some(m) = parent_period {
+                if self.is_period(&next.x, next.p, m) {
+                    points.push(
+                        next.point(Some(Label::End), Some(format!("rejoined a period-{m} branch"))),
+                    );
+                    return;
+                }
+            }
+            points.push(next.point(None, None));
+            cur = next;
+            if iters <= 2 {
+                h = (h * 1.5).min(set.step_max);
+            } else if iters >= 5 {
+                h = (h * 0.6).max(set.step_min);
+            }
+        };
+        match points.last_mut() {
+            Some(last) if last.label.is_none() => {
+                last.label = Some(Label::End);
+                last.message = Some(end);
+            }
+            _ => {
+                if let Some(last) = points.last().cloned() {
+                    let mut l = last;
+                    l.label = Some(Label::End);
+                    l.message = Some(end);
+                    points.push(l);
+                }
+            }
+        }
+    }
+
+    /// The first point of a period-doubled branch: a corrected point off the period-`n` branch.
+    fn switch(&mut self, pd: &Pending<N>) -> Option<(Sol<N>, Sol<N>)> {
+        let n2 = 2 * pd.period;
+        let mut d = DVector::zeros(N + 1);
+        d.rows_mut(0, N).copy_from(&pd.v);
+        let d = d.normalize();
+        let mut base = DVector::zeros(N + 1);
+        base.rows_mut(0, N).copy_from(&pd.x);
+        base[N] = pd.p;
+        let (eval, j) = self.evaluate(&pd.x, pd.p, n2).ok()?;
+        let start = self.finish(pd.x, pd.p, &eval, &j, &d).ok()?;
+        for h0 in [self.set.step, 2.0 * self.set.step, 4.0 * self.set.step, 0.5 * self.set.step] {
+            let y = &base + &d * h0;
+            if let Ok((sol, _)) = self.correct(y, &d, &base, h0, n2, &d) {
+                if !self.is_period(&sol.x, sol.p, pd.period) {
+                    return Some((start, sol));
+                }
+            }
+        }
+        None
+    }
+}
+
+/// The right singular vector of the smallest singular value of a square matrix.
+fn null_vector(a: &DMatrix<f64>) -> Option<DVector<f64>> {
+    let svd = a.clone().svd(false, true);
+    let v_t = svd.v_t?;
+    let (k, _) = svd.singular_values.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1))?;
+    Some(v_t.row(k).transpose())
+}
+
+/// Follows the period-`period` family from the fixed point `x0` of `P^period` at `p0` (already
+/// converged, e.g. by [`Shooter::newton`]) over `[p_min, p_max]`: towards `p_max` and, when
+/// `p0 > p_min`, towards `p_min` as a second branch; then the period-doubled branches born on
+/// them, breadth first, to `switch_depth` levels. Never fails: a branch whose start cannot be
+/// evaluated is a single `end` point, a failing corrector ends its branch with a reason.
+pub fn continue_family<const N: usize, const M: usize, F, P, T>(
+    family: &F,
+    shooter: &mut Shooter<P, T>,
+    x0: &Vector<N>,
+    p0: f64,
+    period: u32,
+    set: &Settings,
+) -> Result<Vec<Branch<N>>, ContinuationError>
+where
+    F: Family<N>,
+    P: Solver<N>,
+    T: Solver<M>,
+    for<'b> Tangent<'b, F::System>: ForcedSystem<M> + TangentState<N, M>,
+{
+    let mut cont = Cont::<F, P, T, N, M> { family, shooter, set: *set };
+    let mut branches = Vec::new();
+    let mut pending = Vec::new();
+    let (eval, j) = cont.evaluate(x0, p0, period)?;
+    let mut dirs = vec![1.0];
+    if p0 > set.p_min + set.locate_tol {
+        dirs.push(-1.0);
+    }
+    if p0 >= set.p_max - set.locate_tol {
+        dirs = vec![-1.0];
+    }
+    for dir in dirs {
+        let mut e = DVector::zeros(N + 1);
+        e[N] = dir;
+        let start = cont.finish(*x0, p0, &eval, &j, &e)?;
+        let id = branches.len() as u32;
+        let mut points = vec![start.point(None, None)];
+        cont.follow(
+            Lineage { id, period, depth: 0, parent_period: None },
+            start,
+            &mut points,
+            &mut pending,
+        );
+        branches.push(Branch { id, parent: None, period, points });
+    }
+    let mut next = 0;
+    while next < pending.len() && branches.len() < set.max_branches {
+        let pd = pending[next].clone();
+        let (parent, period, depth) = (pd.parent, pd.period, pd.depth);
+        next += 1;
+        let Some((start, first)) = cont.switch(&pd) else { continue };
+        let id = branches.len() as u32;
+        let mut points = vec![
+            start.point(
+                Some(Label::BranchPoint),
+                Some(format!("period doubling of branch {parent}")),
+            ),
+            first.point(None, None),
+        ];
+        cont.follow(
+            Lineage { id, period: 2 * period, depth, parent_period: Some(period) },
+            first,
+            &mut points,
+            &mut pending,
+        );
+        branches.push(Branch { id, parent: Some(parent), period: 2 * period, points });
+    }
+    Ok(branches)
+}

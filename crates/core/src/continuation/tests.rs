@@ -1,0 +1,215 @@
+//! Known answers: the forced linear oscillator (closed form), the hardening and softening
+//! Duffing oscillators (first-order harmonic balance), the double-well Duffing period-doubling
+//! cascade (brute force through the response driver).
+
+use super::*;
+use crate::response::{run_response, ResponseConfig};
+use crate::solver::{Rk4, Rk4Config};
+use crate::systems::{Duffing, LinearOscillator};
+
+fn shooter(steps: u32) -> Shooter<Rk4<2>, Rk4<4>> {
+    let cfg = Rk4Config { steps_per_period: steps, ..Rk4Config::default() };
+    Shooter::new(Rk4::new(cfg), Rk4::new(cfg))
+}
+
+/// Settles from `x0` for `periods` periods, then Newton on `Pⁿ(x) − x`.
+fn start<S: ForcedSystem<2>>(
+    sh: &mut Shooter<Rk4<2>, Rk4<4>>,
+    sys: &S,
+    x0: Vector<2>,
+    periods: u32,
+    n: u32,
+) -> Vector<2> {
+    let x = sh.map(sys, &x0, periods).unwrap();
+    sh.newton(sys, &x, n, 1e-12, 20).unwrap().0
+}
+
+fn labelled(b: &Branch<2>, l: Label) -> Vec<&Point<2>> {
+    b.points.iter().filter(|p| p.label == Some(l)).collect()
+}
+
+#[test]
+fn linear_oscillator_branch_is_the_analytic_steady_state() {
+    let sys = |w: f64| LinearOscillator { zeta: 0.05, force: 1.0, omega: w };
+    let mut sh = shooter(512);
+    let x0 = sh.newton(&sys(0.5), &Vector::<2>::zeros(), 1, 1e-12, 10).unwrap().0;
+    let set = Settings::new(0.5, 1.5, 0.02);
+    let branches = continue_family(&FnFamily(sys), &mut sh, &x0, 0.5, 1, &set).unwrap();
+    assert_eq!(branches.len(), 1);
+    let b = &branches[0];
+    assert!(b.points.len() > 20, "{} points", b.points.len());
+    for p in &b.points {
+        let exact = sys(p.p).steady_state(0.0);
+        let err = (p.x - exact).norm();
+        assert!(err < 1e-6 * (1.0 + exact.norm()), "ω = {}: {err:e}", p.p);
+        // Multipliers of x'' + 2ζx' + x: a pair of modulus exp(−2π ζ / ω).
+        let m = (-2.0 * std::f64::consts::PI * 0.05 / p.p).exp();
+        assert!((p.critical().norm() - m).abs() < 1e-6, "ω = {}: {:?}", p.p, p.critical());
+        assert!(p.stable);
+        assert!(matches!(p.label, None | Some(Label::End)), "{:?} at {}", p.label, p.p);
+    }
+    let last = b.points.last().unwrap();
+    assert_eq!(last.label, Some(Label::End));
+    assert!((last.p - 1.5).abs() < 1e-12, "{}", last.p);
+}
+
+/// The folds of the first-order harmonic-balance frequency response of
+/// `x'' + δ x' + x + β x³ = γ cos ωt`, `x ≈ a cos(ωt − φ)`:
+/// `[(1 − ω²) a + ¾ β a³]² + (δ ω a)² = γ²` (Nayfeh & Mook, "Nonlinear Oscillations", Wiley
+/// 1979, §4.1.1, Eq. 4.1.17 written for the forcing frequency). A fold in ω is where
+/// `∂F/∂a = 0` on the curve `F(a, ω) = 0`; found by scanning `a` on both roots `u = ω²` and
+/// bisecting.
+fn harmonic_balance_folds(delta: f64, beta: f64, gamma: f64) -> Vec<f64> {
+    let roots = |a: f64| -> Option<[f64; 2]> {
+        let k = 1.0 + 0.75 * beta * a * a;
+        let bq = 2.0 * k - delta * delta;
+        let c = k * k - gamma * gamma / (a * a);
+        let d = bq * bq - 4.0 * c;
+        (d >= 0.0).then(|| [(bq + d.sqrt()) / 2.0, (bq - d.sqrt()) / 2.0])
+    };
+    let fa = |a: f64, u: f64| {
+        let k = (1.0 - u) * a + 0.75 * beta * a * a * a;
+        2.0 * k * (1.0 - u + 2.25 * beta * a * a) + 2.0 * delta * delta * u * a
+    };
+    let g = |a: f64, r: usize| roots(a).map(|u| fa(a, u[r]));
+    let mut folds = Vec::new();
+    let n = 200_000;
+    // A softening curve also turns near the escape amplitude, where the backbone
+    // 1 + ¾ β a² vanishes: only the resonance's folds are meant.
+    let a_hi = match beta < 0.0 {
+        true => (3.0 * gamma / delta).min(0.6 * (4.0 / (3.0 * -beta)).sqrt()),
+        false => 3.0 * gamma / delta,
+    };
+    for r in 0..2 {
+        for i in 1..n {
+            let (a0, a1) = (a_hi * i as f64 / n as f64, a_hi * (i + 1) as f64 / n as f64);
+            let (Some(f0), Some(f1)) = (g(a0, r), g(a1, r)) else { continue };
+            if f0 * f1 < 0.0 {
+                let (mut lo, mut hi) = (a0, a1);
+                for _ in 0..100 {
+                    let mid = 0.5 * (lo + hi);
+                    match g(mid, r) {
+                        Some(fm) if fm * f0 > 0.0 => lo = mid,
+                        _ => hi = mid,
+                    }
+                }
+                if let Some(u) = roots(lo) {
+                    if u[r] > 0.0 {
+                        folds.push(u[r].sqrt());
+                    }
+                }
+            }
+        }
+    }
+    folds.sort_by(f64::total_cmp);
+    folds
+}
+
+fn duffing_folds(beta: f64, gamma: f64, delta: f64, lo: f64, hi: f64) {
+    let sys = move |w: f64| Duffing { delta, alpha: 1.0, beta, gamma, omega: w };
+    let hb = harmonic_balance_folds(delta, beta, gamma);
+    assert_eq!(hb.len(), 2, "harmonic balance folds {hb:?}");
+    let mut sh = shooter(256);
+    let x0 = start(&mut sh, &sys(lo), Vector::<2>::zeros(), 200, 1);
+    let set = Settings { switch_depth: 0, ..Settings::new(lo, hi, 0.02) };
+    let branches = continue_family(&FnFamily(sys), &mut sh, &x0, lo, 1, &set).unwrap();
+    let b = &branches[0];
+    let folds = labelled(b, Label::Fold);
+    assert_eq!(folds.len(), 2, "{:?}", folds.iter().map(|p| p.p).collect::<Vec<_>>());
+    let mut ws: Vec<f64> = folds.iter().map(|p| p.p).collect();
+    ws.sort_by(f64::total_cmp);
+    for (w, h) in ws.iter().zip(&hb) {
+        // First-order harmonic balance neglects the third harmonic, O(β a² / 32) relative.
+        // Seen: 1.110248 vs 1.110073, 1.120093 vs 1.119521 (hardening); 0.925745 vs 0.925128,
+        // 0.942687 vs 0.942625 (softening).
+        assert!((w - h).abs() < 1e-3 * h, "fold at {w}, harmonic balance {h}");
+    }
+    // Located in the discretised map's sense: a multiplier at +1, and the parameter extremal
+    // among its neighbours on the branch (the bracket is 1e-8 wide in arclength).
+    for (i, p) in b.points.iter().enumerate() {
+        if p.label != Some(Label::Fold) {
+            continue;
+        }
+        let mu = p.multipliers.iter().map(|m| (m - Complex::new(1.0, 0.0)).norm());
+        let d = mu.fold(f64::INFINITY, f64::min);
+        assert!(d < 1e-5, "fold at {}: nearest multiplier to 1 is {d:e} away", p.p);
+        let (a, c) = (b.points[i - 1].p, b.points[i + 1].p);
+        let s = (p.p - a).signum();
+        assert!(s * (p.p - a) >= 0.0 && s * (p.p - c) >= 0.0, "{a} {} {c}", p.p);
+        assert!(p.message.as_deref().unwrap_or("").contains("bracket"));
+    }
+    // Between the folds the branch is unstable (saddles), outside stable.
+    for p in &b.points {
+        if p.label.is_none() && (p.p < ws[0] - 1e-3 || p.p > ws[1] + 1e-3) {
+            assert!(p.stable, "ω = {} outside the folds is unstable", p.p);
+        }
+    }
+    assert!(b.points.iter().any(|p| !p.stable && p.label.is_none()));
+    assert_eq!(b.points.last().unwrap().label, Some(Label::End));
+    assert!((b.points.last().unwrap().p - hi).abs() < 1e-12);
+}
+
+#[test]
+fn hardening_duffing_has_two_folds_at_the_harmonic_balance_frequencies() {
+    duffing_folds(0.1, 0.2, 0.1, 0.6, 1.6);
+}
+
+#[test]
+fn softening_duffing_has_two_folds_at_the_harmonic_balance_frequencies() {
+    duffing_folds(-0.04, 0.1, 0.05, 0.7, 1.2);
+}
+
+// Double-well Duffing x'' + 0.3 x' − x + x³ = γ cos(1.2 t) from (1, 0): period 1 at γ = 0.20,
+// period 2 at 0.28, period 4 at 0.29 (Guckenheimer & Holmes, "Nonlinear Oscillations, Dynamical
+// Systems, and Bifurcations of Vector Fields", §2.2), checked here by brute force on either side
+// of each located period doubling.
+#[test]
+fn double_well_duffing_period_doublings_are_located_typed_and_switched() {
+    let sys = |g: f64| Duffing { delta: 0.3, alpha: -1.0, beta: 1.0, gamma: g, omega: 1.2 };
+    let mut sh = shooter(256);
+    let x0 = start(&mut sh, &sys(0.2), Vector::<2>::new(1.0, 0.0), 300, 1);
+    let set = Settings { switch_depth: 2, ..Settings::new(0.2, 0.3, 0.005) };
+    let branches = continue_family(&FnFamily(sys), &mut sh, &x0, 0.2, 1, &set).unwrap();
+    let pd1 = labelled(&branches[0], Label::PeriodDoubling);
+    assert_eq!(pd1.len(), 1, "{:?}", pd1.iter().map(|p| p.p).collect::<Vec<_>>());
+    let g1 = pd1[0].p;
+    let mu = pd1[0].critical();
+    assert!((mu.re + 1.0).abs() < 1e-6 && mu.im.abs() < 1e-9, "{mu}");
+    let two = branches.iter().find(|b| b.period == 2 && b.parent == Some(0)).expect("period 2");
+    assert_eq!(two.points[0].label, Some(Label::BranchPoint));
+    assert!((two.points[0].p - g1).abs() < 1e-12);
+    let pd2 = labelled(two, Label::PeriodDoubling);
+    assert_eq!(pd2.len(), 1, "{:?}", pd2.iter().map(|p| p.p).collect::<Vec<_>>());
+    let g2 = pd2[0].p;
+    assert!(g1 > 0.2 && g1 < 0.28 && g2 > 0.285 && g2 < 0.29, "{g1} {g2}");
+    assert!(branches.iter().any(|b| b.period == 4 && b.parent == Some(two.id)));
+
+    // Brute force on either side.
+    let cfg = ResponseConfig {
+        probe: 0,
+        probe_rate: 1,
+        transient_periods: 1500,
+        record_periods: 64,
+        ..Default::default()
+    };
+    let rk = Rk4Config::default();
+    let class = |g: f64| {
+        let (mut p, mut t) = (Rk4::<2>::new(rk), Rk4::<4>::new(rk));
+        run_response(&sys(g), &mut p, &mut t, &Vector::<2>::new(1.0, 0.0), &cfg)
+    };
+    assert_eq!(class(g1 - 0.01).class.as_str(), "period-1");
+    let r = class(g1 + 0.01);
+    assert_eq!(r.class.as_str(), "period-2");
+    // The stable period-2 branch point nearest g1 + 0.01 is the brute-force orbit.
+    let near = two
+        .points
+        .iter()
+        .filter(|p| p.stable)
+        .min_by(|a, b| (a.p - g1 - 0.01).abs().total_cmp(&(b.p - g1 - 0.01).abs()));
+    let near = near.unwrap();
+    let mut sh2 = shooter(256);
+    let exact = sh2.newton(&sys(g1 + 0.01), &near.x, 2, 1e-12, 20).unwrap().0;
+    let d = r.poincare.iter().map(|q| (q - exact).norm()).fold(f64::INFINITY, f64::min);
+    assert!(d < 1e-6, "brute-force period-2 point {d:e} from the branch's");
+    assert_eq!(class(g2 - 0.002).class.as_str(), "period-2");
+}
