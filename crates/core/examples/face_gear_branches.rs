@@ -40,7 +40,13 @@ fn main() {
     let set = Settings { switch_depth: depth, ..Settings::new(0.5, 2.5, 0.005) };
     let branches = continue_family(&fam, &mut sh, &x0, 0.5, 1, &set).expect("continuation");
     let wall = t0.elapsed().as_secs_f64();
-    println!("# b = {}, {} branches, {:.1} s, {} rhs evals", fam.params.b, branches.len(), wall, sh.stats.rhs_evals);
+    println!(
+        "# b = {}, {} branches, {:.1} s, {} rhs evals",
+        fam.params.b,
+        branches.len(),
+        wall,
+        sh.stats.rhs_evals
+    );
     println!("branch,parent,period,point,omega,stable,mu_re,mu_im,mu_abs,label,lam_min,lam_max,lam_pp,message");
     for b in &branches {
         for (i, p) in b.points.iter().enumerate() {

@@ -53,6 +53,7 @@
 
 #![deny(missing_docs)]
 
+mod continuation;
 mod document;
 mod error;
 mod fingerprint;
@@ -62,6 +63,10 @@ mod plan;
 mod shard;
 mod sweep;
 
+pub use crate::continuation::{
+    continuation_from_file, continuation_from_str, ContinuationPlan, ContinuationSettings,
+    CONTINUATION_KEYS,
+};
 pub use crate::error::PlanError;
 pub use crate::params_file::{load_params, params_from_str, Format};
 pub use crate::plan::{

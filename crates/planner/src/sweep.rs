@@ -114,7 +114,7 @@ fn sub<'a>(root: &Section<'a>, key: &'a str) -> Result<Option<Section<'a>>, Plan
 }
 
 /// `[model]`: `params = "FILE"`, parameter overrides, or `[model.physical]`.
-fn read_model(root: &Section<'_>, base_dir: &Path) -> Result<Params, PlanError> {
+pub(crate) fn read_model(root: &Section<'_>, base_dir: &Path) -> Result<Params, PlanError> {
     let Some(model) = sub(root, "model")? else {
         return Ok(Params::default());
     };
@@ -213,7 +213,7 @@ fn int_or(
 }
 
 /// `[solver]`.
-fn read_solver(root: &Section<'_>) -> Result<SolverSettings, PlanError> {
+pub(crate) fn read_solver(root: &Section<'_>) -> Result<SolverSettings, PlanError> {
     let d = SolverSettings::default();
     let Some(s) = sub(root, "solver")? else {
         return Ok(d);
@@ -277,7 +277,7 @@ fn read_solver(root: &Section<'_>) -> Result<SolverSettings, PlanError> {
 }
 
 /// `[analysis]`.
-fn read_analysis(root: &Section<'_>) -> Result<AnalysisSettings, PlanError> {
+pub(crate) fn read_analysis(root: &Section<'_>) -> Result<AnalysisSettings, PlanError> {
     let d = AnalysisSettings::default();
     let a = sub(root, "analysis")?;
     if let Some(a) = &a {
@@ -324,7 +324,7 @@ fn read_analysis(root: &Section<'_>) -> Result<AnalysisSettings, PlanError> {
 }
 
 /// `[output]`.
-fn read_output(root: &Section<'_>, name: &str) -> Result<OutputSettings, PlanError> {
+pub(crate) fn read_output(root: &Section<'_>, name: &str) -> Result<OutputSettings, PlanError> {
     let default_states = ["lam", "dlam"];
     let o = sub(root, "output")?;
     if let Some(o) = &o {

@@ -1,0 +1,223 @@
+//! Continuation files (CONTRACT.md "Continuation"): a sweep file whose `[model]`, `[solver]`,
+//! `[analysis]` and `[output]` apply, with a `[continuation]` table instead of (or beside) a
+//! `[grid]`. Parsing and the checks that need no integration; the executor checks that the start
+//! settles on the stated period before any work (exit 2 naming `continuation.period`).
+
+// `!(x > 0.0)` is deliberate: NaN fails the check.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+use std::path::Path;
+
+use facegear_core::Params;
+
+use crate::document::{self, as_f64_list, Section};
+use crate::error::PlanError;
+use crate::plan::{AnalysisSettings, OutputSettings, SolverSettings};
+use crate::sweep::{read_analysis, read_model, read_output, read_solver};
+
+const TOP_KEYS: &[&str] = &[
+    "name",
+    "description",
+    "model",
+    "grid",
+    "solver",
+    "analysis",
+    "output",
+    "plan",
+    "continuation",
+];
+
+/// The keys of `[continuation]`.
+pub const CONTINUATION_KEYS: &[&str] =
+    &["omega", "backlash", "period", "start_omega", "step", "max_points", "switch", "switch_depth"];
+
+/// The `[continuation]` table, validated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ContinuationSettings {
+    /// Lower end of the ω_h range.
+    pub omega_start: f64,
+    /// Upper end of the ω_h range.
+    pub omega_stop: f64,
+    /// One family per value (default: the model's b).
+    pub backlash: Vec<f64>,
+    /// Period of the starting orbit, in forcing periods.
+    pub period: u32,
+    /// ω_h of the starting orbit (default: `omega.start`), inside the range.
+    pub start_omega: f64,
+    /// Initial arclength step (> 0).
+    pub step: f64,
+    /// Points per branch.
+    pub max_points: u32,
+    /// Levels of period-doubling branch switching (0 when `switch = false`).
+    pub switch_depth: u32,
+}
+
+/// A parsed continuation file.
+#[derive(Debug, Clone)]
+pub struct ContinuationPlan {
+    /// The file's `name`.
+    pub name: String,
+    /// The file as given.
+    pub source_text: String,
+    /// Where it came from.
+    pub origin: String,
+    /// The resolved model.
+    pub params: Params,
+    /// `[solver]`.
+    pub solver: SolverSettings,
+    /// `[analysis]` (its `transient_periods` settle the start orbit).
+    pub analysis: AnalysisSettings,
+    /// `[output]`.
+    pub output: OutputSettings,
+    /// `[continuation]`.
+    pub continuation: ContinuationSettings,
+}
+
+/// Reads a continuation file (a relative `model.params` is found beside it).
+pub fn continuation_from_file(path: &Path) -> Result<ContinuationPlan, PlanError> {
+    let origin = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|cause| PlanError::Io {
+        origin: origin.clone(),
+        line: None,
+        key: "file".to_string(),
+        path: path.to_path_buf(),
+        cause,
+    })?;
+    let base = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    continuation_from_str(&text, &origin, base)
+}
+
+/// Parses and validates a continuation file's text.
+pub fn continuation_from_str(
+    text: &str,
+    origin: &str,
+    base_dir: &Path,
+) -> Result<ContinuationPlan, PlanError> {
+    let table = document::parse_toml(text, origin)?;
+    let root = Section { origin, path: "", table: &table, line: None };
+    root.check_keys(TOP_KEYS)?;
+    let (name, _) = root
+        .str("name")?
+        .ok_or_else(|| root.err(None, "name", "is required (a name for the run)"))?;
+    let params = read_model(&root, base_dir)?;
+    let solver = read_solver(&root)?;
+    let analysis = read_analysis(&root)?;
+    let output = read_output(&root, name)?;
+    let c = root.table("continuation", "continuation")?.ok_or_else(|| {
+        root.err(None, "continuation", "is required: a [continuation] table with `omega`")
+    })?;
+    c.check_keys(CONTINUATION_KEYS)?;
+    let omega = c
+        .table("omega", "continuation.omega")?
+        .ok_or_else(|| c.err(c.line, "omega", "is required"))?;
+    omega.check_keys(&["start", "stop"])?;
+    let (start, l0) =
+        omega.f64("start")?.ok_or_else(|| omega.err(omega.line, "start", "is required"))?;
+    let (stop, l1) =
+        omega.f64("stop")?.ok_or_else(|| omega.err(omega.line, "stop", "is required"))?;
+    if !(start > 0.0) {
+        return Err(omega.err(l0, "start", format!("must be > 0, got {start}")));
+    }
+    if !(stop > start) {
+        return Err(omega.err(l1, "stop", format!("must be > start = {start}, got {stop}")));
+    }
+    let backlash = match c.get("backlash") {
+        None => vec![params.b],
+        Some(e) => {
+            let v = as_f64_list(origin, &c.key("backlash"), &e.item)?;
+            if v.is_empty() || v.iter().any(|b| !(*b >= 0.0)) {
+                return Err(c.err(
+                    e.item.line,
+                    "backlash",
+                    "must be a non-empty list of values ≥ 0",
+                ));
+            }
+            v
+        }
+    };
+    let period = c.int("period", 1, 64)?.map_or(1, |(v, _)| v as u32);
+    let start_omega = match c.f64("start_omega")? {
+        None => start,
+        Some((w, line)) => {
+            if !(w >= start && w <= stop) {
+                return Err(c.err(
+                    line,
+                    "start_omega",
+                    format!("the range [{start}, {stop}] has no start orbit: start_omega = {w} lies outside it"),
+                ));
+            }
+            w
+        }
+    };
+    let step = match c.f64("step")? {
+        None => 0.005,
+        Some((s, line)) => {
+            if !(s > 0.0) {
+                return Err(c.err(line, "step", format!("must be > 0, got {s}")));
+            }
+            s
+        }
+    };
+    let max_points = c.int("max_points", 2, 10_000_000)?.map_or(5000, |(v, _)| v as u32);
+    let switch = c.bool("switch")?.unwrap_or(true);
+    let depth = c.int("switch_depth", 0, 8)?.map_or(3, |(v, _)| v as u32);
+    Ok(ContinuationPlan {
+        name: name.to_string(),
+        source_text: text.to_string(),
+        origin: origin.to_string(),
+        params,
+        solver,
+        analysis,
+        output,
+        continuation: ContinuationSettings {
+            omega_start: start,
+            omega_stop: stop,
+            backlash,
+            period,
+            start_omega,
+            step,
+            max_points,
+            switch_depth: if switch { depth } else { 0 },
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = "name = \"c\"\n[continuation]\nomega = { start = 0.5, stop = 2.5 }\nbacklash = [2.893]\nperiod = 1\nstart_omega = 0.5\nstep = 0.005\nmax_points = 5000\nswitch = true\n";
+
+    fn parse(text: &str) -> Result<ContinuationPlan, PlanError> {
+        continuation_from_str(text, "c.toml", Path::new("."))
+    }
+
+    #[test]
+    fn the_contract_example_parses() {
+        let p = parse(GOOD).unwrap();
+        let c = &p.continuation;
+        assert_eq!((c.omega_start, c.omega_stop, c.period, c.switch_depth), (0.5, 2.5, 1, 3));
+        assert_eq!(c.backlash, vec![2.893]);
+        assert_eq!((c.step, c.max_points, c.start_omega), (0.005, 5000, 0.5));
+    }
+
+    #[test]
+    fn bad_input_names_the_key() {
+        let cases = [
+            ("step = 0.005", "step = 0.0", "continuation.step"),
+            ("step = 0.005", "step = -1.0", "continuation.step"),
+            ("start_omega = 0.5", "start_omega = 3.0", "continuation.start_omega"),
+            ("period = 1", "period = 0", "continuation.period"),
+            ("switch = true", "swtich = true", "continuation.swtich"),
+            ("stop = 2.5", "stop = 0.1", "continuation.omega.stop"),
+        ];
+        for (from, to, key) in cases {
+            let err = parse(&GOOD.replace(from, to)).unwrap_err();
+            assert_eq!(err.key(), Some(key), "{to}: {err}");
+        }
+        assert!(parse("name = \"c\"\n").unwrap_err().to_string().contains("continuation"));
+    }
+}
