@@ -55,6 +55,7 @@
 
 #![deny(missing_docs)]
 
+mod continuation;
 mod document;
 mod error;
 mod fingerprint;
@@ -65,6 +66,10 @@ mod plan;
 mod shard;
 mod sweep;
 
+pub use crate::continuation::{
+    continuation_from_file, continuation_from_str, ContinuationPlan, ContinuationSettings,
+    CONTINUATION_KEYS,
+};
 pub use crate::error::PlanError;
 pub use crate::params_file::{
     load_param_set, load_params, param_set_from_str, params_from_str, Format, ParamSet,
