@@ -266,8 +266,8 @@ fn report_json(
 }
 
 /// A number for JSON: `None` (null) when it is missing (NaN or infinite).
-fn finite(v: f64) -> Option<f64> {
-    v.is_finite().then_some(v)
+fn finite(v: Option<f64>) -> Option<f64> {
+    v.filter(|v| v.is_finite())
 }
 
 /// `DIR/response.png`, `DIR/response.json`, and the data behind the figure as CSV.

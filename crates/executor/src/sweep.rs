@@ -698,7 +698,7 @@ fn dry_run(plan: &Plan, shard: Shard, units: u64, threads: usize) -> anyhow::Res
 
 /// The parameter set of one job: the plan's, with the job's parameter-axis values applied (its
 /// backlash is applied by `Workspace::job_params`).
-fn job_base(plan: &Plan, job: &facegear_planner::Job) -> Params {
+fn job_base(plan: &Plan, job: &facegear_planner::Job) -> facegear_core::Params {
     let mut p = plan.params.clone();
     plan.grid.apply(&mut p, job);
     p

@@ -139,6 +139,13 @@ pub const MAX_STEPS: IntLimit =
 /// Forcing periods discarded before recording.
 pub const TRANSIENT_PERIODS: IntLimit =
     IntLimit { key: "analysis.transient_periods", flag: "--transient", min: 0, max: 10_000_000 };
+/// Cap on the transient when the window has not settled (`--max-transient`).
+pub const MAX_TRANSIENT_PERIODS: IntLimit = IntLimit {
+    key: "analysis.max_transient_periods",
+    flag: "--max-transient",
+    min: 0,
+    max: 100_000_000,
+};
 /// Forcing periods recorded.
 pub const RECORD_PERIODS: IntLimit =
     IntLimit { key: "analysis.record_periods", flag: "--record", min: 8, max: 1_000_000 };

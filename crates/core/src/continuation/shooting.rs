@@ -8,7 +8,6 @@
 
 use super::{Clearance, ContinuationError, OrbitStats};
 use crate::analysis::lyapunov::{Tangent, TangentState};
-use crate::response::add_stats;
 use crate::solver::{NoObserver, Solver, SolverStats};
 use crate::system::{ForcedSystem, Matrix, Region, Vector};
 
@@ -126,7 +125,7 @@ impl<P, T> Shooter<P, T> {
                 break;
             }
         }
-        self.stats = add_stats(self.stats, self.plain.stats());
+        self.stats += self.plain.stats();
         res.map_err(|e| ContinuationError::Solve(e.to_string()))?;
         let y = *self.plain.state();
         if sys.diverged(&y) {
@@ -181,7 +180,7 @@ impl<P, T> Shooter<P, T> {
                     }
                 }
             }
-            self.stats = add_stats(self.stats, self.tangent.stats());
+            self.stats += self.tangent.stats();
             res.map_err(|e| ContinuationError::Solve(e.to_string()))?;
             let (y, v) = <Tangent<'_, S> as TangentState<N, M>>::split(self.tangent.state());
             if !y.iter().chain(v.iter()).all(|c| c.is_finite()) || sys.diverged(&y) {
