@@ -60,7 +60,7 @@ pub fn dataset_rows(dir: &Path) -> (Vec<String>, Vec<String>) {
 }
 
 fn table_rows(dir: &Path, skip: &[&str]) -> Vec<String> {
-    use arrow_array::{Array, Float64Array, StringArray, UInt32Array, UInt64Array};
+    use arrow_array::{Array, BooleanArray, Float64Array, StringArray, UInt32Array, UInt64Array};
     use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
     let mut rows = Vec::new();
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
@@ -91,6 +91,8 @@ fn table_rows(dir: &Path, skip: &[&str]) -> Vec<String> {
                     } else if let Some(a) = col.as_any().downcast_ref::<UInt32Array>() {
                         a.value(i).to_string()
                     } else if let Some(a) = col.as_any().downcast_ref::<StringArray>() {
+                        a.value(i).to_string()
+                    } else if let Some(a) = col.as_any().downcast_ref::<BooleanArray>() {
                         a.value(i).to_string()
                     } else {
                         panic!("unexpected column type {:?} of {}", field.data_type(), field.name())

@@ -23,7 +23,9 @@ use crate::common::{facegear, repo, scratch, stderr};
 // ---------------------------------------------------------------------------------------------
 
 /// The solver and analysis settings of every sweep here: cheap but real jobs.
-const TINY: &str = "[solver]\nmethod = \"rk4\"\nsteps_per_period = 64\n[analysis]\ntransient_periods = 20\nrecord_periods = 16\n";
+/// A fixed 20-period transient (`max_transient_periods` = `transient_periods`): these tests are
+/// about I/O and statuses, and their row counts and budgets assume the fixed length.
+const TINY: &str = "[solver]\nmethod = \"rk4\"\nsteps_per_period = 64\n[analysis]\ntransient_periods = 20\nmax_transient_periods = 20\nrecord_periods = 16\n";
 
 /// A tiny sweep file's text: `grid` is the body of its `[grid]` table, `extra` more tables.
 fn sweep_text(name: &str, grid: &str, extra: &str) -> String {
@@ -124,6 +126,7 @@ fn cell(col: &dyn Array, i: usize) -> String {
             format!("{:016x}", col.as_primitive::<Float64Type>().value(i).to_bits())
         }
         DataType::Utf8 => format!("{:?}", col.as_string::<i32>().value(i)),
+        DataType::Boolean => col.as_boolean().value(i).to_string(),
         other => panic!("unexpected column type {other}"),
     }
 }
@@ -822,7 +825,8 @@ fn a_diverging_poly7_job_is_a_diverged_row_and_the_sweep_goes_on() {
 
 /// A linear mesh (b = 0) without damping, pumped hard (eps[0] = 0.9) in a parametric
 /// resonance (ω_h = 2.4), blows up: a `diverged` row, stopped early (fewer RHS evaluations than
-/// the bounded job at ω_h = 1 in the same sweep, which is an `ok` row).
+/// the job at ω_h = 1 in the same sweep, an `ok` row: it grows only slowly and stays under the
+/// divergence bound over the fixed 36 periods; run past ~50 periods it diverges too).
 #[test]
 fn a_parametrically_unstable_linear_mesh_is_a_diverged_row() {
     let dir = scratch("diverge-linear");

@@ -107,6 +107,12 @@ fn cell(a: &dyn Array, r: usize) -> String {
         DataType::Utf8 => {
             a.as_any().downcast_ref::<StringArray>().expect("utf8").value(r).to_string()
         }
+        DataType::Boolean => a
+            .as_any()
+            .downcast_ref::<arrow_array::BooleanArray>()
+            .expect("bool")
+            .value(r)
+            .to_string(),
         other => panic!("unexpected column type {other}"),
     }
 }

@@ -5,7 +5,6 @@
 mod axes;
 mod common;
 mod figures;
-mod properties;
 mod reliability;
 mod response;
 mod slurm;

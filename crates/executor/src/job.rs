@@ -23,6 +23,8 @@ pub struct Workspace {
     analysis: ResponseWorkspace,
     /// The last fitted polynomial, keyed by (b, poly_range) bits: chains and chunks share b.
     poly_cache: Option<((u64, u64), [f64; 4])>,
+    /// Steps per period of the last period-locked run (`None` for gear and dp5).
+    last_steps: Option<u32>,
 }
 
 impl Workspace {
@@ -60,6 +62,7 @@ impl Workspace {
             bdf_tangent: Bdf::new(bdf),
             analysis: ResponseWorkspace::new(),
             poly_cache: None,
+            last_steps: None,
         }
     }
 
@@ -86,11 +89,7 @@ impl Workspace {
     /// Grid steps per period the last period-locked run took (`None` for gear and dp5): the
     /// count asked for, or more when the model's fastest natural frequency needed it.
     pub fn steps_per_period_used(&self) -> Option<u32> {
-        if self.method.is_fixed_step() {
-            self.rk4.steps_per_period()
-        } else {
-            None
-        }
+        self.last_steps
     }
 
     /// Runs one operating point from `x0` (the static equilibrium when `None`).
@@ -105,6 +104,8 @@ impl Workspace {
         let x0 = x0.copied().unwrap_or_else(|| sys.static_equilibrium());
         let mut cfg = *cfg;
         cfg.clearance = sys.clearance().or(Some(params.b));
+        self.last_steps =
+            self.method.is_fixed_step().then(|| self.rk4.config().steps_for_system(&sys));
         let ws = &mut self.analysis;
         Ok(match self.method {
             Method::Rk4 | Method::Rk6 | Method::Rk8 => {

@@ -606,7 +606,7 @@ pub(crate) fn read_param_table(
             } else if p.b != base.params.b || p.poly_range != base.params.poly_range {
                 // The inherited coefficients belong to the base's b and poly_range.
                 let key = if p.b != base.params.b { "b" } else { "poly_range" };
-                if let Some(g) = &given {
+                if let Some(g) = given.as_ref().filter(|_| p.backlash == BacklashModel::Poly7) {
                     return Err(PlanError::invalid(
                         sec.origin,
                         lines.find(key).flatten(),
@@ -617,7 +617,9 @@ pub(crate) fn read_param_table(
                         ),
                     ));
                 }
+                // A dead-zone mesh does not use them: they are dropped, never kept for another b.
                 p.poly_coeffs = None;
+                given = None;
             }
             p.validate().map_err(|e| param_error(sec.origin, sec.path, &lines, sec.line, e))?;
             Ok(ParamSet { params: p, poly_coeffs_given: given })

@@ -447,7 +447,8 @@ pub(crate) fn read_analysis(root: &Section<'_>) -> Result<AnalysisSettings, Plan
         None => d.lyapunov,
     };
     let default_cap = i64::from(transient).saturating_mul(10).min(100_000_000);
-    let max_transient = int_or(a, "max_transient_periods", limits::MAX_TRANSIENT_PERIODS, default_cap)? as u32;
+    let max_transient =
+        int_or(a, "max_transient_periods", limits::MAX_TRANSIENT_PERIODS, default_cap)? as u32;
     if max_transient < transient {
         let line = a.and_then(|a| a.get("max_transient_periods")).and_then(|e| e.item.line);
         return Err(PlanError::invalid(

@@ -689,38 +689,43 @@ fn estimate_counts_everything() {
 // ---------------------------------------------------------------------------------------------
 // Fingerprints: fixed values, so that datasets already written keep resuming.
 
-/// Sweeps and the fingerprints the materialised-job planner (before on-demand jobs and units)
-/// gave for them; the canonical text of the jobs and units must not change.
+/// Sweeps and their fingerprints. The canonical text of the jobs and units must not change;
+/// the values changed once, on purpose, when `analysis.max_transient_periods` (settled
+/// transients: it changes rows, so datasets written before must not be resumed) entered it.
 const FINGERPRINTS: [(&str, &str); 6] = [
-    (BASE, "af6cccf391bf9c82"),
+    (BASE, "68cf024cbfa745c8"),
     (
         "name = \"i\"\n[grid]\nomega = { start = 1.0, stop = 2.0, count = 21 }\nbacklash = [1.0, 2.0, 3.5]\n[plan]\nchunk_size = 5\n",
-        "79c6b16065aa10ff",
+        "f4040c2d136a6e33",
     ),
     (
         "name = \"u\"\n[grid]\nomega = { start = 1.0, stop = 2.1, count = 23 }\nbacklash = [0.5, 1.5]\ndirection = \"up\"\n[plan]\nsegment_length = 10\nwarmup = 3\n",
-        "c8a52b8faa61e2c1",
+        "d98c9535aeeabfcd",
     ),
     (
         "name = \"d\"\n[grid]\nomega = { start = 0.5, stop = 3.0, count = 37 }\ndirection = \"down\"\n[plan]\nsegment_length = 8\nwarmup = 12\n",
-        "09739eb55c9eae4b",
+        "3acd2adf2635959f",
     ),
     (
         "name = \"c\"\n[grid]\nomega = { start = 1.0, stop = 2.1, count = 23 }\nbacklash = [1.0, 2.0]\ndirection = \"both\"\n[plan]\nsegment_length = 10\nwarmup = 3\n",
-        "8bd6402694614b52",
+        "7a13e2b0bf87327e",
     ),
     (
         "name = \"s\"\n[grid]\nomega = [1.5]\ndirection = \"both\"\n[solver]\nmax_step = 0.01\n[plan]\nsegment_length = 1\nwarmup = 0\n",
-        "5660a941f4cf81de",
+        "c35b607745aa2638",
     ),
 ];
 
 #[test]
 fn fingerprints_are_those_of_datasets_already_written() {
+    let mut wrong = Vec::new();
     for (text, expected) in FINGERPRINTS {
         let p = plan(text);
-        assert_eq!(p.fingerprint, expected, "{text}");
+        if p.fingerprint != *expected {
+            wrong.push(format!("{:?} => {} (table: {expected})", text, p.fingerprint));
+        }
     }
+    assert!(wrong.is_empty(), "{}", wrong.join("\n"));
 }
 
 /// The job and unit lists as the planner built them before they were computed on demand.

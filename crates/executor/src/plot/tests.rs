@@ -202,7 +202,11 @@ fn bifurcation_dot_at_known_coordinate_has_class_colour() {
     // Frame the data with two corner jobs so the mapping is known: x in [0, 2], y in [−1, 1] padded.
     let mut jobs = vec![bif_job(0.0, "period-1", vec![1.0]), bif_job(2.0, "period-1", vec![-1.0])];
     jobs.push(bif_job(1.0, "chaotic", vec![0.0]));
-    let fig = bif("test", BifurcationSeries { label: "up".into(), jobs }, None);
+    let fig = bif(
+        "bifurcation diagram, synthetic test",
+        BifurcationSeries { label: "up".into(), jobs },
+        None,
+    );
     let bytes = bifurcation_figure(&fig, Format::Png, BIFURCATION_SIZE).unwrap();
     write_debug("bif_known.png", &bytes);
     let img = decode(&bytes);
@@ -314,7 +318,7 @@ fn regime_map_cells_have_class_colours_and_nonuniform_edges() {
             }
         }
     }
-    let fig = map("grid", cells);
+    let fig = map("regime map, synthetic grid", cells);
     let bytes = regime_map_figure(&fig, Format::Png, REGIME_MAP_SIZE).unwrap();
     write_debug("regime.png", &bytes);
     let img = decode(&bytes);
