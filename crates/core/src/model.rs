@@ -23,6 +23,9 @@ pub const DLAM: usize = 11;
 pub const MAX_ERROR_HARMONICS: usize = 8;
 
 /// A trajectory beyond this magnitude in any state (λ units: 10 µm each by default) is diverged.
+/// Largest |λ| at which [`FaceGear::fastest_rate`] samples a poly7 mesh's slope.
+const POLY_RATE_REACH: f64 = 10.0;
+
 pub const DIVERGENCE_BOUND: f64 = 1e4;
 
 /// Why a model could not be built.
@@ -301,7 +304,10 @@ impl FaceGear {
         let slope_max = match self.mesh {
             Mesh::Linear | Mesh::DeadZone { .. } => 1.0,
             Mesh::Poly7 { .. } => {
-                let reach = self.static_equilibrium()[LAM].abs() + 2.0;
+                // The polynomial grows like λ⁷ outside its fit range: sample it no further than
+                // POLY_RATE_REACH (above the default fit range 6.8), or a set without a static
+                // equilibrium would ask for an absurd step count instead of diverging quickly.
+                let reach = (self.static_equilibrium()[LAM].abs() + 2.0).min(POLY_RATE_REACH);
                 (0..=64)
                     .map(|i| self.mesh.eval(reach * (f64::from(i) / 64.0), 0).1.abs())
                     .fold(0.0, f64::max)
