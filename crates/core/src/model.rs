@@ -23,10 +23,10 @@ pub const DLAM: usize = 11;
 pub const MAX_ERROR_HARMONICS: usize = 8;
 
 /// A trajectory beyond this magnitude in any state (λ units: 10 µm each by default) is diverged.
+pub const DIVERGENCE_BOUND: f64 = 1e4;
+
 /// Largest |λ| at which [`FaceGear::fastest_rate`] samples a poly7 mesh's slope.
 const POLY_RATE_REACH: f64 = 10.0;
-
-pub const DIVERGENCE_BOUND: f64 = 1e4;
 
 /// Why a model could not be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
