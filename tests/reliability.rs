@@ -496,8 +496,10 @@ fn sigkill_at_ten_seeded_moments_then_resume_gives_the_uninterrupted_rows() {
     let dir = scratch("sigkill-soak");
     let file = long_sweep(&dir);
     let out = dir.join("out");
-    // The moments: seeded, uniform in [5 %, 65 %) of the uninterrupted run's wall time after the
-    // start of each (resumed) run.
+    // The moments: seeded, uniform in [2 %, 20 %) of the uninterrupted run's wall time after the
+    // start of each (resumed) run. The reference is timed while other tests share the 2 cores,
+    // so it can be several times the soak run's own time: later moments let a fast run finish
+    // before any kill.
     let mut rng = SplitMix(0x5eed_0006);
     let mut killed = 0;
     let mut finished_early = 0;
@@ -505,7 +507,7 @@ fn sigkill_at_ten_seeded_moments_then_resume_gives_the_uninterrupted_rows() {
         let args: &[&str] =
             if round == 0 { &["--threads", "2"] } else { &["--threads", "2", "--resume"] };
         let mut child = spawn_sweep(&file, &out, args);
-        let delay = wall.mul_f64(0.05 + 0.6 * rng.unit());
+        let delay = wall.mul_f64(0.02 + 0.18 * rng.unit());
         std::thread::sleep(delay);
         match child.try_wait().unwrap() {
             Some(status) => {
