@@ -283,3 +283,31 @@ fn period_locked_schemes_raise_their_steps_past_the_stability_limit() {
     ]);
     assert!(v["settings"]["steps_per_period_used"].is_null());
 }
+
+/// Issue 12, defect 4: at ω_h = 0.9012 (default set, b = 2.893) the period-1 orbit dips about
+/// 0.017 below λ = b for a fraction of a step. RK8 at `max_step = 0.4` (bench.toml's setting,
+/// 9 steps a period) saw regions at step ends only and reported `period-11` with 5 distinct
+/// points; dp5, gear and RK4 at `max_step = 0.05` give period-1 to 1e-10. Every solver, at its
+/// coarse setting, must find the short separation inside the step and agree with the fine run.
+#[test]
+fn a_contact_episode_shorter_than_a_step_is_not_missed() {
+    let base = ["--omega", "0.9012", "--transient", "400", "--record", "64"];
+    let fine = response_json(&[&base[..], &["--solver", "rk4", "--max-step", "0.05"][..]].concat());
+    assert_eq!(fine["class"], "period-1", "{}", fine["evidence"]);
+    let truth = lam_points(&fine)[0];
+    for solver in [
+        &["--solver", "rk8", "--max-step", "0.4"][..],
+        &["--solver", "rk6", "--max-step", "0.4"][..],
+        &["--solver", "rk4", "--max-step", "0.2"][..],
+        &["--solver", "dp5", "--rtol", "1e-5"][..],
+        &["--solver", "gear", "--rtol", "1e-5"][..],
+    ] {
+        let v = response_json(&[&base[..], solver].concat());
+        assert_eq!(v["class"], "period-1", "{solver:?}: {}", v["evidence"]);
+        let p = lam_points(&v)[0];
+        let d = (p.0 - truth.0).abs().max((p.1 - truth.1).abs());
+        assert!(d < 1e-4, "{solver:?}: section point {p:?} against {truth:?}");
+        // The separation is seen: two crossings a period at least.
+        assert!(v["stats"]["crossings"].as_u64().unwrap() >= 2 * 464, "{solver:?}: {}", v["stats"]);
+    }
+}

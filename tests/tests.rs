@@ -5,6 +5,7 @@
 mod axes;
 mod common;
 mod figures;
+mod properties;
 mod reliability;
 mod response;
 mod slurm;

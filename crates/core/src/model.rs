@@ -5,7 +5,7 @@
 
 use crate::params::{BacklashModel, ParamError, Params};
 use crate::system::{ForcedSystem, Forcing, Matrix, Region, Vector};
-use crate::systems::{deadzone_boundary, deadzone_neighbour, deadzone_region};
+use crate::systems::{deadzone_boundary, deadzone_excursion, deadzone_neighbour, deadzone_region};
 
 /// The 12-state vector `[y1, z1, y2, z2, x2, lam, dy1, dz1, dy2, dz2, dx2, dlam]`.
 pub type State = Vector<12>;
@@ -389,6 +389,26 @@ impl ForcedSystem<12> for FaceGear {
     #[inline]
     fn neighbour(&self, from: Region, to: Region) -> Region {
         deadzone_neighbour(from, to)
+    }
+
+    /// A contact episode (or a separation) shorter than a step: the extremum of the step's
+    /// cubic interpolant of λ against ±b.
+    #[inline]
+    fn excursion(
+        &self,
+        x0: &State,
+        f0: &State,
+        x1: &State,
+        f1: &State,
+        h: f64,
+        region: Region,
+    ) -> Option<(Region, f64)> {
+        match self.mesh {
+            Mesh::DeadZone { b } => {
+                deadzone_excursion(x0[LAM], f0[LAM], x1[LAM], f1[LAM], h, b, region)
+            }
+            _ => None,
+        }
     }
 
     /// docs/model.md's dimensionless mesh force `G = 2 ζ_m λ' + κ(τ) g(λ)`.

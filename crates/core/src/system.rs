@@ -49,6 +49,24 @@ pub trait ForcedSystem<const N: usize> {
         to
     }
 
+    /// A switching surface crossed and crossed back inside one step whose two ends both lie in
+    /// `region`, judged from the step's cubic Hermite interpolant (ends `x0`, `x1`, slopes `f0`,
+    /// `f1`, length `h`): `Some((to, θ))` when the interpolant is in region `to` at the fraction
+    /// `θ ∈ (0, 1)` of the step (at its deepest point across the surface). The solvers then
+    /// step to `θ` and locate the crossing before it, so that a contact episode shorter than a
+    /// step is not missed. `None` (the default): surfaces are seen at step ends only.
+    fn excursion(
+        &self,
+        _x0: &Vector<N>,
+        _f0: &Vector<N>,
+        _x1: &Vector<N>,
+        _f1: &Vector<N>,
+        _h: f64,
+        _region: Region,
+    ) -> Option<(Region, f64)> {
+        None
+    }
+
     /// `dx = f(t, x)` with the smooth field of `region` (in place, no allocation).
     fn rhs(&self, t: f64, x: &Vector<N>, region: Region, dx: &mut Vector<N>);
 

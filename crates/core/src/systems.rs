@@ -109,6 +109,17 @@ impl ForcedSystem<2> for DeadZoneOscillator {
     fn neighbour(&self, from: Region, to: Region) -> Region {
         deadzone_neighbour(from, to)
     }
+    fn excursion(
+        &self,
+        x0: &Vector<2>,
+        f0: &Vector<2>,
+        x1: &Vector<2>,
+        f1: &Vector<2>,
+        h: f64,
+        region: Region,
+    ) -> Option<(Region, f64)> {
+        deadzone_excursion(x0[0], f0[0], x1[0], f1[0], h, self.b, region)
+    }
     fn rhs(&self, t: f64, x: &Vector<2>, region: Region, dx: &mut Vector<2>) {
         let g = match region {
             1 => x[0] - self.b,
@@ -184,9 +195,97 @@ pub fn deadzone_neighbour(from: Region, to: Region) -> Region {
     from + (to - from).signum()
 }
 
+/// The dead zone's [`ForcedSystem::excursion`]: the interior extrema of the cubic Hermite
+/// interpolant of `λ` over a step (ends `l0`, `l1`, rates `d0`, `d1`, length `h`), earliest
+/// first; the first one outside `region` gives `(its region, its θ)`.
+#[inline]
+pub fn deadzone_excursion(
+    l0: f64,
+    d0: f64,
+    l1: f64,
+    d1: f64,
+    h: f64,
+    b: f64,
+    region: Region,
+) -> Option<(Region, f64)> {
+    hermite_extrema(l0, d0 * h, l1, d1 * h)
+        .into_iter()
+        .flatten()
+        .map(|(th, y)| (deadzone_region(y, b), th))
+        .find(|&(r, _)| r != region)
+}
+
+/// The interior extrema `(θ, p(θ))`, `θ ∈ (0, 1)` ascending, of the cubic Hermite polynomial `p`
+/// with `p(0) = y0`, `p(1) = y1`, `p'(0) = s0`, `p'(1) = s1` (slopes per unit `θ`).
+pub fn hermite_extrema(y0: f64, s0: f64, y1: f64, s1: f64) -> [Option<(f64, f64)>; 2] {
+    let p = |th: f64| {
+        let (t2, t3) = (th * th, th * th * th);
+        (2.0 * t3 - 3.0 * t2 + 1.0) * y0
+            + (t3 - 2.0 * t2 + th) * s0
+            + (-2.0 * t3 + 3.0 * t2) * y1
+            + (t3 - t2) * s1
+    };
+    // p'(θ) = a θ² + b θ + c.
+    let a = 6.0 * (y0 - y1) + 3.0 * (s0 + s1);
+    let b = 6.0 * (y1 - y0) - 4.0 * s0 - 2.0 * s1;
+    let c = s0;
+    let inside = |th: f64| (th > 0.0 && th < 1.0).then(|| (th, p(th)));
+    let scale = a.abs().max(b.abs()).max(c.abs());
+    if !(scale > 0.0 && scale.is_finite()) {
+        return [None, None];
+    }
+    if a.abs() <= 1e-12 * scale {
+        // Quadratic p: one extremum at −c/b.
+        return [if b != 0.0 { inside(-c / b) } else { None }, None];
+    }
+    let disc = b * b - 4.0 * a * c;
+    if disc < 0.0 {
+        return [None, None];
+    }
+    // The numerically stable pair of roots.
+    let q = -0.5 * (b + b.signum() * disc.sqrt());
+    let (r1, r2) = if q != 0.0 { (q / a, c / q) } else { (0.0, -b / a) };
+    let (lo, hi) = if r1 <= r2 { (r1, r2) } else { (r2, r1) };
+    match (inside(lo), inside(hi)) {
+        (None, x) => [x, None],
+        (x, y) => [x, y],
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn hermite_extrema_of_known_cubics() {
+        // p(θ) = θ(1 − θ): p(0) = p(1) = 0, p'(0) = 1, p'(1) = −1, one maximum 1/4 at 1/2.
+        let [e, none] = hermite_extrema(0.0, 1.0, 0.0, -1.0);
+        let (th, y) = e.unwrap();
+        assert!((th - 0.5).abs() < 1e-15 && (y - 0.25).abs() < 1e-15 && none.is_none());
+        // p(θ) = 16θ³ − 24θ² + 9θ (p(0) = 0, p(1) = 1, p'(0) = p'(1) = 9): a maximum 1 at
+        // θ = 1/4 and a minimum 0 at θ = 3/4.
+        let [a, b] = hermite_extrema(0.0, 9.0, 1.0, 9.0);
+        let (t1, y1) = a.unwrap();
+        let (t2, y2) = b.unwrap();
+        assert!((t1 - 0.25).abs() < 1e-14 && (t2 - 0.75).abs() < 1e-14, "{t1} {t2}");
+        assert!((y1 - 1.0).abs() < 1e-14 && (y2 - 0.0).abs() < 1e-14, "{y1} {y2}");
+        // A monotone cubic has none.
+        assert_eq!(hermite_extrema(0.0, 1.0, 1.0, 1.0), [None, None]);
+    }
+
+    #[test]
+    fn a_dip_below_the_backlash_inside_a_step_is_an_excursion() {
+        let b = 1.0;
+        // λ from 1.2 down to a minimum under b and back up to 1.2 within the step.
+        let (th_region, th) = deadzone_excursion(1.2, -2.0, 1.2, 2.0, 1.0, b, 1).unwrap();
+        assert_eq!(th_region, 0);
+        assert!((th - 0.5).abs() < 1e-12);
+        // The same dip staying above b, and a separation step that stays inside the gap: none.
+        assert_eq!(deadzone_excursion(1.2, -0.4, 1.2, 0.4, 1.0, b, 1), None);
+        assert_eq!(deadzone_excursion(0.5, -0.4, 0.5, 0.4, 1.0, b, 0), None);
+        // Out of the gap into back contact and back.
+        assert_eq!(deadzone_excursion(-0.9, -2.0, -0.9, 2.0, 1.0, b, 0).map(|r| r.0), Some(-1));
+    }
 
     #[test]
     fn deadzone_boundary_is_positive_on_the_from_side() {

@@ -242,6 +242,8 @@ fn report_json(
             "period_detected": e.period,
             "points": e.points,
             "distinct_points": e.distinct_points,
+            "section_scale": e.section_scale,
+            "section_tolerance": e.section_tolerance,
             "zero_one_k": e.zero_one_k,
             "spectral_lines": e.line_count,
             "broadband_fraction": e.broadband_fraction,

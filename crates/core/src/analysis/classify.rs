@@ -151,6 +151,12 @@ pub struct Evidence {
     pub points: usize,
     /// Distinct section points at `rel_tol`.
     pub distinct_points: usize,
+    /// The scale the section tolerance is relative to: the extent of the whole recorded
+    /// trajectory over all states ([`section_tolerance`](crate::analysis::poincare::section_tolerance)).
+    pub section_scale: f64,
+    /// The distance under which two section points count as equal (`rel_tol` of the scale,
+    /// floored); the loose test uses `loose_period_factor` times it.
+    pub section_tolerance: f64,
     /// Largest Lyapunov exponent per unit time, if computed.
     pub lle: Option<f64>,
     /// Its standard error (block estimates), if known.

@@ -302,8 +302,11 @@ impl<const N: usize> Dp5<N> {
         }
     }
 
-    /// The accepted trial step of length `h` ended in region `to != region`: locate the crossing
-    /// on the dense output and step exactly to it, or decide what else to do with the trial.
+    /// The accepted trial step of length `h` is in region `to != region` at the fraction `end`
+    /// of the step (`1`: its end; less: a surface crossed and crossed back inside the step,
+    /// [`ForcedSystem::excursion`]): locate the crossing on the dense output and step exactly
+    /// to it, or decide what else to do with the trial (`AcceptThen` for `end < 1`: the dense
+    /// output is not across there after all, the step stands as it is).
     #[cold]
     fn cross<S: ForcedSystem<N>, O: StepObserver<N>>(
         &mut self,
@@ -311,6 +314,7 @@ impl<const N: usize> Dp5<N> {
         h: f64,
         t_new: f64,
         to: Region,
+        end: f64,
         obs: &mut O,
     ) -> Crossing {
         let from = self.region;
@@ -334,14 +338,19 @@ impl<const N: usize> Dp5<N> {
             self.eval_k1(sys);
             return Crossing::Handled;
         }
-        let g1 = sys.boundary(&self.y_new, from, to);
+        let mut xs = Vector::<N>::zeros();
+        let g1 = if end < 1.0 {
+            self.dense(h, end, &mut xs);
+            sys.boundary(&xs, from, to)
+        } else {
+            sys.boundary(&self.y_new, from, to)
+        };
         if !(g1 <= 0.0) {
             return Crossing::AcceptThen(to);
         }
         // First sign change on a coarse scan of the dense output, then the Illinois search.
-        let mut xs = Vector::<N>::zeros();
-        let (mut lo, mut glo, mut hi, mut ghi) = (0.0, g0, 1.0, g1);
-        for theta in [0.25, 0.5, 0.75] {
+        let (mut lo, mut glo, mut hi, mut ghi) = (0.0, g0, end, g1);
+        for theta in [0.25 * end, 0.5 * end, 0.75 * end] {
             self.dense(h, theta, &mut xs);
             let g = sys.boundary(&xs, from, to);
             if g > 0.0 {
@@ -482,9 +491,19 @@ impl<const N: usize> Solver<N> for Dp5<N> {
             self.last_rejected = false;
             let step_region = self.region;
             let mut region_after = step_region;
-            let to = sys.region(&self.y_new);
+            let mut to = sys.region(&self.y_new);
+            let mut end = 1.0;
+            if to == step_region {
+                // Both ends in one region: a surface crossed and crossed back inside the step
+                // shows in the Hermite interpolant of the ends and their slopes (FSAL: `k7`).
+                if let Some((r, th)) =
+                    sys.excursion(&self.y, &self.k1, &self.y_new, &self.k7, h, step_region)
+                {
+                    (to, end) = (r, th);
+                }
+            }
             if to != step_region {
-                match self.cross(sys, h, t_new, to, observer) {
+                match self.cross(sys, h, t_new, to, end, observer) {
                     Crossing::Handled => {
                         self.h = h_next;
                         continue;
@@ -495,7 +514,8 @@ impl<const N: usize> Solver<N> for Dp5<N> {
                         self.last_rejected = true;
                         continue;
                     }
-                    Crossing::AcceptThen(r) => region_after = r,
+                    Crossing::AcceptThen(r) if end >= 1.0 => region_after = r,
+                    Crossing::AcceptThen(_) => {}
                 }
             }
             self.stalled = 0;

@@ -167,6 +167,9 @@ pub struct PeriodLocked<const N: usize> {
     off_grid: bool,
     /// End of the last step reported to an observer.
     t_reported: f64,
+    /// `f` at the end of the accepted grid step, computed as the next step's `k1` would be:
+    /// the end slope of the interpolant that looks for a surface crossed inside the step.
+    f_end: Vector<N>,
     /// Trial step end state and the crossing search's state on the far side of the surface.
     trial: Vector<N>,
     x_past: Vector<N>,
@@ -209,6 +212,7 @@ impl<const N: usize> PeriodLocked<N> {
             x_out: z,
             off_grid: false,
             t_reported: 0.0,
+            f_end: z,
             trial: z,
             x_past: z,
             w: Stages { tmp: z, ks: [z; MAX_STAGES] },
@@ -341,6 +345,70 @@ impl<const N: usize> PeriodLocked<N> {
     ) {
         obs.on_step(t_reported.min(t1), t1, x1, r);
         *t_reported = t_reported.max(t1);
+    }
+
+    /// `f_end = f(target, trial)` in `region`, evaluated exactly as [`Self::ensure_k1`] will
+    /// evaluate the next step's `k1` once the step to the grid point `target` is accepted.
+    #[inline]
+    fn end_slope<S: ForcedSystem<N>>(&mut self, sys: &S, target: f64) {
+        if self.table.is_empty() {
+            sys.rhs(target, &self.trial, self.region, &mut self.f_end);
+        } else {
+            let phase = if self.j_phase + 1 == self.n { 0 } else { self.j_phase + 1 };
+            let row = phase * self.config.scheme.columns().len();
+            sys.rhs_forced(target, &self.table[row], &self.trial, self.region, &mut self.f_end);
+        }
+        self.stats.rhs_evals += 1;
+    }
+
+    /// The grid step to `target` (in `trial`) has both ends in `region`, but its interpolant
+    /// leaves the region at the fraction `th` of the step: a sub-step to `th` tells. When the
+    /// state there is across a surface, the crossing before it is located and stepped to (as
+    /// for a step that ends across) and `true` returned; otherwise the interpolant's dip was
+    /// not real, `trial` is restored and the grid step stands (`false`).
+    #[cold]
+    fn dip<S: ForcedSystem<N>, O: StepObserver<N>>(
+        &mut self,
+        sys: &S,
+        target: f64,
+        th: f64,
+        obs: &mut O,
+    ) -> bool {
+        let full = self.trial;
+        let scheme = self.config.scheme;
+        let t_mid = self.t + th * (target - self.t);
+        scheme_step(
+            scheme,
+            sys,
+            self.t,
+            t_mid,
+            &self.x,
+            &self.k1,
+            self.region,
+            &mut self.w,
+            &mut self.trial,
+        );
+        self.stats.rhs_evals += scheme.stages() as u64 - 1;
+        let to = sys.region(&self.trial);
+        if to == self.region || !super::all_finite(&self.trial) {
+            self.trial = full;
+            return false;
+        }
+        match self.cross(sys, t_mid, to, obs) {
+            Crossing::Handled | Crossing::Retry => {}
+            Crossing::AcceptThen(r) => {
+                // The crossing is at the sub-step's end: that sub-step is the crossing step.
+                let from = self.region;
+                self.stats.steps += 1;
+                self.keep_prev();
+                self.t = t_mid;
+                self.x = self.trial;
+                Self::report(obs, &mut self.t_reported, t_mid, &self.x, from);
+                self.region = r;
+                self.k1_valid = false;
+            }
+        }
+        true
     }
 
     /// The trial step from `(t, x)` to `target` ended in region `to != region`: locate the
@@ -624,10 +692,25 @@ impl<const N: usize> Solver<N> for PeriodLocked<N> {
             let step_region = self.region;
             let mut region_after = step_region;
             let to = sys.region(&self.trial);
+            let mut end_slope = false;
             if to != step_region {
                 match self.cross(sys, target, to, observer) {
                     Crossing::Handled | Crossing::Retry => continue,
                     Crossing::AcceptThen(r) => region_after = r,
+                }
+            } else if on_grid {
+                // Both ends in one region: a surface crossed and crossed back inside the step
+                // shows in the interpolant whose end slope is the next step's `k1` (no extra
+                // evaluation).
+                self.end_slope(sys, target);
+                end_slope = true;
+                let h_step = target - self.t;
+                if let Some((_, th)) =
+                    sys.excursion(&self.x, &self.k1, &self.trial, &self.f_end, h_step, step_region)
+                {
+                    if self.dip(sys, target, th, observer) {
+                        continue;
+                    }
                 }
             }
             self.stalled = 0;
@@ -647,7 +730,10 @@ impl<const N: usize> Solver<N> for PeriodLocked<N> {
                 if self.j_phase == self.n {
                     self.j_phase = 0;
                 }
-                self.k1_valid = false;
+                if end_slope {
+                    self.k1 = self.f_end;
+                }
+                self.k1_valid = end_slope;
                 self.off_grid = false;
                 Self::report(observer, &mut self.t_reported, target, &self.x, step_region);
                 self.region = region_after;

@@ -128,7 +128,8 @@ fn rk4_reproduces_the_linear_steady_state() {
     eprintln!("rk4 256/period linear error {err:.3e}, stats {:?}", s.stats());
     assert!(err <= 1e-8, "{err}");
     assert_eq!(s.stats().steps, 20 * 256);
-    assert_eq!(s.stats().rhs_evals, 4 * 20 * 256);
+    // 4 a step, and the end slope of the last step (the next step's `k1`).
+    assert_eq!(s.stats().rhs_evals, 4 * 20 * 256 + 1);
 }
 
 #[test]

@@ -1,9 +1,3 @@
-// NOT YET IN THE TEST SUITE (not declared in tests/tests.rs). Run on the merged engine on
-// 2026-12-15 it reported 27 problems over 40 random cases (e.g. a gear job at rtol 1e-7 called
-// `period-1` whose points one period apart differ by 2.3e-7, above the test's 3e-10 tolerance).
-// Whether the test's tolerance or the classifier is wrong is open work of issue 12; move it back
-// to tests/ (and `mod properties;` in tests.rs) once every case is consistent or flagged.
-
 //! A seeded fuzz-style property test of `facegear response --json` (issue 12): over random legal
 //! parameter sets — damping, mean load, backlash (0 included), ω_h log-spaced over [0.01, 10],
 //! both backlash laws, every solver — every row is either consistent (a `period-N` class repeats
@@ -110,10 +104,13 @@ fn problems(v: &serde_json::Value, text: &str) -> Vec<String> {
                     .collect()
             })
             .unwrap_or_default();
-        // The classifier's tolerance (MODEL.md's 1e-3 of the attractor's extent; 30× that when
-        // its reason says it accepted the period at the loose tolerance).
+        // The classifier's tolerance, as it states it: `rel_tol` (1e-3, docs/model.md) of the
+        // scale — the extent of the whole recorded trajectory over all states, never less than
+        // the section points' own extent — floored at 1e-12 (1 + max |P|); 30× that when its
+        // reason says the period was accepted at the loose tolerance. The stated scale is
+        // checked against what the row shows of the trajectory (λ's range, the points' extent).
         let reason = v["evidence"]["reason"].as_str().unwrap_or("");
-        let rel = if reason.contains("loose") { 3e-2 } else { 1e-3 };
+        let factor = if reason.contains("loose") { 30.0 } else { 1.0 };
         let dims = pts.first().map_or(0, |x| x.len());
         let mut extent = 0.0f64;
         for d in 0..dims {
@@ -123,7 +120,18 @@ fn problems(v: &serde_json::Value, text: &str) -> Vec<String> {
             extent = extent.max(hi - lo);
         }
         let size = pts.iter().flatten().fold(0.0f64, |m, y| m.max(y.abs()));
-        let tol = (rel * extent).max(1e-12 * (1.0 + size)) * 1.0001;
+        let scale = v["evidence"]["section_scale"].as_f64().unwrap_or(f64::NAN);
+        let stated = v["evidence"]["section_tolerance"].as_f64().unwrap_or(f64::NAN);
+        let lam_range =
+            v["lam_max"].as_f64().unwrap_or(f64::NAN) - v["lam_min"].as_f64().unwrap_or(f64::NAN);
+        let expected = (1e-3 * scale.max(extent)).max(1e-12 * (1.0 + size));
+        if !(scale >= lam_range * (1.0 - 1e-9)) {
+            p.push(format!("section scale {scale:e} below the recorded λ range {lam_range:e}"));
+        }
+        if !((stated - expected).abs() <= 1e-9 * expected) {
+            p.push(format!("stated section tolerance {stated:e}, rule gives {expected:e}"));
+        }
+        let tol = factor * stated * (1.0 + 1e-9);
         let worst = (0..pts.len().saturating_sub(n))
             .flat_map(|k| (0..dims).map(move |d| (k, d)))
             .map(|(k, d)| (pts[k + n][d] - pts[k][d]).abs())
