@@ -24,7 +24,8 @@ use crate::analysis::classify::{
 };
 use crate::analysis::contact::{classify_contact, Contact, ContactFractions, RegionClock};
 use crate::analysis::lyapunov::{initial_tangent, LyapunovAccumulator, Tangent, TangentState};
-use crate::analysis::poincare::{analyse_section, detect_period, PeriodConfig};
+use crate::analysis::poincare::{analyse_section, detect_period, section_tolerance, PeriodConfig};
+use crate::analysis::settling::{collapsed_period, remaining_drift, stationary};
 use crate::analysis::spectrum::{Line, Spectrum, SpectrumWorkspace};
 use crate::analysis::zero_one::zero_one_test;
 use crate::solver::{NoObserver, SolveError, Solver, SolverStats};
@@ -396,6 +397,27 @@ impl<const N: usize> Recording<N> {
         self.size_seen.max(self.lo.amax()).max(self.hi.amax())
     }
 
+    /// Minimum, maximum and RMS of the probe over the samples (None without samples).
+    fn probe_extremes(&self) -> (Option<f64>, Option<f64>, Option<f64>) {
+        let n_samples = self.displacement.len();
+        if n_samples > 0 {
+            (Some(self.lam_min), Some(self.lam_max), Some((self.lam_sq / n_samples as f64).sqrt()))
+        } else {
+            (None, None, None)
+        }
+    }
+
+    /// The kept samples, the first at `t0`.
+    fn take_samples(&mut self, t0: f64, period: f64, cfg: &ResponseConfig) -> Samples {
+        Samples {
+            t0,
+            dt: period / cfg.samples_per_period.max(1) as f64,
+            displacement: std::mem::take(&mut self.displacement),
+            velocity: std::mem::take(&mut self.velocity),
+            acceleration: std::mem::take(&mut self.acceleration),
+        }
+    }
+
     fn sample<S: ForcedSystem<N>>(&mut self, sys: &S, t: f64, x: &Vector<N>, cfg: &ResponseConfig) {
         let lam = x[cfg.probe];
         self.displacement.push(lam);
@@ -666,6 +688,10 @@ struct Run<'s, const N: usize, S> {
     stats: SolverStats,
     final_state: Vector<N>,
     final_time: f64,
+    /// Index of the current window's first section.
+    k0: u64,
+    /// The tangent solver has taken over from the plain one (during the transient).
+    tangent_started: bool,
 }
 
 /// How the window is integrated.
@@ -848,65 +874,371 @@ struct Assessment {
     settled: bool,
 }
 
-/// Remaining drift `r_n / (1 − |μ|)` of a period-`n` section (`r_n` the largest
-/// `|P_{k+n} − P_k|` over the last cycle): the geometric-series distance of the last point to
-/// the orbit it converges to. Infinite when `|μ| ≥ 1`.
-fn remaining_drift<const N: usize>(points: &[Vector<N>], n: usize, mu_abs: f64) -> f64 {
-    let len = points.len();
-    if len < 2 * n {
-        return f64::INFINITY;
-    }
-    let r = (len - n..len).map(|k| (points[k] - points[k - n]).amax()).fold(0.0, f64::max);
-    if mu_abs < 1.0 {
-        r / (1.0 - mu_abs)
-    } else {
-        f64::INFINITY
-    }
-}
-
-/// Stationarity of a non-periodic section: the probe's section values over the two halves of
-/// the window have means within [`STATIONARY_MEAN`] pooled standard deviations and standard
-/// deviations within a factor [`STATIONARY_STD`] of each other.
-fn stationary(series: &[f64]) -> bool {
-    let h = series.len() / 2;
-    if h < 4 {
-        return true;
-    }
-    let stats = |s: &[f64]| {
-        let m = s.iter().sum::<f64>() / s.len() as f64;
-        let v = s.iter().map(|x| (x - m).powi(2)).sum::<f64>() / s.len() as f64;
-        (m, v.sqrt())
-    };
-    let (ma, sa) = stats(&series[..h]);
-    let (mb, sb) = stats(&series[series.len() - h..]);
-    let (_, s) = stats(series);
-    if s == 0.0 {
-        return true;
-    }
-    (ma - mb).abs() <= STATIONARY_MEAN * s
-        && sa <= STATIONARY_STD * sb.max(1e-300)
-        && sb <= STATIONARY_STD * sa.max(1e-300)
-}
-
-/// Largest difference of the halves' means, in pooled standard deviations.
-pub const STATIONARY_MEAN: f64 = 0.5;
-/// Largest ratio of the halves' standard deviations.
-pub const STATIONARY_STD: f64 = 2.0;
 /// Significance (in standard errors) for a negative exponent to count as contracting.
 pub const CONTRACTING_Z: f64 = 3.0;
 
-/// The smallest divisor `d` of `n` whose last-cycle shifts `|P_{k+d} − P_k|` are within
-/// `radius`: the period the section may still collapse to.
-fn collapsed_period<const N: usize>(points: &[Vector<N>], n: u32, radius: f64) -> u32 {
-    let len = points.len();
-    (1..n)
-        .filter(|d| n % d == 0)
-        .find(|&d| {
-            let d = d as usize;
-            len >= n as usize + d
-                && (len - n as usize..len - d).all(|k| (points[k + d] - points[k]).amax() <= radius)
-        })
-        .unwrap_or(n)
+/// What the latest window concluded: its exponent, its Floquet multipliers and the settle
+/// test's verdict (a window that stops early leaves the first two `None` and the verdict of
+/// the window before it).
+struct Findings {
+    measured: Option<Measured>,
+    floquet: Option<Floquet>,
+    assessment: Assessment,
+}
+
+/// The section's period in one window: strict, and loose when strict finds none, both judged
+/// against `scale` (the window's extent).
+struct SectionPeriods {
+    strict: Option<u32>,
+    loose: Option<u32>,
+    scale: f64,
+}
+
+/// The loose period test: the strict one's tolerance times `loose_period_factor`.
+fn loose_period_config(ccfg: &ClassifyConfig) -> PeriodConfig {
+    PeriodConfig { rel_tol: ccfg.period.rel_tol * ccfg.loose_period_factor, ..ccfg.period }
+}
+
+/// Why the settings cannot run (`None`: they can).
+fn bad_settings<const N: usize, const M: usize>(
+    cfg: &ResponseConfig,
+    period: f64,
+) -> Option<String> {
+    if cfg.probe >= N || cfg.probe_rate >= N {
+        Some(format!("probe index {} / {} out of range for {N} states", cfg.probe, cfg.probe_rate))
+    } else if cfg.lyapunov && M != 2 * N {
+        Some(format!("tangent system has {M} states, expected {}", 2 * N))
+    } else if cfg.record_periods == 0 || cfg.samples_per_period == 0 {
+        Some("record_periods and samples_per_period must be at least 1".to_string())
+    } else if !(period.is_finite() && period > 0.0) {
+        Some(format!("forcing period {period} is not positive"))
+    } else {
+        None
+    }
+}
+
+impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
+    fn new(sys: &'s S, cfg: &'s ResponseConfig, x0: &Vector<N>) -> Self {
+        Self {
+            sys,
+            cfg,
+            period: sys.period(),
+            rec: Recording::new(cfg, x0, sys.static_mesh_force()),
+            clock: RegionClock::new(cfg.probe.min(N - 1), cfg.clearance, 0.0),
+            stats: SolverStats::default(),
+            final_state: *x0,
+            final_time: 0.0,
+            k0: u64::from(cfg.transient_periods),
+            tangent_started: false,
+        }
+    }
+
+    /// All phases from `x0` (module documentation): the transient, then windows until one is
+    /// settled or the cap is reached (each unsettled window becomes transient). The latest
+    /// window's conclusions go to `found`.
+    fn integrate<const M: usize, P, T>(
+        &mut self,
+        plain: &mut P,
+        tangent: &mut T,
+        x0: &Vector<N>,
+        found: &mut Findings,
+    ) -> Result<(), Stop>
+    where
+        P: Solver<N>,
+        T: Solver<M>,
+        for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+    {
+        let cfg = self.cfg;
+        plain.reset(0.0, x0);
+        if self.sys.diverged(x0) {
+            return Err(Stop::Diverged);
+        }
+        let warm = if cfg.lyapunov { cfg.lyapunov_warmup.min(cfg.transient_periods) } else { 0 };
+        let mut base = SolverStats::default();
+        let route = self.transient_phases(plain, tangent, warm, &mut base)?;
+        let cap =
+            cfg.max_transient_periods.unwrap_or(cfg.transient_periods).max(cfg.transient_periods);
+        loop {
+            found.measured = None;
+            found.floquet = None;
+            self.window(route, plain, tangent, &mut base, found)?;
+            let k_end = self.k0 + u64::from(cfg.record_periods);
+            let periods = self.section_periods();
+            self.exponent_after_window(route, tangent, k_end, warm, &periods, found);
+            found.assessment = self.assess(&periods, found);
+            if found.assessment.settled || k_end > u64::from(cap) {
+                break;
+            }
+            self.k0 = k_end;
+        }
+        Ok(())
+    }
+
+    /// Phases 1 and 2, the transient: the plain solver, and the last `warm` periods with the
+    /// tangent system (growth discarded) so that `v` is aligned with the most expanding
+    /// direction when the window starts; unless the transient has already settled on a short
+    /// periodic orbit, whose exponent is measured after the window. The route of the windows.
+    fn transient_phases<const M: usize, P, T>(
+        &mut self,
+        plain: &mut P,
+        tangent: &mut T,
+        warm: u32,
+        base: &mut SolverStats,
+    ) -> Result<Route, Stop>
+    where
+        P: Solver<N>,
+        T: Solver<M>,
+        for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+    {
+        let cfg = self.cfg;
+        let plain_periods = (cfg.transient_periods - warm) as u64;
+        let floquet_on = cfg.lyapunov && cfg.floquet_max_period > 0;
+        let mut tail = Tail::new(floquet_on);
+        self.transient(plain, 0, plain_periods, &mut tail)?;
+        let tail_period =
+            if floquet_on { tail.period(self.rec.size_seen, cfg.floquet_max_period) } else { None };
+        let route =
+            if !cfg.lyapunov || tail_period.is_some() { Route::Plain } else { Route::Tangent };
+        match route {
+            Route::Plain => self.transient(plain, plain_periods, self.k0, &mut tail)?,
+            Route::Tangent => {
+                self.tangent_started = true;
+                let x = *plain.state();
+                let r = self.tangent_warmup(tangent, &x, plain_periods, self.k0, base);
+                if r.is_err() {
+                    self.stats += *base;
+                    self.stats += tangent.stats();
+                }
+                r?;
+            }
+        }
+        Ok(route)
+    }
+
+    /// Phase 3, one window from section `k0` on the route's solver; the Benettin exponent of
+    /// a tangent window goes to `found`.
+    fn window<const M: usize, P, T>(
+        &mut self,
+        route: Route,
+        plain: &mut P,
+        tangent: &mut T,
+        base: &mut SolverStats,
+        found: &mut Findings,
+    ) -> Result<(), Stop>
+    where
+        P: Solver<N>,
+        T: Solver<M>,
+        for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+    {
+        match route {
+            Route::Plain => self.plain_window(plain, self.k0),
+            Route::Tangent => {
+                if self.k0 > u64::from(self.cfg.transient_periods) {
+                    // A later window: restart the counters (the state is kept).
+                    let (t, z) = (tangent.time(), *tangent.state());
+                    tangent.reset(t, &z);
+                }
+                let (r, e) = self.tangent_window(tangent, self.k0, base);
+                r?;
+                found.measured = e.map(|(l, err)| (l, err, LyapunovMethod::Benettin));
+                Ok(())
+            }
+        }
+    }
+
+    /// The period of the window just recorded.
+    fn section_periods(&self) -> SectionPeriods {
+        let ccfg = &self.cfg.classify;
+        let scale = (self.rec.hi - self.rec.lo).amax();
+        let strict = detect_period(&self.rec.points, scale, &ccfg.period);
+        let loose = if strict.is_none() {
+            detect_period(&self.rec.points, scale, &loose_period_config(ccfg))
+        } else {
+            None
+        };
+        SectionPeriods { strict, loose, scale }
+    }
+
+    /// Phase 4, after the window ending at section `k_end`: the Floquet multipliers of every
+    /// periodic window (strict or loose) from the monodromy matrix at the window's end (the
+    /// tangent solver's state is kept for the next window); a Benettin run after the window
+    /// when the transient repeated but the window does not; a Floquet exponent, when there is
+    /// one, is the exponent.
+    fn exponent_after_window<const M: usize, T>(
+        &mut self,
+        route: Route,
+        tangent: &mut T,
+        k_end: u64,
+        warm: u32,
+        periods: &SectionPeriods,
+        found: &mut Findings,
+    ) where
+        T: Solver<M>,
+        for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+    {
+        let (sys, cfg) = (self.sys, self.cfg);
+        if let Some(n) = periods.strict.or(periods.loose).filter(|_| M == 2 * N) {
+            let saved = (tangent.time(), *tangent.state());
+            let mut extra = SolverStats::default();
+            found.floquet = monodromy(sys, tangent, k_end, &self.final_state, n, &mut extra)
+                .map(|phi| Floquet::of(&phi, n, self.period));
+            self.stats += extra;
+            if route == Route::Tangent {
+                tangent.reset(saved.0, &saved.1);
+            }
+        }
+        if cfg.lyapunov && route == Route::Plain && found.floquet.is_none() {
+            let mut extra = SolverStats::default();
+            let w = cfg.lyapunov_renorm.max(1.0);
+            found.measured = benettin_exponent(
+                sys,
+                tangent,
+                k_end,
+                &self.final_state,
+                warm,
+                cfg.record_periods,
+                w,
+                &mut extra,
+            )
+            .map(|(l, err)| (l, err, LyapunovMethod::Benettin));
+            self.stats += extra;
+        }
+        if cfg.lyapunov {
+            if let Some((f, n)) =
+                found.floquet.as_ref().and_then(|f| f.exponent.map(|l| (l, f.period)))
+            {
+                found.measured = Some((f, None, LyapunovMethod::Floquet { period: n }));
+            }
+        }
+    }
+
+    /// The settle test of the window just recorded (README "Settled transients"): a strict
+    /// period whose remaining drift is within the section tolerance, or a non-periodic section
+    /// that is neither loosely periodic, nor contracting, nor drifting.
+    fn assess(&self, periods: &SectionPeriods, found: &Findings) -> Assessment {
+        let (cfg, points) = (self.cfg, &self.rec.points);
+        let ccfg = &cfg.classify;
+        let tol = section_tolerance(points, periods.scale, ccfg.period.rel_tol);
+        match (periods.strict, &found.floquet) {
+            (Some(n), Some(f)) => {
+                let mu = f.critical().map_or(0.0, |(re, im)| re.hypot(im));
+                let drift = remaining_drift(points, n as usize, mu);
+                if drift < tol {
+                    Assessment { period: Some(n), settled: true }
+                } else {
+                    let d = collapsed_period(points, n, 2.0 * drift.min(1e300) + tol);
+                    Assessment { period: Some(d), settled: false }
+                }
+            }
+            (Some(n), None) => Assessment { period: Some(n), settled: true },
+            (None, _) => {
+                let contracting = found.measured.is_some_and(|(l, err, _)| {
+                    l < ccfg.converging_lle
+                        || (l < 0.0 && l + CONTRACTING_Z * err.unwrap_or(0.0) < 0.0)
+                });
+                let probe = cfg.probe.min(N - 1);
+                let series: Vec<f64> = points.iter().map(|p| p[probe]).collect();
+                let settled = periods.loose.is_none() && !contracting && stationary(&series);
+                Assessment { period: None, settled }
+            }
+        }
+    }
+
+    /// A run that stopped during the transient ends where the solver then in use stands.
+    fn stopped_in_transient<const M: usize, P, T>(&mut self, plain: &P, tangent: &T)
+    where
+        P: Solver<N>,
+        T: Solver<M>,
+        for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+    {
+        if self.tangent_started && M == 2 * N {
+            self.final_state = <Tangent<'_, S> as TangentState<N, M>>::split(tangent.state()).0;
+            self.final_time = tangent.time();
+        } else {
+            self.final_state = *plain.state();
+            self.final_time = plain.time();
+        }
+    }
+
+    /// The analysis of what was recorded (section, 0-1 test, spectrum, class, contact, load)
+    /// and the response.
+    fn respond(
+        self,
+        outcome: Result<(), Stop>,
+        found: Findings,
+        ws: &mut ResponseWorkspace,
+    ) -> Response<N> {
+        let (status, diverged) = match outcome {
+            Ok(()) => (ResponseStatus::Ok, false),
+            Err(Stop::Diverged) => (ResponseStatus::Diverged, true),
+            Err(Stop::Failed(m)) => (ResponseStatus::Failed(m), false),
+        };
+        let Run { cfg, period, mut rec, clock, stats, final_state, final_time, k0, .. } = self;
+        let ccfg = &cfg.classify;
+        let scale = (rec.hi - rec.lo).amax();
+        let section = analyse_section(&rec.points, scale, &ccfg.period);
+        let loose_period = detect_period(&rec.points, scale, &loose_period_config(ccfg));
+        let probe = cfg.probe.min(N - 1);
+        let series: Vec<f64> = rec.points.iter().map(|p| p[probe]).collect();
+        let zero_one_k = zero_one_test(&series, &ccfg.zero_one);
+        let spectrum =
+            ws.spectrum.analyse(&rec.displacement, cfg.samples_per_period, &ccfg.spectrum).ok();
+        let completed = status == ResponseStatus::Ok;
+        let (lle, lle_err, lle_method) = match found.measured {
+            Some((l, e, m)) if cfg.lyapunov && completed => (Some(l), e, Some(m)),
+            _ => (None, None, None),
+        };
+        let evidence = Evidence {
+            diverged,
+            period: if completed { found.assessment.period } else { section.period }
+                .filter(|_| !rec.points.is_empty()),
+            loose_period,
+            points: rec.points.len(),
+            distinct_points: section.distinct,
+            lle,
+            lle_err,
+            zero_one_k,
+            line_count: spectrum.as_ref().map_or(0, |s| s.line_count),
+            broadband_fraction: spectrum.as_ref().map(|s| s.broadband_fraction),
+        };
+        let classification = classify(&evidence, ccfg);
+        let floquet =
+            found.floquet.filter(|f| classification.class == ResponseClass::Periodic(f.period));
+        let contact_fractions = clock.fractions();
+        let contact = classify_contact(&contact_fractions, ccfg.contact_min_fraction);
+        let (lam_min, lam_max, lam_rms) = rec.probe_extremes();
+        let load = rec.load.stats();
+        let lines = spectrum.as_ref().map_or_else(Vec::new, |s| s.lines.clone());
+        let first_section = u32::try_from(k0).unwrap_or(u32::MAX);
+        let samples = cfg.keep_samples.then(|| rec.take_samples(k0 as f64 * period, period, cfg));
+        Response {
+            poincare: rec.points,
+            first_section,
+            samples,
+            class: classification.class,
+            period: classification.class.period(),
+            lle,
+            lle_err,
+            lle_method,
+            floquet,
+            settled: completed.then_some(found.assessment.settled),
+            transient_used: first_section,
+            evidence,
+            classification,
+            contact,
+            contact_fractions,
+            lam_min,
+            lam_max,
+            lam_rms,
+            load,
+            lines,
+            spectrum: if cfg.keep_samples { spectrum } else { None },
+            stats,
+            status,
+            final_state,
+            final_time,
+        }
+    }
 }
 
 /// The driver of one operating point (module documentation): `plain` integrates the transient
@@ -926,269 +1258,23 @@ where
     T: Solver<M>,
     for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
 {
-    let period = sys.period();
-    let mut run = Run {
-        sys,
-        cfg,
-        period,
-        rec: Recording::new(cfg, x0, sys.static_mesh_force()),
-        clock: RegionClock::new(cfg.probe.min(N - 1), cfg.clearance, 0.0),
-        stats: SolverStats::default(),
-        final_state: *x0,
-        final_time: 0.0,
+    let mut run = Run::new(sys, cfg, x0);
+    let mut found = Findings {
+        measured: None,
+        floquet: None,
+        assessment: Assessment { period: None, settled: false },
     };
-    let bad_settings = if cfg.probe >= N || cfg.probe_rate >= N {
-        Some(format!("probe index {} / {} out of range for {N} states", cfg.probe, cfg.probe_rate))
-    } else if cfg.lyapunov && M != 2 * N {
-        Some(format!("tangent system has {M} states, expected {}", 2 * N))
-    } else if cfg.record_periods == 0 || cfg.samples_per_period == 0 {
-        Some("record_periods and samples_per_period must be at least 1".to_string())
-    } else if !(period.is_finite() && period > 0.0) {
-        Some(format!("forcing period {period} is not positive"))
-    } else {
-        None
-    };
-    let settings_ok = bad_settings.is_none();
-    let cap = cfg.max_transient_periods.unwrap_or(cfg.transient_periods).max(cfg.transient_periods);
-    let ccfg = &cfg.classify;
-    let mut tangent_started = false;
-    let mut k0 = u64::from(cfg.transient_periods);
-    let mut measured: Option<Measured> = None;
-    let mut floquet: Option<Floquet> = None;
-    let mut assessment = Assessment { period: None, settled: false };
-
-    let outcome: Result<(), Stop> = (|| {
-        if let Some(msg) = bad_settings {
-            return Err(Stop::Failed(msg));
+    let outcome = match bad_settings::<N, M>(cfg, run.period) {
+        Some(msg) => Err(Stop::Failed(msg)),
+        None => {
+            let r = run.integrate(plain, tangent, x0, &mut found);
+            if r.is_err() && run.final_time == 0.0 {
+                run.stopped_in_transient(plain, tangent);
+            }
+            r
         }
-        plain.reset(0.0, x0);
-        if sys.diverged(x0) {
-            return Err(Stop::Diverged);
-        }
-        // Phase 1, transient. The last `warm` transient periods run with the tangent system
-        // (growth discarded) so that v is aligned with the most expanding direction when the
-        // window starts; unless the transient has already settled on a short periodic orbit.
-        let warm = if cfg.lyapunov { cfg.lyapunov_warmup.min(cfg.transient_periods) } else { 0 };
-        let plain_periods = (cfg.transient_periods - warm) as u64;
-        let floquet_on = cfg.lyapunov && cfg.floquet_max_period > 0;
-        let mut tail = Tail::new(floquet_on);
-        run.transient(plain, 0, plain_periods, &mut tail)?;
-        let tail_period =
-            if floquet_on { tail.period(run.rec.size_seen, cfg.floquet_max_period) } else { None };
-        let route =
-            if !cfg.lyapunov || tail_period.is_some() { Route::Plain } else { Route::Tangent };
-        let mut base = SolverStats::default();
-        // Phase 2, tangent warm-up (or the rest of the transient, plain).
-        match route {
-            Route::Plain => run.transient(plain, plain_periods, k0, &mut tail)?,
-            Route::Tangent => {
-                tangent_started = true;
-                let x = *plain.state();
-                let r = run.tangent_warmup(tangent, &x, plain_periods, k0, &mut base);
-                if r.is_err() {
-                    run.stats += base;
-                    run.stats += tangent.stats();
-                }
-                r?;
-            }
-        }
-        // Phase 3, windows: recorded until one is settled or the cap is reached (each
-        // unsettled window becomes transient).
-        loop {
-            measured = None;
-            floquet = None;
-            match route {
-                Route::Plain => run.plain_window(plain, k0)?,
-                Route::Tangent => {
-                    if k0 > u64::from(cfg.transient_periods) {
-                        // A later window: restart the counters (the state is kept).
-                        let (t, z) = (tangent.time(), *tangent.state());
-                        tangent.reset(t, &z);
-                    }
-                    let (r, e) = run.tangent_window(tangent, k0, &mut base);
-                    r?;
-                    measured = e.map(|(l, err)| (l, err, LyapunovMethod::Benettin));
-                }
-            }
-            let k_end = k0 + u64::from(cfg.record_periods);
-            let scale = (run.rec.hi - run.rec.lo).amax();
-            let strict = detect_period(&run.rec.points, scale, &ccfg.period);
-            let loose_cfg = PeriodConfig {
-                rel_tol: ccfg.period.rel_tol * ccfg.loose_period_factor,
-                ..ccfg.period
-            };
-            let loose = if strict.is_none() {
-                detect_period(&run.rec.points, scale, &loose_cfg)
-            } else {
-                None
-            };
-            // Phase 4, Floquet: the monodromy matrix of every periodic window (strict or
-            // loose), from the window's end; the tangent solver's state is kept for the next
-            // window.
-            if let Some(n) = strict.or(loose).filter(|_| M == 2 * N) {
-                let saved = (tangent.time(), *tangent.state());
-                let mut extra = SolverStats::default();
-                floquet = monodromy(sys, tangent, k_end, &run.final_state, n, &mut extra)
-                    .map(|phi| Floquet::of(&phi, n, period));
-                run.stats += extra;
-                if route == Route::Tangent {
-                    tangent.reset(saved.0, &saved.1);
-                }
-            }
-            if cfg.lyapunov && route == Route::Plain && floquet.is_none() {
-                // The transient repeated but the window does not: a Benettin run after it.
-                let mut extra = SolverStats::default();
-                let w = cfg.lyapunov_renorm.max(1.0);
-                measured = benettin_exponent(
-                    sys,
-                    tangent,
-                    k_end,
-                    &run.final_state,
-                    warm,
-                    cfg.record_periods,
-                    w,
-                    &mut extra,
-                )
-                .map(|(l, err)| (l, err, LyapunovMethod::Benettin));
-                run.stats += extra;
-            }
-            if cfg.lyapunov {
-                if let Some((f, n)) =
-                    floquet.as_ref().and_then(|f| f.exponent.map(|l| (l, f.period)))
-                {
-                    measured = Some((f, None, LyapunovMethod::Floquet { period: n }));
-                }
-            }
-            // The settle test.
-            let tol = crate::analysis::poincare::section_tolerance(
-                &run.rec.points,
-                scale,
-                ccfg.period.rel_tol,
-            );
-            assessment = match (strict, &floquet) {
-                (Some(n), Some(f)) => {
-                    let mu = f.critical().map_or(0.0, |(re, im)| re.hypot(im));
-                    let drift = remaining_drift(&run.rec.points, n as usize, mu);
-                    if drift < tol {
-                        Assessment { period: Some(n), settled: true }
-                    } else {
-                        let d = collapsed_period(&run.rec.points, n, 2.0 * drift.min(1e300) + tol);
-                        Assessment { period: Some(d), settled: false }
-                    }
-                }
-                (Some(n), None) => Assessment { period: Some(n), settled: true },
-                (None, _) => {
-                    let contracting = measured.is_some_and(|(l, err, _)| {
-                        l < ccfg.converging_lle
-                            || (l < 0.0 && l + CONTRACTING_Z * err.unwrap_or(0.0) < 0.0)
-                    });
-                    let probe = cfg.probe.min(N - 1);
-                    let series: Vec<f64> = run.rec.points.iter().map(|p| p[probe]).collect();
-                    let settled = loose.is_none() && !contracting && stationary(&series);
-                    Assessment { period: None, settled }
-                }
-            };
-            if assessment.settled || k_end > u64::from(cap) {
-                break;
-            }
-            k0 = k_end;
-        }
-        Ok(())
-    })();
-
-    let (status, diverged) = match outcome {
-        Ok(()) => (ResponseStatus::Ok, false),
-        Err(Stop::Diverged) => (ResponseStatus::Diverged, true),
-        Err(Stop::Failed(m)) => (ResponseStatus::Failed(m), false),
     };
-    let Run { mut rec, clock, stats, mut final_state, mut final_time, .. } = run;
-    if settings_ok && status != ResponseStatus::Ok && final_time == 0.0 {
-        // Stopped during the transient: the solver in use holds the last state.
-        if tangent_started && M == 2 * N {
-            final_state = <Tangent<'_, S> as TangentState<N, M>>::split(tangent.state()).0;
-            final_time = tangent.time();
-        } else {
-            final_state = *plain.state();
-            final_time = plain.time();
-        }
-    }
-
-    // Analysis of what was recorded.
-    let scale = (rec.hi - rec.lo).amax();
-    let section = analyse_section(&rec.points, scale, &ccfg.period);
-    let loose =
-        PeriodConfig { rel_tol: ccfg.period.rel_tol * ccfg.loose_period_factor, ..ccfg.period };
-    let loose_period = detect_period(&rec.points, scale, &loose);
-    let probe = cfg.probe.min(N - 1);
-    let series: Vec<f64> = rec.points.iter().map(|p| p[probe]).collect();
-    let zero_one_k = zero_one_test(&series, &ccfg.zero_one);
-    let spectrum =
-        ws.spectrum.analyse(&rec.displacement, cfg.samples_per_period, &ccfg.spectrum).ok();
-    let completed = status == ResponseStatus::Ok;
-    let (lle, lle_err, lle_method) = match measured {
-        Some((l, e, m)) if cfg.lyapunov && completed => (Some(l), e, Some(m)),
-        _ => (None, None, None),
-    };
-    let evidence = Evidence {
-        diverged,
-        period: if completed { assessment.period } else { section.period }
-            .filter(|_| !rec.points.is_empty()),
-        loose_period,
-        points: rec.points.len(),
-        distinct_points: section.distinct,
-        lle,
-        lle_err,
-        zero_one_k,
-        line_count: spectrum.as_ref().map_or(0, |s| s.line_count),
-        broadband_fraction: spectrum.as_ref().map(|s| s.broadband_fraction),
-    };
-    let classification = classify(&evidence, ccfg);
-    let floquet = floquet.filter(|f| classification.class == ResponseClass::Periodic(f.period));
-    let contact_fractions = clock.fractions();
-    let contact = classify_contact(&contact_fractions, ccfg.contact_min_fraction);
-    let n_samples = rec.displacement.len();
-    let (lam_min, lam_max, lam_rms) = if n_samples > 0 {
-        (Some(rec.lam_min), Some(rec.lam_max), Some((rec.lam_sq / n_samples as f64).sqrt()))
-    } else {
-        (None, None, None)
-    };
-    let load = rec.load.stats();
-    let lines = spectrum.as_ref().map_or_else(Vec::new, |s| s.lines.clone());
-    let first_section = u32::try_from(k0).unwrap_or(u32::MAX);
-    let samples = cfg.keep_samples.then(|| Samples {
-        t0: k0 as f64 * period,
-        dt: period / cfg.samples_per_period.max(1) as f64,
-        displacement: std::mem::take(&mut rec.displacement),
-        velocity: std::mem::take(&mut rec.velocity),
-        acceleration: std::mem::take(&mut rec.acceleration),
-    });
-    Response {
-        poincare: rec.points,
-        first_section,
-        samples,
-        class: classification.class,
-        period: classification.class.period(),
-        lle,
-        lle_err,
-        lle_method,
-        floquet,
-        settled: completed.then_some(assessment.settled),
-        transient_used: first_section,
-        evidence,
-        classification,
-        contact,
-        contact_fractions,
-        lam_min,
-        lam_max,
-        lam_rms,
-        load,
-        lines,
-        spectrum: if cfg.keep_samples { spectrum } else { None },
-        stats,
-        status,
-        final_state,
-        final_time,
-    }
+    run.respond(outcome, found, ws)
 }
 
 #[cfg(test)]

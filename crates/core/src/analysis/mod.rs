@@ -11,7 +11,9 @@
 //!   from the collected [`Evidence`];
 //! - [`load`]: transmission-error statistics and the dynamic load factor of the window;
 //! - [`contact`]: tooth contact (`no-impact`, `single-sided`, `double-sided`) from the time spent
-//!   in each dead-zone region.
+//!   in each dead-zone region;
+//! - [`settling`]: the settle test's measures of a window (remaining drift, stationarity, the
+//!   period a converging section collapses to).
 //!
 //! Everything here is pure computation on data already in memory: no I/O, no threads.
 
@@ -20,6 +22,7 @@ pub mod contact;
 pub mod load;
 pub mod lyapunov;
 pub mod poincare;
+pub mod settling;
 pub mod spectrum;
 pub mod zero_one;
 
