@@ -2,8 +2,8 @@
 //! reference loop, one job per solver, the cost of the analysis and of the Lyapunov exponent on
 //! top of the bare trajectory, and Parquet write throughput.
 //!
-//! The job is the reference job: default face-gear parameters, ω_h = 1.22, 300 transient
-//! + 200 recorded periods, solvers at the sweep defaults (RK4 256 steps/period; Gear and DP5 at
+//! The job is the reference job: default face-gear parameters, ω_h = 1.22, 300
+//! transient and 200 recorded periods, solvers at the sweep defaults (RK4 256 steps/period; Gear and DP5 at
 //! rtol 1e-9, atol 1e-11).
 //!
 //! Parquet: the bench cannot reach the binary's private `dataset` module, so it writes the same

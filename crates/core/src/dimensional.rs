@@ -242,8 +242,7 @@ mod tests {
             (2.05, BacklashModel::DeadZone),
             (1.22, BacklashModel::Poly7),
         ] {
-            let mut phys = PhysicalParams::default();
-            phys.backlash = backlash;
+            let phys = PhysicalParams { backlash, ..PhysicalParams::default() };
             let params = phys.to_dimensionless().unwrap();
             let model = FaceGear::new(&params, omega).unwrap();
             let dim = DimensionalFaceGear::new(&phys, omega).unwrap();

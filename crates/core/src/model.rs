@@ -595,7 +595,7 @@ fn small_qp(
             continue;
         }
         let obj = 0.5 * w.dot(&(h * w)) - r.dot(&w);
-        if best.as_ref().map_or(true, |(b, _)| obj < *b) {
+        if best.as_ref().is_none_or(|(b, _)| obj < *b) {
             best = Some((obj, w));
         }
     }
@@ -613,9 +613,7 @@ mod tests {
     #[test]
     fn static_equilibrium_is_a_rest_point_of_the_mean_system() {
         // With the harmonics off, the static equilibrium has zero acceleration everywhere.
-        let mut p = Params::default();
-        p.eps = [0.0; 5];
-        p.e_bar = vec![0.0, 0.0];
+        let mut p = Params { eps: [0.0; 5], e_bar: vec![0.0, 0.0], ..Params::default() };
         for backlash in [BacklashModel::DeadZone, BacklashModel::Poly7] {
             p.backlash = backlash;
             let m = FaceGear::new(&p, 1.22).unwrap();
@@ -739,9 +737,11 @@ mod tests {
 
     #[test]
     fn harmonic_recurrence_matches_direct_cosines() {
-        let mut p = Params::default();
-        p.e_bar = vec![0.5, 0.1, 0.05, 0.02, 0.01, 0.003, 0.001];
-        p.theta_e = vec![0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7];
+        let p = Params {
+            e_bar: vec![0.5, 0.1, 0.05, 0.02, 0.01, 0.003, 0.001],
+            theta_e: vec![0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7],
+            ..Params::default()
+        };
         let w = 1.37;
         let m = FaceGear::new(&p, w).unwrap();
         for t in [0.0, 0.4, 17.3, 1234.5] {
@@ -772,14 +772,8 @@ mod tests {
         // a7 = 3.9541875e-07, rms 0.157, max 0.44. The grid of the fit is not specified, so
         // allow 1 %.
         assert!(fit.coeffs[0].abs() < 1e-9, "a1 = {}", fit.coeffs[0]);
-        for i in 1..4 {
-            assert!(
-                rel(fit.coeffs[i], want[i]) < 0.01,
-                "a{}: {} vs {}",
-                2 * i + 1,
-                fit.coeffs[i],
-                want[i]
-            );
+        for (i, &w) in want.iter().enumerate().skip(1) {
+            assert!(rel(fit.coeffs[i], w) < 0.01, "a{}: {} vs {w}", 2 * i + 1, fit.coeffs[i]);
         }
         assert!((fit.rms_error - 0.157).abs() < 0.005, "rms {}", fit.rms_error);
         assert!((fit.max_error - 0.44).abs() < 0.02, "max {}", fit.max_error);
@@ -797,8 +791,7 @@ mod tests {
         for w in [0.0, -1.0, f64::NAN, f64::INFINITY] {
             assert!(matches!(FaceGear::new(&p, w), Err(ModelError::Omega { .. })));
         }
-        let mut p = Params::default();
-        p.kappa_x2 = -1.0;
+        let p = Params { kappa_x2: -1.0, ..Params::default() };
         assert!(FaceGear::new(&p, 1.0).unwrap_err().to_string().contains("kappa_x2"));
     }
 }

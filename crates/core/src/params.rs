@@ -495,9 +495,9 @@ impl PhysicalParams {
             self.delta_deg > 0.0 && self.delta_deg < 180.0,
             "must be in (0, 180) degrees",
         )?;
-        for i in 0..5 {
-            non_negative(&format!("c{}", SUPPORTS[i]), self.c_support[i])?;
-            positive(&format!("k{}", SUPPORTS[i]), self.k_support[i])?;
+        for (i, support) in SUPPORTS.iter().enumerate() {
+            non_negative(&format!("c{support}"), self.c_support[i])?;
+            positive(&format!("k{support}"), self.k_support[i])?;
             non_negative(&format!("Ak[{i}]"), self.ak[i])?;
             finite(&format!("theta_k[{i}]"), self.theta_k[i])?;
         }
@@ -629,8 +629,7 @@ mod tests {
 
     #[test]
     fn validation_names_the_key() {
-        let mut p = Params::default();
-        p.b = -1.0;
+        let p = Params { b: -1.0, ..Params::default() };
         assert!(p.validate().unwrap_err().to_string().contains("`b`"));
         let mut p = Params::default();
         p.eps[2] = f64::NAN;

@@ -466,7 +466,10 @@ impl Blocks {
 
     /// After period `j` (1-based) of the window, with the accumulator and the current `|v|`.
     fn mark(&mut self, j: u32, lyap: &LyapunovAccumulator, norm: f64) {
-        if self.len > 0 && j % self.len == 0 && self.marks.len() <= LYAPUNOV_BLOCKS as usize {
+        if self.len > 0
+            && j.is_multiple_of(self.len)
+            && self.marks.len() <= LYAPUNOV_BLOCKS as usize
+        {
             self.marks.push(lyap.log_growth() + norm.ln());
         }
     }
@@ -486,6 +489,9 @@ impl Blocks {
     }
 }
 
+/// A Benettin exponent and its standard error (block estimates).
+type Exponent = (f64, Option<f64>);
+
 /// An exponent measurement: value, standard error (block estimates; `None` from Floquet) and
 /// method.
 type Measured = (f64, Option<f64>, LyapunovMethod);
@@ -493,6 +499,7 @@ type Measured = (f64, Option<f64>, LyapunovMethod);
 /// Records the window with solver `q` on system `y` (the plain system or its tangent) from
 /// section `k0`: `x_of` gives the `x` part of a state, `at_section` runs after every period's
 /// final stop with the window-relative period count.
+// Both systems, the solver, the accumulators and two closures: a struct would only rename them.
 #[allow(clippy::too_many_arguments)]
 fn record_window<const N: usize, const K: usize, S, Y, Q, X, F>(
     sys: &S,
@@ -616,6 +623,7 @@ impl Floquet {
 /// The Benettin exponent over `periods` periods after `warm` aligning ones, from `x` at
 /// `τ = k0 T` (the window's end, when the window did not repeat after a settled transient).
 /// `None` when the tangent run fails.
+// The tangent run's own settings (start, warm-up, length, window): no struct outlives the call.
 #[allow(clippy::too_many_arguments)]
 fn benettin_exponent<const N: usize, const M: usize, S, T>(
     sys: &S,
@@ -626,7 +634,7 @@ fn benettin_exponent<const N: usize, const M: usize, S, T>(
     periods: u32,
     w: f64,
     stats: &mut SolverStats,
-) -> Option<(f64, Option<f64>)>
+) -> Option<Exponent>
 where
     S: ForcedSystem<N>,
     T: Solver<M>,
@@ -813,7 +821,7 @@ impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
         tangent: &mut T,
         k0: u64,
         base: &mut SolverStats,
-    ) -> (Result<(), Stop>, Option<(f64, Option<f64>)>)
+    ) -> (Result<(), Stop>, Option<Exponent>)
     where
         T: Solver<M>,
         for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,

@@ -91,6 +91,7 @@ pub trait ForcedSystem<const N: usize> {
     /// The field of the tangent (variational) system: `dx = f(t, x)` and `dv = ∂f/∂x (t, x) v`,
     /// with `forcing = forcing(t)` when given. The default evaluates [`ForcedSystem::rhs`] and
     /// [`ForcedSystem::jacobian`] and multiplies; a system with a sparse Jacobian overrides it.
+    // The per-stage hot path: the field's own arguments plus the tangent's, no struct per call.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     fn rhs_tangent(

@@ -9,10 +9,7 @@ use nalgebra::{DMatrix, DVector};
 
 /// The linear limit: b = 0 (g(λ) = λ), ε = 0 (constant mesh stiffness), harmonic error only.
 fn linear_params() -> Params {
-    let mut p = Params::default();
-    p.b = 0.0;
-    p.eps = [0.0; 5];
-    p
+    Params { b: 0.0, eps: [0.0; 5], ..Params::default() }
 }
 
 /// The periodic steady state of the linear model at time `t`: x = x̄ + Σ_i a_i cos(iωt) + b_i sin(iωt),

@@ -183,14 +183,12 @@ impl DatasetView {
         let manifest = dataset::read_manifest(dir).unwrap_or(Value::Null);
         // A torn or duplicated part is an error here as for every reader (the columns below are
         // read by name, so a schema older or newer than this binary's still plots).
-        match dataset::read_summary(dir) {
-            Err(
-                e @ (dataset::DatasetError::CorruptPart { .. }
-                | dataset::DatasetError::DuplicateJob { .. }),
-            ) => {
-                return Err(anyhow::Error::new(e).context("reading the summary"));
-            }
-            _ => {}
+        if let Err(
+            e @ (dataset::DatasetError::CorruptPart { .. }
+            | dataset::DatasetError::DuplicateJob { .. }),
+        ) = dataset::read_summary(dir)
+        {
+            return Err(anyhow::Error::new(e).context("reading the summary"));
         }
         let summary = table::read_summary(dir).context("reading the summary")?;
         let name = manifest["sweep"]["name"]

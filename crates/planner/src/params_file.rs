@@ -2,16 +2,13 @@
 //! finiteness and ranges checked, every error naming the key (and the line in TOML).
 //!
 //! A table of parameters is read as one of three kinds, told apart by its keys:
-//! - **dimensionless** (the keys of `tests/data/params/default.json` plus `f1v_amp`, `f1v_phase`):
-//! applied
-//!   on top of a base set ([`Params::default`] for a file);
+//! - **dimensionless** (the keys of `tests/data/params/default.json` plus `f1v_amp`,
+//!   `f1v_phase`): applied on top of a base set ([`Params::default`] for a file);
 //! - **physical, nested**: a `[physical]` table (`"physical": {…}` in JSON) with the keys of
 //!   `tests/data/params/dimensional.json`, applied on top of [`PhysicalParams::default`] and
-//! converted with
-//!   [`PhysicalParams::to_dimensionless`] (docs/model.md, "Scaling");
+//!   converted with [`PhysicalParams::to_dimensionless`] (docs/model.md, "Scaling");
 //! - **physical, flat**: the keys of `tests/data/params/dimensional.json` at the top, as in that
-//! file
-//!   itself; recognised by any key that only the physical set has (`km`, `I1`, `Ak`, …).
+//!   file itself; recognised by any key that only the physical set has (`km`, `I1`, `Ak`, …).
 //!
 //! Keys both sets share (`alpha_deg`, `delta_deg`, `theta_k`, `theta_e`, `b`, `backlash`,
 //! `rot_coupling`, `poly_range`, `poly_coeffs`) take the units of the kind being read (`b` is in

@@ -16,6 +16,7 @@
 //!    - `λ₁ ≤ chaos_lle` → `quasi-periodic` (if both the 0-1 test and the spectrum say chaos, it is
 //!      flagged as a disagreement; the exponent wins because K and the broadband fraction are
 //!      less reliable on records of a few hundred periods);
+//!
 //!    An exponent counts as positive only when it also exceeds `lle_z` (3) standard errors
 //!    `lle_err` (block estimates); a positive exponent within its error of zero leaves the
 //!    verdict to the 0-1 test and the spectrum (both must say chaos) and is flagged; a

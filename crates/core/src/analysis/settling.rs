@@ -55,7 +55,7 @@ pub fn stationary(series: &[f64]) -> bool {
 pub fn collapsed_period<const N: usize>(points: &[Vector<N>], n: u32, radius: f64) -> u32 {
     let len = points.len();
     (1..n)
-        .filter(|d| n % d == 0)
+        .filter(|&d| n.is_multiple_of(d))
         .find(|&d| {
             let d = d as usize;
             len >= n as usize + d

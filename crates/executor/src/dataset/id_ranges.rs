@@ -51,25 +51,25 @@ impl IdRanges {
     }
 
     /// The number of ids.
-    #[allow(dead_code)]
+    #[cfg(test)]
     pub fn len(&self) -> u64 {
         self.len
     }
 
     /// Whether the set is empty.
-    #[allow(dead_code)]
+    #[cfg(test)]
     pub fn is_empty(&self) -> bool {
         self.len == 0
     }
 
     /// The number of runs (what the set's memory grows with).
-    #[allow(dead_code)]
+    #[cfg(test)]
     pub fn runs(&self) -> usize {
         self.runs.len()
     }
 
     /// The ids, ascending.
-    #[allow(dead_code)]
+    #[cfg(test)]
     pub fn iter(&self) -> impl Iterator<Item = u64> + '_ {
         self.runs.iter().flat_map(|(&first, &last)| first..=last)
     }

@@ -14,7 +14,7 @@
 
 use std::fs::{File, TryLockError};
 use std::io::{Read, Seek, SeekFrom, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Duration;
 
 use super::{DatasetError, LOCK_FILE};
@@ -23,7 +23,6 @@ use super::{DatasetError, LOCK_FILE};
 #[derive(Debug)]
 pub struct DirLock {
     file: File,
-    path: PathBuf,
     replaced_stale: Option<u32>,
 }
 
@@ -118,18 +117,12 @@ impl DirLock {
             file.sync_data()
         };
         write(&mut file).map_err(|e| DatasetError::io("write lock file", &path, e))?;
-        Ok(DirLock { file, path, replaced_stale })
+        Ok(DirLock { file, replaced_stale })
     }
 
     /// The pid of the holder that was killed without releasing the lock, if any.
     pub fn replaced_stale(&self) -> Option<u32> {
         self.replaced_stale
-    }
-
-    /// The lock file.
-    #[allow(dead_code)]
-    pub fn path(&self) -> &Path {
-        &self.path
     }
 }
 

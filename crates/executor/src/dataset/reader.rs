@@ -286,7 +286,7 @@ pub fn read_points(dir: &Path) -> Result<PointsTable, DatasetError> {
 }
 
 /// The unit ids committed in the dataset in `dir` (from the summary parts' metadata).
-#[allow(dead_code)]
+#[allow(dead_code)] // read by the dataset tests; the writer keeps its own set
 pub fn committed_units(dir: &Path) -> Result<BTreeSet<u64>, DatasetError> {
     let mut units = BTreeSet::new();
     for part in committed_summary_parts(dir)? {

@@ -328,13 +328,11 @@ impl PointsBatch {
     }
 
     /// Number of rows.
-    #[allow(dead_code)]
     pub fn len(&self) -> usize {
         self.job_id.len()
     }
 
     /// Whether there are no rows.
-    #[allow(dead_code)]
     pub fn is_empty(&self) -> bool {
         self.job_id.is_empty()
     }
@@ -417,15 +415,9 @@ impl PointsTable {
     }
 
     /// Number of rows.
-    #[allow(dead_code)]
+    #[cfg(test)]
     pub fn len(&self) -> usize {
         self.points.len()
-    }
-
-    /// Whether there are no rows.
-    #[allow(dead_code)]
-    pub fn is_empty(&self) -> bool {
-        self.points.is_empty()
     }
 }
 

@@ -83,7 +83,7 @@ fn row(job_id: u64, unit_id: u64) -> SummaryRow {
         mu_abs: Some(0.5f64.hypot(0.25)),
         lle_err: None,
         lam_mean: Some(0.1 * x),
-        lam_std: if job_id % 2 == 0 { None } else { Some(0.2 * x) },
+        lam_std: if job_id.is_multiple_of(2) { None } else { Some(0.2 * x) },
         lam_pp: Some(2.0 * x),
         dlf: Some(1.0 + x),
         axes: Vec::new(),

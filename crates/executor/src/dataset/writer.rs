@@ -464,30 +464,6 @@ impl Dataset {
         write_json(&self.dir, MANIFEST_FILE, &self.prefix, &manifest)
     }
 
-    /// The dataset directory.
-    #[allow(dead_code)]
-    pub fn dir(&self) -> &Path {
-        &self.dir
-    }
-
-    /// The plan fingerprint.
-    #[allow(dead_code)]
-    pub fn fingerprint(&self) -> &str {
-        &self.fingerprint
-    }
-
-    /// The state columns of the points table.
-    #[allow(dead_code)]
-    pub fn state_names(&self) -> &[String] {
-        &self.state_names
-    }
-
-    /// The units committed so far (by any writer, as seen at resume, plus this one's commits).
-    #[allow(dead_code)]
-    pub fn committed(&self) -> &IdRanges {
-        &self.committed_units
-    }
-
     /// What `resume` found and repaired (empty after `create`).
     pub fn recovery(&self) -> &ResumeReport {
         &self.recovery

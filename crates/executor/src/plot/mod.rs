@@ -24,8 +24,6 @@ pub use figures::{
     RegimeCell, RegimeMapFigure, ResponseFigure, BIFURCATION_SIZE, CURVE_SIZE, REGIME_MAP_SIZE,
     RESPONSE_SIZE,
 };
-#[allow(unused_imports)]
-pub use palette::{class_colour, contact_colour};
 pub use render::Format;
 
 /// Why a figure could not be produced.

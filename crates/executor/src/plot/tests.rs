@@ -1,6 +1,7 @@
 //! Figure tests: render synthetic data, decode the PNG, check size and coloured pixels; the SVG
 //! of each figure parses as XML.
 
+use super::palette::{class_colour, contact_colour};
 use super::*;
 use std::f64::consts::PI;
 
