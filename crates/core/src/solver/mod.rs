@@ -6,8 +6,10 @@
 //! All three share one contract, [`Solver`]: `advance(sys, t_end, observer)` integrates from the
 //! current time to `t_end` and reports the state there, stopping on every switching surface of a
 //! piecewise-smooth field so that no step straddles a kink, and reporting every accepted step to
-//! a [`StepObserver`]. Stops are real steps, except the period-locked schemes' off-grid stops
-//! with `dense_stops`, which interpolate the step that passes them (the grid stays untouched).
+//! a [`StepObserver`]. The Gear method and Dormand–Prince shorten (or split) their last steps
+//! to land on a stop, so a stop is a point of their trajectory; the period-locked schemes keep
+//! their grid, and a stop between grid points is a side step from the grid trajectory or, with
+//! `dense_stops`, the Hermite interpolant of the step that passes it.
 
 pub mod bdf;
 pub(crate) mod crossing;

@@ -18,15 +18,19 @@
 //! brackets to `1e-10`. Regions are compared at step ends only: a contact that begins and ends
 //! inside one step is not seen. A state held on a surface (a sliding mode) is stepped across
 //! after a few zero-length switches, with an error of the order of the step.
+//!
+//! Here: the settings, the type, stops and `advance`; `grid` anchors the grid and builds the
+//! forcing table, `crossing_step` cuts a step at a surface. Tests in `period_locked_tests.rs`.
 
 // `!(x > 0.0)` and friends are deliberate: they send NaN down the safe branch.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use super::crossing::{
-    seeded_illinois, Bracket, Crossing, Hermite, MAX_STALLED, ROOT_TOL, ROOT_TOL_HIGH, SEED_DELTA,
-    STALL_FRACTION,
-};
-use super::tableau::{scheme_step, scheme_step_tabulated, Stages, MAX_STAGES};
+mod crossing_step;
+mod grid;
+
+use self::grid::Grid;
+use super::crossing::{Crossing, Hermite, SEED_DELTA};
+use super::tableau::{scheme_step, scheme_step_tabulated, Stages, StepSpan, MAX_STAGES};
 use super::{SolveError, Solver, SolverStats, StepObserver};
 use crate::system::{ForcedSystem, Forcing, Region, Vector};
 
@@ -35,7 +39,7 @@ pub use super::tableau::Scheme;
 /// Settings of the period-locked integrator.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PeriodLockedConfig {
-    /// Grid steps per forcing period `T` (default 256, as in MODEL.md's reference runs), when
+    /// Grid steps per forcing period `T` (default 256, as in docs/model.md's reference runs), when
     /// `max_step` is `None`.
     pub steps_per_period: u32,
     /// `Some(h)`: the steps per period follow the period instead, the fewest that keep the step
@@ -111,19 +115,26 @@ fn steps_within(period: f64, h: f64) -> u32 {
 /// Fraction of the scheme's [`Scheme::stability_limit`] that `h · rate` may use: half, so
 /// that the fastest mode is not only stable but integrated with some accuracy.
 pub const STABILITY_SAFETY: f64 = 0.5;
-
-/// Largest steps per period with a forcing table (2 n + 1 entries of 32 bytes: 1 MiB); finer grids
-/// evaluate the forcing at every stage.
-const MAX_TABLE_STEPS: usize = 16_384;
-
-/// Largest estimated crossing-time error (fraction of the step) at which the higher-order
-/// schemes take the refined guess without bracketing it (`Rk4::refine_crossing`): `4e-7` in τ
-/// at `h = 0.4`, a local error of ~`1e-13`.
-const CROSS_TOL_HIGH: f64 = 1e-6;
 /// `a` and `b` agree to rounding (a few ulps of the larger of `|a|` and `scale`).
 #[inline(always)]
 fn same_time(a: f64, b: f64, scale: f64) -> bool {
     (a - b).abs() <= 8.0 * f64::EPSILON * a.abs().max(scale)
+}
+
+/// Start of the last accepted step (time, state, slope): the Hermite interpolant of a step
+/// that passes a stop (`dense_stops`).
+#[derive(Debug, Clone, Copy)]
+struct StepStart<const N: usize> {
+    t: f64,
+    x: Vector<N>,
+    f: Vector<N>,
+}
+
+/// A stop off the grid trajectory: its time and state.
+#[derive(Debug, Clone, Copy)]
+struct OffGrid<const N: usize> {
+    t: f64,
+    x: Vector<N>,
 }
 
 /// A period-locked explicit Runge–Kutta integrator for a [`ForcedSystem`], its formula the
@@ -138,33 +149,21 @@ pub struct PeriodLocked<const N: usize> {
     t: f64,
     /// State at `t`.
     x: Vector<N>,
-    /// Region whose field is integrated from `t` on.
+    /// Region whose field is integrated from `t` on (set from the state when the grid is
+    /// anchored after a reset).
     region: Region,
-    /// `region` has been set from the state (done at the first advance after a reset).
-    region_known: bool,
-    /// Grid anchor (the reset time).
-    t0: f64,
-    /// Grid step `T / steps_per_period` (0 until the first advance).
-    h: f64,
+    /// The grid, anchored on the first advance after a reset (`None` until then).
+    grid: Option<Grid>,
     /// Index of the last grid point passed: `t0 + j h ≤ t < t0 + (j + 1) h`.
     j: u64,
     /// `j mod n`: the row of the forcing table (kept beside `j`, no division per step).
     j_phase: usize,
-    /// Grid steps per period (`h = T / n`) and the period they were set for, set with `h`.
-    n: usize,
-    period: f64,
-    /// `f(t, x)` in `region`, reused by every trial step from `(t, x)`.
-    k1: Vector<N>,
-    k1_valid: bool,
-    /// Start of the last accepted step (time, state, slope), for `dense_stops`.
-    t_prev: f64,
-    x_prev: Vector<N>,
-    f_prev: Vector<N>,
-    prev_valid: bool,
-    /// The last stop, when it is off the grid trajectory (`off_grid`).
-    t_out: f64,
-    x_out: Vector<N>,
-    off_grid: bool,
+    /// `f(t, x)` in `region`, reused by every trial step from `(t, x)` (`None`: not evaluated).
+    k1: Option<Vector<N>>,
+    /// Start of the last accepted step when a stop may be interpolated in it (`dense_stops`).
+    prev: Option<StepStart<N>>,
+    /// The last stop, when it is off the grid trajectory.
+    off_grid: Option<OffGrid<N>>,
     /// End of the last step reported to an observer.
     t_reported: f64,
     /// Trial step end state and the crossing search's state on the far side of the surface.
@@ -176,10 +175,8 @@ pub struct PeriodLocked<const N: usize> {
     /// Recent error of the Hermite crossing guess (fraction of the step), for the bracket the
     /// higher-order schemes put around it: their long steps make the guess 1e-5 – 1e-2 off.
     seed_error: f64,
-    /// The system's [`ForcedSystem::forcing`] at the half-step phases `t0 + m h/2`,
-    /// `m = 0..=2 steps_per_period` (empty when the system has none): whole grid steps take
-    /// their stage forcing from here instead of evaluating it. Rebuilt when the grid is
-    /// anchored (the first advance after a reset: one system between resets).
+    /// The system's [`ForcedSystem::forcing`] at the stages' phases of one period (empty when
+    /// the system has none, see [`Grid`]).
     table: Vec<Forcing>,
 }
 
@@ -192,22 +189,12 @@ impl<const N: usize> PeriodLocked<N> {
             t: 0.0,
             x: z,
             region: 0,
-            region_known: false,
-            t0: 0.0,
-            h: 0.0,
+            grid: None,
             j: 0,
             j_phase: 0,
-            n: 0,
-            period: 0.0,
-            k1: z,
-            k1_valid: false,
-            t_prev: 0.0,
-            x_prev: z,
-            f_prev: z,
-            prev_valid: false,
-            t_out: 0.0,
-            x_out: z,
-            off_grid: false,
+            k1: None,
+            prev: None,
+            off_grid: None,
             t_reported: 0.0,
             trial: z,
             x_past: z,
@@ -233,7 +220,7 @@ impl<const N: usize> PeriodLocked<N> {
     /// more than asked when the system's fastest rate needs it,
     /// [`PeriodLockedConfig::steps_used`]).
     pub fn steps_per_period(&self) -> Option<u32> {
-        (self.h != 0.0).then_some(self.n as u32)
+        self.grid.map(|g| g.n as u32)
     }
 
     /// Region whose field the solver integrates next.
@@ -241,94 +228,44 @@ impl<const N: usize> PeriodLocked<N> {
         self.region
     }
 
-    /// Sets the region from the state and the grid step from the period, on the first advance.
-    fn start<S: ForcedSystem<N>>(&mut self, sys: &S) -> Result<(), SolveError> {
-        if !self.region_known {
-            self.region = sys.region(&self.x);
-            self.region_known = true;
-        }
-        let period = sys.period();
-        if self.h != 0.0 && period == self.period {
-            // The grid of this period is anchored (every advance after the first).
-            return Ok(());
-        }
-        let n = self.config.steps_used(period, sys.fastest_rate());
-        let h = period / f64::from(n);
-        if !(h.is_finite() && h > 0.0) || self.t + h == self.t {
-            return Err(SolveError::StepSizeTooSmall { t: self.t, h });
-        }
-        let mut rebuild = false;
-        if h != self.h {
-            // First advance, or a system with another period: anchor the grid here.
-            self.t0 = self.t;
-            self.j = 0;
-            self.j_phase = 0;
-            self.h = h;
-            self.n = n as usize;
-            self.period = period;
-            rebuild = true;
-        }
-        // One system between resets (as for the cached `k1`): the table is built when the grid
-        // is anchored, i.e. on the first advance after a reset.
-        if rebuild {
-            self.table.clear();
-            if self.n <= MAX_TABLE_STEPS && sys.forcing(self.t0).is_some() {
-                let columns = self.config.scheme.columns();
-                for j in 0..self.n {
-                    for &c in columns {
-                        if let Some(f) = sys.forcing(self.t0 + (j as f64 + c) * h) {
-                            self.table.push(f);
-                        }
-                    }
-                }
-                if let Some(f) = sys.forcing(self.t0 + self.n as f64 * h) {
-                    self.table.push(f);
-                }
-                if self.table.len() != self.n * columns.len() + 1 {
-                    self.table.clear();
-                }
-            }
-        }
-        Ok(())
-    }
-
-    /// Remembers the point the accepted step starts from (for `dense_stops`).
+    /// Remembers the point the accepted step from `(t, x)` with slope `k1` starts from (for
+    /// `dense_stops`).
     #[inline(always)]
-    fn keep_prev(&mut self) {
-        self.t_prev = self.t;
-        self.x_prev = self.x;
-        self.f_prev = self.k1;
-        self.prev_valid = true;
+    fn keep_prev(&mut self, k1: &Vector<N>) {
+        self.prev = Some(StepStart { t: self.t, x: self.x, f: *k1 });
     }
 
-    /// `k1 = f(t, x)` if not known, from the forcing table when `t` is a grid point.
+    /// `k1 = f(t, x)`, evaluated once per trajectory point: from the forcing table when `t` is
+    /// a grid point.
     #[inline]
-    fn ensure_k1<S: ForcedSystem<N>>(&mut self, sys: &S) {
-        if self.k1_valid {
-            return;
+    fn k1<S: ForcedSystem<N>>(&mut self, sys: &S) -> Vector<N> {
+        if let Some(k1) = self.k1 {
+            return k1;
         }
-        let on_grid =
-            !self.table.is_empty() && same_time(self.t, self.t0 + self.j as f64 * self.h, self.h);
+        let mut k1 = Vector::<N>::zeros();
+        let on_grid = match self.grid {
+            Some(g) if !self.table.is_empty() => same_time(self.t, g.point(self.j), g.h),
+            _ => false,
+        };
         if on_grid {
             let row = self.j_phase * self.config.scheme.columns().len();
-            sys.rhs_forced(self.t, &self.table[row], &self.x, self.region, &mut self.k1);
+            sys.rhs_forced(self.t, &self.table[row], &self.x, self.region, &mut k1);
         } else {
-            sys.rhs(self.t, &self.x, self.region, &mut self.k1);
+            sys.rhs(self.t, &self.x, self.region, &mut k1);
         }
         self.stats.rhs_evals += 1;
-        self.k1_valid = true;
+        self.k1 = Some(k1);
+        k1
     }
 
-    /// The stop `t_end` inside the last accepted step `[t_prev, t]`, by cubic Hermite
+    /// The stop `t_end` inside the last accepted step `prev .. t`, by cubic Hermite
     /// interpolation of its ends and slopes (the slope at `t` is the next step's `k1`).
-    fn interpolate_stop<S: ForcedSystem<N>>(&mut self, sys: &S, t_end: f64) {
-        self.ensure_k1(sys);
-        let h = self.t - self.t_prev;
-        let th = ((t_end - self.t_prev) / h).clamp(0.0, 1.0);
-        let step = Hermite { x0: &self.x_prev, f0: &self.f_prev, x1: &self.x, f1: &self.k1, h };
-        self.x_out = step.at(th);
-        self.t_out = t_end;
-        self.off_grid = true;
+    fn interpolate_stop<S: ForcedSystem<N>>(&mut self, sys: &S, prev: StepStart<N>, t_end: f64) {
+        let k1 = self.k1(sys);
+        let h = self.t - prev.t;
+        let th = ((t_end - prev.t) / h).clamp(0.0, 1.0);
+        let step = Hermite { x0: &prev.x, f0: &prev.f, x1: &self.x, f1: &k1, h };
+        self.off_grid = Some(OffGrid { t: t_end, x: step.at(th) });
     }
 
     #[inline]
@@ -343,176 +280,49 @@ impl<const N: usize> PeriodLocked<N> {
         *t_reported = t_reported.max(t1);
     }
 
-    /// The trial step from `(t, x)` to `target` ended in region `to != region`: locate the
-    /// crossing and step to it, or decide to accept the trial step.
-    #[cold]
-    fn cross<S: ForcedSystem<N>, O: StepObserver<N>>(
+    /// Moves the grid trajectory to the grid point `target` (state in `trial`) after an
+    /// accepted step in `step_region`, continuing in `region_after`.
+    #[inline(always)]
+    fn step_to_grid_point<O: StepObserver<N>>(
         &mut self,
-        sys: &S,
         target: f64,
-        to: Region,
-        obs: &mut O,
-    ) -> Crossing {
-        let from = self.region;
-        let g0 = sys.boundary(&self.x, from, to);
-        if !(g0 > 0.0) {
-            // Sitting on (or past) the surface: the crossing is here, the trajectory leaves.
-            if self.stalled >= MAX_STALLED {
-                return Crossing::AcceptThen(to);
-            }
-            self.region = sys.neighbour(from, to);
-            self.k1_valid = false;
-            self.stats.crossings += 1;
-            self.stalled += 1;
-            return Crossing::Handled;
+        step_region: Region,
+        region_after: Region,
+        n: usize,
+        observer: &mut O,
+    ) {
+        self.t = target;
+        self.x = self.trial;
+        self.j += 1;
+        self.j_phase += 1;
+        if self.j_phase == n {
+            self.j_phase = 0;
         }
-        let g1 = sys.boundary(&self.trial, from, to);
-        if !(g1 <= 0.0) {
-            // Region and event function disagree (not a surface of this pair): resynchronise.
-            return Crossing::AcceptThen(to);
-        }
-        let (t, s_full) = (self.t, target - self.t);
-        // The slope at the trial end (in the field of `from`, as the step was taken) seeds the
-        // search with the crossing of the step's Hermite interpolant.
-        let mut f1 = Vector::<N>::zeros();
-        sys.rhs(target, &self.trial, from, &mut f1);
-        self.stats.rhs_evals += 1;
-        let step = Hermite { x0: &self.x, f0: &self.k1, x1: &self.trial, f1: &f1, h: s_full };
-        let guess = s_full * step.root(sys, from, to, g0, g1);
-        let scheme = self.config.scheme;
-        let refined = match scheme {
-            Scheme::Rk4 => None,
-            _ => self.refine_crossing(sys, from, to, s_full, guess, g0, g1, &f1),
-        };
-        let s = match refined {
-            Some((s, xs)) => {
-                self.x_past = xs;
-                s
-            }
-            None => self.bracket_crossing(sys, from, to, s_full, guess, g0, g1),
-        };
-        let entered = sys.neighbour(from, to);
-        let t_star = t + s;
-        if t_star >= target {
-            // The crossing is at the end of the trial step.
-            self.stats.crossings += 1;
-            return Crossing::AcceptThen(entered);
-        }
-        self.stats.steps += 1;
-        self.stats.crossings += 1;
-        // A crossing step of next to no length makes no progress (a state held on the surface).
-        self.stalled = if s > STALL_FRACTION * s_full { 0 } else { self.stalled + 1 };
-        self.keep_prev();
-        self.t = t_star;
-        self.x = self.x_past;
-        Self::report(obs, &mut self.t_reported, t_star, &self.x, from);
-        self.region = entered;
-        self.k1_valid = false;
-        Crossing::Handled
+        self.k1 = None;
+        self.off_grid = None;
+        Self::report(observer, &mut self.t_reported, target, &self.x, step_region);
+        self.region = region_after;
     }
 
-    /// The crossing of a higher-order trial step in two sub-steps (Newton-like): a sub-step to
-    /// the step's Hermite guess gives the exact state and slope there; the cubic Hermite between
-    /// that point and the bracket end across the surface, exact in value and slope at the guess,
-    /// puts the root within about the square of the first guess's error; a sub-step to it is
-    /// the crossing. The state may lie a hair before the surface: a kink misplaced by `δ` costs
-    /// `O(δ²)`, and `δ ≤ CROSS_TOL_HIGH · s_full` is checked by a secant estimate. `None` when
-    /// that check fails (the bracketing search runs instead).
-    #[allow(clippy::too_many_arguments)]
-    fn refine_crossing<S: ForcedSystem<N>>(
+    /// Ends an advance with a side step to the off-grid stop `t_end` (state in `trial`); a side
+    /// step that ended exactly on a surface makes the stop a trajectory point.
+    fn side_stop<O: StepObserver<N>>(
         &mut self,
-        sys: &S,
-        from: Region,
-        to: Region,
-        s_full: f64,
-        guess: f64,
-        g0: f64,
-        g1: f64,
-        f1: &Vector<N>,
-    ) -> Option<(f64, Vector<N>)> {
-        if !(guess > 0.0 && guess < s_full) {
-            return None;
+        t_end: f64,
+        step_region: Region,
+        region_after: Region,
+        observer: &mut O,
+    ) {
+        let stop = OffGrid { t: t_end, x: self.trial };
+        Self::report(observer, &mut self.t_reported, t_end, &stop.x, step_region);
+        self.off_grid = Some(stop);
+        if region_after != step_region {
+            self.t = t_end;
+            self.x = stop.x;
+            self.off_grid = None;
+            self.k1 = None;
+            self.region = region_after;
         }
-        let scheme = self.config.scheme;
-        let evals = scheme.stages() as u64 - 1;
-        let t = self.t;
-        let mut xg = Vector::<N>::zeros();
-        scheme_step(scheme, sys, t, t + guess, &self.x, &self.k1, from, &mut self.w, &mut xg);
-        let gg = sys.boundary(&xg, from, to);
-        let mut fg = Vector::<N>::zeros();
-        sys.rhs(t + guess, &xg, from, &mut fg);
-        self.stats.rhs_evals += evals + 1;
-        let s1 = if gg > 0.0 {
-            let len = s_full - guess;
-            let step = Hermite { x0: &xg, f0: &fg, x1: &self.trial, f1, h: len };
-            guess + len * step.root(sys, from, to, gg, g1)
-        } else if gg < 0.0 {
-            let step = Hermite { x0: &self.x, f0: &self.k1, x1: &xg, f1: &fg, h: guess };
-            guess * step.root(sys, from, to, g0, gg)
-        } else if gg == 0.0 {
-            return Some((guess, xg));
-        } else {
-            return None;
-        };
-        if !(s1 > 0.0 && s1 < s_full) {
-            return None;
-        }
-        // From the guess, whose state and slope are exact, the root is `|s1 − guess|` ≈ 1e-3 of
-        // a step away: one RK4 step over that (local error ~ its fifth power, ~1e-17) instead
-        // of another sub-step of the scheme from the step start.
-        let mut xs = Vector::<N>::zeros();
-        scheme_step(Scheme::Rk4, sys, t + guess, t + s1, &xg, &fg, from, &mut self.w, &mut xs);
-        self.stats.rhs_evals += 3;
-        let gs = sys.boundary(&xs, from, to);
-        // Secant estimate of the distance from s1 to the root.
-        let error = (gs * (s1 - guess) / (gs - gg)).abs();
-        (error <= CROSS_TOL_HIGH * s_full).then_some((s1, xs))
-    }
-
-    /// The crossing of a trial step by the bracketing search: [`seeded_illinois`] on
-    /// `s ↦ boundary(step(x, s))` from the Hermite `guess`, to [`ROOT_TOL`] (RK4) or
-    /// [`ROOT_TOL_HIGH`]; `x_past` gets the state at the returned end (past the surface).
-    #[allow(clippy::too_many_arguments)]
-    fn bracket_crossing<S: ForcedSystem<N>>(
-        &mut self,
-        sys: &S,
-        from: Region,
-        to: Region,
-        s_full: f64,
-        guess: f64,
-        g0: f64,
-        g1: f64,
-    ) -> f64 {
-        self.x_past = self.trial;
-        let t = self.t;
-        let scheme = self.config.scheme;
-        let evals = scheme.stages() as u64 - 1;
-        // RK4 keeps its fixed bracket (its results stay bit-identical); the others size it from
-        // the recent guess errors.
-        let (delta, tol) = match scheme {
-            Scheme::Rk4 => (SEED_DELTA, ROOT_TOL),
-            _ => ((2.0 * self.seed_error).clamp(1e-9, 0.1), ROOT_TOL_HIGH),
-        };
-        let (x, k1, w, x_past, stats) =
-            (&self.x, &self.k1, &mut self.w, &mut self.x_past, &mut self.stats);
-        let mut xs = Vector::<N>::zeros();
-        let s = seeded_illinois(
-            |s| {
-                scheme_step(scheme, sys, t, t + s, x, k1, from, w, &mut xs);
-                stats.rhs_evals += evals;
-                let g = sys.boundary(&xs, from, to);
-                if !(g > 0.0) {
-                    *x_past = xs;
-                }
-                g
-            },
-            Bracket { a: 0.0, ga: g0, b: s_full, gb: g1 },
-            guess,
-            delta * s_full,
-            tol * s_full,
-        );
-        self.seed_error = (0.5 * self.seed_error).max(((s - guess) / s_full).abs());
-        s
     }
 }
 
@@ -520,15 +330,12 @@ impl<const N: usize> Solver<N> for PeriodLocked<N> {
     fn reset(&mut self, t0: f64, x0: &Vector<N>) {
         self.t = t0;
         self.x = *x0;
-        self.region_known = false;
-        self.t0 = t0;
-        self.h = 0.0;
+        self.grid = None;
         self.j = 0;
         self.j_phase = 0;
-        self.k1_valid = false;
-        self.off_grid = false;
-        self.prev_valid = false;
-        self.t_out = t0;
+        self.k1 = None;
+        self.off_grid = None;
+        self.prev = None;
         self.t_reported = t0;
         self.stats = SolverStats::default();
         self.stalled = 0;
@@ -544,8 +351,8 @@ impl<const N: usize> Solver<N> for PeriodLocked<N> {
         if !(t_end > self.time()) {
             return Ok(());
         }
-        self.start(sys)?;
-        let h = self.h;
+        let grid = self.start(sys)?;
+        let h = grid.h;
         // A stop this close to a grid point is taken as that grid point.
         let snap = 1e-9 * h;
         let dense = self.config.dense_stops;
@@ -553,16 +360,18 @@ impl<const N: usize> Solver<N> for PeriodLocked<N> {
         let columns = scheme.columns().len();
         let evals = scheme.stages() as u64 - 1;
         loop {
-            if dense && self.prev_valid && t_end <= self.t {
-                // The last step passed the stop: interpolate it (or it ended there).
-                if t_end >= self.t - snap {
-                    self.off_grid = false;
-                } else {
-                    self.interpolate_stop(sys, t_end);
+            if dense && t_end <= self.t {
+                if let Some(prev) = self.prev {
+                    // The last step passed the stop: interpolate it (or it ended there).
+                    if t_end >= self.t - snap {
+                        self.off_grid = None;
+                    } else {
+                        self.interpolate_stop(sys, prev, t_end);
+                    }
+                    return Ok(());
                 }
-                return Ok(());
             }
-            let next_grid = self.t0 + (self.j + 1) as f64 * h;
+            let next_grid = grid.point(self.j + 1);
             // `reached`: the step ends at the stop. A stop within `snap` of a grid point is that
             // grid point (the trajectory stays on its grid, the same as without the stop).
             let (target, on_grid, reached) = if next_grid < t_end - snap {
@@ -581,41 +390,25 @@ impl<const N: usize> Solver<N> for PeriodLocked<N> {
                 });
             }
             // A whole grid step (from a grid point to the next) takes its forcing from the table;
-            // `k1` does whenever the step starts on a grid point (`ensure_k1`), whatever its end.
+            // `k1` does whenever the step starts on a grid point, whatever its end.
             let phase = if !self.table.is_empty()
                 && on_grid
                 && same_time(target, next_grid, h)
-                && same_time(self.t, self.t0 + self.j as f64 * h, h)
+                && same_time(self.t, grid.point(self.j), h)
             {
                 Some(self.j_phase * columns)
             } else {
                 None
             };
-            self.ensure_k1(sys);
+            let k1 = self.k1(sys);
+            let step =
+                StepSpan { t0: self.t, t1: target, x: &self.x, k1: &k1, region: self.region };
             match phase {
-                Some(m) => scheme_step_tabulated(
-                    scheme,
-                    sys,
-                    self.t,
-                    target,
-                    &self.x,
-                    &self.k1,
-                    self.region,
-                    &self.table[m..=m + columns],
-                    &mut self.w,
-                    &mut self.trial,
-                ),
-                None => scheme_step(
-                    scheme,
-                    sys,
-                    self.t,
-                    target,
-                    &self.x,
-                    &self.k1,
-                    self.region,
-                    &mut self.w,
-                    &mut self.trial,
-                ),
+                Some(m) => {
+                    let row = &self.table[m..=m + columns];
+                    scheme_step_tabulated(scheme, sys, step, row, &mut self.w, &mut self.trial)
+                }
+                None => scheme_step(scheme, sys, step, &mut self.w, &mut self.trial),
             }
             self.stats.rhs_evals += evals;
             if !super::all_finite(&self.trial) {
@@ -625,51 +418,31 @@ impl<const N: usize> Solver<N> for PeriodLocked<N> {
             let mut region_after = step_region;
             let to = sys.region(&self.trial);
             if to != step_region {
-                match self.cross(sys, target, to, observer) {
+                match self.cross(sys, target, to, &k1, observer) {
                     Crossing::Handled | Crossing::Retry => continue,
                     Crossing::AcceptThen(r) => region_after = r,
                 }
             }
             self.stalled = 0;
             self.stats.steps += 1;
-            if on_grid {
-                // Only a step that passes the stop is interpolated in (a crossing step always
-                // keeps its start: `cross`).
-                if dense && target > t_end {
-                    self.keep_prev();
-                } else {
-                    self.prev_valid = false;
-                }
-                self.t = target;
-                self.x = self.trial;
-                self.j += 1;
-                self.j_phase += 1;
-                if self.j_phase == self.n {
-                    self.j_phase = 0;
-                }
-                self.k1_valid = false;
-                self.off_grid = false;
-                Self::report(observer, &mut self.t_reported, target, &self.x, step_region);
-                self.region = region_after;
-                if reached {
-                    return Ok(());
-                }
-                if dense && t_end < target {
-                    self.interpolate_stop(sys, t_end);
-                    return Ok(());
-                }
+            if !on_grid {
+                self.side_stop(t_end, step_region, region_after, observer);
+                return Ok(());
+            }
+            // Only a step that passes the stop is interpolated in (a crossing step always
+            // keeps its start: `cross`).
+            if dense && target > t_end {
+                self.keep_prev(&k1);
             } else {
-                self.x_out = self.trial;
-                self.t_out = t_end;
-                self.off_grid = true;
-                Self::report(observer, &mut self.t_reported, t_end, &self.x_out, step_region);
-                if region_after != step_region {
-                    // The side step ended exactly on a surface: make the stop a trajectory point.
-                    self.t = t_end;
-                    self.x = self.x_out;
-                    self.off_grid = false;
-                    self.k1_valid = false;
-                    self.region = region_after;
+                self.prev = None;
+            }
+            self.step_to_grid_point(target, step_region, region_after, grid.n, observer);
+            if reached {
+                return Ok(());
+            }
+            if dense && t_end < target {
+                if let Some(prev) = self.prev {
+                    self.interpolate_stop(sys, prev, t_end);
                 }
                 return Ok(());
             }
@@ -677,18 +450,13 @@ impl<const N: usize> Solver<N> for PeriodLocked<N> {
     }
 
     fn time(&self) -> f64 {
-        if self.off_grid {
-            self.t_out
-        } else {
-            self.t
-        }
+        self.off_grid.map_or(self.t, |s| s.t)
     }
 
     fn state(&self) -> &Vector<N> {
-        if self.off_grid {
-            &self.x_out
-        } else {
-            &self.x
+        match &self.off_grid {
+            Some(s) => &s.x,
+            None => &self.x,
         }
     }
 

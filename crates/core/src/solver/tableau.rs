@@ -233,19 +233,27 @@ pub(crate) struct Stages<const N: usize> {
     pub(crate) ks: [Vector<N>; MAX_STAGES],
 }
 
-/// The classical RK4 combination from `(t0, x)` to `t1`, `k1 = f(t0, x)` given; `field(t, col,
-/// y, dy)` evaluates the three later stages (`col` the forcing-table column: 1 the midpoint, 2
-/// the step end).
+/// One explicit step: from `(t0, x)`, its slope `k1 = f(t0, x)` given, to `t1`, in the smooth
+/// field of `region`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct StepSpan<'a, const N: usize> {
+    pub(crate) t0: f64,
+    pub(crate) t1: f64,
+    pub(crate) x: &'a Vector<N>,
+    pub(crate) k1: &'a Vector<N>,
+    pub(crate) region: Region,
+}
+
+/// The classical RK4 combination over `step`; `field(t, col, y, dy)` evaluates the three later
+/// stages (`col` the forcing-table column: 1 the midpoint, 2 the step end).
 #[inline(always)]
 fn rk4_combine<const N: usize, F: FnMut(f64, usize, &Vector<N>, &mut Vector<N>)>(
-    t0: f64,
-    t1: f64,
-    x: &Vector<N>,
-    k1: &Vector<N>,
+    step: StepSpan<'_, N>,
     w: &mut Stages<N>,
     out: &mut Vector<N>,
     mut field: F,
 ) {
+    let StepSpan { t0, t1, x, k1, .. } = step;
     let h = t1 - t0;
     let hh = 0.5 * h;
     let tm = t0 + hh;
@@ -258,24 +266,23 @@ fn rk4_combine<const N: usize, F: FnMut(f64, usize, &Vector<N>, &mut Vector<N>)>
     *out = *x + (*k1 + (w.ks[1] + w.ks[2]) * 2.0 + w.ks[3]) * (h / 6.0);
 }
 
-/// The combination of a tableau from `(t0, x)` to `t1`, `k1 = f(t0, x)` given; `field(t, col, y,
-/// dy)` evaluates the later stages (`col` as in [`Tableau`]).
+/// The combination of a tableau over `step`; `field(t, col, y, dy)` evaluates the later stages
+/// (`col` as in [`Tableau`]).
 #[inline(always)]
-#[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
+// The stage loops index the tableau and the stages together, as the formulas do.
+#[allow(clippy::needless_range_loop)]
 fn tableau_combine<
     const N: usize,
     const S: usize,
     F: FnMut(f64, usize, &Vector<N>, &mut Vector<N>),
 >(
     tab: &Tableau<S>,
-    t0: f64,
-    t1: f64,
-    x: &Vector<N>,
-    k1: &Vector<N>,
+    step: StepSpan<'_, N>,
     w: &mut Stages<N>,
     out: &mut Vector<N>,
     mut field: F,
 ) {
+    let StepSpan { t0, t1, x, k1, .. } = step;
     let h = t1 - t0;
     w.ks[0] = *k1;
     // Stage by stage with a literal index, so that the sums over earlier stages unroll and the
@@ -314,63 +321,49 @@ fn tableau_combine<
     }
 }
 
-/// One step of `scheme` from `(t0, x)` to `t1` (`k1 = f(t0, x)` given), `field` as in
-/// [`tableau_combine`].
+/// One step of `scheme` over `step`, `field` as in [`tableau_combine`].
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn scheme_combine<const N: usize, F: FnMut(f64, usize, &Vector<N>, &mut Vector<N>)>(
     scheme: Scheme,
-    t0: f64,
-    t1: f64,
-    x: &Vector<N>,
-    k1: &Vector<N>,
+    step: StepSpan<'_, N>,
     w: &mut Stages<N>,
     out: &mut Vector<N>,
     field: F,
 ) {
     match scheme {
-        Scheme::Rk4 => rk4_combine(t0, t1, x, k1, w, out, field),
-        Scheme::Rk6 => tableau_combine(&RK6, t0, t1, x, k1, w, out, field),
-        Scheme::Rk8 => tableau_combine(&RK8, t0, t1, x, k1, w, out, field),
+        Scheme::Rk4 => rk4_combine(step, w, out, field),
+        Scheme::Rk6 => tableau_combine(&RK6, step, w, out, field),
+        Scheme::Rk8 => tableau_combine(&RK8, step, w, out, field),
     }
 }
 
-/// One step of `scheme` from `(t0, x)` to `t1` with the smooth field of `region`, `k1` =
-/// `f(t0, x)` given (`stages − 1` right-hand-side evaluations).
+/// One step of `scheme` over `step` (`stages − 1` right-hand-side evaluations).
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn scheme_step<const N: usize, S: ForcedSystem<N>>(
     scheme: Scheme,
     sys: &S,
-    t0: f64,
-    t1: f64,
-    x: &Vector<N>,
-    k1: &Vector<N>,
-    region: Region,
+    step: StepSpan<'_, N>,
     w: &mut Stages<N>,
     out: &mut Vector<N>,
 ) {
-    scheme_combine(scheme, t0, t1, x, k1, w, out, |t, _, y, dy| sys.rhs(t, y, region, dy));
+    let region = step.region;
+    scheme_combine(scheme, step, w, out, |t, _, y, dy| sys.rhs(t, y, region, dy));
 }
 
 /// [`scheme_step`] over one whole grid step with the system's time dependence taken from the
 /// forcing table: `row` holds the step's columns and, last, the step end (`k1` was evaluated
 /// with the table too).
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn scheme_step_tabulated<const N: usize, S: ForcedSystem<N>>(
     scheme: Scheme,
     sys: &S,
-    t0: f64,
-    t1: f64,
-    x: &Vector<N>,
-    k1: &Vector<N>,
-    region: Region,
+    step: StepSpan<'_, N>,
     row: &[Forcing],
     w: &mut Stages<N>,
     out: &mut Vector<N>,
 ) {
-    scheme_combine(scheme, t0, t1, x, k1, w, out, |t, col, y, dy| {
+    let region = step.region;
+    scheme_combine(scheme, step, w, out, |t, col, y, dy| {
         sys.rhs_forced(t, &row[col], y, region, dy)
     });
 }
