@@ -5,6 +5,9 @@
 //! fractions sum to 1; no NaN anywhere) or carries a non-ok status and a message.
 //! Short transients keep the whole run well under a minute.
 
+// `!(x <= tol)` and friends are deliberate: a NaN must count as a problem.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use crate::common::{facegear, scratch, stderr};
 
 /// SplitMix64 (Steele, Lea & Flood 2014): a fixed seed gives the same cases on every machine.
@@ -68,7 +71,7 @@ fn problems(v: &serde_json::Value, text: &str) -> Vec<String> {
     }
     let status = v["status"].as_str().unwrap_or("?");
     if status != "ok" {
-        if !v["message"].as_str().is_some_and(|m| !m.is_empty()) {
+        if v["message"].as_str().is_none_or(|m| m.is_empty()) {
             p.push(format!("status {status} without a message"));
         }
         return p;
