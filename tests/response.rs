@@ -311,3 +311,40 @@ fn a_contact_episode_shorter_than_a_step_is_not_missed() {
         assert!(v["stats"]["crossings"].as_u64().unwrap() >= 2 * 464, "{solver:?}: {}", v["stats"]);
     }
 }
+
+/// Issue 18: `--rpm` / `--mesh-hz` give ω_h as a physical speed with a physical parameter set
+/// (docs/model.md "Scaling": ω_h = Ω_h / ω_n, ω_n = sqrt(km / Me), Me = I1 I2 / (I1 r2² + I2
+/// r1²); Ω_h = 2π z1 rpm / 60 or 2π f_mesh). The run is the run at that ω_h.
+#[test]
+fn response_takes_a_physical_speed_with_a_physical_set() {
+    let params = crate::common::data("params/dimensional.json");
+    let params = params.to_str().unwrap();
+    // tests/data/params/dimensional.json: z1 = 25, I1 = 0.0025, I2 = 0.18, r1 = 0.05,
+    // r2 = 0.16, km = 2e8.
+    let me = 0.0025 * 0.18 / (0.0025 * 0.16f64.powi(2) + 0.18 * 0.05f64.powi(2));
+    let omega_n = (2e8 / me).sqrt();
+    let short = ["--transient", "40", "--record", "16", "--solver", "rk8", "--params", params];
+    let rpm = 3000.0;
+    let v = response_json(&[&short[..], &["--rpm", "3000"][..]].concat());
+    let want = 2.0 * std::f64::consts::PI * 25.0 * rpm / 60.0 / omega_n;
+    let got = v["omega"].as_f64().unwrap();
+    assert!((got / want - 1.0).abs() < 1e-12, "omega {got} against {want}");
+    assert_eq!(v["speed"]["rpm"].as_f64(), Some(rpm));
+    assert!((v["speed"]["omega_n"].as_f64().unwrap() / omega_n - 1.0).abs() < 1e-12);
+    // The same run as --omega at that value (its shortest round-trip text).
+    let same = response_json(&[&short[..], &["--omega", &got.to_string()][..]].concat());
+    assert_eq!(v["poincare"], same["poincare"]);
+    // --mesh-hz: the mesh frequency z1 rpm / 60 Hz is the same speed.
+    let hz = response_json(&[&short[..], &["--mesh-hz", "1250"][..]].concat());
+    assert!((hz["omega"].as_f64().unwrap() / want - 1.0).abs() < 1e-12);
+    // Without a physical set, or with --omega too: exit 2 naming the flag.
+    for (args, needle) in [
+        (vec!["response", "--rpm", "3000"], "--rpm needs a physical parameter set"),
+        (vec!["response", "--rpm", "-5", "--params", params], "--rpm must be"),
+        (vec!["response", "--rpm", "3000", "--omega", "1.0"], "--omega"),
+    ] {
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+    }
+}

@@ -3,6 +3,9 @@
 # before them (BEFORE=path to an older facegear binary) against this checkout's (AFTER, default
 # target/release/facegear), run in turn A B A B … REPEAT times (default 3), wall medians and
 # their ratio, then the class and contact counts of the last dataset of each.
+# The engine with settled transients (issue 13) would extend unsettled jobs up to 10× their
+# transient: AFTER runs sweeps/bench.toml as it is, which fixes max_transient_periods at the
+# transient (BEFORE_SWEEP, default a copy without that key, for an engine that predates it).
 #   BEFORE=/path/to/old/facegear bash benches/guards/run.sh
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -11,13 +14,16 @@ AFTER=${AFTER:-target/release/facegear}
 REPEAT=${REPEAT:-3}
 OUT=${OUT:-/tmp/facegear-guards}
 rm -rf "$OUT"; mkdir -p "$OUT"
+BEFORE_SWEEP=${BEFORE_SWEEP:-$OUT/bench-before.toml}
+[ -f "$BEFORE_SWEEP" ] || grep -v '^max_transient_periods' sweeps/bench.toml > "$BEFORE_SWEEP"
 times_a=(); times_b=()
 for i in $(seq 1 "$REPEAT"); do
   for side in before after; do
-    bin=$BEFORE; [ "$side" = after ] && bin=$AFTER
+    bin=$BEFORE; sweep=$BEFORE_SWEEP
+    [ "$side" = after ] && bin=$AFTER && sweep=sweeps/bench.toml
     rm -rf "$OUT/$side"
     t0=$(date +%s.%N)
-    "$bin" sweep sweeps/bench.toml --out "$OUT/$side" >/dev/null 2>"$OUT/$side.log"
+    "$bin" sweep "$sweep" --out "$OUT/$side" >/dev/null 2>"$OUT/$side.log"
     t1=$(date +%s.%N)
     dt=$(echo "$t1 - $t0" | bc -l)
     echo "run $i $side: ${dt} s"

@@ -73,7 +73,7 @@ impl ValueEnum for SolverName {
 }
 
 /// `facegear response`.
-#[derive(Debug, Args)]
+#[derive(Debug, Clone, Args)]
 pub struct ResponseArgs {
     /// Parameter file (TOML or JSON by extension); default: the built-in set.
     #[arg(long, value_name = "FILE")]
@@ -81,6 +81,14 @@ pub struct ResponseArgs {
     /// Dimensionless mesh frequency ω_h.
     #[arg(long, default_value_t = 1.22, allow_negative_numbers = true)]
     pub omega: f64,
+    /// Pinion speed in rev/min instead of --omega (needs a physical --params set:
+    /// ω_h = 2π z1 rpm / (60 ω_n)).
+    #[arg(long, value_name = "N", conflicts_with_all = ["omega", "mesh_hz"], allow_negative_numbers = true)]
+    pub rpm: Option<f64>,
+    /// Mesh frequency in Hz instead of --omega (needs a physical --params set:
+    /// ω_h = 2π f / ω_n).
+    #[arg(long, value_name = "F", conflicts_with = "omega", allow_negative_numbers = true)]
+    pub mesh_hz: Option<f64>,
     /// Dimensionless half backlash b̄ (default: the parameter set's b).
     #[arg(long, allow_negative_numbers = true)]
     pub backlash: Option<f64>,

@@ -10,7 +10,7 @@ use facegear_core::model::STATE_NAMES;
 use facegear_core::response::Response;
 use facegear_core::Params;
 use facegear_planner::{
-    limits, load_param_set, AnalysisSettings, Method, ParamSet, SolverSettings,
+    limits, load_param_set, speed_factor, AnalysisSettings, Method, ParamSet, SolverSettings,
 };
 use serde_json::{json, Value};
 
@@ -25,6 +25,15 @@ pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
     let set = match &args.params {
         Some(path) => load_param_set(path)?,
         None => ParamSet::default(),
+    };
+    let speed = physical_speed(args, &set)?;
+    let resolved;
+    let args = match speed {
+        Some(sp) => {
+            resolved = ResponseArgs { omega: sp.omega, ..args.clone() };
+            &resolved
+        }
+        None => args,
     };
     check_flags(args)?;
     let steps_per_period =
@@ -69,7 +78,10 @@ pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
     let r = ws.run(&job_params, args.omega, None, &cfg).map_err(crate::failure::bad)?;
 
     let steps_used = ws.steps_per_period_used();
-    let report = report_json(args, &job_params, backlash, method, steps_used, &r);
+    let mut report = report_json(args, &job_params, backlash, method, steps_used, &r);
+    if let Some(sp) = speed {
+        report["speed"] = json!({ sp.key: sp.value, "omega_n": sp.omega_n, "z1": sp.z1 });
+    }
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
@@ -87,6 +99,36 @@ pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// ω_h given as a physical speed (`--rpm` or `--mesh-hz`), converted with the physical set's
+/// time scale (the same conversion as the `rpm` / `mesh_hz` grid axes).
+#[derive(Debug, Clone, Copy)]
+struct PhysicalSpeed {
+    key: &'static str,
+    value: f64,
+    omega_n: f64,
+    z1: f64,
+    omega: f64,
+}
+
+fn physical_speed(args: &ResponseArgs, set: &ParamSet) -> anyhow::Result<Option<PhysicalSpeed>> {
+    let (key, flag, value) = match (args.rpm, args.mesh_hz) {
+        (Some(v), _) => ("rpm", "--rpm", v),
+        (None, Some(v)) => ("mesh_hz", "--mesh-hz", v),
+        (None, None) => return Ok(None),
+    };
+    if !(value.is_finite() && value > 0.0) {
+        bad_input!("{flag} must be a finite number > 0, got {value}");
+    }
+    let Some(phys) = &set.physical else {
+        bad_input!(
+            "{flag} needs a physical parameter set (--params FILE with a [physical] table or the physical keys) to convert to omega_h"
+        );
+    };
+    let omega_n = phys.omega_n();
+    let omega = value * speed_factor(key, phys.z1, omega_n);
+    Ok(Some(PhysicalSpeed { key, value, omega_n, z1: phys.z1, omega }))
 }
 
 /// The flags' ranges: the same table ([`limits`]) the sweep file's keys are checked against.

@@ -452,7 +452,10 @@ fn apply_load_keys(
 }
 
 /// Reads a physical table (`sec` holds only physical keys) into dimensionless parameters.
-fn read_physical(sec: &Section<'_>, skip: &[&str]) -> Result<Params, PlanError> {
+fn read_physical(
+    sec: &Section<'_>,
+    skip: &[&str],
+) -> Result<(Params, PhysicalParams), PlanError> {
     let mut phys = PhysicalParams::default();
     let mut lines = KeyLines::default();
     for e in &sec.table.entries {
@@ -467,7 +470,7 @@ fn read_physical(sec: &Section<'_>, skip: &[&str]) -> Result<Params, PlanError> 
         // The built-in coefficients belong to the built-in b and poly_range: refit.
         phys.poly_coeffs = None;
     }
-    phys.to_dimensionless().map_err(|err| {
+    let params = phys.to_dimensionless().map_err(|err| {
         // Keys such as `eps` come from the dimensionless set computed from this one.
         let derived = match &err {
             ParamError::NotFinite { key, .. } | ParamError::OutOfRange { key, .. } => {
@@ -482,7 +485,8 @@ fn read_physical(sec: &Section<'_>, skip: &[&str]) -> Result<Params, PlanError> 
             }
         }
         e
-    })
+    })?;
+    Ok((params, phys))
 }
 
 /// A resolved parameter set and where its `poly_coeffs` were written, if the user wrote them.
@@ -499,12 +503,15 @@ pub struct ParamSet {
     /// `origin:line: key` of the explicit `poly_coeffs`; `None` when they are the built-in set's
     /// or fitted.
     pub poly_coeffs_given: Option<String>,
+    /// The physical set the parameters were converted from, when they were (it knows the time
+    /// scale ω_n and the pinion's teeth: physical speeds convert to ω_h).
+    pub physical: Option<PhysicalParams>,
 }
 
 impl Default for ParamSet {
     /// The built-in set ([`Params::default`]), no explicit coefficients.
     fn default() -> Self {
-        ParamSet { params: Params::default(), poly_coeffs_given: None }
+        ParamSet { params: Params::default(), poly_coeffs_given: None, physical: None }
     }
 }
 
@@ -572,20 +579,20 @@ pub(crate) fn read_param_table(
             let path = sec.key(PHYSICAL);
             let inner = Section { origin: sec.origin, path: &path, table: t, line: entry.line };
             inner.check_keys(&physical_keys())?;
-            let mut p = read_physical(&inner, &[])?;
+            let (mut p, phys) = read_physical(&inner, &[])?;
             let mut lines = KeyLines::default();
             apply_load_keys(sec, &mut p, &mut lines)?;
             p.validate().map_err(|e| param_error(sec.origin, sec.path, &lines, sec.line, e))?;
-            Ok(ParamSet { params: p, poly_coeffs_given: given_here(&inner) })
+            Ok(ParamSet { params: p, poly_coeffs_given: given_here(&inner), physical: Some(phys) })
         }
         Kind::Flat => {
             let mut skip: Vec<&str> = LOAD_KEYS.to_vec();
             skip.extend(allow);
-            let mut p = read_physical(sec, &skip)?;
+            let (mut p, phys) = read_physical(sec, &skip)?;
             let mut lines = KeyLines::default();
             apply_load_keys(sec, &mut p, &mut lines)?;
             p.validate().map_err(|e| param_error(sec.origin, sec.path, &lines, sec.line, e))?;
-            Ok(ParamSet { params: p, poly_coeffs_given: given_here(sec) })
+            Ok(ParamSet { params: p, poly_coeffs_given: given_here(sec), physical: Some(phys) })
         }
         Kind::Dimensionless => {
             let mut p = base.params.clone();
@@ -619,7 +626,8 @@ pub(crate) fn read_param_table(
                 given = None;
             }
             p.validate().map_err(|e| param_error(sec.origin, sec.path, &lines, sec.line, e))?;
-            Ok(ParamSet { params: p, poly_coeffs_given: given })
+            // Dimensionless overrides leave the physical time scale as it was.
+            Ok(ParamSet { params: p, poly_coeffs_given: given, physical: base.physical })
         }
     }
 }
