@@ -56,7 +56,15 @@ pub fn reference_points(omega_key: &str) -> Vec<(f64, f64)> {
 /// parts, each as a canonical text line (floats by their bits), sorted: two datasets have the
 /// same rows exactly when these are equal.
 pub fn dataset_rows(dir: &Path) -> (Vec<String>, Vec<String>) {
-    (table_rows(&dir.join("summary"), &["wall_ms"]), table_rows(&dir.join("points"), &[]))
+    dataset_rows_without(dir, &[])
+}
+
+/// [`dataset_rows`] without the summary columns `skip` as well (e.g. `unit_id`, which depends
+/// on how the plan groups jobs into units).
+pub fn dataset_rows_without(dir: &Path, skip: &[&str]) -> (Vec<String>, Vec<String>) {
+    let mut summary_skip = vec!["wall_ms"];
+    summary_skip.extend_from_slice(skip);
+    (table_rows(&dir.join("summary"), &summary_skip), table_rows(&dir.join("points"), &[]))
 }
 
 fn table_rows(dir: &Path, skip: &[&str]) -> Vec<String> {

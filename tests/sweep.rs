@@ -3,7 +3,9 @@
 
 use std::process::Stdio;
 
-use crate::common::{data, dataset_rows, facegear, run, scratch, stderr, sweep_ok};
+use crate::common::{
+    data, dataset_rows, dataset_rows_without, facegear, run, scratch, stderr, sweep_ok,
+};
 
 #[test]
 fn rows_do_not_depend_on_the_thread_count() {
@@ -112,6 +114,77 @@ fn killed_and_resumed_equals_uninterrupted() {
     assert_eq!(got_summary.len(), want_summary.len(), "{}", stderr(&o));
     assert!(got_summary == want_summary, "summary rows differ after kill/resume");
     assert!(got_points == want_points, "points rows differ after kill/resume");
+}
+
+/// A chain over period-2, quasi-periodic and chaotic motion (ω_h 1.21 – 1.31 of the default
+/// model), in segments of `segment` jobs with 2 warm-up runs each.
+fn chain_sweep(dir: &std::path::Path, segment: u32) -> std::path::PathBuf {
+    let path = dir.join(format!("chain-{segment}.toml"));
+    let text = format!(
+        "name = \"chain\"\n[grid]\nomega = {{ start = 1.21, stop = 1.31, count = 21 }}\ndirection = \"up\"\n\
+         [solver]\nmethod = \"rk4\"\nsteps_per_period = 256\n\
+         [analysis]\ntransient_periods = 200\nrecord_periods = 64\nmax_transient_periods = 200\n\
+         [plan]\nsegment_length = {segment}\nwarmup = 2\n[output]\nstates = [\"lam\", \"dlam\"]\n"
+    );
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Issue 13: a warm-started chain cut into segments gives the unbroken chain's rows, whatever the
+/// segment length, threads or a resume in the middle of the chain (before, each segment
+/// restarted from the static equilibrium: every row moved, and with segments of 3 the job at
+/// ω_h = 1.27 came out quasi-periodic instead of period-2).
+#[test]
+fn segmented_chains_give_the_unbroken_chains_rows() {
+    let dir = scratch("segments");
+    let unbroken = dir.join("unbroken");
+    sweep_ok(&chain_sweep(&dir, 21), &unbroken, &["--threads", "1"]);
+    let want = dataset_rows_without(&unbroken, &["unit_id"]);
+    assert_eq!(want.0.len(), 21);
+    let classes = |rows: &[String]| -> Vec<String> {
+        rows.iter()
+            .map(|r| r.split(' ').find(|f| f.starts_with("class=")).unwrap().to_string())
+            .collect()
+    };
+    let c = classes(&want.0);
+    for class in ["class=period-2", "class=chaotic"] {
+        assert!(c.iter().any(|x| x == class), "the chain should cross {class}: {c:?}");
+    }
+    for (segment, threads) in [(5, "2"), (3, "1")] {
+        let out = dir.join(format!("seg{segment}"));
+        let o = sweep_ok(&chain_sweep(&dir, segment), &out, &["--threads", threads]);
+        let log = stderr(&o);
+        let got = dataset_rows_without(&out, &["unit_id"]);
+        assert_eq!(classes(&got.0), c, "segments of {segment}: classes differ");
+        assert!(got == want, "segments of {segment}: rows differ from the unbroken chain's\n{log}");
+        assert!(log.contains("chain joins: "), "{log}");
+    }
+    // Some segments join after their warm-up (the period-2 stretch), others are re-run.
+    let o = sweep_ok(&chain_sweep(&dir, 5), &dir.join("seg5-again"), &["--threads", "1"]);
+    let log = stderr(&o);
+    let joins = log.lines().find(|l| l.contains("chain joins: ")).unwrap();
+    assert!(!joins.contains("chain joins: 0 of"), "no segment joined after its warm-up: {joins}");
+    assert!(!joins.contains("; 0 job(s) re-run"), "no job was re-run: {joins}");
+
+    // Killed after 4 of 7 units (one part each): the resume re-runs the 4 committed segments
+    // for the chain's state and gives the same rows.
+    let out = dir.join("resumed");
+    sweep_ok(&chain_sweep(&dir, 3), &out, &["--threads", "1", "--commit-units", "1"]);
+    let mut parts: Vec<_> = std::fs::read_dir(out.join("summary"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n.ends_with(".parquet"))
+        .collect();
+    parts.sort();
+    assert_eq!(parts.len(), 7, "{parts:?}");
+    for name in &parts[4..] {
+        std::fs::remove_file(out.join("summary").join(name)).unwrap();
+        std::fs::remove_file(out.join("points").join(name)).unwrap();
+    }
+    let o = sweep_ok(&chain_sweep(&dir, 3), &out, &["--threads", "2", "--resume"]);
+    let log = stderr(&o);
+    assert!(log.contains("re-running 4 committed chain segment(s)"), "{log}");
+    assert!(dataset_rows_without(&out, &["unit_id"]) == want, "resumed rows differ\n{log}");
 }
 
 #[test]

@@ -2,6 +2,7 @@
 //! the executor's own modules (sweep runner, dataset, plots) together, and maps failures to
 //! exit codes: 0 success, 2 bad input (naming the field), 1 anything else, 130 interrupted.
 
+mod chain;
 mod cli;
 mod dataset;
 mod export;

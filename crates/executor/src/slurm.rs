@@ -64,10 +64,16 @@ pub fn run(args: &SlurmArgs) -> anyhow::Result<ExitCode> {
     if args.shards == 0 {
         bad_input!("--shards must be at least 1, got 0");
     }
-    let units = plan.unit_count();
-    if u64::from(args.shards) > units {
+    // Chains are sharded whole (their segments check their joins against each other).
+    let pieces = plan.shard_pieces();
+    if u64::from(args.shards) > pieces {
+        let what = if plan.grid.direction == facegear_planner::DirectionMode::Independent {
+            "work unit(s)"
+        } else {
+            "warm-started chain(s), each run whole by one shard"
+        };
         bad_input!(
-            "--shards {}: the plan has only {units} work unit(s), so some shards would be empty; use --shards {units} or fewer",
+            "--shards {}: the plan has only {pieces} {what}, so some shards would be empty; use --shards {pieces} or fewer",
             args.shards
         );
     }

@@ -18,6 +18,7 @@ use facegear_core::response::ResponseConfig;
 use facegear_planner::{default_plan, parse_shard, plan_from_file, Plan, WorkUnit};
 use rayon::prelude::*;
 
+use crate::chain::{handover, replay_units, Chains, JoinPoint};
 use crate::cli::SweepArgs;
 use crate::dataset::{self, Dataset, DatasetSpec, DirLock, PointsBatch, SummaryRow};
 use crate::failure::{bad, bad_input};
@@ -25,10 +26,10 @@ use crate::job::{response_config, Workspace};
 use crate::manifest;
 
 /// The rows of one work unit, sent from a worker to the writer.
-struct UnitResult {
-    unit_id: u64,
-    rows: Vec<SummaryRow>,
-    points: PointsBatch,
+pub(crate) struct UnitResult {
+    pub unit_id: u64,
+    pub rows: Vec<SummaryRow>,
+    pub points: PointsBatch,
 }
 
 /// Which part of the plan this process runs.
@@ -120,13 +121,25 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     // Unit ids only (8 bytes a unit): each unit is built by the worker that runs it.
     let unit_len = |id: &u64| plan.unit_len(*id).unwrap_or(0) as usize;
     let total_jobs: usize = units.iter().map(unit_len).sum();
-    let todo: Vec<u64> = units.into_iter().filter(|id| !committed.contains(id)).collect();
+    // A chain resumed in the middle first re-runs its committed segments (their rows are not
+    // written again) for the state its next segment joins (crate::chain).
+    let replay = replay_units(&plan, &units, &committed);
+    let open: Vec<u64> = units.iter().copied().filter(|id| !committed.contains(id)).collect();
+    let done_jobs: usize = total_jobs - open.iter().map(unit_len).sum::<usize>();
+    let todo: Vec<u64> =
+        units.into_iter().filter(|id| !committed.contains(id) || replay.contains(id)).collect();
     drop(committed);
-    let done_jobs: usize = total_jobs - todo.iter().map(unit_len).sum::<usize>();
     if args.resume && done_jobs > 0 {
         eprintln!(
             "facegear: resuming {}: {done_jobs} of {total_jobs} jobs already committed",
             dir.display()
+        );
+    }
+    if !replay.is_empty() {
+        eprintln!(
+            "facegear: re-running {} committed chain segment(s) ({} jobs, rows not rewritten) for the state the chain continues from",
+            replay.len(),
+            replay.iter().map(unit_len).sum::<usize>()
         );
     }
     // The committed jobs' classes, so that the progress line's counts add up to its job count.
@@ -157,6 +170,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         total_jobs,
         done_jobs,
         done_classes,
+        replay: &replay,
     };
     let outcome = execute(&run, &todo, &mut data).map_err(|e| {
         let full = format!("{e:#}").contains("No space left on device")
@@ -406,6 +420,8 @@ struct RunSpec<'a> {
     done_jobs: usize,
     /// Classes of the jobs committed before this run.
     done_classes: BTreeMap<String, usize>,
+    /// Committed chain units run again for the state their successors join (rows not sent).
+    replay: &'a std::collections::BTreeSet<u64>,
 }
 
 fn execute(run: &RunSpec<'_>, todo: &[u64], data: &mut Dataset) -> anyhow::Result<Outcome> {
@@ -419,21 +435,28 @@ fn execute(run: &RunSpec<'_>, todo: &[u64], data: &mut Dataset) -> anyhow::Resul
     let cfg = response_config(&plan.analysis, false);
     let writer_failed = AtomicBool::new(false);
     let in_flight = AtomicUsize::new(0);
-    std::thread::scope(|scope| {
+    let chains = Chains::new(plan, todo, run.replay);
+    let outcome = std::thread::scope(|scope| {
         let writer_failed = &writer_failed;
         let in_flight = &in_flight;
+        let chains = &chains;
+        let stop = move || interrupt.requested() || writer_failed.load(Ordering::Relaxed);
         scope.spawn(move || {
             pool.install(|| {
                 todo.par_iter().with_max_len(1).for_each_init(
                     || (tx.clone(), Workspace::new(&plan.solver)),
                     |(tx, ws), &unit_id| {
-                        if interrupt.requested() || writer_failed.load(Ordering::Relaxed) {
+                        if stop() {
                             return;
                         }
                         let Some(unit) = plan.unit(unit_id) else { return };
                         in_flight.fetch_add(1, Ordering::Relaxed);
-                        let result = run_unit(plan, &unit, ws, &cfg);
-                        let _ = tx.send(result);
+                        match plan.segment(unit_id) {
+                            Some(seg) => chains.run(&unit, seg, ws, &cfg, tx, &stop),
+                            None => {
+                                let _ = tx.send(run_unit(plan, &unit, ws, &cfg));
+                            }
+                        }
                     },
                 );
             });
@@ -444,7 +467,18 @@ fn execute(run: &RunSpec<'_>, todo: &[u64], data: &mut Dataset) -> anyhow::Resul
             writer_failed.store(true, Ordering::Relaxed);
         }
         r
-    })
+    });
+    let s = &chains.stats;
+    let segments = s.segments.load(Ordering::Relaxed);
+    if segments > 0 {
+        eprintln!(
+            "facegear: chain joins: {} of {segments} segment(s) joined the chain after their warm-up; {} job(s) re-run from the chain's state; {} join check(s) missed by less than 1e-9 of the extent",
+            s.joined.load(Ordering::Relaxed),
+            s.rerun_jobs.load(Ordering::Relaxed),
+            s.near_misses.load(Ordering::Relaxed)
+        );
+    }
+    outcome
 }
 
 /// Receives unit results, commits them in batches, shows progress.
@@ -507,125 +541,177 @@ fn write_loop(
     }
 }
 
-/// Runs the jobs of one unit in order (warm-starting along a chain) and builds their rows.
-fn run_unit(plan: &Plan, unit: &WorkUnit, ws: &mut Workspace, cfg: &ResponseConfig) -> UnitResult {
-    let mut rows = Vec::with_capacity(unit.jobs.len());
-    let n_points = unit.jobs.len() * cfg.record_periods as usize;
+/// Runs the jobs of one independent unit, each from the static equilibrium, and builds their rows.
+pub(crate) fn run_unit(
+    plan: &Plan,
+    unit: &WorkUnit,
+    ws: &mut Workspace,
+    cfg: &ResponseConfig,
+) -> UnitResult {
+    let runs: Vec<JobRun> = unit
+        .jobs
+        .iter()
+        .filter_map(|&id| plan.job(id))
+        .map(|job| run_job(plan, unit, &job, None, ws, cfg))
+        .collect();
+    unit_result(plan, unit.unit_id, runs)
+}
+
+/// The rows of one unit from its job runs, in run order.
+pub(crate) fn unit_result(plan: &Plan, unit_id: u64, runs: Vec<JobRun>) -> UnitResult {
+    let n_points: usize = runs.iter().map(|r| r.points.len()).sum();
     let mut points = PointsBatch::with_capacity(plan.output.states.len(), n_points);
     points.axis_names = plan.grid.column_names().iter().map(|n| n.to_string()).collect();
     points.axes = vec![Vec::with_capacity(n_points); points.axis_names.len()];
-    let mut state: Option<State> = None;
-    let mut values = vec![0.0; plan.output.states.len()];
-    // Warm-up: settle on the branch before the segment's first recorded job (no exponent).
+    let mut rows = Vec::with_capacity(runs.len());
+    for mut r in runs {
+        points.append(&mut r.points);
+        rows.push(r.row);
+    }
+    UnitResult { unit_id, rows, points }
+}
+
+/// The warm-up runs of a chain unit, in run order, the first from the static equilibrium (no
+/// exponent): the state the unit's first job starts from, and where the last run ended when on
+/// a periodic orbit (what the join with the segment before compares).
+pub(crate) fn warm_up(
+    plan: &Plan,
+    unit: &WorkUnit,
+    ws: &mut Workspace,
+    cfg: &ResponseConfig,
+) -> (Option<State>, Option<JoinPoint>) {
     let warm_cfg = ResponseConfig { lyapunov: false, ..*cfg };
-    let axis_names = plan.grid.column_names();
+    let (mut state, mut end) = (None, None);
     for warm in unit.warmup_jobs.iter().filter_map(|&id| plan.job(id)) {
         let r = catch_unwind(AssertUnwindSafe(|| {
             let p = ws.job_params(&job_base(plan, &warm), warm.backlash)?;
             ws.run(&p, warm.omega, state.as_ref(), &warm_cfg)
         }));
-        state = match r {
-            Ok(Ok(resp)) if resp.status.as_str() == "ok" => Some(resp.final_state),
-            _ => None,
+        (state, end) = match r {
+            Ok(Ok(resp)) if resp.status.as_str() == "ok" => {
+                (Some(handover(&resp.final_state)), JoinPoint::of(&resp))
+            }
+            _ => (None, None),
         };
     }
-    for &job_id in &unit.jobs {
-        let Some(job) = plan.job(job_id) else { continue };
-        let start = Instant::now();
-        let outcome = catch_unwind(AssertUnwindSafe(|| {
-            fault_panic(job.omega);
-            let p = ws.job_params(&job_base(plan, &job), job.backlash)?;
-            ws.run(&p, job.omega, state.as_ref(), cfg).map(|r| (r, p))
-        }));
-        let wall_ms = start.elapsed().as_secs_f64() * 1e3;
-        let direction = job.direction.as_str();
-        let mut row = SummaryRow {
-            job_id,
-            omega: job.omega,
-            backlash: job.backlash,
-            direction: direction.to_string(),
-            class: "unclassified".into(),
-            period: 0,
-            contact: crate::job::CONTACT_UNCLASSIFIED.into(),
-            wall_ms,
-            status: "failed".into(),
-            unit_id: unit.unit_id,
-            axes: axis_names.iter().zip(job.columns).map(|(n, v)| (n.to_string(), v)).collect(),
-            ..SummaryRow::default()
-        };
-        match outcome {
-            Ok(Ok((r, p))) => {
-                let status = r.status.as_str();
-                row.status = status.to_string();
-                row.message = crate::job::job_message(&p, job.omega, &r);
-                row.rhs_evals = r.stats.rhs_evals;
-                row.steps = r.stats.steps;
-                if status == "failed" {
-                    state = None;
+    (state, end)
+}
+
+/// One job run: its summary row and points, and what a chain needs from it.
+pub(crate) struct JobRun {
+    pub row: SummaryRow,
+    pub points: PointsBatch,
+    /// The state the next job of a chain starts from: the final state rounded by
+    /// [`handover`] (`None`: the static equilibrium; always `None` in independent units and
+    /// after a job that did not end `ok`).
+    pub next: Option<State>,
+    /// Where the job ended, when on a periodic orbit (what a join compares).
+    pub end: Option<JoinPoint>,
+}
+
+/// Runs one job of `unit` from `start` (the static equilibrium when `None`) and builds its rows.
+pub(crate) fn run_job(
+    plan: &Plan,
+    unit: &WorkUnit,
+    job: &facegear_planner::Job,
+    start: Option<&State>,
+    ws: &mut Workspace,
+    cfg: &ResponseConfig,
+) -> JobRun {
+    let job_id = job.job_id;
+    let mut points =
+        PointsBatch::with_capacity(plan.output.states.len(), cfg.record_periods as usize);
+    let mut values = vec![0.0; plan.output.states.len()];
+    let axis_names = plan.grid.column_names();
+    let (mut next, mut end) = (None, None);
+    let started = Instant::now();
+    let outcome = catch_unwind(AssertUnwindSafe(|| {
+        fault_panic(job.omega);
+        let p = ws.job_params(&job_base(plan, job), job.backlash)?;
+        ws.run(&p, job.omega, start, cfg).map(|r| (r, p))
+    }));
+    let wall_ms = started.elapsed().as_secs_f64() * 1e3;
+    let direction = job.direction.as_str();
+    let mut row = SummaryRow {
+        job_id,
+        omega: job.omega,
+        backlash: job.backlash,
+        direction: direction.to_string(),
+        class: "unclassified".into(),
+        period: 0,
+        contact: crate::job::CONTACT_UNCLASSIFIED.into(),
+        wall_ms,
+        status: "failed".into(),
+        unit_id: unit.unit_id,
+        axes: axis_names.iter().zip(job.columns).map(|(n, v)| (n.to_string(), v)).collect(),
+        ..SummaryRow::default()
+    };
+    match outcome {
+        Ok(Ok((r, p))) => {
+            let status = r.status.as_str();
+            row.status = status.to_string();
+            row.message = crate::job::job_message(&p, job.omega, &r);
+            row.rhs_evals = r.stats.rhs_evals;
+            row.steps = r.stats.steps;
+            if status != "failed" {
+                row.class = r.class.as_str().into_owned();
+                row.period = r.period;
+                row.lle = r.lle;
+                row.lle_err = r.lle_err;
+                row.settled = r.settled;
+                row.transient_used = r.transient_used;
+                if let Some((re, im)) = r.floquet.as_ref().and_then(|f| f.critical()) {
+                    (row.mu_re, row.mu_im, row.mu_abs) = (Some(re), Some(im), Some(re.hypot(im)));
+                }
+                row.lam_min = r.lam_min;
+                row.lam_max = r.lam_max;
+                row.lam_rms = r.lam_rms;
+                row.lam_mean = r.load.lam_mean;
+                row.lam_std = r.load.lam_std;
+                row.lam_pp = r.load.lam_pp;
+                row.dlf = r.load.dlf;
+                row.zero_one_k = r.evidence.zero_one_k;
+                row.distinct_points = r.evidence.distinct_points as u32;
+                row.spectral_lines = r.evidence.line_count as u32;
+                row.broadband_fraction = r.evidence.broadband_fraction;
+                if status == "ok" {
+                    row.contact = r.contact.as_str().to_string();
+                    row.separation_fraction = Some(r.contact_fractions.separation);
+                    row.backside_fraction = Some(r.contact_fractions.back);
                 } else {
-                    row.class = r.class.as_str().into_owned();
-                    row.period = r.period;
-                    row.lle = r.lle;
-                    row.lle_err = r.lle_err;
-                    row.settled = r.settled;
-                    row.transient_used = r.transient_used;
-                    if let Some((re, im)) = r.floquet.as_ref().and_then(|f| f.critical()) {
-                        (row.mu_re, row.mu_im, row.mu_abs) =
-                            (Some(re), Some(im), Some(re.hypot(im)));
+                    row.class = "diverged".into();
+                }
+                for (k, x) in r.poincare.iter().enumerate() {
+                    for (v, &i) in values.iter_mut().zip(&plan.output.states) {
+                        *v = x[i];
                     }
-                    row.lam_min = r.lam_min;
-                    row.lam_max = r.lam_max;
-                    row.lam_rms = r.lam_rms;
-                    row.lam_mean = r.load.lam_mean;
-                    row.lam_std = r.load.lam_std;
-                    row.lam_pp = r.load.lam_pp;
-                    row.dlf = r.load.dlf;
-                    row.zero_one_k = r.evidence.zero_one_k;
-                    row.distinct_points = r.evidence.distinct_points as u32;
-                    row.spectral_lines = r.evidence.line_count as u32;
-                    row.broadband_fraction = r.evidence.broadband_fraction;
-                    if status == "ok" {
-                        row.contact = r.contact.as_str().to_string();
-                        row.separation_fraction = Some(r.contact_fractions.separation);
-                        row.backside_fraction = Some(r.contact_fractions.back);
-                    } else {
-                        row.class = "diverged".into();
-                    }
-                    for (k, x) in r.poincare.iter().enumerate() {
-                        for (v, &i) in values.iter_mut().zip(&plan.output.states) {
-                            *v = x[i];
-                        }
-                        points.push(
-                            job_id,
-                            job.omega,
-                            job.backlash,
-                            direction,
-                            r.first_section + k as u32,
-                            &values,
-                        );
-                        points.push_axes(&row.axes);
-                    }
-                    state =
-                        if unit.warm_start && status == "ok" { Some(r.final_state) } else { None };
+                    points.push(
+                        job_id,
+                        job.omega,
+                        job.backlash,
+                        direction,
+                        r.first_section + k as u32,
+                        &values,
+                    );
+                    points.push_axes(&row.axes);
+                }
+                if unit.warm_start && status == "ok" {
+                    next = Some(handover(&r.final_state));
+                    end = JoinPoint::of(&r);
                 }
             }
-            Ok(Err(model_error)) => {
-                row.message = Some(model_error.to_string());
-                state = None;
-            }
-            Err(panic) => {
-                let what = panic
-                    .downcast_ref::<&str>()
-                    .map(|s| s.to_string())
-                    .or_else(|| panic.downcast_ref::<String>().cloned())
-                    .unwrap_or_else(|| "unknown panic".into());
-                row.message = Some(format!("internal error (panic): {what}"));
-                state = None;
-            }
         }
-        rows.push(row);
+        Ok(Err(model_error)) => row.message = Some(model_error.to_string()),
+        Err(panic) => {
+            let what = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".into());
+            row.message = Some(format!("internal error (panic): {what}"));
+        }
     }
-    UnitResult { unit_id: unit.unit_id, rows, points }
+    JobRun { row, points, next, end }
 }
 
 /// `sweep --dry-run`: the plan in numbers and a time estimate from one or two calibration jobs

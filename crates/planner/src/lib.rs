@@ -76,7 +76,7 @@ pub use crate::params_file::{
 };
 pub use crate::plan::{
     AnalysisSettings, ChainAxis, Direction, DirectionMode, Estimate, GridSummary, Job, Method,
-    OutputSettings, ParamAxis, Plan, SolverSettings, SpeedAxis, UnitSettings, WorkUnit,
+    OutputSettings, ParamAxis, Plan, Segment, SolverSettings, SpeedAxis, UnitSettings, WorkUnit,
     MAX_AXIS_COLUMNS, MAX_PARAM_AXES, STATE_NAMES,
 };
 pub use crate::shard::parse_shard;

@@ -314,6 +314,33 @@ pub struct WorkUnit {
     pub warm_start: bool,
 }
 
+/// Where a chain unit sits on its chain: the line (direction and other-axes combination) and
+/// the segment's place on it.
+///
+/// Segments of one line are consecutive unit ids: segment `index` of line `line` is unit
+/// `line · count + index`, and its predecessor on the chain is the unit before it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Segment {
+    /// The chain: `direction index · nb + other-axes index` (with only ω_h and backlash, the
+    /// backlash index).
+    pub line: u64,
+    /// The segment's place on the chain, from 0 (the segment that starts the chain).
+    pub index: u64,
+    /// Segments on the chain.
+    pub count: u64,
+}
+
+impl Segment {
+    /// The unit id of the segment before this one on the chain (`None` for the first).
+    pub fn predecessor(self) -> Option<u64> {
+        (self.index > 0).then(|| self.line * self.count + self.index - 1)
+    }
+    /// The unit id of segment `index` of this chain.
+    pub fn unit_of(self, index: u64) -> u64 {
+        self.line * self.count + index
+    }
+}
+
 /// A resolved sweep: a pure function of the sweep text and the parameter file it names.
 ///
 /// Jobs and work units are not stored: [`Plan::job`] and [`Plan::unit`] compute them from
@@ -402,6 +429,24 @@ impl Plan {
         self.index().unit_count()
     }
 
+    /// Where chain unit `id` sits on its chain; `None` for independent units and past
+    /// [`Plan::unit_count`].
+    pub fn segment(&self, id: u64) -> Option<Segment> {
+        self.index().segment(id)
+    }
+
+    /// The number of pieces [`Plan::shard`] deals out: the work units of independent jobs, the
+    /// chains of warm-started ones (a chain is never split between shards). More shards than
+    /// this leave some empty.
+    pub fn shard_pieces(&self) -> u64 {
+        let index = self.index();
+        if index.chained() {
+            index.lines()
+        } else {
+            index.unit_count()
+        }
+    }
+
     /// All work units, in id order (each built on demand).
     pub fn units(&self) -> impl Iterator<Item = WorkUnit> + '_ {
         let l = self.index();
@@ -475,8 +520,10 @@ impl Plan {
                     s,
                     "{chains} per {per}, each job warm-started from the final state of the one before; \
                      chains split into segments of up to {} jobs, every segment after the first preceded by up to \
-                     {} warm-up runs at the preceding {key} values (integrated, not recorded), the first run of a \
-                     segment starting from the static equilibrium.",
+                     {} warm-up runs at the preceding {key} values (integrated, not recorded) from the static \
+                     equilibrium; where a segment's last warm-up run does not end on the periodic orbit and state \
+                     the chain reached there, its jobs are re-run from the chain's true state until they rejoin \
+                     it, so the rows are those of the unbroken chain up to the attractor.",
                     self.layout.segment_length, self.layout.warmup
                 );
             }
@@ -531,7 +578,7 @@ impl JobIndex<'_> {
         }
     }
     /// Length of one line (the chain axis).
-    fn nw(&self) -> u64 {
+    pub(crate) fn nw(&self) -> u64 {
         self.dim_len(self.chain_dim())
     }
     /// Number of combinations of the other axes.
@@ -542,7 +589,7 @@ impl JobIndex<'_> {
     fn directions(&self) -> &'static [Direction] {
         self.grid.direction.directions()
     }
-    fn chained(&self) -> bool {
+    pub(crate) fn chained(&self) -> bool {
         self.grid.direction != DirectionMode::Independent
     }
     /// Jobs per unit at most: the chunk size or the segment length (at least 1).
@@ -554,7 +601,7 @@ impl JobIndex<'_> {
     fn per_line(&self) -> u64 {
         self.nw().div_ceil(self.size())
     }
-    fn lines(&self) -> u64 {
+    pub(crate) fn lines(&self) -> u64 {
         self.directions().len() as u64 * self.nb()
     }
     pub(crate) fn job_count(&self) -> u64 {
@@ -621,6 +668,13 @@ impl JobIndex<'_> {
             end,
             warmup_start,
         })
+    }
+    pub(crate) fn segment(&self, id: u64) -> Option<Segment> {
+        if !self.chained() || id >= self.unit_count() {
+            return None;
+        }
+        let count = self.per_line();
+        Some(Segment { line: id / count, index: id % count, count })
     }
     /// The chain index at run-order position `pos` of a line of direction `direction`.
     fn omega_index(&self, direction: Direction, pos: u64) -> u64 {
@@ -769,6 +823,12 @@ pub(crate) fn fingerprint(
         let _ = writeln!(h, "analysis.max_transient_periods={max_transient_periods}");
     }
     let _ = writeln!(h, "output.states={:?}", output.states);
+    // Only for chains with a handover (the executor rounds the state handed from job to job to
+    // 2^-32 and verifies segment joins to the bit, so those rows changed once); independent jobs
+    // and chains of one job keep their fingerprint.
+    if index.chained() && index.nw() > 1 {
+        let _ = writeln!(h, "chain.handover=round-2^-32 joins=verified/1");
+    }
     // Only for grids with more than ω_h × backlash chained along ω_h, so that plans written
     // before parameter axes existed keep their fingerprint.
     let grid = index.grid;

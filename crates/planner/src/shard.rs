@@ -1,4 +1,6 @@
-//! Shards: the K-th of N disjoint parts of a plan (`--shard K/N`), round-robin over units.
+//! Shards: the K-th of N disjoint parts of a plan (`--shard K/N`): round-robin over units for
+//! independent jobs, round-robin over whole chains for warm-started ones (a chain's segments
+//! check their joins against each other, so they run where their predecessor's state is known).
 
 use crate::error::PlanError;
 use crate::plan::Plan;
@@ -44,12 +46,20 @@ fn check(k: u32, n: u32) -> Result<(), PlanError> {
 }
 
 impl Plan {
-    /// The unit ids of shard `k` of `n`: those that are `k` modulo `n`, ascending
-    /// ([`Plan::unit`] builds each unit). Deterministic; the `n` shards are disjoint and
-    /// together hold every unit (a shard may be empty when `n` exceeds the number of units).
+    /// The unit ids of shard `k` of `n`, ascending ([`Plan::unit`] builds each unit):
+    /// independent units whose id is `k` modulo `n`; chain units whose chain (line) is `k`
+    /// modulo `n`, so every segment of a chain is in the same shard as its predecessor.
+    /// Deterministic; the `n` shards are disjoint and together hold every unit (a shard may be
+    /// empty when `n` exceeds the number of units, or of chains).
     pub fn shard(&self, k: u32, n: u32) -> Result<Vec<u64>, PlanError> {
         check(k, n)?;
-        Ok((u64::from(k)..self.unit_count()).step_by(n as usize).collect())
+        let (k, n) = (u64::from(k), u64::from(n));
+        Ok((0..self.unit_count())
+            .filter(|&id| match self.segment(id) {
+                Some(s) => s.line % n == k,
+                None => id % n == k,
+            })
+            .collect())
     }
 }
 

@@ -622,6 +622,56 @@ fn shards_are_disjoint_and_cover_all_units() {
 }
 
 #[test]
+fn segments_locate_chain_units_and_chains_are_sharded_whole() {
+    let p = plan(&format!("{BASE}[plan]\nsegment_length = 5\n"));
+    // 21 ω in segments of 5: 5 per line; 2 b × 2 directions: 4 lines.
+    assert_eq!(p.unit_count(), 20);
+    assert_eq!(p.shard_pieces(), 4);
+    for u in p.units() {
+        let s = p.segment(u.unit_id).unwrap();
+        assert_eq!((s.line, s.index, s.count), (u.unit_id / 5, u.unit_id % 5, 5));
+        assert_eq!(s.unit_of(s.index), u.unit_id);
+        match s.predecessor() {
+            None => assert!(u.warmup_omegas.is_empty()),
+            Some(prev) => {
+                let prev = p.unit(prev).unwrap();
+                assert_eq!((prev.direction, prev.backlash), (u.direction, u.backlash));
+                // The predecessor's last job is the segment's last warm-up run.
+                assert_eq!(u.warmup_jobs.last(), prev.jobs.last());
+            }
+        }
+    }
+    // Every segment of a chain is in its predecessor's shard; the shards cover every unit once.
+    for n in 1..=5u32 {
+        let mut seen = vec![0u32; p.unit_count() as usize];
+        for k in 0..n {
+            for id in p.shard(k, n).unwrap() {
+                let s = p.segment(id).unwrap();
+                assert_eq!(s.line % u64::from(n), u64::from(k));
+                if let Some(prev) = s.predecessor() {
+                    assert!(p.shard(k, n).unwrap().contains(&prev));
+                }
+                seen[id as usize] += 1;
+            }
+        }
+        assert!(seen.iter().all(|&c| c == 1), "n = {n}");
+    }
+    let indep = plan(&BASE.replace("\"both\"", "\"independent\""));
+    assert!(indep.units().all(|u| indep.segment(u.unit_id).is_none()));
+    assert_eq!(indep.shard_pieces(), indep.unit_count());
+    assert!(indep.shard(1, 3).unwrap().iter().all(|id| id % 3 == 1));
+    // The segment length changes no row: one segment or another of the same length, the same
+    // fingerprint; another segmentation has other units, hence another fingerprint.
+    let unbroken = plan(BASE);
+    assert_eq!(unbroken.unit_count(), 4);
+    assert_eq!(
+        unbroken.fingerprint,
+        plan(&format!("{BASE}[plan]\nsegment_length = 21\n")).fingerprint
+    );
+    assert_ne!(p.fingerprint, unbroken.fingerprint);
+}
+
+#[test]
 fn log_spacing_and_mixed_axes() {
     let p =
         plan(&format!("{G}omega = {{ start = 0.1, stop = 10.0, count = 3, spacing = \"log\" }}\n"));
@@ -692,23 +742,28 @@ fn estimate_counts_everything() {
 /// Sweeps and their fingerprints. The canonical text of the jobs and units must not change;
 /// the values changed once, on purpose, when `analysis.max_transient_periods` (settled
 /// transients: it changes rows, so datasets written before must not be resumed) entered it.
+// The four chains with a handover (BASE, "u", "d", "c") changed once, deliberately, for issue 13:
+// every chain now rounds the state it hands from job to job to 2^-32 and segments verify their
+// joins to the bit (a segment that misses the chain's state is re-run from it), so their rows
+// changed and datasets written before must not be resumed. Independent jobs ("i") and chains
+// of one job ("s") are unchanged.
 const FINGERPRINTS: [(&str, &str); 6] = [
-    (BASE, "68cf024cbfa745c8"),
+    (BASE, "0e7770cee5b50ca6"),
     (
         "name = \"i\"\n[grid]\nomega = { start = 1.0, stop = 2.0, count = 21 }\nbacklash = [1.0, 2.0, 3.5]\n[plan]\nchunk_size = 5\n",
         "f4040c2d136a6e33",
     ),
     (
         "name = \"u\"\n[grid]\nomega = { start = 1.0, stop = 2.1, count = 23 }\nbacklash = [0.5, 1.5]\ndirection = \"up\"\n[plan]\nsegment_length = 10\nwarmup = 3\n",
-        "d98c9535aeeabfcd",
+        "00df96dd338979f3",
     ),
     (
         "name = \"d\"\n[grid]\nomega = { start = 0.5, stop = 3.0, count = 37 }\ndirection = \"down\"\n[plan]\nsegment_length = 8\nwarmup = 12\n",
-        "3acd2adf2635959f",
+        "0726f0d416384455",
     ),
     (
         "name = \"c\"\n[grid]\nomega = { start = 1.0, stop = 2.1, count = 23 }\nbacklash = [1.0, 2.0]\ndirection = \"both\"\n[plan]\nsegment_length = 10\nwarmup = 3\n",
-        "7a13e2b0bf87327e",
+        "a932f41e49bb7fe4",
     ),
     (
         "name = \"s\"\n[grid]\nomega = [1.5]\ndirection = \"both\"\n[solver]\nmax_step = 0.01\n[plan]\nsegment_length = 1\nwarmup = 0\n",

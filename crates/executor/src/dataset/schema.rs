@@ -328,7 +328,6 @@ impl PointsBatch {
     }
 
     /// Number of rows.
-    #[allow(dead_code)]
     pub fn len(&self) -> usize {
         self.job_id.len()
     }

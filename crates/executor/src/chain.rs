@@ -1,0 +1,353 @@
+//! Warm-started chains split into segments that still give the unbroken chain's rows.
+//!
+//! The segments of a chain run in parallel, each from its warm-up (the runs at the chain
+//! positions before it, the first from the static equilibrium). They are then resolved in
+//! chain order, by whichever worker finishes the segment that is next: a segment whose last
+//! warm-up run ended on a periodic orbit and hands over the very state (to the bit, after the
+//! rounding of [`handover`] that every chain applies) that the chain's true run hands over at
+//! that ω ([`JoinPoint::joins`]) keeps its rows; any other segment's jobs are
+//! re-run from the chain's true state, one after another, until one of them ends (by the same
+//! test) where the segment's own run of that job ended, from which on the segment's rows are
+//! kept. The first segment of a chain starts from the static equilibrium, as the unbroken
+//! chain does, and needs no check.
+//!
+//! A segmented chain's rows are therefore the unbroken chain's rows, a function of the plan
+//! alone (each decision compares two runs that are themselves functions of the plan), never of
+//! threads, shards or resumes; chains are sharded whole (`Plan::shard`), and a resumed chain
+//! first re-runs its committed segments (rows not written again) to recover the state its next
+//! segment joins.
+
+use std::collections::{BTreeMap, BTreeSet, HashMap, HashSet};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::SyncSender;
+use std::sync::{Mutex, MutexGuard};
+
+use facegear_core::model::State;
+use facegear_core::response::{Response, ResponseConfig};
+use facegear_planner::{Plan, Segment, WorkUnit};
+
+use crate::job::Workspace;
+use crate::sweep::{run_job, unit_result, warm_up, JobRun, UnitResult};
+
+/// The grid every state handed from one job of a chain to the next is rounded to (each of the
+/// 12 components to the nearest multiple of 2⁻³², about 2.3e-10; exact in f64 below 2²¹):
+/// far below the solvers' own error, and coarse enough that two runs that converged onto one
+/// periodic orbit hand over the same state to the bit, which is what lets a segment join its
+/// chain (measured on `sweeps/default.toml` cut into segments of 50, without the rounding: 0
+/// of 8 warm-ups ended on the chain's state to the bit, 168 join checks missed by less than
+/// 1e-9 of the λ extent, and the chain was re-run serially).
+pub const HANDOVER_GRID: f64 = 1.0 / 4_294_967_296.0;
+
+/// The state a chain hands to its next job: `x` rounded to [`HANDOVER_GRID`]. Every chain,
+/// unbroken or segmented, hands over states this way, so segmenting changes no row.
+pub fn handover(x: &State) -> State {
+    x.map(|v| (v / HANDOVER_GRID).round() * HANDOVER_GRID)
+}
+
+/// Two runs at one ω that did not join although their final states agree to this fraction of
+/// the λ extent (max norm over the 12 states) are counted as near misses in the log: evidence
+/// for how often an exact join is missed by rounding alone.
+pub const NEAR_MISS: f64 = 1e-9;
+
+/// Where a run ended, when it ended `ok` on a `period-n` orbit: what a join compares.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JoinPoint {
+    /// n of the `period-n` class.
+    period: u32,
+    /// λ extent over the window (`lam_max − lam_min`).
+    extent: f64,
+    /// The state handed to the next job of the chain ([`handover`] of the final state).
+    state: State,
+}
+
+impl JoinPoint {
+    /// The join point of a run: `None` unless it ended `ok`, `period-n`, with a λ extent.
+    pub fn of(r: &Response<12>) -> Option<JoinPoint> {
+        let extent = r.lam_max? - r.lam_min?;
+        (r.status.as_str() == "ok" && r.period > 0 && extent.is_finite() && extent > 0.0)
+            .then(|| JoinPoint { period: r.period, extent, state: handover(&r.final_state) })
+    }
+
+    /// The same periodic orbit at the same point, to the bit: the same period and the same
+    /// handed-over state. The chain's next job is then started from exactly the state the
+    /// unbroken chain starts it from, so every later row is the unbroken chain's row (a state
+    /// that differs even by rounding is not enough: on a chaotic stretch downstream it grows to
+    /// the size of the attractor within one job, and a class decided from a short window can
+    /// flip). Chaotic and quasi-periodic runs never join.
+    pub fn joins(&self, other: &JoinPoint) -> bool {
+        self.period == other.period
+            && self.state.iter().zip(other.state.iter()).all(|(a, b)| a.to_bits() == b.to_bits())
+    }
+
+    /// Not joined, but the same period and final states within [`NEAR_MISS`] of the larger λ
+    /// extent.
+    pub fn near(&self, other: &JoinPoint) -> bool {
+        let tol = NEAR_MISS * self.extent.max(other.extent);
+        self.period == other.period && (self.state - other.state).amax() <= tol
+    }
+}
+
+/// Whether two optional join points join (both present and [`JoinPoint::joins`]); near misses
+/// are counted in `stats`.
+fn joined(a: Option<&JoinPoint>, b: Option<&JoinPoint>, stats: &JoinStats) -> bool {
+    match (a, b) {
+        (Some(a), Some(b)) if a.joins(b) => true,
+        (Some(a), Some(b)) => {
+            if a.near(b) {
+                stats.near_misses.fetch_add(1, Ordering::Relaxed);
+            }
+            false
+        }
+        _ => false,
+    }
+}
+
+/// What the chain's true run left after a segment: the next job's start and where it ended.
+#[derive(Debug, Default)]
+struct ChainEnd {
+    next: Option<State>,
+    end: Option<JoinPoint>,
+}
+
+/// A segment run from its own warm-up.
+struct Speculative {
+    /// The end of its last warm-up run (at its predecessor's last ω).
+    entry: Option<JoinPoint>,
+    jobs: Vec<JobRun>,
+}
+
+/// One chain's resolution: the next segment to resolve, the true state before it, and the
+/// segments run but not yet resolved.
+struct Line {
+    next: u64,
+    before: ChainEnd,
+    busy: bool,
+    ready: BTreeMap<u64, Speculative>,
+}
+
+/// Counts of how joins went, for the log.
+#[derive(Debug, Default)]
+pub struct JoinStats {
+    /// Segments after the first of their chain that were resolved.
+    pub segments: AtomicU64,
+    /// Of those, the ones that joined after their warm-up (no job re-run).
+    pub joined: AtomicU64,
+    /// Jobs re-run from the chain's true state.
+    pub rerun_jobs: AtomicU64,
+    /// Join checks that failed with final states within [`NEAR_MISS`] of each other.
+    pub near_misses: AtomicU64,
+}
+
+/// The chains of one run (see the module documentation).
+pub struct Chains<'a> {
+    plan: &'a Plan,
+    lines: HashMap<u64, Mutex<Line>>,
+    /// Committed units run again only for the state they leave the chain in (rows not sent).
+    replay: HashSet<u64>,
+    /// How the joins went.
+    pub stats: JoinStats,
+}
+
+fn lock(line: &Mutex<Line>) -> MutexGuard<'_, Line> {
+    line.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+impl<'a> Chains<'a> {
+    /// The chains of the chain units among `todo` (which holds `replay`).
+    pub fn new(plan: &'a Plan, todo: &[u64], replay: &BTreeSet<u64>) -> Chains<'a> {
+        let mut lines: HashMap<u64, Line> = HashMap::new();
+        for seg in todo.iter().filter_map(|&id| plan.segment(id)) {
+            let line = lines.entry(seg.line).or_insert(Line {
+                next: seg.index,
+                before: ChainEnd::default(),
+                busy: false,
+                ready: BTreeMap::new(),
+            });
+            line.next = line.next.min(seg.index);
+        }
+        Chains {
+            plan,
+            lines: lines.into_iter().map(|(k, v)| (k, Mutex::new(v))).collect(),
+            replay: replay.iter().copied().collect(),
+            stats: JoinStats::default(),
+        }
+    }
+
+    /// Runs chain unit `unit` (segment `seg`) from its warm-up, then resolves, in chain order,
+    /// whatever of its chain is ready, sending the rows of each resolved unit to `tx` (not
+    /// those of replayed units). `stop` ends the resolution early (interrupt, writer failure):
+    /// what is not sent is run again on `--resume`.
+    pub fn run(
+        &self,
+        unit: &WorkUnit,
+        seg: Segment,
+        ws: &mut Workspace,
+        cfg: &ResponseConfig,
+        tx: &SyncSender<UnitResult>,
+        stop: &dyn Fn() -> bool,
+    ) {
+        let Some(line) = self.lines.get(&seg.line) else { return };
+        let spec = self.speculate(unit, ws, cfg);
+        let mut g = lock(line);
+        g.ready.insert(seg.index, spec);
+        if g.busy {
+            return;
+        }
+        g.busy = true;
+        loop {
+            let index = g.next;
+            let Some(spec) = g.ready.remove(&index) else {
+                g.busy = false;
+                return;
+            };
+            let before = std::mem::take(&mut g.before);
+            drop(g);
+            if stop() {
+                return;
+            }
+            let Some(u) = self.plan.unit(seg.unit_of(index)) else { return };
+            let runs = self.resolve(&u, index, spec, &before, ws, cfg);
+            let after = match runs.last() {
+                Some(r) => ChainEnd { next: r.next, end: r.end.clone() },
+                None => before,
+            };
+            if !self.replay.contains(&u.unit_id) {
+                let _ = tx.send(unit_result(self.plan, u.unit_id, runs));
+            }
+            g = lock(line);
+            g.next = index + 1;
+            g.before = after;
+        }
+    }
+
+    /// The unit's warm-up and jobs in chain order, each job from the one before.
+    fn speculate(&self, unit: &WorkUnit, ws: &mut Workspace, cfg: &ResponseConfig) -> Speculative {
+        let (mut state, entry) = warm_up(self.plan, unit, ws, cfg);
+        let mut jobs = Vec::with_capacity(unit.jobs.len());
+        for job in unit.jobs.iter().filter_map(|&id| self.plan.job(id)) {
+            let r = run_job(self.plan, unit, &job, state.as_ref(), ws, cfg);
+            state = r.next;
+            jobs.push(r);
+        }
+        Speculative { entry, jobs }
+    }
+
+    /// The unit's runs as the unbroken chain gives them, from the true chain state `before`.
+    fn resolve(
+        &self,
+        unit: &WorkUnit,
+        index: u64,
+        mut spec: Speculative,
+        before: &ChainEnd,
+        ws: &mut Workspace,
+        cfg: &ResponseConfig,
+    ) -> Vec<JobRun> {
+        if index == 0 {
+            return spec.jobs;
+        }
+        self.stats.segments.fetch_add(1, Ordering::Relaxed);
+        if joined(before.end.as_ref(), spec.entry.as_ref(), &self.stats) {
+            self.stats.joined.fetch_add(1, Ordering::Relaxed);
+            return spec.jobs;
+        }
+        let mut runs = Vec::with_capacity(spec.jobs.len());
+        let mut state = before.next;
+        for (i, job) in unit.jobs.iter().filter_map(|&id| self.plan.job(id)).enumerate() {
+            let r = run_job(self.plan, unit, &job, state.as_ref(), ws, cfg);
+            self.stats.rerun_jobs.fetch_add(1, Ordering::Relaxed);
+            state = r.next;
+            let rejoined =
+                joined(r.end.as_ref(), spec.jobs.get(i).and_then(|s| s.end.as_ref()), &self.stats);
+            runs.push(r);
+            if rejoined {
+                runs.extend(spec.jobs.drain(i + 1..));
+                break;
+            }
+        }
+        runs
+    }
+}
+
+/// The committed chain units of `units` to run again, rows not re-sent, because a later segment
+/// of their chain is still to run and joins their final state: every committed segment before
+/// the last uncommitted one of its chain. Empty for a fresh run and for independent units.
+pub fn replay_units(plan: &Plan, units: &[u64], committed: &BTreeSet<u64>) -> BTreeSet<u64> {
+    let mut last_open: HashMap<u64, u64> = HashMap::new();
+    for seg in units.iter().filter(|id| !committed.contains(id)).filter_map(|&id| plan.segment(id))
+    {
+        let e = last_open.entry(seg.line).or_insert(seg.index);
+        *e = (*e).max(seg.index);
+    }
+    units
+        .iter()
+        .copied()
+        .filter(|id| committed.contains(id))
+        .filter(|&id| {
+            plan.segment(id)
+                .is_some_and(|s| last_open.get(&s.line).is_some_and(|&open| s.index < open))
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn point(period: u32, extent: f64, x: f64) -> JoinPoint {
+        let mut state = State::zeros();
+        state[5] = x;
+        JoinPoint { period, extent, state }
+    }
+
+    #[test]
+    fn joins_need_the_same_period_and_the_same_state_to_the_bit() {
+        let a = point(2, 4.0, 1.0);
+        assert!(a.joins(&point(2, 4.0, 1.0)));
+        let next = point(2, 4.0, f64::from_bits(1.0f64.to_bits() + 1));
+        assert!(!a.joins(&next), "one ulp apart");
+        assert!(a.near(&next) && a.near(&point(2, 4.0, 1.0 + 3e-9)));
+        assert!(!a.near(&point(2, 4.0, 1.0 + 5e-9)), "beyond 1e-9 of the extent 4");
+        assert!(!a.joins(&point(1, 4.0, 1.0)) && !a.near(&point(1, 4.0, 1.0)), "another period");
+        let stats = JoinStats::default();
+        assert!(joined(Some(&a), Some(&a), &stats));
+        assert!(!joined(Some(&a), Some(&next), &stats));
+        assert_eq!(stats.near_misses.load(Ordering::Relaxed), 1);
+        assert!(!joined(Some(&a), None, &stats) && !joined(None, Some(&a), &stats));
+        assert!(!joined(None, None, &stats));
+    }
+
+    #[test]
+    fn handover_rounds_to_the_grid_so_nearby_converged_states_hand_over_the_same_bits() {
+        let mut x = State::zeros();
+        x[0] = 0.123_456_789_012_345;
+        x[5] = -2.5;
+        x[11] = 1e-14;
+        let h = handover(&x);
+        assert!((h - x).amax() <= 0.5 * HANDOVER_GRID);
+        assert_eq!(h[5], -2.5, "a multiple of the grid is kept");
+        assert_eq!(h[11], 0.0);
+        assert_eq!(handover(&h), h, "idempotent");
+        let mut y = x;
+        y[0] += 1e-13;
+        assert_eq!(handover(&y), h, "1e-13 apart, away from a cell edge: the same bits");
+        // The rounding is exact: the handed-over value is k · 2^-32.
+        let k = h[0] / HANDOVER_GRID;
+        assert_eq!(k, k.round());
+    }
+
+    #[test]
+    fn replay_covers_the_committed_segments_before_an_open_one() {
+        let text = "name = \"r\"\n[grid]\nomega = { start = 1.0, stop = 2.0, count = 10 }\n\
+                    backlash = [1.0, 2.0]\ndirection = \"up\"\n[plan]\nsegment_length = 3\n";
+        let plan = facegear_planner::plan_from_str(text, "r.toml", std::path::Path::new("."))
+            .expect("plan");
+        // Two lines of 4 segments: units 0..4 and 4..8.
+        assert_eq!(plan.unit_count(), 8);
+        let units: Vec<u64> = (0..8).collect();
+        // Line 0: 0, 1 committed, 2, 3 open; line 1 complete.
+        let committed: BTreeSet<u64> = [0, 1, 4, 5, 6, 7].into_iter().collect();
+        let replay = replay_units(&plan, &units, &committed);
+        assert_eq!(replay.into_iter().collect::<Vec<_>>(), vec![0, 1]);
+        assert!(replay_units(&plan, &units, &BTreeSet::new()).is_empty());
+    }
+}
