@@ -16,6 +16,7 @@
 //!    - `λ₁ ≤ chaos_lle` → `quasi-periodic` (if both the 0-1 test and the spectrum say chaos, it is
 //!      flagged as a disagreement; the exponent wins because K and the broadband fraction are
 //!      less reliable on records of a few hundred periods);
+//!
 //!    An exponent counts as positive only when it also exceeds `lle_z` (3) standard errors
 //!    `lle_err` (block estimates); a positive exponent within its error of zero leaves the
 //!    verdict to the 0-1 test and the spectrum (both must say chaos) and is flagged; a
@@ -151,6 +152,12 @@ pub struct Evidence {
     pub points: usize,
     /// Distinct section points at `rel_tol`.
     pub distinct_points: usize,
+    /// The scale the section tolerance is relative to: the extent of the whole recorded
+    /// trajectory over all states ([`section_tolerance`](crate::analysis::poincare::section_tolerance)).
+    pub section_scale: f64,
+    /// The distance under which two section points count as equal (`rel_tol` of the scale,
+    /// floored); the loose test uses `loose_period_factor` times it.
+    pub section_tolerance: f64,
     /// Largest Lyapunov exponent per unit time, if computed.
     pub lle: Option<f64>,
     /// Its standard error (block estimates), if known.

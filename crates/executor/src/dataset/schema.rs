@@ -333,7 +333,6 @@ impl PointsBatch {
     }
 
     /// Whether there are no rows.
-    #[allow(dead_code)]
     pub fn is_empty(&self) -> bool {
         self.job_id.is_empty()
     }
@@ -416,15 +415,9 @@ impl PointsTable {
     }
 
     /// Number of rows.
-    #[allow(dead_code)]
+    #[cfg(test)]
     pub fn len(&self) -> usize {
         self.points.len()
-    }
-
-    /// Whether there are no rows.
-    #[allow(dead_code)]
-    pub fn is_empty(&self) -> bool {
-        self.points.is_empty()
     }
 }
 
