@@ -1132,7 +1132,11 @@ impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
                 let mu = f.critical().map_or(0.0, |(re, im)| re.hypot(im));
                 let drift = remaining_drift(points, n as usize, mu);
                 if drift < tol {
-                    Assessment { period: Some(n), settled: true }
+                    // Settled onto the limit of its n-period map; a section whose last cycle
+                    // also repeats with a divisor d of n at the tolerance converges onto a
+                    // period-d orbit (a spiral onto a fixed point can repeat with period n
+                    // over a window): it is period-d.
+                    Assessment { period: Some(collapsed_period(points, n, tol)), settled: true }
                 } else {
                     let d = collapsed_period(points, n, 2.0 * drift.min(1e300) + tol);
                     Assessment { period: Some(d), settled: false }

@@ -18,9 +18,15 @@
 //!      less reliable on records of a few hundred periods);
 //!
 //!    An exponent counts as positive only when it also exceeds `lle_z` (3) standard errors
-//!    `lle_err` (block estimates); a positive exponent within its error of zero leaves the
-//!    verdict to the 0-1 test and the spectrum (both must say chaos) and is flagged; a
-//!    quasi-periodic verdict without discrete spectral lines is flagged;
+//!    `lle_err` (block estimates); an exponent above `chaos_lle` but within its error of zero
+//!    is `quasi-periodic` when the spectrum has discrete lines (not broadband) and `chaotic`
+//!    when it is broadband (the positive exponent and the spectrum agree), flagged either way;
+//!    a quasi-periodic verdict without discrete spectral lines is flagged. (Measured, issue 13:
+//!    on the up-sweep 0.5–2.5 at 600 + 200 periods, rows with a positive exponent within 3
+//!    errors and a broadband fraction 4–14 × `broadband_chaos` — ω_h = 1.2733: +0.0115 ±
+//!    0.0038, 0.028; 1.82: +0.0175 ± 0.0068, 0.0083; 1.9067: +0.0050 ± 0.0033, 0.010 — were
+//!    `quasi-periodic` when the 0-1 test was also required, where the same rows at 4000 + 400
+//!    periods, or the other run, are `chaotic`.)
 //! 4. without an exponent (`lyapunov = false`): `chaotic` when the spectrum is broadband
 //!    (flagged when the 0-1 test disagrees), else `quasi-periodic`; the reason says
 //!    "no exponent".
@@ -223,14 +229,16 @@ pub fn classify(ev: &Evidence, cfg: &ClassifyConfig) -> Classification {
             }
         }
         Some(l) if l > cfg.chaos_lle => {
-            // Positive, but within its error of zero: the other evidence decides, flagged.
-            let chaos = k_says_chaos && spectrum_says_chaos;
+            // Positive, but within its error of zero: quasi-periodic only with discrete lines;
+            // a broadband spectrum with a positive exponent is the better-supported chaos.
+            // Flagged either way.
+            let chaos = spectrum_says_chaos;
             verdict(
                 if chaos { ResponseClass::Chaotic } else { ResponseClass::QuasiPeriodic },
                 if chaos {
-                    "exponent within its error of zero; 0-1 test and broadband spectrum say chaos"
+                    "exponent positive but within its error of zero; broadband spectrum"
                 } else {
-                    "exponent within its error of zero; spectrum or 0-1 test regular"
+                    "exponent positive but within its error of zero; discrete spectral lines"
                 },
                 true,
             )
@@ -289,10 +297,19 @@ mod tests {
         check(ev(None, None, Some(0.45), 9e-3), "chaotic");
         let c = classify(&ev(None, None, Some(0.45), 9e-3), &ClassifyConfig::default());
         assert!(c.reason.contains("no exponent"), "{c:?}");
-        // An exponent above chaos_lle but within 3 standard errors of zero is not chaos alone.
+        // An exponent above chaos_lle but within 3 standard errors of zero is not chaos alone:
+        // the spectrum decides (discrete lines: quasi-periodic; broadband: chaotic), flagged.
         let within = Evidence { lle_err: Some(2e-3), ..ev(None, Some(5e-3), Some(0.1), 1e-3) };
         let c = classify(&within, &ClassifyConfig::default());
         assert_eq!(c.class.as_str(), "quasi-periodic");
+        assert!(c.disagreement);
+        let k_alone = Evidence { lle_err: Some(2e-3), ..ev(None, Some(5e-3), Some(0.9), 1e-3) };
+        assert_eq!(classify(&k_alone, &ClassifyConfig::default()).class.as_str(), "quasi-periodic");
+        // ω_h = 1.82 at 600 + 200 periods: +0.0175 ± 0.0068, K 0.34, broadband 0.0083.
+        let broad =
+            Evidence { lle_err: Some(0.0068), ..ev(None, Some(0.0175), Some(0.34), 0.0083) };
+        let c = classify(&broad, &ClassifyConfig::default());
+        assert_eq!(c.class.as_str(), "chaotic");
         assert!(c.disagreement);
         let sure = Evidence { lle_err: Some(1e-3), ..ev(None, Some(0.0197), Some(0.1), 0.0) };
         check(sure, "chaotic");

@@ -92,6 +92,33 @@ mod tests {
         assert!(stationary(&[1.0, 5.0, 9.0]), "too short to judge");
     }
 
+    /// Issue 13, ω_h = 2.2933 at 600 + 200 periods: a period-1 orbit approached along a spiral
+    /// (multiplier 0.994 turning 1/25 of a turn a period) repeats with period 25 over the window
+    /// and its 25-period drift is within the tolerance, yet it is no period-25 orbit: its last
+    /// cycle's 1-shifts are within the tolerance too, so it is period-1.
+    #[test]
+    fn a_settled_spiral_onto_a_period_1_point_collapses_to_period_1() {
+        let (rho, turn) = (0.994f64, std::f64::consts::TAU / 25.0);
+        let pts: Vec<V> = (0..200)
+            .map(|k| {
+                let (r, a) = (1e-4 * rho.powi(k), turn * f64::from(k));
+                V::new(1.0 + r * a.cos(), r * a.sin())
+            })
+            .collect();
+        let tol = 1e-4;
+        let mu25 = rho.powi(25);
+        assert!(remaining_drift(&pts, 25, mu25) < tol, "the 25-map has settled");
+        assert!((0..200).all(|k| (pts[k] - pts[k % 25]).amax() <= tol), "repeats with period 25");
+        assert!(
+            pts.iter().any(|p| (p - pts[0]).amax() > tol),
+            "no period-1 window at the tolerance"
+        );
+        assert_eq!(collapsed_period(&pts, 25, tol), 1);
+        // A true period-25 orbit (points far apart) does not collapse.
+        let p25: Vec<V> = (0..200).map(|k| v(f64::from(k % 25))).collect();
+        assert_eq!(collapsed_period(&p25, 25, tol), 25);
+    }
+
     #[test]
     fn a_period_4_section_with_period_2_shifts_collapses_to_2() {
         let pts: Vec<V> = (0..12).map(|k| v(if k % 2 == 0 { 0.0 } else { 1.0 })).collect();
