@@ -452,10 +452,7 @@ fn apply_load_keys(
 }
 
 /// Reads a physical table (`sec` holds only physical keys) into dimensionless parameters.
-fn read_physical(
-    sec: &Section<'_>,
-    skip: &[&str],
-) -> Result<(Params, PhysicalParams), PlanError> {
+fn read_physical(sec: &Section<'_>, skip: &[&str]) -> Result<(Params, PhysicalParams), PlanError> {
     let mut phys = PhysicalParams::default();
     let mut lines = KeyLines::default();
     for e in &sec.table.entries {
