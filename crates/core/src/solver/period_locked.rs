@@ -242,18 +242,14 @@ impl<const N: usize> PeriodLocked<N> {
         if let Some(k1) = self.k1 {
             return k1;
         }
-        let mut k1 = Vector::<N>::zeros();
-        let on_grid = match self.grid {
-            Some(g) if !self.table.is_empty() => same_time(self.t, g.point(self.j), g.h),
-            _ => false,
+        let phase = match self.grid {
+            Some(g) if !self.table.is_empty() && same_time(self.t, g.point(self.j), g.h) => {
+                Some(self.j_phase)
+            }
+            _ => None,
         };
-        if on_grid {
-            let row = self.j_phase * self.config.scheme.columns().len();
-            sys.rhs_forced(self.t, &self.table[row], &self.x, self.region, &mut k1);
-        } else {
-            sys.rhs(self.t, &self.x, self.region, &mut k1);
-        }
-        self.stats.rhs_evals += 1;
+        let (t, x) = (self.t, self.x);
+        let k1 = self.slope(sys, t, &x, phase);
         self.k1 = Some(k1);
         k1
     }
@@ -262,16 +258,37 @@ impl<const N: usize> PeriodLocked<N> {
     /// step's `k1` once the step to the grid point `target` is accepted.
     #[inline]
     fn end_slope<S: ForcedSystem<N>>(&mut self, sys: &S, grid: Grid, target: f64) -> Vector<N> {
-        let mut f1 = Vector::<N>::zeros();
-        if self.table.is_empty() {
-            sys.rhs(target, &self.trial, self.region, &mut f1);
-        } else {
-            let phase = if self.j_phase + 1 == grid.n { 0 } else { self.j_phase + 1 };
-            let row = phase * self.config.scheme.columns().len();
-            sys.rhs_forced(target, &self.table[row], &self.trial, self.region, &mut f1);
+        let phase = (!self.table.is_empty()).then(|| {
+            if self.j_phase + 1 == grid.n {
+                0
+            } else {
+                self.j_phase + 1
+            }
+        });
+        let trial = self.trial;
+        self.slope(sys, target, &trial, phase)
+    }
+
+    /// `f(t, x)` in `region`: with the forcing of the table's row at grid phase `phase` when
+    /// `t` is that grid point, else evaluated. One evaluation.
+    #[inline]
+    fn slope<S: ForcedSystem<N>>(
+        &mut self,
+        sys: &S,
+        t: f64,
+        x: &Vector<N>,
+        phase: Option<usize>,
+    ) -> Vector<N> {
+        let mut f = Vector::<N>::zeros();
+        match phase {
+            Some(p) => {
+                let row = p * self.config.scheme.columns().len();
+                sys.rhs_forced(t, &self.table[row], x, self.region, &mut f);
+            }
+            None => sys.rhs(t, x, self.region, &mut f),
         }
         self.stats.rhs_evals += 1;
-        f1
+        f
     }
 
     /// The stop `t_end` inside the last accepted step `prev .. t`, by cubic Hermite
