@@ -228,44 +228,50 @@ impl<const N: usize> PeriodLocked<N> {
         self.region
     }
 
-    /// Remembers the point the accepted step from `(t, x)` with slope `k1` starts from (for
+    /// Remembers the point `(t, x)` the accepted step starts from, and its slope `k1` (for
     /// `dense_stops`).
     #[inline(always)]
-    fn keep_prev(&mut self, k1: &Vector<N>) {
-        self.prev = Some(StepStart { t: self.t, x: self.x, f: *k1 });
+    fn keep_prev(&mut self) {
+        self.prev = self.k1.map(|f| StepStart { t: self.t, x: self.x, f });
     }
 
-    /// `k1 = f(t, x)`, evaluated once per trajectory point: from the forcing table when `t` is
-    /// a grid point.
-    #[inline]
-    fn k1<S: ForcedSystem<N>>(&mut self, sys: &S) -> Vector<N> {
-        if let Some(k1) = self.k1 {
-            return k1;
+    /// `k1 = f(t, x)`, evaluated once per trajectory point.
+    #[inline(always)]
+    fn ensure_k1<S: ForcedSystem<N>>(&mut self, sys: &S) {
+        if self.k1.is_none() {
+            self.eval_k1(sys);
         }
-        let mut k1 = Vector::<N>::zeros();
-        let on_grid = match self.grid {
-            Some(g) if !self.table.is_empty() => same_time(self.t, g.point(self.j), g.h),
-            _ => false,
+    }
+
+    /// Evaluates `k1`: from the forcing table when `t` is a grid point.
+    #[inline]
+    fn eval_k1<S: ForcedSystem<N>>(&mut self, sys: &S) {
+        let row = match self.grid {
+            Some(g) if !self.table.is_empty() && same_time(self.t, g.point(self.j), g.h) => {
+                Some(self.j_phase * self.config.scheme.columns().len())
+            }
+            _ => None,
         };
-        if on_grid {
-            let row = self.j_phase * self.config.scheme.columns().len();
-            sys.rhs_forced(self.t, &self.table[row], &self.x, self.region, &mut k1);
-        } else {
-            sys.rhs(self.t, &self.x, self.region, &mut k1);
+        let k1 = self.k1.insert(Vector::<N>::zeros());
+        match row {
+            Some(row) => sys.rhs_forced(self.t, &self.table[row], &self.x, self.region, k1),
+            None => sys.rhs(self.t, &self.x, self.region, k1),
         }
         self.stats.rhs_evals += 1;
-        self.k1 = Some(k1);
-        k1
     }
 
     /// The stop `t_end` inside the last accepted step `prev .. t`, by cubic Hermite
     /// interpolation of its ends and slopes (the slope at `t` is the next step's `k1`).
-    fn interpolate_stop<S: ForcedSystem<N>>(&mut self, sys: &S, prev: StepStart<N>, t_end: f64) {
-        let k1 = self.k1(sys);
-        let h = self.t - prev.t;
-        let th = ((t_end - prev.t) / h).clamp(0.0, 1.0);
-        let step = Hermite { x0: &prev.x, f0: &prev.f, x1: &self.x, f1: &k1, h };
-        self.off_grid = Some(OffGrid { t: t_end, x: step.at(th) });
+    #[inline]
+    fn interpolate_stop<S: ForcedSystem<N>>(&mut self, sys: &S, t_end: f64) {
+        self.ensure_k1(sys);
+        if let (Some(prev), Some(k1)) = (&self.prev, &self.k1) {
+            let h = self.t - prev.t;
+            let th = ((t_end - prev.t) / h).clamp(0.0, 1.0);
+            let step = Hermite { x0: &prev.x, f0: &prev.f, x1: &self.x, f1: k1, h };
+            let x = step.at(th);
+            self.off_grid = Some(OffGrid { t: t_end, x });
+        }
     }
 
     #[inline]
@@ -360,16 +366,14 @@ impl<const N: usize> Solver<N> for PeriodLocked<N> {
         let columns = scheme.columns().len();
         let evals = scheme.stages() as u64 - 1;
         loop {
-            if dense && t_end <= self.t {
-                if let Some(prev) = self.prev {
-                    // The last step passed the stop: interpolate it (or it ended there).
-                    if t_end >= self.t - snap {
-                        self.off_grid = None;
-                    } else {
-                        self.interpolate_stop(sys, prev, t_end);
-                    }
-                    return Ok(());
+            if dense && self.prev.is_some() && t_end <= self.t {
+                // The last step passed the stop: interpolate it (or it ended there).
+                if t_end >= self.t - snap {
+                    self.off_grid = None;
+                } else {
+                    self.interpolate_stop(sys, t_end);
                 }
+                return Ok(());
             }
             let next_grid = grid.point(self.j + 1);
             // `reached`: the step ends at the stop. A stop within `snap` of a grid point is that
@@ -400,9 +404,9 @@ impl<const N: usize> Solver<N> for PeriodLocked<N> {
             } else {
                 None
             };
-            let k1 = self.k1(sys);
-            let step =
-                StepSpan { t0: self.t, t1: target, x: &self.x, k1: &k1, region: self.region };
+            self.ensure_k1(sys);
+            let Some(k1) = &self.k1 else { unreachable!("ensure_k1 has just set k1") };
+            let step = StepSpan { t0: self.t, t1: target, x: &self.x, k1, region: self.region };
             match phase {
                 Some(m) => {
                     let row = &self.table[m..=m + columns];
@@ -418,6 +422,7 @@ impl<const N: usize> Solver<N> for PeriodLocked<N> {
             let mut region_after = step_region;
             let to = sys.region(&self.trial);
             if to != step_region {
+                let k1 = *k1;
                 match self.cross(sys, target, to, &k1, observer) {
                     Crossing::Handled | Crossing::Retry => continue,
                     Crossing::AcceptThen(r) => region_after = r,
@@ -432,7 +437,7 @@ impl<const N: usize> Solver<N> for PeriodLocked<N> {
             // Only a step that passes the stop is interpolated in (a crossing step always
             // keeps its start: `cross`).
             if dense && target > t_end {
-                self.keep_prev(&k1);
+                self.keep_prev();
             } else {
                 self.prev = None;
             }
@@ -441,16 +446,17 @@ impl<const N: usize> Solver<N> for PeriodLocked<N> {
                 return Ok(());
             }
             if dense && t_end < target {
-                if let Some(prev) = self.prev {
-                    self.interpolate_stop(sys, prev, t_end);
-                }
+                self.interpolate_stop(sys, t_end);
                 return Ok(());
             }
         }
     }
 
     fn time(&self) -> f64 {
-        self.off_grid.map_or(self.t, |s| s.t)
+        match &self.off_grid {
+            Some(s) => s.t,
+            None => self.t,
+        }
     }
 
     fn state(&self) -> &Vector<N> {

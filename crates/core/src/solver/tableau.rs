@@ -6,7 +6,9 @@
 //! (`col`), so that a whole grid step can take its time dependence from a table built once per
 //! job. RK4 keeps its hand-written combination (`rk4_combine`, the same arithmetic as its
 //! tableau but summed in the classical order): a generic sum would change its rounding and so
-//! every RK4 dataset. The DP5 solver reads its coefficients from [`DP5`].
+//! every RK4 dataset. The DP5 solver reads its coefficients from [`DP5`] but keeps its own
+//! stage code: its error estimate and dense output read the stages, and a crossing step skips
+//! the FSAL stage the generic combination would evaluate.
 
 use crate::system::{ForcedSystem, Forcing, Region, Vector};
 

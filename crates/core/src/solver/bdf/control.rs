@@ -3,7 +3,7 @@
 //! of the next order and step size.
 
 use super::history::{change_d, interpolate, wrms};
-use super::newton::NewtonOutcome;
+use super::newton::{NewtonOutcome, Trial};
 use super::stops::Located;
 use super::{
     Bdf, GROW_THRESHOLD, MAX_FACTOR, MAX_FAILURES, MIN_FACTOR, NEWTON_FAIL_FACTOR, NEWTON_MAXITER,
@@ -11,23 +11,6 @@ use super::{
 };
 use crate::solver::{SolveError, StepObserver};
 use crate::system::{ForcedSystem, Region, Vector};
-
-/// One attempt at a step: where it goes and the corrector's predictor.
-pub(super) struct Trial<const N: usize> {
-    /// Step size of the attempt.
-    pub(super) h: f64,
-    /// End of the attempt.
-    pub(super) t_new: f64,
-    /// `c = h / α_q` of the iteration matrix `I − c J`.
-    pub(super) c: f64,
-    /// Predicted state `Σ_{j≤q} D_j`.
-    pub(super) y_pred: Vector<N>,
-    /// `ψ = Σ_j γ_j D_j / α_q`.
-    pub(super) psi: Vector<N>,
-    /// A short last step before a stop, off the grid: the history is re-gridded to the old
-    /// spacing after it.
-    side_step: bool,
-}
 
 /// What the crossing check made of a trial step that passed the error test.
 enum Passed {

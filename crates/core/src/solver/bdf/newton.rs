@@ -5,7 +5,6 @@
 // Index loops over the matrix mirror the LAPACK formulas.
 #![allow(clippy::needless_range_loop)]
 
-use super::control::Trial;
 use super::history::wrms;
 use super::{Bdf, JAC_MAX_AGE, LU_GAMMA_CHANGE, LU_MAX_AGE, NEWTON_MAXITER, NEWTON_TOL};
 use crate::system::{ForcedSystem, Matrix, Vector};
@@ -85,6 +84,23 @@ impl<const N: usize> StackLu<N> {
             }
         }
     }
+}
+
+/// One attempt at a step: where it goes and the corrector's predictor.
+pub(super) struct Trial<const N: usize> {
+    /// Step size of the attempt.
+    pub(super) h: f64,
+    /// End of the attempt.
+    pub(super) t_new: f64,
+    /// `c = h / α_q` of the iteration matrix `I − c J`.
+    pub(super) c: f64,
+    /// Predicted state `Σ_{j≤q} D_j`.
+    pub(super) y_pred: Vector<N>,
+    /// `ψ = Σ_j γ_j D_j / α_q`.
+    pub(super) psi: Vector<N>,
+    /// A short last step before a stop, off the grid: the history is re-gridded to the old
+    /// spacing after it.
+    pub(super) side_step: bool,
 }
 
 /// How a Newton iteration ended.

@@ -95,7 +95,7 @@ impl<const N: usize> PeriodLocked<N> {
         self.stats.crossings += 1;
         // A crossing step of next to no length makes no progress (a state held on the surface).
         self.stalled = if s > STALL_FRACTION * s_full { 0 } else { self.stalled + 1 };
-        self.keep_prev(k1);
+        self.keep_prev();
         self.t = t_star;
         self.x = self.x_past;
         Self::report(obs, &mut self.t_reported, t_star, &self.x, from);

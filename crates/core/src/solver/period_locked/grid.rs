@@ -34,13 +34,22 @@ impl<const N: usize> PeriodLocked<N> {
     /// The grid of `sys`'s period: on the first advance after a reset the region is set from
     /// the state and the grid anchored at the current time (and the forcing table built:
     /// one system between resets); later advances keep it.
+    #[inline(always)]
     pub(super) fn start<S: ForcedSystem<N>>(&mut self, sys: &S) -> Result<Grid, SolveError> {
         let period = sys.period();
         match self.grid {
             // The grid of this period is anchored (every advance after the first).
-            Some(g) if g.period == period => return Ok(g),
-            Some(_) => {}
-            None => self.region = sys.region(&self.x),
+            Some(g) if g.period == period => Ok(g),
+            _ => self.anchor(sys, period),
+        }
+    }
+
+    /// [`Self::start`] when the grid is not set, or was set for another period.
+    #[cold]
+    #[inline(never)]
+    fn anchor<S: ForcedSystem<N>>(&mut self, sys: &S, period: f64) -> Result<Grid, SolveError> {
+        if self.grid.is_none() {
+            self.region = sys.region(&self.x);
         }
         let n = self.config.steps_used(period, sys.fastest_rate());
         let h = period / f64::from(n);
