@@ -95,7 +95,7 @@ impl<const N: usize> PeriodLocked<N> {
         self.stats.crossings += 1;
         // A crossing step of next to no length makes no progress (a state held on the surface).
         self.stalled = if s > STALL_FRACTION * s_full { 0 } else { self.stalled + 1 };
-        self.keep_prev(k1);
+        self.keep_prev();
         self.t = t_star;
         self.x = self.x_past;
         Self::report(obs, &mut self.t_reported, t_star, &self.x, from);
@@ -136,7 +136,7 @@ impl<const N: usize> PeriodLocked<N> {
                 // The crossing is at the sub-step's end: that sub-step is the crossing step.
                 let from = self.region;
                 self.stats.steps += 1;
-                self.keep_prev(k1);
+                self.prev = Some(super::StepStart { t: self.t, x: self.x, f: *k1 });
                 self.t = t_mid;
                 self.x = self.trial;
                 Self::report(obs, &mut self.t_reported, t_mid, &self.x, from);
