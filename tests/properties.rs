@@ -8,27 +8,7 @@
 // `!(x <= tol)` and friends are deliberate: a NaN must count as a problem.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use crate::common::{facegear, scratch, stderr};
-
-/// SplitMix64 (Steele, Lea & Flood 2014): a fixed seed gives the same cases on every machine.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn pick<'a, T>(&mut self, items: &'a [T]) -> &'a T {
-        &items[(self.next() % items.len() as u64) as usize]
-    }
-}
+use crate::common::{facegear, scratch, stderr, SplitMix64 as Rng};
 
 /// One random legal case: the parameter file's text and the CLI arguments.
 struct Case {

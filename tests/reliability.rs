@@ -16,7 +16,7 @@ use arrow_array::{Array, RecordBatch};
 use arrow_schema::DataType;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
-use crate::common::{facegear, repo, scratch, stderr};
+use crate::common::{facegear, repo, scratch, stderr, SplitMix64};
 
 // ---------------------------------------------------------------------------------------------
 // Helpers
@@ -234,23 +234,6 @@ fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
         }
     }
     map
-}
-
-/// A tiny seeded generator (SplitMix64) for reproducible "random" moments.
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -500,7 +483,7 @@ fn sigkill_at_ten_seeded_moments_then_resume_gives_the_uninterrupted_rows() {
     // start of each (resumed) run. The reference is timed while other tests share the 2 cores,
     // so it can be several times the soak run's own time: later moments let a fast run finish
     // before any kill.
-    let mut rng = SplitMix(0x5eed_0006);
+    let mut rng = SplitMix64(0x5eed_0006);
     let mut killed = 0;
     let mut finished_early = 0;
     for round in 0..10 {
