@@ -2,8 +2,8 @@
 //! reference loop, one job per solver, the cost of the analysis and of the Lyapunov exponent on
 //! top of the bare trajectory, and Parquet write throughput.
 //!
-//! The job is the issue's reference job: default face-gear parameters, ω_h = 1.22, 300 transient
-//! + 200 recorded periods, solvers at the sweep defaults (RK4 256 steps/period; Gear and DP5 at
+//! The job is the issue's reference job: default face-gear parameters, ω_h = 1.22, 300
+//! transient and 200 recorded periods, solvers at the sweep defaults (RK4 256 steps/period; Gear and DP5 at
 //! rtol 1e-9, atol 1e-11).
 //!
 //! Parquet: the bench cannot reach the binary's private `dataset` module, so it writes the same
@@ -45,7 +45,7 @@ fn job_config(lyapunov: bool, b: f64) -> ResponseConfig {
 }
 
 /// The bare reference loop of the issue: scalar classical RK4 of the explicit dimensionless
-/// system (MODEL.md), 12 states in a plain array, excitation κ(τ), F(τ) tabulated once per
+/// system (docs/model.md), 12 states in a plain array, excitation κ(τ), F(τ) tabulated once per
 /// period at the 2 × steps_per_period stage phases, the dead zone evaluated per stage from λ,
 /// no kink handling, no analysis, no observer.
 pub struct BareRk4 {

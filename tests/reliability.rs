@@ -23,7 +23,9 @@ use crate::common::{facegear, repo, scratch, stderr};
 // ---------------------------------------------------------------------------------------------
 
 /// The solver and analysis settings of every sweep here: cheap but real jobs.
-const TINY: &str = "[solver]\nmethod = \"rk4\"\nsteps_per_period = 64\n[analysis]\ntransient_periods = 20\nrecord_periods = 16\n";
+/// A fixed 20-period transient (`max_transient_periods` = `transient_periods`): these tests are
+/// about I/O and statuses, and their row counts and budgets assume the fixed length.
+const TINY: &str = "[solver]\nmethod = \"rk4\"\nsteps_per_period = 64\n[analysis]\ntransient_periods = 20\nmax_transient_periods = 20\nrecord_periods = 16\n";
 
 /// A tiny sweep file's text: `grid` is the body of its `[grid]` table, `extra` more tables.
 fn sweep_text(name: &str, grid: &str, extra: &str) -> String {
@@ -124,6 +126,7 @@ fn cell(col: &dyn Array, i: usize) -> String {
             format!("{:016x}", col.as_primitive::<Float64Type>().value(i).to_bits())
         }
         DataType::Utf8 => format!("{:?}", col.as_string::<i32>().value(i)),
+        DataType::Boolean => col.as_boolean().value(i).to_string(),
         other => panic!("unexpected column type {other}"),
     }
 }
@@ -493,8 +496,10 @@ fn sigkill_at_ten_seeded_moments_then_resume_gives_the_uninterrupted_rows() {
     let dir = scratch("sigkill-soak");
     let file = long_sweep(&dir);
     let out = dir.join("out");
-    // The moments: seeded, uniform in [5 %, 65 %) of the uninterrupted run's wall time after the
-    // start of each (resumed) run.
+    // The moments: seeded, uniform in [2 %, 20 %) of the uninterrupted run's wall time after the
+    // start of each (resumed) run. The reference is timed while other tests share the 2 cores,
+    // so it can be several times the soak run's own time: later moments let a fast run finish
+    // before any kill.
     let mut rng = SplitMix(0x5eed_0006);
     let mut killed = 0;
     let mut finished_early = 0;
@@ -502,7 +507,7 @@ fn sigkill_at_ten_seeded_moments_then_resume_gives_the_uninterrupted_rows() {
         let args: &[&str] =
             if round == 0 { &["--threads", "2"] } else { &["--threads", "2", "--resume"] };
         let mut child = spawn_sweep(&file, &out, args);
-        let delay = wall.mul_f64(0.05 + 0.6 * rng.unit());
+        let delay = wall.mul_f64(0.02 + 0.18 * rng.unit());
         std::thread::sleep(delay);
         match child.try_wait().unwrap() {
             Some(status) => {
@@ -531,7 +536,7 @@ fn sigkill_at_ten_seeded_moments_then_resume_gives_the_uninterrupted_rows() {
             assert!(!n.ends_with(".tmp"), "leftover temp file {n}");
         }
     }
-    assert!(!out.join(".lock").exists(), "the lock is released");
+    assert_lock_released(&out);
 }
 
 /// A torn (truncated) summary part, a truncated points part and a leftover `.tmp` are detected
@@ -612,7 +617,7 @@ fn sigint_after_the_first_commit_exits_130_and_resume_completes() {
         .find(|l| l.contains("Resume with:"))
         .unwrap_or_else(|| panic!("no resume line: {err}"));
     assert!(line.contains("--resume") && line.contains(&out.display().to_string()), "{line}");
-    assert!(!out.join(".lock").exists(), "the lock is released on interrupt");
+    assert_lock_released(&out);
     let o = sweep(&file, &out, &["--threads", "2", "--resume"]);
     assert_success(&o, "--resume after SIGINT");
     assert!(stderr(&o).contains("already committed"), "{}", stderr(&o));
@@ -687,7 +692,7 @@ fn a_full_disk_stops_the_sweep_cleanly_and_resume_completes() {
             p.display()
         );
     }
-    assert!(!out.join(".lock").exists(), "the lock is released");
+    assert_lock_released(&out);
     std::fs::remove_file(&filler).unwrap();
     let o = sweep(&file, &out, &["--threads", "2", "--resume"]);
     assert_success(&o, "--resume after freeing space");
@@ -699,8 +704,16 @@ fn a_full_disk_stops_the_sweep_cleanly_and_resume_completes() {
 // Concurrency: the directory lock
 // ---------------------------------------------------------------------------------------------
 
+/// A clean release leaves `DIR/.lock` empty (the file stays: every run locks the same file).
+fn assert_lock_released(dir: &Path) {
+    match std::fs::read_to_string(dir.join(".lock")) {
+        Ok(text) => assert_eq!(text, "", "the lock is released"),
+        Err(e) => assert_eq!(e.kind(), std::io::ErrorKind::NotFound, "{e}"),
+    }
+}
+
 /// A second sweep into a directory a running one owns is refused naming the owner's pid; after
-/// the owner is killed, its stale lock is recognised and replaced.
+/// the owner is killed, its OS lock is gone and its lock file is taken over and reported.
 #[test]
 fn a_second_sweep_into_a_busy_directory_is_refused_and_a_stale_lock_is_replaced() {
     let dir = scratch("lock");
@@ -730,7 +743,12 @@ fn a_second_sweep_into_a_busy_directory_is_refused_and_a_stale_lock_is_replaced(
     // Kill the owner: its lock stays behind, stale.
     signal(&owner, libc::SIGKILL);
     let _ = owner.wait();
-    assert!(out.join(".lock").exists(), "SIGKILL leaves the lock file");
+    let left = std::fs::read_to_string(out.join(".lock")).unwrap();
+    assert_eq!(
+        left.lines().next(),
+        Some(owner.id().to_string().as_str()),
+        "SIGKILL leaves the lock file naming its holder (the OS lock itself is gone)"
+    );
     let o = sweep(&file, &out, &["--threads", "2", "--resume"]);
     assert_success(&o, "--resume over a stale lock");
     assert!(
@@ -738,7 +756,7 @@ fn a_second_sweep_into_a_busy_directory_is_refused_and_a_stale_lock_is_replaced(
         "{}",
         stderr(&o)
     );
-    assert!(!out.join(".lock").exists());
+    assert_lock_released(&out);
 
     // A hand-written lock of a process that has exited is stale too.
     let mut gone = Command::new("true").spawn().unwrap();
@@ -809,7 +827,8 @@ fn a_diverging_poly7_job_is_a_diverged_row_and_the_sweep_goes_on() {
 
 /// A linear mesh (b = 0) without damping, pumped hard (eps[0] = 0.9) in a parametric
 /// resonance (ω_h = 2.4), blows up: a `diverged` row, stopped early (fewer RHS evaluations than
-/// the bounded job at ω_h = 1 in the same sweep, which is an `ok` row).
+/// the job at ω_h = 1 in the same sweep, an `ok` row: it grows only slowly and stays under the
+/// divergence bound over the fixed 36 periods; run past ~50 periods it diverges too).
 #[test]
 fn a_parametrically_unstable_linear_mesh_is_a_diverged_row() {
     let dir = scratch("diverge-linear");
@@ -902,4 +921,108 @@ fn a_panicking_job_is_a_failed_row_and_the_sweep_goes_on() {
         "{:?}",
         rows[1].3
     );
+}
+
+// ---------------------------------------------------------------------------------------------
+// Issue 12: no silent wrong answers in `facegear response`.
+
+/// `facegear response --json` with cheap settings (RK4, 64 steps per period, 20 + 16 periods).
+fn response_json(
+    dir: &Path,
+    params: Option<&str>,
+    args: &[&str],
+) -> (Option<i32>, serde_json::Value, String) {
+    let mut all: Vec<String> = vec!["response".into(), "--json".into()];
+    if let Some(text) = params {
+        let p = write_file(dir, "p.toml", text);
+        all.extend(["--params".into(), p.display().to_string()]);
+    }
+    for a in ["--solver", "rk4", "--steps-per-period", "64", "--transient", "20", "--record", "16"]
+    {
+        all.push(a.into());
+    }
+    all.extend(args.iter().map(|s| s.to_string()));
+    let o = facegear().args(&all).output().unwrap();
+    let v = serde_json::from_slice(&o.stdout).unwrap_or(serde_json::Value::Null);
+    (o.status.code(), v, stderr(&o))
+}
+
+/// Item 1: `b = 5` in a poly7 parameter file (and `--backlash 5` on top) kept the polynomial
+/// fitted for b = 2.893; now the polynomial is the fit for b = 5, as `poly_coeffs = "fit"` gives.
+#[test]
+fn poly7_with_another_b_uses_the_polynomial_of_that_b() {
+    let dir = scratch("poly7-b");
+    let default = facegear_core::Params::default().poly_coeffs.unwrap();
+    let coeffs = |v: &serde_json::Value| -> Vec<f64> {
+        v["params"]["poly_coeffs"]
+            .as_array()
+            .expect("poly_coeffs")
+            .iter()
+            .map(|c| c.as_f64().unwrap())
+            .collect()
+    };
+    let (code, fit, err) =
+        response_json(&dir, Some("backlash = \"poly7\"\nb = 5\npoly_coeffs = \"fit\"\n"), &[]);
+    assert_eq!(code, Some(0), "{err}");
+    for extra in [&[][..], &["--backlash", "5"][..]] {
+        let (code, v, err) = response_json(&dir, Some("backlash = \"poly7\"\nb = 5\n"), extra);
+        assert_eq!(code, Some(0), "{err}");
+        assert_ne!(coeffs(&v), default.to_vec(), "{extra:?}: still the polynomial of b = 2.893");
+        assert_eq!(coeffs(&v), coeffs(&fit), "{extra:?}");
+        assert_eq!(v["lam_max"], fit["lam_max"], "{extra:?}");
+    }
+    // Explicit coefficients belong to their b: another --backlash is refused, naming both.
+    let (code, _, err) = response_json(
+        &dir,
+        Some("backlash = \"poly7\"\npoly_coeffs = [0.0, 0.02, -0.0002, 4e-7]\n"),
+        &["--backlash", "4"],
+    );
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--backlash") && err.contains("poly_coeffs"), "{err}");
+}
+
+/// Item 2: poly7 with b >= poly_range fitted all zeros and every job diverged after 0 steps
+/// with no message; now exit 2 naming `b` (or `--backlash`) and `poly_range`.
+#[test]
+fn poly7_with_b_past_poly_range_is_refused_naming_both_keys() {
+    let dir = scratch("poly7-range");
+    let (code, _, err) = response_json(&dir, Some("backlash = \"poly7\"\nb = 10\n"), &[]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("b:") && err.contains("`poly_range`"), "{err}");
+    let (code, _, err) = response_json(&dir, Some("backlash = \"poly7\"\n"), &["--backlash", "7"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--backlash") && err.contains("`poly_range`"), "{err}");
+}
+
+/// Item 8: a diverged `response` said `contact: "no-impact"` with fractions summing to 0 while
+/// the sweep row said `unclassified`; now the same strings as the row, null fractions, and a
+/// message saying where and why.
+#[test]
+fn a_diverged_response_says_what_the_sweep_row_says_and_where_it_diverged() {
+    let dir = scratch("response-diverged");
+    let (code, v, err) = response_json(
+        &dir,
+        Some("backlash = \"poly7\"\nf1m = 3.0\npoly_coeffs = [0.0, 0.02, 0.0, -0.01]\n"),
+        &["--omega", "1.0"],
+    );
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(v["status"], "diverged", "{v}");
+    assert_eq!(v["class"], "diverged", "{v}");
+    assert_eq!(v["contact"], "unclassified", "{v}");
+    assert!(v["contact_fractions"].is_null(), "{v}");
+    let m = v["message"].as_str().unwrap_or_else(|| panic!("no message: {v}"));
+    assert!(m.contains("diverged at tau = ") && m.contains("section k = "), "{m}");
+}
+
+/// Item 9: `response` did not say when λ left the poly7 fit range; the sweep row did.
+#[test]
+fn response_says_when_lam_leaves_the_poly7_fit_range() {
+    let dir = scratch("response-poly-range");
+    let (code, v, err) =
+        response_json(&dir, Some("backlash = \"poly7\"\nb = 2.0\npoly_range = 3.0\n"), &[]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(v["status"], "ok", "{v}");
+    assert!(v["lam_max"].as_f64().unwrap() > 3.0, "the case must leave the range: {v}");
+    let m = v["message"].as_str().unwrap_or_else(|| panic!("no message: {v}"));
+    assert!(m.contains("lam left the poly7 fit range [-3, 3]"), "{m}");
 }

@@ -228,3 +228,123 @@ fn bad_arguments_exit_2_with_a_message() {
         );
     }
 }
+
+/// Issue 12, item 10: the sweep file refuses `steps_per_period` with `max_step`; so does the
+/// command line, naming both flags.
+#[test]
+fn steps_per_period_with_max_step_exits_2_naming_both() {
+    for solver in ["rk4", "rk8"] {
+        let out =
+            run(&["response", "--solver", solver, "--steps-per-period", "64", "--max-step", "0.1"]);
+        assert_eq!(out.status.code(), Some(2), "{solver}: {}", stderr(&out));
+        let msg = stderr(&out);
+        assert!(msg.contains("--steps-per-period") && msg.contains("--max-step"), "{msg}");
+    }
+}
+
+/// Issue 12, items 3 and 10: at ω_h = 0.01 the default 256 steps per period (h ≈ 2.45) are past
+/// RK4's and RK6's stability limit on the model's fastest mode (RK4 gave a quasi-periodic
+/// double-sided λ ∈ [−18.6, 27.0], RK6 diverged). The period-locked schemes raise the count
+/// and the JSON settings report it; gear gives the period-1 no-impact orbit, λ ∈ [3.24, 3.50].
+#[test]
+fn period_locked_schemes_raise_their_steps_past_the_stability_limit() {
+    let args = ["--omega", "0.01", "--transient", "20", "--record", "8"];
+    for solver in ["rk4", "rk6", "rk8"] {
+        let v = response_json(&[&args[..], &["--solver", solver][..]].concat());
+        assert_eq!(v["status"], "ok", "{solver}: {v}");
+        assert_eq!(v["class"], "period-1", "{solver}");
+        let (lo, hi) = (v["lam_min"].as_f64().unwrap(), v["lam_max"].as_f64().unwrap());
+        assert!(lo > 3.2 && hi < 3.55, "{solver}: λ in [{lo}, {hi}]");
+        let used = v["settings"]["steps_per_period_used"].as_u64().unwrap();
+        assert!(used > 256, "{solver}: {used} steps per period");
+        assert_eq!(v["settings"]["steps_per_period"].as_u64(), Some(used));
+    }
+    // Where the asked count is within the limit it is the count used.
+    let v = response_json(&[
+        "--omega",
+        "1.22",
+        "--transient",
+        "20",
+        "--record",
+        "8",
+        "--solver",
+        "rk4",
+    ]);
+    assert_eq!(v["settings"]["steps_per_period_used"].as_u64(), Some(256));
+    let v = response_json(&[
+        "--omega",
+        "1.22",
+        "--transient",
+        "20",
+        "--record",
+        "8",
+        "--solver",
+        "gear",
+    ]);
+    assert!(v["settings"]["steps_per_period_used"].is_null());
+}
+
+/// Issue 12, defect 4: at ω_h = 0.9012 (default set, b = 2.893) the period-1 orbit dips about
+/// 0.017 below λ = b for a fraction of a step. RK8 at `max_step = 0.4` (bench.toml's setting,
+/// 9 steps a period) saw regions at step ends only and reported `period-11` with 5 distinct
+/// points; dp5, gear and RK4 at `max_step = 0.05` give period-1 to 1e-10. Every solver, at its
+/// coarse setting, must find the short separation inside the step and agree with the fine run.
+#[test]
+fn a_contact_episode_shorter_than_a_step_is_not_missed() {
+    let base = ["--omega", "0.9012", "--transient", "400", "--record", "64"];
+    let fine = response_json(&[&base[..], &["--solver", "rk4", "--max-step", "0.05"][..]].concat());
+    assert_eq!(fine["class"], "period-1", "{}", fine["evidence"]);
+    let truth = lam_points(&fine)[0];
+    for solver in [
+        &["--solver", "rk8", "--max-step", "0.4"][..],
+        &["--solver", "rk6", "--max-step", "0.4"][..],
+        &["--solver", "rk4", "--max-step", "0.2"][..],
+        &["--solver", "dp5", "--rtol", "1e-5"][..],
+        &["--solver", "gear", "--rtol", "1e-5"][..],
+    ] {
+        let v = response_json(&[&base[..], solver].concat());
+        assert_eq!(v["class"], "period-1", "{solver:?}: {}", v["evidence"]);
+        let p = lam_points(&v)[0];
+        let d = (p.0 - truth.0).abs().max((p.1 - truth.1).abs());
+        assert!(d < 1e-4, "{solver:?}: section point {p:?} against {truth:?}");
+        // The separation is seen: two crossings a period at least.
+        assert!(v["stats"]["crossings"].as_u64().unwrap() >= 2 * 464, "{solver:?}: {}", v["stats"]);
+    }
+}
+
+/// Issue 18: `--rpm` / `--mesh-hz` give ω_h as a physical speed with a physical parameter set
+/// (docs/model.md "Scaling": ω_h = Ω_h / ω_n, ω_n = sqrt(km / Me), Me = I1 I2 / (I1 r2² + I2
+/// r1²); Ω_h = 2π z1 rpm / 60 or 2π f_mesh). The run is the run at that ω_h.
+#[test]
+fn response_takes_a_physical_speed_with_a_physical_set() {
+    let params = crate::common::data("params/dimensional.json");
+    let params = params.to_str().unwrap();
+    // tests/data/params/dimensional.json: z1 = 25, I1 = 0.0025, I2 = 0.18, r1 = 0.05,
+    // r2 = 0.16, km = 2e8.
+    let me = 0.0025 * 0.18 / (0.0025 * 0.16f64.powi(2) + 0.18 * 0.05f64.powi(2));
+    let omega_n = (2e8 / me).sqrt();
+    let short = ["--transient", "40", "--record", "16", "--solver", "rk8", "--params", params];
+    let rpm = 3000.0;
+    let v = response_json(&[&short[..], &["--rpm", "3000"][..]].concat());
+    let want = 2.0 * std::f64::consts::PI * 25.0 * rpm / 60.0 / omega_n;
+    let got = v["omega"].as_f64().unwrap();
+    assert!((got / want - 1.0).abs() < 1e-12, "omega {got} against {want}");
+    assert_eq!(v["speed"]["rpm"].as_f64(), Some(rpm));
+    assert!((v["speed"]["omega_n"].as_f64().unwrap() / omega_n - 1.0).abs() < 1e-12);
+    // The same run as --omega at that value (its shortest round-trip text).
+    let same = response_json(&[&short[..], &["--omega", &got.to_string()][..]].concat());
+    assert_eq!(v["poincare"], same["poincare"]);
+    // --mesh-hz: the mesh frequency z1 rpm / 60 Hz is the same speed.
+    let hz = response_json(&[&short[..], &["--mesh-hz", "1250"][..]].concat());
+    assert!((hz["omega"].as_f64().unwrap() / want - 1.0).abs() < 1e-12);
+    // Without a physical set, or with --omega too: exit 2 naming the flag.
+    for (args, needle) in [
+        (vec!["response", "--rpm", "3000"], "--rpm needs a physical parameter set"),
+        (vec!["response", "--rpm", "-5", "--params", params], "--rpm must be"),
+        (vec!["response", "--rpm", "3000", "--omega", "1.0"], "--omega"),
+    ] {
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+    }
+}

@@ -2,7 +2,10 @@
 //!
 //! Their reference parameters and results are in `tests/data/` (provenance in its README).
 
+mod axes;
 mod common;
+mod figures;
+mod properties;
 mod reliability;
 mod response;
 mod slurm;

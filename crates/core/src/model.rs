@@ -1,16 +1,16 @@
-//! The non-orthogonal face-gear pair: the dimensionless 6-DOF, 12-state system of MODEL.md
+//! The non-orthogonal face-gear pair: the dimensionless 6-DOF, 12-state system of docs/model.md
 //! ("Dimensionless 6-DOF system (Eq. 12, corrected and verified)", explicit form), its analytic
 //! Jacobian, the static equilibrium it starts from, and the backlash models (exact dead zone,
 //! the constrained 7th-order polynomial fit).
 
 use crate::params::{BacklashModel, ParamError, Params};
 use crate::system::{ForcedSystem, Forcing, Matrix, Region, Vector};
-use crate::systems::{deadzone_boundary, deadzone_neighbour, deadzone_region};
+use crate::systems::{deadzone_boundary, deadzone_excursion, deadzone_neighbour, deadzone_region};
 
 /// The 12-state vector `[y1, z1, y2, z2, x2, lam, dy1, dz1, dy2, dz2, dx2, dlam]`.
 pub type State = Vector<12>;
 
-/// State names in state-vector order (CONTRACT.md: `lam`, never `lambda`).
+/// State names in state-vector order (docs/interface.md: `lam`, never `lambda`).
 pub const STATE_NAMES: [&str; 12] =
     ["y1", "z1", "y2", "z2", "x2", "lam", "dy1", "dz1", "dy2", "dz2", "dx2", "dlam"];
 
@@ -24,6 +24,9 @@ pub const MAX_ERROR_HARMONICS: usize = 8;
 
 /// A trajectory beyond this magnitude in any state (λ units: 10 µm each by default) is diverged.
 pub const DIVERGENCE_BOUND: f64 = 1e4;
+
+/// Largest |λ| at which [`FaceGear::fastest_rate`] samples a poly7 mesh's slope.
+const POLY_RATE_REACH: f64 = 10.0;
 
 /// Why a model could not be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -255,7 +258,7 @@ impl FaceGear {
         }
     }
 
-    /// The mean static equilibrium of MODEL.md ("Initial condition used everywhere"):
+    /// The mean static equilibrium of docs/model.md ("Initial condition used everywhere"):
     /// G = f1m/c_rot, λ = g⁻¹(G), each support displaced by its share of G, velocities 0.
     pub fn static_equilibrium(&self) -> State {
         let g = self.f1m / self.c_rot;
@@ -265,6 +268,60 @@ impl FaceGear {
         }
         x[LAM] = self.mesh.static_deflection(g);
         x
+    }
+
+    /// The Jacobian of Eq. 12 with the mesh stiffness slope `g_lam = κ(τ) g'(λ)` given (the
+    /// field is linear in the state but for `g`).
+    fn linear_jacobian(&self, g_lam: f64, jac: &mut Matrix<12>) {
+        let g_dlam = self.two_zeta_m;
+        jac.fill(0.0);
+        for s in 0..5 {
+            jac[(s, 6 + s)] = 1.0;
+            jac[(6 + s, s)] = -self.kappa[s];
+            jac[(6 + s, 6 + s)] = -self.two_zeta[s];
+            jac[(6 + s, LAM)] = -self.couple[s] * g_lam;
+            jac[(6 + s, DLAM)] = -self.couple[s] * g_dlam;
+            jac[(DLAM, s)] = -self.weight[s] * self.kappa[s];
+            jac[(DLAM, 6 + s)] = -self.weight[s] * self.two_zeta[s];
+        }
+        jac[(LAM, DLAM)] = 1.0;
+        jac[(DLAM, LAM)] = -self.g_total * g_lam;
+        jac[(DLAM, DLAM)] = -self.g_total * g_dlam;
+    }
+
+    /// The fastest natural rate of the model, an upper estimate of the largest eigenvalue
+    /// modulus of the linearised Eq. 12: the mesh at its stiffest (the largest `κ(τ)` of 64
+    /// phases times the largest `g'(λ)` on `|λ| ≤ |λ_static| + 2`, which holds the motion of the
+    /// default pair) with the supports. The largest eigenvalue grows with the mesh slope, so
+    /// one eigen-decomposition there (and one without the mesh) bounds it over the period.
+    pub fn fastest_rate(&self) -> f64 {
+        let n_phase = 64u32;
+        let mut kappa_max: f64 = 0.0;
+        for i in 0..n_phase {
+            let t = self.period * f64::from(i) / f64::from(n_phase);
+            kappa_max = kappa_max.max(self.excitation(t).0.abs());
+        }
+        let slope_max = match self.mesh {
+            Mesh::Linear | Mesh::DeadZone { .. } => 1.0,
+            Mesh::Poly7 { .. } => {
+                // The polynomial grows like λ⁷ outside its fit range: sample it no further than
+                // POLY_RATE_REACH (above the default fit range 6.8), or a set without a static
+                // equilibrium would ask for an absurd step count instead of diverging quickly.
+                let reach = (self.static_equilibrium()[LAM].abs() + 2.0).min(POLY_RATE_REACH);
+                (0..=64)
+                    .map(|i| self.mesh.eval(reach * (f64::from(i) / 64.0), 0).1.abs())
+                    .fold(0.0, f64::max)
+            }
+        };
+        let mut jac = Matrix::<12>::zeros();
+        let mut rate: f64 = 0.0;
+        for g_lam in [0.0, kappa_max * slope_max] {
+            self.linear_jacobian(g_lam, &mut jac);
+            for e in jac.complex_eigenvalues().iter() {
+                rate = rate.max(e.norm());
+            }
+        }
+        rate
     }
 
     /// Mesh stiffness κ(τ) and the explicit forcing F(τ) = f1m + f1v(τ) − fe(τ) of λ''.
@@ -290,7 +347,7 @@ impl FaceGear {
         (kappa, force)
     }
 
-    /// The explicit form of MODEL.md Eq. 12 with the excitation given: support accelerations,
+    /// The explicit form of docs/model.md Eq. 12 with the excitation given: support accelerations,
     /// then λ''.
     #[inline(always)]
     fn field(&self, kappa_t: f64, force: f64, x: &State, region: Region, dx: &mut State) {
@@ -334,7 +391,39 @@ impl ForcedSystem<12> for FaceGear {
         deadzone_neighbour(from, to)
     }
 
-    /// The explicit form of MODEL.md Eq. 12: support accelerations, then λ''.
+    /// A contact episode (or a separation) shorter than a step: the extremum of the step's
+    /// cubic interpolant of λ against ±b.
+    #[inline]
+    fn excursion(
+        &self,
+        x0: &State,
+        f0: &State,
+        x1: &State,
+        f1: &State,
+        h: f64,
+        region: Region,
+    ) -> Option<(Region, f64)> {
+        match self.mesh {
+            Mesh::DeadZone { b } => {
+                deadzone_excursion(x0[LAM], f0[LAM], x1[LAM], f1[LAM], h, b, region)
+            }
+            _ => None,
+        }
+    }
+
+    /// docs/model.md's dimensionless mesh force `G = 2 ζ_m λ' + κ(τ) g(λ)`.
+    fn mesh_force(&self, t: f64, x: &State) -> Option<f64> {
+        let (kappa_t, _) = self.excitation(t);
+        let (g, _) = self.mesh.eval(x[LAM], self.region(x));
+        Some(self.two_zeta_m * x[DLAM] + kappa_t * g)
+    }
+
+    /// `G_s = f1m / c_rot`, the mesh force of the static equilibrium.
+    fn static_mesh_force(&self) -> Option<f64> {
+        Some(self.f1m / self.c_rot)
+    }
+
+    /// The explicit form of docs/model.md Eq. 12: support accelerations, then λ''.
     #[inline]
     fn rhs(&self, t: f64, x: &State, region: Region, dx: &mut State) {
         let (kappa_t, force) = self.excitation(t);
@@ -387,21 +476,11 @@ impl ForcedSystem<12> for FaceGear {
     fn jacobian(&self, t: f64, x: &State, region: Region, jac: &mut Matrix<12>) {
         let (kappa_t, _) = self.excitation(t);
         let (_, dg) = self.mesh.eval(x[LAM], region);
-        let g_lam = kappa_t * dg;
-        let g_dlam = self.two_zeta_m;
-        jac.fill(0.0);
-        for s in 0..5 {
-            jac[(s, 6 + s)] = 1.0;
-            jac[(6 + s, s)] = -self.kappa[s];
-            jac[(6 + s, 6 + s)] = -self.two_zeta[s];
-            jac[(6 + s, LAM)] = -self.couple[s] * g_lam;
-            jac[(6 + s, DLAM)] = -self.couple[s] * g_dlam;
-            jac[(DLAM, s)] = -self.weight[s] * self.kappa[s];
-            jac[(DLAM, 6 + s)] = -self.weight[s] * self.two_zeta[s];
-        }
-        jac[(LAM, DLAM)] = 1.0;
-        jac[(DLAM, LAM)] = -self.g_total * g_lam;
-        jac[(DLAM, DLAM)] = -self.g_total * g_dlam;
+        self.linear_jacobian(kappa_t * dg, jac);
+    }
+
+    fn fastest_rate(&self) -> Option<f64> {
+        Some(FaceGear::fastest_rate(self))
     }
 
     fn diverged(&self, x: &State) -> bool {
@@ -409,7 +488,7 @@ impl ForcedSystem<12> for FaceGear {
     }
 }
 
-/// The result of the constrained least-squares fit of the dead zone (MODEL.md, "7th-order
+/// The result of the constrained least-squares fit of the dead zone (docs/model.md, "7th-order
 /// polynomial backlash").
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Poly7Fit {
@@ -423,7 +502,7 @@ pub struct Poly7Fit {
 
 /// Fits `g_p(λ) = a1 λ + a3 λ³ + a5 λ⁵ + a7 λ⁷` to the dead zone of half width `b` over
 /// [−L, L] by least squares on a fine uniform grid, CONSTRAINED to g_p'(λ) ≥ 0 on [0, 3L] and
-/// a7 > 0 (MODEL.md: the plain fit has a negative-stiffness well and, for L/b < 2.5, a
+/// a7 > 0 (docs/model.md: the plain fit has a negative-stiffness well and, for L/b < 2.5, a
 /// reversing spring force that lets trajectories escape). A primal active-set QP in 4 unknowns.
 pub fn fit_poly7(b: f64, range: f64) -> Result<Poly7Fit, ModelError> {
     if !(b.is_finite() && b >= 0.0 && range.is_finite() && range > 0.0) {
@@ -431,6 +510,7 @@ pub fn fit_poly7(b: f64, range: f64) -> Result<Poly7Fit, ModelError> {
             reason: format!("needs b >= 0 and poly_range > 0, got b = {b}, poly_range = {range}"),
         });
     }
+    crate::params::check_poly_range(b, range)?;
     // Work in u = λ/L so the normal equations are well scaled; g is odd, so fit on [0, L].
     const GRID: usize = 4001;
     let mut h = nalgebra::Matrix4::<f64>::zeros(); // A^T A
@@ -535,7 +615,7 @@ fn small_qp(
             continue;
         }
         let obj = 0.5 * w.dot(&(h * w)) - r.dot(&w);
-        if best.as_ref().map_or(true, |(b, _)| obj < *b) {
+        if best.as_ref().is_none_or(|(b, _)| obj < *b) {
             best = Some((obj, w));
         }
     }
@@ -553,9 +633,7 @@ mod tests {
     #[test]
     fn static_equilibrium_is_a_rest_point_of_the_mean_system() {
         // With the harmonics off, the static equilibrium has zero acceleration everywhere.
-        let mut p = Params::default();
-        p.eps = [0.0; 5];
-        p.e_bar = vec![0.0, 0.0];
+        let mut p = Params { eps: [0.0; 5], e_bar: vec![0.0, 0.0], ..Params::default() };
         for backlash in [BacklashModel::DeadZone, BacklashModel::Poly7] {
             p.backlash = backlash;
             let m = FaceGear::new(&p, 1.22).unwrap();
@@ -572,7 +650,8 @@ mod tests {
 
     #[test]
     fn rhs_matches_the_printed_equation_12() {
-        // Check the explicit form against the implicit form of MODEL.md Eq. 12 at a random state:
+        // Check the explicit form against the implicit form of docs/model.md Eq. 12 at a
+        // random state:
         // lam'' + c_rot G + p1 p3 x2'' − p2 y1'' + p2 y2'' − p1 z1'' + p1 p4 z2'' = f1m − fe.
         let p = Params::default();
         let m = FaceGear::new(&p, 1.95).unwrap();
@@ -678,9 +757,11 @@ mod tests {
 
     #[test]
     fn harmonic_recurrence_matches_direct_cosines() {
-        let mut p = Params::default();
-        p.e_bar = vec![0.5, 0.1, 0.05, 0.02, 0.01, 0.003, 0.001];
-        p.theta_e = vec![0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7];
+        let p = Params {
+            e_bar: vec![0.5, 0.1, 0.05, 0.02, 0.01, 0.003, 0.001],
+            theta_e: vec![0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7],
+            ..Params::default()
+        };
         let w = 1.37;
         let m = FaceGear::new(&p, w).unwrap();
         for t in [0.0, 0.4, 17.3, 1234.5] {
@@ -707,17 +788,12 @@ mod tests {
         let p = Params::default();
         let fit = fit_poly7(p.b, p.poly_range).unwrap();
         let want = p.poly_coeffs.unwrap();
-        // MODEL.md: a1 = 0 on its bound, a3 = 1.9537222e-02, a5 = -1.6111277e-04, a7 = 3.9541875e-07,
-        // rms 0.157, max 0.44. The grid of the fit is not specified, so allow 1 %.
+        // docs/model.md: a1 = 0 on its bound, a3 = 1.9537222e-02, a5 = -1.6111277e-04,
+        // a7 = 3.9541875e-07, rms 0.157, max 0.44. The grid of the fit is not specified, so
+        // allow 1 %.
         assert!(fit.coeffs[0].abs() < 1e-9, "a1 = {}", fit.coeffs[0]);
-        for i in 1..4 {
-            assert!(
-                rel(fit.coeffs[i], want[i]) < 0.01,
-                "a{}: {} vs {}",
-                2 * i + 1,
-                fit.coeffs[i],
-                want[i]
-            );
+        for (i, &w) in want.iter().enumerate().skip(1) {
+            assert!(rel(fit.coeffs[i], w) < 0.01, "a{}: {} vs {w}", 2 * i + 1, fit.coeffs[i]);
         }
         assert!((fit.rms_error - 0.157).abs() < 0.005, "rms {}", fit.rms_error);
         assert!((fit.max_error - 0.44).abs() < 0.02, "max {}", fit.max_error);
@@ -735,8 +811,7 @@ mod tests {
         for w in [0.0, -1.0, f64::NAN, f64::INFINITY] {
             assert!(matches!(FaceGear::new(&p, w), Err(ModelError::Omega { .. })));
         }
-        let mut p = Params::default();
-        p.kappa_x2 = -1.0;
+        let p = Params { kappa_x2: -1.0, ..Params::default() };
         assert!(FaceGear::new(&p, 1.0).unwrap_err().to_string().contains("kappa_x2"));
     }
 }

@@ -1,9 +1,11 @@
-//! The model's parameters: the dimensionless set of MODEL.md (keys of `params/default.json`) and
-//! the physical SI set of `params/dimensional.json`, with validation that names the key.
+//! The model's parameters: the dimensionless set of docs/model.md (keys of
+//! `tests/data/params/default.json`) and the physical SI set of
+//! `tests/data/params/dimensional.json`, with validation that names the key.
 
 use std::f64::consts::PI;
 
-/// Backlash model of the mesh force (MODEL.md, "Dimensional model" and "7th-order polynomial").
+/// Backlash model of the mesh force (docs/model.md, "Dimensional model" and "7th-order
+/// polynomial").
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BacklashModel {
     /// The exact dead zone `g(λ)` of half width `b` (piecewise linear, kinks at |λ| = b).
@@ -30,7 +32,7 @@ impl BacklashModel {
     }
 }
 
-/// Torque-arm choice `c_t` of the rotational coupling (MODEL.md, "Torque-arm choice").
+/// Torque-arm choice `c_t` of the rotational coupling (docs/model.md, "Torque-arm choice").
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RotCoupling {
     /// The paper's literal choice, `c_t = 1` (so `c_rot = cos α`).
@@ -64,7 +66,7 @@ impl RotCoupling {
     }
 }
 
-/// The dimensionless parameter set (MODEL.md, "Scaling"); field names are the contract's keys.
+/// The dimensionless parameter set (docs/model.md, "Scaling"); field names are the contract's keys.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Params {
     /// Pressure angle α in degrees.
@@ -101,7 +103,7 @@ pub struct Params {
     pub eps: [f64; 5],
     /// Mesh stiffness phases θk_i (rad).
     pub theta_k: [f64; 5],
-    /// Mean load f1m (already carrying c_rot, MODEL.md).
+    /// Mean load f1m (already carrying c_rot, docs/model.md).
     pub f1m: f64,
     /// Amplitude of the optional variable load f1v(τ) = f1v_amp cos(ω_h τ + f1v_phase); 0 in the source.
     pub f1v_amp: f64,
@@ -119,12 +121,12 @@ pub struct Params {
     pub rot_coupling: RotCoupling,
     /// Half range L of the polynomial fit (λ units).
     pub poly_range: f64,
-    /// Explicit polynomial `[a1, a3, a5, a7]`; `None` = fit it (MODEL.md's constrained fit).
+    /// Explicit polynomial `[a1, a3, a5, a7]`; `None` = fit it (docs/model.md's constrained fit).
     pub poly_coeffs: Option<[f64; 4]>,
 }
 
 impl Default for Params {
-    /// The built-in default: exactly `shared/params/default.json`.
+    /// The built-in default: exactly `tests/data/params/default.json`.
     fn default() -> Self {
         Params {
             alpha_deg: 20.0,
@@ -197,6 +199,17 @@ pub enum ParamError {
         /// What is admissible, e.g. "must be > 0".
         expected: &'static str,
     },
+    /// The polynomial mesh is to be fitted over [−poly_range, poly_range] but the dead zone's
+    /// half width `b` reaches the end of that range: the constrained fit is all zeros there.
+    #[error(
+        "parameters `b` = {b} and `poly_range` = {poly_range}: the poly7 fit needs b < poly_range (the fit covers [-poly_range, poly_range])"
+    )]
+    PolyRange {
+        /// The half backlash.
+        b: f64,
+        /// The half range of the fit.
+        poly_range: f64,
+    },
     /// Two list parameters that go together have different lengths.
     #[error("parameters `{key}` and `{other}` must have the same length ({len} vs {other_len})")]
     LengthMismatch {
@@ -229,6 +242,16 @@ fn non_negative(key: &str, v: f64) -> Result<(), ParamError> {
 }
 fn finite(key: &str, v: f64) -> Result<(), ParamError> {
     check(key, v, true, "")
+}
+
+/// `b < poly_range`, which the fitted polynomial mesh needs (at `b >= poly_range` the dead zone
+/// is flat over the whole fit range and the fit is all zeros).
+pub fn check_poly_range(b: f64, poly_range: f64) -> Result<(), ParamError> {
+    if b < poly_range {
+        Ok(())
+    } else {
+        Err(ParamError::PolyRange { b, poly_range })
+    }
 }
 
 impl Params {
@@ -301,6 +324,9 @@ impl Params {
                 finite(&format!("poly_coeffs[{i}]"), *v)?;
             }
         }
+        if self.backlash == BacklashModel::Poly7 && self.poly_coeffs.is_none() {
+            check_poly_range(self.b, self.poly_range)?;
+        }
         Ok(())
     }
 
@@ -314,7 +340,8 @@ impl Params {
     }
 }
 
-/// The physical SI parameter set (keys of `params/dimensional.json`, the `[physical]` table).
+/// The physical SI parameter set (keys of `tests/data/params/dimensional.json`, the `[physical]`
+/// table).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PhysicalParams {
     /// Pinion teeth.
@@ -375,7 +402,7 @@ pub struct PhysicalParams {
 pub const SUPPORTS: [&str; 5] = ["y1", "z1", "y2", "z2", "x2"];
 
 impl Default for PhysicalParams {
-    /// `shared/params/dimensional.json`: the SI set that maps exactly onto [`Params::default`].
+    /// `tests/data/params/dimensional.json`: the SI set that maps exactly onto [`Params::default`].
     fn default() -> Self {
         PhysicalParams {
             z1: 25.0,
@@ -468,9 +495,9 @@ impl PhysicalParams {
             self.delta_deg > 0.0 && self.delta_deg < 180.0,
             "must be in (0, 180) degrees",
         )?;
-        for i in 0..5 {
-            non_negative(&format!("c{}", SUPPORTS[i]), self.c_support[i])?;
-            positive(&format!("k{}", SUPPORTS[i]), self.k_support[i])?;
+        for (i, support) in SUPPORTS.iter().enumerate() {
+            non_negative(&format!("c{support}"), self.c_support[i])?;
+            positive(&format!("k{support}"), self.k_support[i])?;
             non_negative(&format!("Ak[{i}]"), self.ak[i])?;
             finite(&format!("theta_k[{i}]"), self.theta_k[i])?;
         }
@@ -492,7 +519,8 @@ impl PhysicalParams {
         Ok(())
     }
 
-    /// Equivalent mass Me = I1 I2 / (I1 r2² + I2 r1²) (MODEL.md, "Elimination of the rotations").
+    /// Equivalent mass Me = I1 I2 / (I1 r2² + I2 r1²) (docs/model.md, "Elimination of the
+    /// rotations").
     pub fn equivalent_mass(&self) -> f64 {
         self.i1 * self.i2 / (self.i1 * self.r2 * self.r2 + self.i2 * self.r1 * self.r1)
     }
@@ -502,7 +530,7 @@ impl PhysicalParams {
         (self.km / self.equivalent_mass()).sqrt()
     }
 
-    /// The dimensionless set, exactly as MODEL.md's "Scaling" section defines it.
+    /// The dimensionless set, exactly as docs/model.md's "Scaling" section defines it.
     pub fn to_dimensionless(&self) -> Result<Params, ParamError> {
         self.validate()?;
         let me = self.equivalent_mass();
@@ -601,8 +629,7 @@ mod tests {
 
     #[test]
     fn validation_names_the_key() {
-        let mut p = Params::default();
-        p.b = -1.0;
+        let p = Params { b: -1.0, ..Params::default() };
         assert!(p.validate().unwrap_err().to_string().contains("`b`"));
         let mut p = Params::default();
         p.eps[2] = f64::NAN;
@@ -610,5 +637,23 @@ mod tests {
         let mut p = Params::default();
         p.theta_e.pop();
         assert!(matches!(p.validate(), Err(ParamError::LengthMismatch { .. })));
+    }
+
+    #[test]
+    fn a_fitted_poly7_needs_b_below_poly_range() {
+        // issue 12, item 2: b = 10 over the range 6.8 fitted all zeros and every job diverged.
+        let mut p =
+            Params { backlash: BacklashModel::Poly7, poly_coeffs: None, ..Params::default() };
+        p.b = 10.0;
+        let msg = p.validate().unwrap_err().to_string();
+        assert!(msg.contains("`b`") && msg.contains("`poly_range`"), "{msg}");
+        p.b = 6.8;
+        assert!(matches!(p.validate(), Err(ParamError::PolyRange { .. })));
+        p.b = 6.0;
+        p.validate().unwrap();
+        // Explicit coefficients are the user's polynomial: no fit, no such limit.
+        p.b = 10.0;
+        p.poly_coeffs = Some([0.0, 0.02, 0.0, 1e-7]);
+        p.validate().unwrap();
     }
 }

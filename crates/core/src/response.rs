@@ -24,7 +24,8 @@ use crate::analysis::classify::{
 };
 use crate::analysis::contact::{classify_contact, Contact, ContactFractions, RegionClock};
 use crate::analysis::lyapunov::{initial_tangent, LyapunovAccumulator, Tangent, TangentState};
-use crate::analysis::poincare::{analyse_section, detect_period, PeriodConfig};
+use crate::analysis::poincare::{analyse_section, detect_period, section_tolerance, PeriodConfig};
+use crate::analysis::settling::{collapsed_period, remaining_drift, stationary};
 use crate::analysis::spectrum::{Line, Spectrum, SpectrumWorkspace};
 use crate::analysis::zero_one::zero_one_test;
 use crate::solver::{NoObserver, SolveError, Solver, SolverStats};
@@ -38,6 +39,10 @@ pub struct ResponseConfig {
     pub transient_periods: u32,
     /// Forcing periods recorded (default 256).
     pub record_periods: u32,
+    /// Longest transient (periods): a window whose section is still converging becomes
+    /// transient and another window is recorded, until one is settled or the next would start
+    /// past this (README "Settled transients"). `None`: `transient_periods` (fixed transient).
+    pub max_transient_periods: Option<u32>,
     /// Uniform samples per period in the recorded window (default 64).
     pub samples_per_period: u32,
     /// Compute the largest Lyapunov exponent (default true).
@@ -78,6 +83,7 @@ impl Default for ResponseConfig {
         Self {
             transient_periods: 1000,
             record_periods: 256,
+            max_transient_periods: None,
             samples_per_period: 64,
             lyapunov: true,
             lyapunov_renorm: 1e3,
@@ -235,7 +241,8 @@ pub struct Samples {
 pub struct Response<const N: usize> {
     /// Recorded section points; `poincare[i]` is at `τ = (first_section + i) T`.
     pub poincare: Vec<Vector<N>>,
-    /// Index `k0` of the first recorded section (`transient_periods`).
+    /// Index `k0` of the first recorded section (`transient_periods`, more when the transient
+    /// was extended).
     pub first_section: u32,
     /// Samples, when `keep_samples`.
     pub samples: Option<Samples>,
@@ -246,8 +253,18 @@ pub struct Response<const N: usize> {
     pub period: u32,
     /// Largest Lyapunov exponent per unit τ (None when not computed or not completed).
     pub lle: Option<f64>,
+    /// Standard error of `lle` from [`LYAPUNOV_BLOCKS`] block estimates over the window (None
+    /// when not computed, or when `lle` comes from the Floquet multipliers).
+    pub lle_err: Option<f64>,
     /// How `lle` was measured (None when it was not).
     pub lle_method: Option<LyapunovMethod>,
+    /// The Floquet multipliers of the orbit, for a `period-n` class (None otherwise).
+    pub floquet: Option<Floquet>,
+    /// The window was on its attractor (README "Settled transients"); `false` only when the
+    /// cap `max_transient_periods` was reached first; None when the run did not complete.
+    pub settled: Option<bool>,
+    /// Periods discarded before the window (`first_section`).
+    pub transient_used: u32,
     /// The evidence the class was decided from.
     pub evidence: Evidence,
     /// The classifier's verdict (class, reason, disagreement flag).
@@ -256,12 +273,14 @@ pub struct Response<const N: usize> {
     pub contact: Contact,
     /// Time fractions per dead-zone region over the recorded window.
     pub contact_fractions: ContactFractions,
-    /// Minimum of the probe over the samples.
-    pub lam_min: f64,
+    /// Minimum of the probe over the samples (None without samples).
+    pub lam_min: Option<f64>,
     /// Maximum of the probe over the samples.
-    pub lam_max: f64,
+    pub lam_max: Option<f64>,
     /// Root mean square of the probe over the samples, `sqrt(mean λ²)`.
-    pub lam_rms: f64,
+    pub lam_rms: Option<f64>,
+    /// Mean, dynamic RMS and peak-to-peak of the probe and the dynamic load factor.
+    pub load: crate::analysis::LoadStats,
     /// Strongest spectral lines of the probe.
     pub lines: Vec<Line>,
     /// The full spectrum, when `keep_samples`.
@@ -290,15 +309,14 @@ impl ResponseWorkspace {
     }
 }
 
-/// Sums two sets of work counters.
-pub fn add_stats(a: SolverStats, b: SolverStats) -> SolverStats {
-    SolverStats {
-        steps: a.steps + b.steps,
-        rhs_evals: a.rhs_evals + b.rhs_evals,
-        jacobians: a.jacobians + b.jacobians,
-        lu_factorizations: a.lu_factorizations + b.lu_factorizations,
-        rejected: a.rejected + b.rejected,
-        crossings: a.crossings + b.crossings,
+impl std::ops::AddAssign for SolverStats {
+    fn add_assign(&mut self, b: SolverStats) {
+        self.steps += b.steps;
+        self.rhs_evals += b.rhs_evals;
+        self.jacobians += b.jacobians;
+        self.lu_factorizations += b.lu_factorizations;
+        self.rejected += b.rejected;
+        self.crossings += b.crossings;
     }
 }
 
@@ -350,10 +368,12 @@ struct Recording<const N: usize> {
     lam_max: f64,
     lam_sq: f64,
     size_seen: f64,
+    /// λ statistics and the peak mesh force (docs/interface.md "Gear-dynamics outputs").
+    load: crate::analysis::LoadAccumulator,
 }
 
 impl<const N: usize> Recording<N> {
-    fn new(cfg: &ResponseConfig, x0: &Vector<N>) -> Self {
+    fn new(cfg: &ResponseConfig, x0: &Vector<N>, static_force: Option<f64>) -> Self {
         let n = cfg.record_periods as usize * cfg.samples_per_period as usize;
         let keep = if cfg.keep_samples { n } else { 0 };
         Self {
@@ -367,6 +387,7 @@ impl<const N: usize> Recording<N> {
             lam_max: f64::NEG_INFINITY,
             lam_sq: 0.0,
             size_seen: x0.amax(),
+            load: crate::analysis::LoadAccumulator::new(static_force),
         }
     }
 
@@ -376,12 +397,34 @@ impl<const N: usize> Recording<N> {
         self.size_seen.max(self.lo.amax()).max(self.hi.amax())
     }
 
+    /// Minimum, maximum and RMS of the probe over the samples (None without samples).
+    fn probe_extremes(&self) -> (Option<f64>, Option<f64>, Option<f64>) {
+        let n_samples = self.displacement.len();
+        if n_samples > 0 {
+            (Some(self.lam_min), Some(self.lam_max), Some((self.lam_sq / n_samples as f64).sqrt()))
+        } else {
+            (None, None, None)
+        }
+    }
+
+    /// The kept samples, the first at `t0`.
+    fn take_samples(&mut self, t0: f64, period: f64, cfg: &ResponseConfig) -> Samples {
+        Samples {
+            t0,
+            dt: period / cfg.samples_per_period.max(1) as f64,
+            displacement: std::mem::take(&mut self.displacement),
+            velocity: std::mem::take(&mut self.velocity),
+            acceleration: std::mem::take(&mut self.acceleration),
+        }
+    }
+
     fn sample<S: ForcedSystem<N>>(&mut self, sys: &S, t: f64, x: &Vector<N>, cfg: &ResponseConfig) {
         let lam = x[cfg.probe];
         self.displacement.push(lam);
         self.lam_min = self.lam_min.min(lam);
         self.lam_max = self.lam_max.max(lam);
         self.lam_sq += lam * lam;
+        self.load.push(lam, sys.mesh_force(t, x));
         self.lo = self.lo.inf(x);
         self.hi = self.hi.sup(x);
         if cfg.keep_samples {
@@ -393,14 +436,77 @@ impl<const N: usize> Recording<N> {
     }
 }
 
-/// Records the window with solver `q` on system `y` (the plain system or its tangent):
-/// `x_of` gives the `x` part of a state, `at_section` runs after every period's final stop.
+/// The Benettin renormalisation rule, the one place it is written: renormalise the tangent
+/// vector at a section when `|v|` has left `[1/w, w]` (at every section when `w == 1`).
+fn renormalisation_due(norm: f64, w: f64) -> bool {
+    norm > w || norm < 1.0 / w || w == 1.0
+}
+
+/// Number of blocks the Benettin window is cut into for the exponent's standard error.
+pub const LYAPUNOV_BLOCKS: u32 = 8;
+
+/// Block estimates of the exponent: the cumulative log growth at every block boundary.
+#[derive(Debug, Clone, Default)]
+struct Blocks {
+    /// Periods per block (0: no blocks).
+    len: u32,
+    /// Cumulative log growth (accumulated + ln |v| now) at the boundaries, the first at 0.
+    marks: Vec<f64>,
+}
+
+impl Blocks {
+    fn new(record_periods: u32) -> Self {
+        let len = if record_periods >= 2 * LYAPUNOV_BLOCKS {
+            record_periods / LYAPUNOV_BLOCKS
+        } else {
+            0
+        };
+        Self { len, marks: Vec::with_capacity(LYAPUNOV_BLOCKS as usize + 1) }
+    }
+
+    /// After period `j` (1-based) of the window, with the accumulator and the current `|v|`.
+    fn mark(&mut self, j: u32, lyap: &LyapunovAccumulator, norm: f64) {
+        if self.len > 0
+            && j.is_multiple_of(self.len)
+            && self.marks.len() <= LYAPUNOV_BLOCKS as usize
+        {
+            self.marks.push(lyap.log_growth() + norm.ln());
+        }
+    }
+
+    /// Standard error of the mean of the block exponents (per unit time).
+    fn standard_error(&self, period: f64) -> Option<f64> {
+        let n = self.marks.len().checked_sub(1)?;
+        if n < 2 || self.len == 0 {
+            return None;
+        }
+        let t = f64::from(self.len) * period;
+        let l: Vec<f64> = self.marks.windows(2).map(|w| (w[1] - w[0]) / t).collect();
+        let mean = l.iter().sum::<f64>() / n as f64;
+        let var = l.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+        let se = (var / n as f64).sqrt();
+        se.is_finite().then_some(se)
+    }
+}
+
+/// A Benettin exponent and its standard error (block estimates).
+type Exponent = (f64, Option<f64>);
+
+/// An exponent measurement: value, standard error (block estimates; `None` from Floquet) and
+/// method.
+type Measured = (f64, Option<f64>, LyapunovMethod);
+
+/// Records the window with solver `q` on system `y` (the plain system or its tangent) from
+/// section `k0`: `x_of` gives the `x` part of a state, `at_section` runs after every period's
+/// final stop with the window-relative period count.
+// Both systems, the solver, the accumulators and two closures: a struct would only rename them.
 #[allow(clippy::too_many_arguments)]
 fn record_window<const N: usize, const K: usize, S, Y, Q, X, F>(
     sys: &S,
     y: &Y,
     q: &mut Q,
     cfg: &ResponseConfig,
+    k0: u64,
     rec: &mut Recording<N>,
     clock: &mut RegionClock,
     x_of: X,
@@ -411,11 +517,10 @@ where
     Y: ForcedSystem<K>,
     Q: Solver<K>,
     X: Fn(&Vector<K>) -> Vector<N>,
-    F: FnMut(&mut Q, f64) -> Result<(), Stop>,
+    F: FnMut(&mut Q, f64, u32) -> Result<(), Stop>,
 {
     let period = sys.period();
     let spp = cfg.samples_per_period;
-    let k0 = cfg.transient_periods as u64;
     for k in k0..k0 + cfg.record_periods as u64 {
         let t_sec = k as f64 * period;
         let x = x_of(q.state());
@@ -439,22 +544,22 @@ where
                 return Err(Stop::Diverged);
             }
         }
-        at_section(q, (k + 1) as f64 * period)?;
+        at_section(q, (k + 1) as f64 * period, (k + 1 - k0) as u32)?;
     }
     Ok(())
 }
 
-/// `ln ρ(Φ) / (n T)` for the monodromy matrix `Φ` over `n` periods from `x` at `τ = k0 T`, a
-/// column per tangent run from the unit vectors (the dead-zone field is continuous, so `Φ` is
-/// the plain product of the pieces' flows). `None` when a tangent run fails.
-fn floquet_exponent<const N: usize, const M: usize, S, T>(
+/// The monodromy matrix `Φ` over `n` periods from `x` at `τ = k0 T`, a column per tangent run
+/// from the unit vectors (the dead-zone field is continuous, so `Φ` is the plain product of the
+/// pieces' flows). `None` when a tangent run fails.
+fn monodromy<const N: usize, const M: usize, S, T>(
     sys: &S,
     tangent: &mut T,
     k0: u64,
     x: &Vector<N>,
     n: u32,
     stats: &mut SolverStats,
-) -> Option<f64>
+) -> Option<Matrix<N>>
 where
     S: ForcedSystem<N>,
     T: Solver<M>,
@@ -469,20 +574,56 @@ where
         tangent.reset(k0 as f64 * period, &<Tangent<'_, S> as TangentState<N, M>>::pack(x, &e));
         let ok = (1..=u64::from(n))
             .all(|k| tangent.advance(&tsys, (k0 + k) as f64 * period, &mut NoObserver).is_ok());
-        *stats = add_stats(*stats, tangent.stats());
+        *stats += tangent.stats();
         if !ok {
             return None;
         }
         let (_, v) = <Tangent<'_, S> as TangentState<N, M>>::split(tangent.state());
         phi.set_column(i, &v);
     }
-    let l = log_spectral_radius(&phi);
-    l.is_finite().then(|| l / (f64::from(n) * period))
+    Some(phi)
+}
+
+/// The Floquet multipliers of a periodic orbit: the eigenvalues of its monodromy matrix
+/// (nalgebra's real Schur form), sorted by decreasing modulus, and `ln ρ(Φ) / (n T)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Floquet {
+    /// The orbit's period `n` in forcing periods (the multipliers are those of the `n`-period
+    /// map).
+    pub period: u32,
+    /// All `N` multipliers as `(re, im)`, largest modulus first.
+    pub multipliers: Vec<(f64, f64)>,
+    /// `ln ρ(Φ) / (n T)`, the exponent of the orbit (None when not finite).
+    pub exponent: Option<f64>,
+}
+
+impl Floquet {
+    fn of<const N: usize>(phi: &Matrix<N>, n: u32, period: f64) -> Self {
+        let d = nalgebra::DMatrix::from_column_slice(N, N, phi.as_slice());
+        let mut multipliers: Vec<(f64, f64)> = if phi.iter().all(|v| v.is_finite()) {
+            d.complex_eigenvalues().iter().map(|c| (c.re, c.im)).collect()
+        } else {
+            Vec::new()
+        };
+        multipliers.sort_by(|a, b| b.0.hypot(b.1).total_cmp(&a.0.hypot(a.1)));
+        let l = log_spectral_radius(phi);
+        Self {
+            period: n,
+            multipliers,
+            exponent: l.is_finite().then(|| l / (f64::from(n) * period)),
+        }
+    }
+
+    /// The critical multiplier (largest modulus).
+    pub fn critical(&self) -> Option<(f64, f64)> {
+        self.multipliers.first().copied()
+    }
 }
 
 /// The Benettin exponent over `periods` periods after `warm` aligning ones, from `x` at
 /// `τ = k0 T` (the window's end, when the window did not repeat after a settled transient).
 /// `None` when the tangent run fails.
+// The tangent run's own settings (start, warm-up, length, window): no struct outlives the call.
 #[allow(clippy::too_many_arguments)]
 fn benettin_exponent<const N: usize, const M: usize, S, T>(
     sys: &S,
@@ -493,7 +634,7 @@ fn benettin_exponent<const N: usize, const M: usize, S, T>(
     periods: u32,
     w: f64,
     stats: &mut SolverStats,
-) -> Option<f64>
+) -> Option<Exponent>
 where
     S: ForcedSystem<N>,
     T: Solver<M>,
@@ -506,6 +647,7 @@ where
     let warm = u64::from(warm);
     tangent.reset(k0 as f64 * period, &pack(x, &initial_tangent::<N>(0x5eed)));
     let mut lyap = LyapunovAccumulator::new();
+    let mut blocks = Blocks::new(periods);
     let mut result = None;
     for j in 1..=warm + u64::from(periods) {
         let t = (k0 + j) as f64 * period;
@@ -516,12 +658,19 @@ where
         if j > warm {
             lyap.add_time(period);
         }
+        if j == warm {
+            blocks.marks.push(0.0);
+        }
         if j == warm + u64::from(periods) {
+            blocks.mark((j - warm) as u32, &lyap, v.norm());
             result = lyap.renormalise(&v).and_then(|_| lyap.exponent());
             break;
         }
         let n = v.norm();
-        if n > w || n < 1.0 / w || w == 1.0 || j == warm {
+        if j > warm {
+            blocks.mark((j - warm) as u32, &lyap, n);
+        }
+        if renormalisation_due(n, w) || j == warm {
             // At the end of the warm-up the growth so far is discarded (a fresh accumulator).
             let counted = if j > warm {
                 lyap.renormalise(&v)
@@ -529,12 +678,581 @@ where
                 LyapunovAccumulator::new().renormalise(&v)
             };
             let Some(u) = counted else { break };
-            *stats = add_stats(*stats, tangent.stats());
+            *stats += tangent.stats();
             tangent.reset(t, &pack(&x, &u));
         }
     }
-    *stats = add_stats(*stats, tangent.stats());
-    result
+    *stats += tangent.stats();
+    result.map(|l| (l, blocks.standard_error(period)))
+}
+
+/// The state of one operating point's integration, shared by its phases.
+struct Run<'s, const N: usize, S> {
+    sys: &'s S,
+    cfg: &'s ResponseConfig,
+    period: f64,
+    rec: Recording<N>,
+    clock: RegionClock,
+    stats: SolverStats,
+    final_state: Vector<N>,
+    final_time: f64,
+    /// Index of the current window's first section.
+    k0: u64,
+    /// The tangent solver has taken over from the plain one (during the transient).
+    tangent_started: bool,
+}
+
+/// How the window is integrated.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Route {
+    /// The plain system (no exponent, or a transient that settled on a short periodic orbit:
+    /// the exponent is measured after the window).
+    Plain,
+    /// The tangent system (Benettin during the window).
+    Tangent,
+}
+
+impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
+    /// Transient phase: the plain solver from section `from` to `to`, the last sections kept
+    /// in `tail`.
+    fn transient<P: Solver<N>>(
+        &mut self,
+        plain: &mut P,
+        from: u64,
+        to: u64,
+        tail: &mut Tail<N>,
+    ) -> Result<(), Stop> {
+        let r = (|| {
+            for k in from + 1..=to {
+                let t = k as f64 * self.period;
+                if let Err(e) = plain.advance(self.sys, t, &mut NoObserver) {
+                    return Err(stop_of(e, plain.state().amax(), self.rec.size_seen));
+                }
+                let x = plain.state();
+                if self.sys.diverged(x) {
+                    return Err(Stop::Diverged);
+                }
+                self.rec.size_seen = self.rec.size_seen.max(x.amax());
+                tail.push(x);
+            }
+            Ok(())
+        })();
+        self.stats = plain.stats();
+        r
+    }
+
+    /// Tangent warm-up phase: the last transient periods `from .. to` with the tangent system
+    /// from a generic direction, growth discarded. `base` collects the tangent solver's work
+    /// over its restarts.
+    fn tangent_warmup<const M: usize, T>(
+        &mut self,
+        tangent: &mut T,
+        x: &Vector<N>,
+        from: u64,
+        to: u64,
+        base: &mut SolverStats,
+    ) -> Result<(), Stop>
+    where
+        T: Solver<M>,
+        for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+    {
+        let tsys = Tangent::new(self.sys);
+        let pack = <Tangent<'_, S> as TangentState<N, M>>::pack;
+        let split = <Tangent<'_, S> as TangentState<N, M>>::split;
+        let w = self.cfg.lyapunov_renorm.max(1.0);
+        tangent.reset(from as f64 * self.period, &pack(x, &initial_tangent::<N>(0x5eed)));
+        for k in from + 1..=to {
+            let t = k as f64 * self.period;
+            let res = tangent.advance(&tsys, t, &mut NoObserver);
+            let (x, v) = split(tangent.state());
+            if let Err(e) = res {
+                return Err(stop_of(e, x.amax(), self.rec.size_seen));
+            }
+            if self.sys.diverged(&x) || tsys.diverged(tangent.state()) {
+                return Err(Stop::Diverged);
+            }
+            self.rec.size_seen = self.rec.size_seen.max(x.amax());
+            let n = v.norm();
+            if renormalisation_due(n, w) {
+                let Some(u) = LyapunovAccumulator::new().renormalise(&v) else {
+                    return Err(Stop::Diverged);
+                };
+                *base += tangent.stats();
+                tangent.reset(t, &pack(&x, &u));
+            }
+        }
+        Ok(())
+    }
+
+    /// Starts a fresh window at state `x`: accumulators and the contact clock.
+    fn open_window(&mut self, x: &Vector<N>) {
+        let size_seen = self.rec.size();
+        self.rec = Recording::new(self.cfg, x, self.sys.static_mesh_force());
+        self.rec.size_seen = size_seen;
+        self.clock = RegionClock::new(self.cfg.probe, self.cfg.clearance, x[self.cfg.probe]);
+    }
+
+    /// Window phase with the plain solver, from section `k0`.
+    fn plain_window<P: Solver<N>>(&mut self, plain: &mut P, k0: u64) -> Result<(), Stop> {
+        let x = *plain.state();
+        self.open_window(&x);
+        let (sys, cfg) = (self.sys, self.cfg);
+        let r = record_window(
+            sys,
+            sys,
+            plain,
+            cfg,
+            k0,
+            &mut self.rec,
+            &mut self.clock,
+            |z: &Vector<N>| *z,
+            |_, _, _| Ok(()),
+        );
+        self.stats = plain.stats();
+        self.final_state = *plain.state();
+        self.final_time = plain.time();
+        r
+    }
+
+    /// Window phase with the tangent solver (Benettin), from section `k0`; `base` holds the
+    /// work of the tangent solver's earlier restarts. The exponent and its block error.
+    fn tangent_window<const M: usize, T>(
+        &mut self,
+        tangent: &mut T,
+        k0: u64,
+        base: &mut SolverStats,
+    ) -> (Result<(), Stop>, Option<Exponent>)
+    where
+        T: Solver<M>,
+        for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+    {
+        let (sys, cfg, period) = (self.sys, self.cfg, self.period);
+        let tsys = Tangent::new(sys);
+        let pack = <Tangent<'_, S> as TangentState<N, M>>::pack;
+        let split = <Tangent<'_, S> as TangentState<N, M>>::split;
+        let w = cfg.lyapunov_renorm.max(1.0);
+        let (x_start, v_start) = split(tangent.state());
+        self.open_window(&x_start);
+        let mut lyap = LyapunovAccumulator::from_norm(v_start.norm());
+        let mut blocks = Blocks::new(cfg.record_periods);
+        blocks.mark(0, &lyap, v_start.norm());
+        let r = record_window(
+            sys,
+            &tsys,
+            tangent,
+            cfg,
+            k0,
+            &mut self.rec,
+            &mut self.clock,
+            |z: &Vector<M>| split(z).0,
+            |q: &mut T, t: f64, j: u32| {
+                lyap.add_time(period);
+                let (x, v) = split(q.state());
+                let n = v.norm();
+                blocks.mark(j, &lyap, n);
+                if renormalisation_due(n, w) {
+                    let u = lyap.renormalise(&v).ok_or(Stop::Diverged)?;
+                    *base += q.stats();
+                    q.reset(t, &pack(&x, &u));
+                }
+                Ok(())
+            },
+        );
+        let (x_end, v_end) = split(tangent.state());
+        let exponent = if r.is_ok() && lyap.renormalise(&v_end).is_some() {
+            lyap.exponent().map(|l| (l, blocks.standard_error(period)))
+        } else {
+            None
+        };
+        self.stats += *base;
+        self.stats += tangent.stats();
+        *base = SolverStats::default();
+        self.final_state = x_end;
+        self.final_time = tangent.time();
+        (r, exponent)
+    }
+}
+
+/// What the settle test concluded about one window (README "Settled transients").
+#[derive(Debug, Clone, PartialEq)]
+struct Assessment {
+    /// The section's period after the remaining-drift check (None: not periodic).
+    period: Option<u32>,
+    /// The window is on its attractor.
+    settled: bool,
+}
+
+/// Significance (in standard errors) for a negative exponent to count as contracting.
+pub const CONTRACTING_Z: f64 = 3.0;
+
+/// What the latest window concluded: its exponent, its Floquet multipliers and the settle
+/// test's verdict (a window that stops early leaves the first two `None` and the verdict of
+/// the window before it).
+struct Findings {
+    measured: Option<Measured>,
+    floquet: Option<Floquet>,
+    assessment: Assessment,
+}
+
+/// The section's period in one window: strict, and loose when strict finds none, both judged
+/// against `scale` (the window's extent).
+struct SectionPeriods {
+    strict: Option<u32>,
+    loose: Option<u32>,
+    scale: f64,
+}
+
+/// The loose period test: the strict one's tolerance times `loose_period_factor`.
+fn loose_period_config(ccfg: &ClassifyConfig) -> PeriodConfig {
+    PeriodConfig { rel_tol: ccfg.period.rel_tol * ccfg.loose_period_factor, ..ccfg.period }
+}
+
+/// Why the settings cannot run (`None`: they can).
+fn bad_settings<const N: usize, const M: usize>(
+    cfg: &ResponseConfig,
+    period: f64,
+) -> Option<String> {
+    if cfg.probe >= N || cfg.probe_rate >= N {
+        Some(format!("probe index {} / {} out of range for {N} states", cfg.probe, cfg.probe_rate))
+    } else if cfg.lyapunov && M != 2 * N {
+        Some(format!("tangent system has {M} states, expected {}", 2 * N))
+    } else if cfg.record_periods == 0 || cfg.samples_per_period == 0 {
+        Some("record_periods and samples_per_period must be at least 1".to_string())
+    } else if !(period.is_finite() && period > 0.0) {
+        Some(format!("forcing period {period} is not positive"))
+    } else {
+        None
+    }
+}
+
+impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
+    fn new(sys: &'s S, cfg: &'s ResponseConfig, x0: &Vector<N>) -> Self {
+        Self {
+            sys,
+            cfg,
+            period: sys.period(),
+            rec: Recording::new(cfg, x0, sys.static_mesh_force()),
+            clock: RegionClock::new(cfg.probe.min(N - 1), cfg.clearance, 0.0),
+            stats: SolverStats::default(),
+            final_state: *x0,
+            final_time: 0.0,
+            k0: u64::from(cfg.transient_periods),
+            tangent_started: false,
+        }
+    }
+
+    /// All phases from `x0` (module documentation): the transient, then windows until one is
+    /// settled or the cap is reached (each unsettled window becomes transient). The latest
+    /// window's conclusions go to `found`.
+    fn integrate<const M: usize, P, T>(
+        &mut self,
+        plain: &mut P,
+        tangent: &mut T,
+        x0: &Vector<N>,
+        found: &mut Findings,
+    ) -> Result<(), Stop>
+    where
+        P: Solver<N>,
+        T: Solver<M>,
+        for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+    {
+        let cfg = self.cfg;
+        plain.reset(0.0, x0);
+        if self.sys.diverged(x0) {
+            return Err(Stop::Diverged);
+        }
+        let warm = if cfg.lyapunov { cfg.lyapunov_warmup.min(cfg.transient_periods) } else { 0 };
+        let mut base = SolverStats::default();
+        let route = self.transient_phases(plain, tangent, warm, &mut base)?;
+        let cap =
+            cfg.max_transient_periods.unwrap_or(cfg.transient_periods).max(cfg.transient_periods);
+        loop {
+            found.measured = None;
+            found.floquet = None;
+            self.window(route, plain, tangent, &mut base, found)?;
+            let k_end = self.k0 + u64::from(cfg.record_periods);
+            let periods = self.section_periods();
+            self.exponent_after_window(route, tangent, k_end, warm, &periods, found);
+            found.assessment = self.assess(&periods, found);
+            if found.assessment.settled || k_end > u64::from(cap) {
+                break;
+            }
+            self.k0 = k_end;
+        }
+        Ok(())
+    }
+
+    /// Phases 1 and 2, the transient: the plain solver, and the last `warm` periods with the
+    /// tangent system (growth discarded) so that `v` is aligned with the most expanding
+    /// direction when the window starts; unless the transient has already settled on a short
+    /// periodic orbit, whose exponent is measured after the window. The route of the windows.
+    fn transient_phases<const M: usize, P, T>(
+        &mut self,
+        plain: &mut P,
+        tangent: &mut T,
+        warm: u32,
+        base: &mut SolverStats,
+    ) -> Result<Route, Stop>
+    where
+        P: Solver<N>,
+        T: Solver<M>,
+        for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+    {
+        let cfg = self.cfg;
+        let plain_periods = (cfg.transient_periods - warm) as u64;
+        let floquet_on = cfg.lyapunov && cfg.floquet_max_period > 0;
+        let mut tail = Tail::new(floquet_on);
+        self.transient(plain, 0, plain_periods, &mut tail)?;
+        let tail_period =
+            if floquet_on { tail.period(self.rec.size_seen, cfg.floquet_max_period) } else { None };
+        let route =
+            if !cfg.lyapunov || tail_period.is_some() { Route::Plain } else { Route::Tangent };
+        match route {
+            Route::Plain => self.transient(plain, plain_periods, self.k0, &mut tail)?,
+            Route::Tangent => {
+                self.tangent_started = true;
+                let x = *plain.state();
+                let r = self.tangent_warmup(tangent, &x, plain_periods, self.k0, base);
+                if r.is_err() {
+                    self.stats += *base;
+                    self.stats += tangent.stats();
+                }
+                r?;
+            }
+        }
+        Ok(route)
+    }
+
+    /// Phase 3, one window from section `k0` on the route's solver; the Benettin exponent of
+    /// a tangent window goes to `found`.
+    fn window<const M: usize, P, T>(
+        &mut self,
+        route: Route,
+        plain: &mut P,
+        tangent: &mut T,
+        base: &mut SolverStats,
+        found: &mut Findings,
+    ) -> Result<(), Stop>
+    where
+        P: Solver<N>,
+        T: Solver<M>,
+        for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+    {
+        match route {
+            Route::Plain => self.plain_window(plain, self.k0),
+            Route::Tangent => {
+                if self.k0 > u64::from(self.cfg.transient_periods) {
+                    // A later window: restart the counters (the state is kept).
+                    let (t, z) = (tangent.time(), *tangent.state());
+                    tangent.reset(t, &z);
+                }
+                let (r, e) = self.tangent_window(tangent, self.k0, base);
+                r?;
+                found.measured = e.map(|(l, err)| (l, err, LyapunovMethod::Benettin));
+                Ok(())
+            }
+        }
+    }
+
+    /// The period of the window just recorded.
+    fn section_periods(&self) -> SectionPeriods {
+        let ccfg = &self.cfg.classify;
+        let scale = (self.rec.hi - self.rec.lo).amax();
+        let strict = detect_period(&self.rec.points, scale, &ccfg.period);
+        let loose = if strict.is_none() {
+            detect_period(&self.rec.points, scale, &loose_period_config(ccfg))
+        } else {
+            None
+        };
+        SectionPeriods { strict, loose, scale }
+    }
+
+    /// Phase 4, after the window ending at section `k_end`: the Floquet multipliers of every
+    /// periodic window (strict or loose) from the monodromy matrix at the window's end (the
+    /// tangent solver's state is kept for the next window); a Benettin run after the window
+    /// when the transient repeated but the window does not; a Floquet exponent, when there is
+    /// one, is the exponent.
+    fn exponent_after_window<const M: usize, T>(
+        &mut self,
+        route: Route,
+        tangent: &mut T,
+        k_end: u64,
+        warm: u32,
+        periods: &SectionPeriods,
+        found: &mut Findings,
+    ) where
+        T: Solver<M>,
+        for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+    {
+        let (sys, cfg) = (self.sys, self.cfg);
+        if let Some(n) = periods.strict.or(periods.loose).filter(|_| M == 2 * N) {
+            let saved = (tangent.time(), *tangent.state());
+            let mut extra = SolverStats::default();
+            found.floquet = monodromy(sys, tangent, k_end, &self.final_state, n, &mut extra)
+                .map(|phi| Floquet::of(&phi, n, self.period));
+            self.stats += extra;
+            if route == Route::Tangent {
+                tangent.reset(saved.0, &saved.1);
+            }
+        }
+        if cfg.lyapunov && route == Route::Plain && found.floquet.is_none() {
+            let mut extra = SolverStats::default();
+            let w = cfg.lyapunov_renorm.max(1.0);
+            found.measured = benettin_exponent(
+                sys,
+                tangent,
+                k_end,
+                &self.final_state,
+                warm,
+                cfg.record_periods,
+                w,
+                &mut extra,
+            )
+            .map(|(l, err)| (l, err, LyapunovMethod::Benettin));
+            self.stats += extra;
+        }
+        if cfg.lyapunov {
+            if let Some((f, n)) =
+                found.floquet.as_ref().and_then(|f| f.exponent.map(|l| (l, f.period)))
+            {
+                found.measured = Some((f, None, LyapunovMethod::Floquet { period: n }));
+            }
+        }
+    }
+
+    /// The settle test of the window just recorded (README "Settled transients"): a strict
+    /// period whose remaining drift is within the section tolerance, or a non-periodic section
+    /// that is neither loosely periodic, nor contracting, nor drifting.
+    fn assess(&self, periods: &SectionPeriods, found: &Findings) -> Assessment {
+        let (cfg, points) = (self.cfg, &self.rec.points);
+        let ccfg = &cfg.classify;
+        let tol = section_tolerance(points, periods.scale, ccfg.period.rel_tol);
+        match (periods.strict, &found.floquet) {
+            (Some(n), Some(f)) => {
+                let mu = f.critical().map_or(0.0, |(re, im)| re.hypot(im));
+                let drift = remaining_drift(points, n as usize, mu);
+                if drift < tol {
+                    // Settled onto the limit of its n-period map; a section whose last cycle
+                    // also repeats with a divisor d of n at the tolerance converges onto a
+                    // period-d orbit (a spiral onto a fixed point can repeat with period n
+                    // over a window): it is period-d.
+                    Assessment { period: Some(collapsed_period(points, n, tol)), settled: true }
+                } else {
+                    let d = collapsed_period(points, n, 2.0 * drift.min(1e300) + tol);
+                    Assessment { period: Some(d), settled: false }
+                }
+            }
+            (Some(n), None) => Assessment { period: Some(n), settled: true },
+            (None, _) => {
+                let contracting = found.measured.is_some_and(|(l, err, _)| {
+                    l < ccfg.converging_lle
+                        || (l < 0.0 && l + CONTRACTING_Z * err.unwrap_or(0.0) < 0.0)
+                });
+                let probe = cfg.probe.min(N - 1);
+                let series: Vec<f64> = points.iter().map(|p| p[probe]).collect();
+                let settled = periods.loose.is_none() && !contracting && stationary(&series);
+                Assessment { period: None, settled }
+            }
+        }
+    }
+
+    /// A run that stopped during the transient ends where the solver then in use stands.
+    fn stopped_in_transient<const M: usize, P, T>(&mut self, plain: &P, tangent: &T)
+    where
+        P: Solver<N>,
+        T: Solver<M>,
+        for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+    {
+        if self.tangent_started && M == 2 * N {
+            self.final_state = <Tangent<'_, S> as TangentState<N, M>>::split(tangent.state()).0;
+            self.final_time = tangent.time();
+        } else {
+            self.final_state = *plain.state();
+            self.final_time = plain.time();
+        }
+    }
+
+    /// The analysis of what was recorded (section, 0-1 test, spectrum, class, contact, load)
+    /// and the response.
+    fn respond(
+        self,
+        outcome: Result<(), Stop>,
+        found: Findings,
+        ws: &mut ResponseWorkspace,
+    ) -> Response<N> {
+        let (status, diverged) = match outcome {
+            Ok(()) => (ResponseStatus::Ok, false),
+            Err(Stop::Diverged) => (ResponseStatus::Diverged, true),
+            Err(Stop::Failed(m)) => (ResponseStatus::Failed(m), false),
+        };
+        let Run { cfg, period, mut rec, clock, stats, final_state, final_time, k0, .. } = self;
+        let ccfg = &cfg.classify;
+        let scale = (rec.hi - rec.lo).amax();
+        let section = analyse_section(&rec.points, scale, &ccfg.period);
+        let loose_period = detect_period(&rec.points, scale, &loose_period_config(ccfg));
+        let probe = cfg.probe.min(N - 1);
+        let series: Vec<f64> = rec.points.iter().map(|p| p[probe]).collect();
+        let zero_one_k = zero_one_test(&series, &ccfg.zero_one);
+        let spectrum =
+            ws.spectrum.analyse(&rec.displacement, cfg.samples_per_period, &ccfg.spectrum).ok();
+        let completed = status == ResponseStatus::Ok;
+        let (lle, lle_err, lle_method) = match found.measured {
+            Some((l, e, m)) if cfg.lyapunov && completed => (Some(l), e, Some(m)),
+            _ => (None, None, None),
+        };
+        let evidence = Evidence {
+            diverged,
+            period: if completed { found.assessment.period } else { section.period }
+                .filter(|_| !rec.points.is_empty()),
+            loose_period,
+            points: rec.points.len(),
+            distinct_points: section.distinct,
+            section_scale: scale,
+            section_tolerance: section.tolerance,
+            lle,
+            lle_err,
+            zero_one_k,
+            line_count: spectrum.as_ref().map_or(0, |s| s.line_count),
+            broadband_fraction: spectrum.as_ref().map(|s| s.broadband_fraction),
+        };
+        let classification = classify(&evidence, ccfg);
+        let floquet =
+            found.floquet.filter(|f| classification.class == ResponseClass::Periodic(f.period));
+        let contact_fractions = clock.fractions();
+        let contact = classify_contact(&contact_fractions, ccfg.contact_min_fraction);
+        let (lam_min, lam_max, lam_rms) = rec.probe_extremes();
+        let load = rec.load.stats();
+        let lines = spectrum.as_ref().map_or_else(Vec::new, |s| s.lines.clone());
+        let first_section = u32::try_from(k0).unwrap_or(u32::MAX);
+        let samples = cfg.keep_samples.then(|| rec.take_samples(k0 as f64 * period, period, cfg));
+        Response {
+            poincare: rec.points,
+            first_section,
+            samples,
+            class: classification.class,
+            period: classification.class.period(),
+            lle,
+            lle_err,
+            lle_method,
+            floquet,
+            settled: completed.then_some(found.assessment.settled),
+            transient_used: first_section,
+            evidence,
+            classification,
+            contact,
+            contact_fractions,
+            lam_min,
+            lam_max,
+            lam_rms,
+            load,
+            lines,
+            spectrum: if cfg.keep_samples { spectrum } else { None },
+            stats,
+            status,
+            final_state,
+            final_time,
+        }
+    }
 }
 
 /// The driver of one operating point (module documentation): `plain` integrates the transient
@@ -554,280 +1272,29 @@ where
     T: Solver<M>,
     for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
 {
-    let period = sys.period();
-    let mut rec = Recording::new(cfg, x0);
-    let mut clock = RegionClock::new(cfg.probe.min(N - 1), cfg.clearance, 0.0);
-    let mut stats = SolverStats::default();
-    let mut lyap = LyapunovAccumulator::new();
-    // The exponent when it was measured after the window (Floquet, or Benettin after it).
-    let mut measured: Option<(f64, LyapunovMethod)> = None;
-    let mut final_state = *x0;
-    let mut final_time = 0.0;
-
-    let bad_settings = if cfg.probe >= N || cfg.probe_rate >= N {
-        Some(format!("probe index {} / {} out of range for {N} states", cfg.probe, cfg.probe_rate))
-    } else if cfg.lyapunov && M != 2 * N {
-        Some(format!("tangent system has {M} states, expected {}", 2 * N))
-    } else if cfg.record_periods == 0 || cfg.samples_per_period == 0 {
-        Some("record_periods and samples_per_period must be at least 1".to_string())
-    } else if !(period.is_finite() && period > 0.0) {
-        Some(format!("forcing period {period} is not positive"))
-    } else {
-        None
+    let mut run = Run::new(sys, cfg, x0);
+    let mut found = Findings {
+        measured: None,
+        floquet: None,
+        assessment: Assessment { period: None, settled: false },
     };
-
-    let settings_ok = bad_settings.is_none();
-    let mut tangent_started = false;
-    let outcome: Result<(), Stop> = (|| {
-        if let Some(msg) = bad_settings {
-            return Err(Stop::Failed(msg));
-        }
-        plain.reset(0.0, x0);
-        if sys.diverged(x0) {
-            return Err(Stop::Diverged);
-        }
-        // The last `warm` transient periods run with the tangent system (growth discarded) so
-        // that v is aligned with the most expanding direction when the window starts; unless
-        // the transient has already settled on a short periodic orbit (Floquet route).
-        let warm = if cfg.lyapunov { cfg.lyapunov_warmup.min(cfg.transient_periods) } else { 0 };
-        let plain_periods = (cfg.transient_periods - warm) as u64;
-        let floquet_on = cfg.lyapunov && cfg.floquet_max_period > 0;
-        let mut tail = Tail::new(floquet_on);
-        let run_plain =
-            |plain: &mut P, from: u64, to: u64, rec: &mut Recording<N>, tail: &mut Tail<N>| {
-                for k in from + 1..=to {
-                    let t = k as f64 * period;
-                    if let Err(e) = plain.advance(sys, t, &mut NoObserver) {
-                        return Err(stop_of(e, plain.state().amax(), rec.size_seen));
-                    }
-                    let x = plain.state();
-                    if sys.diverged(x) {
-                        return Err(Stop::Diverged);
-                    }
-                    rec.size_seen = rec.size_seen.max(x.amax());
-                    tail.push(x);
-                }
-                Ok(())
-            };
-        let r = run_plain(plain, 0, plain_periods, &mut rec, &mut tail);
-        stats = plain.stats();
-        r?;
-        let settled =
-            if floquet_on { tail.period(rec.size_seen, cfg.floquet_max_period) } else { None };
-        if !cfg.lyapunov || settled.is_some() {
-            let r =
-                run_plain(plain, plain_periods, cfg.transient_periods as u64, &mut rec, &mut tail);
-            stats = plain.stats();
-            r?;
-            let x_start = *plain.state();
-            rec.lo = x_start;
-            rec.hi = x_start;
-            clock = RegionClock::new(cfg.probe, cfg.clearance, x_start[cfg.probe]);
-            let r = record_window(
-                sys,
-                sys,
-                plain,
-                cfg,
-                &mut rec,
-                &mut clock,
-                |z: &Vector<N>| *z,
-                |_, _| Ok(()),
-            );
-            stats = plain.stats();
-            final_state = *plain.state();
-            final_time = plain.time();
-            r?;
-            if cfg.lyapunov {
-                // The exponent of the settled orbit from its monodromy matrix, or (the window
-                // did not repeat after all) a Benettin run after the window.
-                let k_end = (cfg.transient_periods + cfg.record_periods) as u64;
-                let scale = (rec.hi - rec.lo).amax();
-                let tight =
-                    PeriodConfig { rel_tol: FLOQUET_REL_TOL, max_period: cfg.floquet_max_period };
-                let mut extra = SolverStats::default();
-                measured = match detect_period(&rec.points, scale, &tight) {
-                    Some(n) => floquet_exponent(sys, tangent, k_end, &final_state, n, &mut extra)
-                        .map(|l| (l, LyapunovMethod::Floquet { period: n })),
-                    None => {
-                        let w = cfg.lyapunov_renorm.max(1.0);
-                        benettin_exponent(
-                            sys,
-                            tangent,
-                            k_end,
-                            &final_state,
-                            warm,
-                            cfg.record_periods,
-                            w,
-                            &mut extra,
-                        )
-                        .map(|l| (l, LyapunovMethod::Benettin))
-                    }
-                };
-                stats = add_stats(stats, extra);
-            }
-            return Ok(());
-        }
-        let tsys = Tangent::new(sys);
-        let pack = <Tangent<'_, S> as TangentState<N, M>>::pack;
-        let split = <Tangent<'_, S> as TangentState<N, M>>::split;
-        let w = cfg.lyapunov_renorm.max(1.0);
-        let mut restart_stats = SolverStats::default();
-        tangent_started = true;
-        tangent.reset(
-            plain_periods as f64 * period,
-            &pack(plain.state(), &initial_tangent::<N>(0x5eed)),
-        );
-        for k in plain_periods + 1..=cfg.transient_periods as u64 {
-            let t = k as f64 * period;
-            let res = tangent.advance(&tsys, t, &mut NoObserver);
-            let (x, v) = split(tangent.state());
-            if let Err(e) = res {
-                stats = add_stats(stats, add_stats(restart_stats, tangent.stats()));
-                return Err(stop_of(e, x.amax(), rec.size_seen));
-            }
-            if sys.diverged(&x) || tsys.diverged(tangent.state()) {
-                stats = add_stats(stats, add_stats(restart_stats, tangent.stats()));
-                return Err(Stop::Diverged);
-            }
-            rec.size_seen = rec.size_seen.max(x.amax());
-            let n = v.norm();
-            if n > w || n < 1.0 / w || w == 1.0 {
-                let Some(u) = LyapunovAccumulator::new().renormalise(&v) else {
-                    stats = add_stats(stats, add_stats(restart_stats, tangent.stats()));
-                    return Err(Stop::Diverged);
-                };
-                restart_stats = add_stats(restart_stats, tangent.stats());
-                tangent.reset(t, &pack(&x, &u));
-            }
-        }
-        let (x_start, v_start) = split(tangent.state());
-        lyap = LyapunovAccumulator::from_norm(v_start.norm());
-        rec.lo = x_start;
-        rec.hi = x_start;
-        clock = RegionClock::new(cfg.probe, cfg.clearance, x_start[cfg.probe]);
-        let r = record_window(
-            sys,
-            &tsys,
-            tangent,
-            cfg,
-            &mut rec,
-            &mut clock,
-            |z: &Vector<M>| split(z).0,
-            |q: &mut T, t: f64| {
-                lyap.add_time(period);
-                let (x, v) = split(q.state());
-                let n = v.norm();
-                if n > w || n < 1.0 / w || w == 1.0 {
-                    let u = lyap.renormalise(&v).ok_or(Stop::Diverged)?;
-                    restart_stats = add_stats(restart_stats, q.stats());
-                    q.reset(t, &pack(&x, &u));
-                }
-                Ok(())
-            },
-        );
-        let (x_end, v_end) = split(tangent.state());
-        if r.is_ok() && lyap.renormalise(&v_end).is_none() {
-            lyap = LyapunovAccumulator::new();
-        }
-        stats = add_stats(stats, add_stats(restart_stats, tangent.stats()));
-        final_state = x_end;
-        final_time = tangent.time();
-        r
-    })();
-
-    let (status, diverged) = match outcome {
-        Ok(()) => (ResponseStatus::Ok, false),
-        Err(Stop::Diverged) => (ResponseStatus::Diverged, true),
-        Err(Stop::Failed(m)) => (ResponseStatus::Failed(m), false),
-    };
-    if settings_ok && status != ResponseStatus::Ok && final_time == 0.0 {
-        // Stopped during the transient: the solver in use holds the last state.
-        if tangent_started && M == 2 * N {
-            final_state = <Tangent<'_, S> as TangentState<N, M>>::split(tangent.state()).0;
-            final_time = tangent.time();
-        } else {
-            final_state = *plain.state();
-            final_time = plain.time();
-        }
-    }
-
-    // Analysis of what was recorded.
-    let ccfg = &cfg.classify;
-    let scale = (rec.hi - rec.lo).amax();
-    let section = analyse_section(&rec.points, scale, &ccfg.period);
-    let loose =
-        PeriodConfig { rel_tol: ccfg.period.rel_tol * ccfg.loose_period_factor, ..ccfg.period };
-    let loose_period = detect_period(&rec.points, scale, &loose);
-    let probe = cfg.probe.min(N - 1);
-    let series: Vec<f64> = rec.points.iter().map(|p| p[probe]).collect();
-    let zero_one_k = zero_one_test(&series, &ccfg.zero_one);
-    let spectrum =
-        ws.spectrum.analyse(&rec.displacement, cfg.samples_per_period, &ccfg.spectrum).ok();
-    let completed = status == ResponseStatus::Ok;
-    let (lle, lle_method) = match measured {
-        _ if !(cfg.lyapunov && completed) => (None, None),
-        Some((l, m)) => (Some(l), Some(m)),
+    let outcome = match bad_settings::<N, M>(cfg, run.period) {
+        Some(msg) => Err(Stop::Failed(msg)),
         None => {
-            let l = lyap.exponent();
-            (l, l.map(|_| LyapunovMethod::Benettin))
+            let r = run.integrate(plain, tangent, x0, &mut found);
+            if r.is_err() && run.final_time == 0.0 {
+                run.stopped_in_transient(plain, tangent);
+            }
+            r
         }
     };
-    let evidence = Evidence {
-        diverged,
-        period: section.period.filter(|_| !rec.points.is_empty()),
-        loose_period,
-        points: rec.points.len(),
-        distinct_points: section.distinct,
-        lle,
-        zero_one_k,
-        line_count: spectrum.as_ref().map_or(0, |s| s.line_count),
-        broadband_fraction: spectrum.as_ref().map(|s| s.broadband_fraction),
-    };
-    let classification = classify(&evidence, ccfg);
-    let contact_fractions = clock.fractions();
-    let contact = classify_contact(&contact_fractions, ccfg.contact_min_fraction);
-    let n_samples = rec.displacement.len();
-    let (lam_min, lam_max, lam_rms) = if n_samples > 0 {
-        (rec.lam_min, rec.lam_max, (rec.lam_sq / n_samples as f64).sqrt())
-    } else {
-        (f64::NAN, f64::NAN, f64::NAN)
-    };
-    let lines = spectrum.as_ref().map_or_else(Vec::new, |s| s.lines.clone());
-    let samples = cfg.keep_samples.then(|| Samples {
-        t0: cfg.transient_periods as f64 * period,
-        dt: period / cfg.samples_per_period.max(1) as f64,
-        displacement: std::mem::take(&mut rec.displacement),
-        velocity: std::mem::take(&mut rec.velocity),
-        acceleration: std::mem::take(&mut rec.acceleration),
-    });
-    Response {
-        poincare: rec.points,
-        first_section: cfg.transient_periods,
-        samples,
-        class: classification.class,
-        period: classification.class.period(),
-        lle,
-        lle_method,
-        evidence,
-        classification,
-        contact,
-        contact_fractions,
-        lam_min,
-        lam_max,
-        lam_rms,
-        lines,
-        spectrum: if cfg.keep_samples { spectrum } else { None },
-        stats,
-        status,
-        final_state,
-        final_time,
-    }
+    run.respond(outcome, found, ws)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::analysis::fixed_rk4::FixedRk4;
+    use crate::solver::Rk4;
     use crate::systems::Duffing;
 
     fn duffing(gamma: f64) -> Duffing {
@@ -840,8 +1307,8 @@ mod tests {
         cfg: &ResponseConfig,
         spp: u32,
     ) -> Response<2> {
-        let mut p = FixedRk4::<2>::new(spp);
-        let mut t = FixedRk4::<4>::new(spp);
+        let mut p = Rk4::<2>::with_steps(spp);
+        let mut t = Rk4::<4>::with_steps(spp);
         run_response(sys, &mut p, &mut t, &x0, cfg)
     }
 
@@ -893,13 +1360,17 @@ mod tests {
         assert_eq!(r.lle, None);
         let benettin = ResponseConfig { floquet_max_period: 0, ..cfg2() };
         let r2 = run2(&sys, Vector::<2>::new(1.0, 0.0), &benettin, 256);
-        assert_eq!(r2.lle_method, Some(LyapunovMethod::Benettin));
+        // The window is periodic, so the exponent comes from the multipliers (issue 12 item 11).
+        assert_eq!(r2.lle_method, Some(LyapunovMethod::Floquet { period: 2 }));
         // Same trajectory, whichever solver integrated the window.
         assert!((r.final_state - r2.final_state).amax() < 1e-9);
         assert!((r.poincare[100] - r2.poincare[100]).amax() < 1e-9);
-        // RK4: 4 evaluations a step, 256 steps a period, summed over both solvers.
-        assert_eq!(r2.stats.steps, 756 * 256);
-        assert_eq!(r2.stats.rhs_evals, 4 * 756 * 256);
+        // RK4: 4 evaluations a step, 256 steps a period, summed over both solvers, and the
+        // monodromy matrix (2 columns of 2 periods); plus, per solver run, the end slope of its
+        // last step (the next step's `k1`), which a reset discards.
+        assert_eq!(r2.stats.steps, 756 * 256 + 2 * 2 * 256);
+        let evals = 4 * (756 * 256 + 2 * 2 * 256);
+        assert!((evals..evals + 64).contains(&r2.stats.rhs_evals), "{:?}", r2.stats);
     }
 
     #[test]
@@ -913,7 +1384,16 @@ mod tests {
         let benettin = run2(&sys, x0, &ResponseConfig { floquet_max_period: 0, ..cfg2() }, 256);
         assert_eq!(floquet.lle_method, Some(LyapunovMethod::Floquet { period: 2 }));
         assert_eq!(floquet.class.as_str(), "period-2");
-        assert_eq!(floquet.poincare, benettin.poincare);
+        // The same grid trajectory; the tangent runs re-anchor the period-locked grid, so the
+        // sections agree to rounding rather than bit for bit.
+        assert_eq!(floquet.poincare.len(), benettin.poincare.len());
+        let d = floquet
+            .poincare
+            .iter()
+            .zip(&benettin.poincare)
+            .map(|(a, b)| (a - b).amax())
+            .fold(0.0f64, f64::max);
+        assert!(d < 1e-9, "sections differ by {d:e}");
         assert_eq!(floquet.stats.steps, 756 * 256 + 2 * 2 * 256);
         let (f, b) = (floquet.lle.unwrap(), benettin.lle.unwrap());
         eprintln!("floquet {f:e} benettin {b:e}");
@@ -1000,9 +1480,9 @@ mod tests {
         assert!((s.acceleration[48] - acc).abs() < 1e-9);
         assert!((s.dt - sys.period() / 16.0).abs() < 1e-15);
         let lmax = s.displacement.iter().copied().fold(f64::MIN, f64::max);
-        assert_eq!(r.lam_max, lmax);
+        assert_eq!(r.lam_max, Some(lmax));
         let rms = (s.displacement.iter().map(|v| v * v).sum::<f64>() / 512.0).sqrt();
-        assert!((r.lam_rms - rms).abs() < 1e-12);
+        assert!((r.lam_rms.unwrap() - rms).abs() < 1e-12);
         let sp = r.spectrum.as_ref().unwrap();
         assert!((sp.lines[0].freq - 1.0).abs() < 1e-12, "{:?}", sp.lines);
     }
@@ -1039,8 +1519,8 @@ mod tests {
         let x0 = Vector::<4>::new(0.0, 0.0, 1.0 + h, h);
         let cfg =
             ResponseConfig { probe: 0, probe_rate: 2, transient_periods: 10, ..Default::default() };
-        let mut p = FixedRk4::<4>::new(256);
-        let mut t = FixedRk4::<8>::new(256);
+        let mut p = Rk4::<4>::with_steps(256);
+        let mut t = Rk4::<8>::with_steps(256);
         let r = run_response(&TwoTone, &mut p, &mut t, &x0, &cfg);
         assert_eq!(r.status, ResponseStatus::Ok);
         assert_eq!(r.evidence.period, None);
@@ -1072,8 +1552,8 @@ mod tests {
             samples_per_period: 4,
             ..Default::default()
         };
-        let mut p = FixedRk4::<3>::new(200);
-        let mut t = FixedRk4::<6>::new(200);
+        let mut p = Rk4::<3>::with_steps(200);
+        let mut t = Rk4::<6>::with_steps(200);
         let r = run_response(&sys, &mut p, &mut t, &Vector::<3>::new(1.0, 1.0, 20.0), &cfg);
         let lle = r.lle.unwrap();
         assert!((lle - 0.9056).abs() < 0.02 * 0.9056, "lle {lle}");
@@ -1107,7 +1587,7 @@ mod tests {
             "{f:?}"
         );
         assert_ne!(r.contact, Contact::NoImpact, "{f:?}");
-        assert!(r.lam_min < 1.0);
+        assert!(r.lam_min.unwrap() < 1.0);
     }
 
     /// `x' = x` (period 1): grows without bound.
@@ -1174,8 +1654,8 @@ mod tests {
         for (omega, expected, lle_ref) in cases {
             let sys = FaceGear::new(&params, omega).unwrap();
             let cfg = ResponseConfig { clearance: sys.clearance(), ..Default::default() };
-            let mut p = FixedRk4::<12>::new(256);
-            let mut t = FixedRk4::<24>::new(256);
+            let mut p = Rk4::<12>::with_steps(256);
+            let mut t = Rk4::<24>::with_steps(256);
             let r = run_response(&sys, &mut p, &mut t, &sys.static_equilibrium(), &cfg);
             assert_eq!(r.class.as_str(), expected, "ω_h = {omega}: {:?}", r.evidence);
             assert_eq!(r.status, ResponseStatus::Ok);
@@ -1188,5 +1668,86 @@ mod tests {
             // Contact loss on the drive flank only (λ ≥ 0.36 > −b everywhere).
             assert_eq!(r.contact, Contact::SingleSided, "{:?}", r.contact_fractions);
         }
+    }
+
+    /// Product of the multipliers (complex), i.e. det Φ.
+    fn det(f: &Floquet) -> (f64, f64) {
+        f.multipliers.iter().fold((1.0, 0.0), |(a, b), &(c, d)| (a * c - b * d, a * d + b * c))
+    }
+
+    // The damped linear oscillator x'' + 2ζx' + x = F cos ωt: its monodromy matrix is
+    // exp(A T), multipliers exp((−ζ ± i√(1−ζ²)) T) (any text on linear ODEs, e.g. Jordan &
+    // Smith, "Nonlinear Ordinary Differential Equations", §9.2), and Liouville's formula
+    // det Φ = exp(∫ tr A dτ) = exp(−2ζT).
+    #[test]
+    fn floquet_multipliers_of_the_linear_oscillator_are_analytic() {
+        use crate::systems::LinearOscillator;
+        let sys = LinearOscillator { zeta: 0.05, force: 1.0, omega: 0.9 };
+        let cfg = ResponseConfig { transient_periods: 300, record_periods: 64, ..cfg2() };
+        let r = run2(&sys, Vector::<2>::new(0.0, 0.0), &cfg, 256);
+        assert_eq!(r.class.as_str(), "period-1");
+        assert_eq!(r.settled, Some(true));
+        let f = r.floquet.as_ref().expect("multipliers of a periodic job");
+        let t = sys.period();
+        let (re, im) = (-0.05 * t, (1.0f64 - 0.05 * 0.05).sqrt() * t);
+        let expected = (re.exp() * im.cos(), re.exp() * im.sin().abs());
+        let (mr, mi) = f.critical().unwrap();
+        assert!((mr - expected.0).abs() < 1e-6 && (mi.abs() - expected.1).abs() < 1e-6, "{f:?}");
+        let (dr, di) = det(f);
+        assert!((dr - (-0.1 * t).exp()).abs() < 1e-8 && di.abs() < 1e-10, "det {dr} {di}");
+        // The exponent is the Floquet one: ln|μ| / T = −ζ.
+        assert!((r.lle.unwrap() + 0.05).abs() < 1e-6, "{:?}", r.lle);
+        assert_eq!(r.lle_method, Some(LyapunovMethod::Floquet { period: 1 }));
+    }
+
+    #[test]
+    fn liouville_holds_for_the_reported_multipliers_of_the_period_2_duffing_orbit() {
+        // tr J = −δ everywhere, so det Φ over 2 periods is exp(−2δT).
+        let sys = duffing(0.28);
+        let r = run2(&sys, Vector::<2>::new(1.0, 0.0), &cfg2(), 256);
+        assert_eq!(r.class.as_str(), "period-2");
+        let f = r.floquet.as_ref().unwrap();
+        assert_eq!(f.period, 2);
+        let (dr, di) = det(f);
+        let expected = (-0.3 * 2.0 * sys.period()).exp();
+        assert!((dr - expected).abs() < 1e-6 * expected && di.abs() < 1e-9, "{dr} vs {expected}");
+        let mu = f.critical().unwrap();
+        assert!(mu.0.hypot(mu.1) < 1.0);
+    }
+
+    #[test]
+    fn a_multiplier_close_to_minus_one_is_never_period_2() {
+        // Forced at twice the damped frequency: T √(1−ζ²) = π, both multipliers
+        // −exp(−ζT) ≈ −0.9997; from (1, 0) the section alternates about the period-1 orbit and
+        // decays slowly, which over a window of 64 periods looks like a period-2 cycle.
+        use crate::systems::LinearOscillator;
+        let zeta = 1e-4;
+        let sys = LinearOscillator { zeta, force: 1.0, omega: 2.0 * (1.0f64 - zeta * zeta).sqrt() };
+        for (transient, cap) in [(100, 100), (100, 2000), (200, 20000)] {
+            let cfg = ResponseConfig {
+                transient_periods: transient,
+                max_transient_periods: Some(cap),
+                record_periods: 64,
+                ..cfg2()
+            };
+            let r = run2(&sys, Vector::<2>::new(1.0, 0.0), &cfg, 256);
+            assert_ne!(r.class.as_str(), "period-2", "cap {cap}: {:?}", r.evidence);
+            assert!(r.class.as_str() == "period-1" || r.settled == Some(false), "{:?}", r.settled);
+            if r.settled == Some(false) {
+                assert!(
+                    r.transient_used + 64 > cap,
+                    "unsettled before the cap: {}",
+                    r.transient_used
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_exponent_has_a_block_error_bar() {
+        let r = run2(&duffing(0.5), Vector::<2>::new(1.0, 0.0), &cfg2(), 256);
+        assert_eq!(r.class.as_str(), "chaotic");
+        let (l, e) = (r.lle.unwrap(), r.lle_err.unwrap());
+        assert!(e > 0.0 && e < 0.3 * l, "lle {l} ± {e}");
     }
 }

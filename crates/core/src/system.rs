@@ -49,11 +49,41 @@ pub trait ForcedSystem<const N: usize> {
         to
     }
 
+    /// A switching surface crossed and crossed back inside one step whose two ends both lie in
+    /// `region`, judged from the step's cubic Hermite interpolant (ends `x0`, `x1`, slopes `f0`,
+    /// `f1`, length `h`): `Some((to, θ))` when the interpolant is in region `to` at the fraction
+    /// `θ ∈ (0, 1)` of the step (at its deepest point across the surface). The solvers then
+    /// step to `θ` and locate the crossing before it, so that a contact episode shorter than a
+    /// step is not missed. `None` (the default): surfaces are seen at step ends only.
+    fn excursion(
+        &self,
+        _x0: &Vector<N>,
+        _f0: &Vector<N>,
+        _x1: &Vector<N>,
+        _f1: &Vector<N>,
+        _h: f64,
+        _region: Region,
+    ) -> Option<(Region, f64)> {
+        None
+    }
+
     /// `dx = f(t, x)` with the smooth field of `region` (in place, no allocation).
     fn rhs(&self, t: f64, x: &Vector<N>, region: Region, dx: &mut Vector<N>);
 
     /// `jac = ∂f/∂x (t, x)` with the smooth field of `region`.
     fn jacobian(&self, t: f64, x: &Vector<N>, region: Region, jac: &mut Matrix<N>);
+
+    /// The mesh force at `(t, x)` (for the dynamic load factor), or `None` (the default) for a
+    /// system without a gear mesh.
+    fn mesh_force(&self, _t: f64, _x: &Vector<N>) -> Option<f64> {
+        None
+    }
+
+    /// The static mesh force (the mean load alone) the dynamic load factor is relative to, or
+    /// `None` (the default).
+    fn static_mesh_force(&self) -> Option<f64> {
+        None
+    }
 
     /// The explicit time dependence of the field at `t` (see [`Forcing`]), or `None` (the
     /// default) when the system does not factor it out. When it is `Some`,
@@ -79,6 +109,7 @@ pub trait ForcedSystem<const N: usize> {
     /// The field of the tangent (variational) system: `dx = f(t, x)` and `dv = ∂f/∂x (t, x) v`,
     /// with `forcing = forcing(t)` when given. The default evaluates [`ForcedSystem::rhs`] and
     /// [`ForcedSystem::jacobian`] and multiplies; a system with a sparse Jacobian overrides it.
+    // The per-stage hot path: the field's own arguments plus the tangent's, no struct per call.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     fn rhs_tangent(
@@ -98,6 +129,16 @@ pub trait ForcedSystem<const N: usize> {
         let mut j = Matrix::<N>::zeros();
         self.jacobian(t, x, region, &mut j);
         *dv = j * v;
+    }
+
+    /// The fastest natural rate of the system: an upper estimate of the largest modulus of the
+    /// eigenvalues of its linearised field over the period and the regions, or `None` (the
+    /// default) when the system does not know it. Explicit fixed-step solvers bound their step
+    /// by it ([`crate::solver::PeriodLockedConfig::steps_for`]): past `h ≈ c / rate` (`c` the
+    /// scheme's stability limit) they return noise or diverge. Computed on demand; a solver asks
+    /// once per grid.
+    fn fastest_rate(&self) -> Option<f64> {
+        None
     }
 
     /// True when the state has left the domain where the model means anything (non-finite, or

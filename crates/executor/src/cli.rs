@@ -1,9 +1,11 @@
-//! The command line of the `facegear` binary (CONTRACT.md: `response`, `sweep`, `plot`, `merge`,
+//! The command line of the `facegear` binary (docs/interface.md: `response`, `sweep`, `plot`,
+//! `merge`,
 //! plus `slurm`). Parsing only: the commands live in their own modules.
 
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use facegear_core::solver::Method;
 
 /// Nonlinear vibration of a non-orthogonal face-gear pair: one operating point, or whole
 /// bifurcation sweeps over mesh frequency and backlash.
@@ -22,31 +24,56 @@ pub enum Command {
     Response(ResponseArgs),
     /// A grid of jobs (the embedded default sweep without SWEEP_FILE) into a Parquet dataset.
     Sweep(SweepArgs),
-    /// Bifurcation diagram(s) and, for 2-D grids, a regime map of a dataset, as PNG.
+    /// A dataset's figures (bifurcation diagrams with the Lyapunov panel, frequency-response
+    /// curves, regime and contact maps) as PNG and/or SVG.
     Plot(PlotArgs),
+    /// Writes DIR/report.html: one self-contained page (settings, counts, figures, problem rows).
+    Report(ReportArgs),
     /// Joins the shard outputs of one plan into one dataset.
     Merge(MergeArgs),
     /// Writes a ready sbatch job-array script (and a dependent merge job) for a sweep.
     Slurm(SlurmArgs),
+    /// Write a dataset's committed summary and points tables as CSV (OUT/summary.csv,
+    /// OUT/points.csv).
+    Export(ExportArgs),
 }
 
-/// The integrators.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum SolverName {
-    /// The Gear method: variable-order (1–5), variable-step BDF with Newton iteration.
-    Gear,
-    /// Dormand–Prince 5(4) with a PI step controller.
-    Dp5,
-    /// Period-locked classical RK4.
-    Rk4,
-    /// Period-locked sixth-order Runge–Kutta (Butcher, 7 stages).
-    Rk6,
-    /// Period-locked eighth-order Runge–Kutta (Cooper–Verner, 11 stages).
-    Rk8,
+/// `facegear export DIR --csv OUT`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// The dataset directory.
+    pub dir: PathBuf,
+    /// The directory the CSV files are written to (created when missing).
+    #[arg(long, value_name = "OUT")]
+    pub csv: PathBuf,
+}
+
+/// An integrator named on the command line: one of the core's [`Method`] list (`gear`, `dp5`,
+/// `rk4`, `rk6`, `rk8`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SolverName(pub Method);
+
+impl ValueEnum for SolverName {
+    fn value_variants<'a>() -> &'a [Self] {
+        const ALL: [SolverName; Method::ALL.len()] = {
+            let mut all = [SolverName(Method::Gear); Method::ALL.len()];
+            let mut i = 0;
+            while i < all.len() {
+                all[i] = SolverName(Method::ALL[i]);
+                i += 1;
+            }
+            all
+        };
+        &ALL
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        Some(clap::builder::PossibleValue::new(self.0.as_str()))
+    }
 }
 
 /// `facegear response`.
-#[derive(Debug, Args)]
+#[derive(Debug, Clone, Args)]
 pub struct ResponseArgs {
     /// Parameter file (TOML or JSON by extension); default: the built-in set.
     #[arg(long, value_name = "FILE")]
@@ -54,22 +81,37 @@ pub struct ResponseArgs {
     /// Dimensionless mesh frequency ω_h.
     #[arg(long, default_value_t = 1.22, allow_negative_numbers = true)]
     pub omega: f64,
+    /// Pinion speed in rev/min instead of --omega (needs a physical --params set:
+    /// ω_h = 2π z1 rpm / (60 ω_n)).
+    #[arg(long, value_name = "N", conflicts_with_all = ["omega", "mesh_hz"], allow_negative_numbers = true)]
+    pub rpm: Option<f64>,
+    /// Mesh frequency in Hz instead of --omega (needs a physical --params set:
+    /// ω_h = 2π f / ω_n).
+    #[arg(long, value_name = "F", conflicts_with = "omega", allow_negative_numbers = true)]
+    pub mesh_hz: Option<f64>,
     /// Dimensionless half backlash b̄ (default: the parameter set's b).
     #[arg(long, allow_negative_numbers = true)]
     pub backlash: Option<f64>,
-    /// Integrator.
-    #[arg(long, value_enum, default_value_t = SolverName::Gear)]
+    /// Integrator: gear (variable-order BDF), dp5 (Dormand–Prince 5(4)), rk4, rk6, rk8
+    /// (period-locked Runge–Kutta of order 4, 6, 8).
+    #[arg(long, value_enum, default_value_t = SolverName(Method::Gear))]
     pub solver: SolverName,
     /// Forcing periods discarded before recording.
     #[arg(long, default_value_t = 1000, value_name = "N")]
     pub transient: u32,
+    /// Longest transient: a response still converging after --transient periods keeps
+    /// integrating until settled or this (default 10 × --transient; equal: fixed transient).
+    #[arg(long, value_name = "N")]
+    pub max_transient: Option<u32>,
     /// Forcing periods recorded (one Poincaré point each).
     #[arg(long, default_value_t = 256, value_name = "N")]
     pub record: u32,
     /// Steps per forcing period (rk4, rk6, rk8; 256 is RK4's: rk6/rk8 reach the same error
     /// with far fewer, e.g. --max-step 0.15 / 0.4).
-    #[arg(long, default_value_t = 256, value_name = "N")]
-    pub steps_per_period: u32,
+    /// Default 256; raised when the model's fastest natural frequency needs more (the JSON
+    /// `settings` report the count used). Not together with --max-step.
+    #[arg(long, value_name = "N")]
+    pub steps_per_period: Option<u32>,
     /// Largest step in τ: rk4, rk6 and rk8 then take the fewest steps per period that keep the
     /// step at most this (instead of --steps-per-period); gear and dp5 cap their step.
     #[arg(long, value_name = "H")]
@@ -83,6 +125,12 @@ pub struct ResponseArgs {
     /// Write DIR/response.png (six panels) and the data behind it.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Figure format(s) of --out.
+    #[arg(long, value_enum, default_value_t = FigureFormats::Both)]
+    pub format: FigureFormats,
+    /// Figure size of --out in pixels (default 1800x1100).
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    pub size: Option<(u32, u32)>,
     /// Print exactly one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -113,6 +161,10 @@ pub struct SweepArgs {
     /// seconds). Smaller loses less to a kill and makes more files.
     #[arg(long, value_name = "N", default_value_t = 64)]
     pub commit_units: usize,
+    /// Print the plan (jobs, units, estimated time from a short calibration run, output size)
+    /// and write nothing.
+    #[arg(long)]
+    pub dry_run: bool,
 }
 
 /// `facegear plot`.
@@ -120,6 +172,60 @@ pub struct SweepArgs {
 pub struct PlotArgs {
     /// A dataset directory.
     pub dir: PathBuf,
+    /// Figure format(s).
+    #[arg(long, value_enum, default_value_t = FigureFormats::Both)]
+    pub format: FigureFormats,
+    /// The stored state drawn in the bifurcation diagrams (default: lam, else the first stored).
+    #[arg(long, value_name = "NAME")]
+    pub state: Option<String>,
+    /// Where to write the figures (default: the dataset directory).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Size of every figure in pixels (default: each figure's own).
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    pub size: Option<(u32, u32)>,
+}
+
+/// `facegear report`.
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// A dataset directory.
+    pub dir: PathBuf,
+}
+
+/// Which figure files to write.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FigureFormats {
+    /// PNG only.
+    Png,
+    /// SVG only.
+    Svg,
+    /// PNG and SVG.
+    Both,
+}
+
+impl FigureFormats {
+    /// The formats, PNG first.
+    pub fn list(self) -> Vec<crate::plot::Format> {
+        use crate::plot::Format;
+        match self {
+            FigureFormats::Png => vec![Format::Png],
+            FigureFormats::Svg => vec![Format::Svg],
+            FigureFormats::Both => vec![Format::Png, Format::Svg],
+        }
+    }
+}
+
+/// `WxH` in pixels, each 64 to 16384.
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("expected WxH, got {s:?}"))?;
+    let side = |v: &str| -> Result<u32, String> {
+        match v.trim().parse::<u32>() {
+            Ok(n) if (64..=16384).contains(&n) => Ok(n),
+            _ => Err(format!("each side of WxH must be an integer from 64 to 16384, got {v:?}")),
+        }
+    };
+    Ok((side(w)?, side(h)?))
 }
 
 /// `facegear merge`.

@@ -2,9 +2,12 @@
 //! A [`Workspace`] holds every solver's state and the analysis buffers: one per worker thread,
 //! reused for every job it runs.
 
-use facegear_core::model::{FaceGear, ModelError, State};
-use facegear_core::response::{run_response_with, Response, ResponseConfig, ResponseWorkspace};
-use facegear_core::solver::{Bdf, BdfConfig, Dp5, Dp5Config, Rk4, Rk4Config, Scheme};
+use facegear_core::analysis::ContactFractions;
+use facegear_core::model::{FaceGear, ModelError, State, DIVERGENCE_BOUND, STATE_NAMES};
+use facegear_core::response::{
+    run_response_with, Response, ResponseConfig, ResponseStatus, ResponseWorkspace,
+};
+use facegear_core::solver::{Bdf, BdfConfig, Dp5, Dp5Config, Rk4, Rk4Config};
 use facegear_core::{BacklashModel, Params};
 use facegear_planner::{AnalysisSettings, Method, SolverSettings};
 
@@ -20,6 +23,8 @@ pub struct Workspace {
     analysis: ResponseWorkspace,
     /// The last fitted polynomial, keyed by (b, poly_range) bits: chains and chunks share b.
     poly_cache: Option<((u64, u64), [f64; 4])>,
+    /// Steps per period of the last period-locked run (`None` for gear and dp5).
+    last_steps: Option<u32>,
 }
 
 impl Workspace {
@@ -31,11 +36,7 @@ impl Workspace {
             // Samples between grid points are interpolated: any steps per period, any samples.
             dense_stops: true,
             max_steps: s.max_steps,
-            scheme: match s.method {
-                Method::Rk6 => Scheme::Rk6,
-                Method::Rk8 => Scheme::Rk8,
-                _ => Scheme::Rk4,
-            },
+            scheme: s.method.scheme().unwrap_or_default(),
         };
         let dp5 = Dp5Config {
             rtol: s.rtol,
@@ -61,11 +62,12 @@ impl Workspace {
             bdf_tangent: Bdf::new(bdf),
             analysis: ResponseWorkspace::new(),
             poly_cache: None,
+            last_steps: None,
         }
     }
 
     /// The parameters of one job: the resolved set with the job's half backlash. A poly7 mesh
-    /// whose given coefficients belong to another b is refitted for this b (MODEL.md's fit).
+    /// whose given coefficients belong to another b is refitted for this b (docs/model.md's fit).
     pub fn job_params(&mut self, base: &Params, backlash: f64) -> Result<Params, ModelError> {
         let mut p = base.clone();
         p.b = backlash;
@@ -84,6 +86,12 @@ impl Workspace {
         Ok(p)
     }
 
+    /// Grid steps per period the last period-locked run took (`None` for gear and dp5): the
+    /// count asked for, or more when the model's fastest natural frequency needed it.
+    pub fn steps_per_period_used(&self) -> Option<u32> {
+        self.last_steps
+    }
+
     /// Runs one operating point from `x0` (the static equilibrium when `None`).
     pub fn run(
         &mut self,
@@ -96,6 +104,8 @@ impl Workspace {
         let x0 = x0.copied().unwrap_or_else(|| sys.static_equilibrium());
         let mut cfg = *cfg;
         cfg.clearance = sys.clearance().or(Some(params.b));
+        self.last_steps =
+            self.method.is_fixed_step().then(|| self.rk4.config().steps_for_system(&sys));
         let ws = &mut self.analysis;
         Ok(match self.method {
             Method::Rk4 | Method::Rk6 | Method::Rk8 => {
@@ -111,11 +121,108 @@ impl Workspace {
     }
 }
 
+/// Where a class goes in a list of counts: `period-N` by N (period-2 before period-14), then the
+/// other classes by name.
+pub fn class_order(class: &str) -> (u8, u32, &str) {
+    match class.strip_prefix("period-").and_then(|n| n.parse::<u32>().ok()) {
+        Some(n) => (0, n, ""),
+        None => (1, 0, class),
+    }
+}
+
+/// `period-1 3, period-2 1, period-14 2, chaotic 4`: class counts in [`class_order`].
+pub fn class_counts_line<'a>(counts: impl Iterator<Item = (&'a str, u64)>) -> String {
+    let mut v: Vec<(&str, u64)> = counts.collect();
+    v.sort_by(|a, b| class_order(a.0).cmp(&class_order(b.0)));
+    v.iter().map(|(k, n)| format!("{k} {n}")).collect::<Vec<_>>().join(", ")
+}
+
+/// The `contact` value of a job that did not finish its window (`diverged`, `failed`): its
+/// contact fractions are missing (null), so it has no contact class. The same string in a
+/// summary row and in `response --json`.
+pub const CONTACT_UNCLASSIFIED: &str = "unclassified";
+
+/// The class, period, contact class and contact fractions of a job as a summary row and
+/// `response` report them: a `failed` job is `unclassified` (period 0), a `diverged` one
+/// `diverged`; neither has a contact class (`unclassified`) nor fractions (`None`).
+pub fn job_class(r: &Response<12>) -> (String, u32, String, Option<ContactFractions>) {
+    match r.status {
+        ResponseStatus::Ok => (
+            r.class.as_str().into_owned(),
+            r.period,
+            r.contact.as_str().to_string(),
+            Some(r.contact_fractions),
+        ),
+        ResponseStatus::Diverged => {
+            ("diverged".into(), r.period, CONTACT_UNCLASSIFIED.into(), None)
+        }
+        ResponseStatus::Failed(_) => ("unclassified".into(), 0, CONTACT_UNCLASSIFIED.into(), None),
+    }
+}
+
+/// The `message` of a job (the same text in a summary row and in `response`): the failure
+/// text, where and why a diverged job diverged, or a note that λ left the poly7 fit range.
+pub fn job_message(params: &Params, omega: f64, r: &Response<12>) -> Option<String> {
+    match r.status {
+        ResponseStatus::Failed(ref m) => Some(m.clone()),
+        ResponseStatus::Diverged => Some(diverged_message(omega, r)),
+        ResponseStatus::Ok => {
+            let notes: Vec<String> =
+                [poly_range_note(params, r.lam_min, r.lam_max), unsettled_note(r)]
+                    .into_iter()
+                    .flatten()
+                    .collect();
+            (!notes.is_empty()).then(|| notes.join("; "))
+        }
+    }
+}
+
+/// Where (τ, section k) and why (which state, how large) a job diverged.
+fn diverged_message(omega: f64, r: &Response<12>) -> String {
+    let period = 2.0 * std::f64::consts::PI / omega;
+    let t = r.final_time;
+    let k = (t / period).floor().max(0.0) as u64;
+    let x = &r.final_state;
+    let (i, big) = x
+        .iter()
+        .enumerate()
+        .map(|(i, v)| (i, if v.is_finite() { v.abs() } else { f64::INFINITY }))
+        .fold((0, 0.0f64), |(bi, bv), (i, v)| if v > bv { (i, v) } else { (bi, bv) });
+    let name = STATE_NAMES.get(i).copied().unwrap_or("?");
+    let why = if !big.is_finite() {
+        format!("the state became non-finite (`{name}`)")
+    } else if big >= DIVERGENCE_BOUND {
+        format!("|{name}| = {big:.3e} passed the divergence bound {DIVERGENCE_BOUND:e}")
+    } else {
+        format!(
+            "the solver's step size collapsed while the state grew (largest |x| = {big:.3e}, in `{name}`), or the tangent vector overflowed"
+        )
+    };
+    let phase =
+        if k < r.first_section as u64 { "in the transient" } else { "in the recorded window" };
+    format!("diverged at tau = {t:.6} (section k = {k}, {phase}): {why}")
+}
+
+/// For the polynomial mesh: a note when the trajectory left the fit's range (docs/model.md: the fit
+/// means nothing there).
+pub fn poly_range_note(p: &Params, lam_min: Option<f64>, lam_max: Option<f64>) -> Option<String> {
+    let (lam_min, lam_max) = (lam_min?, lam_max?);
+    if p.backlash == BacklashModel::Poly7 && (lam_max > p.poly_range || lam_min < -p.poly_range) {
+        Some(format!(
+            "lam left the poly7 fit range [-{L}, {L}] (lam in [{lam_min:.3}, {lam_max:.3}])",
+            L = p.poly_range
+        ))
+    } else {
+        None
+    }
+}
+
 /// The driver's settings from the sweep's `[analysis]` settings.
 pub fn response_config(a: &AnalysisSettings, keep_samples: bool) -> ResponseConfig {
     let mut cfg = ResponseConfig {
         transient_periods: a.transient_periods,
         record_periods: a.record_periods,
+        max_transient_periods: Some(a.max_transient_periods),
         samples_per_period: a.samples_per_period,
         lyapunov: a.lyapunov,
         keep_samples,
@@ -123,4 +230,30 @@ pub fn response_config(a: &AnalysisSettings, keep_samples: bool) -> ResponseConf
     };
     cfg.classify.period.max_period = a.max_period;
     cfg
+}
+
+/// The `message` of a completed row whose window was not settled (the cap was reached).
+pub fn unsettled_note(r: &Response<12>) -> Option<String> {
+    (r.settled == Some(false)).then(|| {
+        format!(
+            "not settled: the section was still converging or drifting after {} transient \
+             periods (max_transient_periods); the class is the best guess from the last window",
+            r.transient_used
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// issue 12, item 14: the class counts in the log were sorted as text.
+    #[test]
+    fn class_counts_are_sorted_by_period_then_name() {
+        let counts = [("period-14", 2), ("chaotic", 4), ("period-2", 1), ("period-1", 3)];
+        assert_eq!(
+            class_counts_line(counts.into_iter()),
+            "period-1 3, period-2 1, period-14 2, chaotic 4"
+        );
+    }
 }

@@ -2,13 +2,16 @@
 //! the executor's own modules (sweep runner, dataset, plots) together, and maps failures to
 //! exit codes: 0 success, 2 bad input (naming the field), 1 anything else, 130 interrupted.
 
+mod chain;
 mod cli;
 mod dataset;
+mod export;
 mod failure;
 mod job;
 mod manifest;
 mod plot;
 mod plot_cmd;
+mod report;
 mod response_cmd;
 mod slurm;
 mod sweep;
@@ -33,8 +36,10 @@ fn main() -> ExitCode {
         cli::Command::Response(args) => response_cmd::run(&args),
         cli::Command::Sweep(args) => sweep::run(&args),
         cli::Command::Plot(args) => plot_cmd::run(&args),
+        cli::Command::Report(args) => report::run(&args),
         cli::Command::Merge(args) => plot_cmd::merge(&args),
         cli::Command::Slurm(args) => slurm::run(&args),
+        cli::Command::Export(args) => export::run(&args),
     };
     match result {
         Ok(code) => code,

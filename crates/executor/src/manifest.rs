@@ -20,7 +20,7 @@ pub use crate::dataset::SummaryCounts as Counts;
 
 /// `period-1 120, chaotic 3, …` for log lines.
 pub fn counts_line(c: &Counts) -> String {
-    c.class.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", ")
+    crate::job::class_counts_line(c.class.iter().map(|(k, v)| (k.as_str(), *v)))
 }
 
 /// Every dimensionless parameter, by its contract key.
@@ -62,6 +62,7 @@ pub fn sweep_manifest(
                 "transient_periods": plan.analysis.transient_periods, "record_periods": plan.analysis.record_periods,
                 "samples_per_period": plan.analysis.samples_per_period, "max_period": plan.analysis.max_period,
                 "lyapunov": plan.analysis.lyapunov,
+                "max_transient_periods": plan.analysis.max_transient_periods,
                 "lyapunov_method": {
                     "floquet_max_period": ResponseConfig::default().floquet_max_period,
                     "settled_sections": FLOQUET_TAIL, "settled_rel_tol": FLOQUET_REL_TOL,
@@ -71,8 +72,20 @@ pub fn sweep_manifest(
             "output": { "dir": plan.output.dir, "states": plan.output.state_names },
             "grid": {
                 "omega": plan.grid.omegas, "backlash": plan.grid.backlashes, "direction": plan.grid.direction.as_str(),
+                "axes": plan.grid.axes.iter().map(|a| json!({ "key": a.key, "values": a.values })).collect::<Vec<_>>(),
+                "columns": plan.grid.column_names(),
+                "chain": plan.grid.chain_key(),
+                "speed": plan.grid.speed.as_ref().map(|s| json!({
+                    "key": s.key, "values": s.values, "omega_per_unit": s.factor,
+                    "omega_n_rad_per_s": s.omega_n, "z1": s.z1,
+                    "rule": if s.key == "rpm" {
+                        "omega_h = 2 pi (rpm / 60) z1 / omega_n (mesh frequency = pinion speed x teeth, over the mesh natural frequency sqrt(km/Me))"
+                    } else {
+                        "omega_h = 2 pi mesh_hz / omega_n (omega_n = sqrt(km/Me))"
+                    },
+                })),
             },
-            "poly7_refit": "a poly7 job whose half backlash differs from the parameter set's b uses the constrained fit (MODEL.md) for its own b",
+            "poly7_refit": "a poly7 job whose half backlash differs from the parameter set's b uses the constrained fit (docs/model.md) for its own b",
         },
         "plan": {
             "fingerprint": plan.fingerprint, "jobs": est.jobs, "units": est.units, "warmup_runs": est.warmup_runs,

@@ -9,62 +9,63 @@ use anyhow::Context;
 use facegear_core::model::STATE_NAMES;
 use facegear_core::response::Response;
 use facegear_core::Params;
-use facegear_planner::{load_params, AnalysisSettings, Method, SolverSettings};
+use facegear_planner::{
+    limits, load_param_set, speed_factor, AnalysisSettings, Method, ParamSet, SolverSettings,
+};
 use serde_json::{json, Value};
 
-use crate::cli::{ResponseArgs, SolverName};
+use crate::cli::ResponseArgs;
 use crate::failure::bad_input;
-use crate::job::{response_config, Workspace};
+use crate::job::{job_class, job_message, response_config, Workspace};
 use crate::manifest::{params_json, GIT_REVISION, VERSION};
-use crate::plot::{response_figure, ResponseFigure};
+use crate::plot::{response_figure, ResponseFigure, RESPONSE_SIZE};
 
 /// Runs `facegear response`.
 pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
-    let params = match &args.params {
-        Some(path) => load_params(path)?,
-        None => Params::default(),
+    let set = match &args.params {
+        Some(path) => load_param_set(path)?,
+        None => ParamSet::default(),
     };
-    if !(args.omega.is_finite() && args.omega > 0.0) {
-        bad_input!("--omega must be a finite number > 0, got {}", args.omega);
-    }
-    if let Some(b) = args.backlash {
-        if !(b.is_finite() && b >= 0.0) {
-            bad_input!("--backlash (the dimensionless half backlash) must be a finite number >= 0, got {b}");
+    let speed = physical_speed(args, &set)?;
+    let resolved;
+    let args = match speed {
+        Some(sp) => {
+            resolved = ResponseArgs { omega: sp.omega, ..args.clone() };
+            &resolved
         }
-    }
-    if args.record < 8 {
-        bad_input!("--record must be at least 8 periods, got {}", args.record);
-    }
-    if args.steps_per_period < 4 {
-        bad_input!("--steps-per-period must be at least 4, got {}", args.steps_per_period);
-    }
-    if let Some(h) = args.max_step {
-        if !(1e-4..=10.0).contains(&h) {
-            bad_input!("--max-step must be in [1e-4, 10], got {h}");
-        }
-    }
-    if !(args.rtol.is_finite() && args.rtol > 0.0 && args.rtol < 1.0) {
-        bad_input!("--rtol must be in (0, 1), got {}", args.rtol);
-    }
-    if !(args.atol.is_finite() && args.atol > 0.0) {
-        bad_input!("--atol must be > 0, got {}", args.atol);
-    }
-    let method = match args.solver {
-        SolverName::Gear => Method::Gear,
-        SolverName::Dp5 => Method::Dp5,
-        SolverName::Rk4 => Method::Rk4,
-        SolverName::Rk6 => Method::Rk6,
-        SolverName::Rk8 => Method::Rk8,
+        None => args,
     };
+    check_flags(args)?;
+    let steps_per_period =
+        args.steps_per_period.unwrap_or(SolverSettings::default().steps_per_period);
+    if args.solver.0.is_fixed_step() && args.steps_per_period.is_some() && args.max_step.is_some() {
+        bad_input!(
+            "{} takes either --steps-per-period (fixed) or --max-step (steps per period from ω_h), not both",
+            args.solver.0.as_str()
+        );
+    }
+    if let Some(Err(m)) = args.backlash.map(|b| set.check_backlash(b)) {
+        bad_input!("--backlash {m}");
+    }
+    let params = set.params;
+    let method = args.solver.0;
     let solver = SolverSettings {
         method,
-        steps_per_period: args.steps_per_period,
+        steps_per_period,
         max_step: args.max_step,
         rtol: args.rtol,
         atol: args.atol,
         ..SolverSettings::default()
     };
+    let max_transient = args.max_transient.unwrap_or(args.transient.saturating_mul(10));
+    if max_transient < args.transient {
+        bad_input!(
+            "--max-transient must be >= --transient = {}, got {max_transient}",
+            args.transient
+        );
+    }
     let analysis = AnalysisSettings {
+        max_transient_periods: max_transient,
         transient_periods: args.transient,
         record_periods: args.record,
         max_period: 32.min(args.record / 2),
@@ -76,19 +77,85 @@ pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
     let cfg = response_config(&analysis, args.out.is_some());
     let r = ws.run(&job_params, args.omega, None, &cfg).map_err(crate::failure::bad)?;
 
-    let report = report_json(args, &job_params, backlash, method, &r);
+    let steps_used = ws.steps_per_period_used();
+    let mut report = report_json(args, &job_params, backlash, method, steps_used, &r);
+    if let Some(sp) = speed {
+        report["speed"] = json!({ sp.key: sp.value, "omega_n": sp.omega_n, "z1": sp.z1 });
+    }
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
-        print!("{}", summary_text(args, backlash, &r));
+        print!("{}", summary_text(args, &job_params, backlash, &r));
     }
     if let Some(dir) = &args.out {
         write_outputs(dir, &report, args, backlash, &r)?;
         if !args.json {
-            println!("wrote {}", dir.join("response.png").display());
+            for format in args.format.list() {
+                println!(
+                    "wrote {}",
+                    dir.join(format!("response.{}", format.extension())).display()
+                );
+            }
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// ω_h given as a physical speed (`--rpm` or `--mesh-hz`), converted with the physical set's
+/// time scale (the same conversion as the `rpm` / `mesh_hz` grid axes).
+#[derive(Debug, Clone, Copy)]
+struct PhysicalSpeed {
+    key: &'static str,
+    value: f64,
+    omega_n: f64,
+    z1: f64,
+    omega: f64,
+}
+
+fn physical_speed(args: &ResponseArgs, set: &ParamSet) -> anyhow::Result<Option<PhysicalSpeed>> {
+    let (key, flag, value) = match (args.rpm, args.mesh_hz) {
+        (Some(v), _) => ("rpm", "--rpm", v),
+        (None, Some(v)) => ("mesh_hz", "--mesh-hz", v),
+        (None, None) => return Ok(None),
+    };
+    if !(value.is_finite() && value > 0.0) {
+        bad_input!("{flag} must be a finite number > 0, got {value}");
+    }
+    let Some(phys) = &set.physical else {
+        bad_input!(
+            "{flag} needs a physical parameter set (--params FILE with a [physical] table or the physical keys) to convert to omega_h"
+        );
+    };
+    let omega_n = phys.omega_n();
+    let omega = value * speed_factor(key, phys.z1, omega_n);
+    Ok(Some(PhysicalSpeed { key, value, omega_n, z1: phys.z1, omega }))
+}
+
+/// The flags' ranges: the same table ([`limits`]) the sweep file's keys are checked against.
+fn check_flags(args: &ResponseArgs) -> anyhow::Result<()> {
+    let reals = [
+        (&limits::OMEGA, Some(args.omega)),
+        (&limits::BACKLASH, args.backlash),
+        (&limits::MAX_STEP, args.max_step),
+        (&limits::RTOL, Some(args.rtol)),
+        (&limits::ATOL, Some(args.atol)),
+    ];
+    for (limit, value) in reals {
+        if let Some(Err(m)) = value.map(|v| limit.check(v)) {
+            bad_input!("{} {m}", limit.flag);
+        }
+    }
+    let ints = [
+        (&limits::TRANSIENT_PERIODS, Some(args.transient)),
+        (&limits::RECORD_PERIODS, Some(args.record)),
+        (&limits::STEPS_PER_PERIOD, args.steps_per_period),
+    ];
+    for (limit, value) in ints {
+        if let Some(Err(m)) = value.map(|v| limit.check(i64::from(v))) {
+            bad_input!("{} {m}", limit.flag);
+        }
+    }
+    Ok(())
 }
 
 fn lle_text(lle: Option<f64>) -> String {
@@ -96,21 +163,22 @@ fn lle_text(lle: Option<f64>) -> String {
 }
 
 /// The human summary: the class and the evidence behind it.
-fn summary_text(args: &ResponseArgs, backlash: f64, r: &Response<12>) -> String {
+fn summary_text(args: &ResponseArgs, params: &Params, backlash: f64, r: &Response<12>) -> String {
     let mut s = String::new();
     let e = &r.evidence;
     let _ = writeln!(
         s,
         "omega_h = {}, b = {backlash}, solver = {}",
         args.omega,
-        method_name(args.solver)
+        args.solver.0.as_str()
     );
-    let _ = writeln!(s, "class: {}  ({})", r.class, r.classification.reason);
+    let (class, _, contact, fractions) = job_class(r);
+    let _ = writeln!(s, "class: {class}  ({})", r.classification.reason);
     let _ = writeln!(
         s,
         "status: {}{}",
         r.status.as_str(),
-        r.status.message().map(|m| format!(" — {m}")).unwrap_or_default()
+        job_message(params, args.omega, r).map(|m| format!(" — {m}")).unwrap_or_default()
     );
     let _ = writeln!(
         s,
@@ -127,16 +195,35 @@ fn summary_text(args: &ResponseArgs, backlash: f64, r: &Response<12>) -> String 
         let _ =
             writeln!(s, "note: the evidence disagrees; the class follows the Lyapunov exponent");
     }
-    let f = &r.contact_fractions;
+    match fractions {
+        Some(f) => {
+            let _ = writeln!(
+                s,
+                "tooth contact: {contact} (time fractions: drive side {:.3}, separated {:.3}, back side {:.3})",
+                f.drive, f.separation, f.back
+            );
+        }
+        None => {
+            let _ = writeln!(s, "tooth contact: {contact} (the window was not completed)");
+        }
+    }
+    let num = |v: Option<f64>| v.map_or_else(|| "n/a".to_string(), |v| format!("{v:.4}"));
+    let _ =
+        writeln!(s, "lam: min {}, max {}, rms {}", num(r.lam_min), num(r.lam_max), num(r.lam_rms));
     let _ = writeln!(
         s,
-        "tooth contact: {} (time fractions: drive side {:.3}, separated {:.3}, back side {:.3})",
-        r.contact.as_str(),
-        f.drive,
-        f.separation,
-        f.back
+        "settled: {} after {} transient periods{}",
+        r.settled.map_or("n/a", |b| if b { "yes" } else { "no (cap reached)" }),
+        r.transient_used,
+        r.floquet
+            .as_ref()
+            .and_then(|f| f.critical())
+            .map(|(re, im)| format!(
+                ", critical multiplier {re:+.5} {im:+.5}i (|mu| = {:.5})",
+                re.hypot(im)
+            ))
+            .unwrap_or_default()
     );
-    let _ = writeln!(s, "lam: min {:.4}, max {:.4}, rms {:.4}", r.lam_min, r.lam_max, r.lam_rms);
     let lines: Vec<String> =
         r.lines.iter().take(6).map(|l| format!("{:.4} ({:.3e})", l.freq, l.amplitude)).collect();
     let _ = writeln!(s, "spectrum lines (f/omega_h, amplitude): {}", lines.join(", "));
@@ -156,50 +243,54 @@ fn summary_text(args: &ResponseArgs, backlash: f64, r: &Response<12>) -> String 
     s
 }
 
-fn method_name(s: SolverName) -> &'static str {
-    match s {
-        SolverName::Gear => "gear",
-        SolverName::Dp5 => "dp5",
-        SolverName::Rk4 => "rk4",
-        SolverName::Rk6 => "rk6",
-        SolverName::Rk8 => "rk8",
-    }
-}
-
-/// The `--json` object (CONTRACT.md: at least omega, backlash, solver, class, period, lle,
+/// The `--json` object (docs/interface.md: at least omega, backlash, solver, class, period, lle,
 /// contact, poincare, stats).
 fn report_json(
     args: &ResponseArgs,
     params: &Params,
     backlash: f64,
     method: Method,
+    steps_used: Option<u32>,
     r: &Response<12>,
 ) -> Value {
     let e = &r.evidence;
     let st = r.stats;
+    let (class, period, contact, fractions) = job_class(r);
+    let fractions =
+        fractions.map(|f| json!({ "drive": f.drive, "separation": f.separation, "back": f.back }));
     json!({
         "omega": args.omega,
         "backlash": backlash,
         "solver": method.as_str(),
-        "class": r.class.as_str(),
-        "period": r.period,
+        "class": class,
+        "period": period,
         "lle": r.lle,
         "lle_method": r.lle_method.map(|m| m.as_str()),
-        "contact": r.contact.as_str(),
-        "contact_fractions": { "drive": r.contact_fractions.drive, "separation": r.contact_fractions.separation, "back": r.contact_fractions.back },
+        "lle_err": r.lle_err,
+        "settled": r.settled,
+        "transient_used": r.transient_used,
+        "multipliers": r.floquet.as_ref().map(|f| f.multipliers.iter().map(|&(re, im)| [re, im]).collect::<Vec<_>>()),
+        "contact": contact,
+        "lam_mean": r.load.lam_mean,
+        "lam_std": r.load.lam_std,
+        "lam_pp": r.load.lam_pp,
+        "dlf": r.load.dlf,
+        "contact_fractions": fractions,
         "status": r.status.as_str(),
-        "message": r.status.message(),
+        "message": job_message(params, args.omega, r),
         "evidence": {
             "reason": r.classification.reason,
             "disagreement": r.classification.disagreement,
             "period_detected": e.period,
             "points": e.points,
             "distinct_points": e.distinct_points,
+            "section_scale": e.section_scale,
+            "section_tolerance": e.section_tolerance,
             "zero_one_k": e.zero_one_k,
             "spectral_lines": e.line_count,
             "broadband_fraction": e.broadband_fraction,
         },
-        "lam_min": r.lam_min, "lam_max": r.lam_max, "lam_rms": r.lam_rms,
+        "lam_min": finite(r.lam_min), "lam_max": finite(r.lam_max), "lam_rms": finite(r.lam_rms),
         "spectrum_lines": r.lines.iter().map(|l| [l.freq, l.amplitude]).collect::<Vec<_>>(),
         "state_names": STATE_NAMES,
         "first_section": r.first_section,
@@ -210,11 +301,17 @@ fn report_json(
         },
         "settings": {
             "transient_periods": args.transient, "record_periods": args.record,
-            "steps_per_period": args.steps_per_period, "max_step": args.max_step, "rtol": args.rtol, "atol": args.atol,
+            "steps_per_period": steps_used.or(args.steps_per_period).unwrap_or(SolverSettings::default().steps_per_period),
+            "steps_per_period_used": steps_used, "max_step": args.max_step, "rtol": args.rtol, "atol": args.atol,
         },
         "params": params_json(params),
         "engine": { "version": VERSION, "git_revision": GIT_REVISION },
     })
+}
+
+/// A number for JSON: `None` (null) when it is missing (NaN or infinite).
+fn finite(v: Option<f64>) -> Option<f64> {
+    v.filter(|v| v.is_finite())
 }
 
 /// `DIR/response.png`, `DIR/response.json`, and the data behind the figure as CSV.
@@ -267,9 +364,11 @@ fn write_outputs(
         let vals: Vec<String> = x.iter().map(|v| v.to_string()).collect();
         let _ = writeln!(sec_csv, "{},{}", r.first_section as usize + k, vals.join(","));
     }
-    let png =
-        response_figure(&fig).map_err(|e| anyhow::anyhow!("rendering the response figure: {e}"))?;
-    write_file(&dir.join("response.png"), &png)?;
+    for format in args.format.list() {
+        let bytes = response_figure(&fig, format, args.size.unwrap_or(RESPONSE_SIZE))
+            .map_err(|e| anyhow::anyhow!("rendering the response figure: {e}"))?;
+        write_file(&dir.join(format!("response.{}", format.extension())), &bytes)?;
+    }
     write_file(&dir.join("response.json"), serde_json::to_string_pretty(report)?.as_bytes())?;
     write_file(&dir.join("samples.csv"), csv.as_bytes())?;
     write_file(&dir.join("poincare.csv"), sec_csv.as_bytes())?;

@@ -7,7 +7,8 @@
 //!   requeued (or resubmitted) task continues what it had committed. `--resume` on a directory
 //!   that holds no dataset yet simply starts.
 //! - `NAME.merge.sbatch`: `facegear merge OUT --out OUT/merged`, one CPU.
-//! - `NAME.submit.sh`: `sbatch --parsable NAME.sbatch`, then the merge script with
+//! - `NAME.submit.sh`: `sbatch --parsable "$@" NAME.sbatch`, then (with the same extra
+//!   arguments) the merge script with
 //!   `--dependency=afterok:<array job id> --kill-on-invalid-dep=yes`; prints both job ids.
 //!
 //! Every path in the scripts is absolute (the binary from [`std::env::current_exe`] unless
@@ -63,10 +64,16 @@ pub fn run(args: &SlurmArgs) -> anyhow::Result<ExitCode> {
     if args.shards == 0 {
         bad_input!("--shards must be at least 1, got 0");
     }
-    let units = plan.unit_count();
-    if u64::from(args.shards) > units {
+    // Chains are sharded whole (their segments check their joins against each other).
+    let pieces = plan.shard_pieces();
+    if u64::from(args.shards) > pieces {
+        let what = if plan.grid.direction == facegear_planner::DirectionMode::Independent {
+            "work unit(s)"
+        } else {
+            "warm-started chain(s), each run whole by one shard"
+        };
         bad_input!(
-            "--shards {}: the plan has only {units} work unit(s), so some shards would be empty; use --shards {units} or fewer",
+            "--shards {}: the plan has only {pieces} {what}, so some shards would be empty; use --shards {pieces} or fewer",
             args.shards
         );
     }
@@ -249,9 +256,10 @@ pub fn array_script(spec: &ScriptSpec) -> String {
         "echo \"facegear: shard ${{SLURM_ARRAY_TASK_ID}}/{} on $(hostname) at $(date -u +%FT%TZ), job ${{SLURM_ARRAY_JOB_ID:-?}}_${{SLURM_ARRAY_TASK_ID}}, restart ${{SLURM_RESTART_COUNT:-0}}, ${{SLURM_CPUS_PER_TASK:-?}} CPU(s)\" >&2",
         spec.shards
     ));
-    // A task requeued after its node failed finds the lock its killed predecessor left there;
-    // facegear cannot tell a dead owner on another host from a live one, but Slurm only reruns a
-    // task whose previous run is gone.
+    // A task requeued after its node failed finds the lock file its killed predecessor left
+    // (non-empty: a clean release empties it). On a network file system that lock can outlive the
+    // node for a while (an NFS lease); Slurm only reruns a task whose previous run is gone, so a
+    // new lock file replaces it.
     l.push(format!(
         "lock={}/shard-${{SLURM_ARRAY_TASK_ID}}-of-{}/{}",
         q(&spec.out),
@@ -259,7 +267,7 @@ pub fn array_script(spec: &ScriptSpec) -> String {
         crate::dataset::LOCK_FILE
     ));
     l.push(
-        "if [ \"${SLURM_RESTART_COUNT:-0}\" -gt 0 ] && [ -f \"$lock\" ] && [ \"$(sed -n 2p \"$lock\")\" != \"$(cat /proc/sys/kernel/hostname)\" ]; then\n  \
+        "if [ \"${SLURM_RESTART_COUNT:-0}\" -gt 0 ] && [ -s \"$lock\" ] && [ \"$(sed -n 2p \"$lock\")\" != \"$(cat /proc/sys/kernel/hostname)\" ]; then\n  \
          echo \"facegear: requeued: removing the lock left by the previous run (pid $(sed -n 1p \"$lock\") on $(sed -n 2p \"$lock\"))\" >&2\n  \
          rm -f \"$lock\"\nfi"
             .into(),
@@ -305,11 +313,11 @@ pub fn submit_script(spec: &ScriptSpec) -> String {
     [
         "#!/bin/sh".to_string(),
         format!("# Submits facegear sweep {:?}: the array job, then the merge job after all its tasks succeed.", spec.sweep_name),
-        "# Extra arguments go to the array's sbatch (e.g. --account=X). Written by `facegear slurm`.".into(),
+        "# Extra arguments go to both sbatch calls, the array's and the merge job's (e.g. --account=X). Written by `facegear slurm`.".into(),
         "set -eu".into(),
         format!("array=$(sbatch --parsable \"$@\" {})", q(&spec.array_script)),
         "array=${array%%;*}".into(),
-        format!("merge=$(sbatch --parsable --dependency=afterok:\"$array\" --kill-on-invalid-dep=yes {})", q(&spec.merge_script)),
+        format!("merge=$(sbatch --parsable \"$@\" --dependency=afterok:\"$array\" --kill-on-invalid-dep=yes {})", q(&spec.merge_script)),
         "merge=${merge%%;*}".into(),
         format!("echo \"array job $array: {} task(s) writing {}/shard-K-of-{}/\"", spec.shards, spec.out.display(), spec.shards),
         format!("echo \"merge job $merge: after all tasks succeed, writes {}\"", spec.merged.display()),
@@ -397,6 +405,8 @@ mod tests {
         assert!(m.contains("#SBATCH --cpus-per-task=1\n") && !m.contains("--array"));
         let s = submit_script(&spec());
         assert!(s.contains("array=$(sbatch --parsable \"$@\" /home/u/x.sbatch)"), "{s}");
+        // issue 12, item 13: the merge job gets the extra arguments (--account=X) too.
+        assert!(s.contains("merge=$(sbatch --parsable \"$@\" --dependency="), "{s}");
         assert!(
             s.contains(
                 "--dependency=afterok:\"$array\" --kill-on-invalid-dep=yes /home/u/x.merge.sbatch"

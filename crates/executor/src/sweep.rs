@@ -15,10 +15,10 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use facegear_core::model::State;
 use facegear_core::response::ResponseConfig;
-use facegear_core::{BacklashModel, Params};
 use facegear_planner::{default_plan, parse_shard, plan_from_file, Plan, WorkUnit};
 use rayon::prelude::*;
 
+use crate::chain::{handover, replay_units, Chains, JoinPoint};
 use crate::cli::SweepArgs;
 use crate::dataset::{self, Dataset, DatasetSpec, DirLock, PointsBatch, SummaryRow};
 use crate::failure::{bad, bad_input};
@@ -26,10 +26,10 @@ use crate::job::{response_config, Workspace};
 use crate::manifest;
 
 /// The rows of one work unit, sent from a worker to the writer.
-struct UnitResult {
-    unit_id: u64,
-    rows: Vec<SummaryRow>,
-    points: PointsBatch,
+pub(crate) struct UnitResult {
+    pub unit_id: u64,
+    pub rows: Vec<SummaryRow>,
+    pub points: PointsBatch,
 }
 
 /// Which part of the plan this process runs.
@@ -62,6 +62,9 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     }
     let shard = resolve_shard(args.shard.as_deref())?;
     let units = plan.shard(shard.index, shard.count)?;
+    if args.dry_run {
+        return dry_run(&plan, shard, units.len() as u64, threads);
+    }
     let base = args.out.clone().unwrap_or_else(|| plan.output.dir.clone());
     let dir = shard_dir(&base, shard);
     check_output_location(&dir)?;
@@ -118,15 +121,35 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     // Unit ids only (8 bytes a unit): each unit is built by the worker that runs it.
     let unit_len = |id: &u64| plan.unit_len(*id).unwrap_or(0) as usize;
     let total_jobs: usize = units.iter().map(unit_len).sum();
-    let todo: Vec<u64> = units.into_iter().filter(|id| !committed.contains(id)).collect();
+    // A chain resumed in the middle first re-runs its committed segments (their rows are not
+    // written again) for the state its next segment joins (crate::chain).
+    let replay = replay_units(&plan, &units, &committed);
+    let open: Vec<u64> = units.iter().copied().filter(|id| !committed.contains(id)).collect();
+    let done_jobs: usize = total_jobs - open.iter().map(unit_len).sum::<usize>();
+    let todo: Vec<u64> =
+        units.into_iter().filter(|id| !committed.contains(id) || replay.contains(id)).collect();
     drop(committed);
-    let done_jobs: usize = total_jobs - todo.iter().map(unit_len).sum::<usize>();
     if args.resume && done_jobs > 0 {
         eprintln!(
             "facegear: resuming {}: {done_jobs} of {total_jobs} jobs already committed",
             dir.display()
         );
     }
+    if !replay.is_empty() {
+        eprintln!(
+            "facegear: re-running {} committed chain segment(s) ({} jobs, rows not rewritten) for the state the chain continues from",
+            replay.len(),
+            replay.iter().map(unit_len).sum::<usize>()
+        );
+    }
+    // The committed jobs' classes, so that the progress line's counts add up to its job count.
+    let done_classes: BTreeMap<String, usize> = if done_jobs > 0 {
+        dataset::summary_counts(&dir)
+            .map(|c| c.class.into_iter().map(|(k, v)| (k, v as usize)).collect())
+            .unwrap_or_default()
+    } else {
+        BTreeMap::new()
+    };
 
     let interrupt = Interrupt::install()?;
     let resume = format!(
@@ -146,6 +169,8 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         interrupt: &interrupt,
         total_jobs,
         done_jobs,
+        done_classes,
+        replay: &replay,
     };
     let outcome = execute(&run, &todo, &mut data).map_err(|e| {
         let full = format!("{e:#}").contains("No space left on device")
@@ -191,6 +216,12 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     if args.plot {
         let written = crate::plot_cmd::plot_dir(&dir)?;
         for p in written {
+            eprintln!("facegear: wrote {}", p.display());
+        }
+        eprintln!("facegear: wrote {}", crate::report::write_report(&dir)?.display());
+    } else {
+        // Figures drawn from this dataset while it was partial are stale now: redraw them.
+        for p in crate::plot_cmd::replot_stale(&dir)? {
             eprintln!("facegear: wrote {}", p.display());
         }
     }
@@ -387,6 +418,10 @@ struct RunSpec<'a> {
     /// Jobs of the shard, and those already committed before this run.
     total_jobs: usize,
     done_jobs: usize,
+    /// Classes of the jobs committed before this run.
+    done_classes: BTreeMap<String, usize>,
+    /// Committed chain units run again for the state their successors join (rows not sent).
+    replay: &'a std::collections::BTreeSet<u64>,
 }
 
 fn execute(run: &RunSpec<'_>, todo: &[u64], data: &mut Dataset) -> anyhow::Result<Outcome> {
@@ -400,21 +435,28 @@ fn execute(run: &RunSpec<'_>, todo: &[u64], data: &mut Dataset) -> anyhow::Resul
     let cfg = response_config(&plan.analysis, false);
     let writer_failed = AtomicBool::new(false);
     let in_flight = AtomicUsize::new(0);
-    std::thread::scope(|scope| {
+    let chains = Chains::new(plan, todo, run.replay);
+    let outcome = std::thread::scope(|scope| {
         let writer_failed = &writer_failed;
         let in_flight = &in_flight;
+        let chains = &chains;
+        let stop = move || interrupt.requested() || writer_failed.load(Ordering::Relaxed);
         scope.spawn(move || {
             pool.install(|| {
                 todo.par_iter().with_max_len(1).for_each_init(
                     || (tx.clone(), Workspace::new(&plan.solver)),
                     |(tx, ws), &unit_id| {
-                        if interrupt.requested() || writer_failed.load(Ordering::Relaxed) {
+                        if stop() {
                             return;
                         }
                         let Some(unit) = plan.unit(unit_id) else { return };
                         in_flight.fetch_add(1, Ordering::Relaxed);
-                        let result = run_unit(plan, &unit, ws, &cfg);
-                        let _ = tx.send(result);
+                        match plan.segment(unit_id) {
+                            Some(seg) => chains.run(&unit, seg, ws, &cfg, tx, &stop),
+                            None => {
+                                let _ = tx.send(run_unit(plan, &unit, ws, &cfg));
+                            }
+                        }
                     },
                 );
             });
@@ -425,7 +467,18 @@ fn execute(run: &RunSpec<'_>, todo: &[u64], data: &mut Dataset) -> anyhow::Resul
             writer_failed.store(true, Ordering::Relaxed);
         }
         r
-    })
+    });
+    let s = &chains.stats;
+    let segments = s.segments.load(Ordering::Relaxed);
+    if segments > 0 {
+        eprintln!(
+            "facegear: chain joins: {} of {segments} segment(s) joined the chain after their warm-up; {} job(s) re-run from the chain's state; {} join check(s) missed by less than 1e-9 of the extent",
+            s.joined.load(Ordering::Relaxed),
+            s.rerun_jobs.load(Ordering::Relaxed),
+            s.near_misses.load(Ordering::Relaxed)
+        );
+    }
+    outcome
 }
 
 /// Receives unit results, commits them in batches, shows progress.
@@ -435,7 +488,7 @@ fn write_loop(
     data: &mut Dataset,
 ) -> anyhow::Result<Outcome> {
     let (plan, commit_units) = (run.plan, run.commit_units);
-    let mut progress = Progress::new(run.total_jobs, run.done_jobs);
+    let mut progress = Progress::new(run.total_jobs, run.done_jobs, &run.done_classes);
     let mut pending_units: Vec<u64> = Vec::new();
     let mut pending_rows: Vec<SummaryRow> = Vec::new();
     let mut pending_points = PointsBatch::new(plan.output.states.len());
@@ -488,125 +541,253 @@ fn write_loop(
     }
 }
 
-/// Runs the jobs of one unit in order (warm-starting along a chain) and builds their rows.
-fn run_unit(plan: &Plan, unit: &WorkUnit, ws: &mut Workspace, cfg: &ResponseConfig) -> UnitResult {
-    let mut rows = Vec::with_capacity(unit.jobs.len());
-    let n_points = unit.jobs.len() * cfg.record_periods as usize;
+/// Runs the jobs of one independent unit, each from the static equilibrium, and builds their rows.
+pub(crate) fn run_unit(
+    plan: &Plan,
+    unit: &WorkUnit,
+    ws: &mut Workspace,
+    cfg: &ResponseConfig,
+) -> UnitResult {
+    let runs: Vec<JobRun> = unit
+        .jobs
+        .iter()
+        .filter_map(|&id| plan.job(id))
+        .map(|job| run_job(plan, unit, &job, None, ws, cfg))
+        .collect();
+    unit_result(plan, unit.unit_id, runs)
+}
+
+/// The rows of one unit from its job runs, in run order.
+pub(crate) fn unit_result(plan: &Plan, unit_id: u64, runs: Vec<JobRun>) -> UnitResult {
+    let n_points: usize = runs.iter().map(|r| r.points.len()).sum();
     let mut points = PointsBatch::with_capacity(plan.output.states.len(), n_points);
-    let mut state: Option<State> = None;
-    let mut values = vec![0.0; plan.output.states.len()];
-    // Warm-up: settle on the branch before the segment's first recorded job (no exponent).
+    points.axis_names = plan.grid.column_names().iter().map(|n| n.to_string()).collect();
+    points.axes = vec![Vec::with_capacity(n_points); points.axis_names.len()];
+    let mut rows = Vec::with_capacity(runs.len());
+    for mut r in runs {
+        points.append(&mut r.points);
+        rows.push(r.row);
+    }
+    UnitResult { unit_id, rows, points }
+}
+
+/// The warm-up runs of a chain unit, in run order, the first from the static equilibrium (no
+/// exponent): the state the unit's first job starts from, and where the last run ended when on
+/// a periodic orbit (what the join with the segment before compares).
+pub(crate) fn warm_up(
+    plan: &Plan,
+    unit: &WorkUnit,
+    ws: &mut Workspace,
+    cfg: &ResponseConfig,
+) -> (Option<State>, Option<JoinPoint>) {
     let warm_cfg = ResponseConfig { lyapunov: false, ..*cfg };
-    for &omega in &unit.warmup_omegas {
+    let (mut state, mut end) = (None, None);
+    for warm in unit.warmup_jobs.iter().filter_map(|&id| plan.job(id)) {
         let r = catch_unwind(AssertUnwindSafe(|| {
-            let p = ws.job_params(&plan.params, unit.backlash)?;
-            ws.run(&p, omega, state.as_ref(), &warm_cfg)
+            let p = ws.job_params(&job_base(plan, &warm), warm.backlash)?;
+            ws.run(&p, warm.omega, state.as_ref(), &warm_cfg)
         }));
-        state = match r {
-            Ok(Ok(resp)) if resp.status.as_str() == "ok" => Some(resp.final_state),
-            _ => None,
+        (state, end) = match r {
+            Ok(Ok(resp)) if resp.status.as_str() == "ok" => {
+                (Some(handover(&resp.final_state)), JoinPoint::of(&resp))
+            }
+            _ => (None, None),
         };
     }
-    for &job_id in &unit.jobs {
-        let Some(job) = plan.job(job_id) else { continue };
-        let start = Instant::now();
-        let outcome = catch_unwind(AssertUnwindSafe(|| {
-            fault_panic(job.omega);
-            let p = ws.job_params(&plan.params, job.backlash)?;
-            ws.run(&p, job.omega, state.as_ref(), cfg).map(|r| (r, p))
-        }));
-        let wall_ms = start.elapsed().as_secs_f64() * 1e3;
-        let direction = job.direction.as_str();
-        let mut row = SummaryRow {
-            job_id,
-            omega: job.omega,
-            backlash: job.backlash,
-            direction: direction.to_string(),
-            class: "unclassified".into(),
-            period: 0,
-            lle: f64::NAN,
-            contact: "unclassified".into(),
-            lam_min: f64::NAN,
-            lam_max: f64::NAN,
-            lam_rms: f64::NAN,
-            rhs_evals: 0,
-            wall_ms,
-            status: "failed".into(),
-            message: None,
-            unit_id: unit.unit_id,
-            steps: 0,
-            zero_one_k: f64::NAN,
-            distinct_points: 0,
-            spectral_lines: 0,
-            broadband_fraction: f64::NAN,
-            separation_fraction: f64::NAN,
-            backside_fraction: f64::NAN,
-        };
-        match outcome {
-            Ok(Ok((r, p))) => {
-                let status = r.status.as_str();
-                row.status = status.to_string();
-                row.message = r
-                    .status
-                    .message()
-                    .map(str::to_string)
-                    .or_else(|| poly_range_note(&p, r.lam_min, r.lam_max));
-                row.rhs_evals = r.stats.rhs_evals;
-                row.steps = r.stats.steps;
-                if status == "failed" {
-                    state = None;
+    (state, end)
+}
+
+/// One job run: its summary row and points, and what a chain needs from it.
+pub(crate) struct JobRun {
+    pub row: SummaryRow,
+    pub points: PointsBatch,
+    /// The state the next job of a chain starts from: the final state rounded by
+    /// [`handover`] (`None`: the static equilibrium; always `None` in independent units and
+    /// after a job that did not end `ok`).
+    pub next: Option<State>,
+    /// Where the job ended, when on a periodic orbit (what a join compares).
+    pub end: Option<JoinPoint>,
+}
+
+/// Runs one job of `unit` from `start` (the static equilibrium when `None`) and builds its rows.
+pub(crate) fn run_job(
+    plan: &Plan,
+    unit: &WorkUnit,
+    job: &facegear_planner::Job,
+    start: Option<&State>,
+    ws: &mut Workspace,
+    cfg: &ResponseConfig,
+) -> JobRun {
+    let job_id = job.job_id;
+    let mut points =
+        PointsBatch::with_capacity(plan.output.states.len(), cfg.record_periods as usize);
+    let mut values = vec![0.0; plan.output.states.len()];
+    let axis_names = plan.grid.column_names();
+    let (mut next, mut end) = (None, None);
+    let started = Instant::now();
+    let outcome = catch_unwind(AssertUnwindSafe(|| {
+        fault_panic(job.omega);
+        let p = ws.job_params(&job_base(plan, job), job.backlash)?;
+        ws.run(&p, job.omega, start, cfg).map(|r| (r, p))
+    }));
+    let wall_ms = started.elapsed().as_secs_f64() * 1e3;
+    let direction = job.direction.as_str();
+    let mut row = SummaryRow {
+        job_id,
+        omega: job.omega,
+        backlash: job.backlash,
+        direction: direction.to_string(),
+        class: "unclassified".into(),
+        period: 0,
+        contact: crate::job::CONTACT_UNCLASSIFIED.into(),
+        wall_ms,
+        status: "failed".into(),
+        unit_id: unit.unit_id,
+        axes: axis_names.iter().zip(job.columns).map(|(n, v)| (n.to_string(), v)).collect(),
+        ..SummaryRow::default()
+    };
+    match outcome {
+        Ok(Ok((r, p))) => {
+            let status = r.status.as_str();
+            row.status = status.to_string();
+            row.message = crate::job::job_message(&p, job.omega, &r);
+            row.rhs_evals = r.stats.rhs_evals;
+            row.steps = r.stats.steps;
+            if status != "failed" {
+                row.class = r.class.as_str().into_owned();
+                row.period = r.period;
+                row.lle = r.lle;
+                row.lle_err = r.lle_err;
+                row.settled = r.settled;
+                row.transient_used = r.transient_used;
+                if let Some((re, im)) = r.floquet.as_ref().and_then(|f| f.critical()) {
+                    (row.mu_re, row.mu_im, row.mu_abs) = (Some(re), Some(im), Some(re.hypot(im)));
+                }
+                row.lam_min = r.lam_min;
+                row.lam_max = r.lam_max;
+                row.lam_rms = r.lam_rms;
+                row.lam_mean = r.load.lam_mean;
+                row.lam_std = r.load.lam_std;
+                row.lam_pp = r.load.lam_pp;
+                row.dlf = r.load.dlf;
+                row.zero_one_k = r.evidence.zero_one_k;
+                row.distinct_points = r.evidence.distinct_points as u32;
+                row.spectral_lines = r.evidence.line_count as u32;
+                row.broadband_fraction = r.evidence.broadband_fraction;
+                if status == "ok" {
+                    row.contact = r.contact.as_str().to_string();
+                    row.separation_fraction = Some(r.contact_fractions.separation);
+                    row.backside_fraction = Some(r.contact_fractions.back);
                 } else {
-                    row.class = r.class.as_str().into_owned();
-                    row.period = r.period;
-                    row.lle = r.lle.unwrap_or(f64::NAN);
-                    row.lam_min = r.lam_min;
-                    row.lam_max = r.lam_max;
-                    row.lam_rms = r.lam_rms;
-                    row.zero_one_k = r.evidence.zero_one_k.unwrap_or(f64::NAN);
-                    row.distinct_points = r.evidence.distinct_points as u32;
-                    row.spectral_lines = r.evidence.line_count as u32;
-                    row.broadband_fraction = r.evidence.broadband_fraction.unwrap_or(f64::NAN);
-                    if status == "ok" {
-                        row.contact = r.contact.as_str().to_string();
-                        row.separation_fraction = r.contact_fractions.separation;
-                        row.backside_fraction = r.contact_fractions.back;
-                    } else {
-                        row.class = "diverged".into();
+                    row.class = "diverged".into();
+                }
+                for (k, x) in r.poincare.iter().enumerate() {
+                    for (v, &i) in values.iter_mut().zip(&plan.output.states) {
+                        *v = x[i];
                     }
-                    for (k, x) in r.poincare.iter().enumerate() {
-                        for (v, &i) in values.iter_mut().zip(&plan.output.states) {
-                            *v = x[i];
-                        }
-                        points.push(
-                            job_id,
-                            job.omega,
-                            job.backlash,
-                            direction,
-                            r.first_section + k as u32,
-                            &values,
-                        );
-                    }
-                    state =
-                        if unit.warm_start && status == "ok" { Some(r.final_state) } else { None };
+                    points.push(
+                        job_id,
+                        job.omega,
+                        job.backlash,
+                        direction,
+                        r.first_section + k as u32,
+                        &values,
+                    );
+                    points.push_axes(&row.axes);
+                }
+                if unit.warm_start && status == "ok" {
+                    next = Some(handover(&r.final_state));
+                    end = JoinPoint::of(&r);
                 }
             }
-            Ok(Err(model_error)) => {
-                row.message = Some(model_error.to_string());
-                state = None;
-            }
-            Err(panic) => {
-                let what = panic
-                    .downcast_ref::<&str>()
-                    .map(|s| s.to_string())
-                    .or_else(|| panic.downcast_ref::<String>().cloned())
-                    .unwrap_or_else(|| "unknown panic".into());
-                row.message = Some(format!("internal error (panic): {what}"));
-                state = None;
-            }
         }
-        rows.push(row);
+        Ok(Err(model_error)) => row.message = Some(model_error.to_string()),
+        Err(panic) => {
+            let what = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".into());
+            row.message = Some(format!("internal error (panic): {what}"));
+        }
     }
-    UnitResult { unit_id: unit.unit_id, rows, points }
+    JobRun { row, points, next, end }
+}
+
+/// `sweep --dry-run`: the plan in numbers and a time estimate from one or two calibration jobs
+/// (the grid's first and last), on stdout; writes nothing.
+fn dry_run(plan: &Plan, shard: Shard, units: u64, threads: usize) -> anyhow::Result<ExitCode> {
+    let est = plan.estimate();
+    let mut axes = vec![
+        format!("omega: {} values", plan.grid.omegas.len()),
+        format!("backlash: {} values", plan.grid.backlashes.len()),
+    ];
+    if let Some(sp) = &plan.grid.speed {
+        axes[0] = format!(
+            "omega: {} values (from {}, omega_h = {} x {})",
+            sp.values.len(),
+            sp.key,
+            sp.key,
+            sp.factor
+        );
+    }
+    axes.extend(plan.grid.axes.iter().map(|a| format!("{}: {} values", a.key, a.values.len())));
+    println!("sweep {} (fingerprint {})", plan.name, plan.fingerprint);
+    println!("axes: {}", axes.join("; "));
+    println!("direction: {}, chain along {}", plan.grid.direction.as_str(), plan.grid.chain_key());
+    println!("jobs: {}", est.jobs);
+    println!("units: {} (this shard {}/{}: {units})", est.units, shard.index, shard.count);
+    println!("warm-up runs: {}", est.warmup_runs);
+    println!("periods integrated: {}", est.periods_total);
+    println!("points rows: {}", est.points_rows);
+    println!(
+        "output size: about {:.1} MB in {}",
+        est.output_bytes_estimate as f64 / 1e6,
+        plan.output.dir.display()
+    );
+    // Calibration: the first and the last job, from the static equilibrium.
+    let cfg = response_config(&plan.analysis, false);
+    let mut ws = Workspace::new(&plan.solver);
+    let last = plan.job_count().saturating_sub(1);
+    let ids: Vec<u64> = if last == 0 { vec![0] } else { vec![0, last] };
+    let started = Instant::now();
+    let mut runs = 0u32;
+    for job in ids.iter().filter_map(|&id| plan.job(id)) {
+        let outcome = catch_unwind(AssertUnwindSafe(|| {
+            let p = ws.job_params(&job_base(plan, &job), job.backlash)?;
+            ws.run(&p, job.omega, None, &cfg)
+        }));
+        if matches!(outcome, Ok(Ok(_))) {
+            runs += 1;
+        }
+    }
+    let secs = started.elapsed().as_secs_f64();
+    let per_run =
+        u64::from(plan.analysis.transient_periods) + u64::from(plan.analysis.record_periods);
+    if runs > 0 && per_run > 0 {
+        let per_period = secs / (f64::from(runs) * per_run as f64);
+        let total = per_period * est.periods_total as f64;
+        let par = threads.min(units.max(1) as usize).max(1) as f64;
+        println!(
+            "estimated time: {:.1} s on {threads} threads ({:.2} ms per period from {runs} calibration job(s) in {:.2} s; {:.1} s of work)",
+            total / par,
+            per_period * 1e3,
+            secs,
+            total
+        );
+    } else {
+        println!("estimated time: unknown (the calibration jobs failed)");
+    }
+    println!("dry run: nothing was written");
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The parameter set of one job: the plan's, with the job's parameter-axis values applied (its
+/// backlash is applied by `Workspace::job_params`).
+fn job_base(plan: &Plan, job: &facegear_planner::Job) -> facegear_core::Params {
+    let mut p = plan.params.clone();
+    plan.grid.apply(&mut p, job);
+    p
 }
 
 /// Test hook (RELIABILITY.md): with `FACEGEAR_FAULT_PANIC_OMEGA=<ω_h>` set, the job at that ω_h
@@ -623,19 +804,6 @@ fn fault_panic(omega: f64) {
     }
 }
 
-/// For the polynomial mesh: a note when the trajectory left the fit's range (MODEL.md: the fit
-/// means nothing there).
-fn poly_range_note(p: &Params, lam_min: f64, lam_max: f64) -> Option<String> {
-    if p.backlash == BacklashModel::Poly7 && (lam_max > p.poly_range || lam_min < -p.poly_range) {
-        Some(format!(
-            "lam left the poly7 fit range [-{L}, {L}] (lam in [{lam_min:.3}, {lam_max:.3}])",
-            L = p.poly_range
-        ))
-    } else {
-        None
-    }
-}
-
 /// indicatif on a terminal; a plain log line every few seconds elsewhere.
 struct Progress {
     bar: Option<indicatif::ProgressBar>,
@@ -648,7 +816,16 @@ struct Progress {
 }
 
 impl Progress {
-    fn new(total: usize, done: usize) -> Self {
+    /// `done_classes` are the classes of the `done` jobs committed before (counted as
+    /// `resumed` when they do not add up to `done`).
+    fn new(total: usize, done: usize, done_classes: &BTreeMap<String, usize>) -> Self {
+        let mut classes = done_classes.clone();
+        if classes.values().sum::<usize>() != done {
+            classes = BTreeMap::new();
+            if done > 0 {
+                classes.insert("resumed".to_string(), done);
+            }
+        }
         let bar = if std::io::stderr().is_terminal() {
             let b = indicatif::ProgressBar::new(total as u64);
             let style = indicatif::ProgressStyle::with_template(
@@ -670,7 +847,7 @@ impl Progress {
             start_done: done,
             started: Instant::now(),
             last_log: Instant::now(),
-            classes: BTreeMap::new(),
+            classes,
         }
     }
 
@@ -685,7 +862,7 @@ impl Progress {
     }
 
     fn class_line(&self) -> String {
-        self.classes.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", ")
+        crate::job::class_counts_line(self.classes.iter().map(|(k, v)| (k.as_str(), *v as u64)))
     }
 
     fn tick(&mut self) {

@@ -102,7 +102,7 @@ pub fn continuation_from_str(
     let (name, _) = root
         .str("name")?
         .ok_or_else(|| root.err(None, "name", "is required (a name for the run)"))?;
-    let params = read_model(&root, base_dir)?;
+    let params = read_model(&root, base_dir)?.params;
     let solver = read_solver(&root)?;
     let analysis = read_analysis(&root)?;
     let output = read_output(&root, name)?;

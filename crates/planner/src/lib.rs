@@ -1,11 +1,13 @@
 //! facegear-planner: sweep files to plans.
 //!
-//! A sweep file (TOML, CONTRACT.md "facegear sweep") names a model, a grid of operating points
+//! A sweep file (TOML, docs/interface.md "facegear sweep") names a model, a grid of operating
+//! points
 //! (ω_h × backlash, traversed independently or as warm-started up/down chains), solver and
 //! analysis settings and what to store. The planner parses and validates it — every error
 //! names the file, the line and the key, with a did-you-mean for unknown keys — resolves the
 //! model parameters (defaults, a parameter file, overrides or a physical SI set converted as
-//! MODEL.md's "Scaling" says), expands the grid into [`Job`]s with stable ids, groups them into
+//! docs/model.md's "Scaling" says), expands the grid into [`Job`]s with stable ids, groups them
+//! into
 //! [`WorkUnit`]s (chunks of independent jobs; chain segments with warm-up runs), and
 //! fingerprints everything that determines the output rows. Jobs and units are computed from
 //! their ids on demand ([`Plan::job`], [`Plan::unit`]), so a plan's memory does not grow with
@@ -58,6 +60,7 @@ mod document;
 mod error;
 mod fingerprint;
 mod grid;
+pub mod limits;
 mod params_file;
 mod plan;
 mod shard;
@@ -68,14 +71,18 @@ pub use crate::continuation::{
     CONTINUATION_KEYS,
 };
 pub use crate::error::PlanError;
-pub use crate::params_file::{load_params, params_from_str, Format};
+pub use crate::params_file::{
+    load_param_set, load_params, param_set_from_str, params_from_str, Format, ParamSet,
+};
 pub use crate::plan::{
-    AnalysisSettings, Direction, DirectionMode, Estimate, GridSummary, Job, Method, OutputSettings,
-    Plan, SolverSettings, UnitSettings, WorkUnit, STATE_NAMES,
+    AnalysisSettings, ChainAxis, Direction, DirectionMode, Estimate, GridSummary, Job, Method,
+    OutputSettings, ParamAxis, Plan, Segment, SolverSettings, SpeedAxis, UnitSettings, WorkUnit,
+    MAX_AXIS_COLUMNS, MAX_PARAM_AXES, STATE_NAMES,
 };
 pub use crate::shard::parse_shard;
 pub use crate::sweep::{
-    default_plan, plan_from_file, plan_from_str, DEFAULT_ORIGIN, DEFAULT_SWEEP, MAX_JOBS,
+    default_plan, plan_from_file, plan_from_str, speed_factor, DEFAULT_ORIGIN, DEFAULT_SWEEP,
+    MAX_JOBS,
 };
 
 #[cfg(test)]

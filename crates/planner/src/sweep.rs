@@ -1,17 +1,21 @@
-//! Sweep files (CONTRACT.md, "facegear sweep"): parsing, validation (every error names the key
+//! Sweep files (docs/interface.md, "facegear sweep"): parsing, validation (every error names the
+//! key
 //! and the line) and resolution into a [`Plan`].
 
 use std::path::{Path, PathBuf};
 
-use facegear_core::Params;
-
 use crate::document::{self, as_list, as_str, Section, Value};
 use crate::error::{suggest, PlanError};
 use crate::grid::{read_axis, AxisRule};
-use crate::params_file::{has_physical, load_params, read_param_table};
+use crate::limits::{self, IntLimit, RealLimit};
+use crate::params_file::{
+    apply_axis_value, has_physical, load_param_set, non_scalar_hint, physical_set,
+    read_param_table, ParamSet, AXIS_KEYS,
+};
 use crate::plan::{
-    fingerprint, AnalysisSettings, DirectionMode, GridSummary, JobIndex, Method, OutputSettings,
-    Plan, SolverSettings, UnitSettings, STATE_NAMES,
+    fingerprint, AnalysisSettings, ChainAxis, DirectionMode, GridSummary, JobIndex, Method,
+    OutputSettings, ParamAxis, Plan, SolverSettings, SpeedAxis, UnitSettings, MAX_PARAM_AXES,
+    STATE_NAMES,
 };
 
 /// The embedded default sweep (`sweeps/default.toml`), run by `facegear sweep` without a file.
@@ -62,8 +66,9 @@ pub fn plan_from_str(text: &str, origin: &str, base_dir: &Path) -> Result<Plan, 
     check_name(origin, name_line, name)?;
     let description = root.str("description")?.map(|(s, _)| s.to_string());
 
-    let params = read_model(&root, base_dir)?;
-    let grid = read_grid(&root, &params)?;
+    let param_set = read_model(&root, base_dir)?;
+    let grid = read_grid(&root, &param_set)?;
+    let params = param_set.params;
     let solver = read_solver(&root)?;
     let analysis = read_analysis(&root)?;
     let output = read_output(&root, name)?;
@@ -114,12 +119,12 @@ fn sub<'a>(root: &Section<'a>, key: &'a str) -> Result<Option<Section<'a>>, Plan
 }
 
 /// `[model]`: `params = "FILE"`, parameter overrides, or `[model.physical]`.
-pub(crate) fn read_model(root: &Section<'_>, base_dir: &Path) -> Result<Params, PlanError> {
+pub(crate) fn read_model(root: &Section<'_>, base_dir: &Path) -> Result<ParamSet, PlanError> {
     let Some(model) = sub(root, "model")? else {
-        return Ok(Params::default());
+        return Ok(ParamSet::default());
     };
     let base = match model.str("params")? {
-        None => Params::default(),
+        None => ParamSet::default(),
         Some((file, line)) => {
             if let Some(p) = has_physical(&model) {
                 return Err(model.err(
@@ -132,7 +137,7 @@ pub(crate) fn read_model(root: &Section<'_>, base_dir: &Path) -> Result<Params, 
                 ));
             }
             let path = base_dir.join(file);
-            load_params(&path).map_err(|e| match e {
+            load_param_set(&path).map_err(|e| match e {
                 PlanError::Io { path, cause, .. } => PlanError::Io {
                     origin: model.origin.to_string(),
                     line,
@@ -155,21 +160,115 @@ pub(crate) fn read_model(root: &Section<'_>, base_dir: &Path) -> Result<Params, 
     read_param_table(&model, base, true)
 }
 
-/// `[grid]`.
-fn read_grid(root: &Section<'_>, params: &Params) -> Result<GridSummary, PlanError> {
+/// The keys `[grid]` takes besides the parameter axes.
+const GRID_KEYS: &[&str] = &["omega", "backlash", "direction", "chain", "rpm", "mesh_hz"];
+
+/// `[grid]`: `omega` (or `rpm` / `mesh_hz` with a physical set), `backlash`, up to
+/// [`MAX_PARAM_AXES`] parameter axes, `direction` and `chain`.
+fn read_grid(root: &Section<'_>, param_set: &ParamSet) -> Result<GridSummary, PlanError> {
+    let params = &param_set.params;
     let grid = sub(root, "grid")?.ok_or_else(|| {
         root.err(None, "grid", "is required: a [grid] table with at least `omega`")
     })?;
-    grid.check_keys(&["omega", "backlash", "direction"])?;
-    let omega = grid.get("omega").ok_or_else(|| grid.err(grid.line, "omega", "is required"))?;
-    let omegas =
-        read_axis(grid.origin, &grid.key("omega"), &omega.item, AxisRule { positive: true })?;
+    for e in grid.table.entries.iter().filter(|e| !GRID_KEYS.contains(&e.key.as_str())) {
+        if let Some(hint) = non_scalar_hint(&e.key) {
+            return Err(grid.err(e.line, &e.key, format!("cannot be a grid axis: {hint}")));
+        }
+    }
+    let allowed: Vec<&str> = GRID_KEYS.iter().chain(AXIS_KEYS).copied().collect();
+    grid.check_keys(&allowed)?;
+
+    let speed_entries: Vec<&crate::document::Entry> =
+        ["rpm", "mesh_hz"].iter().filter_map(|k| grid.get(k)).collect();
+    if speed_entries.len() > 1 {
+        return Err(grid.err(
+            speed_entries[1].line,
+            "mesh_hz",
+            "give `rpm` or `mesh_hz`, not both",
+        ));
+    }
+    let (omegas, speed) = match (grid.get("omega"), speed_entries.first()) {
+        (Some(_), Some(sp)) => {
+            return Err(grid.err(
+                sp.line,
+                &sp.key,
+                "gives ω_h as a physical speed: give `omega` or it, not both",
+            ))
+        }
+        (Some(omega), None) => {
+            (read_axis(grid.origin, &grid.key("omega"), &omega.item, AxisRule::Positive)?, None)
+        }
+        (None, Some(sp)) => {
+            let key: &'static str = if sp.key == "rpm" { "rpm" } else { "mesh_hz" };
+            let values = read_axis(grid.origin, &grid.key(key), &sp.item, AxisRule::Positive)?;
+            let phys = root
+                .table("model", "model")?
+                .map(|m| physical_set(&m))
+                .transpose()?
+                .flatten()
+                .ok_or_else(|| {
+                    grid.err(
+                        sp.line,
+                        key,
+                        "needs a physical parameter set ([model.physical]) to convert to ω_h",
+                    )
+                })?;
+            let omega_n = phys.omega_n();
+            let factor = speed_factor(key, phys.z1, omega_n);
+            let omegas = values.iter().map(|v| v * factor).collect();
+            (omegas, Some(SpeedAxis { key, values, factor, omega_n, z1: phys.z1 }))
+        }
+        (None, None) => return Err(grid.err(grid.line, "omega", "is required")),
+    };
     let backlashes = match grid.get("backlash") {
         None => vec![params.b],
-        Some(e) => {
-            read_axis(grid.origin, &grid.key("backlash"), &e.item, AxisRule { positive: false })?
-        }
+        Some(e) => read_axis(grid.origin, &grid.key("backlash"), &e.item, AxisRule::NonNegative)?,
     };
+    // The polynomial mesh at every backlash value: explicit coefficients only at their own b,
+    // a fit only below poly_range.
+    for &b in &backlashes {
+        if let Err(m) = param_set.check_backlash(b) {
+            let (key, line) = match grid.get("backlash") {
+                Some(e) => (grid.key("backlash"), e.item.line),
+                None => ("model.b".to_string(), None),
+            };
+            return Err(PlanError::invalid(grid.origin, line, key, m));
+        }
+    }
+    let mut axes: Vec<ParamAxis> = Vec::new();
+    for e in grid.table.entries.iter() {
+        let Some(&key) = AXIS_KEYS.iter().find(|k| **k == e.key) else { continue };
+        if axes.len() == MAX_PARAM_AXES {
+            return Err(grid.err(
+                e.line,
+                key,
+                format!("at most {MAX_PARAM_AXES} parameter axes besides omega and backlash"),
+            ));
+        }
+        let rule = if key.ends_with("_scale") { AxisRule::NonNegative } else { AxisRule::Any };
+        let full = grid.key(key);
+        let values = read_axis(grid.origin, &full, &e.item, rule)?;
+        for &v in &values {
+            let mut p = params.clone();
+            apply_axis_value(&mut p, key, v);
+            p.validate().map_err(|err| {
+                grid.err(e.item.line, key, format!("the value {v} gives invalid parameters: {err}"))
+            })?;
+        }
+        axes.push(ParamAxis { key, values });
+    }
+    let swept = [omegas.len(), backlashes.len()]
+        .into_iter()
+        .chain(axes.iter().map(|a| a.values.len()))
+        .filter(|&n| n > 1)
+        .count();
+    if swept > 3 {
+        return Err(grid.err(
+            grid.line,
+            "omega",
+            format!("at most three axes may have more than one value, this grid has {swept}"),
+        ));
+    }
     let direction = match grid.str("direction")? {
         None => DirectionMode::Independent,
         Some((s, line)) => DirectionMode::parse(s).ok_or_else(|| {
@@ -180,34 +279,67 @@ fn read_grid(root: &Section<'_>, params: &Params) -> Result<GridSummary, PlanErr
             )
         })?,
     };
-    let total =
+    let chain = match grid.str("chain")? {
+        None => ChainAxis::Omega,
+        Some(("omega", _)) => ChainAxis::Omega,
+        Some((k, _)) if speed.as_ref().is_some_and(|sp| sp.key == k) => ChainAxis::Omega,
+        Some(("backlash", _)) => ChainAxis::Backlash,
+        Some((k, line)) => match axes.iter().position(|a| a.key == k) {
+            Some(i) => ChainAxis::Param(i),
+            None => {
+                let mut names: Vec<&str> =
+                    vec![speed.as_ref().map_or("omega", |s| s.key), "backlash"];
+                names.extend(axes.iter().map(|a| a.key));
+                return Err(grid.err(
+                    line,
+                    "chain",
+                    format!("`{k}` is not an axis of this grid; the axes are {}", names.join(", ")),
+                ));
+            }
+        },
+    };
+    let mut total =
         omegas.len().saturating_mul(backlashes.len()).saturating_mul(direction.directions().len());
+    for a in &axes {
+        total = total.saturating_mul(a.values.len());
+    }
     if total > crate::MAX_JOBS {
+        let mut shape = format!("{} omega x {} backlash", omegas.len(), backlashes.len());
+        for a in &axes {
+            shape.push_str(&format!(" x {} {}", a.values.len(), a.key));
+        }
         return Err(grid.err(
             grid.line,
             "omega",
             format!(
-                "the grid has {total} jobs ({} omega x {} backlash x {} directions); at most {} are allowed",
-                omegas.len(),
-                backlashes.len(),
+                "the grid has {total} jobs ({shape} x {} directions); at most {} are allowed",
                 direction.directions().len(),
                 crate::MAX_JOBS
             ),
         ));
     }
-    Ok(GridSummary { omegas, backlashes, direction })
+    Ok(GridSummary { omegas, backlashes, direction, axes, chain, speed })
 }
 
-/// An optional integer setting in `min..=max`, or `default`.
+/// ω_h per unit of a physical speed key (MODEL.md "Scaling": ω_h = Ω_h / ω_n, the mesh
+/// frequency Ω_h = 2π × pinion speed in rev/s × z1, or 2π × the mesh frequency in Hz).
+pub fn speed_factor(key: &str, z1: f64, omega_n: f64) -> f64 {
+    let tau = 2.0 * std::f64::consts::PI;
+    match key {
+        "rpm" => tau * z1 / 60.0 / omega_n,
+        _ => tau / omega_n,
+    }
+}
+
+/// An optional integer setting in its [`IntLimit`], or `default`.
 fn int_or(
     sec: Option<&Section<'_>>,
     key: &str,
-    min: i64,
-    max: i64,
+    limit: IntLimit,
     default: i64,
 ) -> Result<i64, PlanError> {
     match sec {
-        Some(s) => Ok(s.int(key, min, max)?.map_or(default, |(v, _)| v)),
+        Some(s) => Ok(s.int(key, limit.min, limit.max)?.map_or(default, |(v, _)| v)),
         None => Ok(default),
     }
 }
@@ -229,25 +361,19 @@ pub(crate) fn read_solver(root: &Section<'_>) -> Result<SolverSettings, PlanErro
             )
         })?,
     };
-    let rtol = match s.f64("rtol")? {
-        None => d.rtol,
-        Some((v, line)) if !(v > 0.0 && v < 1.0) => {
-            return Err(s.err(line, "rtol", format!("must be in (0, 1), got {v}")));
+    let real = |limit: &RealLimit, key: &str| -> Result<Option<(f64, Option<usize>)>, PlanError> {
+        match s.f64(key)? {
+            Some((v, line)) => match limit.check(v) {
+                Ok(()) => Ok(Some((v, line))),
+                Err(m) => Err(s.err(line, key, m)),
+            },
+            None => Ok(None),
         }
-        Some((v, _)) => v,
     };
-    let atol = match s.f64("atol")? {
-        None => d.atol,
-        Some((v, line)) if v <= 0.0 => {
-            return Err(s.err(line, "atol", format!("must be > 0, got {v}")))
-        }
-        Some((v, _)) => v,
-    };
-    let max_step = match s.f64("max_step")? {
+    let rtol = real(&limits::RTOL, "rtol")?.map_or(d.rtol, |(v, _)| v);
+    let atol = real(&limits::ATOL, "atol")?.map_or(d.atol, |(v, _)| v);
+    let max_step = match real(&limits::MAX_STEP, "max_step")? {
         None => None,
-        Some((v, line)) if !(1e-4..=10.0).contains(&v) => {
-            return Err(s.err(line, "max_step", format!("must be in [1e-4, 10], got {v}")));
-        }
         Some((_, line)) if method.is_fixed_step() && s.get("steps_per_period").is_some() => {
             return Err(s.err(
                 line,
@@ -265,14 +391,13 @@ pub(crate) fn read_solver(root: &Section<'_>) -> Result<SolverSettings, PlanErro
         steps_per_period: int_or(
             Some(&s),
             "steps_per_period",
-            4,
-            1_000_000,
+            limits::STEPS_PER_PERIOD,
             i64::from(d.steps_per_period),
         )? as u32,
         max_step,
         rtol,
         atol,
-        max_steps: int_or(Some(&s), "max_steps", 1, i64::MAX, d.max_steps as i64)? as u64,
+        max_steps: int_or(Some(&s), "max_steps", limits::MAX_STEPS, d.max_steps as i64)? as u64,
     })
 }
 
@@ -287,17 +412,24 @@ pub(crate) fn read_analysis(root: &Section<'_>) -> Result<AnalysisSettings, Plan
             "samples_per_period",
             "max_period",
             "lyapunov",
+            "max_transient_periods",
         ])?;
     }
     let a = a.as_ref();
     let transient =
-        int_or(a, "transient_periods", 0, 10_000_000, i64::from(d.transient_periods))? as u32;
-    let record = int_or(a, "record_periods", 8, 1_000_000, i64::from(d.record_periods))? as u32;
-    let samples =
-        int_or(a, "samples_per_period", 1, 100_000, i64::from(d.samples_per_period))? as u32;
+        int_or(a, "transient_periods", limits::TRANSIENT_PERIODS, i64::from(d.transient_periods))?
+            as u32;
+    let record =
+        int_or(a, "record_periods", limits::RECORD_PERIODS, i64::from(d.record_periods))? as u32;
+    let samples = int_or(
+        a,
+        "samples_per_period",
+        limits::SAMPLES_PER_PERIOD,
+        i64::from(d.samples_per_period),
+    )? as u32;
     // Unset, max_period is the default capped at record_periods / 2; set, it must fit.
     let default_max = d.max_period.min(record / 2);
-    let max_period = int_or(a, "max_period", 1, 1_000_000, i64::from(default_max))? as u32;
+    let max_period = int_or(a, "max_period", limits::MAX_PERIOD, i64::from(default_max))? as u32;
     if max_period > record / 2 {
         let line = a.and_then(|a| a.get("max_period")).and_then(|e| e.item.line);
         return Err(PlanError::invalid(
@@ -314,7 +446,20 @@ pub(crate) fn read_analysis(root: &Section<'_>) -> Result<AnalysisSettings, Plan
         Some(a) => a.bool("lyapunov")?.unwrap_or(d.lyapunov),
         None => d.lyapunov,
     };
+    let default_cap = i64::from(transient).saturating_mul(10).min(100_000_000);
+    let max_transient =
+        int_or(a, "max_transient_periods", limits::MAX_TRANSIENT_PERIODS, default_cap)? as u32;
+    if max_transient < transient {
+        let line = a.and_then(|a| a.get("max_transient_periods")).and_then(|e| e.item.line);
+        return Err(PlanError::invalid(
+            root.origin,
+            line,
+            "analysis.max_transient_periods",
+            format!("must be >= transient_periods = {transient}, got {max_transient}"),
+        ));
+    }
     Ok(AnalysisSettings {
+        max_transient_periods: max_transient,
         transient_periods: transient,
         record_periods: record,
         samples_per_period: samples,
@@ -410,10 +555,14 @@ fn read_layout(root: &Section<'_>) -> Result<UnitSettings, PlanError> {
         p.check_keys(&["chunk_size", "segment_length", "warmup"])?;
     }
     let p = p.as_ref();
-    let max = i64::from(u32::MAX);
     Ok(UnitSettings {
-        chunk_size: int_or(p, "chunk_size", 1, max, i64::from(d.chunk_size))? as u32,
-        segment_length: int_or(p, "segment_length", 1, max, i64::from(d.segment_length))? as u32,
-        warmup: int_or(p, "warmup", 0, max, i64::from(d.warmup))? as u32,
+        chunk_size: int_or(p, "chunk_size", limits::CHUNK_SIZE, i64::from(d.chunk_size))? as u32,
+        segment_length: int_or(
+            p,
+            "segment_length",
+            limits::SEGMENT_LENGTH,
+            i64::from(d.segment_length),
+        )? as u32,
+        warmup: int_or(p, "warmup", limits::WARMUP, i64::from(d.warmup))? as u32,
     })
 }

@@ -395,8 +395,17 @@ fn model_params_file_relative_to_the_sweep() {
 
 #[test]
 fn all_shipped_sweeps_parse() {
-    let names =
-        ["default", "paper-regimes", "omega-backlash-map", "hysteresis", "overnight", "bench"];
+    let names = [
+        "default",
+        "paper-regimes",
+        "omega-backlash-map",
+        "hysteresis",
+        "overnight",
+        "bench",
+        "damping",
+        "load",
+        "frequency-response",
+    ];
     for name in names {
         let path = sweeps_dir().join(format!("{name}.toml"));
         let p = plan_from_file(&path).unwrap_or_else(|e| panic!("{e}"));
@@ -613,6 +622,56 @@ fn shards_are_disjoint_and_cover_all_units() {
 }
 
 #[test]
+fn segments_locate_chain_units_and_chains_are_sharded_whole() {
+    let p = plan(&format!("{BASE}[plan]\nsegment_length = 5\n"));
+    // 21 ω in segments of 5: 5 per line; 2 b × 2 directions: 4 lines.
+    assert_eq!(p.unit_count(), 20);
+    assert_eq!(p.shard_pieces(), 4);
+    for u in p.units() {
+        let s = p.segment(u.unit_id).unwrap();
+        assert_eq!((s.line, s.index, s.count), (u.unit_id / 5, u.unit_id % 5, 5));
+        assert_eq!(s.unit_of(s.index), u.unit_id);
+        match s.predecessor() {
+            None => assert!(u.warmup_omegas.is_empty()),
+            Some(prev) => {
+                let prev = p.unit(prev).unwrap();
+                assert_eq!((prev.direction, prev.backlash), (u.direction, u.backlash));
+                // The predecessor's last job is the segment's last warm-up run.
+                assert_eq!(u.warmup_jobs.last(), prev.jobs.last());
+            }
+        }
+    }
+    // Every segment of a chain is in its predecessor's shard; the shards cover every unit once.
+    for n in 1..=5u32 {
+        let mut seen = vec![0u32; p.unit_count() as usize];
+        for k in 0..n {
+            for id in p.shard(k, n).unwrap() {
+                let s = p.segment(id).unwrap();
+                assert_eq!(s.line % u64::from(n), u64::from(k));
+                if let Some(prev) = s.predecessor() {
+                    assert!(p.shard(k, n).unwrap().contains(&prev));
+                }
+                seen[id as usize] += 1;
+            }
+        }
+        assert!(seen.iter().all(|&c| c == 1), "n = {n}");
+    }
+    let indep = plan(&BASE.replace("\"both\"", "\"independent\""));
+    assert!(indep.units().all(|u| indep.segment(u.unit_id).is_none()));
+    assert_eq!(indep.shard_pieces(), indep.unit_count());
+    assert!(indep.shard(1, 3).unwrap().iter().all(|id| id % 3 == 1));
+    // The segment length changes no row: one segment or another of the same length, the same
+    // fingerprint; another segmentation has other units, hence another fingerprint.
+    let unbroken = plan(BASE);
+    assert_eq!(unbroken.unit_count(), 4);
+    assert_eq!(
+        unbroken.fingerprint,
+        plan(&format!("{BASE}[plan]\nsegment_length = 21\n")).fingerprint
+    );
+    assert_ne!(p.fingerprint, unbroken.fingerprint);
+}
+
+#[test]
 fn log_spacing_and_mixed_axes() {
     let p =
         plan(&format!("{G}omega = {{ start = 0.1, stop = 10.0, count = 3, spacing = \"log\" }}\n"));
@@ -680,38 +739,48 @@ fn estimate_counts_everything() {
 // ---------------------------------------------------------------------------------------------
 // Fingerprints: fixed values, so that datasets already written keep resuming.
 
-/// Sweeps and the fingerprints the materialised-job planner (before on-demand jobs and units)
-/// gave for them; the canonical text of the jobs and units must not change.
+/// Sweeps and their fingerprints. The canonical text of the jobs and units must not change;
+/// the values changed once, on purpose, when `analysis.max_transient_periods` (settled
+/// transients: it changes rows, so datasets written before must not be resumed) entered it.
+// The four chains with a handover (BASE, "u", "d", "c") changed once, deliberately, for issue 13:
+// every chain now rounds the state it hands from job to job to 2^-32 and segments verify their
+// joins to the bit (a segment that misses the chain's state is re-run from it), so their rows
+// changed and datasets written before must not be resumed. Independent jobs ("i") and chains
+// of one job ("s") are unchanged.
 const FINGERPRINTS: [(&str, &str); 6] = [
-    (BASE, "af6cccf391bf9c82"),
+    (BASE, "0e7770cee5b50ca6"),
     (
         "name = \"i\"\n[grid]\nomega = { start = 1.0, stop = 2.0, count = 21 }\nbacklash = [1.0, 2.0, 3.5]\n[plan]\nchunk_size = 5\n",
-        "79c6b16065aa10ff",
+        "f4040c2d136a6e33",
     ),
     (
         "name = \"u\"\n[grid]\nomega = { start = 1.0, stop = 2.1, count = 23 }\nbacklash = [0.5, 1.5]\ndirection = \"up\"\n[plan]\nsegment_length = 10\nwarmup = 3\n",
-        "c8a52b8faa61e2c1",
+        "00df96dd338979f3",
     ),
     (
         "name = \"d\"\n[grid]\nomega = { start = 0.5, stop = 3.0, count = 37 }\ndirection = \"down\"\n[plan]\nsegment_length = 8\nwarmup = 12\n",
-        "09739eb55c9eae4b",
+        "0726f0d416384455",
     ),
     (
         "name = \"c\"\n[grid]\nomega = { start = 1.0, stop = 2.1, count = 23 }\nbacklash = [1.0, 2.0]\ndirection = \"both\"\n[plan]\nsegment_length = 10\nwarmup = 3\n",
-        "8bd6402694614b52",
+        "a932f41e49bb7fe4",
     ),
     (
         "name = \"s\"\n[grid]\nomega = [1.5]\ndirection = \"both\"\n[solver]\nmax_step = 0.01\n[plan]\nsegment_length = 1\nwarmup = 0\n",
-        "5660a941f4cf81de",
+        "c35b607745aa2638",
     ),
 ];
 
 #[test]
 fn fingerprints_are_those_of_datasets_already_written() {
+    let mut wrong = Vec::new();
     for (text, expected) in FINGERPRINTS {
         let p = plan(text);
-        assert_eq!(p.fingerprint, expected, "{text}");
+        if p.fingerprint != *expected {
+            wrong.push(format!("{:?} => {} (table: {expected})", text, p.fingerprint));
+        }
     }
+    assert!(wrong.is_empty(), "{}", wrong.join("\n"));
 }
 
 /// The job and unit lists as the planner built them before they were computed on demand.
@@ -722,7 +791,13 @@ fn materialised(grid: &GridSummary, layout: &UnitSettings) -> (Vec<Job>, Vec<Wor
     for &direction in grid.direction.directions() {
         for &backlash in &grid.backlashes {
             for &omega in &grid.omegas {
-                jobs.push(Job { job_id: jobs.len() as u64, omega, backlash, direction });
+                jobs.push(Job {
+                    job_id: jobs.len() as u64,
+                    omega,
+                    backlash,
+                    direction,
+                    columns: [0.0; MAX_AXIS_COLUMNS],
+                });
             }
         }
     }
@@ -730,10 +805,23 @@ fn materialised(grid: &GridSummary, layout: &UnitSettings) -> (Vec<Job>, Vec<Wor
     let mut push =
         |jobs: Vec<u64>, warmup_omegas: Vec<f64>, backlash: f64, direction: Direction| {
             let warm_start = direction != Direction::Independent;
+            let first = jobs.first().copied().unwrap_or(0);
+            let nw = nw as u64;
+            let line = first / nw * nw;
+            // The warm-up jobs are the chain positions before the segment's first job.
+            let warmup_jobs = (1..=warmup_omegas.len() as u64)
+                .rev()
+                .map(|k| match direction {
+                    Direction::Down => first + k,
+                    _ => first - k,
+                })
+                .inspect(|&j| assert!(j >= line && j < line + nw))
+                .collect();
             units.push(WorkUnit {
                 unit_id: units.len() as u64,
                 jobs,
                 warmup_omegas,
+                warmup_jobs,
                 backlash,
                 direction,
                 warm_start,
@@ -799,4 +887,162 @@ fn on_demand_jobs_and_units_are_the_materialised_ones() {
             "{text}"
         );
     }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Parameter axes, chains along any axis, physical speed.
+
+#[test]
+fn bad_axes_are_named() {
+    let cases: &[(&str, &str)] = &[
+        (
+            "omega = [1.0]\nzeta_mm = [0.05]\n",
+            "t.toml:4: grid.zeta_mm: unknown key `zeta_mm` (did you mean `zeta_m`?)",
+        ),
+        (
+            "omega = [1.0]\neps = [0.1, 0.2]\n",
+            "t.toml:4: grid.eps: cannot be a grid axis: a list of 5 harmonics; sweep `eps_scale`",
+        ),
+        ("omega = [1.0]\ne_bar = [0.1]\n", "grid.e_bar: cannot be a grid axis"),
+        ("omega = [1.0]\nb = [0.1]\n", "grid.b: cannot be a grid axis: swept as `backlash`"),
+        ("omega = [1.0]\nrot_coupling = [1.0]\n", "grid.rot_coupling: cannot be a grid axis"),
+        ("omega = [1.0]\ntheta_k = [1.0]\n", "grid.theta_k: cannot be a grid axis"),
+        ("omega = [1.0]\nzeta_m = []\n", "grid.zeta_m: the list is empty"),
+        (
+            "omega = [1.0]\nzeta_m = { start = 0.1, stop = 0.2, count = 0 }\n",
+            "grid.zeta_m.count: must be >= 1",
+        ),
+        (
+            "omega = [1.0]\nzeta_m = { start = 0.2, stop = 0.1, count = 3 }\n",
+            "grid.zeta_m.start: start (0.2) must be <= stop (0.1)",
+        ),
+        (
+            "omega = [1.0]\nzeta_m = [-0.1]\n",
+            "grid.zeta_m: the value -0.1 gives invalid parameters",
+        ),
+        (
+            "omega = [1.0]\nmu1 = { start = 0.0, stop = 1.0, count = 3 }\n",
+            "grid.mu1: the value 0 gives invalid parameters",
+        ),
+        ("omega = [1.0]\neps_scale = [-1.0]\n", "grid.eps_scale[0]: must be >= 0"),
+        (
+            "omega = [1.0]\nzeta_m = \"x\"\n",
+            "grid.zeta_m: expected a list of values or { start, stop, count }",
+        ),
+        ("omega = [1.0]\nzeta_m = [0.1, 0.1]\n", "grid.zeta_m: duplicate value 0.1"),
+        (
+            "omega = [1.0]\nzeta_m = [0.1]\nchain = \"f1m\"\n",
+            "grid.chain: `f1m` is not an axis of this grid; the axes are omega, backlash, zeta_m",
+        ),
+        (
+            "omega = [1.0]\nzeta_m = [0.1]\nf1m = [0.1]\nmu1 = [0.1]\nmu2 = [0.1]\n",
+            "grid.mu2: at most 3 parameter axes",
+        ),
+        (
+            "omega = [1.0, 2.0]\nbacklash = [1.0, 2.0]\nzeta_m = [0.1, 0.2]\nf1m = [0.1, 0.2]\n",
+            "grid.omega: at most three axes may have more than one value, this grid has 4",
+        ),
+        ("rpm = [1000.0]\n", "grid.rpm: needs a physical parameter set"),
+        (
+            "omega = [1.0]\nrpm = [1000.0]\n",
+            "grid.rpm: gives ω_h as a physical speed: give `omega` or it, not both",
+        ),
+        ("zeta_m = [0.1]\n", "grid.omega: is required"),
+        (
+            "omega = [1.0]\nzeta_m = { start = 0.0, stop = 0.1, count = 3, spacing = \"log\" }\n",
+            "log spacing needs start > 0",
+        ),
+    ];
+    for (grid, expected) in cases {
+        check(&format!("{G}{grid}"), expected);
+    }
+}
+
+#[test]
+fn parameter_axis_chain_layout() {
+    let p = plan(&format!(
+        "{G}omega = [1.2, 1.5]\nzeta_m = {{ start = 0.02, stop = 0.1, count = 5 }}\nchain = \"zeta_m\"\ndirection = \"both\"\n[plan]\nsegment_length = 3\nwarmup = 1\n"
+    ));
+    assert_eq!(p.grid.column_names(), vec!["zeta_m"]);
+    assert_eq!(p.grid.chain_key(), "zeta_m");
+    // 2 directions x 2 omega x 5 zeta_m; lines along zeta_m.
+    assert_eq!(p.job_count(), 20);
+    let jobs: Vec<Job> = p.jobs().collect();
+    assert_eq!(jobs[0].omega, 1.2);
+    assert_eq!(jobs[4].omega, 1.2);
+    assert_eq!(jobs[5].omega, 1.5);
+    assert_eq!(jobs[1].columns[0], 0.04);
+    assert_eq!(jobs[10].direction, Direction::Down);
+    // Units: 2 per line; the down line runs zeta_m decreasing with one warm-up before piece 2.
+    assert_eq!(p.unit_count(), 8);
+    let u = p.unit(5).unwrap();
+    assert_eq!(u.direction, Direction::Down);
+    assert_eq!(u.jobs, vec![11, 10]);
+    assert_eq!(u.warmup_jobs, vec![12]);
+    assert_eq!(u.warmup_omegas, vec![1.2]);
+    let u = p.unit(1).unwrap();
+    assert_eq!((u.jobs.clone(), u.warmup_jobs.clone()), (vec![3, 4], vec![2]));
+    // Every job's parameters carry its zeta_m.
+    let mut q = p.params.clone();
+    p.grid.apply(&mut q, &jobs[3]);
+    assert_eq!(q.zeta_m, 0.08);
+    assert!(p.describe_units().contains("increasing zeta_m"), "{}", p.describe_units());
+}
+
+#[test]
+fn scale_axes_and_three_dimensions() {
+    let p = plan(&format!(
+        "{G}omega = [1.0, 2.0]\nbacklash = [1.0, 2.0, 3.0]\neps_scale = [0.0, 1.0]\ne_scale = [2.0]\n"
+    ));
+    assert_eq!(p.job_count(), 12);
+    assert_eq!(p.grid.column_names(), vec!["eps_scale", "e_scale"]);
+    let mut seen = std::collections::BTreeSet::new();
+    for j in p.jobs() {
+        let key = (j.omega.to_bits(), j.backlash.to_bits(), j.columns[0].to_bits());
+        assert!(seen.insert(key), "job {j:?} repeats an operating point");
+        let mut q = p.params.clone();
+        p.grid.apply(&mut q, &j);
+        let d = Params::default();
+        assert_eq!(q.eps[0], d.eps[0] * j.columns[0]);
+        assert_eq!(q.e_bar[0], d.e_bar[0] * 2.0);
+    }
+    assert_eq!(seen.len(), 12);
+}
+
+#[test]
+fn axes_enter_the_fingerprint() {
+    let base = format!("{G}omega = [1.0, 2.0]\n");
+    let a = plan(&base).fingerprint;
+    let with = |extra: &str| plan(&format!("{base}{extra}")).fingerprint;
+    let z1 = with("zeta_m = [0.05]\n");
+    let z2 = with("zeta_m = [0.06]\n");
+    assert_ne!(a, z1);
+    assert_ne!(z1, z2);
+    assert_ne!(
+        with("zeta_m = [0.05, 0.06]\ndirection = \"up\"\n"),
+        with("zeta_m = [0.05, 0.06]\ndirection = \"up\"\nchain = \"zeta_m\"\n")
+    );
+    assert_ne!(with("eps_scale = [1.0]\n"), with("e_scale = [1.0]\n"));
+}
+
+#[test]
+fn physical_speed_converts_to_omega() {
+    let phys = std::fs::read_to_string(data_params("dimensional.json")).unwrap();
+    let phys: serde_json::Value = serde_json::from_str(&phys).unwrap();
+    let mut text = String::from("name = \"x\"\n[model.physical]\n");
+    for (k, v) in phys.as_object().unwrap() {
+        if k.starts_with('_') {
+            continue;
+        }
+        text.push_str(&format!("{k} = {v}\n"));
+    }
+    let p = plan(&format!("{text}[grid]\nrpm = [1000.0, 2000.0]\ndirection = \"up\"\n"));
+    let ph = PhysicalParams::default();
+    let expected = 1000.0 / 60.0 * ph.z1 * 2.0 * std::f64::consts::PI / ph.omega_n();
+    assert!(rel(p.grid.omegas[0], expected) < 1e-14, "{} vs {expected}", p.grid.omegas[0]);
+    assert_eq!(p.grid.column_names(), vec!["rpm"]);
+    assert_eq!(p.job(1).unwrap().columns[0], 2000.0);
+    assert_eq!(p.grid.chain_key(), "rpm");
+    let m = plan(&format!("{text}[grid]\nmesh_hz = [2000.0]\n"));
+    assert!(rel(m.grid.omegas[0], 2000.0 * 2.0 * std::f64::consts::PI / ph.omega_n()) < 1e-14);
 }

@@ -16,16 +16,28 @@
 //!    - `λ₁ ≤ chaos_lle` → `quasi-periodic` (if both the 0-1 test and the spectrum say chaos, it is
 //!      flagged as a disagreement; the exponent wins because K and the broadband fraction are
 //!      less reliable on records of a few hundred periods);
-//! 4. without an exponent: `chaotic` when both `K > k_chaos` and the spectrum is broadband,
-//!    else `quasi-periodic`.
+//!
+//!    An exponent counts as positive only when it also exceeds `lle_z` (3) standard errors
+//!    `lle_err` (block estimates); an exponent above `chaos_lle` but within its error of zero
+//!    is `quasi-periodic` when the spectrum has discrete lines (not broadband) and `chaotic`
+//!    when it is broadband (the positive exponent and the spectrum agree), flagged either way;
+//!    a quasi-periodic verdict without discrete spectral lines is flagged. (Measured, issue 13:
+//!    on the up-sweep 0.5–2.5 at 600 + 200 periods, rows with a positive exponent within 3
+//!    errors and a broadband fraction 4–14 × `broadband_chaos` — ω_h = 1.2733: +0.0115 ±
+//!    0.0038, 0.028; 1.82: +0.0175 ± 0.0068, 0.0083; 1.9067: +0.0050 ± 0.0033, 0.010 — were
+//!    `quasi-periodic` when the 0-1 test was also required, where the same rows at 4000 + 400
+//!    periods, or the other run, are `chaotic`.)
+//! 4. without an exponent (`lyapunov = false`): `chaotic` when the spectrum is broadband
+//!    (flagged when the 0-1 test disagrees), else `quasi-periodic`; the reason says
+//!    "no exponent".
 //!
 //! **Thresholds from measured exponents.** On the stroboscopic map of the forced system a
 //! stable periodic response has `λ₁ < 0` and a quasi-periodic one `λ₁ ≈ 0`. The shared
-//! reference (`reference/regimes_default.json`, RK4 256 steps/period, 1000 transient periods,
-//! 300 recorded) measured per unit τ: period-1 −0.020, period-2 −0.017, quasi-periodic
-//! +9.2e-5, chaotic +0.0197. `chaos_lle = 2e-3` lies a factor ~20 above the quasi-periodic
-//! estimate and ~10 below the chaotic one; `strong_chaos_lle = 1e-2` is half the chaotic value;
-//! `converging_lle = −2e-3` is a tenth of the periodic exponents.
+//! reference (`tests/data/reference/regimes_default.json`, RK4 256 steps/period, 1000
+//! transient periods, 300 recorded) measured per unit τ: period-1 −0.020, period-2 −0.017,
+//! quasi-periodic +9.2e-5, chaotic +0.0197. `chaos_lle = 2e-3` lies a factor ~20 above the
+//! quasi-periodic estimate and ~10 below the chaotic one; `strong_chaos_lle = 1e-2` is half the
+//! chaotic value; `converging_lle = −2e-3` is a tenth of the periodic exponents.
 //!
 //! **Corroborating thresholds, measured** (λ of the face gear, default parameters, RK4 256
 //! steps/period, 1000 + 256 periods; see `response` tests): 0-1 test K = −0.21 / −0.03 / 0.20 /
@@ -45,7 +57,7 @@ use crate::analysis::poincare::PeriodConfig;
 use crate::analysis::spectrum::SpectrumConfig;
 use crate::analysis::zero_one::ZeroOneConfig;
 
-/// Class of a response (dataset column `class`, CONTRACT.md).
+/// Class of a response (dataset column `class`, docs/interface.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum ResponseClass {
     /// Periodic with `n` forcing periods (`period-n`).
@@ -111,6 +123,8 @@ pub struct ClassifyConfig {
     pub broadband_chaos: f64,
     /// Smallest time fraction that counts a region as visited for contact (default 1e-6).
     pub contact_min_fraction: f64,
+    /// Standard errors an exponent must exceed to count as positive (default 3).
+    pub lle_z: f64,
 }
 
 impl Default for ClassifyConfig {
@@ -126,6 +140,7 @@ impl Default for ClassifyConfig {
             k_chaos: 0.5,
             broadband_chaos: 2e-3,
             contact_min_fraction: 1e-6,
+            lle_z: 3.0,
         }
     }
 }
@@ -143,8 +158,16 @@ pub struct Evidence {
     pub points: usize,
     /// Distinct section points at `rel_tol`.
     pub distinct_points: usize,
+    /// The scale the section tolerance is relative to: the extent of the whole recorded
+    /// trajectory over all states ([`section_tolerance`](crate::analysis::poincare::section_tolerance)).
+    pub section_scale: f64,
+    /// The distance under which two section points count as equal (`rel_tol` of the scale,
+    /// floored); the loose test uses `loose_period_factor` times it.
+    pub section_tolerance: f64,
     /// Largest Lyapunov exponent per unit time, if computed.
     pub lle: Option<f64>,
+    /// Its standard error (block estimates), if known.
+    pub lle_err: Option<f64>,
     /// 0-1 test `K` of the probe's section values, if computed.
     pub zero_one_k: Option<f64>,
     /// Spectral lines above the threshold.
@@ -176,20 +199,27 @@ pub fn classify(ev: &Evidence, cfg: &ClassifyConfig) -> Classification {
         let contra = ev.lle.is_some_and(|l| l > cfg.strong_chaos_lle);
         return verdict(ResponseClass::Periodic(n), "section repeats", contra);
     }
+    // An exponent counts as positive only beyond `lle_z` standard errors.
+    let err = ev.lle_err.unwrap_or(0.0);
+    let lines = ev.line_count > 0 && !spectrum_says_chaos;
     match ev.lle {
         Some(l) if l < cfg.converging_lle && ev.loose_period.is_some() => verdict(
             ResponseClass::Periodic(ev.loose_period.unwrap_or(1)),
             "contracting, section repeats at the loose tolerance",
             false,
         ),
-        Some(l) if l > cfg.strong_chaos_lle => verdict(
+        Some(l) if l > cfg.strong_chaos_lle && l > cfg.lle_z * err => verdict(
             ResponseClass::Chaotic,
-            "exponent strongly positive",
+            "exponent strongly positive beyond its error",
             !(k_says_chaos || spectrum_says_chaos),
         ),
-        Some(l) if l > cfg.chaos_lle => {
+        Some(l) if l > cfg.chaos_lle && l > cfg.lle_z * err => {
             if k_says_chaos || spectrum_says_chaos {
-                verdict(ResponseClass::Chaotic, "positive exponent, corroborated", false)
+                verdict(
+                    ResponseClass::Chaotic,
+                    "positive exponent beyond its error, corroborated",
+                    false,
+                )
             } else {
                 verdict(
                     ResponseClass::QuasiPeriodic,
@@ -198,18 +228,33 @@ pub fn classify(ev: &Evidence, cfg: &ClassifyConfig) -> Classification {
                 )
             }
         }
+        Some(l) if l > cfg.chaos_lle => {
+            // Positive, but within its error of zero: quasi-periodic only with discrete lines;
+            // a broadband spectrum with a positive exponent is the better-supported chaos.
+            // Flagged either way.
+            let chaos = spectrum_says_chaos;
+            verdict(
+                if chaos { ResponseClass::Chaotic } else { ResponseClass::QuasiPeriodic },
+                if chaos {
+                    "exponent positive but within its error of zero; broadband spectrum"
+                } else {
+                    "exponent positive but within its error of zero; discrete spectral lines"
+                },
+                true,
+            )
+        }
         Some(_) => verdict(
             ResponseClass::QuasiPeriodic,
-            "no period, exponent not positive",
-            k_says_chaos && spectrum_says_chaos,
+            "no period, exponent compatible with zero, discrete spectral lines",
+            (k_says_chaos && spectrum_says_chaos) || !lines,
         ),
-        None if k_says_chaos && spectrum_says_chaos => {
-            verdict(ResponseClass::Chaotic, "0-1 test and broadband spectrum", false)
+        None if spectrum_says_chaos => {
+            verdict(ResponseClass::Chaotic, "no exponent: broadband spectrum", !k_says_chaos)
         }
         None => verdict(
             ResponseClass::QuasiPeriodic,
-            "no period, no exponent, 0-1 test or spectrum regular",
-            k_says_chaos || spectrum_says_chaos,
+            "no exponent: no period, discrete spectrum",
+            k_says_chaos || !lines,
         ),
     }
 }
@@ -247,6 +292,27 @@ mod tests {
         check(ev(None, Some(5e-3), Some(0.1), 1e-3), "quasi-periodic"); // uncorroborated
         check(ev(None, None, Some(0.95), 0.3), "chaotic");
         check(ev(None, None, Some(0.95), 1e-3), "quasi-periodic");
+        // Issue 12 item 6: without the exponent (lyapunov = false) the face gear at 2.05
+        // (K 0.44–0.61, broadband 8.6e-3–1.8e-2) is chaotic from its broadband spectrum.
+        check(ev(None, None, Some(0.45), 9e-3), "chaotic");
+        let c = classify(&ev(None, None, Some(0.45), 9e-3), &ClassifyConfig::default());
+        assert!(c.reason.contains("no exponent"), "{c:?}");
+        // An exponent above chaos_lle but within 3 standard errors of zero is not chaos alone:
+        // the spectrum decides (discrete lines: quasi-periodic; broadband: chaotic), flagged.
+        let within = Evidence { lle_err: Some(2e-3), ..ev(None, Some(5e-3), Some(0.1), 1e-3) };
+        let c = classify(&within, &ClassifyConfig::default());
+        assert_eq!(c.class.as_str(), "quasi-periodic");
+        assert!(c.disagreement);
+        let k_alone = Evidence { lle_err: Some(2e-3), ..ev(None, Some(5e-3), Some(0.9), 1e-3) };
+        assert_eq!(classify(&k_alone, &ClassifyConfig::default()).class.as_str(), "quasi-periodic");
+        // ω_h = 1.82 at 600 + 200 periods: +0.0175 ± 0.0068, K 0.34, broadband 0.0083.
+        let broad =
+            Evidence { lle_err: Some(0.0068), ..ev(None, Some(0.0175), Some(0.34), 0.0083) };
+        let c = classify(&broad, &ClassifyConfig::default());
+        assert_eq!(c.class.as_str(), "chaotic");
+        assert!(c.disagreement);
+        let sure = Evidence { lle_err: Some(1e-3), ..ev(None, Some(0.0197), Some(0.1), 0.0) };
+        check(sure, "chaotic");
         check(Evidence { diverged: true, ..Default::default() }, "diverged");
         let slow = Evidence { loose_period: Some(3), ..ev(None, Some(-0.02), None, 0.0) };
         check(slow, "period-3");

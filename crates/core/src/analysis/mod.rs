@@ -9,23 +9,26 @@
 //!   ([`Tangent`] system, Benettin renormalisation);
 //! - [`classify`]: the response class (`period-N`, `quasi-periodic`, `chaotic`, `diverged`)
 //!   from the collected [`Evidence`];
+//! - [`load`]: transmission-error statistics and the dynamic load factor of the window;
 //! - [`contact`]: tooth contact (`no-impact`, `single-sided`, `double-sided`) from the time spent
-//!   in each dead-zone region.
+//!   in each dead-zone region;
+//! - [`settling`]: the settle test's measures of a window (remaining drift, stationarity, the
+//!   period a converging section collapses to).
 //!
 //! Everything here is pure computation on data already in memory: no I/O, no threads.
 
 pub mod classify;
 pub mod contact;
+pub mod load;
 pub mod lyapunov;
 pub mod poincare;
+pub mod settling;
 pub mod spectrum;
 pub mod zero_one;
 
-#[cfg(test)]
-pub(crate) mod fixed_rk4;
-
 pub use classify::{classify, Classification, ClassifyConfig, Evidence, ResponseClass};
 pub use contact::{classify_contact, Contact, ContactFractions, RegionClock};
+pub use load::{LoadAccumulator, LoadStats};
 pub use lyapunov::{LyapunovAccumulator, Tangent};
 pub use poincare::{
     analyse_section, attractor_extent, detect_period, distinct_points, PeriodConfig, SectionSummary,

@@ -1,4 +1,4 @@
-//! The stroboscopic (Poincaré) section `τ = k T`, `T = 2π/ω_h` (MODEL.md, "Poincare section"):
+//! The stroboscopic (Poincaré) section `τ = k T`, `T = 2π/ω_h` (docs/model.md, "Poincare section"):
 //! attractor extent, period detection and the number of distinct section points.
 //!
 //! Distances are max-norms over all `N` states. Tolerances are relative to a *scale*: the larger
@@ -13,7 +13,7 @@ use crate::system::Vector;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PeriodConfig {
     /// Relative tolerance: two section points are equal when their max-norm distance is below
-    /// `rel_tol × scale` (default 1e-3, as the reference classifier of MODEL.md).
+    /// `rel_tol × scale` (default 1e-3, as the reference classifier of docs/model.md).
     pub rel_tol: f64,
     /// Largest period looked for (default 32).
     pub max_period: u32,
@@ -60,7 +60,8 @@ pub fn section_tolerance<const N: usize>(points: &[Vector<N>], scale: f64, rel_t
 }
 
 /// Smallest `n ≤ max_period` such that `max_k |P_{k+n} − P_k| < tol` over all states and all `k`
-/// with `k + n` in range, `tol` from [`section_tolerance`]. Needs at least `2n` points to
+/// with `k + n` in range, and every point is within `tol` of its first-cycle point
+/// `P_{k mod n}` (the section repeats over the whole window, no slow drift), `tol` from [`section_tolerance`]. Needs at least `2n` points to
 /// accept `n` (so that every point of the cycle is compared at least once). `None` when no
 /// period up to `max_period` fits or there are no points; `Some(1)` for a single point.
 pub fn detect_period<const N: usize>(
@@ -76,7 +77,9 @@ pub fn detect_period<const N: usize>(
     let tol = section_tolerance(points, scale, cfg.rel_tol);
     (1..=cfg.max_period).find(|&n| {
         let n = n as usize;
-        2 * n <= points.len() && points.iter().zip(&points[n..]).all(|(a, b)| (b - a).amax() < tol)
+        2 * n <= points.len()
+            && points.iter().zip(&points[n..]).all(|(a, b)| (b - a).amax() < tol)
+            && points.iter().enumerate().skip(n).all(|(k, b)| (b - points[k % n]).amax() < tol)
     })
 }
 

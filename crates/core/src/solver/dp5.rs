@@ -21,7 +21,8 @@
 // `!(x > 0.0)` and friends are deliberate: they send NaN down the safe branch.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use super::rk4::{illinois, STALL_FRACTION};
+use super::crossing::{illinois, Bracket, Crossing, DENSE_ROOT_TOL, MAX_STALLED, STALL_FRACTION};
+use super::tableau::{DP5, DP5_DENSE, DP5_ERROR};
 use super::{SolveError, Solver, SolverStats, StepObserver};
 use crate::system::{ForcedSystem, Region, Vector};
 
@@ -56,45 +57,43 @@ impl Default for Dp5Config {
     }
 }
 
-// Dormand–Prince 5(4) tableau (DOPRI5).
-const C2: f64 = 1.0 / 5.0;
-const C3: f64 = 3.0 / 10.0;
-const C4: f64 = 4.0 / 5.0;
-const C5: f64 = 8.0 / 9.0;
-const A21: f64 = 1.0 / 5.0;
-const A31: f64 = 3.0 / 40.0;
-const A32: f64 = 9.0 / 40.0;
-const A41: f64 = 44.0 / 45.0;
-const A42: f64 = -56.0 / 15.0;
-const A43: f64 = 32.0 / 9.0;
-const A51: f64 = 19372.0 / 6561.0;
-const A52: f64 = -25360.0 / 2187.0;
-const A53: f64 = 64448.0 / 6561.0;
-const A54: f64 = -212.0 / 729.0;
-const A61: f64 = 9017.0 / 3168.0;
-const A62: f64 = -355.0 / 33.0;
-const A63: f64 = 46732.0 / 5247.0;
-const A64: f64 = 49.0 / 176.0;
-const A65: f64 = -5103.0 / 18656.0;
-const A71: f64 = 35.0 / 384.0;
-const A73: f64 = 500.0 / 1113.0;
-const A74: f64 = 125.0 / 192.0;
-const A75: f64 = -2187.0 / 6784.0;
-const A76: f64 = 11.0 / 84.0;
-// Error estimate: b5 - b4.
-const E1: f64 = 71.0 / 57600.0;
-const E3: f64 = -71.0 / 16695.0;
-const E4: f64 = 71.0 / 1920.0;
-const E5: f64 = -17253.0 / 339200.0;
-const E6: f64 = 22.0 / 525.0;
-const E7: f64 = -1.0 / 40.0;
-// Dense output of order 4 (Hairer's CONTD5).
-const D1: f64 = -12715105075.0 / 11282082432.0;
-const D3: f64 = 87487479700.0 / 32700410799.0;
-const D4: f64 = -10690763975.0 / 1880347072.0;
-const D5: f64 = 701980252875.0 / 199316789632.0;
-const D6: f64 = -1453857185.0 / 822651844.0;
-const D7: f64 = 69997945.0 / 29380423.0;
+// The Dormand–Prince 5(4) coefficients, named as in DOPRI5, from the tableau data.
+const C2: f64 = DP5.c[1];
+const C3: f64 = DP5.c[2];
+const C4: f64 = DP5.c[3];
+const C5: f64 = DP5.c[4];
+const A21: f64 = DP5.a[1][0];
+const A31: f64 = DP5.a[2][0];
+const A32: f64 = DP5.a[2][1];
+const A41: f64 = DP5.a[3][0];
+const A42: f64 = DP5.a[3][1];
+const A43: f64 = DP5.a[3][2];
+const A51: f64 = DP5.a[4][0];
+const A52: f64 = DP5.a[4][1];
+const A53: f64 = DP5.a[4][2];
+const A54: f64 = DP5.a[4][3];
+const A61: f64 = DP5.a[5][0];
+const A62: f64 = DP5.a[5][1];
+const A63: f64 = DP5.a[5][2];
+const A64: f64 = DP5.a[5][3];
+const A65: f64 = DP5.a[5][4];
+const A71: f64 = DP5.a[6][0];
+const A73: f64 = DP5.a[6][2];
+const A74: f64 = DP5.a[6][3];
+const A75: f64 = DP5.a[6][4];
+const A76: f64 = DP5.a[6][5];
+const E1: f64 = DP5_ERROR[0];
+const E3: f64 = DP5_ERROR[2];
+const E4: f64 = DP5_ERROR[3];
+const E5: f64 = DP5_ERROR[4];
+const E6: f64 = DP5_ERROR[5];
+const E7: f64 = DP5_ERROR[6];
+const D1: f64 = DP5_DENSE[0];
+const D3: f64 = DP5_DENSE[2];
+const D4: f64 = DP5_DENSE[3];
+const D5: f64 = DP5_DENSE[4];
+const D6: f64 = DP5_DENSE[5];
+const D7: f64 = DP5_DENSE[6];
 
 // PI controller (Hairer's DOPRI5 defaults).
 const BETA: f64 = 0.04;
@@ -105,22 +104,8 @@ const FACC1: f64 = 1.0 / 0.2;
 const FACC2: f64 = 1.0 / 10.0;
 /// A step that would leave less than this fraction of itself before a stop is stretched to it.
 const STRETCH: f64 = 1.01;
-/// Tolerance of the crossing search in the step fraction θ.
-const ROOT_TOL: f64 = 1e-12;
-/// Zero-length region switches in a row before the event function is no longer trusted.
-const MAX_STALLED: u32 = 4;
 /// Non-finite trial steps in a row (each retried with a 10× smaller step) before giving up.
 const MAX_NONFINITE: u32 = 10;
-
-/// What to do with an accepted trial step that ended in another region.
-enum Crossing {
-    /// The solver moved (to the crossing, or switched region in place): start a new trial step.
-    Handled,
-    /// Reject the trial step and retry with a smaller one.
-    Retry,
-    /// Accept the trial step as it is, then continue in `region`.
-    AcceptThen(Region),
-}
 
 /// Dormand–Prince 5(4) for a [`ForcedSystem`] (see the module documentation).
 ///
@@ -317,8 +302,11 @@ impl<const N: usize> Dp5<N> {
         }
     }
 
-    /// The accepted trial step of length `h` ended in region `to != region`: locate the crossing
-    /// on the dense output and step exactly to it, or decide what else to do with the trial.
+    /// The accepted trial step of length `h` is in region `to != region` at the fraction `end`
+    /// of the step (`1`: its end; less: a surface crossed and crossed back inside the step,
+    /// [`ForcedSystem::excursion`]): locate the crossing on the dense output and step exactly
+    /// to it, or decide what else to do with the trial (`AcceptThen` for `end < 1`: the dense
+    /// output is not across there after all, the step stands as it is).
     #[cold]
     fn cross<S: ForcedSystem<N>, O: StepObserver<N>>(
         &mut self,
@@ -326,6 +314,7 @@ impl<const N: usize> Dp5<N> {
         h: f64,
         t_new: f64,
         to: Region,
+        end: f64,
         obs: &mut O,
     ) -> Crossing {
         let from = self.region;
@@ -349,14 +338,19 @@ impl<const N: usize> Dp5<N> {
             self.eval_k1(sys);
             return Crossing::Handled;
         }
-        let g1 = sys.boundary(&self.y_new, from, to);
+        let mut xs = Vector::<N>::zeros();
+        let g1 = if end < 1.0 {
+            self.dense(h, end, &mut xs);
+            sys.boundary(&xs, from, to)
+        } else {
+            sys.boundary(&self.y_new, from, to)
+        };
         if !(g1 <= 0.0) {
             return Crossing::AcceptThen(to);
         }
         // First sign change on a coarse scan of the dense output, then the Illinois search.
-        let mut xs = Vector::<N>::zeros();
-        let (mut lo, mut glo, mut hi, mut ghi) = (0.0, g0, 1.0, g1);
-        for theta in [0.25, 0.5, 0.75] {
+        let (mut lo, mut glo, mut hi, mut ghi) = (0.0, g0, end, g1);
+        for theta in [0.25 * end, 0.5 * end, 0.75 * end] {
             self.dense(h, theta, &mut xs);
             let g = sys.boundary(&xs, from, to);
             if g > 0.0 {
@@ -371,11 +365,8 @@ impl<const N: usize> Dp5<N> {
                 self.dense(h, th, &mut xs);
                 sys.boundary(&xs, from, to)
             },
-            lo,
-            glo,
-            hi,
-            ghi,
-            ROOT_TOL,
+            Bracket { a: lo, ga: glo, b: hi, gb: ghi },
+            DENSE_ROOT_TOL,
         );
         let entered = sys.neighbour(from, to);
         let h_star = theta * h;
@@ -500,9 +491,19 @@ impl<const N: usize> Solver<N> for Dp5<N> {
             self.last_rejected = false;
             let step_region = self.region;
             let mut region_after = step_region;
-            let to = sys.region(&self.y_new);
+            let mut to = sys.region(&self.y_new);
+            let mut end = 1.0;
+            if to == step_region {
+                // Both ends in one region: a surface crossed and crossed back inside the step
+                // shows in the Hermite interpolant of the ends and their slopes (FSAL: `k7`).
+                if let Some((r, th)) =
+                    sys.excursion(&self.y, &self.k1, &self.y_new, &self.k7, h, step_region)
+                {
+                    (to, end) = (r, th);
+                }
+            }
             if to != step_region {
-                match self.cross(sys, h, t_new, to, observer) {
+                match self.cross(sys, h, t_new, to, end, observer) {
                     Crossing::Handled => {
                         self.h = h_next;
                         continue;
@@ -513,7 +514,8 @@ impl<const N: usize> Solver<N> for Dp5<N> {
                         self.last_rejected = true;
                         continue;
                     }
-                    Crossing::AcceptThen(r) => region_after = r,
+                    Crossing::AcceptThen(r) if end >= 1.0 => region_after = r,
+                    Crossing::AcceptThen(_) => {}
                 }
             }
             self.stalled = 0;
@@ -546,222 +548,5 @@ impl<const N: usize> Solver<N> for Dp5<N> {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::solver::NoObserver;
-    use crate::systems::{DeadZoneOscillator, LinearOscillator};
-
-    const LINEAR: LinearOscillator = LinearOscillator { zeta: 0.05, force: 0.5, omega: 1.3 };
-    const DEADZONE: DeadZoneOscillator =
-        DeadZoneOscillator { zeta: 0.05, b: 1.0, force: 0.1, amplitude: 1.5, omega: 1.3 };
-
-    fn dp5(rtol: f64) -> Dp5<2> {
-        Dp5::new(Dp5Config { rtol, atol: rtol * 1e-2, ..Dp5Config::default() })
-    }
-
-    /// Advances in `samples` stops per period to `periods * T`, returns the final state.
-    fn run<S: ForcedSystem<2>>(
-        s: &mut Dp5<2>,
-        sys: &S,
-        x0: Vector<2>,
-        periods: u32,
-        samples: u32,
-    ) -> Vector<2> {
-        let dt = sys.period() / f64::from(samples);
-        s.reset(0.0, &x0);
-        for k in 1..=periods * samples {
-            let t = f64::from(k) * dt;
-            s.advance(sys, t, &mut NoObserver).unwrap();
-            assert_eq!(s.time().to_bits(), t.to_bits());
-        }
-        *s.state()
-    }
-
-    fn sci(v: &[f64]) -> String {
-        v.iter().map(|e| format!("{e:.3e}")).collect::<Vec<_>>().join(", ")
-    }
-
-    #[test]
-    fn dp5_error_follows_the_tolerance_on_the_linear_oscillator() {
-        let x0 = LINEAR.steady_state(0.0);
-        let exact = LINEAR.steady_state(20.0 * LINEAR.period());
-        let rtols = [1e-5, 1e-7, 1e-9, 1e-11];
-        let mut steps = Vec::new();
-        let errors: Vec<f64> = rtols
-            .iter()
-            .map(|&rtol| {
-                let mut s = dp5(rtol);
-                let e = (run(&mut s, &LINEAR, x0, 20, 1) - exact).amax();
-                steps.push((s.stats().steps, s.stats().rhs_evals, s.stats().rejected));
-                e
-            })
-            .collect();
-        eprintln!(
-            "dp5 linear rtol {rtols:?}: errors {} (steps, rhs, rejected) {steps:?}",
-            sci(&errors)
-        );
-        for w in errors.windows(2) {
-            // Two decades of tolerance buy at least one decade of error.
-            assert!(w[1] < 0.1 * w[0], "{errors:?}");
-        }
-        assert!(errors[3] <= 1e-8, "{errors:?}");
-    }
-
-    #[test]
-    fn dp5_reproduces_the_linear_steady_state_at_default_tolerances() {
-        let x0 = LINEAR.steady_state(0.0);
-        let mut s = Dp5::new(Dp5Config::default());
-        let x = run(&mut s, &LINEAR, x0, 20, 64);
-        let err = (x - LINEAR.steady_state(20.0 * LINEAR.period())).amax();
-        eprintln!("dp5 default linear error {err:.3e} with 64 stops/period, stats {:?}", s.stats());
-        assert!(err <= 1e-8, "{err}");
-    }
-
-    #[test]
-    fn dp5_fixed_step_has_order_5() {
-        let x0 = LINEAR.steady_state(0.0);
-        let exact = LINEAR.steady_state(20.0 * LINEAR.period());
-        let ns = [8.0, 16.0, 32.0, 64.0];
-        let errors: Vec<f64> = ns
-            .iter()
-            .map(|&n| {
-                let cfg =
-                    Dp5Config { fixed_step: Some(LINEAR.period() / n), ..Dp5Config::default() };
-                (run(&mut Dp5::new(cfg), &LINEAR, x0, 20, 1) - exact).amax()
-            })
-            .collect();
-        let p: Vec<f64> = errors.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
-        eprintln!("dp5 fixed step T/{ns:?}: errors {} orders {p:.3?}", sci(&errors));
-        assert!(p.iter().all(|&q| (q - 5.0).abs() < 0.3), "orders {p:?}");
-    }
-
-    #[test]
-    fn dp5_dense_output_has_local_order_5() {
-        // Dense output at θ = 0.3 against a real step to the same time: error ~ h^5.
-        let sys = LINEAR;
-        let x0 = sys.steady_state(0.0);
-        let errs: Vec<f64> = [0.4, 0.2, 0.1]
-            .iter()
-            .map(|&h| {
-                let mut s = Dp5::new(Dp5Config::default());
-                s.reset(0.0, &x0);
-                s.region = 0;
-                s.eval_k1(&sys);
-                s.stages(&sys, h, h, true);
-                let mut d = Vector::<2>::zeros();
-                s.dense(h, 0.3, &mut d);
-                s.stages(&sys, 0.3 * h, 0.3 * h, false);
-                (d - s.y_new).amax()
-            })
-            .collect();
-        let p: Vec<f64> = errs.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
-        eprintln!("dp5 dense output errors {} local orders {p:.3?}", sci(&errs));
-        assert!(p.iter().all(|&q| q > 4.5), "{p:?}");
-    }
-
-    #[test]
-    fn dp5_error_follows_the_tolerance_across_dead_zone_kinks() {
-        let x0 = Vector::<2>::new(0.0, 0.0);
-        let mut reference =
-            Dp5::new(Dp5Config { rtol: 1e-13, atol: 1e-15, ..Dp5Config::default() });
-        let x_ref = run(&mut reference, &DEADZONE, x0, 10, 64);
-        let rtols = [1e-5, 1e-7, 1e-9, 1e-11];
-        let mut stats = Vec::new();
-        let errors: Vec<f64> = rtols
-            .iter()
-            .map(|&rtol| {
-                let mut s = dp5(rtol);
-                // One stop per period, so the tolerance, not the stops, sets the steps.
-                let e = (run(&mut s, &DEADZONE, x0, 10, 1) - x_ref).amax();
-                stats.push((s.stats().steps, s.stats().rhs_evals, s.stats().crossings));
-                e
-            })
-            .collect();
-        eprintln!(
-            "dp5 dead zone rtol {rtols:?}: errors {} (steps, rhs, crossings) {stats:?}; reference {:?}",
-            sci(&errors),
-            reference.stats()
-        );
-        for w in errors[..3].windows(2) {
-            assert!(w[1] < 0.1 * w[0], "{errors:?}");
-        }
-        // At rtol 1e-11 the reference's own error (~1e-12) is reached.
-        assert!(errors[3] < errors[2] && errors[3] < 1e-11, "{errors:?}");
-        assert!(stats.iter().all(|s| s.2 >= 20), "{stats:?}");
-    }
-
-    #[test]
-    fn dp5_crossing_steps_end_on_the_surface() {
-        let sys = DEADZONE;
-        let mut s = Dp5::new(Dp5Config::default());
-        s.reset(0.0, &Vector::<2>::new(0.0, 0.0));
-        let mut near = 0;
-        let mut worst: f64 = 0.0;
-        let mut prev = 0;
-        let mut obs = |_t0: f64, _t1: f64, x: &Vector<2>, r: Region| {
-            let d = (x[0].abs() - sys.b).abs();
-            if d < 1e-6 {
-                near += 1;
-                worst = worst.max(d);
-            }
-            assert!((r - prev).abs() <= 1, "region jump {prev} -> {r}");
-            prev = r;
-        };
-        s.advance(&sys, 10.0 * sys.period(), &mut obs).unwrap();
-        eprintln!(
-            "dp5 crossings {}, steps ending on the surface {near}, worst {worst:.3e}",
-            s.stats().crossings
-        );
-        assert_eq!(near as u64, s.stats().crossings);
-        assert!(worst < 1e-9, "{worst}");
-    }
-
-    #[test]
-    fn dp5_stops_exactly_and_keeps_its_step_size() {
-        let sys = DEADZONE;
-        let mut s = Dp5::new(Dp5Config::default());
-        s.reset(0.0, &Vector::<2>::new(0.0, 0.0));
-        let mut last = 0.0;
-        let mut contiguous = true;
-        let mut obs = |t0: f64, t1: f64, _x: &Vector<2>, _r: Region| {
-            contiguous &= t0 == last && t1 > t0;
-            last = t1;
-        };
-        for t in [1e-3, 0.123456789, 0.5, 3.0, 3.0000001, 17.25] {
-            s.advance(&sys, t, &mut obs).unwrap();
-            assert_eq!(s.time().to_bits(), t.to_bits());
-        }
-        assert!(contiguous && s.stats().crossings > 0, "{:?}", s.stats());
-        // A tiny stop does not shrink the step wanted next.
-        let h = s.step_size();
-        s.advance(&sys, 17.25 + 1e-9, &mut NoObserver).unwrap();
-        assert!(s.step_size() >= h, "{} < {h}", s.step_size());
-    }
-
-    #[test]
-    fn dp5_reports_budget_and_step_size_failures() {
-        let mut s = Dp5::new(Dp5Config { max_steps: 5, ..Dp5Config::default() });
-        s.reset(0.0, &LINEAR.steady_state(0.0));
-        let e = s.advance(&LINEAR, 100.0, &mut NoObserver).unwrap_err();
-        assert!(matches!(e, SolveError::TooManySteps { max_steps: 5, .. }), "{e:?}");
-        let mut s = Dp5::new(Dp5Config { fixed_step: Some(0.0), ..Dp5Config::default() });
-        s.reset(0.0, &LINEAR.steady_state(0.0));
-        let e = s.advance(&LINEAR, 1.0, &mut NoObserver).unwrap_err();
-        assert!(matches!(e, SolveError::StepSizeTooSmall { .. }), "{e:?}");
-    }
-
-    use crate::systems::SlidingMode as Sliding;
-
-    #[test]
-    fn dp5_never_jumps_across_a_sliding_surface() {
-        // DP5 cannot follow a sliding mode without straddling steps; it must stop with an error
-        // rather than step across by more than the tolerance.
-        let mut s: Dp5<1> = Dp5::new(Dp5Config { max_steps: 20_000, ..Dp5Config::default() });
-        s.reset(0.0, &Vector::<1>::new(0.5));
-        let e = s.advance(&Sliding, 3.0, &mut NoObserver).unwrap_err();
-        let st = s.stats();
-        eprintln!("dp5 sliding: {e}, x = {:.3e}, {st:?}", s.state()[0]);
-        assert!(matches!(e, SolveError::TooManySteps { .. }), "{e:?}");
-        assert!(s.time() >= 0.5 - 1e-12 && s.state()[0].abs() <= 1e-9, "{}", s.state()[0]);
-    }
-}
+#[path = "dp5_tests.rs"]
+mod tests;

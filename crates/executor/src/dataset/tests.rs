@@ -59,24 +59,88 @@ fn row(job_id: u64, unit_id: u64) -> SummaryRow {
         direction: if job_id & 1 == 0 { "up".into() } else { "down".into() },
         class: format!("period-{}", 1 + job_id % 3),
         period: (1 + job_id % 3) as u32,
-        lle: -0.1 * x,
+        lle: (job_id != 3).then_some(-0.1 * x),
         contact: "single-sided".into(),
-        lam_min: -x,
-        lam_max: x,
-        lam_rms: 0.5 * x,
+        lam_min: Some(-x),
+        lam_max: Some(x),
+        lam_rms: Some(0.5 * x),
         rhs_evals: 1000 + job_id,
         wall_ms: 1.25 * x,
         status: "ok".into(),
         message: if job_id & 3 == 0 { Some(format!("note {job_id}")) } else { None },
         unit_id,
         steps: 250 + job_id,
-        zero_one_k: 0.01,
+        zero_one_k: Some(0.01),
         distinct_points: 3,
         spectral_lines: 7,
-        broadband_fraction: 0.02,
-        separation_fraction: 0.3,
-        backside_fraction: 0.0,
+        broadband_fraction: Some(0.02),
+        separation_fraction: Some(0.3),
+        backside_fraction: Some(0.0),
+        settled: Some(job_id != 5),
+        transient_used: 600 + job_id as u32,
+        mu_re: Some(-0.5),
+        mu_im: Some(0.25),
+        mu_abs: Some(0.5f64.hypot(0.25)),
+        lle_err: None,
+        lam_mean: Some(0.1 * x),
+        lam_std: if job_id.is_multiple_of(2) { None } else { Some(0.2 * x) },
+        lam_pp: Some(2.0 * x),
+        dlf: Some(1.0 + x),
+        axes: Vec::new(),
     }
+}
+
+#[test]
+fn missing_numbers_are_null_and_every_summary_column_has_its_meaning_and_unit() {
+    use arrow_array::Array;
+    let schema = summary_schema();
+    for f in schema.fields() {
+        assert!(!f.metadata()["description"].is_empty(), "{}", f.name());
+        assert!(f.metadata().contains_key("unit"), "{}", f.name());
+    }
+    for name in ["lle", "lam_min", "zero_one_k", "settled", "mu_re", "lle_err"] {
+        assert!(schema.field_with_name(name).unwrap().is_nullable(), "{name}");
+    }
+    let mut r = row(3, 0);
+    r.lam_max = Some(f64::NAN); // a NaN that slipped through is written as null
+    let batch = super::schema::summary_to_batch(&[r.clone()]).unwrap();
+    let lle = batch.column(schema.index_of("lle").unwrap());
+    assert_eq!(lle.null_count(), 1);
+    assert_eq!(batch.column(schema.index_of("lam_max").unwrap()).null_count(), 1);
+    let mut back = Vec::new();
+    super::schema::summary_from_batch(std::path::Path::new("x"), &batch, &mut back).unwrap();
+    assert_eq!(back[0].lle, None);
+    assert_eq!(back[0].lam_max, None);
+    assert_eq!(back[0].settled, Some(true));
+    assert_eq!(back[0].transient_used, 603);
+}
+
+#[test]
+fn an_old_summary_without_the_new_columns_and_with_nan_is_read() {
+    use arrow_array::{ArrayRef, Float64Array, RecordBatch};
+    // The CONTRACT columns only, lle NaN as older engines wrote it, non-nullable fields.
+    let full = super::schema::summary_to_batch(&[row(1, 0)]).unwrap();
+    let names: Vec<&str> = super::schema::SUMMARY_COLUMNS[..15].iter().map(|c| c.name).collect();
+    let mut fields = Vec::new();
+    let mut columns: Vec<ArrayRef> = Vec::new();
+    for n in &names {
+        let i = full.schema().index_of(n).unwrap();
+        let f = full.schema().field(i).clone();
+        fields.push(arrow_schema::Field::new(f.name(), f.data_type().clone(), *n == "message"));
+        columns.push(if *n == "lle" {
+            std::sync::Arc::new(Float64Array::from(vec![f64::NAN]))
+        } else {
+            full.column(i).clone()
+        });
+    }
+    let schema = std::sync::Arc::new(arrow_schema::Schema::new(fields));
+    super::schema::check_summary_schema(std::path::Path::new("old"), &schema).unwrap();
+    let old = RecordBatch::try_new(schema, columns).unwrap();
+    let mut rows = Vec::new();
+    super::schema::summary_from_batch(std::path::Path::new("old"), &old, &mut rows).unwrap();
+    assert_eq!(rows[0].lle, None);
+    assert_eq!(rows[0].lam_min, Some(-1.0));
+    assert_eq!((rows[0].settled, rows[0].mu_re, rows[0].transient_used), (None, None, 0));
 }
 
 /// Units 0.. each with two jobs (2u, 2u+1) and three points per job (k = 2, 0, 1: unsorted).
@@ -372,64 +436,119 @@ fn resume_refuses_parts_with_other_states() {
     assert_eq!(committed_units(&tmp.0).unwrap(), units(&[0]));
 }
 
-#[test]
-fn lock_held_by_live_pid_is_refused() {
-    let tmp = TempDir::new("lock-live");
-    std::fs::create_dir_all(&tmp.0).unwrap();
-    let mut child = std::process::Command::new("sleep").arg("5").spawn().unwrap();
-    std::fs::write(tmp.join(LOCK_FILE), format!("{}\n", child.id())).unwrap();
-    let result = DirLock::acquire(&tmp.0);
-    let _ = child.kill();
-    let _ = child.wait();
-    let err = result.unwrap_err();
-    assert!(matches!(err, DatasetError::Locked { pid, .. } if pid == child.id()), "{err}");
-    assert!(
-        err.to_string().contains(&format!(
-            "directory {} is in use by facegear pid {}",
-            tmp.0.display(),
-            child.id()
-        )),
-        "{err}"
-    );
-    assert!(tmp.join(LOCK_FILE).exists(), "a live owner's lock must stay");
+/// Set in the child process of `a_lock_held_by_a_killed_child_process_is_free_afterwards`: the
+/// directory it locks before waiting to be killed.
+const LOCK_CHILD_DIR: &str = "FACEGEAR_TEST_LOCK_CHILD_DIR";
+/// What that child prints once it holds the lock.
+const LOCK_CHILD_READY: &str = "facegear-lock-child: locked";
+
+/// A child process killed when dropped (so a failed assertion leaves no process behind).
+struct KillOnDrop(std::process::Child);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn lock_file_text(dir: &Path) -> String {
+    std::fs::read_to_string(dir.join(LOCK_FILE)).unwrap()
 }
 
 #[test]
-fn stale_lock_is_replaced_and_released_on_drop() {
-    let tmp = TempDir::new("lock-stale");
-    std::fs::create_dir_all(&tmp.0).unwrap();
-    let mut child = std::process::Command::new("true").spawn().unwrap();
-    let dead = child.id();
-    child.wait().unwrap();
-    std::fs::write(tmp.join(LOCK_FILE), format!("{dead}\n")).unwrap();
+fn a_lock_held_by_a_killed_child_process_is_free_afterwards() {
+    if let Some(dir) = std::env::var_os(LOCK_CHILD_DIR) {
+        // The child (this test binary run again, this test only): lock, say so, wait.
+        use std::io::Write;
+        let _lock = DirLock::acquire(Path::new(&dir)).unwrap();
+        println!("{LOCK_CHILD_READY}");
+        std::io::stdout().flush().unwrap();
+        std::thread::sleep(std::time::Duration::from_secs(60));
+        return;
+    }
+    use std::io::BufRead;
+    let tmp = TempDir::new("lock-killed");
+    // This test's name as the harness knows it: the module path without the crate.
+    let module = module_path!().split_once("::").map_or(module_path!(), |(_, m)| m);
+    let name = format!("{module}::a_lock_held_by_a_killed_child_process_is_free_afterwards");
+    let mut child = KillOnDrop(
+        std::process::Command::new(std::env::current_exe().unwrap())
+            .args([name.as_str(), "--exact", "--nocapture", "--test-threads=1"])
+            .env(LOCK_CHILD_DIR, &tmp.0)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let pid = child.0.id();
+    let mut out = std::io::BufReader::new(child.0.stdout.take().unwrap());
+    let mut line = String::new();
+    while !line.contains(LOCK_CHILD_READY) {
+        line.clear();
+        assert_ne!(out.read_line(&mut line).unwrap(), 0, "the child exited before locking");
+    }
+
+    // While the child lives, the directory is refused, naming it.
+    let err = DirLock::acquire(&tmp.0).unwrap_err();
+    assert!(matches!(err, DatasetError::Locked { pid: Some(p), .. } if p == pid), "{err}");
+    let says = format!("directory {} is in use by facegear pid {pid}", tmp.0.display());
+    assert!(err.to_string().contains(&says), "{err}");
+    assert_eq!(lock_file_text(&tmp.0).lines().next(), Some(pid.to_string().as_str()));
+
+    // Killed (no chance to clean up), its lock is gone with it: taken over, reported as stale.
+    child.0.kill().unwrap();
+    child.0.wait().unwrap();
     let lock = DirLock::acquire(&tmp.0).unwrap();
-    assert_eq!(lock.replaced_stale(), Some(dead));
-    let text = std::fs::read_to_string(lock.path()).unwrap();
-    assert_eq!(text.lines().next().unwrap(), std::process::id().to_string());
+    assert_eq!(lock.replaced_stale(), Some(pid));
+    let text = lock_file_text(&tmp.0);
+    assert_eq!(text.lines().next(), Some(std::process::id().to_string().as_str()));
+    // A clean release empties the file; the next lock finds nothing stale.
     drop(lock);
-    assert!(!tmp.join(LOCK_FILE).exists());
-    // A clean acquire reports nothing replaced.
+    assert_eq!(lock_file_text(&tmp.0), "", "released");
     let lock = DirLock::acquire(&tmp.0).unwrap();
     assert_eq!(lock.replaced_stale(), None);
 }
 
 #[test]
-fn lock_with_reused_pid_or_other_host() {
-    let tmp = TempDir::new("lock-reuse");
-    std::fs::create_dir_all(&tmp.0).unwrap();
-    // Our own pid with another start time: the pid was reused, the lock is stale.
-    let me = std::process::id();
-    std::fs::write(tmp.join(LOCK_FILE), format!("{me}\n\n1\n")).unwrap();
-    let lock = DirLock::acquire(&tmp.0).unwrap();
-    assert_eq!(lock.replaced_stale(), Some(me));
-    drop(lock);
-    // A lock from another host cannot be checked: refused.
-    std::fs::write(tmp.join(LOCK_FILE), "4242\nsome-other-host\n7\n").unwrap();
+fn two_lockers_of_one_directory_conflict() {
+    let tmp = TempDir::new("lock-two");
+    let first = DirLock::acquire(&tmp.0).unwrap();
     let err = DirLock::acquire(&tmp.0).unwrap_err();
-    assert!(err.to_string().contains("pid 4242 on host some-other-host"), "{err}");
-    // Garbage is reported, not guessed at.
-    std::fs::write(tmp.join(LOCK_FILE), "").unwrap();
-    assert!(matches!(DirLock::acquire(&tmp.0), Err(DatasetError::BadLock { .. })));
+    let me = std::process::id();
+    assert!(matches!(err, DatasetError::Locked { pid: Some(p), .. } if p == me), "{err}");
+    assert!(err.to_string().contains(&format!("in use by facegear pid {me} (")), "{err}");
+    #[cfg(unix)]
+    {
+        // The message names the holder the file names (locks are advisory on Unix, so the file
+        // can be rewritten under the lock here): another host is said, garbage is not guessed at.
+        std::fs::write(tmp.join(LOCK_FILE), "4242\nsome-other-host\n").unwrap();
+        let err = DirLock::acquire(&tmp.0).unwrap_err().to_string();
+        assert!(err.contains("in use by facegear pid 4242 on host some-other-host"), "{err}");
+        std::fs::write(tmp.join(LOCK_FILE), "garbage").unwrap();
+        let err = DirLock::acquire(&tmp.0).unwrap_err().to_string();
+        assert!(err.contains("in use by another facegear process"), "{err}");
+    }
+    drop(first);
+    let second = DirLock::acquire(&tmp.0).unwrap();
+    assert_eq!(second.replaced_stale(), None, "a clean release is not stale");
+}
+
+#[test]
+fn an_unlocked_lock_file_is_taken_over_whatever_it_says() {
+    let tmp = TempDir::new("lock-leftover");
+    std::fs::create_dir_all(&tmp.0).unwrap();
+    let me = std::process::id().to_string();
+    // The OS lock decides, not the content: a leftover from another host (its node died), a
+    // pid alone, an empty file (a clean release) and garbage are all free.
+    for (content, stale) in
+        [("4242\nsome-other-host\n", Some(4242)), ("4243\n", Some(4243)), ("", None), ("x\n", None)]
+    {
+        std::fs::write(tmp.join(LOCK_FILE), content).unwrap();
+        let lock = DirLock::acquire(&tmp.0).unwrap();
+        assert_eq!(lock.replaced_stale(), stale, "{content:?}");
+        assert_eq!(lock_file_text(&tmp.0).lines().next(), Some(me.as_str()), "{content:?}");
+    }
 }
 
 #[test]
@@ -532,6 +651,9 @@ want = {"job_id": pa.uint64(), "omega": pa.float64(), "backlash": pa.float64(),
 for k, t in want.items():
     assert s.schema.field(k).type == t, (k, s.schema.field(k).type)
 assert s.schema.field("message").nullable and not s.schema.field("job_id").nullable
+assert s.schema.field("settled").type == pa.bool_() and s.schema.field("lle").nullable
+assert s.column("lle").null_count == 1, s.column("lle").null_count
+assert s.schema.field("mu_abs").metadata[b"unit"] == b"1"
 assert s.num_rows == 6, s.num_rows
 assert sorted(s.column("job_id").to_pylist()) == list(range(6))
 assert s.column("message").null_count == 4
@@ -554,4 +676,32 @@ print("pyarrow", pa.__version__, "ok", s.num_rows, p.num_rows)
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "pyarrow check failed:\n{stdout}\n{stderr}");
     eprintln!("{stdout}");
+}
+
+#[test]
+fn axis_columns_round_trip_and_are_not_states() {
+    let tmp = TempDir::new("axes");
+    let mut ds = Dataset::create(&tmp.0, spec("fp-axes", "s0of1")).unwrap();
+    let (mut rows, mut points) = unit_rows(&[0]);
+    let axes = |job: u64| vec![("zeta_m".to_string(), 0.01 * job as f64), ("f1m".into(), 1.5)];
+    for r in &mut rows {
+        r.axes = axes(r.job_id);
+    }
+    for i in 0..points.len() {
+        let a = axes(points.job_id[i]);
+        points.push_axes(&a);
+    }
+    ds.commit(&[0], &rows, &points).unwrap();
+    ds.finish(json!({ "finished": true })).unwrap();
+    let back = read_summary(&tmp.0).unwrap();
+    assert_eq!(back, rows);
+    assert_eq!(back[1].lam_std, Some(0.2), "nullable gear-dynamics columns");
+    assert_eq!(back[0].lam_std, None);
+    let table = read_points(&tmp.0).unwrap();
+    assert_eq!(table.state_names, states(), "axis columns are not states");
+    assert_eq!(table.points.axis_names, vec!["zeta_m".to_string(), "f1m".into()]);
+    for i in 0..table.len() {
+        assert_eq!(table.points.axes[0][i], 0.01 * table.points.job_id[i] as f64);
+        assert_eq!(table.points.axes[1][i], 1.5);
+    }
 }
