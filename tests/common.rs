@@ -67,7 +67,9 @@ pub fn dataset_rows_without(dir: &Path, skip: &[&str]) -> (Vec<String>, Vec<Stri
     (table_rows(&dir.join("summary"), &summary_skip), table_rows(&dir.join("points"), &[]))
 }
 
-fn table_rows(dir: &Path, skip: &[&str]) -> Vec<String> {
+/// Every row of the Parquet files in `dir` (without the columns `skip`) as canonical text lines
+/// (floats by their bits), sorted.
+pub fn table_rows(dir: &Path, skip: &[&str]) -> Vec<String> {
     use arrow_array::{Array, BooleanArray, Float64Array, StringArray, UInt32Array, UInt64Array};
     use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
     let mut rows = Vec::new();

@@ -4,6 +4,7 @@
 
 mod axes;
 mod common;
+mod continuation;
 mod figures;
 mod properties;
 mod reliability;

@@ -24,6 +24,9 @@ pub enum Command {
     Response(ResponseArgs),
     /// A grid of jobs (the embedded default sweep without SWEEP_FILE) into a Parquet dataset.
     Sweep(SweepArgs),
+    /// Branches of periodic orbits (stable and unstable, folds, period doublings, grazing) of a
+    /// sweep file's `[continuation]` table into a Parquet dataset.
+    Continue(ContinueArgs),
     /// A dataset's figures (bifurcation diagrams with the Lyapunov panel, frequency-response
     /// curves, regime and contact maps) as PNG and/or SVG.
     Plot(PlotArgs),
@@ -167,6 +170,26 @@ pub struct SweepArgs {
     pub dry_run: bool,
 }
 
+/// `facegear continue`.
+#[derive(Debug, Args)]
+pub struct ContinueArgs {
+    /// Sweep file (TOML) with a `[continuation]` table.
+    pub file: PathBuf,
+    /// Output directory (default: the file's `[output] dir`).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Worker threads: families run in parallel (default: SLURM_CPUS_PER_TASK, else all cores).
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
+    pub threads: Option<usize>,
+    /// Run the backlash values with index % N == K, K from 0, into DIR/shard-K-of-N (default:
+    /// from SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX when set).
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
+    /// Continue an interrupted run in the same directory (families already written are kept).
+    #[arg(long)]
+    pub resume: bool,
+}
+
 /// `facegear plot`.
 #[derive(Debug, Args)]
 pub struct PlotArgs {
@@ -184,6 +207,10 @@ pub struct PlotArgs {
     /// Size of every figure in pixels (default: each figure's own).
     #[arg(long, value_name = "WxH", value_parser = parse_size)]
     pub size: Option<(u32, u32)>,
+    /// A continuation dataset (`facegear continue`) whose branches are drawn over this sweep's
+    /// bifurcation diagram and frequency response.
+    #[arg(long, value_name = "CONT_DIR")]
+    pub branches: Option<PathBuf>,
 }
 
 /// `facegear report`.

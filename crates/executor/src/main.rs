@@ -2,8 +2,10 @@
 //! the executor's own modules (sweep runner, dataset, plots) together, and maps failures to
 //! exit codes: 0 success, 2 bad input (naming the field), 1 anything else, 130 interrupted.
 
+mod branch_plot;
 mod chain;
 mod cli;
+mod continue_cmd;
 mod dataset;
 mod export;
 mod failure;
@@ -35,6 +37,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         cli::Command::Response(args) => response_cmd::run(&args),
         cli::Command::Sweep(args) => sweep::run(&args),
+        cli::Command::Continue(args) => continue_cmd::run(&args),
         cli::Command::Plot(args) => plot_cmd::run(&args),
         cli::Command::Report(args) => report::run(&args),
         cli::Command::Merge(args) => plot_cmd::merge(&args),

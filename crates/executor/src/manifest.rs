@@ -5,7 +5,7 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 use facegear_core::response::{ResponseConfig, FLOQUET_REL_TOL, FLOQUET_TAIL};
 use facegear_core::Params;
-use facegear_planner::Plan;
+use facegear_planner::{Plan, SolverSettings};
 use serde_json::{json, Value};
 
 use crate::sweep::Shard;
@@ -37,6 +37,14 @@ pub fn params_json(p: &Params) -> Value {
     })
 }
 
+/// The `[solver]` settings as resolved.
+pub fn solver_json(s: &SolverSettings) -> Value {
+    json!({
+        "method": s.method.as_str(), "steps_per_period": s.steps_per_period, "max_step": s.max_step,
+        "rtol": s.rtol, "atol": s.atol, "max_steps": s.max_steps,
+    })
+}
+
 /// The manifest of a sweep's dataset (`finished`/`counts` once complete).
 pub fn sweep_manifest(
     plan: &Plan,
@@ -53,11 +61,7 @@ pub fn sweep_manifest(
         "sweep": { "name": plan.name, "description": plan.description, "origin": plan.origin, "text": plan.source_text },
         "resolved": {
             "params": params_json(&plan.params),
-            "solver": {
-                "method": plan.solver.method.as_str(), "steps_per_period": plan.solver.steps_per_period,
-                "max_step": plan.solver.max_step,
-                "rtol": plan.solver.rtol, "atol": plan.solver.atol, "max_steps": plan.solver.max_steps,
-            },
+            "solver": solver_json(&plan.solver),
             "analysis": {
                 "transient_periods": plan.analysis.transient_periods, "record_periods": plan.analysis.record_periods,
                 "samples_per_period": plan.analysis.samples_per_period, "max_period": plan.analysis.max_period,

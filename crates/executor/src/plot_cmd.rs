@@ -58,8 +58,25 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<ExitCode> {
         out: args.out.clone(),
         size: args.size,
     };
+    if crate::branch_plot::is_continuation(&args.dir) {
+        if args.branches.is_some() {
+            bad_input!(
+                "--branches goes with a sweep dataset; {} is a continuation",
+                args.dir.display()
+            );
+        }
+        for p in crate::branch_plot::plot_continuation(&args.dir, &opts)? {
+            println!("wrote {}", p.display());
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
     for p in plot_dir_with(&args.dir, &opts)? {
         println!("wrote {}", p.display());
+    }
+    if let Some(cont) = &args.branches {
+        for p in crate::branch_plot::plot_overlay(&args.dir, cont, &opts)? {
+            println!("wrote {}", p.display());
+        }
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -727,6 +744,9 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<ExitCode> {
     std::fs::create_dir_all(&args.out)
         .map_err(|e| bad(format!("cannot create {}: {e}", args.out.display())))?;
     let lock = DirLock::acquire(&args.out).map_err(bad)?;
+    if shards.values().next().is_some_and(|(_, m)| m["format"] == crate::continue_cmd::FORMAT) {
+        return crate::continue_cmd::merge(&shards, n, &args.out);
+    }
     let report = match dataset::merge(&ordered, &args.out) {
         Ok(r) => r,
         Err(

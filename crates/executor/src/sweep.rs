@@ -229,7 +229,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
 }
 
 /// `--threads`, else `SLURM_CPUS_PER_TASK`, else all cores.
-fn resolve_threads(flag: Option<usize>) -> anyhow::Result<usize> {
+pub(crate) fn resolve_threads(flag: Option<usize>) -> anyhow::Result<usize> {
     if let Some(n) = flag {
         if n == 0 {
             bad_input!("--threads must be at least 1, got 0");
@@ -317,7 +317,7 @@ fn nearest_existing_ancestor(dir: &Path) -> PathBuf {
 }
 
 /// The nearest existing ancestor of `dir` must be a writable directory.
-fn check_output_location(dir: &Path) -> anyhow::Result<()> {
+pub(crate) fn check_output_location(dir: &Path) -> anyhow::Result<()> {
     let probe = nearest_existing_ancestor(dir);
     if !probe.is_dir() {
         bad_input!("output directory {}: {} is not a directory", dir.display(), probe.display());

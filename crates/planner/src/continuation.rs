@@ -12,7 +12,8 @@ use facegear_core::Params;
 
 use crate::document::{self, as_f64_list, Section};
 use crate::error::PlanError;
-use crate::plan::{AnalysisSettings, OutputSettings, SolverSettings};
+use crate::fingerprint::Fnv64;
+use crate::plan::{hash_settings, AnalysisSettings, OutputSettings, SolverSettings};
 use crate::sweep::{read_analysis, read_model, read_output, read_solver};
 
 const TOP_KEYS: &[&str] = &[
@@ -71,6 +72,49 @@ pub struct ContinuationPlan {
     pub output: OutputSettings,
     /// `[continuation]`.
     pub continuation: ContinuationSettings,
+    /// Hash of everything that determines the branches (not the name, output directory,
+    /// comments, `[output]` states or the analysis keys other than `transient_periods`).
+    pub fingerprint: String,
+}
+
+/// The fingerprint of a continuation file: the resolved parameters, the solver, the transient
+/// that settles the start orbits and the `[continuation]` table.
+fn fingerprint(
+    params: &Params,
+    solver: &SolverSettings,
+    analysis: &AnalysisSettings,
+    c: &ContinuationSettings,
+) -> String {
+    use std::fmt::Write as _;
+    let mut h = Fnv64::new();
+    let bits = |x: f64| format!("{:016x}", x.to_bits());
+    let _ = writeln!(h, "facegear-continuation/1");
+    // Only the transient settles anything here; the stored states do not change the rows.
+    let analysis =
+        AnalysisSettings { transient_periods: analysis.transient_periods, ..Default::default() };
+    let output =
+        OutputSettings { dir: Default::default(), states: Vec::new(), state_names: Vec::new() };
+    hash_settings(&mut h, params, solver, &analysis, &output);
+    let ContinuationSettings {
+        omega_start,
+        omega_stop,
+        backlash,
+        period,
+        start_omega,
+        step,
+        max_points,
+        switch_depth,
+    } = c;
+    let _ = writeln!(
+        h,
+        "continuation={} {} {} {period} {} {} {max_points} {switch_depth}",
+        bits(*omega_start),
+        bits(*omega_stop),
+        backlash.iter().map(|&b| bits(b)).collect::<Vec<_>>().join(","),
+        bits(*start_omega),
+        bits(*step),
+    );
+    h.hex()
 }
 
 /// Reads a continuation file (a relative `model.params` is found beside it).
@@ -164,6 +208,17 @@ pub fn continuation_from_str(
     let max_points = c.int("max_points", 2, 10_000_000)?.map_or(5000, |(v, _)| v as u32);
     let switch = c.bool("switch")?.unwrap_or(true);
     let depth = c.int("switch_depth", 0, 8)?.map_or(3, |(v, _)| v as u32);
+    let continuation = ContinuationSettings {
+        omega_start: start,
+        omega_stop: stop,
+        backlash,
+        period,
+        start_omega,
+        step,
+        max_points,
+        switch_depth: if switch { depth } else { 0 },
+    };
+    let fingerprint = fingerprint(&params, &solver, &analysis, &continuation);
     Ok(ContinuationPlan {
         name: name.to_string(),
         source_text: text.to_string(),
@@ -172,16 +227,8 @@ pub fn continuation_from_str(
         solver,
         analysis,
         output,
-        continuation: ContinuationSettings {
-            omega_start: start,
-            omega_stop: stop,
-            backlash,
-            period,
-            start_omega,
-            step,
-            max_points,
-            switch_depth: if switch { depth } else { 0 },
-        },
+        continuation,
+        fingerprint,
     })
 }
 
@@ -202,6 +249,17 @@ mod tests {
         assert_eq!((c.omega_start, c.omega_stop, c.period, c.switch_depth), (0.5, 2.5, 1, 3));
         assert_eq!(c.backlash, vec![2.893]);
         assert_eq!((c.step, c.max_points, c.start_omega), (0.005, 5000, 0.5));
+    }
+
+    #[test]
+    fn the_fingerprint_covers_the_table_not_the_name_or_comments() {
+        let a = parse(GOOD).unwrap().fingerprint;
+        assert_eq!(a.len(), 16);
+        assert_eq!(parse(&GOOD.replace("\"c\"", "\"d\"")).unwrap().fingerprint, a);
+        assert_eq!(parse(&format!("# note\n{GOOD}")).unwrap().fingerprint, a);
+        for (from, to) in [("step = 0.005", "step = 0.004"), ("switch = true", "switch = false")] {
+            assert_ne!(parse(&GOOD.replace(from, to)).unwrap().fingerprint, a, "{to}");
+        }
     }
 
     #[test]

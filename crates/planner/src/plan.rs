@@ -715,17 +715,15 @@ impl JobIndex<'_> {
     }
 }
 
-/// The fingerprint over the canonical text of everything that determines the rows: the resolved
-/// parameters (bit-exact), solver, analysis, stored states, jobs and units. Not the name, the
-/// output directory, the origin or the comments.
-pub(crate) fn fingerprint(
+/// Hashes the canonical text of the resolved parameters (bit-exact), solver, analysis and stored
+/// states into `h`: the part of a fingerprint shared by sweep plans and continuation files.
+pub(crate) fn hash_settings(
+    h: &mut Fnv64,
     params: &Params,
     solver: &SolverSettings,
     analysis: &AnalysisSettings,
     output: &OutputSettings,
-    index: JobIndex<'_>,
-) -> String {
-    let mut h = Fnv64::new();
+) {
     let bits = |x: f64| format!("{:016x}", x.to_bits());
     let list = |v: &[f64]| v.iter().map(|&x| bits(x)).collect::<Vec<_>>().join(",");
     // Destructured without `..`: a new field in core fails to compile here until it is hashed.
@@ -758,7 +756,6 @@ pub(crate) fn fingerprint(
         poly_range,
         poly_coeffs,
     } = params;
-    let _ = writeln!(h, "facegear-plan/1");
     for (k, v) in [
         ("alpha_deg", alpha_deg),
         ("delta_deg", delta_deg),
@@ -823,6 +820,23 @@ pub(crate) fn fingerprint(
         let _ = writeln!(h, "analysis.max_transient_periods={max_transient_periods}");
     }
     let _ = writeln!(h, "output.states={:?}", output.states);
+}
+
+/// The fingerprint over the canonical text of everything that determines the rows: the resolved
+/// parameters (bit-exact), solver, analysis, stored states, jobs and units. Not the name, the
+/// output directory, the origin or the comments.
+pub(crate) fn fingerprint(
+    params: &Params,
+    solver: &SolverSettings,
+    analysis: &AnalysisSettings,
+    output: &OutputSettings,
+    index: JobIndex<'_>,
+) -> String {
+    let mut h = Fnv64::new();
+    let bits = |x: f64| format!("{:016x}", x.to_bits());
+    let list = |v: &[f64]| v.iter().map(|&x| bits(x)).collect::<Vec<_>>().join(",");
+    let _ = writeln!(h, "facegear-plan/1");
+    hash_settings(&mut h, params, solver, analysis, output);
     // Only for chains with a handover (the executor rounds the state handed from job to job to
     // 2^-32 and verifies segment joins to the bit, so those rows changed once); independent jobs
     // and chains of one job keep their fingerprint.

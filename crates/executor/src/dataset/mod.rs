@@ -23,6 +23,7 @@
 //! **Architecture invariant:** this module depends on no other executor module; it knows Arrow,
 //! Parquet and the file system, nothing about the model.
 
+pub mod branches;
 mod error;
 mod id_ranges;
 mod lock;

@@ -84,14 +84,19 @@ impl PartProblem {
     }
 }
 
-fn open_builder(path: &Path) -> Result<ParquetRecordBatchReaderBuilder<File>, PartProblem> {
+pub(crate) fn open_builder(
+    path: &Path,
+) -> Result<ParquetRecordBatchReaderBuilder<File>, PartProblem> {
     let file =
         File::open(path).map_err(|e| PartProblem::Fatal(DatasetError::io("open part", path, e)))?;
     ParquetRecordBatchReaderBuilder::try_new(file)
         .map_err(|e| PartProblem::Damaged(format!("unreadable Parquet footer ({e})")))
 }
 
-fn key_value(builder: &ParquetRecordBatchReaderBuilder<File>, key: &str) -> Option<String> {
+pub(crate) fn key_value(
+    builder: &ParquetRecordBatchReaderBuilder<File>,
+    key: &str,
+) -> Option<String> {
     builder
         .metadata()
         .file_metadata()

@@ -93,7 +93,7 @@ fn validate_spec(dir: &Path, spec: &DatasetSpec) -> Result<(), DatasetError> {
     Ok(())
 }
 
-fn writer_properties() -> WriterProperties {
+pub(crate) fn writer_properties() -> WriterProperties {
     let level = ZstdLevel::try_new(3).unwrap_or_default();
     WriterProperties::builder().set_compression(Compression::ZSTD(level)).build()
 }
@@ -184,7 +184,7 @@ fn remove(path: &Path) -> Result<(), DatasetError> {
 }
 
 /// Deletes this writer's leftover temp files in `dir`.
-fn remove_temp_files(
+pub(crate) fn remove_temp_files(
     dir: &Path,
     tag: &str,
     removed: &mut Vec<PathBuf>,
@@ -476,7 +476,7 @@ pub(crate) fn unit_ids_json(units: &BTreeSet<u64>) -> String {
     serde_json::Value::from(list).to_string()
 }
 
-fn write_parquet(
+pub(crate) fn write_parquet(
     dir: &Path,
     name: &str,
     tag: &str,

@@ -22,7 +22,7 @@ pub const CURVE_SIZE: (u32, u32) = (1400, 1000);
 pub const REGIME_MAP_SIZE: (u32, u32) = (1500, 900);
 
 /// Text and most lines.
-const INK: RGBColor = RGBColor(20, 20, 20);
+pub(super) const INK: RGBColor = RGBColor(20, 20, 20);
 /// Line colour of curves (matplotlib's first colour).
 const CURVE: RGBColor = RGBColor(31, 119, 180);
 /// The second series of curve figures (the downward sweep).
@@ -30,7 +30,7 @@ const CURVE_DOWN: RGBColor = RGBColor(255, 127, 14);
 /// Poincaré points in the response figure.
 const SECTION_DOT: RGBColor = RGBColor(214, 39, 40);
 /// Dead-zone marker lines.
-const BACKLASH_LINE: RGBColor = RGBColor(110, 110, 110);
+pub(super) const BACKLASH_LINE: RGBColor = RGBColor(110, 110, 110);
 /// The "partial" note.
 const WARNING: RGBColor = RGBColor(200, 0, 0);
 /// Colour of grid points without a cell.
@@ -38,17 +38,17 @@ const NO_DATA: [u8; 3] = [225, 225, 225];
 /// Width of the legend column of the bifurcation diagram and the regime map.
 const LEGEND_WIDTH: u32 = 260;
 
-fn rgb(c: [u8; 3]) -> RGBColor {
+pub(super) fn rgb(c: [u8; 3]) -> RGBColor {
     RGBColor(c[0], c[1], c[2])
 }
 
 /// Mixes `c` towards white by `t` in [0, 1].
-fn lighten(c: [u8; 3], t: f64) -> [u8; 3] {
+pub(super) fn lighten(c: [u8; 3], t: f64) -> [u8; 3] {
     c.map(|v| (f64::from(v) + (255.0 - f64::from(v)) * t).round() as u8)
 }
 
 /// Font size scaled with the figure height (20 px at 900 px).
-fn font_px(area_height: u32, base: f64) -> f64 {
+pub(super) fn font_px(area_height: u32, base: f64) -> f64 {
     (base * f64::from(area_height) / 900.0).max(9.0)
 }
 
@@ -230,7 +230,7 @@ fn padded(lo: f64, hi: f64, frac: f64) -> Range<f64> {
 }
 
 /// Auto range of finite values with `frac` margins; −1..1 when there are none.
-fn auto_range(values: impl IntoIterator<Item = f64>, frac: f64) -> Range<f64> {
+pub(super) fn auto_range(values: impl IntoIterator<Item = f64>, frac: f64) -> Range<f64> {
     data_range(values).map_or(-1.0..1.0, |(lo, hi)| padded(lo, hi, frac))
 }
 
@@ -255,13 +255,13 @@ pub fn format_sig(v: f64, sig: usize) -> String {
     }
 }
 
-fn tick(v: &f64) -> String {
+pub(super) fn tick(v: &f64) -> String {
     // Ticks are round numbers: one within rounding of zero is zero.
     format_sig(if v.abs() < 1e-12 { 0.0 } else { *v }, 4)
 }
 
 /// The figure's title band; returns the area beneath it.
-fn titled<DB: DrawingBackend>(
+pub(super) fn titled<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     title: &str,
     note: Option<&str>,
@@ -288,7 +288,10 @@ fn titled<DB: DrawingBackend>(
 }
 
 /// "no data" in the middle of a plotting area.
-fn no_data<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, fs: f64) -> Result<(), PlotError> {
+pub(super) fn no_data<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    fs: f64,
+) -> Result<(), PlotError> {
     let (w, h) = area.dim_in_pixel();
     area.draw(&Text::new(
         "no data",
@@ -411,6 +414,7 @@ macro_rules! chart {
         chart
     }};
 }
+pub(super) use chart;
 
 impl Figure for ResponseFigure {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
@@ -566,7 +570,7 @@ fn chart_key(p: &(f64, f64), xr: &Range<f64>, yr: &Range<f64>) -> (i32, i32) {
 const DOT_RADIUS: f64 = 1.3;
 const HALO_RADIUS: f64 = 3.2;
 /// How much the halos are lightened towards white.
-const HALO_LIGHTEN: f64 = 0.55;
+pub(super) const HALO_LIGHTEN: f64 = 0.55;
 
 /// The bifurcation diagram in `format` at `size` (default [`BIFURCATION_SIZE`]): the Poincaré
 /// coordinate against the chain axis, coloured by class ([`class_colour`]), the largest Lyapunov

@@ -1,0 +1,156 @@
+//! `facegear continue`, and `plot` / `merge` of its datasets, end to end: the contract's
+//! columns with their metadata, bad input refused with exit 2 naming the key before anything is
+//! written, rows that do not depend on threads, shards or resuming.
+
+use std::path::Path;
+
+use crate::common::{data, run, scratch, stderr, table_rows};
+
+/// CONTRACT.md "Continuation": the columns of `branches/*.parquet`, in order (then `message`,
+/// an extension).
+const CONTRACT_COLUMNS: [&str; 27] = [
+    "branch", "parent", "point", "omega", "backlash", "period", "stable", "mu_re", "mu_im",
+    "mu_abs", "label", "lam_min", "lam_max", "lam_rms", "lam_pp", "y1", "z1", "y2", "z2", "x2",
+    "lam", "dy1", "dz1", "dy2", "dz2", "dx2", "dlam",
+];
+
+fn continue_ok(file: &Path, out: &Path, extra: &[&str]) {
+    let mut args = vec!["continue", file.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    let o = run(&args);
+    assert!(o.status.success(), "facegear {args:?} failed ({:?}): {}", o.status.code(), stderr(&o));
+}
+
+fn branch_rows(dir: &Path) -> Vec<String> {
+    table_rows(&dir.join("branches"), &[])
+}
+
+#[test]
+fn a_small_continuation_writes_the_contract_columns_and_plots() {
+    let dir = scratch("continue");
+    let out = dir.join("out");
+    continue_ok(&data("continuation.toml"), &out, &["--threads", "2"]);
+    use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+    for file in ["b0000.parquet", "b0001.parquet"] {
+        let f = std::fs::File::open(out.join("branches").join(file)).expect(file);
+        let reader = ParquetRecordBatchReaderBuilder::try_new(f).unwrap();
+        let schema = reader.schema().clone();
+        let names: Vec<&str> = schema.fields().iter().map(|f| f.name().as_str()).collect();
+        assert_eq!(names[..CONTRACT_COLUMNS.len()], CONTRACT_COLUMNS, "{file}");
+        assert_eq!(names[CONTRACT_COLUMNS.len()..], ["message"]);
+        for f in schema.fields() {
+            assert!(
+                f.metadata().get("description").is_some_and(|d| !d.is_empty()),
+                "{} has no description",
+                f.name()
+            );
+            assert!(f.metadata().contains_key("unit"), "{} has no unit", f.name());
+        }
+        let batches: Vec<_> = reader.build().unwrap().map(|b| b.unwrap()).collect();
+        let rows: usize = batches.iter().map(|b| b.num_rows()).sum();
+        assert!(rows >= 4, "{file}: {rows} rows");
+        // The branch reaches the end of the range: its last point is labelled `end` at 1.08.
+        use arrow_array::{Array, Float64Array, StringArray};
+        let last = batches.last().unwrap();
+        let n = last.num_rows() - 1;
+        let col = |name: &str| last.column(schema.index_of(name).unwrap()).clone();
+        let label = col("label");
+        let label = label.as_any().downcast_ref::<StringArray>().unwrap();
+        assert_eq!(label.value(n), "end");
+        let omega = col("omega");
+        let omega = omega.as_any().downcast_ref::<Float64Array>().unwrap();
+        assert!((omega.value(n) - 1.08).abs() < 1e-9, "{}", omega.value(n));
+        assert!((0..omega.len()).all(|i| (1.0 - 1e-12..=1.08 + 1e-12).contains(&omega.value(i))));
+    }
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["format"], "facegear-continuation/1");
+    assert!(m["engine"]["git_revision"].is_string() && m["engine"]["version"].is_string());
+    assert!(m["sweep"]["text"].as_str().unwrap().contains("[continuation]"));
+    assert!(m["resolved"]["params"]["zeta_m"].is_number());
+    assert_eq!(m["resolved"]["solver"]["method"], "rk4");
+    assert_eq!(m["resolved"]["continuation"]["backlash"].as_array().unwrap().len(), 2);
+    assert_eq!(m["counts"]["families"], 2);
+    assert!(!m["run"]["finished"].is_null());
+    // Figures: one per family.
+    let o = run(&["plot", out.to_str().unwrap(), "--format", "png", "--size", "800x650"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["branches-b2.8932.png", "branches-b2.5000.png"] {
+        let bytes = std::fs::read(out.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        assert_eq!(&bytes[1..4], b"PNG", "{f}");
+    }
+}
+
+#[test]
+fn bad_continuation_input_exits_2_naming_the_key_and_writes_nothing() {
+    let dir = scratch("continue-bad");
+    let good = std::fs::read_to_string(data("continuation.toml")).unwrap();
+    let cases = [
+        ("step = 0.02", "step = 0.0", "continuation.step"),
+        ("step = 0.02", "step = -0.1", "continuation.step"),
+        ("start_omega = 1.0", "start_omega = 3.0", "continuation.start_omega"),
+        // The start at ω_h = 1.0 is a period-1 orbit: not period 2.
+        ("period = 1", "period = 2", "continuation.period"),
+        ("switch = false", "swtich = false", "continuation.swtich"),
+        ("method = \"rk4\"", "method = \"gear\"", "solver.method"),
+    ];
+    for (i, (from, to, key)) in cases.iter().enumerate() {
+        assert!(good.contains(from), "{from}");
+        let file = dir.join(format!("bad{i}.toml"));
+        std::fs::write(&file, good.replace(from, to)).unwrap();
+        let out = dir.join(format!("out{i}"));
+        let o = run(&["continue", file.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(2), "{to}: {}", stderr(&o));
+        assert!(stderr(&o).contains(key), "{to}: stderr does not name {key}: {}", stderr(&o));
+        assert!(!out.exists(), "{to}: the output directory was created");
+    }
+}
+
+#[test]
+fn resumed_and_sharded_runs_give_the_rows_of_one_run() {
+    let dir = scratch("continue-resume");
+    let file = data("continuation.toml");
+    let whole = dir.join("whole");
+    continue_ok(&file, &whole, &["--threads", "1"]);
+    let rows = branch_rows(&whole);
+    assert!(rows.len() >= 8, "{} rows", rows.len());
+    // Without --resume an existing dataset is refused.
+    let o = run(&["continue", file.to_str().unwrap(), "--out", whole.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--resume"), "{}", stderr(&o));
+    // A run killed after its first family (the second's file missing, a temp file left):
+    // --resume runs only the missing family and gives the same rows.
+    let killed = dir.join("killed");
+    continue_ok(&file, &killed, &["--threads", "2"]);
+    std::fs::remove_file(killed.join("branches/b0001.parquet")).unwrap();
+    std::fs::write(killed.join("branches/.b0001.parquet.cont.tmp"), b"torn").unwrap();
+    continue_ok(&file, &killed, &["--resume"]);
+    assert!(branch_rows(&killed) == rows, "resumed rows differ from one run");
+    assert!(!killed.join("branches/.b0001.parquet.cont.tmp").exists());
+    // Two shards merged.
+    let sharded = dir.join("sharded");
+    for k in 0..2 {
+        continue_ok(&file, &sharded, &["--shard", &format!("{k}/2")]);
+        assert!(sharded.join(format!("shard-{k}-of-2/branches/b000{k}.parquet")).exists());
+    }
+    let merged = dir.join("merged");
+    let o = run(&["merge", sharded.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(branch_rows(&merged) == rows, "merged shards differ from one run");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(merged.join("manifest.json")).unwrap())
+            .unwrap();
+    assert_eq!(m["shard"]["merged"], true);
+    assert_eq!(m["counts"]["families"], 2);
+    // Resuming with a changed file is refused.
+    let other = dir.join("other.toml");
+    std::fs::write(
+        &other,
+        std::fs::read_to_string(&file).unwrap().replace("step = 0.02", "step = 0.03"),
+    )
+    .unwrap();
+    let o =
+        run(&["continue", other.to_str().unwrap(), "--out", whole.to_str().unwrap(), "--resume"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("fingerprint"), "{}", stderr(&o));
+}
