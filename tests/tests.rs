@@ -3,6 +3,7 @@
 //! Their reference parameters and results are in `tests/data/` (provenance in its README).
 
 mod axes;
+mod bifurcations;
 mod common;
 mod figures;
 mod properties;

@@ -44,6 +44,35 @@ impl ForcedSystem<2> for LinearOscillator {
     }
 }
 
+/// Damped Mathieu equation `x'' + 2 ζ x' + (1 + ε cos(ω t)) x = 0`; states `[x, x']`.
+///
+/// Linear with a periodic coefficient: `x = 0` is a period-1 orbit whose Floquet multipliers
+/// are those of the fundamental matrix over one period `2π/ω`. Near `ω = 2` (the principal
+/// parametric resonance) a real multiplier passes −1 on the boundary of the instability tongue.
+#[derive(Debug, Clone, Copy)]
+pub struct Mathieu {
+    /// Damping ratio ζ.
+    pub zeta: f64,
+    /// Relative stiffness variation ε.
+    pub eps: f64,
+    /// Frequency ω of the stiffness variation.
+    pub omega: f64,
+}
+
+impl ForcedSystem<2> for Mathieu {
+    fn period(&self) -> f64 {
+        2.0 * std::f64::consts::PI / self.omega
+    }
+    fn rhs(&self, t: f64, x: &Vector<2>, _region: Region, dx: &mut Vector<2>) {
+        dx[0] = x[1];
+        dx[1] = -2.0 * self.zeta * x[1] - (1.0 + self.eps * (self.omega * t).cos()) * x[0];
+    }
+    fn jacobian(&self, t: f64, _x: &Vector<2>, _region: Region, jac: &mut Matrix<2>) {
+        let k = 1.0 + self.eps * (self.omega * t).cos();
+        *jac = Matrix::<2>::new(0.0, 1.0, -k, -2.0 * self.zeta);
+    }
+}
+
 /// Forced Duffing oscillator `x'' + δ x' + α x + β x³ = γ cos(ω t)`; states `[x, x']`.
 ///
 /// With `δ = 0.3, α = -1, β = 1, ω = 1.2` it goes period-1 → period-2 → period-4 → chaos as γ

@@ -26,6 +26,8 @@ use facegear_core::model::State;
 use facegear_core::response::{Response, ResponseConfig};
 use facegear_planner::{Plan, Segment, WorkUnit};
 
+use crate::bifurcations::{chain_pairs, locate_pairs, LocateStats};
+use crate::dataset::SummaryRow;
 use crate::job::Workspace;
 use crate::sweep::{run_job, unit_result, warm_up, JobRun, UnitResult};
 
@@ -102,11 +104,13 @@ fn joined(a: Option<&JoinPoint>, b: Option<&JoinPoint>, stats: &JoinStats) -> bo
     }
 }
 
-/// What the chain's true run left after a segment: the next job's start and where it ended.
+/// What the chain's true run left after a segment: the next job's start, where it ended, and
+/// its last row (the from-side of the next segment's first bifurcation pair).
 #[derive(Debug, Default)]
 struct ChainEnd {
     next: Option<State>,
     end: Option<JoinPoint>,
+    last: Option<SummaryRow>,
 }
 
 /// A segment run from its own warm-up.
@@ -146,6 +150,8 @@ pub struct Chains<'a> {
     replay: HashSet<u64>,
     /// How the joins went.
     pub stats: JoinStats,
+    /// What locating the bifurcations cost.
+    pub locate: LocateStats,
 }
 
 fn lock(line: &Mutex<Line>) -> MutexGuard<'_, Line> {
@@ -170,6 +176,7 @@ impl<'a> Chains<'a> {
             lines: lines.into_iter().map(|(k, v)| (k, Mutex::new(v))).collect(),
             replay: replay.iter().copied().collect(),
             stats: JoinStats::default(),
+            locate: LocateStats::default(),
         }
     }
 
@@ -207,12 +214,24 @@ impl<'a> Chains<'a> {
             }
             let Some(u) = self.plan.unit(seg.unit_of(index)) else { return };
             let runs = self.resolve(&u, index, spec, &before, ws, cfg);
+            let replayed = self.replay.contains(&u.unit_id);
+            let bifurcations = if replayed {
+                Vec::new()
+            } else {
+                let pairs = chain_pairs(
+                    before.last.as_ref().map(|r| (r, before.next.as_ref())),
+                    runs.iter().map(|r| (&r.row, r.next.as_ref())),
+                );
+                locate_pairs(self.plan, pairs, cfg, &self.locate)
+            };
             let after = match runs.last() {
-                Some(r) => ChainEnd { next: r.next, end: r.end.clone() },
+                Some(r) => ChainEnd { next: r.next, end: r.end.clone(), last: Some(r.row.clone()) },
                 None => before,
             };
-            if !self.replay.contains(&u.unit_id) {
-                let _ = tx.send(unit_result(self.plan, u.unit_id, runs));
+            if !replayed {
+                let mut result = unit_result(self.plan, u.unit_id, runs);
+                result.bifurcations = bifurcations;
+                let _ = tx.send(result);
             }
             g = lock(line);
             g.next = index + 1;

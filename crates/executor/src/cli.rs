@@ -36,6 +36,18 @@ pub enum Command {
     /// Write a dataset's committed summary and points tables as CSV (OUT/summary.csv,
     /// OUT/points.csv).
     Export(ExportArgs),
+    /// Lists a dataset's located bifurcations (DIR/bifurcations/) as a table or JSON.
+    Bifurcations(BifurcationsArgs),
+}
+
+/// `facegear bifurcations DIR [--json]`.
+#[derive(Debug, Args)]
+pub struct BifurcationsArgs {
+    /// The dataset directory.
+    pub dir: PathBuf,
+    /// One JSON array of row objects on stdout instead of the table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `facegear export DIR --csv OUT`.

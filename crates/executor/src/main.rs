@@ -2,6 +2,7 @@
 //! the executor's own modules (sweep runner, dataset, plots) together, and maps failures to
 //! exit codes: 0 success, 2 bad input (naming the field), 1 anything else, 130 interrupted.
 
+mod bifurcations;
 mod chain;
 mod cli;
 mod dataset;
@@ -40,6 +41,7 @@ fn main() -> ExitCode {
         cli::Command::Merge(args) => plot_cmd::merge(&args),
         cli::Command::Slurm(args) => slurm::run(&args),
         cli::Command::Export(args) => export::run(&args),
+        cli::Command::Bifurcations(args) => bifurcations::run(&args),
     };
     match result {
         Ok(code) => code,

@@ -20,6 +20,7 @@ use rayon::prelude::*;
 
 use crate::chain::{handover, replay_units, Chains, JoinPoint};
 use crate::cli::SweepArgs;
+use crate::dataset::bifurcations::BifurcationRow;
 use crate::dataset::{self, Dataset, DatasetSpec, DirLock, PointsBatch, SummaryRow};
 use crate::failure::{bad, bad_input};
 use crate::job::{response_config, Workspace};
@@ -30,6 +31,8 @@ pub(crate) struct UnitResult {
     pub unit_id: u64,
     pub rows: Vec<SummaryRow>,
     pub points: PointsBatch,
+    /// The bifurcations located between the unit's jobs (and its chain predecessor).
+    pub bifurcations: Vec<BifurcationRow>,
 }
 
 /// Which part of the plan this process runs.
@@ -198,14 +201,11 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
 
     let counts = dataset::summary_counts(&dir).context("reading back the summary")?;
     let finished = manifest::now_rfc3339();
-    data.finish(manifest::sweep_manifest(
-        &plan,
-        shard,
-        threads,
-        &started,
-        Some(&finished),
-        Some(&counts),
-    ))?;
+    let mut finished_manifest =
+        manifest::sweep_manifest(&plan, shard, threads, &started, Some(&finished), Some(&counts));
+    finished_manifest["bifurcations"] =
+        crate::bifurcations::manifest_entry(&dir, &outcome.locate, &plan);
+    data.finish(finished_manifest)?;
     eprintln!(
         "facegear: {} jobs in {} ({})",
         counts.rows,
@@ -405,6 +405,8 @@ impl Interrupt {
 
 struct Outcome {
     committed_jobs: usize,
+    /// What locating the bifurcations cost in this run.
+    locate: crate::bifurcations::LocateStats,
 }
 
 /// Runs `todo` on `threads` workers; this thread is the writer.
@@ -435,7 +437,7 @@ fn execute(run: &RunSpec<'_>, todo: &[u64], data: &mut Dataset) -> anyhow::Resul
     let cfg = response_config(&plan.analysis, false);
     let writer_failed = AtomicBool::new(false);
     let in_flight = AtomicUsize::new(0);
-    let chains = Chains::new(plan, todo, run.replay);
+    let mut chains = Chains::new(plan, todo, run.replay);
     let outcome = std::thread::scope(|scope| {
         let writer_failed = &writer_failed;
         let in_flight = &in_flight;
@@ -468,6 +470,15 @@ fn execute(run: &RunSpec<'_>, todo: &[u64], data: &mut Dataset) -> anyhow::Resul
         }
         r
     });
+    let l = &chains.locate;
+    let located = l.located.load(Ordering::Relaxed);
+    if located > 0 {
+        eprintln!(
+            "facegear: located {located} bifurcation(s) with {} trial job(s), {:.1} s of work",
+            l.trials.load(Ordering::Relaxed),
+            l.nanos.load(Ordering::Relaxed) as f64 * 1e-9
+        );
+    }
     let s = &chains.stats;
     let segments = s.segments.load(Ordering::Relaxed);
     if segments > 0 {
@@ -478,7 +489,7 @@ fn execute(run: &RunSpec<'_>, todo: &[u64], data: &mut Dataset) -> anyhow::Resul
             s.near_misses.load(Ordering::Relaxed)
         );
     }
-    outcome
+    outcome.map(|o| Outcome { locate: std::mem::take(&mut chains.locate), ..o })
 }
 
 /// Receives unit results, commits them in batches, shows progress.
@@ -492,6 +503,7 @@ fn write_loop(
     let mut pending_units: Vec<u64> = Vec::new();
     let mut pending_rows: Vec<SummaryRow> = Vec::new();
     let mut pending_points = PointsBatch::new(plan.output.states.len());
+    let mut pending_bifurcations: Vec<BifurcationRow> = Vec::new();
     let mut last_commit = Instant::now();
     let mut committed_jobs = 0usize;
     let mut error: Option<anyhow::Error> = None;
@@ -506,6 +518,7 @@ fn write_loop(
                     pending_units.push(unit.unit_id);
                     pending_rows.append(&mut unit.rows);
                     pending_points.append(&mut unit.points);
+                    pending_bifurcations.append(&mut unit.bifurcations);
                 }
             }
             Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
@@ -516,12 +529,18 @@ fn write_loop(
             || pending_points.len() >= COMMIT_POINT_ROWS
             || (!pending_units.is_empty() && last_commit.elapsed() >= COMMIT_INTERVAL);
         if due && error.is_none() {
-            match data.commit(&pending_units, &pending_rows, &pending_points) {
+            match data.commit_with_bifurcations(
+                &pending_units,
+                &pending_rows,
+                &pending_points,
+                &pending_bifurcations,
+            ) {
                 Ok(()) => {
                     committed_jobs += pending_rows.len();
                     pending_units.clear();
                     pending_rows.clear();
                     pending_points.clear();
+                    pending_bifurcations.clear();
                     last_commit = Instant::now();
                 }
                 Err(e) => error = Some(anyhow::Error::new(e).context("committing results")),
@@ -529,7 +548,12 @@ fn write_loop(
         }
     }
     if error.is_none() && !pending_units.is_empty() {
-        match data.commit(&pending_units, &pending_rows, &pending_points) {
+        match data.commit_with_bifurcations(
+            &pending_units,
+            &pending_rows,
+            &pending_points,
+            &pending_bifurcations,
+        ) {
             Ok(()) => committed_jobs += pending_rows.len(),
             Err(e) => error = Some(anyhow::Error::new(e).context("committing results")),
         }
@@ -537,7 +561,7 @@ fn write_loop(
     progress.finish();
     match error {
         Some(e) => Err(e),
-        None => Ok(Outcome { committed_jobs }),
+        None => Ok(Outcome { committed_jobs, locate: Default::default() }),
     }
 }
 
@@ -568,7 +592,7 @@ pub(crate) fn unit_result(plan: &Plan, unit_id: u64, runs: Vec<JobRun>) -> UnitR
         points.append(&mut r.points);
         rows.push(r.row);
     }
-    UnitResult { unit_id, rows, points }
+    UnitResult { unit_id, rows, points, bifurcations: Vec::new() }
 }
 
 /// The warm-up runs of a chain unit, in run order, the first from the static equilibrium (no
@@ -784,7 +808,7 @@ fn dry_run(plan: &Plan, shard: Shard, units: u64, threads: usize) -> anyhow::Res
 
 /// The parameter set of one job: the plan's, with the job's parameter-axis values applied (its
 /// backlash is applied by `Workspace::job_params`).
-fn job_base(plan: &Plan, job: &facegear_planner::Job) -> facegear_core::Params {
+pub(crate) fn job_base(plan: &Plan, job: &facegear_planner::Job) -> facegear_core::Params {
     let mut p = plan.params.clone();
     plan.grid.apply(&mut p, job);
     p

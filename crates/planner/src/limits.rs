@@ -155,6 +155,10 @@ pub const SAMPLES_PER_PERIOD: IntLimit =
 /// Longest period the classifier looks for (at most `record_periods / 2`; no CLI flag).
 pub const MAX_PERIOD: IntLimit =
     IntLimit { key: "analysis.max_period", flag: "", min: 1, max: 1_000_000 };
+/// Final bracket width of a located bifurcation (also below the grid step: checked with the
+/// grid; no CLI flag).
+pub const LOCATE_TOL: RealLimit =
+    RealLimit { key: "analysis.locate_tol", flag: "", lo: Bound::Open(0.0), hi: Bound::Unbounded };
 /// Jobs per work unit of independent jobs (no CLI flag).
 pub const CHUNK_SIZE: IntLimit =
     IntLimit { key: "plan.chunk_size", flag: "", min: 1, max: u32::MAX as i64 };

@@ -65,7 +65,15 @@ pub struct AnalysisSettings {
     /// keeps integrating (a window at a time) until it has settled or this is reached (default
     /// 10 × `transient_periods`; equal to it keeps the transient fixed).
     pub max_transient_periods: u32,
+    /// Locate the bifurcations between neighbouring jobs (default true): `[analysis] locate`.
+    pub locate: bool,
+    /// Width of the final bracket on the axis a bifurcation is located on (default 1e-6;
+    /// positive and below the grid step): `[analysis] locate_tol`.
+    pub locate_tol: f64,
 }
+
+/// Default of [`AnalysisSettings::locate_tol`].
+pub const DEFAULT_LOCATE_TOL: f64 = 1e-6;
 
 impl Default for AnalysisSettings {
     fn default() -> Self {
@@ -76,6 +84,8 @@ impl Default for AnalysisSettings {
             max_period: 32,
             lyapunov: true,
             max_transient_periods: 10_000,
+            locate: true,
+            locate_tol: DEFAULT_LOCATE_TOL,
         }
     }
 }
@@ -816,11 +826,18 @@ pub(crate) fn fingerprint(
         max_period,
         lyapunov,
         max_transient_periods,
+        locate,
+        locate_tol,
     } = analysis;
     let _ = writeln!(h, "analysis={transient_periods} {record_periods} {samples_per_period} {max_period} {lyapunov}");
     // Only when it extends the transient, so that fixed-transient plans keep their fingerprint.
     if max_transient_periods != transient_periods {
         let _ = writeln!(h, "analysis.max_transient_periods={max_transient_periods}");
+    }
+    // The located bifurcations are rows too; only when not the defaults, so that plans written
+    // before the keys existed keep their fingerprint.
+    if !*locate || locate_tol.to_bits() != DEFAULT_LOCATE_TOL.to_bits() {
+        let _ = writeln!(h, "analysis.locate={locate} {}", bits(*locate_tol));
     }
     let _ = writeln!(h, "output.states={:?}", output.states);
     // Only for chains with a handover (the executor rounds the state handed from job to job to

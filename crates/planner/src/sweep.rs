@@ -71,6 +71,7 @@ pub fn plan_from_str(text: &str, origin: &str, base_dir: &Path) -> Result<Plan, 
     let params = param_set.params;
     let solver = read_solver(&root)?;
     let analysis = read_analysis(&root)?;
+    check_locate_tol(&root, &analysis, &grid)?;
     let output = read_output(&root, name)?;
     let layout = read_layout(&root)?;
 
@@ -94,6 +95,32 @@ pub fn plan_from_str(text: &str, origin: &str, base_dir: &Path) -> Result<Plan, 
         grid,
         fingerprint,
     })
+}
+
+/// `[analysis] locate_tol` must be below the grid step of every axis bifurcations are located
+/// on (ω_h, and backlash when it has more than one value): the smallest gap between neighbours.
+fn check_locate_tol(
+    root: &Section<'_>,
+    analysis: &AnalysisSettings,
+    grid: &GridSummary,
+) -> Result<(), PlanError> {
+    let step = |v: &[f64]| v.windows(2).map(|w| (w[1] - w[0]).abs()).fold(f64::INFINITY, f64::min);
+    let (w, b) = (step(&grid.omegas), step(&grid.backlashes));
+    let (axis, smallest) = if w <= b { ("omega", w) } else { ("backlash", b) };
+    if analysis.locate && smallest.is_finite() && analysis.locate_tol >= smallest {
+        let line =
+            sub(root, "analysis")?.and_then(|a| a.get("locate_tol").and_then(|e| e.item.line));
+        return Err(PlanError::invalid(
+            root.origin,
+            line,
+            limits::LOCATE_TOL.key,
+            format!(
+                "must be below the grid step ({smallest:.3e} on {axis}), got {}",
+                analysis.locate_tol
+            ),
+        ));
+    }
+    Ok(())
 }
 
 fn check_name(origin: &str, line: Option<usize>, name: &str) -> Result<(), PlanError> {
@@ -413,6 +440,8 @@ pub(crate) fn read_analysis(root: &Section<'_>) -> Result<AnalysisSettings, Plan
             "max_period",
             "lyapunov",
             "max_transient_periods",
+            "locate",
+            "locate_tol",
         ])?;
     }
     let a = a.as_ref();
@@ -458,7 +487,20 @@ pub(crate) fn read_analysis(root: &Section<'_>) -> Result<AnalysisSettings, Plan
             format!("must be >= transient_periods = {transient}, got {max_transient}"),
         ));
     }
+    let locate = match a {
+        Some(a) => a.bool("locate")?.unwrap_or(d.locate),
+        None => d.locate,
+    };
+    let locate_tol = match a.map(|a| a.f64("locate_tol")).transpose()?.flatten() {
+        None => d.locate_tol,
+        Some((v, line)) => match limits::LOCATE_TOL.check(v) {
+            Ok(()) => v,
+            Err(m) => return Err(PlanError::invalid(root.origin, line, limits::LOCATE_TOL.key, m)),
+        },
+    };
     Ok(AnalysisSettings {
+        locate,
+        locate_tol,
         max_transient_periods: max_transient,
         transient_periods: transient,
         record_periods: record,

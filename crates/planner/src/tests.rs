@@ -1046,3 +1046,36 @@ fn physical_speed_converts_to_omega() {
     let m = plan(&format!("{text}[grid]\nmesh_hz = [2000.0]\n"));
     assert!(rel(m.grid.omegas[0], 2000.0 * 2.0 * std::f64::consts::PI / ph.omega_n()) < 1e-14);
 }
+
+// ---------------------------------------------------------------------------------------------
+// `[analysis] locate`, `locate_tol` (issue 15).
+
+#[test]
+fn locate_keys_default_and_validate() {
+    let grid = "name = \"x\"\n[grid]\nomega = { start = 1.0, stop = 1.2, count = 21 }\n";
+    let p = plan(grid);
+    assert!(p.analysis.locate);
+    assert_eq!(p.analysis.locate_tol, 1e-6);
+    let p = plan(&format!("{grid}[analysis]\nlocate = false\nlocate_tol = 1e-4\n"));
+    assert!(!p.analysis.locate);
+    assert_eq!(p.analysis.locate_tol, 1e-4);
+    for (tol, expected) in [
+        ("0.0", "t.toml:6: analysis.locate_tol: must be > 0, got 0"),
+        ("-1e-6", "t.toml:6: analysis.locate_tol: must be > 0, got -0.000001"),
+        ("0.01", "t.toml:6: analysis.locate_tol: must be below the grid step (1.000e-2 on omega), got 0.01"),
+        ("\"small\"", "t.toml:6: analysis.locate_tol: expected a number"),
+    ] {
+        check(&format!("{grid}[analysis]\nlocate = true\nlocate_tol = {tol}\n"), expected);
+    }
+    // The step of a 2-D grid is the smaller of the two.
+    let two = "name = \"x\"\n[grid]\nomega = [1.0, 2.0]\nbacklash = [1.0, 1.001]\n";
+    check(&format!("{two}[analysis]\nlocate_tol = 0.002\n"), "on backlash");
+    // Off, the tolerance is not held to the step.
+    plan(&format!("{grid}[analysis]\nlocate = false\nlocate_tol = 0.5\n"));
+    check(&format!("{grid}[analysis]\nlocate = 1\n"), "analysis.locate");
+    // Defaults keep the fingerprint of plans written before the keys; other values change it.
+    let on = plan(&format!("{grid}[analysis]\nlocate = true\nlocate_tol = 1e-6\n"));
+    assert_eq!(on.fingerprint, plan(grid).fingerprint);
+    let tol = plan(&format!("{grid}[analysis]\nlocate_tol = 1e-7\n"));
+    assert_ne!(tol.fingerprint, plan(grid).fingerprint);
+}

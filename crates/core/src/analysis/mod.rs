@@ -12,11 +12,15 @@
 //! - [`load`]: transmission-error statistics and the dynamic load factor of the window;
 //! - [`contact`]: tooth contact (`no-impact`, `single-sided`, `double-sided`) from the time spent
 //!   in each dead-zone region;
+//! - [`bifurcation`]: changes between neighbouring sweep points — detection, typing (period
+//!   doubling, fold, Neimark–Sacker, grazing, chaos onset/end, jump) and the bracket that
+//!   locates them (Illinois on a multiplier test function, bisection on the class);
 //! - [`settling`]: the settle test's measures of a window (remaining drift, stationarity, the
 //!   period a converging section collapses to).
 //!
 //! Everything here is pure computation on data already in memory: no I/O, no threads.
 
+pub mod bifurcation;
 pub mod classify;
 pub mod contact;
 pub mod load;

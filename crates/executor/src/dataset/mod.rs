@@ -7,6 +7,7 @@
 //! DIR/plan.fingerprint                       the plan's fingerprint (one line)
 //! DIR/summary/part-<prefix>-<seq:06>.parquet one row per job (schema: `summary_schema`)
 //! DIR/points/part-<prefix>-<seq:06>.parquet  one row per Poincaré point (schema: `points_schema`)
+//! DIR/bifurcations/part-<prefix>-<seq:06>.parquet  located bifurcations (`bifurcations`)
 //! DIR/.lock                                  held by a running facegear (`DirLock`)
 //! ```
 //!
@@ -23,6 +24,7 @@
 //! **Architecture invariant:** this module depends on no other executor module; it knows Arrow,
 //! Parquet and the file system, nothing about the model.
 
+pub mod bifurcations;
 mod error;
 mod id_ranges;
 mod lock;

@@ -93,7 +93,7 @@ fn validate_spec(dir: &Path, spec: &DatasetSpec) -> Result<(), DatasetError> {
     Ok(())
 }
 
-fn writer_properties() -> WriterProperties {
+pub(crate) fn writer_properties() -> WriterProperties {
     let level = ZstdLevel::try_new(3).unwrap_or_default();
     WriterProperties::builder().set_compression(Compression::ZSTD(level)).build()
 }
@@ -278,6 +278,10 @@ impl Dataset {
         for d in [dir, summary_dir.as_path(), points_dir.as_path()] {
             remove_temp_files(d, &spec.part_prefix, &mut report.removed_temp)?;
         }
+        let bifurcations_dir = dir.join(super::bifurcations::BIFURCATIONS_DIR);
+        if bifurcations_dir.is_dir() {
+            remove_temp_files(&bifurcations_dir, &spec.part_prefix, &mut report.removed_temp)?;
+        }
 
         let summary_names = list_parts(dir, SUMMARY_DIR)?;
         let points_names: BTreeSet<String> = list_parts(dir, POINTS_DIR)?.into_iter().collect();
@@ -360,6 +364,7 @@ impl Dataset {
                 }
             }
         }
+        super::bifurcations::remove_orphans(dir, &spec.part_prefix)?;
         sync_dir(&summary_dir)?;
         sync_dir(&points_dir)?;
         sync_dir(dir)?;
@@ -459,9 +464,29 @@ impl Dataset {
         Ok(())
     }
 
+    /// [`Dataset::commit`] with the bifurcations located in these units: their part (same
+    /// name, `bifurcations/`) is written first, so the summary part stays the commit point.
+    pub fn commit_with_bifurcations(
+        &mut self,
+        unit_ids: &[u64],
+        summary: &[SummaryRow],
+        points: &PointsBatch,
+        bifurcations: &[super::bifurcations::BifurcationRow],
+    ) -> Result<(), DatasetError> {
+        let name = self.next_part_name();
+        super::bifurcations::write_part(&self.dir, &name, &self.prefix, bifurcations)?;
+        self.commit(unit_ids, summary, points)
+    }
+
     /// Rewrites `manifest.json` atomically with the final manifest.
     pub fn finish(&mut self, manifest: serde_json::Value) -> Result<(), DatasetError> {
         write_json(&self.dir, MANIFEST_FILE, &self.prefix, &manifest)
+    }
+
+    /// The file name the next [`Dataset::commit`] gives its parts (a bifurcation part written
+    /// under this name before the commit belongs to it).
+    pub fn next_part_name(&self) -> String {
+        part_file_name(&self.prefix, self.next_seq)
     }
 
     /// What `resume` found and repaired (empty after `create`).
@@ -476,7 +501,7 @@ pub(crate) fn unit_ids_json(units: &BTreeSet<u64>) -> String {
     serde_json::Value::from(list).to_string()
 }
 
-fn write_parquet(
+pub(crate) fn write_parquet(
     dir: &Path,
     name: &str,
     tag: &str,

@@ -1,0 +1,641 @@
+//! Bifurcations between neighbouring jobs of a sweep: detection, typing and the bracket that
+//! locates them on the axis.
+//!
+//! A sweep gives, at each grid point, what the response does ([`Side`]: class, period, contact
+//! class, critical Floquet multiplier). Two neighbours along an axis that differ in any of
+//! these, or whose critical multipliers lie on either side of the unit circle, bracket a
+//! change ([`change`]). Its type ([`Kind`]) follows from both sides ([`classify`]):
+//!
+//! | type | from → to |
+//! |---|---|
+//! | `period-doubling` | period n → 2n (or 2n → n), or a real multiplier through −1 at one period |
+//! | `fold` | a real multiplier through +1, or a jump between periodic classes approached with a real positive critical multiplier above [`FOLD_APPROACH`] |
+//! | `neimark-sacker` | a complex pair through the circle, or periodic (complex critical pair) ↔ quasi-periodic |
+//! | `chaos-onset` / `chaos-end` | into / out of `chaotic` |
+//! | `grazing` | the class is the same, the contact class changes |
+//! | `jump` | any other class change (a crisis, a jump to a coexisting attractor, divergence) |
+//! | `unresolved` | the location did not narrow the bracket to the tolerance |
+//!
+//! [`Locator`] narrows the bracket with trial results: on a multiplier test function by the
+//! Illinois rule ([`crate::continuation::events::illinois_trial`], the one secant step of the
+//! crate, with the retained end's value halved), and where no value exists (a class change with
+//! no multiplier, or a trial on the far side without one) by bisection on the class. A trial
+//! that is neither the from- nor the to-response narrows from the far side (the from-response
+//! ends before it).
+
+use crate::continuation::events::illinois_trial;
+
+/// A real multiplier: `|Im μ| ≤ REAL_TOL · |μ|`.
+pub const REAL_TOL: f64 = 1e-7;
+
+/// A jump between periodic classes is a `fold` when the from-side's critical multiplier is real,
+/// positive and at least this (the orbit was losing stability through +1).
+pub const FOLD_APPROACH: f64 = 0.5;
+
+/// Most trials one location takes before it gives up (`unresolved`).
+pub const MAX_TRIALS: u32 = 60;
+
+/// The type of a located change (CONTRACT.md "Bifurcations", column `type`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Kind {
+    /// A real multiplier through −1: period n → 2n.
+    PeriodDoubling,
+    /// A real multiplier through +1 (a saddle-node), usually with a jump.
+    Fold,
+    /// A complex pair through the unit circle: periodic → quasi-periodic.
+    NeimarkSacker,
+    /// The contact class changes.
+    Grazing,
+    /// Into chaos.
+    ChaosOnset,
+    /// Out of chaos.
+    ChaosEnd,
+    /// A class change with no multiplier crossing.
+    Jump,
+    /// Not located.
+    Unresolved,
+}
+
+impl Kind {
+    /// Every type, in the contract's order.
+    pub const ALL: [Kind; 8] = [
+        Kind::PeriodDoubling,
+        Kind::Fold,
+        Kind::NeimarkSacker,
+        Kind::Grazing,
+        Kind::ChaosOnset,
+        Kind::ChaosEnd,
+        Kind::Jump,
+        Kind::Unresolved,
+    ];
+
+    /// The contract's name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Kind::PeriodDoubling => "period-doubling",
+            Kind::Fold => "fold",
+            Kind::NeimarkSacker => "neimark-sacker",
+            Kind::Grazing => "grazing",
+            Kind::ChaosOnset => "chaos-onset",
+            Kind::ChaosEnd => "chaos-end",
+            Kind::Jump => "jump",
+            Kind::Unresolved => "unresolved",
+        }
+    }
+
+    /// A short label for figures: `PD`, `F`, `NS`, `G`, `C+`, `C−`, `J`, `?`.
+    pub fn short(self) -> &'static str {
+        match self {
+            Kind::PeriodDoubling => "PD",
+            Kind::Fold => "F",
+            Kind::NeimarkSacker => "NS",
+            Kind::Grazing => "G",
+            Kind::ChaosOnset => "C+",
+            Kind::ChaosEnd => "C-",
+            Kind::Jump => "J",
+            Kind::Unresolved => "?",
+        }
+    }
+}
+
+/// The response class reduced to what typing needs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Regime {
+    /// `period-n`.
+    Periodic(u32),
+    /// `quasi-periodic`.
+    QuasiPeriodic,
+    /// `chaotic`.
+    Chaotic,
+    /// `diverged`, `unclassified` (a failed job) or anything else.
+    Other,
+}
+
+impl Regime {
+    /// From a class name and period as a summary row has them.
+    pub fn of(class: &str, period: u32) -> Regime {
+        match class {
+            "quasi-periodic" => Regime::QuasiPeriodic,
+            "chaotic" => Regime::Chaotic,
+            c if c.starts_with("period-") && period > 0 => Regime::Periodic(period),
+            _ => Regime::Other,
+        }
+    }
+}
+
+/// What one job or trial gives.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Side {
+    /// The class name as a summary row has it (`period-2`, `chaotic`, `diverged`, …).
+    pub class: String,
+    /// Class and period.
+    pub regime: Regime,
+    /// Contact class name (`no-impact`, …; `unclassified` without one).
+    pub contact: String,
+    /// Critical Floquet multiplier `(re, im)` of a periodic response, if computed.
+    pub mu: Option<(f64, f64)>,
+}
+
+impl Side {
+    /// From a summary row's class, period, contact class and critical multiplier.
+    pub fn new(class: &str, period: u32, contact: &str, mu: Option<(f64, f64)>) -> Side {
+        Side {
+            class: class.to_string(),
+            regime: Regime::of(class, period),
+            contact: contact.to_string(),
+            mu,
+        }
+    }
+
+    /// The period (0 when not periodic).
+    pub fn period(&self) -> u32 {
+        match self.regime {
+            Regime::Periodic(n) => n,
+            _ => 0,
+        }
+    }
+
+    /// `|μ|` of the critical multiplier.
+    pub fn mu_abs(&self) -> Option<f64> {
+        self.mu.map(|(re, im)| re.hypot(im))
+    }
+
+    /// The critical multiplier is real (within [`REAL_TOL`]).
+    pub fn mu_real(&self) -> Option<bool> {
+        self.mu.map(|(re, im)| im.abs() <= REAL_TOL * re.hypot(im).max(f64::MIN_POSITIVE))
+    }
+
+    /// Same class and contact class.
+    pub fn same_response(&self, other: &Side) -> bool {
+        self.class == other.class && self.regime == other.regime && self.contact == other.contact
+    }
+}
+
+/// `from` and `to` bracket a change: another class, period or contact class, or critical
+/// multipliers on either side of the unit circle.
+pub fn change(from: &Side, to: &Side) -> bool {
+    if !from.same_response(to) {
+        return true;
+    }
+    matches!((from.mu_abs(), to.mu_abs()), (Some(a), Some(b)) if (a < 1.0) != (b < 1.0))
+}
+
+/// The type of the change from `from` to `to` (both sides; see the module table). `None` when
+/// they do not bracket a change.
+pub fn classify(from: &Side, to: &Side) -> Option<Kind> {
+    if !change(from, to) {
+        return None;
+    }
+    use Regime::*;
+    let crossing = |s: &Side| -> Option<Kind> {
+        let (re, _) = s.mu?;
+        Some(if !s.mu_real()? {
+            Kind::NeimarkSacker
+        } else if re < 0.0 {
+            Kind::PeriodDoubling
+        } else {
+            Kind::Fold
+        })
+    };
+    Some(match (from.regime, to.regime) {
+        (Periodic(n), Periodic(m)) if m == 2 * n || n == 2 * m => Kind::PeriodDoubling,
+        (Periodic(n), Periodic(m)) if n == m => {
+            if from.contact == to.contact {
+                // Same class: the multipliers cross the circle. Type from the side outside.
+                let outside = if from.mu_abs() >= to.mu_abs() { from } else { to };
+                crossing(outside).unwrap_or(Kind::Jump)
+            } else {
+                Kind::Grazing
+            }
+        }
+        (Periodic(_), Periodic(_)) => {
+            let approach = from.mu.filter(|_| from.mu_real() == Some(true));
+            match approach {
+                Some((re, _)) if re >= FOLD_APPROACH => Kind::Fold,
+                _ => Kind::Jump,
+            }
+        }
+        (Periodic(_), QuasiPeriodic) if from.mu_real() == Some(false) => Kind::NeimarkSacker,
+        (QuasiPeriodic, Periodic(_)) if to.mu_real() == Some(false) => Kind::NeimarkSacker,
+        (a, Chaotic) if a != Chaotic => Kind::ChaosOnset,
+        (Chaotic, b) if b != Chaotic => Kind::ChaosEnd,
+        (a, b) if a == b && from.class == to.class => Kind::Grazing,
+        _ => Kind::Jump,
+    })
+}
+
+/// How a location's test function is read off a trial.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TestFunction {
+    /// Period doubling between periods `n` and `2n`: `μ_re + 1` on a period-`n` response with
+    /// a real critical multiplier, `(μ_re − 1) / 4` on a period-`2n` one (the bifurcated
+    /// orbit's multiplier leaves +1 four times as fast as the period-n one leaves −1, so the
+    /// two continue each other through the root).
+    Flip {
+        /// The shorter period.
+        n: u32,
+    },
+    /// `|μ| − 1` on a response of the from-class (a fold or a Neimark–Sacker point).
+    Modulus,
+    /// No test function: bisection on the class.
+    Class,
+}
+
+impl TestFunction {
+    /// The test function for a change of type `kind` from `from` to `to`.
+    pub fn for_change(kind: Kind, from: &Side, to: &Side) -> TestFunction {
+        match (kind, from.regime, to.regime) {
+            (Kind::PeriodDoubling, Regime::Periodic(a), Regime::Periodic(b)) => {
+                TestFunction::Flip { n: a.min(b) }
+            }
+            (Kind::Fold | Kind::NeimarkSacker, _, _) if from.mu.is_some() => TestFunction::Modulus,
+            _ => TestFunction::Class,
+        }
+    }
+
+    /// The value at a trial whose response is `s` on the from-branch side `from`, if any.
+    pub fn value(self, from: &Side, s: &Side) -> Option<f64> {
+        let (re, _) = s.mu?;
+        match (self, s.regime) {
+            (TestFunction::Flip { n }, Regime::Periodic(p)) if s.mu_real() == Some(true) => {
+                if p == n {
+                    Some(re + 1.0)
+                } else if p == 2 * n {
+                    Some(0.25 * (re - 1.0))
+                } else {
+                    None
+                }
+            }
+            (TestFunction::Modulus, r) if r == from.regime => s.mu_abs().map(|a| a - 1.0),
+            _ => None,
+        }
+    }
+}
+
+/// One end of the bracket: axis value, the response there, the test value.
+#[derive(Debug, Clone, PartialEq)]
+pub struct End {
+    /// Axis value.
+    pub x: f64,
+    /// Response.
+    pub side: Side,
+    /// Test function value (when the test function has one there).
+    pub value: Option<f64>,
+}
+
+/// The bracket of one change and the rule that narrows it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Locator {
+    /// The grid type of the change (from the two grid neighbours).
+    pub kind: Kind,
+    /// The test function.
+    pub test: TestFunction,
+    /// The from-end (the chain predecessor's side).
+    pub lo: End,
+    /// The to-end.
+    pub hi: End,
+    /// Trials fed so far.
+    pub trials: u32,
+    /// Final bracket width asked for.
+    pub tol: f64,
+    /// Which end moved last (for the Illinois halving: an end retained twice in a row has its
+    /// value halved): -1 the from-end, +1 the to-end.
+    side: i8,
+    /// The value used for the Illinois secant (halved on repeated retention).
+    f_lo: Option<f64>,
+    f_hi: Option<f64>,
+}
+
+/// Which side of the change a trial landed on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    /// The from-side: the from-end moves to the trial.
+    From,
+    /// The to-side (or elsewhere): the to-end moves to the trial.
+    To,
+}
+
+impl Locator {
+    /// The bracket between grid neighbours `from` at `x_from` and `to` at `x_to`; `None` when
+    /// they do not bracket a change.
+    pub fn new(x_from: f64, from: Side, x_to: f64, to: Side, tol: f64) -> Option<Locator> {
+        let kind = classify(&from, &to)?;
+        let test = TestFunction::for_change(kind, &from, &to);
+        let v_lo = test.value(&from, &from);
+        let v_hi = test.value(&from, &to);
+        // The secant needs a sign change between the ends; without one, bisect.
+        let secant = matches!((v_lo, v_hi), (Some(a), Some(b)) if a * b < 0.0);
+        let (f_lo, f_hi) = if secant { (v_lo, v_hi) } else { (None, None) };
+        Some(Locator {
+            kind,
+            test,
+            lo: End { x: x_from, side: from, value: v_lo },
+            hi: End { x: x_to, side: to, value: v_hi },
+            trials: 0,
+            tol,
+            side: 0,
+            f_lo,
+            f_hi,
+        })
+    }
+
+    /// The bracket width on the axis.
+    pub fn width(&self) -> f64 {
+        (self.hi.x - self.lo.x).abs()
+    }
+
+    /// Done: the bracket is within the tolerance, or the trials are spent.
+    pub fn done(&self) -> bool {
+        self.width() <= self.tol || self.trials >= MAX_TRIALS
+    }
+
+    /// The next trial's axis value (`None` when done): the Illinois point when both ends have a
+    /// test value, else the midpoint.
+    pub fn next(&self) -> Option<f64> {
+        if self.done() {
+            return None;
+        }
+        let x = match (self.f_lo, self.f_hi) {
+            (Some(a), Some(b)) => illinois_trial(self.lo.x, a, self.hi.x, b),
+            _ => 0.5 * (self.lo.x + self.hi.x),
+        };
+        // A trial that would not narrow (rounding at the end of the bracket) is the midpoint.
+        let (a, b) = (self.lo.x.min(self.hi.x), self.lo.x.max(self.hi.x));
+        Some(if x > a && x < b { x } else { 0.5 * (a + b) })
+    }
+
+    /// Which side a trial with response `s` is on: by the sign of the test value when both it
+    /// and the from-end's exist, else by the class (the from-response is the from-side, anything
+    /// else the to-side).
+    pub fn verdict(&self, s: &Side, value: Option<f64>) -> Verdict {
+        if let (Some(v), Some(f)) = (value, self.lo.value) {
+            return if v * f > 0.0 { Verdict::From } else { Verdict::To };
+        }
+        if s.same_response(&self.lo.side) && !change(&self.lo.side, s) {
+            Verdict::From
+        } else {
+            Verdict::To
+        }
+    }
+
+    /// Narrows the bracket with the trial at `x` whose response is `s`.
+    pub fn feed(&mut self, x: f64, s: Side) {
+        self.trials += 1;
+        let value = self.test.value(&self.lo.side, &s);
+        let end = End { x, side: s, value };
+        match self.verdict(&end.side, value) {
+            Verdict::From => {
+                self.lo = end;
+                self.f_lo = value.filter(|_| self.hi.value.is_some());
+                if self.side == -1 {
+                    self.f_hi = self.f_hi.map(|f| 0.5 * f);
+                }
+                self.side = -1;
+            }
+            Verdict::To => {
+                self.hi = end;
+                self.f_hi = value.filter(|_| self.lo.value.is_some());
+                if self.side == 1 {
+                    self.f_lo = self.f_lo.map(|f| 0.5 * f);
+                }
+                self.side = 1;
+            }
+        }
+        // Illinois needs a sign change between the ends' values; without one, bisect.
+        if !matches!((self.f_lo, self.f_hi), (Some(a), Some(b)) if a * b < 0.0) {
+            self.f_lo = None;
+            self.f_hi = None;
+        }
+    }
+
+    /// The located point: the secant root of the ends' test values when both exist, else the
+    /// bracket's midpoint.
+    pub fn point(&self) -> f64 {
+        match (self.lo.value, self.hi.value) {
+            (Some(a), Some(b)) if a * b < 0.0 => {
+                let x = self.hi.x - b * (self.hi.x - self.lo.x) / (b - a);
+                if x.is_finite() {
+                    x
+                } else {
+                    0.5 * (self.lo.x + self.hi.x)
+                }
+            }
+            _ => 0.5 * (self.lo.x + self.hi.x),
+        }
+    }
+
+    /// The final type: from the bracket's ends (a trial may have found the change to be another
+    /// than the grid neighbours suggest), `unresolved` when the bracket is still wider than the
+    /// tolerance.
+    pub fn final_kind(&self) -> Kind {
+        if self.width() > self.tol {
+            return Kind::Unresolved;
+        }
+        classify(&self.lo.side, &self.hi.side).unwrap_or(self.kind)
+    }
+
+    /// The critical multiplier at the located point: at a period doubling that of the end on
+    /// the period-n orbit (≈ −1 there), else the from-end's, else the to-end's.
+    pub fn mu(&self) -> Option<(f64, f64)> {
+        if let TestFunction::Flip { n } = self.test {
+            if let Some(e) = [&self.lo, &self.hi].into_iter().find(|e| e.side.period() == n) {
+                if e.side.mu.is_some() {
+                    return e.side.mu;
+                }
+            }
+        }
+        self.lo.side.mu.or(self.hi.side.mu)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn side(class: &str, period: u32, contact: &str, mu: Option<(f64, f64)>) -> Side {
+        Side::new(class, period, contact, mu)
+    }
+
+    #[test]
+    fn types_from_both_sides() {
+        let p1 = side("period-1", 1, "single-sided", Some((-0.9, 0.0)));
+        let p2 = side("period-2", 2, "single-sided", Some((0.8, 0.0)));
+        assert_eq!(classify(&p1, &p2), Some(Kind::PeriodDoubling));
+        assert_eq!(classify(&p2, &p1), Some(Kind::PeriodDoubling), "period halving seen downwards");
+        let out = side("period-1", 1, "single-sided", Some((-1.05, 0.0)));
+        assert_eq!(classify(&p1, &out), Some(Kind::PeriodDoubling), "a multiplier through -1");
+        let plus = side("period-1", 1, "single-sided", Some((0.97, 0.0)));
+        let p3 = side("period-3", 3, "double-sided", None);
+        assert_eq!(classify(&plus, &p3), Some(Kind::Fold), "a jump approached through +1");
+        assert_eq!(classify(&p1, &p3), Some(Kind::Jump), "approached through -1: no fold");
+        let torus = side("period-1", 1, "single-sided", Some((0.3, 0.9)));
+        let qp = side("quasi-periodic", 0, "single-sided", None);
+        assert_eq!(classify(&torus, &qp), Some(Kind::NeimarkSacker));
+        assert_eq!(classify(&qp, &torus), Some(Kind::NeimarkSacker));
+        let ch = side("chaotic", 0, "single-sided", None);
+        assert_eq!(classify(&qp, &ch), Some(Kind::ChaosOnset));
+        assert_eq!(classify(&ch, &p3), Some(Kind::ChaosEnd));
+        let graze = side("period-1", 1, "no-impact", Some((-0.9, 0.0)));
+        assert_eq!(classify(&graze, &p1), Some(Kind::Grazing));
+        assert_eq!(classify(&p1, &p1), None);
+        let div = side("diverged", 0, "unclassified", None);
+        assert_eq!(classify(&p1, &div), Some(Kind::Jump));
+        assert_eq!(
+            classify(&qp, &side("quasi-periodic", 0, "double-sided", None)),
+            Some(Kind::Grazing)
+        );
+    }
+
+    /// A model period doubling at x* = 0.3: μ_n = -1 - (x - x*) on the period-1 side, the
+    /// period-2 orbit's μ = 1 - 4 (x - x*) beyond. The secant converges in few trials.
+    #[test]
+    fn flip_test_function_locates_fast_and_to_the_tolerance() {
+        let at = |x: f64| {
+            let s = x - 0.3;
+            if s < 0.0 {
+                side("period-1", 1, "no-impact", Some((-1.0 - s, 0.0)))
+            } else {
+                side("period-2", 2, "no-impact", Some((1.0 - 4.0 * s - 3.0 * s * s, 0.0)))
+            }
+        };
+        let mut loc = Locator::new(0.2, at(0.2), 0.4, at(0.4), 1e-9).expect("a change");
+        assert_eq!(loc.test, TestFunction::Flip { n: 1 });
+        while let Some(x) = loc.next() {
+            loc.feed(x, at(x));
+        }
+        assert_eq!(loc.final_kind(), Kind::PeriodDoubling);
+        assert!((loc.point() - 0.3).abs() < 1e-9, "{} {loc:?}", loc.point());
+        assert!(loc.trials <= 12, "{} trials", loc.trials);
+        let (re, _) = loc.mu().expect("mu");
+        assert!((re + 1.0).abs() < 1e-8, "{re}");
+    }
+
+    /// A class change with no multiplier at x* = 0.123: bisection, one bit a trial; a trial
+    /// that fails (another class) narrows from the far side.
+    #[test]
+    fn class_changes_bisect_and_failed_trials_narrow_from_the_far_side() {
+        let at = |x: f64| {
+            if x < 0.123 {
+                side("quasi-periodic", 0, "single-sided", None)
+            } else if x < 0.124 {
+                side("unclassified", 0, "unclassified", None)
+            } else {
+                side("chaotic", 0, "single-sided", None)
+            }
+        };
+        let mut loc = Locator::new(0.1, at(0.1), 0.2, at(0.2), 1e-6).expect("a change");
+        assert_eq!(loc.kind, Kind::ChaosOnset);
+        while let Some(x) = loc.next() {
+            loc.feed(x, at(x));
+        }
+        assert!(loc.width() <= 1e-6 && (loc.point() - 0.123).abs() <= 1e-6);
+        assert_eq!(loc.trials, 17, "log2(0.1 / 1e-6) = 16.6");
+        assert_eq!(loc.final_kind(), Kind::Jump, "the end beyond is the failed class");
+    }
+
+    use crate::response::{run_response, ResponseConfig};
+    use crate::solver::Rk4;
+    use crate::system::Vector;
+    use crate::systems::Mathieu;
+
+    const ZETA: f64 = 0.05;
+    const EPS: f64 = 0.5;
+
+    /// An ordinary sweep job on the Mathieu equation: the response from `x0`, its side.
+    fn mathieu_job(omega: f64, x0: &Vector<2>) -> (Side, Vector<2>) {
+        let sys = Mathieu { zeta: ZETA, eps: EPS, omega };
+        let cfg = ResponseConfig {
+            transient_periods: 20,
+            record_periods: 16,
+            max_transient_periods: Some(20),
+            probe: 0,
+            probe_rate: 1,
+            ..Default::default()
+        };
+        let mut p = Rk4::<2>::with_steps(1024);
+        let mut t = Rk4::<4>::with_steps(1024);
+        let r = run_response(&sys, &mut p, &mut t, x0, &cfg);
+        let mu = r.floquet.as_ref().and_then(|f| f.critical());
+        let side = Side::new(&r.class.as_str(), r.period, r.contact.as_str(), mu);
+        (side, r.final_state)
+    }
+
+    /// The independent Floquet computation: the fundamental matrix over one period by classical
+    /// RK4 at 20 000 steps (written out here, not the crate's solvers), and `det(Φ + I)`, which
+    /// vanishes where a multiplier is −1.
+    fn flip_determinant(omega: f64) -> f64 {
+        let period = 2.0 * std::f64::consts::PI / omega;
+        let steps = 20_000;
+        let h = period / steps as f64;
+        let f = |t: f64, y: [f64; 4]| -> [f64; 4] {
+            // Columns (x, v) of the fundamental matrix: [x1, v1, x2, v2].
+            let k = 1.0 + EPS * (omega * t).cos();
+            [y[1], -2.0 * ZETA * y[1] - k * y[0], y[3], -2.0 * ZETA * y[3] - k * y[2]]
+        };
+        let mut y = [1.0, 0.0, 0.0, 1.0];
+        for i in 0..steps {
+            let t = i as f64 * h;
+            let add = |a: [f64; 4], b: [f64; 4], c: f64| -> [f64; 4] {
+                [a[0] + c * b[0], a[1] + c * b[1], a[2] + c * b[2], a[3] + c * b[3]]
+            };
+            let k1 = f(t, y);
+            let k2 = f(t + 0.5 * h, add(y, k1, 0.5 * h));
+            let k3 = f(t + 0.5 * h, add(y, k2, 0.5 * h));
+            let k4 = f(t + h, add(y, k3, h));
+            for j in 0..4 {
+                y[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+            }
+        }
+        // Φ = [[x1, x2], [v1, v2]]: det(Φ + I) = (x1 + 1)(v2 + 1) − x2 v1.
+        (y[0] + 1.0) * (y[3] + 1.0) - y[2] * y[1]
+    }
+
+    /// issue 15: the damped Mathieu equation's principal tongue. A coarse sweep in ω (each job
+    /// from its lower neighbour's final state) brackets the lower boundary, where a real
+    /// multiplier passes −1; the locator's trials, ordinary jobs, put it within 1e-6 of the
+    /// boundary from the independent Floquet computation (bisection on det(Φ + I) to 1e-12).
+    #[test]
+    fn mathieu_tongue_boundary_is_located_to_1e_6() {
+        let grid: Vec<f64> = (0..9).map(|i| 1.5 + 0.05 * i as f64).collect();
+        let mut x = Vector::<2>::zeros();
+        let mut jobs = Vec::new();
+        for &w in &grid {
+            let (side, end) = mathieu_job(w, &x);
+            x = end;
+            jobs.push((w, side, end));
+        }
+        let i = jobs
+            .windows(2)
+            .position(|p| change(&p[0].1, &p[1].1))
+            .expect("the sweep enters the tongue");
+        let (w_lo, from, start) = jobs[i].clone();
+        let (w_hi, to, _) = jobs[i + 1].clone();
+        let mut loc = Locator::new(w_lo, from, w_hi, to, 1e-7).expect("a change");
+        assert_eq!(loc.kind, Kind::PeriodDoubling, "{loc:?}");
+        assert_eq!(loc.test, TestFunction::Flip { n: 1 });
+        while let Some(w) = loc.next() {
+            let (side, _) = mathieu_job(w, &start);
+            loc.feed(w, side);
+        }
+        assert_eq!(loc.final_kind(), Kind::PeriodDoubling);
+        // The independent boundary: det(Φ + I) changes sign in the same bracket.
+        let (mut a, mut b) = (w_lo, w_hi);
+        let fa = flip_determinant(a);
+        assert!(fa * flip_determinant(b) < 0.0);
+        while b - a > 1e-12 {
+            let m = 0.5 * (a + b);
+            if flip_determinant(m) * fa > 0.0 {
+                a = m;
+            } else {
+                b = m;
+            }
+        }
+        let truth = 0.5 * (a + b);
+        let located = loc.point();
+        eprintln!("located {located:.10} in {} trials, independent {truth:.10}", loc.trials);
+        assert!((located - truth).abs() <= 1e-6, "located {located} vs {truth}");
+        let (re, im) = loc.mu().expect("mu");
+        assert!((re + 1.0).abs() < 1e-5 && im.abs() < 1e-9, "mu {re} {im}");
+        assert!(loc.trials <= 15, "{} trials", loc.trials);
+    }
+}

@@ -1,0 +1,259 @@
+//! Bifurcations of a sweep (issue 15): the changes between neighbouring jobs of a chain,
+//! located by trial jobs and typed (`facegear_core::analysis::bifurcation`), and
+//! `facegear bifurcations DIR [--json]`.
+//!
+//! Along a warm-started chain every pair of consecutive jobs whose class, period, contact class
+//! or critical multiplier (inside / outside the unit circle) differ is located on ω_h: each trial
+//! job runs at a value inside the bracket from the state the chain handed from the from-job to
+//! the to-job (the from-job's final state), so it stays on the from-job's branch, with the
+//! sweep's solver and analysis settings — an ordinary job whose result is a function of the plan
+//! alone. A trial that fails or diverges is a response like any other (it narrows from the far
+//! side). The pairs of one unit are located in parallel on the sweep's pool once the unit is
+//! resolved, and their rows travel with the unit's rows into the same commit, so threads,
+//! segments, shards and `--resume` do not change the table.
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::Path;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+use facegear_core::analysis::bifurcation::{Kind, Locator, Side};
+use facegear_core::model::State;
+use facegear_core::response::ResponseConfig;
+use facegear_planner::{Job, Plan};
+use rayon::prelude::*;
+use serde_json::json;
+
+use crate::cli::BifurcationsArgs;
+use crate::dataset::bifurcations::{counts_by_type, read_bifurcations, BifurcationRow};
+use crate::dataset::SummaryRow;
+use crate::failure::bad;
+use crate::job::{job_class, Workspace};
+use crate::sweep::job_base;
+
+/// The cost of locating, for the manifest and the log.
+#[derive(Debug, Default)]
+pub struct LocateStats {
+    /// Changes located.
+    pub located: AtomicU64,
+    /// Trial jobs run.
+    pub trials: AtomicU64,
+    /// Wall time of the locations, summed over workers (ns).
+    pub nanos: AtomicU64,
+}
+
+/// The side of a summary row.
+pub(crate) fn side_of(row: &SummaryRow) -> Side {
+    Side::new(&row.class, row.period, &row.contact, row.mu_re.zip(row.mu_im))
+}
+
+/// Two consecutive jobs of a chain: the from-job's row, the to-job's row, and the state the
+/// chain handed from one to the other (`None`: the static equilibrium).
+pub(crate) struct Pair {
+    pub from: SummaryRow,
+    pub to: SummaryRow,
+    pub start: Option<State>,
+}
+
+/// The located changes of `pairs` (those that bracket one), in pair order; the pairs run in
+/// parallel on the current pool. Nothing when `[analysis] locate = false`.
+pub(crate) fn locate_pairs(
+    plan: &Plan,
+    pairs: Vec<Pair>,
+    cfg: &ResponseConfig,
+    stats: &LocateStats,
+) -> Vec<BifurcationRow> {
+    if !plan.analysis.locate {
+        return Vec::new();
+    }
+    let pairs: Vec<Pair> = pairs
+        .into_iter()
+        .filter(|p| {
+            facegear_core::analysis::bifurcation::change(&side_of(&p.from), &side_of(&p.to))
+        })
+        .collect();
+    if pairs.is_empty() {
+        return Vec::new();
+    }
+    pairs.into_par_iter().filter_map(|p| locate_pair(plan, &p, cfg, stats)).collect()
+}
+
+/// Locates one pair on ω_h.
+fn locate_pair(
+    plan: &Plan,
+    pair: &Pair,
+    cfg: &ResponseConfig,
+    stats: &LocateStats,
+) -> Option<BifurcationRow> {
+    let started = Instant::now();
+    let job = plan.job(pair.from.job_id)?;
+    let tol = plan.analysis.locate_tol;
+    let mut loc =
+        Locator::new(pair.from.omega, side_of(&pair.from), pair.to.omega, side_of(&pair.to), tol)?;
+    let mut ws = Workspace::new(&plan.solver);
+    while let Some(w) = loc.next() {
+        let side = trial(plan, &job, w, pair.start.as_ref(), &mut ws, cfg);
+        loc.feed(w, side);
+    }
+    stats.located.fetch_add(1, Ordering::Relaxed);
+    stats.trials.fetch_add(u64::from(loc.trials), Ordering::Relaxed);
+    stats.nanos.fetch_add(started.elapsed().as_nanos() as u64, Ordering::Relaxed);
+    Some(row_of(&loc, &job, pair, "omega"))
+}
+
+/// The table row of a finished location.
+fn row_of(loc: &Locator, job: &Job, pair: &Pair, axis: &str) -> BifurcationRow {
+    let point = loc.point();
+    let (mu_re, mu_im) = match loc.mu() {
+        Some((re, im)) => (Some(re), Some(im)),
+        None => (None, None),
+    };
+    BifurcationRow {
+        axis: axis.to_string(),
+        omega: point,
+        backlash: job.backlash,
+        direction: job.direction.as_str().to_string(),
+        kind: loc.final_kind().as_str().to_string(),
+        from_class: loc.lo.side.class.clone(),
+        to_class: loc.hi.side.class.clone(),
+        from_period: loc.lo.side.period(),
+        to_period: loc.hi.side.period(),
+        mu_re,
+        mu_im,
+        lo: loc.lo.x.min(loc.hi.x),
+        hi: loc.lo.x.max(loc.hi.x),
+        job_lo: pair.from.job_id,
+        job_hi: pair.to.job_id,
+        trials: loc.trials,
+    }
+}
+
+/// One trial job: `job` at `omega`, from `start`. A job that fails (or panics) is
+/// `unclassified`, like its summary row would be.
+fn trial(
+    plan: &Plan,
+    job: &Job,
+    omega: f64,
+    start: Option<&State>,
+    ws: &mut Workspace,
+    cfg: &ResponseConfig,
+) -> Side {
+    let mut at = *job;
+    at.omega = omega;
+    let outcome = catch_unwind(AssertUnwindSafe(|| {
+        let p = ws.job_params(&job_base(plan, &at), at.backlash)?;
+        ws.run(&p, omega, start, cfg)
+    }));
+    match outcome {
+        Ok(Ok(r)) => {
+            let (class, period, contact, _) = job_class(&r);
+            let mu = if r.status.as_str() == "failed" {
+                None
+            } else {
+                r.floquet.as_ref().and_then(|f| f.critical())
+            };
+            Side::new(&class, period, &contact, mu)
+        }
+        _ => Side::new("unclassified", 0, crate::job::CONTACT_UNCLASSIFIED, None),
+    }
+}
+
+/// The consecutive pairs of a chain's runs `rows` (each with the state it handed on), the
+/// first paired with the chain's job before them (`before`, with the state it handed on).
+pub(crate) fn chain_pairs<'a>(
+    before: Option<(&'a SummaryRow, Option<&'a State>)>,
+    runs: impl Iterator<Item = (&'a SummaryRow, Option<&'a State>)>,
+) -> Vec<Pair> {
+    let mut pairs = Vec::new();
+    let mut prev = before;
+    for (row, next) in runs {
+        if let Some((from, start)) = prev {
+            pairs.push(Pair { from: from.clone(), to: row.clone(), start: start.copied() });
+        }
+        prev = Some((row, next));
+    }
+    pairs
+}
+
+/// The manifest's `bifurcations` entry: rows per type, and the cost (trial jobs from the table;
+/// seconds of this run's locations, summed over workers).
+pub(crate) fn manifest_entry(dir: &Path, stats: &LocateStats, plan: &Plan) -> serde_json::Value {
+    let rows = read_bifurcations(dir).unwrap_or_default();
+    let types: Vec<&str> = Kind::ALL.iter().map(|k| k.as_str()).collect();
+    json!({
+        "locate": plan.analysis.locate,
+        "locate_tol": plan.analysis.locate_tol,
+        "rows": rows.len(),
+        "types": counts_by_type(&rows, &types),
+        "trial_jobs": rows.iter().map(|r| u64::from(r.trials)).sum::<u64>(),
+        "trial_jobs_this_run": stats.trials.load(Ordering::Relaxed),
+        "seconds_this_run": stats.nanos.load(Ordering::Relaxed) as f64 * 1e-9,
+    })
+}
+
+/// `facegear bifurcations DIR [--json]`.
+pub fn run(args: &BifurcationsArgs) -> anyhow::Result<ExitCode> {
+    if !args.dir.join(crate::dataset::FINGERPRINT_FILE).exists() {
+        crate::failure::bad_input!("{} is not a facegear dataset", args.dir.display());
+    }
+    let rows = read_bifurcations(&args.dir).map_err(bad)?;
+    if args.json {
+        let list: Vec<serde_json::Value> = rows.iter().map(row_json).collect();
+        println!("{}", serde_json::to_string_pretty(&serde_json::Value::from(list))?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("{}", table_text(&rows));
+    Ok(ExitCode::SUCCESS)
+}
+
+fn row_json(r: &BifurcationRow) -> serde_json::Value {
+    json!({
+        "axis": r.axis, "omega": r.omega, "backlash": r.backlash, "direction": r.direction,
+        "type": r.kind, "from_class": r.from_class, "to_class": r.to_class,
+        "from_period": r.from_period, "to_period": r.to_period, "mu_re": r.mu_re,
+        "mu_im": r.mu_im, "lo": r.lo, "hi": r.hi, "job_lo": r.job_lo, "job_hi": r.job_hi,
+        "trials": r.trials,
+    })
+}
+
+/// The rows as an aligned text table (also the README's table, as Markdown with `|`).
+pub(crate) fn table_text(rows: &[BifurcationRow]) -> String {
+    let head =
+        ["axis", "direction", "omega", "backlash", "type", "from", "to", "mu", "bracket", "trials"];
+    let mut lines: Vec<Vec<String>> = vec![head.iter().map(|s| s.to_string()).collect()];
+    for r in rows {
+        let mu = match (r.mu_re, r.mu_im) {
+            (Some(re), Some(im)) if im.abs() > 0.0 => format!("{re:.5}{im:+.5}i"),
+            (Some(re), _) => format!("{re:.6}"),
+            _ => "-".into(),
+        };
+        lines.push(vec![
+            r.axis.clone(),
+            r.direction.clone(),
+            format!("{:.7}", r.omega),
+            format!("{:.4}", r.backlash),
+            r.kind.clone(),
+            r.from_class.clone(),
+            r.to_class.clone(),
+            mu,
+            format!("{:.1e}", r.hi - r.lo),
+            r.trials.to_string(),
+        ]);
+    }
+    let widths: Vec<usize> =
+        (0..head.len()).map(|c| lines.iter().map(|l| l[c].len()).max().unwrap_or(0)).collect();
+    let mut out = String::new();
+    for (i, l) in lines.iter().enumerate() {
+        let cells: Vec<String> =
+            l.iter().zip(&widths).map(|(s, w)| format!("{s:<w$}", w = *w)).collect();
+        out.push_str(cells.join("  ").trim_end());
+        if i + 1 < lines.len() {
+            out.push('\n');
+        }
+    }
+    if rows.is_empty() {
+        out.push_str("\n(no bifurcations located)");
+    }
+    out
+}

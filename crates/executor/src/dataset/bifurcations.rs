@@ -1,0 +1,311 @@
+//! The located-bifurcation table, `DIR/bifurcations/part-<prefix>-<seq>.parquet`
+//! (docs/interface.md "Bifurcations").
+//!
+//! A bifurcation part carries the rows located in the units of the summary part of the same
+//! name and is written just before that part's points and summary (the commit point): a
+//! bifurcation part without its summary part is an orphan of an interrupted commit and is
+//! removed on resume ([`remove_orphans`]), like a points part.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::path::Path;
+use std::sync::Arc;
+
+use arrow_array::cast::AsArray;
+use arrow_array::types::{Float64Type, UInt32Type, UInt64Type};
+use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array};
+use arrow_schema::{DataType, Field, Schema, SchemaRef};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+
+use super::writer::{write_parquet, writer_properties};
+use super::{DatasetError, SUMMARY_DIR};
+
+/// Sub-directory holding the bifurcation parts.
+pub const BIFURCATIONS_DIR: &str = "bifurcations";
+
+/// One located change between neighbouring jobs: one row of `bifurcations/*.parquet`.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct BifurcationRow {
+    /// The axis it was located on (`omega`, `backlash`).
+    pub axis: String,
+    /// The located point.
+    pub omega: f64,
+    pub backlash: f64,
+    /// The chain's direction (`up`, `down`, `independent`).
+    pub direction: String,
+    /// `period-doubling`, `fold`, …
+    pub kind: String,
+    /// Class and period at the from-end and the to-end of the final bracket.
+    pub from_class: String,
+    pub to_class: String,
+    pub from_period: u32,
+    pub to_period: u32,
+    /// The critical multiplier at the located point (null when none was computed).
+    pub mu_re: Option<f64>,
+    pub mu_im: Option<f64>,
+    /// The final bracket on the axis (ascending).
+    pub lo: f64,
+    pub hi: f64,
+    /// The grid neighbours: the chain predecessor and its successor.
+    pub job_lo: u64,
+    pub job_hi: u64,
+    /// Trial jobs the location took.
+    pub trials: u32,
+}
+
+/// Column name, type, nullable, unit, meaning: the one list (schema, writer, reader).
+const COLUMNS: &[(&str, DataType, bool, &str, &str)] = &[
+    ("axis", DataType::Utf8, false, "", "the swept key the change was located on: omega | backlash"),
+    ("omega", DataType::Float64, false, "1", "dimensionless mesh frequency omega_h of the located point"),
+    ("backlash", DataType::Float64, false, "1", "dimensionless half backlash b of the located point"),
+    ("direction", DataType::Utf8, false, "", "sweep direction of the chain: independent | up | down"),
+    ("type", DataType::Utf8, false, "", "period-doubling | fold | neimark-sacker | grazing | chaos-onset | chaos-end | jump | unresolved"),
+    ("from_class", DataType::Utf8, false, "", "class at the from-end of the final bracket (the chain predecessor's side)"),
+    ("to_class", DataType::Utf8, false, "", "class at the to-end of the final bracket"),
+    ("from_period", DataType::UInt32, false, "forcing periods", "period at the from-end, 0 when not periodic"),
+    ("to_period", DataType::UInt32, false, "forcing periods", "period at the to-end, 0 when not periodic"),
+    ("mu_re", DataType::Float64, true, "1", "critical Floquet multiplier at the located point, real part"),
+    ("mu_im", DataType::Float64, true, "1", "critical Floquet multiplier at the located point, imaginary part"),
+    ("lo", DataType::Float64, false, "1", "lower end of the final bracket on the axis"),
+    ("hi", DataType::Float64, false, "1", "upper end of the final bracket on the axis"),
+    ("job_lo", DataType::UInt64, false, "", "job id of the from-side grid neighbour"),
+    ("job_hi", DataType::UInt64, false, "", "job id of the to-side grid neighbour"),
+    ("trials", DataType::UInt32, false, "", "trial jobs run to locate it"),
+];
+
+/// The Arrow schema of the table, each field with its `description` and `unit` metadata.
+pub fn bifurcations_schema() -> SchemaRef {
+    Arc::new(Schema::new(
+        COLUMNS
+            .iter()
+            .map(|(name, ty, null, unit, desc)| {
+                Field::new(*name, ty.clone(), *null).with_metadata(std::collections::HashMap::from(
+                    [
+                        ("description".to_string(), desc.to_string()),
+                        ("unit".to_string(), unit.to_string()),
+                    ],
+                ))
+            })
+            .collect::<Vec<_>>(),
+    ))
+}
+
+fn to_batch(rows: &[BifurcationRow]) -> Result<RecordBatch, arrow_schema::ArrowError> {
+    let s = |f: fn(&BifurcationRow) -> &str| -> ArrayRef {
+        Arc::new(StringArray::from_iter_values(rows.iter().map(f)))
+    };
+    let f = |g: fn(&BifurcationRow) -> f64| -> ArrayRef {
+        Arc::new(Float64Array::from_iter_values(rows.iter().map(g)))
+    };
+    let o = |g: fn(&BifurcationRow) -> Option<f64>| -> ArrayRef {
+        Arc::new(rows.iter().map(|r| g(r).filter(|v| !v.is_nan())).collect::<Float64Array>())
+    };
+    let u = |g: fn(&BifurcationRow) -> u32| -> ArrayRef {
+        Arc::new(UInt32Array::from_iter_values(rows.iter().map(g)))
+    };
+    let j = |g: fn(&BifurcationRow) -> u64| -> ArrayRef {
+        Arc::new(UInt64Array::from_iter_values(rows.iter().map(g)))
+    };
+    RecordBatch::try_new(
+        bifurcations_schema(),
+        vec![
+            s(|r| &r.axis),
+            f(|r| r.omega),
+            f(|r| r.backlash),
+            s(|r| &r.direction),
+            s(|r| &r.kind),
+            s(|r| &r.from_class),
+            s(|r| &r.to_class),
+            u(|r| r.from_period),
+            u(|r| r.to_period),
+            o(|r| r.mu_re),
+            o(|r| r.mu_im),
+            f(|r| r.lo),
+            f(|r| r.hi),
+            j(|r| r.job_lo),
+            j(|r| r.job_hi),
+            u(|r| r.trials),
+        ],
+    )
+}
+
+/// Writes `rows` as `dir/bifurcations/<name>` (temp → fsync → rename), creating the
+/// sub-directory; nothing for no rows.
+pub fn write_part(
+    dir: &Path,
+    name: &str,
+    prefix: &str,
+    rows: &[BifurcationRow],
+) -> Result<(), DatasetError> {
+    if rows.is_empty() {
+        return Ok(());
+    }
+    let sub = dir.join(BIFURCATIONS_DIR);
+    std::fs::create_dir_all(&sub).map_err(|e| DatasetError::io("create", &sub, e))?;
+    let batch = to_batch(rows)
+        .map_err(|e| DatasetError::arrow("build bifurcations batch for", sub.join(name), e))?;
+    write_parquet(&sub, name, prefix, &writer_properties(), &batch, Vec::new())
+}
+
+/// The part files of `dir/bifurcations/`, sorted by name.
+fn part_names(dir: &Path) -> Result<Vec<String>, DatasetError> {
+    let sub = dir.join(BIFURCATIONS_DIR);
+    if !sub.is_dir() {
+        return Ok(Vec::new());
+    }
+    let mut names: Vec<String> = std::fs::read_dir(&sub)
+        .map_err(|e| DatasetError::io("list", &sub, e))?
+        .filter_map(|e| e.ok()?.file_name().to_str().map(str::to_string))
+        .filter(|n| n.ends_with(".parquet") && !n.starts_with('.'))
+        .collect();
+    names.sort();
+    Ok(names)
+}
+
+/// Removes the bifurcation parts of prefix `prefix` whose summary part does not exist (an
+/// interrupted commit, or a damaged pair removed by the resume repair). Returns how many.
+pub fn remove_orphans(dir: &Path, prefix: &str) -> Result<usize, DatasetError> {
+    let mut removed = 0;
+    let own = format!("part-{prefix}-");
+    for name in part_names(dir)? {
+        if name.starts_with(&own) && !dir.join(SUMMARY_DIR).join(&name).exists() {
+            let path = dir.join(BIFURCATIONS_DIR).join(&name);
+            std::fs::remove_file(&path).map_err(|e| DatasetError::io("remove", &path, e))?;
+            removed += 1;
+        }
+    }
+    Ok(removed)
+}
+
+/// Every row of the committed bifurcation parts (those with a summary part), sorted by axis,
+/// direction, the from-job and the located point: the table's canonical order.
+pub fn read_bifurcations(dir: &Path) -> Result<Vec<BifurcationRow>, DatasetError> {
+    let mut rows = Vec::new();
+    for name in part_names(dir)? {
+        if !dir.join(SUMMARY_DIR).join(&name).exists() {
+            continue;
+        }
+        let path = dir.join(BIFURCATIONS_DIR).join(&name);
+        let file = File::open(&path).map_err(|e| DatasetError::io("open", &path, e))?;
+        let reader = ParquetRecordBatchReaderBuilder::try_new(file)
+            .and_then(|b| b.build())
+            .map_err(|e| DatasetError::parquet("read", &path, e))?;
+        for batch in reader {
+            let batch = batch.map_err(|e| DatasetError::arrow("decode", path.clone(), e))?;
+            read_batch(&batch, &mut rows)
+                .map_err(|what| DatasetError::CorruptPart { path: path.clone(), what })?;
+        }
+    }
+    rows.sort_by(|a, b| {
+        (&a.axis, &a.direction, a.job_lo, a.job_hi)
+            .cmp(&(&b.axis, &b.direction, b.job_lo, b.job_hi))
+            .then(a.omega.total_cmp(&b.omega))
+            .then(a.backlash.total_cmp(&b.backlash))
+    });
+    Ok(rows)
+}
+
+fn read_batch(batch: &RecordBatch, rows: &mut Vec<BifurcationRow>) -> Result<(), String> {
+    let col = |name: &str| batch.column_by_name(name).ok_or(format!("no column `{name}`"));
+    let text = |name: &str| -> Result<Vec<String>, String> {
+        let c = col(name)?;
+        let a = c.as_string_opt::<i32>().ok_or(format!("`{name}` is not utf8"))?;
+        Ok(a.iter().map(|v| v.unwrap_or_default().to_string()).collect())
+    };
+    let real = |name: &str| -> Result<Vec<Option<f64>>, String> {
+        let c = col(name)?;
+        let a = c.as_primitive_opt::<Float64Type>().ok_or(format!("`{name}` is not f64"))?;
+        Ok(a.iter().collect())
+    };
+    let u32s = |name: &str| -> Result<Vec<u32>, String> {
+        let c = col(name)?;
+        let a = c.as_primitive_opt::<UInt32Type>().ok_or(format!("`{name}` is not u32"))?;
+        Ok(a.iter().map(|v| v.unwrap_or(0)).collect())
+    };
+    let u64s = |name: &str| -> Result<Vec<u64>, String> {
+        let c = col(name)?;
+        let a = c.as_primitive_opt::<UInt64Type>().ok_or(format!("`{name}` is not u64"))?;
+        Ok(a.iter().map(|v| v.unwrap_or(0)).collect())
+    };
+    let (axis, direction, kind) = (text("axis")?, text("direction")?, text("type")?);
+    let (from_class, to_class) = (text("from_class")?, text("to_class")?);
+    let (from_period, to_period, trials) =
+        (u32s("from_period")?, u32s("to_period")?, u32s("trials")?);
+    let (omega, backlash, lo, hi) = (real("omega")?, real("backlash")?, real("lo")?, real("hi")?);
+    let (mu_re, mu_im) = (real("mu_re")?, real("mu_im")?);
+    let (job_lo, job_hi) = (u64s("job_lo")?, u64s("job_hi")?);
+    for i in 0..batch.num_rows() {
+        rows.push(BifurcationRow {
+            axis: axis[i].clone(),
+            omega: omega[i].unwrap_or(f64::NAN),
+            backlash: backlash[i].unwrap_or(f64::NAN),
+            direction: direction[i].clone(),
+            kind: kind[i].clone(),
+            from_class: from_class[i].clone(),
+            to_class: to_class[i].clone(),
+            from_period: from_period[i],
+            to_period: to_period[i],
+            mu_re: mu_re[i],
+            mu_im: mu_im[i],
+            lo: lo[i].unwrap_or(f64::NAN),
+            hi: hi[i].unwrap_or(f64::NAN),
+            job_lo: job_lo[i],
+            job_hi: job_hi[i],
+            trials: trials[i],
+        });
+    }
+    Ok(())
+}
+
+/// Rows per type, every type of `types` listed (zero when absent).
+pub fn counts_by_type(rows: &[BifurcationRow], types: &[&str]) -> BTreeMap<String, u64> {
+    let mut m: BTreeMap<String, u64> = types.iter().map(|t| (t.to_string(), 0)).collect();
+    for r in rows {
+        *m.entry(r.kind.clone()).or_default() += 1;
+    }
+    m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_round_trip_and_orphans_are_removed() {
+        let dir = std::env::temp_dir().join(format!("facegear-bif-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join(SUMMARY_DIR)).unwrap();
+        let row = BifurcationRow {
+            axis: "omega".into(),
+            omega: 1.16,
+            backlash: 2.5,
+            direction: "up".into(),
+            kind: "period-doubling".into(),
+            from_class: "period-1".into(),
+            to_class: "period-2".into(),
+            from_period: 1,
+            to_period: 2,
+            mu_re: Some(-0.9999),
+            mu_im: None,
+            lo: 1.1599995,
+            hi: 1.1600004,
+            job_lo: 3,
+            job_hi: 4,
+            trials: 9,
+        };
+        write_part(&dir, "part-a-000000.parquet", "a", std::slice::from_ref(&row)).unwrap();
+        write_part(&dir, "part-a-000001.parquet", "a", std::slice::from_ref(&row)).unwrap();
+        // Only the first has its summary part (the commit point).
+        std::fs::write(dir.join(SUMMARY_DIR).join("part-a-000000.parquet"), b"x").unwrap();
+        assert_eq!(read_bifurcations(&dir).unwrap(), vec![row.clone()]);
+        assert_eq!(remove_orphans(&dir, "b").unwrap(), 0, "another prefix's parts are kept");
+        assert_eq!(remove_orphans(&dir, "a").unwrap(), 1);
+        assert_eq!(part_names(&dir).unwrap(), vec!["part-a-000000.parquet".to_string()]);
+        let counts = counts_by_type(&[row], &["fold", "period-doubling"]);
+        assert_eq!(counts.get("period-doubling"), Some(&1));
+        assert_eq!(counts.get("fold"), Some(&0));
+        let schema = bifurcations_schema();
+        assert!(schema.fields().iter().all(|f| f.metadata().contains_key("description")));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

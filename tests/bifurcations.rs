@@ -1,0 +1,88 @@
+//! issue 15 end to end: the bifurcations of a sweep, located by trial jobs, typed, written to
+//! `DIR/bifurcations/` and listed by `facegear bifurcations`.
+
+use std::path::Path;
+
+use crate::common::{run, scratch, stderr, stdout, sweep_ok};
+
+/// The default face-gear pair's up chain across its first period doubling (period-1 →
+/// period-2 near ω_h ≈ 1.16 in the default sweep), with the default sweep's solver and analysis.
+const PD_SWEEP: &str = "name = \"pd\"
+[grid]
+omega = { start = 1.13, stop = 1.19, count = 7 }
+direction = \"up\"
+[solver]
+method = \"rk4\"
+steps_per_period = 256
+[analysis]
+transient_periods = 300
+record_periods = 64
+";
+
+fn bifurcations_json(dir: &Path) -> Vec<serde_json::Value> {
+    let o = run(&["bifurcations", dir.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    serde_json::from_str::<serde_json::Value>(&stdout(&o))
+        .expect("json")
+        .as_array()
+        .expect("array")
+        .clone()
+}
+
+#[test]
+fn the_first_period_doubling_is_located_typed_and_the_same_at_one_and_two_threads() {
+    let dir = scratch("bifurcations-pd");
+    let file = dir.join("pd.toml");
+    std::fs::write(&file, PD_SWEEP).unwrap();
+    let (one, two) = (dir.join("one"), dir.join("two"));
+    sweep_ok(&file, &one, &["--threads", "1"]);
+    sweep_ok(&file, &two, &["--threads", "2"]);
+    let rows = bifurcations_json(&one);
+    let pd: Vec<&serde_json::Value> = rows
+        .iter()
+        .filter(|r| r["type"] == "period-doubling" && r["from_class"] == "period-1")
+        .collect();
+    assert_eq!(pd.len(), 1, "one period-1 -> period-2 doubling: {rows:#?}");
+    let r = pd[0];
+    let (lo, hi, w) =
+        (r["lo"].as_f64().unwrap(), r["hi"].as_f64().unwrap(), r["omega"].as_f64().unwrap());
+    assert!(hi - lo <= 1e-6 && lo <= w && w <= hi, "bracket [{lo}, {hi}] around {w}");
+    assert!((1.13..1.19).contains(&w), "{w}");
+    assert_eq!(r["to_class"], "period-2");
+    let mu = r["mu_re"].as_f64().expect("a multiplier at the located point");
+    assert!((mu + 1.0).abs() <= 1e-3, "mu_re {mu}");
+    eprintln!("period doubling at omega_h = {w:.8} (mu_re = {mu:.6}, {} trials)", r["trials"]);
+    // The table does not depend on the thread count.
+    let table = |d: &Path| stdout(&run(&["bifurcations", d.to_str().unwrap()]));
+    assert_eq!(table(&one), table(&two), "--threads 1 and 2 gave different tables");
+    assert!(table(&one).contains("period-doubling"));
+    // The manifest counts them and reports the cost.
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(one.join("manifest.json")).unwrap()).unwrap();
+    let b = &manifest["bifurcations"];
+    assert_eq!(b["types"]["period-doubling"].as_u64(), Some(pd.len() as u64));
+    assert_eq!(b["rows"].as_u64(), Some(rows.len() as u64));
+    assert!(b["trial_jobs"].as_u64().unwrap() >= 1 && b["seconds_this_run"].as_f64().is_some());
+}
+
+#[test]
+fn locate_false_writes_no_table_and_leaves_the_rows_alone() {
+    let dir = scratch("bifurcations-off");
+    let on = dir.join("on.toml");
+    let off = dir.join("off.toml");
+    let short = PD_SWEEP.replace("count = 7", "count = 3").replace("1.19", "1.17");
+    std::fs::write(&on, &short).unwrap();
+    std::fs::write(&off, format!("{short}locate = false\n")).unwrap();
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    sweep_ok(&on, &a, &[]);
+    sweep_ok(&off, &b, &[]);
+    assert!(!b.join("bifurcations").exists());
+    assert!(bifurcations_json(&b).is_empty());
+    assert_eq!(
+        crate::common::dataset_rows(&a),
+        crate::common::dataset_rows(&b),
+        "locating changed the summary or points rows"
+    );
+    let o = run(&["bifurcations", dir.join("nothing").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
