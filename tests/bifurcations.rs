@@ -6,10 +6,11 @@ use std::path::Path;
 use crate::common::{run, scratch, stderr, stdout, sweep_ok};
 
 /// The default face-gear pair's up chain across its first period doubling (period-1 →
-/// period-2 near ω_h ≈ 1.16 in the default sweep), with the default sweep's solver and analysis.
+/// period-2 near ω_h ≈ 1.16 in the default sweep), with the default sweep's step, solver and
+/// analysis: 40 jobs, so a trial budget of 10 (a quarter of the jobs).
 const PD_SWEEP: &str = "name = \"pd\"
 [grid]
-omega = { start = 1.13, stop = 1.19, count = 7 }
+omega = { start = 1.1, stop = 1.295, count = 40 }
 direction = \"up\"
 [solver]
 method = \"rk4\"
@@ -47,7 +48,7 @@ fn the_first_period_doubling_is_located_typed_and_the_same_at_one_and_two_thread
     let (lo, hi, w) =
         (r["lo"].as_f64().unwrap(), r["hi"].as_f64().unwrap(), r["omega"].as_f64().unwrap());
     assert!(hi - lo <= 1e-6 && lo <= w && w <= hi, "bracket [{lo}, {hi}] around {w}");
-    assert!((1.13..1.19).contains(&w), "{w}");
+    assert!((1.15..1.17).contains(&w), "{w}");
     assert_eq!(r["to_class"], "period-2");
     let mu = r["mu_re"].as_f64().expect("a multiplier at the located point");
     assert!((mu + 1.0).abs() <= 1e-3, "mu_re {mu}");
@@ -70,7 +71,7 @@ fn locate_false_writes_no_table_and_leaves_the_rows_alone() {
     let dir = scratch("bifurcations-off");
     let on = dir.join("on.toml");
     let off = dir.join("off.toml");
-    let short = PD_SWEEP.replace("count = 7", "count = 3").replace("1.19", "1.17");
+    let short = PD_SWEEP.replace("count = 40", "count = 3").replace("1.295", "1.17");
     std::fs::write(&on, &short).unwrap();
     std::fs::write(&off, format!("{short}locate = false\n")).unwrap();
     let (a, b) = (dir.join("a"), dir.join("b"));

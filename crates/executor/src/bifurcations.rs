@@ -18,7 +18,7 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
-use facegear_core::analysis::bifurcation::{Kind, Locator, Side};
+use facegear_core::analysis::bifurcation::{classify, Kind, Locator, Side, TestFunction};
 use facegear_core::model::State;
 use facegear_core::response::ResponseConfig;
 use facegear_planner::{Job, Plan};
@@ -54,46 +54,134 @@ pub(crate) struct Pair {
     pub from: SummaryRow,
     pub to: SummaryRow,
     pub start: Option<State>,
+    /// The state the to-job handed on (its final state; `None` after a job not `ok`).
+    pub to_end: Option<State>,
 }
 
-/// The located changes of `pairs` (those that bracket one), in pair order; the pairs run in
-/// parallel on the current pool. Nothing when `[analysis] locate = false`.
+/// Trial jobs a chain may spend on locating, per job of the chain, and at least
+/// [`MIN_CHAIN_TRIALS`]: the cost bound. A trial costs more than a job of the sweep (it starts
+/// next to a bifurcation, where transients are slow, and a period doubling adds Newton on the
+/// period-n orbit): about 5 jobs on the default sweep, hence 0.05 for a cost near a quarter of
+/// the sweep. Changes are located in priority order — period doublings first (a few secant
+/// trials each), then the other changes with a periodic side, then changes between
+/// non-periodic classes (13 bisection trials each at a grid step of 0.005 and the default
+/// tolerance) — each only when its whole allowance still fits; the others are rows of type
+/// `unresolved` with the grid bracket and no trial. The allowance is planned from the grid rows
+/// alone, so a resumed chain spends the same.
+pub const TRIALS_PER_JOB: f64 = 0.05;
+
+/// The smallest trial budget of a chain: one period doubling located.
+pub const MIN_CHAIN_TRIALS: u64 = 10;
+
+/// Most trials a period doubling is allowed (the secant on the flip multiplier converges in
+/// fewer: 6–10 on the default sweep).
+const SECANT_TRIALS: u32 = 10;
+
+/// The trial budget of a chain of `jobs` jobs.
+pub(crate) fn chain_budget(jobs: u64) -> u64 {
+    ((TRIALS_PER_JOB * jobs as f64).ceil() as u64).max(MIN_CHAIN_TRIALS)
+}
+
+/// A change to locate, its allowance (`None`: over the budget).
+struct Planned {
+    pair: Pair,
+    allowance: Option<u32>,
+}
+
+/// The changes among `pairs`, in pair order, with the allowance of each from `budget` trials;
+/// and the trials allowed in all.
+fn plan_locations(plan: &Plan, pairs: Vec<Pair>, budget: u64) -> (Vec<Planned>, u64) {
+    let tol = plan.analysis.locate_tol;
+    let mut found: Vec<(u8, usize, Pair, u32)> = Vec::new();
+    for (i, p) in pairs.into_iter().enumerate() {
+        let (from, to) = (side_of(&p.from), side_of(&p.to));
+        let Some(loc) = Locator::new(p.from.omega, from.clone(), p.to.omega, to.clone(), tol)
+        else {
+            continue;
+        };
+        let periodic = |s: &Side| s.period() > 0;
+        let (rank, need) = if matches!(loc.test, TestFunction::Flip { .. }) {
+            (0, loc.bisection_trials().min(SECANT_TRIALS))
+        } else if periodic(&from) || periodic(&to) {
+            (1, loc.bisection_trials())
+        } else {
+            (2, loc.bisection_trials())
+        };
+        found.push((rank, i, p, need));
+    }
+    found.sort_by_key(|f| (f.0, f.1));
+    let mut left = budget;
+    let mut allowed = 0;
+    let mut planned: Vec<(usize, Planned)> = found
+        .into_iter()
+        .map(|(_, i, pair, need)| {
+            let allowance = (u64::from(need) <= left).then(|| {
+                left -= u64::from(need);
+                allowed += u64::from(need);
+                need
+            });
+            (i, Planned { pair, allowance })
+        })
+        .collect();
+    planned.sort_by_key(|p| p.0);
+    (planned.into_iter().map(|p| p.1).collect(), allowed)
+}
+
+/// The located changes of `pairs` (those that bracket one), in pair order, within `budget`
+/// trials; the pairs run in parallel on the current pool. With `run` false (a replayed unit
+/// whose rows are committed) nothing is run. Returns the rows and the trials allowed (what the
+/// chain's budget is charged). Nothing when `[analysis] locate = false`.
 pub(crate) fn locate_pairs(
     plan: &Plan,
     pairs: Vec<Pair>,
     cfg: &ResponseConfig,
     stats: &LocateStats,
-) -> Vec<BifurcationRow> {
-    if !plan.analysis.locate {
-        return Vec::new();
+    budget: u64,
+    run: bool,
+) -> (Vec<BifurcationRow>, u64) {
+    if !plan.analysis.locate || pairs.is_empty() {
+        return (Vec::new(), 0);
     }
-    let pairs: Vec<Pair> = pairs
-        .into_iter()
-        .filter(|p| {
-            facegear_core::analysis::bifurcation::change(&side_of(&p.from), &side_of(&p.to))
-        })
+    let (planned, allowed) = plan_locations(plan, pairs, budget);
+    if !run {
+        return (Vec::new(), allowed);
+    }
+    let rows = planned
+        .into_par_iter()
+        .filter_map(|p| locate_pair(plan, &p.pair, p.allowance, cfg, stats))
         .collect();
-    if pairs.is_empty() {
-        return Vec::new();
-    }
-    pairs.into_par_iter().filter_map(|p| locate_pair(plan, &p, cfg, stats)).collect()
+    (rows, allowed)
 }
 
 /// Locates one pair on ω_h.
+/// With no allowance (over the budget) no trial runs: the row is `unresolved` with the grid
+/// bracket.
 fn locate_pair(
     plan: &Plan,
     pair: &Pair,
+    allowance: Option<u32>,
     cfg: &ResponseConfig,
     stats: &LocateStats,
 ) -> Option<BifurcationRow> {
     let started = Instant::now();
     let job = plan.job(pair.from.job_id)?;
     let tol = plan.analysis.locate_tol;
-    let mut loc =
-        Locator::new(pair.from.omega, side_of(&pair.from), pair.to.omega, side_of(&pair.to), tol)?;
+    let (mut from, mut to) = (side_of(&pair.from), side_of(&pair.to));
+    let kind = classify(&from, &to)?;
+    let test = TestFunction::for_change(kind, &from, &to);
+    if allowance.is_none() {
+        let loc = Locator::new(pair.from.omega, from, pair.to.omega, to, tol)?;
+        return Some(row_of(&loc, &job, pair, "omega"));
+    }
     let mut ws = Workspace::new(&plan.solver);
+    if let TestFunction::Flip { n } = test {
+        from.flip = flip_at(plan, &job, pair.from.omega, pair.start.as_ref(), n, &mut ws);
+        to.flip = flip_at(plan, &job, pair.to.omega, pair.to_end.as_ref(), n, &mut ws);
+    }
+    let mut loc = Locator::new(pair.from.omega, from, pair.to.omega, to, tol)?;
+    loc.max_trials = allowance.unwrap_or(0);
     while let Some(w) = loc.next() {
-        let side = trial(plan, &job, w, pair.start.as_ref(), &mut ws, cfg);
+        let side = trial(plan, &job, w, pair.start.as_ref(), loc.test, &mut ws, cfg);
         loc.feed(w, side);
     }
     stats.located.fetch_add(1, Ordering::Relaxed);
@@ -105,7 +193,8 @@ fn locate_pair(
 /// The table row of a finished location.
 fn row_of(loc: &Locator, job: &Job, pair: &Pair, axis: &str) -> BifurcationRow {
     let point = loc.point();
-    let (mu_re, mu_im) = match loc.mu() {
+    // A change not located (over the budget) has no multiplier at a located point.
+    let (mu_re, mu_im) = match loc.mu().filter(|_| loc.trials > 0) {
         Some((re, im)) => (Some(re), Some(im)),
         None => (None, None),
     };
@@ -115,10 +204,10 @@ fn row_of(loc: &Locator, job: &Job, pair: &Pair, axis: &str) -> BifurcationRow {
         backlash: job.backlash,
         direction: job.direction.as_str().to_string(),
         kind: loc.final_kind().as_str().to_string(),
-        from_class: loc.lo.side.class.clone(),
-        to_class: loc.hi.side.class.clone(),
-        from_period: loc.lo.side.period(),
-        to_period: loc.hi.side.period(),
+        from_class: loc.from.class.clone(),
+        to_class: loc.to.class.clone(),
+        from_period: loc.from.period(),
+        to_period: loc.to.period(),
         mu_re,
         mu_im,
         lo: loc.lo.x.min(loc.hi.x),
@@ -131,11 +220,14 @@ fn row_of(loc: &Locator, job: &Job, pair: &Pair, axis: &str) -> BifurcationRow {
 
 /// One trial job: `job` at `omega`, from `start`. A job that fails (or panics) is
 /// `unclassified`, like its summary row would be.
+/// At a period doubling (`test` is `Flip`) the trial's side also carries the flip multiplier
+/// of the period-n orbit nearest its final state.
 fn trial(
     plan: &Plan,
     job: &Job,
     omega: f64,
     start: Option<&State>,
+    test: TestFunction,
     ws: &mut Workspace,
     cfg: &ResponseConfig,
 ) -> Side {
@@ -143,20 +235,49 @@ fn trial(
     at.omega = omega;
     let outcome = catch_unwind(AssertUnwindSafe(|| {
         let p = ws.job_params(&job_base(plan, &at), at.backlash)?;
-        ws.run(&p, omega, start, cfg)
+        ws.run(&p, omega, start, cfg).map(|r| (r, p))
     }));
     match outcome {
-        Ok(Ok(r)) => {
+        Ok(Ok((r, p))) => {
             let (class, period, contact, _) = job_class(&r);
+            let ok = r.status.as_str() == "ok";
             let mu = if r.status.as_str() == "failed" {
                 None
             } else {
                 r.floquet.as_ref().and_then(|f| f.critical())
             };
-            Side::new(&class, period, &contact, mu)
+            let mut side = Side::new(&class, period, &contact, mu);
+            if let (TestFunction::Flip { n }, true) = (test, ok) {
+                side.flip = catch_unwind(AssertUnwindSafe(|| {
+                    ws.flip_multiplier(&p, omega, &r.final_state, n)
+                }))
+                .ok()
+                .flatten();
+            }
+            side
         }
         _ => Side::new("unclassified", 0, crate::job::CONTACT_UNCLASSIFIED, None),
     }
+}
+
+/// The flip multiplier of the period-n orbit nearest `x` at `omega` (`None` without a state).
+fn flip_at(
+    plan: &Plan,
+    job: &Job,
+    omega: f64,
+    x: Option<&State>,
+    n: u32,
+    ws: &mut Workspace,
+) -> Option<f64> {
+    let x = x?;
+    let mut at = *job;
+    at.omega = omega;
+    catch_unwind(AssertUnwindSafe(|| {
+        let p = ws.job_params(&job_base(plan, &at), at.backlash).ok()?;
+        ws.flip_multiplier(&p, omega, x, n)
+    }))
+    .ok()
+    .flatten()
 }
 
 /// The consecutive pairs of a chain's runs `rows` (each with the state it handed on), the
@@ -169,7 +290,12 @@ pub(crate) fn chain_pairs<'a>(
     let mut prev = before;
     for (row, next) in runs {
         if let Some((from, start)) = prev {
-            pairs.push(Pair { from: from.clone(), to: row.clone(), start: start.copied() });
+            pairs.push(Pair {
+                from: from.clone(),
+                to: row.clone(),
+                start: start.copied(),
+                to_end: next.copied(),
+            });
         }
         prev = Some((row, next));
     }

@@ -26,7 +26,7 @@ use facegear_core::model::State;
 use facegear_core::response::{Response, ResponseConfig};
 use facegear_planner::{Plan, Segment, WorkUnit};
 
-use crate::bifurcations::{chain_pairs, locate_pairs, LocateStats};
+use crate::bifurcations::{chain_budget, chain_pairs, locate_pairs, LocateStats};
 use crate::dataset::SummaryRow;
 use crate::job::Workspace;
 use crate::sweep::{run_job, unit_result, warm_up, JobRun, UnitResult};
@@ -111,6 +111,8 @@ struct ChainEnd {
     next: Option<State>,
     end: Option<JoinPoint>,
     last: Option<SummaryRow>,
+    /// Trials of the chain's locating budget spent so far.
+    trials_spent: u64,
 }
 
 /// A segment run from its own warm-up.
@@ -215,18 +217,24 @@ impl<'a> Chains<'a> {
             let Some(u) = self.plan.unit(seg.unit_of(index)) else { return };
             let runs = self.resolve(&u, index, spec, &before, ws, cfg);
             let replayed = self.replay.contains(&u.unit_id);
-            let bifurcations = if replayed {
-                Vec::new()
-            } else {
-                let pairs = chain_pairs(
-                    before.last.as_ref().map(|r| (r, before.next.as_ref())),
-                    runs.iter().map(|r| (&r.row, r.next.as_ref())),
-                );
-                locate_pairs(self.plan, pairs, cfg, &self.locate)
-            };
+            let pairs = chain_pairs(
+                before.last.as_ref().map(|r| (r, before.next.as_ref())),
+                runs.iter().map(|r| (&r.row, r.next.as_ref())),
+            );
+            let line_jobs: u64 =
+                (0..seg.count).filter_map(|i| self.plan.unit_len(seg.unit_of(i))).sum();
+            let budget = chain_budget(line_jobs).saturating_sub(before.trials_spent);
+            let (bifurcations, spent) =
+                locate_pairs(self.plan, pairs, cfg, &self.locate, budget, !replayed);
+            let trials_spent = before.trials_spent + spent;
             let after = match runs.last() {
-                Some(r) => ChainEnd { next: r.next, end: r.end.clone(), last: Some(r.row.clone()) },
-                None => before,
+                Some(r) => ChainEnd {
+                    next: r.next,
+                    end: r.end.clone(),
+                    last: Some(r.row.clone()),
+                    trials_spent,
+                },
+                None => ChainEnd { trials_spent, ..before },
             };
             if !replayed {
                 let mut result = unit_result(self.plan, u.unit_id, runs);

@@ -121,6 +121,34 @@ impl Workspace {
     }
 }
 
+impl Workspace {
+    /// The real Floquet multiplier nearest −1 of the period-`n` orbit nearest `x` at `omega`
+    /// (`facegear_core::analysis::bifurcation::flip_multiplier`), with fresh solvers of this
+    /// workspace's settings; `None` when Newton fails.
+    pub fn flip_multiplier(&self, params: &Params, omega: f64, x: &State, n: u32) -> Option<f64> {
+        use facegear_core::analysis::bifurcation::flip_multiplier;
+        use facegear_core::continuation::Shooter;
+        let sys = FaceGear::new(params, omega).ok()?;
+        match self.method {
+            Method::Rk4 | Method::Rk6 | Method::Rk8 => {
+                let c = *self.rk4.config();
+                let mut sh = Shooter::new(Rk4::<12>::new(c), Rk4::<24>::new(c));
+                flip_multiplier(&sys, &mut sh, x, n)
+            }
+            Method::Dp5 => {
+                let c = *self.dp5.config();
+                let mut sh = Shooter::new(Dp5::<12>::new(c), Dp5::<24>::new(c));
+                flip_multiplier(&sys, &mut sh, x, n)
+            }
+            Method::Gear => {
+                let c = *self.bdf.config();
+                let mut sh = Shooter::new(Bdf::<12>::new(c), Bdf::<24>::new(c));
+                flip_multiplier(&sys, &mut sh, x, n)
+            }
+        }
+    }
+}
+
 /// Where a class goes in a list of counts: `period-N` by N (period-2 before period-14), then the
 /// other classes by name.
 pub fn class_order(class: &str) -> (u8, u32, &str) {

@@ -15,9 +15,9 @@ use crate::failure::{bad, bad_input};
 use crate::manifest;
 use crate::plot::table::{self, Table};
 use crate::plot::{
-    bifurcation_figure, curve_figure, regime_map_figure, BifurcationFigure, BifurcationJob,
-    BifurcationSeries, CurveFigure, CurvePanel, CurveSeries, Format, MapColouring, RegimeCell,
-    RegimeMapFigure, BIFURCATION_SIZE, CURVE_SIZE, REGIME_MAP_SIZE,
+    bifurcation_figure, curve_figure, regime_map_figure, AxisMark, BifurcationFigure,
+    BifurcationJob, BifurcationSeries, CurveFigure, CurvePanel, CurveSeries, Format, MapColouring,
+    RegimeCell, RegimeMapFigure, BIFURCATION_SIZE, CURVE_SIZE, REGIME_MAP_SIZE,
 };
 
 /// The record of the last `plot` of a dataset (in the dataset directory), so that a sweep that
@@ -146,6 +146,16 @@ pub struct DatasetView {
     pub chain: String,
     /// How complete it is.
     pub completeness: Completeness,
+    /// The located bifurcations (`bifurcations/`; empty when none).
+    pub bifurcations: Vec<dataset::bifurcations::BifurcationRow>,
+}
+
+/// The short figure label of a bifurcation type (`PD`, `F`, `NS`, …).
+pub fn short_type(kind: &str) -> &'static str {
+    facegear_core::analysis::bifurcation::Kind::ALL
+        .iter()
+        .find(|k| k.as_str() == kind)
+        .map_or("?", |k| k.short())
 }
 
 /// A label for an axis column.
@@ -218,7 +228,8 @@ impl DatasetView {
             }
         }
         let completeness = completeness(&manifest, summary.rows);
-        Ok(DatasetView { name, manifest, summary, axes, chain, completeness })
+        let bifurcations = dataset::bifurcations::read_bifurcations(dir).unwrap_or_default();
+        Ok(DatasetView { name, manifest, summary, axes, chain, completeness, bifurcations })
     }
 
     fn text(&self, col: &str, i: usize) -> &str {
@@ -360,6 +371,18 @@ impl DatasetView {
                         (None, Some(s)) => Some((s, None)),
                         (None, None) => None,
                     };
+                    // The located points of this group's chains, marked on the axis.
+                    let ids: BTreeSet<u64> = rows
+                        .iter()
+                        .filter_map(|&i| self.num("job_id", i))
+                        .map(|v| v as u64)
+                        .collect();
+                    let marks: Vec<AxisMark> = self
+                        .bifurcations
+                        .iter()
+                        .filter(|b| b.axis == chain && ids.contains(&b.job_lo))
+                        .map(|b| AxisMark { x: b.omega, label: short_type(&b.kind).into() })
+                        .collect();
                     if let Some((primary, secondary)) = pair {
                         out.push((
                             format!("bifurcation{suffix}"),
@@ -370,6 +393,7 @@ impl DatasetView {
                                 note: note.clone(),
                                 primary,
                                 secondary,
+                                marks,
                             }),
                         ));
                     }

@@ -23,7 +23,11 @@
 //! that is neither the from- nor the to-response narrows from the far side (the from-response
 //! ends before it).
 
+use crate::analysis::lyapunov::{Tangent, TangentState};
 use crate::continuation::events::illinois_trial;
+use crate::continuation::Shooter;
+use crate::solver::Solver;
+use crate::system::{ForcedSystem, Vector};
 
 /// A real multiplier: `|Im μ| ≤ REAL_TOL · |μ|`.
 pub const REAL_TOL: f64 = 1e-7;
@@ -134,6 +138,9 @@ pub struct Side {
     pub contact: String,
     /// Critical Floquet multiplier `(re, im)` of a periodic response, if computed.
     pub mu: Option<(f64, f64)>,
+    /// At a period doubling between periods n and 2n: the real multiplier nearest −1 of the
+    /// period-n orbit nearest this response ([`flip_multiplier`]), stable or not.
+    pub flip: Option<f64>,
 }
 
 impl Side {
@@ -144,6 +151,7 @@ impl Side {
             regime: Regime::of(class, period),
             contact: contact.to_string(),
             mu,
+            flip: None,
         }
     }
 
@@ -231,6 +239,9 @@ pub enum TestFunction {
     /// a real critical multiplier, `(μ_re − 1) / 4` on a period-`2n` one (the bifurcated
     /// orbit's multiplier leaves +1 four times as fast as the period-n one leaves −1, so the
     /// two continue each other through the root).
+    /// When the responses carry [`Side::flip`] (the period-n orbit refined by Newton, so one
+    /// smooth function through the root, unaffected by the slow transients near it), `μ + 1`
+    /// of that multiplier instead.
     Flip {
         /// The shorter period.
         n: u32,
@@ -255,6 +266,9 @@ impl TestFunction {
 
     /// The value at a trial whose response is `s` on the from-branch side `from`, if any.
     pub fn value(self, from: &Side, s: &Side) -> Option<f64> {
+        if let (TestFunction::Flip { .. }, Some(m)) = (self, s.flip) {
+            return Some(m + 1.0);
+        }
         let (re, _) = s.mu?;
         match (self, s.regime) {
             (TestFunction::Flip { n }, Regime::Periodic(p)) if s.mu_real() == Some(true) => {
@@ -288,6 +302,10 @@ pub struct End {
 pub struct Locator {
     /// The grid type of the change (from the two grid neighbours).
     pub kind: Kind,
+    /// The from-job's response (the grid neighbour the chain comes from).
+    pub from: Side,
+    /// The to-job's response.
+    pub to: Side,
     /// The test function.
     pub test: TestFunction,
     /// The from-end (the chain predecessor's side).
@@ -298,6 +316,8 @@ pub struct Locator {
     pub trials: u32,
     /// Final bracket width asked for.
     pub tol: f64,
+    /// Most trials this location may take (default [`MAX_TRIALS`]).
+    pub max_trials: u32,
     /// Which end moved last (for the Illinois halving: an end retained twice in a row has its
     /// value halved): -1 the from-end, +1 the to-end.
     side: i8,
@@ -329,14 +349,27 @@ impl Locator {
         Some(Locator {
             kind,
             test,
+            from: from.clone(),
+            to: to.clone(),
             lo: End { x: x_from, side: from, value: v_lo },
             hi: End { x: x_to, side: to, value: v_hi },
             trials: 0,
             tol,
+            max_trials: MAX_TRIALS,
             side: 0,
             f_lo,
             f_hi,
         })
+    }
+
+    /// Trials bisection needs to narrow the bracket to the tolerance.
+    pub fn bisection_trials(&self) -> u32 {
+        let halvings = (self.width() / self.tol).log2().ceil();
+        if halvings.is_finite() && halvings > 0.0 {
+            (halvings as u32).min(MAX_TRIALS)
+        } else {
+            0
+        }
     }
 
     /// The bracket width on the axis.
@@ -346,7 +379,7 @@ impl Locator {
 
     /// Done: the bracket is within the tolerance, or the trials are spent.
     pub fn done(&self) -> bool {
-        self.width() <= self.tol || self.trials >= MAX_TRIALS
+        self.width() <= self.tol || self.trials >= self.max_trials
     }
 
     /// The next trial's axis value (`None` when done): the Illinois point when both ends have a
@@ -431,6 +464,12 @@ impl Locator {
         if self.width() > self.tol {
             return Kind::Unresolved;
         }
+        let bracketed = matches!((self.lo.value, self.hi.value), (Some(a), Some(b)) if a * b < 0.0);
+        if bracketed && self.test != TestFunction::Class {
+            // The test function changes sign across the final bracket: the grid type stands
+            // (the ends' classes may be those of slow transients near the point).
+            return self.kind;
+        }
         classify(&self.lo.side, &self.hi.side).unwrap_or(self.kind)
     }
 
@@ -438,6 +477,12 @@ impl Locator {
     /// the period-n orbit (≈ −1 there), else the from-end's, else the to-end's.
     pub fn mu(&self) -> Option<(f64, f64)> {
         if let TestFunction::Flip { n } = self.test {
+            let p = self.point();
+            let mut ends = [&self.lo, &self.hi];
+            ends.sort_by(|a, b| (a.x - p).abs().total_cmp(&(b.x - p).abs()));
+            if let Some(m) = ends.iter().find_map(|e| e.side.flip) {
+                return Some((m, 0.0));
+            }
             if let Some(e) = [&self.lo, &self.hi].into_iter().find(|e| e.side.period() == n) {
                 if e.side.mu.is_some() {
                     return e.side.mu;
@@ -446,6 +491,31 @@ impl Locator {
         }
         self.lo.side.mu.or(self.hi.side.mu)
     }
+}
+
+/// The real Floquet multiplier nearest −1 of the period-`n` orbit nearest `x` (at `t = 0` of
+/// the forcing): Newton on `Pⁿ(x) − x` (to 1e-10; `Φ − I` is regular at a period doubling, so
+/// it converges on either side of one, to the stable or the unstable period-n orbit), then the
+/// eigenvalues of its monodromy. `None` when Newton fails or no multiplier is real and negative.
+pub fn flip_multiplier<const N: usize, const M: usize, S, P, T>(
+    sys: &S,
+    shooter: &mut Shooter<P, T>,
+    x: &Vector<N>,
+    n: u32,
+) -> Option<f64>
+where
+    S: ForcedSystem<N>,
+    P: Solver<N>,
+    T: Solver<M>,
+    for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+{
+    let (_, m) = shooter.newton(sys, x, n, 1e-10, 8).ok()?;
+    let phi = nalgebra::DMatrix::from_iterator(N, N, m.monodromy.iter().copied());
+    phi.complex_eigenvalues()
+        .iter()
+        .filter(|c| c.re < 0.0 && c.im.abs() <= REAL_TOL * c.norm().max(f64::MIN_POSITIVE))
+        .map(|c| c.re)
+        .min_by(|a, b| (a + 1.0).abs().total_cmp(&(b + 1.0).abs()))
 }
 
 #[cfg(test)]

@@ -125,6 +125,17 @@ pub struct BifurcationFigure {
     /// Drawn underneath as larger light halos in the class colour (e.g. the downward sweep), so
     /// that where both directions agree a dot sits in a halo and where they differ they separate.
     pub secondary: Option<BifurcationSeries>,
+    /// Located bifurcations: a tick at the top of the diagram with a short label (`PD`, `F`, …).
+    pub marks: Vec<AxisMark>,
+}
+
+/// One located point on the x axis of a bifurcation diagram.
+#[derive(Debug, Clone, Default)]
+pub struct AxisMark {
+    /// Axis value.
+    pub x: f64,
+    /// Short label.
+    pub label: String,
 }
 
 /// One curve of a [`CurvePanel`].
@@ -646,6 +657,28 @@ impl Figure for BifurcationFigure {
             draw(&mut chart, sec, halo, HALO_LIGHTEN)?;
         }
         draw(&mut chart, &self.primary, dotr, 0.0)?;
+        // Located bifurcations: a dark tick down from the top edge, the label beneath it
+        // (labels of points closer than a label's width alternate between two rows).
+        let tick = (yr.end - yr.start) * 0.04;
+        let mut last_x = f64::NEG_INFINITY;
+        let mut row = 0;
+        let min_gap = (xr.end - xr.start) * 0.018;
+        for m in self.marks.iter().filter(|m| m.x.is_finite()) {
+            row = if m.x - last_x < min_gap { (row + 1) % 2 } else { 0 };
+            last_x = m.x;
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(m.x, yr.end), (m.x, yr.end - tick)],
+                    INK.stroke_width(((1.5 * scale).round() as u32).max(1)),
+                )))
+                .map_err(de)?;
+            let y = yr.end - tick * (1.2 + 1.1 * f64::from(row));
+            let style =
+                (FAMILY, fs * 0.6).into_font().color(&INK).pos(Pos::new(HPos::Center, VPos::Top));
+            chart
+                .draw_series(std::iter::once(Text::new(m.label.clone(), (m.x, y), style)))
+                .map_err(de)?;
+        }
         if jobs().all(|j| j.values.is_empty()) {
             no_data(&chart.plotting_area().strip_coord_spec(), fs)?;
         }

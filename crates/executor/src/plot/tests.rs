@@ -195,7 +195,31 @@ fn bif(
         note: None,
         primary,
         secondary,
+        marks: Vec::new(),
     }
+}
+
+/// issue 15: located bifurcations are marked on the diagram's axis with their short labels.
+#[test]
+fn bifurcation_marks_are_drawn_with_their_labels() {
+    let jobs = (0..20)
+        .map(|i| BifurcationJob {
+            x: 1.0 + 0.01 * f64::from(i),
+            class: if i < 10 { "period-1".into() } else { "period-2".into() },
+            values: vec![0.5, if i < 10 { 0.5 } else { 0.7 }],
+            lle: Some(-0.01),
+        })
+        .collect();
+    let mut fig = bif("marks", BifurcationSeries { label: "up".into(), jobs }, None);
+    let plain =
+        String::from_utf8(bifurcation_figure(&fig, Format::Svg, (800, 600)).unwrap()).unwrap();
+    fig.marks =
+        vec![AxisMark { x: 1.095, label: "PD".into() }, AxisMark { x: 1.097, label: "G".into() }];
+    let svg =
+        String::from_utf8(bifurcation_figure(&fig, Format::Svg, (800, 600)).unwrap()).unwrap();
+    assert!(svg.contains(">PD<") && svg.contains(">G<"), "labels drawn");
+    assert!(!plain.contains(">PD<"));
+    assert!(!bifurcation_figure(&fig, Format::Png, (800, 600)).unwrap().is_empty());
 }
 
 #[test]
