@@ -26,6 +26,8 @@ use facegear_core::model::State;
 use facegear_core::response::{Response, ResponseConfig};
 use facegear_planner::{Plan, Segment, WorkUnit};
 
+use crate::bifurcations::{chain_budget, chain_pairs, locate_pairs, LocateStats};
+use crate::dataset::SummaryRow;
 use crate::job::Workspace;
 use crate::sweep::{run_job, unit_result, warm_up, JobRun, UnitResult};
 
@@ -102,11 +104,15 @@ fn joined(a: Option<&JoinPoint>, b: Option<&JoinPoint>, stats: &JoinStats) -> bo
     }
 }
 
-/// What the chain's true run left after a segment: the next job's start and where it ended.
+/// What the chain's true run left after a segment: the next job's start, where it ended, and
+/// its last row (the from-side of the next segment's first bifurcation pair).
 #[derive(Debug, Default)]
 struct ChainEnd {
     next: Option<State>,
     end: Option<JoinPoint>,
+    last: Option<SummaryRow>,
+    /// Trials of the chain's locating budget spent so far.
+    trials_spent: u64,
 }
 
 /// A segment run from its own warm-up.
@@ -146,6 +152,8 @@ pub struct Chains<'a> {
     replay: HashSet<u64>,
     /// How the joins went.
     pub stats: JoinStats,
+    /// What locating the bifurcations cost.
+    pub locate: LocateStats,
 }
 
 fn lock(line: &Mutex<Line>) -> MutexGuard<'_, Line> {
@@ -170,6 +178,7 @@ impl<'a> Chains<'a> {
             lines: lines.into_iter().map(|(k, v)| (k, Mutex::new(v))).collect(),
             replay: replay.iter().copied().collect(),
             stats: JoinStats::default(),
+            locate: LocateStats::default(),
         }
     }
 
@@ -207,12 +216,30 @@ impl<'a> Chains<'a> {
             }
             let Some(u) = self.plan.unit(seg.unit_of(index)) else { return };
             let runs = self.resolve(&u, index, spec, &before, ws, cfg);
+            let replayed = self.replay.contains(&u.unit_id);
+            let pairs = chain_pairs(
+                before.last.as_ref().map(|r| (r, before.next.as_ref())),
+                runs.iter().map(|r| (&r.row, r.next.as_ref())),
+            );
+            let line_jobs: u64 =
+                (0..seg.count).filter_map(|i| self.plan.unit_len(seg.unit_of(i))).sum();
+            let budget = chain_budget(line_jobs).saturating_sub(before.trials_spent);
+            let (bifurcations, spent) =
+                locate_pairs(self.plan, pairs, cfg, &self.locate, budget, !replayed);
+            let trials_spent = before.trials_spent + spent;
             let after = match runs.last() {
-                Some(r) => ChainEnd { next: r.next, end: r.end.clone() },
-                None => before,
+                Some(r) => ChainEnd {
+                    next: r.next,
+                    end: r.end.clone(),
+                    last: Some(r.row.clone()),
+                    trials_spent,
+                },
+                None => ChainEnd { trials_spent, ..before },
             };
-            if !self.replay.contains(&u.unit_id) {
-                let _ = tx.send(unit_result(self.plan, u.unit_id, runs));
+            if !replayed {
+                let mut result = unit_result(self.plan, u.unit_id, runs);
+                result.bifurcations = bifurcations;
+                let _ = tx.send(result);
             }
             g = lock(line);
             g.next = index + 1;
