@@ -209,10 +209,24 @@ fn partial_datasets_are_marked_and_replotted_after_resume() {
     assert!(o.status.success(), "{}", stderr(&o));
     let log = stderr(&o);
     assert!(log.contains("partial: ") && log.contains(" of 48 jobs"), "{log}");
-    let partial_png = std::fs::read(out.join("regime-map-up.png")).unwrap();
     let rec: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("figures.json")).unwrap()).unwrap();
     assert!(rec["partial"].as_str().unwrap().starts_with("partial: "), "{rec}");
+    // Which parts survive the kill depends on the order the jobs finished in: when only one
+    // direction survives, the map has no `-up`/`-down` suffix.
+    let maps: Vec<PathBuf> = rec["files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| PathBuf::from(f.as_str().unwrap()))
+        .filter(|f| {
+            let name = f.file_name().unwrap().to_str().unwrap();
+            name.starts_with("regime-map") && name.ends_with(".png")
+        })
+        .collect();
+    assert!(!maps.is_empty(), "no regime map drawn from the partial dataset: {rec}");
+    let partial_map = maps.iter().find(|f| f.ends_with("regime-map-up.png")).unwrap_or(&maps[0]);
+    let partial_png = std::fs::read(partial_map).unwrap();
     // The note is drawn in red in the title band (top-left).
     let (w, _, buf, ch) = decode(&partial_png);
     let red = (0..50u32)
@@ -234,6 +248,8 @@ fn partial_datasets_are_marked_and_replotted_after_resume() {
     let fresh = std::fs::read(out.join("regime-map-up.png")).unwrap();
     assert_ne!(fresh, partial_png);
     assert!(!out.join("regime-map-up.svg").exists(), "replotted with the recorded formats");
+    assert!(out.join("regime-map-down.png").exists());
+    assert!(!out.join("regime-map.png").exists(), "a stale figure of the partial plot remains");
 
     // A single shard is partial too.
     let shard = dir.join("shard");

@@ -652,7 +652,22 @@ pub fn replot_stale(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
         "facegear: the figures were drawn from the partial dataset ({}): replotting",
         rec["partial"].as_str().unwrap_or("partial")
     );
-    plot_dir_with(dir, &opts)
+    let written = plot_dir_with(dir, &opts)?;
+    // A partial dataset can name its figures differently (one direction present: no `-up`
+    // suffix); the files the partial plot wrote that this one did not are stale, and go.
+    let stale = rec["files"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|f| f.as_str().map(PathBuf::from))
+        .filter(|f| !written.contains(f) && f.is_file());
+    for f in stale {
+        match std::fs::remove_file(&f) {
+            Ok(()) => eprintln!("facegear: removed the stale figure {}", f.display()),
+            Err(e) => eprintln!("facegear: could not remove the stale figure {}: {e}", f.display()),
+        }
+    }
+    Ok(written)
 }
 
 /// Runs `facegear merge DIR... --out DIR`: the inputs must be the complete set of shards of one
