@@ -199,6 +199,14 @@ fn bif(
     }
 }
 
+/// The text of every `<text>` element of an SVG, trimmed (plotters puts it on a line of its own).
+fn svg_texts(svg: &str) -> Vec<String> {
+    svg.split("<text")
+        .skip(1)
+        .filter_map(|t| Some(t[t.find('>')? + 1..t.find("</text>")?].trim().to_string()))
+        .collect()
+}
+
 /// issue 15: located bifurcations are marked on the diagram's axis with their short labels.
 #[test]
 fn bifurcation_marks_are_drawn_with_their_labels() {
@@ -217,8 +225,9 @@ fn bifurcation_marks_are_drawn_with_their_labels() {
         vec![AxisMark { x: 1.095, label: "PD".into() }, AxisMark { x: 1.097, label: "G".into() }];
     let svg =
         String::from_utf8(bifurcation_figure(&fig, Format::Svg, (800, 600)).unwrap()).unwrap();
-    assert!(svg.contains(">PD<") && svg.contains(">G<"), "labels drawn");
-    assert!(!plain.contains(">PD<"));
+    let labels = svg_texts(&svg);
+    assert!(labels.iter().any(|t| t == "PD") && labels.iter().any(|t| t == "G"), "{labels:?}");
+    assert!(!svg_texts(&plain).iter().any(|t| t == "PD"));
     assert!(!bifurcation_figure(&fig, Format::Png, (800, 600)).unwrap().is_empty());
 }
 
