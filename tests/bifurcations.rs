@@ -53,6 +53,16 @@ fn the_first_period_doubling_is_located_typed_and_the_same_at_one_and_two_thread
     let mu = r["mu_re"].as_f64().expect("a multiplier at the located point");
     assert!((mu + 1.0).abs() <= 1e-3, "mu_re {mu}");
     eprintln!("period doubling at omega_h = {w:.8} (mu_re = {mu:.6}, {} trials)", r["trials"]);
+    // The changes over the budget are candidates: the grid neighbours' type and the grid step
+    // (0.195 / 39) as the bracket, never `unresolved` (that is a location that ran out).
+    let candidates: Vec<&serde_json::Value> = rows.iter().filter(|r| r["trials"] == 0).collect();
+    assert!(!candidates.is_empty(), "the budget of 10 leaves the later changes: {rows:#?}");
+    for c in &candidates {
+        assert_ne!(c["type"], "unresolved", "{c}");
+        let width = c["hi"].as_f64().unwrap() - c["lo"].as_f64().unwrap();
+        assert!((width - 0.005).abs() < 1e-9, "a candidate's bracket is its grid step: {c}");
+        assert!(c["mu_re"].is_null(), "no multiplier at a point not located: {c}");
+    }
     // The table does not depend on the thread count.
     let table = |d: &Path| stdout(&run(&["bifurcations", d.to_str().unwrap()]));
     assert_eq!(table(&one), table(&two), "--threads 1 and 2 gave different tables");
@@ -61,7 +71,8 @@ fn the_first_period_doubling_is_located_typed_and_the_same_at_one_and_two_thread
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(one.join("manifest.json")).unwrap()).unwrap();
     let b = &manifest["bifurcations"];
-    assert_eq!(b["types"]["period-doubling"].as_u64(), Some(pd.len() as u64));
+    assert!(b["types"]["period-doubling"].as_u64() >= Some(pd.len() as u64));
+    assert_eq!(b["located"]["period-doubling"].as_u64(), Some(pd.len() as u64), "{b}");
     assert_eq!(b["rows"].as_u64(), Some(rows.len() as u64));
     assert!(b["trial_jobs"].as_u64().unwrap() >= 1 && b["seconds_this_run"].as_f64().is_some());
 }

@@ -65,8 +65,8 @@ pub(crate) struct Pair {
 /// the sweep. Changes are located in priority order — period doublings first (a few secant
 /// trials each), then the other changes with a periodic side, then changes between
 /// non-periodic classes (13 bisection trials each at a grid step of 0.005 and the default
-/// tolerance) — each only when its whole allowance still fits; the others are rows of type
-/// `unresolved` with the grid bracket and no trial. The allowance is planned from the grid rows
+/// tolerance) — each only when its whole allowance still fits; the others are rows with the
+/// grid neighbours' type, the grid bracket and no trial (candidates, not located). The allowance is planned from the grid rows
 /// alone, so a resumed chain spends the same.
 pub const TRIALS_PER_JOB: f64 = 0.05;
 
@@ -154,8 +154,8 @@ pub(crate) fn locate_pairs(
 }
 
 /// Locates one pair on ω_h.
-/// With no allowance (over the budget) no trial runs: the row is `unresolved` with the grid
-/// bracket.
+/// With no allowance (over the budget) no trial runs: the row keeps the grid neighbours' type,
+/// with the grid bracket and 0 trials.
 fn locate_pair(
     plan: &Plan,
     pair: &Pair,
@@ -307,11 +307,17 @@ pub(crate) fn chain_pairs<'a>(
 pub(crate) fn manifest_entry(dir: &Path, stats: &LocateStats, plan: &Plan) -> serde_json::Value {
     let rows = read_bifurcations(dir).unwrap_or_default();
     let types: Vec<&str> = Kind::ALL.iter().map(|k| k.as_str()).collect();
+    let tol = plan.analysis.locate_tol;
+    let located: Vec<BifurcationRow> =
+        rows.iter().filter(|r| r.trials > 0 && r.hi - r.lo <= tol).cloned().collect();
     json!({
         "locate": plan.analysis.locate,
         "locate_tol": plan.analysis.locate_tol,
         "rows": rows.len(),
         "types": counts_by_type(&rows, &types),
+        // The rows located to `locate_tol` (the others are grid-bracketed candidates, or
+        // `unresolved`), per type.
+        "located": counts_by_type(&located, &types),
         "trial_jobs": rows.iter().map(|r| u64::from(r.trials)).sum::<u64>(),
         "trial_jobs_this_run": stats.trials.load(Ordering::Relaxed),
         "seconds_this_run": stats.nanos.load(Ordering::Relaxed) as f64 * 1e-9,

@@ -397,7 +397,10 @@ impl DatasetView {
                     let marks: Vec<AxisMark> = self
                         .bifurcations
                         .iter()
-                        .filter(|b| b.axis == chain && ids.contains(&b.job_lo))
+                        // Located points only: a candidate no trial was spent on is a grid
+                        // bracket, not a point.
+                        .filter(|b| b.axis == chain && ids.contains(&b.job_lo) && b.trials > 0)
+                        .filter(|b| b.kind != "unresolved")
                         .map(|b| AxisMark { x: b.omega, label: short_type(&b.kind).into() })
                         .collect();
                     if let Some((primary, secondary)) = pair {

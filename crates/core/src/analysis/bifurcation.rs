@@ -14,7 +14,7 @@
 //! | `chaos-onset` / `chaos-end` | into / out of `chaotic` |
 //! | `grazing` | the class is the same, the contact class changes |
 //! | `jump` | any other class change (a crisis, a jump to a coexisting attractor, divergence) |
-//! | `unresolved` | the location did not narrow the bracket to the tolerance |
+//! | `unresolved` | trials ran and did not narrow the bracket to the tolerance (a change no trial was spent on keeps its grid type, bracketed by the grid step) |
 //!
 //! [`Locator`] narrows the bracket with trial results: on a multiplier test function by the
 //! Illinois rule ([`crate::continuation::events::illinois_trial`], the one secant step of the
@@ -458,11 +458,12 @@ impl Locator {
     }
 
     /// The final type: from the bracket's ends (a trial may have found the change to be another
-    /// than the grid neighbours suggest), `unresolved` when the bracket is still wider than the
-    /// tolerance.
+    /// than the grid neighbours suggest); `unresolved` when trials ran and the bracket is still
+    /// wider than the tolerance. A change no trial was spent on (over the cost budget) keeps
+    /// the grid neighbours' type: a candidate whose bracket is the grid step.
     pub fn final_kind(&self) -> Kind {
         if self.width() > self.tol {
-            return Kind::Unresolved;
+            return if self.trials == 0 { self.kind } else { Kind::Unresolved };
         }
         let bracketed = matches!((self.lo.value, self.hi.value), (Some(a), Some(b)) if a * b < 0.0);
         if bracketed && self.test != TestFunction::Class {
@@ -601,6 +602,22 @@ mod tests {
         assert!(loc.width() <= 1e-6 && (loc.point() - 0.123).abs() <= 1e-6);
         assert_eq!(loc.trials, 17, "log2(0.1 / 1e-6) = 16.6");
         assert_eq!(loc.final_kind(), Kind::Jump, "the end beyond is the failed class");
+    }
+
+    #[test]
+    fn a_change_without_trials_keeps_its_grid_type_and_a_failed_location_is_unresolved() {
+        let qp = side("quasi-periodic", 0, "single-sided", None);
+        let ch = side("chaotic", 0, "single-sided", None);
+        let mut loc = Locator::new(0.1, qp.clone(), 0.105, ch.clone(), 1e-6).expect("a change");
+        assert_eq!(loc.final_kind(), Kind::ChaosOnset, "no trial: the grid type, grid bracket");
+        assert_eq!(loc.width(), 0.105 - 0.1);
+        loc.max_trials = 2;
+        while let Some(x) = loc.next() {
+            loc.feed(x, if x < 0.1031 { qp.clone() } else { ch.clone() });
+        }
+        assert_eq!(loc.trials, 2);
+        assert!(loc.width() > 1e-6);
+        assert_eq!(loc.final_kind(), Kind::Unresolved, "trials ran out above the tolerance");
     }
 
     use crate::response::{run_response, ResponseConfig};
