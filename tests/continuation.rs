@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use crate::common::{data, run, scratch, stderr, table_rows};
+use crate::common::{data, facegear, run, scratch, stderr, table_rows};
 
 /// CONTRACT.md "Continuation": the columns of `branches/*.parquet`, in order (then `message`,
 /// an extension).
@@ -134,6 +134,24 @@ fn resumed_and_sharded_runs_give_the_rows_of_one_run() {
         assert!(sharded.join(format!("shard-{k}-of-2/branches/b000{k}.parquet")).exists());
     }
     let merged = dir.join("merged");
+    // An unfinished shard (its manifest not finished) is refused, with the `continue` command
+    // that completes it; that command, run as printed, makes the merge go through.
+    let manifest_1 = sharded.join("shard-1-of-2/manifest.json");
+    let mut m1: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&manifest_1).unwrap()).unwrap();
+    m1["run"]["finished"] = serde_json::Value::Null;
+    std::fs::write(&manifest_1, serde_json::to_string_pretty(&m1).unwrap()).unwrap();
+    let o = run(&["merge", sharded.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let want = format!(
+        "`facegear continue {} --out {} --shard 1/2 --resume`",
+        file.display(),
+        sharded.display()
+    );
+    assert!(stderr(&o).contains(&want), "no `{want}` in: {}", stderr(&o));
+    assert!(!stderr(&o).contains("facegear sweep"), "{}", stderr(&o));
+    run_printed(&want);
+    assert!(!merged.join("manifest.json").exists(), "the refused merge wrote a dataset");
     let o = run(&["merge", sharded.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(branch_rows(&merged) == rows, "merged shards differ from one run");
@@ -153,4 +171,94 @@ fn resumed_and_sharded_runs_give_the_rows_of_one_run() {
         run(&["continue", other.to_str().unwrap(), "--out", whole.to_str().unwrap(), "--resume"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("fingerprint"), "{}", stderr(&o));
+}
+
+/// Runs a command line the binary printed, `` `facegear ARGS...` `` (no quoting: the test
+/// paths have no spaces), asserting success.
+fn run_printed(line: &str) {
+    let args: Vec<&str> = line.trim_matches('`').split_whitespace().collect();
+    assert_eq!(args.first(), Some(&"facegear"), "{line}");
+    let o = run(&args[1..]);
+    assert!(o.status.success(), "{line} failed ({:?}): {}", o.status.code(), stderr(&o));
+}
+
+/// Ctrl-C during `facegear continue` (the sweep's mechanism): no family starts after it, the
+/// one in flight is written whole, the manifest stays unfinished, exit 130 with the exact
+/// `continue ... --resume` command; no temp file is left and the lock is released; `merge`
+/// refuses the unfinished dataset naming the same command; that command completes it to the
+/// rows of an uninterrupted run.
+#[test]
+fn sigint_during_a_continuation_exits_130_and_resume_completes() {
+    use std::process::Stdio;
+    use std::time::{Duration, Instant};
+    let dir = scratch("continue-sigint");
+    // Five families, one thread: the signal comes after the first is written.
+    let text = std::fs::read_to_string(data("continuation.toml")).unwrap().replace(
+        "backlash = [2.893238129686217, 2.5]",
+        "backlash = [2.893238129686217, 2.5, 2.6, 2.7, 2.8]",
+    );
+    assert!(text.contains("2.6, 2.7"));
+    let file = dir.join("five.toml");
+    std::fs::write(&file, text).unwrap();
+    let whole = dir.join("whole");
+    continue_ok(&file, &whole, &["--threads", "2"]);
+    let rows = branch_rows(&whole);
+    let out = dir.join("out");
+    let mut child = facegear()
+        .args(["continue", file.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .args(["--threads", "1"])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn facegear");
+    let first = out.join("branches/b0000.parquet");
+    let start = Instant::now();
+    while !first.exists() && start.elapsed() < Duration::from_secs(120) {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    assert!(first.exists(), "no family was written");
+    // SAFETY: kill(2) with a pid we spawned and own.
+    assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) }, 0);
+    let status = child.wait().unwrap();
+    let mut err = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+    assert!(!err.contains("panicked"), "{err}");
+    if status.success() {
+        eprintln!("note: the continuation finished before SIGINT arrived; the interrupt path was not exercised");
+        assert!(branch_rows(&out) == rows, "the run SIGINT missed differs from one run");
+        return;
+    }
+    assert_eq!(status.code(), Some(130), "exit code after SIGINT: {err}");
+    let want = format!("facegear continue {} --out {} --resume", file.display(), out.display());
+    let line = err
+        .lines()
+        .find(|l| l.contains("Resume with:"))
+        .unwrap_or_else(|| panic!("no resume line: {err}"));
+    assert!(line.ends_with(&want), "{line}");
+    let files: Vec<String> = std::fs::read_dir(out.join("branches"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(files.iter().all(|f| f.ends_with(".parquet") && !f.starts_with('.')), "{files:?}");
+    assert!(!files.is_empty(), "{files:?}");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    assert!(m["run"]["finished"].is_null(), "{m:#}");
+    assert_eq!(m["counts"]["families"].as_u64(), Some(files.len() as u64));
+    match std::fs::read_to_string(out.join(".lock")) {
+        Ok(text) => assert_eq!(text, "", "the lock is released"),
+        Err(e) => assert_eq!(e.kind(), std::io::ErrorKind::NotFound, "{e}"),
+    }
+    // merge refuses the unfinished dataset and names the same command.
+    let merged = dir.join("merged");
+    let o = run(&["merge", out.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains(&format!("`{want}`")), "no `{want}` in: {}", stderr(&o));
+    run_printed(&want);
+    assert!(branch_rows(&out) == rows, "resumed rows differ from one run");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    assert!(!m["run"]["finished"].is_null());
+    assert_eq!(m["counts"]["families"], 5);
 }

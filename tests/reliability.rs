@@ -608,6 +608,49 @@ fn sigint_after_the_first_commit_exits_130_and_resume_completes() {
 }
 
 // ---------------------------------------------------------------------------------------------
+// A closed stdout
+// ---------------------------------------------------------------------------------------------
+
+/// `facegear ... | head` with the reader gone: every command that prints to stdout ends like a
+/// Unix filter, killed by SIGPIPE with nothing on stderr — no panic ("failed printing to
+/// stdout: Broken pipe"), no backtrace, no exit 101. The read end of the child's stdout is
+/// closed before it starts, so its first write meets the closed pipe on every run.
+#[test]
+fn a_closed_stdout_ends_every_printing_command_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    let dir = scratch("closed-stdout");
+    let data_dir = dir.join("small");
+    let small = repo().join("tests/data/small.toml");
+    let o = sweep(&small, &data_dir, &["--threads", "2"]);
+    assert_success(&o, "the small sweep");
+    let (small, data_dir) = (small.to_str().unwrap(), data_dir.to_str().unwrap());
+    let dry_out = dir.join("dry");
+    let commands: Vec<Vec<&str>> = vec![
+        vec!["bifurcations", data_dir],
+        vec!["bifurcations", data_dir, "--json"],
+        vec!["response", "--omega", "1.03"],
+        vec!["response", "--omega", "1.03", "--json"],
+        vec!["sweep", small, "--out", dry_out.to_str().unwrap(), "--dry-run"],
+        vec!["--help"],
+    ];
+    for args in &commands {
+        let (reader, writer) = std::io::pipe().expect("pipe");
+        drop(reader);
+        let o = facegear()
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::from(writer))
+            .stderr(Stdio::piped())
+            .output()
+            .expect("spawn facegear");
+        let err = stderr(&o);
+        assert!(!err.contains("panicked") && !err.contains("Broken pipe"), "{args:?}: {err}");
+        assert_ne!(o.status.code(), Some(101), "{args:?}: {err}");
+        assert_eq!(o.status.signal(), Some(libc::SIGPIPE), "{args:?} ({:?}): {err}", o.status);
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
 // Disk full
 // ---------------------------------------------------------------------------------------------
 

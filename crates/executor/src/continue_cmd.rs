@@ -32,6 +32,7 @@ use crate::dataset::{self, DirLock};
 use crate::failure::{bad, bad_input};
 use crate::job::Workspace;
 use crate::manifest;
+use crate::signals::Interrupt;
 use crate::sweep::{check_output_location, resolve_shard, resolve_threads, shard_dir, Shard};
 
 /// Newton tolerance of the start orbit, `|Pⁿ(x) − x| ≤ tol (1 + |x|)`.
@@ -225,16 +226,28 @@ pub fn run(args: &ContinueArgs) -> anyhow::Result<ExitCode> {
     }
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
     let started_at = Instant::now();
+    // SIGINT/SIGTERM (the sweep's mechanism): no family starts after it, the families in flight
+    // finish and are written whole, then exit 130 (143) with the command that resumes.
+    let interrupt = Interrupt::install()?;
     // Every start orbit first: a start that does not settle on the period is bad input,
     // reported before anything is written.
-    let starts: Vec<(Result<Vector<12>, String>, u64)> = pool.install(|| {
+    let starts: Vec<Option<(Result<Vector<12>, String>, u64)>> = pool.install(|| {
         jobs.par_iter()
             .map(|j| {
+                if interrupt.requested() {
+                    return None;
+                }
                 let mut sh = Shooter::new(Rk4::<12>::new(cfg), Rk4::<24>::new(cfg));
-                (start_orbit(&plan, &j.family, &mut sh), sh.stats.rhs_evals)
+                Some((start_orbit(&plan, &j.family, &mut sh), sh.stats.rhs_evals))
             })
             .collect()
     });
+    let Some(starts) =
+        starts.into_iter().collect::<Option<Vec<_>>>().filter(|_| !interrupt.requested())
+    else {
+        eprintln!("facegear: interrupted before any family was written; nothing changed");
+        return Ok(ExitCode::from(interrupt.exit_code()));
+    };
     let mut x0s = Vec::with_capacity(jobs.len());
     for (j, (s, _)) in jobs.iter().zip(&starts) {
         match s {
@@ -273,11 +286,14 @@ pub fn run(args: &ContinueArgs) -> anyhow::Result<ExitCode> {
 
     let set = settings(&plan);
     let fingerprint = plan.fingerprint.as_str();
-    let results: Vec<anyhow::Result<Done>> = pool.install(|| {
+    let results: Vec<anyhow::Result<Option<Done>>> = pool.install(|| {
         jobs.par_iter()
             .zip(x0s.par_iter())
             .zip(starts.par_iter())
             .map(|((j, x0), (_, start_evals))| {
+                if interrupt.requested() {
+                    return Ok(None);
+                }
                 let t0 = Instant::now();
                 let mut sh = Shooter::new(Rk4::<12>::new(cfg), Rk4::<24>::new(cfg));
                 let fam =
@@ -311,18 +327,42 @@ pub fn run(args: &ContinueArgs) -> anyhow::Result<ExitCode> {
                     rows.len(),
                     label_line(&label_counts(&rows))
                 );
-                Ok(Done {
+                Ok(Some(Done {
                     index: j.index,
                     rows: rows.len(),
                     wall_s,
                     rhs_evals: sh.stats.rhs_evals + start_evals,
-                })
+                }))
             })
             .collect()
     });
     let mut done = Vec::new();
+    let mut failed = None;
     for r in results {
-        done.push(r?);
+        match r {
+            Ok(d) => done.extend(d),
+            Err(e) => failed = failed.or(Some(e)),
+        }
+    }
+    if let Some(e) = failed {
+        // The families written are kept (each file is whole); --resume runs the others.
+        return Err(e.context(format!(
+            "the continuation stopped; every family written is kept. Fix the cause, then resume with: {}",
+            resume_command(&plan, &dir, shard)
+        )));
+    }
+    if interrupt.requested() {
+        // The manifest stays unfinished (`merge` refuses it) but counts what is written.
+        let m = continuation_manifest(&plan, shard, threads, &started, None, &dir)?;
+        dataset::write_manifest(&dir, &m)?;
+        eprintln!(
+            "facegear: interrupted; {} of the shard's {} families written. Resume with: {}",
+            m["counts"]["families"].as_u64().unwrap_or(0),
+            m["plan"]["families_in_shard"].as_u64().unwrap_or(0),
+            resume_command(&plan, &dir, shard)
+        );
+        drop(lock);
+        return Ok(ExitCode::from(interrupt.exit_code()));
     }
     let finished = manifest::now_rfc3339();
     let mut m = continuation_manifest(&plan, shard, threads, &started, Some(&finished), &dir)?;
@@ -341,6 +381,13 @@ pub fn run(args: &ContinueArgs) -> anyhow::Result<ExitCode> {
     );
     drop(lock);
     Ok(ExitCode::SUCCESS)
+}
+
+/// The command that resumes this run into `dir` (the shard's directory): the one `merge`
+/// prints for an unfinished shard.
+fn resume_command(plan: &ContinuationPlan, dir: &Path, shard: Shard) -> String {
+    let m = json!({ "format": FORMAT, "sweep": { "origin": plan.origin } });
+    crate::plot_cmd::resume_command(&m, dir, shard.index, shard.count)
 }
 
 /// Special points per label.

@@ -16,6 +16,7 @@ mod plot;
 mod plot_cmd;
 mod report;
 mod response_cmd;
+mod signals;
 mod slurm;
 mod sweep;
 
@@ -26,6 +27,7 @@ use clap::Parser;
 use crate::failure::exit_code;
 
 fn main() -> ExitCode {
+    signals::die_quietly_on_sigpipe();
     let cli = match cli::Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {

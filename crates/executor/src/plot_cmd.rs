@@ -823,8 +823,9 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<ExitCode> {
 }
 
 /// The command that resumes shard `k` of `n` in `dir` (`OUT/shard-K-of-N`, made by
-/// `facegear sweep FILE --out OUT --shard K/N`): the sweep file from its manifest.
-fn resume_command(manifest: &serde_json::Value, dir: &Path, k: u32, n: u32) -> String {
+/// `facegear sweep FILE --out OUT --shard K/N` or `facegear continue FILE --out OUT --shard K/N`,
+/// told apart by the manifest's `format`): the sweep or continuation file from its manifest.
+pub fn resume_command(manifest: &serde_json::Value, dir: &Path, k: u32, n: u32) -> String {
     let quote = |s: &str| {
         if s.chars().all(|c| c.is_ascii_alphanumeric() || "/._-+=:,@".contains(c)) {
             s.to_string()
@@ -832,8 +833,12 @@ fn resume_command(manifest: &serde_json::Value, dir: &Path, k: u32, n: u32) -> S
             format!("'{}'", s.replace('\'', "'\\''"))
         }
     };
+    let continuation = manifest["format"] == crate::continue_cmd::FORMAT;
     let file = match manifest["sweep"]["origin"].as_str() {
-        Some(o) if o != facegear_planner::DEFAULT_ORIGIN => format!(" {}", quote(o)),
+        // A continuation always has a file (there is no built-in one).
+        Some(o) if continuation || o != facegear_planner::DEFAULT_ORIGIN => {
+            format!(" {}", quote(o))
+        }
         _ => String::new(),
     };
     let base = match dir.parent() {
@@ -842,5 +847,6 @@ fn resume_command(manifest: &serde_json::Value, dir: &Path, k: u32, n: u32) -> S
         _ => ".".to_string(),
     };
     let shard = if n > 1 { format!(" --shard {k}/{n}") } else { String::new() };
-    format!("facegear sweep{file} --out {}{shard} --resume", quote(&base))
+    let command = if continuation { "continue" } else { "sweep" };
+    format!("facegear {command}{file} --out {}{shard} --resume", quote(&base))
 }

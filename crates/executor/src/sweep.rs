@@ -9,7 +9,6 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver};
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
@@ -25,6 +24,7 @@ use crate::dataset::{self, Dataset, DatasetSpec, DirLock, PointsBatch, SummaryRo
 use crate::failure::{bad, bad_input};
 use crate::job::{response_config, Workspace};
 use crate::manifest;
+use crate::signals::Interrupt;
 
 /// The rows of one work unit, sent from a worker to the writer.
 pub(crate) struct UnitResult {
@@ -47,10 +47,6 @@ pub struct Shard {
 /// When the writer commits what it holds: `--commit-units` units, or these, whichever first.
 const COMMIT_POINT_ROWS: usize = 200_000;
 const COMMIT_INTERVAL: Duration = Duration::from_secs(3);
-
-/// Exit code after SIGINT (128 + 2) and SIGTERM (128 + 15): the run is resumable.
-const EXIT_INTERRUPTED: u8 = 130;
-const EXIT_TERMINATED: u8 = 143;
 
 /// Runs `facegear sweep`.
 pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
@@ -187,16 +183,12 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         ))
     })?;
 
-    if let Some(signal) = interrupt.received() {
+    if interrupt.requested() {
         eprintln!(
             "facegear: interrupted; {} jobs committed. Resume with: {resume}",
             outcome.committed_jobs + done_jobs
         );
-        return Ok(ExitCode::from(if signal == libc::SIGTERM {
-            EXIT_TERMINATED
-        } else {
-            EXIT_INTERRUPTED
-        }));
+        return Ok(ExitCode::from(interrupt.exit_code()));
     }
 
     let counts = dataset::summary_counts(&dir).context("reading back the summary")?;
@@ -370,36 +362,6 @@ pub fn human_bytes(n: u64) -> String {
         format!("{n} B")
     } else {
         format!("{v:.1} {}", units[i])
-    }
-}
-
-/// SIGINT/SIGTERM: workers stop taking new units, the writer commits what is done.
-struct Interrupt {
-    int: Arc<AtomicBool>,
-    term: Arc<AtomicBool>,
-}
-
-impl Interrupt {
-    fn install() -> anyhow::Result<Self> {
-        let int = Arc::new(AtomicBool::new(false));
-        let term = Arc::new(AtomicBool::new(false));
-        signal_hook::flag::register(signal_hook::consts::SIGINT, Arc::clone(&int))
-            .context("installing the SIGINT handler")?;
-        signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&term))
-            .context("installing the SIGTERM handler")?;
-        Ok(Interrupt { int, term })
-    }
-    fn requested(&self) -> bool {
-        self.int.load(Ordering::Relaxed) || self.term.load(Ordering::Relaxed)
-    }
-    fn received(&self) -> Option<i32> {
-        if self.term.load(Ordering::Relaxed) {
-            Some(libc::SIGTERM)
-        } else if self.int.load(Ordering::Relaxed) {
-            Some(libc::SIGINT)
-        } else {
-            None
-        }
     }
 }
 
