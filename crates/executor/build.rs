@@ -12,8 +12,8 @@ fn git(args: &[&str]) -> Option<String> {
 
 fn main() {
     let rev = git(&["rev-parse", "HEAD"]).unwrap_or_else(|| "unknown".into());
-    let dirty =
-        git(&["status", "--porcelain", "--untracked-files=no"]).is_some_and(|s| !s.is_empty());
+    let dirty = git(&["--no-optional-locks", "status", "--porcelain", "--untracked-files=no"])
+        .is_some_and(|s| !s.is_empty());
     println!("cargo:rustc-env=FACEGEAR_GIT_REV={rev}{}", if dirty { "-dirty" } else { "" });
     // Rebuilt when HEAD moves: the HEAD file, the branch it names, packed refs and the index,
     // wherever git keeps them (a worktree's .git is a file naming its own directory). A path
