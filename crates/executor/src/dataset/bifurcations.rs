@@ -14,9 +14,10 @@ use std::sync::Arc;
 use arrow_array::cast::AsArray;
 use arrow_array::types::{Float64Type, UInt32Type, UInt64Type};
 use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array};
-use arrow_schema::{DataType, Field, Schema, SchemaRef};
+use arrow_schema::{DataType, Schema, SchemaRef};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
+use super::schema::described_field;
 use super::writer::{write_parquet, writer_properties};
 use super::{DatasetError, SUMMARY_DIR};
 
@@ -79,12 +80,7 @@ pub fn bifurcations_schema() -> SchemaRef {
         COLUMNS
             .iter()
             .map(|(name, ty, null, unit, desc)| {
-                Field::new(*name, ty.clone(), *null).with_metadata(std::collections::HashMap::from(
-                    [
-                        ("description".to_string(), desc.to_string()),
-                        ("unit".to_string(), unit.to_string()),
-                    ],
-                ))
+                described_field(name, ty.clone(), *null, unit, desc)
             })
             .collect::<Vec<_>>(),
     ))

@@ -28,6 +28,7 @@ use arrow_schema::{DataType, Field, Schema, SchemaRef};
 use parquet::file::metadata::KeyValue;
 
 use super::reader::{key_value, open_builder, read_fingerprint, PartProblem};
+use super::schema::described_field;
 use super::writer::{remove_temp_files, sync_dir, write_atomic, write_parquet, writer_properties};
 use super::{DatasetError, FINGERPRINT_FILE, KV_FINGERPRINT};
 
@@ -82,19 +83,12 @@ const FIXED: &[(&str, DataType, bool, &str, &str)] = &[
 const MESSAGE: (&str, &str) =
     ("message", "why the branch ends here, or the final arclength bracket of a located point");
 
-fn field(name: &str, ty: DataType, nullable: bool, unit: &str, desc: &str) -> Field {
-    Field::new(name, ty, nullable).with_metadata(std::collections::HashMap::from([
-        ("description".to_string(), desc.to_string()),
-        ("unit".to_string(), unit.to_string()),
-    ]))
-}
-
 /// The Arrow schema: the fixed columns, one Float64 per state, then `message`.
 pub fn schema(state_names: &[&str]) -> SchemaRef {
     let mut f: Vec<Field> =
-        FIXED.iter().map(|(n, t, null, u, d)| field(n, t.clone(), *null, u, d)).collect();
+        FIXED.iter().map(|(n, t, null, u, d)| described_field(n, t.clone(), *null, u, d)).collect();
     for name in state_names {
-        f.push(field(
+        f.push(described_field(
             name,
             DataType::Float64,
             false,
@@ -102,7 +96,7 @@ pub fn schema(state_names: &[&str]) -> SchemaRef {
             &format!("state {name} at the section tau = 0 (a fixed point of the n-period map)"),
         ));
     }
-    f.push(field(MESSAGE.0, DataType::Utf8, true, "", MESSAGE.1));
+    f.push(described_field(MESSAGE.0, DataType::Utf8, true, "", MESSAGE.1));
     Arc::new(Schema::new(f))
 }
 

@@ -131,6 +131,21 @@ pub(crate) const SUMMARY_COLUMNS: &[Column] = &[
     col!(dlf, OptF64, "1", "dynamic load factor: largest mesh force / static mesh force"),
 ];
 
+/// A column with its `description` and `unit` field metadata: every table's fields are made
+/// here (summary, bifurcations, branches).
+pub(crate) fn described_field(
+    name: &str,
+    ty: DataType,
+    nullable: bool,
+    unit: &str,
+    description: &str,
+) -> Field {
+    Field::new(name, ty, nullable).with_metadata(std::collections::HashMap::from([
+        ("description".to_string(), description.to_string()),
+        ("unit".to_string(), unit.to_string()),
+    ]))
+}
+
 /// Field metadata key marking a column as a sweep axis (`facegear.role` = `axis`).
 pub const ROLE_KEY: &str = "facegear.role";
 
@@ -180,11 +195,12 @@ pub fn summary_schema() -> SchemaRef {
         SUMMARY_COLUMNS
             .iter()
             .map(|c| {
-                Field::new(c.name, data_type(&c.access), nullable(&c.access)).with_metadata(
-                    std::collections::HashMap::from([
-                        ("description".to_string(), c.description.to_string()),
-                        ("unit".to_string(), c.unit.to_string()),
-                    ]),
+                described_field(
+                    c.name,
+                    data_type(&c.access),
+                    nullable(&c.access),
+                    c.unit,
+                    c.description,
                 )
             })
             .collect::<Vec<_>>(),
