@@ -45,6 +45,7 @@
 #![deny(missing_docs)]
 
 pub mod analysis;
+pub mod attractors;
 pub mod continuation;
 pub mod dimensional;
 pub mod model;

@@ -258,6 +258,30 @@ impl FaceGear {
         }
     }
 
+    /// The length coexisting attractors are told apart against ([`crate::attractors`]): the
+    /// larger of the half backlash `b` and the static mesh deflection `|λ_s|`.
+    pub fn attractor_scale(&self, b: f64) -> f64 {
+        b.abs().max(self.static_equilibrium()[LAM].abs())
+    }
+
+    /// The box seeded starts are drawn from (README "Coexisting attractors"), as centre and
+    /// half-widths: centred on the static equilibrium; λ within `±` [`Self::attractor_scale`],
+    /// each support coordinate within `±` its static deflection, and every velocity within `±`
+    /// ω_h times its coordinate's half-width (a harmonic motion of that amplitude at the mesh
+    /// frequency).
+    pub fn start_box(&self, b: f64) -> (State, State) {
+        let centre = self.static_equilibrium();
+        let mut half = State::zeros();
+        for s in 0..5 {
+            half[s] = centre[s].abs();
+        }
+        half[LAM] = self.attractor_scale(b);
+        for s in 0..6 {
+            half[6 + s] = self.omega * half[s];
+        }
+        (centre, half)
+    }
+
     /// The mean static equilibrium of docs/model.md ("Initial condition used everywhere"):
     /// G = f1m/c_rot, λ = g⁻¹(G), each support displaced by its share of G, velocities 0.
     pub fn static_equilibrium(&self) -> State {

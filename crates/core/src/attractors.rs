@@ -1,0 +1,377 @@
+//! Coexisting attractors of one operating point: several starts, equal attractors merged, and
+//! basin fractions from how many starts ended on each.
+//!
+//! A [`Catalog`] holds the attractors found so far at one operating point, each with the full
+//! [`Response`] of the start that found it. A further start ([`Catalog::run_start`]) is first
+//! integrated with the plain system only, one forcing period at a time; when its section point
+//! stays near one known attractor for [`MatchConfig::capture_sections`] consecutive periods it
+//! is counted for that attractor and stops there (early stopping: most starts of a sweep or a
+//! basin image cost a few dozen periods, not a job). A start that is not captured within the
+//! transient gets the full analysis of a job (transient, window, exponent, class) from where it
+//! got to, and is then either merged with a known attractor ([`Catalog::identify`]) or becomes a
+//! new one.
+//!
+//! Equal attractors, with `scale` the length the caller gives (the face gear: its half
+//! backlash or static deflection, [`crate::model::FaceGear::attractor_scale`]) and distances in
+//! the max norm over all states:
+//! - two `period-n` orbits are one when their cycles of `n` section points agree to
+//!   `rel_tol × scale` up to a cyclic shift (the same orbit seen from another phase);
+//! - two quasi-periodic or chaotic sets are one when the symmetric Hausdorff distance of their
+//!   section points is below `max(rel_tol × scale, set_rel_tol × extent)`, `extent` the larger
+//!   set's max-norm extent (the idea of Attractors.jl's `MatchBySSSetDistance`);
+//! - every diverged start is one entry (`diverged`, the attractor at infinity), every failed
+//!   start another (`unclassified`), so that the fractions add up to one;
+//! - a periodic orbit and a set are never one.
+//!
+//! A start is captured by a periodic orbit when its section point is within `rel_tol × scale`
+//! of a point of the orbit's cycle, by a set when within `max(rel_tol × scale, coverage)` of a
+//! point of the set (`coverage`: the largest nearest-neighbour distance among the set's
+//! points), in both cases for `capture_sections` consecutive periods and the same attractor.
+//!
+//! Everything here is sequential and a function of its inputs: a catalog filled with the same
+//! starts in the same order gives the same attractors, ids and counts on any thread.
+
+use crate::analysis::lyapunov::{Tangent, TangentState};
+use crate::analysis::zero_one::SplitMix64;
+use crate::analysis::ResponseClass;
+use crate::response::{run_response_with, Response, ResponseConfig, ResponseWorkspace};
+use crate::solver::{NoObserver, Solver};
+use crate::system::{ForcedSystem, Vector};
+
+/// How attractors are told apart and when a start is captured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MatchConfig {
+    /// Periodic cycles (and the capture radius of an orbit) agree to `rel_tol × scale`
+    /// (default 1e-2).
+    pub rel_tol: f64,
+    /// Two quasi-periodic or chaotic sets are one below this fraction of their extent
+    /// (Hausdorff distance; default 0.1).
+    pub set_rel_tol: f64,
+    /// Consecutive periods near one attractor that capture a start (default 16).
+    pub capture_sections: u32,
+    /// Longest plain run of a start before it gets the full analysis; `None`: the transient
+    /// of the [`ResponseConfig`] in use.
+    pub capture_periods: Option<u32>,
+}
+
+impl Default for MatchConfig {
+    fn default() -> Self {
+        MatchConfig { rel_tol: 1e-2, set_rel_tol: 0.1, capture_sections: 16, capture_periods: None }
+    }
+}
+
+/// What kind of set an attractor is, for matching.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    /// A `period-n` orbit.
+    Periodic(u32),
+    /// A quasi-periodic or chaotic set.
+    Set,
+    /// Every start that diverged.
+    Diverged,
+    /// Every start whose run failed.
+    Failed,
+}
+
+impl Kind {
+    /// The kind of a response.
+    pub fn of<const N: usize>(r: &Response<N>) -> Kind {
+        match (r.status.as_str(), r.class) {
+            ("failed", _) => Kind::Failed,
+            ("diverged", _) | (_, ResponseClass::Diverged) => Kind::Diverged,
+            (_, ResponseClass::Periodic(n)) => Kind::Periodic(n),
+            _ => Kind::Set,
+        }
+    }
+}
+
+/// One attractor of a catalog.
+#[derive(Debug, Clone)]
+pub struct Attractor<const N: usize> {
+    /// Its kind.
+    pub kind: Kind,
+    /// The full response of the start that found it.
+    pub response: Response<N>,
+    /// The section points it is matched by: one cycle of a periodic orbit, the whole window of
+    /// a set, none for the diverged and failed entries.
+    pub points: Vec<Vector<N>>,
+    /// Max-norm extent of `points`.
+    pub extent: f64,
+    /// Largest nearest-neighbour distance among `points` (0 for one point).
+    pub coverage: f64,
+    /// How many starts ended on it.
+    pub starts: u32,
+    /// Index (in run order) of the start that found it.
+    pub first_start: u32,
+}
+
+impl<const N: usize> Attractor<N> {
+    fn new(response: Response<N>, first_start: u32) -> Attractor<N> {
+        let kind = Kind::of(&response);
+        let points: Vec<Vector<N>> = match kind {
+            Kind::Periodic(n) => response.poincare.iter().take(n as usize).copied().collect(),
+            Kind::Set => response.poincare.clone(),
+            Kind::Diverged | Kind::Failed => Vec::new(),
+        };
+        let extent = extent(&points);
+        let coverage = coverage(&points);
+        Attractor { kind, response, points, extent, coverage, starts: 1, first_start }
+    }
+}
+
+/// Where a start ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Fate {
+    /// The attractor's index in the catalog.
+    pub attractor: usize,
+    /// Captured early (plain periods run), or `None` when it got the full analysis.
+    pub captured_after: Option<u32>,
+    /// It found a new attractor.
+    pub new: bool,
+}
+
+/// The attractors found at one operating point.
+#[derive(Debug, Clone)]
+pub struct Catalog<const N: usize> {
+    scale: f64,
+    cfg: MatchConfig,
+    attractors: Vec<Attractor<N>>,
+    starts: u32,
+}
+
+impl<const N: usize> Catalog<N> {
+    /// An empty catalog; `scale` is the length distances are measured against (> 0).
+    pub fn new(scale: f64, cfg: MatchConfig) -> Catalog<N> {
+        let scale = if scale.is_finite() && scale > 0.0 { scale } else { 1.0 };
+        Catalog { scale, cfg, attractors: Vec::new(), starts: 0 }
+    }
+
+    /// The attractors, in the order they were found.
+    pub fn attractors(&self) -> &[Attractor<N>] {
+        &self.attractors
+    }
+
+    /// Starts counted so far.
+    pub fn starts(&self) -> u32 {
+        self.starts
+    }
+
+    /// The fraction of the starts that ended on attractor `i`.
+    pub fn basin_fraction(&self, i: usize) -> f64 {
+        match self.attractors.get(i) {
+            Some(a) if self.starts > 0 => f64::from(a.starts) / f64::from(self.starts),
+            _ => 0.0,
+        }
+    }
+
+    /// The known attractor `r` is on, if any (the rules of the module documentation).
+    pub fn identify(&self, r: &Response<N>) -> Option<usize> {
+        let probe = Attractor::new(r.clone(), 0);
+        self.attractors.iter().position(|a| self.same(a, &probe))
+    }
+
+    /// Counts a start that ended with response `r`: merged with the attractor it is on, or
+    /// added as a new one. Returns the attractor's index and whether it is new.
+    pub fn add(&mut self, r: Response<N>) -> (usize, bool) {
+        let start = self.starts;
+        self.starts += 1;
+        let probe = Attractor::new(r, start);
+        match self.attractors.iter().position(|a| self.same(a, &probe)) {
+            Some(i) => {
+                self.attractors[i].starts += 1;
+                (i, false)
+            }
+            None => {
+                self.attractors.push(probe);
+                (self.attractors.len() - 1, true)
+            }
+        }
+    }
+
+    /// Counts one more start for attractor `i` (a capture decided elsewhere).
+    pub fn count(&mut self, i: usize) {
+        if let Some(a) = self.attractors.get_mut(i) {
+            a.starts += 1;
+            self.starts += 1;
+        }
+    }
+
+    fn same(&self, a: &Attractor<N>, b: &Attractor<N>) -> bool {
+        let tol = self.cfg.rel_tol * self.scale;
+        match (a.kind, b.kind) {
+            (Kind::Diverged, Kind::Diverged) | (Kind::Failed, Kind::Failed) => true,
+            (Kind::Periodic(n), Kind::Periodic(m)) => {
+                n == m && cyclic_match(&a.points, &b.points, tol)
+            }
+            (Kind::Set, Kind::Set) => {
+                let set_tol = tol.max(self.cfg.set_rel_tol * a.extent.max(b.extent));
+                hausdorff(&a.points, &b.points) <= set_tol
+            }
+            _ => false,
+        }
+    }
+
+    /// The attractor whose capture radius holds `p` (the nearest, relative to its radius).
+    pub fn nearest(&self, p: &Vector<N>) -> Option<usize> {
+        let tol = self.cfg.rel_tol * self.scale;
+        let mut best: Option<(usize, f64)> = None;
+        for (i, a) in self.attractors.iter().enumerate() {
+            let radius = match a.kind {
+                Kind::Periodic(_) => tol,
+                Kind::Set => tol.max(a.coverage),
+                Kind::Diverged | Kind::Failed => continue,
+            };
+            let d = a.points.iter().map(|q| (p - q).amax()).fold(f64::INFINITY, f64::min);
+            let ratio = d / radius;
+            if ratio < 1.0 && best.is_none_or(|(_, r)| ratio < r) {
+                best = Some((i, ratio));
+            }
+        }
+        best.map(|(i, _)| i)
+    }
+
+    /// Runs one start `x0` of `sys`: captured early by a known attractor, or analysed in full
+    /// with `cfg` from where the plain run got to (the transient shortened by the periods
+    /// already run, so that its total transient is the job's) and then merged or added.
+    /// `plain` and `tangent` are the job's solvers.
+    pub fn run_start<const M: usize, S, P, T>(
+        &mut self,
+        sys: &S,
+        plain: &mut P,
+        tangent: &mut T,
+        x0: &Vector<N>,
+        cfg: &ResponseConfig,
+        ws: &mut ResponseWorkspace,
+    ) -> Fate
+    where
+        S: ForcedSystem<N>,
+        P: Solver<N>,
+        T: Solver<M>,
+        for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+    {
+        let budget = self.cfg.capture_periods.unwrap_or(cfg.transient_periods);
+        let (x, done) = match self.capture(sys, plain, x0, budget) {
+            Capture::Captured { attractor, periods } => {
+                self.count(attractor);
+                return Fate { attractor, captured_after: Some(periods), new: false };
+            }
+            Capture::Running { state, periods } => (state, periods),
+        };
+        let mut rest = *cfg;
+        rest.transient_periods =
+            cfg.transient_periods.saturating_sub(done).max(cfg.lyapunov_warmup);
+        rest.max_transient_periods =
+            cfg.max_transient_periods.map(|m| m.saturating_sub(done).max(rest.transient_periods));
+        let mut r = run_response_with(sys, plain, tangent, &x, &rest, ws);
+        r.transient_used += done;
+        let (attractor, new) = self.add(r);
+        Fate { attractor, captured_after: None, new }
+    }
+
+    /// The plain run of a start, one period at a time, until it is captured or `budget`
+    /// periods have passed (or it diverged or failed: then it is handed on as it is, and the
+    /// full analysis reports it).
+    fn capture<S, P>(&self, sys: &S, plain: &mut P, x0: &Vector<N>, budget: u32) -> Capture<N>
+    where
+        S: ForcedSystem<N>,
+        P: Solver<N>,
+    {
+        let period = sys.period();
+        plain.reset(0.0, x0);
+        let (mut current, mut run) = (None, 0u32);
+        for k in 1..=budget {
+            let ok = plain.advance(sys, f64::from(k) * period, &mut NoObserver).is_ok();
+            let p = *plain.state();
+            if !ok || sys.diverged(&p) {
+                return Capture::Running { state: *x0, periods: 0 };
+            }
+            match self.nearest(&p) {
+                Some(i) if current == Some(i) => run += 1,
+                Some(i) => (current, run) = (Some(i), 1),
+                None => (current, run) = (None, 0),
+            }
+            if let Some(i) = current.filter(|_| run >= self.cfg.capture_sections.max(1)) {
+                return Capture::Captured { attractor: i, periods: k };
+            }
+        }
+        Capture::Running { state: *plain.state(), periods: budget }
+    }
+}
+
+enum Capture<const N: usize> {
+    Captured { attractor: usize, periods: u32 },
+    Running { state: Vector<N>, periods: u32 },
+}
+
+/// Max-norm extent of a point set (0 when empty).
+fn extent<const N: usize>(points: &[Vector<N>]) -> f64 {
+    let Some(first) = points.first() else { return 0.0 };
+    let (mut lo, mut hi) = (*first, *first);
+    for p in points {
+        lo = lo.inf(p);
+        hi = hi.sup(p);
+    }
+    (hi - lo).amax()
+}
+
+/// The largest nearest-neighbour distance among `points` (0 for fewer than two).
+fn coverage<const N: usize>(points: &[Vector<N>]) -> f64 {
+    if points.len() < 2 {
+        return 0.0;
+    }
+    points
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            points
+                .iter()
+                .enumerate()
+                .filter(|&(j, _)| j != i)
+                .map(|(_, q)| (p - q).amax())
+                .fold(f64::INFINITY, f64::min)
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Two cycles of equal length agree to `tol` (max norm, every point) up to a cyclic shift.
+fn cyclic_match<const N: usize>(a: &[Vector<N>], b: &[Vector<N>], tol: f64) -> bool {
+    let n = a.len();
+    n == b.len() && n > 0 && (0..n).any(|s| (0..n).all(|k| (a[k] - b[(k + s) % n]).amax() <= tol))
+}
+
+/// The symmetric Hausdorff distance of two point sets (max norm); infinite when one is empty.
+pub fn hausdorff<const N: usize>(a: &[Vector<N>], b: &[Vector<N>]) -> f64 {
+    if a.is_empty() || b.is_empty() {
+        return f64::INFINITY;
+    }
+    let directed = |from: &[Vector<N>], to: &[Vector<N>]| {
+        from.iter()
+            .map(|p| to.iter().map(|q| (p - q).amax()).fold(f64::INFINITY, f64::min))
+            .fold(0.0, f64::max)
+    };
+    directed(a, b).max(directed(b, a))
+}
+
+/// Start `k` of a seeded set: `center + u ⊙ half_width`, each `u_i` uniform in `[−1, 1)`,
+/// drawn from `seed` and `key` (a job id, a cell index) alone, so that the same start comes out
+/// on any thread, shard or resume.
+pub fn seeded_start<const N: usize>(
+    center: &Vector<N>,
+    half_width: &Vector<N>,
+    seed: u64,
+    key: u64,
+    k: u32,
+) -> Vector<N> {
+    let mixed = SplitMix64::new(seed ^ 0x5851_f42d_4c95_7f2d).next_u64()
+        ^ SplitMix64::new(key.wrapping_mul(0x2545_f491_4f6c_dd1d)).next_u64()
+        ^ u64::from(k).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    let mut rng = SplitMix64::new(mixed);
+    let mut x = *center;
+    for (xi, w) in x.iter_mut().zip(half_width.iter()) {
+        *xi += (2.0 * rng.next_f64() - 1.0) * w;
+    }
+    x
+}
+
+#[cfg(test)]
+mod tests;
