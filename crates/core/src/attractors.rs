@@ -230,10 +230,8 @@ impl<const N: usize> Catalog<N> {
         best.map(|(i, _)| i)
     }
 
-    /// Runs one start `x0` of `sys`: captured early by a known attractor, or analysed in full
-    /// with `cfg` from where the plain run got to (the transient shortened by the periods
-    /// already run, so that its total transient is the job's) and then merged or added.
-    /// `plain` and `tangent` are the job's solvers.
+    /// Runs one start `x0` of `sys` and counts it ([`Self::classify_start`], then
+    /// [`Self::record`]).
     pub fn run_start<const M: usize, S, P, T>(
         &mut self,
         sys: &S,
@@ -249,11 +247,34 @@ impl<const N: usize> Catalog<N> {
         T: Solver<M>,
         for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
     {
+        let outcome = self.classify_start(sys, plain, tangent, x0, cfg, ws);
+        self.record(outcome)
+    }
+
+    /// Where one start `x0` of `sys` goes, the catalog unchanged (so that many starts can be
+    /// classified against one catalog in parallel and recorded afterwards in a fixed order):
+    /// captured early by a known attractor, or analysed in full with `cfg` from where the
+    /// plain run got to (the transient shortened by the periods already run, so that its total
+    /// transient is the job's). `plain` and `tangent` are the job's solvers.
+    pub fn classify_start<const M: usize, S, P, T>(
+        &self,
+        sys: &S,
+        plain: &mut P,
+        tangent: &mut T,
+        x0: &Vector<N>,
+        cfg: &ResponseConfig,
+        ws: &mut ResponseWorkspace,
+    ) -> Outcome<N>
+    where
+        S: ForcedSystem<N>,
+        P: Solver<N>,
+        T: Solver<M>,
+        for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+    {
         let budget = self.cfg.capture_periods.unwrap_or(cfg.transient_periods);
         let (x, done) = match self.capture(sys, plain, x0, budget) {
             Capture::Captured { attractor, periods } => {
-                self.count(attractor);
-                return Fate { attractor, captured_after: Some(periods), new: false };
+                return Outcome::Captured { attractor, periods };
             }
             Capture::Running { state, periods } => (state, periods),
         };
@@ -264,8 +285,22 @@ impl<const N: usize> Catalog<N> {
             cfg.max_transient_periods.map(|m| m.saturating_sub(done).max(rest.transient_periods));
         let mut r = run_response_with(sys, plain, tangent, &x, &rest, ws);
         r.transient_used += done;
-        let (attractor, new) = self.add(r);
-        Fate { attractor, captured_after: None, new }
+        Outcome::Analysed(Box::new(r))
+    }
+
+    /// Counts a classified start: for its captor, or merged with the attractor its response is
+    /// on, or as a new attractor.
+    pub fn record(&mut self, outcome: Outcome<N>) -> Fate {
+        match outcome {
+            Outcome::Captured { attractor, periods } => {
+                self.count(attractor);
+                Fate { attractor, captured_after: Some(periods), new: false }
+            }
+            Outcome::Analysed(r) => {
+                let (attractor, new) = self.add(*r);
+                Fate { attractor, captured_after: None, new }
+            }
+        }
     }
 
     /// The plain run of a start, one period at a time, until it is captured or `budget`
@@ -296,6 +331,20 @@ impl<const N: usize> Catalog<N> {
         }
         Capture::Running { state: *plain.state(), periods: budget }
     }
+}
+
+/// Where a start went, before it is counted ([`Catalog::classify_start`]).
+#[derive(Debug, Clone)]
+pub enum Outcome<const N: usize> {
+    /// Captured by attractor `attractor` after `periods` plain periods.
+    Captured {
+        /// Index of the captor in the catalog.
+        attractor: usize,
+        /// Plain periods run.
+        periods: u32,
+    },
+    /// Not captured: the full response of the start.
+    Analysed(Box<Response<N>>),
 }
 
 enum Capture<const N: usize> {
