@@ -2,6 +2,7 @@
 //!
 //! Their reference parameters and results are in `tests/data/` (provenance in its README).
 
+mod attractors;
 mod axes;
 mod bifurcations;
 mod common;

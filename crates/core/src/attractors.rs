@@ -24,9 +24,10 @@
 //! - a periodic orbit and a set are never one.
 //!
 //! A start is captured by a periodic orbit when its section point is within `rel_tol × scale`
-//! of a point of the orbit's cycle, by a set when within `max(rel_tol × scale, coverage)` of a
-//! point of the set (`coverage`: the largest nearest-neighbour distance among the set's
-//! points), in both cases for `capture_sections` consecutive periods and the same attractor.
+//! of a point of the orbit's cycle for `capture_sections` consecutive periods. Sets capture only
+//! when `set_capture_sections` is given (not by default: transient chaos), a start within
+//! `max(rel_tol × scale, coverage)` of a point of the set (`coverage`: the largest
+//! nearest-neighbour distance among the set's points) for that many consecutive periods.
 //!
 //! Everything here is sequential and a function of its inputs: a catalog filled with the same
 //! starts in the same order gives the same attractors, ids and counts on any thread.
@@ -47,8 +48,15 @@ pub struct MatchConfig {
     /// Two quasi-periodic or chaotic sets are one below this fraction of their extent
     /// (Hausdorff distance; default 0.1).
     pub set_rel_tol: f64,
-    /// Consecutive periods near one attractor that capture a start (default 16).
+    /// Consecutive periods near one periodic orbit that capture a start (default 16).
     pub capture_sections: u32,
+    /// Consecutive periods near one quasi-periodic or chaotic set that capture a start;
+    /// `None` (the default): a set never captures, and a start that approaches one gets the
+    /// full analysis with the job's settling rules. Measured on the default face gear near
+    /// ω_h = 1.2675: starts that wandered through a chaotic set's region for 256 periods
+    /// still settled on a period-2 orbit afterwards (transient chaos), so any count would
+    /// miscount them.
+    pub set_capture_sections: Option<u32>,
     /// Longest plain run of a start before it gets the full analysis; `None`: the transient
     /// of the [`ResponseConfig`] in use.
     pub capture_periods: Option<u32>,
@@ -56,7 +64,13 @@ pub struct MatchConfig {
 
 impl Default for MatchConfig {
     fn default() -> Self {
-        MatchConfig { rel_tol: 1e-2, set_rel_tol: 0.1, capture_sections: 16, capture_periods: None }
+        MatchConfig {
+            rel_tol: 1e-2,
+            set_rel_tol: 0.1,
+            capture_sections: 16,
+            set_capture_sections: None,
+            capture_periods: None,
+        }
     }
 }
 
@@ -253,9 +267,11 @@ impl<const N: usize> Catalog<N> {
 
     /// Where one start `x0` of `sys` goes, the catalog unchanged (so that many starts can be
     /// classified against one catalog in parallel and recorded afterwards in a fixed order):
-    /// captured early by a known attractor, or analysed in full with `cfg` from where the
-    /// plain run got to (the transient shortened by the periods already run, so that its total
-    /// transient is the job's). `plain` and `tangent` are the job's solvers.
+    /// captured early by a known attractor, or analysed with `cfg` from where the plain run got
+    /// to (the transient shortened by the periods already run, so that its total transient is
+    /// the job's), first without the exponent; only a start that found a new attractor then
+    /// gets the exponent, from the end of that window after `lyapunov_warmup` periods.
+    /// `plain` and `tangent` are the job's solvers.
     pub fn classify_start<const M: usize, S, P, T>(
         &self,
         sys: &S,
@@ -283,9 +299,27 @@ impl<const N: usize> Catalog<N> {
             cfg.transient_periods.saturating_sub(done).max(cfg.lyapunov_warmup);
         rest.max_transient_periods =
             cfg.max_transient_periods.map(|m| m.saturating_sub(done).max(rest.transient_periods));
-        let mut r = run_response_with(sys, plain, tangent, &x, &rest, ws);
+        // First without the tangent system (a third of the cost): enough to tell a known
+        // attractor, which is all a further start needs.
+        let quick = ResponseConfig { lyapunov: false, ..rest };
+        let mut r = run_response_with(sys, plain, tangent, &x, &quick, ws);
         r.transient_used += done;
-        Outcome::Analysed(Box::new(r))
+        let plain_outcome = matches!(Kind::of(&r), Kind::Diverged | Kind::Failed);
+        if !cfg.lyapunov || plain_outcome || self.identify(&r).is_some() {
+            return Outcome::Analysed(Box::new(r));
+        }
+        // A new attractor: its exponent (and multipliers) from where that run ended, on the
+        // attractor, after the tangent warm-up alone.
+        let on = r.final_state;
+        let warm = ResponseConfig {
+            transient_periods: cfg.lyapunov_warmup,
+            max_transient_periods: Some(cfg.lyapunov_warmup),
+            ..*cfg
+        };
+        let mut full = run_response_with(sys, plain, tangent, &on, &warm, ws);
+        full.transient_used += r.transient_used + cfg.record_periods;
+        full.stats += r.stats;
+        Outcome::Analysed(Box::new(full))
     }
 
     /// Counts a classified start: for its captor, or merged with the attractor its response is
@@ -325,8 +359,14 @@ impl<const N: usize> Catalog<N> {
                 Some(i) => (current, run) = (Some(i), 1),
                 None => (current, run) = (None, 0),
             }
-            if let Some(i) = current.filter(|_| run >= self.cfg.capture_sections.max(1)) {
-                return Capture::Captured { attractor: i, periods: k };
+            if let Some(i) = current {
+                let needed = match self.attractors[i].kind {
+                    Kind::Periodic(_) => Some(self.cfg.capture_sections),
+                    _ => self.cfg.set_capture_sections,
+                };
+                if needed.is_some_and(|n| run >= n.max(1)) {
+                    return Capture::Captured { attractor: i, periods: k };
+                }
             }
         }
         Capture::Running { state: *plain.state(), periods: budget }

@@ -213,7 +213,7 @@ pub fn plot_overlay(
                 ..Default::default()
             });
             if let Some(job) = num("job_id", i) {
-                for v in by_job.get(&(job as u64)).into_iter().flatten() {
+                for v in by_job.get(&(job as u64, 0)).into_iter().flatten() {
                     o.section.push((x, *v, class.clone()));
                 }
             }

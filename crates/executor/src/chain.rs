@@ -238,7 +238,7 @@ impl<'a> Chains<'a> {
             };
             if !replayed {
                 let mut result = unit_result(self.plan, u.unit_id, runs);
-                result.bifurcations = bifurcations;
+                result.side.bifurcations = bifurcations;
                 let _ = tx.send(result);
             }
             g = lock(line);

@@ -3,6 +3,7 @@
 //! reused for every job it runs.
 
 use facegear_core::analysis::ContactFractions;
+use facegear_core::attractors::{Catalog, Fate, MatchConfig};
 use facegear_core::model::{FaceGear, ModelError, State, DIVERGENCE_BOUND, STATE_NAMES};
 use facegear_core::response::{
     run_response_with, Response, ResponseConfig, ResponseStatus, ResponseWorkspace,
@@ -122,6 +123,40 @@ impl Workspace {
 }
 
 impl Workspace {
+    /// The coexisting attractors of one job (README "Coexisting attractors"): `usual`, the
+    /// job's response from its usual start, is attractor 0; each of `extra` is then captured
+    /// early by a known attractor or analysed in full (`facegear_core::attractors`), in order.
+    pub fn attractors(
+        &mut self,
+        params: &Params,
+        omega: f64,
+        usual: &Response<12>,
+        extra: &[State],
+        cfg: &ResponseConfig,
+    ) -> Result<(Catalog<12>, Vec<Fate>), ModelError> {
+        let sys = FaceGear::new(params, omega)?;
+        let mut cfg = *cfg;
+        cfg.clearance = sys.clearance().or(Some(params.b));
+        let mut cat = Catalog::new(sys.attractor_scale(params.b), MatchConfig::default());
+        cat.add(usual.clone());
+        let ws = &mut self.analysis;
+        let mut fates = Vec::with_capacity(extra.len());
+        for x in extra {
+            fates.push(match self.method {
+                Method::Rk4 | Method::Rk6 | Method::Rk8 => {
+                    cat.run_start(&sys, &mut self.rk4, &mut self.rk4_tangent, x, &cfg, ws)
+                }
+                Method::Dp5 => {
+                    cat.run_start(&sys, &mut self.dp5, &mut self.dp5_tangent, x, &cfg, ws)
+                }
+                Method::Gear => {
+                    cat.run_start(&sys, &mut self.bdf, &mut self.bdf_tangent, x, &cfg, ws)
+                }
+            });
+        }
+        Ok((cat, fates))
+    }
+
     /// The real Floquet multiplier nearest −1 of the period-`n` orbit nearest `x` at `omega`
     /// (`facegear_core::analysis::bifurcation::flip_multiplier`), with fresh solvers of this
     /// workspace's settings; `None` when Newton fails.

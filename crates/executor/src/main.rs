@@ -12,6 +12,7 @@ mod export;
 mod failure;
 mod job;
 mod manifest;
+mod multistart;
 mod plot;
 mod plot_cmd;
 mod report;

@@ -165,6 +165,8 @@ pub struct DatasetView {
     pub completeness: Completeness,
     /// The located bifurcations (`bifurcations/`; empty when none).
     pub bifurcations: Vec<dataset::bifurcations::BifurcationRow>,
+    /// The attractors of each job of a multi-start dataset (`attractors/`; empty when none).
+    pub attractors: BTreeMap<u64, Vec<dataset::attractors::AttractorRow>>,
 }
 
 /// The short figure label of a bifurcation type (`PD`, `F`, `NS`, …).
@@ -246,7 +248,20 @@ impl DatasetView {
         }
         let completeness = completeness(&manifest, summary.rows);
         let bifurcations = dataset::bifurcations::read_bifurcations(dir).unwrap_or_default();
-        Ok(DatasetView { name, manifest, summary, axes, chain, completeness, bifurcations })
+        let mut attractors: BTreeMap<u64, Vec<dataset::attractors::AttractorRow>> = BTreeMap::new();
+        for a in dataset::attractors::read_attractors(dir).unwrap_or_default() {
+            attractors.entry(a.job_id).or_default().push(a);
+        }
+        Ok(DatasetView {
+            name,
+            manifest,
+            summary,
+            axes,
+            chain,
+            completeness,
+            bifurcations,
+            attractors,
+        })
     }
 
     fn text(&self, col: &str, i: usize) -> &str {
@@ -339,7 +354,7 @@ impl DatasetView {
     /// `points`: the bifurcation diagrams' state and its values per job (`None`: no diagrams).
     pub fn figures(
         &self,
-        points: Option<(&str, &BTreeMap<u64, Vec<f64>>)>,
+        points: Option<(&str, &SectionValues)>,
     ) -> (Vec<(String, Spec)>, Vec<String>) {
         let mut out = Vec::new();
         let mut log = Vec::new();
@@ -367,18 +382,34 @@ impl DatasetView {
                 };
                 if let Some((state, by_job)) = points {
                     let series = |ds: &[&str], label: &str| -> Option<BifurcationSeries> {
+                        // Every attractor of a multi-start job, each in its own class colour.
                         let jobs: Vec<BifurcationJob> = rows
                             .iter()
                             .filter(|&&i| in_dirs(i, ds))
                             .filter_map(|&i| {
                                 let job = self.num("job_id", i)? as u64;
-                                Some(BifurcationJob {
-                                    x: self.num(chain, i)?,
+                                let x = self.num(chain, i)?;
+                                let usual = BifurcationJob {
+                                    x,
                                     class: self.class(i),
-                                    values: by_job.get(&job).cloned().unwrap_or_default(),
+                                    values: by_job.get(&(job, 0)).cloned().unwrap_or_default(),
                                     lle: self.num("lle", i),
-                                })
+                                };
+                                let others = self.attractors.get(&job).into_iter().flatten();
+                                let others = others.filter(|a| a.attractor > 0).map(move |a| {
+                                    BifurcationJob {
+                                        x,
+                                        class: a.class.clone(),
+                                        values: by_job
+                                            .get(&(job, a.attractor))
+                                            .cloned()
+                                            .unwrap_or_default(),
+                                        lle: a.lle,
+                                    }
+                                });
+                                Some(std::iter::once(usual).chain(others))
                             })
+                            .flatten()
                             .collect();
                         (!jobs.is_empty()).then(|| BifurcationSeries { label: label.into(), jobs })
                     };
@@ -592,19 +623,24 @@ pub fn choose_state(
     })
 }
 
-/// The section values of `state` per job.
-pub fn points_by_job(dir: &Path, state: &str) -> anyhow::Result<BTreeMap<u64, Vec<f64>>> {
+/// The section values of `state` per job and attractor (0 unless the dataset is
+/// multi-start).
+pub fn points_by_job(dir: &Path, state: &str) -> anyhow::Result<SectionValues> {
     let points = dataset::read_points(dir).context("reading the points")?;
-    let mut by_job: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
+    let mut by_job: SectionValues = BTreeMap::new();
+    let attractor = |i: usize| points.points.attractor.as_ref().map_or(0, |a| a[i]);
     if let Some(values) = points.state(state) {
-        for (job, v) in points.points.job_id.iter().zip(values) {
+        for (i, (job, v)) in points.points.job_id.iter().zip(values).enumerate() {
             if v.is_finite() {
-                by_job.entry(*job).or_default().push(*v);
+                by_job.entry((*job, attractor(i))).or_default().push(*v);
             }
         }
     }
     Ok(by_job)
 }
+
+/// Section values of one state per (job id, attractor).
+pub type SectionValues = BTreeMap<(u64, u32), Vec<f64>>;
 
 /// Renders a dataset's figures into its directory with the default options.
 pub fn plot_dir(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {

@@ -19,11 +19,12 @@ use rayon::prelude::*;
 
 use crate::chain::{handover, replay_units, Chains, JoinPoint};
 use crate::cli::SweepArgs;
-use crate::dataset::bifurcations::BifurcationRow;
-use crate::dataset::{self, Dataset, DatasetSpec, DirLock, PointsBatch, SummaryRow};
+use crate::dataset::attractors::AttractorRow;
+use crate::dataset::{self, Dataset, DatasetSpec, DirLock, PointsBatch, SideRows, SummaryRow};
 use crate::failure::{bad, bad_input};
 use crate::job::{response_config, Workspace};
 use crate::manifest;
+use crate::multistart::{job_attractors, StartStats};
 use crate::signals::Interrupt;
 
 /// The rows of one work unit, sent from a worker to the writer.
@@ -31,8 +32,11 @@ pub(crate) struct UnitResult {
     pub unit_id: u64,
     pub rows: Vec<SummaryRow>,
     pub points: PointsBatch,
-    /// The bifurcations located between the unit's jobs (and its chain predecessor).
-    pub bifurcations: Vec<BifurcationRow>,
+    /// The bifurcations located between the unit's jobs (and its chain predecessor) and the
+    /// attractors of its jobs.
+    pub side: SideRows,
+    /// What the extra starts of its jobs cost.
+    pub starts: StartStats,
 }
 
 /// Which part of the plan this process runs.
@@ -197,6 +201,17 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         manifest::sweep_manifest(&plan, shard, threads, &started, Some(&finished), Some(&counts));
     finished_manifest["bifurcations"] =
         crate::bifurcations::manifest_entry(&dir, &outcome.locate, &plan);
+    if plan.analysis.initial_states > 1 {
+        finished_manifest["attractors"] = outcome.starts.manifest_entry(&plan);
+        let st = &outcome.starts;
+        eprintln!(
+            "facegear: {} extra start(s), {} captured early ({:.0} periods each on average); {} job(s) with coexisting attractors",
+            st.starts,
+            st.captured,
+            st.capture_periods as f64 / st.captured.max(1) as f64,
+            st.coexisting_jobs
+        );
+    }
     data.finish(finished_manifest)?;
     eprintln!(
         "facegear: {} jobs in {} ({})",
@@ -369,6 +384,8 @@ struct Outcome {
     committed_jobs: usize,
     /// What locating the bifurcations cost in this run.
     locate: crate::bifurcations::LocateStats,
+    /// What the extra starts of this run's jobs cost and found.
+    starts: StartStats,
 }
 
 /// Runs `todo` on `threads` workers; this thread is the writer.
@@ -465,7 +482,8 @@ fn write_loop(
     let mut pending_units: Vec<u64> = Vec::new();
     let mut pending_rows: Vec<SummaryRow> = Vec::new();
     let mut pending_points = PointsBatch::new(plan.output.states.len());
-    let mut pending_bifurcations: Vec<BifurcationRow> = Vec::new();
+    let mut pending_side = SideRows::default();
+    let mut starts = StartStats::default();
     let mut last_commit = Instant::now();
     let mut committed_jobs = 0usize;
     let mut error: Option<anyhow::Error> = None;
@@ -480,7 +498,8 @@ fn write_loop(
                     pending_units.push(unit.unit_id);
                     pending_rows.append(&mut unit.rows);
                     pending_points.append(&mut unit.points);
-                    pending_bifurcations.append(&mut unit.bifurcations);
+                    pending_side.append(&mut unit.side);
+                    starts += unit.starts;
                 }
             }
             Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
@@ -491,18 +510,18 @@ fn write_loop(
             || pending_points.len() >= COMMIT_POINT_ROWS
             || (!pending_units.is_empty() && last_commit.elapsed() >= COMMIT_INTERVAL);
         if due && error.is_none() {
-            match data.commit_with_bifurcations(
+            match data.commit_with_side(
                 &pending_units,
                 &pending_rows,
                 &pending_points,
-                &pending_bifurcations,
+                &pending_side,
             ) {
                 Ok(()) => {
                     committed_jobs += pending_rows.len();
                     pending_units.clear();
                     pending_rows.clear();
                     pending_points.clear();
-                    pending_bifurcations.clear();
+                    pending_side.clear();
                     last_commit = Instant::now();
                 }
                 Err(e) => error = Some(anyhow::Error::new(e).context("committing results")),
@@ -510,12 +529,7 @@ fn write_loop(
         }
     }
     if error.is_none() && !pending_units.is_empty() {
-        match data.commit_with_bifurcations(
-            &pending_units,
-            &pending_rows,
-            &pending_points,
-            &pending_bifurcations,
-        ) {
+        match data.commit_with_side(&pending_units, &pending_rows, &pending_points, &pending_side) {
             Ok(()) => committed_jobs += pending_rows.len(),
             Err(e) => error = Some(anyhow::Error::new(e).context("committing results")),
         }
@@ -523,7 +537,7 @@ fn write_loop(
     progress.finish();
     match error {
         Some(e) => Err(e),
-        None => Ok(Outcome { committed_jobs, locate: Default::default() }),
+        None => Ok(Outcome { committed_jobs, locate: Default::default(), starts }),
     }
 }
 
@@ -550,11 +564,14 @@ pub(crate) fn unit_result(plan: &Plan, unit_id: u64, runs: Vec<JobRun>) -> UnitR
     points.axis_names = plan.grid.column_names().iter().map(|n| n.to_string()).collect();
     points.axes = vec![Vec::with_capacity(n_points); points.axis_names.len()];
     let mut rows = Vec::with_capacity(runs.len());
+    let (mut side, mut starts) = (SideRows::default(), StartStats::default());
     for mut r in runs {
         points.append(&mut r.points);
         rows.push(r.row);
+        side.attractors.append(&mut r.attractors);
+        starts += r.starts;
     }
-    UnitResult { unit_id, rows, points, bifurcations: Vec::new() }
+    UnitResult { unit_id, rows, points, side, starts }
 }
 
 /// The warm-up runs of a chain unit, in run order, the first from the static equilibrium (no
@@ -593,6 +610,9 @@ pub(crate) struct JobRun {
     pub next: Option<State>,
     /// Where the job ended, when on a periodic orbit (what a join compares).
     pub end: Option<JoinPoint>,
+    /// Its attractors (empty with one start per job) and what its extra starts cost.
+    pub attractors: Vec<AttractorRow>,
+    pub starts: StartStats,
 }
 
 /// Runs one job of `unit` from `start` (the static equilibrium when `None`) and builds its rows.
@@ -610,6 +630,8 @@ pub(crate) fn run_job(
     let mut values = vec![0.0; plan.output.states.len()];
     let axis_names = plan.grid.column_names();
     let (mut next, mut end) = (None, None);
+    let (mut attractors, mut starts) = (Vec::new(), StartStats::default());
+    let multi = plan.analysis.initial_states > 1;
     let started = Instant::now();
     let outcome = catch_unwind(AssertUnwindSafe(|| {
         fault_panic(job.omega);
@@ -630,6 +652,7 @@ pub(crate) fn run_job(
         status: "failed".into(),
         unit_id: unit.unit_id,
         axes: axis_names.iter().zip(job.columns).map(|(n, v)| (n.to_string(), v)).collect(),
+        n_attractors: 1,
         ..SummaryRow::default()
     };
     match outcome {
@@ -680,6 +703,23 @@ pub(crate) fn run_job(
                         &values,
                     );
                     points.push_axes(&row.axes);
+                    if multi {
+                        points.push_attractor(0);
+                    }
+                }
+                if multi {
+                    let found = catch_unwind(AssertUnwindSafe(|| {
+                        let warm = start.is_some();
+                        job_attractors(plan, job, &p, warm, &r, ws, cfg, &mut points)
+                    }));
+                    match found {
+                        Ok(Ok((rows, stats))) => {
+                            row.n_attractors = rows.len() as u32;
+                            (attractors, starts) = (rows, stats);
+                        }
+                        Ok(Err(e)) => row.message = Some(format!("extra starts: {e}")),
+                        Err(_) => row.message = Some("extra starts: internal error (panic)".into()),
+                    }
                 }
                 if unit.warm_start && status == "ok" {
                     next = Some(handover(&r.final_state));
@@ -697,7 +737,7 @@ pub(crate) fn run_job(
             row.message = Some(format!("internal error (panic): {what}"));
         }
     }
-    JobRun { row, points, next, end }
+    JobRun { row, points, next, end, attractors, starts }
 }
 
 /// `sweep --dry-run`: the plan in numbers and a time estimate from one or two calibration jobs

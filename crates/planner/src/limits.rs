@@ -159,6 +159,12 @@ pub const MAX_PERIOD: IntLimit =
 /// grid; no CLI flag).
 pub const LOCATE_TOL: RealLimit =
     RealLimit { key: "analysis.locate_tol", flag: "", lo: Bound::Open(0.0), hi: Bound::Unbounded };
+/// Starts per job whose attractors are told apart (no CLI flag; README "Coexisting
+/// attractors"): 1 is the one usual start.
+pub const INITIAL_STATES: IntLimit =
+    IntLimit { key: "analysis.initial_states", flag: "", min: 1, max: 1024 };
+/// Seed of the seeded starts (no CLI flag).
+pub const SEED: IntLimit = IntLimit { key: "analysis.seed", flag: "", min: 0, max: i64::MAX };
 /// Jobs per work unit of independent jobs (no CLI flag).
 pub const CHUNK_SIZE: IntLimit =
     IntLimit { key: "plan.chunk_size", flag: "", min: 1, max: u32::MAX as i64 };

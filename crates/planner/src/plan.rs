@@ -70,6 +70,12 @@ pub struct AnalysisSettings {
     /// Width of the final bracket on the axis a bifurcation is located on (default 1e-6;
     /// positive and below the grid step): `[analysis] locate_tol`.
     pub locate_tol: f64,
+    /// Starts per job (default 1, the usual start alone): `[analysis] initial_states`. With
+    /// more, each job also runs seeded starts and tells its coexisting attractors apart
+    /// (README "Coexisting attractors").
+    pub initial_states: u32,
+    /// Seed of the seeded starts (default 0): `[analysis] seed`.
+    pub seed: u64,
 }
 
 /// Default of [`AnalysisSettings::locate_tol`].
@@ -86,6 +92,8 @@ impl Default for AnalysisSettings {
             max_transient_periods: 10_000,
             locate: true,
             locate_tol: DEFAULT_LOCATE_TOL,
+            initial_states: 1,
+            seed: 0,
         }
     }
 }
@@ -825,6 +833,8 @@ pub(crate) fn hash_settings(
         max_transient_periods,
         locate,
         locate_tol,
+        initial_states,
+        seed,
     } = analysis;
     let _ = writeln!(h, "analysis={transient_periods} {record_periods} {samples_per_period} {max_period} {lyapunov}");
     // Only when it extends the transient, so that fixed-transient plans keep their fingerprint.
@@ -835,6 +845,10 @@ pub(crate) fn hash_settings(
     // before the keys existed keep their fingerprint.
     if !*locate || locate_tol.to_bits() != DEFAULT_LOCATE_TOL.to_bits() {
         let _ = writeln!(h, "analysis.locate={locate} {}", bits(*locate_tol));
+    }
+    // The attractors are rows too; only with several starts, for the same reason.
+    if *initial_states != 1 {
+        let _ = writeln!(h, "analysis.initial_states={initial_states} {seed}");
     }
     let _ = writeln!(h, "output.states={:?}", output.states);
 }

@@ -442,6 +442,8 @@ pub(crate) fn read_analysis(root: &Section<'_>) -> Result<AnalysisSettings, Plan
             "max_transient_periods",
             "locate",
             "locate_tol",
+            "initial_states",
+            "seed",
         ])?;
     }
     let a = a.as_ref();
@@ -498,7 +500,12 @@ pub(crate) fn read_analysis(root: &Section<'_>) -> Result<AnalysisSettings, Plan
             Err(m) => return Err(PlanError::invalid(root.origin, line, limits::LOCATE_TOL.key, m)),
         },
     };
+    let initial_states =
+        int_or(a, "initial_states", limits::INITIAL_STATES, i64::from(d.initial_states))? as u32;
+    let seed = int_or(a, "seed", limits::SEED, d.seed as i64)? as u64;
     Ok(AnalysisSettings {
+        initial_states,
+        seed,
         locate,
         locate_tol,
         max_transient_periods: max_transient,

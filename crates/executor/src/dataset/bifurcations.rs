@@ -1,13 +1,10 @@
 //! The located-bifurcation table, `DIR/bifurcations/part-<prefix>-<seq>.parquet`
 //! (docs/interface.md "Bifurcations").
 //!
-//! A bifurcation part carries the rows located in the units of the summary part of the same
-//! name and is written just before that part's points and summary (the commit point): a
-//! bifurcation part without its summary part is an orphan of an interrupted commit and is
-//! removed on resume ([`remove_orphans`]), like a points part.
+//! A bifurcation part is a side part ([`super::side`]): the rows located in the units of the
+//! summary part of the same name, committed, repaired and merged with it.
 
 use std::collections::BTreeMap;
-use std::fs::File;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -15,11 +12,9 @@ use arrow_array::cast::AsArray;
 use arrow_array::types::{Float64Type, UInt32Type, UInt64Type};
 use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array};
 use arrow_schema::{DataType, Schema, SchemaRef};
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
 use super::schema::described_field;
-use super::writer::{write_parquet, writer_properties};
-use super::{DatasetError, SUMMARY_DIR};
+use super::DatasetError;
 
 /// Sub-directory holding the bifurcation parts.
 pub const BIFURCATIONS_DIR: &str = "bifurcations";
@@ -125,8 +120,8 @@ fn to_batch(rows: &[BifurcationRow]) -> Result<RecordBatch, arrow_schema::ArrowE
     )
 }
 
-/// Writes `rows` as `dir/bifurcations/<name>` (temp → fsync → rename), creating the
-/// sub-directory; nothing for no rows.
+/// Writes `rows` as `dir/bifurcations/<name>` (a side part, [`super::side`]); nothing for no
+/// rows.
 pub fn write_part(
     dir: &Path,
     name: &str,
@@ -136,62 +131,21 @@ pub fn write_part(
     if rows.is_empty() {
         return Ok(());
     }
-    let sub = dir.join(BIFURCATIONS_DIR);
-    std::fs::create_dir_all(&sub).map_err(|e| DatasetError::io("create", &sub, e))?;
-    let batch = to_batch(rows)
-        .map_err(|e| DatasetError::arrow("build bifurcations batch for", sub.join(name), e))?;
-    write_parquet(&sub, name, prefix, &writer_properties(), &batch, Vec::new())
-}
-
-/// The part files of `dir/bifurcations/`, sorted by name.
-fn part_names(dir: &Path) -> Result<Vec<String>, DatasetError> {
-    let sub = dir.join(BIFURCATIONS_DIR);
-    if !sub.is_dir() {
-        return Ok(Vec::new());
-    }
-    let mut names: Vec<String> = std::fs::read_dir(&sub)
-        .map_err(|e| DatasetError::io("list", &sub, e))?
-        .filter_map(|e| e.ok()?.file_name().to_str().map(str::to_string))
-        .filter(|n| n.ends_with(".parquet") && !n.starts_with('.'))
-        .collect();
-    names.sort();
-    Ok(names)
-}
-
-/// Removes the bifurcation parts of prefix `prefix` whose summary part does not exist (an
-/// interrupted commit, or a damaged pair removed by the resume repair). Returns how many.
-pub fn remove_orphans(dir: &Path, prefix: &str) -> Result<usize, DatasetError> {
-    let mut removed = 0;
-    let own = format!("part-{prefix}-");
-    for name in part_names(dir)? {
-        if name.starts_with(&own) && !dir.join(SUMMARY_DIR).join(&name).exists() {
-            let path = dir.join(BIFURCATIONS_DIR).join(&name);
-            std::fs::remove_file(&path).map_err(|e| DatasetError::io("remove", &path, e))?;
-            removed += 1;
-        }
-    }
-    Ok(removed)
+    let batch = to_batch(rows).map_err(|e| {
+        DatasetError::arrow(
+            "build bifurcations batch for",
+            dir.join(BIFURCATIONS_DIR).join(name),
+            e,
+        )
+    })?;
+    super::side::write_part(dir, BIFURCATIONS_DIR, name, prefix, &batch)
 }
 
 /// Every row of the committed bifurcation parts (those with a summary part), sorted by axis,
 /// direction, the from-job and the located point: the table's canonical order.
 pub fn read_bifurcations(dir: &Path) -> Result<Vec<BifurcationRow>, DatasetError> {
     let mut rows = Vec::new();
-    for name in part_names(dir)? {
-        if !dir.join(SUMMARY_DIR).join(&name).exists() {
-            continue;
-        }
-        let path = dir.join(BIFURCATIONS_DIR).join(&name);
-        let file = File::open(&path).map_err(|e| DatasetError::io("open", &path, e))?;
-        let reader = ParquetRecordBatchReaderBuilder::try_new(file)
-            .and_then(|b| b.build())
-            .map_err(|e| DatasetError::parquet("read", &path, e))?;
-        for batch in reader {
-            let batch = batch.map_err(|e| DatasetError::arrow("decode", path.clone(), e))?;
-            read_batch(&batch, &mut rows)
-                .map_err(|what| DatasetError::CorruptPart { path: path.clone(), what })?;
-        }
-    }
+    super::side::read_committed(dir, BIFURCATIONS_DIR, |batch| read_batch(batch, &mut rows))?;
     rows.sort_by(|a, b| {
         (&a.axis, &a.direction, a.job_lo, a.job_hi)
             .cmp(&(&b.axis, &b.direction, b.job_lo, b.job_hi))
@@ -265,6 +219,7 @@ pub fn counts_by_type(rows: &[BifurcationRow], types: &[&str]) -> BTreeMap<Strin
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dataset::SUMMARY_DIR;
 
     #[test]
     fn rows_round_trip_and_orphans_are_removed() {
@@ -294,9 +249,14 @@ mod tests {
         // Only the first has its summary part (the commit point).
         std::fs::write(dir.join(SUMMARY_DIR).join("part-a-000000.parquet"), b"x").unwrap();
         assert_eq!(read_bifurcations(&dir).unwrap(), vec![row.clone()]);
+        let (remove_orphans, part_names) =
+            (super::super::side::remove_orphans, super::super::side::part_names);
         assert_eq!(remove_orphans(&dir, "b").unwrap(), 0, "another prefix's parts are kept");
         assert_eq!(remove_orphans(&dir, "a").unwrap(), 1);
-        assert_eq!(part_names(&dir).unwrap(), vec!["part-a-000000.parquet".to_string()]);
+        assert_eq!(
+            part_names(&dir, BIFURCATIONS_DIR).unwrap(),
+            vec!["part-a-000000.parquet".to_string()]
+        );
         let counts = counts_by_type(&[row], &["fold", "period-doubling"]);
         assert_eq!(counts.get("period-doubling"), Some(&1));
         assert_eq!(counts.get("fold"), Some(&0));

@@ -177,11 +177,14 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<MergeReport, DatasetError
                 let (prefix, seq) = parse_part_name(name).unwrap_or(("x", 0));
                 target = format!("part-in{i}_{prefix}-{seq:06}.parquet");
             }
-            let bifurcations = input.dir.join(super::bifurcations::BIFURCATIONS_DIR).join(name);
-            if bifurcations.exists() {
-                let sub = out.join(super::bifurcations::BIFURCATIONS_DIR);
-                std::fs::create_dir_all(&sub).map_err(|e| DatasetError::io("create", &sub, e))?;
-                copy_atomic(&bifurcations, &sub, &target)?;
+            for side in super::side::SIDE_DIRS {
+                let part = input.dir.join(side).join(name);
+                if part.exists() {
+                    let sub = out.join(side);
+                    std::fs::create_dir_all(&sub)
+                        .map_err(|e| DatasetError::io("create", &sub, e))?;
+                    copy_atomic(&part, &sub, &target)?;
+                }
             }
             copy_atomic(&input.dir.join(POINTS_DIR).join(name), &out_points, &target)?;
             copy_atomic(&part.path, &out_summary, &target)?;

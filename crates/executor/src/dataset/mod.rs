@@ -8,6 +8,7 @@
 //! DIR/summary/part-<prefix>-<seq:06>.parquet one row per job (schema: `summary_schema`)
 //! DIR/points/part-<prefix>-<seq:06>.parquet  one row per Poincaré point (schema: `points_schema`)
 //! DIR/bifurcations/part-<prefix>-<seq:06>.parquet  located bifurcations (`bifurcations`)
+//! DIR/attractors/part-<prefix>-<seq:06>.parquet    coexisting attractors per job (`attractors`)
 //! DIR/.lock                                  held by a running facegear (`DirLock`)
 //! ```
 //!
@@ -24,6 +25,7 @@
 //! **Architecture invariant:** this module depends on no other executor module; it knows Arrow,
 //! Parquet and the file system, nothing about the model.
 
+pub mod attractors;
 pub mod bifurcations;
 pub mod branches;
 mod error;
@@ -32,6 +34,7 @@ mod lock;
 mod merge;
 mod reader;
 mod schema;
+pub mod side;
 mod writer;
 
 pub use error::DatasetError;
@@ -69,3 +72,27 @@ pub(crate) const KV_FINGERPRINT: &str = "facegear.fingerprint";
 
 #[cfg(test)]
 mod tests;
+
+/// The side rows of a commit ([`side`]): what its units located and found besides their
+/// summary rows and points.
+#[derive(Debug, Clone, Default)]
+pub struct SideRows {
+    /// The bifurcations located in the units.
+    pub bifurcations: Vec<bifurcations::BifurcationRow>,
+    /// The attractors of their jobs (none with one start per job).
+    pub attractors: Vec<attractors::AttractorRow>,
+}
+
+impl SideRows {
+    /// Takes all rows of `other`.
+    pub fn append(&mut self, other: &mut SideRows) {
+        self.bifurcations.append(&mut other.bifurcations);
+        self.attractors.append(&mut other.attractors);
+    }
+
+    /// Removes all rows.
+    pub fn clear(&mut self) {
+        self.bifurcations.clear();
+        self.attractors.clear();
+    }
+}

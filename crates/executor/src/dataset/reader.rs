@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
 use super::schema::{
-    axis_names_of, check_schema, check_summary_schema, points_from_batch, points_schema_with,
-    state_names_of, summary_from_batch,
+    axis_names_of, check_schema, check_summary_schema, points_from_batch, points_schema_full,
+    state_names_of, summary_from_batch, ATTRACTOR_COLUMN,
 };
 use super::{
     DatasetError, PointsBatch, PointsTable, SummaryRow, FINGERPRINT_FILE, KV_FINGERPRINT,
@@ -149,7 +149,8 @@ pub(crate) fn open_points_part(
     let builder = open_builder(path)?;
     let states = state_names_of(builder.schema());
     let axes = axis_names_of(builder.schema());
-    let expected = points_schema_with(expected_states.unwrap_or(&states), &axes);
+    let attractor = builder.schema().index_of(ATTRACTOR_COLUMN).is_ok();
+    let expected = points_schema_full(expected_states.unwrap_or(&states), &axes, attractor);
     check_schema(path, &expected, builder.schema()).map_err(PartProblem::Fatal)?;
     let footer_rows = builder.metadata().file_metadata().num_rows();
     if u64::try_from(footer_rows).ok() != Some(expected_rows) {

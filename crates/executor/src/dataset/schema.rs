@@ -48,6 +48,7 @@ pub struct SummaryRow {
     pub lam_std: Option<f64>,
     pub lam_pp: Option<f64>,
     pub dlf: Option<f64>,
+    pub n_attractors: u32,
     /// One value per swept parameter key besides omega and backlash (`[grid] zeta_m = …`),
     /// written as trailing Float64 columns named by the key (field metadata role = axis).
     pub axes: Vec<(String, f64)>,
@@ -129,6 +130,7 @@ pub(crate) const SUMMARY_COLUMNS: &[Column] = &[
     col!(lam_std, OptF64, "1", "RMS of lam minus its mean over the recorded window"),
     col!(lam_pp, OptF64, "1", "peak-to-peak of lam over the recorded window"),
     col!(dlf, OptF64, "1", "dynamic load factor: largest mesh force / static mesh force"),
+    col!(n_attractors, U32, "", "distinct attractors among the job's starts (1 with one start)"),
 ];
 
 /// A column with its `description` and `unit` field metadata: every table's fields are made
@@ -216,6 +218,20 @@ pub fn points_schema(state_names: &[String]) -> SchemaRef {
 
 /// The points schema with one trailing axis column per name (after the states).
 pub fn points_schema_with(state_names: &[String], axis_names: &[String]) -> SchemaRef {
+    points_schema_full(state_names, axis_names, false)
+}
+
+/// Name of the points column that tells a multi-start job's attractors apart (last, present
+/// only in datasets of `[analysis] initial_states > 1`).
+pub const ATTRACTOR_COLUMN: &str = "attractor";
+
+/// The points schema with its axis columns and, with `attractor`, the trailing
+/// [`ATTRACTOR_COLUMN`].
+pub fn points_schema_full(
+    state_names: &[String],
+    axis_names: &[String],
+    attractor: bool,
+) -> SchemaRef {
     let mut fields = vec![
         Field::new("job_id", DataType::UInt64, false),
         Field::new("omega", DataType::Float64, false),
@@ -226,6 +242,15 @@ pub fn points_schema_with(state_names: &[String], axis_names: &[String]) -> Sche
     fields
         .extend(state_names.iter().map(|name| Field::new(name.as_str(), DataType::Float64, false)));
     fields.extend(axis_names.iter().map(|n| axis_field(n)));
+    if attractor {
+        fields.push(described_field(
+            ATTRACTOR_COLUMN,
+            DataType::UInt32,
+            false,
+            "",
+            "attractor index within the job (attractors table); 0 is the summary row's",
+        ));
+    }
     Arc::new(Schema::new(fields))
 }
 
@@ -253,6 +278,8 @@ pub struct PointsBatch {
     pub axis_names: Vec<String>,
     /// One column per axis name.
     pub axes: Vec<Vec<f64>>,
+    /// The attractor of each row, in a multi-start dataset (`None`: no such column).
+    pub attractor: Option<Vec<u32>>,
 }
 
 impl PointsBatch {
@@ -272,6 +299,7 @@ impl PointsBatch {
             states: vec![Vec::with_capacity(rows); n_states],
             axis_names: Vec::new(),
             axes: Vec::new(),
+            attractor: None,
         }
     }
 
@@ -313,8 +341,16 @@ impl PointsBatch {
         }
     }
 
+    /// Tags the last pushed row with its attractor (a multi-start dataset tags every row).
+    pub fn push_attractor(&mut self, attractor: u32) {
+        self.attractor.get_or_insert_with(Vec::new).push(attractor);
+    }
+
     /// Appends all rows of `other` (same number of state columns).
     pub fn append(&mut self, other: &mut PointsBatch) {
+        if let Some(theirs) = other.attractor.as_mut() {
+            self.attractor.get_or_insert_with(Vec::new).append(theirs);
+        }
         self.job_id.append(&mut other.job_id);
         self.omega.append(&mut other.omega);
         self.backlash.append(&mut other.backlash);
@@ -341,6 +377,9 @@ impl PointsBatch {
         self.k.clear();
         self.states.iter_mut().for_each(Vec::clear);
         self.axes.iter_mut().for_each(Vec::clear);
+        if let Some(a) = self.attractor.as_mut() {
+            a.clear();
+        }
     }
 
     /// Number of rows.
@@ -373,6 +412,9 @@ impl PointsBatch {
                 return Some(format!("points column {name} has {len} rows, job_id has {n}"));
             }
         }
+        if let Some(a) = self.attractor.as_ref().filter(|a| a.len() != n) {
+            return Some(format!("points column attractor has {} rows, job_id has {n}", a.len()));
+        }
         for (a, column) in self.axes.iter().enumerate() {
             if column.len() != n {
                 return Some(format!(
@@ -396,7 +438,8 @@ impl PointsBatch {
     /// Reorders the rows by (job_id, k).
     pub(crate) fn sort_by_job_and_k(&mut self) {
         let mut order: Vec<usize> = (0..self.len()).collect();
-        order.sort_by_key(|&i| (self.job_id[i], self.k[i]));
+        let attractor = |i: usize| self.attractor.as_ref().map_or(0, |a| a[i]);
+        order.sort_by_key(|&i| (self.job_id[i], attractor(i), self.k[i]));
         if order.iter().enumerate().all(|(a, &b)| a == b) {
             return;
         }
@@ -408,6 +451,9 @@ impl PointsBatch {
         permute(&mut self.backlash, &order);
         permute(&mut self.direction, &order);
         permute(&mut self.k, &order);
+        if let Some(a) = self.attractor.as_mut() {
+            permute(a, &order);
+        }
         for column in self.states.iter_mut().chain(self.axes.iter_mut()) {
             permute(column, &order);
         }
@@ -516,7 +562,11 @@ pub(crate) fn points_to_batch(
     columns
         .extend(points.states.iter().map(|c| Arc::new(Float64Array::from(c.clone())) as ArrayRef));
     columns.extend(points.axes.iter().map(|c| Arc::new(Float64Array::from(c.clone())) as ArrayRef));
-    RecordBatch::try_new(points_schema_with(state_names, &points.axis_names), columns)
+    if let Some(a) = &points.attractor {
+        columns.push(Arc::new(UInt32Array::from(a.clone())));
+    }
+    let schema = points_schema_full(state_names, &points.axis_names, points.attractor.is_some());
+    RecordBatch::try_new(schema, columns)
 }
 
 /// Checks that `actual` has exactly the columns of `expected` (names, types, nullability).
@@ -559,7 +609,7 @@ pub(crate) fn state_names_of(schema: &Schema) -> Vec<String> {
         .fields()
         .iter()
         .skip(POINTS_FIXED_COLUMNS)
-        .filter(|f| !is_axis(f))
+        .filter(|f| !is_axis(f) && f.name() != ATTRACTOR_COLUMN)
         .map(|f| f.name().clone())
         .collect()
 }
@@ -702,6 +752,9 @@ pub(crate) fn points_from_batch(
     let first = POINTS_FIXED_COLUMNS + out.states.len();
     for (a, column) in out.axes.iter_mut().enumerate() {
         column.extend(f64s(path, batch, first + a)?);
+    }
+    if let Ok(i) = batch.schema().index_of(ATTRACTOR_COLUMN) {
+        out.attractor.get_or_insert_with(Vec::new).extend(u32s(path, batch, i)?);
     }
     Ok(())
 }

@@ -86,6 +86,7 @@ fn row(job_id: u64, unit_id: u64) -> SummaryRow {
         lam_std: if job_id.is_multiple_of(2) { None } else { Some(0.2 * x) },
         lam_pp: Some(2.0 * x),
         dlf: Some(1.0 + x),
+        n_attractors: 1,
         axes: Vec::new(),
     }
 }

@@ -278,9 +278,11 @@ impl Dataset {
         for d in [dir, summary_dir.as_path(), points_dir.as_path()] {
             remove_temp_files(d, &spec.part_prefix, &mut report.removed_temp)?;
         }
-        let bifurcations_dir = dir.join(super::bifurcations::BIFURCATIONS_DIR);
-        if bifurcations_dir.is_dir() {
-            remove_temp_files(&bifurcations_dir, &spec.part_prefix, &mut report.removed_temp)?;
+        for sub in super::side::SIDE_DIRS {
+            let side_dir = dir.join(sub);
+            if side_dir.is_dir() {
+                remove_temp_files(&side_dir, &spec.part_prefix, &mut report.removed_temp)?;
+            }
         }
 
         let summary_names = list_parts(dir, SUMMARY_DIR)?;
@@ -364,7 +366,7 @@ impl Dataset {
                 }
             }
         }
-        super::bifurcations::remove_orphans(dir, &spec.part_prefix)?;
+        super::side::remove_orphans(dir, &spec.part_prefix)?;
         sync_dir(&summary_dir)?;
         sync_dir(&points_dir)?;
         sync_dir(dir)?;
@@ -464,17 +466,19 @@ impl Dataset {
         Ok(())
     }
 
-    /// [`Dataset::commit`] with the bifurcations located in these units: their part (same
-    /// name, `bifurcations/`) is written first, so the summary part stays the commit point.
-    pub fn commit_with_bifurcations(
+    /// [`Dataset::commit`] with the side rows of these units (the bifurcations located in
+    /// them, their jobs' attractors): their parts (same name, [`super::side`]) are written
+    /// first, so the summary part stays the commit point.
+    pub fn commit_with_side(
         &mut self,
         unit_ids: &[u64],
         summary: &[SummaryRow],
         points: &PointsBatch,
-        bifurcations: &[super::bifurcations::BifurcationRow],
+        side: &super::SideRows,
     ) -> Result<(), DatasetError> {
         let name = self.next_part_name();
-        super::bifurcations::write_part(&self.dir, &name, &self.prefix, bifurcations)?;
+        super::bifurcations::write_part(&self.dir, &name, &self.prefix, &side.bifurcations)?;
+        super::attractors::write_part(&self.dir, &name, &self.prefix, &side.attractors)?;
         self.commit(unit_ids, summary, points)
     }
 

@@ -1,0 +1,94 @@
+//! Side tables: parts written beside a summary part, under the same name, in a sub-directory
+//! of their own (`bifurcations/`, `attractors/`).
+//!
+//! A side part carries the rows of the units of the summary part of the same name and is
+//! written just before that part's points and summary (the commit point): a side part without
+//! its summary part is an orphan of an interrupted commit and is removed on resume
+//! ([`remove_orphans`]), its temp files with the others', and `merge` copies it with its summary
+//! part. One mechanism for every side table; each table's module holds its rows and columns.
+
+use std::fs::File;
+use std::path::Path;
+
+use arrow_array::RecordBatch;
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+
+use super::writer::{write_parquet, writer_properties};
+use super::{DatasetError, SUMMARY_DIR};
+
+/// Every side table's sub-directory: the list resume and merge walk.
+pub const SIDE_DIRS: &[&str] =
+    &[super::bifurcations::BIFURCATIONS_DIR, super::attractors::ATTRACTORS_DIR];
+
+/// Writes `batch` as `dir/<sub>/<name>` (temp → fsync → rename), creating the sub-directory;
+/// nothing for an empty batch.
+pub fn write_part(
+    dir: &Path,
+    sub: &str,
+    name: &str,
+    prefix: &str,
+    batch: &RecordBatch,
+) -> Result<(), DatasetError> {
+    if batch.num_rows() == 0 {
+        return Ok(());
+    }
+    let path = dir.join(sub);
+    std::fs::create_dir_all(&path).map_err(|e| DatasetError::io("create", &path, e))?;
+    write_parquet(&path, name, prefix, &writer_properties(), batch, Vec::new())
+}
+
+/// The part files of `dir/<sub>/`, sorted by name.
+pub fn part_names(dir: &Path, sub: &str) -> Result<Vec<String>, DatasetError> {
+    let path = dir.join(sub);
+    if !path.is_dir() {
+        return Ok(Vec::new());
+    }
+    let mut names: Vec<String> = std::fs::read_dir(&path)
+        .map_err(|e| DatasetError::io("list", &path, e))?
+        .filter_map(|e| e.ok()?.file_name().to_str().map(str::to_string))
+        .filter(|n| n.ends_with(".parquet") && !n.starts_with('.'))
+        .collect();
+    names.sort();
+    Ok(names)
+}
+
+/// Removes the parts of prefix `prefix` in every side table whose summary part does not exist
+/// (an interrupted commit, or a damaged pair removed by the resume repair). Returns how many.
+pub fn remove_orphans(dir: &Path, prefix: &str) -> Result<usize, DatasetError> {
+    let mut removed = 0;
+    let own = format!("part-{prefix}-");
+    for sub in SIDE_DIRS {
+        for name in part_names(dir, sub)? {
+            if name.starts_with(&own) && !dir.join(SUMMARY_DIR).join(&name).exists() {
+                let path = dir.join(sub).join(&name);
+                std::fs::remove_file(&path).map_err(|e| DatasetError::io("remove", &path, e))?;
+                removed += 1;
+            }
+        }
+    }
+    Ok(removed)
+}
+
+/// Every batch of the committed parts of `dir/<sub>/` (those with a summary part), in part
+/// name order, handed to `read` with the part's path.
+pub fn read_committed(
+    dir: &Path,
+    sub: &str,
+    mut read: impl FnMut(&RecordBatch) -> Result<(), String>,
+) -> Result<(), DatasetError> {
+    for name in part_names(dir, sub)? {
+        if !dir.join(SUMMARY_DIR).join(&name).exists() {
+            continue;
+        }
+        let path = dir.join(sub).join(&name);
+        let file = File::open(&path).map_err(|e| DatasetError::io("open", &path, e))?;
+        let reader = ParquetRecordBatchReaderBuilder::try_new(file)
+            .and_then(|b| b.build())
+            .map_err(|e| DatasetError::parquet("read", &path, e))?;
+        for batch in reader {
+            let batch = batch.map_err(|e| DatasetError::arrow("decode", path.clone(), e))?;
+            read(&batch).map_err(|what| DatasetError::CorruptPart { path: path.clone(), what })?;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,176 @@
+//! Coexisting attractors of a multi-start sweep (`[analysis] initial_states`): found where the
+//! up and down sweeps of the hysteresis window end on different attractors, the summary rows
+//! those of a single-start sweep, and the rows independent of threads, shards and resumes.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+use crate::common::{dataset_rows_without, run, scratch, stderr, sweep_ok, table_rows};
+
+/// Up and down chains over ω_h 1.25 – 1.2575 of the default model (docs/model.md reports the
+/// up and down sweeps to differ over 1.253 – 1.267): the up chain stays on the period-2 orbit,
+/// the down chain on a period-12 / period-24 orbit.
+fn window_sweep(dir: &Path, name: &str, starts: u32) -> PathBuf {
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(
+        &path,
+        format!(
+            "name = \"{name}\"\n[grid]\nomega = {{ start = 1.25, stop = 1.2575, count = 4 }}\n\
+             direction = \"both\"\n[solver]\nmethod = \"rk4\"\n\
+             [analysis]\ntransient_periods = 300\nrecord_periods = 64\nlocate = false\n\
+             initial_states = {starts}\nseed = 3\n[plan]\nsegment_length = 1000\n"
+        ),
+    )
+    .unwrap();
+    path
+}
+
+/// (direction, ω bits) → (summary class, n_attractors).
+type Jobs = BTreeMap<(String, u64), (String, u32)>;
+/// (direction, ω bits) → its attractors' (class, starts, basin fraction).
+type Attractors = BTreeMap<(String, u64), Vec<(String, u32, f64)>>;
+
+fn read(dir: &Path) -> (Jobs, Attractors) {
+    let py = format!(
+        "import pyarrow.dataset as ds, json\n\
+         s = ds.dataset('{0}/summary').to_table().to_pylist()\n\
+         a = ds.dataset('{0}/attractors').to_table().to_pylist()\n\
+         print(json.dumps([s, a]))\n",
+        dir.display()
+    );
+    let o = std::process::Command::new("python3").args(["-c", &py]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let key = |r: &serde_json::Value| {
+        (r["direction"].as_str().unwrap().to_string(), r["omega"].as_f64().unwrap().to_bits())
+    };
+    let mut jobs = Jobs::new();
+    for r in v[0].as_array().unwrap() {
+        assert_eq!(r["status"], "ok", "{r}");
+        let n = r["n_attractors"].as_u64().unwrap() as u32;
+        jobs.insert(key(r), (r["class"].as_str().unwrap().to_string(), n));
+    }
+    let mut attractors = Attractors::new();
+    for r in v[1].as_array().unwrap() {
+        attractors.entry(key(r)).or_default().push((
+            r["class"].as_str().unwrap().to_string(),
+            r["starts"].as_u64().unwrap() as u32,
+            r["basin_fraction"].as_f64().unwrap(),
+        ));
+    }
+    (jobs, attractors)
+}
+
+#[test]
+fn a_multistart_sweep_finds_both_attractors_where_up_and_down_sweeps_differ() {
+    let dir = scratch("attractors-window");
+    let single = dir.join("single");
+    sweep_ok(&window_sweep(&dir, "single", 1), &single, &[]);
+    assert!(!single.join("attractors").exists(), "one start: no attractors table");
+    let multi = dir.join("multi");
+    let o = sweep_ok(&window_sweep(&dir, "multi", 6), &multi, &["--threads", "2"]);
+    assert!(stderr(&o).contains("extra start(s)"), "{}", stderr(&o));
+
+    // The summary rows are the single-start sweep's (attractor 0 is the usual start's).
+    let skip = ["n_attractors", "unit_id"];
+    let (s1, _) = dataset_rows_without(&single, &skip);
+    let (s6, _) = dataset_rows_without(&multi, &skip);
+    assert!(s1 == s6, "a multi-start sweep changed the summary rows");
+    // And attractor 0's points are the single-start points.
+    let p1 = table_rows(&single.join("points"), &[]);
+    let p6: Vec<String> = table_rows(&multi.join("points"), &[])
+        .into_iter()
+        .filter(|l| l.ends_with("attractor=0 "))
+        .map(|l| l.replace("attractor=0 ", ""))
+        .collect();
+    assert_eq!(p1.len(), p6.len());
+    assert!(p1 == p6, "attractor 0's points differ from the single-start points");
+
+    let (jobs, attractors) = read(&multi);
+    assert_eq!(jobs.len(), 8);
+    let mut differ = 0;
+    for ((dirn, w), (class, n)) in &jobs {
+        let list = &attractors[&(dirn.clone(), *w)];
+        assert_eq!(list.len() as u32, *n, "n_attractors is the table's row count");
+        assert_eq!(&list[0].0, class, "attractor 0 is the summary row's");
+        assert_eq!(list.iter().map(|a| a.1).sum::<u32>(), 6, "every start counted once");
+        let total: f64 = list.iter().map(|a| a.2).sum();
+        assert!((total - 1.0).abs() < 1e-12, "basin fractions sum to {total}");
+        let other = if dirn == "up" { "down" } else { "up" };
+        let (other_class, _) = &jobs[&(other.to_string(), *w)];
+        if other_class != class {
+            differ += 1;
+            // Where the two sweeps end on different attractors, each job finds both.
+            let classes: BTreeSet<&str> = list.iter().map(|a| a.0.as_str()).collect();
+            assert!(
+                classes.contains(class.as_str()) && classes.contains(other_class.as_str()),
+                "{dirn} ω = {}: {classes:?} lacks {other_class}",
+                f64::from_bits(*w)
+            );
+        }
+    }
+    assert!(differ >= 4, "the up and down sweeps differ at {differ} of 8 jobs");
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(multi.join("manifest.json")).unwrap())
+            .unwrap();
+    assert_eq!(manifest["attractors"]["extra_starts"], 40);
+    assert!(manifest["attractors"]["captured_early"].as_u64().unwrap() > 0);
+    assert!(manifest["attractors"]["jobs_with_coexisting_attractors"].as_u64().unwrap() >= 4);
+
+    // The figures draw every attractor: the bifurcation diagram of the multi-start sweep.
+    let o = run(&["plot", multi.to_str().unwrap(), "--format", "svg"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    // One thread: the same rows, attractors included.
+    let one = dir.join("one");
+    sweep_ok(&window_sweep(&dir, "multi", 6), &one, &["--threads", "1"]);
+    assert!(dataset_rows_without(&one, &["unit_id"]) == dataset_rows_without(&multi, &["unit_id"]));
+    let a = |d: &Path| table_rows(&d.join("attractors"), &[]);
+    assert!(a(&one) == a(&multi), "attractors differ between 1 and 2 threads");
+
+    // Two shards merged: the same rows.
+    let sharded = dir.join("sharded");
+    for k in 0..2 {
+        sweep_ok(&window_sweep(&dir, "multi", 6), &sharded, &["--shard", &format!("{k}/2")]);
+    }
+    let merged = dir.join("merged");
+    let o = run(&["merge", sharded.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(a(&merged) == a(&multi), "attractors differ after a shard merge");
+
+    // An interrupted commit (the last summary part lost, its attractor part left an orphan),
+    // then --resume: the same rows.
+    let resumed = dir.join("resumed");
+    sweep_ok(&window_sweep(&dir, "multi", 6), &resumed, &["--commit-units", "1"]);
+    let mut parts: Vec<PathBuf> =
+        std::fs::read_dir(resumed.join("summary")).unwrap().map(|e| e.unwrap().path()).collect();
+    parts.sort();
+    let last = parts.pop().unwrap();
+    assert!(resumed.join("attractors").join(last.file_name().unwrap()).exists());
+    std::fs::remove_file(&last).unwrap();
+    let o = sweep_ok(&window_sweep(&dir, "multi", 6), &resumed, &["--resume"]);
+    assert!(a(&resumed) == a(&multi), "attractors differ after a resume: {}", stderr(&o));
+}
+
+#[test]
+fn bad_initial_states_and_seed_exit_2_naming_the_key() {
+    let dir = scratch("attractors-bad");
+    for (text, key) in [
+        ("initial_states = 0", "analysis.initial_states"),
+        ("initial_states = 5000", "analysis.initial_states"),
+        ("initial_states = 2.5", "analysis.initial_states"),
+        ("seed = -1", "analysis.seed"),
+    ] {
+        let path = dir.join("bad.toml");
+        std::fs::write(
+            &path,
+            format!("name = \"bad\"\n[grid]\nomega = [1.2]\n[analysis]\n{text}\n"),
+        )
+        .unwrap();
+        let out = dir.join("out");
+        let o = run(&["sweep", path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(2), "{text}: {}", stderr(&o));
+        assert!(stderr(&o).contains(key), "{text}: {}", stderr(&o));
+        assert!(!out.exists(), "{text}: nothing is written");
+    }
+}
