@@ -120,6 +120,10 @@ fn a_multistart_sweep_finds_both_attractors_where_up_and_down_sweeps_differ() {
     // The figures draw every attractor: the bifurcation diagram of the multi-start sweep.
     let o = run(&["plot", multi.to_str().unwrap(), "--format", "svg"]);
     assert!(o.status.success(), "{}", stderr(&o));
+    let svg = std::fs::read_to_string(multi.join("bifurcation-up.svg"))
+        .or_else(|_| std::fs::read_to_string(multi.join("bifurcation.svg")))
+        .unwrap();
+    assert!(svg.contains("several attractors"), "no coexistence marker in the legend");
 
     // One thread: the same rows, attractors included.
     let one = dir.join("one");

@@ -434,6 +434,12 @@ impl DatasetView {
                         .filter(|b| b.kind != "unresolved")
                         .map(|b| AxisMark { x: b.omega, label: short_type(&b.kind).into() })
                         .collect();
+                    // Where a multi-start job found several attractors.
+                    let coexisting: Vec<f64> = rows
+                        .iter()
+                        .filter(|&&i| self.num("n_attractors", i).is_some_and(|n| n > 1.0))
+                        .filter_map(|&i| self.num(chain, i))
+                        .collect();
                     if let Some((primary, secondary)) = pair {
                         out.push((
                             format!("bifurcation{suffix}"),
@@ -445,6 +451,7 @@ impl DatasetView {
                                 primary,
                                 secondary,
                                 marks,
+                                coexisting,
                             }),
                         ));
                     }
@@ -545,10 +552,18 @@ impl DatasetView {
                 };
                 for d in &dirs {
                     let dsuffix = if dirs.len() == 1 { String::new() } else { format!("-{d}") };
-                    for (stem, colouring, what) in [
+                    let mut maps = vec![
                         ("regime-map", MapColouring::Class, "regime map"),
                         ("contact-map", MapColouring::Contact, "contact regimes"),
-                    ] {
+                    ];
+                    if !self.attractors.is_empty() {
+                        maps.push((
+                            "attractors-map",
+                            MapColouring::Attractors,
+                            "coexisting attractors",
+                        ));
+                    }
+                    for (stem, colouring, what) in maps {
                         let cells: Vec<RegimeCell> = rows
                             .iter()
                             .filter(|&&i| self.text("direction", i) == d)
@@ -559,6 +574,10 @@ impl DatasetView {
                                     category: match colouring {
                                         MapColouring::Class => self.class(i),
                                         MapColouring::Contact => self.contact(i),
+                                        MapColouring::Attractors => {
+                                            let n = self.num("n_attractors", i)?;
+                                            crate::plot::attractor_count_label(n as u32)
+                                        }
                                     },
                                 })
                             })

@@ -8,7 +8,10 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::palette::{class_colour, contact_colour, legend_classes, legend_contacts};
+use super::palette::{
+    attractor_count_colour, class_colour, contact_colour, legend_attractor_counts, legend_classes,
+    legend_contacts,
+};
 use super::render::{de, render, Figure, Format, FAMILY};
 use super::PlotError;
 
@@ -127,6 +130,9 @@ pub struct BifurcationFigure {
     pub secondary: Option<BifurcationSeries>,
     /// Located bifurcations: a tick at the top of the diagram with a short label (`PD`, `F`, …).
     pub marks: Vec<AxisMark>,
+    /// Axis values where several attractors coexist (a multi-start sweep): a small triangle at
+    /// the foot of the diagram.
+    pub coexisting: Vec<f64>,
 }
 
 /// One located point on the x axis of a bifurcation diagram.
@@ -188,6 +194,8 @@ pub enum MapColouring {
     Class,
     /// `contact` values ([`contact_colour`]).
     Contact,
+    /// The number of coexisting attractors of a multi-start job ([`attractor_count_colour`]).
+    Attractors,
 }
 
 /// Data of a regime map: a two-axis grid coloured by category.
@@ -618,6 +626,12 @@ impl Figure for BifurcationFigure {
         for (label, c) in legend_classes(jobs().map(|j| j.class.as_str())) {
             entries.push((Swatch::Dot(c, dot + 1), label));
         }
+        if !self.coexisting.is_empty() {
+            entries.push((
+                Swatch::Dot([20, 20, 20], dot / 2 + 1),
+                "▲ at the foot: several attractors".into(),
+            ));
+        }
         if let Some(sec) = &self.secondary {
             entries.push((Swatch::Heading, "sweep direction".into()));
             entries.push((
@@ -661,6 +675,16 @@ impl Figure for BifurcationFigure {
             draw(&mut chart, sec, halo, HALO_LIGHTEN)?;
         }
         draw(&mut chart, &self.primary, dotr, 0.0)?;
+        // Where several attractors coexist: a triangle on the bottom edge.
+        let tri = ((5.0 * scale).round() as i32).max(3);
+        chart
+            .draw_series(
+                self.coexisting
+                    .iter()
+                    .filter(|x| x.is_finite())
+                    .map(|&x| TriangleMarker::new((x, yr.start), tri, INK.filled())),
+            )
+            .map_err(de)?;
         // Located bifurcations: a dark tick down from the top edge, the label beneath it
         // (labels of points closer than a label's width alternate between two rows).
         let tick = (yr.end - yr.start) * 0.04;
@@ -882,10 +906,14 @@ impl Figure for RegimeMapFigure {
         let colour = |c: &str| match self.colouring {
             MapColouring::Class => class_colour(c),
             MapColouring::Contact => contact_colour(c),
+            MapColouring::Attractors => attractor_count_colour(c),
         };
         let (heading, rows) = match self.colouring {
             MapColouring::Class => ("class", legend_classes(grid.iter().flatten().copied())),
             MapColouring::Contact => ("contact", legend_contacts(grid.iter().flatten().copied())),
+            MapColouring::Attractors => {
+                ("coexisting", legend_attractor_counts(grid.iter().flatten().copied()))
+            }
         };
         let mut entries = vec![(Swatch::Heading, heading.to_string())];
         entries.extend(rows.into_iter().map(|(label, c)| (Swatch::Patch(c), label)));

@@ -25,6 +25,7 @@ pub use figures::{
     MapColouring, RegimeCell, RegimeMapFigure, ResponseFigure, BIFURCATION_SIZE, CURVE_SIZE,
     REGIME_MAP_SIZE, RESPONSE_SIZE,
 };
+pub use palette::attractor_count_label;
 pub use render::Format;
 
 /// Why a figure could not be produced.

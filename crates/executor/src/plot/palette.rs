@@ -97,9 +97,56 @@ pub fn legend_contacts<'a>(values: impl IntoIterator<Item = &'a str>) -> Vec<(St
     v.into_iter().map(|c| (c.to_string(), contact_colour(c))).collect()
 }
 
+/// Colours of the number of coexisting attractors (`1 attractor`, `2 attractors`, …): light
+/// grey for one, then stronger colours for more (five and more share the last).
+const ATTRACTOR_COUNTS: [Rgb; 5] =
+    [[225, 225, 225], [70, 130, 200], [240, 150, 40], [205, 40, 40], [120, 40, 150]];
+
+/// The label of a count of coexisting attractors, as the maps show it.
+pub fn attractor_count_label(n: u32) -> String {
+    if n == 1 {
+        "1 attractor".into()
+    } else {
+        format!("{n} attractors")
+    }
+}
+
+fn attractor_count_of(label: &str) -> Option<u32> {
+    label.split(' ').next()?.parse().ok()
+}
+
+/// The colour of an [`attractor_count_label`].
+pub fn attractor_count_colour(label: &str) -> Rgb {
+    match attractor_count_of(label) {
+        Some(n) if n >= 1 => ATTRACTOR_COUNTS[(n as usize - 1).min(ATTRACTOR_COUNTS.len() - 1)],
+        _ => [127, 127, 127],
+    }
+}
+
+/// Legend rows for the attractor counts present, in increasing count.
+pub fn legend_attractor_counts<'a>(
+    values: impl IntoIterator<Item = &'a str>,
+) -> Vec<(String, Rgb)> {
+    let mut v: Vec<&str> = values.into_iter().collect();
+    v.sort_by_key(|c| (attractor_count_of(c).unwrap_or(u32::MAX), *c));
+    v.dedup();
+    v.into_iter().map(|c| (c.to_string(), attractor_count_colour(c))).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn attractor_counts_are_ordered_and_coloured_by_count() {
+        let labels: Vec<String> = [3, 1, 2, 7].map(attractor_count_label).to_vec();
+        let legend = legend_attractor_counts(labels.iter().map(String::as_str));
+        let names: Vec<&str> = legend.iter().map(|(l, _)| l.as_str()).collect();
+        assert_eq!(names, ["1 attractor", "2 attractors", "3 attractors", "7 attractors"]);
+        assert_ne!(legend[0].1, legend[1].1);
+        assert_eq!(attractor_count_colour("7 attractors"), attractor_count_colour("5 attractors"));
+        assert_eq!(attractor_count_colour("unknown"), [127, 127, 127]);
+    }
 
     #[test]
     fn palette_is_fixed_and_distinct() {

@@ -196,6 +196,7 @@ fn bif(
         primary,
         secondary,
         marks: Vec::new(),
+        coexisting: Vec::new(),
     }
 }
 
