@@ -17,8 +17,10 @@
 //! - two `period-n` orbits are one when their cycles of `n` section points agree to
 //!   `rel_tol × scale` up to a cyclic shift (the same orbit seen from another phase);
 //! - two quasi-periodic or chaotic sets are one when the symmetric Hausdorff distance of their
-//!   section points is below `max(rel_tol × scale, set_rel_tol × extent)`, `extent` the larger
-//!   set's max-norm extent (the idea of Attractors.jl's `MatchBySSSetDistance`);
+//!   section points is below `max(rel_tol × scale, set_rel_tol × extent, 2 × coverage)`,
+//!   `extent` the larger set's max-norm extent and `coverage` the larger largest
+//!   nearest-neighbour distance within a set (two finite samples of one set differ by their
+//!   gaps; the idea of Attractors.jl's `MatchBySSSetDistance`);
 //! - every diverged start is one entry (`diverged`, the attractor at infinity), every failed
 //!   start another (`unclassified`), so that the fractions add up to one;
 //! - a periodic orbit and a set are never one.
@@ -218,7 +220,11 @@ impl<const N: usize> Catalog<N> {
                 n == m && cyclic_match(&a.points, &b.points, tol)
             }
             (Kind::Set, Kind::Set) => {
-                let set_tol = tol.max(self.cfg.set_rel_tol * a.extent.max(b.extent));
+                // Two finite samples of one set are as far apart as the gaps in them: never
+                // below twice the larger coverage.
+                let set_tol = tol
+                    .max(self.cfg.set_rel_tol * a.extent.max(b.extent))
+                    .max(2.0 * a.coverage.max(b.coverage));
                 hausdorff(&a.points, &b.points) <= set_tol
             }
             _ => false,
@@ -297,8 +303,13 @@ impl<const N: usize> Catalog<N> {
         let mut rest = *cfg;
         rest.transient_periods =
             cfg.transient_periods.saturating_sub(done).max(cfg.lyapunov_warmup);
-        rest.max_transient_periods =
-            cfg.max_transient_periods.map(|m| m.saturating_sub(done).max(rest.transient_periods));
+        // A further start only has to be told apart: its settling may extend its transient by
+        // at most one more transient (total at most twice the job's), not to the job's cap.
+        rest.max_transient_periods = cfg.max_transient_periods.map(|m| {
+            m.saturating_sub(done)
+                .min(rest.transient_periods + cfg.transient_periods)
+                .max(rest.transient_periods)
+        });
         // First without the tangent system (a third of the cost): enough to tell a known
         // attractor, which is all a further start needs.
         let quick = ResponseConfig { lyapunov: false, ..rest };

@@ -307,9 +307,7 @@ pub(crate) fn chain_pairs<'a>(
 pub(crate) fn manifest_entry(dir: &Path, stats: &LocateStats, plan: &Plan) -> serde_json::Value {
     let rows = read_bifurcations(dir).unwrap_or_default();
     let types: Vec<&str> = Kind::ALL.iter().map(|k| k.as_str()).collect();
-    let tol = plan.analysis.locate_tol;
-    let located: Vec<BifurcationRow> =
-        rows.iter().filter(|r| r.trials > 0 && r.hi - r.lo <= tol).cloned().collect();
+    let located: Vec<BifurcationRow> = rows.iter().filter(|r| r.is_located()).cloned().collect();
     json!({
         "locate": plan.analysis.locate,
         "locate_tol": plan.analysis.locate_tol,

@@ -430,8 +430,7 @@ impl DatasetView {
                         .iter()
                         // Located points only: a candidate no trial was spent on is a grid
                         // bracket, not a point.
-                        .filter(|b| b.axis == chain && ids.contains(&b.job_lo) && b.trials > 0)
-                        .filter(|b| b.kind != "unresolved")
+                        .filter(|b| b.axis == chain && ids.contains(&b.job_lo) && b.is_located())
                         .map(|b| AxisMark { x: b.omega, label: short_type(&b.kind).into() })
                         .collect();
                     // Where a multi-start job found several attractors.

@@ -49,6 +49,15 @@ pub struct BifurcationRow {
     pub trials: u32,
 }
 
+impl BifurcationRow {
+    /// Located to `locate_tol`: trials ran and narrowed the bracket (the locator types a row
+    /// whose trials did not `unresolved`, and one no trial was spent on keeps `trials = 0`: a
+    /// grid-bracketed candidate). The one definition the manifest and the figures use.
+    pub fn is_located(&self) -> bool {
+        self.trials > 0 && self.kind != "unresolved"
+    }
+}
+
 /// Column name, type, nullable, unit, meaning: the one list (schema, writer, reader).
 const COLUMNS: &[(&str, DataType, bool, &str, &str)] = &[
     ("axis", DataType::Utf8, false, "", "the swept key the change was located on: omega | backlash"),
