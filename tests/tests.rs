@@ -3,6 +3,7 @@
 //! Their reference parameters and results are in `tests/data/` (provenance in its README).
 
 mod axes;
+mod basins;
 mod bifurcations;
 mod common;
 mod continuation;

@@ -41,6 +41,9 @@ pub enum Command {
     Export(ExportArgs),
     /// Lists a dataset's located bifurcations (DIR/bifurcations/) as a table or JSON.
     Bifurcations(BifurcationsArgs),
+    /// Basins of attraction at one operating point: a plane of initial conditions, each cell
+    /// classified to an attractor, into Parquet tables and a figure.
+    Basins(BasinsArgs),
 }
 
 /// `facegear bifurcations DIR [--json]`.
@@ -87,23 +90,13 @@ impl ValueEnum for SolverName {
     }
 }
 
-/// `facegear response`.
+/// The model and solver flags of one operating point, shared by `response` and `basins`: the
+/// parameter set, the backlash, the integrator and its settings, the transient and the window.
 #[derive(Debug, Clone, Args)]
-pub struct ResponseArgs {
+pub struct RunFlags {
     /// Parameter file (TOML or JSON by extension); default: the built-in set.
     #[arg(long, value_name = "FILE")]
     pub params: Option<PathBuf>,
-    /// Dimensionless mesh frequency ω_h.
-    #[arg(long, default_value_t = 1.22, allow_negative_numbers = true)]
-    pub omega: f64,
-    /// Pinion speed in rev/min instead of --omega (needs a physical --params set:
-    /// ω_h = 2π z1 rpm / (60 ω_n)).
-    #[arg(long, value_name = "N", conflicts_with_all = ["omega", "mesh_hz"], allow_negative_numbers = true)]
-    pub rpm: Option<f64>,
-    /// Mesh frequency in Hz instead of --omega (needs a physical --params set:
-    /// ω_h = 2π f / ω_n).
-    #[arg(long, value_name = "F", conflicts_with = "omega", allow_negative_numbers = true)]
-    pub mesh_hz: Option<f64>,
     /// Dimensionless half backlash b̄ (default: the parameter set's b).
     #[arg(long, allow_negative_numbers = true)]
     pub backlash: Option<f64>,
@@ -137,6 +130,25 @@ pub struct ResponseArgs {
     /// Absolute tolerance (gear, dp5).
     #[arg(long, default_value_t = 1e-11)]
     pub atol: f64,
+}
+
+/// `facegear response`.
+#[derive(Debug, Clone, Args)]
+pub struct ResponseArgs {
+    /// Dimensionless mesh frequency ω_h.
+    #[arg(long, default_value_t = 1.22, allow_negative_numbers = true)]
+    pub omega: f64,
+    /// Pinion speed in rev/min instead of --omega (needs a physical --params set:
+    /// ω_h = 2π z1 rpm / (60 ω_n)).
+    #[arg(long, value_name = "N", conflicts_with_all = ["omega", "mesh_hz"], allow_negative_numbers = true)]
+    pub rpm: Option<f64>,
+    /// Mesh frequency in Hz instead of --omega (needs a physical --params set:
+    /// ω_h = 2π f / ω_n).
+    #[arg(long, value_name = "F", conflicts_with = "omega", allow_negative_numbers = true)]
+    pub mesh_hz: Option<f64>,
+    /// The parameter set, backlash, solver, transient and window.
+    #[command(flatten)]
+    pub run: RunFlags,
     /// Write DIR/response.png (six panels) and the data behind it.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -149,6 +161,41 @@ pub struct ResponseArgs {
     /// Print exactly one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
+}
+
+/// `facegear basins`: the basins of attraction of one operating point in a plane of initial
+/// conditions (README "Basins of attraction").
+#[derive(Debug, Clone, Args)]
+pub struct BasinsArgs {
+    /// Dimensionless mesh frequency ω_h.
+    #[arg(long, allow_negative_numbers = true)]
+    pub omega: f64,
+    /// The parameter set, backlash, solver, transient and window of every start.
+    #[command(flatten)]
+    pub run: RunFlags,
+    /// The two states spanning the plane of initial conditions (STATE_NAMES; the others at
+    /// the static equilibrium).
+    #[arg(long, value_name = "X,Y", default_value = "lam,dlam")]
+    pub plane: String,
+    /// The plane's extent LO:HI,LO:HI in the two states (default: the start box, the static
+    /// equilibrium ± its half-widths).
+    #[arg(long, value_name = "LO:HI,LO:HI", allow_hyphen_values = true)]
+    pub range: Option<String>,
+    /// Cells NxM: N along the first state, M along the second (each 1 to 2048).
+    #[arg(long, value_name = "NxM", default_value = "200x200")]
+    pub grid: String,
+    /// The output directory (basins.parquet, attractors.parquet, manifest.json, basins.png).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Worker threads (default: SLURM_CPUS_PER_TASK, else all cores).
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
+    pub threads: Option<usize>,
+    /// Figure format(s).
+    #[arg(long, value_enum, default_value_t = FigureFormats::Both)]
+    pub format: FigureFormats,
+    /// Figure size in pixels (default 1500x1100).
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    pub size: Option<(u32, u32)>,
 }
 
 /// `facegear sweep`.

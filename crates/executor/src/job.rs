@@ -149,6 +149,36 @@ impl Workspace {
     }
 }
 
+impl Workspace {
+    /// Where one start `x0` at `omega` goes against a frozen attractor catalog
+    /// ([`facegear_core::attractors::Catalog::classify_start`] with this workspace's solvers, the clearance set as
+    /// [`Self::run`] sets it): captured early by a known attractor, or analysed in full.
+    pub fn classify_start(
+        &mut self,
+        catalog: &facegear_core::attractors::Catalog<12>,
+        params: &Params,
+        omega: f64,
+        x0: &State,
+        cfg: &ResponseConfig,
+    ) -> Result<facegear_core::attractors::Outcome<12>, ModelError> {
+        let sys = FaceGear::new(params, omega)?;
+        let mut cfg = *cfg;
+        cfg.clearance = sys.clearance().or(Some(params.b));
+        let ws = &mut self.analysis;
+        Ok(match self.method {
+            Method::Rk4 | Method::Rk6 | Method::Rk8 => {
+                catalog.classify_start(&sys, &mut self.rk4, &mut self.rk4_tangent, x0, &cfg, ws)
+            }
+            Method::Dp5 => {
+                catalog.classify_start(&sys, &mut self.dp5, &mut self.dp5_tangent, x0, &cfg, ws)
+            }
+            Method::Gear => {
+                catalog.classify_start(&sys, &mut self.bdf, &mut self.bdf_tangent, x0, &cfg, ws)
+            }
+        })
+    }
+}
+
 /// Where a class goes in a list of counts: `period-N` by N (period-2 before period-14), then the
 /// other classes by name.
 pub fn class_order(class: &str) -> (u8, u32, &str) {

@@ -2,6 +2,7 @@
 //! the executor's own modules (sweep runner, dataset, plots) together, and maps failures to
 //! exit codes: 0 success, 2 bad input (naming the field), 1 anything else, 130 interrupted.
 
+mod basins;
 mod bifurcations;
 mod branch_plot;
 mod chain;
@@ -47,6 +48,7 @@ fn main() -> ExitCode {
         cli::Command::Slurm(args) => slurm::run(&args),
         cli::Command::Export(args) => export::run(&args),
         cli::Command::Bifurcations(args) => bifurcations::run(&args),
+        cli::Command::Basins(args) => basins::run(&args),
     };
     match result {
         Ok(code) => code,

@@ -14,18 +14,88 @@ use facegear_planner::{
 };
 use serde_json::{json, Value};
 
-use crate::cli::ResponseArgs;
+use crate::cli::{ResponseArgs, RunFlags};
 use crate::failure::bad_input;
 use crate::job::{job_class, job_message, response_config, Workspace};
 use crate::manifest::{params_json, GIT_REVISION, VERSION};
 use crate::plot::{response_figure, ResponseFigure, RESPONSE_SIZE};
 
-/// Runs `facegear response`.
-pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
-    let set = match &args.params {
+/// What the [`RunFlags`] of one operating point resolve to, checked: the parameter set, the
+/// half backlash in force, the `[solver]` and `[analysis]` settings a sweep would have.
+pub(crate) struct RunSettings {
+    /// The parameter set (`--params`, or the built-in one).
+    pub set: ParamSet,
+    /// The half backlash (`--backlash`, else the set's `b`).
+    pub backlash: f64,
+    /// The solver settings.
+    pub solver: SolverSettings,
+    /// The analysis settings.
+    pub analysis: AnalysisSettings,
+}
+
+/// The parameter set of `--params` (or the built-in one): read before anything else, since a
+/// physical speed needs it.
+pub(crate) fn load_params(flags: &RunFlags) -> anyhow::Result<ParamSet> {
+    Ok(match &flags.params {
         Some(path) => load_param_set(path)?,
         None => ParamSet::default(),
+    })
+}
+
+/// Checks the flags (bad input, exit 2, naming the flag) and resolves them.
+pub(crate) fn run_settings(flags: &RunFlags, set: ParamSet) -> anyhow::Result<RunSettings> {
+    check_flags(flags)?;
+    let steps_per_period =
+        flags.steps_per_period.unwrap_or(SolverSettings::default().steps_per_period);
+    if flags.solver.0.is_fixed_step()
+        && flags.steps_per_period.is_some()
+        && flags.max_step.is_some()
+    {
+        bad_input!(
+            "{} takes either --steps-per-period (fixed) or --max-step (steps per period from ω_h), not both",
+            flags.solver.0.as_str()
+        );
+    }
+    if let Some(Err(m)) = flags.backlash.map(|b| set.check_backlash(b)) {
+        bad_input!("--backlash {m}");
+    }
+    let solver = SolverSettings {
+        method: flags.solver.0,
+        steps_per_period,
+        max_step: flags.max_step,
+        rtol: flags.rtol,
+        atol: flags.atol,
+        ..SolverSettings::default()
     };
+    let max_transient = flags.max_transient.unwrap_or(flags.transient.saturating_mul(10));
+    if max_transient < flags.transient {
+        bad_input!(
+            "--max-transient must be >= --transient = {}, got {max_transient}",
+            flags.transient
+        );
+    }
+    let analysis = AnalysisSettings {
+        max_transient_periods: max_transient,
+        transient_periods: flags.transient,
+        record_periods: flags.record,
+        max_period: 32.min(flags.record / 2),
+        ..AnalysisSettings::default()
+    };
+    let backlash = flags.backlash.unwrap_or(set.params.b);
+    Ok(RunSettings { set, backlash, solver, analysis })
+}
+
+/// `--omega` against the sweep file's limit of `omega` (exit 2 naming the flag).
+pub(crate) fn check_omega(omega: f64) -> anyhow::Result<()> {
+    if let Err(m) = limits::OMEGA.check(omega) {
+        bad_input!("{} {m}", limits::OMEGA.flag);
+    }
+    Ok(())
+}
+
+/// Runs `facegear response`.
+pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
+    let set = load_params(&args.run)?;
     let speed = physical_speed(args, &set)?;
     let resolved;
     let args = match speed {
@@ -35,43 +105,10 @@ pub fn run(args: &ResponseArgs) -> anyhow::Result<ExitCode> {
         }
         None => args,
     };
-    check_flags(args)?;
-    let steps_per_period =
-        args.steps_per_period.unwrap_or(SolverSettings::default().steps_per_period);
-    if args.solver.0.is_fixed_step() && args.steps_per_period.is_some() && args.max_step.is_some() {
-        bad_input!(
-            "{} takes either --steps-per-period (fixed) or --max-step (steps per period from ω_h), not both",
-            args.solver.0.as_str()
-        );
-    }
-    if let Some(Err(m)) = args.backlash.map(|b| set.check_backlash(b)) {
-        bad_input!("--backlash {m}");
-    }
+    check_omega(args.omega)?;
+    let RunSettings { set, backlash, solver, analysis } = run_settings(&args.run, set)?;
     let params = set.params;
-    let method = args.solver.0;
-    let solver = SolverSettings {
-        method,
-        steps_per_period,
-        max_step: args.max_step,
-        rtol: args.rtol,
-        atol: args.atol,
-        ..SolverSettings::default()
-    };
-    let max_transient = args.max_transient.unwrap_or(args.transient.saturating_mul(10));
-    if max_transient < args.transient {
-        bad_input!(
-            "--max-transient must be >= --transient = {}, got {max_transient}",
-            args.transient
-        );
-    }
-    let analysis = AnalysisSettings {
-        max_transient_periods: max_transient,
-        transient_periods: args.transient,
-        record_periods: args.record,
-        max_period: 32.min(args.record / 2),
-        ..AnalysisSettings::default()
-    };
-    let backlash = args.backlash.unwrap_or(params.b);
+    let method = solver.method;
     let mut ws = Workspace::new(&solver);
     let job_params = ws.job_params(&params, backlash).map_err(crate::failure::bad)?;
     let cfg = response_config(&analysis, args.out.is_some());
@@ -132,13 +169,12 @@ fn physical_speed(args: &ResponseArgs, set: &ParamSet) -> anyhow::Result<Option<
 }
 
 /// The flags' ranges: the same table ([`limits`]) the sweep file's keys are checked against.
-fn check_flags(args: &ResponseArgs) -> anyhow::Result<()> {
+fn check_flags(flags: &RunFlags) -> anyhow::Result<()> {
     let reals = [
-        (&limits::OMEGA, Some(args.omega)),
-        (&limits::BACKLASH, args.backlash),
-        (&limits::MAX_STEP, args.max_step),
-        (&limits::RTOL, Some(args.rtol)),
-        (&limits::ATOL, Some(args.atol)),
+        (&limits::BACKLASH, flags.backlash),
+        (&limits::MAX_STEP, flags.max_step),
+        (&limits::RTOL, Some(flags.rtol)),
+        (&limits::ATOL, Some(flags.atol)),
     ];
     for (limit, value) in reals {
         if let Some(Err(m)) = value.map(|v| limit.check(v)) {
@@ -146,9 +182,9 @@ fn check_flags(args: &ResponseArgs) -> anyhow::Result<()> {
         }
     }
     let ints = [
-        (&limits::TRANSIENT_PERIODS, Some(args.transient)),
-        (&limits::RECORD_PERIODS, Some(args.record)),
-        (&limits::STEPS_PER_PERIOD, args.steps_per_period),
+        (&limits::TRANSIENT_PERIODS, Some(flags.transient)),
+        (&limits::RECORD_PERIODS, Some(flags.record)),
+        (&limits::STEPS_PER_PERIOD, flags.steps_per_period),
     ];
     for (limit, value) in ints {
         if let Some(Err(m)) = value.map(|v| limit.check(i64::from(v))) {
@@ -170,7 +206,7 @@ fn summary_text(args: &ResponseArgs, params: &Params, backlash: f64, r: &Respons
         s,
         "omega_h = {}, b = {backlash}, solver = {}",
         args.omega,
-        args.solver.0.as_str()
+        args.run.solver.0.as_str()
     );
     let (class, _, contact, fractions) = job_class(r);
     let _ = writeln!(s, "class: {class}  ({})", r.classification.reason);
@@ -300,9 +336,9 @@ fn report_json(
             "lu_factorizations": st.lu_factorizations, "rejected": st.rejected, "crossings": st.crossings,
         },
         "settings": {
-            "transient_periods": args.transient, "record_periods": args.record,
-            "steps_per_period": steps_used.or(args.steps_per_period).unwrap_or(SolverSettings::default().steps_per_period),
-            "steps_per_period_used": steps_used, "max_step": args.max_step, "rtol": args.rtol, "atol": args.atol,
+            "transient_periods": args.run.transient, "record_periods": args.run.record,
+            "steps_per_period": steps_used.or(args.run.steps_per_period).unwrap_or(SolverSettings::default().steps_per_period),
+            "steps_per_period_used": steps_used, "max_step": args.run.max_step, "rtol": args.run.rtol, "atol": args.run.atol,
         },
         "params": params_json(params),
         "engine": { "version": VERSION, "git_revision": GIT_REVISION },

@@ -24,6 +24,7 @@
 //! **Architecture invariant:** this module depends on no other executor module; it knows Arrow,
 //! Parquet and the file system, nothing about the model.
 
+pub mod basins;
 pub mod bifurcations;
 pub mod branches;
 mod error;

@@ -10,6 +10,7 @@
 //! Every figure takes a plain data struct and returns the file's bytes; the caller writes it.
 //! Colours of classes come from [`class_colour`], of contact regimes from [`contact_colour`].
 
+pub mod basins;
 pub mod branches;
 mod figures;
 mod palette;
