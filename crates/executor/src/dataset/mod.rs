@@ -24,9 +24,10 @@
 //! **Architecture invariant:** this module depends on no other executor module; it knows Arrow,
 //! Parquet and the file system, nothing about the model.
 
-pub mod basins;
 pub mod bifurcations;
 pub mod branches;
+// The basins dataset of `facegear basins` (its own two files, not parts).
+pub mod basins;
 mod error;
 mod id_ranges;
 mod lock;
