@@ -80,11 +80,6 @@ pub fn attractor_colour(id: usize, class: &str) -> [u8; 3] {
     }
 }
 
-/// Mixes `c` towards black by `t`.
-fn darken(c: [u8; 3], t: f64) -> [u8; 3] {
-    c.map(|v| (f64::from(v) * (1.0 - t)).round() as u8)
-}
-
 /// The basin image in `format` at `size` (default [`BASIN_SIZE`]).
 pub fn basin_figure(
     fig: &BasinFigure,
@@ -166,14 +161,23 @@ impl Figure for BasinFigure {
         chart
             .draw_series(std::iter::once(Rectangle::new([(x0, y0), (x1, y1)], INK.stroke_width(1))))
             .map_err(de)?;
-        let r = (fs * 0.3).max(3.0) as i32;
+        // Each point in its attractor's colour in a black ring on a white halo, so that it
+        // shows on any basin; the few points of an orbit larger than a set's many.
+        let base = (fs * 0.3).max(3.0);
         for (id, a) in self.attractors.iter().enumerate() {
-            let fill = rgb(darken(attractor_colour(id, &a.class), 0.45));
-            let pts = a.points.iter().filter(|p| p.0.is_finite() && p.1.is_finite());
+            let fill = rgb(attractor_colour(id, &a.class));
+            let r = if a.points.len() <= 32 { (1.6 * base) as i32 } else { base as i32 };
+            let pts: Vec<(f64, f64)> =
+                a.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
             chart
-                .draw_series(pts.clone().map(|&p| Circle::new(p, r + 1, WHITE.filled())))
+                .draw_series(pts.iter().map(|&p| Circle::new(p, r + 3, WHITE.filled())))
                 .map_err(de)?;
-            chart.draw_series(pts.map(|&p| Circle::new(p, r, fill.filled()))).map_err(de)?;
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, r + 1, INK.filled())))
+                .map_err(de)?;
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, r - 1, fill.filled())))
+                .map_err(de)?;
         }
         draw_legend(&legend, &self.attractors, fs)
     }
@@ -201,8 +205,13 @@ fn draw_legend<DB: DrawingBackend>(
         y += row;
     }
     y += row / 2;
-    area.draw(&Circle::new((x + s, y), (fs * 0.3).max(3.0) as i32, INK.filled())).map_err(de)?;
-    area.draw(&Text::new("section points (τ = kT)", (x + 2 * s + 12, y), font)).map_err(de)?;
+    let r = (fs * 0.3).max(3.0) as i32;
+    area.draw(&Circle::new((x + s, y), r + 1, INK.filled())).map_err(de)?;
+    area.draw(&Circle::new((x + s, y), r - 1, WHITE.filled())).map_err(de)?;
+    area.draw(&Text::new("section points (τ = kT), in", (x + 2 * s + 12, y), font.clone()))
+        .map_err(de)?;
+    area.draw(&Text::new("their attractor's colour", (x + 2 * s + 12, y + row), font))
+        .map_err(de)?;
     Ok(())
 }
 
