@@ -188,3 +188,39 @@ fn basins_refuses_bad_input_naming_the_flag_before_any_work() {
         assert!(!out.exists(), "{args:?} touched the output directory");
     }
 }
+
+/// SIGINT during phase 2: exit 130 after the cells in flight, the manifest says so, no table
+/// is written.
+#[test]
+fn sigint_stops_basins_with_exit_130_and_no_tables() {
+    use std::process::Stdio;
+    use std::time::{Duration, Instant};
+    let dir = scratch("basins-sigint");
+    let out = dir.join("out");
+    // 200 x 200 cells of 500 + 64 periods: tens of seconds, far longer than the wait below.
+    let mut child = crate::common::facegear()
+        .args(["basins", "--omega", "1.26", "--solver", "rk8", "--max-step", "0.4"])
+        .args(["--transient", "500", "--record", "64", "--threads", "2", "--out"])
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn facegear");
+    let start = Instant::now();
+    while !out.join("manifest.json").exists() && start.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    // SAFETY: kill(2) with a pid we spawned and own.
+    assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) }, 0);
+    let status = child.wait().unwrap();
+    let mut err = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+    assert_eq!(status.code(), Some(130), "{err}");
+    assert!(err.contains("interrupted"), "{err}");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["run"]["interrupted"], true);
+    assert!(m["run"]["finished"].is_null());
+    assert!(!out.join("basins.parquet").exists() && !out.join("attractors.parquet").exists());
+}

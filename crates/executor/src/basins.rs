@@ -236,13 +236,13 @@ pub fn run(args: &BasinsArgs) -> anyhow::Result<ExitCode> {
         params_file: args.run.params.as_ref().map(|p| p.display().to_string()),
     };
 
+    let interrupt = Interrupt::install()?;
     let dir = &args.out;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let _lock = DirLock::acquire(dir).map_err(bad)?;
     let started = manifest::now_rfc3339();
     let started_at = Instant::now();
     dataset::write_manifest(dir, &basins_manifest(&setup, threads, &started, None))?;
-    let interrupt = Interrupt::install()?;
 
     let (catalog, fates) = match classify(&setup, ws, threads, &interrupt)? {
         Some(done) => done,
