@@ -4,6 +4,7 @@
 
 mod attractors;
 mod axes;
+mod basins;
 mod bifurcations;
 mod common;
 mod continuation;

@@ -28,6 +28,8 @@
 pub mod attractors;
 pub mod bifurcations;
 pub mod branches;
+// The basins dataset of `facegear basins` (its own two files, not parts).
+pub mod basins;
 mod error;
 mod id_ranges;
 mod lock;
