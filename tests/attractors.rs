@@ -2,7 +2,7 @@
 //! up and down sweeps of the hysteresis window end on different attractors, the summary rows
 //! those of a single-start sweep, and the rows independent of threads, shards and resumes.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::common::{dataset_rows_without, run, scratch, stderr, sweep_ok, table_rows};
@@ -25,10 +25,10 @@ fn window_sweep(dir: &Path, name: &str, starts: u32) -> PathBuf {
     path
 }
 
-/// (direction, ω bits) → (summary class, n_attractors).
-type Jobs = BTreeMap<(String, u64), (String, u32)>;
-/// (direction, ω bits) → its attractors' (class, starts, basin fraction).
-type Attractors = BTreeMap<(String, u64), Vec<(String, u32, f64)>>;
+/// (direction, ω bits) → (summary class, n_attractors, λ range).
+type Jobs = BTreeMap<(String, u64), (String, u32, (f64, f64))>;
+/// (direction, ω bits) → its attractors' (class, starts, basin fraction, λ range).
+type Attractors = BTreeMap<(String, u64), Vec<(String, u32, f64, (f64, f64))>>;
 
 fn read(dir: &Path) -> (Jobs, Attractors) {
     let py = format!(
@@ -48,7 +48,8 @@ fn read(dir: &Path) -> (Jobs, Attractors) {
     for r in v[0].as_array().unwrap() {
         assert_eq!(r["status"], "ok", "{r}");
         let n = r["n_attractors"].as_u64().unwrap() as u32;
-        jobs.insert(key(r), (r["class"].as_str().unwrap().to_string(), n));
+        let range = (r["lam_min"].as_f64().unwrap(), r["lam_max"].as_f64().unwrap());
+        jobs.insert(key(r), (r["class"].as_str().unwrap().to_string(), n, range));
     }
     let mut attractors = Attractors::new();
     for r in v[1].as_array().unwrap() {
@@ -56,6 +57,7 @@ fn read(dir: &Path) -> (Jobs, Attractors) {
             r["class"].as_str().unwrap().to_string(),
             r["starts"].as_u64().unwrap() as u32,
             r["basin_fraction"].as_f64().unwrap(),
+            (r["lam_min"].as_f64().unwrap(), r["lam_max"].as_f64().unwrap()),
         ));
     }
     (jobs, attractors)
@@ -89,7 +91,7 @@ fn a_multistart_sweep_finds_both_attractors_where_up_and_down_sweeps_differ() {
     let (jobs, attractors) = read(&multi);
     assert_eq!(jobs.len(), 8);
     let mut differ = 0;
-    for ((dirn, w), (class, n)) in &jobs {
+    for ((dirn, w), (class, n, _)) in &jobs {
         let list = &attractors[&(dirn.clone(), *w)];
         assert_eq!(list.len() as u32, *n, "n_attractors is the table's row count");
         assert_eq!(&list[0].0, class, "attractor 0 is the summary row's");
@@ -97,14 +99,19 @@ fn a_multistart_sweep_finds_both_attractors_where_up_and_down_sweeps_differ() {
         let total: f64 = list.iter().map(|a| a.2).sum();
         assert!((total - 1.0).abs() < 1e-12, "basin fractions sum to {total}");
         let other = if dirn == "up" { "down" } else { "up" };
-        let (other_class, _) = &jobs[&(other.to_string(), *w)];
+        let (other_class, _, (lo, hi)) = &jobs[&(other.to_string(), *w)];
         if other_class != class {
             differ += 1;
-            // Where the two sweeps end on different attractors, each job finds both.
-            let classes: BTreeSet<&str> = list.iter().map(|a| a.0.as_str()).collect();
+            // Where the two sweeps end on different attractors, each job finds both: the other
+            // chain's attractor is one of this job's, told by its λ range (its class from a
+            // further start's shorter settling may differ: period-6 for the period-12 orbit).
+            let found = list.iter().skip(1).any(|a| {
+                let tol = 0.02 * (hi - lo);
+                (a.3 .0 - lo).abs() < tol && (a.3 .1 - hi).abs() < tol
+            });
             assert!(
-                classes.contains(class.as_str()) && classes.contains(other_class.as_str()),
-                "{dirn} ω = {}: {classes:?} lacks {other_class}",
+                found,
+                "{dirn} ω = {}: {list:?} lacks the {other} chain's {other_class} ({lo}, {hi})",
                 f64::from_bits(*w)
             );
         }

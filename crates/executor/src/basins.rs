@@ -28,6 +28,19 @@ use facegear_core::Params;
 use rayon::prelude::*;
 use serde_json::{json, Value};
 
+/// How basin cells are told apart: the sweeps' rules, except that quasi-periodic and chaotic
+/// sets capture a cell that stays near them for 128 consecutive periods. A plane has tens of
+/// thousands of cells and a torus basin would otherwise cost each a full analysis; the price,
+/// stated in the README, is that a start in a long chaotic transient that settles elsewhere
+/// later is counted for the set (seen in sweeps near ω_h = 1.2675).
+const BASIN_MATCH: MatchConfig = MatchConfig {
+    rel_tol: 1e-2,
+    set_rel_tol: 0.1,
+    capture_sections: 16,
+    set_capture_sections: Some(128),
+    capture_periods: None,
+};
+
 use crate::cli::BasinsArgs;
 use crate::dataset::basins::{write_attractors, write_basins, AttractorRow, CellRow};
 use crate::dataset::{self, DirLock};
@@ -305,7 +318,7 @@ fn classify(
 ) -> anyhow::Result<Option<(Catalog<12>, Vec<CellFate>)>> {
     let (plane, omega, params) = (&setup.plane, setup.omega, &setup.params);
     let cfg = response_config(&setup.settings.analysis, false);
-    let mut catalog = Catalog::new(setup.scale, MatchConfig::default());
+    let mut catalog = Catalog::new(setup.scale, BASIN_MATCH);
     // Phase 1, sequential: the static equilibrium's response, then the coarse sub-grid.
     let t1 = Instant::now();
     let r0 = ws.run(params, omega, None, &cfg).map_err(bad)?;
@@ -494,7 +507,7 @@ fn figure(
 /// `manifest.json`: the command line, every resolved setting, the engine.
 fn basins_manifest(setup: &Setup, threads: usize, started: &str, finished: Option<&str>) -> Value {
     let (s, a, p) = (&setup.settings, &setup.settings.analysis, &setup.plane);
-    let m = MatchConfig::default();
+    let m = BASIN_MATCH;
     json!({
         "format": FORMAT,
         "engine": { "name": "facegear", "version": VERSION, "git_revision": GIT_REVISION },
@@ -531,6 +544,7 @@ fn basins_manifest(setup: &Setup, threads: usize, started: &str, finished: Optio
             "matching": {
                 "scale": setup.scale, "rel_tol": m.rel_tol, "set_rel_tol": m.set_rel_tol,
                 "capture_sections": m.capture_sections,
+                "set_capture_sections": m.set_capture_sections,
                 "capture_periods": m.capture_periods.unwrap_or(a.transient_periods),
             },
         },

@@ -627,10 +627,7 @@ impl Figure for BifurcationFigure {
             entries.push((Swatch::Dot(c, dot + 1), label));
         }
         if !self.coexisting.is_empty() {
-            entries.push((
-                Swatch::Dot([20, 20, 20], dot / 2 + 1),
-                "▲ at the foot: several attractors".into(),
-            ));
+            entries.push((Swatch::Dot([20, 20, 20], dot / 2 + 1), "▲ several attractors".into()));
         }
         if let Some(sec) = &self.secondary {
             entries.push((Swatch::Heading, "sweep direction".into()));
