@@ -15,6 +15,9 @@
 //!   period-locked RK4 ([`solver::Rk4`]), all stopping exactly on sections and dead-zone kinks.
 //! - [`analysis`] and [`response`]: Poincaré points, spectrum, Lyapunov exponent, 0-1 test,
 //!   classification and tooth contact, and the driver of one operating point.
+//! - [`continuation`]: periodic orbits followed through folds by shooting and pseudo-arclength.
+//! - [`attractors`]: the coexisting attractors of one operating point from several starts,
+//!   with early stopping and basin fractions.
 //!
 //! # Example
 //!
