@@ -6,8 +6,6 @@
 use std::path::Path;
 use std::sync::Arc;
 
-use arrow_array::cast::AsArray;
-use arrow_array::types::{Float64Type, UInt32Type, UInt64Type};
 use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array};
 use arrow_schema::{DataType, Schema, SchemaRef};
 
@@ -169,28 +167,9 @@ pub fn read_attractors(dir: &Path) -> Result<Vec<AttractorRow>, DatasetError> {
 }
 
 fn read_batch(batch: &RecordBatch, rows: &mut Vec<AttractorRow>) -> Result<(), String> {
-    let col = |name: &str| batch.column_by_name(name).ok_or(format!("no column `{name}`"));
-    let text = |name: &str| -> Result<Vec<String>, String> {
-        let c = col(name)?;
-        let a = c.as_string_opt::<i32>().ok_or(format!("`{name}` is not utf8"))?;
-        Ok(a.iter().map(|v| v.unwrap_or_default().to_string()).collect())
-    };
-    let real = |name: &str| -> Result<Vec<Option<f64>>, String> {
-        let c = col(name)?;
-        let a = c.as_primitive_opt::<Float64Type>().ok_or(format!("`{name}` is not f64"))?;
-        Ok(a.iter().collect())
-    };
-    let u32s = |name: &str| -> Result<Vec<u32>, String> {
-        let c = col(name)?;
-        let a = c.as_primitive_opt::<UInt32Type>().ok_or(format!("`{name}` is not u32"))?;
-        Ok(a.iter().map(|v| v.unwrap_or(0)).collect())
-    };
-    let job = col("job_id")?
-        .as_primitive_opt::<UInt64Type>()
-        .ok_or("`job_id` is not u64")?
-        .iter()
-        .map(|v| v.unwrap_or(0))
-        .collect::<Vec<_>>();
+    let c = super::side::Columns(batch);
+    let (text, real, u32s) = (|n: &str| c.text(n), |n: &str| c.real(n), |n: &str| c.u32s(n));
+    let job = c.u64s("job_id")?;
     let (attractor, period, starts) = (u32s("attractor")?, u32s("period")?, u32s("starts")?);
     let (direction, class, contact) = (text("direction")?, text("class")?, text("contact")?);
     let (omega, backlash, lle, fraction) =

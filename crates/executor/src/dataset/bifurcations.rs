@@ -8,8 +8,6 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::Arc;
 
-use arrow_array::cast::AsArray;
-use arrow_array::types::{Float64Type, UInt32Type, UInt64Type};
 use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array};
 use arrow_schema::{DataType, Schema, SchemaRef};
 
@@ -165,27 +163,9 @@ pub fn read_bifurcations(dir: &Path) -> Result<Vec<BifurcationRow>, DatasetError
 }
 
 fn read_batch(batch: &RecordBatch, rows: &mut Vec<BifurcationRow>) -> Result<(), String> {
-    let col = |name: &str| batch.column_by_name(name).ok_or(format!("no column `{name}`"));
-    let text = |name: &str| -> Result<Vec<String>, String> {
-        let c = col(name)?;
-        let a = c.as_string_opt::<i32>().ok_or(format!("`{name}` is not utf8"))?;
-        Ok(a.iter().map(|v| v.unwrap_or_default().to_string()).collect())
-    };
-    let real = |name: &str| -> Result<Vec<Option<f64>>, String> {
-        let c = col(name)?;
-        let a = c.as_primitive_opt::<Float64Type>().ok_or(format!("`{name}` is not f64"))?;
-        Ok(a.iter().collect())
-    };
-    let u32s = |name: &str| -> Result<Vec<u32>, String> {
-        let c = col(name)?;
-        let a = c.as_primitive_opt::<UInt32Type>().ok_or(format!("`{name}` is not u32"))?;
-        Ok(a.iter().map(|v| v.unwrap_or(0)).collect())
-    };
-    let u64s = |name: &str| -> Result<Vec<u64>, String> {
-        let c = col(name)?;
-        let a = c.as_primitive_opt::<UInt64Type>().ok_or(format!("`{name}` is not u64"))?;
-        Ok(a.iter().map(|v| v.unwrap_or(0)).collect())
-    };
+    let c = super::side::Columns(batch);
+    let (text, real, u32s, u64s) =
+        (|n: &str| c.text(n), |n: &str| c.real(n), |n: &str| c.u32s(n), |n: &str| c.u64s(n));
     let (axis, direction, kind) = (text("axis")?, text("direction")?, text("type")?);
     let (from_class, to_class) = (text("from_class")?, text("to_class")?);
     let (from_period, to_period, trials) =

@@ -10,6 +10,8 @@
 use std::fs::File;
 use std::path::Path;
 
+use arrow_array::cast::AsArray;
+use arrow_array::types::{Float64Type, UInt32Type, UInt64Type};
 use arrow_array::RecordBatch;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
@@ -91,4 +93,41 @@ pub fn read_committed(
         }
     }
     Ok(())
+}
+
+/// A side part's batch, its columns read by name (a missing or mistyped column is the `Err`
+/// text a [`read_committed`] reader returns): the one set of column readers of every side table.
+pub struct Columns<'a>(pub &'a RecordBatch);
+
+impl Columns<'_> {
+    fn col(&self, name: &str) -> Result<&arrow_array::ArrayRef, String> {
+        self.0.column_by_name(name).ok_or(format!("no column `{name}`"))
+    }
+
+    /// A utf8 column (nulls as empty strings).
+    pub fn text(&self, name: &str) -> Result<Vec<String>, String> {
+        let a = self.col(name)?.as_string_opt::<i32>().ok_or(format!("`{name}` is not utf8"))?;
+        Ok(a.iter().map(|v| v.unwrap_or_default().to_string()).collect())
+    }
+
+    /// A nullable f64 column.
+    pub fn real(&self, name: &str) -> Result<Vec<Option<f64>>, String> {
+        let c = self.col(name)?;
+        let a = c.as_primitive_opt::<Float64Type>().ok_or(format!("`{name}` is not f64"))?;
+        Ok(a.iter().collect())
+    }
+
+    /// A u32 column (nulls as 0).
+    pub fn u32s(&self, name: &str) -> Result<Vec<u32>, String> {
+        let c = self.col(name)?;
+        let a = c.as_primitive_opt::<UInt32Type>().ok_or(format!("`{name}` is not u32"))?;
+        Ok(a.iter().map(|v| v.unwrap_or(0)).collect())
+    }
+
+    /// A u64 column (nulls as 0).
+    pub fn u64s(&self, name: &str) -> Result<Vec<u64>, String> {
+        let c = self.col(name)?;
+        let a = c.as_primitive_opt::<UInt64Type>().ok_or(format!("`{name}` is not u64"))?;
+        Ok(a.iter().map(|v| v.unwrap_or(0)).collect())
+    }
 }
