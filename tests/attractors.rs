@@ -63,6 +63,41 @@ fn read(dir: &Path) -> (Jobs, Attractors) {
     (jobs, attractors)
 }
 
+/// (direction, ω bits) → the tracks of the job's attractors, in attractor order.
+fn read_tracks(dir: &Path) -> BTreeMap<(String, u64), Vec<u32>> {
+    let py = format!(
+        "import pyarrow.dataset as ds, pyarrow.parquet as pq, json\n\
+         s = ds.dataset('{0}/summary').to_table().to_pylist()\n\
+         t = pq.read_table('{0}/attractor_tracks.parquet').to_pylist()\n\
+         print(json.dumps([s, t]))\n",
+        dir.display()
+    );
+    let o = std::process::Command::new("python3").args(["-c", &py]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let mut key_of = BTreeMap::new();
+    for r in v[0].as_array().unwrap() {
+        let key =
+            (r["direction"].as_str().unwrap().to_string(), r["omega"].as_f64().unwrap().to_bits());
+        key_of.insert(r["job_id"].as_u64().unwrap(), key);
+    }
+    let mut rows: Vec<(u64, u64, u32)> = v[1]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            let f = |k: &str| r[k].as_u64().unwrap();
+            (f("job_id"), f("attractor"), f("track") as u32)
+        })
+        .collect();
+    rows.sort();
+    let mut out: BTreeMap<(String, u64), Vec<u32>> = BTreeMap::new();
+    for (job, _, track) in rows {
+        out.entry(key_of[&job].clone()).or_default().push(track);
+    }
+    out
+}
+
 #[test]
 fn a_multistart_sweep_finds_both_attractors_where_up_and_down_sweeps_differ() {
     let dir = scratch("attractors-window");
@@ -117,9 +152,26 @@ fn a_multistart_sweep_finds_both_attractors_where_up_and_down_sweeps_differ() {
         }
     }
     assert!(differ >= 4, "the up and down sweeps differ at {differ} of 8 jobs");
+    // Tracks: in this window both attractors persist along each chain, so each direction's
+    // line has two tracks, each present at all four ω (whatever its index within the job).
+    let tracks = read_tracks(&multi);
+    for dirn in ["up", "down"] {
+        let mut per_track: BTreeMap<u32, usize> = BTreeMap::new();
+        for ((d, _), list) in &tracks {
+            if d == dirn {
+                assert_eq!(list.len(), 2, "{dirn}: {list:?}");
+                for t in list {
+                    *per_track.entry(*t).or_default() += 1;
+                }
+            }
+        }
+        assert_eq!(per_track.len(), 2, "{dirn}: tracks {per_track:?}");
+        assert!(per_track.values().all(|&n| n == 4), "{dirn}: tracks {per_track:?}");
+    }
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(multi.join("manifest.json")).unwrap())
             .unwrap();
+    assert_eq!(manifest["attractors"]["tracks"], 4);
     assert_eq!(manifest["attractors"]["extra_starts"], 40);
     assert!(manifest["attractors"]["captured_early"].as_u64().unwrap() > 0);
     assert!(manifest["attractors"]["jobs_with_coexisting_attractors"].as_u64().unwrap() >= 4);
@@ -136,8 +188,24 @@ fn a_multistart_sweep_finds_both_attractors_where_up_and_down_sweeps_differ() {
     let one = dir.join("one");
     sweep_ok(&window_sweep(&dir, "multi", 6), &one, &["--threads", "1"]);
     assert!(dataset_rows_without(&one, &["unit_id"]) == dataset_rows_without(&multi, &["unit_id"]));
-    let a = |d: &Path| table_rows(&d.join("attractors"), &[]);
+    // The attractor table and the derived tracks (`attractor_tracks.parquet`, the dataset
+    // directory's only Parquet file).
+    let a = |d: &Path| (table_rows(&d.join("attractors"), &[]), table_rows(d, &[]));
+    assert!(!a(&multi).1.is_empty(), "no attractor_tracks.parquet");
     assert!(a(&one) == a(&multi), "attractors differ between 1 and 2 threads");
+
+    // Segments of two jobs (each later segment joins its chain or is re-run from the chain's
+    // state and further starts): the unbroken chain's rows.
+    let seg_file = window_sweep(&dir, "segmented", 6);
+    let text = std::fs::read_to_string(&seg_file)
+        .unwrap()
+        .replace("segment_length = 1000", "segment_length = 2");
+    std::fs::write(&seg_file, text).unwrap();
+    let segmented = dir.join("segmented");
+    sweep_ok(&seg_file, &segmented, &["--threads", "2"]);
+    assert!(a(&segmented) == a(&multi), "attractors differ in a segmented chain");
+    let skip = ["unit_id", "wall_ms"];
+    assert!(dataset_rows_without(&segmented, &skip) == dataset_rows_without(&multi, &skip));
 
     // Two shards merged: the same rows.
     let sharded = dir.join("sharded");

@@ -34,9 +34,12 @@
 //! Everything here is sequential and a function of its inputs: a catalog filled with the same
 //! starts in the same order gives the same attractors, ids and counts on any thread.
 
+pub mod tracks;
+
 use crate::analysis::lyapunov::{Tangent, TangentState};
 use crate::analysis::zero_one::SplitMix64;
 use crate::analysis::ResponseClass;
+use crate::continuation::Shooter;
 use crate::response::{run_response_with, Response, ResponseConfig, ResponseWorkspace};
 use crate::solver::{NoObserver, Solver};
 use crate::system::{ForcedSystem, Vector};
@@ -75,6 +78,14 @@ impl Default for MatchConfig {
         }
     }
 }
+
+/// Longest period whose cycle [`Catalog::refine`] refines (a Newton iteration costs `12 n`
+/// tangent periods).
+pub const REFINE_MAX_PERIOD: u32 = 8;
+/// Newton's tolerance on `|Pⁿ(x) − x| / (1 + |x|)` in [`Catalog::refine`].
+pub const REFINE_NEWTON_TOL: f64 = 1e-10;
+/// Newton iterations at most in [`Catalog::refine`].
+pub const REFINE_NEWTON_ITER: u32 = 8;
 
 /// What kind of set an attractor is, for matching.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -122,12 +133,13 @@ pub struct Attractor<const N: usize> {
 }
 
 impl<const N: usize> Attractor<N> {
-    fn new(response: Response<N>, first_start: u32) -> Attractor<N> {
+    fn new(response: Response<N>, first_start: u32, cycle: Option<Vec<Vector<N>>>) -> Attractor<N> {
         let kind = Kind::of(&response);
-        let points: Vec<Vector<N>> = match kind {
-            Kind::Periodic(n) => response.poincare.iter().take(n as usize).copied().collect(),
-            Kind::Set => response.poincare.clone(),
-            Kind::Diverged | Kind::Failed => Vec::new(),
+        let points: Vec<Vector<N>> = match (kind, cycle) {
+            (Kind::Periodic(n), Some(c)) if c.len() == n as usize => c,
+            (Kind::Periodic(n), _) => response.poincare.iter().take(n as usize).copied().collect(),
+            (Kind::Set, _) => response.poincare.clone(),
+            (Kind::Diverged | Kind::Failed, _) => Vec::new(),
         };
         let extent = extent(&points);
         let coverage = coverage(&points);
@@ -182,16 +194,44 @@ impl<const N: usize> Catalog<N> {
 
     /// The known attractor `r` is on, if any (the rules of the module documentation).
     pub fn identify(&self, r: &Response<N>) -> Option<usize> {
-        let probe = Attractor::new(r.clone(), 0);
+        self.identify_with(r, None)
+    }
+
+    /// [`Self::identify`], a periodic response compared by its refined `cycle` when given.
+    fn identify_with(&self, r: &Response<N>, cycle: Option<&[Vector<N>]>) -> Option<usize> {
+        let probe = Attractor::new(r.clone(), 0, cycle.map(<[_]>::to_vec));
         self.attractors.iter().position(|a| self.same(a, &probe))
     }
 
     /// Counts a start that ended with response `r`: merged with the attractor it is on, or
     /// added as a new one. Returns the attractor's index and whether it is new.
     pub fn add(&mut self, r: Response<N>) -> (usize, bool) {
+        self.add_with(r, None)
+    }
+
+    /// [`Self::add`] for a response whose periodic orbit is first refined by Newton's method
+    /// ([`Self::refine`]): how the usual start of a job enters its catalog.
+    pub fn add_refined<const M: usize, S, P, T>(
+        &mut self,
+        sys: &S,
+        plain: &P,
+        tangent: &T,
+        r: Response<N>,
+    ) -> (usize, bool)
+    where
+        S: ForcedSystem<N>,
+        P: Solver<N> + Clone,
+        T: Solver<M> + Clone,
+        for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+    {
+        let cycle = self.refine(sys, plain, tangent, &r);
+        self.add_with(r, cycle)
+    }
+
+    fn add_with(&mut self, r: Response<N>, cycle: Option<Vec<Vector<N>>>) -> (usize, bool) {
         let start = self.starts;
         self.starts += 1;
-        let probe = Attractor::new(r, start);
+        let probe = Attractor::new(r, start, cycle);
         match self.attractors.iter().position(|a| self.same(a, &probe)) {
             Some(i) => {
                 self.attractors[i].starts += 1;
@@ -202,6 +242,52 @@ impl<const N: usize> Catalog<N> {
                 (self.attractors.len() - 1, true)
             }
         }
+    }
+
+    /// The exact cycle of a `period-n` response (`n ≤` [`REFINE_MAX_PERIOD`]): Newton's method
+    /// on `Pⁿ(x) − x` from its first section point ([`crate::continuation::Shooter::newton`],
+    /// on copies of the solvers), then the `n` section points of the fixed point's orbit.
+    /// `None` when the response is not such an orbit, Newton fails, or the fixed point is not
+    /// the orbit the response was approaching: farther than `set_rel_tol × scale` from its
+    /// first section point, or not attracting (a multiplier of modulus ≥ 1). A slowly attracting orbit (a
+    /// multiplier near the unit circle, next to a bifurcation) ends its window still short of
+    /// its cycle, by more than the tolerance from one start to the next; its refined cycle does
+    /// not, so that it is found once.
+    pub fn refine<const M: usize, S, P, T>(
+        &self,
+        sys: &S,
+        plain: &P,
+        tangent: &T,
+        r: &Response<N>,
+    ) -> Option<Vec<Vector<N>>>
+    where
+        S: ForcedSystem<N>,
+        P: Solver<N> + Clone,
+        T: Solver<M> + Clone,
+        for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+    {
+        let Kind::Periodic(n) = Kind::of(r) else { return None };
+        if n == 0 || n > REFINE_MAX_PERIOD {
+            return None;
+        }
+        let x0 = *r.poincare.first()?;
+        let mut shooter = Shooter::new(plain.clone(), tangent.clone());
+        let (x, m) = shooter.newton(sys, &x0, n, REFINE_NEWTON_TOL, REFINE_NEWTON_ITER).ok()?;
+        // The orbit the start was approaching: near it, and attracting.
+        let phi = nalgebra::DMatrix::from_iterator(N, N, m.monodromy.iter().copied());
+        let radius = phi.complex_eigenvalues().iter().map(|c| c.norm()).fold(0.0, f64::max);
+        if (x - x0).amax() > self.cfg.set_rel_tol * self.scale
+            || radius.partial_cmp(&1.0) != Some(std::cmp::Ordering::Less)
+        {
+            return None;
+        }
+        let mut cycle = Vec::with_capacity(n as usize);
+        cycle.push(x);
+        for _ in 1..n {
+            let next = shooter.map(sys, cycle.last()?, 1).ok()?;
+            cycle.push(next);
+        }
+        Some(cycle)
     }
 
     /// Counts one more start for attractor `i` (a capture decided elsewhere).
@@ -263,8 +349,8 @@ impl<const N: usize> Catalog<N> {
     ) -> Fate
     where
         S: ForcedSystem<N>,
-        P: Solver<N>,
-        T: Solver<M>,
+        P: Solver<N> + Clone,
+        T: Solver<M> + Clone,
         for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
     {
         let outcome = self.classify_start(sys, plain, tangent, x0, cfg, ws);
@@ -289,8 +375,8 @@ impl<const N: usize> Catalog<N> {
     ) -> Outcome<N>
     where
         S: ForcedSystem<N>,
-        P: Solver<N>,
-        T: Solver<M>,
+        P: Solver<N> + Clone,
+        T: Solver<M> + Clone,
         for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
     {
         let budget = self.cfg.capture_periods.unwrap_or(cfg.transient_periods);
@@ -316,8 +402,9 @@ impl<const N: usize> Catalog<N> {
         let mut r = run_response_with(sys, plain, tangent, &x, &quick, ws);
         r.transient_used += done;
         let plain_outcome = matches!(Kind::of(&r), Kind::Diverged | Kind::Failed);
-        if !cfg.lyapunov || plain_outcome || self.identify(&r).is_some() {
-            return Outcome::Analysed(Box::new(r));
+        let cycle = if plain_outcome { None } else { self.refine(sys, plain, tangent, &r) };
+        if !cfg.lyapunov || plain_outcome || self.identify_with(&r, cycle.as_deref()).is_some() {
+            return Outcome::Analysed { response: Box::new(r), cycle };
         }
         // A new attractor: its exponent (and multipliers) from where that run ended, on the
         // attractor, after the tangent warm-up alone.
@@ -330,7 +417,9 @@ impl<const N: usize> Catalog<N> {
         let mut full = run_response_with(sys, plain, tangent, &on, &warm, ws);
         full.transient_used += r.transient_used + cfg.record_periods;
         full.stats += r.stats;
-        Outcome::Analysed(Box::new(full))
+        // The refined cycle stays the orbit's when the exponent run found the same period.
+        let cycle = cycle.filter(|_| Kind::of(&full) == Kind::of(&r));
+        Outcome::Analysed { response: Box::new(full), cycle }
     }
 
     /// Counts a classified start: for its captor, or merged with the attractor its response is
@@ -341,8 +430,8 @@ impl<const N: usize> Catalog<N> {
                 self.count(attractor);
                 Fate { attractor, captured_after: Some(periods), new: false }
             }
-            Outcome::Analysed(r) => {
-                let (attractor, new) = self.add(*r);
+            Outcome::Analysed { response, cycle } => {
+                let (attractor, new) = self.add_with(*response, cycle);
                 Fate { attractor, captured_after: None, new }
             }
         }
@@ -395,7 +484,12 @@ pub enum Outcome<const N: usize> {
         periods: u32,
     },
     /// Not captured: the full response of the start.
-    Analysed(Box<Response<N>>),
+    Analysed {
+        /// The response.
+        response: Box<Response<N>>,
+        /// Its refined cycle, when periodic ([`Catalog::refine`]).
+        cycle: Option<Vec<Vector<N>>>,
+    },
 }
 
 enum Capture<const N: usize> {

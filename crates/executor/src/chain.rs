@@ -109,6 +109,8 @@ fn joined(a: Option<&JoinPoint>, b: Option<&JoinPoint>, stats: &JoinStats) -> bo
 #[derive(Debug, Default)]
 struct ChainEnd {
     next: Option<State>,
+    /// The further starts handed to the next job (multi-start sweeps).
+    neighbours: Vec<State>,
     end: Option<JoinPoint>,
     last: Option<SummaryRow>,
     /// Trials of the chain's locating budget spent so far.
@@ -230,6 +232,7 @@ impl<'a> Chains<'a> {
             let after = match runs.last() {
                 Some(r) => ChainEnd {
                     next: r.next,
+                    neighbours: r.neighbours.clone(),
                     end: r.end.clone(),
                     last: Some(r.row.clone()),
                     trials_spent,
@@ -251,9 +254,10 @@ impl<'a> Chains<'a> {
     fn speculate(&self, unit: &WorkUnit, ws: &mut Workspace, cfg: &ResponseConfig) -> Speculative {
         let (mut state, entry) = warm_up(self.plan, unit, ws, cfg);
         let mut jobs = Vec::with_capacity(unit.jobs.len());
+        let mut neighbours = Vec::new();
         for job in unit.jobs.iter().filter_map(|&id| self.plan.job(id)) {
-            let r = run_job(self.plan, unit, &job, state.as_ref(), ws, cfg);
-            state = r.next;
+            let r = run_job(self.plan, unit, &job, state.as_ref(), &neighbours, ws, cfg);
+            (state, neighbours) = (r.next, r.neighbours.clone());
             jobs.push(r);
         }
         Speculative { entry, jobs }
@@ -273,18 +277,24 @@ impl<'a> Chains<'a> {
             return spec.jobs;
         }
         self.stats.segments.fetch_add(1, Ordering::Relaxed);
-        if joined(before.end.as_ref(), spec.entry.as_ref(), &self.stats) {
+        // The segment's first job ran without further starts from a neighbour: it joins only
+        // when the chain's job before it handed over none either.
+        if before.neighbours.is_empty()
+            && joined(before.end.as_ref(), spec.entry.as_ref(), &self.stats)
+        {
             self.stats.joined.fetch_add(1, Ordering::Relaxed);
             return spec.jobs;
         }
         let mut runs = Vec::with_capacity(spec.jobs.len());
-        let mut state = before.next;
+        let (mut state, mut neighbours) = (before.next, before.neighbours.clone());
         for (i, job) in unit.jobs.iter().filter_map(|&id| self.plan.job(id)).enumerate() {
-            let r = run_job(self.plan, unit, &job, state.as_ref(), ws, cfg);
+            let r = run_job(self.plan, unit, &job, state.as_ref(), &neighbours, ws, cfg);
             self.stats.rerun_jobs.fetch_add(1, Ordering::Relaxed);
-            state = r.next;
-            let rejoined =
-                joined(r.end.as_ref(), spec.jobs.get(i).and_then(|s| s.end.as_ref()), &self.stats);
+            (state, neighbours) = (r.next, r.neighbours.clone());
+            let own = spec.jobs.get(i);
+            // Rejoined: the next job gets the very starts the segment's own run gave it.
+            let rejoined = own.is_some_and(|s| s.neighbours == r.neighbours)
+                && joined(r.end.as_ref(), own.and_then(|s| s.end.as_ref()), &self.stats);
             runs.push(r);
             if rejoined {
                 runs.extend(spec.jobs.drain(i + 1..));

@@ -138,22 +138,18 @@ impl Workspace {
         let mut cfg = *cfg;
         cfg.clearance = sys.clearance().or(Some(params.b));
         let mut cat = Catalog::new(sys.attractor_scale(params.b), MatchConfig::default());
-        cat.add(usual.clone());
         let ws = &mut self.analysis;
-        let mut fates = Vec::with_capacity(extra.len());
-        for x in extra {
-            fates.push(match self.method {
-                Method::Rk4 | Method::Rk6 | Method::Rk8 => {
-                    cat.run_start(&sys, &mut self.rk4, &mut self.rk4_tangent, x, &cfg, ws)
-                }
-                Method::Dp5 => {
-                    cat.run_start(&sys, &mut self.dp5, &mut self.dp5_tangent, x, &cfg, ws)
-                }
-                Method::Gear => {
-                    cat.run_start(&sys, &mut self.bdf, &mut self.bdf_tangent, x, &cfg, ws)
-                }
-            });
-        }
+        let fates = match self.method {
+            Method::Rk4 | Method::Rk6 | Method::Rk8 => {
+                fill(&mut cat, &sys, &mut self.rk4, &mut self.rk4_tangent, usual, extra, &cfg, ws)
+            }
+            Method::Dp5 => {
+                fill(&mut cat, &sys, &mut self.dp5, &mut self.dp5_tangent, usual, extra, &cfg, ws)
+            }
+            Method::Gear => {
+                fill(&mut cat, &sys, &mut self.bdf, &mut self.bdf_tangent, usual, extra, &cfg, ws)
+            }
+        };
         Ok((cat, fates))
     }
 
@@ -349,4 +345,27 @@ mod tests {
             "period-1 3, period-2 1, period-14 2, chaotic 4"
         );
     }
+}
+
+/// A job's catalog with one method's solvers: the usual start's response (its cycle refined),
+/// then each further start in order.
+#[allow(clippy::too_many_arguments)] // the catalog, the model, the method's two solvers, the starts
+fn fill<const M: usize, P, T>(
+    cat: &mut Catalog<12>,
+    sys: &FaceGear,
+    plain: &mut P,
+    tangent: &mut T,
+    usual: &Response<12>,
+    extra: &[State],
+    cfg: &ResponseConfig,
+    ws: &mut facegear_core::response::ResponseWorkspace,
+) -> Vec<Fate>
+where
+    P: facegear_core::solver::Solver<12> + Clone,
+    T: facegear_core::solver::Solver<M> + Clone,
+    for<'a> facegear_core::analysis::lyapunov::Tangent<'a, FaceGear>:
+        facegear_core::ForcedSystem<M> + facegear_core::analysis::lyapunov::TangentState<12, M>,
+{
+    cat.add_refined(sys, plain, tangent, usual.clone());
+    extra.iter().map(|x| cat.run_start(sys, plain, tangent, x, cfg, ws)).collect()
 }

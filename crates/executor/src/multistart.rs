@@ -7,31 +7,52 @@
 //! seeded states in [`FaceGear::start_box`], drawn from `[analysis] seed`, the job id and the
 //! start's index alone ([`seeded_start`]), so that threads, shards and resumes draw the same.
 
-use facegear_core::attractors::{seeded_start, Catalog, Fate};
+use facegear_core::attractors::{seeded_start, Catalog, Fate, Kind};
 use facegear_core::model::{FaceGear, State, STATE_NAMES};
 use facegear_core::response::{Response, ResponseConfig};
 use facegear_core::Params;
 use facegear_planner::{Job, Plan};
 
+use crate::chain::handover;
 use crate::dataset::attractors::AttractorRow;
 use crate::dataset::PointsBatch;
 use crate::job::{job_class, Workspace};
 
-/// The starts of a job besides its usual one: `initial_states − 1` states.
-pub fn extra_starts(plan: &Plan, job: &Job, params: &Params, warm: bool) -> Vec<State> {
-    let n = plan.analysis.initial_states.saturating_sub(1);
+/// The starts of a job besides its usual one: `initial_states − 1` states. First the final
+/// states of the chain neighbour's other attractors (`neighbours`: the attractors 1… of the job
+/// before it in its work unit, [`next_neighbours`]), then, for a warm-started job, the static
+/// equilibrium, then seeded states; as many as fit.
+pub fn extra_starts(
+    plan: &Plan,
+    job: &Job,
+    params: &Params,
+    warm: bool,
+    neighbours: &[State],
+) -> Vec<State> {
+    let n = plan.analysis.initial_states.saturating_sub(1) as usize;
     let Ok(sys) = FaceGear::new(params, job.omega) else { return Vec::new() };
     let (centre, half) = sys.start_box(params.b);
-    let mut starts = Vec::with_capacity(n as usize);
-    if warm && n > 0 {
+    let mut starts: Vec<State> = neighbours.iter().take(n).copied().collect();
+    if warm && starts.len() < n {
         starts.push(centre);
     }
     let mut k = 1;
-    while starts.len() < n as usize {
+    while starts.len() < n {
         starts.push(seeded_start(&centre, &half, plan.analysis.seed, job.job_id, k));
         k += 1;
     }
     starts
+}
+
+/// What a chain hands to its next job besides the warm start: the final states of attractors
+/// 1… (those that did not diverge or fail), rounded as the warm start is ([`handover`]).
+pub fn next_neighbours(cat: &Catalog<12>) -> Vec<State> {
+    cat.attractors()
+        .iter()
+        .skip(1)
+        .filter(|a| matches!(a.kind, Kind::Periodic(_) | Kind::Set))
+        .map(|a| handover(&a.response.final_state))
+        .collect()
 }
 
 /// What the extra starts of committed jobs cost and found, for the log and the manifest.
@@ -81,24 +102,37 @@ impl StartStats {
 }
 
 /// The attractors of one job whose usual start gave `usual`: one row per distinct attractor
-/// (attractor 0 first), and the section points of attractors 1… appended to `points` tagged
-/// with their index (the caller tags attractor 0's). `Err` when the model cannot be built
-/// (the usual run could, so only on a bug).
+/// (attractor 0 first), the section points of attractors 1… appended to `points` tagged
+/// with their index (the caller tags attractor 0's), and what the job hands its chain
+/// neighbour ([`next_neighbours`]). `Err` when the model cannot be built (the usual run could,
+/// so only on a bug).
 #[allow(clippy::too_many_arguments)] // the job's context, as run_job has it
 pub fn job_attractors(
     plan: &Plan,
     job: &Job,
     params: &Params,
     warm: bool,
+    neighbours: &[State],
     usual: &Response<12>,
     ws: &mut Workspace,
     cfg: &ResponseConfig,
     points: &mut PointsBatch,
-) -> Result<(Vec<AttractorRow>, StartStats), facegear_core::model::ModelError> {
-    let extra = extra_starts(plan, job, params, warm);
+) -> Result<JobAttractors, facegear_core::model::ModelError> {
+    let extra = extra_starts(plan, job, params, warm, neighbours);
     let (cat, fates) = ws.attractors(params, job.omega, usual, &extra, cfg)?;
     let stats = StartStats::of(&fates, cat.attractors().len());
-    Ok((rows_of(plan, job, &cat, points), stats))
+    let rows = rows_of(plan, job, &cat, points);
+    Ok(JobAttractors { rows, stats, neighbours: next_neighbours(&cat) })
+}
+
+/// What [`job_attractors`] found.
+pub struct JobAttractors {
+    /// One row per distinct attractor, attractor 0 first.
+    pub rows: Vec<AttractorRow>,
+    /// What the extra starts cost.
+    pub stats: StartStats,
+    /// What the job hands its chain neighbour ([`next_neighbours`]).
+    pub neighbours: Vec<State>,
 }
 
 fn rows_of(

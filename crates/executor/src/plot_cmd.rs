@@ -868,6 +868,11 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<ExitCode> {
             "units": st.units, "summary_rows": st.summary_rows, "points_rows": st.points_rows,
         }))
         .collect::<Vec<_>>());
+    if m["attractors"].is_object() {
+        let tracks = dataset::tracks::write_tracks(&args.out, "tracks")
+            .context("writing the attractor tracks")?;
+        m["attractors"]["tracks"] = json!(tracks);
+    }
     dataset::write_manifest(&args.out, &m)?;
     drop(lock);
     println!(

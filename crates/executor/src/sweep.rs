@@ -203,6 +203,9 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         crate::bifurcations::manifest_entry(&dir, &outcome.locate, &plan);
     if plan.analysis.initial_states > 1 {
         finished_manifest["attractors"] = outcome.starts.manifest_entry(&plan);
+        let tracks = dataset::tracks::write_tracks(&dir, "tracks")
+            .context("writing the attractor tracks")?;
+        finished_manifest["attractors"]["tracks"] = serde_json::json!(tracks);
         let st = &outcome.starts;
         eprintln!(
             "facegear: {} extra start(s), {} captured early ({:.0} periods each on average); {} job(s) with coexisting attractors",
@@ -552,7 +555,7 @@ pub(crate) fn run_unit(
         .jobs
         .iter()
         .filter_map(|&id| plan.job(id))
-        .map(|job| run_job(plan, unit, &job, None, ws, cfg))
+        .map(|job| run_job(plan, unit, &job, None, &[], ws, cfg))
         .collect();
     unit_result(plan, unit.unit_id, runs)
 }
@@ -613,14 +616,21 @@ pub(crate) struct JobRun {
     /// Its attractors (empty with one start per job) and what its extra starts cost.
     pub attractors: Vec<AttractorRow>,
     pub starts: StartStats,
+    /// What the next job of a chain gets as further starts: the final states of attractors 1…
+    /// ([`crate::multistart::next_neighbours`]; empty with one start per job, in independent
+    /// units and after a job that did not end `ok`).
+    pub neighbours: Vec<State>,
 }
 
-/// Runs one job of `unit` from `start` (the static equilibrium when `None`) and builds its rows.
+/// Runs one job of `unit` from `start` (the static equilibrium when `None`) and builds its rows;
+/// `neighbours` are the further starts its chain neighbour hands it (multi-start sweeps).
+#[allow(clippy::too_many_arguments)] // the chain's two hand-overs beside the job's context
 pub(crate) fn run_job(
     plan: &Plan,
     unit: &WorkUnit,
     job: &facegear_planner::Job,
     start: Option<&State>,
+    neighbours: &[State],
     ws: &mut Workspace,
     cfg: &ResponseConfig,
 ) -> JobRun {
@@ -631,6 +641,7 @@ pub(crate) fn run_job(
     let axis_names = plan.grid.column_names();
     let (mut next, mut end) = (None, None);
     let (mut attractors, mut starts) = (Vec::new(), StartStats::default());
+    let mut handed = Vec::new();
     let multi = plan.analysis.initial_states > 1;
     let started = Instant::now();
     let outcome = catch_unwind(AssertUnwindSafe(|| {
@@ -710,12 +721,15 @@ pub(crate) fn run_job(
                 if multi {
                     let found = catch_unwind(AssertUnwindSafe(|| {
                         let warm = start.is_some();
-                        job_attractors(plan, job, &p, warm, &r, ws, cfg, &mut points)
+                        job_attractors(plan, job, &p, warm, neighbours, &r, ws, cfg, &mut points)
                     }));
                     match found {
-                        Ok(Ok((rows, stats))) => {
-                            row.n_attractors = rows.len() as u32;
-                            (attractors, starts) = (rows, stats);
+                        Ok(Ok(found)) => {
+                            row.n_attractors = found.rows.len() as u32;
+                            (attractors, starts) = (found.rows, found.stats);
+                            if unit.warm_start && status == "ok" {
+                                handed = found.neighbours;
+                            }
                         }
                         Ok(Err(e)) => row.message = Some(format!("extra starts: {e}")),
                         Err(_) => row.message = Some("extra starts: internal error (panic)".into()),
@@ -737,7 +751,7 @@ pub(crate) fn run_job(
             row.message = Some(format!("internal error (panic): {what}"));
         }
     }
-    JobRun { row, points, next, end, attractors, starts }
+    JobRun { row, points, next, end, attractors, starts, neighbours: handed }
 }
 
 /// `sweep --dry-run`: the plan in numbers and a time estimate from one or two calibration jobs

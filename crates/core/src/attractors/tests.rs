@@ -168,3 +168,36 @@ fn seeded_starts_depend_on_seed_key_and_index_only() {
     assert!((mean - 1.0).abs() < 0.03, "mean {mean}");
     assert!(xs.iter().any(|x| x[0] > 1.45) && xs.iter().any(|x| x[0] < 0.55));
 }
+
+/// An overdamped, forced linear oscillator `x'' + 2 x' + 3.2e-5 x = cos t` has one orbit, with
+/// a real multiplier e^{−2π·1.6e-5} ≈ 0.9999 per period (critical slowing down): starts offset
+/// along the slow mode stay offset through any practical transient, each window already
+/// `period-1` to the classifier's tolerance, yet more than the catalog's 1 % apart. Newton's
+/// method on P(x) − x refines each to the exact orbit, so the catalog finds one attractor, at
+/// the analytic steady state x(0) = γ(α − ω²)/D, x'(0) = γ δ ω²/D, D = (α − ω²)² + (δ ω)².
+#[test]
+fn a_slowly_attracting_orbit_is_found_once_at_its_refined_cycle() {
+    let (delta, alpha, gamma, omega) = (2.0, 3.2e-5, 1.0, 1.0);
+    let sys = Duffing { delta, alpha, beta: 0.0, gamma, omega };
+    let w2 = omega * omega;
+    let d = (alpha - w2).powi(2) + (delta * omega).powi(2);
+    let exact = Vector::<2>::new(gamma * (alpha - w2) / d, gamma * delta * w2 / d);
+    let starts = [0.0, 0.05, -0.05].map(|dx| exact + Vector::<2>::new(dx, 0.0));
+    let cfg = ResponseConfig { max_transient_periods: Some(20), ..cfg2(20) };
+    // Without refinement the three windows are three orbits: the case this test is about.
+    let mut plain = Rk4::<2>::with_steps(128);
+    let mut tangent = Rk4::<4>::with_steps(128);
+    let mut ws = ResponseWorkspace::new();
+    let mut unrefined = Catalog::new(1.0, MatchConfig::default());
+    for x in &starts {
+        let r = run_response_with(&sys, &mut plain, &mut tangent, x, &cfg, &mut ws);
+        assert_eq!(Kind::of(&r), Kind::Periodic(1), "{:?}", r.class);
+        unrefined.add(r);
+    }
+    assert_eq!(unrefined.attractors().len(), 3, "the windows already agree: no test");
+    let (cat, fates) = catalog_of(&sys, &starts, &cfg);
+    assert_eq!(cat.attractors().len(), 1, "{fates:?}");
+    assert_eq!(cat.attractors()[0].starts, 3);
+    let p = cat.attractors()[0].points[0];
+    assert!((p - exact).amax() < 1e-6, "refined point {p:?}, exact {exact:?}");
+}

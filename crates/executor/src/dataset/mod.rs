@@ -37,6 +37,7 @@ mod merge;
 mod reader;
 mod schema;
 pub mod side;
+pub mod tracks;
 mod writer;
 
 pub use error::DatasetError;
