@@ -332,21 +332,6 @@ pub fn unsettled_note(r: &Response<12>) -> Option<String> {
     })
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// issue 12, item 14: the class counts in the log were sorted as text.
-    #[test]
-    fn class_counts_are_sorted_by_period_then_name() {
-        let counts = [("period-14", 2), ("chaotic", 4), ("period-2", 1), ("period-1", 3)];
-        assert_eq!(
-            class_counts_line(counts.into_iter()),
-            "period-1 3, period-2 1, period-14 2, chaotic 4"
-        );
-    }
-}
-
 /// A job's catalog with one method's solvers: the usual start's response (its cycle refined),
 /// then each further start in order.
 #[allow(clippy::too_many_arguments)] // the catalog, the model, the method's two solvers, the starts
@@ -368,4 +353,19 @@ where
 {
     cat.add_refined(sys, plain, tangent, usual.clone());
     extra.iter().map(|x| cat.run_start(sys, plain, tangent, x, cfg, ws)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// issue 12, item 14: the class counts in the log were sorted as text.
+    #[test]
+    fn class_counts_are_sorted_by_period_then_name() {
+        let counts = [("period-14", 2), ("chaotic", 4), ("period-2", 1), ("period-1", 3)];
+        assert_eq!(
+            class_counts_line(counts.into_iter()),
+            "period-1 3, period-2 1, period-14 2, chaotic 4"
+        );
+    }
 }

@@ -17,6 +17,7 @@ use crate::chain::handover;
 use crate::dataset::attractors::AttractorRow;
 use crate::dataset::PointsBatch;
 use crate::job::{job_class, Workspace};
+use crate::sweep::push_section_points;
 
 /// The starts of a job besides its usual one: `initial_states − 1` states. First the final
 /// states of the chain neighbour's other attractors (`neighbours`: the attractors 1… of the job
@@ -144,7 +145,6 @@ fn rows_of(
     let axes: Vec<(String, f64)> =
         plan.grid.column_names().iter().zip(job.columns).map(|(n, v)| (n.to_string(), v)).collect();
     let direction = job.direction.as_str();
-    let mut values = vec![0.0; plan.output.states.len()];
     let mut rows = Vec::with_capacity(cat.attractors().len());
     for (i, a) in cat.attractors().iter().enumerate() {
         let r = &a.response;
@@ -169,23 +169,8 @@ fn rows_of(
                 .first()
                 .map_or_else(|| vec![f64::NAN; STATE_NAMES.len()], |x| x.iter().copied().collect()),
         });
-        if i == 0 {
-            continue;
-        }
-        for (k, x) in r.poincare.iter().enumerate() {
-            for (v, &s) in values.iter_mut().zip(&plan.output.states) {
-                *v = x[s];
-            }
-            points.push(
-                job.job_id,
-                job.omega,
-                job.backlash,
-                direction,
-                r.first_section + k as u32,
-                &values,
-            );
-            points.push_axes(&axes);
-            points.push_attractor(i as u32);
+        if i > 0 {
+            push_section_points(points, plan, job, &axes, r, Some(i as u32));
         }
     }
     rows

@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use facegear_core::model::State;
-use facegear_core::response::ResponseConfig;
+use facegear_core::response::{Response, ResponseConfig};
 use facegear_planner::{default_plan, parse_shard, plan_from_file, Plan, WorkUnit};
 use rayon::prelude::*;
 
@@ -637,7 +637,6 @@ pub(crate) fn run_job(
     let job_id = job.job_id;
     let mut points =
         PointsBatch::with_capacity(plan.output.states.len(), cfg.record_periods as usize);
-    let mut values = vec![0.0; plan.output.states.len()];
     let axis_names = plan.grid.column_names();
     let (mut next, mut end) = (None, None);
     let (mut attractors, mut starts) = (Vec::new(), StartStats::default());
@@ -701,23 +700,7 @@ pub(crate) fn run_job(
                 } else {
                     row.class = "diverged".into();
                 }
-                for (k, x) in r.poincare.iter().enumerate() {
-                    for (v, &i) in values.iter_mut().zip(&plan.output.states) {
-                        *v = x[i];
-                    }
-                    points.push(
-                        job_id,
-                        job.omega,
-                        job.backlash,
-                        direction,
-                        r.first_section + k as u32,
-                        &values,
-                    );
-                    points.push_axes(&row.axes);
-                    if multi {
-                        points.push_attractor(0);
-                    }
-                }
+                push_section_points(&mut points, plan, job, &row.axes, &r, multi.then_some(0));
                 if multi {
                     let found = catch_unwind(AssertUnwindSafe(|| {
                         let warm = start.is_some();
@@ -752,6 +735,38 @@ pub(crate) fn run_job(
         }
     }
     JobRun { row, points, next, end, attractors, starts, neighbours: handed }
+}
+
+/// Appends the section points of response `r` of `job` to `points` (the plan's output states,
+/// the job's axis columns `axes`, and `attractor` in multi-start datasets): the one place a
+/// points row is built.
+pub(crate) fn push_section_points(
+    points: &mut PointsBatch,
+    plan: &Plan,
+    job: &facegear_planner::Job,
+    axes: &[(String, f64)],
+    r: &Response<12>,
+    attractor: Option<u32>,
+) {
+    let mut values = vec![0.0; plan.output.states.len()];
+    let direction = job.direction.as_str();
+    for (k, x) in r.poincare.iter().enumerate() {
+        for (v, &i) in values.iter_mut().zip(&plan.output.states) {
+            *v = x[i];
+        }
+        points.push(
+            job.job_id,
+            job.omega,
+            job.backlash,
+            direction,
+            r.first_section + k as u32,
+            &values,
+        );
+        points.push_axes(axes);
+        if let Some(a) = attractor {
+            points.push_attractor(a);
+        }
+    }
 }
 
 /// `sweep --dry-run`: the plan in numbers and a time estimate from one or two calibration jobs
