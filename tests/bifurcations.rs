@@ -98,3 +98,53 @@ fn locate_false_writes_no_table_and_leaves_the_rows_alone() {
     let o = run(&["bifurcations", dir.join("nothing").to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 }
+
+/// The bifurcation table is a function of the plan: two backlash values (two chains, so two
+/// shards) give the same table run whole, as two shards merged, and after a lost commit (the
+/// last summary part removed, its bifurcation part left an orphan) and `--resume`.
+#[test]
+fn the_table_is_the_same_after_a_shard_merge_and_after_a_resume() {
+    let dir = scratch("bifurcations-shards");
+    let file = dir.join("pd2.toml");
+    let text = PD_SWEEP
+        .replace("count = 40", "count = 20")
+        .replace("direction = \"up\"", "direction = \"up\"\nbacklash = [2.5, 2.893238129686217]");
+    std::fs::write(&file, text).unwrap();
+    let table = |d: &Path| {
+        let o = run(&["bifurcations", d.to_str().unwrap(), "--json"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        stdout(&o)
+    };
+    let whole = dir.join("whole");
+    sweep_ok(&file, &whole, &["--threads", "2"]);
+    let rows = bifurcations_json(&whole);
+    assert!(
+        rows.iter().any(|r| r["trials"].as_u64() > Some(0)),
+        "nothing located: no test: {rows:#?}"
+    );
+    let backlashes: std::collections::BTreeSet<u64> =
+        rows.iter().map(|r| r["backlash"].as_f64().unwrap().to_bits()).collect();
+    assert_eq!(backlashes.len(), 2, "bifurcations on both chains: {rows:#?}");
+
+    let sharded = dir.join("sharded");
+    for k in 0..2 {
+        sweep_ok(&file, &sharded, &["--shard", &format!("{k}/2")]);
+    }
+    let merged = dir.join("merged");
+    let o = run(&["merge", sharded.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(table(&merged), table(&whole), "the table changed in a shard merge");
+
+    let resumed = dir.join("resumed");
+    sweep_ok(&file, &resumed, &["--commit-units", "1"]);
+    let mut parts: Vec<std::path::PathBuf> =
+        std::fs::read_dir(resumed.join("summary")).unwrap().map(|e| e.unwrap().path()).collect();
+    parts.sort();
+    assert_eq!(parts.len(), 2, "one part per chain");
+    let last = parts.pop().unwrap();
+    let orphan = resumed.join("bifurcations").join(last.file_name().unwrap());
+    assert!(orphan.exists(), "the lost part's chain has its bifurcation part");
+    std::fs::remove_file(&last).unwrap();
+    let o = sweep_ok(&file, &resumed, &["--resume"]);
+    assert_eq!(table(&resumed), table(&whole), "the table changed in a resume: {}", stderr(&o));
+}
