@@ -17,7 +17,7 @@ use crate::plot::table::{self, Table};
 use crate::plot::{
     bifurcation_figure, curve_figure, regime_map_figure, AxisMark, BifurcationFigure,
     BifurcationJob, BifurcationSeries, CurveFigure, CurvePanel, CurveSeries, Format, MapColouring,
-    RegimeCell, RegimeMapFigure, BIFURCATION_SIZE, CURVE_SIZE, REGIME_MAP_SIZE,
+    MapMark, RegimeCell, RegimeMapFigure, BIFURCATION_SIZE, CURVE_SIZE, REGIME_MAP_SIZE,
 };
 
 /// The record of the last `plot` of a dataset (in the dataset directory), so that a sweep that
@@ -266,6 +266,31 @@ impl DatasetView {
 
     fn text(&self, col: &str, i: usize) -> &str {
         self.summary.text(col).and_then(|c| c[i].as_deref()).unwrap_or("")
+    }
+
+    /// The bifurcations of the chains among `rows` in direction `d`, as points of the `xa` ×
+    /// `ya` map (only maps over ω_h and backlash: the table's two coordinates); `unresolved`
+    /// rows are left out.
+    fn map_marks(&self, xa: &str, ya: &str, d: &str, rows: &[usize]) -> Vec<MapMark> {
+        let coordinate = |b: &dataset::bifurcations::BifurcationRow, key: &str| match key {
+            "omega" => Some(b.omega),
+            "backlash" => Some(b.backlash),
+            _ => None,
+        };
+        let ids: BTreeSet<u64> =
+            rows.iter().filter_map(|&i| self.num("job_id", i)).map(|v| v as u64).collect();
+        self.bifurcations
+            .iter()
+            .filter(|b| b.direction == d && b.kind != "unresolved" && ids.contains(&b.job_lo))
+            .filter_map(|b| {
+                Some(MapMark {
+                    x: coordinate(b, xa)?,
+                    y: coordinate(b, ya)?,
+                    kind: b.kind.clone(),
+                    located: b.is_located(),
+                })
+            })
+            .collect()
     }
 
     fn num(&self, col: &str, i: usize) -> Option<f64> {
@@ -585,6 +610,7 @@ impl DatasetView {
                         if !at.is_empty() {
                             title += &format!(", {at}");
                         }
+                        let marks = self.map_marks(xa, ya, d, &rows);
                         out.push((
                             format!("{stem}{pair}{dsuffix}"),
                             Spec::Map(RegimeMapFigure {
@@ -594,6 +620,7 @@ impl DatasetView {
                                 note: note.clone(),
                                 colouring,
                                 cells,
+                                marks,
                             }),
                         ));
                     }

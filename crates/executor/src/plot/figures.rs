@@ -215,6 +215,34 @@ pub struct RegimeMapFigure {
     /// neighbours. A later cell at the same grid point replaces an earlier one; grid points
     /// without a cell are drawn light grey ("no data").
     pub cells: Vec<RegimeCell>,
+    /// Bifurcation points drawn over the cells, one colour per type ([`mark_colour`]).
+    pub marks: Vec<MapMark>,
+}
+
+/// A bifurcation point on a regime map.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MapMark {
+    pub x: f64,
+    pub y: f64,
+    /// The type (`period-doubling`, `fold`, …).
+    pub kind: String,
+    /// Located to `locate_tol` (a larger dot), or a grid-bracketed candidate.
+    pub located: bool,
+}
+
+/// The colour of a bifurcation type's marks on regime maps (black-edged dots over the class
+/// colours).
+pub fn mark_colour(kind: &str) -> [u8; 3] {
+    match kind {
+        "period-doubling" => [0, 0, 0],
+        "fold" => [255, 255, 255],
+        "neimark-sacker" => [255, 221, 0],
+        "grazing" => [0, 210, 210],
+        "chaos-onset" => [230, 0, 230],
+        "chaos-end" => [255, 160, 200],
+        "jump" => [130, 130, 130],
+        _ => [70, 70, 70],
+    }
 }
 
 fn check_len(what: &'static str, expected: usize, got: usize) -> Result<(), PlotError> {
@@ -951,6 +979,46 @@ impl Figure for RegimeMapFigure {
             }
         }
         chart.draw_series(rects).map_err(de)?;
+        // Bifurcation points, types in the contract's order, candidates before located ones.
+        let kinds: Vec<&str> = facegear_core::analysis::bifurcation::Kind::ALL
+            .iter()
+            .map(|k| k.as_str())
+            .filter(|k| self.marks.iter().any(|m| m.kind == *k))
+            .collect();
+        let radius = |located: bool| ((fs * if located { 0.42 } else { 0.26 }) as i32).max(2);
+        for located in [false, true] {
+            let dots = self
+                .marks
+                .iter()
+                .filter(|m| m.located == located && m.x.is_finite() && m.y.is_finite());
+            for m in dots {
+                let r = radius(located);
+                chart
+                    .draw_series([
+                        Circle::new((m.x, m.y), r, rgb(mark_colour(&m.kind)).filled()),
+                        Circle::new((m.x, m.y), r, INK.stroke_width(1)),
+                    ])
+                    .map_err(de)?;
+            }
+        }
+        if !kinds.is_empty() {
+            entries.push((Swatch::Heading, "bifurcations".into()));
+            let short = |k: &str| {
+                facegear_core::analysis::bifurcation::Kind::ALL
+                    .iter()
+                    .find(|x| x.as_str() == k)
+                    .map_or("?", |x| x.short())
+            };
+            for k in kinds {
+                entries.push((
+                    Swatch::Dot(mark_colour(k), radius(true)),
+                    format!("{k} ({})", short(k)),
+                ));
+            }
+            if self.marks.iter().any(|m| !m.located) {
+                entries.push((Swatch::Heading, "small: grid-bracketed".into()));
+            }
+        }
         if self.cells.is_empty() {
             no_data(&chart.plotting_area().strip_coord_spec(), fs)?;
         }

@@ -20,6 +20,7 @@ fn map(title: &str, cells: Vec<RegimeCell>) -> RegimeMapFigure {
         note: None,
         colouring: MapColouring::Class,
         cells,
+        marks: Vec::new(),
     }
 }
 
@@ -333,6 +334,40 @@ fn bifurcation_half_million_points_render() {
     write_debug("bifurcation.svg", &svg);
     assert!(svg.len() < 40_000_000, "{} bytes", svg.len());
     well_formed(&svg);
+}
+
+#[test]
+fn regime_maps_draw_bifurcation_points_one_colour_per_type() {
+    let mut cells = Vec::new();
+    for b in [0.5, 1.0, 1.5, 2.0] {
+        for w in [1.0, 1.1, 1.2, 1.3] {
+            cells.push(RegimeCell { x: w, y: b, category: "period-1".into() });
+        }
+    }
+    let mut fig = map("marks", cells);
+    let plain = regime_map_figure(&fig, Format::Png, REGIME_MAP_SIZE).unwrap();
+    let mark = |x, y, kind: &str, located| MapMark { x, y, kind: kind.into(), located };
+    fig.marks = vec![
+        mark(1.05, 0.5, "neimark-sacker", true),
+        mark(1.07, 1.0, "neimark-sacker", true),
+        mark(1.09, 1.5, "neimark-sacker", false),
+        mark(1.25, 2.0, "period-doubling", true),
+    ];
+    let bytes = regime_map_figure(&fig, Format::Png, REGIME_MAP_SIZE).unwrap();
+    write_debug("regime-marks.png", &bytes);
+    let (w, h) = REGIME_MAP_SIZE;
+    let yellow = |c: [u8; 3]| c == super::figures::mark_colour("neimark-sacker");
+    let plot_w = w as i32 - 265;
+    let before = count(&decode(&plain), 0, 0, plot_w, h as i32, yellow);
+    let after = count(&decode(&bytes), 0, 0, plot_w, h as i32, yellow);
+    assert_eq!(before, 0);
+    assert!(after > 3 * 20, "three yellow dots over the map: {after} pixels");
+    let svg =
+        String::from_utf8(regime_map_figure(&fig, Format::Svg, REGIME_MAP_SIZE).unwrap()).unwrap();
+    for label in ["bifurcations", "neimark-sacker (NS)", "period-doubling (PD)", "grid-bracketed"] {
+        assert!(svg.contains(label), "legend lacks {label}");
+    }
+    assert!(!svg.contains("fold (F)"), "only the types present are listed");
 }
 
 #[test]
