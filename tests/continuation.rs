@@ -75,10 +75,16 @@ fn a_small_continuation_writes_the_contract_columns_and_plots() {
     // Figures: one per family.
     let o = run(&["plot", out.to_str().unwrap(), "--format", "png", "--size", "800x650"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    for f in ["branches-b2.8932.png", "branches-b2.5000.png"] {
+    for f in ["branches-b2.8932.png", "branches-b2.5000.png", "two-parameter.png"] {
         let bytes = std::fs::read(out.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
         assert_eq!(&bytes[1..4], b"PNG", "{f}");
     }
+    // The two folds of each family joined across the two backlash values: two fold curves.
+    let o = run(&["plot", out.to_str().unwrap(), "--format", "svg"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let svg = std::fs::read_to_string(out.join("two-parameter.svg")).unwrap();
+    assert!(svg.contains("fold (F)"), "no fold curve in the two-parameter figure");
+    assert!(!svg.contains("period-doubling (PD)"), "no period doubling in this range");
 }
 
 #[test]

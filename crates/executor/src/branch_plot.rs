@@ -16,6 +16,7 @@ use crate::plot::branches::{
     branches_figure, BranchCurve, BranchPoint, BranchesFigure, SpecialPoint, SweepOverlay,
     BRANCHES_SIZE,
 };
+use crate::plot::{regime_map_figure, MapLine, RegimeMapFigure, REGIME_MAP_SIZE};
 use crate::plot_cmd::{axis_label, points_by_job, state_label, DatasetView, PlotOptions};
 
 /// Whether `dir` holds a continuation dataset (its manifest's format, else a `branches/`
@@ -168,6 +169,39 @@ pub fn plot_continuation(dir: &Path, opts: &PlotOptions) -> anyhow::Result<Vec<P
             &fig,
             opts,
         )?);
+    }
+    if fams.len() > 1 {
+        written.extend(two_parameter_figure(&fams, &name, note, &out_dir, opts)?);
+    }
+    Ok(written)
+}
+
+/// `two-parameter.png/svg`: the special points of every family joined into curves in the
+/// ω_h × b plane ([`crate::two_parameter`]).
+fn two_parameter_figure(
+    fams: &[Family],
+    name: &str,
+    note: Option<String>,
+    out_dir: &Path,
+    opts: &PlotOptions,
+) -> anyhow::Result<Vec<PathBuf>> {
+    let rows: Vec<BranchRow> = fams.iter().flat_map(|f| f.rows.iter().cloned()).collect();
+    let curves = crate::two_parameter::curves(&rows);
+    let fig = RegimeMapFigure {
+        title: format!("{name} — two-parameter curves over {} backlash values", fams.len()),
+        x_label: axis_label("omega"),
+        y_label: axis_label("backlash"),
+        note,
+        lines: curves.into_iter().map(|c| MapLine { kind: c.label, points: c.points }).collect(),
+        ..RegimeMapFigure::default()
+    };
+    let mut written = Vec::new();
+    for &format in &opts.formats {
+        let bytes = regime_map_figure(&fig, format, opts.size.unwrap_or(REGIME_MAP_SIZE))
+            .map_err(|e| anyhow::anyhow!("rendering a figure: {e}"))?;
+        let file = out_dir.join(format!("two-parameter.{}", format.extension()));
+        std::fs::write(&file, bytes).with_context(|| format!("writing {}", file.display()))?;
+        written.push(file);
     }
     Ok(written)
 }

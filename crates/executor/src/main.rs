@@ -21,6 +21,7 @@ mod response_cmd;
 mod signals;
 mod slurm;
 mod sweep;
+mod two_parameter;
 
 use std::process::ExitCode;
 

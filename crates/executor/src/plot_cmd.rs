@@ -621,6 +621,7 @@ impl DatasetView {
                                 colouring,
                                 cells,
                                 marks,
+                                lines: Vec::new(),
                             }),
                         ));
                     }

@@ -217,6 +217,19 @@ pub struct RegimeMapFigure {
     pub cells: Vec<RegimeCell>,
     /// Bifurcation points drawn over the cells, one colour per type ([`mark_colour`]).
     pub marks: Vec<MapMark>,
+    /// Two-parameter bifurcation curves drawn over the cells (a figure without cells takes its
+    /// ranges from the curves and marks).
+    pub lines: Vec<MapLine>,
+}
+
+/// A two-parameter bifurcation curve on a regime map: its points joined by a black line, each
+/// point a dot of its type's colour.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MapLine {
+    /// The type (`fold`, `period-doubling`, …).
+    pub kind: String,
+    /// (x, y) points in order.
+    pub points: Vec<(f64, f64)>,
 }
 
 /// A bifurcation point on a regime map.
@@ -940,11 +953,37 @@ impl Figure for RegimeMapFigure {
                 ("coexisting", legend_attractor_counts(grid.iter().flatten().copied()))
             }
         };
-        let mut entries = vec![(Swatch::Heading, heading.to_string())];
+        let mut entries = Vec::new();
+        if !rows.is_empty() {
+            entries.push((Swatch::Heading, heading.to_string()));
+        }
         entries.extend(rows.into_iter().map(|(label, c)| (Swatch::Patch(c), label)));
         if grid.iter().any(Option::is_none) {
             entries.push((Swatch::Patch(NO_DATA), "no data".into()));
         }
+        // Without cells: the curves' and marks' extent.
+        let drawn: Vec<(f64, f64)> = self
+            .lines
+            .iter()
+            .flat_map(|l| l.points.iter().copied())
+            .chain(self.marks.iter().map(|m| (m.x, m.y)))
+            .filter(|p| p.0.is_finite() && p.1.is_finite())
+            .collect();
+        let spread = |v: Vec<f64>| match data_range(v) {
+            Some((a, b)) => {
+                let pad = if b > a { 0.05 * (b - a) } else { 0.5 * a.abs().max(1.0) };
+                vec![a - pad, b + pad]
+            }
+            None => Vec::new(),
+        };
+        let (ex, ey) = if self.cells.is_empty() {
+            (
+                spread(drawn.iter().map(|p| p.0).collect()),
+                spread(drawn.iter().map(|p| p.1).collect()),
+            )
+        } else {
+            (ex, ey)
+        };
         let range = |e: &[f64]| match (e.first(), e.last()) {
             (Some(&a), Some(&b)) => a..b,
             _ => 0.0..1.0,
@@ -969,7 +1008,7 @@ impl Figure for RegimeMapFigure {
             .draw()
             .map_err(de)?;
         let mut rects = Vec::with_capacity(grid.len());
-        for j in 0..gy.len() {
+        for j in (0..gy.len()).filter(|_| !self.cells.is_empty()) {
             for i in 0..gx.len() {
                 let c = grid[j * gx.len() + i].map_or(NO_DATA, colour);
                 rects.push(Rectangle::new(
@@ -983,9 +1022,29 @@ impl Figure for RegimeMapFigure {
         let kinds: Vec<&str> = facegear_core::analysis::bifurcation::Kind::ALL
             .iter()
             .map(|k| k.as_str())
-            .filter(|k| self.marks.iter().any(|m| m.kind == *k))
+            .filter(|k| {
+                self.marks.iter().any(|m| m.kind == *k) || self.lines.iter().any(|l| l.kind == *k)
+            })
             .collect();
         let radius = |located: bool| ((fs * if located { 0.42 } else { 0.26 }) as i32).max(2);
+        for line in &self.lines {
+            let pts: Vec<(f64, f64)> = line
+                .points
+                .iter()
+                .copied()
+                .filter(|p| p.0.is_finite() && p.1.is_finite())
+                .collect();
+            chart.draw_series([PathElement::new(pts.clone(), INK.stroke_width(2))]).map_err(de)?;
+            for p in pts {
+                let r = radius(true);
+                chart
+                    .draw_series([
+                        Circle::new(p, r, rgb(mark_colour(&line.kind)).filled()),
+                        Circle::new(p, r, INK.stroke_width(1)),
+                    ])
+                    .map_err(de)?;
+            }
+        }
         for located in [false, true] {
             let dots = self
                 .marks
@@ -1019,7 +1078,7 @@ impl Figure for RegimeMapFigure {
                 entries.push((Swatch::Heading, "small: grid-bracketed".into()));
             }
         }
-        if self.cells.is_empty() {
+        if self.cells.is_empty() && drawn.is_empty() {
             no_data(&chart.plotting_area().strip_coord_spec(), fs)?;
         }
         draw_legend(&legend, &entries, fs)

@@ -23,7 +23,7 @@ pub use figures::format_sig;
 pub use figures::{
     bifurcation_figure, curve_figure, regime_map_figure, response_figure, AxisMark,
     BifurcationFigure, BifurcationJob, BifurcationSeries, CurveFigure, CurvePanel, CurveSeries,
-    MapColouring, MapMark, RegimeCell, RegimeMapFigure, ResponseFigure, BIFURCATION_SIZE,
+    MapColouring, MapLine, MapMark, RegimeCell, RegimeMapFigure, ResponseFigure, BIFURCATION_SIZE,
     CURVE_SIZE, REGIME_MAP_SIZE, RESPONSE_SIZE,
 };
 pub use palette::attractor_count_label;

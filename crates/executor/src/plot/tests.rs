@@ -21,6 +21,7 @@ fn map(title: &str, cells: Vec<RegimeCell>) -> RegimeMapFigure {
         colouring: MapColouring::Class,
         cells,
         marks: Vec::new(),
+        lines: Vec::new(),
     }
 }
 
