@@ -374,6 +374,8 @@ enum Swatch {
     Halo([u8; 3], i32),
     /// A filled square.
     Patch([u8; 3]),
+    /// A filled dot of the colour and radius with an ink edge (a bifurcation mark).
+    Ring([u8; 3], i32),
 }
 
 /// Draws legend rows from the top-left of `area`.
@@ -402,6 +404,11 @@ fn draw_legend<DB: DrawingBackend>(
             Swatch::Halo(c, r) => {
                 area.draw(&Circle::new((x + s, y), *r, rgb(lighten(*c, HALO_LIGHTEN)).filled()))
                     .map_err(de)?;
+                x + 2 * s + 12
+            }
+            Swatch::Ring(c, r) => {
+                area.draw(&Circle::new((x + s, y), *r, rgb(*c).filled())).map_err(de)?;
+                area.draw(&Circle::new((x + s, y), *r, INK.stroke_width(1))).map_err(de)?;
                 x + 2 * s + 12
             }
             Swatch::Patch(c) => {
@@ -1070,7 +1077,7 @@ impl Figure for RegimeMapFigure {
             };
             for k in kinds {
                 entries.push((
-                    Swatch::Dot(mark_colour(k), radius(true)),
+                    Swatch::Ring(mark_colour(k), radius(true)),
                     format!("{k} ({})", short(k)),
                 ));
             }
