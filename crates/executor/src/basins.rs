@@ -4,27 +4,35 @@
 //! The plane is spanned by two named states; every other state starts at the static
 //! equilibrium. Its `nx × ny` cells (centres) are each one start, classified with the core's
 //! [`Catalog`] of attractors:
-//! 1. *sequential*: the static equilibrium's full response is attractor 0, then the cells of a
-//!    coarse sub-grid ([`COARSE_SIDE`] × [`COARSE_SIDE`] evenly spread cells, fewer on a smaller
-//!    grid) are run and recorded in cell order;
-//! 2. *parallel*, on the rayon pool: the other cells in blocks of [`BLOCK_CELLS`] in cell order,
-//!    each block classified against the catalog as it stood after the block before (frozen while
-//!    the block runs), then recorded in cell order — an attractor found in a block gets its id
-//!    in cell order and captures the starts of the later blocks.
+//! 1. *first phase*, the same in every run, shard, resume and merge: the static equilibrium's
+//!    full response is attractor 0, then the cells of a coarse sub-grid ([`COARSE_SIDE`] ×
+//!    [`COARSE_SIDE`] evenly spread cells, fewer on a smaller grid) are classified against it
+//!    in parallel and recorded in cell order;
+//! 2. *second phase*: the other cells, in chunks of [`CHUNK_CELLS`] in cell order (fixed by the
+//!    grid), each cell classified against the first phase's catalog, frozen, so that its outcome
+//!    depends on nothing else; every cell of every chunk is on the pool at once (no barrier), and
+//!    a finished chunk is recorded in cell order into a copy of that catalog and committed as
+//!    `DIR/cells/chunk-<i>.parquet` (resume and `--shard K/N`, chunk `i` to shard `i mod N`);
+//! 3. *join*: the chunks' own attractors are matched, chunk by chunk, against the catalog so far
+//!    with the catalog's own rules, so attractor ids are numbered by first cell.
 //!
-//! The blocks are fixed by the grid, not by the threads, so the rows are the same at any
-//! `--threads`.
+//! Nothing depends on the threads, the shards or a resume, so the rows are the same whichever.
 
+use std::collections::BTreeMap;
 use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
+use clap::Parser;
 use facegear_core::attractors::{Catalog, Fate, Kind, MatchConfig, Outcome};
 use facegear_core::model::{FaceGear, State, STATE_NAMES};
+use facegear_core::response::Response;
 use facegear_core::Params;
+use facegear_planner::text_fingerprint;
 use rayon::prelude::*;
 use serde_json::{json, Value};
 
@@ -42,7 +50,7 @@ const BASIN_MATCH: MatchConfig = MatchConfig {
 };
 
 use crate::cli::BasinsArgs;
-use crate::dataset::basins::{write_attractors, write_basins, AttractorRow, CellRow};
+use crate::dataset::basins::{write_attractors, write_basins, AttractorRow, CellRow, Chunk};
 use crate::dataset::{self, DirLock};
 use crate::failure::{bad, bad_input};
 use crate::job::{job_class, response_config, Workspace};
@@ -51,16 +59,16 @@ use crate::plot::basins::{basin_figure, BasinAttractor, BasinFigure, BASIN_SIZE}
 use crate::plot::format_sig;
 use crate::response_cmd::{check_omega, load_params, run_settings, RunSettings};
 use crate::signals::Interrupt;
-use crate::sweep::{check_output_location, resolve_threads};
+use crate::sweep::{check_output_location, resolve_shard, resolve_threads, shard_dir, Shard};
 
 /// Largest number of cells along either side of `--grid`.
 pub const GRID_MAX_SIDE: usize = 2048;
 /// Cells per side of the coarse sub-grid run sequentially first.
 pub const COARSE_SIDE: usize = 8;
-/// Cells per block of the parallel phase.
-pub const BLOCK_CELLS: usize = 4096;
+/// Cells per chunk of the second phase: the unit of commit, resume and shards.
+pub const CHUNK_CELLS: usize = 256;
 /// The manifest's `format`.
-const FORMAT: &str = "facegear-basins/1";
+pub const FORMAT: &str = "facegear-basins/2";
 
 /// The plane of initial conditions: two states, their extents and the cells.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -207,16 +215,27 @@ struct Setup {
     params_file: Option<String>,
 }
 
-/// Runs `facegear basins`.
-pub fn run(args: &BasinsArgs) -> anyhow::Result<ExitCode> {
-    // Every bad input is refused here, before the output directory is touched.
+impl Setup {
+    /// The names of the plane's two states.
+    fn names(&self) -> [&'static str; 2] {
+        self.plane.states.map(|s| STATE_NAMES[s])
+    }
+
+    /// The fingerprint of everything that determines the rows (not the threads, shard, output
+    /// directory or figure).
+    fn fingerprint(&self) -> String {
+        text_fingerprint(&format!("{FORMAT}\n{}", resolved_json(self)))
+    }
+}
+
+/// Resolves and checks every input (nothing is written): bad input is an exit-2 error naming
+/// the flag.
+fn resolve(args: &BasinsArgs) -> anyhow::Result<(Setup, Workspace)> {
     check_omega(args.omega)?;
     let states = parse_plane(&args.plane)?;
     let cells = parse_grid(&args.grid)?;
     let range = args.range.as_deref().map(parse_range).transpose()?;
     let settings = run_settings(&args.run, load_params(&args.run)?)?;
-    let threads = resolve_threads(args.threads)?;
-    check_output_location(&args.out)?;
     let mut ws = Workspace::new(&settings.solver);
     let params = ws.job_params(&settings.set.params, settings.backlash).map_err(bad)?;
     let sys = FaceGear::new(&params, args.omega).map_err(bad)?;
@@ -248,27 +267,157 @@ pub fn run(args: &BasinsArgs) -> anyhow::Result<ExitCode> {
         default_range: args.range.is_none(),
         params_file: args.run.params.as_ref().map(|p| p.display().to_string()),
     };
+    Ok((setup, ws))
+}
+
+/// Refuses, before any work, an output directory that holds another run: without `--resume`
+/// any run; with it, a run of other settings (naming the first flag that differs).
+fn check_resume(dir: &Path, setup: &Setup, resume: bool) -> anyhow::Result<()> {
+    if !dir.join(dataset::FINGERPRINT_FILE).exists() {
+        return Ok(());
+    }
+    if !resume {
+        bad_input!(
+            "output directory {} already holds a basins run; pass --resume to continue it, or choose another --out",
+            dir.display()
+        );
+    }
+    let theirs = dataset::read_fingerprint(dir).map_err(bad)?;
+    if theirs == setup.fingerprint() {
+        return Ok(());
+    }
+    let old = dataset::read_manifest(dir).map_err(bad)?;
+    let new = resolved_json(setup);
+    let (o, n) = (&old["resolved"], &new);
+    let differs = [
+        ("--omega", &o["omega"], &n["omega"]),
+        ("--backlash", &o["backlash"], &n["backlash"]),
+        ("--plane", &o["plane"]["states"], &n["plane"]["states"]),
+        ("--grid", &o["plane"]["grid"], &n["plane"]["grid"]),
+        ("--range", &o["plane"]["range"], &n["plane"]["range"]),
+        ("--params", &o["params"], &n["params"]),
+    ]
+    .into_iter()
+    .find(|(_, a, b)| a != b)
+    .map(|(flag, a, _)| format!("{flag} (it was run with {a})"))
+    .unwrap_or_else(|| {
+        "the solver or analysis flags (--solver, --transient, --record, ...)".to_string()
+    });
+    bad_input!(
+        "cannot --resume into {}: it holds a basins run of other settings; {differs} differs (fingerprint {theirs}, these flags give {})",
+        dir.display(),
+        setup.fingerprint()
+    );
+}
+
+/// Every shard must get a chunk.
+fn check_shard_count(chunks: &[Vec<usize>], count: u32, flag: &str) -> anyhow::Result<()> {
+    let most = chunks.len().max(1);
+    if count as usize > most {
+        bad_input!(
+            "{flag}: the plane has only {} chunk(s) of {CHUNK_CELLS} cells, so some shards would be empty; use at most {most} shards",
+            chunks.len()
+        );
+    }
+    Ok(())
+}
+
+/// `facegear slurm -- basins FLAGS`: the flags resolve (bad input is exit 2 naming the flag)
+/// and the plane has a chunk for each of `shards` shards.
+pub fn check_shards(args: &BasinsArgs, shards: u32) -> anyhow::Result<()> {
+    let (setup, _) = resolve(args)?;
+    check_shard_count(&second_phase_chunks(&setup.plane), shards, &format!("--shards {shards}"))
+}
+
+/// Runs `facegear basins`.
+pub fn run(args: &BasinsArgs) -> anyhow::Result<ExitCode> {
+    // Every bad input is refused here, before the output directory is touched.
+    let (setup, ws) = resolve(args)?;
+    let threads = resolve_threads(args.threads)?;
+    let shard = resolve_shard(args.shard.as_deref())?;
+    let chunks = second_phase_chunks(&setup.plane);
+    check_shard_count(&chunks, shard.count, &format!("--shard {}/{}", shard.index, shard.count))?;
+    let dir = &shard_dir(&args.out, shard);
+    check_output_location(dir)?;
+    check_resume(dir, &setup, args.resume)?;
 
     let interrupt = Interrupt::install()?;
-    let dir = &args.out;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let _lock = DirLock::acquire(dir).map_err(bad)?;
+    // Checked again under the lock: another process may have written it meanwhile.
+    check_resume(dir, &setup, args.resume)?;
+    let fingerprint = setup.fingerprint();
+    let removed = dataset::basins::remove_chunk_temps(dir)?;
+    if removed > 0 {
+        eprintln!("facegear: resume removed {removed} temp file(s) of an interrupted commit");
+    }
     let started = manifest::now_rfc3339();
     let started_at = Instant::now();
-    dataset::write_manifest(dir, &basins_manifest(&setup, threads, &started, None))?;
+    let manifest_of =
+        |finished: Option<&str>| basins_manifest(&setup, threads, shard, &started, finished);
+    dataset::write_manifest(dir, &manifest_of(None))?;
+    dataset::branches::write_fingerprint(dir, &fingerprint)?;
 
-    let (catalog, fates) = match classify(&setup, ws, threads, &interrupt)? {
-        Some(done) => done,
-        None => {
-            let mut m = basins_manifest(&setup, threads, &started, None);
-            m["run"]["interrupted"] = json!(true);
-            dataset::write_manifest(dir, &m)?;
-            eprintln!("facegear: interrupted; nothing written but the manifest (run it again)");
-            return Ok(ExitCode::from(interrupt.exit_code()));
-        }
+    let mut pool = Pool::new(&setup, ws, threads)?;
+    let (catalog, coarse_fates) = first_phase(&setup, &mut pool)?;
+    let names = setup.names();
+    let mut done = dataset::basins::read_chunks(dir, names[0], names[1], &fingerprint)?;
+    if args.resume && !done.is_empty() {
+        eprintln!(
+            "facegear: resuming: {} of {} chunk(s) already committed",
+            done.len(),
+            chunks.len()
+        );
+    }
+    let mine: Vec<usize> = (0..chunks.len())
+        .filter(|i| *i % shard.count as usize == shard.index as usize)
+        .filter(|i| done.iter().all(|c| c.index != *i))
+        .collect();
+    let (fresh, responses) =
+        second_phase(&setup, &pool, &catalog, &chunks, &mine, dir, &fingerprint, &interrupt)?;
+    done.extend(fresh);
+    done.sort_by_key(|c| c.index);
+    if interrupt.requested() {
+        let mut m = manifest_of(None);
+        m["run"]["interrupted"] = json!(true);
+        dataset::write_manifest(dir, &m)?;
+        let shard_flag = if shard.count > 1 {
+            format!(" --shard {}/{}", shard.index, shard.count)
+        } else {
+            String::new()
+        };
+        eprintln!(
+            "facegear: interrupted; {} of {} chunk(s) committed. Resume with the same flags and --resume{shard_flag}",
+            done.len(),
+            chunks.len()
+        );
+        return Ok(ExitCode::from(interrupt.exit_code()));
+    }
+    let finished = |m: &mut Value| {
+        m["run"]["wall_s"] = json!(started_at.elapsed().as_secs_f64());
+        m["run"]["finished"] = json!(manifest::now_rfc3339());
     };
-    let (cell_rows, attractor_rows) = rows(&setup.plane, &catalog, &fates);
-    let names = setup.plane.states.map(|s| STATE_NAMES[s]);
+    if shard.count > 1 {
+        let mut m = manifest_of(None);
+        finished(&mut m);
+        m["counts"] = json!({ "chunks": done.len(), "cells": done.iter().map(|c| c.rows.len()).sum::<usize>() });
+        dataset::write_manifest(dir, &m)?;
+        println!(
+            "shard {}/{}: {} chunk(s) committed in {}; join the shards with `facegear merge {} --out DIR`",
+            shard.index,
+            shard.count,
+            done.len(),
+            dir.display(),
+            args.out.display()
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    if done.len() != chunks.len() {
+        anyhow::bail!("{} of {} chunks are committed after the run", done.len(), chunks.len());
+    }
+    let (catalog, fates, first_cells) =
+        join(&setup, &pool, catalog, &coarse_fates, &done, responses)?;
+    let (cell_rows, attractor_rows) = rows(&setup.plane, &catalog, &fates, &first_cells);
     let kv = [
         ("facegear.omega", setup.omega.to_string()),
         ("facegear.plane", names.join(",")),
@@ -283,9 +432,8 @@ pub fn run(args: &BasinsArgs) -> anyhow::Result<ExitCode> {
         let path = dir.join(format!("basins.{}", format.extension()));
         std::fs::write(&path, bytes).with_context(|| format!("writing {}", path.display()))?;
     }
-    let finished = manifest::now_rfc3339();
-    let mut m = basins_manifest(&setup, threads, &started, Some(&finished));
-    m["run"]["wall_s"] = json!(started_at.elapsed().as_secs_f64());
+    let mut m = manifest_of(None);
+    finished(&mut m);
     let analysed = fates.iter().filter(|f| f.captured_after.is_none()).count();
     m["counts"] = json!({
         "cells": fates.len(), "attractors": attractor_rows.len(),
@@ -309,85 +457,299 @@ pub fn run(args: &BasinsArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The two phases: the catalog and every cell's fate, or `None` when interrupted.
-fn classify(
-    setup: &Setup,
-    mut ws: Workspace,
-    threads: usize,
-    interrupt: &Interrupt,
-) -> anyhow::Result<Option<(Catalog<12>, Vec<CellFate>)>> {
-    let (plane, omega, params) = (&setup.plane, setup.omega, &setup.params);
+/// `facegear merge` of the shards of one basins run: their chunks are copied byte for byte
+/// into `out`, then `out` is finished like a resumed run whose chunks are all committed (the
+/// first phase is run again; it is deterministic).
+pub fn merge(shards: &BTreeMap<u32, (PathBuf, Value)>, out: &Path) -> anyhow::Result<ExitCode> {
+    let Some((_, first)) = shards.values().next() else {
+        bad_input!("no shard to merge");
+    };
+    let command: Vec<String> = first["command"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|v| v.as_str().map(str::to_string)).collect())
+        .unwrap_or_default();
+    let mut args = match crate::cli::Cli::try_parse_from(&command).map(|c| c.command) {
+        Ok(crate::cli::Command::Basins(a)) => a,
+        _ => bad_input!("the shards' manifest holds no basins command line: {command:?}"),
+    };
+    let mut fingerprint: Option<String> = None;
+    for (k, (d, _)) in shards {
+        let fp = dataset::read_fingerprint(d).map_err(bad)?;
+        match &fingerprint {
+            Some(f) if *f != fp => bad_input!(
+                "shard {k} ({}) is of another basins run (fingerprint {fp}, the first shard's {f})",
+                d.display()
+            ),
+            _ => fingerprint = Some(fp),
+        }
+    }
+    let fingerprint = fingerprint.unwrap_or_default();
+    if out.join(dataset::basins::CELLS_DIR).exists() {
+        bad_input!("{} already holds basins chunks; choose another --out", out.display());
+    }
+    for (d, _) in shards.values() {
+        dataset::basins::copy_chunks(d, out).map_err(bad)?;
+    }
+    dataset::branches::write_fingerprint(out, &fingerprint)?;
+    args.out = out.to_path_buf();
+    args.shard = Some("0/1".into());
+    args.resume = true;
+    args.threads = None;
+    run(&args)
+}
+
+/// One workspace per worker thread of the pool.
+struct Pool {
+    pool: rayon::ThreadPool,
+    workspaces: Vec<Mutex<Workspace>>,
+}
+
+impl Pool {
+    fn new(setup: &Setup, ws: Workspace, threads: usize) -> anyhow::Result<Pool> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .thread_name(|i| format!("facegear-worker-{i}"))
+            .build()
+            .context("starting the worker pool")?;
+        let workspaces = std::iter::once(ws)
+            .chain((1..threads).map(|_| Workspace::new(&setup.settings.solver)))
+            .map(Mutex::new)
+            .collect();
+        Ok(Pool { pool, workspaces })
+    }
+
+    /// Where the start of cell `c` goes against `catalog` (on the calling worker's workspace).
+    fn classify(
+        &self,
+        setup: &Setup,
+        catalog: &Catalog<12>,
+        c: usize,
+    ) -> Result<Outcome<12>, facegear_core::model::ModelError> {
+        let worker = rayon::current_thread_index().unwrap_or(0) % self.workspaces.len();
+        let mut ws = self.workspaces[worker].lock().unwrap_or_else(|e| e.into_inner());
+        let cfg = response_config(&setup.settings.analysis, false);
+        let x0 = setup.plane.start(&setup.base, c);
+        ws.classify_start(catalog, &setup.params, setup.omega, &x0, &cfg)
+    }
+}
+
+/// The first phase, the same in every run, shard and merge: the static equilibrium's full
+/// response is attractor 0; the coarse cells are classified against it in parallel and recorded
+/// in cell order. Returns the catalog and the coarse cells' fates (in cell order).
+fn first_phase(setup: &Setup, pool: &mut Pool) -> anyhow::Result<(Catalog<12>, Vec<CellFate>)> {
+    let t1 = Instant::now();
     let cfg = response_config(&setup.settings.analysis, false);
     let mut catalog = Catalog::new(setup.scale, BASIN_MATCH);
-    // Phase 1, sequential: the static equilibrium's response, then the coarse sub-grid.
-    let t1 = Instant::now();
-    let r0 = ws.run(params, omega, None, &cfg).map_err(bad)?;
+    let r0 = {
+        let ws = pool.workspaces[0].get_mut().unwrap_or_else(|e| e.into_inner());
+        ws.run(&setup.params, setup.omega, None, &cfg).map_err(bad)?
+    };
     catalog.add(r0);
-    let mut fates: Vec<Option<CellFate>> = vec![None; plane.len()];
-    for c in plane.coarse_cells() {
-        let outcome =
-            ws.classify_start(&catalog, params, omega, &plane.start(&setup.base, c), &cfg);
-        fates[c] = Some(catalog.record(outcome.map_err(bad)?).into());
-    }
+    let coarse = setup.plane.coarse_cells();
+    let outcomes: Vec<Outcome<12>> = pool.pool.install(|| {
+        coarse
+            .par_iter()
+            .with_max_len(1)
+            .map(|&c| pool.classify(setup, &catalog, c))
+            .collect::<Result<_, _>>()
+    })?;
+    let fates: Vec<CellFate> = outcomes.into_iter().map(|o| catalog.record(o).into()).collect();
     eprintln!(
         "facegear: phase 1: the static equilibrium and {} coarse cells in {:.2} s, {} attractor(s)",
-        plane.len() - fates.iter().filter(|f| f.is_none()).count(),
+        coarse.len(),
         t1.elapsed().as_secs_f64(),
         catalog.attractors().len()
     );
-    // Phase 2, parallel: the other cells in blocks, each against the catalog as it stands.
+    Ok((catalog, fates))
+}
+
+/// The second phase's cells (every cell but the coarse ones, in cell order) in chunks of
+/// [`CHUNK_CELLS`]: fixed by the grid, the unit of commit, resume and shards.
+fn second_phase_chunks(plane: &Plane) -> Vec<Vec<usize>> {
+    let mut is_coarse = vec![false; plane.len()];
+    plane.coarse_cells().into_iter().for_each(|c| is_coarse[c] = true);
+    let todo: Vec<usize> = (0..plane.len()).filter(|&c| !is_coarse[c]).collect();
+    todo.chunks(CHUNK_CELLS).map(<[usize]>::to_vec).collect()
+}
+
+/// The full responses of the cells that found a new attractor in a chunk of this process.
+type NewResponses = BTreeMap<usize, Response<12>>;
+
+/// The second phase over the chunks `mine`: every cell classified against the first phase's
+/// catalog (frozen, so a cell's outcome depends on nothing else), all cells of all chunks on
+/// the pool at once; a finished chunk is recorded in cell order into a copy of that catalog
+/// and committed. Returns the committed chunks and the responses of their new attractors.
+#[allow(clippy::too_many_arguments)]
+fn second_phase(
+    setup: &Setup,
+    pool: &Pool,
+    catalog: &Catalog<12>,
+    chunks: &[Vec<usize>],
+    mine: &[usize],
+    dir: &Path,
+    fingerprint: &str,
+    interrupt: &Interrupt,
+) -> anyhow::Result<(Vec<Chunk>, NewResponses)> {
     let t2 = Instant::now();
-    let todo: Vec<usize> = (0..plane.len()).filter(|&c| fates[c].is_none()).collect();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .thread_name(|i| format!("facegear-worker-{i}"))
-        .build()
-        .context("starting the worker pool")?;
-    // One workspace per worker, kept across blocks (the main thread's one is worker 0's).
-    let workspaces: Vec<Mutex<Workspace>> = std::iter::once(ws)
-        .chain((1..threads).map(|_| Workspace::new(&setup.settings.solver)))
-        .map(Mutex::new)
-        .collect();
-    let progress = Progress::new(plane.len(), plane.len() - todo.len());
-    let stopped = AtomicBool::new(false);
-    for block in todo.chunks(BLOCK_CELLS) {
-        let frozen = &catalog;
-        let outcomes: Vec<Option<Outcome<12>>> = pool.install(|| {
-            block
+    let total: usize = mine.iter().map(|&i| chunks[i].len()).sum();
+    let progress = Progress::new(total, 0);
+    let names = setup.names();
+    let committed = Mutex::new((Vec::new(), NewResponses::new()));
+    pool.pool.install(|| {
+        mine.par_iter().with_max_len(1).try_for_each(|&i| -> anyhow::Result<()> {
+            let outcomes: Vec<Option<Outcome<12>>> = chunks[i]
                 .par_iter()
                 .with_max_len(1)
                 .map(|&c| {
                     if interrupt.requested() {
-                        stopped.store(true, Ordering::Relaxed);
                         return Ok(None);
                     }
-                    let worker = rayon::current_thread_index().unwrap_or(0) % workspaces.len();
-                    let mut ws = workspaces[worker].lock().unwrap_or_else(|e| e.into_inner());
-                    let x0 = plane.start(&setup.base, c);
-                    let outcome = ws.classify_start(frozen, params, omega, &x0, &cfg)?;
+                    let outcome = pool.classify(setup, catalog, c)?;
                     progress.inc();
                     Ok(Some(outcome))
                 })
-                .collect::<Result<Vec<_>, facegear_core::model::ModelError>>()
-        })?;
-        if stopped.load(Ordering::Relaxed) || outcomes.iter().any(Option::is_none) {
-            progress.finish();
-            return Ok(None);
-        }
-        for (&c, outcome) in block.iter().zip(outcomes.into_iter().flatten()) {
-            fates[c] = Some(catalog.record(outcome).into());
-        }
-        progress.log();
-    }
+                .collect::<Result<_, facegear_core::model::ModelError>>()?;
+            let Some(outcomes) = outcomes.into_iter().collect::<Option<Vec<_>>>() else {
+                return Ok(());
+            };
+            let (chunk, responses) = record_chunk(setup, catalog, i, &chunks[i], outcomes);
+            dataset::basins::write_chunk(dir, names[0], names[1], &chunk, fingerprint)?;
+            let mut c = committed.lock().unwrap_or_else(|e| e.into_inner());
+            c.0.push(chunk);
+            c.1.extend(responses);
+            Ok(())
+        })
+    })?;
     progress.finish();
+    let (done, responses) = committed.into_inner().unwrap_or_else(|e| e.into_inner());
     eprintln!(
-        "facegear: phase 2: {} cells in {:.2} s on {threads} thread(s), {} attractor(s)",
-        todo.len(),
+        "facegear: phase 2: {} chunk(s), {total} cells in {:.2} s on {} thread(s)",
+        done.len(),
         t2.elapsed().as_secs_f64(),
-        catalog.attractors().len()
+        pool.workspaces.len()
     );
-    let fates = fates.into_iter().map(|f| f.expect("every cell was classified")).collect();
-    Ok(Some((catalog, fates)))
+    Ok((done, responses))
+}
+
+/// A chunk's outcomes recorded in cell order into a copy of the first phase's catalog: its
+/// cells' attractors (numbered within the chunk) and the full responses of the cells that
+/// found attractors beyond the first phase's.
+fn record_chunk(
+    setup: &Setup,
+    first: &Catalog<12>,
+    index: usize,
+    cells: &[usize],
+    outcomes: Vec<Outcome<12>>,
+) -> (Chunk, NewResponses) {
+    let mut local = first.clone();
+    let mut responses = NewResponses::new();
+    let mut new_first_cells = Vec::new();
+    let mut rows = Vec::with_capacity(cells.len());
+    for (&c, outcome) in cells.iter().zip(outcomes) {
+        let response = match &outcome {
+            Outcome::Analysed(r) => Some((**r).clone()),
+            Outcome::Captured { .. } => None,
+        };
+        let fate = local.record(outcome);
+        if fate.new {
+            new_first_cells.push(c as u64);
+            if let Some(r) = response {
+                responses.insert(c, r);
+            }
+        }
+        rows.push(cell_row(&setup.plane, c, fate.into()));
+    }
+    (Chunk { index, rows, new_first_cells }, responses)
+}
+
+fn cell_row(plane: &Plane, c: usize, f: CellFate) -> CellRow {
+    let (ix, iy) = plane.index(c);
+    let (x, y) = plane.centre(c);
+    CellRow {
+        cell: c as u64,
+        ix: ix as u32,
+        iy: iy as u32,
+        x,
+        y,
+        attractor: f.attractor as u32,
+        captured_after: f.captured_after,
+    }
+}
+
+/// Joins the first phase and every chunk (in chunk order) into one catalog: each chunk's new
+/// attractors are matched against the catalog so far with the catalog's own rules (their
+/// responses from this process, else run again: a cell's outcome is deterministic), so the
+/// numbering is by first cell and does not depend on how the chunks were split. Returns the
+/// catalog, every cell's fate and each attractor's first cell (None: the static equilibrium).
+fn join(
+    setup: &Setup,
+    pool: &Pool,
+    first: Catalog<12>,
+    coarse_fates: &[CellFate],
+    chunks: &[Chunk],
+    mut responses: NewResponses,
+) -> anyhow::Result<(Catalog<12>, Vec<CellFate>, Vec<Option<u64>>)> {
+    let plane = &setup.plane;
+    let missing: Vec<usize> = chunks
+        .iter()
+        .flat_map(|c| c.new_first_cells.iter().map(|&f| f as usize))
+        .filter(|f| !responses.contains_key(f))
+        .collect();
+    let rerun: Vec<(usize, Outcome<12>)> = pool.pool.install(|| {
+        missing
+            .par_iter()
+            .with_max_len(1)
+            .map(|&c| pool.classify(setup, &first, c).map(|o| (c, o)))
+            .collect::<Result<_, _>>()
+    })?;
+    for (c, outcome) in rerun {
+        let Outcome::Analysed(r) = outcome else {
+            anyhow::bail!("cell {c} found a new attractor, but run again it was captured");
+        };
+        responses.insert(c, *r);
+    }
+    let mut fates: Vec<Option<CellFate>> = vec![None; plane.len()];
+    // The first phase's starts: the static equilibrium's, then the coarse cells in cell order.
+    let coarse = plane.coarse_cells();
+    let mut first_cells: Vec<Option<u64>> = first
+        .attractors()
+        .iter()
+        .map(|a| (a.first_start as usize).checked_sub(1).map(|k| coarse[k] as u64))
+        .collect();
+    for (&c, &f) in coarse.iter().zip(coarse_fates) {
+        fates[c] = Some(f);
+    }
+    let mut catalog = first.clone();
+    let n1 = first.attractors().len();
+    for chunk in chunks {
+        let mut map: Vec<usize> = (0..n1).collect();
+        for &f in &chunk.new_first_cells {
+            let r = responses.remove(&(f as usize)).context("a new attractor's response")?;
+            let (id, new) = catalog.add(r);
+            if new {
+                first_cells.push(Some(f));
+            }
+            map.push(id);
+        }
+        for row in &chunk.rows {
+            let local = row.attractor as usize;
+            let Some(&global) = map.get(local) else {
+                anyhow::bail!(
+                    "chunk {}: cell {} names attractor {local}, unknown",
+                    chunk.index,
+                    row.cell
+                );
+            };
+            fates[row.cell as usize] =
+                Some(CellFate { attractor: global, captured_after: row.captured_after });
+        }
+    }
+    let fates = fates
+        .into_iter()
+        .enumerate()
+        .map(|(c, f)| f.with_context(|| format!("cell {c} is in no committed chunk")))
+        .collect::<anyhow::Result<_>>()?;
+    Ok((catalog, fates, first_cells))
 }
 
 /// The rows of both tables.
@@ -395,39 +757,13 @@ fn rows(
     plane: &Plane,
     catalog: &Catalog<12>,
     fates: &[CellFate],
+    first_cells: &[Option<u64>],
 ) -> (Vec<CellRow>, Vec<AttractorRow>) {
-    let cell_rows: Vec<CellRow> = fates
-        .iter()
-        .enumerate()
-        .map(|(c, f)| {
-            let (ix, iy) = plane.index(c);
-            let (x, y) = plane.centre(c);
-            CellRow {
-                cell: c as u64,
-                ix: ix as u32,
-                iy: iy as u32,
-                x,
-                y,
-                attractor: f.attractor as u32,
-                captured_after: f.captured_after,
-            }
-        })
-        .collect();
+    let cell_rows: Vec<CellRow> =
+        fates.iter().enumerate().map(|(c, &f)| cell_row(plane, c, f)).collect();
     let mut starts = vec![0u32; catalog.attractors().len()];
-    let mut first_cell = vec![None; catalog.attractors().len()];
     for f in fates {
         starts[f.attractor] += 1;
-    }
-    // The catalog numbers its starts in record order: the static equilibrium's is 0, then the
-    // coarse cells, then the blocks; the cell of start k is found by replaying that order.
-    let order: Vec<usize> = {
-        let coarse = plane.coarse_cells();
-        let mut is_coarse = vec![false; plane.len()];
-        coarse.iter().for_each(|&c| is_coarse[c] = true);
-        coarse.into_iter().chain((0..plane.len()).filter(|&c| !is_coarse[c])).collect()
-    };
-    for (i, a) in catalog.attractors().iter().enumerate() {
-        first_cell[i] = (a.first_start as usize).checked_sub(1).map(|k| order[k] as u64);
     }
     let n = fates.len().max(1) as f64;
     let attractor_rows = catalog
@@ -450,7 +786,7 @@ fn rows(
                 lam_max: r.lam_max,
                 lam_rms: r.lam_rms,
                 status: r.status.as_str().to_string(),
-                first_cell: first_cell[i],
+                first_cell: first_cells.get(i).copied().flatten(),
                 section_points: match a.kind {
                     Kind::Periodic(_) | Kind::Set => a.points.len() as u32,
                     Kind::Diverged | Kind::Failed => 0,
@@ -504,51 +840,65 @@ fn figure(
     }
 }
 
-/// `manifest.json`: the command line, every resolved setting, the engine.
-fn basins_manifest(setup: &Setup, threads: usize, started: &str, finished: Option<&str>) -> Value {
-    let (s, a, p) = (&setup.settings, &setup.settings.analysis, &setup.plane);
-    let m = BASIN_MATCH;
+/// `manifest.json`: the command line, every resolved setting, the shard, the engine.
+fn basins_manifest(
+    setup: &Setup,
+    threads: usize,
+    shard: Shard,
+    started: &str,
+    finished: Option<&str>,
+) -> Value {
     json!({
         "format": FORMAT,
         "engine": { "name": "facegear", "version": VERSION, "git_revision": GIT_REVISION },
         "command": std::env::args().collect::<Vec<_>>(),
-        "resolved": {
-            "omega": setup.omega,
-            "backlash": s.backlash,
-            "params": params_json(&setup.params),
-            "params_file": setup.params_file,
-            "solver": solver_json(&s.solver),
-            "analysis": {
-                "transient_periods": a.transient_periods, "record_periods": a.record_periods,
-                "max_transient_periods": a.max_transient_periods,
-                "samples_per_period": a.samples_per_period, "max_period": a.max_period,
-                "lyapunov": a.lyapunov,
-            },
-            "plane": {
-                "states": p.states.map(|i| STATE_NAMES[i]),
-                "range": p.range.map(|(lo, hi)| [lo, hi]),
-                "range_rule": if setup.default_range {
-                    "the start box: the static equilibrium +- FaceGear::start_box half-widths (lam: +- max(b, static deflection); a velocity: +- omega_h times its coordinate's half-width)"
-                } else { "--range" },
-                "grid": p.cells,
-                "cells": p.len(),
-                "cell_rule": "cell c = iy * nx + ix starts at the centre lo + (i + 0.5) (hi - lo) / n of each state; every other state at the static equilibrium",
-                "static_equilibrium": STATE_NAMES.iter().zip(setup.base.iter()).map(|(n, v)| (n.to_string(), json!(v))).collect::<serde_json::Map<_, _>>(),
-            },
-            "phases": {
-                "coarse_side": COARSE_SIDE,
-                "coarse_cells": p.coarse_cells().len(),
-                "block_cells": BLOCK_CELLS,
-                "rule": "phase 1 (sequential): the static equilibrium's full response is attractor 0, then the coarse sub-grid's cells are recorded in cell order; phase 2 (parallel): the other cells in blocks of block_cells in cell order, each block classified against the catalog as it stood after the block before, then recorded in cell order",
-            },
-            "matching": {
-                "scale": setup.scale, "rel_tol": m.rel_tol, "set_rel_tol": m.set_rel_tol,
-                "capture_sections": m.capture_sections,
-                "set_capture_sections": m.set_capture_sections,
-                "capture_periods": m.capture_periods.unwrap_or(a.transient_periods),
-            },
-        },
+        "resolved": resolved_json(setup),
+        "params_file": setup.params_file,
+        "fingerprint": setup.fingerprint(),
+        "shard": { "index": shard.index, "count": shard.count },
         "run": { "threads": threads, "started": started, "finished": finished },
+    })
+}
+
+/// The manifest's `resolved`: every setting that determines the rows (what the fingerprint
+/// hashes).
+fn resolved_json(setup: &Setup) -> Value {
+    let (s, a, p) = (&setup.settings, &setup.settings.analysis, &setup.plane);
+    let m = BASIN_MATCH;
+    json!({
+        "omega": setup.omega,
+        "backlash": s.backlash,
+        "params": params_json(&setup.params),
+        "solver": solver_json(&s.solver),
+        "analysis": {
+            "transient_periods": a.transient_periods, "record_periods": a.record_periods,
+            "max_transient_periods": a.max_transient_periods,
+            "samples_per_period": a.samples_per_period, "max_period": a.max_period,
+            "lyapunov": a.lyapunov,
+        },
+        "plane": {
+            "states": p.states.map(|i| STATE_NAMES[i]),
+            "range": p.range.map(|(lo, hi)| [lo, hi]),
+            "range_rule": if setup.default_range {
+                "the start box: the static equilibrium +- FaceGear::start_box half-widths (lam: +- max(b, static deflection); a velocity: +- omega_h times its coordinate's half-width)"
+            } else { "--range" },
+            "grid": p.cells,
+            "cells": p.len(),
+            "cell_rule": "cell c = iy * nx + ix starts at the centre lo + (i + 0.5) (hi - lo) / n of each state; every other state at the static equilibrium",
+            "static_equilibrium": STATE_NAMES.iter().zip(setup.base.iter()).map(|(n, v)| (n.to_string(), json!(v))).collect::<serde_json::Map<_, _>>(),
+        },
+        "phases": {
+            "coarse_side": COARSE_SIDE,
+            "coarse_cells": p.coarse_cells().len(),
+            "chunk_cells": CHUNK_CELLS,
+            "rule": "first phase: the static equilibrium's full response is attractor 0, then the coarse sub-grid's cells are classified against it and recorded in cell order; second phase: every other cell is classified against the first phase's catalog (frozen) and recorded in chunks of chunk_cells in cell order, each chunk into its own copy of that catalog; join: the chunks' own attractors are matched chunk by chunk against the catalog so far, so ids go by first cell",
+        },
+        "matching": {
+            "scale": setup.scale, "rel_tol": m.rel_tol, "set_rel_tol": m.set_rel_tol,
+            "capture_sections": m.capture_sections,
+            "set_capture_sections": m.set_capture_sections,
+            "capture_periods": m.capture_periods.unwrap_or(a.transient_periods),
+        },
     })
 }
 

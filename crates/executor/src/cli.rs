@@ -190,6 +190,13 @@ pub struct BasinsArgs {
     /// Worker threads (default: SLURM_CPUS_PER_TASK, else all cores).
     #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub threads: Option<usize>,
+    /// Run the chunks with index % N == K, K from 0, into DIR/shard-K-of-N (default: from
+    /// SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX when set); `facegear merge` joins them.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
+    /// Continue an interrupted run in the same directory (committed chunks are kept).
+    #[arg(long)]
+    pub resume: bool,
     /// Figure format(s).
     #[arg(long, value_enum, default_value_t = FigureFormats::Both)]
     pub format: FigureFormats,
@@ -328,8 +335,8 @@ pub struct MergeArgs {
 /// `facegear slurm`.
 #[derive(Debug, Args)]
 pub struct SlurmArgs {
-    /// Sweep file (TOML).
-    pub sweep_file: PathBuf,
+    /// Sweep file (TOML); or none, and `-- basins FLAGS` after the other flags.
+    pub sweep_file: Option<PathBuf>,
     /// Number of array tasks.
     #[arg(long, value_name = "N")]
     pub shards: u32,
@@ -351,4 +358,8 @@ pub struct SlurmArgs {
     /// The facegear binary the jobs run (default: this one's absolute path).
     #[arg(long, value_name = "PATH")]
     pub binary: Option<PathBuf>,
+    /// A basins run instead of a sweep: `-- basins FLAGS` (every flag but --out, --shard and
+    /// --resume, which the array script sets; --out is required).
+    #[arg(last = true, value_name = "basins FLAGS")]
+    pub basins: Vec<String>,
 }

@@ -843,6 +843,10 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<ExitCode> {
     if shards.values().next().is_some_and(|(_, m)| m["format"] == crate::continue_cmd::FORMAT) {
         return crate::continue_cmd::merge(&shards, n, &args.out);
     }
+    if shards.values().next().is_some_and(|(_, m)| m["format"] == crate::basins::FORMAT) {
+        drop(lock);
+        return crate::basins::merge(&shards, &args.out);
+    }
     let report = match dataset::merge(&ordered, &args.out) {
         Ok(r) => r,
         Err(
@@ -890,6 +894,17 @@ pub fn resume_command(manifest: &serde_json::Value, dir: &Path, k: u32, n: u32) 
             format!("'{}'", s.replace('\'', "'\\''"))
         }
     };
+    if manifest["format"] == crate::basins::FORMAT {
+        // A basins shard is resumed with its own command line.
+        let mut words: Vec<String> = manifest["command"]
+            .as_array()
+            .map(|a| a.iter().filter_map(|v| v.as_str()).map(quote).collect())
+            .unwrap_or_default();
+        if words.iter().all(|w| w != "--resume") {
+            words.push("--resume".into());
+        }
+        return words.join(" ");
+    }
     let continuation = manifest["format"] == crate::continue_cmd::FORMAT;
     let file = match manifest["sweep"]["origin"].as_str() {
         // A continuation always has a file (there is no built-in one).

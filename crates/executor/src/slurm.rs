@@ -1,11 +1,13 @@
 //! `facegear slurm`: writes a ready sbatch job-array script, a dependent merge job and a small
-//! submit wrapper for a sweep (docs/cluster.md).
+//! submit wrapper for a sweep, or for a basins run (`facegear slurm --shards N --out DIR --
+//! basins FLAGS`; docs/cluster.md).
 //!
 //! Three files, side by side (`NAME` is the `--script` path without `.sbatch`):
 //! - `NAME.sbatch`: the array, `--array=0-(N-1)`; task K runs
 //!   `facegear sweep SWEEP --out OUT --shard K/N --resume`, so it writes `OUT/shard-K-of-N/` and a
 //!   requeued (or resubmitted) task continues what it had committed. `--resume` on a directory
-//!   that holds no dataset yet simply starts.
+//!   that holds no dataset yet simply starts. A basins run's task K runs
+//!   `facegear basins FLAGS --out OUT --shard K/N --resume` the same way.
 //! - `NAME.merge.sbatch`: `facegear merge OUT --out OUT/merged`, one CPU.
 //! - `NAME.submit.sh`: `sbatch --parsable "$@" NAME.sbatch`, then (with the same extra
 //!   arguments) the merge script with
@@ -19,6 +21,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+use clap::Parser;
 use facegear_planner::plan_from_file;
 
 use crate::cli::SlurmArgs;
@@ -34,8 +37,9 @@ pub struct ScriptSpec {
     pub sweep_name: String,
     /// The facegear binary the jobs run.
     pub binary: PathBuf,
-    /// The sweep file.
-    pub sweep_file: PathBuf,
+    /// The facegear command and its arguments before `--out`: `sweep FILE` or `basins FLAGS`
+    /// (paths absolute).
+    pub command: Vec<String>,
     /// The sweep's output directory; shard K writes `out/shard-K-of-N/`.
     pub out: PathBuf,
     /// Where Slurm writes the tasks' stdout/stderr (`out/logs`).
@@ -58,25 +62,92 @@ pub struct ScriptSpec {
     pub submit_script: PathBuf,
 }
 
-/// Runs `facegear slurm`.
-pub fn run(args: &SlurmArgs) -> anyhow::Result<ExitCode> {
-    let plan = plan_from_file(&args.sweep_file)?;
-    if args.shards == 0 {
+/// What the array runs: a name, the command before `--out`, and the default output directory.
+struct Target {
+    name: String,
+    command: Vec<String>,
+    out: Option<PathBuf>,
+}
+
+/// A sweep file: its plan must have at least `shards` pieces.
+fn sweep_target(file: &Path, shards: u32, cwd: &Path) -> anyhow::Result<Target> {
+    let plan = plan_from_file(file)?;
+    if shards == 0 {
         bad_input!("--shards must be at least 1, got 0");
     }
     // Chains are sharded whole (their segments check their joins against each other).
     let pieces = plan.shard_pieces();
-    if u64::from(args.shards) > pieces {
+    if u64::from(shards) > pieces {
         let what = if plan.grid.direction == facegear_planner::DirectionMode::Independent {
             "work unit(s)"
         } else {
             "warm-started chain(s), each run whole by one shard"
         };
         bad_input!(
-            "--shards {}: the plan has only {pieces} {what}, so some shards would be empty; use --shards {pieces} or fewer",
-            args.shards
+            "--shards {shards}: the plan has only {pieces} {what}, so some shards would be empty; use --shards {pieces} or fewer"
         );
     }
+    let file = absolute(cwd, &file.canonicalize().unwrap_or_else(|_| file.to_path_buf()));
+    Ok(Target {
+        name: plan.name.clone(),
+        command: vec!["sweep".into(), file.to_string_lossy().into_owned()],
+        out: Some(plan.output.dir.clone()),
+    })
+}
+
+/// `-- basins FLAGS`: checked as `facegear basins` checks them (every shard must get a chunk);
+/// `--params` made absolute.
+fn basins_target(words: &[String], shards: u32, out: &Path, cwd: &Path) -> anyhow::Result<Target> {
+    if words.first().map(String::as_str) != Some("basins") {
+        bad_input!("the command after `--` must be `basins FLAGS`, got {:?}", words.join(" "));
+    }
+    if let Some(w) = words.iter().find(|w| {
+        ["--out", "--shard", "--resume"].iter().any(|f| *w == f || w.starts_with(&format!("{f}=")))
+    }) {
+        bad_input!("-- basins: leave out {w}; the array script sets --out, --shard and --resume");
+    }
+    if shards == 0 {
+        bad_input!("--shards must be at least 1, got 0");
+    }
+    let mut command: Vec<String> = Vec::with_capacity(words.len());
+    let mut params_next = false;
+    for w in words {
+        let abs = |p: &str| absolute(cwd, Path::new(p)).to_string_lossy().into_owned();
+        if params_next {
+            command.push(abs(w));
+        } else if let Some(p) = w.strip_prefix("--params=") {
+            command.push(format!("--params={}", abs(p)));
+        } else {
+            command.push(w.clone());
+        }
+        params_next = w == "--params";
+    }
+    let argv = std::iter::once("facegear".to_string())
+        .chain(command.iter().cloned())
+        .chain(["--out".to_string(), out.to_string_lossy().into_owned()]);
+    let args = match crate::cli::Cli::try_parse_from(argv).map(|c| c.command) {
+        Ok(crate::cli::Command::Basins(a)) => a,
+        Ok(_) => bad_input!("the command after `--` must be `basins FLAGS`"),
+        Err(e) => bad_input!("-- basins: {}", e.to_string().lines().next().unwrap_or_default()),
+    };
+    crate::basins::check_shards(&args, shards)?;
+    Ok(Target { name: "basins".into(), command, out: None })
+}
+
+/// Runs `facegear slurm`.
+pub fn run(args: &SlurmArgs) -> anyhow::Result<ExitCode> {
+    let cwd = std::env::current_dir().map_err(|e| anyhow::anyhow!("the current directory: {e}"))?;
+    let target = match (&args.sweep_file, &args.basins[..]) {
+        (Some(file), []) => sweep_target(file, args.shards, &cwd)?,
+        (None, [_, ..]) => {
+            let Some(out) = &args.out else {
+                bad_input!("--out: a basins run has no default output directory; give --out DIR");
+            };
+            basins_target(&args.basins, args.shards, &absolute(&cwd, out), &cwd)?
+        }
+        (Some(_), [_, ..]) => bad_input!("give a sweep file or `-- basins FLAGS`, not both"),
+        (None, []) => bad_input!("give a sweep file, or `-- basins FLAGS` for a basins run"),
+    };
     if args.cpus_per_task == 0 {
         bad_input!("--cpus-per-task must be at least 1, got 0");
     }
@@ -86,9 +157,6 @@ pub fn run(args: &SlurmArgs) -> anyhow::Result<ExitCode> {
             bad_input!("--partition: expected a Slurm partition name (letters, digits, _ - . and commas), got {p:?}");
         }
     }
-    let cwd = std::env::current_dir().map_err(|e| anyhow::anyhow!("the current directory: {e}"))?;
-    let sweep_file =
-        absolute(&cwd, &args.sweep_file.canonicalize().unwrap_or_else(|_| args.sweep_file.clone()));
     let binary = match &args.binary {
         Some(b) => absolute(&cwd, b),
         None => std::env::current_exe()
@@ -97,7 +165,10 @@ pub fn run(args: &SlurmArgs) -> anyhow::Result<ExitCode> {
     if !binary.is_file() {
         bad_input!("--binary: {} is not a file", binary.display());
     }
-    let out = absolute(&cwd, args.out.as_ref().unwrap_or(&plan.output.dir));
+    let Some(out) = args.out.as_ref().or(target.out.as_ref()) else {
+        bad_input!("--out: give the output directory");
+    };
+    let out = absolute(&cwd, out);
     let logs = out.join("logs");
     for (what, p) in [("output directory", &out), ("log directory", &logs)] {
         if let Some(c) =
@@ -111,7 +182,7 @@ pub fn run(args: &SlurmArgs) -> anyhow::Result<ExitCode> {
         &args
             .script
             .clone()
-            .unwrap_or_else(|| PathBuf::from(format!("{}.sbatch", safe_name(&plan.name)))),
+            .unwrap_or_else(|| PathBuf::from(format!("{}.sbatch", safe_name(&target.name)))),
     );
     let stem = array_path
         .to_string_lossy()
@@ -119,9 +190,9 @@ pub fn run(args: &SlurmArgs) -> anyhow::Result<ExitCode> {
         .map(str::to_string)
         .unwrap_or_else(|| array_path.to_string_lossy().into_owned());
     let spec = ScriptSpec {
-        sweep_name: plan.name.clone(),
+        sweep_name: target.name,
         binary,
-        sweep_file,
+        command: target.command,
         merged: out.join("merged"),
         out,
         logs,
@@ -274,9 +345,9 @@ pub fn array_script(spec: &ScriptSpec) -> String {
     );
     l.push("# Threads: SLURM_CPUS_PER_TASK. exec: SIGTERM (scancel, requeue, time limit) reaches facegear, which commits what is done.".into());
     l.push(format!(
-        "exec {} sweep {} --out {} --shard \"${{SLURM_ARRAY_TASK_ID}}/{}\" --resume",
+        "exec {} {} --out {} --shard \"${{SLURM_ARRAY_TASK_ID}}/{}\" --resume",
         q(&spec.binary),
-        q(&spec.sweep_file),
+        spec.command.iter().map(|w| sh_quote(w)).collect::<Vec<_>>().join(" "),
         q(&spec.out),
         spec.shards
     ));
@@ -346,7 +417,7 @@ mod tests {
         ScriptSpec {
             sweep_name: "paper sweep".into(),
             binary: "/opt/fg bin/facegear".into(),
-            sweep_file: "/home/u/s.toml".into(),
+            command: vec!["sweep".into(), "/home/u/s.toml".into()],
             out: "/scratch/out".into(),
             logs: "/scratch/out/logs".into(),
             merged: "/scratch/out/merged".into(),

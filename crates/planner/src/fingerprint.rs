@@ -33,6 +33,14 @@ impl fmt::Write for Fnv64 {
     }
 }
 
+/// The fingerprint (FNV-1a 64, 16 hex digits) of a canonical text: for outputs whose rows are
+/// determined by settings the caller writes out itself (`facegear basins`).
+pub fn text_fingerprint(text: &str) -> String {
+    let mut h = Fnv64::new();
+    h.update(text.as_bytes());
+    h.hex()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -47,5 +55,6 @@ mod tests {
         let mut h = Fnv64::new();
         h.update(b"foobar");
         assert_eq!(h.hex(), "85944171f73967e8");
+        assert_eq!(text_fingerprint("foobar"), "85944171f73967e8");
     }
 }

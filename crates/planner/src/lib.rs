@@ -71,6 +71,7 @@ pub use crate::continuation::{
     CONTINUATION_KEYS,
 };
 pub use crate::error::PlanError;
+pub use crate::fingerprint::text_fingerprint;
 pub use crate::params_file::{
     load_param_set, load_params, param_set_from_str, params_from_str, Format, ParamSet,
 };

@@ -38,8 +38,9 @@ pub struct AttractorRow {
     pub section: Vec<f64>,
 }
 
-/// Column name, type, nullable, unit, meaning: the one list (schema, writer, reader). The
-/// section state follows, one `s_<state>` column per model state.
+/// Column name, type, nullable, unit, meaning of this table's leading columns (schema, writer,
+/// reader). The shared attractor columns follow ([`super::attractor_columns`]), then the
+/// section state, one `s_<state>` column per model state.
 const COLUMNS: &[(&str, DataType, bool, &str, &str)] = &[
     ("job_id", DataType::UInt64, false, "", "job id (the summary row's)"),
     (
@@ -52,33 +53,6 @@ const COLUMNS: &[(&str, DataType, bool, &str, &str)] = &[
     ("omega", DataType::Float64, false, "1", "dimensionless mesh frequency omega_h"),
     ("backlash", DataType::Float64, false, "1", "dimensionless half backlash b"),
     ("direction", DataType::Utf8, false, "", "sweep direction: independent | up | down"),
-    (
-        "class",
-        DataType::Utf8,
-        false,
-        "",
-        "period-N | quasi-periodic | chaotic | diverged | unclassified",
-    ),
-    ("period", DataType::UInt32, false, "forcing periods", "N of period-N, 0 when not periodic"),
-    ("lle", DataType::Float64, true, "1/tau", "largest Lyapunov exponent of the attractor"),
-    (
-        "contact",
-        DataType::Utf8,
-        false,
-        "",
-        "no-impact | single-sided | double-sided | unclassified",
-    ),
-    (
-        "basin_fraction",
-        DataType::Float64,
-        false,
-        "1",
-        "fraction of the job's starts that ended on it",
-    ),
-    ("starts", DataType::UInt32, false, "", "starts that ended on it"),
-    ("lam_min", DataType::Float64, true, "1", "minimum of lam over its recorded window"),
-    ("lam_max", DataType::Float64, true, "1", "maximum of lam over its recorded window"),
-    ("lam_rms", DataType::Float64, true, "1", "root mean square of lam over its recorded window"),
 ];
 
 fn section_column(state: &str) -> String {
@@ -91,6 +65,7 @@ pub fn attractors_schema() -> SchemaRef {
         .iter()
         .map(|(name, ty, null, unit, desc)| described_field(name, ty.clone(), *null, unit, desc))
         .collect();
+    fields.extend(super::attractor_columns::shared_fields());
     fields.extend(facegear_core::model::STATE_NAMES.iter().map(|s| {
         described_field(
             &section_column(s),
@@ -110,9 +85,6 @@ fn to_batch(rows: &[AttractorRow]) -> Result<RecordBatch, arrow_schema::ArrowErr
     let f = |g: fn(&AttractorRow) -> f64| -> ArrayRef {
         Arc::new(Float64Array::from_iter_values(rows.iter().map(g)))
     };
-    let o = |g: fn(&AttractorRow) -> Option<f64>| -> ArrayRef {
-        Arc::new(rows.iter().map(|r| g(r).filter(|v| !v.is_nan())).collect::<Float64Array>())
-    };
     let u = |g: fn(&AttractorRow) -> u32| -> ArrayRef {
         Arc::new(UInt32Array::from_iter_values(rows.iter().map(g)))
     };
@@ -122,16 +94,8 @@ fn to_batch(rows: &[AttractorRow]) -> Result<RecordBatch, arrow_schema::ArrowErr
         f(|r| r.omega),
         f(|r| r.backlash),
         s(|r| &r.direction),
-        s(|r| &r.class),
-        u(|r| r.period),
-        o(|r| r.lle),
-        s(|r| &r.contact),
-        f(|r| r.basin_fraction),
-        u(|r| r.starts),
-        o(|r| r.lam_min),
-        o(|r| r.lam_max),
-        o(|r| r.lam_rms),
     ];
+    columns.extend(super::attractor_columns::shared_arrays(rows));
     for i in 0..facegear_core::model::STATE_NAMES.len() {
         columns.push(Arc::new(
             rows.iter()

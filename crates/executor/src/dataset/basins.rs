@@ -4,29 +4,59 @@
 //! DIR/manifest.json        what the plane is, every resolved setting, version, git revision
 //! DIR/basins.parquet       one row per cell of the plane of initial conditions
 //! DIR/attractors.parquet   one row per attractor found
+//! DIR/plan.fingerprint     the fingerprint of everything that determines the rows
+//! DIR/cells/chunk-<i>.parquet  the committed chunks of cells (resume, shards, merge)
 //! ```
 //!
 //! Each file is written whole through the one atomic writer (temp file → fsync → rename → fsync
-//! directory), so a file that exists is complete. Every field carries `description` and `unit`
-//! metadata ([`described_field`]).
+//! directory), so a file that exists is complete: a chunk part's presence is its commit point.
+//! A chunk part has the columns of `basins.parquet`, its `attractor` numbered within the chunk
+//! (the key-value metadata `facegear.new_first_cells` lists the first cell of each attractor the
+//! chunk found beyond the first phase's). Every field carries `description` and `unit` metadata
+//! ([`described_field`]).
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array};
+use arrow_array::cast::AsArray;
+use arrow_array::types::UInt32Type;
+use arrow_array::{
+    Array, ArrayRef, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array,
+};
 use arrow_schema::{DataType, Field, Schema, SchemaRef};
 use parquet::file::metadata::KeyValue;
 
+use super::reader::{key_value, open_builder};
 use super::schema::described_field;
-use super::writer::{write_parquet, writer_properties};
-use super::DatasetError;
+use super::side::{part_names, Columns};
+use super::writer::{remove_temp_files, write_atomic, write_parquet, writer_properties};
+use super::{DatasetError, KV_FINGERPRINT};
 
 /// File name of the cell table.
 pub const BASINS_FILE: &str = "basins.parquet";
 /// File name of the attractor table.
 pub const ATTRACTORS_FILE: &str = "attractors.parquet";
+/// Sub-directory of the committed chunk parts.
+pub const CELLS_DIR: &str = "cells";
 /// Temp-file tag of the basins writers.
 const TAG: &str = "basins";
+/// Chunk part key-value metadata: the chunk's index.
+const KV_CHUNK: &str = "facegear.chunk";
+/// Chunk part key-value metadata: JSON array, the first cell of each attractor the chunk found
+/// beyond the first phase's (its attractor `first_phase + k` is the k-th).
+const KV_NEW_FIRST_CELLS: &str = "facegear.new_first_cells";
+
+/// One committed chunk of cells.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Chunk {
+    /// Its index (chunks are fixed by the grid).
+    pub index: usize,
+    /// Its cells in cell order, `attractor` numbered within the chunk.
+    pub rows: Vec<CellRow>,
+    /// The first cell of each attractor the chunk found beyond the first phase's.
+    pub new_first_cells: Vec<u64>,
+}
 
 /// One cell of the plane: one row of `basins.parquet`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -103,43 +133,15 @@ pub fn basins_schema(x_name: &str, y_name: &str) -> SchemaRef {
     ]))
 }
 
-/// The columns of `attractors.parquet`: name, type, nullable, unit, meaning.
-const ATTRACTOR_COLUMNS: &[(&str, DataType, bool, &str, &str)] = &[
+/// This table's leading columns of `attractors.parquet`: name, type, nullable, unit, meaning.
+/// The shared attractor columns follow ([`super::attractor_columns`]), then [`TRAILING`].
+const LEADING: &[(&str, DataType, bool, &str, &str)] = &[
     ("job_id", DataType::UInt64, false, "", "job id: always 0 (one operating point)"),
     ("attractor", DataType::UInt32, false, "", "attractor id, in the order found"),
-    (
-        "class",
-        DataType::Utf8,
-        false,
-        "",
-        "period-N | quasi-periodic | chaotic | diverged | unclassified",
-    ),
-    ("period", DataType::UInt32, false, "forcing periods", "N of period-N, 0 when not periodic"),
-    (
-        "lle",
-        DataType::Float64,
-        true,
-        "1/tau",
-        "largest Lyapunov exponent per unit dimensionless time",
-    ),
-    (
-        "contact",
-        DataType::Utf8,
-        false,
-        "",
-        "no-impact | single-sided | double-sided | unclassified",
-    ),
-    (
-        "basin_fraction",
-        DataType::Float64,
-        false,
-        "1",
-        "fraction of the plane's cells that ended on it",
-    ),
-    ("starts", DataType::UInt32, false, "", "cells of the plane that ended on it"),
-    ("lam_min", DataType::Float64, true, "1", "minimum of lam over the recorded window"),
-    ("lam_max", DataType::Float64, true, "1", "maximum of lam over the recorded window"),
-    ("lam_rms", DataType::Float64, true, "1", "root mean square of lam over the recorded window"),
+];
+
+/// This table's trailing columns of `attractors.parquet`.
+const TRAILING: &[(&str, DataType, bool, &str, &str)] = &[
     ("status", DataType::Utf8, false, "", "ok | diverged | failed (of the run that found it)"),
     (
         "first_cell",
@@ -159,12 +161,13 @@ const ATTRACTOR_COLUMNS: &[(&str, DataType, bool, &str, &str)] = &[
 
 /// The schema of `attractors.parquet`.
 pub fn attractors_schema() -> SchemaRef {
-    Arc::new(Schema::new(
-        ATTRACTOR_COLUMNS
-            .iter()
-            .map(|(n, t, null, u, d)| described_field(n, t.clone(), *null, u, d))
-            .collect::<Vec<Field>>(),
-    ))
+    let field = |(n, t, null, u, d): &(&str, DataType, bool, &str, &str)| {
+        described_field(n, t.clone(), *null, u, d)
+    };
+    let mut fields: Vec<Field> = LEADING.iter().map(field).collect();
+    fields.extend(super::attractor_columns::shared_fields());
+    fields.extend(TRAILING.iter().map(field));
+    Arc::new(Schema::new(fields))
 }
 
 fn kv(metadata: &[(&str, String)]) -> Vec<KeyValue> {
@@ -179,6 +182,17 @@ pub fn write_basins(
     rows: &[CellRow],
     metadata: &[(&str, String)],
 ) -> Result<PathBuf, DatasetError> {
+    let batch = cells_batch(x_name, y_name, rows)
+        .map_err(|e| DatasetError::arrow("build the basins batch for", dir.join(BASINS_FILE), e))?;
+    write_parquet(dir, BASINS_FILE, TAG, &writer_properties(), &batch, kv(metadata))?;
+    Ok(dir.join(BASINS_FILE))
+}
+
+fn cells_batch(
+    x_name: &str,
+    y_name: &str,
+    rows: &[CellRow],
+) -> Result<RecordBatch, arrow_schema::ArrowError> {
     let cols: Vec<ArrayRef> = vec![
         Arc::new(UInt64Array::from_iter_values(rows.iter().map(|r| r.cell))),
         Arc::new(UInt32Array::from_iter_values(rows.iter().map(|r| r.ix))),
@@ -188,10 +202,130 @@ pub fn write_basins(
         Arc::new(UInt32Array::from_iter_values(rows.iter().map(|r| r.attractor))),
         Arc::new(UInt32Array::from(rows.iter().map(|r| r.captured_after).collect::<Vec<_>>())),
     ];
-    let batch = RecordBatch::try_new(basins_schema(x_name, y_name), cols)
-        .map_err(|e| DatasetError::arrow("build the basins batch for", dir.join(BASINS_FILE), e))?;
-    write_parquet(dir, BASINS_FILE, TAG, &writer_properties(), &batch, kv(metadata))?;
-    Ok(dir.join(BASINS_FILE))
+    RecordBatch::try_new(basins_schema(x_name, y_name), cols)
+}
+
+/// The file name of chunk `index` in [`CELLS_DIR`].
+pub fn chunk_name(index: usize) -> String {
+    format!("chunk-{index:06}.parquet")
+}
+
+/// Commits `chunk` as `dir/cells/chunk-<index>.parquet` (the one atomic writer).
+pub fn write_chunk(
+    dir: &Path,
+    x_name: &str,
+    y_name: &str,
+    chunk: &Chunk,
+    fingerprint: &str,
+) -> Result<(), DatasetError> {
+    let sub = dir.join(CELLS_DIR);
+    std::fs::create_dir_all(&sub).map_err(|e| DatasetError::io("create directory", &sub, e))?;
+    let name = chunk_name(chunk.index);
+    let batch = cells_batch(x_name, y_name, &chunk.rows)
+        .map_err(|e| DatasetError::arrow("build the chunk batch for", sub.join(&name), e))?;
+    let metadata = [
+        (KV_FINGERPRINT, fingerprint.to_string()),
+        (KV_CHUNK, chunk.index.to_string()),
+        (KV_NEW_FIRST_CELLS, serde_json::Value::from(chunk.new_first_cells.clone()).to_string()),
+    ];
+    write_parquet(&sub, &name, TAG, &writer_properties(), &batch, kv(&metadata))
+}
+
+/// Copies every chunk part of `from` into `to` byte for byte (the one atomic writer), refusing
+/// a chunk `to` already holds (two shards with one chunk).
+pub fn copy_chunks(from: &Path, to: &Path) -> Result<usize, DatasetError> {
+    let (src, dst) = (from.join(CELLS_DIR), to.join(CELLS_DIR));
+    std::fs::create_dir_all(&dst).map_err(|e| DatasetError::io("create directory", &dst, e))?;
+    let names = part_names(from, CELLS_DIR)?;
+    for name in &names {
+        if dst.join(name).exists() {
+            return Err(DatasetError::InvalidMerge {
+                what: format!("{} is in two inputs", src.join(name).display()),
+            });
+        }
+        let path = src.join(name);
+        let bytes = std::fs::read(&path).map_err(|e| DatasetError::io("read", &path, e))?;
+        write_atomic(&dst, name, TAG, |mut file, temp| {
+            file.write_all(&bytes).map_err(|e| DatasetError::io("write", temp, e))?;
+            Ok(file)
+        })?;
+    }
+    Ok(names.len())
+}
+
+/// Removes the temp files an interrupted chunk commit left in `dir/cells/`; returns how many.
+pub fn remove_chunk_temps(dir: &Path) -> Result<usize, DatasetError> {
+    let mut removed = Vec::new();
+    remove_temp_files(&dir.join(CELLS_DIR), TAG, &mut removed)?;
+    Ok(removed.len())
+}
+
+/// Every committed chunk of `dir/cells/` in index order, each checked against `fingerprint`
+/// (the states of the plane name the coordinate columns).
+pub fn read_chunks(
+    dir: &Path,
+    x_name: &str,
+    y_name: &str,
+    fingerprint: &str,
+) -> Result<Vec<Chunk>, DatasetError> {
+    let sub = dir.join(CELLS_DIR);
+    let mut chunks = Vec::new();
+    for name in part_names(dir, CELLS_DIR)? {
+        let path = sub.join(&name);
+        let corrupt = |what: String| DatasetError::CorruptPart { path: path.clone(), what };
+        let builder = open_builder(&path).map_err(|p| p.into_error(&path))?;
+        let fp = key_value(&builder, KV_FINGERPRINT).unwrap_or_default();
+        if fp != fingerprint {
+            return Err(corrupt(format!(
+                "made by another basins run (fingerprint {fp:?}, this run's {fingerprint})"
+            )));
+        }
+        let index: usize = key_value(&builder, KV_CHUNK)
+            .and_then(|v| v.parse().ok())
+            .ok_or_else(|| corrupt(format!("no {KV_CHUNK} metadata")))?;
+        let new_first_cells: Vec<u64> = key_value(&builder, KV_NEW_FIRST_CELLS)
+            .and_then(|v| serde_json::from_str(&v).ok())
+            .ok_or_else(|| corrupt(format!("no {KV_NEW_FIRST_CELLS} metadata")))?;
+        if name != chunk_name(index) {
+            return Err(corrupt(format!("holds chunk {index}")));
+        }
+        let reader = builder.build().map_err(|e| DatasetError::parquet("read", &path, e))?;
+        let mut rows = Vec::new();
+        for batch in reader {
+            let batch = batch.map_err(|e| DatasetError::arrow("decode", path.clone(), e))?;
+            read_cells(&batch, x_name, y_name, &mut rows).map_err(corrupt)?;
+        }
+        chunks.push(Chunk { index, rows, new_first_cells });
+    }
+    Ok(chunks)
+}
+
+fn read_cells(
+    batch: &RecordBatch,
+    x_name: &str,
+    y_name: &str,
+    rows: &mut Vec<CellRow>,
+) -> Result<(), String> {
+    let c = Columns(batch);
+    let (cell, ix, iy, attractor) =
+        (c.u64s("cell")?, c.u32s("ix")?, c.u32s("iy")?, c.u32s("attractor")?);
+    let (x, y) = (c.real(x_name)?, c.real(y_name)?);
+    let captured = batch
+        .column_by_name("captured_after")
+        .and_then(|a| a.as_primitive_opt::<UInt32Type>())
+        .ok_or("no u32 column `captured_after`")?;
+    for i in 0..batch.num_rows() {
+        rows.push(CellRow {
+            cell: cell[i],
+            ix: ix[i],
+            iy: iy[i],
+            x: x[i].unwrap_or(f64::NAN),
+            y: y[i].unwrap_or(f64::NAN),
+            attractor: attractor[i],
+            captured_after: captured.is_valid(i).then(|| captured.value(i)),
+        });
+    }
+    Ok(())
 }
 
 /// Writes `dir/attractors.parquet` with `metadata` as key-value pairs.
@@ -200,34 +334,17 @@ pub fn write_attractors(
     rows: &[AttractorRow],
     metadata: &[(&str, String)],
 ) -> Result<PathBuf, DatasetError> {
-    let u32s = |g: fn(&AttractorRow) -> u32| -> ArrayRef {
-        Arc::new(UInt32Array::from_iter_values(rows.iter().map(g)))
-    };
-    let f64s = |g: fn(&AttractorRow) -> Option<f64>| -> ArrayRef {
-        // A missing number is null, never NaN.
-        Arc::new(Float64Array::from(
-            rows.iter().map(|r| g(r).filter(|v| v.is_finite())).collect::<Vec<_>>(),
-        ))
-    };
-    let strs = |g: fn(&AttractorRow) -> &str| -> ArrayRef {
-        Arc::new(StringArray::from_iter_values(rows.iter().map(g)))
-    };
-    let cols: Vec<ArrayRef> = vec![
+    let mut cols: Vec<ArrayRef> = vec![
         Arc::new(UInt64Array::from_iter_values(rows.iter().map(|r| r.job_id))),
-        u32s(|r| r.attractor),
-        strs(|r| &r.class),
-        u32s(|r| r.period),
-        f64s(|r| r.lle),
-        strs(|r| &r.contact),
-        Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.basin_fraction))),
-        u32s(|r| r.starts),
-        f64s(|r| r.lam_min),
-        f64s(|r| r.lam_max),
-        f64s(|r| r.lam_rms),
-        strs(|r| &r.status),
-        Arc::new(UInt64Array::from(rows.iter().map(|r| r.first_cell).collect::<Vec<_>>())),
-        u32s(|r| r.section_points),
+        Arc::new(UInt32Array::from_iter_values(rows.iter().map(|r| r.attractor))),
     ];
+    // A missing number is null, never NaN.
+    cols.extend(super::attractor_columns::shared_arrays(rows));
+    cols.extend([
+        Arc::new(StringArray::from_iter_values(rows.iter().map(|r| r.status.as_str()))) as ArrayRef,
+        Arc::new(UInt64Array::from(rows.iter().map(|r| r.first_cell).collect::<Vec<_>>())),
+        Arc::new(UInt32Array::from_iter_values(rows.iter().map(|r| r.section_points))),
+    ]);
     let batch = RecordBatch::try_new(attractors_schema(), cols).map_err(|e| {
         DatasetError::arrow("build the attractors batch for", dir.join(ATTRACTORS_FILE), e)
     })?;
@@ -240,7 +357,6 @@ mod tests {
     use super::*;
     use arrow_array::cast::AsArray;
     use arrow_array::types::{Float64Type, UInt32Type};
-    use arrow_array::Array;
     use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
     fn scratch(name: &str) -> PathBuf {

@@ -25,6 +25,7 @@
 //! **Architecture invariant:** this module depends on no other executor module; it knows Arrow,
 //! Parquet and the file system, nothing about the model.
 
+pub mod attractor_columns;
 pub mod attractors;
 pub mod bifurcations;
 pub mod branches;
