@@ -304,12 +304,20 @@ fn sbatch_common(spec: &ScriptSpec, lines: &mut Vec<String>) {
     lines.push("#SBATCH --open-mode=append".into());
 }
 
+/// What the scripts run, for their comments: `sweep "NAME"` or `basins`.
+fn what(spec: &ScriptSpec) -> String {
+    match spec.command.first().map(String::as_str) {
+        Some("sweep") | None => format!("sweep {:?}", spec.sweep_name),
+        Some(other) => other.to_string(),
+    }
+}
+
 /// The job-array script: task K runs shard K of N, always with `--resume`.
 pub fn array_script(spec: &ScriptSpec) -> String {
     let name = safe_name(&spec.sweep_name);
     let mut l = vec![
         "#!/bin/bash".to_string(),
-        format!("# facegear sweep {:?} as a Slurm job array of {} task(s); written by `facegear slurm`.", spec.sweep_name, spec.shards),
+        format!("# facegear {} as a Slurm job array of {} task(s); written by `facegear slurm`.", what(spec), spec.shards),
         format!("# Submit with {} (adds the dependent merge job), or alone: sbatch {}", q(&spec.submit_script), q(&spec.array_script)),
         "# Task K runs shard K of N into OUT/shard-K-of-N/ with --resume: a requeued or resubmitted task".into(),
         "# continues from what it had committed. Rerun some shards only with: sbatch --array=2,5 THIS_FILE".into(),
@@ -360,8 +368,9 @@ pub fn merge_script(spec: &ScriptSpec) -> String {
     let mut l = vec![
         "#!/bin/bash".to_string(),
         format!(
-            "# Merges the {} shard(s) of facegear sweep {:?}; written by `facegear slurm`.",
-            spec.shards, spec.sweep_name
+            "# Merges the {} shard(s) of facegear {}; written by `facegear slurm`.",
+            spec.shards,
+            what(spec)
         ),
         format!(
             "# Submitted by {} with --dependency=afterok:<array job id>.",
@@ -383,7 +392,7 @@ pub fn merge_script(spec: &ScriptSpec) -> String {
 pub fn submit_script(spec: &ScriptSpec) -> String {
     [
         "#!/bin/sh".to_string(),
-        format!("# Submits facegear sweep {:?}: the array job, then the merge job after all its tasks succeed.", spec.sweep_name),
+        format!("# Submits facegear {}: the array job, then the merge job after all its tasks succeed.", what(spec)),
         "# Extra arguments go to both sbatch calls, the array's and the merge job's (e.g. --account=X). Written by `facegear slurm`.".into(),
         "set -eu".into(),
         format!("array=$(sbatch --parsable \"$@\" {})", q(&spec.array_script)),
