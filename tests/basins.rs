@@ -362,8 +362,8 @@ fn basins_attractors_the_chunks_find_are_numbered_as_in_one_run() {
     let o = go(&with_omega(&one, &["--threads", "2"]));
     assert!(o.status.success(), "{}", stderr(&o));
     let phase1 = stderr(&o);
-    assert!(phase1.contains("coarse cells in") && phase1.contains("5 attractor(s)"), "{phase1}");
-    assert!(stdout(&o).contains("7 attractor(s) over"), "two found by the chunks: {}", stdout(&o));
+    assert!(phase1.contains("coarse cells in") && phase1.contains("2 attractor(s)"), "{phase1}");
+    assert!(stdout(&o).contains("6 attractor(s) over"), "four found by the chunks: {}", stdout(&o));
     let out = dir.join("shards");
     for k in ["0/3", "1/3", "2/3"] {
         let o = go(&with_omega(&out, &["--shard", k, "--threads", "1"]));

@@ -6,8 +6,8 @@
 //! [`Catalog`] of attractors:
 //! 1. *first phase*, the same in every run, shard, resume and merge: the static equilibrium's
 //!    full response is attractor 0, then the cells of a coarse sub-grid ([`COARSE_SIDE`] ×
-//!    [`COARSE_SIDE`] evenly spread cells, fewer on a smaller grid) are classified against it
-//!    in parallel and recorded in cell order;
+//!    [`COARSE_SIDE`] evenly spread cells, fewer on a smaller grid) are classified and recorded
+//!    one by one in cell order (sequential: a fraction of a second);
 //! 2. *second phase*: the other cells, in chunks of [`CHUNK_CELLS`] in cell order (fixed by the
 //!    grid), each cell classified against the first phase's catalog, frozen, so that its outcome
 //!    depends on nothing else; every cell of every chunk is on the pool at once (no barrier), and
@@ -426,9 +426,14 @@ pub fn run(args: &BasinsArgs) -> anyhow::Result<ExitCode> {
     write_basins(dir, names[0], names[1], &cell_rows, &kv)?;
     write_attractors(dir, &attractor_rows, &kv)?;
     let fig = figure(&setup, &catalog, &attractor_rows, &fates);
-    for format in args.format.list() {
-        let bytes = basin_figure(&fig, format, args.size.unwrap_or(BASIN_SIZE))
-            .map_err(|e| anyhow::anyhow!("rendering the basin image: {e}"))?;
+    // The formats are drawn at once on the pool (the PNG and the SVG each take about a second
+    // of a 200 x 200 plane: serial time that would cap the speed-up).
+    let size = args.size.unwrap_or(BASIN_SIZE);
+    let images: Vec<_> = pool.pool.install(|| {
+        args.format.list().into_par_iter().map(|f| (f, basin_figure(&fig, f, size))).collect()
+    });
+    for (format, bytes) in images {
+        let bytes = bytes.map_err(|e| anyhow::anyhow!("rendering the basin image: {e}"))?;
         let path = dir.join(format!("basins.{}", format.extension()));
         std::fs::write(&path, bytes).with_context(|| format!("writing {}", path.display()))?;
     }
@@ -534,26 +539,23 @@ impl Pool {
 }
 
 /// The first phase, the same in every run, shard and merge: the static equilibrium's full
-/// response is attractor 0; the coarse cells are classified against it in parallel and recorded
-/// in cell order. Returns the catalog and the coarse cells' fates (in cell order).
+/// response is attractor 0, then the coarse cells are classified and recorded one by one in
+/// cell order, each against the catalog so far (on one thread: a coarse cell on an orbit an
+/// earlier one found is captured, not analysed in full; 65 starts, a fraction of a second).
+/// Returns the catalog and the coarse cells' fates (in cell order).
 fn first_phase(setup: &Setup, pool: &mut Pool) -> anyhow::Result<(Catalog<12>, Vec<CellFate>)> {
     let t1 = Instant::now();
     let cfg = response_config(&setup.settings.analysis, false);
     let mut catalog = Catalog::new(setup.scale, BASIN_MATCH);
-    let r0 = {
-        let ws = pool.workspaces[0].get_mut().unwrap_or_else(|e| e.into_inner());
-        ws.run(&setup.params, setup.omega, None, &cfg).map_err(bad)?
-    };
-    catalog.add(r0);
+    let ws = pool.workspaces[0].get_mut().unwrap_or_else(|e| e.into_inner());
+    catalog.add(ws.run(&setup.params, setup.omega, None, &cfg).map_err(bad)?);
     let coarse = setup.plane.coarse_cells();
-    let outcomes: Vec<Outcome<12>> = pool.pool.install(|| {
-        coarse
-            .par_iter()
-            .with_max_len(1)
-            .map(|&c| pool.classify(setup, &catalog, c))
-            .collect::<Result<_, _>>()
-    })?;
-    let fates: Vec<CellFate> = outcomes.into_iter().map(|o| catalog.record(o).into()).collect();
+    let mut fates = Vec::with_capacity(coarse.len());
+    for &c in &coarse {
+        let x0 = setup.plane.start(&setup.base, c);
+        let outcome = ws.classify_start(&catalog, &setup.params, setup.omega, &x0, &cfg);
+        fates.push(catalog.record(outcome.map_err(bad)?).into());
+    }
     eprintln!(
         "facegear: phase 1: the static equilibrium and {} coarse cells in {:.2} s, {} attractor(s)",
         coarse.len(),
@@ -891,7 +893,7 @@ fn resolved_json(setup: &Setup) -> Value {
             "coarse_side": COARSE_SIDE,
             "coarse_cells": p.coarse_cells().len(),
             "chunk_cells": CHUNK_CELLS,
-            "rule": "first phase: the static equilibrium's full response is attractor 0, then the coarse sub-grid's cells are classified against it and recorded in cell order; second phase: every other cell is classified against the first phase's catalog (frozen) and recorded in chunks of chunk_cells in cell order, each chunk into its own copy of that catalog; join: the chunks' own attractors are matched chunk by chunk against the catalog so far, so ids go by first cell",
+            "rule": "first phase: the static equilibrium's full response is attractor 0, then the coarse sub-grid's cells are classified and recorded one by one in cell order, each against the catalog so far; second phase: every other cell is classified against the first phase's catalog (frozen) and recorded in chunks of chunk_cells in cell order, each chunk into its own copy of that catalog; join: the chunks' own attractors are matched chunk by chunk against the catalog so far, so ids go by first cell",
         },
         "matching": {
             "scale": setup.scale, "rel_tol": m.rel_tol, "set_rel_tol": m.set_rel_tol,
@@ -1032,5 +1034,25 @@ mod tests {
         assert!(c.windows(2).all(|w| w[0] < w[1]), "cell order");
         assert_eq!(big.index(c[0]), (12, 1));
         assert_eq!(big.index(c[63]), (187, 15));
+    }
+
+    #[test]
+    fn the_second_phase_chunks_are_fixed_by_the_grid_and_cover_every_other_cell() {
+        let p = Plane { states: [5, 11], range: [(0.0, 1.0), (0.0, 1.0)], cells: [40, 30] };
+        let chunks = second_phase_chunks(&p);
+        let coarse = p.coarse_cells();
+        assert_eq!(chunks.len(), (1200 - 64usize).div_ceil(CHUNK_CELLS));
+        assert!(chunks[..chunks.len() - 1].iter().all(|c| c.len() == CHUNK_CELLS));
+        let all: Vec<usize> = chunks.concat();
+        assert!(all.windows(2).all(|w| w[0] < w[1]), "cell order");
+        assert_eq!(all.len() + coarse.len(), p.len());
+        assert!(coarse.iter().all(|c| !all.contains(c)));
+        let bad = |n: u32| bad_message(check_shard_count(&chunks, n, "--shard 0/N"));
+        assert!(check_shard_count(&chunks, chunks.len() as u32, "--shard").is_ok());
+        assert!(bad(chunks.len() as u32 + 1).contains("--shard 0/N: the plane has only 5 chunk(s)"));
+        // A plane of coarse cells only has no chunk; one shard still runs it.
+        let tiny = Plane { cells: [8, 8], ..p };
+        assert!(second_phase_chunks(&tiny).is_empty());
+        assert!(check_shard_count(&[], 1, "--shard").is_ok());
     }
 }

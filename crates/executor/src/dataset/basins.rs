@@ -436,4 +436,34 @@ mod tests {
         assert!(a.column(12).is_null(0), "first_cell null: the static equilibrium's start");
         let _ = std::fs::remove_dir_all(&dir);
     }
+
+    #[test]
+    fn chunks_round_trip_are_checked_against_the_fingerprint_and_copied_once() {
+        let dir = scratch("chunks");
+        let rows = vec![
+            CellRow { cell: 3, ix: 3, iy: 0, x: 0.5, y: -1.0, attractor: 2, captured_after: None },
+            CellRow {
+                cell: 4,
+                ix: 0,
+                iy: 1,
+                x: 1.5,
+                y: 1.0,
+                attractor: 0,
+                captured_after: Some(9),
+            },
+        ];
+        let chunk = Chunk { index: 1, rows, new_first_cells: vec![3] };
+        write_chunk(&dir, "lam", "dlam", &chunk, "abc").unwrap();
+        std::fs::write(dir.join(CELLS_DIR).join(".chunk-000002.parquet.basins.tmp"), b"x").unwrap();
+        assert_eq!(read_chunks(&dir, "lam", "dlam", "abc").unwrap(), vec![chunk.clone()]);
+        let e = read_chunks(&dir, "lam", "dlam", "other").unwrap_err();
+        assert!(e.to_string().contains("another basins run"), "{e}");
+        assert_eq!(remove_chunk_temps(&dir).unwrap(), 1);
+        let to = scratch("chunks-copy");
+        assert_eq!(copy_chunks(&dir, &to).unwrap(), 1);
+        assert_eq!(read_chunks(&to, "lam", "dlam", "abc").unwrap(), vec![chunk]);
+        assert!(copy_chunks(&dir, &to).unwrap_err().to_string().contains("two inputs"));
+        let _ = std::fs::remove_dir_all(&dir);
+        let _ = std::fs::remove_dir_all(&to);
+    }
 }
