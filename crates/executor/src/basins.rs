@@ -30,7 +30,6 @@ use anyhow::Context;
 use clap::Parser;
 use facegear_core::attractors::{Catalog, Fate, Kind, MatchConfig, Outcome};
 use facegear_core::model::{FaceGear, State, STATE_NAMES};
-use facegear_core::response::Response;
 use facegear_core::Params;
 use facegear_planner::text_fingerprint;
 use rayon::prelude::*;
@@ -548,7 +547,8 @@ fn first_phase(setup: &Setup, pool: &mut Pool) -> anyhow::Result<(Catalog<12>, V
     let cfg = response_config(&setup.settings.analysis, false);
     let mut catalog = Catalog::new(setup.scale, BASIN_MATCH);
     let ws = pool.workspaces[0].get_mut().unwrap_or_else(|e| e.into_inner());
-    catalog.add(ws.run(&setup.params, setup.omega, None, &cfg).map_err(bad)?);
+    let r0 = ws.run(&setup.params, setup.omega, None, &cfg).map_err(bad)?;
+    ws.add_refined(&mut catalog, &setup.params, setup.omega, r0).map_err(bad)?;
     let coarse = setup.plane.coarse_cells();
     let mut fates = Vec::with_capacity(coarse.len());
     for &c in &coarse {
@@ -575,7 +575,7 @@ fn second_phase_chunks(plane: &Plane) -> Vec<Vec<usize>> {
 }
 
 /// The full responses of the cells that found a new attractor in a chunk of this process.
-type NewResponses = BTreeMap<usize, Response<12>>;
+type NewResponses = BTreeMap<usize, Outcome<12>>;
 
 /// The second phase over the chunks `mine`: every cell classified against the first phase's
 /// catalog (frozen, so a cell's outcome depends on nothing else), all cells of all chunks on
@@ -648,10 +648,8 @@ fn record_chunk(
     let mut new_first_cells = Vec::new();
     let mut rows = Vec::with_capacity(cells.len());
     for (&c, outcome) in cells.iter().zip(outcomes) {
-        let response = match &outcome {
-            Outcome::Analysed(r) => Some((**r).clone()),
-            Outcome::Captured { .. } => None,
-        };
+        // The outcome itself (response and refined cycle), for the join.
+        let response = matches!(outcome, Outcome::Analysed { .. }).then(|| outcome.clone());
         let fate = local.record(outcome);
         if fate.new {
             new_first_cells.push(c as u64);
@@ -705,10 +703,10 @@ fn join(
             .collect::<Result<_, _>>()
     })?;
     for (c, outcome) in rerun {
-        let Outcome::Analysed(r) = outcome else {
+        if !matches!(outcome, Outcome::Analysed { .. }) {
             anyhow::bail!("cell {c} found a new attractor, but run again it was captured");
-        };
-        responses.insert(c, *r);
+        }
+        responses.insert(c, outcome);
     }
     let mut fates: Vec<Option<CellFate>> = vec![None; plane.len()];
     // The first phase's starts: the static equilibrium's, then the coarse cells in cell order.
@@ -726,8 +724,9 @@ fn join(
     for chunk in chunks {
         let mut map: Vec<usize> = (0..n1).collect();
         for &f in &chunk.new_first_cells {
-            let r = responses.remove(&(f as usize)).context("a new attractor's response")?;
-            let (id, new) = catalog.add(r);
+            let o = responses.remove(&(f as usize)).context("a new attractor's response")?;
+            let fate = catalog.record(o);
+            let (id, new) = (fate.attractor, fate.new);
             if new {
                 first_cells.push(Some(f));
             }

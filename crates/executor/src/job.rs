@@ -153,6 +153,25 @@ impl Workspace {
         Ok((cat, fates))
     }
 
+    /// Adds response `r` at `omega` to `catalog`, its periodic cycle refined by Newton with this
+    /// workspace's solvers ([`Catalog::add_refined`]): how a usual start enters a catalog.
+    pub fn add_refined(
+        &mut self,
+        catalog: &mut Catalog<12>,
+        params: &Params,
+        omega: f64,
+        r: Response<12>,
+    ) -> Result<(usize, bool), ModelError> {
+        let sys = FaceGear::new(params, omega)?;
+        Ok(match self.method {
+            Method::Rk4 | Method::Rk6 | Method::Rk8 => {
+                catalog.add_refined(&sys, &self.rk4, &self.rk4_tangent, r)
+            }
+            Method::Dp5 => catalog.add_refined(&sys, &self.dp5, &self.dp5_tangent, r),
+            Method::Gear => catalog.add_refined(&sys, &self.bdf, &self.bdf_tangent, r),
+        })
+    }
+
     /// The real Floquet multiplier nearest −1 of the period-`n` orbit nearest `x` at `omega`
     /// (`facegear_core::analysis::bifurcation::flip_multiplier`), with fresh solvers of this
     /// workspace's settings; `None` when Newton fails.
