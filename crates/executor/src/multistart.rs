@@ -2,10 +2,12 @@
 //! the starts of a job, its attractors as rows, and what they cost.
 //!
 //! Start 0 is the job's usual start (the static equilibrium, or the chain's warm start): its
-//! response is the summary row and attractor 0, exactly as with one start. A warm-started job's
-//! start 1 is the static equilibrium (the cold start the chain did not take). The others are
-//! seeded states in [`FaceGear::start_box`], drawn from `[analysis] seed`, the job id and the
-//! start's index alone ([`seeded_start`]), so that threads, shards and resumes draw the same.
+//! response is the summary row and attractor 0, exactly as with one start. In a chain, the next
+//! starts are the final states of the previous job's other attractors ([`next_neighbours`]);
+//! then, for a warm-started job, the static equilibrium (the cold start the chain did not
+//! take). The others are seeded states in [`FaceGear::start_box`], drawn from `[analysis] seed`,
+//! the job id and the start's index alone ([`seeded_start`]), so that threads, shards and
+//! resumes draw the same.
 
 use facegear_core::attractors::{seeded_start, Catalog, Fate, Kind};
 use facegear_core::model::{FaceGear, State, STATE_NAMES};
