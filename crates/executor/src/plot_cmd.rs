@@ -169,14 +169,6 @@ pub struct DatasetView {
     pub attractors: BTreeMap<u64, Vec<dataset::attractors::AttractorRow>>,
 }
 
-/// The short figure label of a bifurcation type (`PD`, `F`, `NS`, …).
-pub fn short_type(kind: &str) -> &'static str {
-    facegear_core::analysis::bifurcation::Kind::ALL
-        .iter()
-        .find(|k| k.as_str() == kind)
-        .map_or("?", |k| k.short())
-}
-
 /// A label for an axis column.
 pub fn axis_label(key: &str) -> String {
     match key {
@@ -456,7 +448,10 @@ impl DatasetView {
                         // Located points only: a candidate no trial was spent on is a grid
                         // bracket, not a point.
                         .filter(|b| b.axis == chain && ids.contains(&b.job_lo) && b.is_located())
-                        .map(|b| AxisMark { x: b.omega, label: short_type(&b.kind).into() })
+                        .map(|b| AxisMark {
+                            x: b.omega,
+                            label: crate::plot::short_type(&b.kind).into(),
+                        })
                         .collect();
                     // Where a multi-start job found several attractors.
                     let coexisting: Vec<f64> = rows

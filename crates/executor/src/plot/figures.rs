@@ -10,7 +10,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::palette::{
     attractor_count_colour, class_colour, contact_colour, legend_attractor_counts, legend_classes,
-    legend_contacts,
+    legend_contacts, mark_colour, short_type,
 };
 use super::render::{de, render, Figure, Format, FAMILY};
 use super::PlotError;
@@ -241,21 +241,6 @@ pub struct MapMark {
     pub kind: String,
     /// Located to `locate_tol` (a larger dot), or a grid-bracketed candidate.
     pub located: bool,
-}
-
-/// The colour of a bifurcation type's marks on regime maps (black-edged dots over the class
-/// colours).
-pub fn mark_colour(kind: &str) -> [u8; 3] {
-    match kind {
-        "period-doubling" => [0, 0, 0],
-        "fold" => [255, 255, 255],
-        "neimark-sacker" => [255, 221, 0],
-        "grazing" => [0, 210, 210],
-        "chaos-onset" => [230, 0, 230],
-        "chaos-end" => [255, 160, 200],
-        "jump" => [130, 130, 130],
-        _ => [70, 70, 70],
-    }
 }
 
 fn check_len(what: &'static str, expected: usize, got: usize) -> Result<(), PlotError> {
@@ -1069,16 +1054,10 @@ impl Figure for RegimeMapFigure {
         }
         if !kinds.is_empty() {
             entries.push((Swatch::Heading, "bifurcations".into()));
-            let short = |k: &str| {
-                facegear_core::analysis::bifurcation::Kind::ALL
-                    .iter()
-                    .find(|x| x.as_str() == k)
-                    .map_or("?", |x| x.short())
-            };
             for k in kinds {
                 entries.push((
                     Swatch::Ring(mark_colour(k), radius(true)),
-                    format!("{k} ({})", short(k)),
+                    format!("{k} ({})", short_type(k)),
                 ));
             }
             if self.marks.iter().any(|m| !m.located) {

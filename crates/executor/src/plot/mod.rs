@@ -26,7 +26,7 @@ pub use figures::{
     MapColouring, MapLine, MapMark, RegimeCell, RegimeMapFigure, ResponseFigure, BIFURCATION_SIZE,
     CURVE_SIZE, REGIME_MAP_SIZE, RESPONSE_SIZE,
 };
-pub use palette::attractor_count_label;
+pub use palette::{attractor_count_label, short_type};
 pub use render::Format;
 
 /// Why a figure could not be produced.

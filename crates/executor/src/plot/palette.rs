@@ -133,6 +133,29 @@ pub fn legend_attractor_counts<'a>(
     v.into_iter().map(|c| (c.to_string(), attractor_count_colour(c))).collect()
 }
 
+/// The colour of a bifurcation type's marks on regime maps (black-edged dots over the class
+/// colours).
+pub fn mark_colour(kind: &str) -> [u8; 3] {
+    match kind {
+        "period-doubling" => [0, 0, 0],
+        "fold" => [255, 255, 255],
+        "neimark-sacker" => [255, 221, 0],
+        "grazing" => [0, 210, 210],
+        "chaos-onset" => [230, 0, 230],
+        "chaos-end" => [255, 160, 200],
+        "jump" => [130, 130, 130],
+        _ => [70, 70, 70],
+    }
+}
+
+/// The short figure label of a bifurcation type (`PD`, `F`, `NS`, …; `?` for an unknown name).
+pub fn short_type(kind: &str) -> &'static str {
+    facegear_core::analysis::bifurcation::Kind::ALL
+        .iter()
+        .find(|k| k.as_str() == kind)
+        .map_or("?", |k| k.short())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -357,7 +357,7 @@ fn regime_maps_draw_bifurcation_points_one_colour_per_type() {
     let bytes = regime_map_figure(&fig, Format::Png, REGIME_MAP_SIZE).unwrap();
     write_debug("regime-marks.png", &bytes);
     let (w, h) = REGIME_MAP_SIZE;
-    let yellow = |c: [u8; 3]| c == super::figures::mark_colour("neimark-sacker");
+    let yellow = |c: [u8; 3]| c == super::palette::mark_colour("neimark-sacker");
     let plot_w = w as i32 - 265;
     let before = count(&decode(&plain), 0, 0, plot_w, h as i32, yellow);
     let after = count(&decode(&bytes), 0, 0, plot_w, h as i32, yellow);
