@@ -15,7 +15,7 @@ if [ -z "${OUT:-}" ]; then
   OUT=$(mktemp -d /tmp/facegear-identical.XXXXXX)
   trap 'rm -rf "$OUT"' EXIT
 fi
-python3 -c "import pyarrow" 2>/dev/null || python3 -m pip install --quiet pyarrow
+python3 -c "import pyarrow, numpy" 2>/dev/null || python3 -m pip install --quiet pyarrow numpy
 status=0
 for s in $SWEEPS; do
   name=$(basename "$s" .toml)

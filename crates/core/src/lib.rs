@@ -16,6 +16,7 @@
 //! - [`analysis`] and [`response`]: Poincaré points, spectrum, Lyapunov exponent, 0-1 test,
 //!   classification and tooth contact, and the driver of one operating point.
 //! - [`continuation`]: periodic orbits followed through folds by shooting and pseudo-arclength.
+//! - [`roots`]: the one root finder (Illinois) of crossings, special points and bifurcations.
 //! - [`attractors`]: the coexisting attractors of one operating point from several starts,
 //!   with early stopping and basin fractions.
 //!
@@ -54,6 +55,7 @@ pub mod dimensional;
 pub mod model;
 pub mod params;
 pub mod response;
+pub mod roots;
 pub mod solver;
 pub mod system;
 pub mod systems;

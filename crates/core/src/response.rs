@@ -24,6 +24,7 @@ use crate::analysis::classify::{
 };
 use crate::analysis::contact::{classify_contact, Contact, ContactFractions, RegionClock};
 use crate::analysis::lyapunov::{initial_tangent, LyapunovAccumulator, Tangent, TangentState};
+use crate::analysis::monodromy::monodromy;
 use crate::analysis::poincare::{analyse_section, detect_period, section_tolerance, PeriodConfig};
 use crate::analysis::settling::{collapsed_period, remaining_drift, stationary};
 use crate::analysis::spectrum::{Line, Spectrum, SpectrumWorkspace};
@@ -549,41 +550,6 @@ where
     Ok(())
 }
 
-/// The monodromy matrix `Φ` over `n` periods from `x` at `τ = k0 T`, a column per tangent run
-/// from the unit vectors (the dead-zone field is continuous, so `Φ` is the plain product of the
-/// pieces' flows). `None` when a tangent run fails.
-fn monodromy<const N: usize, const M: usize, S, T>(
-    sys: &S,
-    tangent: &mut T,
-    k0: u64,
-    x: &Vector<N>,
-    n: u32,
-    stats: &mut SolverStats,
-) -> Option<Matrix<N>>
-where
-    S: ForcedSystem<N>,
-    T: Solver<M>,
-    for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
-{
-    let tsys = Tangent::new(sys);
-    let period = sys.period();
-    let mut phi = Matrix::<N>::zeros();
-    for i in 0..N {
-        let mut e = Vector::<N>::zeros();
-        e[i] = 1.0;
-        tangent.reset(k0 as f64 * period, &<Tangent<'_, S> as TangentState<N, M>>::pack(x, &e));
-        let ok = (1..=u64::from(n))
-            .all(|k| tangent.advance(&tsys, (k0 + k) as f64 * period, &mut NoObserver).is_ok());
-        *stats += tangent.stats();
-        if !ok {
-            return None;
-        }
-        let (_, v) = <Tangent<'_, S> as TangentState<N, M>>::split(tangent.state());
-        phi.set_column(i, &v);
-    }
-    Some(phi)
-}
-
 /// The Floquet multipliers of a periodic orbit: the eigenvalues of its monodromy matrix
 /// (nalgebra's real Schur form), sorted by decreasing modulus, and `ln ρ(Φ) / (n T)`.
 #[derive(Debug, Clone, PartialEq)]
@@ -1088,8 +1054,10 @@ impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
         if let Some(n) = periods.strict.or(periods.loose).filter(|_| M == 2 * N) {
             let saved = (tangent.time(), *tangent.state());
             let mut extra = SolverStats::default();
-            found.floquet = monodromy(sys, tangent, k_end, &self.final_state, n, &mut extra)
-                .map(|phi| Floquet::of(&phi, n, self.period));
+            found.floquet =
+                monodromy(sys, tangent, k_end, &self.final_state, n, &mut NoObserver, &mut extra)
+                    .ok()
+                    .map(|m| Floquet::of(&m.phi, n, self.period));
             self.stats += extra;
             if route == Route::Tangent {
                 tangent.reset(saved.0, &saved.1);

@@ -54,11 +54,11 @@ use crate::dataset::{self, DirLock};
 use crate::failure::{bad, bad_input};
 use crate::job::{job_class, response_config, Workspace};
 use crate::manifest::{self, params_json, solver_json, GIT_REVISION, VERSION};
+use crate::output::{check_output_location, resolve_shard, resolve_threads, shard_dir, Shard};
 use crate::plot::basins::{basin_figure, BasinAttractor, BasinFigure, BASIN_SIZE};
 use crate::plot::format_sig;
 use crate::response_cmd::{check_omega, load_params, run_settings, RunSettings};
 use crate::signals::Interrupt;
-use crate::sweep::{check_output_location, resolve_shard, resolve_threads, shard_dir, Shard};
 
 /// Largest number of cells along either side of `--grid`.
 pub const GRID_MAX_SIDE: usize = 2048;

@@ -29,8 +29,7 @@ use crate::cli::BifurcationsArgs;
 use crate::dataset::bifurcations::{counts_by_type, read_bifurcations, BifurcationRow};
 use crate::dataset::SummaryRow;
 use crate::failure::bad;
-use crate::job::{job_class, Workspace};
-use crate::sweep::job_base;
+use crate::job::{job_base, job_class, Workspace};
 
 /// The cost of locating, for the manifest and the log.
 #[derive(Debug, Default)]

@@ -32,8 +32,8 @@ use crate::dataset::{self, DirLock};
 use crate::failure::{bad, bad_input};
 use crate::job::Workspace;
 use crate::manifest;
+use crate::output::{check_output_location, resolve_shard, resolve_threads, shard_dir, Shard};
 use crate::signals::Interrupt;
-use crate::sweep::{check_output_location, resolve_shard, resolve_threads, shard_dir, Shard};
 
 /// Newton tolerance of the start orbit, `|Pⁿ(x) − x| ≤ tol (1 + |x|)`.
 const START_TOL: f64 = 1e-11;

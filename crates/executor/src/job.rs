@@ -10,7 +10,30 @@ use facegear_core::response::{
 };
 use facegear_core::solver::{Bdf, BdfConfig, Dp5, Dp5Config, Rk4, Rk4Config};
 use facegear_core::{BacklashModel, Params};
-use facegear_planner::{AnalysisSettings, Method, SolverSettings};
+use facegear_planner::{AnalysisSettings, Method, Plan, SolverSettings};
+
+use crate::dataset::PointsBatch;
+
+/// `$body` with `$plain`, `$tangent` bound to the workspace's solver pair of its method: the
+/// one place where the method picks the solver types (each arm is `$body` at other types).
+macro_rules! with_solvers {
+    ($ws:expr, |$plain:ident, $tangent:ident| $body:expr) => {
+        match $ws.method {
+            Method::Rk4 | Method::Rk6 | Method::Rk8 => {
+                let ($plain, $tangent) = (&mut $ws.rk4, &mut $ws.rk4_tangent);
+                $body
+            }
+            Method::Dp5 => {
+                let ($plain, $tangent) = (&mut $ws.dp5, &mut $ws.dp5_tangent);
+                $body
+            }
+            Method::Gear => {
+                let ($plain, $tangent) = (&mut $ws.bdf, &mut $ws.bdf_tangent);
+                $body
+            }
+        }
+    };
+}
 
 /// Every solver's state (plain 12-state and tangent 24-state) and the analysis workspace.
 pub struct Workspace {
@@ -108,17 +131,9 @@ impl Workspace {
         self.last_steps =
             self.method.is_fixed_step().then(|| self.rk4.config().steps_for_system(&sys));
         let ws = &mut self.analysis;
-        Ok(match self.method {
-            Method::Rk4 | Method::Rk6 | Method::Rk8 => {
-                run_response_with(&sys, &mut self.rk4, &mut self.rk4_tangent, &x0, &cfg, ws)
-            }
-            Method::Dp5 => {
-                run_response_with(&sys, &mut self.dp5, &mut self.dp5_tangent, &x0, &cfg, ws)
-            }
-            Method::Gear => {
-                run_response_with(&sys, &mut self.bdf, &mut self.bdf_tangent, &x0, &cfg, ws)
-            }
-        })
+        Ok(with_solvers!(self, |plain, tangent| run_response_with(
+            &sys, plain, tangent, &x0, &cfg, ws
+        )))
     }
 }
 
@@ -139,17 +154,9 @@ impl Workspace {
         cfg.clearance = sys.clearance().or(Some(params.b));
         let mut cat = Catalog::new(sys.attractor_scale(params.b), MatchConfig::default());
         let ws = &mut self.analysis;
-        let fates = match self.method {
-            Method::Rk4 | Method::Rk6 | Method::Rk8 => {
-                fill(&mut cat, &sys, &mut self.rk4, &mut self.rk4_tangent, usual, extra, &cfg, ws)
-            }
-            Method::Dp5 => {
-                fill(&mut cat, &sys, &mut self.dp5, &mut self.dp5_tangent, usual, extra, &cfg, ws)
-            }
-            Method::Gear => {
-                fill(&mut cat, &sys, &mut self.bdf, &mut self.bdf_tangent, usual, extra, &cfg, ws)
-            }
-        };
+        let fates = with_solvers!(self, |plain, tangent| fill(
+            &mut cat, &sys, plain, tangent, usual, extra, &cfg, ws
+        ));
         Ok((cat, fates))
     }
 
@@ -163,39 +170,29 @@ impl Workspace {
         r: Response<12>,
     ) -> Result<(usize, bool), ModelError> {
         let sys = FaceGear::new(params, omega)?;
-        Ok(match self.method {
-            Method::Rk4 | Method::Rk6 | Method::Rk8 => {
-                catalog.add_refined(&sys, &self.rk4, &self.rk4_tangent, r)
-            }
-            Method::Dp5 => catalog.add_refined(&sys, &self.dp5, &self.dp5_tangent, r),
-            Method::Gear => catalog.add_refined(&sys, &self.bdf, &self.bdf_tangent, r),
-        })
+        Ok(with_solvers!(self, |plain, tangent| catalog.add_refined(&sys, plain, tangent, r)))
     }
 
     /// The real Floquet multiplier nearest −1 of the period-`n` orbit nearest `x` at `omega`
     /// (`facegear_core::analysis::bifurcation::flip_multiplier`), with fresh solvers of this
-    /// workspace's settings; `None` when Newton fails.
-    pub fn flip_multiplier(&self, params: &Params, omega: f64, x: &State, n: u32) -> Option<f64> {
+    /// workspace's settings (copies of its own, which it leaves as they are); `None` when Newton
+    /// fails.
+    pub fn flip_multiplier(
+        &mut self,
+        params: &Params,
+        omega: f64,
+        x: &State,
+        n: u32,
+    ) -> Option<f64> {
         use facegear_core::analysis::bifurcation::flip_multiplier;
         use facegear_core::continuation::Shooter;
         let sys = FaceGear::new(params, omega).ok()?;
-        match self.method {
-            Method::Rk4 | Method::Rk6 | Method::Rk8 => {
-                let c = *self.rk4.config();
-                let mut sh = Shooter::new(Rk4::<12>::new(c), Rk4::<24>::new(c));
-                flip_multiplier(&sys, &mut sh, x, n)
-            }
-            Method::Dp5 => {
-                let c = *self.dp5.config();
-                let mut sh = Shooter::new(Dp5::<12>::new(c), Dp5::<24>::new(c));
-                flip_multiplier(&sys, &mut sh, x, n)
-            }
-            Method::Gear => {
-                let c = *self.bdf.config();
-                let mut sh = Shooter::new(Bdf::<12>::new(c), Bdf::<24>::new(c));
-                flip_multiplier(&sys, &mut sh, x, n)
-            }
-        }
+        with_solvers!(self, |plain, tangent| flip_multiplier(
+            &sys,
+            &mut Shooter::new(plain.clone(), tangent.clone()),
+            x,
+            n
+        ))
     }
 }
 
@@ -215,17 +212,48 @@ impl Workspace {
         let mut cfg = *cfg;
         cfg.clearance = sys.clearance().or(Some(params.b));
         let ws = &mut self.analysis;
-        Ok(match self.method {
-            Method::Rk4 | Method::Rk6 | Method::Rk8 => {
-                catalog.classify_start(&sys, &mut self.rk4, &mut self.rk4_tangent, x0, &cfg, ws)
-            }
-            Method::Dp5 => {
-                catalog.classify_start(&sys, &mut self.dp5, &mut self.dp5_tangent, x0, &cfg, ws)
-            }
-            Method::Gear => {
-                catalog.classify_start(&sys, &mut self.bdf, &mut self.bdf_tangent, x0, &cfg, ws)
-            }
-        })
+        Ok(with_solvers!(self, |plain, tangent| catalog
+            .classify_start(&sys, plain, tangent, x0, &cfg, ws)))
+    }
+}
+
+/// The parameter set of one job: the plan's, with the job's parameter-axis values applied (its
+/// backlash is applied by `Workspace::job_params`).
+pub(crate) fn job_base(plan: &Plan, job: &facegear_planner::Job) -> facegear_core::Params {
+    let mut p = plan.params.clone();
+    plan.grid.apply(&mut p, job);
+    p
+}
+
+/// Appends the section points of response `r` of `job` to `points` (the plan's output states,
+/// the job's axis columns `axes`, and `attractor` in multi-start datasets): the one place a
+/// points row is built.
+pub(crate) fn push_section_points(
+    points: &mut PointsBatch,
+    plan: &Plan,
+    job: &facegear_planner::Job,
+    axes: &[(String, f64)],
+    r: &Response<12>,
+    attractor: Option<u32>,
+) {
+    let mut values = vec![0.0; plan.output.states.len()];
+    let direction = job.direction.as_str();
+    for (k, x) in r.poincare.iter().enumerate() {
+        for (v, &i) in values.iter_mut().zip(&plan.output.states) {
+            *v = x[i];
+        }
+        points.push(
+            job.job_id,
+            job.omega,
+            job.backlash,
+            direction,
+            r.first_section + k as u32,
+            &values,
+        );
+        points.push_axes(axes);
+        if let Some(a) = attractor {
+            points.push_attractor(a);
+        }
     }
 }
 

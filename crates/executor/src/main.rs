@@ -11,9 +11,11 @@ mod continue_cmd;
 mod dataset;
 mod export;
 mod failure;
+mod handover;
 mod job;
 mod manifest;
 mod multistart;
+mod output;
 mod plot;
 mod plot_cmd;
 mod report;
@@ -22,6 +24,7 @@ mod signals;
 mod slurm;
 mod sweep;
 mod two_parameter;
+mod unit;
 
 use std::process::ExitCode;
 

@@ -8,7 +8,7 @@ use facegear_core::Params;
 use facegear_planner::{Plan, SolverSettings};
 use serde_json::{json, Value};
 
-use crate::sweep::Shard;
+use crate::output::Shard;
 
 /// The engine version.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -15,11 +15,10 @@ use facegear_core::response::{Response, ResponseConfig};
 use facegear_core::Params;
 use facegear_planner::{Job, Plan};
 
-use crate::chain::handover;
 use crate::dataset::attractors::AttractorRow;
 use crate::dataset::PointsBatch;
-use crate::job::{job_class, Workspace};
-use crate::sweep::push_section_points;
+use crate::handover::handover;
+use crate::job::{job_class, push_section_points, Workspace};
 
 /// The starts of a job besides its usual one: `initial_states − 1` states. First the final
 /// states of the chain neighbour's other attractors (`neighbours`: the attractors 1… of the job

@@ -5,48 +5,27 @@
 use std::collections::BTreeMap;
 use std::io::IsTerminal;
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use facegear_core::model::State;
-use facegear_core::response::{Response, ResponseConfig};
-use facegear_planner::{default_plan, parse_shard, plan_from_file, Plan, WorkUnit};
+use facegear_planner::{default_plan, plan_from_file, Plan};
 use rayon::prelude::*;
 
-use crate::chain::{handover, replay_units, Chains, JoinPoint};
+use crate::chain::{replay_units, Chains};
 use crate::cli::SweepArgs;
-use crate::dataset::attractors::AttractorRow;
 use crate::dataset::{self, Dataset, DatasetSpec, DirLock, PointsBatch, SideRows, SummaryRow};
 use crate::failure::{bad, bad_input};
-use crate::job::{response_config, Workspace};
+use crate::job::{job_base, response_config, Workspace};
 use crate::manifest;
-use crate::multistart::{job_attractors, StartStats};
+use crate::multistart::StartStats;
+use crate::output::{
+    check_disk, check_output_location, resolve_shard, resolve_threads, shard_dir, Shard,
+};
 use crate::signals::Interrupt;
-
-/// The rows of one work unit, sent from a worker to the writer.
-pub(crate) struct UnitResult {
-    pub unit_id: u64,
-    pub rows: Vec<SummaryRow>,
-    pub points: PointsBatch,
-    /// The bifurcations located between the unit's jobs (and its chain predecessor) and the
-    /// attractors of its jobs.
-    pub side: SideRows,
-    /// What the extra starts of its jobs cost.
-    pub starts: StartStats,
-}
-
-/// Which part of the plan this process runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Shard {
-    /// K, from 0.
-    pub index: u32,
-    /// N.
-    pub count: u32,
-}
+use crate::unit::{run_unit, UnitResult};
 
 /// When the writer commits what it holds: `--commit-units` units, or these, whichever first.
 const COMMIT_POINT_ROWS: usize = 200_000;
@@ -238,151 +217,6 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// `--threads`, else `SLURM_CPUS_PER_TASK`, else all cores.
-pub(crate) fn resolve_threads(flag: Option<usize>) -> anyhow::Result<usize> {
-    if let Some(n) = flag {
-        if n == 0 {
-            bad_input!("--threads must be at least 1, got 0");
-        }
-        return Ok(n);
-    }
-    if let Ok(v) = std::env::var("SLURM_CPUS_PER_TASK") {
-        return match v.trim().parse::<usize>() {
-            Ok(n) if n > 0 => Ok(n),
-            _ => bad_input!("SLURM_CPUS_PER_TASK must be a positive integer, got {v:?}"),
-        };
-    }
-    Ok(std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
-}
-
-/// `--shard K/N`, else a Slurm array task (`SLURM_ARRAY_TASK_ID` normalised with
-/// `SLURM_ARRAY_TASK_MIN`/`STEP`, of `SLURM_ARRAY_TASK_COUNT`), else a Kubernetes Indexed Job
-/// (`JOB_COMPLETION_INDEX` of `FACEGEAR_SHARD_COUNT`), else the whole plan.
-pub fn resolve_shard(flag: Option<&str>) -> anyhow::Result<Shard> {
-    if let Some(s) = flag {
-        let (index, count) = parse_shard(s)?;
-        return Ok(Shard { index, count });
-    }
-    let var = |name: &str| std::env::var(name).ok().filter(|v| !v.trim().is_empty());
-    let num = |name: &str, v: String| -> anyhow::Result<u32> {
-        match v.trim().parse::<u32>() {
-            Ok(n) => Ok(n),
-            Err(_) => bad_input!("{name} must be a non-negative integer, got {v:?}"),
-        }
-    };
-    if let (Some(id), Some(count)) = (var("SLURM_ARRAY_TASK_ID"), var("SLURM_ARRAY_TASK_COUNT")) {
-        let id = num("SLURM_ARRAY_TASK_ID", id)?;
-        let count = num("SLURM_ARRAY_TASK_COUNT", count)?;
-        let min = var("SLURM_ARRAY_TASK_MIN")
-            .map(|v| num("SLURM_ARRAY_TASK_MIN", v))
-            .transpose()?
-            .unwrap_or(0);
-        let step = var("SLURM_ARRAY_TASK_STEP")
-            .map(|v| num("SLURM_ARRAY_TASK_STEP", v))
-            .transpose()?
-            .unwrap_or(1)
-            .max(1);
-        if id < min || (id - min) % step != 0 {
-            bad_input!("SLURM_ARRAY_TASK_ID {id} is not in the array {min}..(step {step})");
-        }
-        let index = (id - min) / step;
-        if index >= count {
-            bad_input!("SLURM_ARRAY_TASK_ID {id} gives shard {index}, but SLURM_ARRAY_TASK_COUNT is {count}");
-        }
-        return Ok(Shard { index, count });
-    }
-    if let Some(idx) = var("JOB_COMPLETION_INDEX") {
-        let index = num("JOB_COMPLETION_INDEX", idx)?;
-        let Some(count) = var("FACEGEAR_SHARD_COUNT") else {
-            bad_input!("JOB_COMPLETION_INDEX is set but FACEGEAR_SHARD_COUNT (the Job's completions) is not");
-        };
-        let count = num("FACEGEAR_SHARD_COUNT", count)?;
-        if count == 0 || index >= count {
-            bad_input!("JOB_COMPLETION_INDEX {index} is not below FACEGEAR_SHARD_COUNT {count}");
-        }
-        return Ok(Shard { index, count });
-    }
-    Ok(Shard { index: 0, count: 1 })
-}
-
-/// One shard of N > 1 writes its own dataset below the sweep's directory, so shards sharing a
-/// filesystem never collide; `facegear merge` joins them.
-pub fn shard_dir(base: &Path, shard: Shard) -> PathBuf {
-    if shard.count > 1 {
-        base.join(format!("shard-{}-of-{}", shard.index, shard.count))
-    } else {
-        base.to_path_buf()
-    }
-}
-
-/// `dir` itself if it exists, else its nearest existing ancestor (`.` for a relative path none
-/// of whose ancestors exist): where the output directory will be created.
-fn nearest_existing_ancestor(dir: &Path) -> PathBuf {
-    let mut probe = dir.to_path_buf();
-    while !probe.exists() && probe.pop() {}
-    if probe.as_os_str().is_empty() {
-        probe = PathBuf::from(".");
-    }
-    probe
-}
-
-/// The nearest existing ancestor of `dir` must be a writable directory.
-pub(crate) fn check_output_location(dir: &Path) -> anyhow::Result<()> {
-    let probe = nearest_existing_ancestor(dir);
-    if !probe.is_dir() {
-        bad_input!("output directory {}: {} is not a directory", dir.display(), probe.display());
-    }
-    let c = std::ffi::CString::new(probe.as_os_str().as_encoded_bytes()).map_err(bad)?;
-    // SAFETY: `c` is a valid NUL-terminated path for the duration of the call.
-    if unsafe { libc::access(c.as_ptr(), libc::W_OK) } != 0 {
-        bad_input!("output directory {}: {} is not writable", dir.display(), probe.display());
-    }
-    Ok(())
-}
-
-/// Refuses a plan whose estimated output would not fit the free disk (before any work).
-fn check_disk(plan: &Plan, shard: Shard, dir: &Path) -> anyhow::Result<()> {
-    let need = plan.estimate().output_bytes_estimate / shard.count as u64;
-    let probe = nearest_existing_ancestor(dir);
-    if let Some(free) = free_bytes(&probe) {
-        if need > free {
-            bad_input!(
-                "grid too large for the disk: the output needs about {} but {} has {} free",
-                human_bytes(need),
-                probe.display(),
-                human_bytes(free)
-            );
-        }
-    }
-    Ok(())
-}
-
-fn free_bytes(path: &Path) -> Option<u64> {
-    let c = std::ffi::CString::new(path.as_os_str().as_encoded_bytes()).ok()?;
-    let mut st: libc::statvfs = unsafe { std::mem::zeroed() };
-    // SAFETY: valid path pointer and an out-parameter of the right type.
-    if unsafe { libc::statvfs(c.as_ptr(), &mut st) } != 0 {
-        return None;
-    }
-    Some(st.f_bavail as u64 * st.f_frsize as u64)
-}
-
-/// `12.3 MB`-style sizes for messages.
-pub fn human_bytes(n: u64) -> String {
-    let units = ["B", "kB", "MB", "GB", "TB", "PB"];
-    let mut v = n as f64;
-    let mut i = 0;
-    while v >= 1000.0 && i + 1 < units.len() {
-        v /= 1000.0;
-        i += 1;
-    }
-    if i == 0 {
-        format!("{n} B")
-    } else {
-        format!("{v:.1} {}", units[i])
-    }
-}
-
 struct Outcome {
     committed_jobs: usize,
     /// What locating the bifurcations cost in this run.
@@ -544,231 +378,6 @@ fn write_loop(
     }
 }
 
-/// Runs the jobs of one independent unit, each from the static equilibrium, and builds their rows.
-pub(crate) fn run_unit(
-    plan: &Plan,
-    unit: &WorkUnit,
-    ws: &mut Workspace,
-    cfg: &ResponseConfig,
-) -> UnitResult {
-    let runs: Vec<JobRun> = unit
-        .jobs
-        .iter()
-        .filter_map(|&id| plan.job(id))
-        .map(|job| run_job(plan, unit, &job, None, &[], ws, cfg))
-        .collect();
-    unit_result(plan, unit.unit_id, runs)
-}
-
-/// The rows of one unit from its job runs, in run order.
-pub(crate) fn unit_result(plan: &Plan, unit_id: u64, runs: Vec<JobRun>) -> UnitResult {
-    let n_points: usize = runs.iter().map(|r| r.points.len()).sum();
-    let mut points = PointsBatch::with_capacity(plan.output.states.len(), n_points);
-    points.axis_names = plan.grid.column_names().iter().map(|n| n.to_string()).collect();
-    points.axes = vec![Vec::with_capacity(n_points); points.axis_names.len()];
-    let mut rows = Vec::with_capacity(runs.len());
-    let (mut side, mut starts) = (SideRows::default(), StartStats::default());
-    for mut r in runs {
-        points.append(&mut r.points);
-        rows.push(r.row);
-        side.attractors.append(&mut r.attractors);
-        starts += r.starts;
-    }
-    UnitResult { unit_id, rows, points, side, starts }
-}
-
-/// The warm-up runs of a chain unit, in run order, the first from the static equilibrium (no
-/// exponent): the state the unit's first job starts from, and where the last run ended when on
-/// a periodic orbit (what the join with the segment before compares).
-pub(crate) fn warm_up(
-    plan: &Plan,
-    unit: &WorkUnit,
-    ws: &mut Workspace,
-    cfg: &ResponseConfig,
-) -> (Option<State>, Option<JoinPoint>) {
-    let warm_cfg = ResponseConfig { lyapunov: false, ..*cfg };
-    let (mut state, mut end) = (None, None);
-    for warm in unit.warmup_jobs.iter().filter_map(|&id| plan.job(id)) {
-        let r = catch_unwind(AssertUnwindSafe(|| {
-            let p = ws.job_params(&job_base(plan, &warm), warm.backlash)?;
-            ws.run(&p, warm.omega, state.as_ref(), &warm_cfg)
-        }));
-        (state, end) = match r {
-            Ok(Ok(resp)) if resp.status.as_str() == "ok" => {
-                (Some(handover(&resp.final_state)), JoinPoint::of(&resp))
-            }
-            _ => (None, None),
-        };
-    }
-    (state, end)
-}
-
-/// One job run: its summary row and points, and what a chain needs from it.
-pub(crate) struct JobRun {
-    pub row: SummaryRow,
-    pub points: PointsBatch,
-    /// The state the next job of a chain starts from: the final state rounded by
-    /// [`handover`] (`None`: the static equilibrium; always `None` in independent units and
-    /// after a job that did not end `ok`).
-    pub next: Option<State>,
-    /// Where the job ended, when on a periodic orbit (what a join compares).
-    pub end: Option<JoinPoint>,
-    /// Its attractors (empty with one start per job) and what its extra starts cost.
-    pub attractors: Vec<AttractorRow>,
-    pub starts: StartStats,
-    /// What the next job of a chain gets as further starts: the final states of attractors 1…
-    /// ([`crate::multistart::next_neighbours`]; empty with one start per job, in independent
-    /// units and after a job that did not end `ok`).
-    pub neighbours: Vec<State>,
-}
-
-/// Runs one job of `unit` from `start` (the static equilibrium when `None`) and builds its rows;
-/// `neighbours` are the further starts its chain neighbour hands it (multi-start sweeps).
-#[allow(clippy::too_many_arguments)] // the chain's two hand-overs beside the job's context
-pub(crate) fn run_job(
-    plan: &Plan,
-    unit: &WorkUnit,
-    job: &facegear_planner::Job,
-    start: Option<&State>,
-    neighbours: &[State],
-    ws: &mut Workspace,
-    cfg: &ResponseConfig,
-) -> JobRun {
-    let job_id = job.job_id;
-    let mut points =
-        PointsBatch::with_capacity(plan.output.states.len(), cfg.record_periods as usize);
-    let axis_names = plan.grid.column_names();
-    let (mut next, mut end) = (None, None);
-    let (mut attractors, mut starts) = (Vec::new(), StartStats::default());
-    let mut handed = Vec::new();
-    let multi = plan.analysis.initial_states > 1;
-    let started = Instant::now();
-    let outcome = catch_unwind(AssertUnwindSafe(|| {
-        fault_panic(job.omega);
-        let p = ws.job_params(&job_base(plan, job), job.backlash)?;
-        ws.run(&p, job.omega, start, cfg).map(|r| (r, p))
-    }));
-    let wall_ms = started.elapsed().as_secs_f64() * 1e3;
-    let direction = job.direction.as_str();
-    let mut row = SummaryRow {
-        job_id,
-        omega: job.omega,
-        backlash: job.backlash,
-        direction: direction.to_string(),
-        class: "unclassified".into(),
-        period: 0,
-        contact: crate::job::CONTACT_UNCLASSIFIED.into(),
-        wall_ms,
-        status: "failed".into(),
-        unit_id: unit.unit_id,
-        axes: axis_names.iter().zip(job.columns).map(|(n, v)| (n.to_string(), v)).collect(),
-        n_attractors: 1,
-        ..SummaryRow::default()
-    };
-    match outcome {
-        Ok(Ok((r, p))) => {
-            let status = r.status.as_str();
-            row.status = status.to_string();
-            row.message = crate::job::job_message(&p, job.omega, &r);
-            row.rhs_evals = r.stats.rhs_evals;
-            row.steps = r.stats.steps;
-            if status != "failed" {
-                row.class = r.class.as_str().into_owned();
-                row.period = r.period;
-                row.lle = r.lle;
-                row.lle_err = r.lle_err;
-                row.settled = r.settled;
-                row.transient_used = r.transient_used;
-                if let Some((re, im)) = r.floquet.as_ref().and_then(|f| f.critical()) {
-                    (row.mu_re, row.mu_im, row.mu_abs) = (Some(re), Some(im), Some(re.hypot(im)));
-                }
-                row.lam_min = r.lam_min;
-                row.lam_max = r.lam_max;
-                row.lam_rms = r.lam_rms;
-                row.lam_mean = r.load.lam_mean;
-                row.lam_std = r.load.lam_std;
-                row.lam_pp = r.load.lam_pp;
-                row.dlf = r.load.dlf;
-                row.zero_one_k = r.evidence.zero_one_k;
-                row.distinct_points = r.evidence.distinct_points as u32;
-                row.spectral_lines = r.evidence.line_count as u32;
-                row.broadband_fraction = r.evidence.broadband_fraction;
-                if status == "ok" {
-                    row.contact = r.contact.as_str().to_string();
-                    row.separation_fraction = Some(r.contact_fractions.separation);
-                    row.backside_fraction = Some(r.contact_fractions.back);
-                } else {
-                    row.class = "diverged".into();
-                }
-                push_section_points(&mut points, plan, job, &row.axes, &r, multi.then_some(0));
-                if multi {
-                    let found = catch_unwind(AssertUnwindSafe(|| {
-                        let warm = start.is_some();
-                        job_attractors(plan, job, &p, warm, neighbours, &r, ws, cfg, &mut points)
-                    }));
-                    match found {
-                        Ok(Ok(found)) => {
-                            row.n_attractors = found.rows.len() as u32;
-                            (attractors, starts) = (found.rows, found.stats);
-                            if unit.warm_start && status == "ok" {
-                                handed = found.neighbours;
-                            }
-                        }
-                        Ok(Err(e)) => row.message = Some(format!("extra starts: {e}")),
-                        Err(_) => row.message = Some("extra starts: internal error (panic)".into()),
-                    }
-                }
-                if unit.warm_start && status == "ok" {
-                    next = Some(handover(&r.final_state));
-                    end = JoinPoint::of(&r);
-                }
-            }
-        }
-        Ok(Err(model_error)) => row.message = Some(model_error.to_string()),
-        Err(panic) => {
-            let what = panic
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| panic.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "unknown panic".into());
-            row.message = Some(format!("internal error (panic): {what}"));
-        }
-    }
-    JobRun { row, points, next, end, attractors, starts, neighbours: handed }
-}
-
-/// Appends the section points of response `r` of `job` to `points` (the plan's output states,
-/// the job's axis columns `axes`, and `attractor` in multi-start datasets): the one place a
-/// points row is built.
-pub(crate) fn push_section_points(
-    points: &mut PointsBatch,
-    plan: &Plan,
-    job: &facegear_planner::Job,
-    axes: &[(String, f64)],
-    r: &Response<12>,
-    attractor: Option<u32>,
-) {
-    let mut values = vec![0.0; plan.output.states.len()];
-    let direction = job.direction.as_str();
-    for (k, x) in r.poincare.iter().enumerate() {
-        for (v, &i) in values.iter_mut().zip(&plan.output.states) {
-            *v = x[i];
-        }
-        points.push(
-            job.job_id,
-            job.omega,
-            job.backlash,
-            direction,
-            r.first_section + k as u32,
-            &values,
-        );
-        points.push_axes(axes);
-        if let Some(a) = attractor {
-            points.push_attractor(a);
-        }
-    }
-}
-
 /// `sweep --dry-run`: the plan in numbers and a time estimate from one or two calibration jobs
 /// (the grid's first and last), on stdout; writes nothing.
 fn dry_run(plan: &Plan, shard: Shard, units: u64, threads: usize) -> anyhow::Result<ExitCode> {
@@ -835,28 +444,6 @@ fn dry_run(plan: &Plan, shard: Shard, units: u64, threads: usize) -> anyhow::Res
     }
     println!("dry run: nothing was written");
     Ok(ExitCode::SUCCESS)
-}
-
-/// The parameter set of one job: the plan's, with the job's parameter-axis values applied (its
-/// backlash is applied by `Workspace::job_params`).
-pub(crate) fn job_base(plan: &Plan, job: &facegear_planner::Job) -> facegear_core::Params {
-    let mut p = plan.params.clone();
-    plan.grid.apply(&mut p, job);
-    p
-}
-
-/// Test hook (RELIABILITY.md): with `FACEGEAR_FAULT_PANIC_OMEGA=<ω_h>` set, the job at that ω_h
-/// panics, to prove that a panicking job becomes a `failed` row. Read once; unset, it costs a load.
-fn fault_panic(omega: f64) {
-    static AT: std::sync::OnceLock<Option<f64>> = std::sync::OnceLock::new();
-    let at = AT.get_or_init(|| {
-        std::env::var("FACEGEAR_FAULT_PANIC_OMEGA").ok().and_then(|v| v.trim().parse().ok())
-    });
-    if let Some(w) = *at {
-        if (omega - w).abs() <= 1e-12 * w.abs() {
-            panic!("FACEGEAR_FAULT_PANIC_OMEGA: injected panic at omega_h = {omega}");
-        }
-    }
 }
 
 /// indicatif on a terminal; a plain log line every few seconds elsewhere.

@@ -119,18 +119,7 @@ fn fingerprint(
 
 /// Reads a continuation file (a relative `model.params` is found beside it).
 pub fn continuation_from_file(path: &Path) -> Result<ContinuationPlan, PlanError> {
-    let origin = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|cause| PlanError::Io {
-        origin: origin.clone(),
-        line: None,
-        key: "file".to_string(),
-        path: path.to_path_buf(),
-        cause,
-    })?;
-    let base = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
+    let (text, origin, base) = document::read_file(path)?;
     continuation_from_str(&text, &origin, base)
 }
 

@@ -1,6 +1,8 @@
 //! A small document tree shared by TOML and JSON input, each value carrying its 1-based line
 //! (TOML only), and typed readers whose errors name the full dotted key and the line.
 
+use std::path::Path;
+
 use crate::error::{line_of, unknown_key_message, PlanError};
 use toml::de::{DeTable, DeValue};
 use toml::Spanned;
@@ -60,6 +62,29 @@ impl Table {
     pub(crate) fn get(&self, key: &str) -> Option<&Entry> {
         self.entries.iter().find(|e| e.key == key)
     }
+}
+
+/// A sweep or continuation file's text, its name for errors (`origin`) and the directory a
+/// relative `model.params` path is looked up in (the file's own; `.` for a bare file name).
+pub(crate) fn read_file(path: &Path) -> Result<(String, String, &Path), PlanError> {
+    let origin = path.display().to_string();
+    let text = read_text(path, &origin)?;
+    let base = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    Ok((text, origin, base))
+}
+
+/// The text of an input file; a read error names it (`origin`) and the key `file`.
+pub(crate) fn read_text(path: &Path, origin: &str) -> Result<String, PlanError> {
+    std::fs::read_to_string(path).map_err(|cause| PlanError::Io {
+        origin: origin.to_string(),
+        line: None,
+        key: "file".to_string(),
+        path: path.to_path_buf(),
+        cause,
+    })
 }
 
 /// Parses a TOML document into a [`Table`].

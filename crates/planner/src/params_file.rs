@@ -672,13 +672,7 @@ pub fn load_param_set(path: &Path) -> Result<ParamSet, PlanError> {
     let format = Format::from_path(path).ok_or_else(|| {
         PlanError::invalid(&origin, None, "file", "a parameter file must end in .toml or .json")
     })?;
-    let text = std::fs::read_to_string(path).map_err(|cause| PlanError::Io {
-        origin: origin.clone(),
-        line: None,
-        key: "file".to_string(),
-        path: path.to_path_buf(),
-        cause,
-    })?;
+    let text = crate::document::read_text(path, &origin)?;
     param_set_from_str(&text, format, &origin)
 }
 

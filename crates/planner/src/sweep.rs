@@ -37,18 +37,7 @@ pub fn default_plan() -> Result<Plan, PlanError> {
 
 /// Reads a sweep file; a `model.params` file is found relative to the sweep file's directory.
 pub fn plan_from_file(path: &Path) -> Result<Plan, PlanError> {
-    let origin = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|cause| PlanError::Io {
-        origin: origin.clone(),
-        line: None,
-        key: "file".to_string(),
-        path: path.to_path_buf(),
-        cause,
-    })?;
-    let base = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
+    let (text, origin, base) = document::read_file(path)?;
     plan_from_str(&text, &origin, base)
 }
 

@@ -17,15 +17,15 @@
 //! | `unresolved` | trials ran and did not narrow the bracket to the tolerance (a change no trial was spent on keeps its grid type, bracketed by the grid step) |
 //!
 //! [`Locator`] narrows the bracket with trial results: on a multiplier test function by the
-//! Illinois rule ([`crate::continuation::events::illinois_trial`], the one secant step of the
-//! crate, with the retained end's value halved), and where no value exists (a class change with
+//! Illinois rule ([`crate::roots::illinois_trial`], the one secant step of the crate, with the
+//! retained end's value halved), and where no value exists (a class change with
 //! no multiplier, or a trial on the far side without one) by bisection on the class. A trial
 //! that is neither the from- nor the to-response narrows from the far side (the from-response
 //! ends before it).
 
 use crate::analysis::lyapunov::{Tangent, TangentState};
-use crate::continuation::events::illinois_trial;
 use crate::continuation::Shooter;
+use crate::roots::illinois_trial;
 use crate::solver::Solver;
 use crate::system::{ForcedSystem, Vector};
 
@@ -388,9 +388,10 @@ impl Locator {
         if self.done() {
             return None;
         }
+        let mid = 0.5 * (self.lo.x + self.hi.x);
         let x = match (self.f_lo, self.f_hi) {
-            (Some(a), Some(b)) => illinois_trial(self.lo.x, a, self.hi.x, b),
-            _ => 0.5 * (self.lo.x + self.hi.x),
+            (Some(a), Some(b)) => illinois_trial(self.lo.x, a, self.hi.x, b).unwrap_or(mid),
+            _ => mid,
         };
         // A trial that would not narrow (rounding at the end of the bracket) is the midpoint.
         let (a, b) = (self.lo.x.min(self.hi.x), self.lo.x.max(self.hi.x));

@@ -7,6 +7,8 @@
 //! - [`zero_one`]: the Gottwald–Melbourne 0-1 test for chaos (correlation method);
 //! - [`lyapunov`]: the largest Lyapunov exponent from the variational equations
 //!   ([`Tangent`] system, Benettin renormalisation);
+//! - [`monodromy`]: the monodromy matrix of the `n`-period map from `N` tangent runs (the Floquet
+//!   multipliers of a periodic window, and shooting);
 //! - [`classify`]: the response class (`period-N`, `quasi-periodic`, `chaotic`, `diverged`)
 //!   from the collected [`Evidence`];
 //! - [`load`]: transmission-error statistics and the dynamic load factor of the window;
@@ -25,6 +27,7 @@ pub mod classify;
 pub mod contact;
 pub mod load;
 pub mod lyapunov;
+pub mod monodromy;
 pub mod poincare;
 pub mod settling;
 pub mod spectrum;

@@ -15,9 +15,10 @@
 //! constraint `(v, 0) · (y − y*) = h` on `P²ⁿ` — the period-doubled orbit is a pitchfork of `P²ⁿ`
 //! there with tangent `(v, 0)`. Recursively to `switch_depth` levels.
 
-use super::events::{locate, Tests};
+use super::events::Tests;
 use super::{Branch, ContinuationError, Family, Label, Point, Shooter};
 use crate::analysis::lyapunov::{Tangent, TangentState};
+use crate::roots::{illinois_search, Bracket};
 use crate::solver::Solver;
 use crate::system::{ForcedSystem, Vector};
 use nalgebra::{Complex, DMatrix, DVector};
@@ -310,11 +311,19 @@ where
                     continue;
                 };
                 let t0 = cur.t.clone();
-                let located = locate(0.0, f_lo, s_next, f_hi, set.locate_tol, 60, |s| {
+                // At least one trial, whatever the step: the located point is a trial's.
+                let tol = set.locate_tol.min(0.5 * s_next.abs());
+                let bracket = Bracket { a: 0.0, ga: f_lo, b: s_next, gb: f_hi };
+                let search = illinois_search(bracket, tol, 60, |s| {
                     let y = &base + &t0 * s;
                     let (sol, _) = self.correct(y, &t0, &base, s, period, &t0).ok()?;
                     let v = sol.tests.value(idx)?;
                     Some((v, sol))
+                });
+                let located = search.and_then(|found| {
+                    let exact = found.bracket.gb == 0.0;
+                    let width = if exact { 0.0 } else { found.bracket.width() };
+                    found.last.map(|(s, sol)| (s, sol, width))
                 });
                 if let Some((s, sol, width)) = located {
                     if label == Label::PeriodDoubling && depth < set.switch_depth {

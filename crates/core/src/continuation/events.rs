@@ -2,9 +2,8 @@
 //!
 //! Along the branch every accepted point carries the values of the test functions; a change of
 //! sign between two neighbours brackets a special point, which is then located on the arclength
-//! by the Illinois method (regula falsi with the retained end's value halved: superlinear and
-//! never leaving the bracket), each trial point corrected onto the branch with the arclength
-//! constraint, until the bracket is below the tolerance (1e-8 by default) in arclength — hence
+//! by the Illinois method ([`crate::roots::illinois_search`]), each trial point corrected onto
+//! the branch with the arclength constraint, until the bracket is below the tolerance (1e-8 by default) in arclength — hence
 //! in the parameter, whose rate along the unit tangent is at most 1.
 //!
 //! | label | test function | crosses zero when |
@@ -103,81 +102,9 @@ impl Tests {
     }
 }
 
-/// One Illinois step on the bracket `(s_lo, f_lo), (s_hi, f_hi)` (`f_lo f_hi < 0`): the trial
-/// abscissa, falling back to the midpoint when the secant point is not inside.
-pub fn illinois_trial(s_lo: f64, f_lo: f64, s_hi: f64, f_hi: f64) -> f64 {
-    let s = s_hi - f_hi * (s_hi - s_lo) / (f_hi - f_lo);
-    let (a, b) = if s_lo < s_hi { (s_lo, s_hi) } else { (s_hi, s_lo) };
-    if s.is_finite() && s > a && s < b {
-        s
-    } else {
-        0.5 * (s_lo + s_hi)
-    }
-}
-
-/// The Illinois root finder on a function of the arclength that may fail (a corrector that
-/// does not converge): returns the last trial's abscissa and its payload, once the bracket is
-/// at most `tol` wide (or after `max_iter` trials). `f` returns the test value and a payload.
-pub fn locate<P, F>(
-    mut s_lo: f64,
-    mut f_lo: f64,
-    mut s_hi: f64,
-    mut f_hi: f64,
-    tol: f64,
-    max_iter: u32,
-    mut f: F,
-) -> Option<(f64, P, f64)>
-where
-    F: FnMut(f64) -> Option<(f64, P)>,
-{
-    let mut best: Option<(f64, P, f64)> = None;
-    // -1: the last retained end was the low one, +1 the high one (for the Illinois halving).
-    let mut side = 0i8;
-    for _ in 0..max_iter {
-        let s = illinois_trial(s_lo, f_lo, s_hi, f_hi);
-        let (v, payload) = f(s)?;
-        if v == 0.0 {
-            return Some((s, payload, 0.0));
-        }
-        if v * f_lo < 0.0 {
-            s_hi = s;
-            f_hi = v;
-            if side == -1 {
-                f_lo *= 0.5;
-            }
-            side = -1;
-        } else {
-            s_lo = s;
-            f_lo = v;
-            if side == 1 {
-                f_hi *= 0.5;
-            }
-            side = 1;
-        }
-        let width = (s_hi - s_lo).abs();
-        best = Some((s, payload, width));
-        if width <= tol {
-            break;
-        }
-    }
-    best
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn illinois_finds_a_simple_root_to_the_tolerance() {
-        let mut calls = 0;
-        let (s, _, w) = locate(0.0, -1.0, 2.0, 3.0, 1e-12, 100, |s: f64| {
-            calls += 1;
-            Some((s * s * s - 1.0 + 0.5 * s - 0.5, ()))
-        })
-        .unwrap();
-        assert!((s - 1.0).abs() < 1e-11 && w <= 1e-12, "{s} {w}");
-        assert!(calls < 20, "{calls} calls");
-    }
 
     #[test]
     fn crossings_name_the_changed_functions() {

@@ -1,15 +1,15 @@
 //! Shooting on the stroboscopic map: a period-`n` orbit is a fixed point of `Pⁿ`, the map from
 //! the state at `t = 0` to the state at `t = nT`. Newton's method on `Pⁿ(x) − x` takes the
-//! monodromy matrix `Φ = ∂Pⁿ/∂x` from `N` runs of the tangent system (one per unit vector, as
-//! the Floquet route of [`crate::response`] does). The dead-zone field is continuous across
-//! `|λ| = b`, so the saltation matrix at a kink is the identity and `Φ` is the plain product of
-//! the pieces' flows; Runge–Kutta methods commute with linearisation, so `Φ` is the exact
-//! derivative of the *discretised* map and Newton converges quadratically on it.
+//! monodromy matrix `Φ = ∂Pⁿ/∂x` from `N` runs of the tangent system
+//! ([`crate::analysis::monodromy`], as the Floquet route of [`crate::response`]): the exact
+//! derivative of the *discretised* map, so Newton converges quadratically on it.
 
 use super::{Clearance, ContinuationError, OrbitStats};
 use crate::analysis::lyapunov::{Tangent, TangentState};
+use crate::analysis::monodromy::{monodromy, Monodromy};
 use crate::solver::{NoObserver, Solver, SolverStats};
 use crate::system::{ForcedSystem, Matrix, Region, Vector};
+use crate::systems::hermite_extrema;
 
 /// The two solvers of a shooting run (plain `N` states, tangent `M = 2N`): their own workspaces.
 pub struct Shooter<P, T> {
@@ -54,7 +54,7 @@ impl Extremes {
                 self.sq += 0.5 * h * (x0 * x0 + x1 * x1);
                 self.time += h;
                 if v0 * v1 < 0.0 {
-                    if let Some(e) = hermite_extremum(x0, v0 * h, x1, v1 * h) {
+                    for (_, e) in hermite_extrema(x0, v0 * h, x1, v1 * h).into_iter().flatten() {
                         self.min = self.min.min(e);
                         self.max = self.max.max(e);
                     }
@@ -70,33 +70,6 @@ impl Extremes {
         let rms = if self.time > 0.0 { (self.sq / self.time).sqrt() } else { self.min.abs() };
         OrbitStats { lam_min: self.min, lam_max: self.max, lam_rms: rms }
     }
-}
-
-/// The value at the interior stationary point of the cubic Hermite interpolant on `[0, 1]` with
-/// end values `p0, p1` and end slopes `m0, m1` (slopes already scaled by the step).
-fn hermite_extremum(p0: f64, m0: f64, p1: f64, m1: f64) -> Option<f64> {
-    // p(s) = p0 h00 + m0 h10 + p1 h01 + m1 h11; p'(s) = a s² + b s + c.
-    let a = 6.0 * p0 + 3.0 * m0 - 6.0 * p1 + 3.0 * m1;
-    let b = -6.0 * p0 - 4.0 * m0 + 6.0 * p1 - 2.0 * m1;
-    let c = m0;
-    let roots: [f64; 2] = if a.abs() < 1e-14 * (b.abs() + c.abs()) {
-        [-c / b, f64::NAN]
-    } else {
-        let d = b * b - 4.0 * a * c;
-        if d < 0.0 {
-            return None;
-        }
-        let q = -0.5 * (b + b.signum() * d.sqrt());
-        [q / a, c / q]
-    };
-    let s = roots.into_iter().find(|s| (0.0..=1.0).contains(s))?;
-    let (s2, s3) = (s * s, s * s * s);
-    Some(
-        p0 * (2.0 * s3 - 3.0 * s2 + 1.0)
-            + m0 * (s3 - 2.0 * s2 + s)
-            + p1 * (-2.0 * s3 + 3.0 * s2)
-            + m1 * (s3 - s2),
-    )
 }
 
 impl<P, T> Shooter<P, T> {
@@ -147,50 +120,21 @@ impl<P, T> Shooter<P, T> {
         T: Solver<M>,
         for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
     {
-        let tsys = Tangent::new(sys);
-        let period = sys.period();
-        let mut phi = Matrix::<N>::zeros();
-        let mut image = *x;
-        let mut orbit = None;
-        for i in 0..N {
-            let mut e = Vector::<N>::zeros();
-            e[i] = 1.0;
-            self.tangent.reset(0.0, &<Tangent<'_, S> as TangentState<N, M>>::pack(x, &e));
-            let mut res = Ok(());
-            match (i, watch) {
-                (0, Some(c)) => {
-                    let mut ex = Extremes::new(x[c.pos], x[c.vel], 0.0);
-                    let mut obs = |_t0: f64, t1: f64, z: &Vector<M>, _r: Region| {
-                        ex.step(t1, z[c.pos], z[c.vel]);
-                    };
-                    for k in 1..=n {
-                        res = self.tangent.advance(&tsys, f64::from(k) * period, &mut obs);
-                        if res.is_err() {
-                            break;
-                        }
-                    }
-                    orbit = Some(ex.stats());
-                }
-                _ => {
-                    for k in 1..=n {
-                        res = self.tangent.advance(&tsys, f64::from(k) * period, &mut NoObserver);
-                        if res.is_err() {
-                            break;
-                        }
-                    }
-                }
+        let mut stats = SolverStats::default();
+        let (found, orbit) = match watch {
+            Some(c) => {
+                let mut ex = Extremes::new(x[c.pos], x[c.vel], 0.0);
+                let mut obs = |_t0: f64, t1: f64, z: &Vector<M>, _r: Region| {
+                    ex.step(t1, z[c.pos], z[c.vel]);
+                };
+                let found = monodromy(sys, &mut self.tangent, 0, x, n, &mut obs, &mut stats);
+                (found, Some(ex.stats()))
             }
-            self.stats += self.tangent.stats();
-            res.map_err(|e| ContinuationError::Solve(e.to_string()))?;
-            let (y, v) = <Tangent<'_, S> as TangentState<N, M>>::split(self.tangent.state());
-            if !y.iter().chain(v.iter()).all(|c| c.is_finite()) || sys.diverged(&y) {
-                return Err(ContinuationError::Solve("the orbit diverged".into()));
-            }
-            if i == 0 {
-                image = y;
-            }
-            phi.set_column(i, &v);
-        }
+            None => (monodromy(sys, &mut self.tangent, 0, x, n, &mut NoObserver, &mut stats), None),
+        };
+        self.stats += stats;
+        let Monodromy { image, phi } =
+            found.map_err(|e| ContinuationError::Solve(e.to_string()))?;
         Ok(MapEval { image, monodromy: phi, orbit })
     }
 

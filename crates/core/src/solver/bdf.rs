@@ -44,6 +44,7 @@ mod stops;
 
 use self::history::{differences_from_values, wrms};
 use self::newton::StackLu;
+use super::tableau::{scheme_step, Scheme, Stages, StepSpan, MAX_STAGES};
 use super::{SolveError, Solver, SolverStats, StepObserver};
 use crate::system::{ForcedSystem, Matrix, Region, Vector};
 
@@ -342,15 +343,14 @@ impl<const N: usize> Bdf<N> {
         let mut y = self.x;
         let mut t = self.t;
         let hs = -h / STARTUP_SUBSTEPS as f64;
-        let (mut k1, mut k2, mut k3, mut k4) = (y, y, y, y);
+        let (mut k1, mut next) = (y, y);
+        let mut stages = Stages { tmp: y, ks: [y; MAX_STAGES] };
         for slot in v.iter_mut().take(q + 1).skip(1) {
             for _ in 0..STARTUP_SUBSTEPS {
                 sys.rhs(t, &y, self.region, &mut k1);
-                sys.rhs(t + 0.5 * hs, &(y + k1 * (0.5 * hs)), self.region, &mut k2);
-                sys.rhs(t + 0.5 * hs, &(y + k2 * (0.5 * hs)), self.region, &mut k3);
-                sys.rhs(t + hs, &(y + k3 * hs), self.region, &mut k4);
-                y += (k1 + (k2 + k3) * 2.0 + k4) * (hs / 6.0);
-                t += hs;
+                let step = StepSpan { t0: t, t1: t + hs, x: &y, k1: &k1, region: self.region };
+                scheme_step(Scheme::Rk4, sys, step, &mut stages, &mut next);
+                (y, t) = (next, t + hs);
                 self.stats.rhs_evals += 4;
             }
             if !y.iter().all(|c| c.is_finite()) {

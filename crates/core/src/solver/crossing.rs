@@ -3,12 +3,14 @@
 //! Each solver hands in its own interpolant of the step (the period-locked schemes a cubic
 //! [`Hermite`] or a real sub-step, DP5 its dense output, BDF its interpolating polynomial) as the
 //! event function `g(s) = boundary(x(s))`, and gets back the first point past the surface from
-//! [`illinois`] (or [`seeded_illinois`] from a close guess). The zero-length-switch guard
+//! [`illinois`] (the crate's one root finder, [`crate::roots`]) or [`seeded_illinois`] from a
+//! close guess. The zero-length-switch guard
 //! ([`MAX_STALLED`], [`STALL_FRACTION`]) and the outcome of a crossing ([`Crossing`]) are shared too.
 
 // `!(x > 0.0)` and friends are deliberate: they send NaN down the safe branch.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub(crate) use crate::roots::{illinois, Bracket};
 use crate::system::{ForcedSystem, Region, Vector};
 
 /// Root tolerance (fraction of the step) of the dense-output searches (DP5, BDF): the
@@ -25,63 +27,11 @@ pub(crate) const ROOT_TOL_HIGH: f64 = 1e-7;
 /// Half-width (of the step length) of the bracket put around the Hermite guess of a crossing:
 /// above the interpolant's error (~ the step's local error, 1e-8 – 1e-6 here), below the step.
 pub(crate) const SEED_DELTA: f64 = 1e-6;
-/// Iteration cap of the root search (the Illinois method converges in ~10 in practice).
-const ROOT_MAX_ITER: u32 = 100;
 /// Zero-length region switches in a row (a state on a surface, heading back) before a solver
 /// stops trusting the event function.
 pub(crate) const MAX_STALLED: u32 = 4;
 /// A crossing step shorter than this fraction of its trial step counts as no progress.
 pub(crate) const STALL_FRACTION: f64 = 1e-6;
-
-/// A bracket of a root of the event function: `g(a) = ga > 0 ≥ g(b) = gb`, `a < b`.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Bracket {
-    pub(crate) a: f64,
-    pub(crate) ga: f64,
-    pub(crate) b: f64,
-    pub(crate) gb: f64,
-}
-
-/// Root of a scalar function `g` bracketed by `g(a) = ga > 0 ≥ g(b) = gb`, by the Illinois
-/// (modified regula falsi) method, to `b - a ≤ tol`. Returns the end `b` of the final bracket
-/// (the side with `g ≤ 0`, past the switching surface); `g` is called only strictly inside the
-/// bracket.
-pub(crate) fn illinois<F: FnMut(f64) -> f64>(mut g: F, bracket: Bracket, tol: f64) -> f64 {
-    let Bracket { mut a, mut ga, mut b, mut gb } = bracket;
-    let mut side = 0i8;
-    for _ in 0..ROOT_MAX_ITER {
-        if b - a <= tol {
-            break;
-        }
-        let mut s = b - gb * (b - a) / (gb - ga);
-        if !(s > a && s < b) {
-            s = 0.5 * (a + b);
-            if !(s > a && s < b) {
-                break;
-            }
-        }
-        let gs = g(s);
-        if gs > 0.0 {
-            a = s;
-            ga = gs;
-            if side == 1 {
-                gb *= 0.5;
-            }
-            side = 1;
-        } else {
-            b = s;
-            gb = gs;
-            if gs == 0.0 || gs.is_nan() {
-                break;
-            }
-            if side == -1 {
-                ga *= 0.5;
-            }
-            side = -1;
-        }
-    }
-    b
-}
 
 /// [`illinois`] started from a close estimate `guess` of the root. `g(guess)`, then `g` at
 /// `delta`, `4 delta`, `16 delta` from it towards the root until the sign changes, bracket the

@@ -136,7 +136,8 @@ impl<const N: usize> PeriodLocked<N> {
                 // The crossing is at the sub-step's end: that sub-step is the crossing step.
                 let from = self.region;
                 self.stats.steps += 1;
-                self.prev = Some(super::StepStart { t: self.t, x: self.x, f: *k1 });
+                // `self.k1` is still the slope `k1` at the step start (`cross` leaves it).
+                self.keep_prev();
                 self.t = t_mid;
                 self.x = self.trial;
                 Self::report(obs, &mut self.t_reported, t_mid, &self.x, from);
