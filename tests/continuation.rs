@@ -1,10 +1,105 @@
-//! `facegear continue`, and `plot` / `merge` of its datasets, end to end: the contract's
-//! columns with their metadata, bad input refused with exit 2 naming the key before anything is
-//! written, rows that do not depend on threads, shards or resuming.
+//! `facegear continue`, and `plot` / `merge` / `report` of its datasets, end to end: the
+//! contract's columns with their metadata, the two-parameter curve table, bad input refused with
+//! exit 2 naming the key before anything is written, rows that do not depend on threads, shards
+//! or resuming, stable branch points that are the brute-force sweep's periodic points with its
+//! multipliers, and the curves drawn over a sweep's regime map.
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
-use crate::common::{data, facegear, run, scratch, stderr, table_rows};
+use crate::common::{data, facegear, run, scratch, stderr, sweep_ok, table_rows};
+
+/// One cell of a Parquet table read by [`read_table`].
+#[derive(Debug, Clone, PartialEq)]
+enum Cell {
+    F(f64),
+    U(u64),
+    S(String),
+    B(bool),
+    Null,
+}
+
+impl Cell {
+    fn f(&self) -> f64 {
+        match self {
+            Cell::F(v) => *v,
+            c => panic!("not f64: {c:?}"),
+        }
+    }
+    fn u(&self) -> u64 {
+        match self {
+            Cell::U(v) => *v,
+            c => panic!("not an integer: {c:?}"),
+        }
+    }
+    fn s(&self) -> Option<&str> {
+        match self {
+            Cell::S(v) => Some(v),
+            _ => None,
+        }
+    }
+}
+
+type Row = BTreeMap<String, Cell>;
+
+/// Every row of the Parquet file `path`, or of every Parquet file of the directory `path`, by
+/// column name. `described`: assert that every field has a non-empty description.
+fn read_table(path: &Path, described: bool) -> Vec<Row> {
+    use arrow_array::{Array, BooleanArray, Float64Array, StringArray, UInt32Array, UInt64Array};
+    use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+    let mut files: Vec<std::path::PathBuf> = if path.is_dir() {
+        std::fs::read_dir(path)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|x| x == "parquet"))
+            .collect()
+    } else {
+        vec![path.to_owned()]
+    };
+    files.sort();
+    let mut rows = Vec::new();
+    for f in files {
+        let reader =
+            ParquetRecordBatchReaderBuilder::try_new(std::fs::File::open(&f).unwrap()).unwrap();
+        for field in reader.schema().fields().iter().filter(|_| described) {
+            assert!(
+                field.metadata().get("description").is_some_and(|d| !d.is_empty()),
+                "{}: {} has no description",
+                f.display(),
+                field.name()
+            );
+        }
+        for batch in reader.build().unwrap() {
+            let batch = batch.unwrap();
+            let schema = batch.schema();
+            for i in 0..batch.num_rows() {
+                let mut row = Row::new();
+                for (c, field) in schema.fields().iter().enumerate() {
+                    let col = batch.column(c);
+                    let any = col.as_any();
+                    let v = if col.is_null(i) {
+                        Cell::Null
+                    } else if let Some(a) = any.downcast_ref::<Float64Array>() {
+                        Cell::F(a.value(i))
+                    } else if let Some(a) = any.downcast_ref::<UInt64Array>() {
+                        Cell::U(a.value(i))
+                    } else if let Some(a) = any.downcast_ref::<UInt32Array>() {
+                        Cell::U(u64::from(a.value(i)))
+                    } else if let Some(a) = any.downcast_ref::<StringArray>() {
+                        Cell::S(a.value(i).to_string())
+                    } else if let Some(a) = any.downcast_ref::<BooleanArray>() {
+                        Cell::B(a.value(i))
+                    } else {
+                        panic!("unexpected column type {:?} of {}", field.data_type(), field.name())
+                    };
+                    row.insert(field.name().clone(), v);
+                }
+                rows.push(row);
+            }
+        }
+    }
+    rows
+}
 
 /// CONTRACT.md "Continuation": the columns of `branches/*.parquet`, in order (then `message`,
 /// an extension).
@@ -85,6 +180,138 @@ fn a_small_continuation_writes_the_contract_columns_and_plots() {
     let svg = std::fs::read_to_string(out.join("two-parameter.svg")).unwrap();
     assert!(svg.contains("fold (F)"), "no fold curve in the two-parameter figure");
     assert!(!svg.contains("period-doubling (PD)"), "no period doubling in this range");
+    // The curve table: the two folds of each family, one curve each over the two b values,
+    // every point a fold row of its family's branches.
+    let curves = read_table(&out.join("two_parameter.parquet"), true);
+    let names: Vec<&str> = curves[0].keys().map(String::as_str).collect();
+    for c in ["curve", "label", "period", "point", "omega", "backlash", "branch", "branch_point"] {
+        assert!(names.contains(&c), "no column {c} in {names:?}");
+    }
+    let branches = read_table(&out.join("branches"), true);
+    let mut by_curve: BTreeMap<u64, Vec<&Row>> = BTreeMap::new();
+    for r in &curves {
+        assert_eq!(r["label"].s(), Some("fold"), "{r:?}");
+        by_curve.entry(r["curve"].u()).or_default().push(r);
+        let source = branches
+            .iter()
+            .find(|b| {
+                b["backlash"] == r["backlash"]
+                    && b["branch"] == r["branch"]
+                    && b["point"] == r["branch_point"]
+            })
+            .unwrap_or_else(|| panic!("no branch point for {r:?}"));
+        assert_eq!((source["label"].s(), &source["omega"]), (Some("fold"), &r["omega"]));
+        assert_eq!(source["mu_re"], r["mu_re"]);
+    }
+    assert_eq!(by_curve.len(), 2, "{curves:?}");
+    for pts in by_curve.values() {
+        let b: Vec<f64> = pts.iter().map(|r| r["backlash"].f()).collect();
+        assert_eq!(b, [2.5, 2.893238129686217], "{pts:?}");
+    }
+    // The curves over a sweep's ω_h × b regime maps (up and down), cells and legend included.
+    let sweep = dir.join("sweep");
+    sweep_ok(&data("small.toml"), &sweep, &[]);
+    let o = run(&[
+        "plot",
+        sweep.to_str().unwrap(),
+        "--branches",
+        out.to_str().unwrap(),
+        "--format",
+        "svg",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for d in ["up", "down"] {
+        let f = sweep.join(format!("two-parameter-over-map-{d}.svg"));
+        let svg = std::fs::read_to_string(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        for want in ["fold (F)", "period-1", "with the two-parameter curves of 2 families"] {
+            assert!(svg.contains(want), "{} lacks {want:?}", f.display());
+        }
+    }
+    // The report: self-contained, with the families, special points, curves and figures.
+    let o = run(&["report", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let folds = branches.iter().filter(|b| b["label"].s() == Some("fold")).count();
+    let specials = branches.iter().filter(|b| b["label"] != Cell::Null).count();
+    for want in [
+        "continuation report".to_string(),
+        "2 of 2 families written".into(),
+        format!("Special points ({specials})"),
+        "Two-parameter curves (2, two_parameter.parquet)".into(),
+        "<figure id=\"branches-b2.8932\"><svg".into(),
+        "<figure id=\"two-parameter\"><svg".into(),
+        "step_min".into(),
+        "[continuation]".into(),
+    ] {
+        assert!(html.contains(&want), "report lacks {want:?}");
+    }
+    assert_eq!(html.matches("<td>fold</td>").count(), folds + 2, "fold rows and curves");
+    for bad in ["src=\"http", "href=\"http", "<script", "@import", "url("] {
+        assert!(!html.contains(bad), "report contains {bad:?}");
+    }
+}
+
+/// The issue's check of a continuation against brute force: at the ω_h of stable branch
+/// points, an independent sweep with the same solver settles on the branch's orbit — its
+/// section point equals the branch point to 1e-6 of the orbit's λ extent — and its critical
+/// Floquet multiplier equals the branch's to 1e-6.
+#[test]
+fn stable_branch_points_are_the_sweeps_periodic_points_with_its_multipliers() {
+    let dir = scratch("continue-vs-sweep");
+    let text = std::fs::read_to_string(data("continuation.toml"))
+        .unwrap()
+        .replace("backlash = [2.893238129686217, 2.5]", "backlash = [2.893238129686217]");
+    assert!(text.contains("backlash = [2.893238129686217]\n"));
+    let file = dir.join("one.toml");
+    std::fs::write(&file, &text).unwrap();
+    let cont = dir.join("cont");
+    continue_ok(&file, &cont, &[]);
+    let branch = read_table(&cont.join("branches"), true);
+    // Stable points past the folds near 1.0058 (where the branch is the only orbit), unlabelled.
+    let stable: Vec<&Row> = branch
+        .iter()
+        .filter(|r| r["stable"] == Cell::B(true) && r["label"] == Cell::Null)
+        .filter(|r| r["omega"].f() > 1.02)
+        .collect();
+    assert!(stable.len() >= 4, "{} stable points past 1.02", stable.len());
+    let picked: Vec<&Row> = (0..4).map(|k| stable[k * (stable.len() - 1) / 3]).collect();
+    let omegas: Vec<String> = picked.iter().map(|r| format!("{:?}", r["omega"].f())).collect();
+    let sweep_file = dir.join("at-points.toml");
+    std::fs::write(
+        &sweep_file,
+        format!(
+            "name = \"at-branch-points\"\n[grid]\nomega = [{}]\nbacklash = [2.893238129686217]\n\
+             direction = \"independent\"\n[solver]\nmethod = \"rk4\"\nsteps_per_period = 128\n\
+             [analysis]\ntransient_periods = 200\nrecord_periods = 16\n[output]\nstates = \"all\"\n",
+            omegas.join(", ")
+        ),
+    )
+    .unwrap();
+    let sweep = dir.join("sweep");
+    sweep_ok(&sweep_file, &sweep, &[]);
+    let summary = read_table(&sweep.join("summary"), true);
+    let points = read_table(&sweep.join("points"), false);
+    assert_eq!(summary.len(), 4);
+    let states = ["y1", "z1", "y2", "z2", "x2", "lam", "dy1", "dz1", "dy2", "dz2", "dx2", "dlam"];
+    for b in &picked {
+        let w = b["omega"].f();
+        let job = summary.iter().find(|r| r["omega"].f() == w).expect("a job at the point");
+        assert_eq!(job["class"].s(), Some("period-1"), "{job:?}");
+        let extent = b["lam_pp"].f();
+        let pts: Vec<&Row> = points.iter().filter(|p| p["job_id"] == job["job_id"]).collect();
+        assert_eq!(pts.len(), 16);
+        for p in pts {
+            for s in states {
+                let d = (p[s].f() - b[s].f()).abs();
+                assert!(d <= 1e-6 * extent, "omega {w}: {s} differs by {d:e} (extent {extent})");
+            }
+        }
+        let (re, im) = (job["mu_re"].f(), job["mu_im"].f());
+        let (bre, bim) = (b["mu_re"].f(), b["mu_im"].f());
+        // A complex pair's member may be either conjugate.
+        let d = (re - bre).hypot(im.abs() - bim.abs());
+        assert!(d <= 1e-6, "omega {w}: multiplier {re}{im:+}i against the branch's {bre}{bim:+}i");
+    }
 }
 
 #[test]

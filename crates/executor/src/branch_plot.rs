@@ -1,6 +1,7 @@
 //! `facegear plot` of a continuation dataset (the branches of each family) and
 //! `facegear plot SWEEP_DIR --branches CONT_DIR` (the branches over the brute-force points of
-//! the sweep at the same backlash).
+//! the sweep at the same backlash, and the two-parameter curves over the sweep's ω_h × b regime
+//! map).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -16,8 +17,8 @@ use crate::plot::branches::{
     branches_figure, BranchCurve, BranchPoint, BranchesFigure, SpecialPoint, SweepOverlay,
     BRANCHES_SIZE,
 };
-use crate::plot::{regime_map_figure, MapLine, RegimeMapFigure, REGIME_MAP_SIZE};
-use crate::plot_cmd::{axis_label, points_by_job, state_label, DatasetView, PlotOptions};
+use crate::plot::{regime_map_figure, Format, MapLine, RegimeMapFigure, REGIME_MAP_SIZE};
+use crate::plot_cmd::{axis_label, points_by_job, state_label, DatasetView, PlotOptions, Spec};
 
 /// Whether `dir` holds a continuation dataset (its manifest's format, else a `branches/`
 /// directory without a `summary/`).
@@ -119,36 +120,78 @@ fn suffix(n: usize, b: f64) -> String {
     }
 }
 
-fn write(
+/// A figure of a continuation dataset, ready to render.
+pub enum Figure {
+    /// The branches of one family (over a sweep's points or alone).
+    Branches(BranchesFigure),
+    /// Two-parameter curves, over a regime map or without cells.
+    Map(RegimeMapFigure),
+}
+
+impl Figure {
+    /// The figure's bytes in `format`, at `size` or the figure's default.
+    pub fn render(&self, format: Format, size: Option<(u32, u32)>) -> anyhow::Result<Vec<u8>> {
+        match self {
+            Figure::Branches(f) => branches_figure(f, format, size.unwrap_or(BRANCHES_SIZE)),
+            Figure::Map(f) => regime_map_figure(f, format, size.unwrap_or(REGIME_MAP_SIZE)),
+        }
+        .map_err(|e| anyhow::anyhow!("rendering a figure: {e}"))
+    }
+
+    /// The figure's title.
+    pub fn title(&self) -> &str {
+        match self {
+            Figure::Branches(f) => &f.title,
+            Figure::Map(f) => &f.title,
+        }
+    }
+}
+
+/// Figures with their file stems.
+pub type Figures = Vec<(String, Figure)>;
+
+/// Renders `figures` as `out_dir/<stem>.<format>` in every format of `opts`.
+fn write_all(
     out_dir: &Path,
-    stem: &str,
-    fig: &BranchesFigure,
+    figures: &[(String, Figure)],
     opts: &PlotOptions,
 ) -> anyhow::Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
     let mut written = Vec::new();
-    for &format in &opts.formats {
-        let bytes = branches_figure(fig, format, opts.size.unwrap_or(BRANCHES_SIZE))
-            .map_err(|e| anyhow::anyhow!("rendering a figure: {e}"))?;
-        let file = out_dir.join(format!("{stem}.{}", format.extension()));
-        std::fs::write(&file, bytes).with_context(|| format!("writing {}", file.display()))?;
-        written.push(file);
+    for (stem, fig) in figures {
+        for &format in &opts.formats {
+            let bytes = fig.render(format, opts.size)?;
+            let file = out_dir.join(format!("{stem}.{}", format.extension()));
+            std::fs::write(&file, bytes).with_context(|| format!("writing {}", file.display()))?;
+            written.push(file);
+        }
     }
     Ok(written)
 }
 
-/// `facegear plot CONT_DIR`: `branches[-b<b>].png/svg`, one figure per family.
+/// `facegear plot CONT_DIR`: `branches[-b<b>].png/svg`, one figure per family, and
+/// `two-parameter.png/svg` with two families or more.
 pub fn plot_continuation(dir: &Path, opts: &PlotOptions) -> anyhow::Result<Vec<PathBuf>> {
-    let m = dataset::read_manifest(dir).unwrap_or(Value::Null);
-    let state = opts.state.clone().unwrap_or_else(|| "lam".into());
-    let fams = families(dir, &state)?;
-    let name = m["sweep"]["name"].as_str().unwrap_or("continuation").to_string();
-    let note = note(&m, fams.len());
+    let (figures, note) = continuation_figures(dir, opts.state.as_deref())?;
     if let Some(n) = &note {
         eprintln!("facegear: {n}: the figures say so");
     }
     let out_dir = opts.out.clone().unwrap_or_else(|| dir.to_path_buf());
-    let mut written = Vec::new();
+    write_all(&out_dir, &figures, opts)
+}
+
+/// The figures of a continuation dataset with their file stems, and its partial-dataset note.
+/// `state`: the section coordinate (default `lam`).
+pub fn continuation_figures(
+    dir: &Path,
+    state: Option<&str>,
+) -> anyhow::Result<(Figures, Option<String>)> {
+    let m = dataset::read_manifest(dir).unwrap_or(Value::Null);
+    let state = state.unwrap_or("lam").to_string();
+    let fams = families(dir, &state)?;
+    let name = m["sweep"]["name"].as_str().unwrap_or("continuation").to_string();
+    let note = note(&m, fams.len());
+    let mut out = Vec::new();
     for f in &fams {
         let (branches, specials) = curves(f);
         let fig = BranchesFigure {
@@ -163,47 +206,30 @@ pub fn plot_continuation(dir: &Path, opts: &PlotOptions) -> anyhow::Result<Vec<P
             specials,
             overlays: Vec::new(),
         };
-        written.extend(write(
-            &out_dir,
-            &format!("branches{}", suffix(fams.len(), f.backlash)),
-            &fig,
-            opts,
-        )?);
+        out.push((format!("branches{}", suffix(fams.len(), f.backlash)), Figure::Branches(fig)));
     }
     if fams.len() > 1 {
-        written.extend(two_parameter_figure(&fams, &name, note, &out_dir, opts)?);
+        let fig = RegimeMapFigure {
+            title: format!("{name} — two-parameter curves over {} backlash values", fams.len()),
+            x_label: axis_label("omega"),
+            y_label: axis_label("backlash"),
+            note: note.clone(),
+            lines: map_lines(&fams),
+            ..RegimeMapFigure::default()
+        };
+        out.push(("two-parameter".into(), Figure::Map(fig)));
     }
-    Ok(written)
+    Ok((out, note))
 }
 
-/// `two-parameter.png/svg`: the special points of every family joined into curves in the
-/// ω_h × b plane ([`crate::two_parameter`]).
-fn two_parameter_figure(
-    fams: &[Family],
-    name: &str,
-    note: Option<String>,
-    out_dir: &Path,
-    opts: &PlotOptions,
-) -> anyhow::Result<Vec<PathBuf>> {
+/// The special points of every family joined into curves in the ω_h × b plane
+/// ([`crate::two_parameter`]), as lines of a regime map.
+fn map_lines(fams: &[Family]) -> Vec<MapLine> {
     let rows: Vec<BranchRow> = fams.iter().flat_map(|f| f.rows.iter().cloned()).collect();
-    let curves = crate::two_parameter::curves(&rows);
-    let fig = RegimeMapFigure {
-        title: format!("{name} — two-parameter curves over {} backlash values", fams.len()),
-        x_label: axis_label("omega"),
-        y_label: axis_label("backlash"),
-        note,
-        lines: curves.into_iter().map(|c| MapLine { kind: c.label, points: c.points }).collect(),
-        ..RegimeMapFigure::default()
-    };
-    let mut written = Vec::new();
-    for &format in &opts.formats {
-        let bytes = regime_map_figure(&fig, format, opts.size.unwrap_or(REGIME_MAP_SIZE))
-            .map_err(|e| anyhow::anyhow!("rendering a figure: {e}"))?;
-        let file = out_dir.join(format!("two-parameter.{}", format.extension()));
-        std::fs::write(&file, bytes).with_context(|| format!("writing {}", file.display()))?;
-        written.push(file);
-    }
-    Ok(written)
+    crate::two_parameter::curves(&rows)
+        .into_iter()
+        .map(|c| MapLine { points: c.xy(), kind: c.label })
+        .collect()
 }
 
 /// `facegear plot SWEEP_DIR --branches CONT_DIR`: `branches-over-sweep[-b<b>].png/svg`, each
@@ -229,7 +255,7 @@ pub fn plot_overlay(
     let num = |c: &str, i: usize| s.num(c).and_then(|v| v[i]);
     let text = |c: &str, i: usize| s.text(c).and_then(|v| v[i].clone()).unwrap_or_default();
     let out_dir = opts.out.clone().unwrap_or_else(|| sweep_dir.to_path_buf());
-    let mut written = Vec::new();
+    let mut figures = Vec::new();
     for f in &fams {
         let tol = 1e-9 * f.backlash.abs().max(1.0);
         let mut overlays: BTreeMap<String, SweepOverlay> = BTreeMap::new();
@@ -287,12 +313,47 @@ pub fn plot_overlay(
             specials,
             overlays: list,
         };
-        written.extend(write(
-            &out_dir,
-            &format!("branches-over-sweep{}", suffix(fams.len(), f.backlash)),
-            &fig,
-            opts,
-        )?);
+        figures.push((
+            format!("branches-over-sweep{}", suffix(fams.len(), f.backlash)),
+            Figure::Branches(fig),
+        ));
     }
-    Ok(written)
+    if fams.len() > 1 {
+        figures.extend(curves_over_maps(&view, &fams, note.as_ref()));
+    }
+    write_all(&out_dir, &figures, opts)
+}
+
+/// `two-parameter-over-map[-<direction>]`: the two-parameter curves of the families drawn over
+/// the sweep's ω_h × b regime map of each direction (the sweep's cells and located points, the
+/// continuation's curves). None, with a log line, when the sweep has no such map.
+fn curves_over_maps(
+    view: &DatasetView,
+    fams: &[Family],
+    note: Option<&String>,
+) -> Vec<(String, Figure)> {
+    let lines = map_lines(fams);
+    let mut out = Vec::new();
+    let (maps, _) = view.figures(None);
+    for (stem, spec) in maps {
+        let Spec::Map(mut fig) = spec else { continue };
+        // The class map over (omega, backlash): `regime-map` or `regime-map-<direction>`.
+        let Some(rest) = stem.strip_prefix("regime-map") else { continue };
+        if !(rest.is_empty() || ["-up", "-down", "-independent"].contains(&rest)) {
+            continue;
+        }
+        fig.title =
+            format!("{} with the two-parameter curves of {} families", fig.title, fams.len());
+        fig.lines = lines.clone();
+        if fig.note.is_none() {
+            fig.note = note.cloned();
+        }
+        out.push((format!("two-parameter-over-map{rest}"), Figure::Map(fig)));
+    }
+    if out.is_empty() {
+        eprintln!(
+            "facegear: the sweep has no omega x backlash regime map: no two-parameter-over-map figure"
+        );
+    }
+    out
 }

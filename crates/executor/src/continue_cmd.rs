@@ -9,6 +9,8 @@
 //! written. `--shard K/N` runs the backlash values with `index % N == K` into
 //! `DIR/shard-K-of-N/`, which `facegear merge` joins. A corrector that fails ends its branch with
 //! label `end` and the reason; a family whose start cannot even be evaluated is one `end` row.
+//! A finished run of the whole file (and `merge`) also writes `DIR/two_parameter.parquet`, the
+//! families' special points joined into curves ([`crate::two_parameter`]).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -364,6 +366,16 @@ pub fn run(args: &ContinueArgs) -> anyhow::Result<ExitCode> {
         drop(lock);
         return Ok(ExitCode::from(interrupt.exit_code()));
     }
+    // The two-parameter curve table, once the dataset holds every family (a shard's families
+    // are a part: `merge` writes the table of the whole).
+    if shard.count == 1 {
+        let n = crate::two_parameter::write_table(&dir, fingerprint)
+            .context("writing the two-parameter curve table")?;
+        eprintln!(
+            "facegear: {n} two-parameter curve(s) in {}",
+            dir.join(dataset::curves::CURVES_FILE).display()
+        );
+    }
     let finished = manifest::now_rfc3339();
     let mut m = continuation_manifest(&plan, shard, threads, &started, Some(&finished), &dir)?;
     m["run"]["wall_s"] = json!(started_at.elapsed().as_secs_f64());
@@ -490,6 +502,9 @@ pub fn merge(
         ) => return Err(bad(e)),
         Err(e) => return Err(anyhow::Error::new(e).context("merging")),
     }
+    let fingerprint = dataset::read_fingerprint(out)?;
+    crate::two_parameter::write_table(out, &fingerprint)
+        .context("writing the two-parameter curve table")?;
     let (families, counts) = written(out)?;
     let mut m = shards.values().next().map(|(_, m)| m.clone()).unwrap_or_default();
     m["shard"] = json!({ "index": null, "count": count, "merged": true });

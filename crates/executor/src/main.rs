@@ -7,6 +7,7 @@ mod bifurcations;
 mod branch_plot;
 mod chain;
 mod cli;
+mod continuation_report;
 mod continue_cmd;
 mod dataset;
 mod export;

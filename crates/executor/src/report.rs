@@ -2,7 +2,7 @@
 //! figures inlined as SVG) with what a user checks after an overnight run — the sweep's
 //! settings, class / contact / status counts, the figures, the located bifurcations when the
 //! dataset has a `bifurcations/` table, and every failed, diverged or unsettled row with its
-//! message.
+//! message. A continuation dataset's page is [`crate::continuation_report`]'s.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -22,7 +22,7 @@ use crate::plot_cmd::{choose_state, points_by_job, stored_states, DatasetView};
 /// The report's file name inside the dataset directory.
 pub const REPORT_FILE: &str = "report.html";
 /// Rows shown at most in each table of the report.
-const MAX_TABLE_ROWS: usize = 2000;
+pub(crate) const MAX_TABLE_ROWS: usize = 2000;
 
 /// Runs `facegear report DIR`.
 pub fn run(args: &ReportArgs) -> anyhow::Result<ExitCode> {
@@ -33,12 +33,17 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<ExitCode> {
             dataset::FINGERPRINT_FILE
         );
     }
-    println!("wrote {}", write_report(&args.dir)?.display());
+    let path = if crate::branch_plot::is_continuation(&args.dir) {
+        crate::continuation_report::write_report(&args.dir)?
+    } else {
+        write_report(&args.dir)?
+    };
+    println!("wrote {}", path.display());
     Ok(ExitCode::SUCCESS)
 }
 
 /// Text safe inside HTML elements and attributes.
-fn esc(s: &str) -> String {
+pub(crate) fn esc(s: &str) -> String {
     let mut o = String::with_capacity(s.len());
     for c in s.chars() {
         match c {
@@ -54,7 +59,7 @@ fn esc(s: &str) -> String {
 }
 
 /// A JSON value as short text.
-fn json_text(v: &Value) -> String {
+pub(crate) fn json_text(v: &Value) -> String {
     match v {
         Value::Null => "—".into(),
         Value::String(s) => s.clone(),
@@ -66,7 +71,7 @@ fn json_text(v: &Value) -> String {
 }
 
 /// A two-column table of an object's entries (nested objects flattened with dots).
-fn kv_table(out: &mut String, v: &Value) {
+pub(crate) fn kv_table(out: &mut String, v: &Value) {
     fn walk(rows: &mut Vec<(String, String)>, prefix: &str, v: &Value) {
         match v {
             Value::Object(m) => {
@@ -141,7 +146,7 @@ fn rows_table(out: &mut String, t: &Table, cols: &[&str], rows: &[usize]) {
 }
 
 /// The SVG text for inlining (without an XML declaration).
-fn inline_svg(bytes: Vec<u8>) -> String {
+pub(crate) fn inline_svg(bytes: Vec<u8>) -> String {
     let s = String::from_utf8(bytes).unwrap_or_default();
     match s.find("<svg") {
         Some(i) => s[i..].to_string(),
@@ -164,7 +169,7 @@ fn bifurcations(dir: &Path) -> anyhow::Result<Option<Table>> {
     Ok(Some(table::read_parts(dir, "bifurcations", &names, None)?))
 }
 
-const STYLE: &str =
+pub(crate) const STYLE: &str =
     "body{font-family:sans-serif;margin:2em auto;max-width:1600px;color:#141414;padding:0 1em}\
 h1{font-size:1.6em}h2{margin-top:1.6em;border-bottom:1px solid #ccc}\
 table{border-collapse:collapse;margin:0.5em 1.5em 0.5em 0;font-size:0.9em}\

@@ -8,8 +8,15 @@
 //! first). A point that continues nothing starts a curve; a curve whose family has no
 //! continuation ends. A curve is therefore a sampled two-parameter bifurcation curve as far as
 //! the backlash list resolves it: between the listed b values it is drawn straight.
+//!
+//! The curves are also a table, `DIR/two_parameter.parquet` ([`crate::dataset::curves`]): one
+//! row per curve point, with the branch point it comes from and its critical multiplier.
 
-use crate::dataset::branches::BranchRow;
+use std::path::Path;
+
+use crate::dataset::branches::{self, BranchRow};
+use crate::dataset::curves::{self, CurveRow};
+use crate::dataset::DatasetError;
 
 /// Largest ω_h step between two consecutive points of one curve.
 pub const JOIN_DOMEGA: f64 = 0.05;
@@ -24,8 +31,41 @@ pub struct Curve {
     pub label: String,
     /// Period of the branch the points lie on.
     pub period: u32,
-    /// (ω_h, b), in increasing b.
-    pub points: Vec<(f64, f64)>,
+    /// The points, in increasing b.
+    pub points: Vec<CurvePoint>,
+}
+
+/// One point of a curve: a special point of one family's branch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CurvePoint {
+    pub omega: f64,
+    pub backlash: f64,
+    /// The branch (within its family) and the point's index along it.
+    pub branch: u32,
+    pub point: u32,
+    /// The critical multiplier there.
+    pub mu_re: f64,
+    pub mu_im: f64,
+}
+
+impl CurvePoint {
+    fn of(r: &BranchRow) -> Self {
+        CurvePoint {
+            omega: r.omega,
+            backlash: r.backlash,
+            branch: r.branch,
+            point: r.point,
+            mu_re: r.mu_re,
+            mu_im: r.mu_im,
+        }
+    }
+}
+
+impl Curve {
+    /// The (ω_h, b) points.
+    pub fn xy(&self) -> Vec<(f64, f64)> {
+        self.points.iter().map(|p| (p.omega, p.backlash)).collect()
+    }
 }
 
 /// The curves through the special points of `rows` (every family's rows together).
@@ -37,13 +77,13 @@ pub fn curves(rows: &[BranchRow]) -> Vec<Curve> {
         periods.sort_unstable();
         periods.dedup();
         for period in periods {
-            let mut pts: Vec<(f64, f64)> = rows
+            let mut pts: Vec<CurvePoint> = rows
                 .iter()
                 .filter(|r| r.label.as_deref() == Some(label) && r.period == period)
                 .filter(|r| r.omega.is_finite() && r.backlash.is_finite())
-                .map(|r| (r.omega, r.backlash))
+                .map(CurvePoint::of)
                 .collect();
-            pts.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.total_cmp(&b.0)));
+            pts.sort_by(|a, b| a.backlash.total_cmp(&b.backlash).then(a.omega.total_cmp(&b.omega)));
             out.extend(join(label, period, &pts));
         }
     }
@@ -51,19 +91,20 @@ pub fn curves(rows: &[BranchRow]) -> Vec<Curve> {
 }
 
 /// Joins points sorted by (b, ω_h) into curves.
-fn join(label: &str, period: u32, pts: &[(f64, f64)]) -> Vec<Curve> {
+fn join(label: &str, period: u32, pts: &[CurvePoint]) -> Vec<Curve> {
     let mut done: Vec<Curve> = Vec::new();
     let mut open: Vec<Curve> = Vec::new();
     let mut i = 0;
     while i < pts.len() {
-        let b = pts[i].1;
-        let level: Vec<(f64, f64)> = pts[i..].iter().take_while(|p| p.1 == b).copied().collect();
+        let b = pts[i].backlash;
+        let level: Vec<CurvePoint> =
+            pts[i..].iter().take_while(|p| p.backlash == b).copied().collect();
         i += level.len();
         let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
         for (c, curve) in open.iter().enumerate() {
             let last = curve.points[curve.points.len() - 1];
             for (k, p) in level.iter().enumerate() {
-                let d = (p.0 - last.0).abs();
+                let d = (p.omega - last.omega).abs();
                 if d <= JOIN_DOMEGA {
                     pairs.push((d, k, c));
                 }
@@ -102,9 +143,43 @@ fn join(label: &str, period: u32, pts: &[(f64, f64)]) -> Vec<Curve> {
     done.extend(open);
     done.sort_by(|a, b| {
         let (pa, pb) = (a.points[0], b.points[0]);
-        pa.1.total_cmp(&pb.1).then(pa.0.total_cmp(&pb.0))
+        pa.backlash.total_cmp(&pb.backlash).then(pa.omega.total_cmp(&pb.omega))
     });
     done
+}
+
+/// The rows of the curve table: curve by curve, each in increasing b.
+pub fn table_rows(curves: &[Curve]) -> Vec<CurveRow> {
+    let mut rows = Vec::new();
+    for (c, curve) in curves.iter().enumerate() {
+        for (k, p) in curve.points.iter().enumerate() {
+            rows.push(CurveRow {
+                curve: c as u32,
+                label: curve.label.clone(),
+                period: curve.period,
+                point: k as u32,
+                omega: p.omega,
+                backlash: p.backlash,
+                branch: p.branch,
+                branch_point: p.point,
+                mu_re: p.mu_re,
+                mu_im: p.mu_im,
+            });
+        }
+    }
+    rows
+}
+
+/// Reads every family of the continuation dataset `dir` and writes its curves to
+/// `dir/two_parameter.parquet` (tagged with `fingerprint`); returns the number of curves.
+pub fn write_table(dir: &Path, fingerprint: &str) -> Result<usize, DatasetError> {
+    let mut rows = Vec::new();
+    for path in branches::family_files(dir)?.values() {
+        rows.extend(branches::open_family(path)?.rows);
+    }
+    let c = curves(&rows);
+    curves::write_curves(dir, fingerprint, &table_rows(&c))?;
+    Ok(c.len())
 }
 
 #[cfg(test)]
@@ -134,13 +209,46 @@ mod tests {
         let c = curves(&rows);
         let fold1: Vec<&Curve> = c.iter().filter(|c| c.label == "fold" && c.period == 1).collect();
         assert_eq!(fold1.len(), 2, "{c:#?}");
-        assert_eq!(fold1[0].points, vec![(1.00, 2.0), (0.99, 2.5), (0.98, 3.0)]);
-        assert_eq!(fold1[1].points, vec![(1.02, 2.0), (1.04, 2.5), (1.06, 3.0)]);
+        assert_eq!(fold1[0].xy(), vec![(1.00, 2.0), (0.99, 2.5), (0.98, 3.0)]);
+        assert_eq!(fold1[1].xy(), vec![(1.02, 2.0), (1.04, 2.5), (1.06, 3.0)]);
         let pd: Vec<&Curve> = c.iter().filter(|c| c.label == "period-doubling").collect();
         assert_eq!(pd.len(), 1);
-        assert_eq!(pd[0].points, vec![(1.16, 2.5), (1.17, 3.0)]);
+        assert_eq!(pd[0].xy(), vec![(1.16, 2.5), (1.17, 3.0)]);
         assert!(c.iter().any(|c| c.label == "fold" && c.period == 2 && c.points.len() == 1));
         assert!(c.iter().all(|c| c.label != "end"));
+    }
+
+    #[test]
+    fn the_table_numbers_curves_and_their_points_and_keeps_the_branch_points() {
+        let mut rows = vec![row(1.00, 2.0, "fold", 1), row(0.99, 2.5, "fold", 1)];
+        rows[1].branch = 3;
+        rows[1].point = 17;
+        rows[1].mu_re = 1.0;
+        rows.push(row(1.16, 2.5, "period-doubling", 1));
+        let t = table_rows(&curves(&rows));
+        let got: Vec<(u32, &str, u32, f64, f64, u32, u32, f64)> = t
+            .iter()
+            .map(|r| {
+                (
+                    r.curve,
+                    r.label.as_str(),
+                    r.point,
+                    r.omega,
+                    r.backlash,
+                    r.branch,
+                    r.branch_point,
+                    r.mu_re,
+                )
+            })
+            .collect();
+        assert_eq!(
+            got,
+            vec![
+                (0, "fold", 0, 1.00, 2.0, 0, 0, 0.0),
+                (0, "fold", 1, 0.99, 2.5, 3, 17, 1.0),
+                (1, "period-doubling", 0, 1.16, 2.5, 0, 0, 0.0),
+            ]
+        );
     }
 
     #[test]

@@ -7,6 +7,7 @@
 //! DIR/manifest.json              caller-supplied JSON, rewritten atomically
 //! DIR/plan.fingerprint           the continuation file's fingerprint (one line)
 //! DIR/branches/b<index:04>.parquet  every branch of the family at backlash value number `index`
+//! DIR/two_parameter.parquet      the special points joined into curves over b (`curves`)
 //! DIR/.lock                      held by a running facegear
 //! ```
 //!

@@ -29,6 +29,7 @@ pub mod attractor_columns;
 pub mod attractors;
 pub mod bifurcations;
 pub mod branches;
+pub mod curves;
 // The basins dataset of `facegear basins` (its own two files, not parts).
 pub mod basins;
 mod error;
