@@ -4,7 +4,10 @@
 //! (the null vector of `J = [Φ − I, ∂Pⁿ/∂p]`, oriented along the previous one), the predictor is
 //! `y_k + h t_k` and the corrector is Newton's method on `Pⁿ(x) − x = 0`,
 //! `t_k · (y − y_k) = h`: its matrix `[J; t_kᵀ]` stays regular at a fold, so the branch is
-//! followed around it. `∂Pⁿ/∂p` is a central difference of two plain runs. The step grows
+//! followed around it. `∂Pⁿ/∂p` is a central difference of two plain runs. The corrector first
+//! tries the chord method — the Jacobian of the point the step starts from, one plain run of
+//! `Pⁿ` per iteration, the monodromy (`N` tangent runs) only at the converged point — and falls
+//! back to Newton's method when that does not contract (`Settings::chord`). The step grows
 //! (×1.5) after a corrector that converged in ≤ 2 iterations, shrinks (×0.6) after ≥ 5, and is
 //! halved and retried when the corrector fails or the tangent turns by more than ~18°; the
 //! branch ends (label `end` and a reason) below the smallest step, at the range's ends (located
@@ -13,7 +16,11 @@
 //! At a period doubling, with switching on, the period-`2n` branch is started from the
 //! eigenvector `v` of the multiplier −1: predictor `(x* + h v, p*)`, corrector with the
 //! constraint `(v, 0) · (y − y*) = h` on `P²ⁿ` — the period-doubled orbit is a pitchfork of `P²ⁿ`
-//! there with tangent `(v, 0)`. Recursively to `switch_depth` levels.
+//! there with tangent `(v, 0)`. Recursively to `switch_depth` levels. A switched branch ends
+//! where it crosses a branch of its parent's period again (`Pᵐ(x) − x`, m the parent's period,
+//! turns through zero between two points): at another period doubling, or back at its own —
+//! a closed loop of period-2n orbits would otherwise be followed round until `max_points`; a
+//! period doubling such a crossing ran into starts no second branch (the same one, reversed).
 
 use super::events::{locate, Tests};
 use super::{Branch, ContinuationError, Family, Label, Point, Shooter};
@@ -49,6 +56,10 @@ pub struct Settings {
     pub fd_step: f64,
     /// Largest number of branches in one family (the tree is cut beyond it).
     pub max_branches: usize,
+    /// Correct with the chord method first: Newton iterations on the residual alone (one plain
+    /// run of `Pⁿ` each) with the Jacobian of the point the step starts from, and the monodromy
+    /// only at the converged point; full Newton when the chord iteration does not contract.
+    pub chord: bool,
 }
 
 impl Settings {
@@ -67,6 +78,7 @@ impl Settings {
             switch_depth: 3,
             fd_step: 1e-6,
             max_branches: 64,
+            chord: true,
         }
     }
 }
@@ -79,6 +91,8 @@ struct Sol<const N: usize> {
     /// Unit tangent `(t_x, t_p)`.
     t: DVector<f64>,
     phi: DMatrix<f64>,
+    /// `J = [Φ − I, ∂Pⁿ/∂p]` there: the chord matrix of the steps that start here.
+    j: DMatrix<f64>,
     multipliers: Vec<Complex<f64>>,
     tests: Tests,
     orbit: Option<super::OrbitStats>,
@@ -116,6 +130,14 @@ struct Pending<const N: usize> {
     v: DVector<f64>,
 }
 
+/// Where a switched branch crossed a branch of its parent's period (`y = (x, p)`, and how far
+/// from it a period doubling is the same point).
+#[derive(Debug, Clone)]
+struct Rejoin {
+    y: DVector<f64>,
+    radius: f64,
+}
+
 /// Where a branch sits in the tree: its id, period, switching depth, and the parent's period
 /// (for a switched branch: it ends if it rejoins an orbit of that period).
 #[derive(Debug, Clone, Copy)]
@@ -130,6 +152,14 @@ struct Cont<'a, F, P, T, const N: usize, const M: usize> {
     family: &'a F,
     shooter: &'a mut Shooter<P, T>,
     set: Settings,
+}
+
+/// The arclength constraint of a correction: `normal · (y − base) = s`.
+#[derive(Clone, Copy)]
+struct Constraint<'a> {
+    normal: &'a DVector<f64>,
+    base: &'a DVector<f64>,
+    s: f64,
 }
 
 fn split<const N: usize>(y: &DVector<f64>) -> (Vector<N>, f64) {
@@ -202,19 +232,80 @@ where
         let orbit = eval.orbit;
         let b = self.family.clearance(p).map(|c| c.b);
         let tests = Tests::new(t[N], &bordered, &phi, &multipliers, orbit.zip(b));
-        Ok(Sol { x, p, t, phi, multipliers, tests, orbit })
+        Ok(Sol { x, p, t, phi, j: j.clone(), multipliers, tests, orbit })
+    }
+
+    /// Solves `Pⁿ(x) − x = 0`, `normal · (y − base) = s` from `y`: the chord method with
+    /// `chord` (the Jacobian at `base`) when given and [`Settings::chord`] is on, else (or when
+    /// the chord iteration does not contract) Newton's method. The count returned is Newton's
+    /// iterations, or the chord's less one (what the step adaptation reads).
+    fn correct(
+        &mut self,
+        y: DVector<f64>,
+        con: Constraint<'_>,
+        n: u32,
+        t_prev: &DVector<f64>,
+        chord: Option<&DMatrix<f64>>,
+    ) -> Result<(Sol<N>, u32), ContinuationError> {
+        if let Some(j) = chord.filter(|_| self.set.chord) {
+            if let Some((x, p, it)) = self.chord(y.clone(), con, n, j) {
+                let (eval, j) = self.evaluate(&x, p, n)?;
+                return Ok((self.finish(x, p, &eval, &j, t_prev)?, it.saturating_sub(1)));
+            }
+        }
+        self.newton(y, con, n, t_prev)
+    }
+
+    /// The chord iteration of [`Self::correct`]: `(x, p)` where the residual meets the
+    /// tolerance, and the iterations taken; `None` when an iteration fails, does not at least
+    /// halve the residual, or [`CHORD_ITER`] are not enough.
+    fn chord(
+        &mut self,
+        mut y: DVector<f64>,
+        con: Constraint<'_>,
+        n: u32,
+        j: &DMatrix<f64>,
+    ) -> Option<(Vector<N>, f64, u32)> {
+        let Constraint { normal, base, s } = con;
+        let mut a = j.clone().insert_row(N, 0.0);
+        a.row_mut(N).copy_from(&normal.transpose());
+        let lu = a.lu();
+        let mut last = f64::INFINITY;
+        for it in 0..CHORD_ITER {
+            let (x, p) = split::<N>(&y);
+            let sys = self.system(p).ok()?;
+            let r = self.shooter.map(&sys, &x, n).ok()? - x;
+            let c = normal.dot(&(&y - base)) - s;
+            if r.norm() <= self.set.tol * (1.0 + x.norm())
+                && c.abs() <= self.set.tol * (1.0 + y.norm())
+            {
+                return Some((x, p, it));
+            }
+            let size = r.norm().hypot(c);
+            if size > 0.5 * last {
+                return None;
+            }
+            last = size;
+            let mut g = DVector::zeros(N + 1);
+            g.rows_mut(0, N).copy_from(&(-r));
+            g[N] = -c;
+            y += lu.solve(&g)?;
+            if !y.iter().all(|v| v.is_finite()) {
+                return None;
+            }
+        }
+        None
     }
 
     /// Newton's method on `Pⁿ(x) − x = 0`, `normal · (y − base) = s` from `y`.
-    fn correct(
+    fn newton(
         &mut self,
         mut y: DVector<f64>,
-        normal: &DVector<f64>,
-        base: &DVector<f64>,
-        s: f64,
+        con: Constraint<'_>,
         n: u32,
         t_prev: &DVector<f64>,
     ) -> Result<(Sol<N>, u32), ContinuationError> {
+        let Constraint { normal, base, s } = con;
         for it in 0..self.set.max_newton {
             let (x, p) = split::<N>(&y);
             let (eval, j) = self.evaluate(&x, p, n)?;
@@ -245,13 +336,15 @@ where
         )))
     }
 
+    /// `Pᵘ(x) − x` (`None` when the run fails).
+    fn gap(&mut self, x: &Vector<N>, p: f64, m: u32) -> Option<Vector<N>> {
+        let sys = self.system(p).ok()?;
+        Some(self.shooter.map(&sys, x, m).ok()? - x)
+    }
+
     /// `|Pᵐ(x) − x|` small: the point is an orbit of the shorter period `m`.
     fn is_period(&mut self, x: &Vector<N>, p: f64, m: u32) -> bool {
-        let Ok(sys) = self.system(p) else { return false };
-        match self.shooter.map(&sys, x, m) {
-            Ok(y) => (y - x).norm() <= 1e-6 * (1.0 + x.norm()),
-            Err(_) => false,
-        }
+        self.gap(x, p, m).is_some_and(|d| d.norm() <= 1e-6 * (1.0 + x.norm()))
     }
 
     /// Follows one branch from `cur` (already in `points`) until it ends; period doublings are
@@ -262,8 +355,13 @@ where
         mut cur: Sol<N>,
         points: &mut Vec<Point<N>>,
         pending: &mut Vec<Pending<N>>,
+        rejoins: &mut Vec<Rejoin>,
     ) {
         let Lineage { id, period, depth, parent_period } = line;
+        // A switched branch: `Pᵐ(x) − x` at the current point, m the parent's period. It turns
+        // through zero where the branch crosses a period-m branch (a period doubling, passed
+        // between two points).
+        let mut gap = parent_period.and_then(|m| self.gap(&cur.x, cur.p, m));
         let set = self.set;
         let mut h = set.step;
         let e_p = {
@@ -277,7 +375,13 @@ where
             }
             let base = cur.y();
             let pred = &base + &cur.t * h;
-            let next = match self.correct(pred, &cur.t.clone(), &base, h, period, &cur.t.clone()) {
+            let next = match self.correct(
+                pred,
+                Constraint { normal: &cur.t, base: &base, s: h },
+                period,
+                &cur.t,
+                Some(&cur.j),
+            ) {
                 Ok((next, iters)) if next.t.dot(&cur.t) > 0.95 => (next, iters),
                 Ok(_) | Err(_) => {
                     h *= 0.5;
@@ -294,7 +398,13 @@ where
                 let target = if next.p > set.p_max { set.p_max } else { set.p_min };
                 let f = (target - cur.p) / (next.p - cur.p);
                 let guess = &base + (next.y() - &base) * f;
-                match self.correct(guess, &e_p, &base, target - cur.p, period, &cur.t.clone()) {
+                match self.correct(
+                    guess,
+                    Constraint { normal: &e_p, base: &base, s: target - cur.p },
+                    period,
+                    &cur.t,
+                    Some(&cur.j),
+                ) {
                     Ok((last, _)) => {
                         s_next = (last.y() - &base).dot(&cur.t);
                         next = last;
@@ -309,10 +419,18 @@ where
                 let (Some(f_lo), Some(f_hi)) = (cur.tests.value(idx), next.tests.value(idx)) else {
                     continue;
                 };
-                let t0 = cur.t.clone();
+                let (t0, j0) = (cur.t.clone(), cur.j.clone());
                 let located = locate(0.0, f_lo, s_next, f_hi, set.locate_tol, 60, |s| {
                     let y = &base + &t0 * s;
-                    let (sol, _) = self.correct(y, &t0, &base, s, period, &t0).ok()?;
+                    let (sol, _) = self
+                        .correct(
+                            y,
+                            Constraint { normal: &t0, base: &base, s },
+                            period,
+                            &t0,
+                            Some(&j0),
+                        )
+                        .ok()?;
                     let v = sol.tests.value(idx)?;
                     Some((v, sol))
                 });
@@ -340,12 +458,30 @@ where
                 return;
             }
             if let Some(m) = parent_period {
-                if self.is_period(&next.x, next.p, m) {
-                    points.push(
-                        next.point(Some(Label::End), Some(format!("rejoined a period-{m} branch"))),
-                    );
+                let d = self.gap(&next.x, next.p, m);
+                let (y0, y1) = (cur.y(), next.y());
+                let step = (&y1 - &y0).norm();
+                let crossed = match (&gap, &d) {
+                    (_, Some(dn)) if dn.norm() <= 1e-6 * (1.0 + next.x.norm()) => Some(1.0),
+                    // Through zero between the points: opposite, and as small as the step
+                    // (near the crossing |Pᵐ(x) − x| ≈ 2 |x − x*|).
+                    (Some(dc), Some(dn))
+                        if dc.dot(dn) < 0.0 && dc.norm() + dn.norm() <= 4.0 * step =>
+                    {
+                        Some(dc.norm() / (dc.norm() + dn.norm()))
+                    }
+                    _ => None,
+                };
+                if let Some(f) = crossed {
+                    let at = &y0 + (&y1 - &y0) * f;
+                    rejoins.push(Rejoin { y: at.clone(), radius: 4.0 * step.max(set.step_min) });
+                    points.push(next.point(
+                        Some(Label::End),
+                        Some(format!("rejoined a period-{m} branch near p = {:.6}", at[N])),
+                    ));
                     return;
                 }
+                gap = d;
             }
             points.push(next.point(None, None));
             cur = next;
@@ -384,7 +520,9 @@ where
         let start = self.finish(pd.x, pd.p, &eval, &j, &d).ok()?;
         for h0 in [self.set.step, 2.0 * self.set.step, 4.0 * self.set.step, 0.5 * self.set.step] {
             let y = &base + &d * h0;
-            if let Ok((sol, _)) = self.correct(y, &d, &base, h0, n2, &d) {
+            if let Ok((sol, _)) =
+                self.correct(y, Constraint { normal: &d, base: &base, s: h0 }, n2, &d, None)
+            {
                 if !self.is_period(&sol.x, sol.p, pd.period) {
                     return Some((start, sol));
                 }
@@ -393,6 +531,10 @@ where
         None
     }
 }
+
+/// Chord iterations allowed before the corrector falls back to Newton's method (each must at
+/// least halve the residual).
+const CHORD_ITER: u32 = 12;
 
 /// The right singular vector of the smallest singular value of a square matrix.
 fn null_vector(a: &DMatrix<f64>) -> Option<DVector<f64>> {
@@ -424,6 +566,7 @@ where
     let mut cont = Cont::<F, P, T, N, M> { family, shooter, set: *set };
     let mut branches = Vec::new();
     let mut pending = Vec::new();
+    let mut rejoins: Vec<Rejoin> = Vec::new();
     let (eval, j) = cont.evaluate(x0, p0, period)?;
     let mut dirs = vec![1.0];
     if p0 > set.p_min + set.locate_tol {
@@ -443,6 +586,7 @@ where
             start,
             &mut points,
             &mut pending,
+            &mut rejoins,
         );
         branches.push(Branch { id, parent: None, period, points });
     }
@@ -451,6 +595,14 @@ where
         let pd = pending[next].clone();
         let (parent, period, depth) = (pd.parent, pd.period, pd.depth);
         next += 1;
+        // A period doubling that an earlier switched branch ran into is where that branch
+        // ends: the branch born here is the same one, followed the other way.
+        let mut y = DVector::zeros(N + 1);
+        y.rows_mut(0, N).copy_from(&pd.x);
+        y[N] = pd.p;
+        if rejoins.iter().any(|r| (&y - &r.y).norm() <= r.radius) {
+            continue;
+        }
         let Some((start, first)) = cont.switch(&pd) else { continue };
         let id = branches.len() as u32;
         let mut points = vec![
@@ -465,6 +617,7 @@ where
             first,
             &mut points,
             &mut pending,
+            &mut rejoins,
         );
         branches.push(Branch { id, parent: Some(parent), period: 2 * period, points });
     }
