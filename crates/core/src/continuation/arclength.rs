@@ -4,10 +4,7 @@
 //! (the null vector of `J = [Φ − I, ∂Pⁿ/∂p]`, oriented along the previous one), the predictor is
 //! `y_k + h t_k` and the corrector is Newton's method on `Pⁿ(x) − x = 0`,
 //! `t_k · (y − y_k) = h`: its matrix `[J; t_kᵀ]` stays regular at a fold, so the branch is
-//! followed around it. `∂Pⁿ/∂p` is a central difference of two plain runs. The corrector first
-//! tries the chord method — the Jacobian of the point the step starts from, one plain run of
-//! `Pⁿ` per iteration, the monodromy (`N` tangent runs) only at the converged point — and falls
-//! back to Newton's method when that does not contract (`Settings::chord`). The step grows
+//! followed around it. `∂Pⁿ/∂p` is a central difference of two plain runs. The step grows
 //! (×1.5) after a corrector that converged in ≤ 2 iterations, shrinks (×0.6) after ≥ 5, and is
 //! halved and retried when the corrector fails or the tangent turns by more than ~18°; the
 //! branch ends (label `end` and a reason) below the smallest step, at the range's ends (located
@@ -56,10 +53,6 @@ pub struct Settings {
     pub fd_step: f64,
     /// Largest number of branches in one family (the tree is cut beyond it).
     pub max_branches: usize,
-    /// Correct with the chord method first: Newton iterations on the residual alone (one plain
-    /// run of `Pⁿ` each) with the Jacobian of the point the step starts from, and the monodromy
-    /// only at the converged point; full Newton when the chord iteration does not contract.
-    pub chord: bool,
 }
 
 impl Settings {
@@ -78,7 +71,6 @@ impl Settings {
             switch_depth: 3,
             fd_step: 1e-6,
             max_branches: 64,
-            chord: true,
         }
     }
 }
@@ -91,8 +83,6 @@ struct Sol<const N: usize> {
     /// Unit tangent `(t_x, t_p)`.
     t: DVector<f64>,
     phi: DMatrix<f64>,
-    /// `J = [Φ − I, ∂Pⁿ/∂p]` there: the chord matrix of the steps that start here.
-    j: DMatrix<f64>,
     multipliers: Vec<Complex<f64>>,
     tests: Tests,
     orbit: Option<super::OrbitStats>,
@@ -232,73 +222,11 @@ where
         let orbit = eval.orbit;
         let b = self.family.clearance(p).map(|c| c.b);
         let tests = Tests::new(t[N], &bordered, &phi, &multipliers, orbit.zip(b));
-        Ok(Sol { x, p, t, phi, j: j.clone(), multipliers, tests, orbit })
-    }
-
-    /// Solves `Pⁿ(x) − x = 0`, `normal · (y − base) = s` from `y`: the chord method with
-    /// `chord` (the Jacobian at `base`) when given and [`Settings::chord`] is on, else (or when
-    /// the chord iteration does not contract) Newton's method. The count returned is Newton's
-    /// iterations, or the chord's less one (what the step adaptation reads).
-    fn correct(
-        &mut self,
-        y: DVector<f64>,
-        con: Constraint<'_>,
-        n: u32,
-        t_prev: &DVector<f64>,
-        chord: Option<&DMatrix<f64>>,
-    ) -> Result<(Sol<N>, u32), ContinuationError> {
-        if let Some(j) = chord.filter(|_| self.set.chord) {
-            if let Some((x, p, it)) = self.chord(y.clone(), con, n, j) {
-                let (eval, j) = self.evaluate(&x, p, n)?;
-                return Ok((self.finish(x, p, &eval, &j, t_prev)?, it.saturating_sub(1)));
-            }
-        }
-        self.newton(y, con, n, t_prev)
-    }
-
-    /// The chord iteration of [`Self::correct`]: `(x, p)` where the residual meets the
-    /// tolerance, and the iterations taken; `None` when an iteration fails, does not at least
-    /// halve the residual, or [`CHORD_ITER`] are not enough.
-    fn chord(
-        &mut self,
-        mut y: DVector<f64>,
-        con: Constraint<'_>,
-        n: u32,
-        j: &DMatrix<f64>,
-    ) -> Option<(Vector<N>, f64, u32)> {
-        let Constraint { normal, base, s } = con;
-        let mut a = j.clone().insert_row(N, 0.0);
-        a.row_mut(N).copy_from(&normal.transpose());
-        let lu = a.lu();
-        let mut last = f64::INFINITY;
-        for it in 0..CHORD_ITER {
-            let (x, p) = split::<N>(&y);
-            let sys = self.system(p).ok()?;
-            let r = self.shooter.map(&sys, &x, n).ok()? - x;
-            let c = normal.dot(&(&y - base)) - s;
-            if r.norm() <= self.set.tol * (1.0 + x.norm())
-                && c.abs() <= self.set.tol * (1.0 + y.norm())
-            {
-                return Some((x, p, it));
-            }
-            let size = r.norm().hypot(c);
-            if size > 0.5 * last {
-                return None;
-            }
-            last = size;
-            let mut g = DVector::zeros(N + 1);
-            g.rows_mut(0, N).copy_from(&(-r));
-            g[N] = -c;
-            y += lu.solve(&g)?;
-            if !y.iter().all(|v| v.is_finite()) {
-                return None;
-            }
-        }
-        None
+        Ok(Sol { x, p, t, phi, multipliers, tests, orbit })
     }
 
     /// Newton's method on `Pⁿ(x) − x = 0`, `normal · (y − base) = s` from `y`.
-    fn newton(
+    fn correct(
         &mut self,
         mut y: DVector<f64>,
         con: Constraint<'_>,
@@ -336,7 +264,7 @@ where
         )))
     }
 
-    /// `Pᵘ(x) − x` (`None` when the run fails).
+    /// `Pᵐ(x) − x` (`None` when the run fails).
     fn gap(&mut self, x: &Vector<N>, p: f64, m: u32) -> Option<Vector<N>> {
         let sys = self.system(p).ok()?;
         Some(self.shooter.map(&sys, x, m).ok()? - x)
@@ -380,7 +308,6 @@ where
                 Constraint { normal: &cur.t, base: &base, s: h },
                 period,
                 &cur.t,
-                Some(&cur.j),
             ) {
                 Ok((next, iters)) if next.t.dot(&cur.t) > 0.95 => (next, iters),
                 Ok(_) | Err(_) => {
@@ -403,7 +330,6 @@ where
                     Constraint { normal: &e_p, base: &base, s: target - cur.p },
                     period,
                     &cur.t,
-                    Some(&cur.j),
                 ) {
                     Ok((last, _)) => {
                         s_next = (last.y() - &base).dot(&cur.t);
@@ -419,17 +345,11 @@ where
                 let (Some(f_lo), Some(f_hi)) = (cur.tests.value(idx), next.tests.value(idx)) else {
                     continue;
                 };
-                let (t0, j0) = (cur.t.clone(), cur.j.clone());
+                let t0 = cur.t.clone();
                 let located = locate(0.0, f_lo, s_next, f_hi, set.locate_tol, 60, |s| {
                     let y = &base + &t0 * s;
                     let (sol, _) = self
-                        .correct(
-                            y,
-                            Constraint { normal: &t0, base: &base, s },
-                            period,
-                            &t0,
-                            Some(&j0),
-                        )
+                        .correct(y, Constraint { normal: &t0, base: &base, s }, period, &t0)
                         .ok()?;
                     let v = sol.tests.value(idx)?;
                     Some((v, sol))
@@ -521,7 +441,7 @@ where
         for h0 in [self.set.step, 2.0 * self.set.step, 4.0 * self.set.step, 0.5 * self.set.step] {
             let y = &base + &d * h0;
             if let Ok((sol, _)) =
-                self.correct(y, Constraint { normal: &d, base: &base, s: h0 }, n2, &d, None)
+                self.correct(y, Constraint { normal: &d, base: &base, s: h0 }, n2, &d)
             {
                 if !self.is_period(&sol.x, sol.p, pd.period) {
                     return Some((start, sol));
@@ -531,10 +451,6 @@ where
         None
     }
 }
-
-/// Chord iterations allowed before the corrector falls back to Newton's method (each must at
-/// least halve the residual).
-const CHORD_ITER: u32 = 12;
 
 /// The right singular vector of the smallest singular value of a square matrix.
 fn null_vector(a: &DMatrix<f64>) -> Option<DVector<f64>> {

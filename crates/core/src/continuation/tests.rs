@@ -24,7 +24,7 @@ fn start<S: ForcedSystem<2>>(
     sh.newton(sys, &x, n, 1e-12, 20).unwrap().0
 }
 
-fn labelled(b: &Branch<2>, l: Label) -> Vec<&Point<2>> {
+fn labelled<const N: usize>(b: &Branch<N>, l: Label) -> Vec<&Point<N>> {
     b.points.iter().filter(|p| p.label == Some(l)).collect()
 }
 
@@ -212,4 +212,41 @@ fn double_well_duffing_period_doublings_are_located_typed_and_switched() {
     let d = r.poincare.iter().map(|q| (q - exact).norm()).fold(f64::INFINITY, f64::min);
     assert!(d < 1e-6, "brute-force period-2 point {d:e} from the branch's");
     assert_eq!(class(g2 - 0.002).class.as_str(), "period-2");
+}
+
+/// The default face gear's period-2 branch born at the subcritical period doubling near
+/// ω_h = 1.1577 runs (through its folds) to the period doubling near 1.5110, where it crosses
+/// the period-1 branch again: it ends there ("rejoined"), and that doubling starts no second
+/// period-2 branch (it would be the same one, reversed).
+#[test]
+fn a_switched_branch_ends_where_it_rejoins_its_parent_and_starts_no_duplicate() {
+    use crate::model::FaceGear;
+    use crate::Params;
+    let params = Params::default();
+    let sys = |w: f64| FaceGear::new(&params, w).unwrap();
+    let cfg = Rk4Config { steps_per_period: 128, ..Rk4Config::default() };
+    let mut sh: Shooter<Rk4<12>, Rk4<24>> = Shooter::new(Rk4::new(cfg), Rk4::new(cfg));
+    let s0 = sys(1.14);
+    let x = sh.map(&s0, &s0.static_equilibrium(), 300).unwrap();
+    let x0 = sh.newton(&s0, &x, 1, 1e-11, 30).unwrap().0;
+    let set = Settings { switch_depth: 1, ..Settings::new(1.14, 1.53, 0.005) };
+    let branches = continue_family(&FnFamily(sys), &mut sh, &x0, 1.14, 1, &set).unwrap();
+    let pd: Vec<f64> = labelled(&branches[0], Label::PeriodDoubling).iter().map(|p| p.p).collect();
+    assert_eq!(pd.len(), 2, "{pd:?}");
+    assert!((pd[0] - 1.1577).abs() < 1e-3 && (pd[1] - 1.5110).abs() < 1e-3, "{pd:?}");
+    assert_eq!(
+        branches.len(),
+        2,
+        "one period-2 branch: {:?}",
+        branches.iter().map(|b| (b.period, b.points.len())).collect::<Vec<_>>()
+    );
+    let two = &branches[1];
+    assert_eq!((two.period, two.parent), (2, Some(0)));
+    assert!((two.points[0].p - pd[0]).abs() < 1e-12);
+    let last = two.points.last().unwrap();
+    assert_eq!(last.label, Some(Label::End));
+    let msg = last.message.as_deref().unwrap_or("");
+    assert!(msg.starts_with("rejoined a period-1 branch near p = 1.51"), "{msg}");
+    assert!((last.p - pd[1]).abs() < 5e-3, "ends at {} , the doubling is at {}", last.p, pd[1]);
+    assert!(two.points.len() < 1000, "{} points", two.points.len());
 }
