@@ -226,27 +226,25 @@ mod tests {
         rows[1].mu_re = 1.0;
         rows.push(row(1.16, 2.5, "period-doubling", 1));
         let t = table_rows(&curves(&rows));
-        let got: Vec<(u32, &str, u32, f64, f64, u32, u32, f64)> = t
-            .iter()
-            .map(|r| {
-                (
-                    r.curve,
-                    r.label.as_str(),
-                    r.point,
-                    r.omega,
-                    r.backlash,
-                    r.branch,
-                    r.branch_point,
-                    r.mu_re,
-                )
-            })
-            .collect();
+        let row =
+            |curve, label: &str, point, omega, backlash, branch, branch_point, mu_re| CurveRow {
+                curve,
+                label: label.into(),
+                period: 1,
+                point,
+                omega,
+                backlash,
+                branch,
+                branch_point,
+                mu_re,
+                mu_im: 0.0,
+            };
         assert_eq!(
-            got,
+            t,
             vec![
-                (0, "fold", 0, 1.00, 2.0, 0, 0, 0.0),
-                (0, "fold", 1, 0.99, 2.5, 3, 17, 1.0),
-                (1, "period-doubling", 0, 1.16, 2.5, 0, 0, 0.0),
+                row(0, "fold", 0, 1.00, 2.0, 0, 0, 0.0),
+                row(0, "fold", 1, 0.99, 2.5, 3, 17, 1.0),
+                row(1, "period-doubling", 0, 1.16, 2.5, 0, 0, 0.0),
             ]
         );
     }
