@@ -249,6 +249,12 @@ fn a_small_continuation_writes_the_contract_columns_and_plots() {
     for bad in ["src=\"http", "href=\"http", "<script", "@import", "url("] {
         assert!(!html.contains(bad), "report contains {bad:?}");
     }
+    // It renders, inked and in colour, without console messages (the sweep report's check).
+    let (shot, err) = crate::figures::screenshot(&out.join("report.html"), &dir);
+    let (inked, colourful) = crate::figures::ink(&shot);
+    assert!(inked > 0.02 && colourful, "blank report rendering ({inked}):\n{err}");
+    let console: Vec<&str> = err.lines().filter(|l| l.contains("CONSOLE")).collect();
+    assert!(console.is_empty(), "console messages: {console:?}");
 }
 
 /// The check of a continuation against brute force: at the ω_h of stable branch

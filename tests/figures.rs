@@ -22,7 +22,7 @@ fn chromium() -> PathBuf {
 }
 
 /// Renders `page` (a local file) headless to a PNG screenshot; returns (PNG bytes, stderr).
-fn screenshot(page: &Path, work: &Path) -> (Vec<u8>, String) {
+pub(crate) fn screenshot(page: &Path, work: &Path) -> (Vec<u8>, String) {
     let profile =
         work.join(format!("chromium-profile-{}", page.file_name().unwrap().to_string_lossy()));
     let _ = std::fs::remove_dir_all(&profile);
@@ -66,7 +66,7 @@ fn decode(bytes: &[u8]) -> (u32, u32, Vec<u8>, usize) {
 }
 
 /// Fraction of pixels that are not near-white, and whether more than one non-white colour shows.
-fn ink(bytes: &[u8]) -> (f64, bool) {
+pub(crate) fn ink(bytes: &[u8]) -> (f64, bool) {
     let (w, h, buf, ch) = decode(bytes);
     let mut inked = 0usize;
     let mut colours = std::collections::BTreeSet::new();
