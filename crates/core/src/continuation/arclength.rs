@@ -13,7 +13,11 @@
 //! At a period doubling, with switching on, the period-`2n` branch is started from the
 //! eigenvector `v` of the multiplier −1: predictor `(x* + h v, p*)`, corrector with the
 //! constraint `(v, 0) · (y − y*) = h` on `P²ⁿ` — the period-doubled orbit is a pitchfork of `P²ⁿ`
-//! there with tangent `(v, 0)`. Recursively to `switch_depth` levels.
+//! there with tangent `(v, 0)`. Recursively to `switch_depth` levels. A switched branch ends
+//! where it crosses a branch of its parent's period again (`Pᵐ(x) − x`, m the parent's period,
+//! turns through zero between two points): at another period doubling, or back at its own —
+//! a closed loop of period-2n orbits would otherwise be followed round until `max_points`; a
+//! period doubling such a crossing ran into starts no second branch (the same one, reversed).
 
 use super::events::Tests;
 use super::{Branch, ContinuationError, Family, Label, Point, Shooter};
@@ -117,6 +121,14 @@ struct Pending<const N: usize> {
     v: DVector<f64>,
 }
 
+/// Where a switched branch crossed a branch of its parent's period (`y = (x, p)`, and how far
+/// from it a period doubling is the same point).
+#[derive(Debug, Clone)]
+struct Rejoin {
+    y: DVector<f64>,
+    radius: f64,
+}
+
 /// Where a branch sits in the tree: its id, period, switching depth, and the parent's period
 /// (for a switched branch: it ends if it rejoins an orbit of that period).
 #[derive(Debug, Clone, Copy)]
@@ -131,6 +143,14 @@ struct Cont<'a, F, P, T, const N: usize, const M: usize> {
     family: &'a F,
     shooter: &'a mut Shooter<P, T>,
     set: Settings,
+}
+
+/// The arclength constraint of a correction: `normal · (y − base) = s`.
+#[derive(Clone, Copy)]
+struct Constraint<'a> {
+    normal: &'a DVector<f64>,
+    base: &'a DVector<f64>,
+    s: f64,
 }
 
 fn split<const N: usize>(y: &DVector<f64>) -> (Vector<N>, f64) {
@@ -210,12 +230,11 @@ where
     fn correct(
         &mut self,
         mut y: DVector<f64>,
-        normal: &DVector<f64>,
-        base: &DVector<f64>,
-        s: f64,
+        con: Constraint<'_>,
         n: u32,
         t_prev: &DVector<f64>,
     ) -> Result<(Sol<N>, u32), ContinuationError> {
+        let Constraint { normal, base, s } = con;
         for it in 0..self.set.max_newton {
             let (x, p) = split::<N>(&y);
             let (eval, j) = self.evaluate(&x, p, n)?;
@@ -246,13 +265,15 @@ where
         )))
     }
 
+    /// `Pᵐ(x) − x` (`None` when the run fails).
+    fn gap(&mut self, x: &Vector<N>, p: f64, m: u32) -> Option<Vector<N>> {
+        let sys = self.system(p).ok()?;
+        Some(self.shooter.map(&sys, x, m).ok()? - x)
+    }
+
     /// `|Pᵐ(x) − x|` small: the point is an orbit of the shorter period `m`.
     fn is_period(&mut self, x: &Vector<N>, p: f64, m: u32) -> bool {
-        let Ok(sys) = self.system(p) else { return false };
-        match self.shooter.map(&sys, x, m) {
-            Ok(y) => (y - x).norm() <= 1e-6 * (1.0 + x.norm()),
-            Err(_) => false,
-        }
+        self.gap(x, p, m).is_some_and(|d| d.norm() <= 1e-6 * (1.0 + x.norm()))
     }
 
     /// Follows one branch from `cur` (already in `points`) until it ends; period doublings are
@@ -263,8 +284,13 @@ where
         mut cur: Sol<N>,
         points: &mut Vec<Point<N>>,
         pending: &mut Vec<Pending<N>>,
+        rejoins: &mut Vec<Rejoin>,
     ) {
         let Lineage { id, period, depth, parent_period } = line;
+        // A switched branch: `Pᵐ(x) − x` at the current point, m the parent's period. It turns
+        // through zero where the branch crosses a period-m branch (a period doubling, passed
+        // between two points).
+        let mut gap = parent_period.and_then(|m| self.gap(&cur.x, cur.p, m));
         let set = self.set;
         let mut h = set.step;
         let e_p = {
@@ -278,7 +304,12 @@ where
             }
             let base = cur.y();
             let pred = &base + &cur.t * h;
-            let next = match self.correct(pred, &cur.t.clone(), &base, h, period, &cur.t.clone()) {
+            let next = match self.correct(
+                pred,
+                Constraint { normal: &cur.t, base: &base, s: h },
+                period,
+                &cur.t,
+            ) {
                 Ok((next, iters)) if next.t.dot(&cur.t) > 0.95 => (next, iters),
                 Ok(_) | Err(_) => {
                     h *= 0.5;
@@ -295,7 +326,12 @@ where
                 let target = if next.p > set.p_max { set.p_max } else { set.p_min };
                 let f = (target - cur.p) / (next.p - cur.p);
                 let guess = &base + (next.y() - &base) * f;
-                match self.correct(guess, &e_p, &base, target - cur.p, period, &cur.t.clone()) {
+                match self.correct(
+                    guess,
+                    Constraint { normal: &e_p, base: &base, s: target - cur.p },
+                    period,
+                    &cur.t,
+                ) {
                     Ok((last, _)) => {
                         s_next = (last.y() - &base).dot(&cur.t);
                         next = last;
@@ -316,7 +352,9 @@ where
                 let bracket = Bracket { a: 0.0, ga: f_lo, b: s_next, gb: f_hi };
                 let search = illinois_search(bracket, tol, 60, |s| {
                     let y = &base + &t0 * s;
-                    let (sol, _) = self.correct(y, &t0, &base, s, period, &t0).ok()?;
+                    let (sol, _) = self
+                        .correct(y, Constraint { normal: &t0, base: &base, s }, period, &t0)
+                        .ok()?;
                     let v = sol.tests.value(idx)?;
                     Some((v, sol))
                 });
@@ -349,12 +387,30 @@ where
                 return;
             }
             if let Some(m) = parent_period {
-                if self.is_period(&next.x, next.p, m) {
-                    points.push(
-                        next.point(Some(Label::End), Some(format!("rejoined a period-{m} branch"))),
-                    );
+                let d = self.gap(&next.x, next.p, m);
+                let (y0, y1) = (cur.y(), next.y());
+                let step = (&y1 - &y0).norm();
+                let crossed = match (&gap, &d) {
+                    (_, Some(dn)) if dn.norm() <= 1e-6 * (1.0 + next.x.norm()) => Some(1.0),
+                    // Through zero between the points: opposite, and as small as the step
+                    // (near the crossing |Pᵐ(x) − x| ≈ 2 |x − x*|).
+                    (Some(dc), Some(dn))
+                        if dc.dot(dn) < 0.0 && dc.norm() + dn.norm() <= 4.0 * step =>
+                    {
+                        Some(dc.norm() / (dc.norm() + dn.norm()))
+                    }
+                    _ => None,
+                };
+                if let Some(f) = crossed {
+                    let at = &y0 + (&y1 - &y0) * f;
+                    rejoins.push(Rejoin { y: at.clone(), radius: 4.0 * step.max(set.step_min) });
+                    points.push(next.point(
+                        Some(Label::End),
+                        Some(format!("rejoined a period-{m} branch near p = {:.6}", at[N])),
+                    ));
                     return;
                 }
+                gap = d;
             }
             points.push(next.point(None, None));
             cur = next;
@@ -393,7 +449,9 @@ where
         let start = self.finish(pd.x, pd.p, &eval, &j, &d).ok()?;
         for h0 in [self.set.step, 2.0 * self.set.step, 4.0 * self.set.step, 0.5 * self.set.step] {
             let y = &base + &d * h0;
-            if let Ok((sol, _)) = self.correct(y, &d, &base, h0, n2, &d) {
+            if let Ok((sol, _)) =
+                self.correct(y, Constraint { normal: &d, base: &base, s: h0 }, n2, &d)
+            {
                 if !self.is_period(&sol.x, sol.p, pd.period) {
                     return Some((start, sol));
                 }
@@ -433,6 +491,7 @@ where
     let mut cont = Cont::<F, P, T, N, M> { family, shooter, set: *set };
     let mut branches = Vec::new();
     let mut pending = Vec::new();
+    let mut rejoins: Vec<Rejoin> = Vec::new();
     let (eval, j) = cont.evaluate(x0, p0, period)?;
     let mut dirs = vec![1.0];
     if p0 > set.p_min + set.locate_tol {
@@ -452,6 +511,7 @@ where
             start,
             &mut points,
             &mut pending,
+            &mut rejoins,
         );
         branches.push(Branch { id, parent: None, period, points });
     }
@@ -460,6 +520,14 @@ where
         let pd = pending[next].clone();
         let (parent, period, depth) = (pd.parent, pd.period, pd.depth);
         next += 1;
+        // A period doubling that an earlier switched branch ran into is where that branch
+        // ends: the branch born here is the same one, followed the other way.
+        let mut y = DVector::zeros(N + 1);
+        y.rows_mut(0, N).copy_from(&pd.x);
+        y[N] = pd.p;
+        if rejoins.iter().any(|r| (&y - &r.y).norm() <= r.radius) {
+            continue;
+        }
         let Some((start, first)) = cont.switch(&pd) else { continue };
         let id = branches.len() as u32;
         let mut points = vec![
@@ -474,6 +542,7 @@ where
             first,
             &mut points,
             &mut pending,
+            &mut rejoins,
         );
         branches.push(Branch { id, parent: Some(parent), period: 2 * period, points });
     }
