@@ -300,3 +300,108 @@ fn response_out_writes_svg_on_request() {
     assert!(!dir.join("response.png").exists());
     assert!(stdout(&o).contains("response.svg"));
 }
+
+/// A sweep over the pinion speed (`[grid] rpm` with a physical set): one bifurcation diagram
+/// and one frequency response against rpm, the located period doubling marked at its speed —
+/// not one figure per ω_h and a map of rpm against ω_h (ω_h is the speed times a constant).
+#[test]
+fn a_sweep_over_rpm_plots_against_the_speed() {
+    let dir = scratch("fig-rpm");
+    let phys: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(data("params/dimensional.json")).unwrap())
+            .unwrap();
+    let mut text = String::from("name = \"rpm\"\n[model.physical]\n");
+    for (k, v) in phys.as_object().unwrap().iter().filter(|(k, _)| !k.starts_with('_')) {
+        text.push_str(&format!("{k} = {v}\n"));
+    }
+    // ω_h 1.09–1.25 over 6300–7200 rpm: the period doubling at ω_h = 1.1577 (6684 rpm).
+    text.push_str(
+        "[grid]\nrpm = { start = 6300.0, stop = 7200.0, count = 10 }\ndirection = \"up\"\n\
+         [solver]\nmethod = \"rk4\"\nsteps_per_period = 128\n\
+         [analysis]\ntransient_periods = 100\nrecord_periods = 32\nlocate_tol = 1e-4\n\
+         [plan]\nsegment_length = 10\n",
+    );
+    let file = dir.join("rpm.toml");
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join("d");
+    sweep_ok(&file, &out, &["--threads", "1"]);
+    let o = run(&["plot", out.to_str().unwrap(), "--format", "svg"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut written: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".svg"))
+        .collect();
+    written.sort();
+    assert_eq!(written, ["bifurcation.svg", "frequency-response.svg"], "{}", stdout(&o));
+    let svg = std::fs::read_to_string(out.join("bifurcation.svg")).unwrap();
+    assert!(svg.contains("pinion speed (rpm)"), "no rpm axis label");
+    assert!(svg.contains("\nPD\n"), "the located period doubling is not marked");
+    let curve = std::fs::read_to_string(out.join("frequency-response.svg")).unwrap();
+    assert!(curve.contains("pinion speed (rpm)"), "no rpm axis label on the response curve");
+}
+
+/// Rewrites a dataset as an older engine wrote it: the summary with only the columns of the
+/// first plotters-backend datasets (the contract's and the first extensions: no `lam_pp`,
+/// `lam_std`, `dlf`, `settled`, multipliers or attractors), no field metadata, and a manifest
+/// without the grid's `axes`, `columns`, `chain` and `speed`. Python with pyarrow does it
+/// (the engine's own writer cannot write an old schema).
+const OLD_DATASET_PY: &str = r#"
+import sys, glob, json, shutil, pyarrow as pa, pyarrow.parquet as pq
+d = sys.argv[1]
+keep = ["job_id", "omega", "backlash", "direction", "class", "period", "lle", "contact",
+        "lam_min", "lam_max", "lam_rms", "rhs_evals", "wall_ms", "status", "message", "unit_id",
+        "steps", "zero_one_k", "distinct_points", "spectral_lines", "broadband_fraction",
+        "separation_fraction", "backside_fraction"]
+# The new dataset's columns carry meaning and unit (issue 18), points included.
+for table in ["summary", "points"]:
+    s = pq.read_schema(sorted(glob.glob(d + "/" + table + "/*.parquet"))[0])
+    for f in s:
+        assert f.metadata and f.metadata.get(b"description") and b"unit" in f.metadata, (table, f.name)
+for table, cols in [("summary", keep), ("points", None)]:
+    for f in glob.glob(d + "/" + table + "/*.parquet"):
+        kv = {k: v for k, v in pq.read_metadata(f).metadata.items() if k != b"ARROW:schema"}
+        t = pq.read_table(f)
+        cols = cols or t.column_names
+        fields = [pa.field(n, t.schema.field(n).type, t.schema.field(n).nullable) for n in cols]
+        old = pa.Table.from_arrays([t[n] for n in cols], schema=pa.schema(fields, metadata=kv))
+        pq.write_table(old, f, compression="zstd")
+m = json.load(open(d + "/manifest.json"))
+for k in ["axes", "columns", "chain", "speed"]:
+    m["resolved"]["grid"].pop(k, None)
+m.pop("bifurcations", None)
+json.dump(m, open(d + "/manifest.json", "w"), indent=1)
+shutil.rmtree(d + "/bifurcations", ignore_errors=True)
+print("old dataset written")
+"#;
+
+#[test]
+fn an_old_dataset_still_plots_reports_and_exports() {
+    let have = Command::new("python3").args(["-c", "import pyarrow"]).status();
+    if !have.is_ok_and(|s| s.success()) {
+        assert!(std::env::var("CI").is_err(), "CI must have pyarrow (.ci/run installs it)");
+        eprintln!("SKIPPED an_old_dataset_still_plots_reports_and_exports: no pyarrow");
+        return;
+    }
+    let dir = scratch("fig-old");
+    let out = dir.join("d");
+    sweep_ok(&data("small.toml"), &out, &[]);
+    let o = Command::new("python3").args(["-c", OLD_DATASET_PY]).arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
+    let o = run(&["plot", out.to_str().unwrap(), "--format", "svg"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for stem in ["bifurcation-b2.0000", "frequency-response-b2.8932", "regime-map-up"] {
+        well_formed_svg(&out.join(format!("{stem}.svg")));
+    }
+    // Without lam_pp the curve is lam_max − lam_min; the absent panels are left out.
+    let curve = std::fs::read_to_string(out.join("frequency-response-b2.8932.svg")).unwrap();
+    assert!(curve.contains("lam_max − lam_min"), "no lam_max − lam_min panel");
+    assert!(!curve.contains("dynamic load factor"), "a dlf panel without a dlf column");
+    let o = run(&["report", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = dir.join("csv");
+    let o = run(&["export", out.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let head = std::fs::read_to_string(csv.join("summary.csv")).unwrap();
+    assert!(head.lines().next().unwrap().ends_with(",backside_fraction"), "{}", &head[..200]);
+}

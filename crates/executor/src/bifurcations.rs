@@ -21,7 +21,7 @@ use std::time::Instant;
 use facegear_core::analysis::bifurcation::{classify, Kind, Locator, Side, TestFunction};
 use facegear_core::model::State;
 use facegear_core::response::ResponseConfig;
-use facegear_planner::{Job, Plan};
+use facegear_planner::{ChainAxis, Job, Plan};
 use rayon::prelude::*;
 use serde_json::json;
 
@@ -139,7 +139,9 @@ pub(crate) fn locate_pairs(
     budget: u64,
     run: bool,
 ) -> (Vec<BifurcationRow>, u64) {
-    if !plan.analysis.locate || pairs.is_empty() {
+    // Changes are located on ω_h only (trials move a job's ω_h): a chain along backlash or a
+    // parameter axis has neighbours at one ω_h, whose "bracket" would be that one point.
+    if !plan.analysis.locate || pairs.is_empty() || plan.grid.chain != ChainAxis::Omega {
         return (Vec::new(), 0);
     }
     let (planned, allowed) = plan_locations(plan, pairs, budget);

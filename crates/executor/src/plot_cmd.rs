@@ -238,6 +238,16 @@ impl DatasetView {
                 axes.push(c);
             }
         }
+        // A physical speed axis (`rpm`, `mesh_hz`) and `omega` are one axis (ω_h is the speed
+        // times a constant): keep the chain's name for it (the speed key, whose unit the figures
+        // then label), never both — else every speed would be a group of its own and the maps
+        // a diagonal of speed against ω_h.
+        if let Some(speed) = ["rpm", "mesh_hz"].into_iter().find(|s| axes.iter().any(|a| a == s)) {
+            let drop = if chain == "omega" { speed } else { "omega" };
+            if axes.iter().any(|a| a == "omega") {
+                axes.retain(|a| a != drop);
+            }
+        }
         let completeness = completeness(&manifest, summary.rows);
         let bifurcations = dataset::bifurcations::read_bifurcations(dir).unwrap_or_default();
         let mut attractors: BTreeMap<u64, Vec<dataset::attractors::AttractorRow>> = BTreeMap::new();
@@ -283,6 +293,19 @@ impl DatasetView {
                 })
             })
             .collect()
+    }
+
+    /// Where a located bifurcation lies on the chain axis: its point when it was located on
+    /// that axis; on a physical speed axis (`rpm`, `mesh_hz`, located on ω_h) ω_h over the
+    /// manifest's conversion factor; `None` on any other axis.
+    fn on_chain_axis(&self, b: &dataset::bifurcations::BifurcationRow) -> Option<f64> {
+        if b.axis == self.chain {
+            return Some(b.omega);
+        }
+        let speed = &self.manifest["resolved"]["grid"]["speed"];
+        let factor = speed["omega_per_unit"].as_f64().filter(|f| *f > 0.0)?;
+        (b.axis == "omega" && speed["key"].as_str() == Some(self.chain.as_str()))
+            .then_some(b.omega / factor)
     }
 
     fn num(&self, col: &str, i: usize) -> Option<f64> {
@@ -447,10 +470,12 @@ impl DatasetView {
                         .iter()
                         // Located points only: a candidate no trial was spent on is a grid
                         // bracket, not a point.
-                        .filter(|b| b.axis == chain && ids.contains(&b.job_lo) && b.is_located())
-                        .map(|b| AxisMark {
-                            x: b.omega,
-                            label: crate::plot::short_type(&b.kind).into(),
+                        .filter(|b| ids.contains(&b.job_lo) && b.is_located())
+                        .filter_map(|b| {
+                            Some(AxisMark {
+                                x: self.on_chain_axis(b)?,
+                                label: crate::plot::short_type(&b.kind).into(),
+                            })
                         })
                         .collect();
                     // Where a multi-start job found several attractors.
@@ -526,7 +551,7 @@ impl DatasetView {
                     panels.push(CurvePanel { y_label: label.clone(), series });
                 }
                 if !panels.is_empty() {
-                    let (stem, what) = if chain == "omega" {
+                    let (stem, what) = if ["omega", "rpm", "mesh_hz"].contains(&chain) {
                         ("frequency-response", "frequency response")
                     } else {
                         ("response-curve", "response curve")

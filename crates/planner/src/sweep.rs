@@ -284,16 +284,25 @@ fn read_grid(root: &Section<'_>, param_set: &ParamSet) -> Result<GridSummary, Pl
         }
         axes.push(ParamAxis { key, values });
     }
-    let swept = [omegas.len(), backlashes.len()]
+    // The swept keys in file order of their kind (ω_h or its speed key, backlash, the
+    // parameter axes); the first past the limit is named, with its line.
+    let omega_key = speed.as_ref().map_or("omega", |s| s.key);
+    let swept: Vec<&str> = [(omega_key, omegas.len()), ("backlash", backlashes.len())]
         .into_iter()
-        .chain(axes.iter().map(|a| a.values.len()))
-        .filter(|&n| n > 1)
-        .count();
-    if swept > 3 {
+        .chain(axes.iter().map(|a| (a.key, a.values.len())))
+        .filter(|&(_, n)| n > 1)
+        .map(|(k, _)| k)
+        .collect();
+    if swept.len() > 3 {
+        let key = swept[3];
         return Err(grid.err(
-            grid.line,
-            "omega",
-            format!("at most three axes may have more than one value, this grid has {swept}"),
+            grid.get(key).and_then(|e| e.line),
+            key,
+            format!(
+                "at most three axes may have more than one value; this grid sweeps {}: {}",
+                swept.len(),
+                swept.join(", ")
+            ),
         ));
     }
     let direction = match grid.str("direction")? {

@@ -940,7 +940,7 @@ fn bad_axes_are_named() {
         ),
         (
             "omega = [1.0, 2.0]\nbacklash = [1.0, 2.0]\nzeta_m = [0.1, 0.2]\nf1m = [0.1, 0.2]\n",
-            "grid.omega: at most three axes may have more than one value, this grid has 4",
+            "t.toml:6: grid.f1m: at most three axes may have more than one value; this grid sweeps 4: omega, backlash, zeta_m, f1m",
         ),
         ("rpm = [1000.0]\n", "grid.rpm: needs a physical parameter set"),
         (

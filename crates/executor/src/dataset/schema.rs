@@ -134,7 +134,7 @@ pub(crate) const SUMMARY_COLUMNS: &[Column] = &[
 ];
 
 /// A column with its `description` and `unit` field metadata: every table's fields are made
-/// here (summary, bifurcations, branches).
+/// here (summary, points, bifurcations, branches).
 pub(crate) fn described_field(
     name: &str,
     ty: DataType,
@@ -151,12 +151,50 @@ pub(crate) fn described_field(
 /// Field metadata key marking a column as a sweep axis (`facegear.role` = `axis`).
 pub const ROLE_KEY: &str = "facegear.role";
 
-/// A non-null Float64 axis column named `name`.
+/// The unit of a swept key's column: a physical speed in its own unit, an angle in degrees,
+/// the load phase in radians, every other parameter (dimensionless, MODEL.md) `1`.
+fn axis_unit(name: &str) -> &'static str {
+    match name {
+        "rpm" => "rev/min",
+        "mesh_hz" => "Hz",
+        "f1v_phase" => "rad",
+        n if n.ends_with("_deg") => "deg",
+        _ => "1",
+    }
+}
+
+/// A non-null Float64 axis column named `name`, with its `description` and `unit`.
 fn axis_field(name: &str) -> Field {
+    let description = match name {
+        "rpm" => "swept pinion speed (omega holds the omega_h it converts to)".to_string(),
+        "mesh_hz" => "swept mesh frequency (omega holds the omega_h it converts to)".to_string(),
+        _ => format!("swept parameter {name}"),
+    };
     Field::new(name, DataType::Float64, false).with_metadata(std::collections::HashMap::from([
         (ROLE_KEY.to_string(), "axis".to_string()),
-        ("description".to_string(), format!("swept parameter {name}")),
+        ("description".to_string(), description),
+        ("unit".to_string(), axis_unit(name).to_string()),
     ]))
+}
+
+/// The meaning of a stored state column (docs/model.md "State vector": displacements over the
+/// backlash scale bc, velocities in dimensionless time).
+fn state_description(name: &str) -> String {
+    let what = |s: &str| match s {
+        "y1" => "pinion displacement along y",
+        "z1" => "pinion displacement along z",
+        "y2" => "face-gear displacement along y",
+        "z2" => "face-gear displacement along z",
+        "x2" => "face-gear displacement along x",
+        "lam" => "mesh deflection lambda (dynamic transmission error)",
+        _ => "state",
+    };
+    match name.strip_prefix('d') {
+        Some(base) if !base.is_empty() && what(base) != "state" => {
+            format!("d/dtau of the {} at the Poincare section", what(base))
+        }
+        _ => format!("{} at the Poincare section (over bc)", what(name)),
+    }
 }
 
 fn is_axis(f: &Field) -> bool {
@@ -233,14 +271,33 @@ pub fn points_schema_full(
     attractor: bool,
 ) -> SchemaRef {
     let mut fields = vec![
-        Field::new("job_id", DataType::UInt64, false),
-        Field::new("omega", DataType::Float64, false),
-        Field::new("backlash", DataType::Float64, false),
-        Field::new("direction", DataType::Utf8, false),
-        Field::new("k", DataType::UInt32, false),
+        described_field("job_id", DataType::UInt64, false, "", "job id (the summary row's)"),
+        described_field(
+            "omega",
+            DataType::Float64,
+            false,
+            "1",
+            "dimensionless mesh frequency omega_h",
+        ),
+        described_field("backlash", DataType::Float64, false, "1", "dimensionless half backlash b"),
+        described_field(
+            "direction",
+            DataType::Utf8,
+            false,
+            "",
+            "sweep direction: independent | up | down",
+        ),
+        described_field(
+            "k",
+            DataType::UInt32,
+            false,
+            "forcing periods",
+            "section index: the point at tau = k 2 pi / omega_h",
+        ),
     ];
-    fields
-        .extend(state_names.iter().map(|name| Field::new(name.as_str(), DataType::Float64, false)));
+    fields.extend(state_names.iter().map(|name| {
+        described_field(name.as_str(), DataType::Float64, false, "1", &state_description(name))
+    }));
     fields.extend(axis_names.iter().map(|n| axis_field(n)));
     if attractor {
         fields.push(described_field(

@@ -91,6 +91,42 @@ fn row(job_id: u64, unit_id: u64) -> SummaryRow {
     }
 }
 
+/// Issue 18: every points column (fixed, states, axes, attractor) carries its meaning and unit
+/// too, and axis columns their own unit.
+#[test]
+fn every_points_column_has_its_meaning_and_unit() {
+    let names: Vec<String> =
+        facegear_core::model::STATE_NAMES.iter().map(|s| s.to_string()).collect();
+    let axes: Vec<String> = ["zeta_m", "rpm", "mesh_hz", "delta_deg", "f1v_phase"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let schema = super::schema::points_schema_full(&names, &axes, true);
+    for f in schema.fields() {
+        let m = f.metadata();
+        assert!(
+            m.get("description").is_some_and(|d| !d.is_empty()),
+            "{} has no description",
+            f.name()
+        );
+        assert!(m.contains_key("unit"), "{} has no unit", f.name());
+    }
+    let unit = |n: &str| schema.field_with_name(n).unwrap().metadata()["unit"].clone();
+    assert_eq!(unit("zeta_m"), "1");
+    assert_eq!(unit("rpm"), "rev/min");
+    assert_eq!(unit("mesh_hz"), "Hz");
+    assert_eq!(unit("delta_deg"), "deg");
+    assert_eq!(unit("f1v_phase"), "rad");
+    assert_eq!(unit("k"), "forcing periods");
+    let desc = |n: &str| schema.field_with_name(n).unwrap().metadata()["description"].clone();
+    assert!(desc("lam").contains("mesh deflection"), "{}", desc("lam"));
+    assert!(desc("dlam").starts_with("d/dtau of the mesh deflection"), "{}", desc("dlam"));
+    assert!(desc("x2").contains("face-gear displacement along x"), "{}", desc("x2"));
+    // The summary's axis columns get the same metadata.
+    let s = super::schema::summary_schema_with(&axes);
+    assert_eq!(s.field_with_name("rpm").unwrap().metadata()["unit"], "rev/min");
+}
+
 #[test]
 fn missing_numbers_are_null_and_every_summary_column_has_its_meaning_and_unit() {
     use arrow_array::Array;

@@ -495,6 +495,11 @@ impl Figure for ResponseFigure {
         let tau_range =
             data_range(tau.iter().copied()).map_or(0.0..1.0, |(a, b)| padded(a, b, 0.0));
         let b = fig.backlash.filter(|b| b.is_finite());
+        // The lines λ = ±b that fall inside a panel's λ range (one outside would be drawn on
+        // the panel's edge, where it reads as a line at the edge's value).
+        let within = |b: Option<f64>, r: &Range<f64>| -> Vec<f64> {
+            b.map(|b| [-b, b]).into_iter().flatten().filter(|v| r.contains(v)).collect()
+        };
         let dash = |a: (f64, f64), c: (f64, f64)| {
             DashedLineSeries::new(vec![a, c], 8, 5, BACKLASH_LINE.stroke_width(2))
         };
@@ -507,14 +512,12 @@ impl Figure for ResponseFigure {
         for (i, (ptitle, ylabel, ys)) in histories.iter().enumerate() {
             let yr = auto_range(ys.iter().copied(), 0.06);
             let mut chart =
-                chart!(&panels[i], Some(*ptitle), fs, tau_range.clone(), yr, "τ", *ylabel);
+                chart!(&panels[i], Some(*ptitle), fs, tau_range.clone(), yr.clone(), "τ", *ylabel);
             if i == 0 {
-                if let Some(b) = b {
-                    for v in [-b, b] {
-                        chart
-                            .draw_series(dash((tau_range.start, v), (tau_range.end, v)))
-                            .map_err(de)?;
-                    }
+                for v in within(b, &yr) {
+                    chart
+                        .draw_series(dash((tau_range.start, v), (tau_range.end, v)))
+                        .map_err(de)?;
                 }
             }
             chart
@@ -530,10 +533,8 @@ impl Figure for ResponseFigure {
         let yr = auto_range(fig.dlam.iter().copied(), 0.06);
         let mut chart =
             chart!(&panels[3], Some("(d) phase plane"), fs, xr.clone(), yr.clone(), "λ", "dλ/dτ");
-        if let Some(b) = b {
-            for v in [-b, b] {
-                chart.draw_series(dash((v, yr.start), (v, yr.end))).map_err(de)?;
-            }
+        for v in within(b, &xr) {
+            chart.draw_series(dash((v, yr.start), (v, yr.end))).map_err(de)?;
         }
         chart
             .draw_series(LineSeries::new(finite_pairs(&fig.lam, &fig.dlam), CURVE.stroke_width(1)))
@@ -547,10 +548,8 @@ impl Figure for ResponseFigure {
         let yr = auto_range(fig.poincare_dlam.iter().copied(), 0.08);
         let mut chart =
             chart!(&panels[4], Some("(e) Poincaré map"), fs, xr.clone(), yr.clone(), "λ", "dλ/dτ");
-        if let Some(b) = b {
-            for v in [-b, b] {
-                chart.draw_series(dash((v, yr.start), (v, yr.end))).map_err(de)?;
-            }
+        for v in within(b, &xr) {
+            chart.draw_series(dash((v, yr.start), (v, yr.end))).map_err(de)?;
         }
         let inside = |(x, y): &(f64, f64)| xr.contains(x) && yr.contains(y);
         chart
@@ -768,6 +767,35 @@ impl Figure for BifurcationFigure {
     }
 }
 
+/// The corner of a panel for its legend: the one of upper right, upper left, lower right, lower
+/// left (in that order of preference) whose box — the outer quarter of the x range by the outer
+/// third of the y range — holds the fewest points, so that the legend hides no data where a
+/// corner is free (the jumps at the right end of a frequency response reach the top).
+pub(super) fn legend_corner(
+    points: impl Iterator<Item = (f64, f64)>,
+    xr: &Range<f64>,
+    yr: &Range<f64>,
+) -> SeriesLabelPosition {
+    let (xw, yw) = (xr.end - xr.start, yr.end - yr.start);
+    let mut counts = [0usize; 4];
+    for (x, y) in points.filter(|(x, y)| x.is_finite() && y.is_finite()) {
+        let (fx, fy) = ((x - xr.start) / xw, (y - yr.start) / yw);
+        let (right, left) = (fx >= 0.75, fx <= 0.25);
+        let (top, bottom) = (fy >= 2.0 / 3.0, fy <= 1.0 / 3.0);
+        for (i, inside) in
+            [right && top, left && top, right && bottom, left && bottom].into_iter().enumerate()
+        {
+            counts[i] += usize::from(inside);
+        }
+    }
+    match (0..4).min_by_key(|&i| (counts[i], i)) {
+        Some(1) => SeriesLabelPosition::UpperLeft,
+        Some(2) => SeriesLabelPosition::LowerRight,
+        Some(3) => SeriesLabelPosition::LowerLeft,
+        _ => SeriesLabelPosition::UpperRight,
+    }
+}
+
 /// The frequency-response figure (curves against one axis, one panel per quantity) in `format`
 /// at `size` (default [`CURVE_SIZE`]).
 pub fn curve_figure(
@@ -798,6 +826,8 @@ impl Figure for CurveFigure {
                 0.06,
             );
             let xl = if i + 1 == n { self.x_label.as_str() } else { "" };
+            let corner =
+                legend_corner(panel.series.iter().flat_map(|s| s.points.iter().copied()), &xr, &yr);
             let mut chart =
                 chart!(area, None::<&str>, fs, xr.clone(), yr, xl, panel.y_label.as_str());
             for (k, s) in panel.series.iter().enumerate() {
@@ -835,7 +865,7 @@ impl Figure for CurveFigure {
             } else if panel.series.len() > 1 {
                 chart
                     .configure_series_labels()
-                    .position(SeriesLabelPosition::UpperRight)
+                    .position(corner)
                     .background_style(WHITE.mix(0.85))
                     .border_style(INK)
                     .label_font((FAMILY, fs * 0.9).into_font().color(&INK))

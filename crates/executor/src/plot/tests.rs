@@ -3,6 +3,7 @@
 
 use super::palette::{class_colour, contact_colour};
 use super::*;
+use std::collections::BTreeSet;
 use std::f64::consts::PI;
 
 /// Asserts that `bytes` is a well-formed XML document with an `svg` root.
@@ -128,6 +129,51 @@ fn response_figure_decodes_with_title_and_curves() {
     assert!(count(&img, 1200, 590, 1800, 1100, red) == 0);
     assert!(count(&img, 600, 590, 1200, 1100, red) > 100);
     well_formed(&response_figure(&fig, Format::Svg, RESPONSE_SIZE).unwrap());
+}
+
+/// The positions of the dashed ±b lines of a response SVG: ('h', y) for horizontal ones,
+/// ('v', x) for vertical ones.
+fn backlash_lines(svg: &str) -> BTreeSet<(char, i64)> {
+    let mut out = BTreeSet::new();
+    for tag in svg.split("<polyline").skip(1) {
+        let tag = &tag[..tag.find("/>").unwrap_or(tag.len())];
+        if !tag.contains("stroke=\"#6E6E6E\"") {
+            continue;
+        }
+        let pts = tag.split("points=\"").nth(1).unwrap().split('"').next().unwrap();
+        let xy: Vec<(i64, i64)> = pts
+            .split_whitespace()
+            .map(|p| {
+                let (x, y) = p.split_once(',').unwrap();
+                (x.parse().unwrap(), y.parse().unwrap())
+            })
+            .collect();
+        if xy.len() == 2 && xy[0].1 == xy[1].1 {
+            out.insert(('h', xy[0].1));
+        } else if xy.len() == 2 && xy[0].0 == xy[1].0 {
+            out.insert(('v', xy[0].0));
+        }
+    }
+    out
+}
+
+/// λ = ±b is drawn only where it lies inside a panel's range: outside, it used to be drawn on
+/// the panel's edge (the chaotic ω_h = 2.05 response showed a dashed "line" at λ ≈ 1.45).
+#[test]
+fn backlash_lines_only_inside_the_panel_range() {
+    let fig = synthetic_response();
+    let svg =
+        String::from_utf8(response_figure(&fig, Format::Svg, RESPONSE_SIZE).unwrap()).unwrap();
+    // λ spans about ±4.2: both lines on (a) and (d); the section points span 0.5–3.5: +b only.
+    assert_eq!(backlash_lines(&svg).len(), 5, "{:?}", backlash_lines(&svg));
+    let mut high = synthetic_response();
+    high.lam.iter_mut().for_each(|l| *l += 5.0);
+    let svg =
+        String::from_utf8(response_figure(&high, Format::Svg, RESPONSE_SIZE).unwrap()).unwrap();
+    // λ in 0.8–9.2: only +b on (a), (d) and (e).
+    let lines = backlash_lines(&svg);
+    assert_eq!(lines.len(), 3, "{lines:?}");
+    assert_eq!(lines.iter().filter(|l| l.0 == 'h').count(), 1, "{lines:?}");
 }
 
 #[test]
@@ -512,6 +558,52 @@ fn curve_figure_overlays_up_and_down_and_says_partial() {
     assert!(count(&img, 0, 0, 500, 60, red) > 50);
     assert_eq!(count(&img, 0, 60, w, h, red), 0);
     well_formed(&curve_figure(&fig, Format::Svg, CURVE_SIZE).unwrap());
+}
+
+/// The legend goes to the free corner: with data high at the right end (a jump near the top
+/// of the range, as `sweeps/hysteresis.toml` has at ω_h 2.05) it moves to the upper left; with
+/// the upper corners full, below.
+#[test]
+fn curve_legend_takes_the_corner_without_data() {
+    use plotters::chart::SeriesLabelPosition as P;
+    let (xr, yr) = (0.0..10.0, 0.0..10.0);
+    let rising: Vec<(f64, f64)> =
+        (0..=100).map(|i| (0.1 * f64::from(i), 0.1 * f64::from(i))).collect();
+    assert!(matches!(
+        super::figures::legend_corner(rising.iter().copied(), &xr, &yr),
+        P::UpperLeft
+    ));
+    let falling: Vec<(f64, f64)> = rising.iter().map(|&(x, y)| (x, 10.0 - y)).collect();
+    assert!(matches!(
+        super::figures::legend_corner(falling.iter().copied(), &xr, &yr),
+        P::UpperRight
+    ));
+    let high: Vec<(f64, f64)> = (0..=100).map(|i| (0.1 * f64::from(i), 9.0)).collect();
+    assert!(matches!(super::figures::legend_corner(high.iter().copied(), &xr, &yr), P::LowerRight));
+    // Drawn: in an SVG of rising up/down curves the legend's labels sit in the left half.
+    let down: Vec<(f64, f64)> = rising.iter().map(|&(x, y)| (x, y + 0.3)).collect();
+    let fig = CurveFigure {
+        title: "legend".into(),
+        x_label: "x".into(),
+        note: None,
+        panels: vec![CurvePanel {
+            y_label: "y".into(),
+            series: vec![
+                CurveSeries { label: "up".into(), points: rising },
+                CurveSeries { label: "down".into(), points: down },
+            ],
+        }],
+    };
+    let svg = String::from_utf8(curve_figure(&fig, Format::Svg, CURVE_SIZE).unwrap()).unwrap();
+    let x_of = |label: &str| -> f64 {
+        let at = svg.find(&format!("\n{label}\n")).unwrap_or_else(|| panic!("no {label} label"));
+        let open = svg[..at].rfind("<text").unwrap();
+        let tag = &svg[open..at];
+        let x = tag.split("x=\"").nth(1).unwrap().split('"').next().unwrap();
+        x.parse().unwrap()
+    };
+    let half = f64::from(CURVE_SIZE.0) / 2.0;
+    assert!(x_of("down") < half && x_of("up") < half, "legend not at the upper left");
 }
 
 #[test]
