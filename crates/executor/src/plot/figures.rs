@@ -543,9 +543,20 @@ impl Figure for ResponseFigure {
             no_data(&chart.plotting_area().strip_coord_spec(), fs)?;
         }
 
-        // (e) Poincaré map over the faint orbit.
-        let xr = auto_range(fig.poincare_lam.iter().copied(), 0.08);
-        let yr = auto_range(fig.poincare_dlam.iter().copied(), 0.08);
+        // (e) Poincaré map over the faint orbit. Each side spans at least a twentieth of the
+        // orbit's own extent: a settled period-n orbit's points, a drift of 1e-4 apart, show as n
+        // dots, not as a cloud across a panel whose 4-digit ticks all read the same.
+        let at_least = |r: Range<f64>, orbit: &[f64]| -> Range<f64> {
+            let min_span = data_range(orbit.iter().copied()).map_or(0.0, |(lo, hi)| hi - lo) / 20.0;
+            let (mid, span) = (0.5 * (r.start + r.end), r.end - r.start);
+            if span < min_span {
+                (mid - 0.5 * min_span)..(mid + 0.5 * min_span)
+            } else {
+                r
+            }
+        };
+        let xr = at_least(auto_range(fig.poincare_lam.iter().copied(), 0.08), &fig.lam);
+        let yr = at_least(auto_range(fig.poincare_dlam.iter().copied(), 0.08), &fig.dlam);
         let mut chart =
             chart!(&panels[4], Some("(e) Poincaré map"), fs, xr.clone(), yr.clone(), "λ", "dλ/dτ");
         for v in within(b, &xr) {

@@ -205,6 +205,30 @@ fn response_period1_section_point_sits_mid_panel() {
     assert!((880.0..1010.0).contains(&cx) && (760.0..900.0).contains(&cy), "({cx}, {cy})");
 }
 
+/// A settled period-1 orbit whose section points drift by 1e-4 (ω_h = 1.03 of the README) is
+/// one compact dot in panel (e), not a cloud spread over the panel by a 1e-4-wide range (whose
+/// 4-digit tick labels all read the same).
+#[test]
+fn response_period1_drift_stays_one_dot() {
+    let mut fig = synthetic_response();
+    fig.class = "period-1".into();
+    fig.backlash = None;
+    fig.poincare_lam = (0..30).map(|k| 3.0822 + 1e-5 * f64::from(k)).collect();
+    fig.poincare_dlam = (0..30).map(|k| 1.7630 - 3e-6 * f64::from(k)).collect();
+    let img = decode(&response_figure(&fig, Format::Png, RESPONSE_SIZE).unwrap());
+    let red = |c: [u8; 3]| c == [214, 39, 40];
+    let (mut x0, mut x1, mut y0, mut y1) = (i32::MAX, 0, i32::MAX, 0);
+    for y in 590..1100 {
+        for x in 600..1200 {
+            if red(at(&img, x, y)) {
+                (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+            }
+        }
+    }
+    assert!(x1 > 0, "no section dots");
+    assert!(x1 - x0 < 30 && y1 - y0 < 30, "dots spread over {}x{} px", x1 - x0, y1 - y0);
+}
+
 #[test]
 fn response_rejects_mismatched_arrays() {
     let mut fig = synthetic_response();
