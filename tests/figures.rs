@@ -166,6 +166,20 @@ fn report_is_self_contained_and_renders_without_console_errors() {
     for bad in ["src=\"http", "href=\"http", "<script", "@import", "url("] {
         assert!(!html.contains(bad), "report contains {bad:?}");
     }
+    // The bifurcation heading tells the located rows from the grid-bracketed candidates (it
+    // said "Located bifurcations (N)" of all N rows).
+    let o = run(&["bifurcations", out.to_str().unwrap(), "--json"]);
+    let rows: Vec<serde_json::Value> = serde_json::from_str(&stdout(&o)).unwrap();
+    let located = rows
+        .iter()
+        .filter(|r| r["trials"].as_u64().unwrap() > 0 && r["type"] != "unresolved")
+        .count();
+    let heading = format!(
+        "<h2>Bifurcations ({} rows: {located} located, {} candidates or unresolved)</h2>",
+        rows.len(),
+        rows.len() - located
+    );
+    assert!(!rows.is_empty() && html.contains(&heading), "no {heading:?} in the report");
     let (shot, err) = screenshot(&page, &dir);
     let (inked, colourful) = ink(&shot);
     assert!(inked > 0.02 && colourful, "blank report rendering ({inked}):\n{err}");

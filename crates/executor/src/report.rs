@@ -245,7 +245,21 @@ pub fn write_report(dir: &Path) -> anyhow::Result<PathBuf> {
 
     let axes: Vec<&str> = view.axes.iter().map(String::as_str).collect();
     if let Some(b) = bifurcations(dir)? {
-        let _ = writeln!(h, "<h2>Located bifurcations ({})</h2>", b.rows);
+        // Located to `locate_tol` (BifurcationRow::is_located: trials ran, not `unresolved`);
+        // the other rows are grid-bracketed candidates or unresolved, and the heading says so.
+        let located = (0..b.rows)
+            .filter(|&i| {
+                let trials = b.num("trials").and_then(|c| c[i]).unwrap_or(0.0);
+                let kind = b.text("type").and_then(|c| c[i].as_deref()).unwrap_or("");
+                trials > 0.0 && kind != "unresolved"
+            })
+            .count();
+        let _ = writeln!(
+            h,
+            "<h2>Bifurcations ({} rows: {located} located, {} candidates or unresolved)</h2>",
+            b.rows,
+            b.rows - located
+        );
         let cols: Vec<&str> = b.names.iter().map(String::as_str).collect();
         rows_table(&mut h, &b, &cols, &(0..b.rows).collect::<Vec<_>>());
     }

@@ -152,7 +152,7 @@ pub(crate) fn described_field(
 pub const ROLE_KEY: &str = "facegear.role";
 
 /// The unit of a swept key's column: a physical speed in its own unit, an angle in degrees,
-/// the load phase in radians, every other parameter (dimensionless, MODEL.md) `1`.
+/// the load phase in radians, every other parameter (dimensionless, docs/model.md) `1`.
 fn axis_unit(name: &str) -> &'static str {
     match name {
         "rpm" => "rev/min",
