@@ -161,6 +161,14 @@ pub struct FaceGear {
     f1v_cos: f64,
     f1v_sin: f64,
     c_rot: f64,
+    /// [`FaceGear::fastest_rate`], computed on first use: a period-locked solver asks for it at
+    /// every reset (a job resets its solvers a dozen times and more), and it takes two 12 × 12
+    /// eigenvalue problems.
+    fastest: std::sync::OnceLock<f64>,
+    /// Bounds of κ(τ) over τ, `1 ∓ Σ |ε_i|` widened by 1e-9 of the sum (rounding of the
+    /// harmonic recurrence): [`ForcedSystem::mesh_force_bound`].
+    kappa_lo: f64,
+    kappa_hi: f64,
 }
 
 impl FaceGear {
@@ -206,6 +214,7 @@ impl FaceGear {
             e_cos[i] = amp * th.cos();
             e_sin[i] = amp * th.sin();
         }
+        let spread: f64 = (0..5).map(|i| k_cos[i].hypot(k_sin[i])).sum::<f64>() * (1.0 + 1e-9);
         Ok(FaceGear {
             omega,
             period: 2.0 * std::f64::consts::PI / omega,
@@ -237,6 +246,9 @@ impl FaceGear {
             f1v_cos: params.f1v_amp * params.f1v_phase.cos(),
             f1v_sin: params.f1v_amp * params.f1v_phase.sin(),
             c_rot,
+            fastest: std::sync::OnceLock::new(),
+            kappa_lo: 1.0 - spread,
+            kappa_hi: 1.0 + spread,
         })
     }
 
@@ -442,6 +454,15 @@ impl ForcedSystem<12> for FaceGear {
         Some(self.two_zeta_m * x[DLAM] + kappa_t * g)
     }
 
+    /// `2 ζ_m λ' + κ g(λ)` with κ at its bound on the side of `g`'s sign, widened by 1e-12 of
+    /// the terms' size (rounding): no `t` gives a larger [`ForcedSystem::mesh_force`].
+    fn mesh_force_bound(&self, x: &State) -> Option<f64> {
+        let (g, _) = self.mesh.eval(x[LAM], self.region(x));
+        let damping = self.two_zeta_m * x[DLAM];
+        let kappa = if g >= 0.0 { self.kappa_hi } else { self.kappa_lo };
+        Some(damping + kappa * g + 1e-12 * (damping.abs() + self.kappa_hi * g.abs()))
+    }
+
     /// `G_s = f1m / c_rot`, the mesh force of the static equilibrium.
     fn static_mesh_force(&self) -> Option<f64> {
         Some(self.f1m / self.c_rot)
@@ -504,7 +525,7 @@ impl ForcedSystem<12> for FaceGear {
     }
 
     fn fastest_rate(&self) -> Option<f64> {
-        Some(FaceGear::fastest_rate(self))
+        Some(*self.fastest.get_or_init(|| FaceGear::fastest_rate(self)))
     }
 
     fn diverged(&self, x: &State) -> bool {
@@ -826,6 +847,36 @@ mod tests {
         for j in 0..=3000 {
             let lam = 3.0 * p.poly_range * j as f64 / 3000.0;
             assert!(mesh.eval(lam, 0).1 >= -1e-12);
+        }
+    }
+
+    /// The bound that lets a sample skip its mesh force is never below the force, at any time,
+    /// for the dead zone and the polynomial, in contact and apart.
+    #[test]
+    fn the_mesh_force_bound_holds_at_every_time() {
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut uniform = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let poly = Params { backlash: BacklashModel::Poly7, ..Params::default() };
+        for (params, omega) in [(Params::default(), 1.22), (poly, 0.9), (Params::default(), 7.0)] {
+            let sys = FaceGear::new(&params, omega).unwrap();
+            let mut tight: f64 = f64::INFINITY;
+            for _ in 0..20_000 {
+                let mut x = State::zeros();
+                x[LAM] = (uniform() - 0.5) * 4.0 * params.b.max(1.0);
+                x[DLAM] = (uniform() - 0.5) * 6.0;
+                let bound = sys.mesh_force_bound(&x).unwrap();
+                for _ in 0..8 {
+                    let t = uniform() * 50.0 * sys.period();
+                    let f = sys.mesh_force(t, &x).unwrap();
+                    assert!(f <= bound, "force {f} above its bound {bound} at t = {t}, x = {x}");
+                    tight = tight.min(bound - f);
+                }
+            }
+            // A bound, not a blanket: it comes within a small margin of the force somewhere.
+            assert!(tight < 0.05, "the bound is never close: {tight}");
         }
     }
 

@@ -1,7 +1,7 @@
 //! One operating point end to end: transient, recorded window (section points, samples,
 //! contact clock, Lyapunov exponent), analysis and class.
 //!
-//! Time line (MODEL.md, "Poincare section"): the solver starts at `(τ = 0, x0)`, runs
+//! Time line (docs/model.md, "Poincare section"): the solver starts at `(τ = 0, x0)`, runs
 //! `transient_periods` periods with a stop at every section `τ = kT`, then records
 //! `record_periods` periods: section points `P_k = x(kT)` for `k = k0 .. k0 + R − 1`
 //! (`k0 = transient_periods`), `samples_per_period` uniform samples per period (the first on the
@@ -425,7 +425,12 @@ impl<const N: usize> Recording<N> {
         self.lam_min = self.lam_min.min(lam);
         self.lam_max = self.lam_max.max(lam);
         self.lam_sq += lam * lam;
-        self.load.push(lam, sys.mesh_force(t, x));
+        // A sample that cannot raise the window's largest mesh force is not evaluated for it.
+        let force = match (self.load.force_max(), sys.mesh_force_bound(x)) {
+            (Some(max), Some(bound)) if bound < max => None,
+            _ => sys.mesh_force(t, x),
+        };
+        self.load.push(lam, force);
         self.lo = self.lo.inf(x);
         self.hi = self.hi.sup(x);
         if cfg.keep_samples {

@@ -79,6 +79,13 @@ pub trait ForcedSystem<const N: usize> {
         None
     }
 
+    /// An upper bound of [`ForcedSystem::mesh_force`] at `x` over every `t`, or `None` (the
+    /// default) when none is known. A sample whose bound is below the largest mesh force of the
+    /// window so far cannot raise the dynamic load factor: its force is not evaluated.
+    fn mesh_force_bound(&self, _x: &Vector<N>) -> Option<f64> {
+        None
+    }
+
     /// The static mesh force (the mean load alone) the dynamic load factor is relative to, or
     /// `None` (the default).
     fn static_mesh_force(&self) -> Option<f64> {

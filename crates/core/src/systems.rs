@@ -237,7 +237,21 @@ pub fn deadzone_excursion(
     b: f64,
     region: Region,
 ) -> Option<(Region, f64)> {
-    hermite_extrema(l0, d0 * h, l1, d1 * h)
+    let (s0, s1) = (d0 * h, d1 * h);
+    // Most steps are far from both surfaces: the interpolant lies within its end values widened
+    // by 4/27 of the end slopes (the largest |h10|, |h11| of the Hermite basis on [0, 1]). Where
+    // that band (taken a little wider, for rounding) stays in `region`, no extremum can leave it.
+    let reach = 0.15 * (s0.abs() + s1.abs()) + 1e-12 * (l0.abs() + l1.abs());
+    let (lo, hi) = (l0.min(l1) - reach, l0.max(l1) + reach);
+    let stays = match region {
+        0 => lo >= -b && hi <= b,
+        1 => lo > b,
+        _ => hi < -b,
+    };
+    if stays {
+        return None;
+    }
+    hermite_extrema(l0, s0, l1, s1)
         .into_iter()
         .flatten()
         .map(|(th, y)| (deadzone_region(y, b), th))
@@ -314,6 +328,40 @@ mod tests {
         assert_eq!(deadzone_excursion(0.5, -0.4, 0.5, 0.4, 1.0, b, 0), None);
         // Out of the gap into back contact and back.
         assert_eq!(deadzone_excursion(-0.9, -2.0, -0.9, 2.0, 1.0, b, 0).map(|r| r.0), Some(-1));
+    }
+
+    /// The band test that skips most steps gives the answer of the full extremum search on
+    /// every input, near the surfaces and far from them (a law, over pseudo-random steps).
+    #[test]
+    fn the_quick_band_test_never_changes_an_excursion() {
+        let full = |l0: f64, d0: f64, l1: f64, d1: f64, h: f64, b: f64, region: Region| {
+            hermite_extrema(l0, d0 * h, l1, d1 * h)
+                .into_iter()
+                .flatten()
+                .map(|(th, y)| (deadzone_region(y, b), th))
+                .find(|&(r, _)| r != region)
+        };
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut uniform = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut found, mut skipped) = (0, 0);
+        for _ in 0..200_000 {
+            let b = 0.5 + 3.0 * uniform();
+            let l0 = (uniform() - 0.5) * 4.0 * b;
+            let l1 = l0 + (uniform() - 0.5) * 0.5 * b;
+            let (d0, d1) = ((uniform() - 0.5) * 4.0, (uniform() - 0.5) * 4.0);
+            let h = 0.4 * uniform();
+            let region = deadzone_region(l0, b);
+            let quick = deadzone_excursion(l0, d0, l1, d1, h, b, region);
+            assert_eq!(quick, full(l0, d0, l1, d1, h, b, region), "{l0} {d0} {l1} {d1} {h} {b}");
+            found += usize::from(quick.is_some());
+            let reach = 0.15 * (d0 * h).abs() + 0.15 * (d1 * h).abs();
+            skipped += usize::from(l0.min(l1) - reach > b || l0.max(l1) + reach < b);
+        }
+        // Both kinds of step were drawn.
+        assert!(found > 100 && skipped > 100_000, "{found} excursions, {skipped} far steps");
     }
 
     #[test]

@@ -1,7 +1,7 @@
-//! Gear-dynamics outputs of the recorded window (CONTRACT.md "Gear-dynamics outputs"): the mean,
+//! Gear-dynamics outputs of the recorded window (docs/interface.md "Gear-dynamics outputs"): the mean,
 //! dynamic RMS and peak-to-peak of the transmission error λ, and the dynamic load factor.
 //!
-//! With MODEL.md's scaling the dimensionless mesh force is `G = 2 ζ_m λ' + κ(τ) g(λ)` and the
+//! With docs/model.md's scaling the dimensionless mesh force is `G = 2 ζ_m λ' + κ(τ) g(λ)` and the
 //! static mesh force (mean load alone, no excitation) is `G_s = f1m / c_rot`. The dynamic load
 //! factor is `dlf = max_window G / G_s`: 1 for a rigid quasi-static mesh, > 1 when vibration
 //! raises the peak tooth load (and 0 < dlf < 1 never happens while the teeth stay in contact
@@ -60,6 +60,12 @@ impl LoadAccumulator {
         if let Some(f) = force {
             self.force_max = Some(self.force_max.map_or(f, |m: f64| m.max(f)));
         }
+    }
+
+    /// The largest mesh force pushed so far.
+    #[inline]
+    pub fn force_max(&self) -> Option<f64> {
+        self.force_max
     }
 
     /// The statistics; non-finite results are `None`.
