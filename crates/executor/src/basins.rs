@@ -67,7 +67,7 @@ pub const COARSE_SIDE: usize = 8;
 /// Cells per chunk of the second phase: the unit of commit, resume and shards.
 pub const CHUNK_CELLS: usize = 256;
 /// The manifest's `format`.
-pub const FORMAT: &str = "facegear-basins/2";
+pub use crate::dataset::BASINS_FORMAT as FORMAT;
 
 /// The plane of initial conditions: two states, their extents and the cells.
 #[derive(Debug, Clone, Copy, PartialEq)]

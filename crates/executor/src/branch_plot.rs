@@ -9,8 +9,8 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use serde_json::Value;
 
-use crate::continue_cmd::FORMAT;
 use crate::dataset::branches::{self, BranchRow};
+use crate::dataset::CONTINUATION_FORMAT as FORMAT;
 use crate::dataset::{self};
 use crate::failure::bad_input;
 use crate::plot::branches::{
@@ -18,7 +18,7 @@ use crate::plot::branches::{
     BRANCHES_SIZE,
 };
 use crate::plot::{regime_map_figure, Format, MapLine, RegimeMapFigure, REGIME_MAP_SIZE};
-use crate::plot_cmd::{axis_label, points_by_job, state_label, DatasetView, PlotOptions, Spec};
+use crate::view::{axis_label, points_by_job, state_label, DatasetView, PlotOptions, Spec};
 
 /// Whether `dir` holds a continuation dataset (its manifest's format, else a `branches/`
 /// directory without a `summary/`).

@@ -14,8 +14,8 @@ use serde_json::Value;
 use crate::branch_plot::continuation_figures;
 use crate::dataset::branches::{self, BranchRow};
 use crate::dataset::{self, curves};
+use crate::html::{esc, inline_svg, json_text, kv_table, MAX_TABLE_ROWS, REPORT_FILE, STYLE};
 use crate::plot::{format_sig, Format};
-use crate::report::{esc, inline_svg, json_text, kv_table, MAX_TABLE_ROWS, REPORT_FILE, STYLE};
 
 /// One table row of cells.
 fn row(out: &mut String, cells: &[String], head: bool) {

@@ -1,5 +1,5 @@
 //! `facegear continue FILE [--out DIR] [--threads N] [--shard K/N] [--resume]`: the branches of
-//! periodic orbits of a `[continuation]` file (CONTRACT.md "Continuation"), one family per
+//! periodic orbits of a `[continuation]` file (docs/interface.md "Continuation"), one family per
 //! backlash value, the families in parallel on a rayon pool.
 //!
 //! Everything that can be bad input — the file, the solver, every family's start orbit (it must
@@ -45,7 +45,7 @@ const START_ITER: u32 = 30;
 /// period n (relative to `1 + |x|`).
 const SETTLED_TOL: f64 = 1e-3;
 /// The manifest's `format`.
-pub const FORMAT: &str = "facegear-continuation/1";
+pub use crate::dataset::CONTINUATION_FORMAT as FORMAT;
 
 /// The face gear in ω_h at one parameter set, watching λ against ±b.
 pub struct OmegaFamily {
@@ -399,7 +399,7 @@ pub fn run(args: &ContinueArgs) -> anyhow::Result<ExitCode> {
 /// prints for an unfinished shard.
 fn resume_command(plan: &ContinuationPlan, dir: &Path, shard: Shard) -> String {
     let m = json!({ "format": FORMAT, "sweep": { "origin": plan.origin } });
-    crate::plot_cmd::resume_command(&m, dir, shard.index, shard.count)
+    crate::output::resume_command(&m, dir, shard.index, shard.count)
 }
 
 /// Special points per label.

@@ -13,8 +13,10 @@ mod dataset;
 mod export;
 mod failure;
 mod handover;
+mod html;
 mod job;
 mod manifest;
+mod merge_cmd;
 mod multistart;
 mod output;
 mod plot;
@@ -26,6 +28,7 @@ mod slurm;
 mod sweep;
 mod two_parameter;
 mod unit;
+mod view;
 
 use std::process::ExitCode;
 
@@ -50,7 +53,7 @@ fn main() -> ExitCode {
         cli::Command::Continue(args) => continue_cmd::run(&args),
         cli::Command::Plot(args) => plot_cmd::run(&args),
         cli::Command::Report(args) => report::run(&args),
-        cli::Command::Merge(args) => plot_cmd::merge(&args),
+        cli::Command::Merge(args) => merge_cmd::merge(&args),
         cli::Command::Slurm(args) => slurm::run(&args),
         cli::Command::Export(args) => export::run(&args),
         cli::Command::Bifurcations(args) => bifurcations::run(&args),

@@ -161,3 +161,43 @@ pub fn human_bytes(n: u64) -> String {
         format!("{v:.1} {}", units[i])
     }
 }
+
+/// The command that resumes shard `k` of `n` in `dir` (`OUT/shard-K-of-N`, made by
+/// `facegear sweep FILE --out OUT --shard K/N` or `facegear continue FILE --out OUT --shard K/N`,
+/// told apart by the manifest's `format`): the sweep or continuation file from its manifest.
+pub fn resume_command(manifest: &serde_json::Value, dir: &Path, k: u32, n: u32) -> String {
+    let quote = |s: &str| {
+        if s.chars().all(|c| c.is_ascii_alphanumeric() || "/._-+=:,@".contains(c)) {
+            s.to_string()
+        } else {
+            format!("'{}'", s.replace('\'', "'\\''"))
+        }
+    };
+    if manifest["format"] == crate::dataset::BASINS_FORMAT {
+        // A basins shard is resumed with its own command line.
+        let mut words: Vec<String> = manifest["command"]
+            .as_array()
+            .map(|a| a.iter().filter_map(|v| v.as_str()).map(quote).collect())
+            .unwrap_or_default();
+        if words.iter().all(|w| w != "--resume") {
+            words.push("--resume".into());
+        }
+        return words.join(" ");
+    }
+    let continuation = manifest["format"] == crate::dataset::CONTINUATION_FORMAT;
+    let file = match manifest["sweep"]["origin"].as_str() {
+        // A continuation always has a file (there is no built-in one).
+        Some(o) if continuation || o != facegear_planner::DEFAULT_ORIGIN => {
+            format!(" {}", quote(o))
+        }
+        _ => String::new(),
+    };
+    let base = match dir.parent() {
+        _ if n <= 1 => dir.display().to_string(),
+        Some(p) if !p.as_os_str().is_empty() => p.display().to_string(),
+        _ => ".".to_string(),
+    };
+    let shard = if n > 1 { format!(" --shard {k}/{n}") } else { String::new() };
+    let command = if continuation { "continue" } else { "sweep" };
+    format!("facegear {command}{file} --out {}{shard} --resume", quote(&base))
+}

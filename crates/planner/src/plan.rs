@@ -218,7 +218,7 @@ pub const MAX_AXIS_COLUMNS: usize = MAX_PARAM_AXES + 1;
 /// One parameter axis: a scalar parameter key (or `eps_scale`, `e_scale`) and its values.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ParamAxis {
-    /// The key: a scalar key of CONTRACT.md "Parameters", `eps_scale` or `e_scale`.
+    /// The key: a scalar key of docs/interface.md "Parameters", `eps_scale` or `e_scale`.
     pub key: &'static str,
     /// Its values, ascending.
     pub values: Vec<f64>,

@@ -346,7 +346,7 @@ fn read_grid(root: &Section<'_>, param_set: &ParamSet) -> Result<GridSummary, Pl
     Ok(GridSummary { omegas, backlashes, direction, axes, chain, speed })
 }
 
-/// ω_h per unit of a physical speed key (MODEL.md "Scaling": ω_h = Ω_h / ω_n, the mesh
+/// ω_h per unit of a physical speed key (docs/model.md "Scaling": ω_h = Ω_h / ω_n, the mesh
 /// frequency Ω_h = 2π × pinion speed in rev/s × z1, or 2π × the mesh frequency in Hz).
 pub fn speed_factor(key: &str, z1: f64, omega_n: f64) -> f64 {
     let tau = 2.0 * std::f64::consts::PI;

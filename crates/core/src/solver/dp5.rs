@@ -2,7 +2,7 @@
 //! and exact stops on switching surfaces.
 //!
 //! Every trial step integrates the smooth field of the current region. When an accepted step ends
-//! in another region (a dead-zone kink `|λ| = b` of `g(λ)` in MODEL.md Eq. 12), the crossing
+//! in another region (a dead-zone kink `|λ| = b` of `g(λ)` in docs/model.md Eq. 12), the crossing
 //! time is located on the step's continuous extension (Hairer's dense output of order 4) as a root
 //! of [`ForcedSystem::boundary`], and a real step is taken from the step's start exactly to it;
 //! integration continues from there with the neighbouring region's field. No step straddles a

@@ -124,8 +124,7 @@ macro_rules! attractor_columns_of {
     };
 }
 
-attractor_columns_of!(super::attractors::AttractorRow);
-attractor_columns_of!(super::basins::AttractorRow);
+pub(crate) use attractor_columns_of;
 
 #[cfg(test)]
 mod tests {

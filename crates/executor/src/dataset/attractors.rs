@@ -12,8 +12,7 @@ use arrow_schema::{DataType, Schema, SchemaRef};
 use super::schema::described_field;
 use super::DatasetError;
 
-/// Sub-directory holding the attractor parts.
-pub const ATTRACTORS_DIR: &str = "attractors";
+pub use super::side::ATTRACTORS_DIR;
 
 /// One distinct attractor of one job: one row of `attractors/*.parquet`.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -37,6 +36,8 @@ pub struct AttractorRow {
     /// point.
     pub section: Vec<f64>,
 }
+
+super::attractor_columns::attractor_columns_of!(AttractorRow);
 
 /// Column name, type, nullable, unit, meaning of this table's leading columns (schema, writer,
 /// reader). The shared attractor columns follow ([`super::attractor_columns`]), then the

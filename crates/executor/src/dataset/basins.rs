@@ -1,4 +1,4 @@
-//! The two tables of a basins dataset (`facegear basins`, CONTRACT.md "Coexisting attractors"):
+//! The two tables of a basins dataset (`facegear basins`, docs/interface.md "Coexisting attractors"):
 //!
 //! ```text
 //! DIR/manifest.json        what the plane is, every resolved setting, version, git revision
@@ -27,10 +27,10 @@ use arrow_array::{
 use arrow_schema::{DataType, Field, Schema, SchemaRef};
 use parquet::file::metadata::KeyValue;
 
+use super::files::{remove_temp_files, write_atomic, write_parquet, writer_properties};
 use super::reader::{key_value, open_builder};
 use super::schema::described_field;
 use super::side::{part_names, Columns};
-use super::writer::{remove_temp_files, write_atomic, write_parquet, writer_properties};
 use super::{DatasetError, KV_FINGERPRINT};
 
 /// File name of the cell table.
@@ -96,6 +96,8 @@ pub struct AttractorRow {
     pub first_cell: Option<u64>,
     pub section_points: u32,
 }
+
+super::attractor_columns::attractor_columns_of!(AttractorRow);
 
 /// The schema of `basins.parquet`; the coordinate columns are named by the plane's states.
 pub fn basins_schema(x_name: &str, y_name: &str) -> SchemaRef {

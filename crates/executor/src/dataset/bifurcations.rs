@@ -14,8 +14,7 @@ use arrow_schema::{DataType, Schema, SchemaRef};
 use super::schema::described_field;
 use super::DatasetError;
 
-/// Sub-directory holding the bifurcation parts.
-pub const BIFURCATIONS_DIR: &str = "bifurcations";
+pub use super::side::BIFURCATIONS_DIR;
 
 /// One located change between neighbouring jobs: one row of `bifurcations/*.parquet`.
 #[derive(Debug, Clone, PartialEq, Default)]

@@ -1,4 +1,4 @@
-//! The branches table of a continuation dataset (CONTRACT.md "Continuation"): one row per point
+//! The branches table of a continuation dataset (docs/interface.md "Continuation"): one row per point
 //! of a branch of periodic orbits.
 //!
 //! Layout of a continuation dataset directory `DIR`:
@@ -12,7 +12,7 @@
 //! ```
 //!
 //! A family's file is written whole (temp file → fsync → rename → fsync directory, the one
-//! [`super::writer::write_atomic`]), so a file that exists is complete: resuming skips the
+//! [`super::files::write_atomic`]), so a file that exists is complete: resuming skips the
 //! families whose file decodes and carries the fingerprint (`facegear.fingerprint` key-value
 //! metadata), and deletes a damaged one. Every field carries `description` and `unit` metadata.
 
@@ -28,9 +28,9 @@ use arrow_array::{ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray
 use arrow_schema::{DataType, Field, Schema, SchemaRef};
 use parquet::file::metadata::KeyValue;
 
+use super::files::{remove_temp_files, sync_dir, write_atomic, write_parquet, writer_properties};
 use super::reader::{key_value, open_builder, read_fingerprint, PartProblem};
 use super::schema::described_field;
-use super::writer::{remove_temp_files, sync_dir, write_atomic, write_parquet, writer_properties};
 use super::{DatasetError, FINGERPRINT_FILE, KV_FINGERPRINT};
 
 /// Sub-directory holding the family files.

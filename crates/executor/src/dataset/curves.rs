@@ -3,7 +3,7 @@
 //! grazings) joined across the backlash values of the families (the joining is the executor's
 //! `two_parameter` module; this module holds the rows and columns).
 //!
-//! Written whole (temp file → fsync → rename, [`super::writer::write_parquet`]) once every family
+//! Written whole (temp file → fsync → rename, [`super::files::write_parquet`]) once every family
 //! of the dataset is written, with the plan fingerprint in its key-value metadata. Every field
 //! carries `description` and `unit` metadata.
 
@@ -16,9 +16,9 @@ use arrow_schema::{DataType, Schema, SchemaRef};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::file::metadata::KeyValue;
 
+use super::files::{write_parquet, writer_properties};
 use super::schema::described_field;
 use super::side::Columns;
-use super::writer::{write_parquet, writer_properties};
 use super::{DatasetError, KV_FINGERPRINT};
 
 /// The table's file name inside the dataset directory.

@@ -6,11 +6,12 @@ use std::path::{Path, PathBuf};
 
 use serde_json::json;
 
+use super::files::write_atomic;
 use super::reader::{
     committed_summary_parts, open_points_part, parse_part_name, points_part_of, read_fingerprint,
     read_manifest, SummaryPart,
 };
-use super::writer::{write_atomic, write_manifest, Dataset, DatasetSpec};
+use super::writer::{write_manifest, Dataset, DatasetSpec};
 use super::{DatasetError, POINTS_DIR, SUMMARY_DIR};
 
 /// Part-name prefix (and temp-file tag) of the merge writer.

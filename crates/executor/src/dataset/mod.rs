@@ -33,6 +33,7 @@ pub mod curves;
 // The basins dataset of `facegear basins` (its own two files, not parts).
 pub mod basins;
 mod error;
+mod files;
 mod id_ranges;
 mod lock;
 mod merge;
@@ -59,6 +60,10 @@ pub use writer::{write_manifest, Dataset, DatasetSpec, ResumeReport};
 
 /// File name of the manifest inside a dataset directory.
 pub const MANIFEST_FILE: &str = "manifest.json";
+/// The manifest `format` of a basins dataset (`facegear basins`).
+pub const BASINS_FORMAT: &str = "facegear-basins/2";
+/// The manifest `format` of a continuation dataset (`facegear continue`).
+pub const CONTINUATION_FORMAT: &str = "facegear-continuation/1";
 /// File name of the plan fingerprint inside a dataset directory.
 pub const FINGERPRINT_FILE: &str = "plan.fingerprint";
 /// Sub-directory holding the summary parts.

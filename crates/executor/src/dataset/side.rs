@@ -15,12 +15,15 @@ use arrow_array::types::{Float64Type, UInt32Type, UInt64Type};
 use arrow_array::RecordBatch;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
-use super::writer::{write_parquet, writer_properties};
+use super::files::{write_parquet, writer_properties};
 use super::{DatasetError, SUMMARY_DIR};
 
+/// Sub-directory holding the attractor parts.
+pub const ATTRACTORS_DIR: &str = "attractors";
+/// Sub-directory holding the bifurcation parts.
+pub const BIFURCATIONS_DIR: &str = "bifurcations";
 /// Every side table's sub-directory: the list resume and merge walk.
-pub const SIDE_DIRS: &[&str] =
-    &[super::bifurcations::BIFURCATIONS_DIR, super::attractors::ATTRACTORS_DIR];
+pub const SIDE_DIRS: &[&str] = &[BIFURCATIONS_DIR, ATTRACTORS_DIR];
 
 /// Writes `batch` as `dir/<sub>/<name>` (temp → fsync → rename), creating the sub-directory;
 /// nothing for an empty batch.

@@ -16,8 +16,8 @@ use arrow_schema::{DataType, Schema, SchemaRef};
 use facegear_core::attractors::tracks::{assign_tracks, TrackKind, TrackPoint, TRACK_TOL};
 
 use super::attractors::{read_attractors, AttractorRow};
+use super::files::{write_parquet, writer_properties};
 use super::schema::described_field;
-use super::writer::{write_parquet, writer_properties};
 use super::{DatasetError, SummaryRow};
 
 /// A line of the grid: the direction and the bits of every coordinate but the chained axis.

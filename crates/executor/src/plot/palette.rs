@@ -75,7 +75,7 @@ pub fn legend_classes<'a>(classes: impl IntoIterator<Item = &'a str>) -> Vec<(St
     rows
 }
 
-/// The contact regimes in legend order with their colours (CONTRACT.md `contact`).
+/// The contact regimes in legend order with their colours (docs/interface.md `contact`).
 const CONTACTS: [(&str, Rgb); 3] = [
     ("no-impact", [166, 206, 227]),
     ("single-sided", [253, 174, 97]),
