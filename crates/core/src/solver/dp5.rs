@@ -392,6 +392,47 @@ impl<const N: usize> Dp5<N> {
     }
 }
 
+impl<const N: usize> Dp5<N> {
+    /// First call of `advance` after a reset: region, `k1`, first step size.
+    fn start<S: ForcedSystem<N>>(&mut self, sys: &S, t_end: f64) -> Result<(), SolveError> {
+        self.region = sys.region(&self.y);
+        self.eval_k1(sys);
+        if !super::all_finite(&self.k1) {
+            return Err(SolveError::NonFinite { t: self.t });
+        }
+        self.h = match self.config.fixed_step {
+            Some(h) => h,
+            None if self.config.h_init > 0.0 => self.config.h_init,
+            None => self.initial_step(sys, t_end),
+        };
+        self.started = true;
+        Ok(())
+    }
+
+    /// A step of length `h` with error `err` (`fac11 = err^EXPO1`) was accepted: the PI
+    /// proposal for the next step (`h_want` when the step is fixed, at least `h_want` after a
+    /// step `truncated` to hit a stop).
+    fn accepted(&mut self, h: f64, err: f64, fac11: f64, h_want: f64, truncated: bool) -> f64 {
+        let mut h_next = if self.config.fixed_step.is_none() {
+            let fac = (fac11 / self.facold.powf(BETA) / SAFE).clamp(FACC2, FACC1);
+            let mut hn = h / fac;
+            if self.last_rejected {
+                hn = hn.min(h);
+            }
+            self.facold = err.max(1e-4);
+            hn
+        } else {
+            h_want
+        };
+        if truncated && h_next >= h {
+            // A step shortened to hit a stop says nothing against the step wanted before.
+            h_next = h_next.max(h_want);
+        }
+        self.last_rejected = false;
+        h_next
+    }
+}
+
 impl<const N: usize> Solver<N> for Dp5<N> {
     fn reset(&mut self, t0: f64, x0: &Vector<N>) {
         self.t = t0;
@@ -415,17 +456,7 @@ impl<const N: usize> Solver<N> for Dp5<N> {
             return Ok(());
         }
         if !self.started {
-            self.region = sys.region(&self.y);
-            self.eval_k1(sys);
-            if !super::all_finite(&self.k1) {
-                return Err(SolveError::NonFinite { t: self.t });
-            }
-            self.h = match self.config.fixed_step {
-                Some(h) => h,
-                None if self.config.h_init > 0.0 => self.config.h_init,
-                None => self.initial_step(sys, t_end),
-            };
-            self.started = true;
+            self.start(sys, t_end)?;
         }
         let adaptive = self.config.fixed_step.is_none();
         let mut nonfinite = 0u32;
@@ -472,23 +503,7 @@ impl<const N: usize> Solver<N> for Dp5<N> {
                 self.last_rejected = true;
                 continue;
             }
-            // Accepted: the PI proposal for the next step.
-            let mut h_next = if adaptive {
-                let fac = (fac11 / self.facold.powf(BETA) / SAFE).clamp(FACC2, FACC1);
-                let mut hn = h / fac;
-                if self.last_rejected {
-                    hn = hn.min(h);
-                }
-                self.facold = err.max(1e-4);
-                hn
-            } else {
-                h_want
-            };
-            if truncated && h_next >= h {
-                // A step shortened to hit a stop says nothing against the step wanted before.
-                h_next = h_next.max(h_want);
-            }
-            self.last_rejected = false;
+            let h_next = self.accepted(h, err, fac11, h_want, truncated);
             let step_region = self.region;
             let mut region_after = step_region;
             let mut to = sys.region(&self.y_new);
