@@ -341,47 +341,9 @@ where
                 }
             }
             // Special points between cur and next.
-            let mut found: Vec<(f64, Point<N>)> = Vec::new();
-            for (label, idx) in cur.tests.crossings(&next.tests) {
-                let (Some(f_lo), Some(f_hi)) = (cur.tests.value(idx), next.tests.value(idx)) else {
-                    continue;
-                };
-                let t0 = cur.t.clone();
-                // At least one trial, whatever the step: the located point is a trial's.
-                let tol = set.locate_tol.min(0.5 * s_next.abs());
-                let bracket = Bracket { a: 0.0, ga: f_lo, b: s_next, gb: f_hi };
-                let search = illinois_search(bracket, tol, 60, |s| {
-                    let y = &base + &t0 * s;
-                    let (sol, _) = self
-                        .correct(y, Constraint { normal: &t0, base: &base, s }, period, &t0)
-                        .ok()?;
-                    let v = sol.tests.value(idx)?;
-                    Some((v, sol))
-                });
-                let located = search.and_then(|found| {
-                    let exact = found.bracket.gb == 0.0;
-                    let width = if exact { 0.0 } else { found.bracket.width() };
-                    found.last.map(|(s, sol)| (s, sol, width))
-                });
-                if let Some((s, sol, width)) = located {
-                    if label == Label::PeriodDoubling && depth < set.switch_depth {
-                        if let Some(v) = null_vector(&(&sol.phi + DMatrix::identity(N, N))) {
-                            pending.push(Pending {
-                                parent: id,
-                                period,
-                                depth: depth + 1,
-                                x: sol.x,
-                                p: sol.p,
-                                v,
-                            });
-                        }
-                    }
-                    let msg = format!("located: arclength bracket {width:.1e}");
-                    found.push((s, sol.point(Some(label), Some(msg))));
-                }
-            }
-            found.sort_by(|a, b| a.0.total_cmp(&b.0));
-            points.extend(found.into_iter().map(|(_, p)| p));
+            let found =
+                self.special_points((id, period, depth), &cur, &next, &base, s_next, pending);
+            points.extend(found);
             if let Some(msg) = leaving {
                 points.push(next.point(Some(Label::End), Some(msg)));
                 return;
@@ -434,6 +396,63 @@ where
                 }
             }
         }
+    }
+
+    /// The special points between `cur` and `next` (`s_next` along `cur`'s unit tangent from
+    /// `base`), each located by the Illinois search on its test function with every trial
+    /// corrected onto the branch, in arclength order. A located period doubling within the
+    /// switch depth queues its period-doubled branch in `pending`. `(id, period, depth)`: the
+    /// branch's lineage.
+    fn special_points(
+        &mut self,
+        (id, period, depth): (u32, u32, u32),
+        cur: &Sol<N>,
+        next: &Sol<N>,
+        base: &DVector<f64>,
+        s_next: f64,
+        pending: &mut Vec<Pending<N>>,
+    ) -> Vec<Point<N>> {
+        let set = self.set;
+        let mut found: Vec<(f64, Point<N>)> = Vec::new();
+        for (label, idx) in cur.tests.crossings(&next.tests) {
+            let (Some(f_lo), Some(f_hi)) = (cur.tests.value(idx), next.tests.value(idx)) else {
+                continue;
+            };
+            let t0 = cur.t.clone();
+            // At least one trial, whatever the step: the located point is a trial's.
+            let tol = set.locate_tol.min(0.5 * s_next.abs());
+            let bracket = Bracket { a: 0.0, ga: f_lo, b: s_next, gb: f_hi };
+            let search = illinois_search(bracket, tol, 60, |s| {
+                let y = base + &t0 * s;
+                let (sol, _) =
+                    self.correct(y, Constraint { normal: &t0, base, s }, period, &t0).ok()?;
+                let v = sol.tests.value(idx)?;
+                Some((v, sol))
+            });
+            let located = search.and_then(|found| {
+                let exact = found.bracket.gb == 0.0;
+                let width = if exact { 0.0 } else { found.bracket.width() };
+                found.last.map(|(s, sol)| (s, sol, width))
+            });
+            if let Some((s, sol, width)) = located {
+                if label == Label::PeriodDoubling && depth < set.switch_depth {
+                    if let Some(v) = null_vector(&(&sol.phi + DMatrix::identity(N, N))) {
+                        pending.push(Pending {
+                            parent: id,
+                            period,
+                            depth: depth + 1,
+                            x: sol.x,
+                            p: sol.p,
+                            v,
+                        });
+                    }
+                }
+                let msg = format!("located: arclength bracket {width:.1e}");
+                found.push((s, sol.point(Some(label), Some(msg))));
+            }
+        }
+        found.sort_by(|a, b| a.0.total_cmp(&b.0));
+        found.into_iter().map(|(_, p)| p).collect()
     }
 
     /// The first point of a period-doubled branch: a corrected point off the period-`n` branch.
