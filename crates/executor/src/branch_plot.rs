@@ -61,27 +61,7 @@ fn families(dir: &Path, state: &str) -> anyhow::Result<Vec<Family>> {
 
 /// The partial-dataset note of a continuation manifest (`None` when complete).
 fn note(m: &Value, written: usize) -> Option<String> {
-    let total = m["plan"]["families"].as_u64();
-    let merged = m["shard"]["merged"].as_bool().unwrap_or(false);
-    let shard = match (m["shard"]["index"].as_u64(), m["shard"]["count"].as_u64()) {
-        (Some(k), Some(n)) if n > 1 && !merged => Some((k, n)),
-        _ => None,
-    };
-    let finished = !m["run"]["finished"].is_null();
-    let short = total.is_some_and(|t| (written as u64) < t);
-    (!finished || short || shard.is_some()).then(|| {
-        let mut s = match total {
-            Some(t) => format!("partial: {written} of {t} families"),
-            None => format!("partial: {written} families"),
-        };
-        if let Some((k, n)) = shard {
-            s += &format!(" (shard {k} of {n})");
-        }
-        if !finished {
-            s += " (run not finished)";
-        }
-        s
-    })
+    crate::view::partial_note(m, written, "families")
 }
 
 fn point(r: &BranchRow, state: usize) -> BranchPoint {

@@ -14,7 +14,7 @@ use serde_json::Value;
 use crate::branch_plot::continuation_figures;
 use crate::dataset::branches::{self, BranchRow};
 use crate::dataset::{self, curves};
-use crate::html::{esc, inline_svg, json_text, kv_table, MAX_TABLE_ROWS, REPORT_FILE, STYLE};
+use crate::html::{esc, finish_report, inline_svg, json_text, MAX_TABLE_ROWS, STYLE};
 use crate::plot::{format_sig, Format};
 
 /// One table row of cells.
@@ -186,20 +186,7 @@ pub fn write_report(dir: &Path) -> anyhow::Result<PathBuf> {
         );
     }
 
-    h.push_str("<h2>Settings</h2>\n");
-    kv_table(&mut h, &m["resolved"]["continuation"]);
-    kv_table(&mut h, &m["resolved"]["solver"]);
-    kv_table(&mut h, &m["resolved"]["analysis"]);
-    kv_table(&mut h, &m["plan"]);
-    kv_table(&mut h, &m["shard"]);
-    h.push_str("<h3>Parameters</h3>\n");
-    kv_table(&mut h, &m["resolved"]["params"]);
-    if let Some(text) = m["sweep"]["text"].as_str() {
-        h.push_str("<h3>Continuation file</h3>\n");
-        let _ = writeln!(h, "<pre>{}</pre>", esc(text));
-    }
-    h.push_str("</body></html>\n");
-    let path = dir.join(REPORT_FILE);
-    std::fs::write(&path, h).with_context(|| format!("writing {}", path.display()))?;
-    Ok(path)
+    let r = &m["resolved"];
+    let tables = [&r["continuation"], &r["solver"], &r["analysis"], &m["plan"], &m["shard"]];
+    finish_report(h, &m, &tables, "Continuation file", dir)
 }

@@ -70,6 +70,33 @@ pub(crate) fn inline_svg(bytes: Vec<u8>) -> String {
     }
 }
 
+/// The end of a report: its settings (`tables`, each a JSON object of the manifest), the
+/// resolved parameters and the input file as given (headed `file_heading`), then the page is
+/// closed and written to `dir/report.html`; returns its path.
+pub(crate) fn finish_report(
+    mut h: String,
+    m: &Value,
+    tables: &[&Value],
+    file_heading: &str,
+    dir: &std::path::Path,
+) -> anyhow::Result<std::path::PathBuf> {
+    use anyhow::Context;
+    h.push_str("<h2>Settings</h2>\n");
+    for t in tables {
+        kv_table(&mut h, t);
+    }
+    h.push_str("<h3>Parameters</h3>\n");
+    kv_table(&mut h, &m["resolved"]["params"]);
+    if let Some(text) = m["sweep"]["text"].as_str() {
+        let _ = writeln!(h, "<h3>{file_heading}</h3>");
+        let _ = writeln!(h, "<pre>{}</pre>", esc(text));
+    }
+    h.push_str("</body></html>\n");
+    let path = dir.join(REPORT_FILE);
+    std::fs::write(&path, h).with_context(|| format!("writing {}", path.display()))?;
+    Ok(path)
+}
+
 /// The style sheet of both reports.
 pub(crate) const STYLE: &str =
     "body{font-family:sans-serif;margin:2em auto;max-width:1600px;color:#141414;padding:0 1em}\

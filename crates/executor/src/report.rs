@@ -14,7 +14,7 @@ use anyhow::Context;
 use crate::cli::ReportArgs;
 use crate::dataset;
 use crate::failure::bad_input;
-use crate::html::{esc, inline_svg, json_text, kv_table, MAX_TABLE_ROWS, REPORT_FILE, STYLE};
+use crate::html::{esc, finish_report, inline_svg, json_text, MAX_TABLE_ROWS, STYLE};
 use crate::plot::table::{self, Table};
 use crate::plot::Format;
 use crate::view::{choose_state, points_by_job, stored_states, DatasetView};
@@ -213,19 +213,6 @@ pub fn write_report(dir: &Path) -> anyhow::Result<PathBuf> {
         rows_table(&mut h, t, &cols, &problem);
     }
 
-    h.push_str("<h2>Settings</h2>\n");
-    kv_table(&mut h, &m["resolved"]["solver"]);
-    kv_table(&mut h, &m["resolved"]["analysis"]);
-    kv_table(&mut h, &m["resolved"]["grid"]);
-    kv_table(&mut h, &m["plan"]);
-    h.push_str("<h3>Parameters</h3>\n");
-    kv_table(&mut h, &m["resolved"]["params"]);
-    if let Some(text) = m["sweep"]["text"].as_str() {
-        h.push_str("<h3>Sweep file</h3>\n");
-        let _ = writeln!(h, "<pre>{}</pre>", esc(text));
-    }
-    h.push_str("</body></html>\n");
-    let path = dir.join(REPORT_FILE);
-    std::fs::write(&path, h).with_context(|| format!("writing {}", path.display()))?;
-    Ok(path)
+    let r = &m["resolved"];
+    finish_report(h, m, &[&r["solver"], &r["analysis"], &r["grid"], &m["plan"]], "Sweep file", dir)
 }

@@ -81,18 +81,26 @@ pub struct Completeness {
 
 /// Reads the completeness from the manifest and the committed rows.
 pub fn completeness(m: &Value, rows: usize) -> Completeness {
-    let jobs = m["plan"]["jobs"].as_u64();
+    let note = partial_note(m, rows, "jobs");
+    Completeness { rows, jobs: m["plan"]["jobs"].as_u64(), note }
+}
+
+/// `partial: N of M <units> (shard K of N, run not finished)` when a dataset holds fewer than the
+/// manifest's `plan.<units>` (`jobs` of a sweep, `families` of a continuation), is one unmerged
+/// shard, or its run did not finish; `None` when it is complete.
+pub fn partial_note(m: &Value, written: usize, units: &str) -> Option<String> {
+    let total = m["plan"][units].as_u64();
     let finished = !m["run"]["finished"].is_null();
     let merged = m["shard"]["merged"].as_bool().unwrap_or(false);
     let shard = match (m["shard"]["index"].as_u64(), m["shard"]["count"].as_u64()) {
         (Some(k), Some(n)) if n > 1 && !merged => Some((k, n)),
         _ => None,
     };
-    let short = jobs.is_some_and(|j| (rows as u64) < j);
-    let note = (!finished || short || shard.is_some()).then(|| {
-        let mut s = match jobs {
-            Some(j) => format!("partial: {rows} of {j} jobs"),
-            None => format!("partial: {rows} jobs"),
+    let short = total.is_some_and(|t| (written as u64) < t);
+    (!finished || short || shard.is_some()).then(|| {
+        let mut s = match total {
+            Some(t) => format!("partial: {written} of {t} {units}"),
+            None => format!("partial: {written} {units}"),
         };
         if let Some((k, n)) = shard {
             s += &format!(" (shard {k} of {n})");
@@ -101,8 +109,7 @@ pub fn completeness(m: &Value, rows: usize) -> Completeness {
             s += if s.contains('(') { ", run not finished" } else { " (run not finished)" };
         }
         s
-    });
-    Completeness { rows, jobs, note }
+    })
 }
 
 /// Everything the figures of one dataset are made from.
