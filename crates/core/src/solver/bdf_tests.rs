@@ -106,21 +106,13 @@ fn bdf_exact_stop() {
     }
 }
 
-/// Crude reference: classical RK4 with the piecewise field evaluated stage by stage.
-fn rk4_reference(sys: &DeadZoneOscillator, x0: Vector<2>, periods: usize, per: usize) -> Vector<2> {
-    let h = sys.period() / per as f64;
-    let mut x = x0;
-    let (mut k1, mut k2, mut k3, mut k4) = (x, x, x, x);
-    let f = |t: f64, x: &Vector<2>, out: &mut Vector<2>| sys.rhs(t, x, sys.region(x), out);
-    for i in 0..periods * per {
-        let t = i as f64 * h;
-        f(t, &x, &mut k1);
-        f(t + 0.5 * h, &(x + k1 * (0.5 * h)), &mut k2);
-        f(t + 0.5 * h, &(x + k2 * (0.5 * h)), &mut k3);
-        f(t + h, &(x + k3 * h), &mut k4);
-        x += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
-    }
-    x
+/// Independent reference: the period-locked RK4 at `per` steps per period, stopping on the kinks.
+fn rk4_reference(sys: &DeadZoneOscillator, x0: Vector<2>, periods: usize, per: u32) -> Vector<2> {
+    let cfg = crate::solver::Rk4Config { steps_per_period: per, ..Default::default() };
+    let mut s = crate::solver::Rk4::<2>::new(cfg);
+    s.reset(0.0, &x0);
+    s.advance(sys, periods as f64 * sys.period(), &mut NoObserver).expect("rk4 reference");
+    *s.state()
 }
 
 /// The states at the 64 stops per period of 20 periods.

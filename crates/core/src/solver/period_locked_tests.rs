@@ -36,22 +36,21 @@ fn orders(errors: &[f64]) -> Vec<f64> {
     errors.windows(2).map(|w| (w[0] / w[1]).log2()).collect()
 }
 
-/// RK4 that evaluates the true piecewise field at every stage, ignoring the kinks.
+/// The solver's own RK4 stages, but each evaluated in the region of its own state, with no stop
+/// at a kink: what a solver blind to the switching surfaces does.
 fn plain_rk4<S: ForcedSystem<2>>(sys: &S, x0: Vector<2>, steps: u32, t_end: f64) -> Vector<2> {
+    use crate::solver::tableau::{scheme_combine, Stages, StepSpan, MAX_STAGES};
     let h = t_end / f64::from(steps);
-    let f = |t: f64, x: &Vector<2>| {
-        let mut dx = Vector::<2>::zeros();
-        sys.rhs(t, x, sys.region(x), &mut dx);
-        dx
-    };
-    let mut x = x0;
+    let (mut x, mut k1, mut next) = (x0, x0, x0);
+    let mut w = Stages { tmp: x0, ks: [x0; MAX_STAGES] };
     for j in 0..steps {
-        let t = f64::from(j) * h;
-        let k1 = f(t, &x);
-        let k2 = f(t + 0.5 * h, &(x + k1 * (0.5 * h)));
-        let k3 = f(t + 0.5 * h, &(x + k2 * (0.5 * h)));
-        let k4 = f(t + h, &(x + k3 * h));
-        x += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+        let (t0, t1) = (f64::from(j) * h, f64::from(j + 1) * h);
+        sys.rhs(t0, &x, sys.region(&x), &mut k1);
+        let step = StepSpan { t0, t1, x: &x, k1: &k1, region: sys.region(&x) };
+        scheme_combine(Scheme::Rk4, step, &mut w, &mut next, |t, _, y, dy| {
+            sys.rhs(t, y, sys.region(y), dy)
+        });
+        x = next;
     }
     x
 }

@@ -325,7 +325,7 @@ fn tableau_combine<
 
 /// One step of `scheme` over `step`, `field` as in [`tableau_combine`].
 #[inline(always)]
-fn scheme_combine<const N: usize, F: FnMut(f64, usize, &Vector<N>, &mut Vector<N>)>(
+pub(crate) fn scheme_combine<const N: usize, F: FnMut(f64, usize, &Vector<N>, &mut Vector<N>)>(
     scheme: Scheme,
     step: StepSpan<'_, N>,
     w: &mut Stages<N>,
