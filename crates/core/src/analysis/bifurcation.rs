@@ -678,12 +678,12 @@ mod tests {
         (y[0] + 1.0) * (y[3] + 1.0) - y[2] * y[1]
     }
 
-    /// issue 15: the damped Mathieu equation's principal tongue. A coarse sweep in ω (each job
-    /// from its lower neighbour's final state) brackets the lower boundary, where a real
-    /// multiplier passes −1; the locator's trials, ordinary jobs, put it within 1e-6 of the
-    /// boundary from the independent Floquet computation (bisection on det(Φ + I) to 1e-12).
-    #[test]
-    fn mathieu_tongue_boundary_is_located_to_1e_6() {
+    /// The damped Mathieu equation's principal tongue: a coarse sweep in ω (each job from its
+    /// lower neighbour's final state) brackets the lower boundary, where a real multiplier
+    /// passes −1, and the locator narrows the bracket with trials that are ordinary jobs.
+    /// Returns the finished locator and the independent boundary (bisection on det(Φ + I) to
+    /// 1e-12 in the same bracket).
+    fn mathieu_boundary() -> (Locator, f64) {
         let grid: Vec<f64> = (0..9).map(|i| 1.5 + 0.05 * i as f64).collect();
         let mut x = Vector::<2>::zeros();
         let mut jobs = Vec::new();
@@ -718,12 +718,44 @@ mod tests {
                 b = m;
             }
         }
-        let truth = 0.5 * (a + b);
+        (loc, 0.5 * (a + b))
+    }
+
+    /// issue 15: the locator puts the Mathieu tongue's boundary within 1e-6 of the independent
+    /// Floquet computation, in few trials.
+    #[test]
+    fn mathieu_tongue_boundary_is_located_to_1e_6() {
+        let (loc, truth) = mathieu_boundary();
         let located = loc.point();
         eprintln!("located {located:.10} in {} trials, independent {truth:.10}", loc.trials);
         assert!((located - truth).abs() <= 1e-6, "located {located} vs {truth}");
         let (re, im) = loc.mu().expect("mu");
         assert!((re + 1.0).abs() < 1e-5 && im.abs() < 1e-9, "mu {re} {im}");
         assert!(loc.trials <= 15, "{} trials", loc.trials);
+    }
+
+    /// issue 16: the continuation's period doubling of the same Mathieu orbit (x = 0, continued
+    /// in ω by pseudo-arclength) is where the bifurcation locator puts it, to 1e-6, and where the
+    /// independent Floquet computation does.
+    #[test]
+    fn the_continued_period_doubling_is_where_the_locator_puts_it() {
+        use crate::continuation::{continue_family, FnFamily, Label, Settings, Shooter};
+        let (loc, truth) = mathieu_boundary();
+        let located = loc.point();
+        let mut sh = Shooter::new(Rk4::<2>::with_steps(1024), Rk4::<4>::with_steps(1024));
+        let set = Settings { switch_depth: 0, ..Settings::new(1.5, 1.9, 0.02) };
+        let family = FnFamily(|w: f64| Mathieu { zeta: ZETA, eps: EPS, omega: w });
+        let branches =
+            continue_family(&family, &mut sh, &Vector::<2>::zeros(), 1.5, 1, &set).expect("branch");
+        let pd: Vec<f64> = branches[0]
+            .points
+            .iter()
+            .filter(|p| p.label == Some(Label::PeriodDoubling))
+            .map(|p| p.p)
+            .collect();
+        assert_eq!(pd.len(), 1, "{pd:?}");
+        eprintln!("continued {:.10}, located {located:.10}, independent {truth:.10}", pd[0]);
+        assert!((pd[0] - located).abs() <= 1e-6, "continued {} vs located {located}", pd[0]);
+        assert!((pd[0] - truth).abs() <= 1e-6, "continued {} vs independent {truth}", pd[0]);
     }
 }
