@@ -91,10 +91,7 @@ struct Sol<const N: usize> {
 
 impl<const N: usize> Sol<N> {
     fn y(&self) -> DVector<f64> {
-        let mut y = DVector::zeros(N + 1);
-        y.rows_mut(0, N).copy_from(&self.x);
-        y[N] = self.p;
-        y
+        join(&self.x, self.p)
     }
 
     fn point(&self, label: Option<Label>, message: Option<String>) -> Point<N> {
@@ -151,6 +148,14 @@ struct Constraint<'a> {
     normal: &'a DVector<f64>,
     base: &'a DVector<f64>,
     s: f64,
+}
+
+/// `y = (x, p)`, the point of the extended space the corrector works in ([`split`] undoes it).
+fn join<const N: usize>(x: &Vector<N>, p: f64) -> DVector<f64> {
+    let mut y = DVector::zeros(N + 1);
+    y.rows_mut(0, N).copy_from(x);
+    y[N] = p;
+    y
 }
 
 fn split<const N: usize>(y: &DVector<f64>) -> (Vector<N>, f64) {
@@ -418,14 +423,14 @@ where
             let (Some(f_lo), Some(f_hi)) = (cur.tests.value(idx), next.tests.value(idx)) else {
                 continue;
             };
-            let t0 = cur.t.clone();
+            let t0 = &cur.t;
             // At least one trial, whatever the step: the located point is a trial's.
             let tol = set.locate_tol.min(0.5 * s_next.abs());
             let bracket = Bracket { a: 0.0, ga: f_lo, b: s_next, gb: f_hi };
             let search = illinois_search(bracket, tol, 60, |s| {
-                let y = base + &t0 * s;
+                let y = base + t0 * s;
                 let (sol, _) =
-                    self.correct(y, Constraint { normal: &t0, base, s }, period, &t0).ok()?;
+                    self.correct(y, Constraint { normal: t0, base, s }, period, t0).ok()?;
                 let v = sol.tests.value(idx)?;
                 Some((v, sol))
             });
@@ -461,9 +466,7 @@ where
         let mut d = DVector::zeros(N + 1);
         d.rows_mut(0, N).copy_from(&pd.v);
         let d = d.normalize();
-        let mut base = DVector::zeros(N + 1);
-        base.rows_mut(0, N).copy_from(&pd.x);
-        base[N] = pd.p;
+        let base = join(&pd.x, pd.p);
         let (eval, j) = self.evaluate(&pd.x, pd.p, n2).ok()?;
         let start = self.finish(pd.x, pd.p, &eval, &j, &d).ok()?;
         for h0 in [self.set.step, 2.0 * self.set.step, 4.0 * self.set.step, 0.5 * self.set.step] {
@@ -541,9 +544,7 @@ where
         next += 1;
         // A period doubling that an earlier switched branch ran into is where that branch
         // ends: the branch born here is the same one, followed the other way.
-        let mut y = DVector::zeros(N + 1);
-        y.rows_mut(0, N).copy_from(&pd.x);
-        y[N] = pd.p;
+        let y = join(&pd.x, pd.p);
         if rejoins.iter().any(|r| (&y - &r.y).norm() <= r.radius) {
             continue;
         }
