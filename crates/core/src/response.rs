@@ -480,23 +480,73 @@ impl Blocks {
         }
     }
 
-    /// Standard error of the mean of the block exponents (per unit time).
-    fn standard_error(&self, period: f64) -> Option<f64> {
-        let n = self.marks.len().checked_sub(1)?;
-        if n < 2 || self.len == 0 {
-            return None;
+    /// The block exponents (per unit time; empty without blocks).
+    fn exponents(&self, period: f64) -> Vec<f64> {
+        if self.len == 0 {
+            return Vec::new();
         }
         let t = f64::from(self.len) * period;
-        let l: Vec<f64> = self.marks.windows(2).map(|w| (w[1] - w[0]) / t).collect();
-        let mean = l.iter().sum::<f64>() / n as f64;
-        let var = l.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-        let se = (var / n as f64).sqrt();
-        se.is_finite().then_some(se)
+        self.marks.windows(2).map(|w| (w[1] - w[0]) / t).collect()
     }
 }
 
-/// A Benettin exponent and its standard error (block estimates).
-type Exponent = (f64, Option<f64>);
+/// Standard error of the mean of equal-length block exponents (None for fewer than 2).
+fn block_error(blocks: &[f64]) -> Option<f64> {
+    let n = blocks.len();
+    if n < 2 {
+        return None;
+    }
+    let mean = blocks.iter().sum::<f64>() / n as f64;
+    let var = blocks.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+    let se = (var / n as f64).sqrt();
+    se.is_finite().then_some(se)
+}
+
+/// A Benettin exponent over a window and its block exponents.
+type Exponent = (f64, Vec<f64>);
+
+/// Most windows pooled for an undecided class (README "Settled transients"): four windows halve
+/// one window's error; a class still undecided then stands, flagged `disagreement`.
+pub const POOL_WINDOWS: usize = 4;
+
+/// The Benettin estimates of consecutive non-periodic windows on one stationary set (README
+/// "Settled transients"): where one window leaves the exponent within its error of zero, the
+/// windows after it are pooled with it — the mean of the window exponents, the standard error
+/// of all their blocks — until the pooled exponent decides or the cap is reached.
+#[derive(Debug, Default)]
+struct Pool {
+    /// The pooled windows' exponents.
+    values: Vec<f64>,
+    /// Their block exponents.
+    blocks: Vec<f64>,
+    /// The probe's section values of the last pooled window.
+    series: Vec<f64>,
+}
+
+impl Pool {
+    /// Adds a window with Benettin exponent `(value, blocks)` and probe section values
+    /// `series`: pooled when the last pooled window and this one are stationary together,
+    /// else the pool restarts with it. The pooled exponent and its error.
+    fn add(&mut self, value: f64, blocks: &[f64], series: Vec<f64>) -> (f64, Option<f64>) {
+        let joined: Vec<f64> = self.series.iter().chain(&series).copied().collect();
+        if self.values.is_empty() || !stationary(&joined) {
+            self.values.clear();
+            self.blocks.clear();
+        }
+        self.values.push(value);
+        self.blocks.extend_from_slice(blocks);
+        self.series = series;
+        let mean = self.values.iter().sum::<f64>() / self.values.len() as f64;
+        (mean, block_error(&self.blocks))
+    }
+
+    /// A window that is not pooled (periodic, or no Benettin exponent) ends the pool.
+    fn clear(&mut self) {
+        self.values.clear();
+        self.blocks.clear();
+        self.series.clear();
+    }
+}
 
 /// An exponent measurement: value, standard error (block estimates; `None` from Floquet) and
 /// method.
@@ -654,7 +704,7 @@ where
         }
     }
     *stats += tangent.stats();
-    result.map(|l| (l, blocks.standard_error(period)))
+    result.map(|l| (l, blocks.exponents(period)))
 }
 
 /// The state of one operating point's integration, shared by its phases.
@@ -671,6 +721,8 @@ struct Run<'s, const N: usize, S> {
     k0: u64,
     /// The tangent solver has taken over from the plain one (during the transient).
     tangent_started: bool,
+    /// The Benettin estimates of the windows so far on one non-periodic set.
+    pool: Pool,
 }
 
 /// How the window is integrated.
@@ -831,7 +883,7 @@ impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
         );
         let (x_end, v_end) = split(tangent.state());
         let exponent = if r.is_ok() && lyap.renormalise(&v_end).is_some() {
-            lyap.exponent().map(|l| (l, blocks.standard_error(period)))
+            lyap.exponent().map(|l| (l, blocks.exponents(period)))
         } else {
             None
         };
@@ -861,7 +913,12 @@ pub const CONTRACTING_Z: f64 = 3.0;
 /// the window before it).
 struct Findings {
     measured: Option<Measured>,
+    /// The window's own Benettin exponent and block exponents.
+    benettin: Option<Exponent>,
     floquet: Option<Floquet>,
+    /// The window repeats only at the loose tolerance, and that orbit's critical multiplier is
+    /// on or outside the unit circle: no periodic orbit is attracting it.
+    loose_repelling: bool,
     assessment: Assessment,
 }
 
@@ -909,6 +966,7 @@ impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
             final_time: 0.0,
             k0: u64::from(cfg.transient_periods),
             tangent_started: false,
+            pool: Pool::default(),
         }
     }
 
@@ -921,6 +979,7 @@ impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
         tangent: &mut T,
         x0: &Vector<N>,
         found: &mut Findings,
+        ws: &mut ResponseWorkspace,
     ) -> Result<(), Stop>
     where
         P: Solver<N>,
@@ -939,12 +998,14 @@ impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
             cfg.max_transient_periods.unwrap_or(cfg.transient_periods).max(cfg.transient_periods);
         loop {
             found.measured = None;
+            found.benettin = None;
             found.floquet = None;
+            found.loose_repelling = false;
             self.window(route, plain, tangent, &mut base, found)?;
             let k_end = self.k0 + u64::from(cfg.record_periods);
             let periods = self.section_periods();
             self.exponent_after_window(route, tangent, k_end, warm, &periods, found);
-            found.assessment = self.assess(&periods, found);
+            found.assessment = self.assess(&periods, found, ws);
             if found.assessment.settled || k_end > u64::from(cap) {
                 break;
             }
@@ -1019,7 +1080,7 @@ impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
                 }
                 let (r, e) = self.tangent_window(tangent, self.k0, base);
                 r?;
-                found.measured = e.map(|(l, err)| (l, err, LyapunovMethod::Benettin));
+                found.benettin = e;
                 Ok(())
             }
         }
@@ -1040,9 +1101,12 @@ impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
 
     /// Phase 4, after the window ending at section `k_end`: the Floquet multipliers of every
     /// periodic window (strict or loose) from the monodromy matrix at the window's end (the
-    /// tangent solver's state is kept for the next window); a Benettin run after the window
-    /// when the transient repeated but the window does not; a Floquet exponent, when there is
-    /// one, is the exponent.
+    /// tangent solver's state is kept for the next window) — those of a loose period only when
+    /// the orbit attracts (`|μ| < 1`: a periodic orbit still settling; otherwise the section
+    /// merely comes close to repeating, as on a torus near a resonance); a Benettin run after
+    /// the window when the transient repeated but the window does not; a Floquet exponent, when
+    /// there is one, is the exponent, else the Benettin one, pooled over the consecutive
+    /// non-periodic windows on one stationary set ([`Pool`]).
     fn exponent_after_window<const M: usize, T>(
         &mut self,
         route: Route,
@@ -1067,11 +1131,16 @@ impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
             if route == Route::Tangent {
                 tangent.reset(saved.0, &saved.1);
             }
+            let repels = |f: &Floquet| f.critical().is_some_and(|(re, im)| re.hypot(im) >= 1.0);
+            if periods.strict.is_none() && found.floquet.as_ref().is_some_and(repels) {
+                found.floquet = None;
+                found.loose_repelling = true;
+            }
         }
         if cfg.lyapunov && route == Route::Plain && found.floquet.is_none() {
             let mut extra = SolverStats::default();
             let w = cfg.lyapunov_renorm.max(1.0);
-            found.measured = benettin_exponent(
+            found.benettin = benettin_exponent(
                 sys,
                 tangent,
                 k_end,
@@ -1080,23 +1149,46 @@ impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
                 cfg.record_periods,
                 w,
                 &mut extra,
-            )
-            .map(|(l, err)| (l, err, LyapunovMethod::Benettin));
+            );
             self.stats += extra;
         }
-        if cfg.lyapunov {
-            if let Some((f, n)) =
-                found.floquet.as_ref().and_then(|f| f.exponent.map(|l| (l, f.period)))
-            {
-                found.measured = Some((f, None, LyapunovMethod::Floquet { period: n }));
-            }
+        if !cfg.lyapunov {
+            return;
         }
+        let floquet = found.floquet.as_ref().and_then(|f| f.exponent.map(|l| (l, f.period)));
+        let non_periodic =
+            periods.strict.is_none() && (periods.loose.is_none() || found.loose_repelling);
+        found.measured = match (floquet, &found.benettin) {
+            (Some((f, n)), _) => {
+                self.pool.clear();
+                Some((f, None, LyapunovMethod::Floquet { period: n }))
+            }
+            (None, Some((l, blocks))) if non_periodic => {
+                let probe = cfg.probe.min(N - 1);
+                let series = self.rec.points.iter().map(|p| p[probe]).collect();
+                let (l, err) = self.pool.add(*l, blocks, series);
+                Some((l, err, LyapunovMethod::Benettin))
+            }
+            (None, Some((l, blocks))) => {
+                self.pool.clear();
+                Some((*l, block_error(blocks), LyapunovMethod::Benettin))
+            }
+            (None, None) => {
+                self.pool.clear();
+                None
+            }
+        };
     }
 
     /// The settle test of the window just recorded (README "Settled transients"): a strict
     /// period whose remaining drift is within the section tolerance, or a non-periodic section
     /// that is neither loosely periodic, nor contracting, nor drifting.
-    fn assess(&self, periods: &SectionPeriods, found: &Findings) -> Assessment {
+    fn assess(
+        &self,
+        periods: &SectionPeriods,
+        found: &Findings,
+        ws: &mut ResponseWorkspace,
+    ) -> Assessment {
         let (cfg, points) = (self.cfg, &self.rec.points);
         let ccfg = &cfg.classify;
         let tol = section_tolerance(points, periods.scale, ccfg.period.rel_tol);
@@ -1123,7 +1215,24 @@ impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
                 });
                 let probe = cfg.probe.min(N - 1);
                 let series: Vec<f64> = points.iter().map(|p| p[probe]).collect();
-                let settled = periods.loose.is_none() && !contracting && stationary(&series);
+                let converging = periods.loose.is_some() && !found.loose_repelling;
+                // Near-repeating on a repelling orbit and expanding steadily (positive beyond
+                // its error): most often a saddle cycle being left slowly.
+                let departing = found.loose_repelling
+                    && found.measured.is_some_and(|(l, err, _)| {
+                        err.is_some_and(|e| l > 0.0 && l > CONTRACTING_Z * e)
+                    });
+                // A departing window, or one the classifier leaves undecided between
+                // quasi-periodic and chaotic, is not settled while fewer than POOL_WINDOWS
+                // windows are pooled: the next windows pool their exponent with it. After that
+                // the class stands (flagged `disagreement` when undecided).
+                let settled = !converging && !contracting && stationary(&series) && {
+                    self.pool.values.len() >= POOL_WINDOWS
+                        || !departing && {
+                            let (ev, _) = self.evidence(Some(None), found, false, ws);
+                            !classify(&ev, ccfg).undecided
+                        }
+                };
                 Assessment { period: None, settled }
             }
         }
@@ -1145,6 +1254,47 @@ impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
         }
     }
 
+    /// The evidence of the window just recorded (section, 0-1 test, spectrum, exponent), and
+    /// its spectrum. `period`: the settle test's period of a completed run (`None`: the run did
+    /// not complete; the section's own period and no exponent).
+    fn evidence(
+        &self,
+        period: Option<Option<u32>>,
+        found: &Findings,
+        diverged: bool,
+        ws: &mut ResponseWorkspace,
+    ) -> (Evidence, Option<Spectrum>) {
+        let (cfg, rec) = (self.cfg, &self.rec);
+        let ccfg = &cfg.classify;
+        let scale = (rec.hi - rec.lo).amax();
+        let section = analyse_section(&rec.points, scale, &ccfg.period);
+        let loose_period = detect_period(&rec.points, scale, &loose_period_config(ccfg));
+        let probe = cfg.probe.min(N - 1);
+        let series: Vec<f64> = rec.points.iter().map(|p| p[probe]).collect();
+        let zero_one_k = zero_one_test(&series, &ccfg.zero_one);
+        let spectrum =
+            ws.spectrum.analyse(&rec.displacement, cfg.samples_per_period, &ccfg.spectrum).ok();
+        let (lle, lle_err) = match found.measured {
+            Some((l, e, _)) if cfg.lyapunov && period.is_some() => (Some(l), e),
+            _ => (None, None),
+        };
+        let evidence = Evidence {
+            diverged,
+            period: period.unwrap_or(section.period).filter(|_| !rec.points.is_empty()),
+            loose_period,
+            points: rec.points.len(),
+            distinct_points: section.distinct,
+            section_scale: scale,
+            section_tolerance: section.tolerance,
+            lle,
+            lle_err,
+            zero_one_k,
+            line_count: spectrum.as_ref().map_or(0, |s| s.line_count),
+            broadband_fraction: spectrum.as_ref().map(|s| s.broadband_fraction),
+        };
+        (evidence, spectrum)
+    }
+
     /// The analysis of what was recorded (section, 0-1 test, spectrum, class, contact, load)
     /// and the response.
     fn respond(
@@ -1158,36 +1308,13 @@ impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
             Err(Stop::Diverged) => (ResponseStatus::Diverged, true),
             Err(Stop::Failed(m)) => (ResponseStatus::Failed(m), false),
         };
+        let completed = status == ResponseStatus::Ok;
+        let period_found = completed.then_some(found.assessment.period);
+        let (evidence, spectrum) = self.evidence(period_found, &found, diverged, ws);
+        let lle_method = evidence.lle.and(found.measured.map(|(_, _, m)| m));
+        let (lle, lle_err) = (evidence.lle, evidence.lle_err);
         let Run { cfg, period, mut rec, clock, stats, final_state, final_time, k0, .. } = self;
         let ccfg = &cfg.classify;
-        let scale = (rec.hi - rec.lo).amax();
-        let section = analyse_section(&rec.points, scale, &ccfg.period);
-        let loose_period = detect_period(&rec.points, scale, &loose_period_config(ccfg));
-        let probe = cfg.probe.min(N - 1);
-        let series: Vec<f64> = rec.points.iter().map(|p| p[probe]).collect();
-        let zero_one_k = zero_one_test(&series, &ccfg.zero_one);
-        let spectrum =
-            ws.spectrum.analyse(&rec.displacement, cfg.samples_per_period, &ccfg.spectrum).ok();
-        let completed = status == ResponseStatus::Ok;
-        let (lle, lle_err, lle_method) = match found.measured {
-            Some((l, e, m)) if cfg.lyapunov && completed => (Some(l), e, Some(m)),
-            _ => (None, None, None),
-        };
-        let evidence = Evidence {
-            diverged,
-            period: if completed { found.assessment.period } else { section.period }
-                .filter(|_| !rec.points.is_empty()),
-            loose_period,
-            points: rec.points.len(),
-            distinct_points: section.distinct,
-            section_scale: scale,
-            section_tolerance: section.tolerance,
-            lle,
-            lle_err,
-            zero_one_k,
-            line_count: spectrum.as_ref().map_or(0, |s| s.line_count),
-            broadband_fraction: spectrum.as_ref().map(|s| s.broadband_fraction),
-        };
         let classification = classify(&evidence, ccfg);
         let floquet =
             found.floquet.filter(|f| classification.class == ResponseClass::Periodic(f.period));
@@ -1248,13 +1375,15 @@ where
     let mut run = Run::new(sys, cfg, x0);
     let mut found = Findings {
         measured: None,
+        benettin: None,
         floquet: None,
+        loose_repelling: false,
         assessment: Assessment { period: None, settled: false },
     };
     let outcome = match bad_settings::<N, M>(cfg, run.period) {
         Some(msg) => Err(Stop::Failed(msg)),
         None => {
-            let r = run.integrate(plain, tangent, x0, &mut found);
+            let r = run.integrate(plain, tangent, x0, &mut found, ws);
             if r.is_err() && run.final_time == 0.0 {
                 run.stopped_in_transient(plain, tangent);
             }
@@ -1714,6 +1843,37 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// Issue 13: consecutive windows on one stationary set pool their exponents (the mean of the
+    /// windows, the error of all their blocks, which shrinks like 1/√blocks); a window that is
+    /// not stationary together with the last one restarts the pool, and so does `clear`.
+    #[test]
+    fn stationary_windows_pool_their_exponents() {
+        let noise = |k: usize| ((k * 7919) % 101) as f64 / 101.0 - 0.5;
+        let series = |shift: f64| (0..200).map(|k| shift + noise(k)).collect::<Vec<f64>>();
+        let blocks = |centre: f64, k0: usize| {
+            (0..8).map(|k| centre + 4e-3 * noise(k0 + 13 * k)).collect::<Vec<f64>>()
+        };
+        let mut pool = Pool::default();
+        let (l1, e1) = pool.add(1e-3, &blocks(1e-3, 0), series(0.0));
+        assert_eq!(l1, 1e-3);
+        let e1 = e1.unwrap();
+        assert!((e1 - block_error(&blocks(1e-3, 0)).unwrap()).abs() < 1e-15);
+        let mut e = e1;
+        for w in 1..16 {
+            let (l, err) = pool.add(3e-3, &blocks(3e-3, 8 * w), series(0.0));
+            assert_eq!(pool.values.len(), w + 1);
+            assert!((l - (1e-3 + 3e-3 * w as f64) / (w + 1) as f64).abs() < 1e-15);
+            e = err.unwrap();
+        }
+        assert!(e < 0.4 * e1, "16 windows: {e} against one window's {e1}");
+        // A window on another set (the mean moved by many standard deviations) restarts.
+        let (l, _) = pool.add(5e-3, &blocks(5e-3, 999), series(10.0));
+        assert_eq!((l, pool.values.len()), (5e-3, 1));
+        pool.clear();
+        let (l, _) = pool.add(2e-3, &blocks(2e-3, 5), series(10.0));
+        assert_eq!((l, pool.values.len()), (2e-3, 1), "after clear the next window starts anew");
     }
 
     #[test]

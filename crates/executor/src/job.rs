@@ -371,11 +371,21 @@ pub fn response_config(a: &AnalysisSettings, keep_samples: bool) -> ResponseConf
 /// The `message` of a completed row whose window was not settled (the cap was reached).
 pub fn unsettled_note(r: &Response<12>) -> Option<String> {
     (r.settled == Some(false)).then(|| {
-        format!(
-            "not settled: the section was still converging or drifting after {} transient \
-             periods (max_transient_periods); the class is the best guess from the last window",
-            r.transient_used
-        )
+        if r.classification.undecided {
+            format!(
+                "not settled: after {} transient periods (max_transient_periods) the exponent \
+                 was still within its error of the quasi-periodic/chaotic threshold; the class \
+                 is the best guess from the pooled windows",
+                r.transient_used
+            )
+        } else {
+            format!(
+                "not settled: the section was still converging or drifting after {} transient \
+                 periods (max_transient_periods); the class is the best guess from the last \
+                 window",
+                r.transient_used
+            )
+        }
     })
 }
 

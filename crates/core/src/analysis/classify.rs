@@ -31,6 +31,14 @@
 //!    (flagged when the 0-1 test disagrees), else `quasi-periodic`; the reason says
 //!    "no exponent".
 //!
+//! **Undecided** ([`Classification::undecided`], issue 13): three verdicts of rule 3 that a
+//! longer record would change — an exponent above `chaos_lle` within its error of zero; one
+//! beyond its error but below `strong_chaos_lle` and uncorroborated (a steadily expanding set
+//! that looks regular: most often a saddle being left); one compatible with zero but not below
+//! `chaos_lle` beyond its error while the 0-1 test and the spectrum both say chaos. The settle
+//! test does not accept such a window; the next windows pool their exponent with it
+//! (`response.rs`, `Pool`).
+//!
 //! **Thresholds from measured exponents.** On the stroboscopic map of the forced system a
 //! stable periodic response has `λ₁ < 0` and a quasi-periodic one `λ₁ ≈ 0`. The shared
 //! reference (`tests/data/reference/regimes_default.json`, RK4 256 steps/period, 1000
@@ -185,11 +193,27 @@ pub struct Classification {
     pub reason: &'static str,
     /// Some evidence contradicts the verdict (see the module documentation).
     pub disagreement: bool,
+    /// The evidence does not yet decide between quasi-periodic and chaotic, and a longer record
+    /// would: the exponent is above `chaos_lle` but within `lle_z` errors of zero; or positive
+    /// beyond its error but below `strong_chaos_lle` while the 0-1 test and the spectrum look
+    /// regular (a set that expands steadily yet looks regular is most often a saddle orbit or
+    /// torus being left slowly); or compatible with zero but not below `chaos_lle` beyond its
+    /// error while the 0-1 test and the spectrum both say chaos. The settle test keeps
+    /// integrating such a window, pooling its exponent with the next ones (README "Settled
+    /// transients").
+    pub undecided: bool,
 }
 
 /// Classifies a response from its evidence (rule in the module documentation).
 pub fn classify(ev: &Evidence, cfg: &ClassifyConfig) -> Classification {
-    let verdict = |class, reason, disagreement| Classification { class, reason, disagreement };
+    let verdict = |class, reason, disagreement| Classification {
+        class,
+        reason,
+        disagreement,
+        undecided: false,
+    };
+    let undecided =
+        |class, reason| Classification { class, reason, disagreement: true, undecided: true };
     let k_says_chaos = ev.zero_one_k.is_some_and(|k| k > cfg.k_chaos);
     let spectrum_says_chaos = ev.broadband_fraction.is_some_and(|b| b > cfg.broadband_chaos);
     if ev.diverged {
@@ -221,11 +245,7 @@ pub fn classify(ev: &Evidence, cfg: &ClassifyConfig) -> Classification {
                     false,
                 )
             } else {
-                verdict(
-                    ResponseClass::QuasiPeriodic,
-                    "weakly positive exponent, uncorroborated",
-                    true,
-                )
+                undecided(ResponseClass::QuasiPeriodic, "weakly positive exponent, uncorroborated")
             }
         }
         Some(l) if l > cfg.chaos_lle => {
@@ -233,14 +253,22 @@ pub fn classify(ev: &Evidence, cfg: &ClassifyConfig) -> Classification {
             // a broadband spectrum with a positive exponent is the better-supported chaos.
             // Flagged either way.
             let chaos = spectrum_says_chaos;
-            verdict(
+            undecided(
                 if chaos { ResponseClass::Chaotic } else { ResponseClass::QuasiPeriodic },
                 if chaos {
                     "exponent positive but within its error of zero; broadband spectrum"
                 } else {
                     "exponent positive but within its error of zero; discrete spectral lines"
                 },
-                true,
+            )
+        }
+        // Compatible with zero, but not below `chaos_lle` beyond its error while both the 0-1
+        // test and the spectrum say chaos: the exponent cannot tell yet.
+        Some(l) if k_says_chaos && spectrum_says_chaos && l + cfg.lle_z * err > cfg.chaos_lle => {
+            undecided(
+                ResponseClass::QuasiPeriodic,
+                "exponent compatible with zero but not below chaos_lle beyond its error; 0-1 \
+                 test and spectrum say chaos",
             )
         }
         Some(_) => verdict(
@@ -317,6 +345,52 @@ mod tests {
         let slow = Evidence { loose_period: Some(3), ..ev(None, Some(-0.02), None, 0.0) };
         check(slow, "period-3");
         check(ev(Some(12), None, None, 0.0), "period-12");
+    }
+
+    /// Issue 13: the windows a longer record would decide are `undecided` (the settle test keeps
+    /// integrating them); decided ones are not. Values measured on the up-sweep 0.5–2.5 at
+    /// 600 + 200 periods.
+    #[test]
+    fn windows_a_longer_record_would_decide_are_undecided() {
+        let cfg = ClassifyConfig::default();
+        let undecided = |e: Evidence| classify(&e, &cfg).undecided;
+        // 2.1267: +0.0113 ± 0.0041 (2.8σ), discrete lines: within its error of zero.
+        assert!(undecided(Evidence {
+            lle_err: Some(0.0041),
+            ..ev(None, Some(0.0113), Some(0.15), 0.0013)
+        }));
+        // 2.34 at 1400 periods: +0.0022 ± 0.00017, K −0.07, 7 lines: steady expansion of a
+        // regular-looking set (it later settles on a period-2 orbit).
+        assert!(undecided(Evidence {
+            lle_err: Some(1.7e-4),
+            line_count: 7,
+            ..ev(None, Some(0.0022), Some(-0.07), 9e-6)
+        }));
+        // 1.40: −0.0003 ± 0.0042 while K 0.89 and the spectrum (0.0028) say chaos.
+        assert!(undecided(Evidence {
+            lle_err: Some(0.0042),
+            line_count: 77,
+            ..ev(None, Some(-0.0003), Some(0.89), 0.0028)
+        }));
+        // The same set, pooled to ±0.0005 at −0.0005: below chaos_lle beyond its error.
+        assert!(!undecided(Evidence {
+            lle_err: Some(5e-4),
+            line_count: 77,
+            ..ev(None, Some(-0.0005), Some(0.89), 0.0028)
+        }));
+        // Decided: strongly positive and corroborated; a torus near zero; a period.
+        assert!(!undecided(Evidence {
+            lle_err: Some(1e-3),
+            ..ev(None, Some(0.02), Some(0.9), 0.2)
+        }));
+        assert!(!undecided(Evidence {
+            lle_err: Some(1.3e-3),
+            line_count: 25,
+            ..ev(None, Some(2e-4), Some(0.0), 4e-5)
+        }));
+        assert!(!undecided(ev(Some(2), Some(0.0022), Some(-0.07), 0.0)));
+        // Without an error bar (Floquet exponents, short windows) nothing is undecided.
+        assert!(!undecided(ev(None, Some(-0.0003), Some(0.89), 0.0028)));
     }
 
     #[test]
