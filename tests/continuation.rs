@@ -501,3 +501,29 @@ fn sigint_during_a_continuation_exits_130_and_resume_completes() {
     assert!(!m["run"]["finished"].is_null());
     assert_eq!(m["counts"]["families"], 5);
 }
+
+/// Issue 16: the face gear at b = 1.0 loses stability near ω_h = 1.608 by a complex pair
+/// leaving the unit circle (the brute-force up-sweep turns quasi-periodic between 1.605 and
+/// 1.610; b = 2.893 has it at 1.60835). The nearest-pair test `|μ| − 1` missed it here: one
+/// step spanned the crossing and the place near 1.64 where the pair nearest the circle changes
+/// (one pair outside at 1 + d, another inside at 1 − d), so it had the same sign at both ends,
+/// and it reported that change as a Neimark–Sacker point where the range was stepped finely.
+/// Exactly one Neimark–Sacker point in the range, at a multiplier of modulus 1, stable before it
+/// and unstable after.
+#[test]
+fn the_neimark_sacker_point_at_b_1_is_found_and_no_spurious_one() {
+    let dir = scratch("continue-ns");
+    let out = dir.join("out");
+    continue_ok(&data("continuation-ns.toml"), &out, &[]);
+    let rows = read_table(&out.join("branches"), true);
+    let ns: Vec<&Row> = rows.iter().filter(|r| r["label"].s() == Some("neimark-sacker")).collect();
+    let at: Vec<f64> = ns.iter().map(|r| r["omega"].f()).collect();
+    assert_eq!(ns.len(), 1, "Neimark-Sacker points at {at:?}");
+    let w = at[0];
+    assert!((w - 1.6083).abs() < 2e-3, "Neimark-Sacker point at {w}");
+    let (re, im) = (ns[0]["mu_re"].f(), ns[0]["mu_im"].f());
+    assert!((ns[0]["mu_abs"].f() - 1.0).abs() < 1e-6 && im.abs() > 0.1, "μ = {re}{im:+}i");
+    for r in rows.iter().filter(|r| r["label"] == Cell::Null) {
+        assert_eq!(r["stable"], Cell::B(r["omega"].f() < w), "{r:?}");
+    }
+}

@@ -10,6 +10,19 @@
 //! branch ends (label `end` and a reason) below the smallest step, at the range's ends (located
 //! exactly on them) or after `max_points`.
 //!
+//! Step guard: a special point is seen only as a change of sign of its test function between
+//! two points, so two zeros inside one step cancel — a complex pair out of the unit circle and
+//! back in within one step is no Neimark–Sacker point at all. After each accepted step the next
+//! one is therefore capped at [`GUARD`] times the distance at which the complex pair nearest
+//! the circle would reach it, by linear extrapolation of `||μ| − 1|` over that step
+//! ([`Tests::distance_to_zero`]), but never below the initial `step`: approaching the circle
+//! the steps shrink geometrically to `step`, cross it there, and grow again (×1.5) once the pair
+//! moves away from it. Two crossings more than `step` apart in arclength thus fall on different
+//! steps unless the pair turns back within one step before the first. Deterministic (a function
+//! of the points only); it costs 5.5 % more points on the face gear's period-1 family
+//! (BENCHMARKS.md "Continuation"). The other test functions are not guarded (their zeros come
+//! singly or, at folds, with the corrector's own step reduction).
+//!
 //! At a period doubling, with switching on, the period-`2n` branch is started from the
 //! eigenvector `v` of the multiplier −1: predictor `(x* + h v, p*)`, corrector with the
 //! constraint `(v, 0) · (y − y*) = h` on `P²ⁿ` — the period-doubled orbit is a pitchfork of `P²ⁿ`
@@ -19,13 +32,17 @@
 //! a closed loop of period-2n orbits would otherwise be followed round until `max_points`; a
 //! period doubling such a crossing ran into starts no second branch (the same one, reversed).
 
-use super::events::Tests;
+use super::events::{neimark_sacker_pair, Tests};
 use super::{Branch, ContinuationError, Family, Label, Point, Shooter};
 use crate::analysis::lyapunov::{Tangent, TangentState};
 use crate::roots::{illinois_search, Bracket};
 use crate::solver::Solver;
 use crate::system::{ForcedSystem, Vector};
 use nalgebra::{Complex, DMatrix, DVector};
+
+/// The step guard's safety factor: the next step is at most this fraction of the extrapolated
+/// distance to the nearest zero of a test function (and at least the initial step).
+pub const GUARD: f64 = 0.5;
 
 /// Settings of one continuation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -380,12 +397,15 @@ where
                 gap = d;
             }
             points.push(next.point(None, None));
+            let ahead = next.tests.distance_to_zero(&cur.tests, s_next);
             cur = next;
             if iters <= 2 {
                 h = (h * 1.5).min(set.step_max);
             } else if iters >= 5 {
                 h = (h * 0.6).max(set.step_min);
             }
+            // The step guard (module docs).
+            h = h.min((GUARD * ahead).max(set.step));
         };
         match points.last_mut() {
             Some(last) if last.label.is_none() => {
@@ -440,6 +460,12 @@ where
                 found.last.map(|(s, sol)| (s, sol, width))
             });
             if let Some((s, sol, width)) = located {
+                // A zero of the torus test without a complex pair on the circle is a neutral
+                // saddle (a real pair with μ_i μ_j = 1), no special point.
+                if label == Label::NeimarkSacker && neimark_sacker_pair(&sol.multipliers).is_none()
+                {
+                    continue;
+                }
                 if label == Label::PeriodDoubling && depth < set.switch_depth {
                     if let Some(v) = null_vector(&(&sol.phi + DMatrix::identity(N, N))) {
                         pending.push(Pending {

@@ -250,3 +250,39 @@ fn a_switched_branch_ends_where_it_rejoins_its_parent_and_starts_no_duplicate() 
     assert!((last.p - pd[1]).abs() < 5e-3, "ends at {} , the doubling is at {}", last.p, pd[1]);
     assert!(two.points.len() < 1000, "{} points", two.points.len());
 }
+
+/// Two Neimark–Sacker points 0.02 apart, inside what would be one step: the forced linear
+/// oscillator `x'' + 2ζ(p) x' + x = cos(0.7 t)` with the damping `ζ(p) = (p − c)² − w²`
+/// negative in a narrow window. Its multipliers are `exp((−ζ ± i√(1 − ζ²)) T)`, `T = 2π/0.7`,
+/// a complex pair (phase ≈ 2.69) of modulus `exp(−ζ T)`: it leaves the circle at `p = c − w`
+/// and comes back at `c + w` (closed form), its modulus peaking at only `exp(w² T)` = 1.0009
+/// between. With steps grown to `step_max` = 0.1 both crossings fall in one step and the test
+/// function has the same sign at its ends (no point found without the step guard); the guard
+/// keeps the steps short of them.
+#[test]
+fn a_close_pair_of_neimark_sacker_points_is_not_stepped_over() {
+    let (c, w) = (0.66, 0.01);
+    let sys =
+        move |p: f64| LinearOscillator { zeta: (p - c).powi(2) - w * w, force: 1.0, omega: 0.7 };
+    let mut sh = shooter(512);
+    let x0 = sh.newton(&sys(0.3), &Vector::<2>::zeros(), 1, 1e-12, 10).unwrap().0;
+    let set = Settings { switch_depth: 0, ..Settings::new(0.3, 0.9, 0.01) };
+    let branches = continue_family(&FnFamily(sys), &mut sh, &x0, 0.3, 1, &set).unwrap();
+    let b = &branches[0];
+    let ns: Vec<f64> = labelled(b, Label::NeimarkSacker).iter().map(|p| p.p).collect();
+    let path: Vec<String> =
+        b.points.iter().map(|p| format!("{:.4}:{:.5}", p.p, p.critical().norm())).collect();
+    assert_eq!(ns.len(), 2, "{ns:?}, expected {} and {}; points {path:?}", c - w, c + w);
+    for (p, exact) in ns.iter().zip([c - w, c + w]) {
+        assert!((p - exact).abs() < 1e-6, "Neimark-Sacker at {p}, closed form {exact}");
+    }
+    for p in labelled(b, Label::NeimarkSacker) {
+        assert!((p.critical().norm() - 1.0).abs() < 1e-7, "{:?}", p.critical());
+    }
+    // Stable outside the window, unstable inside.
+    for p in b.points.iter().filter(|p| p.label.is_none()) {
+        assert_eq!(p.stable, (p.p - c).abs() > w, "p = {}", p.p);
+    }
+    // The guard's price: a few points around the window, not a fine grid over the range.
+    assert!(b.points.len() < 40, "{} points", b.points.len());
+}
