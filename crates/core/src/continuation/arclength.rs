@@ -19,7 +19,7 @@
 //! the steps shrink geometrically to `step`, cross it there, and grow again (×1.5) once the pair
 //! moves away from it. Two crossings more than `step` apart in arclength thus fall on different
 //! steps unless the pair turns back within one step before the first. Deterministic (a function
-//! of the points only); it costs 5.5 % more points on the face gear's period-1 family
+//! of the points only); it costs 5–6 % more points on the face gear's period-1 family
 //! (BENCHMARKS.md "Continuation"). The other test functions are not guarded (their zeros come
 //! singly or, at folds, with the corrector's own step reduction).
 //!

@@ -129,9 +129,10 @@ impl Tests {
     /// step from `prev` to `self` (length `s`) was heading for: the linear extrapolation
     /// `s g / (g_prev − g)` of `g = ||μ| − 1|` of the complex pair nearest the circle when it
     /// decreased; infinity otherwise. The step guard of `arclength` uses it. Only this measure
-    /// is extrapolated: with the period-doubling and grazing functions too, the default face
-    /// gear's family took 23 % more points instead of 5.5 % (BENCHMARKS.md "Continuation"),
-    /// and no special point was found that the pair's measure alone missed.
+    /// is extrapolated: with the period-doubling and grazing functions too, the face gear's
+    /// period-1 family at b = 1.0, 1.5, 1.75 took 23–26 % more points instead of 5.5–5.7 %
+    /// (BENCHMARKS.md "Continuation"), and no special point was found that the pair's measure
+    /// alone missed.
     pub fn distance_to_zero(&self, prev: &Tests, s: f64) -> f64 {
         match (self.pair_gap, prev.pair_gap) {
             (Some(g), Some(g0)) if g < g0 => s.abs() * g / (g0 - g),
