@@ -148,3 +148,60 @@ fn the_table_is_the_same_after_a_shard_merge_and_after_a_resume() {
     let o = sweep_ok(&file, &resumed, &["--resume"]);
     assert_eq!(table(&resumed), table(&whole), "the table changed in a resume: {}", stderr(&o));
 }
+
+/// The two windows of `sweeps/hysteresis.toml`'s first jump region, with its step (5e-4),
+/// solver and analysis, around the ends of the loop where its up and down sweeps part
+/// (1.1795 – 1.2070): 1.175 – 1.1795 and 1.19 – 1.21 (the chains jump the period-4 window
+/// 1.18 – 1.189 of the down branch in one warm-started step).
+const FOLD_SWEEP: &str = "name = \"folds\"
+[grid]
+omega = [
+  { start = 1.175, stop = 1.1795, count = 10 },
+  { start = 1.19, stop = 1.21, count = 41 },
+]
+direction = \"both\"
+[solver]
+method = \"rk4\"
+steps_per_period = 256
+[analysis]
+transient_periods = 500
+record_periods = 128
+[plan]
+segment_length = 1000000
+";
+
+/// issue 15 must-show: the jumps at the ends of the hysteresis loop are typed `fold`, from the
+/// from-branch's real multiplier nearest +1 at the located point, and located within 1e-5 of
+/// the continuation's folds of the period-2 branch (1.207390 up, 1.179479 down: README,
+/// "Continuation of periodic orbits").
+#[test]
+fn the_jumps_at_the_ends_of_the_hysteresis_loop_are_folds() {
+    let dir = scratch("bifurcations-folds");
+    let file = dir.join("folds.toml");
+    std::fs::write(&file, FOLD_SWEEP).unwrap();
+    let out = dir.join("out");
+    sweep_ok(&file, &out, &[]);
+    let rows = bifurcations_json(&out);
+    for (direction, fold) in [("up", 1.207390), ("down", 1.179479)] {
+        let near: Vec<&serde_json::Value> = rows
+            .iter()
+            .filter(|r| r["direction"] == direction)
+            .filter(|r| (r["omega"].as_f64().unwrap() - fold).abs() < 1e-3)
+            .collect();
+        assert_eq!(near.len(), 1, "one change near the {direction} fold {fold}: {rows:#?}");
+        let r = near[0];
+        assert_eq!(r["type"], "fold", "{r}");
+        assert_eq!(r["from_class"], "period-2", "{r}");
+        assert_eq!(r["to_class"], "period-2", "another period-2 orbit: {r}");
+        let (lo, hi, w) =
+            (r["lo"].as_f64().unwrap(), r["hi"].as_f64().unwrap(), r["omega"].as_f64().unwrap());
+        assert!(hi - lo <= 1e-6 && lo <= w && w <= hi, "bracket [{lo}, {hi}] around {w}");
+        let mu = r["mu_re"].as_f64().expect("the from-orbit's multiplier at the point");
+        assert!((0.9..1.0 + 1e-3).contains(&mu), "mu_re {mu}: {r}");
+        eprintln!(
+            "{direction}: fold at {w:.7} (continuation {fold}), mu {mu:.5}, {} trials",
+            r["trials"]
+        );
+        assert!((w - fold).abs() <= 1e-5, "{direction}: located {w} vs the continuation's {fold}");
+    }
+}

@@ -45,6 +45,7 @@ pub struct LocateStats {
 /// The side of a summary row.
 pub(crate) fn side_of(row: &SummaryRow) -> Side {
     Side::new(&row.class, row.period, &row.contact, row.mu_re.zip(row.mu_im))
+        .with_size(row.lam_pp, row.lam_mean)
 }
 
 /// Two consecutive jobs of a chain: the from-job's row, the to-job's row, and the state the
@@ -58,16 +59,19 @@ pub(crate) struct Pair {
 }
 
 /// Trial jobs a chain may spend on locating, per job of the chain, and at least
-/// [`MIN_CHAIN_TRIALS`]: the cost bound. A trial costs more than a job of the sweep (it starts
-/// next to a bifurcation, where transients are slow, and a period doubling adds Newton on the
-/// period-n orbit): about 5 jobs on the default sweep, hence 0.05 for a cost near a quarter of
-/// the sweep. Changes are located in priority order — period doublings first (a few secant
-/// trials each), then the other changes with a periodic side, then changes between
+/// [`MIN_CHAIN_TRIALS`]: the cost bound. A trial whose side is read off Newton's orbit (a
+/// period doubling's flip multiplier, a fold's multiplier nearest +1) runs the sweep's fixed
+/// transient without the settling extension and then Newton on the period-n orbit: about 1.5
+/// jobs of the default sweep, where the jobs next to a bifurcation settle slowly; hence 0.125
+/// (every period doubling of the default sweep, 5 at 10 trials each) for a cost below a
+/// quarter of the sweep. Changes are located in priority order — period doublings first (a few secant
+/// trials each), then jumps between orbits of one period (the folds that end hysteresis
+/// loops), then the other changes with a periodic side, then changes between
 /// non-periodic classes (13 bisection trials each at a grid step of 0.005 and the default
 /// tolerance) — each only when its whole allowance still fits; the others are rows with the
 /// grid neighbours' type, the grid bracket and no trial (candidates, not located). The allowance is planned from the grid rows
 /// alone, so a resumed chain spends the same.
-pub const TRIALS_PER_JOB: f64 = 0.05;
+pub const TRIALS_PER_JOB: f64 = 0.125;
 
 /// The smallest trial budget of a chain: one period doubling located.
 pub const MIN_CHAIN_TRIALS: u64 = 10;
@@ -101,10 +105,13 @@ fn plan_locations(plan: &Plan, pairs: Vec<Pair>, budget: u64) -> (Vec<Planned>, 
         let periodic = |s: &Side| s.period() > 0;
         let (rank, need) = if matches!(loc.test, TestFunction::Flip { .. }) {
             (0, loc.bisection_trials().min(SECANT_TRIALS))
-        } else if periodic(&from) || periodic(&to) {
+        } else if from.jumped(&to) {
+            // A jump between orbits of one period: the end of a hysteresis loop (a fold).
             (1, loc.bisection_trials())
-        } else {
+        } else if periodic(&from) || periodic(&to) {
             (2, loc.bisection_trials())
+        } else {
+            (3, loc.bisection_trials())
         };
         found.push((rank, i, p, need));
     }
@@ -179,14 +186,30 @@ fn locate_pair(
         from.flip = flip_at(plan, &job, pair.from.omega, pair.start.as_ref(), n, &mut ws);
         to.flip = flip_at(plan, &job, pair.to.omega, pair.to_end.as_ref(), n, &mut ws);
     }
+    // A jump to another orbit of the same period: a fold if the from-orbit's real multiplier
+    // nearest +1 is near +1 at the located point (each trial refines its orbit by Newton).
+    let fold = from.jumped(&to).then_some(from.period());
+    if let Some(n) = fold {
+        from.fold = fold_at(plan, &job, pair.from.omega, pair.start.as_ref(), n, &mut ws);
+    }
     let mut loc = Locator::new(pair.from.omega, from, pair.to.omega, to, tol)?;
     loc.max_trials = allowance.unwrap_or(0);
+    // Where the side of a trial is read off Newton's orbit (the flip or fold multiplier), the
+    // trial needs no settled transient: its end state is Newton's start.
+    let newton = matches!(loc.test, TestFunction::Flip { .. }) || fold.is_some();
+    let fixed = ResponseConfig { max_transient_periods: Some(cfg.transient_periods), ..*cfg };
+    let cfg = if newton { &fixed } else { cfg };
     while let Some(w) = loc.next() {
-        let side = trial(plan, &job, w, pair.start.as_ref(), loc.test, &mut ws, cfg);
+        let side = trial(plan, &job, w, pair.start.as_ref(), loc.test, fold, &mut ws, cfg);
         loc.feed(w, side);
     }
-    stats.located.fetch_add(1, Ordering::Relaxed);
     stats.trials.fetch_add(u64::from(loc.trials), Ordering::Relaxed);
+    if loc.spurious() {
+        // One branch, steep between the grid neighbours: no change.
+        stats.nanos.fetch_add(started.elapsed().as_nanos() as u64, Ordering::Relaxed);
+        return None;
+    }
+    stats.located.fetch_add(1, Ordering::Relaxed);
     stats.nanos.fetch_add(started.elapsed().as_nanos() as u64, Ordering::Relaxed);
     Some(row_of(&loc, &job, pair, "omega"))
 }
@@ -222,13 +245,16 @@ fn row_of(loc: &Locator, job: &Job, pair: &Pair, axis: &str) -> BifurcationRow {
 /// One trial job: `job` at `omega`, from `start`. A job that fails (or panics) is
 /// `unclassified`, like its summary row would be.
 /// At a period doubling (`test` is `Flip`) the trial's side also carries the flip multiplier
-/// of the period-n orbit nearest its final state.
+/// of the period-n orbit nearest its final state; at a jump between orbits of period `fold`
+/// the fold multiplier (real, nearest +1) of the period-`fold` orbit nearest it.
+#[allow(clippy::too_many_arguments)]
 fn trial(
     plan: &Plan,
     job: &Job,
     omega: f64,
     start: Option<&State>,
     test: TestFunction,
+    fold: Option<u32>,
     ws: &mut Workspace,
     cfg: &ResponseConfig,
 ) -> Side {
@@ -247,7 +273,15 @@ fn trial(
             } else {
                 r.floquet.as_ref().and_then(|f| f.critical())
             };
-            let mut side = Side::new(&class, period, &contact, mu);
+            let mut side =
+                Side::new(&class, period, &contact, mu).with_size(r.load.lam_pp, r.load.lam_mean);
+            if let (Some(n), true) = (fold, ok) {
+                side.fold = catch_unwind(AssertUnwindSafe(|| {
+                    ws.fold_multiplier(&p, omega, &r.final_state, n)
+                }))
+                .ok()
+                .flatten();
+            }
             if let (TestFunction::Flip { n }, true) = (test, ok) {
                 side.flip = catch_unwind(AssertUnwindSafe(|| {
                     ws.flip_multiplier(&p, omega, &r.final_state, n)
@@ -270,12 +304,38 @@ fn flip_at(
     n: u32,
     ws: &mut Workspace,
 ) -> Option<f64> {
+    multiplier_at(plan, job, omega, x, n, ws, Workspace::flip_multiplier)
+}
+
+/// The fold multiplier of the period-n orbit nearest `x` at `omega` (`None` without a state).
+fn fold_at(
+    plan: &Plan,
+    job: &Job,
+    omega: f64,
+    x: Option<&State>,
+    n: u32,
+    ws: &mut Workspace,
+) -> Option<f64> {
+    multiplier_at(plan, job, omega, x, n, ws, Workspace::fold_multiplier)
+}
+
+type MultiplierFn = fn(&mut Workspace, &facegear_core::Params, f64, &State, u32) -> Option<f64>;
+
+fn multiplier_at(
+    plan: &Plan,
+    job: &Job,
+    omega: f64,
+    x: Option<&State>,
+    n: u32,
+    ws: &mut Workspace,
+    f: MultiplierFn,
+) -> Option<f64> {
     let x = x?;
     let mut at = *job;
     at.omega = omega;
     catch_unwind(AssertUnwindSafe(|| {
         let p = ws.job_params(&job_base(plan, &at), at.backlash).ok()?;
-        ws.flip_multiplier(&p, omega, x, n)
+        f(ws, &p, omega, x, n)
     }))
     .ok()
     .flatten()

@@ -194,6 +194,26 @@ impl Workspace {
             n
         ))
     }
+
+    /// The real Floquet multiplier nearest +1 of the period-`n` orbit nearest `x` at `omega`
+    /// (`facegear_core::analysis::bifurcation::fold_multiplier`), as [`Self::flip_multiplier`].
+    pub fn fold_multiplier(
+        &mut self,
+        params: &Params,
+        omega: f64,
+        x: &State,
+        n: u32,
+    ) -> Option<f64> {
+        use facegear_core::analysis::bifurcation::fold_multiplier;
+        use facegear_core::continuation::Shooter;
+        let sys = FaceGear::new(params, omega).ok()?;
+        with_solvers!(self, |plain, tangent| fold_multiplier(
+            &sys,
+            &mut Shooter::new(plain.clone(), tangent.clone()),
+            x,
+            n
+        ))
+    }
 }
 
 impl Workspace {

@@ -9,11 +9,11 @@
 //! | type | from → to |
 //! |---|---|
 //! | `period-doubling` | period n → 2n (or 2n → n), or a real multiplier through −1 at one period |
-//! | `fold` | a real multiplier through +1, or a jump between periodic classes approached with a real positive critical multiplier above [`FOLD_APPROACH`] |
+//! | `fold` | a real multiplier through +1; a jump between periodic classes approached with a real positive critical multiplier above [`FOLD_APPROACH`]; a jump to another orbit of the same period ([`Side::jumped`]) whose from-side has a real multiplier of at least [`FOLD_NEAR`] ([`Side::fold`]) |
 //! | `neimark-sacker` | a complex pair through the circle, or periodic (complex critical pair) ↔ quasi-periodic |
 //! | `chaos-onset` / `chaos-end` | into / out of `chaotic` |
 //! | `grazing` | the class is the same, the contact class changes |
-//! | `jump` | any other class change (a crisis, a jump to a coexisting attractor, divergence) |
+//! | `jump` | any other class change (a crisis, a jump to a coexisting attractor, divergence), or a jump between orbits of one period with no multiplier near +1 |
 //! | `unresolved` | trials ran and did not narrow the bracket to the tolerance (a change no trial was spent on keeps its grid type, bracketed by the grid step) |
 //!
 //! [`Locator`] narrows the bracket with trial results: on a multiplier test function by the
@@ -35,6 +35,28 @@ pub const REAL_TOL: f64 = 1e-7;
 /// A jump between periodic classes is a `fold` when the from-side's critical multiplier is real,
 /// positive and at least this (the orbit was losing stability through +1).
 pub const FOLD_APPROACH: f64 = 0.5;
+
+/// Two periodic responses of the same period and contact class are different orbits (an
+/// attractor jump, as at the end of a hysteresis loop) when their sizes ([`Side::size`]) differ
+/// by more than this fraction of the larger and either their means ([`Side::mean`]) by more
+/// than [`JUMP_MEAN`] of the larger or the from-side approached with a real critical
+/// multiplier of at least [`FOLD_NEAR`]. Along a branch the size changes continuously: on
+/// `sweeps/hysteresis.toml` (step 5e-4) neighbours on one branch differ by at most 3.4 % in
+/// size, the two jumps at its folds by 19 % and 27 % (means 23 % and 16 %); on the default
+/// sweep (step 5e-3) one branch's neighbours differ by up to 16 % in size near its resonance
+/// peaks, but by at most 0.8 % in the mean. A detection that is still a steep stretch of one
+/// branch has trials that all land on the from-branch, and the location reports no change
+/// ([`Locator::spurious`]).
+pub const JUMP_REL: f64 = 0.1;
+
+/// See [`JUMP_REL`]: the relative change of the mean that marks another orbit.
+pub const JUMP_MEAN: f64 = 0.02;
+
+/// A jump between orbits of one period is a `fold` when the from-side's real multiplier nearest
+/// +1 ([`Side::fold`], else a real critical multiplier) is at least this: the orbit was
+/// losing its stability through +1. At a located fold (within `locate_tol` of it) the
+/// multiplier is within a few 1e-3 of +1 (it goes as 1 − c√|ω − ω_F|).
+pub const FOLD_NEAR: f64 = 0.9;
 
 /// Most trials one location takes before it gives up (`unresolved`).
 pub const MAX_TRIALS: u32 = 60;
@@ -141,6 +163,14 @@ pub struct Side {
     /// At a period doubling between periods n and 2n: the real multiplier nearest −1 of the
     /// period-n orbit nearest this response ([`flip_multiplier`]), stable or not.
     pub flip: Option<f64>,
+    /// The size of the response (the peak-to-peak of its first output, `lam_pp` of a summary
+    /// row), when known: tells two orbits of one period apart ([`Side::jumped`]).
+    pub size: Option<f64>,
+    /// The mean of the same output (`lam_mean`), when known.
+    pub mean: Option<f64>,
+    /// At a jump between orbits of one period: the real multiplier nearest +1 of the period-n
+    /// orbit nearest this response ([`fold_multiplier`]), stable or not.
+    pub fold: Option<f64>,
 }
 
 impl Side {
@@ -152,7 +182,42 @@ impl Side {
             contact: contact.to_string(),
             mu,
             flip: None,
+            size: None,
+            mean: None,
+            fold: None,
         }
+    }
+
+    /// The same side with the size and mean of its first output ([`Side::size`],
+    /// [`Side::mean`]).
+    pub fn with_size(mut self, size: Option<f64>, mean: Option<f64>) -> Side {
+        self.size = size.filter(|s| s.is_finite());
+        self.mean = mean.filter(|s| s.is_finite());
+        self
+    }
+
+    /// The same response as `other` (class, period, contact class) on another orbit: both
+    /// periodic, their sizes apart by more than [`JUMP_REL`] of the larger, and their means by
+    /// more than [`JUMP_MEAN`] or this side's real critical multiplier at least [`FOLD_NEAR`].
+    pub fn jumped(&self, other: &Side) -> bool {
+        if !self.same_response(other) || self.period() == 0 {
+            return false;
+        }
+        let apart = |a: Option<f64>, b: Option<f64>, rel: f64| match (a, b) {
+            (Some(a), Some(b)) => (a - b).abs() > rel * a.abs().max(b.abs()),
+            _ => false,
+        };
+        let approach =
+            matches!(self.mu, Some((re, _)) if re >= FOLD_NEAR) && self.mu_real() == Some(true);
+        apart(self.size, other.size, JUMP_REL)
+            && (apart(self.mean, other.mean, JUMP_MEAN) || approach)
+    }
+
+    /// The from-branch's evidence of a fold: its real multiplier nearest +1 ([`Side::fold`]),
+    /// else its critical multiplier when that is real and positive.
+    pub fn fold_evidence(&self) -> Option<f64> {
+        self.fold
+            .or(self.mu.filter(|&(re, _)| re > 0.0 && self.mu_real() == Some(true)).map(|m| m.0))
     }
 
     /// The period (0 when not periodic).
@@ -179,12 +244,18 @@ impl Side {
     }
 }
 
-/// `from` and `to` bracket a change: another class, period or contact class, or critical
-/// multipliers on either side of the unit circle.
+/// `from` and `to` bracket a change: another class, period or contact class, critical
+/// multipliers on either side of the unit circle, or another orbit of the same period
+/// ([`Side::jumped`]).
 pub fn change(from: &Side, to: &Side) -> bool {
-    if !from.same_response(to) {
+    if !from.same_response(to) || from.jumped(to) {
         return true;
     }
+    crossed(from, to)
+}
+
+/// The critical multipliers lie on either side of the unit circle.
+fn crossed(from: &Side, to: &Side) -> bool {
     matches!((from.mu_abs(), to.mu_abs()), (Some(a), Some(b)) if (a < 1.0) != (b < 1.0))
 }
 
@@ -208,7 +279,14 @@ pub fn classify(from: &Side, to: &Side) -> Option<Kind> {
     Some(match (from.regime, to.regime) {
         (Periodic(n), Periodic(m)) if m == 2 * n || n == 2 * m => Kind::PeriodDoubling,
         (Periodic(n), Periodic(m)) if n == m => {
-            if from.contact == to.contact {
+            if from.contact == to.contact && !crossed(from, to) {
+                // Another orbit of the same period (`jumped`): a fold when the from-orbit's
+                // real multiplier was near +1, else a jump to a coexisting orbit.
+                match from.fold_evidence() {
+                    Some(m) if m >= FOLD_NEAR => Kind::Fold,
+                    _ => Kind::Jump,
+                }
+            } else if from.contact == to.contact {
                 // Same class: the multipliers cross the circle. Type from the side outside.
                 let outside = if from.mu_abs() >= to.mu_abs() { from } else { to };
                 crossing(outside).unwrap_or(Kind::Jump)
@@ -402,6 +480,18 @@ impl Locator {
     /// and the from-end's exist, else by the class (the from-response is the from-side, anything
     /// else the to-side).
     pub fn verdict(&self, s: &Side, value: Option<f64>) -> Verdict {
+        if self.is_fold_jump() {
+            // Between two orbits of one period: the from-orbit still exists at the trial
+            // (Newton found a period-n orbit next to its final state, [`Side::fold`]) and the
+            // trial is on it (its size is the from-end's). Near a fold the trajectory lingers
+            // where the orbit was (the ghost of the saddle-node) for ~1/√|ω − ω_F| periods,
+            // so its class alone would put the point beyond the fold.
+            let near = match (s.size, self.lo.side.size) {
+                (Some(a), Some(b)) => (a - b).abs() <= JUMP_REL * a.abs().max(b.abs()),
+                _ => false,
+            };
+            return if s.fold.is_some() && near { Verdict::From } else { Verdict::To };
+        }
         if let (Some(v), Some(f)) = (value, self.lo.value) {
             return if v * f > 0.0 { Verdict::From } else { Verdict::To };
         }
@@ -466,6 +556,14 @@ impl Locator {
         if self.width() > self.tol {
             return if self.trials == 0 { self.kind } else { Kind::Unresolved };
         }
+        if self.is_fold_jump() {
+            // The from-orbit ends at the point: a fold when its real multiplier is near +1
+            // there (the evidence of the from-end, the last trial on it), else a jump.
+            return match self.lo.side.fold_evidence() {
+                Some(m) if m >= FOLD_NEAR => Kind::Fold,
+                _ => Kind::Jump,
+            };
+        }
         let bracketed = matches!((self.lo.value, self.hi.value), (Some(a), Some(b)) if a * b < 0.0);
         if bracketed && self.test != TestFunction::Class {
             // The test function changes sign across the final bracket: the grid type stands
@@ -475,9 +573,32 @@ impl Locator {
         classify(&self.lo.side, &self.hi.side).unwrap_or(self.kind)
     }
 
-    /// The critical multiplier at the located point: at a period doubling that of the end on
+    /// The grid neighbours were two orbits of one period ([`Side::jumped`]) but the trials
+    /// narrowed the bracket onto a stretch of one orbit: the ends at the tolerance are the same
+    /// response. A steep stretch of one branch, no change: the location is dropped.
+    pub fn spurious(&self) -> bool {
+        self.is_fold_jump()
+            && self.trials > 0
+            && self.width() <= self.tol
+            && self.hi.side == self.to
+            && !self.lo.side.jumped(&self.hi.side)
+    }
+
+    /// The grid neighbours are two orbits of one period ([`Side::jumped`]): located by the
+    /// existence of the from-orbit, typed by its multiplier nearest +1.
+    pub fn is_fold_jump(&self) -> bool {
+        self.from.jumped(&self.to)
+    }
+
+    /// The critical multiplier at the located point: at a fold between orbits of one period
+    /// the from-end's real multiplier nearest +1 ([`Side::fold`]); at a period doubling that of the end on
     /// the period-n orbit (≈ −1 there), else the from-end's, else the to-end's.
     pub fn mu(&self) -> Option<(f64, f64)> {
+        if self.is_fold_jump() {
+            if let Some(m) = self.lo.side.fold {
+                return Some((m, 0.0));
+            }
+        }
         if let TestFunction::Flip { n } = self.test {
             let p = self.point();
             let mut ends = [&self.lo, &self.hi];
@@ -511,14 +632,55 @@ where
     T: Solver<M>,
     for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
 {
+    real_multiplier(sys, shooter, x, n, -1.0)
+}
+
+/// The real Floquet multiplier nearest +1 of the period-`n` orbit nearest `x`, as
+/// [`flip_multiplier`] finds it (Newton on `Pⁿ(x) − x`; `Φ − I` is singular at the fold itself,
+/// so Newton converges on the side where the orbit exists, ill-conditioned only within the
+/// tolerance of the point). `None` when Newton fails (beyond the fold: no orbit there) or no
+/// multiplier is real and positive.
+pub fn fold_multiplier<const N: usize, const M: usize, S, P, T>(
+    sys: &S,
+    shooter: &mut Shooter<P, T>,
+    x: &Vector<N>,
+    n: u32,
+) -> Option<f64>
+where
+    S: ForcedSystem<N>,
+    P: Solver<N>,
+    T: Solver<M>,
+    for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+{
+    real_multiplier(sys, shooter, x, n, 1.0)
+}
+
+/// The real multiplier of sign `target` (±1) nearest `target` of the period-`n` orbit nearest
+/// `x`.
+fn real_multiplier<const N: usize, const M: usize, S, P, T>(
+    sys: &S,
+    shooter: &mut Shooter<P, T>,
+    x: &Vector<N>,
+    n: u32,
+    target: f64,
+) -> Option<f64>
+where
+    S: ForcedSystem<N>,
+    P: Solver<N>,
+    T: Solver<M>,
+    for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+{
     let (_, m) = shooter.newton(sys, x, n, 1e-10, 8).ok()?;
     let phi = nalgebra::DMatrix::from_iterator(N, N, m.monodromy.iter().copied());
     phi.complex_eigenvalues()
         .iter()
-        .filter(|c| c.re < 0.0 && c.im.abs() <= REAL_TOL * c.norm().max(f64::MIN_POSITIVE))
+        .filter(|c| c.re * target > 0.0 && c.im.abs() <= REAL_TOL * c.norm().max(f64::MIN_POSITIVE))
         .map(|c| c.re)
-        .min_by(|a, b| (a + 1.0).abs().total_cmp(&(b + 1.0).abs()))
+        .min_by(|a, b| (a - target).abs().total_cmp(&(b - target).abs()))
 }
+
+#[cfg(test)]
+mod duffing;
 
 #[cfg(test)]
 mod tests {
@@ -619,6 +781,72 @@ mod tests {
         assert_eq!(loc.trials, 2);
         assert!(loc.width() > 1e-6);
         assert_eq!(loc.final_kind(), Kind::Unresolved, "trials ran out above the tolerance");
+    }
+
+    /// A model fold at x* = 0.3: below it the from-orbit (size 4, mean 2.8) exists with its real
+    /// multiplier nearest +1 at 1 − 3√(x* − x); beyond it the trajectory first lingers where the
+    /// orbit was (the same size, but Newton finds no orbit: no fold multiplier), or has jumped
+    /// to the other orbit (size 5.2, mean 2.2). The grid from-side's critical multiplier is a
+    /// complex pair, so the grid type is `jump`; the located point's evidence makes it a fold.
+    #[test]
+    fn a_jump_between_orbits_of_one_period_is_a_fold_where_the_from_orbit_ends_through_plus_one() {
+        let at = |x: f64, linger: bool| {
+            let s = 0.3 - x;
+            if s > 0.0 {
+                let mut side = side("period-2", 2, "single-sided", Some((0.8, 0.45)))
+                    .with_size(Some(4.0 + 0.1 * x), Some(2.8));
+                side.fold = Some(1.0 - 3.0 * s.sqrt());
+                side
+            } else if linger && s > -1e-4 {
+                side("period-2", 2, "single-sided", None).with_size(Some(4.03), Some(2.8))
+            } else {
+                side("period-2", 2, "single-sided", Some((-0.88, 0.0)))
+                    .with_size(Some(5.2), Some(2.2))
+            }
+        };
+        let (from, to) = (at(0.2996, false), at(0.3001, false));
+        assert!(from.jumped(&to) && change(&from, &to));
+        let mut grid = from.clone();
+        grid.fold = None;
+        assert_eq!(classify(&grid, &to), Some(Kind::Jump), "a complex pair at the grid side");
+        assert_eq!(classify(&from, &to), Some(Kind::Fold), "its real multiplier 0.94");
+        for linger in [false, true] {
+            let mut loc = Locator::new(0.2996, from.clone(), 0.3001, to.clone(), 1e-6).unwrap();
+            assert!(loc.is_fold_jump());
+            while let Some(x) = loc.next() {
+                loc.feed(x, at(x, linger));
+            }
+            assert_eq!(loc.final_kind(), Kind::Fold, "linger {linger}: {loc:?}");
+            assert!((loc.point() - 0.3).abs() <= 1e-6, "linger {linger}: {}", loc.point());
+            assert!(!loc.spurious());
+            let (re, im) = loc.mu().expect("the from-end's fold multiplier");
+            assert!(re > 0.99 && im == 0.0, "{re}");
+        }
+        // The same jump with the from-orbit's multiplier far from +1: a jump, not a fold.
+        let far = |x: f64| {
+            let mut s = at(x, false);
+            s.fold = s.fold.map(|_| 0.5);
+            s
+        };
+        let mut loc = Locator::new(0.2996, far(0.2996), 0.3001, far(0.3001), 1e-6).unwrap();
+        while let Some(x) = loc.next() {
+            loc.feed(x, far(x));
+        }
+        assert_eq!(loc.final_kind(), Kind::Jump);
+        // A steep stretch of one branch: every trial is on the from-orbit, no change.
+        let steep = |x: f64| {
+            let mut side = side("period-1", 1, "single-sided", Some((0.95, 0.0)))
+                .with_size(Some(1.0 + 2000.0 * (x - 0.5)), Some(2.8));
+            side.fold = Some(0.95);
+            side
+        };
+        let (a, b) = (steep(0.5), steep(0.5001));
+        assert!(a.jumped(&b), "an approach through +1 with a 17 % size change");
+        let mut loc = Locator::new(0.5, a, 0.5001, b, 1e-6).unwrap();
+        while let Some(x) = loc.next() {
+            loc.feed(x, steep(x));
+        }
+        assert!(loc.spurious(), "{loc:?}");
     }
 
     use crate::response::{run_response, ResponseConfig};
