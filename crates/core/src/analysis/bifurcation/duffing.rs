@@ -2,13 +2,15 @@
 //! `x'' + 0.3 x' − x + x³ = γ cos(1.2 t)`, located by the bifurcation locator in a warm-started
 //! sweep along γ and checked against an independent Floquet computation.
 //!
-//! Known answer: with δ = 0.3, ω = 1.2 the orbit in one well doubles its period as γ grows
-//! from 0.20 to about 0.29 — period 1 → 2 → 4 → … → chaos near γ ≈ 0.30 (Holmes 1979, "A
-//! nonlinear oscillator with a strange attractor", Phil. Trans. R. Soc. A 292; Guckenheimer &
-//! Holmes 1983, "Nonlinear Oscillations, Dynamical Systems, and Bifurcations of Vector Fields",
-//! §2.2 and Fig. 2.2.5; Thompson & Stewart, "Nonlinear Dynamics and Chaos", ch. 12). The
-//! interval between successive doublings shrinks geometrically (by Feigenbaum's δ ≈ 4.669 in
-//! the limit; the first ratios of a forced oscillator's cascade are of that size, 3–7).
+//! Known answer: the twin-well Duffing oscillator's orbit in one well doubles its period as the
+//! forcing grows — period 1 → 2 → 4 → … → chaos (Holmes 1979, "A nonlinear oscillator with a
+//! strange attractor", Phil. Trans. R. Soc. A 292; Guckenheimer & Holmes 1983, "Nonlinear
+//! Oscillations, Dynamical Systems, and Bifurcations of Vector Fields", §2.2; Thompson &
+//! Stewart, "Nonlinear Dynamics and Chaos", ch. 12); at δ = 0.3, ω = 1.2 between γ = 0.20
+//! (period 1) and 0.30 (chaos), period 2 at 0.28 and period 4 at 0.29 (the crate's
+//! `duffing_period_doubling_to_chaos` test). The intervals between successive doublings shrink
+//! geometrically, by Feigenbaum's δ ≈ 4.669 in the limit; the test's sanity bound on the first
+//! ratio is 3–7 (measured: 4.80; doublings at 0.2655818, 0.2866932, 0.2910899).
 //!
 //! The sweep's jobs and the trials are ordinary responses ([`run_response`]) from the state the
 //! chain hands on, the trial's side carries the flip multiplier of the period-n orbit nearest
