@@ -133,6 +133,9 @@ fn the_table_is_the_same_after_a_shard_merge_and_after_a_resume() {
     let merged = dir.join("merged");
     let o = run(&["merge", sharded.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
+    // The two chains are neighbours along backlash in different shards: their changes are
+    // located by the `--resume` of the merged dataset.
+    sweep_ok(&file, &merged, &["--resume"]);
     assert_eq!(table(&merged), table(&whole), "the table changed in a shard merge");
 
     let resumed = dir.join("resumed");
@@ -147,4 +150,131 @@ fn the_table_is_the_same_after_a_shard_merge_and_after_a_resume() {
     std::fs::remove_file(&last).unwrap();
     let o = sweep_ok(&file, &resumed, &["--resume"]);
     assert_eq!(table(&resumed), table(&whole), "the table changed in a resume: {}", stderr(&o));
+}
+
+/// Two backlash values 0.5 and 1.5 at ω_h = 1.1 and 1.12 (the default face-gear pair): at
+/// ω_h = 1.1 the period-1 orbit of the b = 0.5 chain and that of the b = 1.5 chain have
+/// different contact classes (a grazing between the chains). Budget 10 trials (the pass's
+/// minimum): one location, to 1e-3 from the step 1.0 in 10 bisection trials.
+const MAP_SWEEP: &str = "name = \"map\"
+[grid]
+omega = { start = 1.1, stop = 1.12, count = 2 }
+backlash = [0.5, 1.5]
+direction = \"up\"
+[solver]
+method = \"rk4\"
+steps_per_period = 256
+[analysis]
+transient_periods = 300
+record_periods = 64
+locate_tol = 1e-3
+";
+
+fn json_table(d: &Path) -> String {
+    let o = run(&["bifurcations", d.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    stdout(&o)
+}
+
+fn manifest(d: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(d.join("manifest.json")).unwrap()).unwrap()
+}
+
+/// Removes the pass's first part and the last summary part (a lost commit), as a kill in the
+/// middle of the pass after a lost commit would leave it.
+fn lose_a_pass_part_and_a_commit(d: &Path) {
+    let pass = d.join("bifurcations").join("pass-000000.parquet");
+    assert!(pass.exists(), "the pass wrote its part");
+    std::fs::remove_file(&pass).unwrap();
+    let mut parts: Vec<std::path::PathBuf> =
+        std::fs::read_dir(d.join("summary")).unwrap().map(|e| e.unwrap().path()).collect();
+    parts.sort();
+    std::fs::remove_file(parts.pop().unwrap()).unwrap();
+}
+
+/// issue 15: a change between two chains along backlash (chains along ω_h, one per b) is
+/// located to `locate_tol` and typed; the table is the same at 1 and 2 threads, after a
+/// 2-shard run merged (each chain in its own shard: the pass runs in the merged dataset's
+/// `--resume`) and after a lost pass part and a lost commit and `--resume`.
+#[test]
+fn a_change_between_chains_along_backlash_is_located_and_the_table_is_a_function_of_the_plan() {
+    let dir = scratch("bifurcations-backlash");
+    let file = dir.join("map.toml");
+    std::fs::write(&file, MAP_SWEEP).unwrap();
+    let whole = dir.join("whole");
+    sweep_ok(&file, &whole, &["--threads", "2"]);
+    let rows = bifurcations_json(&whole);
+    let along: Vec<&serde_json::Value> = rows.iter().filter(|r| r["axis"] == "backlash").collect();
+    assert!(!along.is_empty(), "no change between the chains: {rows:#?}");
+    let located: Vec<&&serde_json::Value> =
+        along.iter().filter(|r| r["trials"].as_u64() > Some(0)).collect();
+    assert_eq!(located.len(), 1, "the budget of 10 locates one change: {along:#?}");
+    let r = located[0];
+    let (lo, hi, b) =
+        (r["lo"].as_f64().unwrap(), r["hi"].as_f64().unwrap(), r["backlash"].as_f64().unwrap());
+    assert!(hi - lo <= 1e-3 && lo <= b && b <= hi && 0.5 < lo && hi < 1.5, "[{lo}, {hi}] {b}");
+    assert_eq!(r["omega"].as_f64(), Some(1.1), "located at its grid omega_h: {r}");
+    assert_eq!(r["type"], "grazing", "{r}");
+    assert_eq!(r["from_class"], r["to_class"], "a contact change within one class: {r}");
+    assert_eq!(r["job_lo"].as_u64(), Some(0), "the lower neighbour (b = 0.5) is the from-job");
+    eprintln!("grazing between the chains at b = {b:.6} ({} trials)", r["trials"]);
+    let m = manifest(&whole);
+    assert_eq!(m["bifurcations"]["pass"]["state"], "complete", "{}", m["bifurcations"]);
+    assert!(m["bifurcations"]["located"]["grazing"].as_u64() >= Some(1));
+    assert!(m["bifurcations"]["trial_jobs"].as_u64() >= r["trials"].as_u64());
+    assert!(whole.join("final_states").is_dir(), "the final states are in the dataset");
+
+    let one = dir.join("one");
+    sweep_ok(&file, &one, &["--threads", "1"]);
+    assert_eq!(json_table(&one), json_table(&whole), "--threads 1 and 2 gave different tables");
+
+    let sharded = dir.join("sharded");
+    for k in 0..2 {
+        sweep_ok(&file, &sharded, &["--shard", &format!("{k}/2")]);
+    }
+    let shard = manifest(&sharded.join("shard-0-of-2"));
+    assert_eq!(shard["bifurcations"]["pass"]["state"], "pending", "{}", shard["bifurcations"]);
+    let merged = dir.join("merged");
+    let o = run(&["merge", sharded.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--resume"), "merge names the command: {}", stderr(&o));
+    assert!(
+        bifurcations_json(&merged).iter().all(|r| r["axis"] != "backlash"),
+        "before the pass the merged table has no rows between the shards' chains"
+    );
+    sweep_ok(&file, &merged, &["--resume"]);
+    assert_eq!(json_table(&merged), json_table(&whole), "the table changed in a shard merge");
+
+    let resumed = dir.join("resumed");
+    sweep_ok(&file, &resumed, &["--commit-units", "1"]);
+    lose_a_pass_part_and_a_commit(&resumed);
+    let o = sweep_ok(&file, &resumed, &["--resume"]);
+    assert_eq!(json_table(&resumed), json_table(&whole), "changed in a resume: {}", stderr(&o));
+}
+
+/// issue 15: between independent jobs (each from the static equilibrium) the changes along
+/// ω_h and along backlash are located, trial jobs starting the way the jobs did; the table is
+/// the same at 1 and 2 threads and after a lost pass part and a lost commit and `--resume`.
+#[test]
+fn changes_between_independent_jobs_are_located_along_both_axes() {
+    let dir = scratch("bifurcations-independent");
+    let file = dir.join("ind.toml");
+    std::fs::write(&file, MAP_SWEEP.replace("\"up\"", "\"independent\"")).unwrap();
+    let (one, two) = (dir.join("one"), dir.join("two"));
+    sweep_ok(&file, &two, &["--threads", "2", "--commit-units", "1"]);
+    let rows = bifurcations_json(&two);
+    assert!(rows.iter().all(|r| r["direction"] == "independent"), "{rows:#?}");
+    let located: Vec<&serde_json::Value> =
+        rows.iter().filter(|r| r["trials"].as_u64() > Some(0)).collect();
+    assert!(!located.is_empty(), "nothing located: {rows:#?}");
+    for r in &located {
+        let width = r["hi"].as_f64().unwrap() - r["lo"].as_f64().unwrap();
+        assert!(width <= 1e-3 || r["type"] == "unresolved", "{r}");
+    }
+    assert!(rows.iter().any(|r| r["axis"] == "backlash"), "no change along backlash: {rows:#?}");
+    sweep_ok(&file, &one, &["--threads", "1"]);
+    assert_eq!(json_table(&one), json_table(&two), "--threads 1 and 2 gave different tables");
+    lose_a_pass_part_and_a_commit(&two);
+    sweep_ok(&file, &two, &["--resume"]);
+    assert_eq!(json_table(&one), json_table(&two), "the table changed in a resume");
 }

@@ -47,14 +47,60 @@ pub(crate) fn side_of(row: &SummaryRow) -> Side {
     Side::new(&row.class, row.period, &row.contact, row.mu_re.zip(row.mu_im))
 }
 
-/// Two consecutive jobs of a chain: the from-job's row, the to-job's row, and the state the
-/// chain handed from one to the other (`None`: the static equilibrium).
+/// The grid axis a change is located on: what a trial job moves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Axis {
+    Omega,
+    Backlash,
+}
+
+impl Axis {
+    /// The `axis` column value.
+    pub fn name(self) -> &'static str {
+        match self {
+            Axis::Omega => "omega",
+            Axis::Backlash => "backlash",
+        }
+    }
+
+    /// A row's value on this axis.
+    pub fn of(self, row: &SummaryRow) -> f64 {
+        match self {
+            Axis::Omega => row.omega,
+            Axis::Backlash => row.backlash,
+        }
+    }
+
+    /// `job` moved to `x` on this axis.
+    fn moved(self, job: &Job, x: f64) -> Job {
+        let mut at = *job;
+        match self {
+            Axis::Omega => at.omega = x,
+            Axis::Backlash => at.backlash = x,
+        }
+        at
+    }
+}
+
+/// Two neighbouring jobs: the from-job's row, the to-job's row, the state each trial job
+/// starts from, and the final states the neighbours' flip multipliers are computed from.
+/// Between consecutive jobs of a chain the trial start is the state the chain handed from the
+/// from-job to the to-job (the from-job's final state); between independent jobs it is what
+/// the from-job started from (the static equilibrium); between neighbouring chains the lower
+/// neighbour's final state.
 pub(crate) struct Pair {
+    pub axis: Axis,
     pub from: SummaryRow,
     pub to: SummaryRow,
+    /// Each trial's start (`None`: the static equilibrium).
     pub start: Option<State>,
-    /// The state the to-job handed on (its final state; `None` after a job not `ok`).
+    /// The from-job's final state (`None` after a job not `ok`).
+    pub from_end: Option<State>,
+    /// The to-job's final state (`None` after a job not `ok`).
     pub to_end: Option<State>,
+    /// The line of the grid the pair lies on (the pass over neighbouring chains spreads its
+    /// budget over lines; 0 for the pairs of a chain).
+    pub line: u64,
 }
 
 /// Trial jobs a chain may spend on locating, per job of the chain, and at least
@@ -82,38 +128,53 @@ pub(crate) fn chain_budget(jobs: u64) -> u64 {
 }
 
 /// A change to locate, its allowance (`None`: over the budget).
-struct Planned {
-    pair: Pair,
-    allowance: Option<u32>,
+pub(crate) struct Planned {
+    pub pair: Pair,
+    pub allowance: Option<u32>,
 }
 
 /// The changes among `pairs`, in pair order, with the allowance of each from `budget` trials;
-/// and the trials allowed in all.
-fn plan_locations(plan: &Plan, pairs: Vec<Pair>, budget: u64) -> (Vec<Planned>, u64) {
+/// and the trials allowed in all. Changes are given their allowance in priority order (period
+/// doublings, then changes with a periodic side, then the others) and, within one priority, in
+/// pair order. With `pass` (the pass over grid neighbours, `crate::bifurcation_pass`) the
+/// first change of every line comes before the second of any, and a period doubling is
+/// allowed the bisection count (its bracket is a backlash step wide, where the secant starts
+/// far from the root) instead of [`SECANT_TRIALS`].
+pub(crate) fn plan_locations(
+    plan: &Plan,
+    pairs: Vec<Pair>,
+    budget: u64,
+    pass: bool,
+) -> (Vec<Planned>, u64) {
+    let secant_cap = if pass { u32::MAX } else { SECANT_TRIALS };
     let tol = plan.analysis.locate_tol;
-    let mut found: Vec<(u8, usize, Pair, u32)> = Vec::new();
+    let mut found: Vec<(u8, u64, usize, Pair, u32)> = Vec::new();
+    let mut in_line: std::collections::HashMap<u64, u64> = std::collections::HashMap::new();
     for (i, p) in pairs.into_iter().enumerate() {
         let (from, to) = (side_of(&p.from), side_of(&p.to));
-        let Some(loc) = Locator::new(p.from.omega, from.clone(), p.to.omega, to.clone(), tol)
-        else {
+        let (x_from, x_to) = (p.axis.of(&p.from), p.axis.of(&p.to));
+        let Some(loc) = Locator::new(x_from, from.clone(), x_to, to.clone(), tol) else {
             continue;
         };
         let periodic = |s: &Side| s.period() > 0;
         let (rank, need) = if matches!(loc.test, TestFunction::Flip { .. }) {
-            (0, loc.bisection_trials().min(SECANT_TRIALS))
+            (0, loc.bisection_trials().min(secant_cap))
         } else if periodic(&from) || periodic(&to) {
             (1, loc.bisection_trials())
         } else {
             (2, loc.bisection_trials())
         };
-        found.push((rank, i, p, need));
+        let k = in_line.entry((u64::from(rank) << 56) | p.line).or_default();
+        let order = if pass { *k } else { 0 };
+        *k += 1;
+        found.push((rank, order, i, p, need));
     }
-    found.sort_by_key(|f| (f.0, f.1));
+    found.sort_by_key(|f| (f.0, f.1, f.2));
     let mut left = budget;
     let mut allowed = 0;
     let mut planned: Vec<(usize, Planned)> = found
         .into_iter()
-        .map(|(_, i, pair, need)| {
+        .map(|(_, _, i, pair, need)| {
             let allowance = (u64::from(need) <= left).then(|| {
                 left -= u64::from(need);
                 allowed += u64::from(need);
@@ -138,23 +199,33 @@ pub(crate) fn locate_pairs(
     budget: u64,
     run: bool,
 ) -> (Vec<BifurcationRow>, u64) {
-    // Changes are located on ω_h only (trials move a job's ω_h): a chain along backlash or a
-    // parameter axis has neighbours at one ω_h, whose "bracket" would be that one point.
+    // A chain's pairs are located on ω_h only: a chain along backlash or a parameter axis has
+    // neighbours at one ω_h, whose "bracket" would be that one point (the pairs of a chain
+    // along backlash are located by the pass over grid neighbours, `crate::bifurcation_pass`).
     if !plan.analysis.locate || pairs.is_empty() || plan.grid.chain != ChainAxis::Omega {
         return (Vec::new(), 0);
     }
-    let (planned, allowed) = plan_locations(plan, pairs, budget);
+    let (planned, allowed) = plan_locations(plan, pairs, budget, false);
     if !run {
         return (Vec::new(), allowed);
     }
-    let rows = planned
-        .into_par_iter()
-        .filter_map(|p| locate_pair(plan, &p.pair, p.allowance, cfg, stats))
-        .collect();
-    (rows, allowed)
+    (locate_planned(plan, planned, cfg, stats), allowed)
 }
 
-/// Locates one pair on ω_h.
+/// The rows of `planned` changes, in order, located in parallel on the current pool.
+pub(crate) fn locate_planned(
+    plan: &Plan,
+    planned: Vec<Planned>,
+    cfg: &ResponseConfig,
+    stats: &LocateStats,
+) -> Vec<BifurcationRow> {
+    planned
+        .into_par_iter()
+        .filter_map(|p| locate_pair(plan, &p.pair, p.allowance, cfg, stats))
+        .collect()
+}
+
+/// Locates one pair on its axis.
 /// With no allowance (over the budget) no trial runs: the row keeps the grid neighbours' type,
 /// with the grid bracket and 0 trials.
 fn locate_pair(
@@ -166,43 +237,47 @@ fn locate_pair(
 ) -> Option<BifurcationRow> {
     let started = Instant::now();
     let job = plan.job(pair.from.job_id)?;
+    let to_job = plan.job(pair.to.job_id)?;
     let tol = plan.analysis.locate_tol;
+    let axis = pair.axis;
+    let (x_from, x_to) = (axis.of(&pair.from), axis.of(&pair.to));
     let (mut from, mut to) = (side_of(&pair.from), side_of(&pair.to));
     let kind = classify(&from, &to)?;
     let test = TestFunction::for_change(kind, &from, &to);
     if allowance.is_none() {
-        let loc = Locator::new(pair.from.omega, from, pair.to.omega, to, tol)?;
-        return Some(row_of(&loc, &job, pair, "omega"));
+        let loc = Locator::new(x_from, from, x_to, to, tol)?;
+        return Some(row_of(&loc, &job, pair));
     }
     let mut ws = Workspace::new(&plan.solver);
     if let TestFunction::Flip { n } = test {
-        from.flip = flip_at(plan, &job, pair.from.omega, pair.start.as_ref(), n, &mut ws);
-        to.flip = flip_at(plan, &job, pair.to.omega, pair.to_end.as_ref(), n, &mut ws);
+        from.flip = flip_at(plan, &job, pair.from_end.as_ref(), n, &mut ws);
+        to.flip = flip_at(plan, &to_job, pair.to_end.as_ref(), n, &mut ws);
     }
-    let mut loc = Locator::new(pair.from.omega, from, pair.to.omega, to, tol)?;
+    let mut loc = Locator::new(x_from, from, x_to, to, tol)?;
     loc.max_trials = allowance.unwrap_or(0);
-    while let Some(w) = loc.next() {
-        let side = trial(plan, &job, w, pair.start.as_ref(), loc.test, &mut ws, cfg);
-        loc.feed(w, side);
+    while let Some(x) = loc.next() {
+        let side = trial(plan, &axis.moved(&job, x), pair.start.as_ref(), loc.test, &mut ws, cfg);
+        loc.feed(x, side);
     }
     stats.located.fetch_add(1, Ordering::Relaxed);
     stats.trials.fetch_add(u64::from(loc.trials), Ordering::Relaxed);
     stats.nanos.fetch_add(started.elapsed().as_nanos() as u64, Ordering::Relaxed);
-    Some(row_of(&loc, &job, pair, "omega"))
+    Some(row_of(&loc, &job, pair))
 }
 
-/// The table row of a finished location.
-fn row_of(loc: &Locator, job: &Job, pair: &Pair, axis: &str) -> BifurcationRow {
+/// The table row of a finished location (`job`: the from-job).
+fn row_of(loc: &Locator, job: &Job, pair: &Pair) -> BifurcationRow {
     let point = loc.point();
     // A change not located (over the budget) has no multiplier at a located point.
     let (mu_re, mu_im) = match loc.mu().filter(|_| loc.trials > 0) {
         Some((re, im)) => (Some(re), Some(im)),
         None => (None, None),
     };
+    let at = pair.axis.moved(job, point);
     BifurcationRow {
-        axis: axis.to_string(),
-        omega: point,
-        backlash: job.backlash,
+        axis: pair.axis.name().to_string(),
+        omega: at.omega,
+        backlash: at.backlash,
         direction: job.direction.as_str().to_string(),
         kind: loc.final_kind().as_str().to_string(),
         from_class: loc.from.class.clone(),
@@ -219,23 +294,21 @@ fn row_of(loc: &Locator, job: &Job, pair: &Pair, axis: &str) -> BifurcationRow {
     }
 }
 
-/// One trial job: `job` at `omega`, from `start`. A job that fails (or panics) is
-/// `unclassified`, like its summary row would be.
+/// One trial job: `at` (a job moved inside the bracket), from `start`. A job that fails (or
+/// panics) is `unclassified`, like its summary row would be.
 /// At a period doubling (`test` is `Flip`) the trial's side also carries the flip multiplier
 /// of the period-n orbit nearest its final state.
 fn trial(
     plan: &Plan,
-    job: &Job,
-    omega: f64,
+    at: &Job,
     start: Option<&State>,
     test: TestFunction,
     ws: &mut Workspace,
     cfg: &ResponseConfig,
 ) -> Side {
-    let mut at = *job;
-    at.omega = omega;
+    let omega = at.omega;
     let outcome = catch_unwind(AssertUnwindSafe(|| {
-        let p = ws.job_params(&job_base(plan, &at), at.backlash)?;
+        let p = ws.job_params(&job_base(plan, at), at.backlash)?;
         ws.run(&p, omega, start, cfg).map(|r| (r, p))
     }));
     match outcome {
@@ -261,21 +334,12 @@ fn trial(
     }
 }
 
-/// The flip multiplier of the period-n orbit nearest `x` at `omega` (`None` without a state).
-fn flip_at(
-    plan: &Plan,
-    job: &Job,
-    omega: f64,
-    x: Option<&State>,
-    n: u32,
-    ws: &mut Workspace,
-) -> Option<f64> {
+/// The flip multiplier of the period-n orbit nearest `x` at job `at` (`None` without a state).
+fn flip_at(plan: &Plan, at: &Job, x: Option<&State>, n: u32, ws: &mut Workspace) -> Option<f64> {
     let x = x?;
-    let mut at = *job;
-    at.omega = omega;
     catch_unwind(AssertUnwindSafe(|| {
-        let p = ws.job_params(&job_base(plan, &at), at.backlash).ok()?;
-        ws.flip_multiplier(&p, omega, x, n)
+        let p = ws.job_params(&job_base(plan, at), at.backlash).ok()?;
+        ws.flip_multiplier(&p, at.omega, x, n)
     }))
     .ok()
     .flatten()
@@ -292,10 +356,13 @@ pub(crate) fn chain_pairs<'a>(
     for (row, next) in runs {
         if let Some((from, start)) = prev {
             pairs.push(Pair {
+                axis: Axis::Omega,
                 from: from.clone(),
                 to: row.clone(),
                 start: start.copied(),
+                from_end: start.copied(),
                 to_end: next.copied(),
+                line: 0,
             });
         }
         prev = Some((row, next));

@@ -3,6 +3,7 @@
 //! exit codes: 0 success, 2 bad input (naming the field), 1 anything else, 130 interrupted.
 
 mod basins;
+mod bifurcation_pass;
 mod bifurcations;
 mod branch_plot;
 mod chain;

@@ -129,6 +129,15 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<ExitCode> {
     }
     dataset::write_manifest(&args.out, &m)?;
     drop(lock);
+    if m["bifurcations"]["pass"]["state"] == "pending" {
+        // Neighbouring chains may be in different shards: their changes are located on the
+        // merged dataset (crate::bifurcation_pass).
+        eprintln!(
+            "facegear: the changes between neighbouring chains and independent jobs are not located yet; run `facegear sweep {} --out {} --resume` to locate them",
+            m["sweep"]["origin"].as_str().unwrap_or("FILE"),
+            args.out.display()
+        );
+    }
     println!(
         "merged {n} shard(s) into {}: {} jobs ({})",
         args.out.display(),

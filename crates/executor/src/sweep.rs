@@ -174,12 +174,52 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::from(interrupt.exit_code()));
     }
 
+    // The changes between neighbouring chains and between independent jobs, once the whole
+    // grid is here (a shard leaves them to the merged dataset's `--resume`).
+    let pass = if shard.count == 1 {
+        let (trials, nanos) = (
+            outcome.locate.trials.load(Ordering::Relaxed),
+            outcome.locate.nanos.load(Ordering::Relaxed),
+        );
+        let stop = || interrupt.requested();
+        let tag = format!("s{}of{}", shard.index, shard.count);
+        let p =
+            crate::bifurcation_pass::run_pass(&plan, &dir, threads, &tag, &outcome.locate, &stop)
+                .map_err(|e| e.context(format!("the sweep stopped; resume with: {resume}")))?;
+        if !p.complete || interrupt.requested() {
+            eprintln!(
+                "facegear: interrupted while locating between neighbours; {} of {} part(s) written. Resume with: {resume}",
+                p.parts_written,
+                p.parts
+            );
+            return Ok(ExitCode::from(interrupt.exit_code()));
+        }
+        if p.parts_this_run > 0 {
+            eprintln!(
+                "facegear: between neighbours: {} change(s) in {} part(s), {} trial job(s), {:.1} s of work",
+                p.changes,
+                p.parts_this_run,
+                outcome.locate.trials.load(Ordering::Relaxed) - trials,
+                (outcome.locate.nanos.load(Ordering::Relaxed) - nanos) as f64 * 1e-9
+            );
+        }
+        Some(p)
+    } else {
+        None
+    };
+
     let counts = dataset::summary_counts(&dir).context("reading back the summary")?;
     let finished = manifest::now_rfc3339();
     let mut finished_manifest =
         manifest::sweep_manifest(&plan, shard, threads, &started, Some(&finished), Some(&counts));
     finished_manifest["bifurcations"] =
         crate::bifurcations::manifest_entry(&dir, &outcome.locate, &plan);
+    let merged_resume = format!(
+        "`facegear sweep {} --out MERGED --resume`",
+        args.sweep_file.as_ref().map(|p| p.display().to_string()).unwrap_or_default()
+    );
+    finished_manifest["bifurcations"]["pass"] =
+        crate::bifurcation_pass::manifest_entry(&plan, pass.as_ref(), &merged_resume);
     if plan.analysis.initial_states > 1 {
         finished_manifest["attractors"] = outcome.starts.manifest_entry(&plan);
         let tracks = dataset::tracks::write_tracks(&dir, "tracks")

@@ -53,9 +53,10 @@ pub(crate) fn unit_result(plan: &Plan, unit_id: u64, runs: Vec<JobRun>) -> UnitR
     let (mut side, mut starts) = (SideRows::default(), StartStats::default());
     for mut r in runs {
         points.append(&mut r.points);
-        rows.push(r.row);
         side.attractors.append(&mut r.attractors);
+        side.final_states.extend(r.final_state.map(|x| (r.row.job_id, x)));
         starts += r.starts;
+        rows.push(r.row);
     }
     UnitResult { unit_id, rows, points, side, starts }
 }
@@ -70,6 +71,9 @@ pub(crate) struct JobRun {
     pub next: Option<State>,
     /// Where the job ended, when on a periodic orbit (what a join compares).
     pub end: Option<JoinPoint>,
+    /// Its final state rounded by [`handover`], when it ended `ok` (in every unit, chained or
+    /// not): the `final_states` side table.
+    pub final_state: Option<State>,
     /// Its attractors (empty with one start per job) and what its extra starts cost.
     pub attractors: Vec<AttractorRow>,
     pub starts: StartStats,
@@ -95,7 +99,7 @@ pub(crate) fn run_job(
     let mut points =
         PointsBatch::with_capacity(plan.output.states.len(), cfg.record_periods as usize);
     let axis_names = plan.grid.column_names();
-    let (mut next, mut end) = (None, None);
+    let (mut next, mut end, mut final_state) = (None, None, None);
     let (mut attractors, mut starts) = (Vec::new(), StartStats::default());
     let mut handed = Vec::new();
     let multi = plan.analysis.initial_states > 1;
@@ -175,8 +179,11 @@ pub(crate) fn run_job(
                         Err(_) => row.message = Some("extra starts: internal error (panic)".into()),
                     }
                 }
+                if status == "ok" {
+                    final_state = Some(handover(&r.final_state));
+                }
                 if unit.warm_start && status == "ok" {
-                    next = Some(handover(&r.final_state));
+                    next = final_state;
                     end = JoinPoint::of(&r);
                 }
             }
@@ -191,7 +198,7 @@ pub(crate) fn run_job(
             row.message = Some(format!("internal error (panic): {what}"));
         }
     }
-    JobRun { row, points, next, end, attractors, starts, neighbours: handed }
+    JobRun { row, points, next, end, final_state, attractors, starts, neighbours: handed }
 }
 
 /// Test hook (RELIABILITY.md): with `FACEGEAR_FAULT_PANIC_OMEGA=<ω_h>` set, the job at that ω_h

@@ -263,7 +263,7 @@ impl DatasetView {
     /// manifest's conversion factor; `None` on any other axis.
     fn on_chain_axis(&self, b: &dataset::bifurcations::BifurcationRow) -> Option<f64> {
         if b.axis == self.chain {
-            return Some(b.omega);
+            return Some(if b.axis == "backlash" { b.backlash } else { b.omega });
         }
         let speed = &self.manifest["resolved"]["grid"]["speed"];
         let factor = speed["omega_per_unit"].as_f64().filter(|f| *f > 0.0)?;

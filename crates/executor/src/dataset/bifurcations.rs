@@ -16,6 +16,11 @@ use super::DatasetError;
 
 pub use super::side::BIFURCATIONS_DIR;
 
+/// File-name prefix of the parts of the pass over grid neighbours
+/// (`bifurcations/pass-<k:06>.parquet`): written once the whole grid is committed, each
+/// committed by its atomic rename (no summary part of its own).
+pub const PASS_PREFIX: &str = "pass-";
+
 /// One located change between neighbouring jobs: one row of `bifurcations/*.parquet`.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct BifurcationRow {
@@ -147,11 +152,18 @@ pub fn write_part(
     super::side::write_part(dir, BIFURCATIONS_DIR, name, prefix, &batch)
 }
 
-/// Every row of the committed bifurcation parts (those with a summary part), sorted by axis,
-/// direction, the from-job and the located point: the table's canonical order.
+/// Every row of the committed bifurcation parts (those with a summary part, and the parts of
+/// the pass over grid neighbours), sorted by axis, direction, the from-job and the located
+/// point: the table's canonical order.
 pub fn read_bifurcations(dir: &Path) -> Result<Vec<BifurcationRow>, DatasetError> {
     let mut rows = Vec::new();
     super::side::read_committed(dir, BIFURCATIONS_DIR, |batch| read_batch(batch, &mut rows))?;
+    for name in super::side::part_names(dir, BIFURCATIONS_DIR)? {
+        if name.starts_with(PASS_PREFIX) {
+            let path = dir.join(BIFURCATIONS_DIR).join(&name);
+            super::side::read_part(&path, |batch| read_batch(batch, &mut rows))?;
+        }
+    }
     rows.sort_by(|a, b| {
         (&a.axis, &a.direction, a.job_lo, a.job_hi)
             .cmp(&(&b.axis, &b.direction, b.job_lo, b.job_hi))

@@ -9,6 +9,9 @@
 //! DIR/points/part-<prefix>-<seq:06>.parquet  one row per Poincaré point (schema: `points_schema`)
 //! DIR/bifurcations/part-<prefix>-<seq:06>.parquet  located bifurcations (`bifurcations`)
 //! DIR/attractors/part-<prefix>-<seq:06>.parquet    coexisting attractors per job (`attractors`)
+//! DIR/final_states/part-<prefix>-<seq:06>.parquet  each `ok` job's final state (`final_states`)
+//! DIR/bifurcations/pass-<seq:06>.parquet     changes between neighbouring chains and
+//!                                            independent jobs, located once the grid is complete
 //! DIR/.lock                                  held by a running facegear (`DirLock`)
 //! ```
 //!
@@ -30,6 +33,7 @@ pub mod attractors;
 pub mod bifurcations;
 pub mod branches;
 pub mod curves;
+pub mod final_states;
 // The basins dataset of `facegear basins` (its own two files, not parts).
 pub mod basins;
 mod error;
@@ -91,6 +95,8 @@ pub struct SideRows {
     pub bifurcations: Vec<bifurcations::BifurcationRow>,
     /// The attractors of their jobs (none with one start per job).
     pub attractors: Vec<attractors::AttractorRow>,
+    /// The final states of their jobs that ended `ok`, by job id.
+    pub final_states: Vec<(u64, facegear_core::model::State)>,
 }
 
 impl SideRows {
@@ -98,11 +104,13 @@ impl SideRows {
     pub fn append(&mut self, other: &mut SideRows) {
         self.bifurcations.append(&mut other.bifurcations);
         self.attractors.append(&mut other.attractors);
+        self.final_states.append(&mut other.final_states);
     }
 
     /// Removes all rows.
     pub fn clear(&mut self) {
         self.bifurcations.clear();
         self.attractors.clear();
+        self.final_states.clear();
     }
 }

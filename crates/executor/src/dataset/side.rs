@@ -22,8 +22,10 @@ use super::{DatasetError, SUMMARY_DIR};
 pub const ATTRACTORS_DIR: &str = "attractors";
 /// Sub-directory holding the bifurcation parts.
 pub const BIFURCATIONS_DIR: &str = "bifurcations";
+/// Sub-directory holding the final states of the jobs.
+pub const FINAL_STATES_DIR: &str = "final_states";
 /// Every side table's sub-directory: the list resume and merge walk.
-pub const SIDE_DIRS: &[&str] = &[BIFURCATIONS_DIR, ATTRACTORS_DIR];
+pub const SIDE_DIRS: &[&str] = &[BIFURCATIONS_DIR, ATTRACTORS_DIR, FINAL_STATES_DIR];
 
 /// Writes `batch` as `dir/<sub>/<name>` (temp → fsync → rename), creating the sub-directory;
 /// nothing for an empty batch.
@@ -85,15 +87,23 @@ pub fn read_committed(
         if !dir.join(SUMMARY_DIR).join(&name).exists() {
             continue;
         }
-        let path = dir.join(sub).join(&name);
-        let file = File::open(&path).map_err(|e| DatasetError::io("open", &path, e))?;
-        let reader = ParquetRecordBatchReaderBuilder::try_new(file)
-            .and_then(|b| b.build())
-            .map_err(|e| DatasetError::parquet("read", &path, e))?;
-        for batch in reader {
-            let batch = batch.map_err(|e| DatasetError::arrow("decode", path.clone(), e))?;
-            read(&batch).map_err(|what| DatasetError::CorruptPart { path: path.clone(), what })?;
-        }
+        read_part(&dir.join(sub).join(&name), &mut read)?;
+    }
+    Ok(())
+}
+
+/// Every batch of the Parquet file `path`, handed to `read`.
+pub fn read_part(
+    path: &Path,
+    mut read: impl FnMut(&RecordBatch) -> Result<(), String>,
+) -> Result<(), DatasetError> {
+    let file = File::open(path).map_err(|e| DatasetError::io("open", path, e))?;
+    let reader = ParquetRecordBatchReaderBuilder::try_new(file)
+        .and_then(|b| b.build())
+        .map_err(|e| DatasetError::parquet("read", path, e))?;
+    for batch in reader {
+        let batch = batch.map_err(|e| DatasetError::arrow("decode", path.to_owned(), e))?;
+        read(&batch).map_err(|what| DatasetError::CorruptPart { path: path.to_owned(), what })?;
     }
     Ok(())
 }

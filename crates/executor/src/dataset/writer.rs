@@ -382,6 +382,7 @@ impl Dataset {
         let name = self.next_part_name();
         super::bifurcations::write_part(&self.dir, &name, &self.prefix, &side.bifurcations)?;
         super::attractors::write_part(&self.dir, &name, &self.prefix, &side.attractors)?;
+        super::final_states::write_part(&self.dir, &name, &self.prefix, &side.final_states)?;
         self.commit(unit_ids, summary, points)
     }
 
