@@ -34,10 +34,11 @@ use crate::dataset::bifurcations::{self as table, BIFURCATIONS_DIR, PASS_PREFIX}
 use crate::dataset::{self, SummaryRow};
 
 /// Trial jobs the pass may spend per job of the grid (and at least [`MIN_CHAIN_TRIALS`]). A
-/// trial between neighbouring chains starts from a neighbour's state at another backlash and
-/// costs about as much as a chain job does from its predecessor's state; between independent
-/// jobs it costs what a job does. See README "Bifurcation points" for the measured cost.
-pub const PASS_TRIALS_PER_JOB: f64 = 0.03;
+/// trial between neighbouring chains starts from a neighbour's settled state at a nearby
+/// backlash: on `sweeps/bifurcation-map.toml` it cost 0.13 s against the 0.57 s of a chain's
+/// trial (36 trials in 4.5 s; README "Bifurcation points"), so 0.06 per job stays near a tenth
+/// of the sweep there; between independent jobs a trial costs what a job does.
+pub const PASS_TRIALS_PER_JOB: f64 = 0.06;
 
 /// Changes per part of the pass: what one interruption can lose.
 pub const PASS_PART_CHANGES: usize = 16;
@@ -66,6 +67,10 @@ pub fn has_pass(plan: &Plan) -> bool {
     plan.analysis.locate && !pass_axes(plan).is_empty()
 }
 
+/// A line of the grid along one axis: the direction, the grid index on the other of ω_h and
+/// backlash, the parameter axes' values (their bits).
+type LineKey = (u8, usize, Vec<u64>);
+
 /// The neighbouring pairs of the pass among the complete grid's `rows` (sorted by job id), in
 /// the canonical order: by axis, line, position on the line. The from-job is the lower
 /// neighbour on the axis.
@@ -82,7 +87,7 @@ pub(crate) fn pass_pairs(
     for axis in pass_axes(plan) {
         // Lines: the jobs that differ only in this axis, keyed by direction, the other of
         // ω_h / backlash (its grid index) and the parameter axes' values.
-        let mut lines: BTreeMap<(u8, usize, Vec<u64>), Vec<(usize, &SummaryRow)>> = BTreeMap::new();
+        let mut lines: BTreeMap<LineKey, Vec<(usize, &SummaryRow)>> = BTreeMap::new();
         for row in rows {
             let Some(job) = plan.job(row.job_id) else { continue };
             let (Some(wi), Some(bi)) =
