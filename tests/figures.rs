@@ -227,18 +227,25 @@ fn partial_datasets_are_marked_and_replotted_after_resume() {
         serde_json::from_str(&std::fs::read_to_string(out.join("figures.json")).unwrap()).unwrap();
     assert!(rec["partial"].as_str().unwrap().starts_with("partial: "), "{rec}");
     // Which parts survive the kill depends on the order the jobs finished in: when only one
-    // direction survives, the map has no `-up`/`-down` suffix.
-    let maps: Vec<PathBuf> = rec["files"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|f| PathBuf::from(f.as_str().unwrap()))
-        .filter(|f| {
-            let name = f.file_name().unwrap().to_str().unwrap();
-            name.starts_with("regime-map") && name.ends_with(".png")
-        })
-        .collect();
-    assert!(!maps.is_empty(), "no regime map drawn from the partial dataset: {rec}");
+    // direction survives, the map has no `-up`/`-down` suffix; when only one backlash value
+    // survives, the dataset is one-dimensional and its figure is the bifurcation diagram.
+    let drawn = |prefix: &str| -> Vec<PathBuf> {
+        rec["files"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| PathBuf::from(f.as_str().unwrap()))
+            .filter(|f| {
+                let name = f.file_name().unwrap().to_str().unwrap();
+                name.starts_with(prefix) && name.ends_with(".png")
+            })
+            .collect()
+    };
+    let mut maps = drawn("regime-map");
+    if maps.is_empty() {
+        maps = drawn("bifurcation");
+    }
+    assert!(!maps.is_empty(), "no figure drawn from the partial dataset: {rec}");
     let partial_map = maps.iter().find(|f| f.ends_with("regime-map-up.png")).unwrap_or(&maps[0]);
     let partial_png = std::fs::read(partial_map).unwrap();
     // The note is drawn in red in the title band (top-left).
