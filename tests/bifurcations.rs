@@ -335,3 +335,53 @@ fn the_jumps_at_the_ends_of_the_hysteresis_loop_are_folds() {
         assert!((w - fold).abs() <= 1e-5, "{direction}: located {w} vs the continuation's {fold}");
     }
 }
+
+/// The down chain of `sweeps/hysteresis.toml` below its period-4 window (step 5e-4, its
+/// solver and analysis): 1.175 – 1.1795 and 1.155 – 1.16, `locate_tol` 2e-5 so that the
+/// chain's 10 trials reach both of its folds (5 bisection trials each from the step).
+const DOWN_FOLD_SWEEP: &str = "name = \"down-folds\"
+[grid]
+omega = [
+  { start = 1.155, stop = 1.16, count = 11 },
+  { start = 1.175, stop = 1.1795, count = 10 },
+  { start = 1.19, stop = 1.21, count = 41 },
+]
+direction = \"down\"
+[solver]
+method = \"rk4\"
+steps_per_period = 256
+[analysis]
+transient_periods = 500
+record_periods = 128
+locate_tol = 2e-5
+[plan]
+segment_length = 1000000
+";
+
+/// issue 15 must-show, the third place the up and down sweeps of `sweeps/hysteresis.toml`
+/// disagree (1.1575): the down chain's return to period 1 is the period-2 branch's fold
+/// (continuation: 1.157332), not a period doubling — the period-1 orbit beside it is stable
+/// (μ ≈ −0.97), so the period-1 flip multipliers at both ends lie on one side of −1 — typed
+/// `fold` from the period-2 orbit's real multiplier nearest +1 and located within 2e-5.
+#[test]
+fn the_down_chain_leaves_the_period_2_branch_at_its_fold_not_at_a_doubling() {
+    let dir = scratch("bifurcations-down-fold");
+    let file = dir.join("down.toml");
+    std::fs::write(&file, DOWN_FOLD_SWEEP).unwrap();
+    let out = dir.join("out");
+    sweep_ok(&file, &out, &[]);
+    let rows = bifurcations_json(&out);
+    let near: Vec<&serde_json::Value> =
+        rows.iter().filter(|r| (r["omega"].as_f64().unwrap() - 1.157332).abs() < 2e-3).collect();
+    assert_eq!(near.len(), 1, "one change near 1.1573: {rows:#?}");
+    let r = near[0];
+    assert_eq!(r["type"], "fold", "{r}");
+    assert_eq!(
+        (r["from_class"].as_str(), r["to_class"].as_str()),
+        (Some("period-2"), Some("period-1"))
+    );
+    let w = r["omega"].as_f64().unwrap();
+    let mu = r["mu_re"].as_f64().expect("the period-2 orbit's multiplier at the point");
+    assert!((0.9..1.0 + 1e-3).contains(&mu), "mu_re {mu}: {r}");
+    assert!((w - 1.157332).abs() <= 2e-5, "located {w} vs the continuation's 1.157332: {r}");
+}

@@ -18,7 +18,9 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
-use facegear_core::analysis::bifurcation::{classify, Kind, Locator, Side, TestFunction};
+use facegear_core::analysis::bifurcation::{
+    classify, fold_jump, Kind, Locator, Side, TestFunction,
+};
 use facegear_core::model::State;
 use facegear_core::response::ResponseConfig;
 use facegear_planner::{ChainAxis, Job, Plan};
@@ -262,7 +264,7 @@ fn locate_pair(
     }
     // A jump to another orbit of the same period: a fold if the from-orbit's real multiplier
     // nearest +1 is near +1 at the located point (each trial refines its orbit by Newton).
-    let fold = from.jumped(&to).then_some(from.period());
+    let fold = fold_jump(&from, &to).then_some(from.period());
     if let Some(n) = fold {
         from.fold = fold_at(plan, &job, pair.from_end.as_ref(), n, &mut ws);
     }

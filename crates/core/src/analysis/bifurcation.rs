@@ -310,6 +310,17 @@ pub fn classify(from: &Side, to: &Side) -> Option<Kind> {
     })
 }
 
+/// The from-orbit ends between `from` and `to` at a fold or a jump rather than at a period
+/// doubling: two orbits of one period ([`Side::jumped`]), or a period-2n from-orbit and a
+/// period-n to-orbit whose period-n flip multipliers ([`Side::flip`], Newton-refined at both
+/// ends) lie on one side of −1 — the period-n orbit does not double between them, so the
+/// period-2n orbit ends by itself (`hysteresis.toml`'s down chain at 1.1573: the period-2
+/// branch's fold beside a stable period-1 orbit with μ ≈ −0.97).
+pub fn fold_jump(from: &Side, to: &Side) -> bool {
+    let no_flip = matches!((from.flip, to.flip), (Some(a), Some(b)) if (a + 1.0) * (b + 1.0) > 0.0);
+    from.jumped(to) || (to.period() > 0 && from.period() == 2 * to.period() && no_flip)
+}
+
 /// How a location's test function is read off a trial.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum TestFunction {
@@ -584,10 +595,11 @@ impl Locator {
             && !self.lo.side.jumped(&self.hi.side)
     }
 
-    /// The grid neighbours are two orbits of one period ([`Side::jumped`]): located by the
+    /// The grid neighbours are two orbits of one period ([`Side::jumped`]), or a period-2n
+    /// orbit and a period-n one with no flip between them ([`fold_jump`]): located by the
     /// existence of the from-orbit, typed by its multiplier nearest +1.
     pub fn is_fold_jump(&self) -> bool {
-        self.from.jumped(&self.to)
+        fold_jump(&self.from, &self.to)
     }
 
     /// The critical multiplier at the located point: at a fold between orbits of one period
