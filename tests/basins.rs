@@ -347,14 +347,20 @@ fn basins_refuses_bad_input_naming_the_flag_before_any_work() {
     }
 }
 
-/// At ω_h = 1.25 the chunks find attractors the first phase did not: each shard (three here)
-/// finds them with a catalog of its own, and the merge numbers them as one run does.
+/// At ω_h = 1.2575 on a 48×48 plane the chunks find an attractor the first phase did not (a
+/// period-12 orbit in one cell, beside the quasi-periodic and period-2 attractors): each
+/// shard (three here) finds it with a catalog of its own, and the merge numbers it as one run
+/// does. (At 1.25 on the 32×32 plane the chunks used to find four one-cell "period-1"
+/// attractors: unsettled period-6 windows collapsed by an unbounded drift radius, now
+/// period-6.)
 #[test]
 fn basins_attractors_the_chunks_find_are_numbered_as_in_one_run() {
     let dir = scratch("basins-chunk-attractors");
     let with_omega = |out: &Path, extra: &[&str]| -> Vec<String> {
         let mut a: Vec<String> = basins_args(out, extra).iter().map(|s| s.to_string()).collect();
-        a[2] = "1.25".into();
+        a[2] = "1.2575".into();
+        let g = a.iter().position(|s| s == "--grid").expect("--grid");
+        a[g + 1] = "48x48".into();
         a
     };
     let go = |a: &[String]| run(&a.iter().map(String::as_str).collect::<Vec<_>>());
@@ -363,7 +369,7 @@ fn basins_attractors_the_chunks_find_are_numbered_as_in_one_run() {
     assert!(o.status.success(), "{}", stderr(&o));
     let phase1 = stderr(&o);
     assert!(phase1.contains("coarse cells in") && phase1.contains("2 attractor(s)"), "{phase1}");
-    assert!(stdout(&o).contains("6 attractor(s) over"), "four found by the chunks: {}", stdout(&o));
+    assert!(stdout(&o).contains("3 attractor(s) over"), "one found by the chunks: {}", stdout(&o));
     let out = dir.join("shards");
     for k in ["0/3", "1/3", "2/3"] {
         let o = go(&with_omega(&out, &["--shard", k, "--threads", "1"]));

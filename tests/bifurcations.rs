@@ -385,3 +385,113 @@ fn the_down_chain_leaves_the_period_2_branch_at_its_fold_not_at_a_doubling() {
     assert!((0.9..1.0 + 1e-3).contains(&mu), "mu_re {mu}: {r}");
     assert!((w - 1.157332).abs() <= 2e-5, "located {w} vs the continuation's 1.157332: {r}");
 }
+
+/// One up window of the default sweep (its step 0.005, solver and analysis), 11 jobs from the
+/// static equilibrium at `start`.
+fn default_window(name: &str, start: f64) -> String {
+    format!(
+        "name = \"{name}\"
+[grid]
+omega = {{ start = {start}, stop = {}, count = 11 }}
+direction = \"up\"
+[solver]
+method = \"rk4\"
+steps_per_period = 256
+[analysis]
+transient_periods = 300
+record_periods = 64
+",
+        start + 0.05
+    )
+}
+
+/// issue 15: the default sweep's later period doublings, where the jobs next to the point
+/// settle slowly (the period-1 orbit's flip multiplier near −1 for hundreds of periods), are
+/// located to 1e-6 and typed, each within 1e-5 of the continuation's (README, "Continuation
+/// of periodic orbits": 2.01949, 2.18176, 2.33609, 2.43267), with |μ + 1| ≤ 1e-3. Before, the
+/// job after 2.18176 and 2.43267 was `period-2` (a decaying alternation about the period-1
+/// orbit, settled), so the doubling was bisected in the wrong pair and came out `unresolved`;
+/// the job after 2.33609 was `quasi-periodic` (the chain leaving the period-1 orbit, |μ| ≈
+/// 1.004, for ~1600 periods), so it was a jump.
+#[test]
+fn the_late_period_doublings_of_the_default_sweep_are_located() {
+    let dir = scratch("bifurcations-late-pd");
+    for (start, pd, from, to) in [
+        (2.0, 2.01949, "period-1", "period-2"),
+        (2.15, 2.18176, "period-2", "period-1"),
+        (2.3, 2.33609, "period-1", "period-2"),
+        (2.4, 2.43267, "period-2", "period-1"),
+    ] {
+        let file = dir.join(format!("w{start}.toml"));
+        std::fs::write(&file, default_window("late-pd", start)).unwrap();
+        let out = dir.join(format!("w{start}"));
+        sweep_ok(&file, &out, &[]);
+        let rows = bifurcations_json(&out);
+        let near: Vec<&serde_json::Value> = rows
+            .iter()
+            .filter(|r| r["trials"].as_u64() > Some(0))
+            .filter(|r| (r["omega"].as_f64().unwrap() - pd).abs() < 5e-3)
+            .collect();
+        assert_eq!(near.len(), 1, "one located change near {pd}: {rows:#?}");
+        let r = near[0];
+        assert_eq!(r["type"], "period-doubling", "{r}");
+        assert_eq!((r["from_class"].as_str(), r["to_class"].as_str()), (Some(from), Some(to)));
+        let (lo, hi, w) =
+            (r["lo"].as_f64().unwrap(), r["hi"].as_f64().unwrap(), r["omega"].as_f64().unwrap());
+        assert!(hi - lo <= 1e-6 && lo <= w && w <= hi, "bracket [{lo}, {hi}] around {w}");
+        let mu = r["mu_re"].as_f64().expect("a multiplier at the located point");
+        assert!((mu + 1.0).abs() <= 1e-3, "mu_re {mu}: {r}");
+        assert!((w - pd).abs() <= 1e-5, "located {w} vs the continuation's {pd}: {r}");
+    }
+}
+
+/// The up chain of [`FOLD_SWEEP`] up to 1.206, short of the fold at 1.2074: 43 jobs, a trial
+/// budget of 10, and `locate_tol` 2e-5 so that both Neimark–Sacker points fit it (5 trials
+/// each from the step of 5e-4).
+const NS_SWEEP: &str = "name = \"ns\"
+[grid]
+omega = [
+  { start = 1.175, stop = 1.1795, count = 10 },
+  { start = 1.19, stop = 1.206, count = 33 },
+]
+direction = \"up\"
+[solver]
+method = \"rk4\"
+steps_per_period = 256
+[analysis]
+transient_periods = 500
+record_periods = 128
+locate_tol = 2e-5
+[plan]
+segment_length = 1000000
+";
+
+/// issue 15: the up chain of `sweeps/hysteresis.toml` (the window of [`NS_SWEEP`]) leaves its
+/// period-2 orbit for a torus and comes back: both are `neimark-sacker`, located where the
+/// complex pair of the period-2 orbit (refined by Newton at each trial) crosses the circle,
+/// |μ| = 1 ± 1e-4 with Im μ ≠ 0, within 1e-5 of the continuation's pair (1.201272, 1.205152:
+/// README, "Branch switching"). Before, the first was typed `period-doubling` at 1.2011812
+/// (a trial by the point read as period-1) and the second was 1.9e-4 off.
+#[test]
+fn the_torus_of_the_up_chain_is_born_and_ends_at_neimark_sacker_points() {
+    let dir = scratch("bifurcations-ns");
+    let file = dir.join("ns.toml");
+    std::fs::write(&file, NS_SWEEP).unwrap();
+    let out = dir.join("out");
+    sweep_ok(&file, &out, &[]);
+    let rows = bifurcations_json(&out);
+    for (ns, from, to) in
+        [(1.201272, "period-2", "quasi-periodic"), (1.205152, "quasi-periodic", "period-2")]
+    {
+        let near: Vec<&serde_json::Value> =
+            rows.iter().filter(|r| (r["omega"].as_f64().unwrap() - ns).abs() < 5e-4).collect();
+        assert_eq!(near.len(), 1, "one change near {ns}: {rows:#?}");
+        let r = near[0];
+        assert_eq!(r["type"], "neimark-sacker", "{r}");
+        assert_eq!((r["from_class"].as_str(), r["to_class"].as_str()), (Some(from), Some(to)));
+        let w = r["omega"].as_f64().unwrap();
+        let (re, im) = (r["mu_re"].as_f64().unwrap(), r["mu_im"].as_f64().unwrap());
+        assert!((re.hypot(im) - 1.0).abs() <= 1e-4 && im.abs() > 0.1, "mu {re} + {im}i: {r}");
+        assert!((w - ns).abs() <= 1e-5, "located {w} vs the continuation's {ns}: {r}");
+    }
+}

@@ -20,13 +20,13 @@
 //! of its own).
 
 use crate::analysis::classify::{
-    classify, Classification, ClassifyConfig, Evidence, ResponseClass,
+    classify, Classification, ClassifyConfig, Evidence, ResponseClass, Undecided,
 };
 use crate::analysis::contact::{classify_contact, Contact, ContactFractions, RegionClock};
 use crate::analysis::lyapunov::{initial_tangent, LyapunovAccumulator, Tangent, TangentState};
 use crate::analysis::monodromy::monodromy;
 use crate::analysis::poincare::{analyse_section, detect_period, section_tolerance, PeriodConfig};
-use crate::analysis::settling::{collapsed_period, remaining_drift, stationary};
+use crate::analysis::settling::{collapsed_period, cycle_limits, remaining_drift, stationary};
 use crate::analysis::spectrum::{Line, Spectrum, SpectrumWorkspace};
 use crate::analysis::zero_one::zero_one_test;
 use crate::solver::{NoObserver, SolveError, Solver, SolverStats};
@@ -1006,6 +1006,7 @@ impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
             let periods = self.section_periods();
             self.exponent_after_window(route, tangent, k_end, warm, &periods, found);
             found.assessment = self.assess(&periods, found, ws);
+            self.collapse_floquet(route, tangent, k_end, found);
             if found.assessment.settled || k_end > u64::from(cap) {
                 break;
             }
@@ -1121,16 +1122,7 @@ impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
     {
         let (sys, cfg) = (self.sys, self.cfg);
         if let Some(n) = periods.strict.or(periods.loose).filter(|_| M == 2 * N) {
-            let saved = (tangent.time(), *tangent.state());
-            let mut extra = SolverStats::default();
-            found.floquet =
-                monodromy(sys, tangent, k_end, &self.final_state, n, &mut NoObserver, &mut extra)
-                    .ok()
-                    .map(|m| Floquet::of(&m.phi, n, self.period));
-            self.stats += extra;
-            if route == Route::Tangent {
-                tangent.reset(saved.0, &saved.1);
-            }
+            found.floquet = self.floquet_at(route, tangent, k_end, n);
             let repels = |f: &Floquet| f.critical().is_some_and(|(re, im)| re.hypot(im) >= 1.0);
             if periods.strict.is_none() && found.floquet.as_ref().is_some_and(repels) {
                 found.floquet = None;
@@ -1180,6 +1172,57 @@ impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
         };
     }
 
+    /// The Floquet multipliers of the `n`-period map at the window's end (section `k_end`),
+    /// from the window's final state; the tangent solver's state is kept for the next window.
+    fn floquet_at<const M: usize, T>(
+        &mut self,
+        route: Route,
+        tangent: &mut T,
+        k_end: u64,
+        n: u32,
+    ) -> Option<Floquet>
+    where
+        T: Solver<M>,
+        for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+    {
+        let saved = (tangent.time(), *tangent.state());
+        let mut extra = SolverStats::default();
+        let sys = self.sys;
+        let f = monodromy(sys, tangent, k_end, &self.final_state, n, &mut NoObserver, &mut extra)
+            .ok()
+            .map(|m| Floquet::of(&m.phi, n, self.period));
+        self.stats += extra;
+        if route == Route::Tangent {
+            tangent.reset(saved.0, &saved.1);
+        }
+        f
+    }
+
+    /// A section the settle test collapsed from period n to a divisor d gets the multipliers
+    /// of the d-period map (the n-period map's are their (n/d)-th powers, and their signs are
+    /// lost), and its exponent from them.
+    fn collapse_floquet<const M: usize, T>(
+        &mut self,
+        route: Route,
+        tangent: &mut T,
+        k_end: u64,
+        found: &mut Findings,
+    ) where
+        T: Solver<M>,
+        for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+    {
+        let Some(d) = found.assessment.period else { return };
+        if found.floquet.as_ref().is_none_or(|f| d >= f.period) {
+            return;
+        }
+        found.floquet = self.floquet_at(route, tangent, k_end, d);
+        if let Some(l) =
+            found.floquet.as_ref().and_then(|f| f.exponent).filter(|_| self.cfg.lyapunov)
+        {
+            found.measured = Some((l, None, LyapunovMethod::Floquet { period: d }));
+        }
+    }
+
     /// The settle test of the window just recorded (README "Settled transients"): a strict
     /// period whose remaining drift is within the section tolerance, or a non-periodic section
     /// that is neither loosely periodic, nor contracting, nor drifting.
@@ -1196,16 +1239,13 @@ impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
             (Some(n), Some(f)) => {
                 let mu = f.critical().map_or(0.0, |(re, im)| re.hypot(im));
                 let drift = remaining_drift(points, n as usize, mu);
-                if drift < tol {
-                    // Settled onto the limit of its n-period map; a section whose last cycle
-                    // also repeats with a divisor d of n at the tolerance converges onto a
-                    // period-d orbit (a spiral onto a fixed point can repeat with period n
-                    // over a window): it is period-d.
-                    Assessment { period: Some(collapsed_period(points, n, tol)), settled: true }
-                } else {
-                    let d = collapsed_period(points, n, 2.0 * drift.min(1e300) + tol);
-                    Assessment { period: Some(d), settled: false }
-                }
+                // The section collapses to a divisor d of n when the limits its last cycle
+                // converges to (along the critical multiplier) repeat with period d: a slow
+                // spiral onto a fixed point, or an alternation about a period-1 orbit whose
+                // multiplier is near −1, repeats with period n over a window, and is period-d,
+                // settled or not.
+                let d = collapsed_period(&cycle_limits(points, n as usize, f.critical()), tol);
+                Assessment { period: Some(d), settled: drift < tol }
             }
             (Some(n), None) => Assessment { period: Some(n), settled: true },
             (None, _) => {
@@ -1222,16 +1262,19 @@ impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
                     && found.measured.is_some_and(|(l, err, _)| {
                         err.is_some_and(|e| l > 0.0 && l > CONTRACTING_Z * e)
                     });
-                // A departing window, or one the classifier leaves undecided between
-                // quasi-periodic and chaotic, is not settled while fewer than POOL_WINDOWS
-                // windows are pooled: the next windows pool their exponent with it. After that
-                // the class stands (flagged `disagreement` when undecided).
+                // A window the classifier leaves undecided is not settled while fewer than
+                // POOL_WINDOWS windows are pooled: the next windows pool their exponent with
+                // it, and after that the class stands (flagged `disagreement`). A departing
+                // window likewise. A regular-looking set that expands steadily
+                // (`Undecided::Expanding`) is never settled: it is being left.
                 let settled = !converging && !contracting && stationary(&series) && {
-                    self.pool.values.len() >= POOL_WINDOWS
-                        || !departing && {
-                            let (ev, _) = self.evidence(Some(None), found, false, ws);
-                            !classify(&ev, ccfg).undecided
-                        }
+                    let pooled = self.pool.values.len() >= POOL_WINDOWS;
+                    let (ev, _) = self.evidence(Some(None), found, false, ws);
+                    match classify(&ev, ccfg).undecided {
+                        Some(Undecided::Expanding) => false,
+                        Some(_) => pooled,
+                        None => pooled || !departing,
+                    }
                 };
                 Assessment { period: None, settled }
             }
@@ -1823,9 +1866,19 @@ mod tests {
         // −exp(−ζT) ≈ −0.9997; from (1, 0) the section alternates about the period-1 orbit and
         // decays slowly, which over a window of 64 periods looks like a period-2 cycle.
         use crate::systems::LinearOscillator;
-        let zeta = 1e-4;
-        let sys = LinearOscillator { zeta, force: 1.0, omega: 2.0 * (1.0f64 - zeta * zeta).sqrt() };
-        for (transient, cap) in [(100, 100), (100, 2000), (200, 20000)] {
+        // At every ζ below the section's alternation decays by less than half a window, so
+        // some window ends where it is within the section tolerance but twice it is not (the
+        // band where the raw points repeat with period 2 and not with period 1).
+        for (zeta, transient, cap) in [
+            (1e-4, 100, 100),
+            (1e-4, 100, 2000),
+            (1e-4, 200, 20000),
+            (3e-4, 100, 20000),
+            (1e-3, 100, 20000),
+            (2e-3, 100, 20000),
+        ] {
+            let omega = 2.0 * (1.0f64 - zeta * zeta).sqrt();
+            let sys = LinearOscillator { zeta, force: 1.0, omega };
             let cfg = ResponseConfig {
                 transient_periods: transient,
                 max_transient_periods: Some(cap),
@@ -1833,7 +1886,7 @@ mod tests {
                 ..cfg2()
             };
             let r = run2(&sys, Vector::<2>::new(1.0, 0.0), &cfg, 256);
-            assert_ne!(r.class.as_str(), "period-2", "cap {cap}: {:?}", r.evidence);
+            assert_ne!(r.class.as_str(), "period-2", "ζ {zeta}, cap {cap}: {:?}", r.evidence);
             assert!(r.class.as_str() == "period-1" || r.settled == Some(false), "{:?}", r.settled);
             if r.settled == Some(false) {
                 assert!(

@@ -19,7 +19,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use facegear_core::analysis::bifurcation::{
-    classify, fold_jump, Kind, Locator, Side, TestFunction,
+    classify, fold_jump, Crossing, Kind, Locator, Side, TestFunction,
 };
 use facegear_core::model::State;
 use facegear_core::response::ResponseConfig;
@@ -108,24 +108,25 @@ pub(crate) struct Pair {
 
 /// Trial jobs a chain may spend on locating, per job of the chain, and at least
 /// [`MIN_CHAIN_TRIALS`]: the cost bound. A trial whose side is read off Newton's orbit (a
-/// period doubling's flip multiplier, a fold's multiplier nearest +1) runs the sweep's fixed
-/// transient without the settling extension and then Newton on the period-n orbit: about 1.5
-/// jobs of the default sweep, where the jobs next to a bifurcation settle slowly; hence 0.125
-/// (every period doubling of the default sweep, 5 at 10 trials each) for a cost below a
-/// quarter of the sweep. Changes are located in priority order — period doublings first (a few
-/// secant trials each), then jumps between orbits of one period (the folds that end hysteresis
-/// loops), then the other changes with a periodic side, then changes between
+/// period doubling's flip multiplier, a Neimark–Sacker point's complex pair, a fold's
+/// multiplier nearest +1) runs the sweep's fixed transient without the settling extension and
+/// then Newton on the period-n orbit: about 1.5 jobs of the default sweep, where the jobs next
+/// to a bifurcation settle slowly; hence 0.15 (every period doubling of the default sweep, 6
+/// at 10 trials each, ⌈0.15 × 401⌉ = 61) for a cost below a quarter of the sweep. Changes are
+/// located in priority order — period doublings first (a few secant trials each), then jumps
+/// between orbits of one period (the folds that end hysteresis loops), then the other changes
+/// with a periodic side (a Neimark–Sacker point by the secant too), then changes between
 /// non-periodic classes (13 bisection trials each at a grid step of 0.005 and the default
 /// tolerance) — each only when its whole allowance still fits; the others are rows with the
-/// grid neighbours' type, the grid bracket and no trial (candidates, not located). The allowance is planned from the grid rows
-/// alone, so a resumed chain spends the same.
-pub const TRIALS_PER_JOB: f64 = 0.125;
+/// grid neighbours' type, the grid bracket and no trial (candidates, not located). The
+/// allowance is planned from the grid rows alone, so a resumed chain spends the same.
+pub const TRIALS_PER_JOB: f64 = 0.15;
 
 /// The smallest trial budget of a chain: one period doubling located.
 pub const MIN_CHAIN_TRIALS: u64 = 10;
 
-/// Most trials a period doubling is allowed (the secant on the flip multiplier converges in
-/// fewer: 6–10 on the default sweep).
+/// Most trials a period doubling or a Neimark–Sacker point is allowed (the secant on the
+/// Newton orbit's multiplier converges in fewer: 4–10 on the default sweep).
 const SECANT_TRIALS: u32 = 10;
 
 /// The trial budget of a chain of `jobs` jobs.
@@ -168,6 +169,8 @@ pub(crate) fn plan_locations(
         } else if from.jumped(&to) {
             // A jump between orbits of one period: the end of a hysteresis loop (a fold).
             (1, loc.bisection_trials())
+        } else if matches!(loc.test, TestFunction::Torus { .. }) {
+            (2, loc.bisection_trials().min(secant_cap))
         } else if periodic(&from) || periodic(&to) {
             (2, loc.bisection_trials())
         } else {
@@ -258,21 +261,39 @@ fn locate_pair(
         return Some(row_of(&loc, &job, pair));
     }
     let mut ws = Workspace::new(&plan.solver);
-    if let TestFunction::Flip { n } = test {
-        from.flip = flip_at(plan, &job, pair.from_end.as_ref(), n, &mut ws);
-        to.flip = flip_at(plan, &to_job, pair.to_end.as_ref(), n, &mut ws);
+    let (from_end, to_end) = (pair.from_end.as_ref(), pair.to_end.as_ref());
+    match test {
+        TestFunction::Flip { n } => {
+            from.flip =
+                multiplier_at(plan, &job, from_end, n, Crossing::Flip, &mut ws).map(|m| m.0);
+            to.flip = multiplier_at(plan, &to_job, to_end, n, Crossing::Flip, &mut ws).map(|m| m.0);
+            if let (Some(a), Some(b)) = (from.flip, to.flip) {
+                if from.period() == n && a < -1.0 && b < -1.0 {
+                    // The period-n orbit had doubled before the pair (its flip multiplier is
+                    // below −1 at both ends): the chain is leaving it slowly, no doubling here.
+                    stats.nanos.fetch_add(started.elapsed().as_nanos() as u64, Ordering::Relaxed);
+                    return None;
+                }
+            }
+        }
+        TestFunction::Torus { n } => {
+            from.torus = multiplier_at(plan, &job, from_end, n, Crossing::Torus, &mut ws);
+            to.torus = multiplier_at(plan, &to_job, to_end, n, Crossing::Torus, &mut ws);
+        }
+        _ => {}
     }
     // A jump to another orbit of the same period: a fold if the from-orbit's real multiplier
     // nearest +1 is near +1 at the located point (each trial refines its orbit by Newton).
     let fold = fold_jump(&from, &to).then_some(from.period());
     if let Some(n) = fold {
-        from.fold = fold_at(plan, &job, pair.from_end.as_ref(), n, &mut ws);
+        from.fold = multiplier_at(plan, &job, from_end, n, Crossing::Fold, &mut ws).map(|m| m.0);
     }
     let mut loc = Locator::new(x_from, from, x_to, to, tol)?;
     loc.max_trials = allowance.unwrap_or(0);
     // Where the side of a trial is read off Newton's orbit (the flip or fold multiplier), the
     // trial needs no settled transient: its end state is Newton's start.
-    let newton = matches!(loc.test, TestFunction::Flip { .. }) || fold.is_some();
+    let newton = matches!(loc.test, TestFunction::Flip { .. } | TestFunction::Torus { .. })
+        || fold.is_some();
     let fixed = ResponseConfig { max_transient_periods: Some(cfg.transient_periods), ..*cfg };
     let cfg = if newton { &fixed } else { cfg };
     while let Some(x) = loc.next() {
@@ -350,19 +371,22 @@ fn trial(
             };
             let mut side =
                 Side::new(&class, period, &contact, mu).with_size(r.load.lam_pp, r.load.lam_mean);
+            let refined = |which, n, ws: &mut Workspace| {
+                catch_unwind(AssertUnwindSafe(|| {
+                    ws.orbit_multiplier(&p, omega, &r.final_state, n, which)
+                }))
+                .ok()
+                .flatten()
+            };
             if let (Some(n), true) = (fold, ok) {
-                side.fold = catch_unwind(AssertUnwindSafe(|| {
-                    ws.fold_multiplier(&p, omega, &r.final_state, n)
-                }))
-                .ok()
-                .flatten();
+                side.fold = refined(Crossing::Fold, n, ws).map(|m| m.0);
             }
-            if let (TestFunction::Flip { n }, true) = (test, ok) {
-                side.flip = catch_unwind(AssertUnwindSafe(|| {
-                    ws.flip_multiplier(&p, omega, &r.final_state, n)
-                }))
-                .ok()
-                .flatten();
+            match (test, ok) {
+                (TestFunction::Flip { n }, true) => {
+                    side.flip = refined(Crossing::Flip, n, ws).map(|m| m.0)
+                }
+                (TestFunction::Torus { n }, true) => side.torus = refined(Crossing::Torus, n, ws),
+                _ => {}
             }
             side
         }
@@ -370,31 +394,20 @@ fn trial(
     }
 }
 
-/// The flip multiplier of the period-n orbit nearest `x` at job `at` (`None` without a state).
-fn flip_at(plan: &Plan, at: &Job, x: Option<&State>, n: u32, ws: &mut Workspace) -> Option<f64> {
-    multiplier_at(plan, at, x, n, ws, Workspace::flip_multiplier)
-}
-
-/// The fold multiplier of the period-n orbit nearest `x` at job `at` (`None` without a state).
-fn fold_at(plan: &Plan, at: &Job, x: Option<&State>, n: u32, ws: &mut Workspace) -> Option<f64> {
-    multiplier_at(plan, at, x, n, ws, Workspace::fold_multiplier)
-}
-
-/// A multiplier `f` of the period-n orbit nearest `x` at job `at` (`None` without a state).
-type MultiplierFn = fn(&mut Workspace, &facegear_core::Params, f64, &State, u32) -> Option<f64>;
-
+/// The multiplier `which` of the period-n orbit nearest `x` at job `at` (`None` without a
+/// state).
 fn multiplier_at(
     plan: &Plan,
     at: &Job,
     x: Option<&State>,
     n: u32,
+    which: Crossing,
     ws: &mut Workspace,
-    f: MultiplierFn,
-) -> Option<f64> {
+) -> Option<(f64, f64)> {
     let x = x?;
     catch_unwind(AssertUnwindSafe(|| {
         let p = ws.job_params(&job_base(plan, at), at.backlash).ok()?;
-        f(ws, &p, at.omega, x, n)
+        ws.orbit_multiplier(&p, at.omega, x, n, which)
     }))
     .ok()
     .flatten()

@@ -2,7 +2,8 @@
 //! A [`Workspace`] holds every solver's state and the analysis buffers: one per worker thread,
 //! reused for every job it runs.
 
-use facegear_core::analysis::ContactFractions;
+use facegear_core::analysis::bifurcation::Crossing;
+use facegear_core::analysis::{ContactFractions, Undecided};
 use facegear_core::attractors::{Catalog, Fate, MatchConfig};
 use facegear_core::model::{FaceGear, ModelError, State, DIVERGENCE_BOUND, STATE_NAMES};
 use facegear_core::response::{
@@ -173,45 +174,27 @@ impl Workspace {
         Ok(with_solvers!(self, |plain, tangent| catalog.add_refined(&sys, plain, tangent, r)))
     }
 
-    /// The real Floquet multiplier nearest −1 of the period-`n` orbit nearest `x` at `omega`
-    /// (`facegear_core::analysis::bifurcation::flip_multiplier`), with fresh solvers of this
-    /// workspace's settings (copies of its own, which it leaves as they are); `None` when Newton
-    /// fails.
-    pub fn flip_multiplier(
+    /// The multiplier `which`, `(re, im)`, of the period-`n` orbit nearest `x` at `omega`
+    /// (`facegear_core::analysis::bifurcation::orbit_multiplier`: Newton, then the monodromy's
+    /// eigenvalues), with fresh solvers of this workspace's settings (copies of its own, which
+    /// it leaves as they are); `None` when Newton fails or there is no such multiplier.
+    pub fn orbit_multiplier(
         &mut self,
         params: &Params,
         omega: f64,
         x: &State,
         n: u32,
-    ) -> Option<f64> {
-        use facegear_core::analysis::bifurcation::flip_multiplier;
+        which: Crossing,
+    ) -> Option<(f64, f64)> {
+        use facegear_core::analysis::bifurcation::orbit_multiplier;
         use facegear_core::continuation::Shooter;
         let sys = FaceGear::new(params, omega).ok()?;
-        with_solvers!(self, |plain, tangent| flip_multiplier(
+        with_solvers!(self, |plain, tangent| orbit_multiplier(
             &sys,
             &mut Shooter::new(plain.clone(), tangent.clone()),
             x,
-            n
-        ))
-    }
-
-    /// The real Floquet multiplier nearest +1 of the period-`n` orbit nearest `x` at `omega`
-    /// (`facegear_core::analysis::bifurcation::fold_multiplier`), as [`Self::flip_multiplier`].
-    pub fn fold_multiplier(
-        &mut self,
-        params: &Params,
-        omega: f64,
-        x: &State,
-        n: u32,
-    ) -> Option<f64> {
-        use facegear_core::analysis::bifurcation::fold_multiplier;
-        use facegear_core::continuation::Shooter;
-        let sys = FaceGear::new(params, omega).ok()?;
-        with_solvers!(self, |plain, tangent| fold_multiplier(
-            &sys,
-            &mut Shooter::new(plain.clone(), tangent.clone()),
-            x,
-            n
+            n,
+            which
         ))
     }
 }
@@ -390,22 +373,26 @@ pub fn response_config(a: &AnalysisSettings, keep_samples: bool) -> ResponseConf
 
 /// The `message` of a completed row whose window was not settled (the cap was reached).
 pub fn unsettled_note(r: &Response<12>) -> Option<String> {
-    (r.settled == Some(false)).then(|| {
-        if r.classification.undecided {
-            format!(
-                "not settled: after {} transient periods (max_transient_periods) the exponent \
+    (r.settled == Some(false)).then(|| match r.classification.undecided {
+        Some(Undecided::Expanding) => format!(
+            "not settled: after {} transient periods (max_transient_periods) the set was \
+                 still expanding steadily (exponent positive beyond its error, the 0-1 test and \
+                 the spectrum regular: an orbit or torus being left); the class is the best \
+                 guess from the last window",
+            r.transient_used
+        ),
+        Some(_) => format!(
+            "not settled: after {} transient periods (max_transient_periods) the exponent \
                  was still within its error of the quasi-periodic/chaotic threshold; the class \
                  is the best guess from the pooled windows",
-                r.transient_used
-            )
-        } else {
-            format!(
-                "not settled: the section was still converging or drifting after {} transient \
+            r.transient_used
+        ),
+        None => format!(
+            "not settled: the section was still converging or drifting after {} transient \
                  periods (max_transient_periods); the class is the best guess from the last \
                  window",
-                r.transient_used
-            )
-        }
+            r.transient_used
+        ),
     })
 }
 

@@ -161,7 +161,8 @@ pub struct Side {
     /// Critical Floquet multiplier `(re, im)` of a periodic response, if computed.
     pub mu: Option<(f64, f64)>,
     /// At a period doubling between periods n and 2n: the real multiplier nearest −1 of the
-    /// period-n orbit nearest this response ([`flip_multiplier`]), stable or not.
+    /// period-n orbit nearest this response ([`orbit_multiplier`], [`Crossing::Flip`]), stable
+    /// or not.
     pub flip: Option<f64>,
     /// The size of the response (the peak-to-peak of its first output, `lam_pp` of a summary
     /// row), when known: tells two orbits of one period apart ([`Side::jumped`]).
@@ -169,8 +170,12 @@ pub struct Side {
     /// The mean of the same output (`lam_mean`), when known.
     pub mean: Option<f64>,
     /// At a jump between orbits of one period: the real multiplier nearest +1 of the period-n
-    /// orbit nearest this response ([`fold_multiplier`]), stable or not.
+    /// orbit nearest this response ([`orbit_multiplier`], [`Crossing::Fold`]), stable or not.
     pub fold: Option<f64>,
+    /// At a Neimark–Sacker point: the multiplier `(re, im)` of the complex pair nearest the
+    /// unit circle of the period-n orbit nearest this response ([`Crossing::Torus`]), inside
+    /// or outside.
+    pub torus: Option<(f64, f64)>,
 }
 
 impl Side {
@@ -185,6 +190,7 @@ impl Side {
             size: None,
             mean: None,
             fold: None,
+            torus: None,
         }
     }
 
@@ -335,7 +341,14 @@ pub enum TestFunction {
         /// The shorter period.
         n: u32,
     },
-    /// `|μ| − 1` on a response of the from-class (a fold or a Neimark–Sacker point).
+    /// Neimark–Sacker point of a period-`n` orbit: `|μ| − 1` of the complex pair nearest the
+    /// circle of the period-n orbit refined by Newton ([`Side::torus`]); without it, of a
+    /// period-n response's critical pair.
+    Torus {
+        /// The orbit's period.
+        n: u32,
+    },
+    /// `|μ| − 1` on a response of the from-class (a fold).
     Modulus,
     /// No test function: bisection on the class.
     Class,
@@ -348,6 +361,8 @@ impl TestFunction {
             (Kind::PeriodDoubling, Regime::Periodic(a), Regime::Periodic(b)) => {
                 TestFunction::Flip { n: a.min(b) }
             }
+            (Kind::NeimarkSacker, Regime::Periodic(n), _)
+            | (Kind::NeimarkSacker, _, Regime::Periodic(n)) => TestFunction::Torus { n },
             (Kind::Fold | Kind::NeimarkSacker, _, _) if from.mu.is_some() => TestFunction::Modulus,
             _ => TestFunction::Class,
         }
@@ -355,8 +370,10 @@ impl TestFunction {
 
     /// The value at a trial whose response is `s` on the from-branch side `from`, if any.
     pub fn value(self, from: &Side, s: &Side) -> Option<f64> {
-        if let (TestFunction::Flip { .. }, Some(m)) = (self, s.flip) {
-            return Some(m + 1.0);
+        match (self, s.flip, s.torus) {
+            (TestFunction::Flip { .. }, Some(m), _) => return Some(m + 1.0),
+            (TestFunction::Torus { .. }, _, Some((re, im))) => return Some(re.hypot(im) - 1.0),
+            _ => {}
         }
         let (re, _) = s.mu?;
         match (self, s.regime) {
@@ -368,6 +385,11 @@ impl TestFunction {
                 } else {
                     None
                 }
+            }
+            (TestFunction::Torus { n }, Regime::Periodic(p))
+                if p == n && s.mu_real() == Some(false) =>
+            {
+                s.mu_abs().map(|a| a - 1.0)
             }
             (TestFunction::Modulus, r) if r == from.regime => s.mu_abs().map(|a| a - 1.0),
             _ => None,
@@ -575,13 +597,29 @@ impl Locator {
                 _ => Kind::Jump,
             };
         }
-        let bracketed = matches!((self.lo.value, self.hi.value), (Some(a), Some(b)) if a * b < 0.0);
+        // (A value of exactly zero at an end is a root there.)
+        let bracketed = matches!((self.lo.value, self.hi.value),
+            (Some(a), Some(b)) if a * b <= 0.0 && (a != 0.0 || b != 0.0));
         if bracketed && self.test != TestFunction::Class {
             // The test function changes sign across the final bracket: the grid type stands
             // (the ends' classes may be those of slow transients near the point).
             return self.kind;
         }
-        classify(&self.lo.side, &self.hi.side).unwrap_or(self.kind)
+        match classify(&self.lo.side, &self.hi.side).unwrap_or(self.kind) {
+            // Bisected on the class: a periodic end whose complex pair is well inside the
+            // circle at the point is no Neimark–Sacker point but a jump into (or out of) a
+            // periodic window (hysteresis.toml's down chain entering period-22 at 2.0142,
+            // |μ| = 0.71).
+            Kind::NeimarkSacker
+                if [&self.lo.side, &self.hi.side]
+                    .iter()
+                    .filter_map(|s| s.mu_abs())
+                    .all(|a| a < FOLD_NEAR) =>
+            {
+                Kind::Jump
+            }
+            k => k,
+        }
     }
 
     /// The grid neighbours were two orbits of one period ([`Side::jumped`]) but the trials
@@ -611,6 +649,14 @@ impl Locator {
                 return Some((m, 0.0));
             }
         }
+        if let TestFunction::Torus { .. } = self.test {
+            let p = self.point();
+            let mut ends = [&self.lo, &self.hi];
+            ends.sort_by(|a, b| (a.x - p).abs().total_cmp(&(b.x - p).abs()));
+            if let Some(m) = ends.iter().find_map(|e| e.side.torus) {
+                return Some(m);
+            }
+        }
         if let TestFunction::Flip { n } = self.test {
             let p = self.point();
             let mut ends = [&self.lo, &self.hi];
@@ -628,54 +674,32 @@ impl Locator {
     }
 }
 
-/// The real Floquet multiplier nearest −1 of the period-`n` orbit nearest `x` (at `t = 0` of
-/// the forcing): Newton on `Pⁿ(x) − x` (to 1e-10; `Φ − I` is regular at a period doubling, so
-/// it converges on either side of one, to the stable or the unstable period-n orbit), then the
-/// eigenvalues of its monodromy. `None` when Newton fails or no multiplier is real and negative.
-pub fn flip_multiplier<const N: usize, const M: usize, S, P, T>(
-    sys: &S,
-    shooter: &mut Shooter<P, T>,
-    x: &Vector<N>,
-    n: u32,
-) -> Option<f64>
-where
-    S: ForcedSystem<N>,
-    P: Solver<N>,
-    T: Solver<M>,
-    for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
-{
-    real_multiplier(sys, shooter, x, n, -1.0)
+/// Which multiplier of a Newton-refined orbit a location reads ([`orbit_multiplier`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Crossing {
+    /// The real multiplier nearest −1 (a period doubling). `Φ − I` is regular there, so Newton
+    /// converges on either side, to the stable or the unstable orbit.
+    Flip,
+    /// The real multiplier nearest +1 (a fold). `Φ − I` is singular at the fold itself, so
+    /// Newton converges only where the orbit exists (ill-conditioned within the tolerance of
+    /// the point): beyond it, `None`.
+    Fold,
+    /// The modulus of the complex pair nearest the unit circle (a Neimark–Sacker point).
+    /// `Φ − I` is regular there too: past the point Newton finds the orbit inside the torus.
+    Torus,
 }
 
-/// The real Floquet multiplier nearest +1 of the period-`n` orbit nearest `x`, as
-/// [`flip_multiplier`] finds it (Newton on `Pⁿ(x) − x`; `Φ − I` is singular at the fold itself,
-/// so Newton converges on the side where the orbit exists, ill-conditioned only within the
-/// tolerance of the point). `None` when Newton fails (beyond the fold: no orbit there) or no
-/// multiplier is real and positive.
-pub fn fold_multiplier<const N: usize, const M: usize, S, P, T>(
+/// The multiplier `which`, `(re, im)`, of the period-`n` orbit nearest `x` (at `t = 0` of the forcing):
+/// Newton on `Pⁿ(x) − x` (to 1e-10), then the eigenvalues of its monodromy — a test function
+/// that is smooth through the point, unaffected by the slow transients near it. `None` when
+/// Newton fails or the orbit has no such multiplier.
+pub fn orbit_multiplier<const N: usize, const M: usize, S, P, T>(
     sys: &S,
     shooter: &mut Shooter<P, T>,
     x: &Vector<N>,
     n: u32,
-) -> Option<f64>
-where
-    S: ForcedSystem<N>,
-    P: Solver<N>,
-    T: Solver<M>,
-    for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
-{
-    real_multiplier(sys, shooter, x, n, 1.0)
-}
-
-/// The real multiplier of sign `target` (±1) nearest `target` of the period-`n` orbit nearest
-/// `x`.
-fn real_multiplier<const N: usize, const M: usize, S, P, T>(
-    sys: &S,
-    shooter: &mut Shooter<P, T>,
-    x: &Vector<N>,
-    n: u32,
-    target: f64,
-) -> Option<f64>
+    which: Crossing,
+) -> Option<(f64, f64)>
 where
     S: ForcedSystem<N>,
     P: Solver<N>,
@@ -684,11 +708,25 @@ where
 {
     let (_, m) = shooter.newton(sys, x, n, 1e-10, 8).ok()?;
     let phi = nalgebra::DMatrix::from_iterator(N, N, m.monodromy.iter().copied());
-    phi.complex_eigenvalues()
-        .iter()
-        .filter(|c| c.re * target > 0.0 && c.im.abs() <= REAL_TOL * c.norm().max(f64::MIN_POSITIVE))
-        .map(|c| c.re)
-        .min_by(|a, b| (a - target).abs().total_cmp(&(b - target).abs()))
+    let eig = phi.complex_eigenvalues();
+    let real =
+        |c: &&nalgebra::Complex<f64>| c.im.abs() <= REAL_TOL * c.norm().max(f64::MIN_POSITIVE);
+    let nearest = |target: f64| {
+        eig.iter()
+            .filter(real)
+            .filter(|c| c.re * target > 0.0)
+            .map(|c| (c.re, 0.0))
+            .min_by(|a, b| (a.0 - target).abs().total_cmp(&(b.0 - target).abs()))
+    };
+    match which {
+        Crossing::Flip => nearest(-1.0),
+        Crossing::Fold => nearest(1.0),
+        Crossing::Torus => eig
+            .iter()
+            .filter(|c| !real(c))
+            .min_by(|a, b| (a.norm() - 1.0).abs().total_cmp(&(b.norm() - 1.0).abs()))
+            .map(|c| (c.re, c.im)),
+    }
 }
 
 #[cfg(test)]
@@ -754,6 +792,57 @@ mod tests {
         assert!(loc.trials <= 12, "{} trials", loc.trials);
         let (re, _) = loc.mu().expect("mu");
         assert!((re + 1.0).abs() < 1e-8, "{re}");
+    }
+
+    /// A period-2 orbit whose complex pair crosses the circle at x* = 0.3 (|μ| = 1 + s + 2s²,
+    /// s = x − x*)
+    /// and a torus beyond: the secant on the pair of the Newton orbit ([`Side::torus`], known on
+    /// both sides, the torus's inner orbit included) whatever the trial's class, and the point
+    /// keeps that pair. Bisected on the class with the pair well inside the circle, the same
+    /// change is a jump into a periodic window.
+    #[test]
+    fn a_torus_birth_is_located_on_the_newton_orbits_complex_pair() {
+        let pair = |x: f64| {
+            let (r, c) = (1.0 + (x - 0.3) + 2.0 * (x - 0.3).powi(2), 0.78f64.hypot(0.62));
+            (0.78 * r / c, 0.62 * r / c)
+        };
+        let at = |x: f64| {
+            let mut s = if x < 0.3 {
+                side("period-2", 2, "no-impact", Some(pair(x)))
+            } else {
+                side("quasi-periodic", 0, "no-impact", None)
+            };
+            // Trials by the point land on slow transients: read by their Newton orbit.
+            s.torus = Some(pair(x));
+            s
+        };
+        let mut loc = Locator::new(0.2, at(0.2), 0.4, at(0.4), 1e-9).expect("a change");
+        assert_eq!(loc.kind, Kind::NeimarkSacker);
+        assert_eq!(loc.test, TestFunction::Torus { n: 2 });
+        while let Some(x) = loc.next() {
+            loc.feed(x, at(x));
+        }
+        assert_eq!(loc.final_kind(), Kind::NeimarkSacker, "{loc:?}");
+        assert!((loc.point() - 0.3).abs() < 1e-9, "{} {loc:?}", loc.point());
+        assert!(loc.trials <= 12, "{} trials", loc.trials);
+        let (re, im) = loc.mu().expect("mu");
+        assert!((re.hypot(im) - 1.0).abs() < 1e-8 && im > 0.6, "{re} {im}");
+        // Without Newton's pair (no orbit found) and with the periodic end's pair at |μ| 0.7,
+        // bisection on the class locates a jump.
+        let window = |x: f64| {
+            if x < 0.3 {
+                side("quasi-periodic", 0, "no-impact", None)
+            } else {
+                side("period-22", 22, "no-impact", Some((0.4, 0.58)))
+            }
+        };
+        let mut loc = Locator::new(0.2, window(0.2), 0.4, window(0.4), 1e-6).expect("a change");
+        assert_eq!(loc.kind, Kind::NeimarkSacker, "the grid type");
+        while let Some(x) = loc.next() {
+            loc.feed(x, window(x));
+        }
+        assert!(loc.width() <= 1e-6);
+        assert_eq!(loc.final_kind(), Kind::Jump);
     }
 
     /// A class change with no multiplier at x* = 0.123: bisection, one bit a trial; a trial

@@ -31,13 +31,13 @@
 //!    (flagged when the 0-1 test disagrees), else `quasi-periodic`; the reason says
 //!    "no exponent".
 //!
-//! **Undecided** ([`Classification::undecided`], issue 13): three verdicts of rule 3 that a
-//! longer record would change — an exponent above `chaos_lle` within its error of zero; one
-//! beyond its error but below `strong_chaos_lle` and uncorroborated (a steadily expanding set
-//! that looks regular: most often a saddle being left); one compatible with zero but not below
-//! `chaos_lle` beyond its error while the 0-1 test and the spectrum both say chaos. The settle
-//! test does not accept such a window; the next windows pool their exponent with it
-//! (`response.rs`, `Pool`).
+//! **Undecided** ([`Classification::undecided`], [`Undecided`], issue 13): three verdicts of
+//! rule 3 that a longer record would change — an exponent above `chaos_lle` within its error of
+//! zero; one positive beyond its error, below `strong_chaos_lle` and uncorroborated (a steadily
+//! expanding set that looks regular: a periodic orbit or torus being left); one compatible with
+//! zero but not below `chaos_lle` beyond its error while the 0-1 test and the spectrum both say
+//! chaos. The settle test does not accept such a window; the next windows pool their exponent
+//! with it (`response.rs`, `Pool`), and an expanding one is never accepted.
 //!
 //! **Thresholds from measured exponents.** On the stroboscopic map of the forced system a
 //! stable periodic response has `λ₁ < 0` and a quasi-periodic one `λ₁ ≈ 0`. The shared
@@ -193,15 +193,26 @@ pub struct Classification {
     pub reason: &'static str,
     /// Some evidence contradicts the verdict (see the module documentation).
     pub disagreement: bool,
-    /// The evidence does not yet decide between quasi-periodic and chaotic, and a longer record
-    /// would: the exponent is above `chaos_lle` but within `lle_z` errors of zero; or positive
-    /// beyond its error but below `strong_chaos_lle` while the 0-1 test and the spectrum look
-    /// regular (a set that expands steadily yet looks regular is most often a saddle orbit or
-    /// torus being left slowly); or compatible with zero but not below `chaos_lle` beyond its
-    /// error while the 0-1 test and the spectrum both say chaos. The settle test keeps
-    /// integrating such a window, pooling its exponent with the next ones (README "Settled
-    /// transients").
-    pub undecided: bool,
+    /// The evidence does not yet decide, and a longer record would (`None`: decided). The
+    /// settle test keeps integrating such a window (README "Settled transients").
+    pub undecided: Option<Undecided>,
+}
+
+/// Why a verdict is left undecided (issue 13): what a longer record would change.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Undecided {
+    /// The exponent is above `chaos_lle` but within `lle_z` errors of zero (quasi-periodic or
+    /// chaotic: the pooled error decides).
+    WithinError,
+    /// The exponent is positive beyond its error, below `strong_chaos_lle`, while the 0-1 test
+    /// and the spectrum look regular: a regular-looking set that expands steadily is not an
+    /// attractor but a periodic orbit or torus being left slowly (at ω_h = 2.34 on the default
+    /// sweep the chain leaves the period-1 orbit past its doubling, |μ| ≈ 1.004, for ~1600
+    /// periods). Never settled: it runs on until the class changes or the cap.
+    Expanding,
+    /// The exponent is compatible with zero but not below `chaos_lle` beyond its error while
+    /// the 0-1 test and the spectrum both say chaos.
+    ChaosNotExcluded,
 }
 
 /// Classifies a response from its evidence (rule in the module documentation).
@@ -210,10 +221,14 @@ pub fn classify(ev: &Evidence, cfg: &ClassifyConfig) -> Classification {
         class,
         reason,
         disagreement,
-        undecided: false,
+        undecided: None,
     };
-    let undecided =
-        |class, reason| Classification { class, reason, disagreement: true, undecided: true };
+    let undecided = |class, reason, why| Classification {
+        class,
+        reason,
+        disagreement: true,
+        undecided: Some(why),
+    };
     let k_says_chaos = ev.zero_one_k.is_some_and(|k| k > cfg.k_chaos);
     let spectrum_says_chaos = ev.broadband_fraction.is_some_and(|b| b > cfg.broadband_chaos);
     if ev.diverged {
@@ -245,7 +260,11 @@ pub fn classify(ev: &Evidence, cfg: &ClassifyConfig) -> Classification {
                     false,
                 )
             } else {
-                undecided(ResponseClass::QuasiPeriodic, "weakly positive exponent, uncorroborated")
+                undecided(
+                    ResponseClass::QuasiPeriodic,
+                    "weakly positive exponent, uncorroborated",
+                    Undecided::Expanding,
+                )
             }
         }
         Some(l) if l > cfg.chaos_lle => {
@@ -260,6 +279,7 @@ pub fn classify(ev: &Evidence, cfg: &ClassifyConfig) -> Classification {
                 } else {
                     "exponent positive but within its error of zero; discrete spectral lines"
                 },
+                Undecided::WithinError,
             )
         }
         // Compatible with zero, but not below `chaos_lle` beyond its error while both the 0-1
@@ -269,6 +289,21 @@ pub fn classify(ev: &Evidence, cfg: &ClassifyConfig) -> Classification {
                 ResponseClass::QuasiPeriodic,
                 "exponent compatible with zero but not below chaos_lle beyond its error; 0-1 \
                  test and spectrum say chaos",
+                Undecided::ChaosNotExcluded,
+            )
+        }
+        // Positive beyond its error, below chaos_lle, and nothing else says chaos: a set that
+        // expands steadily yet looks regular.
+        Some(l)
+            if l > 0.0
+                && ev.lle_err.is_some()
+                && l > cfg.lle_z * err
+                && !(k_says_chaos || spectrum_says_chaos) =>
+        {
+            undecided(
+                ResponseClass::QuasiPeriodic,
+                "exponent below chaos_lle but positive beyond its error, uncorroborated",
+                Undecided::Expanding,
             )
         }
         Some(_) => verdict(
@@ -353,7 +388,7 @@ mod tests {
     #[test]
     fn windows_a_longer_record_would_decide_are_undecided() {
         let cfg = ClassifyConfig::default();
-        let undecided = |e: Evidence| classify(&e, &cfg).undecided;
+        let undecided = |e: Evidence| classify(&e, &cfg).undecided.is_some();
         // 2.1267: +0.0113 ± 0.0041 (2.8σ), discrete lines: within its error of zero.
         assert!(undecided(Evidence {
             lle_err: Some(0.0041),
@@ -366,6 +401,17 @@ mod tests {
             line_count: 7,
             ..ev(None, Some(0.0022), Some(-0.07), 9e-6)
         }));
+        // 2.34 on the default sweep at 1452 periods: +0.00168 ± 0.000018, K −0.33, 6 lines,
+        // below chaos_lle but 90 errors above zero: the chain leaving the period-1 orbit past
+        // its doubling (it reaches the period-2 orbit ~500 periods later). Expanding.
+        let leaving = Evidence {
+            lle_err: Some(1.8e-5),
+            line_count: 6,
+            ..ev(None, Some(0.00168), Some(-0.33), 1e-6)
+        };
+        assert_eq!(classify(&leaving, &cfg).undecided, Some(Undecided::Expanding));
+        // The same exponent with K saying chaos is decided (quasi-periodic, flagged or not).
+        assert!(!undecided(Evidence { zero_one_k: Some(0.9), ..leaving }));
         // 1.40: −0.0003 ± 0.0042 while K 0.89 and the spectrum (0.0028) say chaos.
         assert!(undecided(Evidence {
             lle_err: Some(0.0042),

@@ -33,7 +33,7 @@ pub mod settling;
 pub mod spectrum;
 pub mod zero_one;
 
-pub use classify::{classify, Classification, ClassifyConfig, Evidence, ResponseClass};
+pub use classify::{classify, Classification, ClassifyConfig, Evidence, ResponseClass, Undecided};
 pub use contact::{classify_contact, Contact, ContactFractions, RegionClock};
 pub use load::{LoadAccumulator, LoadStats};
 pub use lyapunov::{LyapunovAccumulator, Tangent};

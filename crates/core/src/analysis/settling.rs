@@ -50,18 +50,39 @@ pub fn stationary(series: &[f64]) -> bool {
         && sb <= STATIONARY_STD * sa.max(1e-300)
 }
 
-/// The smallest divisor `d` of `n` whose last-cycle shifts `|P_{k+d} − P_k|` are within
-/// `radius`: the period the section may still collapse to.
-pub fn collapsed_period<const N: usize>(points: &[Vector<N>], n: u32, radius: f64) -> u32 {
+/// The points the last cycle of a period-`n` section converges to, with `mu` the critical
+/// multiplier of the n-period map (`|μ| < 1`): the section's n-period iterates of one phase,
+/// `x_j`, approach their limit `L` along that mode, `x_j − L = Re(c μ^j)`, which
+/// `(E − μ)(E − μ̄)` annihilates, so `L = (x_{j+2} − 2 Re μ x_{j+1} + |μ|² x_j) / |1 − μ|²`
+/// (exact for a real mode and for a rotating pair alike). The last cycle itself when there is
+/// no such multiplier or fewer than three cycles.
+pub fn cycle_limits<const N: usize>(
+    points: &[Vector<N>],
+    n: usize,
+    mu: Option<(f64, f64)>,
+) -> Vec<Vector<N>> {
     let len = points.len();
+    match mu.filter(|(re, im)| re.hypot(*im) < 1.0) {
+        Some((re, im)) if len >= 3 * n => {
+            let m2 = re * re + im * im;
+            let den = (1.0 - re).powi(2) + im * im;
+            (len - n..len)
+                .map(|k| (points[k] - points[k - n] * (2.0 * re) + points[k - 2 * n] * m2) / den)
+                .collect()
+        }
+        _ => points[len.saturating_sub(n)..].to_vec(),
+    }
+}
+
+/// The smallest divisor `d` of the cycle's length `n` whose shifts `|C_{i+d} − C_i|` are within
+/// `radius`: the period a section whose cycle (or cycle limits, [`cycle_limits`]) is `cycle`
+/// collapses to.
+pub fn collapsed_period<const N: usize>(cycle: &[Vector<N>], radius: f64) -> u32 {
+    let n = cycle.len();
     (1..n)
         .filter(|&d| n.is_multiple_of(d))
-        .find(|&d| {
-            let d = d as usize;
-            len >= n as usize + d
-                && (len - n as usize..len - d).all(|k| (points[k + d] - points[k]).amax() <= radius)
-        })
-        .unwrap_or(n)
+        .find(|&d| (0..n - d).all(|i| (cycle[i + d] - cycle[i]).amax() <= radius))
+        .unwrap_or(n) as u32
 }
 
 #[cfg(test)]
@@ -113,17 +134,79 @@ mod tests {
             pts.iter().any(|p| (p - pts[0]).amax() > tol),
             "no period-1 window at the tolerance"
         );
-        assert_eq!(collapsed_period(&pts, 25, tol), 1);
+        assert_eq!(collapsed_period(&cycle_limits(&pts, 25, Some((mu25, 0.0))), tol), 1);
+        assert_eq!(collapsed_period(&pts[175..], tol), 1, "the raw last cycle too");
         // A true period-25 orbit (points far apart) does not collapse.
         let p25: Vec<V> = (0..200).map(|k| v(f64::from(k % 25))).collect();
-        assert_eq!(collapsed_period(&p25, 25, tol), 25);
+        assert_eq!(collapsed_period(&cycle_limits(&p25, 25, Some((mu25, 0.0))), tol), 25);
+    }
+
+    /// Issue 13, ω_h = 2.185 on the default sweep: a period-1 orbit with multiplier −0.9925
+    /// approached from one side; the section alternates, x* ± a·0.9925^k, and repeats with
+    /// period 2 over a window while its alternation is above the tolerance. The limits along
+    /// the 2-map's multiplier 0.985 coincide: period 1, wherever the alternation stands. A true
+    /// period-2 orbit converging along the same multiplier keeps its two limits apart, and a
+    /// rotating (complex) mode is not extrapolated.
+    #[test]
+    fn an_alternation_about_a_period_1_orbit_has_one_limit() {
+        let r = -0.9925f64;
+        let mu2 = r * r;
+        for a in [1e-1, 3e-3, 1.5e-3, 8e-4] {
+            let pts: Vec<V> = (0..64).map(|k| v(2.0 + a * r.powi(k))).collect();
+            assert_eq!(
+                collapsed_period(&cycle_limits(&pts, 2, Some((mu2, 0.0))), 1e-3),
+                1,
+                "a = {a}"
+            );
+            let p2: Vec<V> =
+                (0..64).map(|k| v(2.0 + 0.5 * f64::from(k % 2) + a * r.powi(k))).collect();
+            assert_eq!(
+                collapsed_period(&cycle_limits(&p2, 2, Some((mu2, 0.0))), 1e-3),
+                2,
+                "a = {a}"
+            );
+        }
+        let pts: Vec<V> = (0..64).map(|k| v(2.0 + 0.1 * r.powi(k))).collect();
+        assert_eq!(cycle_limits(&pts, 2, None), pts[62..].to_vec(), "no multiplier");
+        assert_eq!(cycle_limits(&pts, 2, Some((1.001, 0.0))), pts[62..].to_vec(), "|μ| > 1");
+    }
+
+    /// A period-2 orbit approached along a rotating pair of its 2-map (μ = 0.78 + 0.62i, |μ|
+    /// = 0.996: hysteresis.toml near its Neimark–Sacker point at 1.2012) keeps its two limits
+    /// apart however slowly it converges; a period-1 point approached by a spiral whose 28-map
+    /// multiplier is 0.988 (a period-28 window over the record) has one limit, given three cycles.
+    #[test]
+    fn a_rotating_mode_extrapolates_to_its_limits() {
+        let mu = (0.78f64, 0.62f64);
+        let (rho, th) = (mu.0.hypot(mu.1), mu.1.atan2(mu.0));
+        let pts: Vec<V> = (0..64)
+            .map(|k| {
+                let (j, ph) = (f64::from(k / 2), f64::from(k % 2));
+                let r = 0.05 * rho.powf(j);
+                V::new(1.0 + 2.0 * ph + r * (th * j).cos(), 0.5 * ph + r * (th * j).sin())
+            })
+            .collect();
+        let lim = cycle_limits(&pts, 2, Some(mu));
+        assert!((lim[0] - V::new(1.0, 0.0)).amax() < 1e-12, "{:?}", lim[0]);
+        assert!((lim[1] - V::new(3.0, 0.5)).amax() < 1e-12, "{:?}", lim[1]);
+        assert_eq!(collapsed_period(&lim, 1e-3), 2);
+        let (rho1, th1) = (0.988f64.powf(1.0 / 28.0), std::f64::consts::TAU / 28.0);
+        let spiral: Vec<V> = (0..96)
+            .map(|k| {
+                let (r, a) = (0.2 * rho1.powi(k), th1 * f64::from(k));
+                V::new(2.0 + r * a.cos(), r * a.sin())
+            })
+            .collect();
+        assert_eq!(collapsed_period(&spiral[68..], 1e-3), 28, "the raw cycle does not collapse");
+        assert_eq!(collapsed_period(&cycle_limits(&spiral, 28, Some((0.988, 0.0))), 1e-3), 1);
+        assert_eq!(cycle_limits(&spiral[..64], 28, Some((0.988, 0.0))).len(), 28);
     }
 
     #[test]
     fn a_period_4_section_with_period_2_shifts_collapses_to_2() {
         let pts: Vec<V> = (0..12).map(|k| v(if k % 2 == 0 { 0.0 } else { 1.0 })).collect();
-        assert_eq!(collapsed_period(&pts, 4, 1e-9), 2);
+        assert_eq!(collapsed_period(&pts[8..], 1e-9), 2);
         let p4: Vec<V> = (0..12).map(|k| v(f64::from(k % 4))).collect();
-        assert_eq!(collapsed_period(&p4, 4, 1e-9), 4);
+        assert_eq!(collapsed_period(&p4[8..], 1e-9), 4);
     }
 }

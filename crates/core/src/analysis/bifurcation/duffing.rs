@@ -14,7 +14,7 @@
 //!
 //! The sweep's jobs and the trials are ordinary responses ([`run_response`]) from the state the
 //! chain hands on, the trial's side carries the flip multiplier of the period-n orbit nearest
-//! its final state ([`flip_multiplier`]), as the executor's trial jobs do
+//! its final state ([`orbit_multiplier`]), as the executor's trial jobs do
 //! (crates/executor/src/bifurcations.rs).
 
 use super::*;
@@ -55,7 +55,8 @@ fn job(gamma: f64, x0: &Vector<2>, flip: Option<u32>) -> (Side, Vector<2>) {
     let mu = r.floquet.as_ref().and_then(|f| f.critical());
     let mut side = Side::new(&r.class.as_str(), r.period, r.contact.as_str(), mu);
     if let Some(n) = flip {
-        side.flip = flip_multiplier(&sys, &mut shooter(), &r.final_state, n);
+        side.flip =
+            orbit_multiplier(&sys, &mut shooter(), &r.final_state, n, Crossing::Flip).map(|m| m.0);
     }
     (side, r.final_state)
 }
@@ -166,8 +167,10 @@ fn twin_well_duffing_period_doubling_cascade_is_located_and_typed() {
                 continue;
             }
         };
-        from.flip = flip_multiplier(&duffing(*g0), &mut shooter(), start0, n);
-        to.flip = flip_multiplier(&duffing(*g1), &mut shooter(), end1, n);
+        from.flip =
+            orbit_multiplier(&duffing(*g0), &mut shooter(), start0, n, Crossing::Flip).map(|m| m.0);
+        to.flip =
+            orbit_multiplier(&duffing(*g1), &mut shooter(), end1, n, Crossing::Flip).map(|m| m.0);
         let mut loc = Locator::new(*g0, from, *g1, to, 1e-7).expect("a change");
         loc.max_trials = 12;
         while let Some(g) = loc.next() {
