@@ -279,26 +279,45 @@ fn changes_between_independent_jobs_are_located_along_both_axes() {
     assert_eq!(json_table(&one), json_table(&two), "the table changed in a resume");
 }
 
-/// The two windows of `sweeps/hysteresis.toml`'s first jump region, with its step (5e-4),
-/// solver and analysis, around the ends of the loop where its up and down sweeps part
-/// (1.1795 – 1.2070): 1.175 – 1.1795 and 1.19 – 1.21 (the chains jump the period-4 window
-/// 1.18 – 1.189 of the down branch in one warm-started step).
-const FOLD_SWEEP: &str = "name = \"folds\"
+/// A sweep file over `sweeps/hysteresis.toml`'s first jump region, with its solver and
+/// analysis (RK4, 500 + 128 periods, one unbroken chain): `ranges` of ω_h as (start, stop,
+/// count), `direction`, and `extra` lines for `[analysis]`.
+fn hysteresis_window(
+    name: &str,
+    ranges: &[(f64, f64, u32)],
+    direction: &str,
+    extra: &str,
+) -> String {
+    let omega: String = ranges
+        .iter()
+        .map(|(a, b, n)| format!("  {{ start = {a}, stop = {b}, count = {n} }},\n"))
+        .collect();
+    format!(
+        "name = \"{name}\"
 [grid]
 omega = [
-  { start = 1.175, stop = 1.1795, count = 10 },
-  { start = 1.19, stop = 1.21, count = 41 },
-]
-direction = \"both\"
+{omega}]
+direction = \"{direction}\"
 [solver]
 method = \"rk4\"
 steps_per_period = 256
 [analysis]
 transient_periods = 500
 record_periods = 128
+{extra}
 [plan]
 segment_length = 1000000
-";
+"
+    )
+}
+
+/// The two windows of `sweeps/hysteresis.toml`'s first jump region, with its step (5e-4),
+/// solver and analysis, around the ends of the loop where its up and down sweeps part
+/// (1.1795 – 1.2070): 1.175 – 1.1795 and 1.19 – 1.21 (the chains jump the period-4 window
+/// 1.18 – 1.189 of the down branch in one warm-started step).
+fn fold_sweep() -> String {
+    hysteresis_window("folds", &[(1.175, 1.1795, 10), (1.19, 1.21, 41)], "both", "")
+}
 
 /// issue 15 must-show: the jumps at the ends of the hysteresis loop are typed `fold`, from the
 /// from-branch's real multiplier nearest +1 at the located point, and located within 1e-5 of
@@ -308,7 +327,7 @@ segment_length = 1000000
 fn the_jumps_at_the_ends_of_the_hysteresis_loop_are_folds() {
     let dir = scratch("bifurcations-folds");
     let file = dir.join("folds.toml");
-    std::fs::write(&file, FOLD_SWEEP).unwrap();
+    std::fs::write(&file, fold_sweep()).unwrap();
     let out = dir.join("out");
     sweep_ok(&file, &out, &[]);
     let rows = bifurcations_json(&out);
@@ -339,24 +358,10 @@ fn the_jumps_at_the_ends_of_the_hysteresis_loop_are_folds() {
 /// The down chain of `sweeps/hysteresis.toml` below its period-4 window (step 5e-4, its
 /// solver and analysis): 1.175 – 1.1795 and 1.155 – 1.16, `locate_tol` 2e-5 so that the
 /// chain's 10 trials reach both of its folds (5 bisection trials each from the step).
-const DOWN_FOLD_SWEEP: &str = "name = \"down-folds\"
-[grid]
-omega = [
-  { start = 1.155, stop = 1.16, count = 11 },
-  { start = 1.175, stop = 1.1795, count = 10 },
-  { start = 1.19, stop = 1.21, count = 41 },
-]
-direction = \"down\"
-[solver]
-method = \"rk4\"
-steps_per_period = 256
-[analysis]
-transient_periods = 500
-record_periods = 128
-locate_tol = 2e-5
-[plan]
-segment_length = 1000000
-";
+fn down_fold_sweep() -> String {
+    let ranges = [(1.155, 1.16, 11), (1.175, 1.1795, 10), (1.19, 1.21, 41)];
+    hysteresis_window("down-folds", &ranges, "down", "locate_tol = 2e-5")
+}
 
 /// issue 15 must-show, the third place the up and down sweeps of `sweeps/hysteresis.toml`
 /// disagree (1.1575): the down chain's return to period 1 is the period-2 branch's fold
@@ -367,7 +372,7 @@ segment_length = 1000000
 fn the_down_chain_leaves_the_period_2_branch_at_its_fold_not_at_a_doubling() {
     let dir = scratch("bifurcations-down-fold");
     let file = dir.join("down.toml");
-    std::fs::write(&file, DOWN_FOLD_SWEEP).unwrap();
+    std::fs::write(&file, down_fold_sweep()).unwrap();
     let out = dir.join("out");
     sweep_ok(&file, &out, &[]);
     let rows = bifurcations_json(&out);
@@ -445,28 +450,14 @@ fn the_late_period_doublings_of_the_default_sweep_are_located() {
     }
 }
 
-/// The up chain of [`FOLD_SWEEP`] up to 1.206, short of the fold at 1.2074: 43 jobs, a trial
+/// The up chain of [`fold_sweep`] up to 1.206, short of the fold at 1.2074: 43 jobs, a trial
 /// budget of 10, and `locate_tol` 2e-5 so that both Neimark–Sacker points fit it (5 trials
 /// each from the step of 5e-4).
-const NS_SWEEP: &str = "name = \"ns\"
-[grid]
-omega = [
-  { start = 1.175, stop = 1.1795, count = 10 },
-  { start = 1.19, stop = 1.206, count = 33 },
-]
-direction = \"up\"
-[solver]
-method = \"rk4\"
-steps_per_period = 256
-[analysis]
-transient_periods = 500
-record_periods = 128
-locate_tol = 2e-5
-[plan]
-segment_length = 1000000
-";
+fn ns_sweep() -> String {
+    hysteresis_window("ns", &[(1.175, 1.1795, 10), (1.19, 1.206, 33)], "up", "locate_tol = 2e-5")
+}
 
-/// issue 15: the up chain of `sweeps/hysteresis.toml` (the window of [`NS_SWEEP`]) leaves its
+/// issue 15: the up chain of `sweeps/hysteresis.toml` (the window of [`ns_sweep`]) leaves its
 /// period-2 orbit for a torus and comes back: both are `neimark-sacker`, located where the
 /// complex pair of the period-2 orbit (refined by Newton at each trial) crosses the circle,
 /// |μ| = 1 ± 1e-4 with Im μ ≠ 0, within 1e-5 of the continuation's pair (1.201272, 1.205152:
@@ -476,7 +467,7 @@ segment_length = 1000000
 fn the_torus_of_the_up_chain_is_born_and_ends_at_neimark_sacker_points() {
     let dir = scratch("bifurcations-ns");
     let file = dir.join("ns.toml");
-    std::fs::write(&file, NS_SWEEP).unwrap();
+    std::fs::write(&file, ns_sweep()).unwrap();
     let out = dir.join("out");
     sweep_ok(&file, &out, &[]);
     let rows = bifurcations_json(&out);

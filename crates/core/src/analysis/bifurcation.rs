@@ -641,8 +641,10 @@ impl Locator {
     }
 
     /// The critical multiplier at the located point: at a fold between orbits of one period
-    /// the from-end's real multiplier nearest +1 ([`Side::fold`]); at a period doubling that of the end on
-    /// the period-n orbit (≈ −1 there), else the from-end's, else the to-end's.
+    /// the from-end's real multiplier nearest +1 ([`Side::fold`]); at a period doubling the
+    /// flip multiplier of the end nearest the point, else the real multiplier of the end on the
+    /// period-n orbit (≈ −1 there), else none; at a Neimark–Sacker point the complex pair of the
+    /// end nearest it; else the from-end's, else the to-end's.
     pub fn mu(&self) -> Option<(f64, f64)> {
         if self.is_fold_jump() {
             if let Some(m) = self.lo.side.fold {
@@ -664,11 +666,13 @@ impl Locator {
             if let Some(m) = ends.iter().find_map(|e| e.side.flip) {
                 return Some((m, 0.0));
             }
-            if let Some(e) = [&self.lo, &self.hi].into_iter().find(|e| e.side.period() == n) {
-                if e.side.mu.is_some() {
-                    return e.side.mu;
-                }
-            }
+            // Else the period-n end's own multiplier, if real; the period-2n orbit's critical
+            // multiplier says nothing about the flip (the pass along b at ω_h 1.18–1.24, where
+            // Newton found no period-1 orbit from the trials' states, reported 0.13–0.19).
+            return [&self.lo, &self.hi]
+                .into_iter()
+                .find(|e| e.side.period() == n && e.side.mu_real() == Some(true))
+                .and_then(|e| e.side.mu);
         }
         self.lo.side.mu.or(self.hi.side.mu)
     }
