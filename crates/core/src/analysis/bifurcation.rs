@@ -29,6 +29,10 @@ use crate::roots::illinois_trial;
 use crate::solver::Solver;
 use crate::system::{ForcedSystem, Vector};
 
+/// A located period doubling's flip multiplier is within `FLIP_NEAR` of −1 at the point (else
+/// the period n → 2n change is a `jump`).
+pub const FLIP_NEAR: f64 = 0.05;
+
 /// A real multiplier: `|Im μ| ≤ REAL_TOL · |μ|`.
 pub const REAL_TOL: f64 = 1e-7;
 
@@ -586,6 +590,25 @@ impl Locator {
     /// wider than the tolerance. A change no trial was spent on (over the cost budget) keeps
     /// the grid neighbours' type: a candidate whose bracket is the grid step.
     pub fn final_kind(&self) -> Kind {
+        let kind = self.kind_at_bracket();
+        // A located period doubling has its flip multiplier at −1: without one there (Newton
+        // found no period-n orbit from the trials' states, or its real multiplier nearest −1 is
+        // far from it) the period n → 2n change is a jump to a coexisting orbit (the pass along
+        // b at ω_h 1.18–1.24 of `bifurcation-map.toml`, located exactly at trial points).
+        let flip_at_point = self.mu().is_some_and(|(re, _)| (re + 1.0).abs() <= FLIP_NEAR);
+        let located = self.trials > 0 && self.width() <= self.tol;
+        if kind == Kind::PeriodDoubling
+            && located
+            && matches!(self.test, TestFunction::Flip { .. })
+            && !flip_at_point
+        {
+            return Kind::Jump;
+        }
+        kind
+    }
+
+    /// The type from the final bracket's ends (see [`Locator::final_kind`]).
+    fn kind_at_bracket(&self) -> Kind {
         if self.width() > self.tol {
             return if self.trials == 0 { self.kind } else { Kind::Unresolved };
         }
@@ -796,6 +819,30 @@ mod tests {
         assert!(loc.trials <= 12, "{} trials", loc.trials);
         let (re, _) = loc.mu().expect("mu");
         assert!((re + 1.0).abs() < 1e-8, "{re}");
+    }
+
+    /// A period-1 → period-2 change whose trials never give a flip multiplier near −1 (the
+    /// period-1 orbit's is −0.9, the period-2 side a coexisting orbit, the trials switch where
+    /// their start leaves one basin): located on the class, typed `jump`, with no multiplier.
+    #[test]
+    fn a_doubling_without_a_flip_at_the_point_is_a_jump() {
+        let at = |x: f64| {
+            if x < 0.3 {
+                let mut s = side("period-1", 1, "no-impact", Some((-0.9, 0.0)));
+                s.flip = Some(-0.9);
+                s
+            } else {
+                side("period-2", 2, "no-impact", Some((0.13, 0.0)))
+            }
+        };
+        let mut loc = Locator::new(0.2, at(0.2), 0.4, at(0.4), 1e-6).expect("a change");
+        assert_eq!(loc.kind, Kind::PeriodDoubling, "the grid type");
+        while let Some(x) = loc.next() {
+            loc.feed(x, at(x));
+        }
+        assert!(loc.width() <= 1e-6 && (loc.point() - 0.3).abs() < 1e-6, "{loc:?}");
+        assert_eq!(loc.final_kind(), Kind::Jump);
+        assert_eq!(loc.mu().map(|m| m.0), Some(-0.9), "the flip of the end nearest the point");
     }
 
     /// A period-2 orbit whose complex pair crosses the circle at x* = 0.3 (|μ| = 1 + s + 2s²,
