@@ -30,6 +30,22 @@ fn bifurcations_json(dir: &Path) -> Vec<serde_json::Value> {
         .clone()
 }
 
+/// The one row of `rows` that `keep` keeps whose ω_h is within `radius` of `at` (asserted).
+fn one_near(
+    rows: &[serde_json::Value],
+    keep: impl Fn(&serde_json::Value) -> bool,
+    at: f64,
+    radius: f64,
+) -> &serde_json::Value {
+    let near: Vec<&serde_json::Value> = rows
+        .iter()
+        .filter(|r| keep(r))
+        .filter(|r| (r["omega"].as_f64().unwrap() - at).abs() < radius)
+        .collect();
+    assert_eq!(near.len(), 1, "one change within {radius} of {at}: {rows:#?}");
+    near[0]
+}
+
 #[test]
 fn the_first_period_doubling_is_located_typed_and_the_same_at_one_and_two_threads() {
     let dir = scratch("bifurcations-pd");
@@ -332,13 +348,7 @@ fn the_jumps_at_the_ends_of_the_hysteresis_loop_are_folds() {
     sweep_ok(&file, &out, &[]);
     let rows = bifurcations_json(&out);
     for (direction, fold) in [("up", 1.207390), ("down", 1.179479)] {
-        let near: Vec<&serde_json::Value> = rows
-            .iter()
-            .filter(|r| r["direction"] == direction)
-            .filter(|r| (r["omega"].as_f64().unwrap() - fold).abs() < 1e-3)
-            .collect();
-        assert_eq!(near.len(), 1, "one change near the {direction} fold {fold}: {rows:#?}");
-        let r = near[0];
+        let r = one_near(&rows, |r| r["direction"] == direction, fold, 1e-3);
         assert_eq!(r["type"], "fold", "{r}");
         assert_eq!(r["from_class"], "period-2", "{r}");
         assert_eq!(r["to_class"], "period-2", "another period-2 orbit: {r}");
@@ -376,10 +386,7 @@ fn the_down_chain_leaves_the_period_2_branch_at_its_fold_not_at_a_doubling() {
     let out = dir.join("out");
     sweep_ok(&file, &out, &[]);
     let rows = bifurcations_json(&out);
-    let near: Vec<&serde_json::Value> =
-        rows.iter().filter(|r| (r["omega"].as_f64().unwrap() - 1.157332).abs() < 2e-3).collect();
-    assert_eq!(near.len(), 1, "one change near 1.1573: {rows:#?}");
-    let r = near[0];
+    let r = one_near(&rows, |_| true, 1.157332, 2e-3);
     assert_eq!(r["type"], "fold", "{r}");
     assert_eq!(
         (r["from_class"].as_str(), r["to_class"].as_str()),
@@ -432,13 +439,7 @@ fn the_late_period_doublings_of_the_default_sweep_are_located() {
         let out = dir.join(format!("w{start}"));
         sweep_ok(&file, &out, &[]);
         let rows = bifurcations_json(&out);
-        let near: Vec<&serde_json::Value> = rows
-            .iter()
-            .filter(|r| r["trials"].as_u64() > Some(0))
-            .filter(|r| (r["omega"].as_f64().unwrap() - pd).abs() < 5e-3)
-            .collect();
-        assert_eq!(near.len(), 1, "one located change near {pd}: {rows:#?}");
-        let r = near[0];
+        let r = one_near(&rows, |r| r["trials"].as_u64() > Some(0), pd, 5e-3);
         assert_eq!(r["type"], "period-doubling", "{r}");
         assert_eq!((r["from_class"].as_str(), r["to_class"].as_str()), (Some(from), Some(to)));
         let (lo, hi, w) =
@@ -474,10 +475,7 @@ fn the_torus_of_the_up_chain_is_born_and_ends_at_neimark_sacker_points() {
     for (ns, from, to) in
         [(1.201272, "period-2", "quasi-periodic"), (1.205152, "quasi-periodic", "period-2")]
     {
-        let near: Vec<&serde_json::Value> =
-            rows.iter().filter(|r| (r["omega"].as_f64().unwrap() - ns).abs() < 5e-4).collect();
-        assert_eq!(near.len(), 1, "one change near {ns}: {rows:#?}");
-        let r = near[0];
+        let r = one_near(&rows, |_| true, ns, 5e-4);
         assert_eq!(r["type"], "neimark-sacker", "{r}");
         assert_eq!((r["from_class"].as_str(), r["to_class"].as_str()), (Some(from), Some(to)));
         let w = r["omega"].as_f64().unwrap();

@@ -1006,8 +1006,9 @@ impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
             let periods = self.section_periods();
             self.exponent_after_window(route, tangent, k_end, warm, &periods, found);
             found.assessment = self.assess(&periods, found, ws);
-            self.collapse_floquet(route, tangent, k_end, found);
             if found.assessment.settled || k_end > u64::from(cap) {
+                // Only the last window's multipliers reach the response.
+                self.collapse_floquet(route, tangent, k_end, found);
                 break;
             }
             self.k0 = k_end;

@@ -19,7 +19,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use facegear_core::analysis::bifurcation::{
-    classify, fold_jump, Crossing, Kind, Locator, Side, TestFunction,
+    classify, doubled_before, fold_jump, Crossing, Kind, Locator, Side, TestFunction,
 };
 use facegear_core::model::State;
 use facegear_core::response::ResponseConfig;
@@ -262,38 +262,29 @@ fn locate_pair(
     }
     let mut ws = Workspace::new(&plan.solver);
     let (from_end, to_end) = (pair.from_end.as_ref(), pair.to_end.as_ref());
-    match test {
-        TestFunction::Flip { n } => {
-            from.flip =
-                multiplier_at(plan, &job, from_end, n, Crossing::Flip, &mut ws).map(|m| m.0);
-            to.flip = multiplier_at(plan, &to_job, to_end, n, Crossing::Flip, &mut ws).map(|m| m.0);
-            if let (Some(a), Some(b)) = (from.flip, to.flip) {
-                if from.period() == n && a < -1.0 && b < -1.0 {
-                    // The period-n orbit had doubled before the pair (its flip multiplier is
-                    // below −1 at both ends): the chain is leaving it slowly, no doubling here.
-                    stats.nanos.fetch_add(started.elapsed().as_nanos() as u64, Ordering::Relaxed);
-                    return None;
-                }
-            }
-        }
-        TestFunction::Torus { n } => {
-            from.torus = multiplier_at(plan, &job, from_end, n, Crossing::Torus, &mut ws);
-            to.torus = multiplier_at(plan, &to_job, to_end, n, Crossing::Torus, &mut ws);
-        }
-        _ => {}
+    if let Some((which, n)) = test.crossing() {
+        from.refine(which, multiplier_at(plan, &job, from_end, n, which, &mut ws));
+        to.refine(which, multiplier_at(plan, &to_job, to_end, n, which, &mut ws));
+    }
+    if doubled_before(&from, &to) {
+        // No doubling between the pair: the chain is leaving an orbit that doubled before it.
+        stats.nanos.fetch_add(started.elapsed().as_nanos() as u64, Ordering::Relaxed);
+        return None;
     }
     // A jump to another orbit of the same period: a fold if the from-orbit's real multiplier
     // nearest +1 is near +1 at the located point (each trial refines its orbit by Newton).
     let fold = fold_jump(&from, &to).then_some(from.period());
     if let Some(n) = fold {
-        from.fold = multiplier_at(plan, &job, from_end, n, Crossing::Fold, &mut ws).map(|m| m.0);
+        from.refine(
+            Crossing::Fold,
+            multiplier_at(plan, &job, from_end, n, Crossing::Fold, &mut ws),
+        );
     }
     let mut loc = Locator::new(x_from, from, x_to, to, tol)?;
     loc.max_trials = allowance.unwrap_or(0);
     // Where the side of a trial is read off Newton's orbit (the flip or fold multiplier), the
     // trial needs no settled transient: its end state is Newton's start.
-    let newton = matches!(loc.test, TestFunction::Flip { .. } | TestFunction::Torus { .. })
-        || fold.is_some();
+    let newton = loc.test.crossing().is_some() || fold.is_some();
     let fixed = ResponseConfig { max_transient_periods: Some(cfg.transient_periods), ..*cfg };
     let cfg = if newton { &fixed } else { cfg };
     while let Some(x) = loc.next() {
@@ -378,15 +369,9 @@ fn trial(
                 .ok()
                 .flatten()
             };
-            if let (Some(n), true) = (fold, ok) {
-                side.fold = refined(Crossing::Fold, n, ws).map(|m| m.0);
-            }
-            match (test, ok) {
-                (TestFunction::Flip { n }, true) => {
-                    side.flip = refined(Crossing::Flip, n, ws).map(|m| m.0)
-                }
-                (TestFunction::Torus { n }, true) => side.torus = refined(Crossing::Torus, n, ws),
-                _ => {}
+            let crossings = fold.map(|n| (Crossing::Fold, n)).into_iter().chain(test.crossing());
+            for (which, n) in crossings.filter(|_| ok) {
+                side.refine(which, refined(which, n, ws));
             }
             side
         }

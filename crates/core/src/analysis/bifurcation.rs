@@ -36,6 +36,11 @@ pub const FLIP_NEAR: f64 = 0.05;
 /// A real multiplier: `|Im μ| ≤ REAL_TOL · |μ|`.
 pub const REAL_TOL: f64 = 1e-7;
 
+/// The multiplier `re + i im` is real (within [`REAL_TOL`]).
+fn is_real(re: f64, im: f64) -> bool {
+    im.abs() <= REAL_TOL * re.hypot(im).max(f64::MIN_POSITIVE)
+}
+
 /// A jump between periodic classes is a `fold` when the from-side's critical multiplier is real,
 /// positive and at least this (the orbit was losing stability through +1).
 pub const FOLD_APPROACH: f64 = 0.5;
@@ -230,6 +235,16 @@ impl Side {
             .or(self.mu.filter(|&(re, _)| re > 0.0 && self.mu_real() == Some(true)).map(|m| m.0))
     }
 
+    /// Records the Newton-refined orbit's multiplier `m` of kind `which` ([`orbit_multiplier`]):
+    /// [`Side::flip`], [`Side::fold`] (their real parts) or [`Side::torus`].
+    pub fn refine(&mut self, which: Crossing, m: Option<(f64, f64)>) {
+        match which {
+            Crossing::Flip => self.flip = m.map(|m| m.0),
+            Crossing::Fold => self.fold = m.map(|m| m.0),
+            Crossing::Torus => self.torus = m,
+        }
+    }
+
     /// The period (0 when not periodic).
     pub fn period(&self) -> u32 {
         match self.regime {
@@ -245,7 +260,7 @@ impl Side {
 
     /// The critical multiplier is real (within [`REAL_TOL`]).
     pub fn mu_real(&self) -> Option<bool> {
-        self.mu.map(|(re, im)| im.abs() <= REAL_TOL * re.hypot(im).max(f64::MIN_POSITIVE))
+        self.mu.map(|(re, im)| is_real(re, im))
     }
 
     /// Same class and contact class.
@@ -331,6 +346,18 @@ pub fn fold_jump(from: &Side, to: &Side) -> bool {
     from.jumped(to) || (to.period() > 0 && from.period() == 2 * to.period() && no_flip)
 }
 
+/// The period-n orbit doubled before the pair: the from-side is on period n, the to-side on
+/// n or 2n, and the period-n flip multipliers ([`Side::flip`], Newton-refined at both ends) are
+/// both below −1. The chain is only leaving that orbit slowly, and no doubling lies between
+/// them (`hysteresis.toml`'s up chain had a second "doubling" at 2.0200, one grid step after
+/// 2.019494).
+pub fn doubled_before(from: &Side, to: &Side) -> bool {
+    let n = from.period();
+    n > 0
+        && (to.period() == n || to.period() == 2 * n)
+        && matches!((from.flip, to.flip), (Some(a), Some(b)) if a < -1.0 && b < -1.0)
+}
+
 /// How a location's test function is read off a trial.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum TestFunction {
@@ -359,6 +386,16 @@ pub enum TestFunction {
 }
 
 impl TestFunction {
+    /// The multiplier of the Newton-refined orbit this test function reads, and the orbit's
+    /// period (`None`: it reads the responses' own multipliers or classes).
+    pub fn crossing(self) -> Option<(Crossing, u32)> {
+        match self {
+            TestFunction::Flip { n } => Some((Crossing::Flip, n)),
+            TestFunction::Torus { n } => Some((Crossing::Torus, n)),
+            TestFunction::Modulus | TestFunction::Class => None,
+        }
+    }
+
     /// The test function for a change of type `kind` from `from` to `to`.
     pub fn for_change(kind: Kind, from: &Side, to: &Side) -> TestFunction {
         match (kind, from.regime, to.regime) {
@@ -663,6 +700,14 @@ impl Locator {
         fold_jump(&self.from, &self.to)
     }
 
+    /// The bracket's ends, the one nearer the located point first.
+    fn ends_nearest_point(&self) -> [&End; 2] {
+        let p = self.point();
+        let mut ends = [&self.lo, &self.hi];
+        ends.sort_by(|a, b| (a.x - p).abs().total_cmp(&(b.x - p).abs()));
+        ends
+    }
+
     /// The critical multiplier at the located point: at a fold between orbits of one period
     /// the from-end's real multiplier nearest +1 ([`Side::fold`]); at a period doubling the
     /// flip multiplier of the end nearest the point, else the real multiplier of the end on the
@@ -675,18 +720,12 @@ impl Locator {
             }
         }
         if let TestFunction::Torus { .. } = self.test {
-            let p = self.point();
-            let mut ends = [&self.lo, &self.hi];
-            ends.sort_by(|a, b| (a.x - p).abs().total_cmp(&(b.x - p).abs()));
-            if let Some(m) = ends.iter().find_map(|e| e.side.torus) {
+            if let Some(m) = self.ends_nearest_point().iter().find_map(|e| e.side.torus) {
                 return Some(m);
             }
         }
         if let TestFunction::Flip { n } = self.test {
-            let p = self.point();
-            let mut ends = [&self.lo, &self.hi];
-            ends.sort_by(|a, b| (a.x - p).abs().total_cmp(&(b.x - p).abs()));
-            if let Some(m) = ends.iter().find_map(|e| e.side.flip) {
+            if let Some(m) = self.ends_nearest_point().iter().find_map(|e| e.side.flip) {
                 return Some((m, 0.0));
             }
             // Else the period-n end's own multiplier, if real; the period-2n orbit's critical
@@ -711,7 +750,7 @@ pub enum Crossing {
     /// Newton converges only where the orbit exists (ill-conditioned within the tolerance of
     /// the point): beyond it, `None`.
     Fold,
-    /// The modulus of the complex pair nearest the unit circle (a Neimark–Sacker point).
+    /// The complex pair nearest the unit circle (a Neimark–Sacker point).
     /// `Φ − I` is regular there too: past the point Newton finds the orbit inside the torus.
     Torus,
 }
@@ -736,8 +775,7 @@ where
     let (_, m) = shooter.newton(sys, x, n, 1e-10, 8).ok()?;
     let phi = nalgebra::DMatrix::from_iterator(N, N, m.monodromy.iter().copied());
     let eig = phi.complex_eigenvalues();
-    let real =
-        |c: &&nalgebra::Complex<f64>| c.im.abs() <= REAL_TOL * c.norm().max(f64::MIN_POSITIVE);
+    let real = |c: &&nalgebra::Complex<f64>| is_real(c.re, c.im);
     let nearest = |target: f64| {
         eig.iter()
             .filter(real)
@@ -819,6 +857,24 @@ mod tests {
         assert!(loc.trials <= 12, "{} trials", loc.trials);
         let (re, _) = loc.mu().expect("mu");
         assert!((re + 1.0).abs() < 1e-8, "{re}");
+    }
+
+    /// After its doubling the period-1 orbit's flip multiplier is below −1 at both ends of a
+    /// period-1 → period-2 pair: no doubling between them. One end above −1 (or no flip) is a
+    /// doubling to locate; a 2 → 1 pair is not this case.
+    #[test]
+    fn a_pair_past_the_doubling_has_none_between() {
+        let with_flip = |class: &str, n: u32, flip: Option<f64>| {
+            let mut s = side(class, n, "no-impact", None);
+            s.flip = flip;
+            s
+        };
+        let p1 = |f| with_flip("period-1", 1, f);
+        let p2 = |f| with_flip("period-2", 2, f);
+        assert!(doubled_before(&p1(Some(-1.00003)), &p2(Some(-1.0008))));
+        assert!(!doubled_before(&p1(Some(-0.9992)), &p2(Some(-1.0008))));
+        assert!(!doubled_before(&p1(None), &p2(Some(-1.0008))));
+        assert!(!doubled_before(&p2(Some(-1.1)), &p1(Some(-1.1))));
     }
 
     /// A period-1 → period-2 change whose trials never give a flip multiplier near −1 (the

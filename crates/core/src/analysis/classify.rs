@@ -295,8 +295,7 @@ pub fn classify(ev: &Evidence, cfg: &ClassifyConfig) -> Classification {
         // Positive beyond its error, below chaos_lle, and nothing else says chaos: a set that
         // expands steadily yet looks regular.
         Some(l)
-            if l > 0.0
-                && ev.lle_err.is_some()
+            if ev.lle_err.is_some()
                 && l > cfg.lle_z * err
                 && !(k_says_chaos || spectrum_says_chaos) =>
         {
