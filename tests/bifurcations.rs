@@ -337,8 +337,8 @@ fn fold_sweep() -> String {
 
 /// issue 15 must-show: the jumps at the ends of the hysteresis loop are typed `fold`, from the
 /// from-branch's real multiplier nearest +1 at the located point, and located within 1e-5 of
-/// the continuation's folds of the period-2 branch (1.207390 up, 1.179479 down: README,
-/// "Continuation of periodic orbits").
+/// the continuation's folds of the period-2 branch (1.207390 up, 1.179479 down:
+/// docs/guide/continuation.md, "Branch switching at period doublings").
 #[test]
 fn the_jumps_at_the_ends_of_the_hysteresis_loop_are_folds() {
     let dir = scratch("bifurcations-folds");
@@ -419,8 +419,9 @@ record_periods = 64
 
 /// issue 15: the default sweep's later period doublings, where the jobs next to the point
 /// settle slowly (the period-1 orbit's flip multiplier near −1 for hundreds of periods), are
-/// located to 1e-6 and typed, each within 1e-5 of the continuation's (README, "Continuation
-/// of periodic orbits": 2.01949, 2.18176, 2.33609, 2.43267), with |μ + 1| ≤ 1e-3. Before, the
+/// located to 1e-6 and typed, each within 1e-5 of the continuation's
+/// (docs/guide/continuation.md: 2.01949, 2.18176, 2.33609, 2.43267), with |μ + 1| ≤ 1e-3.
+/// Before, the
 /// job after 2.18176 and 2.43267 was `period-2` (a decaying alternation about the period-1
 /// orbit, settled), so the doubling was bisected in the wrong pair and came out `unresolved`;
 /// the job after 2.33609 was `quasi-periodic` (the chain leaving the period-1 orbit, |μ| ≈
@@ -462,7 +463,8 @@ fn ns_sweep() -> String {
 /// period-2 orbit for a torus and comes back: both are `neimark-sacker`, located where the
 /// complex pair of the period-2 orbit (refined by Newton at each trial) crosses the circle,
 /// |μ| = 1 ± 1e-4 with Im μ ≠ 0, within 1e-5 of the continuation's pair (1.201272, 1.205152:
-/// README, "Branch switching"). Before, the first was typed `period-doubling` at 1.2011812
+/// docs/guide/continuation.md, "Branch switching at period doublings"). Before, the first was
+/// typed `period-doubling` at 1.2011812
 /// (a trial by the point read as period-1) and the second was 1.9e-4 off.
 #[test]
 fn the_torus_of_the_up_chain_is_born_and_ends_at_neimark_sacker_points() {

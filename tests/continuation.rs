@@ -101,7 +101,8 @@ fn read_table(path: &Path, described: bool) -> Vec<Row> {
     rows
 }
 
-/// docs/interface.md "Continuation": the columns of `branches/*.parquet`, in order (then `message`,
+/// docs/reference/datasets.md "A continuation dataset": the columns of `branches/*.parquet`, in
+/// order (then `message`,
 /// an extension).
 const CONTRACT_COLUMNS: [&str; 27] = [
     "branch", "parent", "point", "omega", "backlash", "period", "stable", "mu_re", "mu_im",

@@ -1,4 +1,4 @@
-"""Reads a facegear dataset with pyarrow, polars and DuckDB exactly as docs/interface.md promises.
+"""Reads a facegear dataset with pyarrow, polars and DuckDB exactly as docs/reference/datasets.md promises.
 
 Usage: python3 tests/readers.py DATASET_DIR
 """

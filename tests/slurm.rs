@@ -1,4 +1,4 @@
-//! Cluster sweeps (docs/cluster.md): the scripts `facegear slurm` writes, run on a real
+//! Cluster sweeps (docs/guide/cluster.md): the scripts `facegear slurm` writes, run on a real
 //! single-node Slurm started here (munged, slurmctld, slurmd from `tests/slurm/`), with one array
 //! task requeued mid-run; and the shard and merge rules, which need no Slurm.
 

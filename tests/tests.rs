@@ -8,6 +8,7 @@ mod basins;
 mod bifurcations;
 mod common;
 mod continuation;
+mod docs;
 mod figures;
 mod properties;
 mod reliability;

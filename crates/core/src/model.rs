@@ -10,7 +10,7 @@ use crate::systems::{deadzone_boundary, deadzone_excursion, deadzone_neighbour, 
 /// The 12-state vector `[y1, z1, y2, z2, x2, lam, dy1, dz1, dy2, dz2, dx2, dlam]`.
 pub type State = Vector<12>;
 
-/// State names in state-vector order (docs/interface.md: `lam`, never `lambda`).
+/// State names in state-vector order (docs/reference/datasets.md: `lam`, never `lambda`).
 pub const STATE_NAMES: [&str; 12] =
     ["y1", "z1", "y2", "z2", "x2", "lam", "dy1", "dz1", "dy2", "dz2", "dx2", "dlam"];
 
@@ -276,7 +276,7 @@ impl FaceGear {
         b.abs().max(self.static_equilibrium()[LAM].abs())
     }
 
-    /// The box seeded starts are drawn from (README "Coexisting attractors"), as centre and
+    /// The box seeded starts are drawn from (docs/guide/attractors.md), as centre and
     /// half-widths: centred on the static equilibrium; λ within `±` [`Self::attractor_scale`],
     /// each support coordinate within `±` its static deflection, and every velocity within `±`
     /// ω_h times its coordinate's half-width (a harmonic motion of that amplitude at the mesh

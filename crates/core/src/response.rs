@@ -42,7 +42,7 @@ pub struct ResponseConfig {
     pub record_periods: u32,
     /// Longest transient (periods): a window whose section is still converging becomes
     /// transient and another window is recorded, until one is settled or the next would start
-    /// past this (README "Settled transients"). `None`: `transient_periods` (fixed transient).
+    /// past this (docs/guide/settling.md). `None`: `transient_periods` (fixed transient).
     pub max_transient_periods: Option<u32>,
     /// Uniform samples per period in the recorded window (default 64).
     pub samples_per_period: u32,
@@ -261,7 +261,7 @@ pub struct Response<const N: usize> {
     pub lle_method: Option<LyapunovMethod>,
     /// The Floquet multipliers of the orbit, for a `period-n` class (None otherwise).
     pub floquet: Option<Floquet>,
-    /// The window was on its attractor (README "Settled transients"); `false` only when the
+    /// The window was on its attractor (docs/guide/settling.md); `false` only when the
     /// cap `max_transient_periods` was reached first; None when the run did not complete.
     pub settled: Option<bool>,
     /// Periods discarded before the window (`first_section`).
@@ -369,7 +369,7 @@ struct Recording<const N: usize> {
     lam_max: f64,
     lam_sq: f64,
     size_seen: f64,
-    /// λ statistics and the peak mesh force (docs/interface.md "Gear-dynamics outputs").
+    /// λ statistics and the peak mesh force (docs/reference/datasets.md "Summary").
     load: crate::analysis::LoadAccumulator,
 }
 
@@ -505,12 +505,12 @@ fn block_error(blocks: &[f64]) -> Option<f64> {
 /// A Benettin exponent over a window and its block exponents.
 type Exponent = (f64, Vec<f64>);
 
-/// Most windows pooled for an undecided class (README "Settled transients"): four windows halve
+/// Most windows pooled for an undecided class (docs/guide/settling.md): four windows halve
 /// one window's error; a class still undecided then stands, flagged `disagreement`.
 pub const POOL_WINDOWS: usize = 4;
 
-/// The Benettin estimates of consecutive non-periodic windows on one stationary set (README
-/// "Settled transients"): where one window leaves the exponent within its error of zero, the
+/// The Benettin estimates of consecutive non-periodic windows on one stationary set
+/// (docs/guide/settling.md): where one window leaves the exponent within its error of zero, the
 /// windows after it are pooled with it — the mean of the window exponents, the standard error
 /// of all their blocks — until the pooled exponent decides or the cap is reached.
 #[derive(Debug, Default)]
@@ -896,7 +896,7 @@ impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
     }
 }
 
-/// What the settle test concluded about one window (README "Settled transients").
+/// What the settle test concluded about one window (docs/guide/settling.md).
 #[derive(Debug, Clone, PartialEq)]
 struct Assessment {
     /// The section's period after the remaining-drift check (None: not periodic).
@@ -1224,7 +1224,7 @@ impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
         }
     }
 
-    /// The settle test of the window just recorded (README "Settled transients"): a strict
+    /// The settle test of the window just recorded (docs/guide/settling.md): a strict
     /// period whose remaining drift is within the section tolerance, or a non-periodic section
     /// that is neither loosely periodic, nor contracting, nor drifting.
     fn assess(

@@ -1,5 +1,5 @@
 //! `facegear basins`: the basins of attraction of one operating point in a plane of initial
-//! conditions (README "Basins of attraction").
+//! conditions (docs/guide/attractors.md).
 //!
 //! The plane is spanned by two named states; every other state starts at the static
 //! equilibrium. Its `nx × ny` cells (centres) are each one start, classified with the core's
@@ -38,8 +38,8 @@ use serde_json::{json, Value};
 /// How basin cells are told apart: the sweeps' rules, except that quasi-periodic and chaotic
 /// sets capture a cell that stays near them for 128 consecutive periods. A plane has tens of
 /// thousands of cells and a torus basin would otherwise cost each a full analysis; the price,
-/// stated in the README, is that a start in a long chaotic transient that settles elsewhere
-/// later is counted for the set (seen in sweeps near ω_h = 1.2675).
+/// stated in docs/guide/attractors.md, is that a start in a long chaotic transient that
+/// settles elsewhere later is counted for the set (seen in sweeps near ω_h = 1.2675).
 const BASIN_MATCH: MatchConfig = MatchConfig {
     rel_tol: 1e-2,
     set_rel_tol: 0.1,

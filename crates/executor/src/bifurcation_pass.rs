@@ -36,7 +36,7 @@ use crate::dataset::{self, SummaryRow};
 /// Trial jobs the pass may spend per job of the grid (and at least [`MIN_CHAIN_TRIALS`]). A
 /// trial between neighbouring chains starts from a neighbour's settled state at a nearby
 /// backlash: on `sweeps/bifurcation-map.toml` it cost 0.13 s against the 0.57 s of a chain's
-/// trial (36 trials in 4.5 s; README "Bifurcation points"), so 0.06 per job stays near a tenth
+/// trial (36 trials in 4.5 s; docs/guide/bifurcations.md), so 0.06 per job stays near a tenth
 /// of the sweep there; between independent jobs a trial costs what a job does.
 pub const PASS_TRIALS_PER_JOB: f64 = 0.06;
 

@@ -468,7 +468,8 @@ fn row_json(r: &BifurcationRow) -> serde_json::Value {
     })
 }
 
-/// The rows as an aligned text table (also the README's table, as Markdown with `|`).
+/// The rows as an aligned text table (also the tables of docs/guide/bifurcations.md, as
+/// Markdown with `|`).
 pub(crate) fn table_text(rows: &[BifurcationRow]) -> String {
     let head =
         ["axis", "direction", "omega", "backlash", "type", "from", "to", "mu", "bracket", "trials"];

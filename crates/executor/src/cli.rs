@@ -1,5 +1,5 @@
-//! The command line of the `facegear` binary (docs/interface.md: `response`, `sweep`, `plot`,
-//! `merge`,
+//! The command line of the `facegear` binary (docs/reference/commands.md: `response`, `sweep`,
+//! `plot`, `merge`,
 //! plus `slurm`). Parsing only: the commands live in their own modules.
 
 use std::path::PathBuf;
@@ -164,7 +164,7 @@ pub struct ResponseArgs {
 }
 
 /// `facegear basins`: the basins of attraction of one operating point in a plane of initial
-/// conditions (README "Basins of attraction").
+/// conditions (docs/guide/attractors.md).
 #[derive(Debug, Clone, Args)]
 pub struct BasinsArgs {
     /// Dimensionless mesh frequency ω_h.

@@ -1,5 +1,5 @@
 //! `facegear continue FILE [--out DIR] [--threads N] [--shard K/N] [--resume]`: the branches of
-//! periodic orbits of a `[continuation]` file (docs/interface.md "Continuation"), one family per
+//! periodic orbits of a `[continuation]` file (docs/guide/continuation.md), one family per
 //! backlash value, the families in parallel on a rayon pool.
 //!
 //! Everything that can be bad input — the file, the solver, every family's start orbit (it must

@@ -139,7 +139,7 @@ impl Workspace {
 }
 
 impl Workspace {
-    /// The coexisting attractors of one job (README "Coexisting attractors"): `usual`, the
+    /// The coexisting attractors of one job (docs/guide/attractors.md): `usual`, the
     /// job's response from its usual start, is attractor 0; each of `extra` is then captured
     /// early by a known attractor or analysed in full (`facegear_core::attractors`), in order.
     pub fn attractors(

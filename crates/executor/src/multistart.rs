@@ -1,4 +1,4 @@
-//! Several starts per job (`[analysis] initial_states = N`, README "Coexisting attractors"):
+//! Several starts per job (`[analysis] initial_states = N`, docs/guide/attractors.md):
 //! the starts of a job, its attractors as rows, and what they cost.
 //!
 //! Start 0 is the job's usual start (the static equilibrium, or the chain's warm start): its

@@ -279,8 +279,8 @@ fn summary_text(args: &ResponseArgs, params: &Params, backlash: f64, r: &Respons
     s
 }
 
-/// The `--json` object (docs/interface.md: at least omega, backlash, solver, class, period, lle,
-/// contact, poincare, stats).
+/// The `--json` object (docs/reference/commands.md: at least omega, backlash, solver, class,
+/// period, lle, contact, poincare, stats).
 fn report_json(
     args: &ResponseArgs,
     params: &Params,

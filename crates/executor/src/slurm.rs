@@ -1,6 +1,6 @@
 //! `facegear slurm`: writes a ready sbatch job-array script, a dependent merge job and a small
 //! submit wrapper for a sweep, or for a basins run (`facegear slurm --shards N --out DIR --
-//! basins FLAGS`; docs/cluster.md).
+//! basins FLAGS`; docs/guide/cluster.md).
 //!
 //! Three files, side by side (`NAME` is the `--script` path without `.sbatch`):
 //! - `NAME.sbatch`: the array, `--array=0-(N-1)`; task K runs

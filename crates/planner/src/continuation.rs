@@ -1,4 +1,5 @@
-//! Continuation files (docs/interface.md "Continuation"): a sweep file whose `[model]`, `[solver]`,
+//! Continuation files (docs/reference/sweep-file.md "[continuation]"): a sweep file whose
+//! `[model]`, `[solver]`,
 //! `[analysis]` and `[output]` apply, with a `[continuation]` table instead of (or beside) a
 //! `[grid]`. Parsing and the checks that need no integration; the executor checks that the start
 //! settles on the stated period before any work (exit 2 naming `continuation.period`).

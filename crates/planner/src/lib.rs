@@ -1,6 +1,6 @@
 //! facegear-planner: sweep files to plans.
 //!
-//! A sweep file (TOML, docs/interface.md "facegear sweep") names a model, a grid of operating
+//! A sweep file (TOML, docs/reference/sweep-file.md) names a model, a grid of operating
 //! points
 //! (ω_h × backlash, traversed independently or as warm-started up/down chains), solver and
 //! analysis settings and what to store. The planner parses and validates it — every error

@@ -159,8 +159,8 @@ pub const MAX_PERIOD: IntLimit =
 /// grid; no CLI flag).
 pub const LOCATE_TOL: RealLimit =
     RealLimit { key: "analysis.locate_tol", flag: "", lo: Bound::Open(0.0), hi: Bound::Unbounded };
-/// Starts per job whose attractors are told apart (no CLI flag; README "Coexisting
-/// attractors"): 1 is the one usual start.
+/// Starts per job whose attractors are told apart (no CLI flag;
+/// docs/guide/attractors.md): 1 is the one usual start.
 pub const INITIAL_STATES: IntLimit =
     IntLimit { key: "analysis.initial_states", flag: "", min: 1, max: 1024 };
 /// Seed of the seeded starts (no CLI flag).

@@ -8,7 +8,7 @@ use facegear_core::Params;
 
 use crate::fingerprint::Fnv64;
 
-/// The 12 state names in state-vector order (docs/interface.md): `lam` is λ.
+/// The 12 state names in state-vector order (docs/reference/datasets.md): `lam` is λ.
 pub const STATE_NAMES: [&str; 12] =
     ["y1", "z1", "y2", "z2", "x2", "lam", "dy1", "dz1", "dy2", "dz2", "dx2", "dlam"];
 
@@ -72,7 +72,7 @@ pub struct AnalysisSettings {
     pub locate_tol: f64,
     /// Starts per job (default 1, the usual start alone): `[analysis] initial_states`. With
     /// more, each job also runs seeded starts and tells its coexisting attractors apart
-    /// (README "Coexisting attractors").
+    /// (docs/guide/attractors.md).
     pub initial_states: u32,
     /// Seed of the seeded starts (default 0): `[analysis] seed`.
     pub seed: u64,
@@ -218,7 +218,8 @@ pub const MAX_AXIS_COLUMNS: usize = MAX_PARAM_AXES + 1;
 /// One parameter axis: a scalar parameter key (or `eps_scale`, `e_scale`) and its values.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ParamAxis {
-    /// The key: a scalar key of docs/interface.md "Parameters", `eps_scale` or `e_scale`.
+    /// The key: a scalar key of docs/reference/sweep-file.md "Parameters", `eps_scale` or
+    /// `e_scale`.
     pub key: &'static str,
     /// Its values, ascending.
     pub values: Vec<f64>,

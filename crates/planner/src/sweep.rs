@@ -1,4 +1,4 @@
-//! Sweep files (docs/interface.md, "facegear sweep"): parsing, validation (every error names the
+//! Sweep files (docs/reference/sweep-file.md): parsing, validation (every error names the
 //! key
 //! and the line) and resolution into a [`Plan`].
 

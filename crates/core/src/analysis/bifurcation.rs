@@ -70,7 +70,7 @@ pub const FOLD_NEAR: f64 = 0.9;
 /// Most trials one location takes before it gives up (`unresolved`).
 pub const MAX_TRIALS: u32 = 60;
 
-/// The type of a located change (docs/interface.md "Bifurcations", column `type`).
+/// The type of a located change (docs/reference/datasets.md "Bifurcations", column `type`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Kind {
     /// A real multiplier through −1: period n → 2n.

@@ -65,7 +65,7 @@ use crate::analysis::poincare::PeriodConfig;
 use crate::analysis::spectrum::SpectrumConfig;
 use crate::analysis::zero_one::ZeroOneConfig;
 
-/// Class of a response (dataset column `class`, docs/interface.md).
+/// Class of a response (dataset column `class`, docs/reference/datasets.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum ResponseClass {
     /// Periodic with `n` forcing periods (`period-n`).
@@ -194,7 +194,7 @@ pub struct Classification {
     /// Some evidence contradicts the verdict (see the module documentation).
     pub disagreement: bool,
     /// The evidence does not yet decide, and a longer record would (`None`: decided). The
-    /// settle test keeps integrating such a window (README "Settled transients").
+    /// settle test keeps integrating such a window (docs/guide/settling.md).
     pub undecided: Option<Undecided>,
 }
 

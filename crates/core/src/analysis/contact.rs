@@ -24,7 +24,8 @@ pub enum Contact {
 }
 
 impl Contact {
-    /// The dataset value: `no-impact`, `single-sided` or `double-sided` (docs/interface.md).
+    /// The dataset value (docs/reference/datasets.md): `no-impact`, `single-sided` or
+    /// `double-sided`.
     pub fn as_str(self) -> &'static str {
         match self {
             Contact::NoImpact => "no-impact",

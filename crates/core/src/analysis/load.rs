@@ -1,4 +1,4 @@
-//! Gear-dynamics outputs of the recorded window (docs/interface.md "Gear-dynamics outputs"): the mean,
+//! Gear-dynamics outputs of the recorded window (docs/reference/datasets.md "Summary"): the mean,
 //! dynamic RMS and peak-to-peak of the transmission error λ, and the dynamic load factor.
 //!
 //! With docs/model.md's scaling the dimensionless mesh force is `G = 2 ζ_m λ' + κ(τ) g(λ)` and the

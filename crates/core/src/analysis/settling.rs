@@ -1,4 +1,4 @@
-//! The settle test's measures of one recorded window (README "Settled transients"): how far a
+//! The settle test's measures of one recorded window (docs/guide/settling.md): how far a
 //! periodic section still is from its orbit, whether a non-periodic section is stationary, and
 //! which shorter period a converging section may still collapse to. The driver
 //! (`response.rs`) combines them into its verdict.

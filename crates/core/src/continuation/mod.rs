@@ -94,7 +94,7 @@ impl<const N: usize, S: ForcedSystem<N>, G: Fn(f64) -> S> Family<N> for FnFamily
     }
 }
 
-/// The special points of a branch (docs/interface.md "Continuation", column `label`).
+/// The special points of a branch (docs/reference/datasets.md, column `label`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Label {
     /// A multiplier through +1 where the parameter turns.

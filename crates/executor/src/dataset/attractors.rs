@@ -1,5 +1,5 @@
 //! The coexisting-attractor table, `DIR/attractors/part-<prefix>-<seq>.parquet`
-//! (docs/interface.md "Coexisting attractors"): one row per distinct attractor of a job of a
+//! (docs/reference/datasets.md "Attractors"): one row per distinct attractor of a job of a
 //! multi-start sweep (`[analysis] initial_states > 1`), a side part ([`super::side`]) of the
 //! summary part holding the job. Attractor 0 is the one the job's summary row describes.
 

@@ -1,4 +1,4 @@
-//! The two tables of a basins dataset (`facegear basins`, docs/interface.md "Coexisting attractors"):
+//! The two tables of a basins dataset (`facegear basins`, docs/reference/datasets.md):
 //!
 //! ```text
 //! DIR/manifest.json        what the plane is, every resolved setting, version, git revision

@@ -1,5 +1,5 @@
 //! The located-bifurcation table, `DIR/bifurcations/part-<prefix>-<seq>.parquet`
-//! (docs/interface.md "Bifurcations").
+//! (docs/reference/datasets.md "Bifurcations").
 //!
 //! A bifurcation part is a side part ([`super::side`]): the rows located in the units of the
 //! summary part of the same name, committed, repaired and merged with it.

@@ -1,4 +1,4 @@
-//! The branches table of a continuation dataset (docs/interface.md "Continuation"): one row per point
+//! The branches table of a continuation dataset (docs/reference/datasets.md): one row per point
 //! of a branch of periodic orbits.
 //!
 //! Layout of a continuation dataset directory `DIR`:

@@ -6,7 +6,7 @@
 //! (the trial jobs between neighbouring chains along backlash start from the lower neighbour's
 //! final state, and the flip multipliers of both neighbours are computed from theirs): with it
 //! in the dataset, that location is a function of the committed rows alone, so it can run once
-//! both neighbours are committed, in whichever process sees both (docs/interface.md
+//! both neighbours are committed, in whichever process sees both (docs/reference/datasets.md
 //! "Bifurcations").
 
 use std::collections::HashMap;

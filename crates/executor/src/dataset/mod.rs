@@ -1,4 +1,4 @@
-//! The sweep dataset: one sweep's output directory (docs/interface.md "Dataset").
+//! The sweep dataset: one sweep's output directory (docs/reference/datasets.md).
 //!
 //! Layout of a dataset directory `DIR`:
 //!

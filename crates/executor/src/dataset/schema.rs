@@ -1,4 +1,4 @@
-//! Row types and Arrow schemas of the two tables (docs/interface.md "Dataset").
+//! Row types and Arrow schemas of the two tables (docs/reference/datasets.md).
 
 use std::path::Path;
 use std::sync::Arc;
@@ -93,7 +93,7 @@ macro_rules! col {
 }
 
 /// The summary columns, in order: the one list (schema, writer, reader and the field metadata
-/// `description` / `unit` all come from it). The first fifteen are the contract's (docs/interface.md); `Opt*`
+/// `description` / `unit` all come from it). The first fifteen are the contract's (docs/reference/datasets.md); `Opt*`
 /// columns are nullable (a missing number is null, never NaN). Adding a column: a field in
 /// [`SummaryRow`] and a line here.
 pub(crate) const SUMMARY_COLUMNS: &[Column] = &[

@@ -1,6 +1,7 @@
-//! Attractor tracks of a multi-start dataset, `DIR/attractor_tracks.parquet` (docs/interface.md
-//! "Coexisting attractors"): for each row of the attractor table, the id of the attractor
-//! across the grid ([`facegear_core::attractors::tracks`]), matched between neighbouring jobs of
+//! Attractor tracks of a multi-start dataset, `DIR/attractor_tracks.parquet`
+//! (docs/reference/datasets.md "Attractors"): for each row of the attractor table, the id of
+//! the attractor across the grid ([`facegear_core::attractors::tracks`]), matched between
+//! neighbouring jobs of
 //! each line along the chained axis (ω_h unless `[grid] chain` names another).
 //!
 //! The file is derived: a function of the committed summary and attractor tables and the

@@ -63,7 +63,7 @@ pub struct ResponseFigure {
     /// Half backlash b in λ units: shown in the title and as dashed lines at λ = ±b on panels
     /// (a), (d), (e). `None` for the polynomial model.
     pub backlash: Option<f64>,
-    /// Solution class (docs/interface.md `class`), shown in the title.
+    /// Solution class (docs/reference/datasets.md `class`), shown in the title.
     pub class: String,
     /// Largest Lyapunov exponent, shown in the title when given.
     pub lle: Option<f64>,
@@ -95,7 +95,7 @@ pub struct ResponseFigure {
 pub struct BifurcationJob {
     /// The job's value of the chain axis.
     pub x: f64,
-    /// The job's class (docs/interface.md `class`): the colour of its points.
+    /// The job's class (docs/reference/datasets.md `class`): the colour of its points.
     pub class: String,
     /// The plotted state of its recorded Poincaré points.
     pub values: Vec<f64>,

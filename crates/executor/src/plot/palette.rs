@@ -1,4 +1,5 @@
-//! The fixed palettes shared by every figure: docs/interface.md `class` and `contact` values.
+//! The fixed palettes shared by every figure: docs/reference/datasets.md `class` and `contact`
+//! values.
 
 /// An RGB colour.
 pub type Rgb = [u8; 3];
@@ -75,7 +76,7 @@ pub fn legend_classes<'a>(classes: impl IntoIterator<Item = &'a str>) -> Vec<(St
     rows
 }
 
-/// The contact regimes in legend order with their colours (docs/interface.md `contact`).
+/// The contact regimes in legend order with their colours (docs/reference/datasets.md `contact`).
 const CONTACTS: [(&str, Rgb); 3] = [
     ("no-impact", [166, 206, 227]),
     ("single-sided", [253, 174, 97]),
