@@ -356,6 +356,8 @@ fn run_page(root: &Path, page: &Path) -> (usize, Vec<String>) {
                 .args(["-c", &cmd])
                 .current_dir(&dir)
                 .env("PATH", &path)
+                .env_remove("SLURM_ARRAY_TASK_ID")
+                .env_remove("JOB_COMPLETION_INDEX")
                 .output()
                 .expect("spawn bash");
             if out.status.code() != Some(expect) {
