@@ -484,3 +484,53 @@ fn the_torus_of_the_up_chain_is_born_and_ends_at_neimark_sacker_points() {
         assert!((w - ns).abs() <= 1e-5, "located {w} vs the continuation's {ns}: {r}");
     }
 }
+
+/// A sweep file with `sweeps/frequency-response.toml`'s solver and analysis (RK4 at 128 steps,
+/// 150 + 32 periods, no exponent) over the ω_h values `omega`, one unbroken chain `direction`.
+fn frequency_response_window(name: &str, omega: &[f64], direction: &str) -> String {
+    let list: Vec<String> = omega.iter().map(|w| w.to_string()).collect();
+    format!(
+        "name = \"{name}\"
+[grid]
+omega = [{}]
+direction = \"{direction}\"
+[solver]
+method = \"rk4\"
+steps_per_period = 128
+[analysis]
+transient_periods = 150
+record_periods = 32
+lyapunov = false
+[plan]
+segment_length = 1000
+",
+        list.join(", ")
+    )
+}
+
+/// issue 28: a down chain on the period-2 branch past the period-1 orbit's subcritical doubling
+/// (2.33609) leaves it at the branch's own fold (the continuation's 2.333189), not at the
+/// doubling: the period-2 orbit the chain is on persists (stable) past the doubling, so the
+/// doubling is not the change. Before, the row was `period-doubling` at 2.3360858 with μ = −1,
+/// the period-1 orbit's multiplier.
+#[test]
+fn a_down_chain_that_leaves_at_a_fold_is_not_given_the_other_orbits_doubling() {
+    let dir = scratch("bifurcations-subcritical");
+    let file = dir.join("sub.toml");
+    std::fs::write(&file, frequency_response_window("sub", &[2.32, 2.33, 2.34, 2.35], "down"))
+        .unwrap();
+    let out = dir.join("out");
+    sweep_ok(&file, &out, &[]);
+    let rows = bifurcations_json(&out);
+    assert!(
+        rows.iter().all(|r| r["type"] != "period-doubling"),
+        "no doubling of the chain's own orbit here: {rows:#?}"
+    );
+    let r = one_near(&rows, |r| r["to_class"] == "period-1", 2.333189, 5e-3);
+    assert_eq!(r["type"], "fold", "{r}");
+    assert_eq!(r["from_class"], "period-2", "{r}");
+    let w = r["omega"].as_f64().unwrap();
+    assert!((w - 2.333189).abs() <= 1e-5, "located {w} vs the continuation's 2.333189: {r}");
+    let mu = r["mu_re"].as_f64().expect("the period-2 orbit's multiplier nearest +1");
+    assert!((0.9..1.0 + 1e-3).contains(&mu), "mu_re {mu}: {r}");
+}

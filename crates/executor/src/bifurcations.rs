@@ -22,7 +22,8 @@ use facegear_core::analysis::bifurcation::{
     classify, doubled_before, fold_jump, Crossing, Kind, Locator, Side, TestFunction,
 };
 use facegear_core::model::State;
-use facegear_core::response::ResponseConfig;
+use facegear_core::response::{Response, ResponseConfig};
+use facegear_core::Params;
 use facegear_planner::{ChainAxis, Job, Plan};
 use rayon::prelude::*;
 use serde_json::json;
@@ -287,10 +288,10 @@ fn locate_pair(
     let newton = loc.test.crossing().is_some() || fold.is_some();
     let fixed = ResponseConfig { max_transient_periods: Some(cfg.transient_periods), ..*cfg };
     let cfg = if newton { &fixed } else { cfg };
-    while let Some(x) = loc.next() {
-        let at = axis.moved(&job, x);
-        let side = trial(plan, &at, pair.start.as_ref(), loc.test, fold, &mut ws, cfg);
-        loc.feed(x, side);
+    run_trials(plan, pair, &job, &mut loc, fold, &mut ws, cfg);
+    if let Some(past) = past_the_doubling(plan, pair, &job, &loc, &mut ws, cfg) {
+        // The chain's orbit persists past the doubling: the change is its own end.
+        loc = past;
     }
     stats.trials.fetch_add(u64::from(loc.trials), Ordering::Relaxed);
     if loc.spurious() {
@@ -332,6 +333,89 @@ fn row_of(loc: &Locator, job: &Job, pair: &Pair) -> BifurcationRow {
     }
 }
 
+/// Narrows `loc` with trial jobs until it is done (`fold`: see [`trial`]).
+fn run_trials(
+    plan: &Plan,
+    pair: &Pair,
+    job: &Job,
+    loc: &mut Locator,
+    fold: Option<u32>,
+    ws: &mut Workspace,
+    cfg: &ResponseConfig,
+) {
+    while let Some(x) = loc.next() {
+        let at = pair.axis.moved(job, x);
+        let side = trial(plan, &at, pair.start.as_ref(), loc.test, fold, ws, cfg);
+        loc.feed(x, side);
+    }
+}
+
+/// How far past a located doubling the persistence trial runs ([`past_the_doubling`]), as a
+/// fraction of the grid step (and at least ten tolerances).
+const PAST_FRACTION: f64 = 0.05;
+
+/// A period-2n → n change located at the period-n orbit's doubling is the change only when the
+/// chain's own period-2n orbit ends there (a supercritical doubling seen from the doubled
+/// orbit). One trial a little past the point, from the chain's state, tells: when Newton from
+/// its end finds a stable orbit of least period 2n there (`Workspace::orbit_persists`), the
+/// doubling is subcritical and belongs to the period-n orbit; the chain's orbit goes on to its
+/// own fold. Then the change is located between that trial and the to-job by the existence of
+/// the from-orbit ([`fold_jump`]: the period-n flip multipliers are on one side of −1 there)
+/// and typed by its multiplier nearest +1. `None`: the located doubling stands.
+fn past_the_doubling(
+    plan: &Plan,
+    pair: &Pair,
+    job: &Job,
+    loc: &Locator,
+    ws: &mut Workspace,
+    cfg: &ResponseConfig,
+) -> Option<Locator> {
+    let (n2, n) = (loc.from.period(), loc.to.period());
+    if n == 0 || n2 != 2 * n || loc.trials == 0 || loc.final_kind() != Kind::PeriodDoubling {
+        return None;
+    }
+    let (x_pd, x_from, x_to) = (loc.point(), pair.axis.of(&pair.from), pair.axis.of(&pair.to));
+    let d = (PAST_FRACTION * (x_to - x_from).abs()).max(10.0 * loc.tol);
+    let x_past = x_pd + d * (x_to - x_pd).signum();
+    if (x_past - x_pd) * (x_to - x_past) <= 0.0 {
+        return None;
+    }
+    let at = pair.axis.moved(job, x_past);
+    let (r, p) = trial_run(plan, &at, pair.start.as_ref(), ws, cfg)?;
+    let persists = catch_unwind(AssertUnwindSafe(|| {
+        ws.orbit_persists(&p, at.omega, &r.final_state, n2)
+    }))
+    .unwrap_or(false);
+    if !persists {
+        return None;
+    }
+    let side = trial_side(&r, &p, at.omega, TestFunction::Flip { n }, Some(n2), ws);
+    let mut past = Locator::new(x_past, side, x_to, loc.to.clone(), loc.tol)?;
+    if past.lo.side.period() != n2 || !past.is_fold_jump() {
+        return None;
+    }
+    past.max_trials = past.bisection_trials();
+    run_trials(plan, pair, job, &mut past, Some(n2), ws, cfg);
+    past.trials += loc.trials + 1;
+    Some(past)
+}
+
+/// A trial job's response and the parameters it ran with (`None`: it failed or panicked).
+fn trial_run(
+    plan: &Plan,
+    at: &Job,
+    start: Option<&State>,
+    ws: &mut Workspace,
+    cfg: &ResponseConfig,
+) -> Option<(Response<12>, Params)> {
+    catch_unwind(AssertUnwindSafe(|| {
+        let p = ws.job_params(&job_base(plan, at), at.backlash)?;
+        ws.run(&p, at.omega, start, cfg).map(|r| (r, p))
+    }))
+    .ok()?
+    .ok()
+}
+
 /// One trial job: `at` (a job moved inside the bracket), from `start`. A job that fails (or
 /// panics) is `unclassified`, like its summary row would be.
 /// At a period doubling (`test` is `Flip`) the trial's side also carries the flip multiplier
@@ -346,37 +430,36 @@ fn trial(
     ws: &mut Workspace,
     cfg: &ResponseConfig,
 ) -> Side {
-    let omega = at.omega;
-    let outcome = catch_unwind(AssertUnwindSafe(|| {
-        let p = ws.job_params(&job_base(plan, at), at.backlash)?;
-        ws.run(&p, omega, start, cfg).map(|r| (r, p))
-    }));
-    match outcome {
-        Ok(Ok((r, p))) => {
-            let (class, period, contact, _) = job_class(&r);
-            let ok = r.status.as_str() == "ok";
-            let mu = if r.status.as_str() == "failed" {
-                None
-            } else {
-                r.floquet.as_ref().and_then(|f| f.critical())
-            };
-            let mut side =
-                Side::new(&class, period, &contact, mu).with_size(r.load.lam_pp, r.load.lam_mean);
-            let refined = |which, n, ws: &mut Workspace| {
-                catch_unwind(AssertUnwindSafe(|| {
-                    ws.orbit_multiplier(&p, omega, &r.final_state, n, which)
-                }))
-                .ok()
-                .flatten()
-            };
-            let crossings = fold.map(|n| (Crossing::Fold, n)).into_iter().chain(test.crossing());
-            for (which, n) in crossings.filter(|_| ok) {
-                side.refine(which, refined(which, n, ws));
-            }
-            side
-        }
-        _ => Side::new("unclassified", 0, crate::job::CONTACT_UNCLASSIFIED, None),
+    match trial_run(plan, at, start, ws, cfg) {
+        Some((r, p)) => trial_side(&r, &p, at.omega, test, fold, ws),
+        None => Side::new("unclassified", 0, crate::job::CONTACT_UNCLASSIFIED, None),
     }
+}
+
+/// The side of a trial's response `r` at `omega` (see [`trial`]).
+fn trial_side(
+    r: &Response<12>,
+    p: &Params,
+    omega: f64,
+    test: TestFunction,
+    fold: Option<u32>,
+    ws: &mut Workspace,
+) -> Side {
+    let (class, period, contact, _) = job_class(r);
+    let ok = r.status.as_str() == "ok";
+    let mu =
+        if r.status.as_str() == "failed" { None } else { r.floquet.as_ref().and_then(|f| f.critical()) };
+    let mut side = Side::new(&class, period, &contact, mu).with_size(r.load.lam_pp, r.load.lam_mean);
+    let refined = |which, n, ws: &mut Workspace| {
+        catch_unwind(AssertUnwindSafe(|| ws.orbit_multiplier(p, omega, &r.final_state, n, which)))
+            .ok()
+            .flatten()
+    };
+    let crossings = fold.map(|n| (Crossing::Fold, n)).into_iter().chain(test.crossing());
+    for (which, n) in crossings.filter(|_| ok) {
+        side.refine(which, refined(which, n, ws));
+    }
+    side
 }
 
 /// The multiplier `which` of the period-n orbit nearest `x` at job `at` (`None` without a

@@ -197,6 +197,21 @@ impl Workspace {
             which
         ))
     }
+
+    /// The period-`n` orbit nearest `x` at `omega` persists: stable, of least period `n`
+    /// (`facegear_core::analysis::bifurcation::orbit_persists`), with fresh solvers of this
+    /// workspace's settings.
+    pub fn orbit_persists(&mut self, params: &Params, omega: f64, x: &State, n: u32) -> bool {
+        use facegear_core::analysis::bifurcation::orbit_persists;
+        use facegear_core::continuation::Shooter;
+        let Ok(sys) = FaceGear::new(params, omega) else { return false };
+        with_solvers!(self, |plain, tangent| orbit_persists(
+            &sys,
+            &mut Shooter::new(plain.clone(), tangent.clone()),
+            x,
+            n
+        ))
+    }
 }
 
 impl Workspace {

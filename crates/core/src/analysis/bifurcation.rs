@@ -794,6 +794,45 @@ where
     }
 }
 
+/// A period-2n orbit found by Newton is a period-n orbit (the period-n orbit is a fixed point
+/// of the 2n-period map too) when its points n periods apart differ by at most this, relative to
+/// `1 + |x|`.
+pub const DISTINCT_TOL: f64 = 1e-6;
+
+/// The period-`n` orbit the chain is on persists at `sys`: Newton on `Pⁿ(x) − x` from `x` (the
+/// state a chain's job or trial ends in) converges to an orbit of least period `n` (for even
+/// `n`, its points `n/2` periods apart differ by more than [`DISTINCT_TOL`]) whose multipliers
+/// all lie inside the unit circle. A period-2n orbit that ends by merging with the period-n
+/// orbit at its doubling does not persist past the doubling (Newton finds the period-n orbit,
+/// or nothing); one that continues past it to its own fold does.
+pub fn orbit_persists<const N: usize, const M: usize, S, P, T>(
+    sys: &S,
+    shooter: &mut Shooter<P, T>,
+    x: &Vector<N>,
+    n: u32,
+) -> bool
+where
+    S: ForcedSystem<N>,
+    P: Solver<N>,
+    T: Solver<M>,
+    for<'a> Tangent<'a, S>: ForcedSystem<M> + TangentState<N, M>,
+{
+    let Ok((orbit, m)) = shooter.newton(sys, x, n, 1e-10, 8) else {
+        return false;
+    };
+    let phi = nalgebra::DMatrix::from_iterator(N, N, m.monodromy.iter().copied());
+    if phi.complex_eigenvalues().iter().any(|c| c.norm() >= 1.0) {
+        return false;
+    }
+    if n % 2 == 1 {
+        return true;
+    }
+    match shooter.map(sys, &orbit, n / 2) {
+        Ok(half) => (half - orbit).amax() > DISTINCT_TOL * (1.0 + orbit.amax()),
+        Err(_) => false,
+    }
+}
+
 #[cfg(test)]
 mod duffing;
 
