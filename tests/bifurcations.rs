@@ -534,3 +534,37 @@ fn a_down_chain_that_leaves_at_a_fold_is_not_given_the_other_orbits_doubling() {
     let mu = r["mu_re"].as_f64().expect("the period-2 orbit's multiplier nearest +1");
     assert!((0.9..1.0 + 1e-3).contains(&mu), "mu_re {mu}: {r}");
 }
+
+/// issue 28: `sweeps/frequency-response.toml`'s down chain at ω_h 2.18 starts from a period-2
+/// orbit that has lost its stability; the section drifts away from it for hundreds of periods
+/// (a period-2 alternation moving 5e-4 a cycle). Before, that window was settled
+/// `quasi-periodic` (4 distinct points, `lam_pp` 1.652); the only attractor there is the stable
+/// period-2 orbit (`lam_pp` 2.26, as the up chain and a 1500-period down chain give).
+#[test]
+fn a_slow_departure_from_an_unstable_orbit_is_not_settled() {
+    let dir = scratch("settle-departure");
+    let file = dir.join("departure.toml");
+    std::fs::write(&file, frequency_response_window("departure", &[2.18, 2.19], "down")).unwrap();
+    let out = dir.join("out");
+    sweep_ok(&file, &out, &[]);
+    let csv = dir.join("csv");
+    let o = run(&["export", out.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(csv.join("summary.csv")).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| head.iter().position(|h| *h == name).unwrap();
+    let row = lines
+        .map(|l| l.split(',').collect::<Vec<&str>>())
+        .find(|r| r[col("omega")] == "2.18")
+        .expect("the row at 2.18");
+    let (class, settled) = (row[col("class")], row[col("settled")]);
+    assert!(
+        class == "period-2" || settled == "false",
+        "a settled {class} window at 2.18 drifting off the unstable orbit: {row:?}"
+    );
+    if settled == "true" {
+        let pp: f64 = row[col("lam_pp")].parse().unwrap();
+        assert!((pp - 2.26).abs() < 0.02, "the stable period-2 orbit's lam_pp 2.26: {pp}");
+    }
+}

@@ -26,7 +26,9 @@ use crate::analysis::contact::{classify_contact, Contact, ContactFractions, Regi
 use crate::analysis::lyapunov::{initial_tangent, LyapunovAccumulator, Tangent, TangentState};
 use crate::analysis::monodromy::monodromy;
 use crate::analysis::poincare::{analyse_section, detect_period, section_tolerance, PeriodConfig};
-use crate::analysis::settling::{collapsed_period, cycle_limits, remaining_drift, stationary};
+use crate::analysis::settling::{
+    collapsed_period, cycle_limits, drifting_away, remaining_drift, stationary,
+};
 use crate::analysis::spectrum::{Line, Spectrum, SpectrumWorkspace};
 use crate::analysis::zero_one::zero_one_test;
 use crate::solver::{NoObserver, SolveError, Solver, SolverStats};
@@ -1268,7 +1270,11 @@ impl<'s, const N: usize, S: ForcedSystem<N>> Run<'s, N, S> {
                 // it, and after that the class stands (flagged `disagreement`). A departing
                 // window likewise. A regular-looking set that expands steadily
                 // (`Undecided::Expanding`) is never settled: it is being left.
-                let settled = !converging && !contracting && stationary(&series) && {
+                // Near-repeating about a repelling orbit and drifting away from it steadily:
+                // the chain is leaving the orbit it came from, whatever the exponent says.
+                let leaving = found.loose_repelling
+                    && periods.loose.is_some_and(|n| drifting_away(points, n as usize));
+                let settled = !converging && !contracting && !leaving && stationary(&series) && {
                     let pooled = self.pool.values.len() >= POOL_WINDOWS;
                     let (ev, _) = self.evidence(Some(None), found, false, ws);
                     match classify(&ev, ccfg).undecided {

@@ -259,7 +259,7 @@ fn locate_pair(
     let test = TestFunction::for_change(kind, &from, &to);
     if allowance.is_none() {
         let loc = Locator::new(x_from, from, x_to, to, tol)?;
-        return Some(row_of(&loc, &job, pair));
+        return Some(row_of(plan, &loc, &job, pair));
     }
     let mut ws = Workspace::new(&plan.solver);
     let (from_end, to_end) = (pair.from_end.as_ref(), pair.to_end.as_ref());
@@ -301,35 +301,55 @@ fn locate_pair(
     }
     stats.located.fetch_add(1, Ordering::Relaxed);
     stats.nanos.fetch_add(started.elapsed().as_nanos() as u64, Ordering::Relaxed);
-    Some(row_of(&loc, &job, pair))
+    Some(row_of(plan, &loc, &job, pair))
 }
 
-/// The table row of a finished location (`job`: the from-job).
-fn row_of(loc: &Locator, job: &Job, pair: &Pair) -> BifurcationRow {
+/// The table row of a finished location (`job`: the from-job). The multiplier columns hold
+/// the type's critical multiplier at the point ([`Kind::is_critical`]), the largest-modulus
+/// one of the from-end's response its own; the grid's other swept keys their values there.
+fn row_of(plan: &Plan, loc: &Locator, job: &Job, pair: &Pair) -> BifurcationRow {
     let point = loc.point();
+    let kind = loc.final_kind();
     // A change not located (over the budget) has no multiplier at a located point.
-    let (mu_re, mu_im) = match loc.mu().filter(|_| loc.trials > 0) {
-        Some((re, im)) => (Some(re), Some(im)),
-        None => (None, None),
-    };
+    let critical = loc.mu().filter(|&m| loc.trials > 0 && kind.is_critical(m));
+    let largest = loc.lo.side.mu;
     let at = pair.axis.moved(job, point);
+    let (x_from, x_to) = (pair.axis.of(&pair.from), pair.axis.of(&pair.to));
+    let (id_from, id_to) = (pair.from.job_id, pair.to.job_id);
+    let (job_lo, job_hi) = if x_from <= x_to { (id_from, id_to) } else { (id_to, id_from) };
+    // A speed column (rpm, mesh_hz) is ω_h times a constant: scaled with ω_h to the point.
+    let speed = plan.grid.speed.as_ref().map(|s| s.key);
+    let axes = pair
+        .from
+        .axes
+        .iter()
+        .map(|(name, v)| {
+            let scaled = pair.axis == Axis::Omega && Some(name.as_str()) == speed;
+            (name.clone(), if scaled { v * at.omega / pair.from.omega } else { *v })
+        })
+        .collect();
     BifurcationRow {
         axis: pair.axis.name().to_string(),
         omega: at.omega,
         backlash: at.backlash,
         direction: job.direction.as_str().to_string(),
-        kind: loc.final_kind().as_str().to_string(),
+        kind: kind.as_str().to_string(),
         from_class: loc.from.class.clone(),
         to_class: loc.to.class.clone(),
         from_period: loc.from.period(),
         to_period: loc.to.period(),
-        mu_re,
-        mu_im,
+        mu_re: critical.map(|m| m.0),
+        mu_im: critical.map(|m| m.1),
+        mu_max_re: largest.map(|m| m.0),
+        mu_max_im: largest.map(|m| m.1),
         lo: loc.lo.x.min(loc.hi.x),
         hi: loc.lo.x.max(loc.hi.x),
-        job_lo: pair.from.job_id,
-        job_hi: pair.to.job_id,
+        job_lo,
+        job_hi,
+        job_from: id_from,
+        job_to: id_to,
         trials: loc.trials,
+        axes,
     }
 }
 
@@ -542,19 +562,29 @@ pub fn run(args: &BifurcationsArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn row_json(r: &BifurcationRow) -> serde_json::Value {
-    json!({
+    let mut v = json!({
         "axis": r.axis, "omega": r.omega, "backlash": r.backlash, "direction": r.direction,
         "type": r.kind, "from_class": r.from_class, "to_class": r.to_class,
         "from_period": r.from_period, "to_period": r.to_period, "mu_re": r.mu_re,
-        "mu_im": r.mu_im, "lo": r.lo, "hi": r.hi, "job_lo": r.job_lo, "job_hi": r.job_hi,
-        "trials": r.trials,
-    })
+        "mu_im": r.mu_im, "mu_max_re": r.mu_max_re, "mu_max_im": r.mu_max_im, "lo": r.lo,
+        "hi": r.hi, "job_lo": r.job_lo, "job_hi": r.job_hi, "job_from": r.job_from,
+        "job_to": r.job_to, "trials": r.trials,
+    });
+    for (name, value) in &r.axes {
+        v[name.as_str()] = json!(value);
+    }
+    v
 }
 
 /// The rows as an aligned text table (also the README's table, as Markdown with `|`).
 pub(crate) fn table_text(rows: &[BifurcationRow]) -> String {
-    let head =
-        ["axis", "direction", "omega", "backlash", "type", "from", "to", "mu", "bracket", "trials"];
+    // The grid's other swept keys (every row of one dataset has the same), after backlash.
+    let keys: Vec<&str> = rows.first().map_or(Vec::new(), |r| {
+        r.axes.iter().map(|(n, _)| n.as_str()).collect()
+    });
+    let mut head = vec!["axis", "direction", "omega", "backlash"];
+    head.extend(&keys);
+    head.extend(["type", "from", "to", "mu", "bracket", "trials"]);
     let mut lines: Vec<Vec<String>> = vec![head.iter().map(|s| s.to_string()).collect()];
     for r in rows {
         let mu = match (r.mu_re, r.mu_im) {
@@ -562,11 +592,10 @@ pub(crate) fn table_text(rows: &[BifurcationRow]) -> String {
             (Some(re), _) => format!("{re:.6}"),
             _ => "-".into(),
         };
-        lines.push(vec![
-            r.axis.clone(),
-            r.direction.clone(),
-            format!("{:.7}", r.omega),
-            format!("{:.4}", r.backlash),
+        let mut line =
+            vec![r.axis.clone(), r.direction.clone(), format!("{:.7}", r.omega), format!("{:.4}", r.backlash)];
+        line.extend(r.axes.iter().map(|(_, v)| format!("{v:.6}")));
+        line.extend([
             r.kind.clone(),
             r.from_class.clone(),
             r.to_class.clone(),
@@ -574,9 +603,10 @@ pub(crate) fn table_text(rows: &[BifurcationRow]) -> String {
             format!("{:.1e}", r.hi - r.lo),
             r.trials.to_string(),
         ]);
+        lines.push(line);
     }
     let widths: Vec<usize> =
-        (0..head.len()).map(|c| lines.iter().map(|l| l[c].len()).max().unwrap_or(0)).collect();
+        (0..head.len()).map(|c| lines.iter().map(|l| l.get(c).map_or(0, String::len)).max().unwrap_or(0)).collect();
     let mut out = String::new();
     for (i, l) in lines.iter().enumerate() {
         let cells: Vec<String> =

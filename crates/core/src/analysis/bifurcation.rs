@@ -118,6 +118,18 @@ impl Kind {
         }
     }
 
+    /// `(re, im)` is this type's critical multiplier: real and negative at a period doubling
+    /// (≈ −1), real and positive at a fold (≈ +1), a complex pair at a Neimark–Sacker point;
+    /// no other type has one.
+    pub fn is_critical(self, (re, im): (f64, f64)) -> bool {
+        match self {
+            Kind::PeriodDoubling => is_real(re, im) && re < 0.0,
+            Kind::Fold => is_real(re, im) && re > 0.0,
+            Kind::NeimarkSacker => !is_real(re, im),
+            _ => false,
+        }
+    }
+
     /// A short label for figures: `PD`, `F`, `NS`, `G`, `C+`, `C−`, `J`, `?`.
     pub fn short(self) -> &'static str {
         match self {
@@ -633,7 +645,7 @@ impl Locator {
         // far from it) the period n → 2n change is a jump to a coexisting orbit (the pass along
         // b at ω_h 1.18–1.24 of `bifurcation-map.toml`, located exactly at trial points).
         let flip_at_point = self.mu().is_some_and(|(re, _)| (re + 1.0).abs() <= FLIP_NEAR);
-        let located = self.trials > 0 && self.width() <= self.tol;
+        let located = self.trials > 0 && self.located();
         if kind == Kind::PeriodDoubling
             && located
             && matches!(self.test, TestFunction::Flip { .. })
@@ -646,7 +658,7 @@ impl Locator {
 
     /// The type from the final bracket's ends (see [`Locator::final_kind`]).
     fn kind_at_bracket(&self) -> Kind {
-        if self.width() > self.tol {
+        if !self.located() {
             return if self.trials == 0 { self.kind } else { Kind::Unresolved };
         }
         if self.is_fold_jump() {
@@ -680,6 +692,23 @@ impl Locator {
             }
             k => k,
         }
+    }
+
+    /// The point is known to the tolerance: the bracket is within it, or the test function
+    /// changes sign across the bracket and its secant root is within the tolerance of a trial
+    /// end (the Illinois rule often converges from one side: one end at the root to 1e-10, the
+    /// other a few tolerances away; the linear extrapolation over less than the tolerance is
+    /// then exact to its square).
+    pub fn located(&self) -> bool {
+        if self.width() <= self.tol {
+            return true;
+        }
+        let bracketed = matches!((self.lo.value, self.hi.value), (Some(a), Some(b)) if a * b < 0.0);
+        let p = self.point();
+        self.test != TestFunction::Class
+            && self.trials > 0
+            && bracketed
+            && (p - self.lo.x).abs().min((p - self.hi.x).abs()) <= self.tol
     }
 
     /// The grid neighbours were two orbits of one period ([`Side::jumped`]) but the trials
@@ -1012,6 +1041,48 @@ mod tests {
         assert!(loc.width() <= 1e-6 && (loc.point() - 0.123).abs() <= 1e-6);
         assert_eq!(loc.trials, 17, "log2(0.1 / 1e-6) = 16.6");
         assert_eq!(loc.final_kind(), Kind::Jump, "the end beyond is the failed class");
+    }
+
+    /// issue 28: the Illinois rule converged from one side (one end at the flip to 1e-12, the
+    /// other 4.9e-6 away, wider than the 1e-6 tolerance): the secant root is within the
+    /// tolerance of a trial end, so the doubling is located, not `unresolved`. Without that
+    /// (the bracket as wide, the root far from both ends) it stays unresolved.
+    #[test]
+    fn a_one_sided_secant_at_the_root_is_located() {
+        let at = |x: f64| {
+            let s = x - 0.3;
+            let mut p = if s < 0.0 {
+                side("period-1", 1, "no-impact", Some((-1.0 - 20.0 * s, 0.0)))
+            } else {
+                side("period-2", 2, "no-impact", Some((1.0 - 80.0 * s, 0.0)))
+            };
+            p.flip = Some(-1.0 - 20.0 * s);
+            p
+        };
+        let mut loc = Locator::new(0.2, at(0.2), 0.4, at(0.4), 1e-6).expect("a change");
+        loc.max_trials = 2;
+        loc.feed(0.3 - 4.9e-6, at(0.3 - 4.9e-6));
+        loc.feed(0.3 + 1e-12, at(0.3 + 1e-12));
+        assert!(loc.width() > loc.tol && loc.located(), "{loc:?}");
+        assert_eq!(loc.final_kind(), Kind::PeriodDoubling);
+        assert!((loc.point() - 0.3).abs() < 1e-9);
+        let mut far = Locator::new(0.2, at(0.2), 0.4, at(0.4), 1e-6).expect("a change");
+        far.max_trials = 2;
+        far.feed(0.29, at(0.29));
+        far.feed(0.31, at(0.31));
+        assert!(!far.located());
+        assert_eq!(far.final_kind(), Kind::Unresolved);
+    }
+
+    #[test]
+    fn critical_multipliers_by_type() {
+        assert!(Kind::PeriodDoubling.is_critical((-0.99998, 0.0)));
+        assert!(!Kind::PeriodDoubling.is_critical((1.538, 0.0)), "the largest, not the flip");
+        assert!(Kind::Fold.is_critical((0.9993, 0.0)));
+        assert!(!Kind::Fold.is_critical((-1.079, 0.0)));
+        assert!(Kind::NeimarkSacker.is_critical((0.78, 0.62)));
+        assert!(!Kind::NeimarkSacker.is_critical((0.99, 0.0)));
+        assert!(!Kind::Jump.is_critical((0.5, 0.0)) && !Kind::Grazing.is_critical((-0.5, 0.0)));
     }
 
     #[test]

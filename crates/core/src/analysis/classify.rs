@@ -236,7 +236,12 @@ pub fn classify(ev: &Evidence, cfg: &ClassifyConfig) -> Classification {
     }
     if let Some(n) = ev.period {
         let contra = ev.lle.is_some_and(|l| l > cfg.strong_chaos_lle);
-        return verdict(ResponseClass::Periodic(n), "section repeats", contra);
+        let reason = if contra {
+            "section repeats, overruling a strongly positive exponent"
+        } else {
+            "section repeats"
+        };
+        return verdict(ResponseClass::Periodic(n), reason, contra);
     }
     // An exponent counts as positive only beyond `lle_z` standard errors.
     let err = ev.lle_err.unwrap_or(0.0);
@@ -262,7 +267,8 @@ pub fn classify(ev: &Evidence, cfg: &ClassifyConfig) -> Classification {
             } else {
                 undecided(
                     ResponseClass::QuasiPeriodic,
-                    "weakly positive exponent, uncorroborated",
+                    "exponent positive beyond its error (below strong_chaos_lle) overruled: the \
+                     0-1 test and the spectrum are regular",
                     Undecided::Expanding,
                 )
             }
@@ -301,7 +307,8 @@ pub fn classify(ev: &Evidence, cfg: &ClassifyConfig) -> Classification {
         {
             undecided(
                 ResponseClass::QuasiPeriodic,
-                "exponent below chaos_lle but positive beyond its error, uncorroborated",
+                "exponent below chaos_lle but positive beyond its error overruled: the 0-1 \
+                 test and the spectrum are regular",
                 Undecided::Expanding,
             )
         }
@@ -324,6 +331,37 @@ pub fn classify(ev: &Evidence, cfg: &ClassifyConfig) -> Classification {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The default up-sweep's ω_h 2.140 (600 + 200 periods): an exponent 0.0081 ± 0.0008, ten
+    /// errors above zero and above `chaos_lle`, with a regular 0-1 test and discrete lines is
+    /// `quasi-periodic` only as the 0-1 test's and the spectrum's verdict over the exponent's,
+    /// and its reason says so; corroborated, the same exponent is chaos.
+    #[test]
+    fn a_class_against_a_significant_exponent_says_what_overrules_it() {
+        let cfg = ClassifyConfig::default();
+        let mut e = ev(None, Some(0.0081), Some(0.1), 1e-5);
+        e.lle_err = Some(0.0008);
+        e.line_count = 4;
+        let c = classify(&e, &cfg);
+        assert_eq!(c.class, ResponseClass::QuasiPeriodic);
+        assert!(c.disagreement && c.undecided == Some(Undecided::Expanding));
+        assert!(
+            c.reason.contains("overruled") && c.reason.contains("0-1 test and the spectrum"),
+            "{}",
+            c.reason
+        );
+        (e.lle, e.lle_err) = (Some(0.0015), Some(0.0002));
+        let c = classify(&e, &cfg);
+        assert_eq!(c.class, ResponseClass::QuasiPeriodic);
+        assert!(c.reason.contains("overruled"), "{}", c.reason);
+        e.lle = Some(0.05);
+        e.period = Some(1);
+        assert!(classify(&e, &cfg).reason.contains("overruling"));
+        e.period = None;
+        e.lle = Some(0.0081);
+        e.zero_one_k = Some(0.9);
+        assert_eq!(classify(&e, &cfg).class, ResponseClass::Chaotic);
+    }
 
     fn ev(period: Option<u32>, lle: Option<f64>, k: Option<f64>, bb: f64) -> Evidence {
         Evidence {

@@ -4,9 +4,9 @@
 //!
 //! Classes (Kahraman & Singh, J. Sound Vib. 146 (1991) 135, "no impact / single-sided /
 //! double-sided impacts"): both contact sides visited → double-sided impacts; one contact side
-//! and separation → single-sided impacts; a single region only (permanent contact, or free
-//! flight) → no impact. A region counts as visited when its time fraction exceeds
-//! `min_fraction` (rounding dust guard).
+//! and separation → single-sided impacts; one contact side only (permanent contact) → no
+//! impact; separation only (free flight, the mesh force zero throughout) → no contact. A region
+//! counts as visited when its time fraction exceeds `min_fraction` (rounding dust guard).
 
 use crate::solver::StepObserver;
 use crate::system::{Region, Vector};
@@ -15,8 +15,10 @@ use crate::systems::deadzone_region;
 /// Tooth-contact class of a response.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Contact {
-    /// Only one region visited: permanent mesh contact (or no contact at all).
+    /// One contact side only: permanent mesh contact.
     NoImpact,
+    /// Separation only: the teeth never touch over the window (free flight).
+    NoContact,
     /// Contact loss and re-contact on one flank: separation and one contact side.
     SingleSided,
     /// Contact on both flanks (back-side impacts).
@@ -24,10 +26,12 @@ pub enum Contact {
 }
 
 impl Contact {
-    /// The dataset value: `no-impact`, `single-sided` or `double-sided` (docs/interface.md).
+    /// The dataset value: `no-impact`, `no-contact`, `single-sided` or `double-sided`
+    /// (docs/interface.md).
     pub fn as_str(self) -> &'static str {
         match self {
             Contact::NoImpact => "no-impact",
+            Contact::NoContact => "no-contact",
             Contact::SingleSided => "single-sided",
             Contact::DoubleSided => "double-sided",
         }
@@ -60,6 +64,8 @@ pub fn classify_contact(fr: &ContactFractions, min_fraction: f64) -> Contact {
         Contact::DoubleSided
     } else if sep && (back || drive) {
         Contact::SingleSided
+    } else if sep {
+        Contact::NoContact
     } else {
         Contact::NoImpact
     }
@@ -130,7 +136,7 @@ mod tests {
     #[test]
     fn contact_from_fractions() {
         check(0.0, 0.0, 1.0, Contact::NoImpact);
-        check(0.0, 1.0, 0.0, Contact::NoImpact);
+        check(0.0, 1.0, 0.0, Contact::NoContact);
         check(1.0, 0.0, 0.0, Contact::NoImpact);
         check(0.0, 0.3, 0.7, Contact::SingleSided);
         check(0.2, 0.8, 0.0, Contact::SingleSided);
@@ -140,6 +146,8 @@ mod tests {
         assert_eq!(Contact::DoubleSided.as_str(), "double-sided");
         assert_eq!(Contact::SingleSided.to_string(), "single-sided");
         assert_eq!(Contact::NoImpact.as_str(), "no-impact");
+        assert_eq!(Contact::NoContact.as_str(), "no-contact");
+        check(0.0, 0.0, 0.0, Contact::NoImpact);
     }
 
     #[test]

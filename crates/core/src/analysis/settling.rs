@@ -85,6 +85,24 @@ pub fn collapsed_period<const N: usize>(cycle: &[Vector<N>], radius: f64) -> u32
         .unwrap_or(n) as u32
 }
 
+/// A section that near-repeats with period `n` is drifting away from the orbit it repeats about:
+/// over the window its `n`-shifts `P_{k+n} − P_k` of one phase all point the same way (each
+/// has a positive inner product with the last of its phase) and the last cycle's are larger
+/// than the first cycle's — a slow departure from a periodic orbit whose multiplier is outside
+/// the unit circle (`frequency-response.toml`'s down chain at ω_h 2.18 drifts from a period-2
+/// saddle by 5e-4 a cycle for hundreds of periods). On a torus the shifts of one phase turn.
+pub fn drifting_away<const N: usize>(points: &[Vector<N>], n: usize) -> bool {
+    let len = points.len();
+    if n == 0 || len < 3 * n {
+        return false;
+    }
+    let shift = |k: usize| points[k + n] - points[k];
+    let last = |k: usize| len - 2 * n + (k % n + n - len % n) % n;
+    let steady = (0..len - n).all(|k| shift(k).dot(&shift(last(k))) > 0.0);
+    let size = |ks: std::ops::Range<usize>| ks.map(|k| shift(k).norm()).sum::<f64>();
+    steady && size(len - 2 * n..len - n) > size(0..n)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -200,6 +218,33 @@ mod tests {
         assert_eq!(collapsed_period(&spiral[68..], 1e-3), 28, "the raw cycle does not collapse");
         assert_eq!(collapsed_period(&cycle_limits(&spiral, 28, Some((0.988, 0.0))), 1e-3), 1);
         assert_eq!(cycle_limits(&spiral[..64], 28, Some((0.988, 0.0))).len(), 28);
+    }
+
+    /// A period-2 alternation leaving a saddle along its real multiplier 1.0075 of the 2-map
+    /// drifts away; the same alternation converging does not, nor do points turning on a
+    /// closed curve about a period-2 orbit (a torus).
+    #[test]
+    fn a_departure_from_a_saddle_drifts_away_and_a_torus_does_not() {
+        let alternation = |mu2: f64| -> Vec<V> {
+            (0..32)
+                .map(|k| {
+                    let d = 1e-2 * mu2.powi(k / 2);
+                    let ph = f64::from(k % 2);
+                    V::new(2.9 - 0.12 * ph + d * (1.0 - 2.0 * ph), 1.5 - 0.12 * ph)
+                })
+                .collect()
+        };
+        assert!(drifting_away(&alternation(1.0075), 2));
+        assert!(!drifting_away(&alternation(0.99), 2), "converging");
+        let torus: Vec<V> = (0..32)
+            .map(|k| {
+                let (a, ph) = (0.3 * f64::from(k / 2), f64::from(k % 2));
+                let r = 1e-2 * 1.01f64.powf(a);
+                V::new(2.0 + ph + r * a.cos(), r * a.sin())
+            })
+            .collect();
+        assert!(!drifting_away(&torus, 2), "turning shifts, growing slowly");
+        assert!(!drifting_away(&alternation(1.0075)[..5], 2), "too short to judge");
     }
 
     #[test]

@@ -11,7 +11,7 @@ use std::sync::Arc;
 use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array};
 use arrow_schema::{DataType, Schema, SchemaRef};
 
-use super::schema::described_field;
+use super::schema::{axis_field, axis_names_of, described_field};
 use super::DatasetError;
 
 pub use super::side::BIFURCATIONS_DIR;
@@ -38,17 +38,28 @@ pub struct BifurcationRow {
     pub to_class: String,
     pub from_period: u32,
     pub to_period: u32,
-    /// The critical multiplier at the located point (null when none was computed).
+    /// The type's critical multiplier at the located point (≈ −1 at a period doubling, ≈ +1
+    /// at a fold, the pair on the circle at a Neimark–Sacker point; null for other types and
+    /// when none was computed).
     pub mu_re: Option<f64>,
     pub mu_im: Option<f64>,
+    /// The largest-modulus multiplier of the response at the from-end of the final bracket.
+    pub mu_max_re: Option<f64>,
+    pub mu_max_im: Option<f64>,
     /// The final bracket on the axis (ascending).
     pub lo: f64,
     pub hi: f64,
-    /// The grid neighbours: the chain predecessor and its successor.
+    /// The grid neighbours at the lower and the higher end of the axis.
     pub job_lo: u64,
     pub job_hi: u64,
+    /// The grid neighbours the chain goes from (its predecessor) and to.
+    pub job_from: u64,
+    pub job_to: u64,
     /// Trial jobs the location took.
     pub trials: u32,
+    /// The values of the grid's other swept keys at the located point (`rpm`, `zeta_m`, …:
+    /// the summary's axis columns), as trailing columns named by the key.
+    pub axes: Vec<(String, f64)>,
 }
 
 impl BifurcationRow {
@@ -71,25 +82,26 @@ const COLUMNS: &[(&str, DataType, bool, &str, &str)] = &[
     ("to_class", DataType::Utf8, false, "", "class at the to-end of the final bracket"),
     ("from_period", DataType::UInt32, false, "forcing periods", "period at the from-end, 0 when not periodic"),
     ("to_period", DataType::UInt32, false, "forcing periods", "period at the to-end, 0 when not periodic"),
-    ("mu_re", DataType::Float64, true, "1", "critical Floquet multiplier at the located point, real part"),
-    ("mu_im", DataType::Float64, true, "1", "critical Floquet multiplier at the located point, imaginary part"),
+    ("mu_re", DataType::Float64, true, "1", "the type's critical Floquet multiplier at the located point, real part: about -1 at a period doubling, +1 at a fold, on the unit circle at a Neimark-Sacker point; null for other types"),
+    ("mu_im", DataType::Float64, true, "1", "the type's critical Floquet multiplier at the located point, imaginary part"),
+    ("mu_max_re", DataType::Float64, true, "1", "largest-modulus Floquet multiplier of the response at the from-end of the final bracket, real part"),
+    ("mu_max_im", DataType::Float64, true, "1", "largest-modulus Floquet multiplier of the response at the from-end of the final bracket, imaginary part"),
     ("lo", DataType::Float64, false, "1", "lower end of the final bracket on the axis"),
     ("hi", DataType::Float64, false, "1", "upper end of the final bracket on the axis"),
-    ("job_lo", DataType::UInt64, false, "", "job id of the from-side grid neighbour"),
-    ("job_hi", DataType::UInt64, false, "", "job id of the to-side grid neighbour"),
+    ("job_lo", DataType::UInt64, false, "", "job id of the grid neighbour at the lower end of the axis"),
+    ("job_hi", DataType::UInt64, false, "", "job id of the grid neighbour at the upper end of the axis"),
+    ("job_from", DataType::UInt64, false, "", "job id of the grid neighbour the chain comes from (its predecessor; for a down chain the upper one)"),
+    ("job_to", DataType::UInt64, false, "", "job id of the grid neighbour the chain goes to"),
     ("trials", DataType::UInt32, false, "", "trial jobs run to locate it"),
 ];
 
-/// The Arrow schema of the table, each field with its `description` and `unit` metadata.
-pub fn bifurcations_schema() -> SchemaRef {
-    Arc::new(Schema::new(
-        COLUMNS
-            .iter()
-            .map(|(name, ty, null, unit, desc)| {
-                described_field(name, ty.clone(), *null, unit, desc)
-            })
-            .collect::<Vec<_>>(),
-    ))
+/// The Arrow schema of the table, each field with its `description` and `unit` metadata, and
+/// one trailing axis column per name of `axis_names` (the grid's other swept keys).
+pub fn bifurcations_schema(axis_names: &[String]) -> SchemaRef {
+    let fixed = COLUMNS
+        .iter()
+        .map(|(name, ty, null, unit, desc)| described_field(name, ty.clone(), *null, unit, desc));
+    Arc::new(Schema::new(fixed.chain(axis_names.iter().map(|n| axis_field(n))).collect::<Vec<_>>()))
 }
 
 fn to_batch(rows: &[BifurcationRow]) -> Result<RecordBatch, arrow_schema::ArrowError> {
@@ -108,9 +120,8 @@ fn to_batch(rows: &[BifurcationRow]) -> Result<RecordBatch, arrow_schema::ArrowE
     let j = |g: fn(&BifurcationRow) -> u64| -> ArrayRef {
         Arc::new(UInt64Array::from_iter_values(rows.iter().map(g)))
     };
-    RecordBatch::try_new(
-        bifurcations_schema(),
-        vec![
+    let names: Vec<String> = rows[0].axes.iter().map(|(n, _)| n.clone()).collect();
+    let mut columns = vec![
             s(|r| &r.axis),
             f(|r| r.omega),
             f(|r| r.backlash),
@@ -122,13 +133,27 @@ fn to_batch(rows: &[BifurcationRow]) -> Result<RecordBatch, arrow_schema::ArrowE
             u(|r| r.to_period),
             o(|r| r.mu_re),
             o(|r| r.mu_im),
+            o(|r| r.mu_max_re),
+            o(|r| r.mu_max_im),
             f(|r| r.lo),
             f(|r| r.hi),
             j(|r| r.job_lo),
             j(|r| r.job_hi),
+            j(|r| r.job_from),
+            j(|r| r.job_to),
             u(|r| r.trials),
-        ],
-    )
+    ];
+    for (i, name) in names.iter().enumerate() {
+        let value = |r: &BifurcationRow| r.axes.get(i).filter(|a| &a.0 == name).map(|a| a.1);
+        let values: Option<Vec<f64>> = rows.iter().map(value).collect();
+        let values = values.ok_or_else(|| {
+            arrow_schema::ArrowError::InvalidArgumentError(format!(
+                "bifurcation rows with different axis columns ({name})"
+            ))
+        })?;
+        columns.push(Arc::new(Float64Array::from(values)));
+    }
+    RecordBatch::try_new(bifurcations_schema(&names), columns)
 }
 
 /// Writes `rows` as `dir/bifurcations/<name>` (a side part, [`super::side`]); nothing for no
@@ -165,8 +190,8 @@ pub fn read_bifurcations(dir: &Path) -> Result<Vec<BifurcationRow>, DatasetError
         }
     }
     rows.sort_by(|a, b| {
-        (&a.axis, &a.direction, a.job_lo, a.job_hi)
-            .cmp(&(&b.axis, &b.direction, b.job_lo, b.job_hi))
+        (&a.axis, &a.direction, a.job_from, a.job_to)
+            .cmp(&(&b.axis, &b.direction, b.job_from, b.job_to))
             .then(a.omega.total_cmp(&b.omega))
             .then(a.backlash.total_cmp(&b.backlash))
     });
@@ -184,7 +209,22 @@ fn read_batch(batch: &RecordBatch, rows: &mut Vec<BifurcationRow>) -> Result<(),
     let (omega, backlash, lo, hi) = (real("omega")?, real("backlash")?, real("lo")?, real("hi")?);
     let (mu_re, mu_im) = (real("mu_re")?, real("mu_im")?);
     let (job_lo, job_hi) = (u64s("job_lo")?, u64s("job_hi")?);
+    // Tables written before `job_from`, `job_to` and `mu_max_*`: `job_lo`/`job_hi` were the
+    // from- and to-neighbours then, and the multiplier columns the largest-modulus one.
+    let new = batch.column_by_name("job_from").is_some();
+    let (job_from, job_to) = if new {
+        (u64s("job_from")?, u64s("job_to")?)
+    } else {
+        (job_lo.clone(), job_hi.clone())
+    };
+    let none = vec![None; batch.num_rows()];
+    let (mu_max_re, mu_max_im) =
+        if new { (real("mu_max_re")?, real("mu_max_im")?) } else { (none.clone(), none) };
+    let names = axis_names_of(&batch.schema());
+    let axes: Vec<Vec<Option<f64>>> = names.iter().map(|n| real(n)).collect::<Result<_, _>>()?;
     for i in 0..batch.num_rows() {
+        let (from, to) = (job_from[i], job_to[i]);
+        let (lo_id, hi_id) = if new { (job_lo[i], job_hi[i]) } else { (from.min(to), from.max(to)) };
         rows.push(BifurcationRow {
             axis: axis[i].clone(),
             omega: omega[i].unwrap_or(f64::NAN),
@@ -197,11 +237,20 @@ fn read_batch(batch: &RecordBatch, rows: &mut Vec<BifurcationRow>) -> Result<(),
             to_period: to_period[i],
             mu_re: mu_re[i],
             mu_im: mu_im[i],
+            mu_max_re: mu_max_re[i],
+            mu_max_im: mu_max_im[i],
             lo: lo[i].unwrap_or(f64::NAN),
             hi: hi[i].unwrap_or(f64::NAN),
-            job_lo: job_lo[i],
-            job_hi: job_hi[i],
+            job_lo: lo_id,
+            job_hi: hi_id,
+            job_from: from,
+            job_to: to,
             trials: trials[i],
+            axes: names
+                .iter()
+                .zip(&axes)
+                .map(|(n, v)| (n.clone(), v[i].unwrap_or(f64::NAN)))
+                .collect(),
         });
     }
     Ok(())
@@ -238,11 +287,16 @@ mod tests {
             to_period: 2,
             mu_re: Some(-0.9999),
             mu_im: None,
+            mu_max_re: Some(-0.9999),
+            mu_max_im: Some(0.0),
             lo: 1.1599995,
             hi: 1.1600004,
             job_lo: 3,
             job_hi: 4,
+            job_from: 4,
+            job_to: 3,
             trials: 9,
+            axes: vec![("zeta_m".into(), 0.07), ("rpm".into(), 2100.0)],
         };
         write_part(&dir, "part-a-000000.parquet", "a", std::slice::from_ref(&row)).unwrap();
         write_part(&dir, "part-a-000001.parquet", "a", std::slice::from_ref(&row)).unwrap();
@@ -260,8 +314,9 @@ mod tests {
         let counts = counts_by_type(&[row], &["fold", "period-doubling"]);
         assert_eq!(counts.get("period-doubling"), Some(&1));
         assert_eq!(counts.get("fold"), Some(&0));
-        let schema = bifurcations_schema();
+        let schema = bifurcations_schema(&["zeta_m".to_string()]);
         assert!(schema.fields().iter().all(|f| f.metadata().contains_key("description")));
+        assert_eq!(axis_names_of(&schema), ["zeta_m"]);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -164,7 +164,7 @@ fn axis_unit(name: &str) -> &'static str {
 }
 
 /// A non-null Float64 axis column named `name`, with its `description` and `unit`.
-fn axis_field(name: &str) -> Field {
+pub(crate) fn axis_field(name: &str) -> Field {
     let description = match name {
         "rpm" => "swept pinion speed (omega holds the omega_h it converts to)".to_string(),
         "mesh_hz" => "swept mesh frequency (omega holds the omega_h it converts to)".to_string(),

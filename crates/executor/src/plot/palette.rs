@@ -76,20 +76,22 @@ pub fn legend_classes<'a>(classes: impl IntoIterator<Item = &'a str>) -> Vec<(St
 }
 
 /// The contact regimes in legend order with their colours (docs/interface.md `contact`).
-const CONTACTS: [(&str, Rgb); 3] = [
+const CONTACTS: [(&str, Rgb); 4] = [
+    ("no-contact", [255, 255, 191]),
     ("no-impact", [166, 206, 227]),
     ("single-sided", [253, 174, 97]),
     ("double-sided", [215, 48, 39]),
 ];
 
-/// Colour of a contact regime: no-impact light blue, single-sided orange, double-sided red;
+/// Colour of a contact regime: no-contact pale yellow, no-impact light blue, single-sided
+/// orange, double-sided red;
 /// anything else (`unclassified`, failed rows) grey.
 pub fn contact_colour(contact: &str) -> Rgb {
     CONTACTS.iter().find(|c| c.0 == contact).map_or([127, 127, 127], |c| c.1)
 }
 
-/// Legend rows for the contact regimes present, in the order no-impact, single-sided,
-/// double-sided, then others alphabetically.
+/// Legend rows for the contact regimes present, in the order no-contact, no-impact,
+/// single-sided, double-sided, then others alphabetically.
 pub fn legend_contacts<'a>(values: impl IntoIterator<Item = &'a str>) -> Vec<(String, Rgb)> {
     let mut v: Vec<&str> = values.into_iter().collect();
     v.sort_by_key(|c| (CONTACTS.iter().position(|k| k.0 == *c).unwrap_or(CONTACTS.len()), *c));
@@ -197,6 +199,15 @@ mod tests {
         let rows = legend_contacts(["double-sided", "no-impact", "double-sided", "unclassified"]);
         let labels: Vec<&str> = rows.iter().map(|r| r.0.as_str()).collect();
         assert_eq!(labels, ["no-impact", "double-sided", "unclassified"]);
+        let contacts = ["no-contact", "no-impact", "single-sided", "double-sided"];
+        for (i, a) in contacts.iter().enumerate() {
+            assert_ne!(contact_colour(a), [127, 127, 127], "{a} has its own colour");
+            for b in &contacts[..i] {
+                assert_ne!(contact_colour(a), contact_colour(b), "{a} vs {b}");
+            }
+        }
+        let rows = legend_contacts(["no-impact", "no-contact"]);
+        assert_eq!(rows[0].0, "no-contact");
     }
 
     #[test]
