@@ -169,3 +169,147 @@ fn random_legal_parameter_sets_give_consistent_or_flagged_rows() {
         failures.join("\n")
     );
 }
+
+/// The summary rows of a dataset as `column → value` maps (through `facegear export --csv`).
+fn summary_rows(dir: &std::path::Path) -> Vec<std::collections::HashMap<String, String>> {
+    let csv = dir.with_extension("csv");
+    let o = facegear()
+        .args(["export", dir.to_str().unwrap(), "--csv", csv.to_str().unwrap()])
+        .output()
+        .expect("spawn facegear");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(csv.join("summary.csv")).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    lines.map(|l| head.iter().cloned().zip(l.split(',').map(String::from)).collect()).collect()
+}
+
+/// A chain of the default pair at half backlash `b` and damping `zeta_m` over `omega`, with
+/// `sweeps/frequency-response.toml`'s solver and analysis, `scale` times its transient.
+fn chain_file(omega: &[f64], direction: &str, b: f64, zeta_m: f64, scale: u32) -> String {
+    let list: Vec<String> = omega.iter().map(|w| format!("{w:.6}")).collect();
+    format!(
+        "name = \"chain\"
+[grid]
+omega = [{}]
+direction = \"{direction}\"
+backlash = [{b}]
+zeta_m = [{zeta_m}]
+[solver]
+method = \"rk4\"
+steps_per_period = 128
+[analysis]
+transient_periods = {}
+max_transient_periods = {}
+record_periods = 32
+lyapunov = false
+[plan]
+segment_length = 1000
+",
+        list.join(", "),
+        150 * scale,
+        1500 * scale
+    )
+}
+
+fn sweep_dir(file: &std::path::Path, out: &std::path::Path) {
+    let o = facegear()
+        .args(["sweep", file.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .output()
+        .expect("spawn facegear");
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+fn bifurcation_rows(dir: &std::path::Path) -> Vec<serde_json::Value> {
+    let o = facegear().args(["bifurcations", dir.to_str().unwrap(), "--json"]).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap().as_array().unwrap().clone()
+}
+
+/// issue 28 must-show: seeded random short up and down chains across the default pair's known
+/// bifurcations in 0.5–2.5 (the doublings 1.1577, 2.0195, 2.1818, 2.3361, 2.4327, the folds
+/// 1.1795, 1.2074, 2.3332), at the default half backlash and damping and at two others. Every
+/// row names the grid's swept keys; every located row's type agrees with the multiplier of the
+/// chain's own orbit at the point (−1 flip, +1 fold, |μ| = 1 pair; none for other types); a
+/// doubling seen from the doubled orbit is where that orbit ends (a chain from the from-job to
+/// just past the point is no longer on it); and every `settled` row has the class of a run
+/// four times longer.
+#[test]
+fn bifurcation_rows_agree_with_the_from_orbit_and_settled_rows_with_a_longer_run() {
+    let dir = scratch("bifurcation-property");
+    let mut rng = Rng(0x5EED_0028);
+    let centres = [1.1577, 1.1795, 1.2074, 2.0195, 2.1818, 2.3332, 2.3361, 2.4327];
+    let pairs = [(2.893238129686217, 0.054293647245762265), (2.5, 0.045), (3.2, 0.065)];
+    let mut located = 0;
+    for case in 0..6 {
+        let centre = *rng.pick(&centres);
+        let (b, zeta) = if case < 3 { pairs[0] } else { *rng.pick(&pairs[1..]) };
+        let step = 0.004 + 0.006 * rng.unit();
+        let start = centre - step * (0.5 + rng.unit());
+        let omega: Vec<f64> = (0..3).map(|i| start + step * f64::from(i)).collect();
+        let direction = if rng.unit() < 0.5 { "up" } else { "down" };
+        let what = format!("case {case}: {direction} {omega:?} b {b} zeta_m {zeta}");
+        let file = dir.join(format!("c{case}.toml"));
+        std::fs::write(&file, chain_file(&omega, direction, b, zeta, 1)).unwrap();
+        let out = dir.join(format!("c{case}"));
+        sweep_dir(&file, &out);
+        let rows = summary_rows(&out);
+        for r in bifurcation_rows(&out) {
+            assert!(r["zeta_m"].as_f64() == Some(zeta), "{what}: the row names zeta_m: {r}");
+            let (mu_re, mu_im) = (r["mu_re"].as_f64(), r["mu_im"].as_f64().unwrap_or(0.0));
+            let kind = r["type"].as_str().unwrap();
+            if r["trials"].as_u64() == Some(0) || kind == "unresolved" {
+                continue;
+            }
+            located += 1;
+            match (kind, mu_re) {
+                ("period-doubling", Some(m)) => assert!((m + 1.0).abs() <= 0.05, "{what}: {r}"),
+                ("fold", Some(m)) => assert!(m >= 0.9 && mu_im == 0.0, "{what}: {r}"),
+                ("neimark-sacker", Some(m)) => {
+                    assert!((m.hypot(mu_im) - 1.0).abs() <= 1e-3 && mu_im != 0.0, "{what}: {r}")
+                }
+                ("period-doubling" | "fold" | "neimark-sacker", None) => {
+                    panic!("{what}: a located {kind} without its multiplier: {r}")
+                }
+                (_, m) => assert!(m.is_none(), "{what}: no critical multiplier for {kind}: {r}"),
+            }
+            let (from_n, to_n) = (r["from_period"].as_u64().unwrap(), r["to_period"].as_u64());
+            if kind == "period-doubling" && Some(from_n) == to_n.map(|n| 2 * n) {
+                // The doubled orbit ends at the point: just past it the chain is off it.
+                let job = |id: &serde_json::Value| {
+                    rows.iter().find(|s| s["job_id"] == id.to_string()).expect("job").clone()
+                };
+                let (from, to) = (job(&r["job_from"]), job(&r["job_to"]));
+                let w: f64 = r["omega"].as_f64().unwrap();
+                let w_from: f64 = from["omega"].parse().unwrap();
+                let w_to: f64 = to["omega"].parse().unwrap();
+                let past = w + 0.05 * (w_to - w_from);
+                let check = dir.join(format!("c{case}-past.toml"));
+                std::fs::write(&check, chain_file(&[w_from, past], direction, b, zeta, 1)).unwrap();
+                let check_out = dir.join(format!("c{case}-past"));
+                sweep_dir(&check, &check_out);
+                let after = summary_rows(&check_out);
+                let p = after.iter().find(|s| s["omega"].parse::<f64>().unwrap() != w_from);
+                let p = p.expect("the job past the point");
+                let pp = |s: &std::collections::HashMap<String, String>| -> f64 {
+                    s["lam_pp"].parse().unwrap_or(f64::NAN)
+                };
+                let still_on = p["class"] == from["class"]
+                    && p["settled"] == "true"
+                    && (pp(p) - pp(&to)).abs() > 0.1 * pp(p).max(pp(&to));
+                assert!(!still_on, "{what}: the from-orbit persists past the doubling {r}: {p:?}");
+            }
+        }
+        // Settled rows against a run four times longer.
+        let long_file = dir.join(format!("c{case}-long.toml"));
+        std::fs::write(&long_file, chain_file(&omega, direction, b, zeta, 4)).unwrap();
+        let long = dir.join(format!("c{case}-long"));
+        sweep_dir(&long_file, &long);
+        let long_rows = summary_rows(&long);
+        for r in rows.iter().filter(|r| r["settled"] == "true") {
+            let l = long_rows.iter().find(|l| l["job_id"] == r["job_id"]).expect("same job");
+            assert_eq!(r["class"], l["class"], "{what}: settled row vs 4x longer: {r:?} {l:?}");
+        }
+    }
+    assert!(located >= 3, "the chains located too few changes ({located}) to test anything");
+}

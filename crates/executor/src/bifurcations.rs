@@ -402,10 +402,9 @@ fn past_the_doubling(
     }
     let at = pair.axis.moved(job, x_past);
     let (r, p) = trial_run(plan, &at, pair.start.as_ref(), ws, cfg)?;
-    let persists = catch_unwind(AssertUnwindSafe(|| {
-        ws.orbit_persists(&p, at.omega, &r.final_state, n2)
-    }))
-    .unwrap_or(false);
+    let persists =
+        catch_unwind(AssertUnwindSafe(|| ws.orbit_persists(&p, at.omega, &r.final_state, n2)))
+            .unwrap_or(false);
     if !persists {
         return None;
     }
@@ -467,9 +466,13 @@ fn trial_side(
 ) -> Side {
     let (class, period, contact, _) = job_class(r);
     let ok = r.status.as_str() == "ok";
-    let mu =
-        if r.status.as_str() == "failed" { None } else { r.floquet.as_ref().and_then(|f| f.critical()) };
-    let mut side = Side::new(&class, period, &contact, mu).with_size(r.load.lam_pp, r.load.lam_mean);
+    let mu = if r.status.as_str() == "failed" {
+        None
+    } else {
+        r.floquet.as_ref().and_then(|f| f.critical())
+    };
+    let mut side =
+        Side::new(&class, period, &contact, mu).with_size(r.load.lam_pp, r.load.lam_mean);
     let refined = |which, n, ws: &mut Workspace| {
         catch_unwind(AssertUnwindSafe(|| ws.orbit_multiplier(p, omega, &r.final_state, n, which)))
             .ok()
@@ -579,9 +582,8 @@ fn row_json(r: &BifurcationRow) -> serde_json::Value {
 /// The rows as an aligned text table (also the README's table, as Markdown with `|`).
 pub(crate) fn table_text(rows: &[BifurcationRow]) -> String {
     // The grid's other swept keys (every row of one dataset has the same), after backlash.
-    let keys: Vec<&str> = rows.first().map_or(Vec::new(), |r| {
-        r.axes.iter().map(|(n, _)| n.as_str()).collect()
-    });
+    let keys: Vec<&str> =
+        rows.first().map_or(Vec::new(), |r| r.axes.iter().map(|(n, _)| n.as_str()).collect());
     let mut head = vec!["axis", "direction", "omega", "backlash"];
     head.extend(&keys);
     head.extend(["type", "from", "to", "mu", "bracket", "trials"]);
@@ -592,8 +594,12 @@ pub(crate) fn table_text(rows: &[BifurcationRow]) -> String {
             (Some(re), _) => format!("{re:.6}"),
             _ => "-".into(),
         };
-        let mut line =
-            vec![r.axis.clone(), r.direction.clone(), format!("{:.7}", r.omega), format!("{:.4}", r.backlash)];
+        let mut line = vec![
+            r.axis.clone(),
+            r.direction.clone(),
+            format!("{:.7}", r.omega),
+            format!("{:.4}", r.backlash),
+        ];
         line.extend(r.axes.iter().map(|(_, v)| format!("{v:.6}")));
         line.extend([
             r.kind.clone(),
@@ -605,8 +611,9 @@ pub(crate) fn table_text(rows: &[BifurcationRow]) -> String {
         ]);
         lines.push(line);
     }
-    let widths: Vec<usize> =
-        (0..head.len()).map(|c| lines.iter().map(|l| l.get(c).map_or(0, String::len)).max().unwrap_or(0)).collect();
+    let widths: Vec<usize> = (0..head.len())
+        .map(|c| lines.iter().map(|l| l.get(c).map_or(0, String::len)).max().unwrap_or(0))
+        .collect();
     let mut out = String::new();
     for (i, l) in lines.iter().enumerate() {
         let cells: Vec<String> =

@@ -122,26 +122,26 @@ fn to_batch(rows: &[BifurcationRow]) -> Result<RecordBatch, arrow_schema::ArrowE
     };
     let names: Vec<String> = rows[0].axes.iter().map(|(n, _)| n.clone()).collect();
     let mut columns = vec![
-            s(|r| &r.axis),
-            f(|r| r.omega),
-            f(|r| r.backlash),
-            s(|r| &r.direction),
-            s(|r| &r.kind),
-            s(|r| &r.from_class),
-            s(|r| &r.to_class),
-            u(|r| r.from_period),
-            u(|r| r.to_period),
-            o(|r| r.mu_re),
-            o(|r| r.mu_im),
-            o(|r| r.mu_max_re),
-            o(|r| r.mu_max_im),
-            f(|r| r.lo),
-            f(|r| r.hi),
-            j(|r| r.job_lo),
-            j(|r| r.job_hi),
-            j(|r| r.job_from),
-            j(|r| r.job_to),
-            u(|r| r.trials),
+        s(|r| &r.axis),
+        f(|r| r.omega),
+        f(|r| r.backlash),
+        s(|r| &r.direction),
+        s(|r| &r.kind),
+        s(|r| &r.from_class),
+        s(|r| &r.to_class),
+        u(|r| r.from_period),
+        u(|r| r.to_period),
+        o(|r| r.mu_re),
+        o(|r| r.mu_im),
+        o(|r| r.mu_max_re),
+        o(|r| r.mu_max_im),
+        f(|r| r.lo),
+        f(|r| r.hi),
+        j(|r| r.job_lo),
+        j(|r| r.job_hi),
+        j(|r| r.job_from),
+        j(|r| r.job_to),
+        u(|r| r.trials),
     ];
     for (i, name) in names.iter().enumerate() {
         let value = |r: &BifurcationRow| r.axes.get(i).filter(|a| &a.0 == name).map(|a| a.1);
@@ -212,11 +212,8 @@ fn read_batch(batch: &RecordBatch, rows: &mut Vec<BifurcationRow>) -> Result<(),
     // Tables written before `job_from`, `job_to` and `mu_max_*`: `job_lo`/`job_hi` were the
     // from- and to-neighbours then, and the multiplier columns the largest-modulus one.
     let new = batch.column_by_name("job_from").is_some();
-    let (job_from, job_to) = if new {
-        (u64s("job_from")?, u64s("job_to")?)
-    } else {
-        (job_lo.clone(), job_hi.clone())
-    };
+    let (job_from, job_to) =
+        if new { (u64s("job_from")?, u64s("job_to")?) } else { (job_lo.clone(), job_hi.clone()) };
     let none = vec![None; batch.num_rows()];
     let (mu_max_re, mu_max_im) =
         if new { (real("mu_max_re")?, real("mu_max_im")?) } else { (none.clone(), none) };
@@ -224,7 +221,8 @@ fn read_batch(batch: &RecordBatch, rows: &mut Vec<BifurcationRow>) -> Result<(),
     let axes: Vec<Vec<Option<f64>>> = names.iter().map(|n| real(n)).collect::<Result<_, _>>()?;
     for i in 0..batch.num_rows() {
         let (from, to) = (job_from[i], job_to[i]);
-        let (lo_id, hi_id) = if new { (job_lo[i], job_hi[i]) } else { (from.min(to), from.max(to)) };
+        let (lo_id, hi_id) =
+            if new { (job_lo[i], job_hi[i]) } else { (from.min(to), from.max(to)) };
         rows.push(BifurcationRow {
             axis: axis[i].clone(),
             omega: omega[i].unwrap_or(f64::NAN),
