@@ -568,3 +568,59 @@ fn a_slow_departure_from_an_unstable_orbit_is_not_settled() {
         assert!((pp - 2.26).abs() < 0.02, "the stable period-2 orbit's lam_pp 2.26: {pp}");
     }
 }
+
+/// issue 28: every bifurcation row names the values of every grid axis. Along ω_h × `zeta_m`
+/// the two chains' period doublings near 1.1577 are told apart by their `zeta_m` (before, two
+/// rows with identical columns); a sweep over `rpm` gives each row its speed at the located
+/// point (ω_h times the same constant as the summary rows).
+#[test]
+fn every_bifurcation_row_names_every_grid_axis() {
+    let dir = scratch("bifurcations-axes");
+    let file = dir.join("zeta.toml");
+    let text = PD_SWEEP
+        .replace("start = 1.1, stop = 1.295, count = 40", "start = 1.15, stop = 1.165, count = 4")
+        .replace("direction = \"up\"", "direction = \"up\"\nzeta_m = [0.05, 0.054293647245762265]");
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join("zeta");
+    sweep_ok(&file, &out, &[]);
+    let rows = bifurcations_json(&out);
+    let zetas: std::collections::BTreeSet<u64> = rows
+        .iter()
+        .filter(|r| r["type"] == "period-doubling")
+        .map(|r| r["zeta_m"].as_f64().expect("a zeta_m value in every row").to_bits())
+        .collect();
+    assert_eq!(zetas.len(), 2, "one doubling per damping, told apart: {rows:#?}");
+    let table = stdout(&run(&["bifurcations", out.to_str().unwrap()]));
+    assert!(table.lines().next().unwrap().contains("zeta_m"), "{table}");
+
+    let phys: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(crate::common::data("params/dimensional.json")).unwrap(),
+    )
+    .unwrap();
+    let mut text = String::from("name = \"rpm\"\n[model.physical]\n");
+    for (k, v) in phys.as_object().unwrap().iter().filter(|(k, _)| !k.starts_with('_')) {
+        text.push_str(&format!("{k} = {v}\n"));
+    }
+    text.push_str(
+        "[grid]\nrpm = { start = 6600.0, stop = 6750.0, count = 4 }\ndirection = \"up\"\n\
+         [solver]\nmethod = \"rk4\"\nsteps_per_period = 128\n\
+         [analysis]\ntransient_periods = 100\nrecord_periods = 32\nlocate_tol = 1e-4\n",
+    );
+    let file = dir.join("rpm.toml");
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join("rpm");
+    sweep_ok(&file, &out, &[]);
+    let rows = bifurcations_json(&out);
+    assert!(!rows.is_empty(), "a change over 6600-6750 rpm (the doubling at 6684)");
+    // ω_h = rpm × a constant: the summary's first job gives it.
+    let factor = 1.15 / 6600.0;
+    for r in &rows {
+        let rpm = r["rpm"].as_f64().expect("an rpm value in every row");
+        let w = r["omega"].as_f64().unwrap();
+        assert!((6600.0..=6750.0).contains(&rpm), "{r}");
+        assert!(((w / rpm) / factor - 1.0).abs() < 0.2, "rpm and omega of one point: {r}");
+    }
+    let ratios: Vec<f64> =
+        rows.iter().map(|r| r["omega"].as_f64().unwrap() / r["rpm"].as_f64().unwrap()).collect();
+    assert!(ratios.iter().all(|q| (q / ratios[0] - 1.0).abs() < 1e-12), "{ratios:?}");
+}

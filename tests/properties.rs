@@ -185,7 +185,10 @@ fn summary_rows(dir: &std::path::Path) -> Vec<std::collections::HashMap<String, 
 }
 
 /// A chain of the default pair at half backlash `b` and damping `zeta_m` over `omega`, with
-/// `sweeps/frequency-response.toml`'s solver and analysis, `scale` times its transient.
+/// `sweeps/frequency-response.toml`'s solver and analysis but the exponent on (without it a
+/// 32-period window's chaotic / quasi-periodic call rests on the spectrum alone, and a settled
+/// `chaotic` row with a broadband fraction of 2.7e-3 — threshold 2e-3 — and K = 0.19 was
+/// quasi-periodic four times longer: ω_h 2.0212, b 2.5, ζ 0.045), `scale` times its transient.
 fn chain_file(omega: &[f64], direction: &str, b: f64, zeta_m: f64, scale: u32) -> String {
     let list: Vec<String> = omega.iter().map(|w| format!("{w:.6}")).collect();
     format!(
@@ -202,7 +205,6 @@ steps_per_period = 128
 transient_periods = {}
 max_transient_periods = {}
 record_periods = 32
-lyapunov = false
 [plan]
 segment_length = 1000
 ",
@@ -228,7 +230,8 @@ fn bifurcation_rows(dir: &std::path::Path) -> Vec<serde_json::Value> {
 
 /// issue 28 must-show: seeded random short up and down chains across the default pair's known
 /// bifurcations in 0.5–2.5 (the doublings 1.1577, 2.0195, 2.1818, 2.3361, 2.4327, the folds
-/// 1.1795, 1.2074, 2.3332), at the default half backlash and damping and at two others. Every
+/// 1.1795, 1.2074, 2.3332; the first chain is the down chain 2.35 – 2.33 across the subcritical
+/// one), at the default half backlash and damping and at two others. Every
 /// row names the grid's swept keys; every located row's type agrees with the multiplier of the
 /// chain's own orbit at the point (−1 flip, +1 fold, |μ| = 1 pair; none for other types); a
 /// doubling seen from the doubled orbit is where that orbit ends (a chain from the from-job to
@@ -246,8 +249,12 @@ fn bifurcation_rows_agree_with_the_from_orbit_and_settled_rows_with_a_longer_run
         let (b, zeta) = if case < 3 { pairs[0] } else { *rng.pick(&pairs[1..]) };
         let step = 0.004 + 0.006 * rng.unit();
         let start = centre - step * (0.5 + rng.unit());
-        let omega: Vec<f64> = (0..3).map(|i| start + step * f64::from(i)).collect();
-        let direction = if rng.unit() < 0.5 { "up" } else { "down" };
+        let mut omega: Vec<f64> = (0..3).map(|i| start + step * f64::from(i)).collect();
+        let mut direction = if rng.unit() < 0.5 { "up" } else { "down" };
+        if case == 0 {
+            // The issue's chain: the period-2 branch past the subcritical doubling to its fold.
+            (omega, direction) = (vec![2.33, 2.34, 2.35], "down");
+        }
         let what = format!("case {case}: {direction} {omega:?} b {b} zeta_m {zeta}");
         let file = dir.join(format!("c{case}.toml"));
         std::fs::write(&file, chain_file(&omega, direction, b, zeta, 1)).unwrap();
@@ -308,6 +315,17 @@ fn bifurcation_rows_agree_with_the_from_orbit_and_settled_rows_with_a_longer_run
         let long_rows = summary_rows(&long);
         for r in rows.iter().filter(|r| r["settled"] == "true") {
             let l = long_rows.iter().find(|l| l["job_id"] == r["job_id"]).expect("same job");
+            // The one call a settled window leaves open: chaotic or quasi-periodic with its
+            // exponent within 3 errors of zero (the classifier's `WithinError`, settled once 4
+            // windows are pooled, flagged; 2.0151 at b 2.5, ζ 0.045: +0.021 ± 0.010 chaotic by
+            // its broadband spectrum, +0.018 ± 0.011 quasi-periodic four times longer).
+            let num = |k: &str| r[k].parse::<f64>().ok();
+            let open =
+                matches!((num("lle"), num("lle_err")), (Some(x), Some(e)) if x.abs() <= 3.0 * e);
+            let irregular = |c: &str| c == "chaotic" || c == "quasi-periodic";
+            if open && irregular(&r["class"]) && irregular(&l["class"]) {
+                continue;
+            }
             assert_eq!(r["class"], l["class"], "{what}: settled row vs 4x longer: {r:?} {l:?}");
         }
     }

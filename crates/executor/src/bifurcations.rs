@@ -289,7 +289,7 @@ fn locate_pair(
     let fixed = ResponseConfig { max_transient_periods: Some(cfg.transient_periods), ..*cfg };
     let cfg = if newton { &fixed } else { cfg };
     run_trials(plan, pair, &job, &mut loc, fold, &mut ws, cfg);
-    if let Some(past) = past_the_doubling(plan, pair, &job, &loc, &mut ws, cfg) {
+    if let Some(past) = past_the_doubling(plan, pair, &job, &mut loc, &mut ws, cfg) {
         // The chain's orbit persists past the doubling: the change is its own end.
         loc = past;
     }
@@ -381,12 +381,13 @@ const PAST_FRACTION: f64 = 0.05;
 /// doubling is subcritical and belongs to the period-n orbit; the chain's orbit goes on to its
 /// own fold. Then the change is located between that trial and the to-job by the existence of
 /// the from-orbit ([`fold_jump`]: the period-n flip multipliers are on one side of −1 there)
-/// and typed by its multiplier nearest +1. `None`: the located doubling stands.
+/// and typed by its multiplier nearest +1. `None`: the located doubling stands (the trial
+/// past it counted in its trials).
 fn past_the_doubling(
     plan: &Plan,
     pair: &Pair,
     job: &Job,
-    loc: &Locator,
+    loc: &mut Locator,
     ws: &mut Workspace,
     cfg: &ResponseConfig,
 ) -> Option<Locator> {
@@ -401,6 +402,7 @@ fn past_the_doubling(
         return None;
     }
     let at = pair.axis.moved(job, x_past);
+    loc.trials += 1;
     let (r, p) = trial_run(plan, &at, pair.start.as_ref(), ws, cfg)?;
     let persists =
         catch_unwind(AssertUnwindSafe(|| ws.orbit_persists(&p, at.omega, &r.final_state, n2)))
@@ -415,7 +417,7 @@ fn past_the_doubling(
     }
     past.max_trials = past.bisection_trials();
     run_trials(plan, pair, job, &mut past, Some(n2), ws, cfg);
-    past.trials += loc.trials + 1;
+    past.trials += loc.trials;
     Some(past)
 }
 

@@ -85,6 +85,9 @@ pub fn collapsed_period<const N: usize>(cycle: &[Vector<N>], radius: f64) -> u32
         .unwrap_or(n) as u32
 }
 
+/// Fewest cycles of a period-`n` section over which [`drifting_away`] judges a drift.
+pub const DRIFT_CYCLES: usize = 8;
+
 /// A section that near-repeats with period `n` is drifting away from the orbit it repeats about:
 /// over the window its `n`-shifts `P_{k+n} − P_k` of one phase all point the same way (each
 /// has a positive inner product with the last of its phase) and the last cycle's are larger
@@ -93,7 +96,9 @@ pub fn collapsed_period<const N: usize>(cycle: &[Vector<N>], radius: f64) -> u32
 /// saddle by 5e-4 a cycle for hundreds of periods). On a torus the shifts of one phase turn.
 pub fn drifting_away<const N: usize>(points: &[Vector<N>], n: usize) -> bool {
     let len = points.len();
-    if n == 0 || len < 3 * n {
+    // Over a few cycles the shifts of a torus near a resonance (a loose period n of 20 or so in
+    // a 128-point window) turn too little to tell: judged over DRIFT_CYCLES cycles at least.
+    if n == 0 || len < DRIFT_CYCLES * n {
         return false;
     }
     let shift = |k: usize| points[k + n] - points[k];
