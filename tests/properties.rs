@@ -284,7 +284,10 @@ fn bifurcation_rows_agree_with_the_from_orbit_and_settled_rows_with_a_longer_run
             if kind == "period-doubling" && Some(from_n) == to_n.map(|n| 2 * n) {
                 // The doubled orbit ends at the point: just past it the chain is off it.
                 let job = |id: &serde_json::Value| {
-                    rows.iter().find(|s| s["job_id"] == id.to_string()).expect("job").clone()
+                    rows.iter()
+                        .find(|s| s["job_id"].parse::<u64>().ok() == id.as_u64())
+                        .expect("job")
+                        .clone()
                 };
                 let (from, to) = (job(&r["job_from"]), job(&r["job_to"]));
                 let w: f64 = r["omega"].as_f64().unwrap();
