@@ -624,3 +624,19 @@ fn every_bifurcation_row_names_every_grid_axis() {
         rows.iter().map(|r| r["omega"].as_f64().unwrap() / r["rpm"].as_f64().unwrap()).collect();
     assert!(ratios.iter().all(|q| (q / ratios[0] - 1.0).abs() < 1e-12), "{ratios:?}");
 }
+
+/// issue 28: with no mean load (`f1m = 0`) the teeth never touch: the separation fraction is
+/// 1 and the contact class is `no-contact` (before, `no-impact`, the class of permanent
+/// contact; a change between the two is a grazing in the table).
+#[test]
+fn free_flight_is_no_contact() {
+    let dir = scratch("contact-free-flight");
+    let params = dir.join("free.toml");
+    std::fs::write(&params, "f1m = 0.0\n").unwrap();
+    let p = params.to_str().unwrap();
+    let o = run(&["response", "--params", p, "--omega", "1.0", "--transient", "50", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).expect("json");
+    assert_eq!(v["contact_fractions"]["separation"].as_f64(), Some(1.0), "{v}");
+    assert_eq!(v["contact"], "no-contact", "{}", v["contact_fractions"]);
+}
