@@ -486,3 +486,159 @@ fn the_torus_of_the_up_chain_is_born_and_ends_at_neimark_sacker_points() {
         assert!((w - ns).abs() <= 1e-5, "located {w} vs the continuation's {ns}: {r}");
     }
 }
+
+/// A sweep file with `sweeps/frequency-response.toml`'s solver and analysis (RK4 at 128 steps,
+/// 150 + 32 periods, no exponent) over the ω_h values `omega`, one unbroken chain `direction`.
+fn frequency_response_window(name: &str, omega: &[f64], direction: &str) -> String {
+    let list: Vec<String> = omega.iter().map(|w| w.to_string()).collect();
+    format!(
+        "name = \"{name}\"
+[grid]
+omega = [{}]
+direction = \"{direction}\"
+[solver]
+method = \"rk4\"
+steps_per_period = 128
+[analysis]
+transient_periods = 150
+record_periods = 32
+lyapunov = false
+[plan]
+segment_length = 1000
+",
+        list.join(", ")
+    )
+}
+
+/// issue 28: a down chain on the period-2 branch past the period-1 orbit's subcritical doubling
+/// (2.33609) leaves it at the branch's own fold (the continuation's 2.333189), not at the
+/// doubling: the period-2 orbit the chain is on persists (stable) past the doubling, so the
+/// doubling is not the change. Before, the row was `period-doubling` at 2.3360858 with μ = −1,
+/// the period-1 orbit's multiplier.
+#[test]
+fn a_down_chain_that_leaves_at_a_fold_is_not_given_the_other_orbits_doubling() {
+    let dir = scratch("bifurcations-subcritical");
+    let file = dir.join("sub.toml");
+    std::fs::write(&file, frequency_response_window("sub", &[2.32, 2.33, 2.34, 2.35], "down"))
+        .unwrap();
+    let out = dir.join("out");
+    sweep_ok(&file, &out, &[]);
+    let rows = bifurcations_json(&out);
+    assert!(
+        rows.iter().all(|r| r["type"] != "period-doubling"),
+        "no doubling of the chain's own orbit here: {rows:#?}"
+    );
+    let r = one_near(&rows, |r| r["to_class"] == "period-1", 2.333189, 5e-3);
+    assert_eq!(r["type"], "fold", "{r}");
+    assert_eq!(r["from_class"], "period-2", "{r}");
+    let w = r["omega"].as_f64().unwrap();
+    assert!((w - 2.333189).abs() <= 1e-5, "located {w} vs the continuation's 2.333189: {r}");
+    let mu = r["mu_re"].as_f64().expect("the period-2 orbit's multiplier nearest +1");
+    assert!((0.9..1.0 + 1e-3).contains(&mu), "mu_re {mu}: {r}");
+}
+
+/// issue 28: `sweeps/frequency-response.toml`'s down chain at ω_h 2.18 starts from a period-2
+/// orbit that has lost its stability; the section drifts away from it for hundreds of periods
+/// (a period-2 alternation moving 5e-4 a cycle). Before, that window was settled
+/// `quasi-periodic` (4 distinct points, `lam_pp` 1.652); the only attractor there is the stable
+/// period-2 orbit (`lam_pp` 2.26, as the up chain and a 1500-period down chain give).
+#[test]
+fn a_slow_departure_from_an_unstable_orbit_is_not_settled() {
+    let dir = scratch("settle-departure");
+    let file = dir.join("departure.toml");
+    std::fs::write(&file, frequency_response_window("departure", &[2.18, 2.19], "down")).unwrap();
+    let out = dir.join("out");
+    sweep_ok(&file, &out, &[]);
+    let csv = dir.join("csv");
+    let o = run(&["export", out.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(csv.join("summary.csv")).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| head.iter().position(|h| *h == name).unwrap();
+    let row = lines
+        .map(|l| l.split(',').collect::<Vec<&str>>())
+        .find(|r| r[col("omega")] == "2.18")
+        .expect("the row at 2.18");
+    let (class, settled) = (row[col("class")], row[col("settled")]);
+    assert!(
+        class == "period-2" || settled == "false",
+        "a settled {class} window at 2.18 drifting off the unstable orbit: {row:?}"
+    );
+    if settled == "true" {
+        let pp: f64 = row[col("lam_pp")].parse().unwrap();
+        assert!((pp - 2.26).abs() < 0.02, "the stable period-2 orbit's lam_pp 2.26: {pp}");
+    }
+}
+
+/// issue 28: every bifurcation row names the values of every grid axis. Along ω_h × `zeta_m`
+/// the two chains' period doublings near 1.1577 are told apart by their `zeta_m` (before, two
+/// rows with identical columns); a sweep over `rpm` gives each row its speed at the located
+/// point (ω_h times the same constant as the summary rows).
+#[test]
+fn every_bifurcation_row_names_every_grid_axis() {
+    let dir = scratch("bifurcations-axes");
+    let file = dir.join("zeta.toml");
+    let text = PD_SWEEP
+        .replace("start = 1.1, stop = 1.295, count = 40", "start = 1.15, stop = 1.165, count = 4")
+        .replace("direction = \"up\"", "direction = \"up\"\nzeta_m = [0.05, 0.054293647245762265]");
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join("zeta");
+    sweep_ok(&file, &out, &[]);
+    let rows = bifurcations_json(&out);
+    let zetas: std::collections::BTreeSet<u64> = rows
+        .iter()
+        .filter(|r| r["type"] == "period-doubling")
+        .map(|r| r["zeta_m"].as_f64().expect("a zeta_m value in every row").to_bits())
+        .collect();
+    assert_eq!(zetas.len(), 2, "one doubling per damping, told apart: {rows:#?}");
+    let table = stdout(&run(&["bifurcations", out.to_str().unwrap()]));
+    assert!(table.lines().next().unwrap().contains("zeta_m"), "{table}");
+
+    let phys: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(crate::common::data("params/dimensional.json")).unwrap(),
+    )
+    .unwrap();
+    let mut text = String::from("name = \"rpm\"\n[model.physical]\n");
+    for (k, v) in phys.as_object().unwrap().iter().filter(|(k, _)| !k.starts_with('_')) {
+        text.push_str(&format!("{k} = {v}\n"));
+    }
+    text.push_str(
+        "[grid]\nrpm = { start = 6600.0, stop = 6750.0, count = 4 }\ndirection = \"up\"\n\
+         [solver]\nmethod = \"rk4\"\nsteps_per_period = 128\n\
+         [analysis]\ntransient_periods = 100\nrecord_periods = 32\nlocate_tol = 1e-4\n",
+    );
+    let file = dir.join("rpm.toml");
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join("rpm");
+    sweep_ok(&file, &out, &[]);
+    let rows = bifurcations_json(&out);
+    assert!(!rows.is_empty(), "a change over 6600-6750 rpm (the doubling at 6684)");
+    // ω_h = rpm × a constant: the summary's first job gives it.
+    let factor = 1.15 / 6600.0;
+    for r in &rows {
+        let rpm = r["rpm"].as_f64().expect("an rpm value in every row");
+        let w = r["omega"].as_f64().unwrap();
+        assert!((6600.0..=6750.0).contains(&rpm), "{r}");
+        assert!(((w / rpm) / factor - 1.0).abs() < 0.2, "rpm and omega of one point: {r}");
+    }
+    let ratios: Vec<f64> =
+        rows.iter().map(|r| r["omega"].as_f64().unwrap() / r["rpm"].as_f64().unwrap()).collect();
+    assert!(ratios.iter().all(|q| (q / ratios[0] - 1.0).abs() < 1e-12), "{ratios:?}");
+}
+
+/// issue 28: with no mean load (`f1m = 0`) the teeth never touch: the separation fraction is
+/// 1 and the contact class is `no-contact` (before, `no-impact`, the class of permanent
+/// contact; a change between the two is a grazing in the table).
+#[test]
+fn free_flight_is_no_contact() {
+    let dir = scratch("contact-free-flight");
+    let params = dir.join("free.toml");
+    std::fs::write(&params, "f1m = 0.0\n").unwrap();
+    let p = params.to_str().unwrap();
+    let o = run(&["response", "--params", p, "--omega", "1.0", "--transient", "50", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).expect("json");
+    assert_eq!(v["contact_fractions"]["separation"].as_f64(), Some(1.0), "{v}");
+    assert_eq!(v["contact"], "no-contact", "{}", v["contact_fractions"]);
+}

@@ -22,7 +22,8 @@ use facegear_core::analysis::bifurcation::{
     classify, doubled_before, fold_jump, Crossing, Kind, Locator, Side, TestFunction,
 };
 use facegear_core::model::State;
-use facegear_core::response::ResponseConfig;
+use facegear_core::response::{Response, ResponseConfig};
+use facegear_core::Params;
 use facegear_planner::{ChainAxis, Job, Plan};
 use rayon::prelude::*;
 use serde_json::json;
@@ -258,7 +259,7 @@ fn locate_pair(
     let test = TestFunction::for_change(kind, &from, &to);
     if allowance.is_none() {
         let loc = Locator::new(x_from, from, x_to, to, tol)?;
-        return Some(row_of(&loc, &job, pair));
+        return Some(row_of(plan, &loc, &job, pair));
     }
     let mut ws = Workspace::new(&plan.solver);
     let (from_end, to_end) = (pair.from_end.as_ref(), pair.to_end.as_ref());
@@ -287,10 +288,10 @@ fn locate_pair(
     let newton = loc.test.crossing().is_some() || fold.is_some();
     let fixed = ResponseConfig { max_transient_periods: Some(cfg.transient_periods), ..*cfg };
     let cfg = if newton { &fixed } else { cfg };
-    while let Some(x) = loc.next() {
-        let at = axis.moved(&job, x);
-        let side = trial(plan, &at, pair.start.as_ref(), loc.test, fold, &mut ws, cfg);
-        loc.feed(x, side);
+    run_trials(plan, pair, &job, &mut loc, fold, &mut ws, cfg);
+    if let Some(past) = past_the_doubling(plan, pair, &job, &mut loc, &mut ws, cfg) {
+        // The chain's orbit persists past the doubling: the change is its own end.
+        loc = past;
     }
     stats.trials.fetch_add(u64::from(loc.trials), Ordering::Relaxed);
     if loc.spurious() {
@@ -300,36 +301,140 @@ fn locate_pair(
     }
     stats.located.fetch_add(1, Ordering::Relaxed);
     stats.nanos.fetch_add(started.elapsed().as_nanos() as u64, Ordering::Relaxed);
-    Some(row_of(&loc, &job, pair))
+    Some(row_of(plan, &loc, &job, pair))
 }
 
-/// The table row of a finished location (`job`: the from-job).
-fn row_of(loc: &Locator, job: &Job, pair: &Pair) -> BifurcationRow {
+/// The table row of a finished location (`job`: the from-job). The multiplier columns hold
+/// the type's critical multiplier at the point ([`Kind::is_critical`]), the largest-modulus
+/// one of the from-end's response its own; the grid's other swept keys their values there.
+fn row_of(plan: &Plan, loc: &Locator, job: &Job, pair: &Pair) -> BifurcationRow {
     let point = loc.point();
+    let kind = loc.final_kind();
     // A change not located (over the budget) has no multiplier at a located point.
-    let (mu_re, mu_im) = match loc.mu().filter(|_| loc.trials > 0) {
-        Some((re, im)) => (Some(re), Some(im)),
-        None => (None, None),
-    };
+    let critical = loc.mu().filter(|&m| loc.trials > 0 && kind.is_critical(m));
+    let largest = loc.lo.side.mu;
     let at = pair.axis.moved(job, point);
+    let (x_from, x_to) = (pair.axis.of(&pair.from), pair.axis.of(&pair.to));
+    let (id_from, id_to) = (pair.from.job_id, pair.to.job_id);
+    let (job_lo, job_hi) = if x_from <= x_to { (id_from, id_to) } else { (id_to, id_from) };
+    // A speed column (rpm, mesh_hz) is ω_h times a constant: scaled with ω_h to the point.
+    let speed = plan.grid.speed.as_ref().map(|s| s.key);
+    let axes = pair
+        .from
+        .axes
+        .iter()
+        .map(|(name, v)| {
+            let scaled = pair.axis == Axis::Omega && Some(name.as_str()) == speed;
+            (name.clone(), if scaled { v * at.omega / pair.from.omega } else { *v })
+        })
+        .collect();
     BifurcationRow {
         axis: pair.axis.name().to_string(),
         omega: at.omega,
         backlash: at.backlash,
         direction: job.direction.as_str().to_string(),
-        kind: loc.final_kind().as_str().to_string(),
+        kind: kind.as_str().to_string(),
         from_class: loc.from.class.clone(),
         to_class: loc.to.class.clone(),
         from_period: loc.from.period(),
         to_period: loc.to.period(),
-        mu_re,
-        mu_im,
+        mu_re: critical.map(|m| m.0),
+        mu_im: critical.map(|m| m.1),
+        mu_max_re: largest.map(|m| m.0),
+        mu_max_im: largest.map(|m| m.1),
         lo: loc.lo.x.min(loc.hi.x),
         hi: loc.lo.x.max(loc.hi.x),
-        job_lo: pair.from.job_id,
-        job_hi: pair.to.job_id,
+        job_lo,
+        job_hi,
+        job_from: id_from,
+        job_to: id_to,
         trials: loc.trials,
+        axes,
     }
+}
+
+/// Narrows `loc` with trial jobs until it is done (`fold`: see [`trial`]).
+fn run_trials(
+    plan: &Plan,
+    pair: &Pair,
+    job: &Job,
+    loc: &mut Locator,
+    fold: Option<u32>,
+    ws: &mut Workspace,
+    cfg: &ResponseConfig,
+) {
+    while let Some(x) = loc.next() {
+        let at = pair.axis.moved(job, x);
+        let side = trial(plan, &at, pair.start.as_ref(), loc.test, fold, ws, cfg);
+        loc.feed(x, side);
+    }
+}
+
+/// How far past a located doubling the persistence trial runs ([`past_the_doubling`]), as a
+/// fraction of the grid step (and at least ten tolerances).
+const PAST_FRACTION: f64 = 0.05;
+
+/// A period-2n → n change located at the period-n orbit's doubling is the change only when the
+/// chain's own period-2n orbit ends there (a supercritical doubling seen from the doubled
+/// orbit). One trial a little past the point, from the chain's state, tells: when Newton from
+/// its end finds a stable orbit of least period 2n there (`Workspace::orbit_persists`), the
+/// doubling is subcritical and belongs to the period-n orbit; the chain's orbit goes on to its
+/// own fold. Then the change is located between that trial and the to-job by the existence of
+/// the from-orbit ([`fold_jump`]: the period-n flip multipliers are on one side of −1 there)
+/// and typed by its multiplier nearest +1. `None`: the located doubling stands (the trial
+/// past it counted in its trials).
+fn past_the_doubling(
+    plan: &Plan,
+    pair: &Pair,
+    job: &Job,
+    loc: &mut Locator,
+    ws: &mut Workspace,
+    cfg: &ResponseConfig,
+) -> Option<Locator> {
+    let (n2, n) = (loc.from.period(), loc.to.period());
+    if n == 0 || n2 != 2 * n || loc.trials == 0 || loc.final_kind() != Kind::PeriodDoubling {
+        return None;
+    }
+    let (x_pd, x_from, x_to) = (loc.point(), pair.axis.of(&pair.from), pair.axis.of(&pair.to));
+    let d = (PAST_FRACTION * (x_to - x_from).abs()).max(10.0 * loc.tol);
+    let x_past = x_pd + d * (x_to - x_pd).signum();
+    if (x_past - x_pd) * (x_to - x_past) <= 0.0 {
+        return None;
+    }
+    let at = pair.axis.moved(job, x_past);
+    loc.trials += 1;
+    let (r, p) = trial_run(plan, &at, pair.start.as_ref(), ws, cfg)?;
+    let persists =
+        catch_unwind(AssertUnwindSafe(|| ws.orbit_persists(&p, at.omega, &r.final_state, n2)))
+            .unwrap_or(false);
+    if !persists {
+        return None;
+    }
+    let side = trial_side(&r, &p, at.omega, TestFunction::Flip { n }, Some(n2), ws);
+    let mut past = Locator::new(x_past, side, x_to, loc.to.clone(), loc.tol)?;
+    if past.lo.side.period() != n2 || !past.is_fold_jump() {
+        return None;
+    }
+    past.max_trials = past.bisection_trials();
+    run_trials(plan, pair, job, &mut past, Some(n2), ws, cfg);
+    past.trials += loc.trials;
+    Some(past)
+}
+
+/// A trial job's response and the parameters it ran with (`None`: it failed or panicked).
+fn trial_run(
+    plan: &Plan,
+    at: &Job,
+    start: Option<&State>,
+    ws: &mut Workspace,
+    cfg: &ResponseConfig,
+) -> Option<(Response<12>, Params)> {
+    catch_unwind(AssertUnwindSafe(|| {
+        let p = ws.job_params(&job_base(plan, at), at.backlash)?;
+        ws.run(&p, at.omega, start, cfg).map(|r| (r, p))
+    }))
+    .ok()?
+    .ok()
 }
 
 /// One trial job: `at` (a job moved inside the bracket), from `start`. A job that fails (or
@@ -346,37 +451,40 @@ fn trial(
     ws: &mut Workspace,
     cfg: &ResponseConfig,
 ) -> Side {
-    let omega = at.omega;
-    let outcome = catch_unwind(AssertUnwindSafe(|| {
-        let p = ws.job_params(&job_base(plan, at), at.backlash)?;
-        ws.run(&p, omega, start, cfg).map(|r| (r, p))
-    }));
-    match outcome {
-        Ok(Ok((r, p))) => {
-            let (class, period, contact, _) = job_class(&r);
-            let ok = r.status.as_str() == "ok";
-            let mu = if r.status.as_str() == "failed" {
-                None
-            } else {
-                r.floquet.as_ref().and_then(|f| f.critical())
-            };
-            let mut side =
-                Side::new(&class, period, &contact, mu).with_size(r.load.lam_pp, r.load.lam_mean);
-            let refined = |which, n, ws: &mut Workspace| {
-                catch_unwind(AssertUnwindSafe(|| {
-                    ws.orbit_multiplier(&p, omega, &r.final_state, n, which)
-                }))
-                .ok()
-                .flatten()
-            };
-            let crossings = fold.map(|n| (Crossing::Fold, n)).into_iter().chain(test.crossing());
-            for (which, n) in crossings.filter(|_| ok) {
-                side.refine(which, refined(which, n, ws));
-            }
-            side
-        }
-        _ => Side::new("unclassified", 0, crate::job::CONTACT_UNCLASSIFIED, None),
+    match trial_run(plan, at, start, ws, cfg) {
+        Some((r, p)) => trial_side(&r, &p, at.omega, test, fold, ws),
+        None => Side::new("unclassified", 0, crate::job::CONTACT_UNCLASSIFIED, None),
     }
+}
+
+/// The side of a trial's response `r` at `omega` (see [`trial`]).
+fn trial_side(
+    r: &Response<12>,
+    p: &Params,
+    omega: f64,
+    test: TestFunction,
+    fold: Option<u32>,
+    ws: &mut Workspace,
+) -> Side {
+    let (class, period, contact, _) = job_class(r);
+    let ok = r.status.as_str() == "ok";
+    let mu = if r.status.as_str() == "failed" {
+        None
+    } else {
+        r.floquet.as_ref().and_then(|f| f.critical())
+    };
+    let mut side =
+        Side::new(&class, period, &contact, mu).with_size(r.load.lam_pp, r.load.lam_mean);
+    let refined = |which, n, ws: &mut Workspace| {
+        catch_unwind(AssertUnwindSafe(|| ws.orbit_multiplier(p, omega, &r.final_state, n, which)))
+            .ok()
+            .flatten()
+    };
+    let crossings = fold.map(|n| (Crossing::Fold, n)).into_iter().chain(test.crossing());
+    for (which, n) in crossings.filter(|_| ok) {
+        side.refine(which, refined(which, n, ws));
+    }
+    side
 }
 
 /// The multiplier `which` of the period-n orbit nearest `x` at job `at` (`None` without a
@@ -459,20 +567,29 @@ pub fn run(args: &BifurcationsArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn row_json(r: &BifurcationRow) -> serde_json::Value {
-    json!({
+    let mut v = json!({
         "axis": r.axis, "omega": r.omega, "backlash": r.backlash, "direction": r.direction,
         "type": r.kind, "from_class": r.from_class, "to_class": r.to_class,
         "from_period": r.from_period, "to_period": r.to_period, "mu_re": r.mu_re,
-        "mu_im": r.mu_im, "lo": r.lo, "hi": r.hi, "job_lo": r.job_lo, "job_hi": r.job_hi,
-        "trials": r.trials,
-    })
+        "mu_im": r.mu_im, "mu_max_re": r.mu_max_re, "mu_max_im": r.mu_max_im, "lo": r.lo,
+        "hi": r.hi, "job_lo": r.job_lo, "job_hi": r.job_hi, "job_from": r.job_from,
+        "job_to": r.job_to, "trials": r.trials,
+    });
+    for (name, value) in &r.axes {
+        v[name.as_str()] = json!(value);
+    }
+    v
 }
 
 /// The rows as an aligned text table (also the tables of docs/guide/bifurcations.md, as
 /// Markdown with `|`).
 pub(crate) fn table_text(rows: &[BifurcationRow]) -> String {
-    let head =
-        ["axis", "direction", "omega", "backlash", "type", "from", "to", "mu", "bracket", "trials"];
+    // The grid's other swept keys (every row of one dataset has the same), after backlash.
+    let keys: Vec<&str> =
+        rows.first().map_or(Vec::new(), |r| r.axes.iter().map(|(n, _)| n.as_str()).collect());
+    let mut head = vec!["axis", "direction", "omega", "backlash"];
+    head.extend(&keys);
+    head.extend(["type", "from", "to", "mu", "bracket", "trials"]);
     let mut lines: Vec<Vec<String>> = vec![head.iter().map(|s| s.to_string()).collect()];
     for r in rows {
         let mu = match (r.mu_re, r.mu_im) {
@@ -480,11 +597,14 @@ pub(crate) fn table_text(rows: &[BifurcationRow]) -> String {
             (Some(re), _) => format!("{re:.6}"),
             _ => "-".into(),
         };
-        lines.push(vec![
+        let mut line = vec![
             r.axis.clone(),
             r.direction.clone(),
             format!("{:.7}", r.omega),
             format!("{:.4}", r.backlash),
+        ];
+        line.extend(r.axes.iter().map(|(_, v)| format!("{v:.6}")));
+        line.extend([
             r.kind.clone(),
             r.from_class.clone(),
             r.to_class.clone(),
@@ -492,9 +612,11 @@ pub(crate) fn table_text(rows: &[BifurcationRow]) -> String {
             format!("{:.1e}", r.hi - r.lo),
             r.trials.to_string(),
         ]);
+        lines.push(line);
     }
-    let widths: Vec<usize> =
-        (0..head.len()).map(|c| lines.iter().map(|l| l[c].len()).max().unwrap_or(0)).collect();
+    let widths: Vec<usize> = (0..head.len())
+        .map(|c| lines.iter().map(|l| l.get(c).map_or(0, String::len)).max().unwrap_or(0))
+        .collect();
     let mut out = String::new();
     for (i, l) in lines.iter().enumerate() {
         let cells: Vec<String> =
