@@ -21,7 +21,7 @@ use anyhow::Context;
 use facegear_core::continuation::{
     continue_family, Branch, Clearance, Family, Label, Settings, Shooter,
 };
-use facegear_core::model::{FaceGear, DLAM, LAM, STATE_NAMES};
+use facegear_core::model::{FaceGear, DLAM, LAM};
 use facegear_core::solver::{Rk4, Rk4Config};
 use facegear_core::{Params, Vector};
 use facegear_planner::{continuation_from_file, ContinuationPlan};
@@ -73,15 +73,13 @@ impl Family<12> for OmegaFamily {
 
 type Shoot = Shooter<Rk4<12>, Rk4<24>>;
 
-/// The period-locked scheme of `[solver]` (the shooting map is the discretised one).
+/// The period-locked scheme of `[solver]` (the shooting map is the discretised one; the planner
+/// refuses any other method, naming `solver.method`).
 fn solver_config(plan: &ContinuationPlan) -> anyhow::Result<Rk4Config> {
     let s = &plan.solver;
-    let Some(scheme) = s.method.scheme() else {
-        bad_input!(
-            "solver.method: continuation shoots with the period-locked rk4, rk6 or rk8, got `{}`",
-            s.method.as_str()
-        );
-    };
+    let scheme = s.method.scheme().ok_or_else(|| {
+        anyhow::anyhow!("solver.method `{}` has no period-locked scheme", s.method.as_str())
+    })?;
     Ok(Rk4Config {
         steps_per_period: s.steps_per_period,
         max_step: s.max_step,
@@ -140,8 +138,8 @@ fn start_orbit(
     })
 }
 
-/// The rows of one family.
-pub fn rows_of(family: &[Branch<12>], backlash: f64) -> Vec<BranchRow> {
+/// The rows of one family; `states`: the indices of the section states stored.
+pub fn rows_of(family: &[Branch<12>], backlash: f64, states: &[usize]) -> Vec<BranchRow> {
     let mut rows = Vec::new();
     for b in family {
         for (i, p) in b.points.iter().enumerate() {
@@ -164,7 +162,7 @@ pub fn rows_of(family: &[Branch<12>], backlash: f64) -> Vec<BranchRow> {
                 lam_max: o.map_or(lam, |o| o.lam_max),
                 lam_rms: o.map_or(lam.abs(), |o| o.lam_rms),
                 lam_pp: o.map_or(0.0, |o| o.lam_pp()),
-                state: p.x.iter().copied().collect(),
+                state: states.iter().map(|&i| p.x[i]).collect(),
                 message: p.message.clone(),
             });
         }
@@ -318,8 +316,8 @@ pub fn run(args: &ContinueArgs) -> anyhow::Result<ExitCode> {
                             }],
                         }],
                     };
-                let rows = rows_of(&fam, j.backlash);
-                branches::write_family(&dir, j.index, fingerprint, &STATE_NAMES, &rows)
+                let rows = rows_of(&fam, j.backlash, &plan.output.states);
+                branches::write_family(&dir, j.index, fingerprint, &plan.output.state_names, &rows)
                     .with_context(|| format!("writing the family of backlash {}", j.backlash))?;
                 let wall_s = t0.elapsed().as_secs_f64();
                 eprintln!(
@@ -369,12 +367,15 @@ pub fn run(args: &ContinueArgs) -> anyhow::Result<ExitCode> {
     // The two-parameter curve table, once the dataset holds every family (a shard's families
     // are a part: `merge` writes the table of the whole).
     if shard.count == 1 {
-        let n = crate::two_parameter::write_table(&dir, fingerprint)
-            .context("writing the two-parameter curve table")?;
-        eprintln!(
-            "facegear: {n} two-parameter curve(s) in {}",
-            dir.join(dataset::curves::CURVES_FILE).display()
-        );
+        match crate::two_parameter::write_table(&dir, fingerprint)
+            .context("writing the two-parameter curve table")?
+        {
+            Some(n) => eprintln!(
+                "facegear: {n} two-parameter curve(s) in {}",
+                dir.join(dataset::curves::CURVES_FILE).display()
+            ),
+            None => eprintln!("facegear: one backlash value: no two-parameter curves"),
+        }
     }
     let finished = manifest::now_rfc3339();
     let mut m = continuation_manifest(&plan, shard, threads, &started, Some(&finished), &dir)?;
@@ -451,7 +452,7 @@ fn continuation_manifest(
                 "newton_tol": set.tol, "max_newton": set.max_newton, "locate_tol": set.locate_tol,
                 "fd_step": set.fd_step, "max_branches": set.max_branches,
                 "start": { "newton_tol": START_TOL, "settled_tol": SETTLED_TOL },
-                "state_columns": STATE_NAMES,
+                "state_columns": plan.output.state_names,
             },
             "poly7_refit": "a poly7 family whose half backlash differs from the parameter set's b uses the constrained fit (docs/model.md) for its own b",
         },

@@ -3,8 +3,9 @@
 //! in the ω_h × b plane.
 //!
 //! Joining, family by family in increasing b: a point of the next family continues a curve
-//! ending at the previous family's b when both have the same label and period and their ω_h
-//! differ by at most [`JOIN_DOMEGA`]; pairs are taken one to one, closest first (ties: lower ω_h
+//! ending at the previous family's b when both have the same label and period (a grazing: and
+//! the same switching surface, λ_min or λ_max at +b or −b) and their ω_h differ by at most
+//! [`JOIN_DOMEGA`]; pairs are taken one to one, closest first (ties: lower ω_h
 //! first). A point that continues nothing starts a curve; a curve whose family has no
 //! continuation ends. A curve is therefore a sampled two-parameter bifurcation curve as far as
 //! the backlash list resolves it: between the listed b values it is drawn straight.
@@ -68,18 +69,34 @@ impl Curve {
     }
 }
 
+/// Which switching surface a grazing row touches: the index of the smallest of
+/// `|λ_min − b|, |λ_min + b|, |λ_max − b|, |λ_max + b|` (0 for the other labels). Grazings of
+/// different surfaces are different curves.
+fn surface(r: &BranchRow) -> usize {
+    if r.label.as_deref() != Some("grazing") {
+        return 0;
+    }
+    let b = r.backlash;
+    let d = [r.lam_min - b, r.lam_min + b, r.lam_max - b, r.lam_max + b].map(f64::abs);
+    (0..4).min_by(|&i, &j| d[i].total_cmp(&d[j])).unwrap_or(0)
+}
+
 /// The curves through the special points of `rows` (every family's rows together).
 pub fn curves(rows: &[BranchRow]) -> Vec<Curve> {
     let mut out: Vec<Curve> = Vec::new();
     for label in CURVE_LABELS {
-        let mut periods: Vec<u32> =
-            rows.iter().filter(|r| r.label.as_deref() == Some(label)).map(|r| r.period).collect();
-        periods.sort_unstable();
-        periods.dedup();
-        for period in periods {
+        let mut kinds: Vec<(u32, usize)> = rows
+            .iter()
+            .filter(|r| r.label.as_deref() == Some(label))
+            .map(|r| (r.period, surface(r)))
+            .collect();
+        kinds.sort_unstable();
+        kinds.dedup();
+        for (period, kind) in kinds {
             let mut pts: Vec<CurvePoint> = rows
                 .iter()
                 .filter(|r| r.label.as_deref() == Some(label) && r.period == period)
+                .filter(|r| surface(r) == kind)
                 .filter(|r| r.omega.is_finite() && r.backlash.is_finite())
                 .map(CurvePoint::of)
                 .collect();
@@ -171,15 +188,21 @@ pub fn table_rows(curves: &[Curve]) -> Vec<CurveRow> {
 }
 
 /// Reads every family of the continuation dataset `dir` and writes its curves to
-/// `dir/two_parameter.parquet` (tagged with `fingerprint`); returns the number of curves.
-pub fn write_table(dir: &Path, fingerprint: &str) -> Result<usize, DatasetError> {
+/// `dir/two_parameter.parquet` (tagged with `fingerprint`); returns the number of curves, or
+/// `None` (and writes nothing) when the dataset has fewer than two families: one backlash value
+/// makes no curve over b.
+pub fn write_table(dir: &Path, fingerprint: &str) -> Result<Option<usize>, DatasetError> {
+    let files = branches::family_files(dir)?;
+    if files.len() < 2 {
+        return Ok(None);
+    }
     let mut rows = Vec::new();
-    for path in branches::family_files(dir)?.values() {
+    for path in files.values() {
         rows.extend(branches::open_family(path)?.rows);
     }
     let c = curves(&rows);
     curves::write_curves(dir, fingerprint, &table_rows(&c))?;
-    Ok(c.len())
+    Ok(Some(c.len()))
 }
 
 #[cfg(test)]

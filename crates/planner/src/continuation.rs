@@ -10,11 +10,13 @@ use std::path::Path;
 
 use facegear_core::Params;
 
-use crate::document::{self, as_f64_list, Section};
+use crate::document::{self, Section};
 use crate::error::PlanError;
 use crate::fingerprint::Fnv64;
+use crate::grid::{read_axis, AxisRule};
 use crate::plan::{hash_settings, AnalysisSettings, OutputSettings, SolverSettings};
 use crate::sweep::{read_analysis, read_model, read_output, read_solver};
+use facegear_core::model::STATE_NAMES;
 
 const TOP_KEYS: &[&str] = &[
     "name",
@@ -39,7 +41,8 @@ pub struct ContinuationSettings {
     pub omega_start: f64,
     /// Upper end of the ω_h range.
     pub omega_stop: f64,
-    /// One family per value (default: the model's b).
+    /// One family per value (default: the model's b): a list or `{ start, stop, count }`, as a
+    /// `[grid]` axis (sorted, distinct).
     pub backlash: Vec<f64>,
     /// Period of the starting orbit, in forcing periods.
     pub period: u32,
@@ -68,33 +71,36 @@ pub struct ContinuationPlan {
     pub solver: SolverSettings,
     /// `[analysis]` (its `transient_periods` settle the start orbit).
     pub analysis: AnalysisSettings,
-    /// `[output]`.
+    /// `[output]`: its `states` are the section states the branches table stores (all 12
+    /// unless given).
     pub output: OutputSettings,
     /// `[continuation]`.
     pub continuation: ContinuationSettings,
-    /// Hash of everything that determines the branches (not the name, output directory,
-    /// comments, `[output]` states or the analysis keys other than `transient_periods`).
+    /// Hash of everything that determines the branches (not the name, output directory or
+    /// comments; of `[analysis]` only `transient_periods`).
     pub fingerprint: String,
 }
 
 /// The fingerprint of a continuation file: the resolved parameters, the solver, the transient
-/// that settles the start orbits and the `[continuation]` table.
+/// that settles the start orbits, the stored states and the `[continuation]` table.
 fn fingerprint(
     params: &Params,
     solver: &SolverSettings,
     analysis: &AnalysisSettings,
+    states: &[&str],
     c: &ContinuationSettings,
 ) -> String {
     use std::fmt::Write as _;
     let mut h = Fnv64::new();
     let bits = |x: f64| format!("{:016x}", x.to_bits());
     let _ = writeln!(h, "facegear-continuation/1");
-    // Only the transient settles anything here; the stored states do not change the rows.
+    // Only the transient settles anything here.
     let analysis =
         AnalysisSettings { transient_periods: analysis.transient_periods, ..Default::default() };
     let output =
         OutputSettings { dir: Default::default(), states: Vec::new(), state_names: Vec::new() };
     hash_settings(&mut h, params, solver, &analysis, &output);
+    let _ = writeln!(h, "states={}", states.join(","));
     let ContinuationSettings {
         omega_start,
         omega_stop,
@@ -117,6 +123,43 @@ fn fingerprint(
     h.hex()
 }
 
+/// The keys of a sweep file that mean nothing to a continuation: exit 2 naming the first given.
+/// `[grid]` (the range is `continuation.omega`, the families `continuation.backlash`), `[plan]`
+/// (no work units) and `[analysis] initial_states` / `seed` (each family starts from one
+/// orbit, the response settled from the static equilibrium at `start_omega`).
+fn reject_sweep_keys(root: &Section<'_>) -> Result<(), PlanError> {
+    for (table, meaning) in [
+        ("grid", "the range is continuation.omega and the families continuation.backlash"),
+        ("plan", "a continuation has no work units: one family per backlash value"),
+    ] {
+        if let Some(t) = root.table(table, table)? {
+            let (key, line) = match t.table.entries.first() {
+                Some(e) => (t.key(&e.key), e.line),
+                None => (table.to_string(), t.line),
+            };
+            return Err(PlanError::invalid(
+                root.origin,
+                line,
+                key,
+                format!("has no meaning in a continuation file ({meaning}); remove [{table}]"),
+            ));
+        }
+    }
+    if let Some(a) = root.table("analysis", "analysis")? {
+        for key in ["initial_states", "seed"] {
+            if let Some(e) = a.get(key) {
+                return Err(a.err(
+                    e.line,
+                    key,
+                    "has no meaning in a continuation file: each family starts from one orbit, \
+                     the response settled from the static equilibrium at continuation.start_omega",
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Reads a continuation file (a relative `model.params` is found beside it).
 pub fn continuation_from_file(path: &Path) -> Result<ContinuationPlan, PlanError> {
     let (text, origin, base) = document::read_file(path)?;
@@ -135,10 +178,29 @@ pub fn continuation_from_str(
     let (name, _) = root
         .str("name")?
         .ok_or_else(|| root.err(None, "name", "is required (a name for the run)"))?;
-    let params = read_model(&root, base_dir)?.params;
+    let param_set = read_model(&root, base_dir)?;
+    let params = param_set.params.clone();
     let solver = read_solver(&root)?;
+    if solver.method.scheme().is_none() {
+        let line = root.table("solver", "solver")?.and_then(|s| s.get("method")?.item.line);
+        return Err(PlanError::invalid(
+            origin,
+            line,
+            "solver.method",
+            format!(
+                "continuation shoots with the period-locked rk4, rk6 or rk8, got `{}`",
+                solver.method.as_str()
+            ),
+        ));
+    }
     let analysis = read_analysis(&root)?;
-    let output = read_output(&root, name)?;
+    reject_sweep_keys(&root)?;
+    let mut output = read_output(&root, name)?;
+    let states_given = root.table("output", "output")?.is_some_and(|o| o.get("states").is_some());
+    if !states_given {
+        output.states = (0..STATE_NAMES.len()).collect();
+        output.state_names = STATE_NAMES.to_vec();
+    }
     let c = root.table("continuation", "continuation")?.ok_or_else(|| {
         root.err(None, "continuation", "is required: a [continuation] table with `omega`")
     })?;
@@ -159,18 +221,16 @@ pub fn continuation_from_str(
     }
     let backlash = match c.get("backlash") {
         None => vec![params.b],
-        Some(e) => {
-            let v = as_f64_list(origin, &c.key("backlash"), &e.item)?;
-            if v.is_empty() || v.iter().any(|b| !(*b >= 0.0)) {
-                return Err(c.err(
-                    e.item.line,
-                    "backlash",
-                    "must be a non-empty list of values ≥ 0",
-                ));
-            }
-            v
-        }
+        Some(e) => read_axis(origin, &c.key("backlash"), &e.item, AxisRule::NonNegative)?,
     };
+    // The polynomial mesh at every value (the `[grid]` check).
+    for &b in &backlash {
+        if let Err(m) = param_set.check_backlash(b) {
+            let line = c.get("backlash").and_then(|e| e.item.line);
+            let key = if c.get("backlash").is_some() { "continuation.backlash" } else { "model.b" };
+            return Err(PlanError::invalid(origin, line, key, m));
+        }
+    }
     let period = c.int("period", 1, 64)?.map_or(1, |(v, _)| v as u32);
     let start_omega = match c.f64("start_omega")? {
         None => start,
@@ -207,7 +267,7 @@ pub fn continuation_from_str(
         max_points,
         switch_depth: if switch { depth } else { 0 },
     };
-    let fingerprint = fingerprint(&params, &solver, &analysis, &continuation);
+    let fingerprint = fingerprint(&params, &solver, &analysis, &output.state_names, &continuation);
     Ok(ContinuationPlan {
         name: name.to_string(),
         source_text: text.to_string(),

@@ -143,14 +143,12 @@ struct Rejoin {
     radius: f64,
 }
 
-/// Where a branch sits in the tree: its id, period, switching depth, and the parent's period
-/// (for a switched branch: it ends if it rejoins an orbit of that period).
+/// Where a branch sits in the tree: its id, period and switching depth.
 #[derive(Debug, Clone, Copy)]
 struct Lineage {
     id: u32,
     period: u32,
     depth: u32,
-    parent_period: Option<u32>,
 }
 
 struct Cont<'a, F, P, T, const N: usize, const M: usize> {
@@ -308,11 +306,13 @@ where
         pending: &mut Vec<Pending<N>>,
         rejoins: &mut Vec<Rejoin>,
     ) {
-        let Lineage { id, period, depth, parent_period } = line;
-        // A switched branch: `Pᵐ(x) − x` at the current point, m the parent's period. It turns
-        // through zero where the branch crosses a period-m branch (a period doubling, passed
-        // between two points).
-        let mut gap = parent_period.and_then(|m| self.gap(&cur.x, cur.p, m));
+        let Lineage { id, period, depth } = line;
+        // A branch of even period 2m (a switched one, or one started on a period-2m orbit):
+        // `Pᵐ(x) − x` at the current point. It turns through zero where the branch meets a
+        // period-m orbit (its period doubling, passed between two points), past which the branch
+        // retraces its own orbits shifted by m periods.
+        let shorter = (period % 2 == 0).then_some(period / 2);
+        let mut gap = shorter.and_then(|m| self.gap(&cur.x, cur.p, m));
         let set = self.set;
         let mut h = set.step;
         let e_p = {
@@ -363,38 +363,19 @@ where
                 }
             }
             // Special points between cur and next.
-            let found =
+            let mut found =
                 self.special_points((id, period, depth), &cur, &next, &base, s_next, pending);
-            points.extend(found);
+            if let Some(m) = shorter {
+                if let Some(last) = self.rejoin(m, &cur, &next, &mut gap, &mut found, rejoins) {
+                    points.extend(found.into_iter().map(|(_, p)| p));
+                    points.push(last);
+                    return;
+                }
+            }
+            points.extend(found.into_iter().map(|(_, p)| p));
             if let Some(msg) = leaving {
                 points.push(next.point(Some(Label::End), Some(msg)));
                 return;
-            }
-            if let Some(m) = parent_period {
-                let d = self.gap(&next.x, next.p, m);
-                let (y0, y1) = (cur.y(), next.y());
-                let step = (&y1 - &y0).norm();
-                let crossed = match (&gap, &d) {
-                    (_, Some(dn)) if dn.norm() <= 1e-6 * (1.0 + next.x.norm()) => Some(1.0),
-                    // Through zero between the points: opposite, and as small as the step
-                    // (near the crossing |Pᵐ(x) − x| ≈ 2 |x − x*|).
-                    (Some(dc), Some(dn))
-                        if dc.dot(dn) < 0.0 && dc.norm() + dn.norm() <= 4.0 * step =>
-                    {
-                        Some(dc.norm() / (dc.norm() + dn.norm()))
-                    }
-                    _ => None,
-                };
-                if let Some(f) = crossed {
-                    let at = &y0 + (&y1 - &y0) * f;
-                    rejoins.push(Rejoin { y: at.clone(), radius: 4.0 * step.max(set.step_min) });
-                    points.push(next.point(
-                        Some(Label::End),
-                        Some(format!("rejoined a period-{m} branch near p = {:.6}", at[N])),
-                    ));
-                    return;
-                }
-                gap = d;
             }
             points.push(next.point(None, None));
             let ahead = next.tests.distance_to_zero(&cur.tests, s_next);
@@ -423,11 +404,69 @@ where
         }
     }
 
+    /// Whether the step from `cur` to `next` of a branch of period `2m` meets a period-`m`
+    /// orbit: `Pᵐ(x) − x` (`gap`, updated to `next`'s) turns through zero. Then the branch ends
+    /// there, "rejoined", and the place is recorded in `rejoins` (no second branch is switched
+    /// onto there). The returned point is its `end`: a fold located in the step at the
+    /// period-`m` orbit — the period doubling seen from this branch, where its parameter turns
+    /// (a pitchfork of P²ᵐ): it is no fold — with `found` cut after it; else `next`.
+    fn rejoin(
+        &mut self,
+        m: u32,
+        cur: &Sol<N>,
+        next: &Sol<N>,
+        gap: &mut Option<Vector<N>>,
+        found: &mut Vec<(f64, Point<N>)>,
+        rejoins: &mut Vec<Rejoin>,
+    ) -> Option<Point<N>> {
+        let (y0, y1) = (cur.y(), next.y());
+        let step = (&y1 - &y0).norm();
+        let radius = 4.0 * step.max(self.set.step_min);
+        let d = self.gap(&next.x, next.p, m);
+        let crossed = match (&*gap, &d) {
+            (_, Some(dn)) if dn.norm() <= 1e-6 * (1.0 + next.x.norm()) => Some(1.0),
+            // Through zero between the points: opposite, and as small as the step (near the
+            // crossing |Pᵐ(x) − x| ≈ 2 |x − x*|).
+            (Some(dc), Some(dn)) if dc.dot(dn) < 0.0 && dc.norm() + dn.norm() <= 4.0 * step => {
+                Some(dc.norm() / (dc.norm() + dn.norm()))
+            }
+            _ => None,
+        };
+        *gap = d;
+        let f = crossed?;
+        // The fold located in this step nearest a period-m orbit, within the crossing's scale:
+        // the doubling itself (the corrector's matrix is singular there, two branches of P²ᵐ
+        // crossing, so the fold is located only to |Pᵐ(x) − x| ~ 1e-4).
+        let doubling = found
+            .iter()
+            .enumerate()
+            .filter(|(_, (_, pt))| pt.label == Some(Label::Fold))
+            .filter_map(|(k, (_, pt))| Some((k, self.gap(&pt.x, pt.p, m)?.norm())))
+            .filter(|&(_, g)| g <= 4.0 * step)
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        if let Some((k, g)) = doubling {
+            found.truncate(k + 1);
+            let (_, mut end) = found.pop()?;
+            rejoins.push(Rejoin { y: join(&end.x, end.p), radius });
+            end.label = Some(Label::End);
+            end.message = Some(format!(
+                "rejoined a period-{m} branch at its period doubling, p = {:.9} (where this \
+                 branch's parameter turns; |P^{m}(x) - x| = {g:.1e})",
+                end.p
+            ));
+            return Some(end);
+        }
+        let at = &y0 + (&y1 - &y0) * f;
+        let msg = format!("rejoined a period-{m} branch near p = {:.6}", at[N]);
+        rejoins.push(Rejoin { y: at, radius });
+        Some(next.point(Some(Label::End), Some(msg)))
+    }
+
     /// The special points between `cur` and `next` (`s_next` along `cur`'s unit tangent from
-    /// `base`), each located by the Illinois search on its test function with every trial
-    /// corrected onto the branch, in arclength order. A located period doubling within the
-    /// switch depth queues its period-doubled branch in `pending`. `(id, period, depth)`: the
-    /// branch's lineage.
+    /// `base`), in arclength order: each sign change of a test function located by
+    /// [`Cont::locate`], or, where that fails, an [`Label::Unresolved`] point with the bracket
+    /// and the reason. A located period doubling within the switch depth queues its
+    /// period-doubled branch in `pending`. `(id, period, depth)`: the branch's lineage.
     fn special_points(
         &mut self,
         (id, period, depth): (u32, u32, u32),
@@ -436,54 +475,133 @@ where
         base: &DVector<f64>,
         s_next: f64,
         pending: &mut Vec<Pending<N>>,
-    ) -> Vec<Point<N>> {
+    ) -> Vec<(f64, Point<N>)> {
         let set = self.set;
         let mut found: Vec<(f64, Point<N>)> = Vec::new();
         for (label, idx) in cur.tests.crossings(&next.tests) {
-            let (Some(f_lo), Some(f_hi)) = (cur.tests.value(idx), next.tests.value(idx)) else {
-                continue;
-            };
-            let t0 = &cur.t;
-            // At least one trial, whatever the step: the located point is a trial's.
-            let tol = set.locate_tol.min(0.5 * s_next.abs());
-            let bracket = Bracket { a: 0.0, ga: f_lo, b: s_next, gb: f_hi };
-            let search = illinois_search(bracket, tol, 60, |s| {
-                let y = base + t0 * s;
-                let (sol, _) =
-                    self.correct(y, Constraint { normal: t0, base, s }, period, t0).ok()?;
-                let v = sol.tests.value(idx)?;
-                Some((v, sol))
-            });
-            let located = search.and_then(|found| {
-                let exact = found.bracket.gb == 0.0;
-                let width = if exact { 0.0 } else { found.bracket.width() };
-                found.last.map(|(s, sol)| (s, sol, width))
-            });
-            if let Some((s, sol, width)) = located {
-                // A zero of the torus test without a complex pair on the circle is a neutral
-                // saddle (a real pair with μ_i μ_j = 1), no special point.
-                if label == Label::NeimarkSacker && neimark_sacker_pair(&sol.multipliers).is_none()
-                {
+            let (s, sol, width) = match self.locate(idx, cur, next, base, s_next, period) {
+                Ok(at) => at,
+                Err(unresolved) => {
+                    found.push(unresolved);
                     continue;
                 }
-                if label == Label::PeriodDoubling && depth < set.switch_depth {
-                    if let Some(v) = null_vector(&(&sol.phi + DMatrix::identity(N, N))) {
-                        pending.push(Pending {
-                            parent: id,
-                            period,
-                            depth: depth + 1,
-                            x: sol.x,
-                            p: sol.p,
-                            v,
-                        });
-                    }
-                }
-                let msg = format!("located: arclength bracket {width:.1e}");
-                found.push((s, sol.point(Some(label), Some(msg))));
+            };
+            // A zero of the torus test without a complex pair on the circle is a neutral
+            // saddle (a real pair with μ_i μ_j = 1), no special point.
+            if label == Label::NeimarkSacker && neimark_sacker_pair(&sol.multipliers).is_none() {
+                continue;
             }
+            if label == Label::PeriodDoubling && depth < set.switch_depth {
+                if let Some(v) = null_vector(&(&sol.phi + DMatrix::identity(N, N))) {
+                    pending.push(Pending {
+                        parent: id,
+                        period,
+                        depth: depth + 1,
+                        x: sol.x,
+                        p: sol.p,
+                        v,
+                    });
+                }
+            }
+            let msg = match label {
+                Label::Grazing => {
+                    format!("located {}: arclength bracket {width:.1e}", Tests::name(idx))
+                }
+                _ => format!("located: arclength bracket {width:.1e}"),
+            };
+            found.push((s, sol.point(Some(label), Some(msg))));
         }
         found.sort_by(|a, b| a.0.total_cmp(&b.0));
-        found.into_iter().map(|(_, p)| p).collect()
+        found
+    }
+
+    /// The zero of test function `idx` between `cur` (arclength 0 from `base`) and `next`
+    /// (`s_next`) by the Illinois search, every trial corrected onto the branch from the chord
+    /// between the corrected points nearest it on either side (then, if that fails, from the
+    /// tangent line): its arclength, point and final bracket width. `Err`: the
+    /// [`Label::Unresolved`] point (the bracket end nearer the zero, with the bracket in ω_h and
+    /// why) when a trial could not be corrected.
+    fn locate(
+        &mut self,
+        idx: usize,
+        cur: &Sol<N>,
+        next: &Sol<N>,
+        base: &DVector<f64>,
+        s_next: f64,
+        period: u32,
+    ) -> Result<(f64, Sol<N>, f64), (f64, Point<N>)> {
+        let set = self.set;
+        let t0 = &cur.t;
+        // Corrected points along the step, by arclength: the bracket ends are always two of them.
+        let mut known: Vec<(f64, Sol<N>)> = vec![(0.0, cur.clone()), (s_next, next.clone())];
+        let mut failure: Option<(f64, String)> = None;
+        let (f_lo, f_hi) = (cur.tests.value(idx), next.tests.value(idx));
+        let search = match (f_lo, f_hi) {
+            (Some(ga), Some(gb)) => {
+                // At least one trial, whatever the step: the located point is a trial's.
+                let tol = set.locate_tol.min(0.5 * s_next.abs());
+                let bracket = Bracket { a: 0.0, ga, b: s_next, gb };
+                illinois_search(bracket, tol, 60, |s| {
+                    let side = |below: bool| {
+                        known
+                            .iter()
+                            .filter(|k| if below { k.0 < s } else { k.0 > s })
+                            .min_by(|a, b| (a.0 - s).abs().total_cmp(&(b.0 - s).abs()))
+                    };
+                    let (lo, hi) = (side(s_next > 0.0)?, side(s_next < 0.0)?);
+                    let chord = lo.1.y() + (hi.1.y() - lo.1.y()) * ((s - lo.0) / (hi.0 - lo.0));
+                    let con = Constraint { normal: t0, base, s };
+                    let corrected = self
+                        .correct(chord.clone(), con, period, t0)
+                        .or_else(|_| self.correct(base + t0 * s, con, period, t0))
+                        .or_else(|_| {
+                            // Near a grazing the discretised map has kinks (contact starting
+                            // inside a step) that slow Newton down: more iterations.
+                            let newton = self.set.max_newton;
+                            self.set.max_newton = 4 * newton;
+                            let r = self.correct(chord, con, period, t0);
+                            self.set.max_newton = newton;
+                            r
+                        });
+                    match corrected {
+                        Ok((sol, _)) => {
+                            let v = sol.tests.value(idx)?;
+                            known.push((s, sol.clone()));
+                            Some((v, sol))
+                        }
+                        Err(e) => {
+                            failure = Some((s, e.to_string()));
+                            None
+                        }
+                    }
+                })
+            }
+            _ => None,
+        };
+        if let Some(found) = search {
+            if let Some((s, sol)) = found.last {
+                let width = if found.bracket.gb == 0.0 { 0.0 } else { found.bracket.width() };
+                return Ok((s, sol, width));
+            }
+        }
+        let (at, reason) = failure
+            .unwrap_or((0.5 * s_next, "the test function could not be evaluated".to_string()));
+        // The bracket: the corrected points nearest the failed trial on either side.
+        let mut by_s: Vec<&(f64, Sol<N>)> = known.iter().collect();
+        by_s.sort_by(|a, b| (a.0 - at).abs().total_cmp(&(b.0 - at).abs()));
+        let lo = by_s.iter().find(|k| k.0 <= at).copied().unwrap_or(&known[0]);
+        let hi = by_s.iter().find(|k| k.0 >= at).copied().unwrap_or(&known[1]);
+        let g = |k: &(f64, Sol<N>)| k.1.tests.value(idx).map_or(f64::INFINITY, f64::abs);
+        let nearer = if g(lo) <= g(hi) { lo } else { hi };
+        let msg = format!(
+            "unresolved {}: the test function changes sign between omega = {:.9} and {:.9} \
+             (arclength bracket {:.1e}), not located: {reason}",
+            Tests::name(idx),
+            lo.1.p.min(hi.1.p),
+            lo.1.p.max(hi.1.p),
+            (hi.0 - lo.0).abs()
+        );
+        Err((nearer.0, nearer.1.point(Some(Label::Unresolved), Some(msg))))
     }
 
     /// The first point of a period-doubled branch: a corrected point off the period-`n` branch.
@@ -555,7 +673,7 @@ where
         let id = branches.len() as u32;
         let mut points = vec![start.point(None, None)];
         cont.follow(
-            Lineage { id, period, depth: 0, parent_period: None },
+            Lineage { id, period, depth: 0 },
             start,
             &mut points,
             &mut pending,
@@ -584,7 +702,7 @@ where
             first.point(None, None),
         ];
         cont.follow(
-            Lineage { id, period: 2 * period, depth, parent_period: Some(period) },
+            Lineage { id, period: 2 * period, depth },
             first,
             &mut points,
             &mut pending,

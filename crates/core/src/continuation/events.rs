@@ -125,6 +125,20 @@ impl Tests {
         }
     }
 
+    /// What test function `index` (see [`Tests::crossings`]) is zero at: its name in messages.
+    pub fn name(index: usize) -> &'static str {
+        match index {
+            0 => "fold (t_p = 0)",
+            1 => "branch point (bordered determinant = 0)",
+            2 => "period doubling (det(Phi + I) = 0)",
+            3 => "neimark-sacker (Re prod(mu_i mu_j - 1) = 0)",
+            4 => "grazing lam_min = b",
+            5 => "grazing lam_min = -b",
+            6 => "grazing lam_max = b",
+            _ => "grazing lam_max = -b",
+        }
+    }
+
     /// How far along the branch (in arclength) the nearest Neimark–Sacker point lies that the
     /// step from `prev` to `self` (length `s`) was heading for: the linear extrapolation
     /// `s g / (g_prev − g)` of `g = ||μ| − 1|` of the complex pair nearest the circle when it

@@ -110,6 +110,10 @@ pub enum Label {
     BranchPoint,
     /// The last point of a branch (see [`Point::message`] for why).
     End,
+    /// A test function changed sign between two points but its zero could not be located (a
+    /// trial point's corrector failed): the bracket end nearer the zero, the bracket, the test
+    /// function and the reason in [`Point::message`].
+    Unresolved,
 }
 
 impl Label {
@@ -122,6 +126,7 @@ impl Label {
             Label::Grazing => "grazing",
             Label::BranchPoint => "branch-point",
             Label::End => "end",
+            Label::Unresolved => "unresolved",
         }
     }
 }
@@ -147,9 +152,24 @@ pub struct Point<const N: usize> {
 }
 
 impl<const N: usize> Point<N> {
-    /// The critical multiplier (largest modulus).
+    /// The critical multiplier: at a special point the one its label is about — nearest +1 at
+    /// a fold or branch point, nearest −1 at a period doubling, the member of the pair on the
+    /// unit circle with positive imaginary part at a Neimark–Sacker point — elsewhere (and at
+    /// `grazing`, `end`, `unresolved`) the largest-modulus one.
     pub fn critical(&self) -> Complex<f64> {
-        self.multipliers.first().copied().unwrap_or(Complex::new(0.0, 0.0))
+        let largest = self.multipliers.first().copied().unwrap_or(Complex::new(0.0, 0.0));
+        let nearest = |z: f64| {
+            let z = Complex::new(z, 0.0);
+            let d = |m: &&Complex<f64>| (*m - z).norm();
+            self.multipliers.iter().min_by(|a, b| d(a).total_cmp(&d(b))).copied()
+        };
+        match self.label {
+            Some(Label::Fold | Label::BranchPoint) => nearest(1.0),
+            Some(Label::PeriodDoubling) => nearest(-1.0),
+            Some(Label::NeimarkSacker) => events::neimark_sacker_pair(&self.multipliers),
+            _ => None,
+        }
+        .unwrap_or(largest)
     }
 }
 

@@ -246,8 +246,18 @@ fn a_switched_branch_ends_where_it_rejoins_its_parent_and_starts_no_duplicate() 
     let last = two.points.last().unwrap();
     assert_eq!(last.label, Some(Label::End));
     let msg = last.message.as_deref().unwrap_or("");
-    assert!(msg.starts_with("rejoined a period-1 branch near p = 1.51"), "{msg}");
-    assert!((last.p - pd[1]).abs() < 5e-3, "ends at {} , the doubling is at {}", last.p, pd[1]);
+    assert!(
+        msg.starts_with("rejoined a period-1 branch at its period doubling, p = 1.51"),
+        "{msg}"
+    );
+    // It ends at the doubling itself, where its parameter turns (a pitchfork of P²): that turn
+    // is the doubling seen from the period-2 branch, no fold (one was written there before).
+    assert!((last.p - pd[1]).abs() < 1e-6, "ends at {} , the doubling is at {}", last.p, pd[1]);
+    let folds: Vec<f64> = labelled(two, Label::Fold).iter().map(|p| p.p).collect();
+    assert!(
+        folds.iter().all(|f| (f - pd[1]).abs() > 1e-4 && (f - pd[0]).abs() > 1e-4),
+        "{folds:?}"
+    );
     assert!(two.points.len() < 1000, "{} points", two.points.len());
 }
 
@@ -285,4 +295,112 @@ fn a_close_pair_of_neimark_sacker_points_is_not_stepped_over() {
     }
     // The guard's price: a few points around the window, not a fine grid over the range.
     assert!(b.points.len() < 40, "{} points", b.points.len());
+}
+
+/// The forced linear oscillator with a clearance on `x` at `b`, the amplitude there at
+/// `omega = 0.8` (closed form), and no system at all for `p` inside `hole` (a run that fails).
+struct Holed {
+    b: f64,
+    hole: (f64, f64),
+}
+
+impl Family<2> for Holed {
+    type System = LinearOscillator;
+    fn system(&self, p: f64) -> Result<LinearOscillator, String> {
+        if p > self.hole.0 && p < self.hole.1 {
+            return Err(format!("no system at {p}"));
+        }
+        Ok(LinearOscillator { zeta: 0.05, force: 1.0, omega: p })
+    }
+    fn clearance(&self, _p: f64) -> Option<Clearance> {
+        Some(Clearance { pos: 0, vel: 1, b: self.b })
+    }
+}
+
+fn amplitude(w: f64) -> f64 {
+    let (re, im) = (1.0 - w * w, 2.0 * 0.05 * w);
+    1.0 / (re * re + im * im).sqrt()
+}
+
+/// A grazing of the linear oscillator: its amplitude reaches `b` at ω = 0.8 (closed form). It is
+/// located there, with `λ_max = b` to the bracket's accuracy. With no system near 0.8 (every
+/// trial of the search there fails) the sign change is not dropped: it is one `unresolved`
+/// point whose message gives the bracket around 0.8, the test function and the reason.
+#[test]
+fn a_grazing_is_located_to_its_tolerance_or_written_unresolved_with_its_bracket() {
+    let b = amplitude(0.8);
+    let mut sh = shooter(512);
+    let set = Settings { switch_depth: 0, ..Settings::new(0.5, 0.9, 0.02) };
+    let x0 = {
+        let sys = LinearOscillator { zeta: 0.05, force: 1.0, omega: 0.5 };
+        sh.newton(&sys, &Vector::<2>::zeros(), 1, 1e-12, 10).unwrap().0
+    };
+    let whole = Holed { b, hole: (0.0, 0.0) };
+    let branches = continue_family(&whole, &mut sh, &x0, 0.5, 1, &set).unwrap();
+    // The orbit is symmetric: λ_max = b and λ_min = −b at the same ω.
+    let g = labelled(&branches[0], Label::Grazing);
+    assert_eq!(g.len(), 2, "{:?}", g.iter().map(|p| (p.p, &p.message)).collect::<Vec<_>>());
+    for (which, edge) in [("lam_max = b", b), ("lam_min = -b", -b)] {
+        let p = g.iter().find(|p| p.message.as_deref().unwrap().contains(which)).expect(which);
+        let o = p.orbit.unwrap();
+        let lam = if edge > 0.0 { o.lam_max } else { o.lam_min };
+        assert!((p.p - 0.8).abs() < 1e-6, "grazing at {}, closed form 0.8", p.p);
+        assert!((lam - edge).abs() < 1e-9, "{which}: off by {:e}", lam - edge);
+        let msg = p.message.as_deref().unwrap();
+        assert!(msg.starts_with(&format!("located grazing {which}: arclength bracket")), "{msg}");
+    }
+    assert!(labelled(&branches[0], Label::Unresolved).is_empty());
+
+    let holed = Holed { b, hole: (0.8 - 2e-4, 0.8 + 2e-4) };
+    let branches = continue_family(&holed, &mut sh, &x0, 0.5, 1, &set).unwrap();
+    let br = &branches[0];
+    assert!(labelled(br, Label::Grazing).is_empty());
+    let u = labelled(br, Label::Unresolved);
+    assert_eq!(u.len(), 2, "{:?}", br.points.iter().map(|p| (p.p, p.label)).collect::<Vec<_>>());
+    for which in ["lam_max = b", "lam_min = -b"] {
+        let u = u.iter().find(|p| p.message.as_deref().unwrap().contains(which)).expect(which);
+        let msg = u.message.as_deref().unwrap();
+        assert!(msg.starts_with(&format!("unresolved grazing {which}: ")), "{msg}");
+        assert!(msg.contains("no system at"), "{msg}");
+        // The bracket: "between omega = LO and HI", around 0.8, outside the hole.
+        let nums: Vec<f64> = msg
+            .split("omega = ")
+            .nth(1)
+            .unwrap()
+            .split(" and ")
+            .take(2)
+            .map(|t| t.split_whitespace().next().unwrap().parse().unwrap())
+            .collect();
+        let (lo, hi) = (nums[0], nums[1]);
+        assert!(lo <= 0.8 - 2e-4 && hi >= 0.8 + 2e-4 && hi - lo < 0.05, "{msg}");
+        assert!((u.p - lo).abs() < 1e-9 || (u.p - hi).abs() < 1e-9, "{} {msg}", u.p);
+    }
+    // The branch goes on past it to the end of the range.
+    let last = br.points.last().unwrap();
+    assert_eq!((last.label, last.p), (Some(Label::End), 0.9));
+}
+
+/// At a special point the multiplier columns hold the multiplier its label is about, not the
+/// largest: a period doubling on an unstable branch (largest 1.538), a fold (largest −1.079),
+/// a Neimark–Sacker pair inside a larger real multiplier; elsewhere the largest.
+#[test]
+fn the_critical_multiplier_of_a_special_point_is_the_one_its_label_is_about() {
+    let c = |re: f64, im: f64| Complex::new(re, im);
+    let point = |label, multipliers: Vec<Complex<f64>>| Point::<2> {
+        p: 1.0,
+        x: Vector::<2>::zeros(),
+        multipliers,
+        stable: false,
+        orbit: None,
+        label,
+        message: None,
+    };
+    let pd = point(Some(Label::PeriodDoubling), vec![c(1.538, 0.0), c(-1.0, 0.0), c(0.2, 0.0)]);
+    assert_eq!(pd.critical(), c(-1.0, 0.0));
+    let fold = point(Some(Label::Fold), vec![c(-1.079, 0.0), c(1.0, 0.0)]);
+    assert_eq!(fold.critical(), c(1.0, 0.0));
+    let ns = point(Some(Label::NeimarkSacker), vec![c(-1.3, 0.0), c(0.6, -0.8), c(0.6, 0.8)]);
+    assert_eq!(ns.critical(), c(0.6, 0.8));
+    let plain = point(None, vec![c(1.538, 0.0), c(-1.0, 0.0)]);
+    assert_eq!(plain.critical(), c(1.538, 0.0));
 }
