@@ -332,6 +332,16 @@ fn bad_continuation_input_exits_2_naming_the_key_and_writes_nothing() {
         ("period = 1", "period = 2", "continuation.period"),
         ("switch = false", "swtich = false", "continuation.swtich"),
         ("method = \"rk4\"", "method = \"gear\"", "solver.method"),
+        ("method = \"rk4\"", "method = \"dp5\"", "solver.method"),
+        // Three families, one of them twice: refused as `[grid]` refuses it.
+        (
+            "backlash = [2.893238129686217, 2.5]",
+            "backlash = [2.0, 1.0, 2.0]",
+            "continuation.backlash",
+        ),
+        // Keys a continuation has no use for, once silently ignored.
+        ("[solver]", "[grid]\nbacklash = [1.0, 2.0]\n[solver]", "grid.backlash"),
+        ("[analysis]\n", "[analysis]\ninitial_states = 4\n", "analysis.initial_states"),
     ];
     for (i, (from, to, key)) in cases.iter().enumerate() {
         assert!(good.contains(from), "{from}");
@@ -526,4 +536,150 @@ fn the_neimark_sacker_point_at_b_1_is_found_and_no_spurious_one() {
     for r in rows.iter().filter(|r| r["label"] == Cell::Null) {
         assert_eq!(r["stable"], Cell::B(r["omega"].f() < w), "{r:?}");
     }
+}
+
+/// The rows of every family of a continuation dataset, by backlash value then branch, in order.
+fn branches_by_family(dir: &Path) -> BTreeMap<(u64, u64), Vec<Row>> {
+    let mut out: BTreeMap<(u64, u64), Vec<Row>> = BTreeMap::new();
+    for r in read_table(&dir.join("branches"), true) {
+        out.entry((r["backlash"].f().to_bits(), r["branch"].u())).or_default().push(r);
+    }
+    out
+}
+
+/// The four grazing test functions of a row: λ_min ∓ b, λ_max ∓ b.
+fn graze(r: &Row) -> [f64; 4] {
+    let b = r["backlash"].f();
+    let (lo, hi) = (r["lam_min"].f(), r["lam_max"].f());
+    [lo - b, lo + b, hi - b, hi + b]
+}
+
+/// Every sign change of a grazing test function between two neighbouring points of a branch is
+/// a located `grazing` point between them — where λ_min or λ_max is ±b to 1e-7 — or an
+/// `unresolved` one. Over 0.50–0.60 at b = 2 the first grazing (λ_min − b from +0.0133 at
+/// 0.5232 to −0.0097 at 0.5276) was dropped without a word: a trial of its search failed to
+/// correct and the search `continue`d. At b = 3 (the same orbits shifted by the b difference)
+/// the same three grazings at the same ω_h, and the two-parameter table joins each with
+/// itself only (three vertical curves, no spurious one).
+#[test]
+fn every_grazing_sign_change_is_located_with_the_extreme_on_the_surface() {
+    let dir = scratch("continue-grazing");
+    let out = dir.join("out");
+    continue_ok(&data("continuation-grazing.toml"), &out, &[]);
+    let mut located: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
+    for ((b, _), rows) in branches_by_family(&out) {
+        for w in rows.windows(2) {
+            let marked = |r: &Row| matches!(r["label"].s(), Some("grazing" | "unresolved"));
+            if marked(&w[0]) || marked(&w[1]) {
+                continue;
+            }
+            let (g0, g1) = (graze(&w[0]), graze(&w[1]));
+            for i in 0..4 {
+                assert!(
+                    g0[i] * g1[i] >= 0.0,
+                    "b = {}: grazing function {i} changes sign between {} and {} unlabelled",
+                    f64::from_bits(b),
+                    w[0]["omega"].f(),
+                    w[1]["omega"].f()
+                );
+            }
+        }
+        for r in rows.iter().filter(|r| r["label"].s() == Some("grazing")) {
+            let off = graze(r).iter().map(|v| v.abs()).fold(f64::INFINITY, f64::min);
+            assert!(off <= 1e-7, "grazing at {} is {off:e} off the surface: {r:?}", r["omega"].f());
+            located.entry(b).or_default().push(r["omega"].f());
+        }
+        assert!(rows.iter().all(|r| r["label"].s() != Some("unresolved")), "{rows:?}");
+    }
+    let want = [0.52588, 0.55542, 0.58303];
+    assert_eq!(located.len(), 2, "{located:?}");
+    for ws in located.values() {
+        assert_eq!(ws.len(), 3, "{located:?}");
+        for (w, e) in ws.iter().zip(want) {
+            assert!((w - e).abs() < 1e-5, "{ws:?}");
+        }
+    }
+    let curves = read_table(&out.join("two_parameter.parquet"), true);
+    let mut by_curve: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
+    for r in curves.iter().filter(|r| r["label"].s() == Some("grazing")) {
+        by_curve.entry(r["curve"].u()).or_default().push(r["omega"].f());
+    }
+    assert_eq!(by_curve.len(), 3, "{by_curve:?}");
+    for ws in by_curve.values() {
+        assert!(ws.len() == 2 && (ws[0] - ws[1]).abs() < 1e-6, "{by_curve:?}");
+    }
+}
+
+/// A `period = 2` continuation from the period-2 orbit at ω_h 1.22: each special point once.
+/// Going down the branch reaches the period-1 doubling at 1.1577264 and turns there; it used
+/// to go on along the other section point of the same orbits and report everything twice
+/// (fold 7, neimark-sacker 4, period-doubling 4 over 1.15–1.25) and to label the turn `fold`.
+/// Now it ends there, "rejoined", and the folds, doublings and Neimark–Sacker points are the
+/// three, two and two of the hysteresis window, each carrying its own critical multiplier
+/// (+1, −1, the pair on the circle).
+#[test]
+fn a_period_2_continuation_reports_each_special_point_once() {
+    let dir = scratch("continue-period2");
+    let out = dir.join("out");
+    continue_ok(&data("continuation-period2.toml"), &out, &[]);
+    let rows = read_table(&out.join("branches"), true);
+    let two: Vec<&Row> = rows.iter().filter(|r| r["period"].u() == 2).collect();
+    let at = |label: &str| -> Vec<f64> {
+        let mut w: Vec<f64> =
+            two.iter().filter(|r| r["label"].s() == Some(label)).map(|r| r["omega"].f()).collect();
+        w.sort_by(f64::total_cmp);
+        w
+    };
+    let (folds, pds, ns) = (at("fold"), at("period-doubling"), at("neimark-sacker"));
+    let near = |got: &[f64], want: &[f64]| {
+        got.len() == want.len() && got.iter().zip(want).all(|(g, w)| (g - w).abs() < 1e-5)
+    };
+    assert!(near(&folds, &[1.157332, 1.179479, 1.207390]), "folds {folds:?}");
+    assert!(near(&pds, &[1.179881, 1.188908]), "period doublings {pds:?}");
+    assert!(near(&ns, &[1.201272, 1.205152]), "Neimark-Sacker {ns:?}");
+    let rejoined: Vec<&&Row> = two
+        .iter()
+        .filter(|r| r["message"].s().is_some_and(|m| m.starts_with("rejoined a period-1 branch")))
+        .collect();
+    assert_eq!(rejoined.len(), 1, "{rejoined:?}");
+    assert_eq!(rejoined[0]["label"].s(), Some("end"));
+    assert!((rejoined[0]["omega"].f() - 1.1577264).abs() < 1e-6, "{:?}", rejoined[0]);
+    for r in &rows {
+        let (re, im) = (r["mu_re"].f(), r["mu_im"].f());
+        let d = match r["label"].s() {
+            Some("fold") => (re - 1.0).hypot(im),
+            Some("period-doubling") => (re + 1.0).hypot(im),
+            Some("neimark-sacker") => {
+                assert!(im > 0.1, "{r:?}");
+                (r["mu_abs"].f() - 1.0).abs()
+            }
+            _ => 0.0,
+        };
+        assert!(d < 1e-5, "{:?} at {}: multiplier {re}{im:+}i", r["label"], r["omega"].f());
+    }
+}
+
+/// `[output] states` chooses the section states the branches table stores (all 12 without it;
+/// it was ignored), and a run of one backlash value writes no two-parameter table (it wrote
+/// one-point "curves").
+#[test]
+fn output_states_are_stored_and_one_family_writes_no_curves() {
+    let dir = scratch("continue-states");
+    let text = std::fs::read_to_string(data("continuation.toml"))
+        .unwrap()
+        .replace("backlash = [2.893238129686217, 2.5]", "backlash = [2.893238129686217]");
+    let file = dir.join("one.toml");
+    std::fs::write(&file, format!("{text}\n[output]\nstates = [\"lam\", \"dlam\"]\n")).unwrap();
+    let out = dir.join("out");
+    continue_ok(&file, &out, &[]);
+    let rows = read_table(&out.join("branches"), true);
+    let names: Vec<&str> = rows[0].keys().map(String::as_str).collect();
+    for s in ["y1", "z1", "y2", "z2", "x2", "dy1", "dz1", "dy2", "dz2", "dx2"] {
+        assert!(!names.contains(&s), "{s} stored: {names:?}");
+    }
+    assert!(names.contains(&"lam") && names.contains(&"dlam"), "{names:?}");
+    assert!(!out.join("two_parameter.parquet").exists(), "one family wrote curves");
+    let o = run(&["plot", out.to_str().unwrap(), "--format", "svg"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!out.join("two-parameter.svg").exists());
 }

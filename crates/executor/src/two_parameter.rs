@@ -273,6 +273,21 @@ mod tests {
     }
 
     #[test]
+    fn grazings_of_different_surfaces_are_different_curves() {
+        // λ_min touching +b at b = 1.0 and λ_max touching −b at b = 1.25, 0.02 apart in ω_h:
+        // unrelated grazings, two one-point curves; the same surface at both b: one curve.
+        let graze = |omega, b: f64, lam_min, lam_max| BranchRow {
+            lam_min,
+            lam_max,
+            ..row(omega, b, "grazing", 1)
+        };
+        let rows = vec![graze(1.00, 1.0, 1.0, 3.0), graze(1.02, 1.25, -3.0, -1.25)];
+        assert_eq!(curves(&rows).len(), 2, "{:#?}", curves(&rows));
+        let rows = vec![graze(1.00, 1.0, 1.0, 3.0), graze(1.02, 1.25, 1.25, 3.0)];
+        assert_eq!(curves(&rows).len(), 1);
+    }
+
+    #[test]
     fn a_jump_larger_than_the_join_step_starts_a_new_curve() {
         let rows = vec![row(1.0, 1.0, "grazing", 1), row(1.2, 1.5, "grazing", 1)];
         assert_eq!(curves(&rows).len(), 2);

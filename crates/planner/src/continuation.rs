@@ -327,4 +327,45 @@ mod tests {
         }
         assert!(parse("name = \"c\"\n").unwrap_err().to_string().contains("continuation"));
     }
+
+    #[test]
+    fn backlash_is_a_grid_axis_distinct_and_sorted() {
+        let with = |b: &str| parse(&GOOD.replace("backlash = [2.893]", b));
+        let err = with("backlash = [2.0, 1.0, 2.0]").unwrap_err();
+        assert_eq!(err.key(), Some("continuation.backlash"), "{err}");
+        assert!(err.to_string().contains("duplicate value 2"), "{err}");
+        let c = with("backlash = { start = 1.0, stop = 2.0, count = 3 }").unwrap().continuation;
+        assert_eq!(c.backlash, vec![1.0, 1.5, 2.0]);
+        assert_eq!(with("backlash = [2.0, 1.0]").unwrap().continuation.backlash, vec![1.0, 2.0]);
+        assert_eq!(with("backlash = [-1.0]").unwrap_err().key(), Some("continuation.backlash[0]"));
+    }
+
+    #[test]
+    fn keys_with_no_meaning_in_a_continuation_and_a_non_shooting_method_are_refused() {
+        let cases = [
+            ("[grid]\nbacklash = [1.0]\n", "grid.backlash"),
+            ("[grid]\nomega = [1.0]\n", "grid.omega"),
+            ("[plan]\nchunk_size = 4\n", "plan.chunk_size"),
+            ("[analysis]\ninitial_states = 4\n", "analysis.initial_states"),
+            ("[analysis]\nseed = 3\n", "analysis.seed"),
+            ("[solver]\nmethod = \"gear\"\n", "solver.method"),
+            ("[solver]\nmethod = \"dp5\"\n", "solver.method"),
+        ];
+        for (table, key) in cases {
+            let err = parse(&format!("{GOOD}{table}")).unwrap_err();
+            assert_eq!(err.key(), Some(key), "{table}: {err}");
+        }
+        assert!(parse(&format!("{GOOD}[solver]\nmethod = \"rk8\"\n")).is_ok());
+    }
+
+    #[test]
+    fn output_states_are_the_stored_states_all_twelve_by_default() {
+        let all = parse(GOOD).unwrap();
+        assert_eq!(all.output.state_names, STATE_NAMES.to_vec());
+        let two = parse(&format!("{GOOD}[output]\nstates = [\"lam\", \"y1\"]\n")).unwrap();
+        assert_eq!(two.output.state_names, vec!["lam", "y1"]);
+        assert_ne!(two.fingerprint, all.fingerprint);
+        let err = parse(&format!("{GOOD}[output]\nstates = [\"lambda\"]\n")).unwrap_err();
+        assert_eq!(err.key(), Some("output.states[0]"), "{err}");
+    }
 }
