@@ -669,17 +669,20 @@ fn output_states_are_stored_and_one_family_writes_no_curves() {
         .unwrap()
         .replace("backlash = [2.893238129686217, 2.5]", "backlash = [2.893238129686217]");
     let file = dir.join("one.toml");
-    std::fs::write(&file, format!("{text}\n[output]\nstates = [\"lam\", \"dlam\"]\n")).unwrap();
+    std::fs::write(&file, format!("{text}\n[output]\nstates = [\"y1\", \"dlam\"]\n")).unwrap();
     let out = dir.join("out");
     continue_ok(&file, &out, &[]);
     let rows = read_table(&out.join("branches"), true);
     let names: Vec<&str> = rows[0].keys().map(String::as_str).collect();
-    for s in ["y1", "z1", "y2", "z2", "x2", "dy1", "dz1", "dy2", "dz2", "dx2"] {
+    for s in ["lam", "z1", "y2", "z2", "x2", "dy1", "dz1", "dy2", "dz2", "dx2"] {
         assert!(!names.contains(&s), "{s} stored: {names:?}");
     }
-    assert!(names.contains(&"lam") && names.contains(&"dlam"), "{names:?}");
+    assert!(names.contains(&"y1") && names.contains(&"dlam"), "{names:?}");
     assert!(!out.join("two_parameter.parquet").exists(), "one family wrote curves");
+    // No lam stored: the figure draws the first stored state and says so.
     let o = run(&["plot", out.to_str().unwrap(), "--format", "svg"]);
     assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("stores no lam; drawing y1"), "{}", stderr(&o));
+    assert!(out.join("branches.svg").exists());
     assert!(!out.join("two-parameter.svg").exists());
 }

@@ -36,13 +36,27 @@ struct Family {
     state: usize,
 }
 
-/// Reads every family of a continuation dataset; `state` picks the section coordinate
-/// (default `lam`; exit 2 when a family does not store it).
-fn families(dir: &Path, state: &str) -> anyhow::Result<Vec<Family>> {
+/// Reads every family of a continuation dataset; `state` picks the section coordinate (exit 2
+/// when a family does not store it; default `lam`, or, when the families do not store it
+/// (`[output] states`), the first state stored, with a log line). Returns the families and the
+/// state drawn.
+fn families(dir: &Path, state: Option<&str>) -> anyhow::Result<(Vec<Family>, String)> {
     let mut out = Vec::new();
+    let mut chosen = state.map(str::to_string);
     for path in branches::family_files(dir)?.values() {
         let f =
             branches::open_family(path).with_context(|| format!("reading {}", path.display()))?;
+        let state = chosen.get_or_insert_with(|| {
+            if f.state_names.iter().any(|s| s == "lam") || f.state_names.is_empty() {
+                return "lam".to_string();
+            }
+            eprintln!(
+                "facegear: {} stores no lam; drawing {} (choose with --state)",
+                dir.display(),
+                f.state_names[0]
+            );
+            f.state_names[0].clone()
+        });
         let Some(state_ix) = f.state_names.iter().position(|s| s == state) else {
             bad_input!(
                 "--state {state}: {} stores no such state (it stores: {})",
@@ -56,7 +70,7 @@ fn families(dir: &Path, state: &str) -> anyhow::Result<Vec<Family>> {
     if out.is_empty() {
         anyhow::bail!("{} has no branches written yet: nothing to plot", dir.display());
     }
-    Ok(out)
+    Ok((out, chosen.unwrap_or_else(|| "lam".into())))
 }
 
 /// The partial-dataset note of a continuation manifest (`None` when complete).
@@ -167,8 +181,7 @@ pub fn continuation_figures(
     state: Option<&str>,
 ) -> anyhow::Result<(Figures, Option<String>)> {
     let m = dataset::read_manifest(dir).unwrap_or(Value::Null);
-    let state = state.unwrap_or("lam").to_string();
-    let fams = families(dir, &state)?;
+    let (fams, state) = families(dir, state)?;
     let name = m["sweep"]["name"].as_str().unwrap_or("continuation").to_string();
     let note = note(&m, fams.len());
     let mut out = Vec::new();
@@ -225,8 +238,7 @@ pub fn plot_overlay(
             cont_dir.display()
         );
     }
-    let state = opts.state.clone().unwrap_or_else(|| "lam".into());
-    let fams = families(cont_dir, &state)?;
+    let (fams, state) = families(cont_dir, opts.state.as_deref())?;
     let view = DatasetView::open(sweep_dir)?;
     let by_job = points_by_job(sweep_dir, &state)?;
     let cm = dataset::read_manifest(cont_dir).unwrap_or(Value::Null);
