@@ -377,6 +377,10 @@ where
                 points.push(next.point(Some(Label::End), Some(msg)));
                 return;
             }
+            if let Some(msg) = self.retraced(period, &next, points) {
+                points.push(next.point(Some(Label::End), Some(msg)));
+                return;
+            }
             points.push(next.point(None, None));
             let ahead = next.tests.distance_to_zero(&cur.tests, s_next);
             cur = next;
@@ -460,6 +464,33 @@ where
         let msg = format!("rejoined a period-{m} branch near p = {:.6}", at[N]);
         rejoins.push(Rejoin { y: at, radius });
         Some(next.point(Some(Label::End), Some(msg)))
+    }
+
+    /// Whether `next` is an orbit this branch (`points`, in order) has already traced: for some
+    /// `0 ≤ k < period`, `(Pᵏ(x), p)` lies on the chord between two earlier points, within a
+    /// tenth of their distance — the branch closed on itself (`k = 0`; the last three points are
+    /// not compared) or arrived at the orbits it traced, shifted by `k` periods (a loop of
+    /// period-n orbits through both section points of each). The message of its `end`.
+    fn retraced(&mut self, period: u32, next: &Sol<N>, points: &[Point<N>]) -> Option<String> {
+        let mut z = next.x;
+        for k in 0..period {
+            if k > 0 {
+                let sys = self.system(next.p).ok()?;
+                z = self.shooter.map(&sys, &z, 1).ok()?;
+            }
+            let upto = if k == 0 { points.len().saturating_sub(3) } else { points.len() };
+            if let Some(j) = on_chord(&z, next.p, &points[..upto]) {
+                let p = points[j].p;
+                return Some(match k {
+                    0 => format!("closed: back at point {j} of this branch (p = {p:.6})"),
+                    _ => format!(
+                        "rejoined its own orbits: the orbit of point {j} (p = {p:.6}) shifted by \
+                         {k} period(s)"
+                    ),
+                });
+            }
+        }
+        None
     }
 
     /// The special points between `cur` and `next` (`s_next` along `cur`'s unit tangent from
@@ -625,6 +656,27 @@ where
         }
         None
     }
+}
+
+/// The first `j` with `(x, p)` on the chord from `points[j]` to `points[j + 1]`: within a tenth
+/// of the chord's length of it (in `(x, p)`, the branch's own coordinates).
+pub(crate) fn on_chord<const N: usize>(
+    x: &Vector<N>,
+    p: f64,
+    points: &[Point<N>],
+) -> Option<usize> {
+    points.windows(2).position(|w| {
+        let (a, b) = (&w[0], &w[1]);
+        let (dx, dp) = (b.x - a.x, b.p - a.p);
+        let len2 = dx.norm_squared() + dp * dp;
+        if !(len2 > 0.0) || (p - a.p).abs().min((p - b.p).abs()) > len2.sqrt() {
+            return false;
+        }
+        let (rx, rp) = (x - a.x, p - a.p);
+        let t = ((rx.dot(&dx) + rp * dp) / len2).clamp(0.0, 1.0);
+        let d2 = (rx - dx * t).norm_squared() + (rp - dp * t).powi(2);
+        d2 <= 0.01 * len2
+    })
 }
 
 /// The right singular vector of the smallest singular value of a square matrix.

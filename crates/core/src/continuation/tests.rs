@@ -404,3 +404,31 @@ fn the_critical_multiplier_of_a_special_point_is_the_one_its_label_is_about() {
     let plain = point(None, vec![c(1.538, 0.0), c(-1.0, 0.0)]);
     assert_eq!(plain.critical(), c(1.538, 0.0));
 }
+
+/// A branch that comes back onto its own points is recognised: a point on the chord between
+/// two earlier points (within a tenth of their distance) is found, one beside it is not.
+#[test]
+fn a_point_on_an_earlier_chord_of_the_branch_is_found() {
+    let pt = |p: f64, x0: f64| Point::<2> {
+        p,
+        x: Vector::<2>::new(x0, 0.0),
+        multipliers: Vec::new(),
+        stable: true,
+        orbit: None,
+        label: None,
+        message: None,
+    };
+    // A circle of 12 points in (x, p).
+    let pts: Vec<Point<2>> = (0..12)
+        .map(|i| {
+            let a = std::f64::consts::TAU * f64::from(i) / 12.0;
+            pt(1.0 + 0.1 * a.cos(), 0.1 * a.sin())
+        })
+        .collect();
+    let mid = |i: usize| ((pts[i].x + pts[i + 1].x) * 0.5, 0.5 * (pts[i].p + pts[i + 1].p));
+    let (x, p) = mid(2);
+    assert_eq!(arclength::on_chord(&x, p, &pts), Some(2));
+    // Half a chord length off the circle: not on it.
+    let off = Vector::<2>::new(x[0] * 1.3, x[1] * 1.3);
+    assert_eq!(arclength::on_chord(&off, p, &pts), None);
+}
