@@ -669,7 +669,7 @@ pub(crate) fn on_chord<const N: usize>(
         let (a, b) = (&w[0], &w[1]);
         let (dx, dp) = (b.x - a.x, b.p - a.p);
         let len2 = dx.norm_squared() + dp * dp;
-        if !(len2 > 0.0) || (p - a.p).abs().min((p - b.p).abs()) > len2.sqrt() {
+        if len2.is_nan() || len2 <= 0.0 || (p - a.p).abs().min((p - b.p).abs()) > len2.sqrt() {
             return false;
         }
         let (rx, rp) = (x - a.x, p - a.p);
