@@ -158,3 +158,15 @@ impl SplitMix64 {
         &items[(self.next() % items.len() as u64) as usize]
     }
 }
+
+/// Whether this is CI's run (`.ci/run` is run with `CI=true`).
+pub fn in_ci() -> bool {
+    std::env::var("CI").is_ok_and(|v| v == "true" || v == "1")
+}
+
+/// A test that cannot run its check here (a tool, a permission or a service is missing): under
+/// `CI=true` a failure saying why; elsewhere a skip said out loud on stderr. Return after it.
+pub fn cannot_check(test: &str, why: &str) {
+    assert!(!in_ci(), "{test}: CI=true, yet the check cannot run: {why}");
+    eprintln!("SKIPPED {test}: {why} (under CI=true this is a failure)");
+}

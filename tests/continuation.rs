@@ -458,16 +458,25 @@ fn sigint_during_a_continuation_exits_130_and_resume_completes() {
     }
     assert!(first.exists(), "no family was written");
     // SAFETY: kill(2) with a pid we spawned and own.
-    assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) }, 0);
+    let pid = child.id() as libc::pid_t;
+    let kill = |sig| assert_eq!(unsafe { libc::kill(pid, sig) }, 0);
+    // Frozen (SIGSTOP) and proven mid-run before SIGINT: not exited (a stopped process cannot
+    // exit), fewer than the five families written. The signal then lands mid-run on any machine.
+    kill(libc::SIGSTOP);
+    assert!(child.try_wait().unwrap().is_none(), "the continuation finished before SIGINT");
+    let written = std::fs::read_dir(out.join("branches"))
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".parquet"))
+        .filter(|e| !e.file_name().to_string_lossy().starts_with('.'))
+        .count();
+    assert!(written < 5, "all five families were written before SIGINT");
+    kill(libc::SIGINT);
+    kill(libc::SIGCONT);
     let status = child.wait().unwrap();
     let mut err = String::new();
     std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
     assert!(!err.contains("panicked"), "{err}");
-    if status.success() {
-        eprintln!("note: the continuation finished before SIGINT arrived; the interrupt path was not exercised");
-        assert!(branch_rows(&out) == rows, "the run SIGINT missed differs from one run");
-        return;
-    }
     assert_eq!(status.code(), Some(130), "exit code after SIGINT: {err}");
     let want = format!("facegear continue {} --out {} --resume", file.display(), out.display());
     let line = err
@@ -480,7 +489,7 @@ fn sigint_during_a_continuation_exits_130_and_resume_completes() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     assert!(files.iter().all(|f| f.ends_with(".parquet") && !f.starts_with('.')), "{files:?}");
-    assert!(!files.is_empty(), "{files:?}");
+    assert!(!files.is_empty() && files.len() < 5, "a partial dataset: {files:?}");
     let m: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
     assert!(m["run"]["finished"].is_null(), "{m:#}");

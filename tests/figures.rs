@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use crate::common::{data, run, scratch, stderr, stdout, sweep_ok};
+use crate::common::{cannot_check, data, run, scratch, stderr, stdout, sweep_ok};
 
 /// Headless Chromium (Debian's `chromium`, installed by `.ci/run`).
 fn chromium() -> PathBuf {
@@ -144,6 +144,566 @@ fn plot_writes_png_and_svg_that_validate_and_render() {
         let flag = bad[0];
         assert!(stderr(&o).contains(flag), "{bad:?}: {}", stderr(&o));
     }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Read-back: each figure kind checked as a reader checks it (the SVG parsed as XML: its title,
+// axis labels, legend and tick range; its marks mapped back through the tick labels onto the
+// dataset's rows; the PNG decoded: each class's colour drawn inside the axes)
+// ---------------------------------------------------------------------------------------------
+
+/// The summary rows a figure is drawn from (the columns a reader compares with).
+#[derive(Debug, Clone)]
+struct FigRow {
+    omega: f64,
+    backlash: f64,
+    direction: String,
+    class: String,
+    contact: String,
+    lam_min: f64,
+    lam_max: f64,
+    lam_pp: f64,
+    lle: f64,
+}
+
+fn fig_rows(dir: &Path) -> Vec<FigRow> {
+    use arrow_array::cast::AsArray;
+    use arrow_array::types::Float64Type;
+    use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+    let mut rows = Vec::new();
+    for e in std::fs::read_dir(dir.join("summary")).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_none_or(|x| x != "parquet") {
+            continue;
+        }
+        let reader = ParquetRecordBatchReaderBuilder::try_new(std::fs::File::open(&p).unwrap())
+            .unwrap()
+            .build()
+            .unwrap();
+        for b in reader {
+            let b = b.unwrap();
+            let col = |n: &str| b.column(b.schema().index_of(n).unwrap()).clone();
+            let f = |n: &str, i: usize| {
+                let c = col(n);
+                if c.is_null(i) {
+                    f64::NAN
+                } else {
+                    c.as_primitive::<Float64Type>().value(i)
+                }
+            };
+            let s = |n: &str, i: usize| col(n).as_string::<i32>().value(i).to_string();
+            for i in 0..b.num_rows() {
+                rows.push(FigRow {
+                    omega: f("omega", i),
+                    backlash: f("backlash", i),
+                    direction: s("direction", i),
+                    class: s("class", i),
+                    contact: s("contact", i),
+                    lam_min: f("lam_min", i),
+                    lam_max: f("lam_max", i),
+                    lam_pp: f("lam_pp", i),
+                    lle: f("lle", i),
+                });
+            }
+        }
+    }
+    rows
+}
+
+/// An SVG figure's marks: texts (x, y, text), circles (cx, cy, fill), rectangles
+/// (x, y, w, h, fill), polylines (stroke, points).
+#[derive(Default)]
+struct Marks {
+    texts: Vec<(f64, f64, String)>,
+    circles: Vec<(f64, f64, String)>,
+    rects: Vec<([f64; 4], String)>,
+    lines: Vec<(String, Vec<(f64, f64)>)>,
+}
+
+fn read_marks(path: &Path) -> Marks {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let doc = roxmltree::Document::parse(&text)
+        .unwrap_or_else(|e| panic!("{} is not XML: {e}", path.display()));
+    let num = |n: roxmltree::Node, a: &str| n.attribute(a).and_then(|v| v.parse::<f64>().ok());
+    let mut m = Marks::default();
+    for n in doc.descendants().filter(|n| n.is_element()) {
+        let fill = n.attribute("fill").unwrap_or("").to_uppercase();
+        match n.tag_name().name() {
+            "text" => {
+                let t = n.text().unwrap_or("").trim().to_string();
+                m.texts.push((num(n, "x").unwrap(), num(n, "y").unwrap(), t));
+            }
+            "circle" => m.circles.push((num(n, "cx").unwrap(), num(n, "cy").unwrap(), fill)),
+            "rect" => {
+                let r = ["x", "y", "width", "height"].map(|a| num(n, a).unwrap());
+                m.rects.push((r, fill));
+            }
+            "polyline" => {
+                let pts = n
+                    .attribute("points")
+                    .unwrap_or("")
+                    .split_whitespace()
+                    .filter_map(|p| {
+                        let (x, y) = p.split_once(',')?;
+                        Some((x.parse().ok()?, y.parse().ok()?))
+                    })
+                    .collect();
+                m.lines.push((n.attribute("stroke").unwrap_or("").to_uppercase(), pts));
+            }
+            _ => {}
+        }
+    }
+    m
+}
+
+/// One plotting area: its axes' pixel box and the linear maps value → pixel of its tick labels.
+#[derive(Debug, Clone, Copy)]
+struct Panel {
+    x0: f64,
+    x1: f64,
+    y0: f64,
+    y1: f64,
+    /// px = a + b·value along x, and the tick values' range.
+    x: (f64, f64, f64, f64),
+    y: (f64, f64, f64, f64),
+}
+
+impl Panel {
+    fn x_value(&self, px: f64) -> f64 {
+        (px - self.x.0) / self.x.1
+    }
+    fn y_value(&self, px: f64) -> f64 {
+        (px - self.y.0) / self.y.1
+    }
+    fn x_px(&self, v: f64) -> f64 {
+        self.x.0 + self.x.1 * v
+    }
+    fn y_px(&self, v: f64) -> f64 {
+        self.y.0 + self.y.1 * v
+    }
+    fn inside(&self, x: f64, y: f64) -> bool {
+        x >= self.x0 - 1.0 && x <= self.x1 + 1.0 && y >= self.y0 - 1.0 && y <= self.y1 + 1.0
+    }
+    /// Asserts that the tick range covers `lo..hi` to within one tick spacing at each end (the
+    /// axis shows where the data are) and that both ends map inside the axes.
+    fn covers(&self, axis: char, lo: f64, hi: f64, what: &str) {
+        let ((t0, t1, a, b), (p0, p1)) = match axis {
+            'x' => ((self.x.2, self.x.3, self.x.0, self.x.1), (self.x0, self.x1)),
+            _ => ((self.y.2, self.y.3, self.y.0, self.y.1), (self.y0.min(self.y1), self.y1)),
+        };
+        let spacing = (t1 - t0).abs();
+        assert!(
+            t0 <= lo + spacing && t1 >= hi - spacing,
+            "{what}: {axis} ticks {t0}..{t1}, data {lo}..{hi}"
+        );
+        for v in [lo, hi] {
+            let px = a + b * v;
+            assert!(
+                px >= p0 - 1.0 && px <= p1 + 1.0,
+                "{what}: {axis} = {v} maps to {px}, outside {p0}..{p1}"
+            );
+        }
+    }
+}
+
+/// Least-squares line px = a + b·v through the ticks, with the ticks' value range.
+fn tick_map(ticks: &[(f64, f64)], what: &str) -> (f64, f64, f64, f64) {
+    assert!(ticks.len() >= 2, "{what}: {} tick labels", ticks.len());
+    let n = ticks.len() as f64;
+    let (mv, mp) = ticks.iter().fold((0.0, 0.0), |(a, b), t| (a + t.0 / n, b + t.1 / n));
+    let (sxy, sxx) = ticks
+        .iter()
+        .fold((0.0, 0.0), |(a, b), t| (a + (t.0 - mv) * (t.1 - mp), b + (t.0 - mv).powi(2)));
+    let slope = sxy / sxx;
+    let lo = ticks.iter().map(|t| t.0).fold(f64::INFINITY, f64::min);
+    let hi = ticks.iter().map(|t| t.0).fold(f64::NEG_INFINITY, f64::max);
+    for t in ticks {
+        // The labels sit where the line puts them (a wrong or shuffled label would not).
+        assert!((mp + slope * (t.0 - mv) - t.1).abs() <= 1.5, "{what}: tick {} off its line", t.0);
+    }
+    (mp - slope * mv, slope, lo, hi)
+}
+
+/// The panels of a figure: a long vertical axis line meeting a long horizontal one at its
+/// bottom (plotters draws both as two-point polylines in the axis colour), with the numeric
+/// labels beside them as ticks. Sorted top to bottom.
+fn panels(m: &Marks, what: &str) -> Vec<Panel> {
+    let axis: Vec<&Vec<(f64, f64)>> =
+        m.lines.iter().filter(|(s, p)| s == "#141414" && p.len() == 2).map(|(_, p)| p).collect();
+    let mut out = Vec::new();
+    for v in axis.iter().filter(|p| p[0].0 == p[1].0 && (p[0].1 - p[1].1).abs() > 100.0) {
+        let (x0, y0, y1) = (v[0].0, v[0].1.min(v[1].1), v[0].1.max(v[1].1));
+        let Some(h) = axis.iter().find(|p| {
+            p[0].1 == p[1].1 && (p[0].1 - y1).abs() <= 3.0 && (p[0].0.min(p[1].0) - x0).abs() <= 3.0
+        }) else {
+            continue;
+        };
+        let x1 = h[0].0.max(h[1].0);
+        let parse = |t: &str| t.replace('−', "-").parse::<f64>().ok();
+        let xt: Vec<(f64, f64)> = m
+            .texts
+            .iter()
+            .filter(|t| t.1 > y1 && t.1 <= y1 + 25.0 && t.0 >= x0 - 5.0 && t.0 <= x1 + 5.0)
+            .filter_map(|t| Some((parse(&t.2)?, t.0)))
+            .collect();
+        let yt: Vec<(f64, f64)> = m
+            .texts
+            .iter()
+            .filter(|t| t.0 < x0 && t.0 >= x0 - 40.0 && t.1 >= y0 - 5.0 && t.1 <= y1 + 5.0)
+            .filter_map(|t| Some((parse(&t.2)?, t.1)))
+            .collect();
+        let x = tick_map(&xt, &format!("{what}: x ticks"));
+        let y = tick_map(&yt, &format!("{what}: y ticks"));
+        out.push(Panel { x0, x1, y0, y1, x, y });
+    }
+    out.sort_by(|a, b| a.y0.total_cmp(&b.y0));
+    assert!(!out.is_empty(), "{what}: no axes found");
+    out
+}
+
+fn rgb(hex: &str) -> [u8; 3] {
+    let v = |i: usize| {
+        u8::from_str_radix(&hex[i..i + 2], 16).unwrap_or_else(|_| panic!("colour {hex}"))
+    };
+    [v(1), v(3), v(5)]
+}
+
+/// The colour the legend gives `name`: the swatch (a circle, a filled rectangle or a short line)
+/// just left of its label. Distinct labels must get distinct colours.
+fn legend_colour(m: &Marks, name: &str, what: &str) -> String {
+    let &(tx, ty, _) = m
+        .texts
+        .iter()
+        .find(|t| t.2 == name)
+        .unwrap_or_else(|| panic!("{what}: no legend entry {name:?}"));
+    let near = |x: f64, y: f64| x < tx && x >= tx - 45.0 && (y - ty).abs() <= 10.0;
+    let solid = |f: &str| f.starts_with('#') && f != "#FFFFFF";
+    m.circles
+        .iter()
+        .find(|c| near(c.0, c.1) && solid(&c.2))
+        .map(|c| c.2.clone())
+        .or_else(|| {
+            m.rects
+                .iter()
+                .find(|(r, f)| near(r[0] + r[2] / 2.0, r[1] + r[3] / 2.0) && solid(f))
+                .map(|r| r.1.clone())
+        })
+        .or_else(|| {
+            m.lines
+                .iter()
+                .find(|(s, p)| p.len() == 2 && near(p[1].0, p[1].1) && solid(s))
+                .map(|l| l.0.clone())
+        })
+        .unwrap_or_else(|| panic!("{what}: no legend swatch beside {name:?}"))
+}
+
+/// Asserts the figure's texts include every one of `want`.
+fn has_texts(m: &Marks, want: &[&str], what: &str) {
+    for w in want {
+        assert!(m.texts.iter().any(|t| t.2 == *w), "{what}: no text {w:?}");
+    }
+}
+
+/// The PNG twin of an SVG figure: same size and the same axes (the dark axis line at the SVG's
+/// x0 over the panel's height); every colour in `colours` drawn inside `panel` (at least
+/// `min_px` pixels of exactly that colour) and never left of the axis or below it (where tick
+/// labels and axis titles are), and `probes` — (x, y, colour) — read back as that colour.
+fn check_png(
+    path: &Path,
+    size: (u32, u32),
+    panel: &Panel,
+    colours: &[(String, [u8; 3])],
+    probes: &[(f64, f64, [u8; 3])],
+    what: &str,
+) {
+    let (w, h, buf, ch) = decode(&std::fs::read(path).unwrap());
+    assert_eq!((w, h), size, "{what}: PNG size");
+    let px = |x: u32, y: u32| -> [u8; 3] {
+        let i = (y * w + x) as usize * ch;
+        [buf[i], buf[i + 1], buf[i + 2]]
+    };
+    let (x0, y0, y1) = (panel.x0.round() as u32, panel.y0.round() as u32, panel.y1.round() as u32);
+    let dark = (y0..=y1)
+        .filter(|&y| (x0.saturating_sub(1)..=x0 + 1).any(|x| px(x, y).iter().all(|&v| v < 90)))
+        .count();
+    assert!(dark as f64 >= 0.9 * f64::from(y1 - y0), "{what}: no axis line at x = {x0} in the PNG");
+    for (name, c) in colours {
+        let (mut inside, mut margin) = (0, 0);
+        for y in 0..h {
+            for x in 0..w {
+                if px(x, y) != *c {
+                    continue;
+                }
+                let (fx, fy) = (f64::from(x), f64::from(y));
+                if panel.inside(fx, fy) {
+                    inside += 1;
+                } else if (fx < panel.x0 - 1.0 && fy >= panel.y0)
+                    || (fy > panel.y1 + 1.0 && fx < panel.x1)
+                {
+                    margin += 1;
+                }
+            }
+        }
+        assert!(inside >= 3, "{what}: {name} ({c:?}) drawn on {inside} px inside the axes");
+        assert_eq!(margin, 0, "{what}: {name} ({c:?}) drawn on {margin} px outside the axes");
+    }
+    for &(x, y, c) in probes {
+        let got = px(x.round() as u32, y.round() as u32);
+        assert_eq!(got, c, "{what}: pixel ({x}, {y}) is {got:?}, want {c:?}");
+    }
+}
+
+/// The bifurcation diagram at b = 2.893 of small.toml (up and down chains): title, axis labels,
+/// a legend row per class; the ω ticks cover the grid, the λ ticks the rows' λ range; every dot
+/// of a class colour in the section panel sits at a job's ω (to a quarter of the grid step),
+/// has that job's class and a λ within the job's [lam_min, lam_max]; every dot in the lle panel
+/// is at its job's lle; the PNG shows every class's colour inside the axes.
+fn bifurcation_reads_back(out: &Path, rows: &[FigRow]) {
+    let what = "bifurcation-b2.8932";
+    let rows: Vec<&FigRow> =
+        rows.iter().filter(|r| (r.backlash - 2.893238129686217).abs() < 1e-9).collect();
+    let m = read_marks(&out.join(format!("{what}.svg")));
+    has_texts(
+        &m,
+        &[
+            "small — bifurcation diagram, b = 2.893",
+            "ω_h (mesh frequency)",
+            "λ (lam) at the Poincaré section",
+            "lle",
+            "class",
+        ],
+        what,
+    );
+    let mut classes: Vec<&str> = rows.iter().map(|r| r.class.as_str()).collect();
+    classes.sort();
+    classes.dedup();
+    has_texts(&m, &classes, what);
+    let p = panels(&m, what);
+    assert_eq!(p.len(), 2, "{what}: the section panel and the lle panel");
+    let (sec, lle) = (p[0], p[1]);
+    let (wmin, wmax) = rows
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |a, r| (a.0.min(r.omega), a.1.max(r.omega)));
+    let (lmin, lmax) = rows
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |a, r| (a.0.min(r.lam_min), a.1.max(r.lam_max)));
+    sec.covers('x', wmin, wmax, what);
+    sec.covers('y', lmin, lmax, what);
+    let step = 0.1;
+    let legend: Vec<(&str, String)> =
+        classes.iter().map(|c| (*c, legend_colour(&m, c, what))).collect();
+    let colour_of = |fill: &str| legend.iter().find(|l| l.1 == fill).map(|l| l.0);
+    let up: Vec<&&FigRow> = rows.iter().filter(|r| r.direction == "up").collect();
+    let mut seen = std::collections::BTreeSet::new();
+    for (panel, is_sec) in [(sec, true), (lle, false)] {
+        for (cx, cy, fill) in m.circles.iter().filter(|c| panel.inside(c.0, c.1)) {
+            let Some(class) = colour_of(fill) else { continue };
+            let w = panel.x_value(*cx);
+            let r = up
+                .iter()
+                .min_by(|a, b| (a.omega - w).abs().total_cmp(&(b.omega - w).abs()))
+                .unwrap();
+            assert!(
+                (r.omega - w).abs() < step / 4.0,
+                "{what}: a {class} dot at ω = {w}, no job there"
+            );
+            assert_eq!(
+                r.class, class,
+                "{what}: the dot at ω = {} has the colour of {class}",
+                r.omega
+            );
+            let v = panel.y_value(*cy);
+            let tol = 1.5 / panel.y.1.abs();
+            if is_sec {
+                assert!(
+                    v >= r.lam_min - tol && v <= r.lam_max + tol,
+                    "{what}: λ = {v} at ω = {} outside [{}, {}]",
+                    r.omega,
+                    r.lam_min,
+                    r.lam_max
+                );
+                seen.insert(class);
+            } else {
+                assert!(
+                    (v - r.lle).abs() <= tol,
+                    "{what}: lle dot {v} at ω = {}, the row says {}",
+                    r.omega,
+                    r.lle
+                );
+            }
+        }
+    }
+    let up_classes: std::collections::BTreeSet<&str> =
+        up.iter().map(|r| r.class.as_str()).collect();
+    assert_eq!(seen, up_classes, "{what}: classes drawn in the section panel");
+    let colours: Vec<(String, [u8; 3])> = legend
+        .iter()
+        .filter(|l| up_classes.contains(l.0))
+        .map(|l| (l.0.to_string(), rgb(&l.1)))
+        .collect();
+    check_png(&out.join(format!("{what}.png")), (1600, 1000), &sec, &colours, &[], what);
+}
+
+/// A regime or contact map of small.toml's up chains: title, axis labels, legend; the ω and b
+/// ticks cover the grid; every cell of a legend colour is centred on a job (to 1.5 px) whose
+/// `key` value (class or contact) the legend gives that colour, every up job has its cell; the
+/// PNG shows each colour inside the axes, and the pixel at each job's centre is its colour.
+fn map_reads_back(out: &Path, rows: &[FigRow], stem: &str, title: &str, key: fn(&FigRow) -> &str) {
+    let up: Vec<&FigRow> = rows.iter().filter(|r| r.direction == "up").collect();
+    let m = read_marks(&out.join(format!("{stem}.svg")));
+    has_texts(&m, &[title, "ω_h (mesh frequency)", "backlash b"], stem);
+    let mut values: Vec<&str> = up.iter().map(|r| key(r)).collect();
+    values.sort();
+    values.dedup();
+    let legend: Vec<(&str, String)> =
+        values.iter().map(|v| (*v, legend_colour(&m, v, stem))).collect();
+    for (i, a) in legend.iter().enumerate() {
+        assert!(
+            legend[..i].iter().all(|b| b.1 != a.1),
+            "{stem}: {} and another share {}",
+            a.0,
+            a.1
+        );
+    }
+    let p = panels(&m, stem);
+    assert_eq!(p.len(), 1, "{stem}: one map");
+    let p = p[0];
+    let range = |f: fn(&FigRow) -> f64| {
+        up.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, r| (a.0.min(f(r)), a.1.max(f(r))))
+    };
+    let (w, b) = (range(|r| r.omega), range(|r| r.backlash));
+    p.covers('x', w.0, w.1, stem);
+    p.covers('y', b.0, b.1, stem);
+    let mut covered = vec![0; up.len()];
+    for (r, fill) in &m.rects {
+        let Some(&(v, _)) = legend.iter().find(|l| l.1 == *fill) else { continue };
+        let (cx, cy) = (r[0] + r[2] / 2.0, r[1] + r[3] / 2.0);
+        if !p.inside(cx, cy) {
+            continue; // the legend's own swatch
+        }
+        let (i, row) = up
+            .iter()
+            .enumerate()
+            .min_by(|a, b| {
+                let d = |r: &FigRow| (p.x_px(r.omega) - cx).hypot(p.y_px(r.backlash) - cy);
+                d(a.1).total_cmp(&d(b.1))
+            })
+            .unwrap();
+        let d = (p.x_px(row.omega) - cx).hypot(p.y_px(row.backlash) - cy);
+        assert!(d <= 1.5, "{stem}: a {v} cell centred {d:.1} px from the nearest job");
+        assert_eq!(
+            key(row),
+            v,
+            "{stem}: the cell of ω = {}, b = {} has the colour of {v}",
+            row.omega,
+            row.backlash
+        );
+        covered[i] += 1;
+    }
+    assert!(covered.iter().all(|&n| n == 1), "{stem}: cells per job {covered:?}");
+    let colours: Vec<(String, [u8; 3])> =
+        legend.iter().map(|l| (l.0.to_string(), rgb(&l.1))).collect();
+    let probes: Vec<(f64, f64, [u8; 3])> = up
+        .iter()
+        .map(|r| {
+            let c = legend.iter().find(|l| l.0 == key(r)).unwrap();
+            // A quarter cell right of the centre: the located points' marks sit on cell edges.
+            (p.x_px(r.omega) + 10.0, p.y_px(r.backlash) + 10.0, rgb(&c.1))
+        })
+        .collect();
+    check_png(&out.join(format!("{stem}.png")), (1500, 900), &p, &colours, &probes, stem);
+}
+
+/// The frequency-response curves at b = 2.893: title, axis labels, the up/down legend; in the
+/// lam_pp panel the ticks cover the rows' lam_pp and every vertex of the up curve (the legend's
+/// colour) is an up job's (ω, lam_pp) to 1.5 px, one per job; the PNG shows the curve inside
+/// the axes.
+fn curve_reads_back(out: &Path, rows: &[FigRow]) {
+    let stem = "frequency-response-b2.8932";
+    let up: Vec<&FigRow> = rows
+        .iter()
+        .filter(|r| r.direction == "up" && (r.backlash - 2.893238129686217).abs() < 1e-9)
+        .collect();
+    let m = read_marks(&out.join(format!("{stem}.svg")));
+    has_texts(
+        &m,
+        &[
+            "small — frequency response, b = 2.893",
+            "lam_pp (peak-to-peak λ)",
+            "ω_h (mesh frequency)",
+            "up",
+            "down",
+        ],
+        stem,
+    );
+    let p = panels(&m, stem);
+    assert_eq!(p.len(), 3, "{stem}: lam_pp, lam_std and dlf panels");
+    let top = p[0];
+    let colour = legend_colour(&m, "up", stem);
+    assert_ne!(colour, legend_colour(&m, "down", stem), "{stem}: up and down look alike");
+    let range = |f: fn(&FigRow) -> f64| {
+        up.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, r| (a.0.min(f(r)), a.1.max(f(r))))
+    };
+    let (w, pp) = (range(|r| r.omega), range(|r| r.lam_pp));
+    top.covers('x', w.0, w.1, stem);
+    top.covers('y', pp.0, pp.1, stem);
+    let curve: Vec<&(f64, f64)> = m
+        .lines
+        .iter()
+        .filter(|(s, pts)| {
+            *s == colour && pts.len() > 2 && pts.iter().all(|q| top.inside(q.0, q.1))
+        })
+        .flat_map(|(_, pts)| pts)
+        .collect();
+    let mut hit = vec![0; up.len()];
+    for q in &curve {
+        let (i, r) = up
+            .iter()
+            .enumerate()
+            .min_by(|a, b| {
+                (top.x_px(a.1.omega) - q.0).abs().total_cmp(&(top.x_px(b.1.omega) - q.0).abs())
+            })
+            .unwrap();
+        assert!(
+            (top.x_px(r.omega) - q.0).abs() <= 1.5,
+            "{stem}: a vertex at x = {} is at no job",
+            q.0
+        );
+        let v = top.y_value(q.1);
+        assert!(
+            (top.y_px(r.lam_pp) - q.1).abs() <= 1.5,
+            "{stem}: lam_pp {v} at ω = {}, the row says {}",
+            r.omega,
+            r.lam_pp
+        );
+        hit[i] += 1;
+    }
+    assert!(hit.iter().all(|&n| n == 1), "{stem}: vertices per up job {hit:?}");
+    check_png(
+        &out.join(format!("{stem}.png")),
+        (1400, 1000),
+        &top,
+        &[("up".into(), rgb(&colour))],
+        &[],
+        stem,
+    );
+}
+
+/// The bifurcation diagram, the frequency-response curves, the regime map and the contact map
+/// of one dataset, each read back from its SVG and its PNG against the dataset's rows.
+#[test]
+fn every_figure_kind_reads_back_as_the_datasets_rows() {
+    let dir = scratch("fig-readback");
+    let out = dir.join("d");
+    sweep_ok(&data("small.toml"), &out, &[]);
+    let o = run(&["plot", out.to_str().unwrap(), "--format", "both"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows = fig_rows(&out);
+    assert_eq!(rows.len(), 48);
+    bifurcation_reads_back(&out, &rows);
+    curve_reads_back(&out, &rows);
+    map_reads_back(&out, &rows, "regime-map-up", "small — regime map (up)", |r| &r.class);
+    map_reads_back(&out, &rows, "contact-map-up", "small — contact regimes (up)", |r| &r.contact);
 }
 
 #[test]
@@ -400,8 +960,8 @@ print("old dataset written")
 fn an_old_dataset_still_plots_reports_and_exports() {
     let have = Command::new("python3").args(["-c", "import pyarrow"]).status();
     if !have.is_ok_and(|s| s.success()) {
-        assert!(std::env::var("CI").is_err(), "CI must have pyarrow (.ci/run installs it)");
-        eprintln!("SKIPPED an_old_dataset_still_plots_reports_and_exports: no pyarrow");
+        let test = "an_old_dataset_still_plots_reports_and_exports";
+        cannot_check(test, "python3 with pyarrow is not installed (.ci/run installs it)");
         return;
     }
     let dir = scratch("fig-old");

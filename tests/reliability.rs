@@ -16,7 +16,7 @@ use arrow_array::{Array, RecordBatch};
 use arrow_schema::DataType;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
-use crate::common::{facegear, repo, scratch, stderr, SplitMix64};
+use crate::common::{cannot_check, facegear, repo, scratch, stderr, SplitMix64};
 
 // ---------------------------------------------------------------------------------------------
 // Helpers
@@ -345,7 +345,11 @@ fn every_bad_input_is_refused_with_exit_2_naming_the_key() {
                     match Mount::tmpfs(&ro, "ro,size=1m") {
                         Ok(m) => mounts.push(m),
                         Err(e) => {
-                            eprintln!("skipping {name}: running as root and {e}");
+                            let why = format!("{name}: running as root and {e}");
+                            cannot_check(
+                                "every_bad_input_is_refused_with_exit_2_naming_the_key",
+                                &why,
+                            );
                             continue;
                         }
                     }
@@ -429,28 +433,48 @@ fn every_bad_input_is_refused_with_exit_2_naming_the_key() {
     );
 }
 
-/// The fuzz target's checks as an ordinary test: every regression input found by fuzzing
-/// (tests/data/fuzz/) and every seed, parsed as a sweep and as TOML/JSON parameters, without
-/// a panic.
+/// The fuzz regression corpus (tests/data/fuzz/, provenance in its README): every file but the
+/// README. Fails when the directory is missing or thin, so the corpus can never silently vanish.
+fn fuzz_corpus() -> Vec<PathBuf> {
+    let dir = repo().join("tests/data/fuzz");
+    let rd = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("the fuzz regression corpus {} is missing: {e}", dir.display()));
+    let mut files: Vec<PathBuf> = rd
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.is_file() && !p.file_name().is_some_and(|n| n == "README.md"))
+        .collect();
+    files.sort();
+    // 42 files were committed with the corpus: fewer means some were lost.
+    assert!(files.len() >= 42, "the fuzz corpus {} has {} inputs", dir.display(), files.len());
+    files
+}
+
+/// The fuzz target's checks (fuzz/fuzz_targets/parse.rs) as an ordinary test: every regression
+/// input of tests/data/fuzz/ (which must exist), every bad-corpus file and every shipped sweep,
+/// parsed as a sweep (with its estimate, units and shards), a continuation file, TOML/JSON
+/// parameters and a `--shard` string, without a panic.
 #[test]
 fn fuzz_regression_inputs_parse_without_panicking() {
-    use facegear_planner::{params_from_str, parse_shard, plan_from_str, Format};
-    let mut inputs = Vec::new();
-    for dir in ["tests/data/fuzz", "tests/data/bad", "tests/data/bad/params", "sweeps"] {
-        let Ok(rd) = std::fs::read_dir(repo().join(dir)) else { continue };
-        for e in rd.flatten() {
-            if e.path().is_file() {
-                inputs.push(e.path());
-            }
-        }
+    use facegear_planner::{
+        continuation_from_str, param_set_from_str, params_from_str, parse_shard, plan_from_str,
+        Format,
+    };
+    let mut inputs = fuzz_corpus();
+    for dir in ["tests/data/bad", "tests/data/bad/params", "sweeps"] {
+        let rd = std::fs::read_dir(repo().join(dir)).unwrap_or_else(|e| panic!("{dir}: {e}"));
+        inputs.extend(rd.flatten().map(|e| e.path()).filter(|p| p.is_file()));
     }
-    assert!(inputs.len() > 30);
+    assert!(inputs.len() > 42 + 60, "{} inputs", inputs.len());
     let base = Path::new("/nonexistent/facegear-fuzz");
+    let mut parsed = [0usize; 3];
     for path in inputs {
         let bytes = std::fs::read(&path).unwrap();
         let text = String::from_utf8_lossy(&bytes);
         let r = std::panic::catch_unwind(|| {
+            let mut ok = [false; 3];
             if let Ok(plan) = plan_from_str(&text, "fuzz.toml", base) {
+                ok[0] = true;
                 let _ = plan.estimate();
                 let _ = plan.describe_units();
                 for n in [1, 2, 3] {
@@ -459,58 +483,68 @@ fn fuzz_regression_inputs_parse_without_panicking() {
                     }
                 }
             }
+            ok[1] = continuation_from_str(&text, "fuzz.toml", base).is_ok();
             let _ = params_from_str(&text, Format::Toml, "fuzz.toml");
             let _ = params_from_str(&text, Format::Json, "fuzz.json");
-            let _ = parse_shard(text.lines().next().unwrap_or(""));
+            let _ = param_set_from_str(&text, Format::Toml, "fuzz.toml");
+            let _ = param_set_from_str(&text, Format::Json, "fuzz.json");
+            ok[2] = parse_shard(text.lines().next().unwrap_or("")).is_ok();
+            ok
         });
-        assert!(r.is_ok(), "{} panics the parser", path.display());
+        let ok = r.unwrap_or_else(|_| panic!("{} panics the parser", path.display()));
+        for (n, o) in parsed.iter_mut().zip(ok) {
+            *n += usize::from(o);
+        }
     }
+    // The calls ran on real input, not only on errors: the shipped sweeps parse as sweeps, the
+    // continuation sweeps as continuations.
+    assert!(parsed[0] >= 10 && parsed[1] >= 3, "parsed as sweep / continuation: {parsed:?}");
 }
 
 // ---------------------------------------------------------------------------------------------
 // Crashes: SIGKILL at random moments, torn parts, leftover temp files
 // ---------------------------------------------------------------------------------------------
 
-/// Ten SIGKILLs at seeded moments, each followed by `--resume`, end in the rows of an
-/// uninterrupted run.
+/// Ten SIGKILLs, every one landing mid-run, each followed by `--resume`, end in the rows of an
+/// uninterrupted run. The sweep commits every 8 units (32 commits in all) so that there is always
+/// work left to kill. Each round waits for a progress marker of its own run (a summary part it
+/// committed), then a seeded delay in [0, half the reference's time per commit): the kill falls
+/// anywhere in the next commit interval — mid-job, mid-write, mid-rename. Before the kill the run
+/// is frozen and proven mid-run ([`freeze_mid_run`]), so a run that finished first fails the test.
 #[test]
 fn sigkill_at_ten_seeded_moments_then_resume_gives_the_uninterrupted_rows() {
     let (want, wall) = long_reference_timed();
+    let total = want.summary.len();
     let dir = scratch("sigkill-soak");
     let file = long_sweep(&dir);
     let out = dir.join("out");
-    // The moments: seeded, uniform in [2 %, 20 %) of the uninterrupted run's wall time after the
-    // start of each (resumed) run. The reference is timed while other tests share the 2 cores,
-    // so it can be several times the soak run's own time: later moments let a fast run finish
-    // before any kill.
+    let commit = ["--commit-units", "8"];
+    let per_commit = wall.div_f64((total / 8) as f64);
     let mut rng = SplitMix64(0x5eed_0006);
-    let mut killed = 0;
-    let mut finished_early = 0;
+    let mut committed_at_kill = Vec::new();
     for round in 0..10 {
-        let args: &[&str] =
-            if round == 0 { &["--threads", "2"] } else { &["--threads", "2", "--resume"] };
-        let mut child = spawn_sweep(&file, &out, args);
-        let delay = wall.mul_f64(0.02 + 0.18 * rng.unit());
-        std::thread::sleep(delay);
-        match child.try_wait().unwrap() {
-            Some(status) => {
-                // It finished (or failed) before the moment came.
-                let o = child.wait_with_output().unwrap();
-                assert!(status.success(), "round {round}: {status:?}: {}", stderr(&o));
-                finished_early += 1;
-                break;
-            }
-            None => {
-                signal(&child, libc::SIGKILL);
-                let _ = child.wait();
-                killed += 1;
-            }
+        let mut args = vec!["--threads", "2"];
+        args.extend(commit);
+        if round > 0 {
+            args.push("--resume");
         }
+        let parts_before = summary_parts(&out).len();
+        let mut child = spawn_sweep(&file, &out, &args);
+        let progressed = wait_for(Duration::from_secs(120), || {
+            summary_parts(&out).len() > parts_before || child.try_wait().unwrap().is_some()
+        });
+        assert!(progressed, "round {round}: no part committed in 120 s");
+        std::thread::sleep(per_commit.mul_f64(0.5 * rng.unit()));
+        let rows = freeze_mid_run(&mut child, &out, total, &format!("SIGKILL round {round}"));
+        signal(&child, libc::SIGKILL);
+        let _ = child.wait();
+        committed_at_kill.push(rows);
     }
-    let o = sweep(&file, &out, &["--threads", "2", "--resume"]);
+    eprintln!("sigkill soak: 10 kills, all mid-run; committed rows at each: {committed_at_kill:?}");
+    let mut args = vec!["--threads", "2", "--resume"];
+    args.extend(commit);
+    let o = sweep(&file, &out, &args);
     assert_success(&o, "the final --resume");
-    eprintln!("sigkill soak: {killed} kills, finished early: {finished_early}");
-    assert!(killed >= 1, "no run was killed");
     assert_same_rows(&out, want, "after SIGKILLs and resumes");
     // No temp files or orphans are left behind.
     for sub in ["summary", "points"] {
@@ -570,8 +604,33 @@ fn torn_parts_and_temp_files_are_detected_and_redone_on_resume() {
 // Signals
 // ---------------------------------------------------------------------------------------------
 
-/// SIGINT after the first commit: exit 130, a line saying how to resume, and --resume
-/// completes to the uninterrupted rows.
+/// Whether the dataset in `dir` has been finished (its manifest says `run.finished`).
+fn finished(dir: &Path) -> bool {
+    std::fs::read_to_string(dir.join("manifest.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .is_some_and(|m| !m["run"]["finished"].is_null())
+}
+
+/// Freezes `child` (SIGSTOP) and proves it is still mid-run: not exited, its dataset not
+/// finished and fewer than `total` summary rows committed. A signal sent while it is frozen is
+/// then received mid-run, whatever the machine's speed. Returns the committed rows.
+fn freeze_mid_run(child: &mut Child, out: &Path, total: usize, what: &str) -> usize {
+    signal(child, libc::SIGSTOP);
+    // A stopped process cannot exit: if it has not exited by now, it is frozen alive.
+    if let Some(status) = child.try_wait().unwrap() {
+        panic!("{what}: the run finished ({status:?}) before the signal could be sent mid-run");
+    }
+    let rows = rows_of(&out.join("summary"), &[]).len();
+    assert!(!finished(out), "{what}: the dataset was finished before the signal");
+    assert!(rows < total, "{what}: all {total} rows were committed before the signal");
+    rows
+}
+
+/// SIGINT after the first commit, while the run is provably mid-run (frozen with SIGSTOP after
+/// the commit, then SIGINT, then SIGCONT): exit 130, a line saying how to resume, a partial
+/// dataset (at least the rows committed before the signal, fewer than all, not finished), and
+/// --resume completes it to the uninterrupted rows without redoing the committed units.
 #[test]
 fn sigint_after_the_first_commit_exits_130_and_resume_completes() {
     let want = long_reference();
@@ -581,18 +640,12 @@ fn sigint_after_the_first_commit_exits_130_and_resume_completes() {
     let mut child = spawn_sweep(&file, &out, &["--threads", "1"]);
     let committed = wait_for(Duration::from_secs(60), || !summary_parts(&out).is_empty());
     assert!(committed, "no part was committed");
+    let before = freeze_mid_run(&mut child, &out, want.summary.len(), "SIGINT");
     signal(&child, libc::SIGINT);
+    signal(&child, libc::SIGCONT);
     let status = child.wait().unwrap();
     let mut err = String::new();
     std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
-    if status.success() {
-        // The sweep finished between the commit and the signal: nothing to test on this machine.
-        eprintln!(
-            "note: the sweep finished before SIGINT arrived; the interrupt path was not exercised"
-        );
-        assert_same_rows(&out, want, "the run SIGINT missed");
-        return;
-    }
     assert_eq!(status.code(), Some(130), "exit code after SIGINT: {err}");
     assert!(!err.contains("panicked"), "{err}");
     let line = err
@@ -601,9 +654,20 @@ fn sigint_after_the_first_commit_exits_130_and_resume_completes() {
         .unwrap_or_else(|| panic!("no resume line: {err}"));
     assert!(line.contains("--resume") && line.contains(&out.display().to_string()), "{line}");
     assert_lock_released(&out);
+    // The interrupted dataset is partial: what was committed stays, the rest is missing.
+    let partial = digest(&out);
+    assert!(
+        partial.summary.len() >= before && partial.summary.len() < want.summary.len(),
+        "{} rows after SIGINT ({before} committed before it, {} in all)",
+        partial.summary.len(),
+        want.summary.len()
+    );
+    assert!(!finished(&out), "a SIGINTed dataset is not finished");
+    assert!(partial.summary.iter().all(|r| want.summary.contains(r)), "a partial row differs");
     let o = sweep(&file, &out, &["--threads", "2", "--resume"]);
     assert_success(&o, "--resume after SIGINT");
     assert!(stderr(&o).contains("already committed"), "{}", stderr(&o));
+    assert!(finished(&out), "the resumed dataset is finished");
     assert_same_rows(&out, want, "after SIGINT and --resume");
 }
 
@@ -680,7 +744,8 @@ fn a_full_disk_stops_the_sweep_cleanly_and_resume_completes() {
     let mount = match Mount::tmpfs(&mnt, "size=48m") {
         Ok(m) => m,
         Err(e) => {
-            eprintln!("SKIPPED a_full_disk_stops_the_sweep_cleanly_and_resume_completes: {e} (needs root and mount)");
+            let why = format!("{e} (needs root and mount)");
+            cannot_check("a_full_disk_stops_the_sweep_cleanly_and_resume_completes", &why);
             return;
         }
     };

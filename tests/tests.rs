@@ -10,6 +10,8 @@ mod common;
 mod continuation;
 mod figures;
 mod properties;
+mod proptests;
+mod regimes;
 mod reliability;
 mod response;
 mod slurm;

@@ -121,10 +121,44 @@ pub fn now_rfc3339() -> String {
 
 #[cfg(test)]
 mod tests {
+    use std::time::{SystemTime, UNIX_EPOCH};
+
+    /// Seconds since 1970 of a `YYYY-MM-DDTHH:MM:SSZ` stamp, by counting whole years and months
+    /// (not the civil-from-days arithmetic under test).
+    fn epoch_seconds(t: &str) -> i64 {
+        let num = |r: std::ops::Range<usize>| -> i64 { t[r].parse().expect("digits") };
+        let (y, mo, d) = (num(0..4), num(5..7), num(8..10));
+        let leap = |y: i64| (y % 4 == 0 && y % 100 != 0) || y % 400 == 0;
+        let mut days: i64 = (1970..y).map(|y| if leap(y) { 366 } else { 365 }).sum();
+        let months = [31, if leap(y) { 29 } else { 28 }, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31];
+        days += months[..(mo - 1) as usize].iter().sum::<i64>() + d - 1;
+        days * 86_400 + num(11..13) * 3600 + num(14..16) * 60 + num(17..19)
+    }
+
+    /// The stamp has the shape `YYYY-MM-DDTHH:MM:SSZ` and is now: within a second of the clock
+    /// read just before and after it (a wrong day, month or leap-year rule is off by ≥ 1 day).
     #[test]
     fn timestamps_look_right() {
+        let clock = || SystemTime::now().duration_since(UNIX_EPOCH).unwrap().as_secs() as i64;
+        let before = clock();
         let t = super::now_rfc3339();
-        assert_eq!(t.len(), 20);
-        assert!(t.starts_with("20") && t.ends_with('Z'), "{t}");
+        let after = clock();
+        assert_eq!(t.len(), 20, "{t}");
+        for (i, c) in t.char_indices() {
+            let want = match i {
+                4 | 7 => '-',
+                10 => 'T',
+                13 | 16 => ':',
+                19 => 'Z',
+                _ => '0',
+            };
+            assert!(if want == '0' { c.is_ascii_digit() } else { c == want }, "{t} at {i}");
+        }
+        let s = epoch_seconds(&t);
+        assert!(before <= s && s <= after, "{t} is {s}, the clock said {before}..{after}");
+        // The counting itself, on dates whose epoch seconds are known (`date -u -d ... +%s`).
+        assert_eq!(epoch_seconds("1970-01-01T00:00:00Z"), 0);
+        assert_eq!(epoch_seconds("2000-03-01T00:00:00Z"), 951_868_800);
+        assert_eq!(epoch_seconds("2026-12-24T03:31:19Z"), 1_798_083_079);
     }
 }
