@@ -160,51 +160,71 @@ struct FigRow {
     direction: String,
     class: String,
     contact: String,
-    lam_min: f64,
-    lam_max: f64,
     lam_pp: f64,
     lle: f64,
+    /// λ at the job's recorded section points.
+    section: Vec<f64>,
 }
 
+/// The record batches of every Parquet part in `dir`.
+fn batches(dir: &Path) -> Vec<arrow_array::RecordBatch> {
+    use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "parquet") {
+            let file = std::fs::File::open(&p).unwrap();
+            let reader = ParquetRecordBatchReaderBuilder::try_new(file).unwrap().build().unwrap();
+            out.extend(reader.map(|b| b.unwrap()));
+        }
+    }
+    out
+}
+
+/// A float column's value (NaN for null).
+fn float(b: &arrow_array::RecordBatch, name: &str, i: usize) -> f64 {
+    use arrow_array::cast::AsArray;
+    use arrow_array::Array;
+    let c = b.column(b.schema().index_of(name).unwrap());
+    if c.is_null(i) {
+        f64::NAN
+    } else {
+        c.as_primitive::<arrow_array::types::Float64Type>().value(i)
+    }
+}
+
+fn job_id(b: &arrow_array::RecordBatch, i: usize) -> u64 {
+    use arrow_array::cast::AsArray;
+    b.column(b.schema().index_of("job_id").unwrap())
+        .as_primitive::<arrow_array::types::UInt64Type>()
+        .value(i)
+}
+
+/// The summary rows of a dataset, each with its section points' λ.
 fn fig_rows(dir: &Path) -> Vec<FigRow> {
     use arrow_array::cast::AsArray;
-    use arrow_array::types::Float64Type;
-    use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
-    let mut rows = Vec::new();
-    for e in std::fs::read_dir(dir.join("summary")).unwrap() {
-        let p = e.unwrap().path();
-        if p.extension().is_none_or(|x| x != "parquet") {
-            continue;
+    let mut lam: std::collections::BTreeMap<u64, Vec<f64>> = Default::default();
+    for b in batches(&dir.join("points")) {
+        for i in 0..b.num_rows() {
+            lam.entry(job_id(&b, i)).or_default().push(float(&b, "lam", i));
         }
-        let reader = ParquetRecordBatchReaderBuilder::try_new(std::fs::File::open(&p).unwrap())
-            .unwrap()
-            .build()
-            .unwrap();
-        for b in reader {
-            let b = b.unwrap();
-            let col = |n: &str| b.column(b.schema().index_of(n).unwrap()).clone();
-            let f = |n: &str, i: usize| {
-                let c = col(n);
-                if c.is_null(i) {
-                    f64::NAN
-                } else {
-                    c.as_primitive::<Float64Type>().value(i)
-                }
-            };
-            let s = |n: &str, i: usize| col(n).as_string::<i32>().value(i).to_string();
-            for i in 0..b.num_rows() {
-                rows.push(FigRow {
-                    omega: f("omega", i),
-                    backlash: f("backlash", i),
-                    direction: s("direction", i),
-                    class: s("class", i),
-                    contact: s("contact", i),
-                    lam_min: f("lam_min", i),
-                    lam_max: f("lam_max", i),
-                    lam_pp: f("lam_pp", i),
-                    lle: f("lle", i),
-                });
-            }
+    }
+    let mut rows = Vec::new();
+    for b in batches(&dir.join("summary")) {
+        let s = |n: &str, i: usize| {
+            b.column(b.schema().index_of(n).unwrap()).as_string::<i32>().value(i).to_string()
+        };
+        for i in 0..b.num_rows() {
+            rows.push(FigRow {
+                omega: float(&b, "omega", i),
+                backlash: float(&b, "backlash", i),
+                direction: s("direction", i),
+                class: s("class", i),
+                contact: s("contact", i),
+                lam_pp: float(&b, "lam_pp", i),
+                lle: float(&b, "lle", i),
+                section: lam.remove(&job_id(&b, i)).unwrap_or_default(),
+            });
         }
     }
     rows
@@ -405,9 +425,10 @@ fn has_texts(m: &Marks, want: &[&str], what: &str) {
 }
 
 /// The PNG twin of an SVG figure: same size and the same axes (the dark axis line at the SVG's
-/// x0 over the panel's height); every colour in `colours` drawn inside `panel` (at least
-/// `min_px` pixels of exactly that colour) and never left of the axis or below it (where tick
-/// labels and axis titles are), and `probes` — (x, y, colour) — read back as that colour.
+/// x0 over the panel's height); every colour in `colours` drawn inside `panel` (on at least 3
+/// pixels of exactly that colour) and never in the margins beside the axes (left of the y axis
+/// and in the tick-label band under the x axis), and `probes` — (x, y, colour) — read back as
+/// that colour.
 fn check_png(
     path: &Path,
     size: (u32, u32),
@@ -437,8 +458,8 @@ fn check_png(
                 let (fx, fy) = (f64::from(x), f64::from(y));
                 if panel.inside(fx, fy) {
                     inside += 1;
-                } else if (fx < panel.x0 - 1.0 && fy >= panel.y0)
-                    || (fy > panel.y1 + 1.0 && fx < panel.x1)
+                } else if (fx < panel.x0 - 1.0 && fy >= panel.y0 && fy <= panel.y1)
+                    || (fy > panel.y1 + 1.0 && fy <= panel.y1 + 25.0 && fx <= panel.x1)
                 {
                     margin += 1;
                 }
@@ -454,10 +475,11 @@ fn check_png(
 }
 
 /// The bifurcation diagram at b = 2.893 of small.toml (up and down chains): title, axis labels,
-/// a legend row per class; the ω ticks cover the grid, the λ ticks the rows' λ range; every dot
-/// of a class colour in the section panel sits at a job's ω (to a quarter of the grid step),
-/// has that job's class and a λ within the job's [lam_min, lam_max]; every dot in the lle panel
-/// is at its job's lle; the PNG shows every class's colour inside the axes.
+/// a legend row per class; the ω ticks cover the grid, the λ ticks the section points' λ; every
+/// dot of a class colour (the up chain's) in the section panel sits at a job's ω (to 1.5 px),
+/// has that job's class and is one of its section points' λ (to 1.5 px);
+/// every dot in the lle panel is at its job's lle; the PNG shows every class's colour inside
+/// the axes.
 fn bifurcation_reads_back(out: &Path, rows: &[FigRow]) {
     let what = "bifurcation-b2.8932";
     let rows: Vec<&FigRow> =
@@ -484,12 +506,11 @@ fn bifurcation_reads_back(out: &Path, rows: &[FigRow]) {
     let (wmin, wmax) = rows
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |a, r| (a.0.min(r.omega), a.1.max(r.omega)));
-    let (lmin, lmax) = rows
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |a, r| (a.0.min(r.lam_min), a.1.max(r.lam_max)));
+    let lams = rows.iter().flat_map(|r| r.section.iter().copied());
+    let (lmin, lmax) =
+        lams.fold((f64::INFINITY, f64::NEG_INFINITY), |a, v| (a.0.min(v), a.1.max(v)));
     sec.covers('x', wmin, wmax, what);
     sec.covers('y', lmin, lmax, what);
-    let step = 0.1;
     let legend: Vec<(&str, String)> =
         classes.iter().map(|c| (*c, legend_colour(&m, c, what))).collect();
     let colour_of = |fill: &str| legend.iter().find(|l| l.1 == fill).map(|l| l.0);
@@ -504,7 +525,7 @@ fn bifurcation_reads_back(out: &Path, rows: &[FigRow]) {
                 .min_by(|a, b| (a.omega - w).abs().total_cmp(&(b.omega - w).abs()))
                 .unwrap();
             assert!(
-                (r.omega - w).abs() < step / 4.0,
+                (panel.x_px(r.omega) - cx).abs() <= 1.5,
                 "{what}: a {class} dot at ω = {w}, no job there"
             );
             assert_eq!(
@@ -515,13 +536,8 @@ fn bifurcation_reads_back(out: &Path, rows: &[FigRow]) {
             let v = panel.y_value(*cy);
             let tol = 1.5 / panel.y.1.abs();
             if is_sec {
-                assert!(
-                    v >= r.lam_min - tol && v <= r.lam_max + tol,
-                    "{what}: λ = {v} at ω = {} outside [{}, {}]",
-                    r.omega,
-                    r.lam_min,
-                    r.lam_max
-                );
+                let d = r.section.iter().map(|l| (l - v).abs()).fold(f64::INFINITY, f64::min);
+                assert!(d <= tol, "{what}: a dot at λ = {v}, ω = {}: no section point", r.omega);
                 seen.insert(class);
             } else {
                 assert!(
