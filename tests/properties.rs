@@ -136,6 +136,7 @@ fn random_legal_parameter_sets_give_consistent_or_flagged_rows() {
     let mut rng = Rng(0x5EED_F00D_2026_0012);
     let mut failures = Vec::new();
     let cases = 40;
+    let mut ok = 0;
     for i in 0..cases {
         let c = case(&mut rng, i);
         let file = dir.join(format!("p{i}.toml"));
@@ -158,6 +159,7 @@ fn random_legal_parameter_sets_give_consistent_or_flagged_rows() {
                 continue;
             }
         };
+        ok += usize::from(v["status"] == "ok");
         for p in problems(&v, &text) {
             failures.push(format!("{what}: {p} [class {}, status {}]", v["class"], v["status"]));
         }
@@ -168,4 +170,10 @@ fn random_legal_parameter_sets_give_consistent_or_flagged_rows() {
         failures.len(),
         failures.join("\n")
     );
+    // A flagged row passes the checks above, so without a floor a run whose every row failed
+    // with a message would pass. Every case here is legal and damped (ζ_m ≥ 0.02, no
+    // divergence is expected), so a non-ok row is a solver or budget failure: the 40 seeded
+    // cases gave 40 ok rows; the floor of 90 % leaves room for a few legitimately hard cases
+    // (an adaptive solver at ω_h ≈ 0.01 over its step budget) and fails a wholesale failure.
+    assert!(ok * 10 >= cases * 9, "only {ok} of {cases} random legal cases gave an ok row");
 }

@@ -237,13 +237,15 @@ fn check_branch_point(branch: usize, index: usize) {
     let what = format!("branch {} (period {n}) at ω_h = {}", b.id, pt.p);
     // The Newton tolerance of `Settings::new` (1e-10 relative): the corrected point met it
     // with the tangent run's map; the plain run computes the same discretised map (the same
-    // RK4 steps on the first 12 states), so it meets it too, up to rounding (×10).
+    // RK4 steps on the first 12 states), so it meets it too, up to rounding: measured ≤ 3e-11,
+    // bound 1e-9 (the tolerance ×10).
     let image = shooter().map(&sys, &pt.x, n).expect("map");
     let residual = (image - pt.x).norm();
     assert!(residual <= 1e-9 * (1.0 + pt.x.norm()), "{what}: |Pⁿ(x) − x| = {residual:e}");
     // det Φ is the product of the multipliers; Liouville: det Φ = exp ∫ tr J. The discretised
     // map's determinant differs from the flow's by RK4's error on the linear damping part,
-    // O((h λ)⁵) per step: measured ≤ 2e-9 relative on these branches; the bound is 1e-7.
+    // O((h λ)⁵) per step: measured 1.0e-8 to 2.5e-8 relative on these branches; bound 1e-7.
+    // (A multiplier 1 % off moves det Φ by 1 %.)
     let det = pt.multipliers.iter().fold(nalgebra::Complex::new(1.0, 0.0), |d, m| d * m);
     let want = integral_of_trace(&sys, &pt.x, n).exp();
     assert!(
@@ -251,7 +253,9 @@ fn check_branch_point(branch: usize, index: usize) {
         "{what}: det Φ = {det}, exp ∫ tr J = {want:e}"
     );
     // A located fold has a multiplier at +1, a located flip one at −1 (the locator narrows
-    // the arclength bracket to 1e-8; the multiplier moves O(1) per unit arclength near it).
+    // the arclength bracket to 1e-8; the multiplier moves O(1) per unit arclength near it):
+    // measured within 2e-11 of ±1 at 1.157726 (flip), 1.157332, 1.179479, 1.207390 (folds);
+    // the bound is the 1e-6.
     let target = match pt.label {
         Some(Label::Fold) => Some(1.0),
         Some(Label::PeriodDoubling) => Some(-1.0),
