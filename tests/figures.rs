@@ -705,6 +705,94 @@ fn curve_reads_back(out: &Path, rows: &[FigRow]) {
     );
 }
 
+/// The response figure of the period-2 point ω_h = 1.22 (`response --out DIR --format both`):
+/// its title states the operating point, class and exponent of response.json; the Poincaré-map
+/// panel's ticks cover the section points, its dots are exactly the recorded section points
+/// (each dot on one, each point under a dot, to 1.5 px), at two places (period 2); the PNG
+/// shows the dots' colour there.
+#[test]
+fn the_response_figure_reads_back_as_its_json() {
+    let dir = scratch("fig-response-readback");
+    let o = run(&[
+        "response",
+        "--omega",
+        "1.22",
+        "--solver",
+        "rk4",
+        "--transient",
+        "300",
+        "--record",
+        "32",
+        "--out",
+        dir.to_str().unwrap(),
+        "--format",
+        "both",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let what = "response.svg";
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("response.json")).unwrap()).unwrap();
+    assert_eq!(v["class"], "period-2", "{v}");
+    let f = |k: &str| v[k].as_f64().unwrap();
+    let title = format!(
+        "ω_h = {:.3}, b = {:.3} — period-2 (lle = {:.4})",
+        f("omega"),
+        f("backlash"),
+        f("lle")
+    );
+    let m = read_marks(&dir.join(what));
+    has_texts(&m, &[&title, "(e) Poincaré map", "(f) amplitude spectrum of λ", "f / ω_h"], what);
+    let all = panels(&m, what);
+    assert_eq!(all.len(), 6, "{what}: six panels");
+    let (tx, ty, _) = m.texts.iter().find(|t| t.2 == "(e) Poincaré map").unwrap().clone();
+    let p = *all
+        .iter()
+        .filter(|p| p.x0 <= tx && tx <= p.x1 && p.y0 > ty)
+        .min_by(|a, b| a.y0.total_cmp(&b.y0))
+        .expect("the Poincaré panel");
+    let points: Vec<(f64, f64)> = v["poincare"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| (x[5].as_f64().unwrap(), x[11].as_f64().unwrap()))
+        .collect();
+    assert_eq!(points.len(), 32);
+    let range = |c: fn(&(f64, f64)) -> f64| {
+        points
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |a, q| (a.0.min(c(q)), a.1.max(c(q))))
+    };
+    let (l, d) = (range(|q| q.0), range(|q| q.1));
+    p.covers('x', l.0, l.1, what);
+    p.covers('y', d.0, d.1, what);
+    let dots: Vec<&(f64, f64, String)> = m.circles.iter().filter(|c| p.inside(c.0, c.1)).collect();
+    let at = |q: &(f64, f64)| (p.x_px(q.0), p.y_px(q.1));
+    for c in &dots {
+        let near = points.iter().any(|q| (at(q).0 - c.0).hypot(at(q).1 - c.1) <= 1.5);
+        assert!(
+            near,
+            "{what}: a dot at ({}, {}) is no section point",
+            p.x_value(c.0),
+            p.y_value(c.1)
+        );
+    }
+    for q in &points {
+        let near = dots.iter().any(|c| (at(q).0 - c.0).hypot(at(q).1 - c.1) <= 1.5);
+        assert!(near, "{what}: the section point {q:?} is not drawn");
+    }
+    let mut places: Vec<(i64, i64)> =
+        dots.iter().map(|c| (c.0.round() as i64, c.1.round() as i64)).collect();
+    places.sort();
+    places.dedup_by(|a, b| (a.0 - b.0).abs() <= 1 && (a.1 - b.1).abs() <= 1);
+    assert_eq!(places.len(), 2, "{what}: a period-2 orbit's section points at {places:?}");
+    let colour = rgb(&dots[0].2);
+    let probes: Vec<(f64, f64, [u8; 3])> =
+        places.iter().map(|q| (q.0 as f64, q.1 as f64, colour)).collect();
+    let png = dir.join("response.png");
+    let (w, h, _, _) = decode(&std::fs::read(&png).unwrap());
+    check_png(&png, (w, h), &p, &[("section points".into(), colour)], &probes, "response.png");
+}
+
 /// The bifurcation diagram, the frequency-response curves, the regime map and the contact map
 /// of one dataset, each read back from its SVG and its PNG against the dataset's rows.
 #[test]
