@@ -231,13 +231,15 @@ fn fig_rows(dir: &Path) -> Vec<FigRow> {
 }
 
 /// An SVG figure's marks: texts (x, y, text), circles (cx, cy, fill), rectangles
-/// (x, y, w, h, fill), polylines (stroke, points).
+/// (x, y, w, h, fill), polylines (stroke, points), polygons (centre, fill).
 #[derive(Default)]
 struct Marks {
     texts: Vec<(f64, f64, String)>,
     circles: Vec<(f64, f64, String)>,
     rects: Vec<([f64; 4], String)>,
     lines: Vec<(String, Vec<(f64, f64)>)>,
+    /// Filled polygons (markers): the centre of their bounding box and their fill.
+    polygons: Vec<(f64, f64, String)>,
 }
 
 fn read_marks(path: &Path) -> Marks {
@@ -257,6 +259,22 @@ fn read_marks(path: &Path) -> Marks {
             "rect" => {
                 let r = ["x", "y", "width", "height"].map(|a| num(n, a).unwrap());
                 m.rects.push((r, fill));
+            }
+            "polygon" => {
+                let pts: Vec<(f64, f64)> = n
+                    .attribute("points")
+                    .unwrap_or("")
+                    .split_whitespace()
+                    .filter_map(|p| {
+                        let (x, y) = p.split_once(',')?;
+                        Some((x.parse().ok()?, y.parse().ok()?))
+                    })
+                    .collect();
+                let (x0, x1, y0, y1) = pts.iter().fold(
+                    (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY),
+                    |a, q| (a.0.min(q.0), a.1.max(q.0), a.2.min(q.1), a.3.max(q.1)),
+                );
+                m.polygons.push((0.5 * (x0 + x1), 0.5 * (y0 + y1), fill));
             }
             "polyline" => {
                 let pts = n
@@ -791,6 +809,139 @@ fn the_response_figure_reads_back_as_its_json() {
     let png = dir.join("response.png");
     let (w, h, _, _) = decode(&std::fs::read(&png).unwrap());
     check_png(&png, (w, h), &p, &[("section points".into(), colour)], &probes, "response.png");
+}
+
+/// Distance in px from `q` to the polyline through `path`.
+fn to_path(q: (f64, f64), path: &[(f64, f64)]) -> f64 {
+    path.windows(2)
+        .map(|w| {
+            let (a, b) = (w[0], w[1]);
+            let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+            let len2 = dx * dx + dy * dy;
+            let t = if len2 > 0.0 { ((q.0 - a.0) * dx + (q.1 - a.1) * dy) / len2 } else { 0.0 };
+            let t = t.clamp(0.0, 1.0);
+            (q.0 - a.0 - t * dx).hypot(q.1 - a.1 - t * dy)
+        })
+        .fold((q.0 - path[0].0).hypot(q.1 - path[0].1), f64::min)
+}
+
+/// The branches figure of a continuation (`facegear continue` of tests/data/continuation.toml,
+/// family b = 2.893): title, axis labels, legend; in the section panel the ticks cover the
+/// branch's (ω_h, λ) and every vertex of the period-1 colour lies on the path through the
+/// branch points (to 1.5 px), every stable point is a vertex of a solid (width-3) line, and
+/// every located fold is marked (a triangle centred within 1.5 px); the PNG shows the branch's colour
+/// inside the axes.
+#[test]
+fn the_branches_figure_reads_back_as_its_branch() {
+    use arrow_array::cast::AsArray;
+    let dir = scratch("fig-branches-readback");
+    let out = dir.join("cont");
+    let o = run(&[
+        "continue",
+        data("continuation.toml").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(&["plot", out.to_str().unwrap(), "--format", "both"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // The family of b = 2.893: (point, ω_h, λ, stable, label), in arclength order.
+    let mut pts: Vec<(u32, f64, f64, bool, String)> = Vec::new();
+    for b in batches(&out.join("branches")) {
+        let col = |n: &str| b.column(b.schema().index_of(n).unwrap()).clone();
+        for i in 0..b.num_rows() {
+            if (float(&b, "backlash", i) - 2.893238129686217).abs() > 1e-9 {
+                continue;
+            }
+            let label = col("label");
+            let label = if arrow_array::Array::is_null(&label, i) {
+                String::new()
+            } else {
+                label.as_string::<i32>().value(i).to_string()
+            };
+            let point = col("point").as_primitive::<arrow_array::types::UInt32Type>().value(i);
+            let stable = col("stable").as_boolean().value(i);
+            pts.push((point, float(&b, "omega", i), float(&b, "lam", i), stable, label));
+        }
+    }
+    pts.sort_by_key(|p| p.0);
+    assert!(pts.len() > 10, "{} branch points", pts.len());
+    let what = "branches-b2.8932";
+    let m = read_marks(&out.join(format!("{what}.svg")));
+    let title = "continuation-small — branches of periodic orbits, b = 2.893";
+    has_texts(
+        &m,
+        &[
+            title,
+            "λ (lam) at the section",
+            "ω_h (mesh frequency)",
+            "period-1",
+            "stable",
+            "unstable",
+            "fold",
+        ],
+        what,
+    );
+    let p = panels(&m, what);
+    assert_eq!(p.len(), 3, "{what}: section λ, max λ and peak-to-peak panels");
+    let sec = p[0];
+    let range = |f: fn(&(u32, f64, f64, bool, String)) -> f64| {
+        pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, q| (a.0.min(f(q)), a.1.max(f(q))))
+    };
+    let (w, l) = (range(|q| q.1), range(|q| q.2));
+    sec.covers('x', w.0, w.1, what);
+    sec.covers('y', l.0, l.1, what);
+    let colour = legend_colour(&m, "period-1", what);
+    let path: Vec<(f64, f64)> = pts.iter().map(|q| (sec.x_px(q.1), sec.y_px(q.2))).collect();
+    let lines: Vec<&(String, Vec<(f64, f64)>)> = m
+        .lines
+        .iter()
+        .filter(|(s, v)| *s == colour && v.iter().all(|q| sec.inside(q.0, q.1)))
+        .collect();
+    assert!(!lines.is_empty(), "{what}: no branch drawn in {colour}");
+    for (_, v) in &lines {
+        for q in v {
+            let d = to_path(*q, &path);
+            assert!(
+                d <= 1.5,
+                "{what}: a vertex at ω_h = {} is {d:.1} px off the branch",
+                sec.x_value(q.0)
+            );
+        }
+    }
+    let text = std::fs::read_to_string(out.join(format!("{what}.svg"))).unwrap();
+    let doc = roxmltree::Document::parse(&text).unwrap();
+    let solid: Vec<(f64, f64)> = doc
+        .descendants()
+        .filter(|n| {
+            n.has_tag_name("polyline")
+                && n.attribute("stroke").is_some_and(|s| s.eq_ignore_ascii_case(&colour))
+        })
+        .filter(|n| n.attribute("stroke-width") == Some("3"))
+        .flat_map(|n| {
+            n.attribute("points")
+                .unwrap_or("")
+                .split_whitespace()
+                .filter_map(|p| {
+                    let (x, y) = p.split_once(',')?;
+                    Some((x.parse::<f64>().ok()?, y.parse::<f64>().ok()?))
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    for q in pts.iter().filter(|q| q.3 && q.4.is_empty()) {
+        let (x, y) = (sec.x_px(q.1), sec.y_px(q.2));
+        let on = solid.iter().any(|s| (s.0 - x).hypot(s.1 - y) <= 1.5);
+        assert!(on, "{what}: the stable point at ω_h = {} is not on a solid line", q.1);
+    }
+    for q in pts.iter().filter(|q| q.4 == "fold") {
+        let (x, y) = (sec.x_px(q.1), sec.y_px(q.2));
+        let marked = m.polygons.iter().any(|c| (c.0 - x).hypot(c.1 - y) <= 1.5);
+        assert!(marked, "{what}: the fold at ω_h = {} is not marked", q.1);
+    }
+    let png = out.join(format!("{what}.png"));
+    let (pw, ph, _, _) = decode(&std::fs::read(&png).unwrap());
+    check_png(&png, (pw, ph), &sec, &[("period-1".into(), rgb(&colour))], &[], what);
 }
 
 /// The bifurcation diagram, the frequency-response curves, the regime map and the contact map
