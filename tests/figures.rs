@@ -168,14 +168,11 @@ struct FigRow {
 
 /// The record batches of every Parquet part in `dir`.
 fn batches(dir: &Path) -> Vec<arrow_array::RecordBatch> {
-    use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
     let mut out = Vec::new();
     for e in std::fs::read_dir(dir).unwrap() {
         let p = e.unwrap().path();
         if p.extension().is_some_and(|x| x == "parquet") {
-            let file = std::fs::File::open(&p).unwrap();
-            let reader = ParquetRecordBatchReaderBuilder::try_new(file).unwrap().build().unwrap();
-            out.extend(reader.map(|b| b.unwrap()));
+            out.extend(batches_of(&p));
         }
     }
     out
@@ -446,7 +443,7 @@ fn has_texts(m: &Marks, want: &[&str], what: &str) {
 /// x0 over the panel's height); every colour in `colours` drawn inside `panel` (on at least 3
 /// pixels of exactly that colour) and never in the margins beside the axes (left of the y axis
 /// and in the tick-label band under the x axis), and `probes` — (x, y, colour) — read back as
-/// that colour.
+/// that colour (the commonest around the point).
 fn check_png(
     path: &Path,
     size: (u32, u32),
@@ -487,8 +484,15 @@ fn check_png(
         assert_eq!(margin, 0, "{what}: {name} ({c:?}) drawn on {margin} px outside the axes");
     }
     for &(x, y, c) in probes {
-        let got = px(x.round() as u32, y.round() as u32);
-        assert_eq!(got, c, "{what}: pixel ({x}, {y}) is {got:?}, want {c:?}");
+        // The commonest colour of the 7×7 pixels around the probe (a small marker drawn over a
+        // cell does not hide the cell's colour).
+        let (x, y) = (x.round() as u32, y.round() as u32);
+        let mut counts: std::collections::BTreeMap<[u8; 3], usize> = Default::default();
+        for (i, j) in (x - 3..=x + 3).flat_map(|i| (y - 3..=y + 3).map(move |j| (i, j))) {
+            *counts.entry(px(i, j)).or_default() += 1;
+        }
+        let got = counts.iter().max_by_key(|e| e.1).map(|e| *e.0).unwrap();
+        assert_eq!(got, c, "{what}: around pixel ({x}, {y}) the colour is {got:?}, want {c:?}");
     }
 }
 
@@ -942,6 +946,136 @@ fn the_branches_figure_reads_back_as_its_branch() {
     let png = out.join(format!("{what}.png"));
     let (pw, ph, _, _) = decode(&std::fs::read(&png).unwrap());
     check_png(&png, (pw, ph), &sec, &[("period-1".into(), rgb(&colour))], &[], what);
+}
+
+/// The basins figure (`facegear basins` on an 8×8 plane at ω_h = 1.26, where a chaotic and a
+/// period-2 attractor coexist): title, axis labels, one legend row per attractor with its class
+/// and basin fraction from attractors.parquet; the ticks cover the plane's starts; every cell's
+/// centre lies in exactly one rectangle, of its attractor's legend colour; the PNG shows each
+/// attractor's colour inside the axes and at each cell's centre.
+#[test]
+fn the_basins_figure_reads_back_as_its_cells() {
+    use arrow_array::cast::AsArray;
+    use arrow_array::types::UInt32Type;
+    let dir = scratch("fig-basins-readback");
+    let out = dir.join("b");
+    let o = run(&[
+        "basins",
+        "--omega",
+        "1.26",
+        "--solver",
+        "rk8",
+        "--max-step",
+        "0.4",
+        "--transient",
+        "150",
+        "--record",
+        "32",
+        "--grid",
+        "8x8",
+        "--format",
+        "both",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let cells: Vec<(f64, f64, u32)> = batches_of(&out.join("basins.parquet"))
+        .iter()
+        .flat_map(|b| {
+            let a = b.column(b.schema().index_of("attractor").unwrap()).clone();
+            (0..b.num_rows())
+                .map(|i| {
+                    (
+                        float(b, "lam", i),
+                        float(b, "dlam", i),
+                        a.as_primitive::<UInt32Type>().value(i),
+                    )
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    assert_eq!(cells.len(), 64);
+    let attractors: Vec<(u32, String, f64)> = batches_of(&out.join("attractors.parquet"))
+        .iter()
+        .flat_map(|b| {
+            let a = b.column(b.schema().index_of("attractor").unwrap()).clone();
+            let c = b.column(b.schema().index_of("class").unwrap()).clone();
+            (0..b.num_rows())
+                .map(|i| {
+                    let id = a.as_primitive::<UInt32Type>().value(i);
+                    (id, c.as_string::<i32>().value(i).to_string(), float(b, "basin_fraction", i))
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    assert!(attractors.len() >= 2, "{attractors:?}");
+    let what = "basins.svg";
+    let m = read_marks(&out.join(what));
+    has_texts(&m, &["dlam at τ = 0", "lam at τ = 0", "attractor: class, basin"], what);
+    assert!(
+        m.texts.iter().any(|t| t.2.starts_with("Basins of attraction at ω_h = 1.26")),
+        "{what}: title"
+    );
+    let mut colours: Vec<(u32, String)> = Vec::new();
+    for (id, class, fraction) in &attractors {
+        // The legend row: "N: class, P %" (the static equilibrium's attractor says so after it).
+        let row = m
+            .texts
+            .iter()
+            .find(|t| t.2.starts_with(&format!("{id}: {class}, {:.1} %", 100.0 * fraction)))
+            .unwrap_or_else(|| {
+                panic!("{what}: no legend row for attractor {id} ({class}, {fraction})")
+            });
+        let share = cells.iter().filter(|c| c.2 == *id).count() as f64 / 64.0;
+        assert_eq!(share, *fraction, "attractor {id}: basin fraction against its cells");
+        colours.push((*id, legend_colour(&m, &row.2, what)));
+    }
+    let p = panels(&m, what);
+    assert_eq!(p.len(), 1, "{what}: one plane");
+    let p = p[0];
+    let range = |f: fn(&(f64, f64, u32)) -> f64| {
+        cells.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, c| (a.0.min(f(c)), a.1.max(f(c))))
+    };
+    let (l, d) = (range(|c| c.0), range(|c| c.1));
+    p.covers('x', l.0, l.1, what);
+    p.covers('y', d.0, d.1, what);
+    let mut probes = Vec::new();
+    for c in &cells {
+        let (x, y) = (p.x_px(c.0), p.y_px(c.1));
+        let under: Vec<&String> = m
+            .rects
+            .iter()
+            .filter(|(r, f)| {
+                colours.iter().any(|k| k.1 == *f)
+                    && x >= r[0]
+                    && x <= r[0] + r[2]
+                    && y >= r[1]
+                    && y <= r[1] + r[3]
+            })
+            .map(|(_, f)| f)
+            .collect();
+        let want = &colours.iter().find(|k| k.0 == c.2).unwrap().1;
+        assert_eq!(under, [want], "{what}: the cell at ({}, {}) of attractor {}", c.0, c.1, c.2);
+        // A sixth of a cell off the centre, where the start's own marker is not.
+        probes.push((x + 20.0, y + 20.0, rgb(want)));
+    }
+    let named: Vec<(String, [u8; 3])> =
+        colours.iter().map(|k| (format!("attractor {}", k.0), rgb(&k.1))).collect();
+    let png = out.join("basins.png");
+    let (w, h, _, _) = decode(&std::fs::read(&png).unwrap());
+    check_png(&png, (w, h), &p, &named, &probes, "basins.png");
+}
+
+/// The record batches of one Parquet file.
+fn batches_of(path: &Path) -> Vec<arrow_array::RecordBatch> {
+    use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+    let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    ParquetRecordBatchReaderBuilder::try_new(file)
+        .unwrap()
+        .build()
+        .unwrap()
+        .map(|b| b.unwrap())
+        .collect()
 }
 
 /// The bifurcation diagram, the frequency-response curves, the regime map and the contact map
