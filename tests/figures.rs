@@ -413,9 +413,10 @@ fn legend_colour(m: &Marks, name: &str, what: &str) -> String {
         .unwrap_or_else(|| panic!("{what}: no legend entry {name:?}"));
     let near = |x: f64, y: f64| x < tx && x >= tx - 45.0 && (y - ty).abs() <= 10.0;
     let solid = |f: &str| f.starts_with('#') && f != "#FFFFFF";
+    // A circle swatch may be white (the fold marks: white dots with a dark edge).
     m.circles
         .iter()
-        .find(|c| near(c.0, c.1) && solid(&c.2))
+        .find(|c| near(c.0, c.1) && c.2.starts_with('#'))
         .map(|c| c.2.clone())
         .or_else(|| {
             m.rects
@@ -833,8 +834,9 @@ fn to_path(q: (f64, f64), path: &[(f64, f64)]) -> f64 {
 /// family b = 2.893): title, axis labels, legend; in the section panel the ticks cover the
 /// branch's (ω_h, λ) and every vertex of the period-1 colour lies on the path through the
 /// branch points (to 1.5 px), every stable point is a vertex of a solid (width-3) line, and
-/// every located fold is marked (a triangle centred within 1.5 px); the PNG shows the branch's colour
-/// inside the axes.
+/// every located fold is marked (a triangle centred within 1.5 px); the PNG shows the branch's
+/// colour inside the axes. Then both families over small.toml's up regime map: the map reads
+/// back as the sweep's rows and every fold is marked at its (ω_h, b).
 #[test]
 fn the_branches_figure_reads_back_as_its_branch() {
     use arrow_array::cast::AsArray;
@@ -946,6 +948,41 @@ fn the_branches_figure_reads_back_as_its_branch() {
     let png = out.join(format!("{what}.png"));
     let (pw, ph, _, _) = decode(&std::fs::read(&png).unwrap());
     check_png(&png, (pw, ph), &sec, &[("period-1".into(), rgb(&colour))], &[], what);
+
+    // The families over a sweep's regime map (`plot SWEEP --branches CONT`): the map reads back
+    // as the sweep's rows, and every fold of both families is marked in the legend's fold
+    // colour at its (ω_h, b).
+    let sweep = dir.join("sweep");
+    sweep_ok(&data("small.toml"), &sweep, &[]);
+    let o = run(&[
+        "plot",
+        sweep.to_str().unwrap(),
+        "--branches",
+        out.to_str().unwrap(),
+        "--format",
+        "both",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stem = "two-parameter-over-map-up";
+    let title = "small — regime map (up) with the two-parameter curves of 2 families";
+    map_reads_back(&sweep, &fig_rows(&sweep), stem, title, |r| &r.class);
+    let m = read_marks(&sweep.join(format!("{stem}.svg")));
+    let p = panels(&m, stem)[0];
+    let fold = legend_colour(&m, "fold (F)", stem);
+    let mut folds = 0;
+    for b in batches(&out.join("branches")) {
+        let label = b.column(b.schema().index_of("label").unwrap()).clone();
+        for i in (0..b.num_rows()).filter(|&i| !arrow_array::Array::is_null(&label, i)) {
+            if label.as_string::<i32>().value(i) != "fold" {
+                continue;
+            }
+            folds += 1;
+            let (x, y) = (p.x_px(float(&b, "omega", i)), p.y_px(float(&b, "backlash", i)));
+            let marked = m.circles.iter().any(|c| c.2 == fold && (c.0 - x).hypot(c.1 - y) <= 1.5);
+            assert!(marked, "{stem}: the fold at ({x}, {y}) px is not marked");
+        }
+    }
+    assert_eq!(folds, 4, "{stem}: two folds in each of the two families");
 }
 
 /// The basins figure (`facegear basins` on an 8×8 plane at ω_h = 1.26, where a chaotic and a

@@ -704,7 +704,10 @@ print("pyarrow", pa.__version__, "ok", s.num_rows, p.num_rows)
 "#;
     let out = std::process::Command::new("python3").arg("-c").arg("import pyarrow").output();
     if !out.is_ok_and(|o| o.status.success()) {
-        eprintln!("python3 with pyarrow not available: pyarrow check skipped");
+        // CI (`CI=true`, .ci/run installs pyarrow) must run the check; elsewhere a loud skip.
+        let ci = std::env::var("CI").is_ok_and(|v| v == "true" || v == "1");
+        assert!(!ci, "CI=true, yet python3 with pyarrow is not installed: the check cannot run");
+        eprintln!("SKIPPED: python3 with pyarrow not available: pyarrow check skipped");
         return;
     }
     let out =
