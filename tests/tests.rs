@@ -11,6 +11,8 @@ mod continuation;
 mod docs;
 mod figures;
 mod properties;
+mod proptests;
+mod regimes;
 mod reliability;
 mod response;
 mod slurm;
