@@ -106,13 +106,16 @@ fn bdf_exact_stop() {
     }
 }
 
-/// Independent reference: the period-locked RK4 at `per` steps per period, stopping on the kinks.
-fn rk4_reference(sys: &DeadZoneOscillator, x0: Vector<2>, periods: usize, per: u32) -> Vector<2> {
-    let cfg = crate::solver::Rk4Config { steps_per_period: per, ..Default::default() };
-    let mut s = crate::solver::Rk4::<2>::new(cfg);
-    s.reset(0.0, &x0);
-    s.advance(sys, periods as f64 * sys.period(), &mut NoObserver).expect("rk4 reference");
-    *s.state()
+#[path = "exact_dead_zone_tests.rs"]
+mod exact;
+
+/// The exact states at the 64 stops per period of 20 periods, from `x0`.
+fn exact_trajectory(x0: Vector<2>) -> Vec<Vector<2>> {
+    let tp = DZ.period();
+    let times: Vec<f64> = (1..=20 * 64).map(|k| k as f64 * tp / 64.0).collect();
+    let (xs, crossings) = exact::ExactDeadZone::of(&DZ).states(x0[0], x0[1], &times);
+    assert_eq!(crossings, 50, "the exact solution's crossings");
+    xs.iter().map(|&[x, v]| Vector::<2>::new(x, v)).collect()
 }
 
 /// The states at the 64 stops per period of 20 periods.
@@ -137,25 +140,30 @@ fn deviation(a: &[Vector<2>], b: &[Vector<2>]) -> (f64, f64) {
 #[test]
 fn bdf_dead_zone_converges_across_kinks() {
     let x0 = Vector::<2>::new(0.0, 0.0);
-    let (reference, st) = dead_zone_trajectory(config(1e-12, 1e-14), x0);
-    let xr = reference[reference.len() - 1];
-    println!("dead zone reference rtol 1e-12: {xr:?} {st:?}");
-    assert!(st.crossings > 0);
-    let rk = rk4_reference(&DZ, x0, 20, 20000);
-    let drk = (xr - rk).amax();
-    println!("|bdf(1e-12) - rk4(20000/period)| = {drk:.3e}");
-    assert!(drk < 1e-6);
+    let reference = exact_trajectory(x0);
     let mut errs = Vec::new();
     for rtol in [1e-6, 1e-8, 1e-10] {
         let (traj, st) = dead_zone_trajectory(config(rtol, rtol * 1e-2), x0);
         let (rms, last) = deviation(&traj, &reference);
-        println!("dead zone rtol {rtol:e}: rms err {rms:.3e}, final err {last:.3e}, {st:?}");
+        let (smooth, _) = linear_error(config(rtol, rtol * 1e-2));
+        println!(
+            "dead zone rtol {rtol:e}: rms err {rms:.3e}, final err {last:.3e} (linear \
+             oscillator, no kink: {smooth:.3e}), {st:?}"
+        );
+        // Every crossing of the exact solution, none more.
         assert_eq!(st.crossings, 50);
+        // BDF's global error over 20 periods is 50-560x its tolerance on the smooth linear
+        // oscillator (bdf_linear_oscillator_*: the per-step control accumulates over 1 000 -
+        // 8 000 steps); the kinks may cost nothing beyond that: measured 0.1-0.5x the smooth
+        // error at each tolerance, bound 2x (the exact reference's error is 1e-14).
+        assert!(rms < 2.0 * smooth && last < 2.0 * smooth, "rtol {rtol:e}: {rms:e} {last:e}");
         errs.push(rms);
     }
     for w in errs.windows(2) {
         let ratio = w[0] / w[1];
         println!("rms error ratio per 100x rtol: {ratio:.1}");
+        // A variable-order BDF (orders 1-5) gains 100^(1/(q+1)) to 100 per 100x tolerance; a
+        // misplaced kink would stall the error at its O(h^2) crossing error.
         assert!(ratio > 10.0 && ratio < 1000.0, "ratio {ratio}");
     }
 }
@@ -163,7 +171,7 @@ fn bdf_dead_zone_converges_across_kinks() {
 #[test]
 fn bdf_kink_start_order2_is_not_costlier_than_restart() {
     let x0 = Vector::<2>::new(0.0, 0.0);
-    let (reference, _) = dead_zone_trajectory(config(1e-12, 1e-14), x0);
+    let reference = exact_trajectory(x0);
     for rtol in [1e-6, 1e-9] {
         let mut steps = [0u64; 2];
         for (i, kink_start) in [KinkStart::Restart, KinkStart::Order2].into_iter().enumerate() {
@@ -171,6 +179,9 @@ fn bdf_kink_start_order2_is_not_costlier_than_restart() {
             let (traj, st) = dead_zone_trajectory(cfg, x0);
             let (rms, _) = deviation(&traj, &reference);
             println!("rtol {rtol:e} {kink_start:?}: rms err {rms:.3e} {st:?}");
+            // Either start keeps the run's accuracy (the bound of the test above).
+            let (smooth, _) = linear_error(config(rtol, rtol * 1e-2));
+            assert!(rms < 2.0 * smooth, "{kink_start:?} rtol {rtol:e}: {rms:e} vs {smooth:e}");
             steps[i] = st.steps;
         }
         assert!(steps[1] as f64 <= 1.02 * steps[0] as f64, "{steps:?}");

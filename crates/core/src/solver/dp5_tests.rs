@@ -112,8 +112,7 @@ fn dp5_dense_output_has_local_order_5() {
 #[test]
 fn dp5_error_follows_the_tolerance_across_dead_zone_kinks() {
     let x0 = Vector::<2>::new(0.0, 0.0);
-    let mut reference = Dp5::new(Dp5Config { rtol: 1e-13, atol: 1e-15, ..Dp5Config::default() });
-    let x_ref = run(&mut reference, &DEADZONE, x0, 10, 64);
+    let x_ref = exact::ExactDeadZone::of(&DEADZONE).state_at(x0, 10.0 * DEADZONE.period());
     let rtols = [1e-5, 1e-7, 1e-9, 1e-11];
     let mut stats = Vec::new();
     let errors: Vec<f64> = rtols
@@ -127,17 +126,27 @@ fn dp5_error_follows_the_tolerance_across_dead_zone_kinks() {
         })
         .collect();
     eprintln!(
-        "dp5 dead zone rtol {rtols:?}: errors {} (steps, rhs, crossings) {stats:?}; reference {:?}",
-        sci(&errors),
-        reference.stats()
+        "dp5 dead zone rtol {rtols:?}: errors against the exact solution {} (steps, rhs, \
+         crossings) {stats:?}",
+        sci(&errors)
     );
-    for w in errors[..3].windows(2) {
+    // A fifth-order error per unit tolerance: 100x less rtol gives 100^(5/6) ~ 46x less error
+    // for an error-per-step controller; 10x is the bound a misplaced kink (a local error of
+    // order h^2 at each crossing, not scaled by rtol) cannot meet.
+    for w in errors.windows(2) {
         assert!(w[1] < 0.1 * w[0], "{errors:?}");
     }
-    // At rtol 1e-11 the reference's own error (~1e-12) is reached.
-    assert!(errors[3] < errors[2] && errors[3] < 1e-11, "{errors:?}");
+    // The global error of an error-per-step controller over 10 damped periods is about the
+    // tolerance times |x| (measured: error/rtol = 1.7, 0.49, 0.002, 0.15); 10x rtol is the
+    // bound. The reference's own error is rounding, 1e-14.
+    for (e, rtol) in errors.iter().zip(rtols) {
+        assert!(*e < 10.0 * rtol, "rtol {rtol:e}: error {e:e}");
+    }
     assert!(stats.iter().all(|s| s.2 >= 20), "{stats:?}");
 }
+
+#[path = "exact_dead_zone_tests.rs"]
+mod exact;
 
 #[test]
 fn dp5_crossing_steps_end_on_the_surface() {

@@ -36,6 +36,9 @@ fn orders(errors: &[f64]) -> Vec<f64> {
     errors.windows(2).map(|w| (w[0] / w[1]).log2()).collect()
 }
 
+#[path = "exact_dead_zone_tests.rs"]
+mod exact;
+
 /// The solver's own RK4 stages, but each evaluated in the region of its own state, with no stop
 /// at a kink: what a solver blind to the switching surfaces does.
 fn plain_rk4<S: ForcedSystem<2>>(sys: &S, x0: Vector<2>, steps: u32, t_end: f64) -> Vector<2> {
@@ -94,8 +97,8 @@ fn higher_schemes_keep_their_order_across_dead_zone_kinks() {
     // cost the formula its order: a misplaced kink would show as order 2.
     let x0 = Vector::<2>::new(0.0, 0.0);
     let periods = 5;
-    let mut reference = Dp5::new(Dp5Config { rtol: 1e-13, atol: 1e-15, ..Dp5Config::default() });
-    let x_ref = run(&mut reference, &DEADZONE, x0, periods);
+    let x_ref =
+        exact::ExactDeadZone::of(&DEADZONE).state_at(x0, f64::from(periods) * DEADZONE.period());
     for (sch, ns) in [(Scheme::Rk6, [24, 48, 96]), (Scheme::Rk8, [16, 32, 64])] {
         let mut crossings = Vec::new();
         let errors: Vec<f64> = ns
@@ -113,8 +116,11 @@ fn higher_schemes_keep_their_order_across_dead_zone_kinks() {
             sci(&errors)
         );
         assert!(crossings.iter().all(|&c| c >= 2 * u64::from(periods)), "{crossings:?}");
+        // The formula's order against the exact solution (measured 5.94, 5.94 for RK6 and 7.68,
+        // 8.01 for RK8; the reference's error, 1e-14, is below the finest RK8 error 5e-14 x 0.2):
+        // a misplaced kink would show as order 2.
         let order = f64::from(sch.order());
-        assert!(p.iter().all(|&q| q > order - 1.0), "{sch:?} orders {p:?}");
+        assert!(p.iter().all(|&q| q > order - 0.5), "{sch:?} orders {p:?}");
     }
 }
 
@@ -135,8 +141,8 @@ fn rk4_reproduces_the_linear_steady_state() {
 fn rk4_keeps_order_4_across_dead_zone_kinks() {
     let x0 = Vector::<2>::new(0.0, 0.0);
     let periods = 5;
-    let mut reference = Dp5::new(Dp5Config { rtol: 1e-13, atol: 1e-15, ..Dp5Config::default() });
-    let x_ref = run(&mut reference, &DEADZONE, x0, periods);
+    let x_ref =
+        exact::ExactDeadZone::of(&DEADZONE).state_at(x0, f64::from(periods) * DEADZONE.period());
     let ns = [64, 128, 256, 512];
     let mut crossings = Vec::new();
     let errors: Vec<f64> = ns
@@ -154,10 +160,9 @@ fn rk4_keeps_order_4_across_dead_zone_kinks() {
     let (p, q) = (orders(&errors), orders(&plain));
     eprintln!(
         "rk4 dead zone errors {} orders {p:.3?} crossings {crossings:?}; \
-         plain rk4 errors {} orders {q:.3?}; reference stats {:?}",
+         plain rk4 errors {} orders {q:.3?} (against the exact solution)",
         sci(&errors),
         sci(&plain),
-        reference.stats()
     );
     assert!(crossings.iter().all(|&c| c >= 2 * u64::from(periods)), "{crossings:?}");
     assert!(p.iter().all(|&o| (o - 4.0).abs() < 0.3), "orders {p:?}");
