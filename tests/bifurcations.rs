@@ -64,10 +64,17 @@ fn the_first_period_doubling_is_located_typed_and_the_same_at_one_and_two_thread
     let (lo, hi, w) =
         (r["lo"].as_f64().unwrap(), r["hi"].as_f64().unwrap(), r["omega"].as_f64().unwrap());
     assert!(hi - lo <= 1e-6 && lo <= w && w <= hi, "bracket [{lo}, {hi}] around {w}");
-    assert!((1.15..1.17).contains(&w), "{w}");
+    // The independent reference's doubling (tests/references.rs), which the RK4-256 run moves
+    // by its O(h^4) error (3.4e-9 here, bound 4e-8): the located point's bracket holds it.
+    let want = crate::references::special_omega("flip", 1, 1.1577);
+    assert!((w - want).abs() <= (hi - lo) + 4e-8, "located {w} vs the reference's {want}");
     assert_eq!(r["to_class"], "period-2");
     let mu = r["mu_re"].as_f64().expect("a multiplier at the located point");
-    assert!((mu + 1.0).abs() <= 1e-3, "mu_re {mu}");
+    // The flip multiplier is linear in ω_h through −1 (its slope from the reference's branch
+    // beside the doubling, `flip_slope`): within the bracket of the point, |μ + 1| is at most
+    // slope × (bracket + shift), 10 % over for the curvature.
+    let bound = 1.1 * crate::references::flip_slope(1, want) * ((hi - lo) + 4e-8);
+    assert!((mu + 1.0).abs() <= bound, "mu_re {mu}: |mu + 1| above {bound:e}");
     eprintln!("period doubling at omega_h = {w:.8} (mu_re = {mu:.6}, {} trials)", r["trials"]);
     // The changes over the budget are candidates: the grid neighbours' type and the grid step
     // (0.195 / 39) as the bracket, never `unresolved` (that is a location that ran out).
@@ -327,6 +334,20 @@ segment_length = 1000000
     )
 }
 
+/// A fold located by the existence of its from-orbit, within `d` (in ω_h) of the reference's
+/// fold at `fold`: its real multiplier nearest +1 is `1 − a √d'` with `d' ≤ d` and `a` the
+/// reference's square-root coefficient there (`fold_law` in the reference file), so
+/// `0 ≤ 1 − μ ≤ a √d` (10 % over for the law's next term). The old window, μ in [0.9, 1.001],
+/// took a "fold" 0.1 from +1.
+fn assert_fold_multiplier(mu: f64, period: u64, fold: f64, d: f64) {
+    let a = crate::references::fold_sqrt_coefficient(period, fold);
+    let bound = 1.1 * a * d.sqrt();
+    assert!(
+        mu <= 1.0 + 1e-9 && 1.0 - mu <= bound,
+        "mu {mu}: 1 - mu above a sqrt(d) = {bound:e} (a = {a}, d = {d:e})"
+    );
+}
+
 /// The two windows of `sweeps/hysteresis.toml`'s first jump region, with its step (5e-4),
 /// solver and analysis, around the ends of the loop where its up and down sweeps part
 /// (1.1795 – 1.2070): 1.175 – 1.1795 and 1.19 – 1.21 (the chains jump the period-4 window
@@ -356,12 +377,15 @@ fn the_jumps_at_the_ends_of_the_hysteresis_loop_are_folds() {
             (r["lo"].as_f64().unwrap(), r["hi"].as_f64().unwrap(), r["omega"].as_f64().unwrap());
         assert!(hi - lo <= 1e-6 && lo <= w && w <= hi, "bracket [{lo}, {hi}] around {w}");
         let mu = r["mu_re"].as_f64().expect("the from-orbit's multiplier at the point");
-        assert!((0.9..1.0 + 1e-3).contains(&mu), "mu_re {mu}: {r}");
         eprintln!(
             "{direction}: fold at {w:.7} (continuation {fold}), mu {mu:.5}, {} trials",
             r["trials"]
         );
-        assert!((w - fold).abs() <= 1e-5, "{direction}: located {w} vs the continuation's {fold}");
+        // The reference's fold, moved by the RK4-256 shift (≤ 3.4e-9 here, bound 4e-8): the
+        // located point's bracket holds it.
+        let want = crate::references::special_omega("fold", 2, fold);
+        assert!((w - want).abs() <= (hi - lo) + 4e-8, "{direction}: {w} vs the reference's {want}");
+        assert_fold_multiplier(mu, 2, want, (hi - lo) + 4e-8);
     }
 }
 
@@ -394,8 +418,10 @@ fn the_down_chain_leaves_the_period_2_branch_at_its_fold_not_at_a_doubling() {
     );
     let w = r["omega"].as_f64().unwrap();
     let mu = r["mu_re"].as_f64().expect("the period-2 orbit's multiplier at the point");
-    assert!((0.9..1.0 + 1e-3).contains(&mu), "mu_re {mu}: {r}");
-    assert!((w - 1.157332).abs() <= 2e-5, "located {w} vs the continuation's 1.157332: {r}");
+    // The reference's fold within the locate_tol of this sweep (2e-5) plus the RK4-256 shift.
+    let want = crate::references::special_omega("fold", 2, 1.157332);
+    assert!((w - want).abs() <= 2e-5 + 4e-8, "located {w} vs the reference's {want}: {r}");
+    assert_fold_multiplier(mu, 2, want, 2e-5 + 4e-8);
 }
 
 /// One up window of the default sweep (its step 0.005, solver and analysis), 11 jobs from the
@@ -446,8 +472,12 @@ fn the_late_period_doublings_of_the_default_sweep_are_located() {
             (r["lo"].as_f64().unwrap(), r["hi"].as_f64().unwrap(), r["omega"].as_f64().unwrap());
         assert!(hi - lo <= 1e-6 && lo <= w && w <= hi, "bracket [{lo}, {hi}] around {w}");
         let mu = r["mu_re"].as_f64().expect("a multiplier at the located point");
-        assert!((mu + 1.0).abs() <= 1e-3, "mu_re {mu}: {r}");
-        assert!((w - pd).abs() <= 1e-5, "located {w} vs the continuation's {pd}: {r}");
+        // As in the first doubling's test: the reference's point within the bracket plus the
+        // RK4-256 shift, the flip multiplier within slope × that of −1.
+        let want = crate::references::special_omega("flip", 1, pd);
+        assert!((w - want).abs() <= (hi - lo) + 4e-8, "located {w} vs the reference's {want}");
+        let bound = 1.1 * crate::references::flip_slope(1, want) * ((hi - lo) + 4e-8);
+        assert!((mu + 1.0).abs() <= bound, "mu_re {mu}: |mu + 1| above {bound:e}: {r}");
     }
 }
 
@@ -481,6 +511,9 @@ fn the_torus_of_the_up_chain_is_born_and_ends_at_neimark_sacker_points() {
         let w = r["omega"].as_f64().unwrap();
         let (re, im) = (r["mu_re"].as_f64().unwrap(), r["mu_im"].as_f64().unwrap());
         assert!((re.hypot(im) - 1.0).abs() <= 1e-4 && im.abs() > 0.1, "mu {re} + {im}i: {r}");
-        assert!((w - ns).abs() <= 1e-5, "located {w} vs the continuation's {ns}: {r}");
+        // The reference's Neimark–Sacker point within this sweep's locate_tol (2e-5) plus the
+        // RK4-256 shift (≤ 1.4e-9 here, bound 4e-8).
+        let want = crate::references::special_omega("ns", 2, ns);
+        assert!((w - want).abs() <= 2e-5 + 4e-8, "located {w} vs the reference's {want}: {r}");
     }
 }

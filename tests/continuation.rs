@@ -11,7 +11,7 @@ use crate::common::{data, facegear, run, scratch, stderr, sweep_ok, table_rows};
 
 /// One cell of a Parquet table read by [`read_table`].
 #[derive(Debug, Clone, PartialEq)]
-enum Cell {
+pub(crate) enum Cell {
     F(f64),
     U(u64),
     S(String),
@@ -20,19 +20,19 @@ enum Cell {
 }
 
 impl Cell {
-    fn f(&self) -> f64 {
+    pub(crate) fn f(&self) -> f64 {
         match self {
             Cell::F(v) => *v,
             c => panic!("not f64: {c:?}"),
         }
     }
-    fn u(&self) -> u64 {
+    pub(crate) fn u(&self) -> u64 {
         match self {
             Cell::U(v) => *v,
             c => panic!("not an integer: {c:?}"),
         }
     }
-    fn s(&self) -> Option<&str> {
+    pub(crate) fn s(&self) -> Option<&str> {
         match self {
             Cell::S(v) => Some(v),
             _ => None,
@@ -40,11 +40,11 @@ impl Cell {
     }
 }
 
-type Row = BTreeMap<String, Cell>;
+pub(crate) type Row = BTreeMap<String, Cell>;
 
 /// Every row of the Parquet file `path`, or of every Parquet file of the directory `path`, by
 /// column name. `described`: assert that every field has a non-empty description.
-fn read_table(path: &Path, described: bool) -> Vec<Row> {
+pub(crate) fn read_table(path: &Path, described: bool) -> Vec<Row> {
     use arrow_array::{Array, BooleanArray, Float64Array, StringArray, UInt32Array, UInt64Array};
     use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
     let mut files: Vec<std::path::PathBuf> = if path.is_dir() {

@@ -97,16 +97,37 @@ fn the_four_regimes_of_the_source() {
             assert_eq!(v["class"], class, "ω_h = {omega} with {solver}: {}", v["class"]);
             let lle = v["lle"].as_f64().unwrap();
             let want = r["results"][omega]["lle"].as_f64().unwrap();
+            let err = v["lle_err"].as_f64();
+            eprintln!("{omega} {solver}: lle {lle} ± {err:?} (reference {want})");
             match class {
-                "chaotic" => assert!(
-                    lle > 0.5 * want && lle < 2.0 * want,
-                    "{omega} {solver}: lle {lle} vs {want}"
-                ),
-                "quasi-periodic" => assert!(lle.abs() < 2e-3, "{omega} {solver}: lle {lle}"),
-                _ => assert!(
-                    (lle - want).abs() < 0.1 * want.abs(),
-                    "{omega} {solver}: lle {lle} vs {want}"
-                ),
+                // Both are 256- and 300-period Benettin estimates of one exponent: their
+                // difference has about √2 × the engine's standard error `lle_err`; two of
+                // those (measured 1.6 and 0.6 of them for rk4 and gear).
+                "chaotic" => {
+                    let e = err.expect("a block standard error");
+                    assert!(
+                        (lle - want).abs() <= 2.0 * std::f64::consts::SQRT_2 * e,
+                        "{omega} {solver}: lle {lle} ± {e} vs {want}"
+                    );
+                }
+                // On a torus the exponent is 0: within two standard errors of it, and the
+                // estimate is that precise (measured lle_err 1.6e-3 over 256 periods).
+                "quasi-periodic" => {
+                    let e = err.expect("a block standard error");
+                    assert!(lle.abs() <= 2.0 * e && e <= 2e-3, "{omega} {solver}: lle {lle} ± {e}");
+                }
+                // A settled periodic orbit's exponent is ln|μ|max / (nT) of its Floquet
+                // multipliers: the independent reference's (Newton on the DOP853 monodromy)
+                // within 1e-7 (the engine's Floquet exponent: rtol 1e-9 over one or two
+                // periods; measured 5e-13 at 1.03). The old bound, 10 % of the RK4
+                // reference's Benettin value, passed a 0.6 % error of that value at 1.22.
+                _ => {
+                    let floquet = crate::references::floquet_exponent(omega.parse().unwrap());
+                    assert!(
+                        (lle - floquet).abs() <= 1e-7,
+                        "{omega} {solver}: lle {lle} vs the Floquet exponent {floquet}"
+                    );
+                }
             }
         }
     }

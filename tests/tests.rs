@@ -10,6 +10,7 @@ mod common;
 mod continuation;
 mod figures;
 mod properties;
+mod references;
 mod reliability;
 mod response;
 mod slurm;

@@ -360,8 +360,11 @@ def refine(model, n, a, bpt, h_b, kind, b):
     return p, fh, its, abs(hi - lo)
 
 
-def describe(p, kind, fval, its, width, b):
+def describe(model, p, kind, fval, its, width, b):
     mu = p.mu
+    if not math.isfinite(p.m["lam_min"]):
+        # The secant's trials skip the dense output; the point's extremes from one more pass.
+        p.m.update(model.pmap(p.X[:12], p.om, p.n, var=False, extremes=True))
     d = {
         "kind": kind,
         "omega": p.om,
@@ -422,7 +425,7 @@ def continue_branch(model, n, p0, om_lo, om_hi, ds0, ds_max, max_points, stop=No
             except RuntimeError as e:
                 log(f"  refine {kind} failed: {e}")
                 continue
-            d = describe(p, kind, fv, it_s, width, b)
+            d = describe(model, p, kind, fv, it_s, width, b)
             if kind == "ns" and abs(d["modulus"] - 1.0) > 1e-6:
                 log(f"  ns candidate at {p.om:.7f} is not on the circle ({d['modulus']}); dropped")
                 continue
@@ -694,14 +697,103 @@ def tolerance_check(set_name, picks, rtols):
     os.replace(tmp, path)
 
 
+def scan(set_name, start_kind, start_near, om_stop, step, rtol):
+    """A natural-parameter scan of the period-1 branch from a committed special point to
+    om_stop at a fixed omega step: Newton at each step from the last orbit, and a bisection to
+    1e-11 in omega wherever the number of multipliers outside the unit circle changes by a
+    complex pair (Neimark-Sacker points closer together than the arclength step). New points are
+    added to special_points with found_by = "scan"."""
+    t_start = time.process_time()
+    path = os.path.join(DATA, "reference", f"independent_{set_name}.json")
+    result = json.load(open(path))
+    model = FaceGearRef(result["params"], rtol)
+    s0 = min((q for q in result["special_points"] if q["kind"] == start_kind and q["period"] == 1),
+             key=lambda q: abs(q["omega"] - start_near))
+
+    def orbit(x, om):
+        x, m, _ = model.newton(x, om, 1)
+        mu = np.linalg.eigvals(m["phi"])
+        return x, m, mu, int(np.sum(np.abs(mu) > 1.0))
+
+    om = s0["omega"] + step
+    x, m, mu, n_out = orbit(np.array(s0["section"]), om)
+    found = []
+    while om + step <= om_stop:
+        om2 = om + step
+        x2, m2, mu2, n2 = orbit(x, om2)
+        if n2 != n_out:
+            lo, hi, xlo, nlo = om, om2, x, n_out
+            while hi - lo > 1e-11:
+                mid = 0.5 * (lo + hi)
+                xm, mm, mum, nm = orbit(xlo, mid)
+                if nm == nlo:
+                    lo, xlo = mid, xm
+                else:
+                    hi = mid
+            xp, mp, mup, _ = orbit(xlo, lo)
+            mup = mup[np.argsort(-np.abs(mup))]
+            pair = min((z for z in mup if z.imag > 1e-9), key=lambda z: abs(abs(z) - 1.0), default=None)
+            kind = "ns" if pair is not None and abs(abs(pair) - 1.0) < 1e-6 else "other"
+            d = {"kind": kind, "omega": lo, "period": 1, "test": None if pair is None else abs(pair) - 1.0,
+                 "secant_iterations": None, "bracket": hi - lo, "found_by": "scan",
+                 "multipliers": [[z.real, z.imag] for z in mup], "lam_min": mp["lam_min"],
+                 "lam_max": mp["lam_max"], "section": list(xp)}
+            if pair is not None:
+                d["critical"] = [pair.real, pair.imag]
+                d["modulus"] = abs(pair)
+            found.append(d)
+            log(f"scan: {kind} at {lo:.10f} (outside {n_out} -> {n2}), pair {pair}")
+        om, x, n_out = om2, x2, n2
+    known = [q["omega"] for q in result["special_points"] if q["period"] == 1]
+    new = [d for d in found if d["kind"] == "ns" and min(abs(d["omega"] - k) for k in known) > 1e-6]
+    result["special_points"].extend(new)
+    result.setdefault("scans", []).append({
+        "command": " ".join(["python3", "tests/reference/facegear_ref.py"] + sys.argv[1:]),
+        "from": s0["omega"], "to": om_stop, "step": step, "cpu_seconds": time.process_time() - t_start,
+        "found": [d["omega"] for d in found], "added": [d["omega"] for d in new],
+    })
+    tmp = path + ".tmp"
+    with open(tmp, "w") as fh:
+        json.dump(result, fh, indent=1)
+    os.replace(tmp, path)
+
+
+def fill_extremes(set_name, rtol):
+    """lam_min / lam_max of special points written without them (the secant's last trial skips
+    the dense output: a run before describe() recomputed them wrote +-Infinity). Idempotent."""
+    path = os.path.join(DATA, "reference", f"independent_{set_name}.json")
+    with open(path) as fh:
+        result = json.load(fh)
+    model = FaceGearRef(result["params"], rtol)
+    filled = 0
+    for s in result["special_points"]:
+        if not (math.isfinite(s["lam_min"]) and math.isfinite(s["lam_max"])):
+            m = model.pmap(np.array(s["section"]), s["omega"], s["period"], var=False, extremes=True)
+            s["lam_min"], s["lam_max"] = m["lam_min"], m["lam_max"]
+            filled += 1
+    result.setdefault("extremes_filled", []).append(
+        {"command": " ".join(["python3", "tests/reference/facegear_ref.py"] + sys.argv[1:]), "points": filled})
+    tmp = path + ".tmp"
+    with open(tmp, "w") as fh:
+        json.dump(result, fh, indent=1, allow_nan=False)
+    os.replace(tmp, path)
+    log(f"{filled} special points given their lam_min / lam_max")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("set", choices=["default", "second", "folds-default", "folds-second", "check-default"])
+    ap.add_argument("set", choices=["default", "second", "folds-default", "folds-second", "check-default", "scan-second", "extremes-default", "extremes-second"])
     ap.add_argument("--rtol", type=float, default=1e-12)
     ap.add_argument("--out")
     a = ap.parse_args()
-    if a.set.startswith("folds-"):
+    if a.set.startswith("extremes-"):
+        fill_extremes(a.set[len("extremes-"):], a.rtol)
+    elif a.set.startswith("folds-"):
         fold_law(a.set[len("folds-"):], a.rtol)
+    elif a.set == "scan-second":
+        # The continuation's arclength step (up to 0.05) spans the pair of Neimark-Sacker
+        # points near 1.844 / 1.859 (a stable window 0.015 wide): a fixed step of 0.0025.
+        scan("second", "ns", 1.6256, 1.955, 0.0025, a.rtol)
     elif a.set == "check-default":
         picks = [("flip", 1, 1.1577), ("fold", 2, 1.2074), ("ns", 2, 1.2013), ("graze_p", 1, 0.5259)]
         tolerance_check("default", picks, [1e-11, 1e-13])

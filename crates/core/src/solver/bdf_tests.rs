@@ -106,8 +106,7 @@ fn bdf_exact_stop() {
     }
 }
 
-#[path = "exact_dead_zone_tests.rs"]
-mod exact;
+use crate::solver::exact_dead_zone as exact;
 
 /// The exact states at the 64 stops per period of 20 periods, from `x0`.
 fn exact_trajectory(x0: Vector<2>) -> Vec<Vector<2>> {

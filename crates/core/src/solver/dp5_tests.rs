@@ -145,8 +145,7 @@ fn dp5_error_follows_the_tolerance_across_dead_zone_kinks() {
     assert!(stats.iter().all(|s| s.2 >= 20), "{stats:?}");
 }
 
-#[path = "exact_dead_zone_tests.rs"]
-mod exact;
+use crate::solver::exact_dead_zone as exact;
 
 #[test]
 fn dp5_crossing_steps_end_on_the_surface() {

@@ -10,7 +10,7 @@
 //! system's `rhs`: a shared error cannot cancel. Its own error is rounding (about 1e-14 over ten
 //! periods, `exact_solution_satisfies_the_ode_and_is_continuous` measures it).
 //!
-//! Included by each solver's test module with `#[path]`.
+//! Declared once in `solver/mod.rs` (tests only); each solver's test module uses it.
 
 use crate::system::Vector;
 use crate::systems::DeadZoneOscillator;
@@ -56,7 +56,6 @@ impl ExactDeadZone {
     }
 
     /// The exact state at `t` from `x0` at `t = 0`.
-    #[allow(dead_code)] // not every solver's tests use it
     pub fn state_at(&self, x0: Vector<2>, t: f64) -> Vector<2> {
         let [x, v] = self.states(x0[0], x0[1], &[t]).0[0];
         Vector::<2>::new(x, v)

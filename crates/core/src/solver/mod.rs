@@ -14,6 +14,10 @@
 pub mod bdf;
 pub(crate) mod crossing;
 pub mod dp5;
+/// The exact dead-zone oscillator, the kink reference of every solver's tests.
+#[cfg(test)]
+#[path = "exact_dead_zone_tests.rs"]
+mod exact_dead_zone;
 pub mod method;
 pub mod period_locked;
 pub(crate) mod tableau;

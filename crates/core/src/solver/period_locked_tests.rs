@@ -36,8 +36,7 @@ fn orders(errors: &[f64]) -> Vec<f64> {
     errors.windows(2).map(|w| (w[0] / w[1]).log2()).collect()
 }
 
-#[path = "exact_dead_zone_tests.rs"]
-mod exact;
+use crate::solver::exact_dead_zone as exact;
 
 /// The solver's own RK4 stages, but each evaluated in the region of its own state, with no stop
 /// at a kink: what a solver blind to the switching surfaces does.
