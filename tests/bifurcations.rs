@@ -65,15 +65,16 @@ fn the_first_period_doubling_is_located_typed_and_the_same_at_one_and_two_thread
         (r["lo"].as_f64().unwrap(), r["hi"].as_f64().unwrap(), r["omega"].as_f64().unwrap());
     assert!(hi - lo <= 1e-6 && lo <= w && w <= hi, "bracket [{lo}, {hi}] around {w}");
     // The independent reference's doubling (tests/references.rs), which the RK4-256 run moves
-    // by its O(h^4) error (3.4e-9 here, bound 4e-8): the located point's bracket holds it.
+    // by its O(h^4) error (3.4e-9 here, bound 10x that): the located point's bracket holds it.
     let want = crate::references::special_omega("flip", 1, 1.1577);
-    assert!((w - want).abs() <= (hi - lo) + 4e-8, "located {w} vs the reference's {want}");
+    assert!((w - want).abs() <= (hi - lo) + 3.4e-8, "located {w} vs the reference's {want}");
     assert_eq!(r["to_class"], "period-2");
     let mu = r["mu_re"].as_f64().expect("a multiplier at the located point");
     // The flip multiplier is linear in ω_h through −1 (its slope from the reference's branch
     // beside the doubling, `flip_slope`): within the bracket of the point, |μ + 1| is at most
     // slope × (bracket + shift), 10 % over for the curvature.
-    let bound = 1.1 * crate::references::flip_slope(1, want) * ((hi - lo) + 4e-8);
+    let bound = 1.1 * crate::references::flip_slope("default", 1, want) * ((hi - lo) + 3.4e-8);
+    eprintln!("reference {want:.10}: {:+.1e}, |mu + 1| {:.1e} <= {bound:.1e}", w - want, mu + 1.0);
     assert!((mu + 1.0).abs() <= bound, "mu_re {mu}: |mu + 1| above {bound:e}");
     eprintln!("period doubling at omega_h = {w:.8} (mu_re = {mu:.6}, {} trials)", r["trials"]);
     // The changes over the budget are candidates: the grid neighbours' type and the grid step
@@ -334,14 +335,18 @@ segment_length = 1000000
     )
 }
 
-/// A fold located by the existence of its from-orbit, within `d` (in ω_h) of the reference's
-/// fold at `fold`: its real multiplier nearest +1 is `1 − a √d'` with `d' ≤ d` and `a` the
-/// reference's square-root coefficient there (`fold_law` in the reference file), so
-/// `0 ≤ 1 − μ ≤ a √d` (10 % over for the law's next term). The old window, μ in [0.9, 1.001],
-/// took a "fold" 0.1 from +1.
+/// A fold located by the existence of its from-orbit to a bracket of width `d` (plus the
+/// RK4-256 shift) around the reference's fold at `fold`: the row's multiplier is the from-orbit's
+/// at the bracket's from-side end (not at the row's ω_h, the bracket's middle), at most `d` from
+/// the fold, so its real multiplier nearest +1 is `1 − a √d'` with `d' ≤ d` and `a` the
+/// reference's square-root coefficient there (`fold_law` in the reference file): `0 ≤ 1 − μ ≤
+/// a √d`, 10 % over for the law's next term (measured 1 − μ = 1.8e-2, 1.7e-3, 1.3e-2 against
+/// 2.5e-2, 3.9e-3, 1.7e-2). The old window, μ in [0.9, 1.001], took a "fold" 0.1 from +1; no
+/// bisection to 1e-6 in ω_h can give |μ − 1| ≤ 1e-6 at a fold (that needs d ≤ (1e-6/a)²).
 fn assert_fold_multiplier(mu: f64, period: u64, fold: f64, d: f64) {
     let a = crate::references::fold_sqrt_coefficient(period, fold);
     let bound = 1.1 * a * d.sqrt();
+    eprintln!("fold {fold:.10}: 1 - mu = {:.2e} <= {bound:.2e} (a = {a:.2})", 1.0 - mu);
     assert!(
         mu <= 1.0 + 1e-9 && 1.0 - mu <= bound,
         "mu {mu}: 1 - mu above a sqrt(d) = {bound:e} (a = {a}, d = {d:e})"
@@ -381,11 +386,19 @@ fn the_jumps_at_the_ends_of_the_hysteresis_loop_are_folds() {
             "{direction}: fold at {w:.7} (continuation {fold}), mu {mu:.5}, {} trials",
             r["trials"]
         );
-        // The reference's fold, moved by the RK4-256 shift (≤ 3.4e-9 here, bound 4e-8): the
+        // The reference's fold, moved by the RK4-256 shift (≤ 3.4e-9 here, bound 10x that): the
         // located point's bracket holds it.
         let want = crate::references::special_omega("fold", 2, fold);
-        assert!((w - want).abs() <= (hi - lo) + 4e-8, "{direction}: {w} vs the reference's {want}");
-        assert_fold_multiplier(mu, 2, want, (hi - lo) + 4e-8);
+        eprintln!(
+            "{direction}: {w:.10} vs {want:.10} ({:+.1e}, bracket {:.1e})",
+            w - want,
+            hi - lo
+        );
+        assert!(
+            (w - want).abs() <= (hi - lo) + 3.4e-8,
+            "{direction}: {w} vs the reference's {want}"
+        );
+        assert_fold_multiplier(mu, 2, want, (hi - lo) + 3.4e-8);
     }
 }
 
@@ -420,8 +433,9 @@ fn the_down_chain_leaves_the_period_2_branch_at_its_fold_not_at_a_doubling() {
     let mu = r["mu_re"].as_f64().expect("the period-2 orbit's multiplier at the point");
     // The reference's fold within the locate_tol of this sweep (2e-5) plus the RK4-256 shift.
     let want = crate::references::special_omega("fold", 2, 1.157332);
-    assert!((w - want).abs() <= 2e-5 + 4e-8, "located {w} vs the reference's {want}: {r}");
-    assert_fold_multiplier(mu, 2, want, 2e-5 + 4e-8);
+    eprintln!("down fold: {w:.10} vs {want:.10} ({:+.1e})", w - want);
+    assert!((w - want).abs() <= 2e-5 + 3.4e-8, "located {w} vs the reference's {want}: {r}");
+    assert_fold_multiplier(mu, 2, want, 2e-5 + 3.4e-8);
 }
 
 /// One up window of the default sweep (its step 0.005, solver and analysis), 11 jobs from the
@@ -475,8 +489,13 @@ fn the_late_period_doublings_of_the_default_sweep_are_located() {
         // As in the first doubling's test: the reference's point within the bracket plus the
         // RK4-256 shift, the flip multiplier within slope × that of −1.
         let want = crate::references::special_omega("flip", 1, pd);
-        assert!((w - want).abs() <= (hi - lo) + 4e-8, "located {w} vs the reference's {want}");
-        let bound = 1.1 * crate::references::flip_slope(1, want) * ((hi - lo) + 4e-8);
+        assert!((w - want).abs() <= (hi - lo) + 3.4e-8, "located {w} vs the reference's {want}");
+        let bound = 1.1 * crate::references::flip_slope("default", 1, want) * ((hi - lo) + 3.4e-8);
+        eprintln!(
+            "{pd}: {w:.10} vs {want:.10} ({:+.1e}), |mu + 1| {:.1e} <= {bound:.1e}",
+            w - want,
+            mu + 1.0
+        );
         assert!((mu + 1.0).abs() <= bound, "mu_re {mu}: |mu + 1| above {bound:e}: {r}");
     }
 }
@@ -512,8 +531,9 @@ fn the_torus_of_the_up_chain_is_born_and_ends_at_neimark_sacker_points() {
         let (re, im) = (r["mu_re"].as_f64().unwrap(), r["mu_im"].as_f64().unwrap());
         assert!((re.hypot(im) - 1.0).abs() <= 1e-4 && im.abs() > 0.1, "mu {re} + {im}i: {r}");
         // The reference's Neimark–Sacker point within this sweep's locate_tol (2e-5) plus the
-        // RK4-256 shift (≤ 1.4e-9 here, bound 4e-8).
+        // RK4-256 shift (bound 3.4e-8; measured distances 9.6e-10 and 8.5e-9 in all).
         let want = crate::references::special_omega("ns", 2, ns);
-        assert!((w - want).abs() <= 2e-5 + 4e-8, "located {w} vs the reference's {want}: {r}");
+        eprintln!("ns: {w:.10} vs {want:.10} ({:+.1e})", w - want);
+        assert!((w - want).abs() <= 2e-5 + 3.4e-8, "located {w} vs the reference's {want}: {r}");
     }
 }

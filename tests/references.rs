@@ -76,10 +76,10 @@ pub(crate) fn fold_sqrt_coefficient(period: u64, near: f64) -> f64 {
     fold["sides"].as_array().unwrap().iter().map(|s| s["a"].as_f64().unwrap()).fold(0.0, f64::max)
 }
 
-/// |dμ/dω_h| of the flip multiplier at the reference's doubling of period `period` nearest
+/// |dμ/dω_h| of the flip multiplier at reference `set`'s doubling of period `period` nearest
 /// `near` (the larger of its two sides, `flip_slope` in the reference file).
-pub(crate) fn flip_slope(period: u64, near: f64) -> f64 {
-    let all = independent("default")["flip_slope"]["flips"].as_array().expect("flip_slope").clone();
+pub(crate) fn flip_slope(set: &str, period: u64, near: f64) -> f64 {
+    let all = independent(set)["flip_slope"]["flips"].as_array().expect("flip_slope").clone();
     let flip = all
         .iter()
         .filter(|f| f["period"].as_u64() == Some(period))
@@ -224,10 +224,66 @@ fn the_second_parameter_sets_family_has_the_independent_references_special_point
     assert_all_matched("second", &specials, &check_specials("second", &specials, 3e-7, 2.6e-6));
 }
 
+/// The sweep's locator on the second parameter set: an up chain over 1.14 – 1.19 (the default
+/// sweep's step, solver and analysis) locates its first period doubling where the reference
+/// has it, 1.1674225164: within the located bracket plus 3.4e-8 (the RK4-256 shift, measured
+/// 3.3e-9), its flip multiplier within 1.1 × the reference's slope × that of −1 (measured
+/// |μ + 1| = 5.5e-9 against a bound of ~3e-6).
+#[test]
+fn the_second_sets_first_doubling_is_located_by_the_sweep_where_the_reference_has_it() {
+    let dir = scratch("ref-second-pd");
+    let file = dir.join("pd.toml");
+    let params = data("params/second.json");
+    std::fs::write(
+        &file,
+        format!(
+            "name = \"second-pd\"
+[model]
+params = \"{}\"
+[grid]
+omega = {{ start = 1.14, stop = 1.19, count = 11 }}
+direction = \"up\"
+[solver]
+method = \"rk4\"
+steps_per_period = 256
+[analysis]
+transient_periods = 300
+record_periods = 64
+",
+            params.display()
+        ),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    crate::common::sweep_ok(&file, &out, &[]);
+    let o = run(&["bifurcations", out.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows: Vec<serde_json::Value> = serde_json::from_str(&stdout(&o)).expect("json");
+    let pd: Vec<&serde_json::Value> =
+        rows.iter().filter(|r| r["type"] == "period-doubling").collect();
+    assert_eq!(pd.len(), 1, "{rows:#?}");
+    let r = pd[0];
+    let (lo, hi, w) =
+        (r["lo"].as_f64().unwrap(), r["hi"].as_f64().unwrap(), r["omega"].as_f64().unwrap());
+    let want = special("second", "flip", 1, 1.1674, 1e-3)["omega"].as_f64().unwrap();
+    let mu = r["mu_re"].as_f64().expect("a multiplier at the located point");
+    let bound = 1.1 * flip_slope("second", 1, want) * ((hi - lo) + 3.4e-8);
+    eprintln!(
+        "second set: doubling at {w:.10} (reference {want:.10}, {:+.1e}, bracket {:.1e}), \
+         |mu + 1| {:.1e} (bound {bound:.1e})",
+        w - want,
+        hi - lo,
+        (mu + 1.0).abs()
+    );
+    assert!(hi - lo <= 1e-6 && lo <= w && w <= hi, "bracket [{lo}, {hi}] around {w}");
+    assert!((w - want).abs() <= (hi - lo) + 3.4e-8, "located {w} vs the reference's {want}");
+    assert!((mu + 1.0).abs() <= bound, "mu_re {mu}: |mu + 1| above {bound:e}");
+}
+
 /// The period-2 offshoot of the first doubling (`sweeps/continuation-switch.toml`, 1.14 –
 /// 1.25): the doubling 1.1577264, the folds 1.1573325, 1.2073903, 1.1794793, the
 /// Neimark–Sacker pair 1.2012716, 1.2051517 and the period-4 doublings 1.1798814, 1.1889075,
-/// each within 4e-8 of the reference (10x the largest RK4-256 shift here, 3.4e-9); at a fold
+/// each within 3.4e-8 of the reference (10x the largest RK4-256 shift here, 3.35e-9); at a fold
 /// or a flip the multiplier of largest modulus is the critical one on this stable-side branch:
 /// |μ ∓ 1| ≤ 1e-9 (measured ≤ 1.8e-11: the secant closes the arclength bracket to ≤ 3e-9);
 /// the Neimark–Sacker pair within 2e-7 of the reference's (10x the measured 2.2e-8).
@@ -235,7 +291,7 @@ fn the_second_parameter_sets_family_has_the_independent_references_special_point
 fn the_period_2_offshoot_has_the_independent_references_special_points() {
     let specials =
         continued_specials(&repo().join("sweeps/continuation-switch.toml"), "ref-switch");
-    let matched = check_specials("default", &specials, 4e-8, 2e-7);
+    let matched = check_specials("default", &specials, 3.4e-8, 2e-7);
     assert_eq!(matched.len(), 8, "{specials:?}");
     for (label, _, w, (re, im), _) in &specials {
         let critical = match label.as_str() {
@@ -256,10 +312,10 @@ type Setting = (&'static [&'static str], f64, f64, f64);
 /// transient periods): the Floquet multipliers of its settled orbit, its exponent
 /// ln|μ|max / (nT) and its section points are the reference's Newton orbit. Each bound is 10x
 /// the largest difference measured over the two points: with the default Gear solver (rtol
-/// 1e-9, the error of the 1000 + 256 periods and of the 1-2 periods of the monodromy) 3e-6 on
-/// a section coordinate, 8e-7 on a multiplier and 3e-8 on the exponent (measured 2.8e-7, 7.3e-8,
-/// 2.3e-9); with DP5 at rtol 1e-12, atol 1e-14 (the reference's own tolerance) 3e-10, 1.5e-10
-/// and 1e-12 (measured 2.8e-11, 1.3e-11, 8.4e-14): the section points agree to 1e-10.
+/// 1e-9, the error of the 1000 + 256 periods and of the 1-2 periods of the monodromy) 2.8e-6
+/// on a section coordinate, 7.4e-7 on a multiplier and 2.3e-8 on the exponent (measured 2.8e-7,
+/// 7.3e-8, 2.3e-9); with DP5 at rtol 1e-12, atol 1e-14 (the reference's own tolerance) 2.9e-10,
+/// 1.3e-10 and 8.4e-13 (measured 2.8e-11, 1.3e-11, 8.4e-14): the section points agree to 1e-10.
 #[test]
 fn settled_orbits_and_their_multipliers_are_the_independent_references() {
     let reference = independent("default");
