@@ -10,8 +10,9 @@
 //! The engine's located points run its default RK4 at 256 steps per period, so they differ from
 //! the reference by that scheme's O(h⁴) error. Measured on the period-1 family (0.5 – 2.5): at
 //! most 3.0e-8 in ω_h (the grazings near 0.55, where the period is longest), 3.4e-9 at 1.1577;
-//! at 512 steps per period every difference is 11 – 24x smaller (2.1e-10 at 1.1577), so it is
-//! the discretisation and not a disagreement of the models. Each bound below is 10x the
+//! at 512 steps per period the 8 points of `sweeps/continuation-switch.toml` are 15 – 24x
+//! closer (2.1e-10 at 1.1577, the O(h⁴) ratio is 16), so it is the discretisation and not a
+//! disagreement of the models. Each bound below is 10x the
 //! largest difference measured for its kind (the reference's own error, ~1e-10 in ω_h from its
 //! tolerance, is below all of them).
 
@@ -285,7 +286,7 @@ record_periods = 64
 /// Neimark–Sacker pair 1.2012716, 1.2051517 and the period-4 doublings 1.1798814, 1.1889075,
 /// each within 3.4e-8 of the reference (10x the largest RK4-256 shift here, 3.35e-9); at a fold
 /// or a flip the multiplier of largest modulus is the critical one on this stable-side branch:
-/// |μ ∓ 1| ≤ 1e-9 (measured ≤ 1.8e-11: the secant closes the arclength bracket to ≤ 3e-9);
+/// |μ ∓ 1| ≤ 1e-9 (measured ≤ 1.1e-11: the secant closes the arclength bracket to ≤ 3e-9);
 /// the Neimark–Sacker pair within 2e-7 of the reference's (10x the measured 2.2e-8).
 #[test]
 fn the_period_2_offshoot_has_the_independent_references_special_points() {
