@@ -12,6 +12,7 @@ mod docs;
 mod figures;
 mod properties;
 mod proptests;
+mod references;
 mod regimes;
 mod reliability;
 mod response;
