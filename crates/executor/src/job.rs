@@ -9,7 +9,9 @@ use facegear_core::model::{FaceGear, ModelError, State, DIVERGENCE_BOUND, STATE_
 use facegear_core::response::{
     run_response_with, Response, ResponseConfig, ResponseStatus, ResponseWorkspace,
 };
-use facegear_core::solver::{Bdf, BdfConfig, Dp5, Dp5Config, Rk4, Rk4Config};
+use facegear_core::solver::{
+    Affine, AffineConfig, Bdf, BdfConfig, Dp5, Dp5Config, MapCache, Rk4, Rk4Config,
+};
 use facegear_core::{BacklashModel, Params};
 use facegear_planner::{AnalysisSettings, Method, Plan, SolverSettings};
 
@@ -32,6 +34,10 @@ macro_rules! with_solvers {
                 let ($plain, $tangent) = (&mut $ws.bdf, &mut $ws.bdf_tangent);
                 $body
             }
+            Method::Affine => {
+                let ($plain, $tangent) = (&mut $ws.affine, &mut $ws.affine_tangent);
+                $body
+            }
         }
     };
 }
@@ -45,6 +51,10 @@ pub struct Workspace {
     dp5_tangent: Dp5<24>,
     bdf: Bdf<12>,
     bdf_tangent: Bdf<24>,
+    /// The exact piecewise-linear pair: one map cache, so the tangent runs reuse the plain
+    /// run's tables (and every job of the thread those of its ω_h).
+    affine: Affine<12, 12>,
+    affine_tangent: Affine<24, 12>,
     analysis: ResponseWorkspace,
     /// The last fitted polynomial, keyed by (b, poly_range) bits: chains and chunks share b.
     poly_cache: Option<((u64, u64), [f64; 4])>,
@@ -77,6 +87,12 @@ impl Workspace {
             h_max: s.max_step,
             ..BdfConfig::default()
         };
+        let affine = AffineConfig {
+            steps_per_period: s.steps_per_period,
+            max_step: s.max_step,
+            max_steps: s.max_steps,
+        };
+        let cache = MapCache::new();
         Workspace {
             method: s.method,
             rk4: Rk4::new(rk4),
@@ -85,6 +101,8 @@ impl Workspace {
             dp5_tangent: Dp5::new(dp5),
             bdf: Bdf::new(bdf),
             bdf_tangent: Bdf::new(bdf),
+            affine: Affine::with_cache(affine, cache.clone()),
+            affine_tangent: Affine::with_cache(affine, cache),
             analysis: ResponseWorkspace::new(),
             poly_cache: None,
             last_steps: None,
@@ -129,8 +147,10 @@ impl Workspace {
         let x0 = x0.copied().unwrap_or_else(|| sys.static_equilibrium());
         let mut cfg = *cfg;
         cfg.clearance = sys.clearance().or(Some(params.b));
-        self.last_steps =
-            self.method.is_fixed_step().then(|| self.rk4.config().steps_for_system(&sys));
+        self.last_steps = match self.method {
+            Method::Affine => Some(self.affine.config().steps_for(facegear_core::ForcedSystem::period(&sys))),
+            m => m.is_fixed_step().then(|| self.rk4.config().steps_for_system(&sys)),
+        };
         let ws = &mut self.analysis;
         Ok(with_solvers!(self, |plain, tangent| run_response_with(
             &sys, plain, tangent, &x0, &cfg, ws

@@ -59,6 +59,7 @@ pub fn plan_from_str(text: &str, origin: &str, base_dir: &Path) -> Result<Plan, 
     let grid = read_grid(&root, &param_set)?;
     let params = param_set.params;
     let solver = read_solver(&root)?;
+    check_method_mesh(&root, &solver, &params)?;
     let analysis = read_analysis(&root)?;
     check_locate_tol(&root, &analysis, &grid)?;
     let output = read_output(&root, name)?;
@@ -382,7 +383,7 @@ pub(crate) fn read_solver(root: &Section<'_>) -> Result<SolverSettings, PlanErro
             s.err(
                 line,
                 "method",
-                format!("expected \"gear\", \"dp5\", \"rk4\", \"rk6\" or \"rk8\", got \"{m}\""),
+                format!("expected \"gear\", \"dp5\", \"rk4\", \"rk6\", \"rk8\" or \"affine\", got \"{m}\""),
             )
         })?,
     };
@@ -424,6 +425,26 @@ pub(crate) fn read_solver(root: &Section<'_>) -> Result<SolverSettings, PlanErro
         atol,
         max_steps: int_or(Some(&s), "max_steps", limits::MAX_STEPS, d.max_steps as i64)? as u64,
     })
+}
+
+/// A method that takes the exact dead zone only (`affine`) with the poly7 mesh: an error
+/// naming `method` and `backlash`.
+pub(crate) fn check_method_mesh(
+    root: &Section<'_>,
+    solver: &SolverSettings,
+    params: &facegear_core::Params,
+) -> Result<(), PlanError> {
+    if solver.method.needs_dead_zone() && params.backlash == facegear_core::BacklashModel::Poly7 {
+        let message = format!(
+            "\"{}\" propagates the exact dead zone only (it is piecewise linear), but the model's backlash = \"poly7\"; use backlash = \"deadzone\" or another method",
+            solver.method.as_str()
+        );
+        return Err(match sub(root, "solver")? {
+            Some(s) => s.err(s.get("method").and_then(|e| e.item.line), "method", message),
+            None => root.err(None, "solver.method", message),
+        });
+    }
+    Ok(())
 }
 
 /// `[analysis]`.

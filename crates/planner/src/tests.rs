@@ -152,7 +152,8 @@ fn bad_sweeps_name_key_and_line() {
         ("name = \"x\"\n[grid]\nomega = [1.0]\ndirection = \"upward\"\n", "t.toml:4: grid.direction: expected \"independent\", \"up\", \"down\" or \"both\", got \"upward\""),
         ("name = \"x\"\n[grid]\nomega = { start = 0.5, stop = 2.5, count = 5000000 }\nbacklash = [1.0, 2.0, 3.0]\n", "grid.omega: the grid has 15000000 jobs"),
         // solver
-        ("name = \"x\"\n[grid]\nomega = [1.0]\n[solver]\nmethod = \"euler\"\n", "t.toml:5: solver.method: expected \"gear\", \"dp5\", \"rk4\", \"rk6\" or \"rk8\", got \"euler\""),
+        ("name = \"x\"\n[grid]\nomega = [1.0]\n[solver]\nmethod = \"euler\"\n", "t.toml:5: solver.method: expected \"gear\", \"dp5\", \"rk4\", \"rk6\", \"rk8\" or \"affine\", got \"euler\""),
+        ("name = \"x\"\n[grid]\nomega = [1.0]\n[model]\nbacklash = \"poly7\"\n[solver]\nmethod = \"affine\"\n", "t.toml:7: solver.method: \"affine\" propagates the exact dead zone only (it is piecewise linear), but the model's backlash = \"poly7\"; use backlash = \"deadzone\" or another method"),
         ("name = \"x\"\n[grid]\nomega = [1.0]\n[solver]\nrtol = 0.0\n", "t.toml:5: solver.rtol: must be in (0, 1), got 0"),
         ("name = \"x\"\n[grid]\nomega = [1.0]\n[solver]\natol = -1e-9\n", "t.toml:5: solver.atol: must be > 0, got -0.000000001"),
         ("name = \"x\"\n[grid]\nomega = [1.0]\n[solver]\nsteps_per_period = 2\n", "t.toml:5: solver.steps_per_period: must be >= 4, got 2"),

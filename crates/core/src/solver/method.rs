@@ -17,16 +17,20 @@ pub enum Method {
     Rk6,
     /// Cooper and Verner's eighth-order formula on the same grid.
     Rk8,
+    /// Exact piecewise-linear propagation of the dead-zone mesh ([`super::Affine`]): step maps
+    /// on the same grid, at rounding.
+    Affine,
 }
 
 impl Method {
     /// Every method, in the order the documentation lists them.
-    pub const ALL: [Method; 5] = [Method::Gear, Method::Dp5, Method::Rk4, Method::Rk6, Method::Rk8];
+    pub const ALL: [Method; 6] =
+        [Method::Gear, Method::Dp5, Method::Rk4, Method::Rk6, Method::Rk8, Method::Affine];
 
     /// The name of every method, in the order of [`Method::ALL`].
-    pub const NAMES: [&'static str; 5] = ["gear", "dp5", "rk4", "rk6", "rk8"];
+    pub const NAMES: [&'static str; 6] = ["gear", "dp5", "rk4", "rk6", "rk8", "affine"];
 
-    /// `"gear"`, `"dp5"`, `"rk4"`, `"rk6"` or `"rk8"`.
+    /// `"gear"`, `"dp5"`, `"rk4"`, `"rk6"`, `"rk8"` or `"affine"`.
     pub fn as_str(self) -> &'static str {
         Self::NAMES[self as usize]
     }
@@ -36,20 +40,27 @@ impl Method {
         Self::ALL.into_iter().find(|m| m.as_str() == s)
     }
 
-    /// The period-locked scheme of `rk4`, `rk6`, `rk8` (`None` for the adaptive methods).
+    /// The period-locked scheme of `rk4`, `rk6`, `rk8` (`None` for the adaptive methods and
+    /// `affine`).
     pub fn scheme(self) -> Option<Scheme> {
         match self {
-            Method::Gear | Method::Dp5 => None,
+            Method::Gear | Method::Dp5 | Method::Affine => None,
             Method::Rk4 => Some(Scheme::Rk4),
             Method::Rk6 => Some(Scheme::Rk6),
             Method::Rk8 => Some(Scheme::Rk8),
         }
     }
 
-    /// The period-locked fixed-step methods (`rk4`, `rk6`, `rk8`): `steps_per_period` or
-    /// `max_step` set their grid.
+    /// The period-locked fixed-step methods (`rk4`, `rk6`, `rk8`, `affine`): `steps_per_period`
+    /// or `max_step` set their grid.
     pub fn is_fixed_step(self) -> bool {
-        self.scheme().is_some()
+        self.scheme().is_some() || self == Method::Affine
+    }
+
+    /// True when the method takes the exact dead zone only (`affine`: the poly7 mesh is not
+    /// piecewise linear).
+    pub fn needs_dead_zone(self) -> bool {
+        self == Method::Affine
     }
 }
 
@@ -73,5 +84,7 @@ mod tests {
         assert_eq!(Method::parse("bdf"), None);
         assert_eq!(Method::Rk8.scheme(), Some(Scheme::Rk8));
         assert!(!Method::Dp5.is_fixed_step() && Method::Rk6.is_fixed_step());
+        assert!(Method::Affine.is_fixed_step() && Method::Affine.scheme().is_none());
+        assert!(Method::Affine.needs_dead_zone() && !Method::Rk8.needs_dead_zone());
     }
 }

@@ -11,6 +11,7 @@
 //! their grid, and a stop between grid points is a side step from the grid trajectory or, with
 //! `dense_stops`, the Hermite interpolant of the step that passes it.
 
+pub mod affine;
 pub mod bdf;
 pub(crate) mod crossing;
 pub mod dp5;
@@ -20,6 +21,7 @@ pub(crate) mod tableau;
 
 use crate::system::{ForcedSystem, Region, Vector};
 
+pub use affine::{Affine, AffineConfig, AffineError, MapCache};
 pub use bdf::{Bdf, BdfConfig};
 pub use dp5::{Dp5, Dp5Config};
 pub use method::Method;
@@ -76,6 +78,9 @@ pub enum SolveError {
         /// Consecutive failures.
         failures: u32,
     },
+    /// The exact piecewise-linear propagation cannot take this system.
+    #[error(transparent)]
+    Affine(#[from] AffineError),
 }
 
 /// Receives every accepted step: it went from `t0` to `t1` with the smooth field of `region`
