@@ -148,7 +148,9 @@ impl Workspace {
         let mut cfg = *cfg;
         cfg.clearance = sys.clearance().or(Some(params.b));
         self.last_steps = match self.method {
-            Method::Affine => Some(self.affine.config().steps_for(facegear_core::ForcedSystem::period(&sys))),
+            Method::Affine => {
+                Some(self.affine.config().steps_for(facegear_core::ForcedSystem::period(&sys)))
+            }
             m => m.is_fixed_step().then(|| self.rk4.config().steps_for_system(&sys)),
         };
         let ws = &mut self.analysis;

@@ -56,7 +56,8 @@ pub(crate) fn run_settings(flags: &RunFlags, set: ParamSet) -> anyhow::Result<Ru
             flags.solver.0.as_str()
         );
     }
-    if flags.solver.0.needs_dead_zone() && set.params.backlash == facegear_core::BacklashModel::Poly7
+    if flags.solver.0.needs_dead_zone()
+        && set.params.backlash == facegear_core::BacklashModel::Poly7
     {
         bad_input!(
             "--solver {} propagates the exact dead zone only (it is piecewise linear), but the parameter set's backlash = \"poly7\"",

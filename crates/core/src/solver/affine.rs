@@ -114,12 +114,35 @@ struct Segment<const N: usize> {
     z0: Vector<N>,
 }
 
+/// The map of one region from the start of step `k` to the fraction `u` of it, kept for the
+/// stops at that phase in later periods.
+#[derive(Debug, Clone)]
+struct StopMap<const B: usize> {
+    table: Arc<RegionTable<B>>,
+    u: f64,
+    phi: Matrix<B>,
+    c: Vector<B>,
+}
+
+/// Stop maps kept per grid step (samples per period and regions); stops past them are
+/// interpolated from the segment's node states.
+const MAX_STOP_MAPS: usize = 48;
+
 /// The step just taken (for stops inside it).
 #[derive(Debug, Clone, Copy)]
 struct LastStep<const N: usize> {
     t_start: f64,
     k: usize,
-    segs: [Option<Segment<N>>; MAX_SEGMENTS],
+    /// Segments in use (0: no step taken since the reset).
+    count: usize,
+    segs: [Segment<N>; MAX_SEGMENTS],
+}
+
+impl<const N: usize> LastStep<N> {
+    fn empty() -> Self {
+        let seg = Segment { region: 0, u1: 1.0, z0: Vector::zeros() };
+        LastStep { t_start: 0.0, k: 0, count: 0, segs: [seg; MAX_SEGMENTS] }
+    }
 }
 
 /// The exact piecewise-linear propagator of an `N`-state system made of `N / B` blocks: the
@@ -138,7 +161,11 @@ pub struct Affine<const N: usize, const B: usize> {
     k: usize,
     /// The tables of regions −1, 0, 1 for the system since the last reset.
     tables: [Option<Arc<RegionTable<B>>>; 3],
-    last: Option<LastStep<N>>,
+    last: LastStep<N>,
+    /// Per grid step of the period, the maps of earlier stops.
+    stop_maps: Vec<Vec<StopMap<B>>>,
+    /// The states at the nodes of one segment of the last step (its index), for stops.
+    node_states: Option<(usize, [Vector<N>; NODES])>,
     off_grid: Option<(f64, Vector<N>)>,
     t_reported: f64,
     stats: SolverStats,
@@ -153,7 +180,7 @@ impl<const N: usize, const B: usize> Affine<N, B> {
     /// A propagator whose tables come from (and go to) `cache`: give the plain and the tangent
     /// solver of one thread the same cache.
     pub fn with_cache(config: AffineConfig, cache: MapCache<B>) -> Self {
-        assert!(B > 0 && N % B == 0, "the state ({N}) must be whole blocks of {B}");
+        assert!(B > 0 && N.is_multiple_of(B), "the state ({N}) must be whole blocks of {B}");
         Affine {
             config,
             cache,
@@ -165,7 +192,9 @@ impl<const N: usize, const B: usize> Affine<N, B> {
             j: 0,
             k: 0,
             tables: [None, None, None],
-            last: None,
+            last: LastStep::empty(),
+            node_states: None,
+            stop_maps: Vec::new(),
             off_grid: None,
             t_reported: 0.0,
             stats: SolverStats::default(),
@@ -212,6 +241,9 @@ impl<const N: usize, const B: usize> Affine<N, B> {
         self.j = 0;
         self.k = 0;
         self.tables = [None, None, None];
+        if self.stop_maps.len() != n as usize {
+            self.stop_maps = vec![Vec::new(); n as usize];
+        }
         self.region = sys.region(&self.x);
         Ok(self.grid.expect("just set"))
     }
@@ -248,8 +280,18 @@ impl<const N: usize, const B: usize> Affine<N, B> {
         x0: &Vector<B>,
     ) -> Option<(f64, Region)> {
         let mut hit: Option<(f64, Region)> = None;
+        let mut prev: Option<([f64; NODES], f64)> = None;
         for s in &table.surfaces {
-            let a = s.coefficients(k, x0);
+            let a = match (prev, s.mirror) {
+                // `w = −w_prev`: the polynomial is `w0 + w0_prev − p_prev`.
+                (Some((pa, pw0)), true) => {
+                    let mut a = pa.map(|v| -v);
+                    a[0] += pw0 + s.w0;
+                    a
+                }
+                _ => s.coefficients(k, x0),
+            };
+            prev = Some((a, s.w0));
             if let Some(u) = first_zero(&a, u0, ROOT_TOL) {
                 if hit.is_none_or(|(h, _)| u < h) {
                     hit = Some((u, s.entered));
@@ -269,21 +311,22 @@ impl<const N: usize, const B: usize> Affine<N, B> {
         let k = self.k;
         let t_a = grid.point(self.j);
         let t_b = grid.point(self.j + 1);
-        let mut segs = [None; MAX_SEGMENTS];
         let mut region = self.region;
         let mut z0 = self.x;
         let mut u0 = 0.0;
         let mut table = self.table(sys, grid.key, region)?;
-        for (i, seg) in segs.iter_mut().enumerate() {
+        self.last.t_start = t_a;
+        self.last.k = k;
+        self.last.count = 0;
+        self.node_states = None;
+        for i in 0..MAX_SEGMENTS {
             let x0: Vector<B> = block(&z0, 0);
-            let hit = if i + 1 < MAX_SEGMENTS {
-                Self::next_crossing(&table, k, u0, &x0)
-            } else {
-                None
-            };
+            let hit =
+                if i + 1 < MAX_SEGMENTS { Self::next_crossing(&table, k, u0, &x0) } else { None };
+            self.last.count = i + 1;
             match hit {
                 None => {
-                    *seg = Some(Segment { region, u1: 1.0, z0 });
+                    self.last.segs[i] = Segment { region, u1: 1.0, z0 };
                     let (a, c) = table.end(k);
                     let x1 = apply(a, c, &z0);
                     if !super::all_finite(&x1) {
@@ -294,7 +337,7 @@ impl<const N: usize, const B: usize> Affine<N, B> {
                     break;
                 }
                 Some((u, entered)) => {
-                    *seg = Some(Segment { region, u1: u, z0 });
+                    self.last.segs[i] = Segment { region, u1: u, z0 };
                     let (m, c) = table.at(&self.nodes, k, u);
                     let x_star = apply(&m, &c, &z0);
                     if !super::all_finite(&x_star) {
@@ -305,15 +348,13 @@ impl<const N: usize, const B: usize> Affine<N, B> {
                     self.stats.crossings += 1;
                     table = self.table(sys, grid.key, entered)?;
                     let (m2, c2) = table.at(&self.nodes, k, u);
-                    z0 = virtual_start(&m2, &c2, &x_star)
-                        .ok_or(SolveError::NonFinite { t: tc })?;
+                    z0 = virtual_start(&m2, &c2, &x_star).ok_or(SolveError::NonFinite { t: tc })?;
                     region = entered;
                     u0 = u;
                 }
             }
         }
         self.region = region;
-        self.last = Some(LastStep { t_start: t_a, k, segs });
         self.t = t_b;
         self.j += 1;
         self.k += 1;
@@ -331,19 +372,51 @@ impl<const N: usize, const B: usize> Affine<N, B> {
         grid: Grid,
         t: f64,
     ) -> Result<(), SolveError> {
-        let Some(last) = self.last else { return Ok(()) };
+        let last = &self.last;
+        if last.count == 0 {
+            return Ok(());
+        }
         let u = ((t - last.t_start) / grid.h).clamp(0.0, 1.0);
-        let seg = last
-            .segs
-            .iter()
-            .flatten()
-            .find(|s| u <= s.u1)
-            .or_else(|| last.segs.iter().flatten().last())
-            .copied();
-        if let Some(seg) = seg {
-            let table = self.table(sys, grid.key, seg.region)?;
-            let (m, c) = table.at(&self.nodes, last.k, u);
-            self.off_grid = Some((t, apply(&m, &c, &seg.z0)));
+        let segs = &last.segs[..last.count];
+        let i = segs.iter().position(|s| u <= s.u1).unwrap_or(last.count - 1);
+        let (seg, k) = (segs[i], last.k);
+        let table = self.table(sys, grid.key, seg.region)?;
+        // A stop at the phase of an earlier one (within the rounding of the times) reuses
+        // that stop's map: one product per stop.
+        let tol = (4.0 * f64::EPSILON * t.abs() / grid.h).max(1e-14);
+        let maps = &mut self.stop_maps[k];
+        if let Some(m) =
+            maps.iter().find(|m| (m.u - u).abs() <= tol && Arc::ptr_eq(&m.table, &table))
+        {
+            self.off_grid = Some((t, apply(&m.phi, &m.c, &seg.z0)));
+            return Ok(());
+        }
+        if maps.len() >= MAX_STOP_MAPS {
+            // Maps of other systems' tables go first.
+            maps.retain(|m| Arc::ptr_eq(&m.table, &table));
+        }
+        if maps.len() < MAX_STOP_MAPS {
+            let (phi, c) = table.at(&self.nodes, k, u);
+            self.off_grid = Some((t, apply(&phi, &c, &seg.z0)));
+            maps.push(StopMap { table, u, phi, c });
+            return Ok(());
+        }
+        if self.node_states.as_ref().is_none_or(|(si, _)| *si != i) {
+            // The segment's states at the nodes, once for all the stops in it.
+            let mut xs = [Vector::<N>::zeros(); NODES];
+            for (j, xj) in xs.iter_mut().enumerate() {
+                let (m, c) = table.node(k, j);
+                *xj = apply(m, c, &seg.z0);
+            }
+            self.node_states = Some((i, xs));
+        }
+        if let Some((_, xs)) = &self.node_states {
+            let l = poly::lagrange_weights(&self.nodes, u);
+            let mut x = Vector::<N>::zeros();
+            for (lj, xj) in l.iter().zip(xs) {
+                x += xj * *lj;
+            }
+            self.off_grid = Some((t, x));
         }
         Ok(())
     }
@@ -351,7 +424,11 @@ impl<const N: usize, const B: usize> Affine<N, B> {
 
 /// `Φ z0 + c` on block 0, `Φ z0` on the others.
 #[inline(always)]
-fn apply<const N: usize, const B: usize>(m: &Matrix<B>, c: &Vector<B>, z0: &Vector<N>) -> Vector<N> {
+fn apply<const N: usize, const B: usize>(
+    m: &Matrix<B>,
+    c: &Vector<B>,
+    z0: &Vector<N>,
+) -> Vector<N> {
     let mut out = Vector::<N>::zeros();
     for bi in 0..N / B {
         let x: Vector<B> = block(z0, bi);
@@ -378,9 +455,13 @@ fn virtual_start<const N: usize, const B: usize>(
     }
     let blocks = N / B;
     for col in 0..B {
-        let (p, big) = (col..B)
-            .map(|r| (r, a[(r, col)].abs()))
-            .fold((col, -1.0), |best, e| if e.1 > best.1 { e } else { best });
+        let (p, big) = (col..B).map(|r| (r, a[(r, col)].abs())).fold((col, -1.0), |best, e| {
+            if e.1 > best.1 {
+                e
+            } else {
+                best
+            }
+        });
         if !(big > 0.0) {
             return None;
         }
@@ -435,7 +516,8 @@ impl<const N: usize, const B: usize> Solver<N> for Affine<N, B> {
         self.j = 0;
         self.k = 0;
         self.tables = [None, None, None];
-        self.last = None;
+        self.last.count = 0;
+        self.node_states = None;
         self.off_grid = None;
         self.t_reported = t0;
         self.stats = SolverStats::default();
@@ -453,7 +535,7 @@ impl<const N: usize, const B: usize> Solver<N> for Affine<N, B> {
         let grid = self.start(sys)?;
         let snap = 1e-9 * grid.h;
         loop {
-            if self.last.is_some() && t_end <= self.t {
+            if self.last.count > 0 && t_end <= self.t {
                 // The last step passed the stop (or ended on it).
                 self.off_grid = None;
                 if t_end < self.t - snap {

@@ -2,6 +2,7 @@ use super::*;
 use crate::analysis::lyapunov::{Tangent, TangentState};
 use crate::model::FaceGear;
 use crate::solver::{Dp5, Dp5Config, NoObserver};
+use crate::system::Matrix;
 use crate::systems::{DeadZoneOscillator, LinearOscillator};
 use crate::{BacklashModel, Params};
 
@@ -50,24 +51,143 @@ fn linear_oscillator_steady_state_at_rounding() {
 }
 
 #[test]
-fn dead_zone_oscillator_matches_dp5_with_short_contacts() {
-    // Impacts shorter than a step: contact of a fast, lightly loaded mesh.
-    let sys = DeadZoneOscillator { zeta: 0.02, b: 1.0, force: 0.02, amplitude: 1.3, omega: 0.35 };
-    let x0 = Vector::<2>::new(0.0, 0.0);
-    let mut a = affine::<2, 2>(0.8);
-    let mut d = dp5::<2>(1e-13);
-    let got = trajectory(&mut a, &sys, &x0, 30, 5);
-    let want = trajectory(&mut d, &sys, &x0, 30, 5);
+fn dead_zone_oscillator_matches_dp5_with_contacts_inside_one_step() {
+    // Loaded contact whose oscillation dips into the clearance near its minimum, for less
+    // than a step: above resonance the response is ≈ −A/3 cos(2t) around b + F.
+    let sys = DeadZoneOscillator { zeta: 0.05, b: 1.0, force: 1.0, amplitude: 3.05, omega: 2.0 };
+    let x0 = Vector::<2>::new(2.0, 0.0);
+    let mut a = affine::<2, 2>(0.5);
+    let h = sys.period() / f64::from(a.config().steps_for(sys.period()));
+    // Grid cells that hold a crossing and its return: a test of the step ends sees none of them.
+    let mut crossings: Vec<f64> = Vec::new();
+    a.reset(0.0, &x0);
+    let mut obs = |_t0: f64, t1: f64, _x: &Vector<2>, _r: Region| {
+        let cell = t1 / h;
+        if (cell - cell.round()).abs() > 1e-9 {
+            crossings.push(t1);
+        }
+    };
+    a.advance(&sys, 20.0 * sys.period(), &mut obs).unwrap();
+    let inside: usize =
+        crossings.windows(2).filter(|w| (w[0] / h).floor() == (w[1] / h).floor()).count();
+    let got = trajectory(&mut a, &sys, &x0, 20, 5);
+    let want = trajectory(&mut dp5::<2>(1e-13), &sys, &x0, 20, 5);
     let extent = want.iter().map(|x| x.amax()).fold(0.0, f64::max);
     let worst = got.iter().zip(&want).map(|(g, w)| (g - w).amax()).fold(0.0, f64::max);
     eprintln!(
-        "dead-zone oscillator: worst {:.3e} of extent {extent:.3}; crossings affine {} dp5 {}",
+        "dead-zone oscillator: worst {:.3e} of extent {extent:.3}, {} crossings, {inside} pairs inside one step",
         worst / extent,
-        a.stats().crossings,
-        d.stats().crossings
+        crossings.len()
     );
-    assert!(worst < 1e-10 * extent, "{worst:e}");
-    assert_eq!(a.stats().crossings, d.stats().crossings);
+    assert!(inside >= 2, "the case must hold contacts shorter than a step: {inside}");
+    assert!(worst < 1e-11 * extent, "{worst:e}");
+}
+
+/// The states at the sections `1..=periods` from `x0` and the orbit's extent (largest state
+/// range over 64 samples per period).
+fn sections<S: Solver<12>>(
+    s: &mut S,
+    sys: &FaceGear,
+    x0: &Vector<12>,
+    periods: u32,
+) -> (Vec<Vector<12>>, f64) {
+    let all = trajectory(s, sys, x0, periods, 64);
+    let (mut lo, mut hi) = (*x0, *x0);
+    for x in &all {
+        lo = lo.inf(x);
+        hi = hi.sup(x);
+    }
+    (all.iter().skip(63).step_by(64).copied().collect(), (hi - lo).amax())
+}
+
+#[test]
+fn face_gear_sections_match_dp5_at_1e_13() {
+    for omega in [1.03, 1.22] {
+        let sys = FaceGear::new(&Params::default(), omega).unwrap();
+        let mut d = dp5::<12>(1e-13);
+        d.reset(0.0, &sys.static_equilibrium());
+        d.advance(&sys, 100.0 * sys.period(), &mut NoObserver).unwrap();
+        let x0 = *d.state();
+        let (want, extent) = sections(&mut d, &sys, &x0, 10);
+        let (got, _) = sections(&mut affine::<12, 12>(0.4), &sys, &x0, 10);
+        let worst = got.iter().zip(&want).map(|(g, w)| (g - w).amax()).fold(0.0, f64::max);
+        eprintln!(
+            "face gear at {omega}: sections within {:.2e} of the extent {extent:.3}",
+            worst / extent
+        );
+        assert!(worst < 1e-10 * extent, "{omega}: {worst:e} of {extent}");
+    }
+}
+
+#[test]
+fn linear_limit_matches_its_harmonic_steady_state() {
+    // Constant mesh stiffness, no backlash: a linear time-invariant system under the
+    // transmission error's harmonics, solved in closed form per harmonic.
+    let p = Params { eps: [0.0; 5], b: 0.0, ..Params::default() };
+    let omega = 1.22;
+    let sys = FaceGear::new(&p, omega).unwrap();
+    let mut jac = Matrix::<12>::zeros();
+    sys.jacobian(0.0, &Vector::zeros(), 0, &mut jac);
+    // The forcing g(t) = rhs(t, 0), its mean and harmonics from 64 samples (8 harmonics at most).
+    let n = 64;
+    let g_at = |t: f64| {
+        let mut g = Vector::<12>::zeros();
+        sys.rhs(t, &Vector::zeros(), 0, &mut g);
+        g
+    };
+    let period = sys.period();
+    let mut mean = Vector::<12>::zeros();
+    let mut harm = vec![(Vector::<12>::zeros(), Vector::<12>::zeros()); 9];
+    for i in 0..n {
+        let t = period * i as f64 / n as f64;
+        let g = g_at(t);
+        mean += g / n as f64;
+        for (k, (c, s)) in harm.iter_mut().enumerate().skip(1) {
+            let ph = k as f64 * omega * t;
+            *c += g * (2.0 * ph.cos() / n as f64);
+            *s += g * (2.0 * ph.sin() / n as f64);
+        }
+    }
+    let lu0 = jac.lu();
+    let x_mean = -lu0.solve(&mean).unwrap();
+    // Per harmonic k, x = a cos(wt) + b sin(wt): J a − w b = −c and J b + w a = −s.
+    let mut amps = Vec::new();
+    for (k, (c, s)) in harm.iter().enumerate().skip(1) {
+        let w = k as f64 * omega;
+        let mut m = nalgebra::SMatrix::<f64, 24, 24>::zeros();
+        let mut r = nalgebra::SVector::<f64, 24>::zeros();
+        for i in 0..12 {
+            for j in 0..12 {
+                m[(i, j)] = jac[(i, j)];
+                m[(12 + i, 12 + j)] = jac[(i, j)];
+            }
+            m[(i, 12 + i)] = -w;
+            m[(12 + i, i)] = w;
+            r[i] = -c[i];
+            r[12 + i] = -s[i];
+        }
+        let ab = m.lu().solve(&r).unwrap();
+        amps.push((w, ab.fixed_rows::<12>(0).into_owned(), ab.fixed_rows::<12>(12).into_owned()));
+    }
+    let exact = |t: f64| {
+        let mut x = x_mean;
+        for (w, a, b) in &amps {
+            x += a * (w * t).cos() + b * (w * t).sin();
+        }
+        x
+    };
+    let x0 = exact(0.0);
+    let mut s = affine::<12, 12>(0.4);
+    let got = trajectory(&mut s, &sys, &x0, 20, 8);
+    let mut extent: f64 = 0.0;
+    let mut worst: f64 = 0.0;
+    for (i, x) in got.iter().enumerate() {
+        let e = exact(period * (i + 1) as f64 / 8.0);
+        extent = extent.max((e - x_mean).amax());
+        worst = worst.max((x - e).amax());
+    }
+    eprintln!("linear limit: worst {:.2e} of the amplitude {extent:.3}", worst / extent);
+    assert!(worst < 1e-11 * extent, "{worst:e} of {extent}");
 }
 
 #[test]
@@ -100,64 +220,4 @@ fn tangent_blocks_share_the_plain_maps() {
     assert_eq!(cache.built(), built, "the tangent solver found every table");
     let (x, _) = <Tangent<'_, FaceGear> as TangentState<12, 24>>::split(tangent.state());
     assert_eq!(x, *plain.state());
-}
-
-#[test]
-#[ignore]
-fn zz_explore() {
-    let sys = DeadZoneOscillator { zeta: 0.02, b: 1.0, force: 0.02, amplitude: 1.3, omega: 0.35 };
-    let x0 = Vector::<2>::new(0.0, 0.0);
-    let d13 = trajectory(&mut dp5::<2>(1e-13), &sys, &x0, 30, 5);
-    let d12 = trajectory(&mut dp5::<2>(1e-12), &sys, &x0, 30, 5);
-    let d14 = trajectory(&mut dp5::<2>(3e-14), &sys, &x0, 30, 5);
-    let a8 = trajectory(&mut affine::<2, 2>(0.8), &sys, &x0, 30, 5);
-    let a4 = trajectory(&mut affine::<2, 2>(0.4), &sys, &x0, 30, 5);
-    let a2 = trajectory(&mut affine::<2, 2>(0.2), &sys, &x0, 30, 5);
-    let diff = |a: &[Vector<2>], b: &[Vector<2>]| a.iter().zip(b).map(|(g, w)| (g - w).amax()).fold(0.0, f64::max);
-    for p in [1usize, 2, 5, 10, 20, 30] {
-        let n = p * 5;
-        eprintln!("period {p}: a8-a4 {:.2e} a4-a2 {:.2e} a2-d14 {:.2e}", diff(&a8[..n], &a4[..n]), diff(&a4[..n], &a2[..n]), diff(&a2[..n], &d14[..n]));
-    }
-    eprintln!("d12-d13 {:.2e} d14-d13 {:.2e} a8-d14 {:.2e} a4-d14 {:.2e} a2-d14 {:.2e} a8-a4 {:.2e} a4-a2 {:.2e}",
-        diff(&d12,&d13), diff(&d14,&d13), diff(&a8,&d14), diff(&a4,&d14), diff(&a2,&d14), diff(&a8,&a4), diff(&a4,&a2));
-}
-
-#[test]
-#[ignore]
-fn zz_explore_gear() {
-    for w in [1.03, 1.22, 2.05] {
-        let sys = FaceGear::new(&Params::default(), w).unwrap();
-        let x0 = sys.static_equilibrium();
-        let t0 = std::time::Instant::now();
-        let d = trajectory(&mut dp5::<12>(1e-13), &sys, &x0, 60, 1);
-        let td = t0.elapsed();
-        let t0 = std::time::Instant::now();
-        let mut s4 = affine::<12, 12>(0.4);
-        let a4 = trajectory(&mut s4, &sys, &x0, 60, 1);
-        let ta = t0.elapsed();
-        let a2 = trajectory(&mut affine::<12, 12>(0.2), &sys, &x0, 60, 1);
-        let a8 = trajectory(&mut affine::<12, 12>(0.8), &sys, &x0, 60, 1);
-        let extent = |v: &[Vector<12>]| (0..12).map(|i| { let lo = v.iter().map(|x| x[i]).fold(f64::INFINITY, f64::min); let hi = v.iter().map(|x| x[i]).fold(f64::NEG_INFINITY, f64::max); hi - lo }).fold(0.0, f64::max);
-        let e = extent(&d[40..]);
-        let diff = |a: &[Vector<12>], b: &[Vector<12>], n: usize| a[..n].iter().zip(&b[..n]).map(|(g, w)| (g - w).amax()).fold(0.0, f64::max) / e;
-        for n in [1, 5, 20, 60] {
-            eprintln!("w {w} periods {n}: a4-d {:.2e} a2-d {:.2e} a8-d {:.2e} a4-a2 {:.2e} a8-a2 {:.2e}", diff(&a4,&d,n), diff(&a2,&d,n), diff(&a8,&d,n), diff(&a4,&a2,n), diff(&a8,&a2,n));
-        }
-        eprintln!("  times dp5 {td:?} affine {ta:?} (incl build) stats {:?} built {:?}", s4.stats(), s4.cache().built());
-    }
-}
-
-#[test]
-#[ignore]
-fn zz_explore_103() {
-    let sys = FaceGear::new(&Params::default(), 1.03).unwrap();
-    let x0 = sys.static_equilibrium();
-    let d = trajectory(&mut dp5::<12>(1e-13), &sys, &x0, 2, 64);
-    let mut s4 = affine::<12, 12>(0.4);
-    let a4 = trajectory(&mut s4, &sys, &x0, 2, 64);
-    let mut s2 = affine::<12, 12>(0.2);
-    let a2 = trajectory(&mut s2, &sys, &x0, 2, 64);
-    for i in 0..128 {
-        eprintln!("{i} lam {:.6} a4-a2 {:.2e} a4-d {:.2e} a2-d {:.2e}", d[i][5], (a4[i]-a2[i]).amax(), (a4[i]-d[i]).amax(), (a2[i]-d[i]).amax());
-    }
 }

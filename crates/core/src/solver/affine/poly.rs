@@ -37,7 +37,7 @@ pub fn node_fractions() -> [f64; NODES] {
 
 /// Barycentric weights of the Chebyshev–Lobatto nodes, `(−1)^j`, halved at both ends.
 fn bary_weight(j: usize) -> f64 {
-    let w = if j % 2 == 0 { 1.0 } else { -1.0 };
+    let w = if j.is_multiple_of(2) { 1.0 } else { -1.0 };
     if j == 0 || j == DEGREE {
         0.5 * w
     } else {
@@ -73,10 +73,7 @@ pub fn coefficient_matrix() -> [[f64; NODES]; NODES] {
         for (j, cmj) in row.iter_mut().enumerate() {
             let end = if j == 0 || j == DEGREE { 0.5 } else { 1.0 };
             let top = if m == 0 || m == DEGREE { 0.5 } else { 1.0 };
-            *cmj = 2.0 / d
-                * end
-                * top
-                * (std::f64::consts::PI * (m * j) as f64 / d).cos();
+            *cmj = 2.0 / d * end * top * (std::f64::consts::PI * (m * j) as f64 / d).cos();
         }
     }
     c
@@ -94,18 +91,37 @@ pub fn clenshaw(a: &[f64; NODES], x: f64) -> f64 {
     a[0] + x * b1 - b2
 }
 
+/// The Chebyshev coefficients of `dp/dx`.
+fn derivative(a: &[f64; NODES]) -> [f64; NODES] {
+    let mut d = [0.0; NODES];
+    for m in (1..NODES).rev() {
+        let next = if m + 1 < NODES { d[m + 1] } else { 0.0 };
+        d[m - 1] = next + 2.0 * m as f64 * a[m];
+    }
+    d[0] *= 0.5;
+    d
+}
+
 /// `p(u)` for the fraction `u` of the step.
 #[inline]
 fn at(a: &[f64; NODES], u: f64) -> f64 {
     clenshaw(a, 1.0 - 2.0 * u)
 }
 
-/// True when `p > 0` on the whole step: `a_0 − Σ_{m≥1} |a_m|` is a lower bound of `p` on
-/// `[−1, 1]` (`|T_m| ≤ 1`).
+/// True when `p > 0` on the whole step: the quadratic part `a_0 + a_1 x + a_2 T_2(x)`
+/// minimised exactly on `[−1, 1]`, less `Σ_{m≥3} |a_m|` (`|T_m| ≤ 1`).
 #[inline]
 pub fn surely_positive(a: &[f64; NODES]) -> bool {
-    let spread: f64 = a[1..].iter().map(|v| v.abs()).sum();
-    a[0] - spread > 0.0
+    let rest: f64 = a[3..].iter().map(|v| v.abs()).sum();
+    let q = |x: f64| a[0] + a[1] * x + a[2] * (2.0 * x * x - 1.0);
+    let mut lo = q(-1.0).min(q(1.0));
+    if a[2] > 0.0 {
+        let x = -a[1] / (4.0 * a[2]);
+        if x.abs() < 1.0 {
+            lo = lo.min(q(x));
+        }
+    }
+    lo - rest > 0.0
 }
 
 /// The first fraction `u ∈ (u0, 1]` of the step where `p ≤ 0`, the polynomial positive (or at
@@ -133,10 +149,22 @@ pub fn first_zero(a: &[f64; NODES], u0: f64, tol: f64) -> Option<f64> {
     let m2 = 4.0 * m2;
     let width = (1.0 - u0) / SAMPLES as f64;
     let (mut lo, mut plo) = (u0, at(a, u0).max(f64::MIN_POSITIVE));
+    let da = derivative(a);
     for i in 1..=SAMPLES {
         let hi = if i == SAMPLES { 1.0 } else { u0 + i as f64 * width };
         let phi = at(a, hi);
-        if let Some((l, pl, r, pr)) = first_bracket(a, m2, lo, plo, hi, phi, 0) {
+        // A sign change where the slope cannot change sign (|p'(lo)| > M (hi − lo)) holds one
+        // zero: no earlier one to look for.
+        let monotone = !(phi > 0.0) && {
+            let slope = -2.0 * clenshaw(&da, 1.0 - 2.0 * lo);
+            slope.abs() > m2 * (hi - lo)
+        };
+        let bracket = if monotone {
+            Some((lo, plo, hi, phi))
+        } else {
+            first_bracket(a, m2, lo, plo, hi, phi, 0)
+        };
+        if let Some((l, pl, r, pr)) = bracket {
             let g = |u: f64| at(a, u);
             return Some(illinois(g, Bracket { a: l, ga: pl, b: r, gb: pr }, tol));
         }
@@ -167,8 +195,7 @@ fn first_bracket(
     let pmid = at(a, mid);
     if !(pmid > 0.0) {
         // A zero in the left half: the first one is there (or at `mid`).
-        return first_bracket(a, m2, lo, plo, mid, pmid, depth + 1)
-            .or(Some((lo, plo, mid, pmid)));
+        return first_bracket(a, m2, lo, plo, mid, pmid, depth + 1).or(Some((lo, plo, mid, pmid)));
     }
     first_bracket(a, m2, lo, plo, mid, pmid, depth + 1)
         .or_else(|| first_bracket(a, m2, mid, pmid, hi, phi, depth + 1))
@@ -199,6 +226,10 @@ mod tests {
             let l = lagrange_weights(&nodes, u);
             let v: f64 = (0..NODES).map(|j| l[j] * f(nodes[j])).sum();
             assert!((v - f(u)).abs() < 1e-14, "{u}");
+            // dp/du = -2 dp/dx.
+            let df = -2.0 + 15.0 * u * u - 7.0 * u.powi(6);
+            let d = -2.0 * clenshaw(&derivative(&a), 1.0 - 2.0 * u);
+            assert!((d - df).abs() < 1e-12, "{u}: {d} vs {df}");
         }
     }
 
