@@ -1,6 +1,6 @@
 //! `facegear response`: one operating point, against the reference results in `tests/data/`.
 
-use crate::common::{reference, reference_points, run, scratch, stderr, stdout};
+use crate::common::{data, reference, reference_points, run, scratch, stderr, stdout};
 
 fn response_json(args: &[&str]) -> serde_json::Value {
     let mut all = vec!["response", "--json"];
@@ -347,4 +347,38 @@ fn response_takes_a_physical_speed_with_a_physical_set() {
         assert_eq!(o.status.code(), Some(2), "{args:?}");
         assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
     }
+}
+
+/// The exact piecewise-linear method takes the dead zone only: with a poly7 parameter set it is
+/// exit 2 before any work, naming the solver and the backlash model; on the dead zone it gives
+/// the class and exponent of rk8.
+#[test]
+fn affine_solver_refuses_poly7_and_matches_rk8_on_the_dead_zone() {
+    let dir = scratch("affine-poly7");
+    let text = std::fs::read_to_string(data("params/default.json")).unwrap();
+    let poly = text.replace("\"backlash\": \"deadzone\"", "\"backlash\": \"poly7\"");
+    assert_ne!(poly, text, "the set names its backlash model");
+    let file = dir.join("poly7.json");
+    std::fs::write(&file, poly).unwrap();
+    let out = run(&["response", "--solver", "affine", "--params", file.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    let msg = stderr(&out);
+    assert!(
+        msg.contains("--solver affine") && msg.contains("backlash") && msg.contains("poly7"),
+        "{msg}"
+    );
+
+    let json = |solver: &str| -> serde_json::Value {
+        let args = ["response", "--omega", "1.22", "--solver", solver, "--max-step", "0.4"];
+        let mut a: Vec<&str> = args.to_vec();
+        a.extend(["--transient", "300", "--record", "200", "--json"]);
+        let out = run(&a);
+        assert!(out.status.success(), "{solver}: {}", stderr(&out));
+        serde_json::from_str(&stdout(&out)).unwrap()
+    };
+    let (a, r) = (json("affine"), json("rk8"));
+    assert_eq!(a["class"], r["class"]);
+    assert_eq!(a["class"], "period-2");
+    let (la, lr) = (a["lle"].as_f64().unwrap(), r["lle"].as_f64().unwrap());
+    assert!((la - lr).abs() < 1e-6 * lr.abs(), "{la} vs {lr}");
 }
