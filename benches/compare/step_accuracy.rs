@@ -10,7 +10,9 @@
 //!
 //! `cargo run --release --example step_accuracy -- [b ...]`
 
-use facegear_core::solver::{Dp5, Dp5Config, NoObserver, Rk4, Rk4Config, Scheme, Solver};
+use facegear_core::solver::{
+    Affine, AffineConfig, Dp5, Dp5Config, NoObserver, Rk4, Rk4Config, Scheme, Solver,
+};
 use facegear_core::{model::FaceGear, ForcedSystem, Params, Vector};
 
 const OMEGAS: [f64; 15] =
@@ -36,6 +38,14 @@ fn error<S: Solver<12>>(
     e
 }
 
+/// `FACEGEAR_AFFINE="0.4"` (a list of max_step) adds columns for the exact piecewise-linear
+/// method; `FACEGEAR_REF_RTOL` sets the reference DP5's rtol (default 1e-12; 1e-13 for the
+/// affine columns, whose error is below 1e-12's).
+fn affine_steps() -> Vec<f64> {
+    let spec = std::env::var("FACEGEAR_AFFINE").unwrap_or_default();
+    spec.split(',').filter_map(|h| h.parse().ok()).collect()
+}
+
 /// `FACEGEAR_HIGHER="rk6:0.1,rk8:0.2"` adds columns for higher-order schemes at a max_step.
 fn higher_order() -> Vec<(Scheme, f64)> {
     let spec = std::env::var("FACEGEAR_HIGHER").unwrap_or_default();
@@ -56,7 +66,9 @@ fn higher_order() -> Vec<(Scheme, f64)> {
 fn main() {
     let backlash: Vec<f64> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
     let backlash = if backlash.is_empty() { vec![Params::default().b] } else { backlash };
-    let tight = Dp5Config { rtol: 1e-12, atol: 1e-14, ..Dp5Config::default() };
+    let rtol: f64 =
+        std::env::var("FACEGEAR_REF_RTOL").ok().and_then(|v| v.parse().ok()).unwrap_or(1e-12);
+    let tight = Dp5Config { rtol, atol: rtol * 1e-2, ..Dp5Config::default() };
     for b in backlash {
         let p = Params { b, ..Params::default() };
         println!("b = {b}: error / extent over {COMPARED} sections from the attractor");
@@ -107,6 +119,12 @@ fn main() {
                 let mut rk = Rk4::<12>::new(rule);
                 let e = error(&mut rk, &sys, &x0, &reference) / extent;
                 print!(" {scheme:?} {h}: {e:.1e} ({}) |", rule.steps_for(t));
+            }
+            for h in affine_steps() {
+                let rule = AffineConfig { max_step: Some(h), ..AffineConfig::default() };
+                let mut af = Affine::<12, 12>::new(rule);
+                let e = error(&mut af, &sys, &x0, &reference) / extent;
+                print!(" affine {h}: {e:.1e} ({}) |", rule.steps_for(t));
             }
             let mut d =
                 Dp5::<12>::new(Dp5Config { rtol: 1e-6, atol: 1e-8, ..Dp5Config::default() });
