@@ -5,6 +5,9 @@
 //! basins run share them). Also the time of the map build alone.
 //!
 //! `cargo run --profile ci -p facegear-core --example affine_speed -- [omega] [max_step] [reps]`
+//!
+//! For a profiler: `AFFINE_WARM_ONLY=1` runs only the affine jobs (warm, one cache) and prints
+//! their work counters; with `AFFINE_COLD=1` as well, each job gets a fresh cache.
 
 use std::time::Instant;
 
