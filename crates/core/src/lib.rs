@@ -16,6 +16,8 @@
 //! - [`analysis`] and [`response`]: Poincaré points, spectrum, Lyapunov exponent, 0-1 test,
 //!   classification and tooth contact, and the driver of one operating point.
 //! - [`continuation`]: periodic orbits followed through folds by shooting and pseudo-arclength.
+//! - [`stability`]: Floquet multipliers over a grid of ω_h, cells typed flip / fold / torus,
+//!   stability boundaries located on ω_h.
 //! - [`roots`]: the one root finder (Illinois) of crossings, special points and bifurcations.
 //! - [`attractors`]: the coexisting attractors of one operating point from several starts,
 //!   with early stopping and basin fractions.
@@ -57,6 +59,7 @@ pub mod params;
 pub mod response;
 pub mod roots;
 pub mod solver;
+pub mod stability;
 pub mod system;
 pub mod systems;
 

@@ -619,7 +619,9 @@ pub struct Floquet {
 }
 
 impl Floquet {
-    fn of<const N: usize>(phi: &Matrix<N>, n: u32, period: f64) -> Self {
+    /// The multipliers of `phi`, the monodromy matrix of the `n`-period map of a system with
+    /// forcing period `period`.
+    pub fn of<const N: usize>(phi: &Matrix<N>, n: u32, period: f64) -> Self {
         let d = nalgebra::DMatrix::from_column_slice(N, N, phi.as_slice());
         let mut multipliers: Vec<(f64, f64)> = if phi.iter().all(|v| v.is_finite()) {
             d.complex_eigenvalues().iter().map(|c| (c.re, c.im)).collect()

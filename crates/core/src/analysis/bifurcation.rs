@@ -37,7 +37,7 @@ pub const FLIP_NEAR: f64 = 0.05;
 pub const REAL_TOL: f64 = 1e-7;
 
 /// The multiplier `re + i im` is real (within [`REAL_TOL`]).
-fn is_real(re: f64, im: f64) -> bool {
+pub fn is_real(re: f64, im: f64) -> bool {
     im.abs() <= REAL_TOL * re.hypot(im).max(f64::MIN_POSITIVE)
 }
 
