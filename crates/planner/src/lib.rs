@@ -64,6 +64,7 @@ pub mod limits;
 mod params_file;
 mod plan;
 mod shard;
+mod stability;
 mod sweep;
 
 pub use crate::continuation::{
@@ -81,6 +82,10 @@ pub use crate::plan::{
     MAX_AXIS_COLUMNS, MAX_PARAM_AXES, STATE_NAMES,
 };
 pub use crate::shard::parse_shard;
+pub use crate::stability::{
+    stability_from_file, stability_from_str, StabilityMesh, StabilityPlan, StabilitySettings,
+    StabilitySystem, MATHIEU_AXES, STABILITY_KEYS,
+};
 pub use crate::sweep::{
     default_plan, plan_from_file, plan_from_str, speed_factor, DEFAULT_ORIGIN, DEFAULT_SWEEP,
     MAX_JOBS,
