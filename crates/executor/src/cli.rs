@@ -27,6 +27,10 @@ pub enum Command {
     /// Branches of periodic orbits (stable and unstable, folds, period doublings, grazing) of a
     /// sweep file's `[continuation]` table into a Parquet dataset.
     Continue(ContinueArgs),
+    /// A stability chart: the Floquet multipliers over ω_h × a parameter of a `[stability]`
+    /// file's linear mesh or periodic orbit, cells typed flip / fold / torus, the boundaries
+    /// located along ω_h, into a Parquet dataset and a figure.
+    Stability(StabilityArgs),
     /// A dataset's figures (bifurcation diagrams with the Lyapunov panel, frequency-response
     /// curves, regime and contact maps) as PNG and/or SVG.
     Plot(PlotArgs),
@@ -252,6 +256,27 @@ pub struct ContinueArgs {
     #[arg(long, value_name = "K/N")]
     pub shard: Option<String>,
     /// Continue an interrupted run in the same directory (families already written are kept).
+    #[arg(long)]
+    pub resume: bool,
+}
+
+/// `facegear stability`.
+#[derive(Debug, Args)]
+pub struct StabilityArgs {
+    /// Stability file (TOML) with a `[stability]` table.
+    pub file: PathBuf,
+    /// Output directory (default: the file's `[output] dir`).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Worker threads: lines and cells run in parallel (default: SLURM_CPUS_PER_TASK, else all
+    /// cores).
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
+    pub threads: Option<usize>,
+    /// Run the parameter values with index % N == K, K from 0, into DIR/shard-K-of-N (default:
+    /// from SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX when set).
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
+    /// Continue an interrupted run in the same directory (lines already written are kept).
     #[arg(long)]
     pub resume: bool,
 }

@@ -26,6 +26,7 @@ mod report;
 mod response_cmd;
 mod signals;
 mod slurm;
+mod stability;
 mod sweep;
 mod two_parameter;
 mod unit;
@@ -52,6 +53,7 @@ fn main() -> ExitCode {
         cli::Command::Response(args) => response_cmd::run(&args),
         cli::Command::Sweep(args) => sweep::run(&args),
         cli::Command::Continue(args) => continue_cmd::run(&args),
+        cli::Command::Stability(args) => stability::run(&args),
         cli::Command::Plot(args) => plot_cmd::run(&args),
         cli::Command::Report(args) => report::run(&args),
         cli::Command::Merge(args) => merge_cmd::merge(&args),

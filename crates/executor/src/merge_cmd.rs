@@ -93,6 +93,10 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<ExitCode> {
     {
         return crate::continue_cmd::merge(&shards, n, &args.out);
     }
+    if shards.values().next().is_some_and(|(_, m)| m["format"] == crate::dataset::STABILITY_FORMAT)
+    {
+        return crate::stability::merge(&shards, n, &args.out);
+    }
     if shards.values().next().is_some_and(|(_, m)| m["format"] == crate::dataset::BASINS_FORMAT) {
         drop(lock);
         return crate::basins::merge(&shards, &args.out);

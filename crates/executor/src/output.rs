@@ -185,9 +185,10 @@ pub fn resume_command(manifest: &serde_json::Value, dir: &Path, k: u32, n: u32) 
         return words.join(" ");
     }
     let continuation = manifest["format"] == crate::dataset::CONTINUATION_FORMAT;
+    let stability = manifest["format"] == crate::dataset::STABILITY_FORMAT;
     let file = match manifest["sweep"]["origin"].as_str() {
-        // A continuation always has a file (there is no built-in one).
-        Some(o) if continuation || o != facegear_planner::DEFAULT_ORIGIN => {
+        // A continuation or stability run always has a file (there is no built-in one).
+        Some(o) if continuation || stability || o != facegear_planner::DEFAULT_ORIGIN => {
             format!(" {}", quote(o))
         }
         _ => String::new(),
@@ -198,6 +199,10 @@ pub fn resume_command(manifest: &serde_json::Value, dir: &Path, k: u32, n: u32) 
         _ => ".".to_string(),
     };
     let shard = if n > 1 { format!(" --shard {k}/{n}") } else { String::new() };
-    let command = if continuation { "continue" } else { "sweep" };
+    let command = match (continuation, stability) {
+        (true, _) => "continue",
+        (_, true) => "stability",
+        _ => "sweep",
+    };
     format!("facegear {command}{file} --out {}{shard} --resume", quote(&base))
 }

@@ -585,6 +585,8 @@ impl DatasetView {
                                             let n = self.num("n_attractors", i)?;
                                             crate::plot::attractor_count_label(n as u32)
                                         }
+                                        // A sweep's maps are never stability charts.
+                                        MapColouring::Stability => return None,
                                     },
                                 })
                             })

@@ -44,6 +44,8 @@ mod merge;
 mod reader;
 mod schema;
 pub mod side;
+// The stability dataset of `facegear stability` (one file per chart line in two tables).
+pub mod stability;
 pub mod tracks;
 mod writer;
 
@@ -68,6 +70,8 @@ pub const MANIFEST_FILE: &str = "manifest.json";
 pub const BASINS_FORMAT: &str = "facegear-basins/2";
 /// The manifest `format` of a continuation dataset (`facegear continue`).
 pub const CONTINUATION_FORMAT: &str = "facegear-continuation/1";
+/// The manifest `format` of a stability dataset (`facegear stability`).
+pub const STABILITY_FORMAT: &str = "facegear-stability/1";
 /// File name of the plan fingerprint inside a dataset directory.
 pub const FINGERPRINT_FILE: &str = "plan.fingerprint";
 /// Sub-directory holding the summary parts.

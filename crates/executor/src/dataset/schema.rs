@@ -815,3 +815,55 @@ pub(crate) fn points_from_batch(
     }
     Ok(())
 }
+
+/// The columns of `stability/*.parquet` after `omega` and the parameter's column: name, type,
+/// unit, meaning (all nullable: a cell whose multipliers could not be computed has nulls and a
+/// message).
+pub(crate) const STABILITY_COLUMNS: &[(&str, DataType, &str, &str)] = &[
+    ("rho", DataType::Float64, "1", "spectral radius of the one-period monodromy matrix (largest Floquet multiplier modulus); <= 1 stable"),
+    ("critical", DataType::Utf8, "", "how the cell is unstable, from its critical multiplier: flip (real < -1) | fold (real > 1) | torus (complex pair outside the unit circle); null when stable"),
+    ("mu_re", DataType::Float64, "1", "critical (largest-modulus) Floquet multiplier, real part"),
+    ("mu_im", DataType::Float64, "1", "critical Floquet multiplier, imaginary part"),
+    ("message", DataType::Utf8, "", "why the cell has no multipliers (null when it has them)"),
+];
+
+/// The Arrow schema of `stability/*.parquet`: `omega`, the parameter axis's column `param`
+/// (an axis column), then [`STABILITY_COLUMNS`].
+pub(crate) fn stability_schema(param: &str) -> SchemaRef {
+    let mut f = vec![
+        described_field(
+            "omega",
+            DataType::Float64,
+            false,
+            "1",
+            "dimensionless mesh frequency omega_h (the Mathieu equation: its frequency omega)",
+        ),
+        axis_field(param),
+    ];
+    f.extend(
+        STABILITY_COLUMNS.iter().map(|(n, t, u, d)| described_field(n, t.clone(), true, u, d)),
+    );
+    Arc::new(Schema::new(f))
+}
+
+/// The columns of `boundaries/*.parquet`: name, type, nullable, unit, meaning.
+pub(crate) const BOUNDARY_COLUMNS: &[(&str, DataType, bool, &str, &str)] = &[
+    ("param", DataType::Utf8, false, "", "the chart's parameter axis (its key)"),
+    ("value", DataType::Float64, false, "1", "the parameter's value on this line of the chart"),
+    ("omega", DataType::Float64, false, "1", "the located boundary: omega_h where the spectral radius crosses 1"),
+    ("type", DataType::Utf8, false, "", "the instability on the unstable side: flip | fold | torus"),
+    ("mu_re", DataType::Float64, true, "1", "critical Floquet multiplier at the boundary (the unstable evaluation nearest it), real part"),
+    ("mu_im", DataType::Float64, true, "1", "critical Floquet multiplier at the boundary, imaginary part"),
+    ("lo", DataType::Float64, false, "1", "the final bracket on omega_h, lower end"),
+    ("hi", DataType::Float64, false, "1", "the final bracket on omega_h, upper end"),
+];
+
+/// The Arrow schema of `boundaries/*.parquet` ([`BOUNDARY_COLUMNS`]).
+pub(crate) fn boundaries_schema() -> SchemaRef {
+    Arc::new(Schema::new(
+        BOUNDARY_COLUMNS
+            .iter()
+            .map(|(n, t, null, u, d)| described_field(n, t.clone(), *null, u, d))
+            .collect::<Vec<_>>(),
+    ))
+}

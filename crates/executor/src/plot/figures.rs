@@ -10,7 +10,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::palette::{
     attractor_count_colour, class_colour, contact_colour, legend_attractor_counts, legend_classes,
-    legend_contacts, mark_colour, short_type,
+    legend_contacts, legend_stability, mark_colour, short_type, stability_colour,
 };
 use super::render::{de, render, Figure, Format, FAMILY};
 use super::PlotError;
@@ -196,6 +196,8 @@ pub enum MapColouring {
     Contact,
     /// The number of coexisting attractors of a multi-start job ([`attractor_count_colour`]).
     Attractors,
+    /// A stability chart's cells: `stable`, `flip`, `fold`, `torus` ([`stability_colour`]).
+    Stability,
 }
 
 /// Data of a regime map: a two-axis grid coloured by category.
@@ -978,6 +980,7 @@ impl Figure for RegimeMapFigure {
             MapColouring::Class => class_colour(c),
             MapColouring::Contact => contact_colour(c),
             MapColouring::Attractors => attractor_count_colour(c),
+            MapColouring::Stability => stability_colour(c),
         };
         let (heading, rows) = match self.colouring {
             MapColouring::Class => ("class", legend_classes(grid.iter().flatten().copied())),
@@ -985,6 +988,7 @@ impl Figure for RegimeMapFigure {
             MapColouring::Attractors => {
                 ("coexisting", legend_attractor_counts(grid.iter().flatten().copied()))
             }
+            MapColouring::Stability => ("cells", legend_stability(grid.iter().flatten().copied())),
         };
         let mut entries = Vec::new();
         if !rows.is_empty() {

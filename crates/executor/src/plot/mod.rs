@@ -15,6 +15,7 @@ pub mod branches;
 mod figures;
 mod palette;
 mod render;
+pub mod stability;
 pub mod table;
 #[cfg(test)]
 mod tests;

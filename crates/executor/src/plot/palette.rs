@@ -133,6 +133,30 @@ pub fn legend_attractor_counts<'a>(
     v.into_iter().map(|c| (c.to_string(), attractor_count_colour(c))).collect()
 }
 
+/// The categories of a stability chart's cells, in legend order, with their labels.
+const STABILITY_CATEGORIES: [(&str, &str, Rgb); 5] = [
+    ("stable", "stable (rho <= 1)", [222, 235, 247]),
+    ("flip", "flip: a multiplier < -1", [239, 101, 72]),
+    ("fold", "fold: a multiplier > 1", [65, 171, 93]),
+    ("torus", "torus: a complex pair |mu| > 1", [158, 154, 200]),
+    ("failed", "no multipliers", [150, 150, 150]),
+];
+
+/// Colour of a stability chart's cell category (`stable`, `flip`, `fold`, `torus`, `failed`).
+pub fn stability_colour(category: &str) -> Rgb {
+    STABILITY_CATEGORIES.iter().find(|c| c.0 == category).map_or([127, 127, 127], |c| c.2)
+}
+
+/// Legend rows for the stability categories present, in legend order.
+pub fn legend_stability<'a>(categories: impl IntoIterator<Item = &'a str>) -> Vec<(String, Rgb)> {
+    let present: Vec<&str> = categories.into_iter().collect();
+    STABILITY_CATEGORIES
+        .iter()
+        .filter(|c| present.contains(&c.0))
+        .map(|c| (c.1.to_string(), c.2))
+        .collect()
+}
+
 /// The colour of a bifurcation type's marks on regime maps (black-edged dots over the class
 /// colours).
 pub fn mark_colour(kind: &str) -> [u8; 3] {
