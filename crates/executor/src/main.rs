@@ -27,6 +27,7 @@ mod response_cmd;
 mod signals;
 mod slurm;
 mod stability;
+mod stability_report;
 mod sweep;
 mod two_parameter;
 mod unit;

@@ -28,7 +28,9 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<ExitCode> {
             dataset::FINGERPRINT_FILE
         );
     }
-    let path = if crate::branch_plot::is_continuation(&args.dir) {
+    let path = if crate::stability_report::is_stability(&args.dir) {
+        crate::stability_report::write_report(&args.dir)?
+    } else if crate::branch_plot::is_continuation(&args.dir) {
         crate::continuation_report::write_report(&args.dir)?
     } else {
         write_report(&args.dir)?
