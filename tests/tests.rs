@@ -13,4 +13,5 @@ mod properties;
 mod reliability;
 mod response;
 mod slurm;
+mod stability;
 mod sweep;
