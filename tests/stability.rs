@@ -104,7 +104,10 @@ fn the_mathieu_tongue_edges_match_an_independent_floquet_computation() {
     eprintln!("Mathieu tongue edges: largest difference from SciPy {worst:.1e}");
     assert!(out.join("stability.png").is_file() && out.join("stability.svg").is_file());
     let svg = std::fs::read_to_string(out.join("stability.svg")).unwrap();
-    assert!(svg.contains("flip: a multiplier &lt; -1") || svg.contains("flip: a multiplier < -1"));
+    assert!(
+        svg.contains("flip: mu &lt; -1") || svg.contains("flip: mu < -1"),
+        "the legend names the flip cells"
+    );
     // The report carries the chart inline and the boundaries.
     let o = run(&["report", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));

@@ -34,6 +34,13 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<ExitCode> {
         out: args.out.clone(),
         size: args.size,
     };
+    if crate::stability_report::is_stability(&args.dir) {
+        let out = opts.out.clone().unwrap_or_else(|| args.dir.clone());
+        for p in crate::plot::stability::write_chart(&args.dir, &out, &opts.formats, opts.size)? {
+            println!("wrote {}", p.display());
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
     if crate::branch_plot::is_continuation(&args.dir) {
         if args.branches.is_some() {
             bad_input!(

@@ -40,6 +40,9 @@ use crate::signals::Interrupt;
 const NEWTON_TOL: f64 = 1e-10;
 /// Newton iterations allowed per orbit cell.
 const NEWTON_ITER: u32 = 12;
+/// The chart's formats when a run or a merge completes.
+const CHART_FORMATS: [crate::plot::Format; 2] =
+    [crate::plot::Format::Png, crate::plot::Format::Svg];
 /// Evaluations allowed per located boundary.
 const LOCATE_ITER: u32 = 60;
 
@@ -347,7 +350,8 @@ pub fn run(args: &StabilityArgs) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::from(interrupt.exit_code()));
     }
     if shard.count == 1 {
-        crate::plot::stability::write_chart(&dir).context("drawing the stability chart")?;
+        crate::plot::stability::write_chart(&dir, &dir, &CHART_FORMATS, None)
+            .context("drawing the stability chart")?;
     }
     let finished = manifest::now_rfc3339();
     let mut m = stability_manifest(&plan, shard, threads, &started, Some(&finished), &dir)?;
@@ -456,7 +460,8 @@ pub fn merge(
         ) => return Err(bad(e)),
         Err(e) => return Err(anyhow::Error::new(e).context("merging")),
     }
-    crate::plot::stability::write_chart(out).context("drawing the stability chart")?;
+    crate::plot::stability::write_chart(out, out, &CHART_FORMATS, None)
+        .context("drawing the stability chart")?;
     let mut m = shards.values().next().map(|(_, m)| m.clone()).unwrap_or_default();
     m["shard"] = json!({ "index": null, "count": count, "merged": true });
     m["run"]["finished"] = json!(manifest::now_rfc3339());

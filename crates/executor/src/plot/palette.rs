@@ -136,9 +136,9 @@ pub fn legend_attractor_counts<'a>(
 /// The categories of a stability chart's cells, in legend order, with their labels.
 const STABILITY_CATEGORIES: [(&str, &str, Rgb); 5] = [
     ("stable", "stable (rho <= 1)", [222, 235, 247]),
-    ("flip", "flip: a multiplier < -1", [239, 101, 72]),
-    ("fold", "fold: a multiplier > 1", [65, 171, 93]),
-    ("torus", "torus: a complex pair |mu| > 1", [158, 154, 200]),
+    ("flip", "flip: mu < -1", [239, 101, 72]),
+    ("fold", "fold: mu > 1", [65, 171, 93]),
+    ("torus", "torus: complex |mu| > 1", [158, 154, 200]),
     ("failed", "no multipliers", [150, 150, 150]),
 ];
 

@@ -97,32 +97,31 @@ pub fn chart(
     }
 }
 
-/// Draws the chart of the stability dataset `dir` into `dir/stability.png` and `.svg`; returns
-/// their paths.
-pub fn write_chart(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+/// Draws the chart of the stability dataset `dir` into `out/stability.png` and `.svg` (the
+/// formats `formats`, at `size`, default [`REGIME_MAP_SIZE`]); returns their paths.
+pub fn write_chart(
+    dir: &Path,
+    out: &Path,
+    formats: &[Format],
+    size: Option<(u32, u32)>,
+) -> anyhow::Result<Vec<PathBuf>> {
     let (param, cells) = read_cells(dir)?;
     let boundaries = read_boundaries(dir)?;
     let m = crate::dataset::read_manifest(dir).unwrap_or_default();
     let name = m["sweep"]["name"].as_str().unwrap_or("stability");
+    let mesh = m["resolved"]["stability"]["mesh"].as_str().unwrap_or("?");
     let param = param.unwrap_or_else(|| "parameter".into());
-    let fig = chart(
-        &format!(
-            "{name}: stability chart ({} mesh)",
-            m["resolved"]["stability"]["mesh"].as_str().unwrap_or("?")
-        ),
-        &param,
-        &cells,
-        &boundaries,
-    );
-    let mut out = Vec::new();
-    for format in [Format::Png, Format::Svg] {
-        let bytes = regime_map_figure(&fig, format, REGIME_MAP_SIZE)?;
-        let path = dir.join(format!("{CHART_STEM}.{}", format.extension()));
+    let fig = chart(&format!("{name}: stability chart ({mesh} mesh)"), &param, &cells, &boundaries);
+    std::fs::create_dir_all(out).map_err(|e| anyhow::anyhow!("creating {}: {e}", out.display()))?;
+    let mut written = Vec::new();
+    for &format in formats {
+        let bytes = regime_map_figure(&fig, format, size.unwrap_or(REGIME_MAP_SIZE))?;
+        let path = out.join(format!("{CHART_STEM}.{}", format.extension()));
         std::fs::write(&path, bytes)
             .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
-        out.push(path);
+        written.push(path);
     }
-    Ok(out)
+    Ok(written)
 }
 
 #[cfg(test)]
