@@ -1044,14 +1044,19 @@ impl Figure for RegimeMapFigure {
             .axis_style(INK.stroke_width(1))
             .draw()
             .map_err(de)?;
-        let mut rects = Vec::with_capacity(grid.len());
+        // One rectangle per run of equal colours along x (a fine grid's SVG stays small).
+        let mut rects = Vec::new();
         for j in (0..gy.len()).filter(|_| !self.cells.is_empty()) {
-            for i in 0..gx.len() {
-                let c = grid[j * gx.len() + i].map_or(NO_DATA, colour);
-                rects.push(Rectangle::new(
-                    [(ex[i], ey[j]), (ex[i + 1], ey[j + 1])],
-                    rgb(c).filled(),
-                ));
+            let at = |i: usize| grid[j * gx.len() + i].map_or(NO_DATA, colour);
+            let mut i0 = 0;
+            while i0 < gx.len() {
+                let c = at(i0);
+                let mut i1 = i0 + 1;
+                while i1 < gx.len() && at(i1) == c {
+                    i1 += 1;
+                }
+                rects.push(Rectangle::new([(ex[i0], ey[j]), (ex[i1], ey[j + 1])], rgb(c).filled()));
+                i0 = i1;
             }
         }
         chart.draw_series(rects).map_err(de)?;
