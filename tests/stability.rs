@@ -236,7 +236,7 @@ fn rows_do_not_depend_on_threads_shards_or_a_kill_and_resume() {
     assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGKILL) }, 0);
     let _ = child.wait();
     let at_kill = line_files(&killed);
-    assert!(at_kill >= 1 && at_kill < 8, "{at_kill} of 8 lines written when killed");
+    assert!((1..8).contains(&at_kill), "{at_kill} of 8 lines written when killed");
     let o = run(&["stability", file.to_str().unwrap(), "--out", killed.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "without --resume: {}", stderr(&o));
     assert!(stderr(&o).contains("--resume"));

@@ -37,7 +37,8 @@ pub fn boundary_curves(boundaries: &[BoundaryRow], reach: f64) -> Vec<MapLine> {
     values.sort_by(f64::total_cmp);
     values.dedup();
     // Open curves: (kind, points, index of the line of the last point).
-    let mut curves: Vec<(String, Vec<(f64, f64)>, usize)> = Vec::new();
+    type Open = (String, Vec<(f64, f64)>, usize);
+    let mut curves: Vec<Open> = Vec::new();
     for (j, &v) in values.iter().enumerate() {
         let here: Vec<&BoundaryRow> = boundaries.iter().filter(|b| b.value == v).collect();
         let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
