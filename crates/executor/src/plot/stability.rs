@@ -162,4 +162,26 @@ mod tests {
         // Too far apart: separate curves.
         assert_eq!(boundary_curves(&rows[..4], 0.01).len(), 4);
     }
+
+    /// A fine chart's SVG draws one rectangle per run of equal cells along ω, not one per cell
+    /// (the default chart's 43 821 cells were 3.8 MB of SVG).
+    #[test]
+    fn equal_cells_along_omega_are_one_rectangle() {
+        let cells: Vec<CellRow> = (0..2)
+            .flat_map(|j| {
+                (0..300).map(move |i| CellRow {
+                    omega: 1.0 + 0.01 * f64::from(i),
+                    value: f64::from(j),
+                    rho: Some(if (100..150).contains(&i) { 1.1 } else { 0.9 }),
+                    critical: (100..150).contains(&i).then(|| "flip".to_string()),
+                    ..Default::default()
+                })
+            })
+            .collect();
+        let fig = chart("t", "eps", &cells, &[]);
+        let svg =
+            String::from_utf8(regime_map_figure(&fig, Format::Svg, (800, 500)).unwrap()).unwrap();
+        let rects = svg.matches("<rect").count();
+        assert!(rects < 40, "{rects} rectangles for 2 lines of 3 runs");
+    }
 }
