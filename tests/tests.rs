@@ -17,4 +17,5 @@ mod regimes;
 mod reliability;
 mod response;
 mod slurm;
+mod stability;
 mod sweep;

@@ -10,7 +10,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::palette::{
     attractor_count_colour, class_colour, contact_colour, legend_attractor_counts, legend_classes,
-    legend_contacts, mark_colour, short_type,
+    legend_contacts, legend_stability, mark_colour, short_type, stability_colour,
 };
 use super::render::{de, render, Figure, Format, FAMILY};
 use super::PlotError;
@@ -196,6 +196,8 @@ pub enum MapColouring {
     Contact,
     /// The number of coexisting attractors of a multi-start job ([`attractor_count_colour`]).
     Attractors,
+    /// A stability chart's cells: `stable`, `flip`, `fold`, `torus` ([`stability_colour`]).
+    Stability,
 }
 
 /// Data of a regime map: a two-axis grid coloured by category.
@@ -978,6 +980,7 @@ impl Figure for RegimeMapFigure {
             MapColouring::Class => class_colour(c),
             MapColouring::Contact => contact_colour(c),
             MapColouring::Attractors => attractor_count_colour(c),
+            MapColouring::Stability => stability_colour(c),
         };
         let (heading, rows) = match self.colouring {
             MapColouring::Class => ("class", legend_classes(grid.iter().flatten().copied())),
@@ -985,6 +988,7 @@ impl Figure for RegimeMapFigure {
             MapColouring::Attractors => {
                 ("coexisting", legend_attractor_counts(grid.iter().flatten().copied()))
             }
+            MapColouring::Stability => ("cells", legend_stability(grid.iter().flatten().copied())),
         };
         let mut entries = Vec::new();
         if !rows.is_empty() {
@@ -1040,14 +1044,19 @@ impl Figure for RegimeMapFigure {
             .axis_style(INK.stroke_width(1))
             .draw()
             .map_err(de)?;
-        let mut rects = Vec::with_capacity(grid.len());
+        // One rectangle per run of equal colours along x (a fine grid's SVG stays small).
+        let mut rects = Vec::new();
         for j in (0..gy.len()).filter(|_| !self.cells.is_empty()) {
-            for i in 0..gx.len() {
-                let c = grid[j * gx.len() + i].map_or(NO_DATA, colour);
-                rects.push(Rectangle::new(
-                    [(ex[i], ey[j]), (ex[i + 1], ey[j + 1])],
-                    rgb(c).filled(),
-                ));
+            let at = |i: usize| grid[j * gx.len() + i].map_or(NO_DATA, colour);
+            let mut i0 = 0;
+            while i0 < gx.len() {
+                let c = at(i0);
+                let mut i1 = i0 + 1;
+                while i1 < gx.len() && at(i1) == c {
+                    i1 += 1;
+                }
+                rects.push(Rectangle::new([(ex[i0], ey[j]), (ex[i1], ey[j + 1])], rgb(c).filled()));
+                i0 = i1;
             }
         }
         chart.draw_series(rects).map_err(de)?;
