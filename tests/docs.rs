@@ -8,7 +8,7 @@
 //! them cheap: the scratch directory's `sweeps/` holds shrunk copies of the repository's sweep
 //! files (at most 4 values per range and 2 per list, 40 + 16 periods, one job per work unit; a
 //! continuation over at most 0.1 of ω_h, 30 points a branch, one level of switching, 2 backlash
-//! values), `tests/` is the repository's, and `basins` planes are at most 24 × 24 cells of 60 + 16
+//! values; a stability chart of at most 4 × 4 cells), `tests/` is the repository's, and `basins` planes are at most 24 × 24 cells of 60 + 16
 //! periods. A command's expected exit code is 0 unless its comment says `exit N`. Lines of other
 //! programs (`bash .ci/run`, `sbatch`, `python3`, …) are not run; a program the test does not
 //! know is a failure, so that no new command escapes it.
@@ -192,6 +192,7 @@ fn shrink(text: &str) -> String {
     use toml::Value;
     let mut doc: toml::Table = text.parse().expect("a shipped sweep file parses");
     let continuation = doc.contains_key("continuation");
+    let stability = doc.contains_key("stability");
     if let Some(Value::Table(grid)) = doc.get_mut("grid") {
         for (key, value) in grid.iter_mut() {
             if key != "direction" && key != "chain" {
@@ -229,6 +230,14 @@ fn shrink(text: &str) -> String {
             b.truncate(2);
         }
         doc.insert("continuation".into(), Value::Table(c));
+    } else if stability {
+        let mut c = table(&mut doc, "stability");
+        for key in ["omega", "values"] {
+            if let Some(axis) = c.get_mut(key) {
+                shrink_axis(axis);
+            }
+        }
+        doc.insert("stability".into(), Value::Table(c));
     } else {
         let mut a = table(&mut doc, "analysis");
         cap(&mut a, "transient_periods", 40, Some(40));
