@@ -253,3 +253,80 @@ fn bad_initial_states_and_seed_exit_2_naming_the_key() {
         assert!(!out.exists(), "{text}: nothing is written");
     }
 }
+
+/// Per job and attractor: (first k, last k, points); and per job its summary `transient_used`.
+type Sections = (BTreeMap<(u64, u32), (u64, u64, u64)>, BTreeMap<u64, u64>);
+
+fn read_sections(dir: &Path) -> Sections {
+    let py = format!(
+        "import pyarrow.dataset as ds, json\n\
+         p = ds.dataset('{0}/points').to_table(columns=['job_id', 'attractor', 'k']).to_pylist()\n\
+         s = ds.dataset('{0}/summary').to_table(columns=['job_id', 'transient_used']).to_pylist()\n\
+         print(json.dumps([p, s]))\n",
+        dir.display()
+    );
+    let o = std::process::Command::new("python3").args(["-c", &py]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let mut sections: BTreeMap<(u64, u32), (u64, u64, u64)> = BTreeMap::new();
+    for r in v[0].as_array().unwrap() {
+        let key = (r["job_id"].as_u64().unwrap(), r["attractor"].as_u64().unwrap() as u32);
+        let k = r["k"].as_u64().unwrap();
+        let e = sections.entry(key).or_insert((k, k, 0));
+        *e = (e.0.min(k), e.1.max(k), e.2 + 1);
+    }
+    let transient = v[1]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| (r["job_id"].as_u64().unwrap(), r["transient_used"].as_u64().unwrap()))
+        .collect();
+    (sections, transient)
+}
+
+fn manifest(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap()
+}
+
+/// The points of every attractor count `k` from that attractor's own start: attractor 0's
+/// window starts at the summary row's `transient_used`, a further start's after at least the
+/// job's 300 transient periods (its exponent run follows its first window: k from 300 + 64 + 64
+/// on), never at the exponent run's own 64 warm-up periods. And the manifest counts the jobs
+/// with coexisting attractors of the whole dataset after a merge and after a `--resume` of the
+/// merged dataset, not those of the last run's jobs (none after a resume).
+#[test]
+fn every_attractors_k_counts_from_its_start_and_merged_manifests_count_coexistence() {
+    let dir = scratch("attractors-k");
+    let file = window_sweep(&dir, "multi", 6);
+    let whole = dir.join("whole");
+    sweep_ok(&file, &whole, &[]);
+    let (sections, transient) = read_sections(&whole);
+    let mut further = 0;
+    for (&(job, a), &(first, last, n)) in &sections {
+        assert_eq!(last - first + 1, n, "job {job} attractor {a}: k not consecutive");
+        assert_eq!(n, 64, "job {job} attractor {a}: one point per recorded period");
+        if a == 0 {
+            assert_eq!(first, transient[&job], "job {job}: attractor 0's first k");
+        } else {
+            further += 1;
+            assert!(first >= 300 + 64 + 64, "job {job} attractor {a}: first k = {first}");
+        }
+    }
+    assert!(further >= 4, "{further} further attractors");
+    let coexisting = manifest(&whole)["attractors"]["jobs_with_coexisting_attractors"].clone();
+    assert!(coexisting.as_u64().unwrap() >= 4, "{coexisting}");
+
+    let sharded = dir.join("sharded");
+    for k in 0..2 {
+        sweep_ok(&file, &sharded, &["--shard", &format!("{k}/2")]);
+    }
+    let merged = dir.join("merged");
+    let o = run(&["merge", sharded.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = manifest(&merged);
+    assert_eq!(m["attractors"]["jobs_with_coexisting_attractors"], coexisting, "after merge");
+    sweep_ok(&file, &merged, &["--resume"]);
+    let m = manifest(&merged);
+    assert_eq!(m["attractors"]["jobs_with_coexisting_attractors"], coexisting, "after --resume");
+    assert_eq!(read_sections(&merged), (sections, transient));
+}

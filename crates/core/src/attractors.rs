@@ -400,7 +400,9 @@ impl<const N: usize> Catalog<N> {
         // attractor, which is all a further start needs.
         let quick = ResponseConfig { lyapunov: false, ..rest };
         let mut r = run_response_with(sys, plain, tangent, &x, &quick, ws);
+        // Counted from the start `x0`: the periods of the plain run come first.
         r.transient_used += done;
+        r.first_section += done;
         let plain_outcome = matches!(Kind::of(&r), Kind::Diverged | Kind::Failed);
         let cycle = if plain_outcome { None } else { self.refine(sys, plain, tangent, &r) };
         if !cfg.lyapunov || plain_outcome || self.identify_with(&r, cycle.as_deref()).is_some() {
@@ -415,7 +417,10 @@ impl<const N: usize> Catalog<N> {
             ..*cfg
         };
         let mut full = run_response_with(sys, plain, tangent, &on, &warm, ws);
-        full.transient_used += r.transient_used + cfg.record_periods;
+        // Its sections counted from `x0` too: `on` is that run's end.
+        let before = r.transient_used + cfg.record_periods;
+        full.transient_used += before;
+        full.first_section += before;
         full.stats += r.stats;
         // The refined cycle stays the orbit's when the exponent run found the same period.
         let cycle = cycle.filter(|_| Kind::of(&full) == Kind::of(&r));

@@ -123,6 +123,14 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<ExitCode> {
         }))
         .collect::<Vec<_>>());
     if m["attractors"].is_object() {
+        // The shards' starts add up; the coexisting attractors are the merged dataset's.
+        for key in ["extra_starts", "captured_early", "capture_periods"] {
+            let sum: u64 =
+                shards.values().filter_map(|(_, sm)| sm["attractors"][key].as_u64()).sum();
+            m["attractors"][key] = json!(sum);
+        }
+        m["attractors"]["jobs_with_coexisting_attractors"] =
+            json!(crate::multistart::coexisting_jobs(&args.out)?);
         let tracks = dataset::tracks::write_tracks(&args.out, "tracks")
             .context("writing the attractor tracks")?;
         m["attractors"]["tracks"] = json!(tracks);

@@ -9,14 +9,16 @@
 //! the job id and the start's index alone ([`seeded_start`]), so that threads, shards and
 //! resumes draw the same.
 
+use std::path::Path;
+
 use facegear_core::attractors::{seeded_start, Catalog, Fate, Kind};
 use facegear_core::model::{FaceGear, State, STATE_NAMES};
 use facegear_core::response::{Response, ResponseConfig};
 use facegear_core::Params;
 use facegear_planner::{Job, Plan};
 
-use crate::dataset::attractors::AttractorRow;
-use crate::dataset::PointsBatch;
+use crate::dataset::attractors::{read_attractors, AttractorRow};
+use crate::dataset::{DatasetError, PointsBatch};
 use crate::handover::handover;
 use crate::job::{job_class, push_section_points, Workspace};
 
@@ -90,17 +92,31 @@ impl StartStats {
         }
     }
 
-    /// The manifest's `attractors` entry (this run's jobs).
-    pub fn manifest_entry(&self, plan: &Plan) -> serde_json::Value {
-        serde_json::json!({
+    /// The manifest's `attractors` entry: the starts of this run's jobs, and the jobs of the
+    /// dataset in `dir` with coexisting attractors ([`coexisting_jobs`]).
+    pub fn manifest_entry(
+        &self,
+        plan: &Plan,
+        dir: &Path,
+    ) -> Result<serde_json::Value, DatasetError> {
+        Ok(serde_json::json!({
             "initial_states": plan.analysis.initial_states,
             "seed": plan.analysis.seed,
             "extra_starts": self.starts,
             "captured_early": self.captured,
             "capture_periods": self.capture_periods,
-            "jobs_with_coexisting_attractors": self.coexisting_jobs,
-        })
+            "jobs_with_coexisting_attractors": coexisting_jobs(dir)?,
+        }))
     }
+}
+
+/// The jobs of the dataset in `dir` with more than one attractor (read from its committed
+/// attractor parts, so a merged or resumed dataset counts all its jobs).
+pub fn coexisting_jobs(dir: &Path) -> Result<u64, DatasetError> {
+    let rows = read_attractors(dir)?;
+    let jobs: std::collections::BTreeSet<u64> =
+        rows.iter().filter(|r| r.attractor > 0).map(|r| r.job_id).collect();
+    Ok(jobs.len() as u64)
 }
 
 /// The attractors of one job whose usual start gave `usual`: one row per distinct attractor

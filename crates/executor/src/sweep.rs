@@ -221,7 +221,8 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     finished_manifest["bifurcations"]["pass"] =
         crate::bifurcation_pass::manifest_entry(&plan, pass.as_ref(), &merged_resume);
     if plan.analysis.initial_states > 1 {
-        finished_manifest["attractors"] = outcome.starts.manifest_entry(&plan);
+        finished_manifest["attractors"] =
+            outcome.starts.manifest_entry(&plan, &dir).context("reading back the attractors")?;
         let tracks = dataset::tracks::write_tracks(&dir, "tracks")
             .context("writing the attractor tracks")?;
         finished_manifest["attractors"]["tracks"] = serde_json::json!(tracks);
