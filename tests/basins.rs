@@ -235,9 +235,19 @@ fn killed_and_resumed(name: &str, signal: libc::c_int) {
     let status = child.wait().unwrap();
     let mut err = String::new();
     std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+    // After SIGINT, the command the message prints (as a sweep's does) resumes the run.
+    let mut printed: Option<Vec<String>> = None;
     if signal == libc::SIGINT {
         assert_eq!(status.code(), Some(130), "{err}");
-        assert!(err.contains("interrupted") && err.contains("--resume"), "{err}");
+        let line =
+            err.lines().find(|l| l.contains("interrupted")).unwrap_or_else(|| panic!("{err}"));
+        let (_, command) =
+            line.split_once("Resume with: facegear ").unwrap_or_else(|| panic!("{line}"));
+        let words: Vec<String> = command.split_whitespace().map(str::to_string).collect();
+        assert!(words.first().is_some_and(|w| w == "basins"), "{line}");
+        assert!(words.ends_with(&["--resume".to_string()]), "{line}");
+        assert!(command.contains(&format!("--out {}", out.display())), "{line}");
+        printed = Some(words);
         let m: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap())
                 .unwrap();
@@ -250,8 +260,11 @@ fn killed_and_resumed(name: &str, signal: libc::c_int) {
     let o = run(&args);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--resume"), "{}", stderr(&o));
-    let mut resume = args.clone();
+    let mut resume: Vec<&str> = args.clone();
     resume.push("--resume");
+    if let Some(words) = &printed {
+        resume = words.iter().map(String::as_str).collect();
+    }
     let o = run(&resume);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("already committed"), "{}", stderr(&o));
@@ -423,4 +436,47 @@ fn slurm_scripts_of_a_basins_run_run_and_merge_to_one_run() {
         assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", stderr(&o));
         assert!(stderr(&o).contains(want), "{bad:?}: {}", stderr(&o));
     }
+}
+
+/// `--resume` with another `--params` names `--params`, not the `--range` that the parameter
+/// set's static equilibrium moves (the default range is the start box around it), nor the
+/// `--backlash` that follows the set's b.
+#[test]
+fn basins_resume_with_other_params_names_params() {
+    let dir = scratch("basins-resume-params");
+    let out = dir.join("out");
+    let text = std::fs::read_to_string(crate::common::data("params/default.json")).unwrap();
+    let mut set: serde_json::Value = serde_json::from_str(&text).unwrap();
+    set["f1m"] = serde_json::json!(set["f1m"].as_f64().unwrap() * 1.5);
+    let heavier = dir.join("heavier.json");
+    std::fs::write(&heavier, set.to_string()).unwrap();
+    let mut b_set = serde_json::from_str::<serde_json::Value>(&text).unwrap();
+    b_set["b"] = serde_json::json!(b_set["b"].as_f64().unwrap() * 0.5);
+    let narrower = dir.join("narrower.json");
+    std::fs::write(&narrower, b_set.to_string()).unwrap();
+    let small = |extra: &[&str]| {
+        let mut a: Vec<String> =
+            ["basins"].iter().chain(SETTINGS.iter()).map(|s| s.to_string()).collect();
+        a.extend(["--grid", "4x4", "--format", "png", "--size", "200x150"].map(String::from));
+        a.extend(["--out".to_string(), out.to_str().unwrap().to_string()]);
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    let go = |a: &[String]| run(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let o = go(&small(&[]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    for set in [&heavier, &narrower] {
+        let o = go(&small(&["--resume", "--params", set.to_str().unwrap()]));
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(
+            stderr(&o).contains("--params (it was run with the built-in set) differs"),
+            "{}: {}",
+            set.display(),
+            stderr(&o)
+        );
+    }
+    // Both --params and --backlash changed: the parameter set is named first.
+    let o = go(&small(&["--resume", "--params", heavier.to_str().unwrap(), "--backlash", "1"]));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--params (it was run with the built-in set)"), "{}", stderr(&o));
 }

@@ -54,7 +54,9 @@ use crate::dataset::{self, DirLock};
 use crate::failure::{bad, bad_input};
 use crate::job::{job_class, response_config, Workspace};
 use crate::manifest::{self, params_json, solver_json, GIT_REVISION, VERSION};
-use crate::output::{check_output_location, resolve_shard, resolve_threads, shard_dir, Shard};
+use crate::output::{
+    check_output_location, resolve_shard, resolve_threads, resume_command, shard_dir, Shard,
+};
 use crate::plot::basins::{basin_figure, BasinAttractor, BasinFigure, BASIN_SIZE};
 use crate::plot::format_sig;
 use crate::response_cmd::{check_omega, load_params, run_settings, RunSettings};
@@ -288,17 +290,38 @@ fn check_resume(dir: &Path, setup: &Setup, resume: bool) -> anyhow::Result<()> {
     let old = dataset::read_manifest(dir).map_err(bad)?;
     let new = resolved_json(setup);
     let (o, n) = (&old["resolved"], &new);
+    // The flags in the order their values determine the others': the parameter set (its file
+    // and its values but b and the fit that follows b) gives the default backlash; the
+    // backlash, ω_h and the plane give the default range.
+    let set = |file: &Value, params: &Value| {
+        let mut p = params.clone();
+        if let Some(p) = p.as_object_mut() {
+            p.remove("b");
+            p.remove("poly_coeffs");
+        }
+        json!({ "file": file, "params": p })
+    };
+    let (old_set, new_set) =
+        (set(&old["params_file"], &o["params"]), set(&json!(setup.params_file), &n["params"]));
+    let params_was = match old["params_file"].as_str() {
+        Some(f) => json!(f),
+        None => json!("the built-in set"),
+    };
     let differs = [
-        ("--omega", &o["omega"], &n["omega"]),
-        ("--backlash", &o["backlash"], &n["backlash"]),
-        ("--plane", &o["plane"]["states"], &n["plane"]["states"]),
-        ("--grid", &o["plane"]["grid"], &n["plane"]["grid"]),
-        ("--range", &o["plane"]["range"], &n["plane"]["range"]),
-        ("--params", &o["params"], &n["params"]),
+        ("--params", &old_set, &new_set, &params_was),
+        ("--omega", &o["omega"], &n["omega"], &o["omega"]),
+        ("--backlash", &o["backlash"], &n["backlash"], &o["backlash"]),
+        ("--plane", &o["plane"]["states"], &n["plane"]["states"], &o["plane"]["states"]),
+        ("--grid", &o["plane"]["grid"], &n["plane"]["grid"], &o["plane"]["grid"]),
+        ("--range", &o["plane"]["range"], &n["plane"]["range"], &o["plane"]["range"]),
+        ("--params", &o["params"], &n["params"], &params_was),
     ]
     .into_iter()
-    .find(|(_, a, b)| a != b)
-    .map(|(flag, a, _)| format!("{flag} (it was run with {a})"))
+    .find(|(_, a, b, _)| a != b)
+    .map(|(flag, _, _, was)| match was {
+        Value::String(s) => format!("{flag} (it was run with {s})"),
+        v => format!("{flag} (it was run with {v})"),
+    })
     .unwrap_or_else(|| {
         "the solver or analysis flags (--solver, --transient, --record, ...)".to_string()
     });
@@ -380,15 +403,11 @@ pub fn run(args: &BasinsArgs) -> anyhow::Result<ExitCode> {
         let mut m = manifest_of(None);
         m["run"]["interrupted"] = json!(true);
         dataset::write_manifest(dir, &m)?;
-        let shard_flag = if shard.count > 1 {
-            format!(" --shard {}/{}", shard.index, shard.count)
-        } else {
-            String::new()
-        };
         eprintln!(
-            "facegear: interrupted; {} of {} chunk(s) committed. Resume with the same flags and --resume{shard_flag}",
+            "facegear: interrupted; {} of {} chunk(s) committed. Resume with: {}",
             done.len(),
-            chunks.len()
+            chunks.len(),
+            resume_command(&m, dir, shard.index, shard.count)
         );
         return Ok(ExitCode::from(interrupt.exit_code()));
     }

@@ -164,7 +164,9 @@ pub fn human_bytes(n: u64) -> String {
 
 /// The command that resumes shard `k` of `n` in `dir` (`OUT/shard-K-of-N`, made by
 /// `facegear sweep FILE --out OUT --shard K/N` or `facegear continue FILE --out OUT --shard K/N`,
-/// told apart by the manifest's `format`): the sweep or continuation file from its manifest.
+/// told apart by the manifest's `format`): the sweep or continuation file from its manifest; a
+/// basins run's own command line. The one resume hint of every command (interrupts, errors,
+/// `merge` of unfinished shards).
 pub fn resume_command(manifest: &serde_json::Value, dir: &Path, k: u32, n: u32) -> String {
     let quote = |s: &str| {
         if s.chars().all(|c| c.is_ascii_alphanumeric() || "/._-+=:,@".contains(c)) {
@@ -175,10 +177,12 @@ pub fn resume_command(manifest: &serde_json::Value, dir: &Path, k: u32, n: u32) 
     };
     if manifest["format"] == crate::dataset::BASINS_FORMAT {
         // A basins shard is resumed with its own command line.
+        // The program as `facegear`, like the other commands' hints.
         let mut words: Vec<String> = manifest["command"]
             .as_array()
-            .map(|a| a.iter().filter_map(|v| v.as_str()).map(quote).collect())
+            .map(|a| a.iter().skip(1).filter_map(|v| v.as_str()).map(quote).collect())
             .unwrap_or_default();
+        words.insert(0, "facegear".into());
         if words.iter().all(|w| w != "--resume") {
             words.push("--resume".into());
         }

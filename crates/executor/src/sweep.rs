@@ -5,6 +5,7 @@
 use std::collections::BTreeMap;
 use std::io::IsTerminal;
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::Path;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver};
@@ -134,15 +135,11 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     };
 
     let interrupt = Interrupt::install()?;
-    let resume = format!(
-        "facegear sweep {} --out {} --resume{}",
-        args.sweep_file.as_ref().map(|p| p.display().to_string()).unwrap_or_default(),
-        base.display(),
-        if shard.count > 1 {
-            format!(" --shard {}/{}", shard.index, shard.count)
-        } else {
-            String::new()
-        }
+    let resume = crate::output::resume_command(
+        &manifest::sweep_manifest(&plan, shard, threads, &started, None, None),
+        &dir,
+        shard.index,
+        shard.count,
     );
     let run = RunSpec {
         plan: &plan,
@@ -215,8 +212,8 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     finished_manifest["bifurcations"] =
         crate::bifurcations::manifest_entry(&dir, &outcome.locate, &plan);
     let merged_resume = format!(
-        "`facegear sweep {} --out MERGED --resume`",
-        args.sweep_file.as_ref().map(|p| p.display().to_string()).unwrap_or_default()
+        "`{}`",
+        crate::output::resume_command(&finished_manifest, Path::new("MERGED"), 0, 1)
     );
     finished_manifest["bifurcations"]["pass"] =
         crate::bifurcation_pass::manifest_entry(&plan, pass.as_ref(), &merged_resume);
