@@ -426,3 +426,69 @@ fn an_old_dataset_still_plots_reports_and_exports() {
     let head = std::fs::read_to_string(csv.join("summary.csv")).unwrap();
     assert!(head.lines().next().unwrap().ends_with(",backside_fraction"), "{}", &head[..200]);
 }
+
+/// The files in `dir` (none when it does not exist), sorted.
+fn files_in(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .map(|r| r.filter_map(|e| e.ok()?.file_name().to_str().map(str::to_string)).collect())
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
+/// `plot SWEEP --branches CONT --out X` checks `--branches` before writing anything: a
+/// directory that is no continuation, or a continuation none of whose backlash values the sweep
+/// holds, is exit 2 naming `--branches` with X left empty. A family at a backlash value the
+/// sweep does not hold gets no branches-over-sweep figure (it would be the branches alone under
+/// an "over the sweep" title), and the log says so.
+#[test]
+fn plot_checks_branches_before_writing_and_draws_only_the_sweeps_backlash_values() {
+    let dir = scratch("plot-branches-checks");
+    let sweep = dir.join("sweep");
+    sweep_ok(&data("small.toml"), &sweep, &[]);
+    let cont = dir.join("cont");
+    let o = run(&[
+        "continue",
+        data("continuation.toml").to_str().unwrap(),
+        "--out",
+        cont.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(data("continuation.toml")).unwrap();
+    let other_file = dir.join("other-b.toml");
+    std::fs::write(
+        &other_file,
+        text.replace("backlash = [2.893238129686217, 2.5]", "backlash = [2.5]"),
+    )
+    .unwrap();
+    let other = dir.join("other-b");
+    let o = run(&["continue", other_file.to_str().unwrap(), "--out", other.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    let plot = |branches: &Path, out: &Path| {
+        run(&[
+            "plot",
+            sweep.to_str().unwrap(),
+            "--branches",
+            branches.to_str().unwrap(),
+            "--format",
+            "svg",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    for (bad, want) in [(&sweep, "not a continuation dataset"), (&other, "no job at")] {
+        let out = dir.join(format!("out-{}", bad.file_name().unwrap().to_str().unwrap()));
+        let o = plot(bad, &out);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(stderr(&o).contains("--branches") && stderr(&o).contains(want), "{}", stderr(&o));
+        assert_eq!(files_in(&out), Vec::<String>::new(), "--branches {}", bad.display());
+    }
+    let out = dir.join("out");
+    let o = plot(&cont, &out);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let files = files_in(&out);
+    assert!(files.contains(&"branches-over-sweep-b2.8932.svg".to_string()), "{files:?}");
+    assert!(!files.iter().any(|f| f.starts_with("branches-over-sweep-b2.5000")), "{files:?}");
+    assert!(stderr(&o).contains("holds no job at b = 2.5"), "{}", stderr(&o));
+}

@@ -131,7 +131,7 @@ impl Figure {
 pub type Figures = Vec<(String, Figure)>;
 
 /// Renders `figures` as `out_dir/<stem>.<format>` in every format of `opts`.
-fn write_all(
+pub fn write_all(
     out_dir: &Path,
     figures: &[(String, Figure)],
     opts: &PlotOptions,
@@ -212,20 +212,24 @@ fn map_lines(fams: &[Family]) -> Vec<MapLine> {
         .collect()
 }
 
-/// `facegear plot SWEEP_DIR --branches CONT_DIR`: `branches-over-sweep[-b<b>].png/svg`, each
-/// family over the sweep's jobs at its backlash (up, down and independent as separate series).
-pub fn plot_overlay(
+/// `facegear plot SWEEP_DIR --branches CONT_DIR`: `branches-over-sweep[-b<b>]`, each family
+/// over the sweep's jobs at its backlash (up, down and independent as separate series), and
+/// the two-parameter curves over the regime maps; the figures, nothing written: exit 2 when
+/// CONT_DIR is no continuation dataset, does not store `state` (default `lam`), or has no
+/// family at a backlash value of the sweep and no two families to draw over its regime map. A
+/// family at a backlash value the sweep does not hold gets no figure (a log line says so).
+pub fn overlay_figures(
     sweep_dir: &Path,
     cont_dir: &Path,
-    opts: &PlotOptions,
-) -> anyhow::Result<Vec<PathBuf>> {
+    state: Option<&str>,
+) -> anyhow::Result<Figures> {
     if !is_continuation(cont_dir) {
         bad_input!(
             "--branches {}: not a continuation dataset (made by `facegear continue`)",
             cont_dir.display()
         );
     }
-    let state = opts.state.clone().unwrap_or_else(|| "lam".into());
+    let state = state.unwrap_or("lam").to_string();
     let fams = families(cont_dir, &state)?;
     let view = DatasetView::open(sweep_dir)?;
     let by_job = points_by_job(sweep_dir, &state)?;
@@ -234,8 +238,8 @@ pub fn plot_overlay(
     let s = &view.summary;
     let num = |c: &str, i: usize| s.num(c).and_then(|v| v[i]);
     let text = |c: &str, i: usize| s.text(c).and_then(|v| v[i].clone()).unwrap_or_default();
-    let out_dir = opts.out.clone().unwrap_or_else(|| sweep_dir.to_path_buf());
     let mut figures = Vec::new();
+    let mut missing = Vec::new();
     for f in &fams {
         let tol = 1e-9 * f.backlash.abs().max(1.0);
         let mut overlays: BTreeMap<String, SweepOverlay> = BTreeMap::new();
@@ -266,10 +270,8 @@ pub fn plot_overlay(
             }
         }
         if overlays.is_empty() {
-            eprintln!(
-                "facegear: the sweep has no jobs at b = {}: branches-over-sweep drawn without it",
-                f.backlash
-            );
+            missing.push(crate::plot::format_sig(f.backlash, 6));
+            continue;
         }
         // "up" first (the darker dots), then "down", then anything else.
         let mut list: Vec<SweepOverlay> = Vec::new();
@@ -301,7 +303,30 @@ pub fn plot_overlay(
     if fams.len() > 1 {
         figures.extend(curves_over_maps(&view, &fams, note.as_ref()));
     }
-    write_all(&out_dir, &figures, opts)
+    if !missing.is_empty() {
+        let holds = held_backlash(s);
+        if figures.is_empty() {
+            bad_input!(
+                "--branches {}: the sweep holds no job at the continuation's backlash value(s) b = {} (it holds b = {holds}), and there is no regime map to draw two families over",
+                cont_dir.display(),
+                missing.join(", ")
+            );
+        }
+        eprintln!(
+            "facegear: the sweep holds no job at b = {} (it holds b = {holds}): no branches-over-sweep figure for {}",
+            missing.join(", "),
+            if missing.len() == 1 { "that family" } else { "those families" }
+        );
+    }
+    Ok(figures)
+}
+
+/// The backlash values of a sweep's summary rows, in order, as text.
+fn held_backlash(s: &crate::plot::table::Table) -> String {
+    let mut values: Vec<f64> = s.num("backlash").unwrap_or(&[]).iter().flatten().copied().collect();
+    values.sort_by(f64::total_cmp);
+    values.dedup();
+    values.iter().map(|b| crate::plot::format_sig(*b, 6)).collect::<Vec<_>>().join(", ")
 }
 
 /// `two-parameter-over-map[-<direction>]`: the two-parameter curves of the families drawn over

@@ -46,11 +46,19 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<ExitCode> {
         }
         return Ok(ExitCode::SUCCESS);
     }
+    // `--branches` is checked (and its figures made) before any figure is written.
+    let overlay = match &args.branches {
+        Some(cont) => {
+            Some(crate::branch_plot::overlay_figures(&args.dir, cont, opts.state.as_deref())?)
+        }
+        None => None,
+    };
     for p in plot_dir_with(&args.dir, &opts)? {
         println!("wrote {}", p.display());
     }
-    if let Some(cont) = &args.branches {
-        for p in crate::branch_plot::plot_overlay(&args.dir, cont, &opts)? {
+    if let Some(figures) = overlay {
+        let out_dir = opts.out.clone().unwrap_or_else(|| args.dir.clone());
+        for p in crate::branch_plot::write_all(&out_dir, &figures, &opts)? {
             println!("wrote {}", p.display());
         }
     }
