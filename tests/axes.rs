@@ -32,12 +32,13 @@ fn a_chain_along_zeta_m_exports_its_axis_and_load_columns() {
         serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest["resolved"]["grid"]["chain"], "zeta_m");
     assert_eq!(manifest["resolved"]["grid"]["columns"][0], "zeta_m");
-    // Changes are located on ω_h only: neighbours along zeta_m (one ω_h) give no rows (they
-    // used to be rows "located on omega" at 1.22 with a zero-width bracket).
+    // Changes are located on ω_h and backlash only: neighbours along zeta_m (one ω_h) give no
+    // rows (they used to be rows "located on omega" at 1.22 with a zero-width bracket), and the
+    // command says so (exit 2: no table at all).
     let o = run(&["bifurcations", out.to_str().unwrap(), "--json"]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let rows: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
-    assert_eq!(rows, serde_json::json!([]), "bifurcation rows on a zeta_m chain");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("location along zeta_m is not supported"), "{}", stderr(&o));
+    assert!(!out.join("bifurcations").exists(), "bifurcation rows on a zeta_m chain");
 
     let csv = dir.join("csv");
     let o = run(&["export", out.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);

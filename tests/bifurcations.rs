@@ -105,7 +105,9 @@ fn locate_false_writes_no_table_and_leaves_the_rows_alone() {
     sweep_ok(&on, &a, &[]);
     sweep_ok(&off, &b, &[]);
     assert!(!b.join("bifurcations").exists());
-    assert!(bifurcations_json(&b).is_empty());
+    let o = run(&["bifurcations", b.to_str().unwrap(), "--json"]);
+    assert_eq!(o.status.code(), Some(2), "nothing was looked for: {}", stderr(&o));
+    assert!(stderr(&o).contains("locate = false"), "{}", stderr(&o));
     assert_eq!(
         crate::common::dataset_rows(&a),
         crate::common::dataset_rows(&b),

@@ -4,7 +4,7 @@
 use std::process::Stdio;
 
 use crate::common::{
-    data, dataset_rows, dataset_rows_without, facegear, run, scratch, stderr, sweep_ok,
+    data, dataset_rows, dataset_rows_without, facegear, run, scratch, stderr, stdout, sweep_ok,
 };
 
 #[test]
@@ -298,4 +298,117 @@ fn plots_are_written_for_1d_and_2d_grids() {
     }
     let o = run(&["plot", dir.join("nothing-here").to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
+}
+
+/// `facegear bifurcations DIR` says what a directory without a sweep's bifurcation table is and
+/// what to run, exit 2 (it used to print "(no bifurcations located)", exit 0): a continuation
+/// dataset, a basins run, a sweep with `locate = false`, a chain along `zeta_m` at one ω_h and
+/// one b (nothing located along it). A merged 2-D map whose pass has not run lists its chains'
+/// rows and says the pass is pending with the command that runs it; after that command, no note.
+#[test]
+fn bifurcations_says_what_a_dataset_without_a_complete_table_is() {
+    let dir = scratch("bifurcations-kinds");
+    let table = |d: &std::path::Path| run(&["bifurcations", d.to_str().unwrap()]);
+    let refused = |d: &std::path::Path, want: &str| {
+        let o = table(d);
+        assert_eq!(o.status.code(), Some(2), "{}: {}{}", d.display(), stdout(&o), stderr(&o));
+        assert!(stderr(&o).contains(want), "{}: {}", d.display(), stderr(&o));
+        assert!(stdout(&o).is_empty(), "{}", stdout(&o));
+    };
+    let cont = dir.join("cont");
+    let o = run(&[
+        "continue",
+        data("continuation.toml").to_str().unwrap(),
+        "--out",
+        cont.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    refused(&cont, "is a continuation dataset");
+    refused(&cont, "/branches/");
+
+    let basins = dir.join("basins");
+    let o = run(&[
+        "basins",
+        "--omega",
+        "1.26",
+        "--solver",
+        "rk8",
+        "--max-step",
+        "0.4",
+        "--transient",
+        "100",
+        "--record",
+        "16",
+        "--grid",
+        "2x2",
+        "--format",
+        "png",
+        "--out",
+        basins.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    refused(&basins, "is a basins run");
+
+    let off_file = dir.join("off.toml");
+    let text = std::fs::read_to_string(data("small.toml")).unwrap();
+    std::fs::write(
+        &off_file,
+        text.replace("record_periods = 24", "record_periods = 24\nlocate = false"),
+    )
+    .unwrap();
+    let off = dir.join("off");
+    sweep_ok(&off_file, &off, &[]);
+    refused(&off, "locate = false");
+
+    let zeta_file = dir.join("zeta.toml");
+    std::fs::write(
+        &zeta_file,
+        "name = \"zeta\"\n[grid]\nomega = [1.22]\nzeta_m = { start = 0.04, stop = 0.08, count = 3 }\n\
+         chain = \"zeta_m\"\ndirection = \"up\"\n[solver]\nmethod = \"rk4\"\nsteps_per_period = 64\n\
+         [analysis]\ntransient_periods = 40\nrecord_periods = 16\nlyapunov = false\n",
+    )
+    .unwrap();
+    let zeta = dir.join("zeta");
+    sweep_ok(&zeta_file, &zeta, &[]);
+    refused(&zeta, "location along zeta_m is not supported");
+
+    let sharded = dir.join("sharded");
+    for k in 0..2 {
+        sweep_ok(&data("small.toml"), &sharded, &["--shard", &format!("{k}/2")]);
+    }
+    let shard = table(&sharded.join("shard-0-of-2"));
+    assert!(shard.status.success(), "{}", stderr(&shard));
+    assert!(
+        stdout(&shard).contains("note: partial: 24 of 48 jobs (shard 0 of 2)"),
+        "{}",
+        stdout(&shard)
+    );
+    assert!(
+        stdout(&shard).contains("note: pass pending") && stdout(&shard).contains("facegear merge"),
+        "{}",
+        stdout(&shard)
+    );
+    let merged = dir.join("merged");
+    let o = run(&["merge", sharded.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = table(&merged);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    let note = text
+        .lines()
+        .find(|l| l.starts_with("note: pass pending"))
+        .unwrap_or_else(|| panic!("{text}"));
+    assert!(!text.contains("partial"), "{text}");
+    let (_, command) = note.split_once("run `facegear ").unwrap_or_else(|| panic!("{note}"));
+    let words: Vec<&str> = command.trim_end_matches('`').split_whitespace().collect();
+    assert_eq!(words[..2], ["sweep", data("small.toml").to_str().unwrap()], "{note}");
+    let o = run(&words);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = table(&merged);
+    assert!(o.status.success() && !stdout(&o).contains("note:"), "{}", stdout(&o));
+    // The JSON rows are the same; the notes go to stderr.
+    let o = run(&["bifurcations", sharded.join("shard-1-of-2").to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(serde_json::from_str::<serde_json::Value>(&stdout(&o)).unwrap().is_array());
+    assert!(stderr(&o).contains("note: pass pending"), "{}", stderr(&o));
 }

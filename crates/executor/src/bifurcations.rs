@@ -443,19 +443,110 @@ pub(crate) fn manifest_entry(dir: &Path, stats: &LocateStats, plan: &Plan) -> se
     })
 }
 
-/// `facegear bifurcations DIR [--json]`.
+/// `facegear bifurcations DIR [--json]`: the table, and what it leaves out (a pass not run
+/// yet, a partial dataset, axes that are not located) after it (on stderr with `--json`). Exit
+/// 2, saying what the directory is and what to run, where there is no table at all.
 pub fn run(args: &BifurcationsArgs) -> anyhow::Result<ExitCode> {
     if !args.dir.join(crate::dataset::FINGERPRINT_FILE).exists() {
         crate::failure::bad_input!("{} is not a facegear dataset", args.dir.display());
     }
+    let notes = table_notes(&args.dir)?;
     let rows = read_bifurcations(&args.dir).map_err(bad)?;
     if args.json {
         let list: Vec<serde_json::Value> = rows.iter().map(row_json).collect();
         println!("{}", serde_json::to_string_pretty(&serde_json::Value::from(list))?);
+        for n in &notes {
+            eprintln!("facegear: note: {n}");
+        }
         return Ok(ExitCode::SUCCESS);
     }
     println!("{}", table_text(&rows));
+    for n in &notes {
+        println!("note: {n}");
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// What the bifurcation table of the dataset in `dir` leaves out, from its manifest; exit 2
+/// (naming what the directory is and what to run) where it has no table: a continuation or
+/// basins dataset, a sweep with `locate = false`, a grid with nothing located along it.
+fn table_notes(dir: &Path) -> anyhow::Result<Vec<String>> {
+    use crate::failure::bad_input;
+    let shown = dir.display();
+    let m = crate::dataset::read_manifest(dir).unwrap_or(serde_json::Value::Null);
+    if m["format"] == crate::dataset::CONTINUATION_FORMAT {
+        bad_input!(
+            "{shown} is a continuation dataset (`facegear continue`), not a sweep dataset: its special points (folds, period doublings, Neimark-Sacker and grazing points) are the labelled rows of {shown}/branches/; `facegear report {shown}` lists them and `facegear plot {shown}` marks them"
+        );
+    }
+    if m["format"] == crate::dataset::BASINS_FORMAT {
+        bad_input!(
+            "{shown} is a basins run of one operating point (`facegear basins`), not a sweep dataset: nothing is located there; its attractors are in {shown}/attractors.parquet (`facegear report {shown}`)"
+        );
+    }
+    let locate =
+        m["resolved"]["analysis"]["locate"].as_bool().or(m["bifurcations"]["locate"].as_bool());
+    if locate == Some(false) {
+        bad_input!(
+            "{shown}: no bifurcation was looked for (the sweep file has `[analysis] locate = false`): set `locate = true` and run the sweep into a new --out"
+        );
+    }
+    let grid = &m["resolved"]["grid"];
+    let count = |v: &serde_json::Value| v.as_array().map_or(0, Vec::len);
+    // Changes are located along ω_h and backlash (a chain's own pairs and the pass over grid
+    // neighbours), never along a parameter axis.
+    let unlocated: Vec<&str> = grid["axes"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter(|a| count(&a["values"]) >= 2)
+        .filter_map(|a| a["key"].as_str())
+        .collect();
+    let located = grid.is_object() && (count(&grid["omega"]) >= 2 || count(&grid["backlash"]) >= 2);
+    if grid.is_object() && !located {
+        let what = if unlocated.is_empty() {
+            "the grid has one omega and one backlash value, so there is no neighbour to locate a change between".to_string()
+        } else {
+            format!(
+                "location along {0} is not supported (changes are located along omega and backlash, and this grid has one value of each); the summary rows' class, period and contact columns show the changes along {0}",
+                unlocated.join(" and ")
+            )
+        };
+        bad_input!("{shown} has no bifurcation table: {what}");
+    }
+    let mut notes = Vec::new();
+    if !unlocated.is_empty() {
+        notes.push(format!(
+            "changes along {0} are not located (location along {0} is not supported): the rows are changes along omega and backlash only",
+            unlocated.join(" and ")
+        ));
+    }
+    let shard = (m["shard"]["index"].as_u64(), m["shard"]["count"].as_u64());
+    let unmerged_shard = matches!(shard, (Some(_), Some(n)) if n > 1);
+    let rows = crate::dataset::summary_counts(dir).map(|c| c.rows).unwrap_or(0);
+    if let Some(partial) = crate::view::partial_note(&m, rows as usize, "jobs") {
+        let (k, n) = (shard.0.unwrap_or(0) as u32, shard.1.unwrap_or(1) as u32);
+        let resume = if m["run"]["finished"].is_null() {
+            format!("; resume with: {}", crate::output::resume_command(&m, dir, k, n))
+        } else {
+            String::new()
+        };
+        notes.push(format!("{partial}: the table holds the committed jobs' changes only{resume}"));
+    }
+    if m["bifurcations"]["pass"]["state"] == "pending" {
+        let run = crate::output::resume_command(&m, Path::new("MERGED"), 0, 1);
+        notes.push(if unmerged_shard {
+            format!(
+                "pass pending: the changes between neighbouring chains and independent jobs are located on the merged dataset: `facegear merge` the shards, then run `{run}`"
+            )
+        } else {
+            format!(
+                "pass pending: the changes between neighbouring chains and independent jobs are not located yet: run `{}`",
+                crate::output::resume_command(&m, dir, 0, 1)
+            )
+        });
+    }
+    Ok(notes)
 }
 
 fn row_json(r: &BifurcationRow) -> serde_json::Value {

@@ -66,6 +66,7 @@ pub fn sweep_manifest(
                 "transient_periods": plan.analysis.transient_periods, "record_periods": plan.analysis.record_periods,
                 "samples_per_period": plan.analysis.samples_per_period, "max_period": plan.analysis.max_period,
                 "lyapunov": plan.analysis.lyapunov,
+                "locate": plan.analysis.locate, "locate_tol": plan.analysis.locate_tol,
                 "max_transient_periods": plan.analysis.max_transient_periods,
                 "lyapunov_method": {
                     "floquet_max_period": ResponseConfig::default().floquet_max_period,
