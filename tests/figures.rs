@@ -492,3 +492,111 @@ fn plot_checks_branches_before_writing_and_draws_only_the_sweeps_backlash_values
     assert!(!files.iter().any(|f| f.starts_with("branches-over-sweep-b2.5000")), "{files:?}");
     assert!(stderr(&o).contains("holds no job at b = 2.5"), "{}", stderr(&o));
 }
+
+/// The data rows of a CSV file (its lines but the header).
+fn csv_rows(path: &Path) -> usize {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    text.lines().count().saturating_sub(1)
+}
+
+/// Each dataset kind reports and exports what it holds: a basins run's report has its
+/// attractors and its figure (it said "0 of ? jobs committed / No figures"), its export the
+/// cells and the attractors; a continuation exports its branches and two-parameter curves; a
+/// sweep exports its bifurcation and attractor tables beside the summary and the points (export
+/// refused the first two kinds, "not a facegear dataset", and never wrote the side tables).
+#[test]
+fn every_dataset_kind_reports_and_exports_what_it_holds() {
+    let dir = scratch("kinds-report-export");
+    let basins = |name: &str, format: &str| {
+        let out = dir.join(name);
+        let o = run(&[
+            "basins",
+            "--omega",
+            "1.26",
+            "--solver",
+            "rk8",
+            "--max-step",
+            "0.4",
+            "--transient",
+            "150",
+            "--record",
+            "32",
+            "--grid",
+            "8x8",
+            "--format",
+            format,
+            "--size",
+            "300x200",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        out
+    };
+    let b_svg = basins("basins-svg", "svg");
+    let o = run(&["report", b_svg.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let html = std::fs::read_to_string(b_svg.join("report.html")).unwrap();
+    for want in ["Attractors (", "basin_fraction", "<figure id=\"basins\"><svg", "64 cells", "rk8"]
+    {
+        assert!(html.contains(want), "basins report lacks {want:?}");
+    }
+    assert!(!html.contains("jobs committed") && !html.contains("No figures"), "a sweep's page");
+    let b_png = basins("basins-png", "png");
+    let o = run(&["report", b_png.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let html = std::fs::read_to_string(b_png.join("report.html")).unwrap();
+    assert!(html.contains("src=\"data:image/png;base64,iVBORw0KGgo"), "no inlined PNG");
+    let csv = dir.join("csv-basins");
+    let o = run(&["export", b_svg.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(csv_rows(&csv.join("basins.csv")), 64);
+    assert!(csv_rows(&csv.join("attractors.csv")) >= 1);
+
+    let cont = dir.join("cont");
+    let o = run(&[
+        "continue",
+        data("continuation.toml").to_str().unwrap(),
+        "--out",
+        cont.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = dir.join("csv-cont");
+    let o = run(&["export", cont.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cont.join("manifest.json")).unwrap())
+            .unwrap();
+    let points = m["counts"]["rows"].as_u64().unwrap_or_else(|| panic!("{}", m["counts"]));
+    assert_eq!(csv_rows(&csv.join("branches.csv")) as u64, points);
+    let header = std::fs::read_to_string(csv.join("branches.csv")).unwrap();
+    assert!(header.lines().next().unwrap().contains("label"), "{}", header.lines().next().unwrap());
+    assert!(csv_rows(&csv.join("two_parameter.csv")) >= 2);
+
+    let file = dir.join("multi.toml");
+    let text = std::fs::read_to_string(data("small.toml")).unwrap();
+    std::fs::write(
+        &file,
+        text.replace("record_periods = 24", "record_periods = 24\ninitial_states = 3"),
+    )
+    .unwrap();
+    let sweep = dir.join("sweep");
+    sweep_ok(&file, &sweep, &[]);
+    let csv = dir.join("csv-sweep");
+    let o = run(&["export", sweep.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(csv_rows(&csv.join("summary.csv")), 48);
+    assert_eq!(
+        csv_rows(&csv.join("points.csv")),
+        48 * 24 + {
+            // The further attractors' points are in the points table too.
+            let o = run(&["bifurcations", sweep.to_str().unwrap(), "--json"]);
+            assert!(o.status.success(), "{}", stderr(&o));
+            let rows: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+            assert_eq!(csv_rows(&csv.join("bifurcations.csv")), rows.as_array().unwrap().len());
+            assert!(!rows.as_array().unwrap().is_empty(), "the small sweep has located changes");
+            24 * (csv_rows(&csv.join("attractors.csv")) - 48)
+        }
+    );
+    assert!(csv_rows(&csv.join("attractor_tracks.csv")) >= 1);
+}

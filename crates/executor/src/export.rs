@@ -1,10 +1,14 @@
-//! `facegear export DIR --csv OUT`: the committed summary and points tables of a dataset as
-//! CSV files (`OUT/summary.csv`, `OUT/points.csv`), for MATLAB and spreadsheet users.
+//! `facegear export DIR --csv OUT`: every table a dataset holds as a CSV file in OUT, for
+//! MATLAB and spreadsheet users. A sweep: `summary.csv`, `points.csv`, and, when the dataset has
+//! them, `bifurcations.csv`, `attractors.csv` and `attractor_tracks.csv`; a continuation:
+//! `branches.csv` (every family) and `two_parameter.csv`; a basins run: `basins.csv` and
+//! `attractors.csv`.
 //!
-//! Every column of the Parquet parts is written, in schema order, with a header row; a null is
+//! Every column of the Parquet files is written, in schema order, with a header row; a null is
 //! an empty field, numbers use Rust's shortest round-trip form, strings are quoted when they
-//! hold a comma, a quote or a line break. Only committed parts are exported (a points part
-//! counts when its summary part exists), in part-name order.
+//! hold a comma, a quote or a line break. Only committed parts are exported (a points or side
+//! part counts when its summary part exists; the parts of the pass over grid neighbours when
+//! they exist), in part-name order.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -19,33 +23,91 @@ use arrow_schema::DataType;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
 use crate::cli::ExportArgs;
-use crate::dataset::{POINTS_DIR, SUMMARY_DIR};
+use crate::dataset::attractors::ATTRACTORS_DIR;
+use crate::dataset::bifurcations::{BIFURCATIONS_DIR, PASS_PREFIX};
+use crate::dataset::{self, POINTS_DIR, SUMMARY_DIR};
 use crate::failure::bad_input;
+
+/// One CSV file to write: its name in OUT and the Parquet files whose rows it holds.
+type Export = (&'static str, Vec<PathBuf>);
 
 /// Runs the command.
 pub fn run(args: &ExportArgs) -> anyhow::Result<ExitCode> {
-    let summary_dir = args.dir.join(SUMMARY_DIR);
+    let tables = tables_of(&args.dir)?;
+    std::fs::create_dir_all(&args.csv)
+        .with_context(|| format!("creating {}", args.csv.display()))?;
+    for (name, files) in &tables {
+        let out = args.csv.join(name);
+        let rows = write_csv(files, &out)?;
+        eprintln!("facegear: exported {rows} rows to {}", out.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The tables of the dataset in `dir`, by kind (exit 2 when it is none, or a basins run that
+/// has not finished: its tables are written at the end).
+fn tables_of(dir: &Path) -> anyhow::Result<Vec<Export>> {
+    let manifest = dataset::read_manifest(dir).ok();
+    let format = manifest.as_ref().and_then(|m| m["format"].as_str()).unwrap_or("");
+    if crate::branch_plot::is_continuation(dir) {
+        let families: Vec<PathBuf> = dataset::branches::family_files(dir)?.into_values().collect();
+        let mut out = vec![("branches.csv", families)];
+        let curves = dir.join(dataset::curves::CURVES_FILE);
+        if curves.is_file() {
+            out.push(("two_parameter.csv", vec![curves]));
+        }
+        return Ok(out);
+    }
+    if format == dataset::BASINS_FORMAT {
+        use dataset::basins::{ATTRACTORS_FILE, BASINS_FILE};
+        if !dir.join(BASINS_FILE).is_file() {
+            let m = manifest.unwrap_or_default();
+            let (k, n) = (m["shard"]["index"].as_u64(), m["shard"]["count"].as_u64());
+            let (k, n) = (k.unwrap_or(0) as u32, n.unwrap_or(1) as u32);
+            let next = if n > 1 {
+                "`facegear merge` the shards and export the merged run".to_string()
+            } else {
+                format!("resume it with `{}`", crate::output::resume_command(&m, dir, k, n))
+            };
+            bad_input!(
+                "{}: the basins run has not written {BASINS_FILE} yet (its tables are written when every chunk is done): {next}",
+                dir.display()
+            );
+        }
+        return Ok(vec![
+            ("basins.csv", vec![dir.join(BASINS_FILE)]),
+            ("attractors.csv", vec![dir.join(ATTRACTORS_FILE)]),
+        ]);
+    }
+    let summary_dir = dir.join(SUMMARY_DIR);
     if !summary_dir.is_dir() {
-        bad_input!("{}: not a facegear dataset (no {SUMMARY_DIR}/ directory)", args.dir.display());
+        bad_input!("{}: not a facegear dataset (no {SUMMARY_DIR}/ directory)", dir.display());
     }
     let summary = parts(&summary_dir)?;
     let names: Vec<_> =
         summary.iter().filter_map(|p| p.file_name().map(|n| n.to_owned())).collect();
-    let points: Vec<PathBuf> = parts(&args.dir.join(POINTS_DIR))
-        .unwrap_or_default()
-        .into_iter()
-        .filter(|p| p.file_name().is_some_and(|n| names.iter().any(|m| m == n)))
-        .collect();
-    std::fs::create_dir_all(&args.csv)
-        .with_context(|| format!("creating {}", args.csv.display()))?;
-    let rows_s = write_csv(&summary, &args.csv.join("summary.csv"))?;
-    let rows_p = write_csv(&points, &args.csv.join("points.csv"))?;
-    eprintln!(
-        "facegear: exported {rows_s} summary rows to {} and {rows_p} points rows to {}",
-        args.csv.join("summary.csv").display(),
-        args.csv.join("points.csv").display()
-    );
-    Ok(ExitCode::SUCCESS)
+    let committed = |sub: &str, also: &dyn Fn(&str) -> bool| -> Vec<PathBuf> {
+        parts(&dir.join(sub))
+            .unwrap_or_default()
+            .into_iter()
+            .filter(|p| {
+                p.file_name()
+                    .is_some_and(|n| names.iter().any(|m| m == n) || n.to_str().is_some_and(also))
+            })
+            .collect()
+    };
+    let points = committed(POINTS_DIR, &|_| false);
+    let mut out = vec![("summary.csv", summary), ("points.csv", points)];
+    let sides = [
+        ("bifurcations.csv", committed(BIFURCATIONS_DIR, &|n| n.starts_with(PASS_PREFIX))),
+        ("attractors.csv", committed(ATTRACTORS_DIR, &|_| false)),
+    ];
+    out.extend(sides.into_iter().filter(|(_, files)| !files.is_empty()));
+    let tracks = dir.join(dataset::tracks::TRACKS_FILE);
+    if tracks.is_file() {
+        out.push(("attractor_tracks.csv", vec![tracks]));
+    }
+    Ok(out)
 }
 
 /// The committed-looking Parquet parts of a table directory (temp files start with `.`),

@@ -2,7 +2,8 @@
 //! figures inlined as SVG) with what a user checks after an overnight run — the sweep's
 //! settings, class / contact / status counts, the figures, the located bifurcations when the
 //! dataset has a `bifurcations/` table, and every failed, diverged or unsettled row with its
-//! message. A continuation dataset's page is [`crate::continuation_report`]'s.
+//! message. A continuation dataset's page is [`crate::continuation_report`]'s; a basins run's
+//! ([`write_basins_report`]) has its attractors, its figure and its settings.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -28,8 +29,12 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<ExitCode> {
             dataset::FINGERPRINT_FILE
         );
     }
+    let basins =
+        dataset::read_manifest(&args.dir).is_ok_and(|m| m["format"] == dataset::BASINS_FORMAT);
     let path = if crate::branch_plot::is_continuation(&args.dir) {
         crate::continuation_report::write_report(&args.dir)?
+    } else if basins {
+        write_basins_report(&args.dir)?
     } else {
         write_report(&args.dir)?
     };
@@ -215,4 +220,123 @@ pub fn write_report(dir: &Path) -> anyhow::Result<PathBuf> {
 
     let r = &m["resolved"];
     finish_report(h, m, &[&r["solver"], &r["analysis"], &r["grid"], &m["plan"]], "Sweep file", dir)
+}
+
+/// Writes `dir/report.html` of a basins run (`facegear basins`): the attractors with their
+/// basin fractions, the figure the run drew (`basins.svg` inlined, else `basins.png` as a data
+/// URI), the plane and the settings; a run that has not finished says so and how to go on.
+pub fn write_basins_report(dir: &Path) -> anyhow::Result<PathBuf> {
+    use crate::dataset::basins::{ATTRACTORS_FILE, BASINS_FILE, CELLS_DIR};
+    let m = dataset::read_manifest(dir).unwrap_or(serde_json::Value::Null);
+    let r = &m["resolved"];
+    let name = format!(
+        "basins at omega_h = {}, b = {}",
+        json_text(&r["omega"]),
+        json_text(&r["backlash"])
+    );
+    let mut h = String::new();
+    let _ = write!(
+        h,
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{} — facegear report</title><style>{STYLE}</style></head><body>\n",
+        esc(&name)
+    );
+    let _ = writeln!(h, "<h1>{} — facegear report</h1>", esc(&name));
+    let plane = &r["plane"];
+    let _ = writeln!(
+        h,
+        "<p>{} cells of the plane {} × {} ({} × {}); started {}, finished {}; engine {} ({}).</p>",
+        json_text(&plane["cells"]),
+        esc(&json_text(&plane["states"][0])),
+        esc(&json_text(&plane["states"][1])),
+        json_text(&plane["grid"][0]),
+        json_text(&plane["grid"][1]),
+        esc(&json_text(&m["run"]["started"])),
+        esc(&json_text(&m["run"]["finished"])),
+        esc(&json_text(&m["engine"]["version"])),
+        esc(&json_text(&m["engine"]["git_revision"])),
+    );
+    if !dir.join(BASINS_FILE).is_file() {
+        let chunks = std::fs::read_dir(dir.join(CELLS_DIR))
+            .map(|d| {
+                d.filter_map(|e| e.ok())
+                    .filter(|e| e.file_name().to_str().is_some_and(|n| n.ends_with(".parquet")))
+                    .count()
+            })
+            .unwrap_or(0);
+        let (k, n) = (m["shard"]["index"].as_u64(), m["shard"]["count"].as_u64());
+        let (k, n) = (k.unwrap_or(0) as u32, n.unwrap_or(1) as u32);
+        let next = if n > 1 {
+            format!("shard {k} of {n}: `facegear merge` the shards for the whole plane")
+        } else {
+            format!("resume with: {}", crate::output::resume_command(&m, dir, k, n))
+        };
+        let _ = writeln!(
+            h,
+            "<p class=\"partial\">partial: {chunks} chunk(s) of cells committed, no {BASINS_FILE} yet; {}</p>",
+            esc(&next)
+        );
+    }
+    if dir.join(ATTRACTORS_FILE).is_file() {
+        let t = table::read_parts(dir, "", &[ATTRACTORS_FILE.to_string()], None)?;
+        let _ = writeln!(h, "<h2>Attractors ({})</h2>", t.rows);
+        let cols: Vec<&str> = t.names.iter().map(String::as_str).collect();
+        rows_table(&mut h, &t, &cols, &(0..t.rows).collect::<Vec<_>>());
+    }
+    h.push_str("<h2>Figure</h2>\n");
+    let (svg, png) = (dir.join("basins.svg"), dir.join("basins.png"));
+    if svg.is_file() {
+        let bytes = std::fs::read(&svg).with_context(|| format!("reading {}", svg.display()))?;
+        let _ = writeln!(
+            h,
+            "<figure id=\"basins\">{}<figcaption>{}</figcaption></figure>",
+            inline_svg(bytes),
+            esc(&name)
+        );
+    } else if png.is_file() {
+        let bytes = std::fs::read(&png).with_context(|| format!("reading {}", png.display()))?;
+        let _ = writeln!(
+            h,
+            "<figure id=\"basins\"><img alt=\"basins\" style=\"max-width:100%\" src=\"data:image/png;base64,{}\"><figcaption>{}</figcaption></figure>",
+            base64(&bytes),
+            esc(&name)
+        );
+    } else {
+        h.push_str("<p>No figure: the run has not drawn basins.svg or basins.png yet.</p>\n");
+    }
+    if let Some(words) = m["command"].as_array() {
+        let words: Vec<&str> = words.iter().filter_map(|w| w.as_str()).collect();
+        let _ = writeln!(h, "<h2>Command</h2>\n<pre>{}</pre>", esc(&words.join(" ")));
+    }
+    let tables = [&r["plane"], &r["solver"], &r["analysis"], &r["matching"], &r["phases"]];
+    finish_report(h, &m, &tables, "Command", dir)
+}
+
+/// Standard base64 (RFC 4648, with padding), for an image inlined as a data URI.
+fn base64(bytes: &[u8]) -> String {
+    const ABC: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
+    for chunk in bytes.chunks(3) {
+        let b = [chunk[0], chunk.get(1).copied().unwrap_or(0), chunk.get(2).copied().unwrap_or(0)];
+        let n = (u32::from(b[0]) << 16) | (u32::from(b[1]) << 8) | u32::from(b[2]);
+        for (i, shift) in [18, 12, 6, 0].into_iter().enumerate() {
+            if i <= chunk.len() {
+                out.push(char::from(ABC[(n >> shift) as usize & 63]));
+            } else {
+                out.push('=');
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn base64_is_rfc_4648() {
+        for (plain, coded) in
+            [("", ""), ("f", "Zg=="), ("fo", "Zm8="), ("foo", "Zm9v"), ("foobar", "Zm9vYmFy")]
+        {
+            assert_eq!(super::base64(plain.as_bytes()), coded, "{plain:?}");
+        }
+    }
 }
