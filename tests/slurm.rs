@@ -686,3 +686,98 @@ fn a_slurm_job_array_with_a_requeued_task_merges_to_the_local_rows() {
     eprintln!("slurm test: done in {:.1} s", t0.elapsed().as_secs_f64());
     drop(cluster);
 }
+
+/// Runs the array script `script` for tasks 0..n, then its merge script, with bash here (the
+/// scripts are plain bash; Slurm only sets `SLURM_ARRAY_TASK_ID`).
+fn run_scripts_locally(script: &Path, n: u32) {
+    for k in 0..n {
+        let o = Command::new("bash")
+            .arg(script)
+            .env("SLURM_ARRAY_TASK_ID", k.to_string())
+            .env_remove("SLURM_ARRAY_TASK_COUNT")
+            .output()
+            .unwrap();
+        ok(&o, &format!("task {k} of {}", script.display()));
+    }
+    let merge = script.with_extension("merge.sbatch");
+    ok(&Command::new("bash").arg(&merge).output().unwrap(), "the merge script");
+}
+
+/// `facegear slurm` of a continuation file (it said "unknown key `continuation`"): the array
+/// runs `continue FILE --shard K/N --resume`, one family per backlash value, and the merge job
+/// joins them into the local run's branches; more shards than families is exit 2. A 2-D sweep's
+/// merge job also runs the pass over neighbouring chains on the merged dataset (it was left
+/// pending: the merged table lacked the changes between the shards' chains).
+#[test]
+fn slurm_scripts_run_continuations_and_the_merge_job_locates_between_chains() {
+    let dir = scratch("slurm-cont-pass");
+    let cont = crate::common::data("continuation.toml");
+    let out = dir.join("cont-out");
+    let script = dir.join("cont.sbatch");
+    let args = |shards: &str| {
+        run(&[
+            "slurm",
+            cont.to_str().unwrap(),
+            "--shards",
+            shards,
+            "--out",
+            out.to_str().unwrap(),
+            "--script",
+            script.to_str().unwrap(),
+        ])
+    };
+    let o = args("3");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--shards 3") && stderr(&o).contains("2 families"),
+        "{}",
+        stderr(&o)
+    );
+    ok(&args("2"), "facegear slurm CONT");
+    let text = std::fs::read_to_string(&script).unwrap();
+    assert!(text.contains(&format!(" continue {} --out ", cont.display())), "{text}");
+    run_scripts_locally(&script, 2);
+    let local = dir.join("cont-local");
+    ok(&run(&["continue", cont.to_str().unwrap(), "--out", local.to_str().unwrap()]), "continue");
+    let merged = out.join("merged");
+    assert_eq!(manifest(&merged)["counts"]["families"], 2);
+    assert_eq!(
+        crate::common::table_rows(&merged.join("branches"), &[]),
+        crate::common::table_rows(&local.join("branches"), &[]),
+        "the merged branches are the local run's"
+    );
+
+    let small = crate::common::data("small.toml");
+    let out = dir.join("map-out");
+    let script = dir.join("map.sbatch");
+    ok(
+        &run(&[
+            "slurm",
+            small.to_str().unwrap(),
+            "--shards",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+            "--script",
+            script.to_str().unwrap(),
+        ]),
+        "facegear slurm SWEEP",
+    );
+    let merge = std::fs::read_to_string(script.with_extension("merge.sbatch")).unwrap();
+    assert!(
+        merge.contains(&format!(
+            " sweep {} --out {}/merged --resume",
+            small.display(),
+            out.display()
+        )),
+        "{merge}"
+    );
+    run_scripts_locally(&script, 2);
+    let merged = out.join("merged");
+    let m = manifest(&merged);
+    assert_eq!(m["bifurcations"]["pass"]["state"], "complete", "{}", m["bifurcations"]);
+    let local = dir.join("map-local");
+    crate::common::sweep_ok(&small, &local, &[]);
+    let table = |d: &Path| stdout(&run(&["bifurcations", d.to_str().unwrap(), "--json"]));
+    assert_eq!(table(&merged), table(&local), "the merged table is the local run's");
+}

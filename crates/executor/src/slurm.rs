@@ -46,6 +46,10 @@ pub struct ScriptSpec {
     pub logs: PathBuf,
     /// The merged dataset (`out/merged`).
     pub merged: PathBuf,
+    /// What the merge job runs on the merged dataset after the merge (the facegear arguments
+    /// before `--out MERGED`; empty: nothing): a 2-D sweep's pass over neighbouring chains,
+    /// which needs the whole grid (`sweep FILE`, then `--out MERGED --resume`).
+    pub after_merge: Vec<String>,
     /// N, the number of array tasks.
     pub shards: u32,
     /// `--cpus-per-task` (the sweep takes its thread count from `SLURM_CPUS_PER_TASK`).
@@ -62,16 +66,25 @@ pub struct ScriptSpec {
     pub submit_script: PathBuf,
 }
 
-/// What the array runs: a name, the command before `--out`, and the default output directory.
+/// What the array runs: a name, the command before `--out`, the default output directory, and
+/// what the merge job runs after the merge ([`ScriptSpec::after_merge`]).
 struct Target {
     name: String,
     command: Vec<String>,
     out: Option<PathBuf>,
+    after_merge: Vec<String>,
 }
 
-/// A sweep file: its plan must have at least `shards` pieces.
+/// A sweep file, or a continuation file (one with a `[continuation]` table): its plan must have
+/// at least `shards` pieces.
 fn sweep_target(file: &Path, shards: u32, cwd: &Path) -> anyhow::Result<Target> {
-    let plan = plan_from_file(file)?;
+    let plan = match plan_from_file(file) {
+        Ok(plan) => plan,
+        Err(e) if e.to_string().contains("`continuation`") => {
+            return continuation_target(file, shards, cwd)
+        }
+        Err(e) => return Err(e.into()),
+    };
     if shards == 0 {
         bad_input!("--shards must be at least 1, got 0");
     }
@@ -88,10 +101,32 @@ fn sweep_target(file: &Path, shards: u32, cwd: &Path) -> anyhow::Result<Target> 
         );
     }
     let file = absolute(cwd, &file.canonicalize().unwrap_or_else(|_| file.to_path_buf()));
+    let command = vec!["sweep".to_string(), file.to_string_lossy().into_owned()];
+    let after_merge =
+        if crate::bifurcation_pass::has_pass(&plan) { command.clone() } else { Vec::new() };
+    Ok(Target { name: plan.name.clone(), command, out: Some(plan.output.dir.clone()), after_merge })
+}
+
+/// A continuation file: shard K runs the backlash values with index % N == K, so there must be
+/// at least `shards` of them.
+fn continuation_target(file: &Path, shards: u32, cwd: &Path) -> anyhow::Result<Target> {
+    let plan = facegear_planner::continuation_from_file(file)?;
+    if shards == 0 {
+        bad_input!("--shards must be at least 1, got 0");
+    }
+    let families = plan.continuation.backlash.len();
+    if shards as usize > families {
+        bad_input!(
+            "--shards {shards}: the continuation has only {families} famil{} (one per continuation.backlash value, each run whole by one shard), so some shards would be empty; use --shards {families} or fewer",
+            if families == 1 { "y" } else { "ies" }
+        );
+    }
+    let file = absolute(cwd, &file.canonicalize().unwrap_or_else(|_| file.to_path_buf()));
     Ok(Target {
         name: plan.name.clone(),
-        command: vec!["sweep".into(), file.to_string_lossy().into_owned()],
+        command: vec!["continue".into(), file.to_string_lossy().into_owned()],
         out: Some(plan.output.dir.clone()),
+        after_merge: Vec::new(),
     })
 }
 
@@ -131,7 +166,7 @@ fn basins_target(words: &[String], shards: u32, out: &Path, cwd: &Path) -> anyho
         Err(e) => bad_input!("-- basins: {}", e.to_string().lines().next().unwrap_or_default()),
     };
     crate::basins::check_shards(&args, shards)?;
-    Ok(Target { name: "basins".into(), command, out: None })
+    Ok(Target { name: "basins".into(), command, out: None, after_merge: Vec::new() })
 }
 
 /// Runs `facegear slurm`.
@@ -193,6 +228,7 @@ pub fn run(args: &SlurmArgs) -> anyhow::Result<ExitCode> {
         sweep_name: target.name,
         binary,
         command: target.command,
+        after_merge: target.after_merge,
         merged: out.join("merged"),
         out,
         logs,
@@ -224,7 +260,15 @@ pub fn run(args: &SlurmArgs) -> anyhow::Result<ExitCode> {
         spec.cpus_per_task,
         spec.time
     );
-    println!("wrote {} (merge, after all tasks succeed)", spec.merge_script.display());
+    println!(
+        "wrote {} (merge, after all tasks succeed{})",
+        spec.merge_script.display(),
+        if spec.after_merge.is_empty() {
+            ""
+        } else {
+            "; then it locates the changes between neighbouring chains on the merged dataset"
+        }
+    );
     println!("wrote {} (submits both)", spec.submit_script.display());
     println!(
         "shards write {}/shard-K-of-{}/, logs go to {}, the merged dataset to {}",
@@ -304,10 +348,11 @@ fn sbatch_common(spec: &ScriptSpec, lines: &mut Vec<String>) {
     lines.push("#SBATCH --open-mode=append".into());
 }
 
-/// What the scripts run, for their comments: `sweep "NAME"` or `basins`.
+/// What the scripts run, for their comments: `sweep "NAME"`, `continue "NAME"` or `basins`.
 fn what(spec: &ScriptSpec) -> String {
     match spec.command.first().map(String::as_str) {
         Some("sweep") | None => format!("sweep {:?}", spec.sweep_name),
+        Some("continue") => format!("continue {:?}", spec.sweep_name),
         Some(other) => other.to_string(),
     }
 }
@@ -362,7 +407,8 @@ pub fn array_script(spec: &ScriptSpec) -> String {
     l.join("\n") + "\n"
 }
 
-/// The merge job: all N shards into `OUT/merged` (refuses missing or incomplete shards).
+/// The merge job: all N shards into `OUT/merged` (refuses missing or incomplete shards), then
+/// [`ScriptSpec::after_merge`] on it (with the array tasks' CPUs: it runs trial jobs).
 pub fn merge_script(spec: &ScriptSpec) -> String {
     let name = safe_name(&spec.sweep_name);
     let mut l = vec![
@@ -378,13 +424,28 @@ pub fn merge_script(spec: &ScriptSpec) -> String {
         ),
         format!("#SBATCH --job-name=facegear-{name}-merge"),
         "#SBATCH --ntasks=1".into(),
-        "#SBATCH --cpus-per-task=1".into(),
+        format!(
+            "#SBATCH --cpus-per-task={}",
+            if spec.after_merge.is_empty() { 1 } else { spec.cpus_per_task }
+        ),
     ];
     sbatch_common(spec, &mut l);
     l.push(format!("#SBATCH --output={}/%x-%j.out", spec.logs.display()));
     l.push(format!("#SBATCH --error={}/%x-%j.err", spec.logs.display()));
     l.push("set -eu".into());
-    l.push(format!("exec {} merge {} --out {}", q(&spec.binary), q(&spec.out), q(&spec.merged)));
+    let merge = format!("{} merge {} --out {}", q(&spec.binary), q(&spec.out), q(&spec.merged));
+    if spec.after_merge.is_empty() {
+        l.push(format!("exec {merge}"));
+    } else {
+        l.push(merge);
+        l.push("# The changes between neighbouring chains need the whole grid: located on the merged dataset.".into());
+        l.push(format!(
+            "exec {} {} --out {} --resume",
+            q(&spec.binary),
+            spec.after_merge.iter().map(|w| sh_quote(w)).collect::<Vec<_>>().join(" "),
+            q(&spec.merged)
+        ));
+    }
     l.join("\n") + "\n"
 }
 
@@ -430,6 +491,7 @@ mod tests {
             out: "/scratch/out".into(),
             logs: "/scratch/out/logs".into(),
             merged: "/scratch/out/merged".into(),
+            after_merge: Vec::new(),
             shards: 3,
             cpus_per_task: 4,
             time: "02:00:00".into(),
