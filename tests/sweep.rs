@@ -412,3 +412,55 @@ fn bifurcations_says_what_a_dataset_without_a_complete_table_is() {
     assert!(serde_json::from_str::<serde_json::Value>(&stdout(&o)).unwrap().is_array());
     assert!(stderr(&o).contains("note: pass pending"), "{}", stderr(&o));
 }
+
+/// Bytes of every file below `dir`.
+fn bytes_below(dir: &std::path::Path) -> u64 {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .map(|p| if p.is_dir() { bytes_below(&p) } else { p.metadata().unwrap().len() })
+        .sum()
+}
+
+/// `sweep --dry-run` names the directory the sweep would write (`--out`, a shard's own below it;
+/// it printed the file's `[output] dir`), writes nothing there, and its size estimate is within
+/// 2× of what the sweep writes (it was 5.1 MB for the small sweep's 0.25 MB); with
+/// `initial_states` the points rows of further attractors are counted as a range.
+#[test]
+fn dry_run_names_the_output_and_estimates_its_size() {
+    let dir = scratch("dry-run-size");
+    let out = dir.join("out");
+    let dry = |file: &std::path::Path, extra: &[&str]| {
+        let mut args =
+            vec!["sweep", file.to_str().unwrap(), "--dry-run", "--out", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let o = run(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(!out.exists(), "a dry run wrote {}", out.display());
+        stdout(&o)
+    };
+    let mb = |text: &str| -> f64 {
+        let line = text.lines().find(|l| l.starts_with("output size: about ")).unwrap();
+        line["output size: about ".len()..].split(' ').next().unwrap().parse().unwrap()
+    };
+    let text = dry(&data("small.toml"), &[]);
+    assert!(text.contains(&format!("MB in {}", out.display())), "{text}");
+    let shard = dry(&data("small.toml"), &["--shard", "1/2"]);
+    assert!(shard.contains(&format!("MB in {}", out.join("shard-1-of-2").display())), "{shard}");
+    assert!(shard.contains("points rows: 576"), "{shard}");
+    sweep_ok(&data("small.toml"), &out, &[]);
+    let written = bytes_below(&out) as f64 / 1e6;
+    let estimate = mb(&text);
+    assert!(estimate < 2.0 * written && written < 2.0 * estimate, "{estimate} MB for {written} MB");
+
+    let multi = dir.join("multi.toml");
+    let small = std::fs::read_to_string(data("small.toml")).unwrap();
+    std::fs::write(
+        &multi,
+        small.replace("record_periods = 24", "record_periods = 24\ninitial_states = 3"),
+    )
+    .unwrap();
+    let _ = std::fs::remove_dir_all(&out);
+    let text = dry(&multi, &[]);
+    assert!(text.contains("points rows: 1152 of the usual starts, up to 3456"), "{text}");
+}

@@ -121,7 +121,7 @@ pub(crate) fn check_output_location(dir: &Path) -> anyhow::Result<()> {
 
 /// Refuses a plan whose estimated output would not fit the free disk (before any work).
 pub(crate) fn check_disk(plan: &Plan, shard: Shard, dir: &Path) -> anyhow::Result<()> {
-    let need = plan.estimate().output_bytes_estimate / shard.count as u64;
+    let need = plan.estimate().output_bytes_max / shard.count as u64;
     let probe = nearest_existing_ancestor(dir);
     if let Some(free) = free_bytes(&probe) {
         if need > free {

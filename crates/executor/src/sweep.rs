@@ -45,11 +45,11 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     }
     let shard = resolve_shard(args.shard.as_deref())?;
     let units = plan.shard(shard.index, shard.count)?;
-    if args.dry_run {
-        return dry_run(&plan, shard, units.len() as u64, threads);
-    }
     let base = args.out.clone().unwrap_or_else(|| plan.output.dir.clone());
     let dir = shard_dir(&base, shard);
+    if args.dry_run {
+        return dry_run(&plan, shard, units.len() as u64, threads, &dir);
+    }
     check_output_location(&dir)?;
     check_disk(&plan, shard, &dir)?;
     if !args.resume && dir.join(dataset::FINGERPRINT_FILE).exists() {
@@ -418,7 +418,13 @@ fn write_loop(
 
 /// `sweep --dry-run`: the plan in numbers and a time estimate from one or two calibration jobs
 /// (the grid's first and last), on stdout; writes nothing.
-fn dry_run(plan: &Plan, shard: Shard, units: u64, threads: usize) -> anyhow::Result<ExitCode> {
+fn dry_run(
+    plan: &Plan,
+    shard: Shard,
+    units: u64,
+    threads: usize,
+    dir: &Path,
+) -> anyhow::Result<ExitCode> {
     let est = plan.estimate();
     let mut axes = vec![
         format!("omega: {} values", plan.grid.omegas.len()),
@@ -441,12 +447,28 @@ fn dry_run(plan: &Plan, shard: Shard, units: u64, threads: usize) -> anyhow::Res
     println!("units: {} (this shard {}/{}: {units})", est.units, shard.index, shard.count);
     println!("warm-up runs: {}", est.warmup_runs);
     println!("periods integrated: {}", est.periods_total);
-    println!("points rows: {}", est.points_rows);
-    println!(
-        "output size: about {:.1} MB in {}",
-        est.output_bytes_estimate as f64 / 1e6,
-        plan.output.dir.display()
-    );
+    let n = shard.count as u64;
+    if est.points_rows_max > est.points_rows {
+        println!(
+            "points rows: {} of the usual starts, up to {} with every one of the {} starts per job its own attractor",
+            est.points_rows / n,
+            est.points_rows_max / n,
+            plan.analysis.initial_states
+        );
+        println!(
+            "output size: about {:.2} MB, up to {:.2} MB, in {}",
+            est.output_bytes_estimate as f64 / n as f64 / 1e6,
+            est.output_bytes_max as f64 / n as f64 / 1e6,
+            dir.display()
+        );
+    } else {
+        println!("points rows: {}", est.points_rows / n);
+        println!(
+            "output size: about {:.2} MB in {}",
+            est.output_bytes_estimate as f64 / n as f64 / 1e6,
+            dir.display()
+        );
+    }
     // Calibration: the first and the last job, from the static equilibrium.
     let cfg = response_config(&plan.analysis, false);
     let mut ws = Workspace::new(&plan.solver);

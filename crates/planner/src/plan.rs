@@ -400,20 +400,28 @@ pub struct Estimate {
     pub warmup_runs: u64,
     /// Forcing periods integrated in all, transients and warm-ups included.
     pub periods_total: u64,
-    /// Rows of `points/` (jobs × record_periods).
+    /// Rows of `points/` of the jobs' usual starts (jobs × record_periods).
     pub points_rows: u64,
-    /// Conservative bytes on disk for the whole output directory.
+    /// At most rows of `points/`: with `initial_states = N` a job's further attractors add
+    /// their points, up to N attractors per job.
+    pub points_rows_max: u64,
+    /// Bytes on disk for the whole output directory with [`Estimate::points_rows`].
     pub output_bytes_estimate: u64,
+    /// Bytes on disk with [`Estimate::points_rows_max`] (the disk check's bound).
+    pub output_bytes_max: u64,
 }
 
 /// Bytes of the fixed points columns (job_id, omega, backlash, k, direction) per row, raw.
 const POINT_FIXED_BYTES: u64 = 32;
-/// Raw bytes per summary row (numbers, class/contact/status strings, message).
-const SUMMARY_ROW_BYTES: u64 = 256;
-/// Per work unit: Parquet footers and metadata of its files.
-const PER_UNIT_BYTES: u64 = 64 * 1024;
-/// Manifest, plots and slack.
-const FIXED_BYTES: u64 = 4 * 1024 * 1024;
+/// Bytes per job of the summary row (numbers, class/contact/status strings, message) and of
+/// its final state.
+const SUMMARY_ROW_BYTES: u64 = 360;
+/// Per committed part: the Parquet footers and metadata of its summary, points and side files.
+const PER_PART_BYTES: u64 = 32 * 1024;
+/// Work units per committed part at most (`facegear sweep --commit-units`' default).
+const UNITS_PER_PART: u64 = 64;
+/// Manifest, fingerprint and slack.
+const FIXED_BYTES: u64 = 64 * 1024;
 
 impl Plan {
     /// The job with id `id`, or `None` past [`Plan::job_count`].
@@ -475,9 +483,9 @@ impl Plan {
         JobIndex { grid: &self.grid, settings: &self.layout }
     }
 
-    /// Sizes: jobs, units, periods integrated, points rows and bytes on disk. Bytes assume
-    /// compressed Parquet at about 60 % of raw, plus a 25 % margin (so 75 % of raw), per-unit
-    /// file overhead and 4 MiB fixed.
+    /// Sizes: jobs, units, periods integrated, points rows and bytes on disk. Bytes: the points
+    /// at their raw size (compressed Parquet of doubles is about that), the summary rows and
+    /// final states, each committed part's file overhead, 64 KiB fixed.
     pub fn estimate(&self) -> Estimate {
         let per_run =
             u64::from(self.analysis.transient_periods) + u64::from(self.analysis.record_periods);
@@ -486,15 +494,22 @@ impl Plan {
         let units = index.unit_count();
         let warmup_runs = index.warmup_runs();
         let points_rows = jobs * u64::from(self.analysis.record_periods);
-        let raw = points_rows * (POINT_FIXED_BYTES + 8 * self.output.states.len() as u64)
-            + jobs * SUMMARY_ROW_BYTES;
+        let points_rows_max = points_rows * u64::from(self.analysis.initial_states.max(1));
+        // Section states are doubles that barely compress; the fixed columns compress well:
+        // about the raw size in all (the small test sweep: 1152 rows of 12 states, 139 kB).
+        let row = POINT_FIXED_BYTES + 8 * self.output.states.len() as u64;
+        let rest = jobs * SUMMARY_ROW_BYTES
+            + (units.div_ceil(UNITS_PER_PART) + 1) * PER_PART_BYTES
+            + FIXED_BYTES;
         Estimate {
             jobs,
             units,
             warmup_runs,
             periods_total: (jobs + warmup_runs) * per_run,
             points_rows,
-            output_bytes_estimate: raw / 4 * 3 + units * PER_UNIT_BYTES + FIXED_BYTES,
+            points_rows_max,
+            output_bytes_estimate: points_rows * row + rest,
+            output_bytes_max: points_rows_max * row + rest,
         }
     }
 
