@@ -303,22 +303,35 @@ pub fn overlay_figures(
     if fams.len() > 1 {
         figures.extend(curves_over_maps(&view, &fams, note.as_ref()));
     }
-    if !missing.is_empty() {
-        let holds = held_backlash(s);
-        if figures.is_empty() {
-            bad_input!(
-                "--branches {}: the sweep holds no job at the continuation's backlash value(s) b = {} (it holds b = {holds}), and there is no regime map to draw two families over",
-                cont_dir.display(),
-                missing.join(", ")
-            );
-        }
-        eprintln!(
-            "facegear: the sweep holds no job at b = {} (it holds b = {holds}): no branches-over-sweep figure for {}",
-            missing.join(", "),
-            if missing.len() == 1 { "that family" } else { "those families" }
+    missing_families(cont_dir, s, &missing, figures.is_empty())?;
+    Ok(figures)
+}
+
+/// Logs the families at backlash values `missing` that the sweep `s` does not hold; exit 2
+/// when no figure is left (`nothing`).
+fn missing_families(
+    cont_dir: &Path,
+    s: &crate::plot::table::Table,
+    missing: &[String],
+    nothing: bool,
+) -> anyhow::Result<()> {
+    if missing.is_empty() {
+        return Ok(());
+    }
+    let holds = held_backlash(s);
+    if nothing {
+        bad_input!(
+            "--branches {}: the sweep holds no job at the continuation's backlash value(s) b = {} (it holds b = {holds}), and there is no regime map to draw two families over",
+            cont_dir.display(),
+            missing.join(", ")
         );
     }
-    Ok(figures)
+    eprintln!(
+        "facegear: the sweep holds no job at b = {} (it holds b = {holds}): no branches-over-sweep figure for {}",
+        missing.join(", "),
+        if missing.len() == 1 { "that family" } else { "those families" }
+    );
+    Ok(())
 }
 
 /// The backlash values of a sweep's summary rows, in order, as text.
