@@ -77,6 +77,13 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     }
 
     let started = manifest::now_rfc3339();
+    // A merged dataset resumed (its pass over grid neighbours) stays a merge of its shards.
+    let merged: Vec<(&str, serde_json::Value)> = match dataset::read_manifest(&dir) {
+        Ok(m) if args.resume && !m["merged_from"].is_null() => {
+            vec![("merged_from", m["merged_from"].clone()), ("shard", m["shard"].clone())]
+        }
+        _ => Vec::new(),
+    };
     let spec = DatasetSpec {
         fingerprint: plan.fingerprint.clone(),
         state_names: plan.output.state_names.iter().map(|s| s.to_string()).collect(),
@@ -211,6 +218,9 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         manifest::sweep_manifest(&plan, shard, threads, &started, Some(&finished), Some(&counts));
     finished_manifest["bifurcations"] =
         crate::bifurcations::manifest_entry(&dir, &outcome.locate, &plan);
+    for (key, value) in &merged {
+        finished_manifest[*key] = value.clone();
+    }
     let merged_resume = format!(
         "`{}`",
         crate::output::resume_command(&finished_manifest, Path::new("MERGED"), 0, 1)
