@@ -1412,3 +1412,177 @@ fn an_old_dataset_still_plots_reports_and_exports() {
     let head = std::fs::read_to_string(csv.join("summary.csv")).unwrap();
     assert!(head.lines().next().unwrap().ends_with(",backside_fraction"), "{}", &head[..200]);
 }
+
+/// The files in `dir` (none when it does not exist), sorted.
+fn files_in(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .map(|r| r.filter_map(|e| e.ok()?.file_name().to_str().map(str::to_string)).collect())
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
+/// `plot SWEEP --branches CONT --out X` checks `--branches` before writing anything: a
+/// directory that is no continuation, or a continuation none of whose backlash values the sweep
+/// holds, is exit 2 naming `--branches` with X left empty. A family at a backlash value the
+/// sweep does not hold gets no branches-over-sweep figure (it would be the branches alone under
+/// an "over the sweep" title), and the log says so.
+#[test]
+fn plot_checks_branches_before_writing_and_draws_only_the_sweeps_backlash_values() {
+    let dir = scratch("plot-branches-checks");
+    let sweep = dir.join("sweep");
+    sweep_ok(&data("small.toml"), &sweep, &[]);
+    let cont = dir.join("cont");
+    let o = run(&[
+        "continue",
+        data("continuation.toml").to_str().unwrap(),
+        "--out",
+        cont.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(data("continuation.toml")).unwrap();
+    let other_file = dir.join("other-b.toml");
+    std::fs::write(
+        &other_file,
+        text.replace("backlash = [2.893238129686217, 2.5]", "backlash = [2.5]"),
+    )
+    .unwrap();
+    let other = dir.join("other-b");
+    let o = run(&["continue", other_file.to_str().unwrap(), "--out", other.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    let plot = |branches: &Path, out: &Path| {
+        run(&[
+            "plot",
+            sweep.to_str().unwrap(),
+            "--branches",
+            branches.to_str().unwrap(),
+            "--format",
+            "svg",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    for (bad, want) in [(&sweep, "not a continuation dataset"), (&other, "no job at")] {
+        let out = dir.join(format!("out-{}", bad.file_name().unwrap().to_str().unwrap()));
+        let o = plot(bad, &out);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(stderr(&o).contains("--branches") && stderr(&o).contains(want), "{}", stderr(&o));
+        assert_eq!(files_in(&out), Vec::<String>::new(), "--branches {}", bad.display());
+    }
+    let out = dir.join("out");
+    let o = plot(&cont, &out);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let files = files_in(&out);
+    assert!(files.contains(&"branches-over-sweep-b2.8932.svg".to_string()), "{files:?}");
+    assert!(!files.iter().any(|f| f.starts_with("branches-over-sweep-b2.5000")), "{files:?}");
+    assert!(stderr(&o).contains("holds no job at b = 2.5"), "{}", stderr(&o));
+}
+
+/// The data rows of a CSV file (its lines but the header).
+fn csv_rows(path: &Path) -> usize {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    text.lines().count().saturating_sub(1)
+}
+
+/// Each dataset kind reports and exports what it holds: a basins run's report has its
+/// attractors and its figure (it said "0 of ? jobs committed / No figures"), its export the
+/// cells and the attractors; a continuation exports its branches and two-parameter curves; a
+/// sweep exports its bifurcation and attractor tables beside the summary and the points (export
+/// refused the first two kinds, "not a facegear dataset", and never wrote the side tables).
+#[test]
+fn every_dataset_kind_reports_and_exports_what_it_holds() {
+    let dir = scratch("kinds-report-export");
+    let basins = |name: &str, format: &str| {
+        let out = dir.join(name);
+        let o = run(&[
+            "basins",
+            "--omega",
+            "1.26",
+            "--solver",
+            "rk8",
+            "--max-step",
+            "0.4",
+            "--transient",
+            "150",
+            "--record",
+            "32",
+            "--grid",
+            "8x8",
+            "--format",
+            format,
+            "--size",
+            "300x200",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        out
+    };
+    let b_svg = basins("basins-svg", "svg");
+    let o = run(&["report", b_svg.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let html = std::fs::read_to_string(b_svg.join("report.html")).unwrap();
+    for want in ["Attractors (", "basin_fraction", "<figure id=\"basins\"><svg", "64 cells", "rk8"]
+    {
+        assert!(html.contains(want), "basins report lacks {want:?}");
+    }
+    assert!(!html.contains("jobs committed") && !html.contains("No figures"), "a sweep's page");
+    let b_png = basins("basins-png", "png");
+    let o = run(&["report", b_png.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let html = std::fs::read_to_string(b_png.join("report.html")).unwrap();
+    assert!(html.contains("src=\"data:image/png;base64,iVBORw0KGgo"), "no inlined PNG");
+    let csv = dir.join("csv-basins");
+    let o = run(&["export", b_svg.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(csv_rows(&csv.join("basins.csv")), 64);
+    assert!(csv_rows(&csv.join("attractors.csv")) >= 1);
+
+    let cont = dir.join("cont");
+    let o = run(&[
+        "continue",
+        data("continuation.toml").to_str().unwrap(),
+        "--out",
+        cont.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = dir.join("csv-cont");
+    let o = run(&["export", cont.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cont.join("manifest.json")).unwrap())
+            .unwrap();
+    let points = m["counts"]["rows"].as_u64().unwrap_or_else(|| panic!("{}", m["counts"]));
+    assert_eq!(csv_rows(&csv.join("branches.csv")) as u64, points);
+    let header = std::fs::read_to_string(csv.join("branches.csv")).unwrap();
+    assert!(header.lines().next().unwrap().contains("label"), "{}", header.lines().next().unwrap());
+    assert!(csv_rows(&csv.join("two_parameter.csv")) >= 2);
+
+    let file = dir.join("multi.toml");
+    let text = std::fs::read_to_string(data("small.toml")).unwrap();
+    std::fs::write(
+        &file,
+        text.replace("record_periods = 24", "record_periods = 24\ninitial_states = 3"),
+    )
+    .unwrap();
+    let sweep = dir.join("sweep");
+    sweep_ok(&file, &sweep, &[]);
+    let csv = dir.join("csv-sweep");
+    let o = run(&["export", sweep.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(csv_rows(&csv.join("summary.csv")), 48);
+    assert_eq!(
+        csv_rows(&csv.join("points.csv")),
+        48 * 24 + {
+            // The further attractors' points are in the points table too.
+            let o = run(&["bifurcations", sweep.to_str().unwrap(), "--json"]);
+            assert!(o.status.success(), "{}", stderr(&o));
+            let rows: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+            assert_eq!(csv_rows(&csv.join("bifurcations.csv")), rows.as_array().unwrap().len());
+            assert!(!rows.as_array().unwrap().is_empty(), "the small sweep has located changes");
+            24 * (csv_rows(&csv.join("attractors.csv")) - 48)
+        }
+    );
+    assert!(csv_rows(&csv.join("attractor_tracks.csv")) >= 1);
+}

@@ -5,6 +5,7 @@
 use std::collections::BTreeMap;
 use std::io::IsTerminal;
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::Path;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver};
@@ -44,11 +45,11 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     }
     let shard = resolve_shard(args.shard.as_deref())?;
     let units = plan.shard(shard.index, shard.count)?;
-    if args.dry_run {
-        return dry_run(&plan, shard, units.len() as u64, threads);
-    }
     let base = args.out.clone().unwrap_or_else(|| plan.output.dir.clone());
     let dir = shard_dir(&base, shard);
+    if args.dry_run {
+        return dry_run(&plan, shard, units.len() as u64, threads, &dir);
+    }
     check_output_location(&dir)?;
     check_disk(&plan, shard, &dir)?;
     if !args.resume && dir.join(dataset::FINGERPRINT_FILE).exists() {
@@ -76,6 +77,13 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     }
 
     let started = manifest::now_rfc3339();
+    // A merged dataset resumed (its pass over grid neighbours) stays a merge of its shards.
+    let merged: Vec<(&str, serde_json::Value)> = match dataset::read_manifest(&dir) {
+        Ok(m) if args.resume && !m["merged_from"].is_null() => {
+            vec![("merged_from", m["merged_from"].clone()), ("shard", m["shard"].clone())]
+        }
+        _ => Vec::new(),
+    };
     let spec = DatasetSpec {
         fingerprint: plan.fingerprint.clone(),
         state_names: plan.output.state_names.iter().map(|s| s.to_string()).collect(),
@@ -134,15 +142,11 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     };
 
     let interrupt = Interrupt::install()?;
-    let resume = format!(
-        "facegear sweep {} --out {} --resume{}",
-        args.sweep_file.as_ref().map(|p| p.display().to_string()).unwrap_or_default(),
-        base.display(),
-        if shard.count > 1 {
-            format!(" --shard {}/{}", shard.index, shard.count)
-        } else {
-            String::new()
-        }
+    let resume = crate::output::resume_command(
+        &manifest::sweep_manifest(&plan, shard, threads, &started, None, None),
+        &dir,
+        shard.index,
+        shard.count,
     );
     let run = RunSpec {
         plan: &plan,
@@ -214,14 +218,18 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         manifest::sweep_manifest(&plan, shard, threads, &started, Some(&finished), Some(&counts));
     finished_manifest["bifurcations"] =
         crate::bifurcations::manifest_entry(&dir, &outcome.locate, &plan);
+    for (key, value) in &merged {
+        finished_manifest[*key] = value.clone();
+    }
     let merged_resume = format!(
-        "`facegear sweep {} --out MERGED --resume`",
-        args.sweep_file.as_ref().map(|p| p.display().to_string()).unwrap_or_default()
+        "`{}`",
+        crate::output::resume_command(&finished_manifest, Path::new("MERGED"), 0, 1)
     );
     finished_manifest["bifurcations"]["pass"] =
         crate::bifurcation_pass::manifest_entry(&plan, pass.as_ref(), &merged_resume);
     if plan.analysis.initial_states > 1 {
-        finished_manifest["attractors"] = outcome.starts.manifest_entry(&plan);
+        finished_manifest["attractors"] =
+            outcome.starts.manifest_entry(&plan, &dir).context("reading back the attractors")?;
         let tracks = dataset::tracks::write_tracks(&dir, "tracks")
             .context("writing the attractor tracks")?;
         finished_manifest["attractors"]["tracks"] = serde_json::json!(tracks);
@@ -420,7 +428,13 @@ fn write_loop(
 
 /// `sweep --dry-run`: the plan in numbers and a time estimate from one or two calibration jobs
 /// (the grid's first and last), on stdout; writes nothing.
-fn dry_run(plan: &Plan, shard: Shard, units: u64, threads: usize) -> anyhow::Result<ExitCode> {
+fn dry_run(
+    plan: &Plan,
+    shard: Shard,
+    units: u64,
+    threads: usize,
+    dir: &Path,
+) -> anyhow::Result<ExitCode> {
     let est = plan.estimate();
     let mut axes = vec![
         format!("omega: {} values", plan.grid.omegas.len()),
@@ -443,12 +457,28 @@ fn dry_run(plan: &Plan, shard: Shard, units: u64, threads: usize) -> anyhow::Res
     println!("units: {} (this shard {}/{}: {units})", est.units, shard.index, shard.count);
     println!("warm-up runs: {}", est.warmup_runs);
     println!("periods integrated: {}", est.periods_total);
-    println!("points rows: {}", est.points_rows);
-    println!(
-        "output size: about {:.1} MB in {}",
-        est.output_bytes_estimate as f64 / 1e6,
-        plan.output.dir.display()
-    );
+    let n = shard.count as u64;
+    if est.points_rows_max > est.points_rows {
+        println!(
+            "points rows: {} of the usual starts, up to {} with every one of the {} starts per job its own attractor",
+            est.points_rows / n,
+            est.points_rows_max / n,
+            plan.analysis.initial_states
+        );
+        println!(
+            "output size: about {:.2} MB, up to {:.2} MB, in {}",
+            est.output_bytes_estimate as f64 / n as f64 / 1e6,
+            est.output_bytes_max as f64 / n as f64 / 1e6,
+            dir.display()
+        );
+    } else {
+        println!("points rows: {}", est.points_rows / n);
+        println!(
+            "output size: about {:.2} MB in {}",
+            est.output_bytes_estimate as f64 / n as f64 / 1e6,
+            dir.display()
+        );
+    }
     // Calibration: the first and the last job, from the static equilibrium.
     let cfg = response_config(&plan.analysis, false);
     let mut ws = Workspace::new(&plan.solver);
