@@ -620,24 +620,26 @@ fn map_reads_back(out: &Path, rows: &[FigRow], stem: &str, title: &str, key: fn(
         if !p.inside(cx, cy) {
             continue; // the legend's own swatch
         }
-        let (i, row) = up
-            .iter()
-            .enumerate()
-            .min_by(|a, b| {
-                let d = |r: &FigRow| (p.x_px(r.omega) - cx).hypot(p.y_px(r.backlash) - cy);
-                d(a.1).total_cmp(&d(b.1))
+        // A rectangle is one cell, or a run of equal cells along ω_h drawn as one: the jobs
+        // whose centres lie inside it, on its middle row to 1.5 px, all of its colour.
+        let inside: Vec<usize> = (0..up.len())
+            .filter(|&i| {
+                let (x, y) = (p.x_px(up[i].omega), p.y_px(up[i].backlash));
+                x > r[0] && x < r[0] + r[2] && (y - cy).abs() <= 1.5
             })
-            .unwrap();
-        let d = (p.x_px(row.omega) - cx).hypot(p.y_px(row.backlash) - cy);
-        assert!(d <= 1.5, "{stem}: a {v} cell centred {d:.1} px from the nearest job");
-        assert_eq!(
-            key(row),
-            v,
-            "{stem}: the cell of ω = {}, b = {} has the colour of {v}",
-            row.omega,
-            row.backlash
-        );
-        covered[i] += 1;
+            .collect();
+        assert!(!inside.is_empty(), "{stem}: a {v} cell at ({cx:.1}, {cy:.1}) px holds no job");
+        for &i in &inside {
+            let row = &up[i];
+            assert_eq!(
+                key(row),
+                v,
+                "{stem}: the cell of ω = {}, b = {} has the colour of {v}",
+                row.omega,
+                row.backlash
+            );
+            covered[i] += 1;
+        }
     }
     assert!(covered.iter().all(|&n| n == 1), "{stem}: cells per job {covered:?}");
     let colours: Vec<(String, [u8; 3])> =

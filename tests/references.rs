@@ -119,6 +119,24 @@ fn multiplier(point: &serde_json::Value, i: usize) -> (f64, f64) {
     (m[0].as_f64().unwrap(), m[1].as_f64().unwrap())
 }
 
+/// The multiplier of a reference point that the engine writes at a special point of `kind`: the
+/// one nearest +1 at a fold, nearest −1 at a flip, the complex one nearest the unit circle at a
+/// Neimark–Sacker point, and the largest-modulus one (`multipliers` is sorted by modulus)
+/// elsewhere — the rule of the branches table's `mu_re`, `mu_im`.
+fn critical_multiplier(point: &serde_json::Value, kind: &str) -> (f64, f64) {
+    let n = point["multipliers"].as_array().map_or(0, Vec::len);
+    let all = (0..n).map(|i| multiplier(point, i));
+    let nearest = |d: &dyn Fn(&(f64, f64)) -> f64| {
+        all.clone().min_by(|a, b| d(a).total_cmp(&d(b))).expect("the reference has multipliers")
+    };
+    match kind {
+        "fold" => nearest(&|m| (m.0 - 1.0).hypot(m.1)),
+        "flip" => nearest(&|m| (m.0 + 1.0).hypot(m.1)),
+        "ns" => nearest(&|m| if m.1 == 0.0 { f64::INFINITY } else { (m.0.hypot(m.1) - 1.0).abs() }),
+        _ => multiplier(point, 0),
+    }
+}
+
 /// The continuation label's reference kind.
 fn kind_of(label: &str) -> Option<&'static str> {
     match label {
@@ -130,7 +148,7 @@ fn kind_of(label: &str) -> Option<&'static str> {
     }
 }
 
-/// One labelled special point of a continuation: (label, period, ω_h, μ of largest modulus as
+/// One labelled special point of a continuation: (label, period, ω_h, the label's critical μ as
 /// (re, im), λ_min).
 type Special = (String, u64, f64, (f64, f64), f64);
 
@@ -151,8 +169,8 @@ fn continued_specials(file: &Path, name: &str) -> Vec<Special> {
 }
 
 /// Checks each engine special point against the reference one of its kind and period nearest
-/// it: location within `tol_omega`, the multiplier of largest modulus within `tol_mu` of the
-/// reference's, a grazing at λ_min = b. Returns the reference points matched.
+/// it: location within `tol_omega`, the label's critical multiplier ([`critical_multiplier`])
+/// within `tol_mu` of the reference's, a grazing at λ_min = b. Returns the reference points matched.
 fn check_specials(set: &str, specials: &[Special], tol_omega: f64, tol_mu: f64) -> Vec<f64> {
     let b = independent(set)["params"]["b"].as_f64().unwrap();
     let mut matched = Vec::new();
@@ -160,7 +178,7 @@ fn check_specials(set: &str, specials: &[Special], tol_omega: f64, tol_mu: f64) 
         let kind = kind_of(label).unwrap();
         let s = special(set, kind, *period, *w, 1e-3);
         let want = s["omega"].as_f64().unwrap();
-        let (re, im) = multiplier(&s, 0);
+        let (re, im) = critical_multiplier(&s, kind);
         eprintln!(
             "{label:16} period-{period} engine {w:.10} reference {want:.10} ({:+.2e}); \
              mu {:.9} {:+.9}i vs {re:.9} {im:+.9}i",
@@ -187,7 +205,7 @@ fn check_specials(set: &str, specials: &[Special], tol_omega: f64, tol_mu: f64) 
 /// every special point of the reference's period-1 branch is found — 5 grazings, 8 period
 /// doublings, 6 folds, 6 Neimark–Sacker points — each where the reference has it. Bounds: 3e-7
 /// in ω_h (10x the largest RK4-256 shift, 3.0e-8 at the grazings near 0.55); 1.3e-6 on the
-/// multiplier of largest modulus (10x the largest difference, 1.3e-7 at the grazing 0.5259).
+/// critical multiplier (10x the largest difference, 1.3e-7 at the grazing 0.5259).
 #[test]
 fn the_period_1_family_has_the_independent_references_special_points() {
     let specials =
@@ -218,7 +236,7 @@ fn assert_all_matched(set: &str, specials: &[Special], matched: &[f64]) {
 /// 5 grazings, 6 period doublings, 4 folds, 6 Neimark–Sacker points (two of them, 1.84377 and
 /// 1.85880, found by the reference's fixed-step scan: its arclength step spanned both) — where
 /// the reference has it. Bounds 10x the largest differences measured here: 3e-7 in ω_h (2.9e-8
-/// at the grazing 0.5853) and 2.6e-6 on the multiplier of largest modulus (2.6e-7 at 0.6484).
+/// at the grazing 0.5853) and 2.6e-6 on the critical multiplier (2.6e-7 at 0.6484).
 #[test]
 fn the_second_parameter_sets_family_has_the_independent_references_special_points() {
     let specials = continued_specials(&data("continuation-second.toml"), "ref-second");

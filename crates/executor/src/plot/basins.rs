@@ -8,7 +8,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::figures::{font_px, rgb, tick, titled, INK};
+use super::figures::{font_px, rgb, ticks_for, titled, INK};
 use super::render::{de, render, Figure, Format, FAMILY};
 use super::PlotError;
 
@@ -124,14 +124,15 @@ impl Figure for BasinFigure {
         b.margin((fs * 0.6) as u32)
             .x_label_area_size((fs * 2.6) as u32)
             .y_label_area_size((fs * 4.4) as u32);
+        let (xt, yt) = (ticks_for(&xr), ticks_for(&yr));
         let mut chart = b.build_cartesian_2d(xr, yr).map_err(de)?;
         chart
             .configure_mesh()
             .disable_mesh()
             .x_desc(self.x_label.as_str())
             .y_desc(self.y_label.as_str())
-            .x_label_formatter(&tick)
-            .y_label_formatter(&tick)
+            .x_label_formatter(&xt)
+            .y_label_formatter(&yt)
             .label_style((FAMILY, fs * 0.85).into_font().color(&INK))
             .axis_desc_style((FAMILY, fs).into_font().color(&INK))
             .axis_style(INK.stroke_width(1))

@@ -7,8 +7,8 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::figures::{
-    auto_range, chart, font_px, lighten, no_data, rgb, tick, titled, BACKLASH_LINE, HALO_LIGHTEN,
-    INK,
+    auto_range, chart, font_px, lighten, no_data, rgb, ticks_for, titled, BACKLASH_LINE,
+    HALO_LIGHTEN, INK,
 };
 use super::palette::class_colour;
 use super::render::{de, render, Figure, Format, FAMILY};

@@ -307,6 +307,20 @@ pub(super) fn tick(v: &f64) -> String {
     format_sig(if v.abs() < 1e-12 { 0.0 } else { *v }, 4)
 }
 
+/// Tick labels for an axis over `range`: [`tick`]'s 4 significant digits, or as many more as it
+/// takes for labels about a tenth of the span apart to read differently (an axis over
+/// 1.00547–1.00585 reads 1.0055, 1.0056, …, not 1.006 eight times).
+pub(super) fn ticks_for(range: &Range<f64>) -> impl Fn(&f64) -> String {
+    let step = (range.end - range.start).abs() / 10.0;
+    move |v: &f64| {
+        if !(step > 0.0 && step.is_finite()) || v.abs() < 1e-12 || v.abs() < step * 1e-6 {
+            return tick(v);
+        }
+        let sig = v.abs().log10().floor() - step.log10().floor() + 1.0;
+        format_sig(*v, (sig.max(4.0) as usize).min(15))
+    }
+}
+
 /// The figure's title band; returns the area beneath it.
 pub(super) fn titled<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
@@ -449,15 +463,17 @@ macro_rules! chart {
         if let Some(c) = $caption {
             b.caption(c, (FAMILY, $fs * 1.05).into_font().color(&INK));
         }
-        let mut chart = b.build_cartesian_2d($x, $y).map_err(de)?;
+        let (xr, yr) = ($x, $y);
+        let (xt, yt) = (ticks_for(&xr), ticks_for(&yr));
+        let mut chart = b.build_cartesian_2d(xr, yr).map_err(de)?;
         chart
             .configure_mesh()
             .x_desc($xl)
             .y_desc($yl)
             .x_labels(7)
             .y_labels(6)
-            .x_label_formatter(&tick)
-            .y_label_formatter(&tick)
+            .x_label_formatter(&xt)
+            .y_label_formatter(&yt)
             .label_style((FAMILY, $fs * 0.85).into_font().color(&INK))
             .axis_desc_style((FAMILY, $fs).into_font().color(&INK))
             .bold_line_style(RGBColor(225, 225, 225))
@@ -1031,14 +1047,16 @@ impl Figure for RegimeMapFigure {
         b.margin((fs * 0.6) as u32)
             .x_label_area_size((fs * 2.6) as u32)
             .y_label_area_size((fs * 4.4) as u32);
-        let mut chart = b.build_cartesian_2d(range(&ex), range(&ey)).map_err(de)?;
+        let (xr, yr) = (range(&ex), range(&ey));
+        let (xt, yt) = (ticks_for(&xr), ticks_for(&yr));
+        let mut chart = b.build_cartesian_2d(xr, yr).map_err(de)?;
         chart
             .configure_mesh()
             .disable_mesh()
             .x_desc(self.x_label.as_str())
             .y_desc(self.y_label.as_str())
-            .x_label_formatter(&tick)
-            .y_label_formatter(&tick)
+            .x_label_formatter(&xt)
+            .y_label_formatter(&yt)
             .label_style((FAMILY, fs * 0.85).into_font().color(&INK))
             .axis_desc_style((FAMILY, fs).into_font().color(&INK))
             .axis_style(INK.stroke_width(1))

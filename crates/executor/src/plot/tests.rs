@@ -661,3 +661,22 @@ fn curves_break_at_gaps_of_the_axis() {
     assert_eq!(segs.iter().map(Vec::len).collect::<Vec<_>>(), [4, 3]);
     assert_eq!(super::figures::split_at_gaps(&[]).len(), 0);
 }
+
+/// Tick labels of a narrow axis read differently from each other; on an ordinary axis they are
+/// `tick`'s 4 significant digits (the two-parameter figure over ω_h 1.00547–1.00585 read
+/// "1.006" at all of its 8 ticks).
+#[test]
+fn ticks_of_a_narrow_axis_are_distinct_and_ordinary_ticks_unchanged() {
+    use super::figures::{tick, ticks_for};
+    let narrow = ticks_for(&(1.00547..1.00585));
+    let labels: Vec<String> = (0..8).map(|i| narrow(&(1.0055 + 4e-5 * f64::from(i)))).collect();
+    let distinct: BTreeSet<&String> = labels.iter().collect();
+    assert_eq!(distinct.len(), labels.len(), "{labels:?}");
+    assert_eq!(labels[0], "1.0055");
+    let ordinary = ticks_for(&(0.0..3.0));
+    for v in [0.0, 0.5, 1.25, 2.5, 3.0, 1e-13] {
+        assert_eq!(ordinary(&v), tick(&v));
+    }
+    let wide = ticks_for(&(-2000.0..2000.0));
+    assert_eq!(wide(&1500.0), tick(&1500.0));
+}
