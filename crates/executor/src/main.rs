@@ -11,6 +11,7 @@ mod cli;
 mod continuation_report;
 mod continue_cmd;
 mod dataset;
+mod estimate;
 mod export;
 mod failure;
 mod handover;

@@ -4,7 +4,6 @@
 
 use std::collections::BTreeMap;
 use std::io::IsTerminal;
-use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -18,8 +17,9 @@ use rayon::prelude::*;
 use crate::chain::{replay_units, Chains};
 use crate::cli::SweepArgs;
 use crate::dataset::{self, Dataset, DatasetSpec, DirLock, PointsBatch, SideRows, SummaryRow};
+use crate::estimate::calibrate;
 use crate::failure::{bad, bad_input};
-use crate::job::{job_base, response_config, Workspace};
+use crate::job::{response_config, Workspace};
 use crate::manifest;
 use crate::multistart::StartStats;
 use crate::output::{
@@ -48,7 +48,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     let base = args.out.clone().unwrap_or_else(|| plan.output.dir.clone());
     let dir = shard_dir(&base, shard);
     if args.dry_run {
-        return dry_run(&plan, shard, units.len() as u64, threads, &dir);
+        return dry_run(&plan, shard, &units, threads, &dir);
     }
     check_output_location(&dir)?;
     check_disk(&plan, shard, &dir)?;
@@ -426,12 +426,12 @@ fn write_loop(
     }
 }
 
-/// `sweep --dry-run`: the plan in numbers and a time estimate from one or two calibration jobs
-/// (the grid's first and last), on stdout; writes nothing.
+/// `sweep --dry-run`: the plan in numbers and a time estimate from a calibration sample of its
+/// jobs ([`calibrate`]), on stdout; writes nothing.
 fn dry_run(
     plan: &Plan,
     shard: Shard,
-    units: u64,
+    units: &[u64],
     threads: usize,
     dir: &Path,
 ) -> anyhow::Result<ExitCode> {
@@ -454,7 +454,7 @@ fn dry_run(
     println!("axes: {}", axes.join("; "));
     println!("direction: {}, chain along {}", plan.grid.direction.as_str(), plan.grid.chain_key());
     println!("jobs: {}", est.jobs);
-    println!("units: {} (this shard {}/{}: {units})", est.units, shard.index, shard.count);
+    println!("units: {} (this shard {}/{}: {})", est.units, shard.index, shard.count, units.len());
     println!("warm-up runs: {}", est.warmup_runs);
     println!("periods integrated: {}", est.periods_total);
     let n = shard.count as u64;
@@ -479,38 +479,30 @@ fn dry_run(
             dir.display()
         );
     }
-    // Calibration: the first and the last job, from the static equilibrium.
-    let cfg = response_config(&plan.analysis, false);
-    let mut ws = Workspace::new(&plan.solver);
-    let last = plan.job_count().saturating_sub(1);
-    let ids: Vec<u64> = if last == 0 { vec![0] } else { vec![0, last] };
-    let started = Instant::now();
-    let mut runs = 0u32;
-    for job in ids.iter().filter_map(|&id| plan.job(id)) {
-        let outcome = catch_unwind(AssertUnwindSafe(|| {
-            let p = ws.job_params(&job_base(plan, &job), job.backlash)?;
-            ws.run(&p, job.omega, None, &cfg)
-        }));
-        if matches!(outcome, Ok(Ok(_))) {
-            runs += 1;
+    // Calibration: a sample of the shard's units run as the sweep runs them (crate::estimate).
+    let cal = calibrate(plan, units, threads)?;
+    let jobs: u64 = units.iter().filter_map(|&id| plan.unit_len(id)).sum();
+    let warmups = est.warmup_runs * units.len() as u64 / est.units.max(1);
+    match cal.work_secs(jobs, warmups) {
+        Some(work) => {
+            // The threads that have a unit to run; no run is shorter than its longest unit.
+            let par = threads.min(units.len().max(1)) as f64;
+            let longest = units.iter().filter_map(|&id| plan.unit_len(id)).max().unwrap_or(0);
+            let unit_warmups = if warmups > 0 { u64::from(plan.layout.warmup) } else { 0 };
+            let longest = cal.work_secs(longest, unit_warmups).unwrap_or(0.0);
+            println!(
+                "estimated time: {:.1} s on {threads} threads ({:.1} µs per period, {} periods counted, \
+                 from {} calibration job(s) and {} warm-up run(s) in {:.2} s; {:.1} s of work)",
+                (work / par).max(longest.min(work)),
+                cal.secs_per_period().unwrap_or(0.0) * 1e6,
+                cal.periods(jobs, warmups),
+                cal.jobs,
+                cal.warmups,
+                cal.wall_secs,
+                work
+            );
         }
-    }
-    let secs = started.elapsed().as_secs_f64();
-    let per_run =
-        u64::from(plan.analysis.transient_periods) + u64::from(plan.analysis.record_periods);
-    if runs > 0 && per_run > 0 {
-        let per_period = secs / (f64::from(runs) * per_run as f64);
-        let total = per_period * est.periods_total as f64;
-        let par = threads.min(units.max(1) as usize).max(1) as f64;
-        println!(
-            "estimated time: {:.1} s on {threads} threads ({:.2} ms per period from {runs} calibration job(s) in {:.2} s; {:.1} s of work)",
-            total / par,
-            per_period * 1e3,
-            secs,
-            total
-        );
-    } else {
-        println!("estimated time: unknown (the calibration jobs failed)");
+        None => println!("estimated time: unknown (the calibration jobs failed)"),
     }
     println!("dry run: nothing was written");
     Ok(ExitCode::SUCCESS)
