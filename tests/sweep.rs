@@ -464,3 +464,55 @@ fn dry_run_names_the_output_and_estimates_its_size() {
     let text = dry(&multi, &[]);
     assert!(text.contains("points rows: 1152 of the usual starts, up to 3456"), "{text}");
 }
+
+/// `sweep --dry-run` calibrates its time on a sample of the units run as the sweep runs them
+/// (it ran the grid's first and last job from the static equilibrium and assumed the nominal
+/// transient + record for every job): chain segments with their warm-ups, and the periods the
+/// jobs integrate counted (settling extensions, the extra starts of `initial_states`).
+#[test]
+fn dry_run_calibrates_on_a_sample_of_units_and_counts_the_periods() {
+    let dir = scratch("dry-run-time");
+    let small = std::fs::read_to_string(data("small.toml")).unwrap();
+    let dry = |name: &str, text: &str| -> (u64, u64, u64, u64) {
+        let file = dir.join(name);
+        std::fs::write(&file, text).unwrap();
+        let out = dir.join("out");
+        let o =
+            run(&["sweep", file.to_str().unwrap(), "--dry-run", "--out", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let text = stdout(&o);
+        let num = |after: &str| -> u64 {
+            let at = text.find(after).unwrap_or_else(|| panic!("{after:?} not in\n{text}"));
+            let digits: String = text[at + after.len()..]
+                .chars()
+                .skip_while(|c| *c == ' ')
+                .take_while(|c| c.is_ascii_digit())
+                .collect();
+            digits.parse().unwrap_or_else(|_| panic!("no number after {after:?} in\n{text}"))
+        };
+        let line = text.lines().find(|l| l.starts_with("estimated time: ")).unwrap();
+        let field = |word: &str| -> u64 {
+            let before = &line[..line.find(word).unwrap_or_else(|| panic!("{word:?}: {line}"))];
+            before.trim_end().rsplit(|c: char| !c.is_ascii_digit()).next().unwrap().parse().unwrap()
+        };
+        (
+            num("periods integrated:"),
+            field("periods counted"),
+            field("calibration job(s)"),
+            field("warm-up run(s)"),
+        )
+    };
+    // 48 jobs of 4 chains in 12 segments of 4, 16 warm-up runs, 60 + 24 periods each.
+    let capped =
+        small.replace("record_periods = 24", "record_periods = 24\nmax_transient_periods = 60");
+    let (nominal, counted, jobs, warmups) = dry("capped.toml", &capped);
+    assert_eq!(nominal, (48 + 16) * 84);
+    assert_eq!(counted, nominal, "no transient extension: every job and warm-up 84 periods");
+    assert_eq!(jobs, 8 * 3, "three jobs of each of eight sampled segments");
+    assert!(warmups > 0 && warmups % 2 == 0, "later segments' warm-ups run: {warmups}");
+    let (nominal, settled, ..) = dry("settling.toml", &small);
+    assert!(settled >= nominal, "settling only extends: {settled} < {nominal}");
+    let multi = capped.replace("record_periods = 24", "record_periods = 24\ninitial_states = 3");
+    let (nominal, counted, ..) = dry("multi.toml", &multi);
+    assert!(counted > nominal, "the extra starts' periods are counted: {counted} <= {nominal}");
+}
