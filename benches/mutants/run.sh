@@ -10,7 +10,9 @@
 #   LIST=1 benches/mutants/run.sh           # list the mutants only, test nothing
 #
 # Environment: JOBS (parallel mutants, default 1), TIMEOUT (seconds per test run, default 300),
-# OUT (output directory, default target/mutants/<module>).
+# OUT (output directory, default target/mutants/<module>), SHARD (e.g. 0/10: every tenth mutant,
+# round-robin, for a time-boxed sample). CARGO_TARGET_DIR, when set, is used by the copy too, so
+# a target directory with the dependencies built is reused.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
@@ -46,8 +48,11 @@ for name in "${names[@]}"; do
   if [ -n "${FULL:-}" ]; then
     args+=(--test-workspace=true)
   else
-    args+=(--test-package facegear-core)
+    # facegear-core's unit tests only: without `--lib` every mutant's build also compiles the
+    # crate's examples and integration tests (twice the build time, and no test of them runs).
+    args+=(--test-package facegear-core --cargo-arg=--lib)
   fi
+  [ -n "${SHARD:-}" ] && args+=(--shard "$SHARD" --sharding round-robin)
   if [ -n "${LIST:-}" ]; then
     cargo mutants --list "${args[@]}"
     continue
