@@ -485,4 +485,19 @@ mod tests {
         assert_eq!(ResponseClass::Chaotic.period(), 0);
         assert_eq!(ResponseClass::Periodic(8).period(), 8);
     }
+
+    #[test]
+    fn a_quasi_periodic_verdict_is_flagged_only_without_discrete_lines() {
+        // The reference torus (exponent +9.2e-5, K 0.05, broadband 1e-3): with spectral lines
+        // the verdict stands unflagged; with none, the spectrum does not back it.
+        let cfg = ClassifyConfig::default();
+        let with_lines = Evidence { line_count: 5, ..ev(None, Some(9.2e-5), Some(0.05), 1e-3) };
+        let c = classify(&with_lines, &cfg);
+        assert_eq!(c.class.as_str(), "quasi-periodic");
+        assert!(!c.disagreement, "{c:?}");
+        let without = Evidence { line_count: 0, ..with_lines };
+        assert!(classify(&without, &cfg).disagreement);
+        let no_exponent = Evidence { lle: None, ..with_lines };
+        assert!(!classify(&no_exponent, &cfg).disagreement);
+    }
 }
