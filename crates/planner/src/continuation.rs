@@ -15,6 +15,7 @@ use crate::document::{self, Section};
 use crate::error::PlanError;
 use crate::fingerprint::Fnv64;
 use crate::grid::{read_axis, AxisRule};
+use crate::params_file::ParamSet;
 use crate::plan::{hash_settings, AnalysisSettings, OutputSettings, SolverSettings};
 use crate::sweep::{read_analysis, read_model, read_output, read_solver};
 use facegear_core::model::STATE_NAMES;
@@ -167,6 +168,40 @@ pub fn continuation_from_file(path: &Path) -> Result<ContinuationPlan, PlanError
     continuation_from_str(&text, &origin, base)
 }
 
+/// The shooting map is the period-locked one: `solver.method` must be rk4, rk6 or rk8.
+fn check_shooting_method(root: &Section<'_>, solver: &SolverSettings) -> Result<(), PlanError> {
+    if solver.method.scheme().is_some() {
+        return Ok(());
+    }
+    let line = root.table("solver", "solver")?.and_then(|s| s.get("method")?.item.line);
+    Err(PlanError::invalid(
+        root.origin,
+        line,
+        "solver.method",
+        format!(
+            "continuation shoots with the period-locked rk4, rk6 or rk8, got `{}`",
+            solver.method.as_str()
+        ),
+    ))
+}
+
+/// `continuation.backlash` (a grid axis: a list or `{ start, stop, count }`; the model's b when
+/// absent), with the polynomial mesh checked at every value (the `[grid]` check).
+fn read_backlash(c: &Section<'_>, param_set: &ParamSet) -> Result<Vec<f64>, PlanError> {
+    let backlash = match c.get("backlash") {
+        None => vec![param_set.params.b],
+        Some(e) => read_axis(c.origin, &c.key("backlash"), &e.item, AxisRule::NonNegative)?,
+    };
+    for &b in &backlash {
+        if let Err(m) = param_set.check_backlash(b) {
+            let line = c.get("backlash").and_then(|e| e.item.line);
+            let key = if c.get("backlash").is_some() { "continuation.backlash" } else { "model.b" };
+            return Err(PlanError::invalid(c.origin, line, key, m));
+        }
+    }
+    Ok(backlash)
+}
+
 /// Parses and validates a continuation file's text.
 pub fn continuation_from_str(
     text: &str,
@@ -182,18 +217,7 @@ pub fn continuation_from_str(
     let param_set = read_model(&root, base_dir)?;
     let params = param_set.params.clone();
     let solver = read_solver(&root)?;
-    if solver.method.scheme().is_none() {
-        let line = root.table("solver", "solver")?.and_then(|s| s.get("method")?.item.line);
-        return Err(PlanError::invalid(
-            origin,
-            line,
-            "solver.method",
-            format!(
-                "continuation shoots with the period-locked rk4, rk6 or rk8, got `{}`",
-                solver.method.as_str()
-            ),
-        ));
-    }
+    check_shooting_method(&root, &solver)?;
     let analysis = read_analysis(&root)?;
     reject_sweep_keys(&root)?;
     let mut output = read_output(&root, name)?;
@@ -220,18 +244,7 @@ pub fn continuation_from_str(
     if !(stop > start) {
         return Err(omega.err(l1, "stop", format!("must be > start = {start}, got {stop}")));
     }
-    let backlash = match c.get("backlash") {
-        None => vec![params.b],
-        Some(e) => read_axis(origin, &c.key("backlash"), &e.item, AxisRule::NonNegative)?,
-    };
-    // The polynomial mesh at every value (the `[grid]` check).
-    for &b in &backlash {
-        if let Err(m) = param_set.check_backlash(b) {
-            let line = c.get("backlash").and_then(|e| e.item.line);
-            let key = if c.get("backlash").is_some() { "continuation.backlash" } else { "model.b" };
-            return Err(PlanError::invalid(origin, line, key, m));
-        }
-    }
+    let backlash = read_backlash(&c, &param_set)?;
     let period = c.int("period", 1, 64)?.map_or(1, |(v, _)| v as u32);
     let start_omega = match c.f64("start_omega")? {
         None => start,
