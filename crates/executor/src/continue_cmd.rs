@@ -495,14 +495,7 @@ pub fn merge(
     out: &Path,
 ) -> anyhow::Result<ExitCode> {
     let ordered: Vec<std::path::PathBuf> = shards.values().map(|(d, _)| d.clone()).collect();
-    match branches::merge_families(&ordered, out) {
-        Ok(_) => {}
-        Err(
-            e @ (dataset::DatasetError::MergeFingerprintMismatch { .. }
-            | dataset::DatasetError::InvalidMerge { .. }),
-        ) => return Err(bad(e)),
-        Err(e) => return Err(anyhow::Error::new(e).context("merging")),
-    }
+    branches::merge_families(&ordered, out).map_err(crate::failure::merge_failure)?;
     let fingerprint = dataset::read_fingerprint(out)?;
     crate::two_parameter::write_table(out, &fingerprint)
         .context("writing the two-parameter curve table")?;

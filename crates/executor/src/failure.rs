@@ -28,6 +28,17 @@ pub fn bad(err: impl fmt::Display) -> anyhow::Error {
     anyhow::Error::new(BadInput(err.to_string()))
 }
 
+/// A failed merge of a run's whole-file parts (continuation families, stability lines): shards
+/// of another plan or a set that does not fit together are bad input (exit 2), anything else
+/// (I/O) is not.
+pub fn merge_failure(err: crate::dataset::DatasetError) -> anyhow::Error {
+    use crate::dataset::DatasetError::{InvalidMerge, MergeFingerprintMismatch};
+    match err {
+        e @ (MergeFingerprintMismatch { .. } | InvalidMerge { .. }) => bad(e),
+        e => anyhow::Error::new(e).context("merging"),
+    }
+}
+
 /// The process exit code for `err`: 2 for bad input anywhere in its chain, 1 otherwise.
 pub fn exit_code(err: &anyhow::Error) -> u8 {
     if err.chain().any(|e| e.is::<BadInput>() || e.is::<facegear_planner::PlanError>()) {

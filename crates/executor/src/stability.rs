@@ -452,14 +452,7 @@ pub fn merge(
     out: &Path,
 ) -> anyhow::Result<ExitCode> {
     let ordered: Vec<std::path::PathBuf> = shards.values().map(|(d, _)| d.clone()).collect();
-    match table::merge_lines(&ordered, out) {
-        Ok(_) => {}
-        Err(
-            e @ (dataset::DatasetError::MergeFingerprintMismatch { .. }
-            | dataset::DatasetError::InvalidMerge { .. }),
-        ) => return Err(bad(e)),
-        Err(e) => return Err(anyhow::Error::new(e).context("merging")),
-    }
+    table::merge_lines(&ordered, out).map_err(crate::failure::merge_failure)?;
     crate::plot::stability::write_chart(out, out, &CHART_FORMATS, None)
         .context("drawing the stability chart")?;
     let mut m = shards.values().next().map(|(_, m)| m.clone()).unwrap_or_default();
